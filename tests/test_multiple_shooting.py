@@ -459,3 +459,43 @@ def test_an_iterate_that_cannot_be_integrated_for_output_is_a_failure(monkeypatc
     assert not res.success
     assert "could not be integrated for output (test)" in res.message
     assert res.y.shape == case.y_guess.shape
+
+
+def test_output_is_integrated_again_with_sensitivities_when_it_fails_without(monkeypatch):
+    # seen on the three-link arm at R = 1: the accepted starts (integrated with sensitivities)
+    # failed the cheaper output integration without them. Repeating the accepted integration
+    # takes the same steps, so the result must still be the solution (checked against the
+    # closed form) and say how its output was obtained.
+    from flexbvp.solvers import multiple_shooting as ms
+
+    integrate = ms._Problem.integrate
+
+    def fail_without_sensitivities(self, starts, sensitivities=True, dense_output=False):
+        if not sensitivities:
+            raise ms._IntegrationFailed("non-finite derivative at tau = 0.5 (test)")
+        return integrate(self, starts, sensitivities, dense_output)
+
+    monkeypatch.setattr(ms._Problem, "integrate", fail_without_sensitivities)
+    case = bvp_cases.linear_quadratic()
+    res = ms.solve(case.bvp, case.t_guess, case.y_guess, tol=TOL)
+    assert res.success, res.message
+    assert "output integrated with sensitivities" in res.message
+    assert_matches_exact(case, res)
+    assert res.sol(1.0).shape == (case.bvp.n,)
+
+
+def test_output_failure_with_sensitivities_too_is_a_failure(monkeypatch):
+    from flexbvp.solvers import multiple_shooting as ms
+
+    integrate = ms._Problem.integrate
+
+    def fail_dense_output(self, starts, sensitivities=True, dense_output=False):
+        if dense_output:
+            raise ms._IntegrationFailed("non-finite derivative (test)")
+        return integrate(self, starts, sensitivities, dense_output)
+
+    monkeypatch.setattr(ms._Problem, "integrate", fail_dense_output)
+    case = bvp_cases.linear_quadratic()
+    res = ms.solve(case.bvp, case.t_guess, case.y_guess, tol=TOL)
+    assert not res.success
+    assert "with sensitivities: non-finite derivative (test)" in res.message

@@ -76,6 +76,10 @@ IVP_TOL_FACTOR = 1e-2
 DENSE_UNKNOWNS = 300
 #: Output samples per arc, in addition to the integrator's own steps.
 OUTPUT_POINTS_PER_ARC = 21
+#: Largest augmented state (``K (n + 1) n`` numbers) for which the output may be integrated
+#: again with sensitivities when it fails without them (see ``_Problem._output``). DOP853's
+#: dense output keeps 7 coefficient vectors per step: at this size 2.8 MB a step.
+SENSITIVITY_OUTPUT_STATES = 50_000
 
 IVP_METHODS = ("BDF", "DOP853", "RK23", "RK45", "Radau")
 _IMPLICIT = ("BDF", "Radau")
@@ -783,8 +787,6 @@ class _Problem:
                 "may help"
             )
         message += f" ({self.K} arcs, {self.ivp_method}, {niter} residual evaluations)"
-        if self.notes:
-            message += "; " + "; ".join(self.notes)
 
         amplification = float(np.max(np.linalg.norm(scaled_props, ord=2, axis=(1, 2))))
         starts = self.starts(x)
@@ -797,6 +799,8 @@ class _Problem:
             result.status = STATUS_STALLED
             result.message = f"{message}; {failure}; the guess is returned"
             return result
+        if self.notes:
+            message += "; " + "; ".join(self.notes)
         return BVPSolution(
             success=status == STATUS_CONVERGED,
             status=status,
@@ -981,17 +985,40 @@ class _Problem:
         }
 
     def _output(self, starts):
-        """The interpolant and the output grid, from one dense-output integration of ``y``."""
+        """The interpolant and the output grid, from one dense-output integration of ``y``.
+
+        The accepted starts were integrated with their sensitivities, whose error estimates
+        keep the steps short. Without them the steps are longer and, near a singular
+        configuration, a trial stage can land where ``fun`` is not finite (seen on the
+        three-link arm). Then the accepted integration is repeated as it was, sensitivities
+        included: deterministic, it takes the same steps and succeeds again. Its dense output
+        holds ``n + 1`` times the states, so this is done only up to
+        ``SENSITIVITY_OUTPUT_STATES`` of them.
+        """
         try:
             _, _, ode = self.integrate(starts, sensitivities=False, dense_output=True)
+            cols = 1
         except _IntegrationFailed as failure:
-            # These starts were just integrated (with sensitivities); only a different step
-            # sequence separates the two, so this is not expected to happen.
-            raise _OutputIntegrationFailed(
-                f"the final arcs could not be integrated for output ({failure})"
-            ) from None
+            cols = self.n + 1
+            if self.K * cols * self.n > SENSITIVITY_OUTPUT_STATES:
+                raise _OutputIntegrationFailed(
+                    f"the final arcs could not be integrated for output ({failure}), and "
+                    f"repeating the integration with sensitivities ({self.K * cols * self.n} "
+                    f"states) would exceed {SENSITIVITY_OUTPUT_STATES}"
+                ) from None
+            try:
+                _, _, ode = self.integrate(starts, sensitivities=True, dense_output=True)
+            except _IntegrationFailed as repeated:
+                raise _OutputIntegrationFailed(
+                    f"the final arcs could not be integrated for output ({failure}; with "
+                    f"sensitivities: {repeated})"
+                ) from None
+            self.notes.append(
+                f"output integrated with sensitivities (without them: {failure})"
+            )
+        interpolant = _ArcInterpolant(self.t_arcs, ode, self.n, cols)
         tau = np.union1d(ode.ts, np.linspace(0.0, 1.0, OUTPUT_POINTS_PER_ARC))
-        values = ode(tau).reshape(self.K, self.n, tau.size)
+        values = interpolant.arc_values(tau)
         # tau = 1 is dropped on every arc but the last: the next arc starts there.
         t_out = np.append(
             (self.t_arcs[:-1, None] + self.h[:, None] * tau[None, :-1]).ravel(), self.b
@@ -1000,7 +1027,7 @@ class _Problem:
             [np.moveaxis(values[:, :, :-1], 0, 1).reshape(self.n, -1), values[-1, :, -1:]],
             axis=1,
         )
-        return _ArcInterpolant(self.t_arcs, ode, self.n), t_out, y_out
+        return interpolant, t_out, y_out
 
 
 def _stop_after_accepted_step(intermediate_result):
@@ -1011,17 +1038,24 @@ def _stop_after_accepted_step(intermediate_result):
 class _ArcInterpolant:
     """``sol(t)``: the integrator's dense output, arc by arc, valid on ``[a, b]``.
 
-    ``ode`` is the dense output in ``tau in [0, 1]`` of all ``K * n`` arc states; ``t`` maps to
-    its arc ``k`` and ``tau = (t - t_k) / h_k``. Arc ``k`` owns ``[t_k, t_{k+1})``, the last arc
-    also ``b``. Outside ``[a, b]`` the first and last arcs extrapolate.
+    ``ode`` is the dense output in ``tau in [0, 1]`` of all arc states, laid out
+    ``(K, cols, n)`` as in :meth:`_Problem.integrate` (row 0 of each arc is ``y``; ``cols > 1``
+    when sensitivities were integrated too). ``t`` maps to its arc ``k`` and
+    ``tau = (t - t_k) / h_k``. Arc ``k`` owns ``[t_k, t_{k+1})``, the last arc also ``b``.
+    Outside ``[a, b]`` the first and last arcs extrapolate.
     """
 
-    def __init__(self, t_arcs, ode, n):
+    def __init__(self, t_arcs, ode, n, cols=1):
         self.t_arcs = t_arcs
         self.h = np.diff(t_arcs)
         self.ode = ode
         self.n = n
+        self.cols = cols
         self.K = t_arcs.size - 1
+
+    def arc_values(self, tau):
+        """``y`` of every arc at the arc-local times ``tau``, shape (K, n, p)."""
+        return self.ode(tau).reshape(self.K, self.cols, self.n, -1)[:, 0]
 
     def __call__(self, t):
         """Evaluate at ``t``: scalar -> shape (n,), shape (p,) -> shape (n, p)."""
@@ -1032,10 +1066,10 @@ class _ArcInterpolant:
         tau = (t - self.t_arcs[k]) / self.h[k]
         out = np.empty((self.n, t.size))
         # Each dense-output call returns every arc; chunks bound the memory on big problems.
-        chunk = max(1, 2**20 // (self.K * self.n))
+        chunk = max(1, 2**20 // (self.K * self.cols * self.n))
         for start in range(0, t.size, chunk):
             part = slice(start, start + chunk)
-            values = self.ode(tau[part]).reshape(self.K, self.n, -1)
+            values = self.arc_values(tau[part])
             out[:, part] = values[k[part], :, np.arange(values.shape[2])].T
         return out[:, 0] if scalar else out
 
