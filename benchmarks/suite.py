@@ -353,6 +353,10 @@ def run_pair(name: str, method: str, args, log_dir: Path, progress) -> dict:
                 entry["status"] = "timeout"
                 limit = args.timeout_setup if phase == "setup" else args.timeout_per_run
                 entry["message"] = f"{phase} exceeded {limit:g} s"
+                # how far it got: the worker's last progress line (continuation steps)
+                last = _tail(log, 1).strip()
+                if last:
+                    entry["message"] += f"; last progress: {last}"
                 break
             if line is None:  # the worker ended
                 code = process.wait()

@@ -188,6 +188,14 @@ def _solver_section(solution) -> list[str]:
     )
     if stats.fallback:
         lines += [f"Fallback: {stats.fallback}", ""]
+    check = solution.second_order
+    if check is None:
+        lines += ["Second-order check: not applicable with fixed final states.", ""]
+    else:
+        lines += [
+            f"Second-order check: {check.describe().removeprefix('second-order check: ')}.",
+            "",
+        ]
     if stats.steps:
         R = np.asarray(solution.problem.objective.R, dtype=float)
         rows = []

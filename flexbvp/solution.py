@@ -17,6 +17,7 @@ import numpy as np
 from scipy.integrate import simpson
 
 from . import __version__
+from .solvers.conjugate_points import JacobiCheck, jacobi_check
 
 SAMPLES = 4001
 # Warning thresholds (SPEC §4)
@@ -176,6 +177,19 @@ class Solution:
         }
 
     @cached_property
+    def second_order(self) -> JacobiCheck | None:
+        """Jacobi's condition along the trajectory (:mod:`flexbvp.solvers.conjugate_points`).
+
+        None where the test does not apply: with fixed final states (``final:``), whose
+        perturbations must also vanish at ``tf``.
+        """
+        ocp = self.planning.ocp
+        if ocp.final:
+            return None
+        R_scale = self.planning.R_scale
+        return jacobi_check(self.mesh, lambda t: ocp.rhs_jacobian(t, self.y(t), R_scale))
+
+    @cached_property
     def warnings(self) -> list[str]:
         """What a user must see about this result (also printed on stderr by the CLI)."""
         s = self.samples
@@ -208,6 +222,9 @@ class Solution:
                 f"the control term u^T R u is {100 * cost['control'] / cost['total']:.0f} % of the cost: R is "
                 "not small enough to leave the objective alone"
             )
+        check = self.second_order
+        if check is not None and not check.minimum:
+            notes.append(check.describe())
         if not self.success:
             notes.append(f"the solver did not converge: {self.message}")
         return notes
@@ -226,6 +243,7 @@ class Solution:
             "metrics": self.metrics,
             "solver": self.stats.to_dict(),
             "initial_projection": self.planning.projection.to_dict(),
+            "second_order": None if self.second_order is None else self.second_order.to_dict(),
             "warnings": self.warnings,
         }
 

@@ -148,6 +148,10 @@ def test_summary_json_carries_the_spec_fields(solved):
         rtol=1e-9,
     )
 
+    # Jacobi's condition (tests/test_conjugate_points.py): the paper's optimum is a minimum
+    assert s["second_order"]["local_minimum"] is True
+    assert s["second_order"]["conjugate_point"] is None
+
     assert isinstance(s["warnings"], list) and all(isinstance(w, str) for w in s["warnings"])
     assert any(
         w.startswith("initial state projected onto the task") and "theta_2 0.27 -> 0.270919" in w

@@ -451,7 +451,9 @@ def test_an_iterate_that_cannot_be_integrated_for_output_is_a_failure(monkeypatc
     from flexbvp.solvers import multiple_shooting as ms
 
     def refuse(self, starts):
-        raise ms._OutputIntegrationFailed("the final arcs could not be integrated for output (test)")
+        raise ms._OutputIntegrationFailed(
+            "the final arcs could not be integrated for output (test)"
+        )
 
     monkeypatch.setattr(ms._Problem, "_output", refuse)
     case = bvp_cases.linear_quadratic()

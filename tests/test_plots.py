@@ -162,13 +162,13 @@ def test_report_markdown_describes_the_run(solutions, tmp_path):
     assert "x(t) = 2*cos(t)" in text
     assert "minimum elastic deflection" in text and "R = 1e-06" in text
     assert f"| J2 = ∫θ̇ᵀθ̇ dt (rad²/s) | {solution.metrics['J_joint_velocity']:.6g} |" in text
-    assert (
-        "| step | R scale |" in text
-        and all(f"\n| {k} | " in text for k in range(1, solution.stats.continuation_steps + 1))
+    assert "| step | R scale |" in text and all(
+        f"\n| {k} | " in text for k in range(1, solution.stats.continuation_steps + 1)
     )
     for warning in solution.warnings:
         assert f"- {warning}" in text
     assert "initial state projected onto the task" in text and "% of the cost" in text
+    assert "Second-order check: no conjugate point on [0, tf]" in text
     assert "figures/" not in text  # no figures in that folder: no links
 
 

@@ -1013,9 +1013,7 @@ class _Problem:
                     f"the final arcs could not be integrated for output ({failure}; with "
                     f"sensitivities: {repeated})"
                 ) from None
-            self.notes.append(
-                f"output integrated with sensitivities (without them: {failure})"
-            )
+            self.notes.append(f"output integrated with sensitivities (without them: {failure})")
         interpolant = _ArcInterpolant(self.t_arcs, ode, self.n, cols)
         tau = np.union1d(ode.ts, np.linspace(0.0, 1.0, OUTPUT_POINTS_PER_ARC))
         values = interpolant.arc_values(tau)

@@ -1,0 +1,224 @@
+"""Second-order check of an extremal: Jacobi's condition (no conjugate point).
+
+Pontryagin's conditions are only necessary: a solution of the boundary problem is a stationary
+point of the cost, and continuation can follow a branch of them past the point where it stops
+being a minimum. The second-order test used here is the classical one for a problem with fixed
+initial state, free final state and no terminal cost, whose Hamiltonian is strictly convex in
+the control (for flexbvp's problems ``H_uu = 2 R``: the reduced dynamics are affine in ``u``).
+
+Let ``J(t)`` be the Jacobian of the state-costate system ``y' = [f; -H_x]`` with the control
+eliminated by ``H_u = 0`` (what ``fun_jac`` of the boundary problem is). The perturbations that
+satisfy the linearised terminal condition ``dlambda(tf) = 0`` are ``W(t) c`` with
+
+    W' = J W,    W(tf) = [I; 0],    W = [X; Lambda]  (each block N x N).
+
+A conjugate point is a time ``t_c < tf`` at which ``X(t_c)`` is singular: then the second
+variation vanishes on a perturbation that is zero on ``[0, t_c]``, and
+``P = Lambda X^-1`` (the backward Riccati solution of the accessory problem) escapes to
+infinity there.
+
+- No conjugate point in ``[0, tf]`` (with ``H_uu > 0``): the extremal is a strict weak local
+  minimum (sufficient condition).
+- A conjugate point inside ``(0, tf)``: it is not a minimum (Jacobi's necessary condition);
+  a cheaper trajectory exists nearby.
+
+The sweep runs backward over the solver's mesh with fourth-order Magnus steps,
+``W(t_k) = expm(-Omega_k) W(t_{k+1})`` with ``Omega_k`` from ``J`` at the two Gauss points of
+the interval; intervals are split where ``max |Re eig J| h`` is large so nothing overflows.
+The exponential keeps the stiff modes exact where ``J`` is nearly constant, which is what the
+singularly perturbed problems need (measured on the paper arm's non-minimal extremal below:
+the conjugate point at 1.2756 s on the solver's own mesh, as on meshes refined 2 and 4 times
+and as an adaptive Radau integration of the Riccati equation, 1.27564 s; the second-order
+midpoint rule gave 1.308 s). After every step the columns are orthonormalised
+(``W <- W R^-1`` from a QR factorisation with ``diag R > 0``): this changes neither the
+subspace nor the sign of ``det X``, so a conjugate point shows as a sign change of ``det X``
+between two nodes, and ``sigma_min(X)`` of the orthonormal basis measures how far the subspace
+is from one (1 at ``tf``; 0 at a conjugate point; in the balanced coordinates of the sweep).
+
+Nothing here imports SymPy.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import matrix_balance
+
+__all__ = ["JacobiCheck", "expm_stack", "jacobi_check"]
+
+#: Intervals are split so that ``max |Re eig J(t_mid)| h`` stays below this: one step's
+#: propagator then grows by about ``e^40`` at most, far from overflow.
+MAX_STEP_GROWTH = 40.0
+#: Degree of the Taylor polynomial of :func:`expm_stack`.
+TAYLOR_DEGREE = 18
+
+
+@dataclass(frozen=True)
+class JacobiCheck:
+    """The outcome of :func:`jacobi_check`.
+
+    Attributes
+    ----------
+    conjugate_point : float or None
+        The latest conjugate point in ``[a, b)`` (linearly interpolated between the nodes
+        where ``det X`` changes sign), or None.
+    min_sigma : float
+        The smallest ``sigma_min(X)`` of the orthonormalised basis over the nodes: 1 means
+        the perturbation subspace stays as far from a conjugate point as at ``tf``.
+    min_sigma_time : float
+        Where it is reached.
+    steps : int
+        Matrix-exponential steps taken.
+    """
+
+    conjugate_point: float | None
+    min_sigma: float
+    min_sigma_time: float
+    steps: int
+
+    @property
+    def minimum(self) -> bool:
+        """No conjugate point: the sufficient second-order condition holds."""
+        return self.conjugate_point is None
+
+    def to_dict(self) -> dict:
+        return {
+            "local_minimum": self.minimum,
+            "conjugate_point": self.conjugate_point,
+            "min_sigma": self.min_sigma,
+            "min_sigma_time": self.min_sigma_time,
+            "steps": self.steps,
+        }
+
+    def describe(self) -> str:
+        if self.minimum:
+            return (
+                "second-order check: no conjugate point on [0, tf] (Jacobi's condition holds; "
+                f"closest approach sigma_min(X) = {self.min_sigma:.2g} at t = "
+                f"{self.min_sigma_time:.4g} s): a local minimum"
+            )
+        return (
+            f"second-order check: conjugate point at t = {self.conjugate_point:.3g} s, so this "
+            "extremal is a stationary point but not a minimum; a cheaper trajectory exists "
+            "nearby (try another start of the continuation, or a direct method)"
+        )
+
+
+def jacobi_check(t: np.ndarray, jacobian: Callable[[np.ndarray], np.ndarray]) -> JacobiCheck:
+    """Look for a conjugate point of an extremal of a free-final-state problem.
+
+    Parameters
+    ----------
+    t : ndarray, shape (m,)
+        A strictly increasing mesh of ``[a, b]`` that resolves the solution (a solver's mesh).
+    jacobian : callable
+        ``jacobian(t) -> ndarray, shape (2N, 2N, p)``: ``d y' / d y`` of the state-costate
+        system along the extremal at the times ``t`` (shape ``(p,)``); the first ``N``
+        components of ``y`` are the states.
+
+    Returns
+    -------
+    JacobiCheck
+    """
+    t = np.asarray(t, dtype=float)
+    if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
+        raise ValueError("`t` must be a strictly increasing 1-d mesh of at least 2 points.")
+    t = _split_long_steps(t, jacobian)
+    h = np.diff(t)
+    offset = math.sqrt(3.0) / 6.0
+    gauss = [_stacked(jacobian, t[:-1] + (0.5 + side * offset) * h) for side in (-1.0, 1.0)]
+    size = gauss[0].shape[1]
+    if gauss[0].shape != (h.size, size, size) or size % 2:
+        raise ValueError(
+            f"`jacobian` is expected to return shape (2N, 2N, {h.size}), but returned "
+            f"{np.moveaxis(gauss[0], 0, -1).shape}."
+        )
+    N = size // 2
+    # One constant diagonal similarity balances the blocks (the costate coupling is of order
+    # 1 / R, the rest of order 1): expm then needs a few squarings instead of twenty. Scaling
+    # the rows of W by positive constants changes neither where X is singular nor the sign of
+    # det X.
+    _, (balance, _) = matrix_balance(
+        np.mean(np.abs(gauss[0]), axis=0), permute=False, separate=True
+    )
+    a1, a2 = (jac * balance[None, None, :] / balance[None, :, None] for jac in gauss)
+    # Fourth-order Magnus step over [t_k, t_k+1]; its inverse propagates backward.
+    step = h[:, None, None]
+    omega = 0.5 * step * (a1 + a2) + math.sqrt(3.0) / 12.0 * step**2 * (a2 @ a1 - a1 @ a2)
+    propagators = expm_stack(-omega)
+
+    basis, _ = _orthonormal(np.vstack([np.eye(N), np.zeros((N, N))]) / balance[:, None])
+    conjugate = None
+    min_sigma, min_time = 1.0, float(t[-1])
+    for k in range(h.size - 1, -1, -1):
+        later = np.linalg.det(basis[:N])
+        moved = propagators[k] @ basis
+        earlier = np.linalg.det(moved[:N])
+        basis, _ = _orthonormal(moved)
+        sigma = float(np.linalg.svd(basis[:N], compute_uv=False)[-1])
+        if sigma < min_sigma:
+            min_sigma, min_time = sigma, float(t[k])
+        if conjugate is None and np.sign(earlier) != np.sign(later):
+            # both determinants in the same column basis: linear interpolation of the zero
+            conjugate = float(t[k + 1] - h[k] * later / (later - earlier))
+    return JacobiCheck(conjugate, min_sigma, min_time, int(h.size))
+
+
+def expm_stack(a: np.ndarray) -> np.ndarray:
+    """``expm`` of every matrix of a stack, shape (p, n, n), in batched NumPy operations.
+
+    Why not ``scipy.linalg.expm``: on a stack it treats one matrix at a time, about 12 ms per
+    16 x 16 matrix here, 13 s for the paper problem's mesh. This is scaling and squaring with
+    a Taylor polynomial: each matrix is scaled by ``2^-s`` to a 1-norm of at most 1/2, where
+    the degree-``TAYLOR_DEGREE`` truncation error is below ``0.5^19 / 19! = 2e-23`` relative,
+    then squared back ``s`` times (each matrix its own ``s``).
+    """
+    a = np.asarray(a, dtype=float)
+    norms = np.abs(a).sum(axis=1).max(axis=1)
+    squarings = np.maximum(0, np.ceil(np.log2(np.maximum(norms, 1e-300) / 0.5))).astype(int)
+    scaled = a / (2.0**squarings)[:, None, None]
+    identity = np.broadcast_to(np.eye(a.shape[1]), a.shape)
+    # Horner: I + A (I + A/2 (I + A/3 (...)))
+    result = identity + scaled / TAYLOR_DEGREE
+    for k in range(TAYLOR_DEGREE - 1, 0, -1):
+        result = identity + (scaled @ result) / k
+    for level in range(int(squarings.max(initial=0))):
+        more = squarings > level
+        result[more] = result[more] @ result[more]
+    return result
+
+
+def _orthonormal(w):
+    """``Q`` of ``w = Q R`` with ``diag R > 0`` (keeps the sign of ``det`` of any block)."""
+    q, r = np.linalg.qr(w)
+    return q * np.sign(np.diag(r)), r
+
+
+def _stacked(jacobian, t):
+    """``jacobian(t)`` with the points first: shape (p, 2N, 2N)."""
+    return np.moveaxis(np.asarray(jacobian(t), dtype=float), -1, 0)
+
+
+def _split_long_steps(t, jacobian):
+    """Refine ``t`` so that no step grows by more than about ``e^MAX_STEP_GROWTH``.
+
+    The growth of a step is bounded with the spectral abscissa ``max |Re eig J| h``, not with a
+    norm: the coupling block of the costates is of order ``1 / R`` (1e6 on the paper's
+    problems) while the rates are of order 1e3, and a norm would ask for a hundred times more
+    steps.
+    """
+    h = np.diff(t)
+    jac = _stacked(jacobian, t[:-1] + 0.5 * h)
+    growth = np.max(np.abs(np.linalg.eigvals(jac).real), axis=1) * h
+    pieces = np.maximum(1, np.ceil(growth / MAX_STEP_GROWTH)).astype(int)
+    if np.all(pieces == 1):
+        return t
+    parts = [t[:1]]
+    for start, length, count in zip(t[:-1], h, pieces, strict=True):
+        parts.append(start + length * np.arange(1, count + 1) / count)
+    refined = np.concatenate(parts)
+    refined[-1] = t[-1]
+    return refined
