@@ -155,8 +155,17 @@ def _command_solve(args) -> int:
     metrics = solution.metrics
     if not args.quiet:
         state = "converged" if solution.success else "did NOT converge"
+        check = solution.second_order
+        if solution.success and check is not None:
+            state += (
+                f" ({solution.stats.method}), a local minimum"
+                if check.minimum
+                else f" ({solution.stats.method}), NOT a minimum"
+            )
+        else:
+            state += f" ({solution.stats.method})"
         print(
-            f"{problem.name}: {state} ({solution.stats.method}); cost {solution.cost['total']:.6g}, "
+            f"{problem.name}: {state}; cost {solution.cost['total']:.6g}, "
             f"J_deflection {metrics['J_deflection']:.6g}, J_joint_velocity {metrics['J_joint_velocity']:.6g}, "
             f"max tracking error {metrics['max_tracking_error']:.3g} m -> {directory}",
             file=sys.stderr,

@@ -303,7 +303,9 @@ def test_default_progress_goes_to_stderr(solved):
     # every warning of the summary reaches the user on stderr
     for warning in solved.summary["warnings"]:
         assert f"warning: {warning}" in lines
-    assert lines[-1].startswith("paper-joint-velocity: converged (collocation); cost 0.0959")
+    assert lines[-1].startswith(
+        "paper-joint-velocity: converged (collocation), a local minimum; cost 0.0959"
+    )
     assert "Traceback" not in solved.err
 
 

@@ -20,6 +20,8 @@ import math
 import bvp_cases
 import numpy as np
 import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm, matrix_balance
@@ -81,6 +83,46 @@ def test_a_convex_linear_quadratic_problem_has_no_conjugate_point(t_final):
     result = jacobi_check(t, lambda s: case.bvp.fun_jac(s, case.exact(s)))
     assert result.minimum
     assert 0 < result.min_sigma <= 1
+
+
+@given(
+    frequencies=st.lists(st.floats(0.2, 5.0), min_size=1, max_size=3),
+    t_final=st.floats(0.2, 4.0),
+)
+def test_decoupled_oscillators_match_the_closed_form(frequencies, t_final):
+    # the latest conjugate point is the fastest oscillator's, at tf - pi / (2 w_max)
+    t = np.linspace(0.0, t_final, 401)
+    crossings = np.array(
+        [t_final - (2 * j + 1) * math.pi / (2 * w) for w in frequencies for j in range(20)]
+    )
+    crossings = np.sort(crossings[crossings > 0])
+    # the sign test sees a crossing only when it is alone in its mesh interval (module
+    # docstring): equal frequencies cross together, and det X keeps its sign
+    assume(np.all(np.diff(crossings) > 2 * (t[1] - t[0])))
+    result = jacobi_check(t, _oscillator_jacobian(frequencies))
+    expected = t_final - math.pi / (2 * max(frequencies))
+    if expected < -1e-3:
+        assert result.minimum
+    elif expected > 1e-3:
+        assert_allclose(result.conjugate_point, expected, atol=1e-3)
+
+
+@given(seed=st.integers(0, 2**32 - 1), size=st.integers(1, 4), t_final=st.floats(0.5, 10.0))
+def test_convex_linear_quadratic_problems_never_have_a_conjugate_point(seed, size, t_final):
+    # x' = A x + B u, cost x^T Q x + u^T R u with Q >= 0, R > 0: the cost is convex in u, so
+    # every extremal is the global minimum. H = x^T Q x + u^T R u + lambda^T (A x + B u) gives
+    # u = -R^-1 B^T lambda / 2 and lambda' = -2 Q x - A^T lambda.
+    rng = np.random.default_rng(seed)
+    A = rng.normal(size=(size, size))
+    B = rng.normal(size=(size, 1))
+    C = rng.normal(size=(size, size))
+    Q = C.T @ C
+    R = np.array([[rng.uniform(0.01, 1.0)]])
+    J = np.block([[A, -0.5 * B @ np.linalg.solve(R, B.T)], [-2.0 * Q, -A.T]])
+    result = jacobi_check(
+        np.linspace(0.0, t_final, 201), lambda t: np.repeat(J[:, :, None], np.size(t), axis=2)
+    )
+    assert result.minimum
 
 
 def test_bad_meshes_are_refused():

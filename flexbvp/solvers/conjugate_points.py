@@ -26,14 +26,20 @@ The sweep runs backward over the solver's mesh with fourth-order Magnus steps,
 ``W(t_k) = expm(-Omega_k) W(t_{k+1})`` with ``Omega_k`` from ``J`` at the two Gauss points of
 the interval; intervals are split where ``max |Re eig J| h`` is large so nothing overflows.
 The exponential keeps the stiff modes exact where ``J`` is nearly constant, which is what the
-singularly perturbed problems need (measured on the paper arm's non-minimal extremal below:
-the conjugate point at 1.2756 s on the solver's own mesh, as on meshes refined 2 and 4 times
-and as an adaptive Radau integration of the Riccati equation, 1.27564 s; the second-order
-midpoint rule gave 1.308 s). After every step the columns are orthonormalised
+singularly perturbed problems need. Measured on the paper arm's non-minimal extremal
+(``tests/test_conjugate_points.py``): on the solver's own mesh ``det X`` changes sign between
+the nodes at 1.2756 and 1.2783 s (interpolated: 1.2781 s), around the 1.27564 s at which an
+adaptive Radau integration of the Riccati equation escapes; the second-order midpoint rule
+on the same mesh gave 1.308 s. After every step the columns are orthonormalised
 (``W <- W R^-1`` from a QR factorisation with ``diag R > 0``): this changes neither the
 subspace nor the sign of ``det X``, so a conjugate point shows as a sign change of ``det X``
 between two nodes, and ``sigma_min(X)`` of the orthonormal basis measures how far the subspace
 is from one (1 at ``tf``; 0 at a conjugate point; in the balanced coordinates of the sweep).
+
+What the sign test cannot see: two conjugate points in one mesh interval, or one where ``X``
+loses two ranks at once (``det X`` then keeps its sign). Both need a coincidence (in the tests:
+two identical decoupled oscillators); generic extremals have simple, separated conjugate
+points.
 
 Nothing here imports SymPy.
 """
