@@ -188,14 +188,8 @@ def _solver_section(solution) -> list[str]:
     )
     if stats.fallback:
         lines += [f"Fallback: {stats.fallback}", ""]
-    check = solution.second_order
-    if check is None:
-        lines += ["Second-order check: not applicable with fixed final states.", ""]
-    else:
-        lines += [
-            f"Second-order check: {check.describe().removeprefix('second-order check: ')}.",
-            "",
-        ]
+    check = solution.second_order.describe().removeprefix("second-order check: ")
+    lines += [f"Second-order check: {check}.", ""]
     if stats.steps:
         R = np.asarray(solution.problem.objective.R, dtype=float)
         rows = []

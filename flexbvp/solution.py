@@ -177,17 +177,16 @@ class Solution:
         }
 
     @cached_property
-    def second_order(self) -> JacobiCheck | None:
+    def second_order(self) -> JacobiCheck:
         """Jacobi's condition along the trajectory (:mod:`flexbvp.solvers.conjugate_points`).
 
-        None where the test does not apply: with fixed final states (``final:``), whose
-        perturbations must also vanish at ``tf``.
+        States fixed at ``tf`` (``final:``) enter as perturbations that vanish there.
         """
         ocp = self.planning.ocp
-        if ocp.final:
-            return None
         R_scale = self.planning.R_scale
-        return jacobi_check(self.mesh, lambda t: ocp.rhs_jacobian(t, self.y(t), R_scale))
+        return jacobi_check(
+            self.mesh, lambda t: ocp.rhs_jacobian(t, self.y(t), R_scale), fixed=list(ocp.final)
+        )
 
     @cached_property
     def warnings(self) -> list[str]:
@@ -223,7 +222,7 @@ class Solution:
                 "not small enough to leave the objective alone"
             )
         check = self.second_order
-        if check is not None and not check.minimum:
+        if not check.minimum:
             notes.append(check.describe())
         if not self.success:
             notes.append(f"the solver did not converge: {self.message}")
@@ -243,7 +242,7 @@ class Solution:
             "metrics": self.metrics,
             "solver": self.stats.to_dict(),
             "initial_projection": self.planning.projection.to_dict(),
-            "second_order": None if self.second_order is None else self.second_order.to_dict(),
+            "second_order": self.second_order.to_dict(),
             "warnings": self.warnings,
         }
 

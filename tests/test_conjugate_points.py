@@ -70,6 +70,18 @@ def test_scalar_conjugate_point_matches_the_closed_form(t_final):
         assert_allclose(result.conjugate_point, t_final - math.pi / 2, atol=1e-4)
 
 
+@pytest.mark.parametrize("t_final", [1.0, 3.0, 4.0, 7.0])
+def test_fixed_final_state_conjugate_point_matches_the_closed_form(t_final):
+    # x(tf) fixed: dx(tf) = 0 and dlambda(tf) free, so X(t) = sin(w (tf - t)) / (2 w) with
+    # conjugate points at tf - j pi / w; none when w tf < pi
+    result = jacobi_check(np.linspace(0.0, t_final, 41), _oscillator_jacobian([1.0]), fixed=[0])
+    if t_final < math.pi:
+        assert result.minimum
+    else:
+        # measured error 7e-6 (4 s) and 4e-5 (7 s) on 41 nodes
+        assert_allclose(result.conjugate_point, t_final - math.pi, atol=1e-4)
+
+
 def test_the_latest_of_several_conjugate_points_is_reported():
     # w = 1 has one at tf - pi/2 = 1.43, w = 3 at tf - pi/6 = 2.48, 1.43, 0.39
     result = jacobi_check(np.linspace(0.0, 3.0, 301), _oscillator_jacobian([1.0, 3.0]))
@@ -131,6 +143,8 @@ def test_bad_meshes_are_refused():
         jacobi_check(np.array([0.0, 1.0, 1.0]), jacobian)
     with pytest.raises(ValueError, match="strictly increasing 1-d mesh"):
         jacobi_check(np.array([0.0]), jacobian)
+    with pytest.raises(ValueError, match=r"`fixed` must hold state indices in \[0, 1\)"):
+        jacobi_check(np.linspace(0, 1, 5), jacobian, fixed=[1])
     with pytest.raises(ValueError, match=r"expected to return shape \(2N, 2N, 4\)"):
         jacobi_check(np.linspace(0, 1, 5), lambda t: np.zeros((3, 3, np.size(t))))
 

@@ -3,14 +3,17 @@
 Pontryagin's conditions are only necessary: a solution of the boundary problem is a stationary
 point of the cost, and continuation can follow a branch of them past the point where it stops
 being a minimum. The second-order test used here is the classical one for a problem with fixed
-initial state, free final state and no terminal cost, whose Hamiltonian is strictly convex in
-the control (for flexbvp's problems ``H_uu = 2 R``: the reduced dynamics are affine in ``u``).
+initial state, a final state free or partly fixed, and no terminal cost, whose Hamiltonian is
+strictly convex in the control (for flexbvp's problems ``H_uu = 2 R``: the reduced dynamics are affine in ``u``).
 
 Let ``J(t)`` be the Jacobian of the state-costate system ``y' = [f; -H_x]`` with the control
 eliminated by ``H_u = 0`` (what ``fun_jac`` of the boundary problem is). The perturbations that
 satisfy the linearised terminal condition ``dlambda(tf) = 0`` are ``W(t) c`` with
 
     W' = J W,    W(tf) = [I; 0],    W = [X; Lambda]  (each block N x N).
+
+(A state fixed at ``tf`` has ``dx_k(tf) = 0`` and ``dlambda_k(tf)`` free instead: its column
+of ``W(tf)`` is ``e_{N+k}``.)
 
 A conjugate point is a time ``t_c < tf`` at which ``X(t_c)`` is singular: then the second
 variation vanishes on a perturbation that is zero on ``[0, t_c]``, and
@@ -47,7 +50,7 @@ Nothing here imports SymPy.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,8 +75,9 @@ class JacobiCheck:
         The latest conjugate point in ``[a, b)`` (linearly interpolated between the nodes
         where ``det X`` changes sign), or None.
     min_sigma : float
-        The smallest ``sigma_min(X)`` of the orthonormalised basis over the nodes: 1 means
-        the perturbation subspace stays as far from a conjugate point as at ``tf``.
+        The smallest ``sigma_min(X)`` of the orthonormalised basis over the nodes before
+        ``tf``: 1 means the perturbation subspace stays as far from a conjugate point as at
+        ``tf``. With fixed final states it tends to 0 towards ``tf``, where ``X`` is singular.
     min_sigma_time : float
         Where it is reached.
     steps : int
@@ -113,8 +117,12 @@ class JacobiCheck:
         )
 
 
-def jacobi_check(t: np.ndarray, jacobian: Callable[[np.ndarray], np.ndarray]) -> JacobiCheck:
-    """Look for a conjugate point of an extremal of a free-final-state problem.
+def jacobi_check(
+    t: np.ndarray,
+    jacobian: Callable[[np.ndarray], np.ndarray],
+    fixed: Sequence[int] = (),
+) -> JacobiCheck:
+    """Look for a conjugate point of an extremal with fixed initial state.
 
     Parameters
     ----------
@@ -124,6 +132,10 @@ def jacobi_check(t: np.ndarray, jacobian: Callable[[np.ndarray], np.ndarray]) ->
         ``jacobian(t) -> ndarray, shape (2N, 2N, p)``: ``d y' / d y`` of the state-costate
         system along the extremal at the times ``t`` (shape ``(p,)``); the first ``N``
         components of ``y`` are the states.
+    fixed : sequence of int, optional
+        The states fixed at ``b`` (their costates are free there). Their perturbations must
+        vanish at ``b``, so ``W(b)`` has ``e_{N + k}`` instead of ``e_k`` for each fixed
+        ``k``; ``X(b)`` is then singular, and conjugate points are looked for in ``[a, b)``.
 
     Returns
     -------
@@ -156,7 +168,13 @@ def jacobi_check(t: np.ndarray, jacobian: Callable[[np.ndarray], np.ndarray]) ->
     omega = 0.5 * step * (a1 + a2) + math.sqrt(3.0) / 12.0 * step**2 * (a2 @ a1 - a1 @ a2)
     propagators = expm_stack(-omega)
 
-    basis, _ = _orthonormal(np.vstack([np.eye(N), np.zeros((N, N))]) / balance[:, None])
+    fixed = sorted({int(k) for k in fixed})
+    if any(not 0 <= k < N for k in fixed):
+        raise ValueError(f"`fixed` must hold state indices in [0, {N}), but is {fixed}.")
+    start = np.vstack([np.eye(N), np.zeros((N, N))])
+    for k in fixed:
+        start[[k, N + k], k] = 0.0, 1.0
+    basis, _ = _orthonormal(start / balance[:, None])
     conjugate = None
     min_sigma, min_time = 1.0, float(t[-1])
     for k in range(h.size - 1, -1, -1):
@@ -167,7 +185,8 @@ def jacobi_check(t: np.ndarray, jacobian: Callable[[np.ndarray], np.ndarray]) ->
         sigma = float(np.linalg.svd(basis[:N], compute_uv=False)[-1])
         if sigma < min_sigma:
             min_sigma, min_time = sigma, float(t[k])
-        if conjugate is None and np.sign(earlier) != np.sign(later):
+        # later == 0 only at b with fixed states: that zero is the end condition itself
+        if conjugate is None and later != 0 and np.sign(earlier) != np.sign(later):
             # both determinants in the same column basis: linear interpolation of the zero
             conjugate = float(t[k + 1] - h[k] * later / (later - earlier))
     return JacobiCheck(conjugate, min_sigma, min_time, int(h.size))
