@@ -156,7 +156,7 @@ def _command_solve(args) -> int:
     if not args.quiet:
         state = "converged" if solution.success else "did NOT converge"
         check = solution.second_order
-        if solution.success:
+        if solution.success and check.checked:
             state += (
                 f" ({solution.stats.method}), a local minimum"
                 if check.minimum

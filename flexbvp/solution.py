@@ -17,6 +17,7 @@ import numpy as np
 from scipy.integrate import simpson
 
 from . import __version__
+from .exceptions import FlexbvpError
 from .solvers.conjugate_points import JacobiCheck, jacobi_check
 
 SAMPLES = 4001
@@ -184,9 +185,18 @@ class Solution:
         """
         ocp = self.planning.ocp
         R_scale = self.planning.R_scale
-        return jacobi_check(
-            self.mesh, lambda t: ocp.rhs_jacobian(t, self.y(t), R_scale), fixed=list(ocp.final)
-        )
+
+        def jacobian(t):
+            y = self.y(t)
+            if not np.all(np.isfinite(y)):
+                raise ValueError("the trajectory has non-finite values")
+            return ocp.rhs_jacobian(t, y, R_scale)
+
+        try:
+            return jacobi_check(self.mesh, jacobian, fixed=list(ocp.final))
+        except (ValueError, FlexbvpError) as error:
+            # a failed solve's iterate may leave the workspace or hold non-finite values
+            return JacobiCheck.not_available(str(error))
 
     @cached_property
     def warnings(self) -> list[str]:
@@ -222,7 +232,7 @@ class Solution:
                 "not small enough to leave the objective alone"
             )
         check = self.second_order
-        if not check.minimum:
+        if check.conjugate_point is not None or (self.success and not check.checked):
             notes.append(check.describe())
         if not self.success:
             notes.append(f"the solver did not converge: {self.message}")

@@ -15,6 +15,7 @@ Reference values:
 
 from __future__ import annotations
 
+import copy
 import math
 
 import bvp_cases
@@ -143,6 +144,8 @@ def test_bad_meshes_are_refused():
         jacobi_check(np.array([0.0, 1.0, 1.0]), jacobian)
     with pytest.raises(ValueError, match="strictly increasing 1-d mesh"):
         jacobi_check(np.array([0.0]), jacobian)
+    with pytest.raises(ValueError, match="non-finite values along the trajectory"):
+        jacobi_check(np.linspace(0, 1, 5), lambda t: np.full((2, 2, np.size(t)), np.nan))
     with pytest.raises(ValueError, match=r"`fixed` must hold state indices in \[0, 1\)"):
         jacobi_check(np.linspace(0, 1, 5), jacobian, fixed=[1])
     with pytest.raises(ValueError, match=r"expected to return shape \(2N, 2N, 4\)"):
@@ -247,3 +250,18 @@ def test_the_check_converges_with_the_mesh(second_extremal):
     assert_allclose(
         refined.conjugate_point, second_extremal.second_order.conjugate_point, atol=5e-3
     )
+
+
+def test_a_trajectory_that_cannot_be_checked_says_so(paper_optimum):
+    # e.g. a failed solve's iterate with non-finite values or outside the workspace: the
+    # check reports why instead of raising from summary() or warnings
+    broken = copy.copy(paper_optimum)
+    for cached in ("second_order", "warnings"):
+        broken.__dict__.pop(cached, None)
+    rows = paper_optimum.y_mesh.shape[0]
+    broken._sol = lambda t: np.full((rows, np.size(t)), np.nan)
+    check = broken.second_order
+    assert not check.checked and not check.minimum
+    assert check.describe().startswith("second-order check: not available (")
+    assert check.to_dict()["local_minimum"] is None
+    assert check.describe() in broken.warnings

@@ -82,28 +82,44 @@ class JacobiCheck:
         Where it is reached.
     steps : int
         Matrix-exponential steps taken.
+    unavailable : str
+        Empty when the check ran; otherwise why it could not (see :meth:`not_available`).
     """
 
     conjugate_point: float | None
     min_sigma: float
     min_sigma_time: float
     steps: int
+    unavailable: str = ""
+
+    @classmethod
+    def not_available(cls, reason: str) -> JacobiCheck:
+        """The outcome when the trajectory cannot be checked (e.g. a failed solve's iterate)."""
+        return cls(None, float("nan"), float("nan"), 0, reason)
+
+    @property
+    def checked(self) -> bool:
+        return not self.unavailable
 
     @property
     def minimum(self) -> bool:
-        """No conjugate point: the sufficient second-order condition holds."""
-        return self.conjugate_point is None
+        """The check ran and found no conjugate point: the sufficient condition holds."""
+        return self.checked and self.conjugate_point is None
 
     def to_dict(self) -> dict:
         return {
-            "local_minimum": self.minimum,
+            "checked": self.checked,
+            "local_minimum": self.minimum if self.checked else None,
             "conjugate_point": self.conjugate_point,
-            "min_sigma": self.min_sigma,
-            "min_sigma_time": self.min_sigma_time,
+            "min_sigma": self.min_sigma if self.checked else None,
+            "min_sigma_time": self.min_sigma_time if self.checked else None,
             "steps": self.steps,
+            "unavailable": self.unavailable,
         }
 
     def describe(self) -> str:
+        if not self.checked:
+            return f"second-order check: not available ({self.unavailable})"
         if self.minimum:
             return (
                 "second-order check: no conjugate point on [0, tf] (Jacobi's condition holds; "
@@ -148,13 +164,7 @@ def jacobi_check(
     h = np.diff(t)
     offset = math.sqrt(3.0) / 6.0
     gauss = [_stacked(jacobian, t[:-1] + (0.5 + side * offset) * h) for side in (-1.0, 1.0)]
-    size = gauss[0].shape[1]
-    if gauss[0].shape != (h.size, size, size) or size % 2:
-        raise ValueError(
-            f"`jacobian` is expected to return shape (2N, 2N, {h.size}), but returned "
-            f"{np.moveaxis(gauss[0], 0, -1).shape}."
-        )
-    N = size // 2
+    N = gauss[0].shape[1] // 2
     # One constant diagonal similarity balances the blocks (the costate coupling is of order
     # 1 / R, the rest of order 1): expm then needs a few squarings instead of twenty. Scaling
     # the rows of W by positive constants changes neither where X is singular nor the sign of
@@ -223,8 +233,15 @@ def _orthonormal(w):
 
 
 def _stacked(jacobian, t):
-    """``jacobian(t)`` with the points first: shape (p, 2N, 2N)."""
-    return np.moveaxis(np.asarray(jacobian(t), dtype=float), -1, 0)
+    """``jacobian(t)`` with the points first, shape (p, 2N, 2N), checked."""
+    jac = np.asarray(jacobian(t), dtype=float)
+    if jac.ndim != 3 or jac.shape[0] != jac.shape[1] or jac.shape[0] % 2 or jac.shape[2] != t.size:
+        raise ValueError(
+            f"`jacobian` is expected to return shape (2N, 2N, {t.size}), but returned {jac.shape}."
+        )
+    if not np.all(np.isfinite(jac)):
+        raise ValueError("`jacobian` returned non-finite values along the trajectory.")
+    return np.moveaxis(jac, -1, 0)
 
 
 def _split_long_steps(t, jacobian):
