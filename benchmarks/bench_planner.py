@@ -4,8 +4,9 @@
 
 For each problem: the model and the generated code are loaded once (setup, not timed); then
 `flexbvp.planner.solve` runs `--repeats` times and the medians are reported. A run that did not
-converge is not a time: the script stops with an error instead (STYLE rule 10). Writes the
-table to benchmarks/results/planner.md.
+converge is not a time: the script stops with an error instead (STYLE rule 10). After each
+solve, and outside its timing, the second-order check (`Solution.second_order`, Jacobi's
+condition) is timed on its own. Writes the table to benchmarks/results/planner.md.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ RESULTS = Path(__file__).resolve().parent / "results" / "planner.md"
 def measure(name: str, repeats: int) -> dict:
     problem = load_example(name)
     planning = build(problem)  # code generation / cache load: setup, not timed
-    walls, solver_times, last = [], [], None
+    walls, solver_times, checks, last = [], [], [], None
     for _ in range(repeats):
         started = time.perf_counter()
         solution = solve(problem, planning=planning)
@@ -37,6 +38,11 @@ def measure(name: str, repeats: int) -> dict:
         if not solution.success:
             sys.exit(f"{name}: did not converge ({solution.message}); not timed")
         solver_times.append(solution.stats.time_s)
+        started = time.perf_counter()
+        check = solution.second_order
+        checks.append(time.perf_counter() - started)
+        if not check.checked:
+            sys.exit(f"{name}: second-order check not available ({check.unavailable})")
         last = solution
     steps = last.stats.steps
     return {
@@ -51,6 +57,8 @@ def measure(name: str, repeats: int) -> dict:
         "failed": sum(not s["success"] for s in steps),
         "J1": last.metrics["J_deflection"],
         "J2": last.metrics["J_joint_velocity"],
+        "check": statistics.median(checks),
+        "minimum": last.second_order.minimum,
     }
 
 
@@ -67,15 +75,16 @@ def main(argv=None) -> int:
         "",
         f"Python {platform.python_version()}, {platform.machine()}, flexbvp {__version__}, numpy {np.__version__}",
         "",
-        "| problem | wall (median) | min | max | target | | solver time | nodes | iterations | continuation steps (failed) | J1 | J2 |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| problem | wall (median) | min | max | target | | solver time | nodes | iterations | continuation steps (failed) | J1 | J2 | second-order check |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
         target = TARGETS[row["name"]]
         verdict = "PASS" if row["wall"] <= target else "MISS"
         lines.append(
             f"| {row['name']} | {row['wall']:.2f} s | {row['wall_min']:.2f} s | {row['wall_max']:.2f} s | <= {target:g} s | {verdict} "
-            f"| {row['solver']:.2f} s | {row['nodes']} | {row['iterations']} | {row['steps']} ({row['failed']}) | {row['J1']:.6g} | {row['J2']:.6g} |"
+            f"| {row['solver']:.2f} s | {row['nodes']} | {row['iterations']} | {row['steps']} ({row['failed']}) | {row['J1']:.6g} | {row['J2']:.6g} "
+            f"| {'local minimum' if row['minimum'] else 'NOT a minimum'}, {row['check']:.2f} s |"
         )
     text = "\n".join(lines) + "\n"
     RESULTS.parent.mkdir(parents=True, exist_ok=True)
