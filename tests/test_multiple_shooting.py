@@ -501,3 +501,20 @@ def test_output_failure_with_sensitivities_too_is_a_failure(monkeypatch):
     res = ms.solve(case.bvp, case.t_guess, case.y_guess, tol=TOL)
     assert not res.success
     assert "with sensitivities: non-finite derivative (test)" in res.message
+
+
+def test_fast_oscillations_get_more_arcs_than_growth_alone():
+    # all arcs share one step sequence, so an arc should not hold more than about
+    # RADIANS_PER_ARC radians of the fastest oscillation: int rho dt = 200 over [0, 2] gives
+    # 10 arcs where the growth rate (int g dt / 3 = 0.67) asks for the minimum of 4
+    from flexbvp.solvers import multiple_shooting as ms
+
+    t = np.linspace(0.0, 2.0, 41)
+    t_arcs, wanted = ms._place_arcs(t, np.full(t.size, 1.0), np.full(t.size, 100.0), 2000)
+    assert wanted == 10 and t_arcs.size == 11
+    assert_allclose(t_arcs, np.linspace(0.0, 2.0, 11))
+    # where the oscillation rule does not ask for more, the arcs are the growth rule's exactly
+    growth = 5.0 + 4.0 * np.sin(t)
+    alone, wanted_alone = ms._place_arcs(t, growth, np.zeros(t.size), 2000)
+    with_radius, wanted_radius = ms._place_arcs(t, growth, 2.0 * growth, 2000)
+    assert wanted_alone == wanted_radius and np.array_equal(alone, with_radius)

@@ -62,6 +62,16 @@ MAX_ARCS = 2000
 #: one, so shortening the arcs for conditioning also removes the stiffness. Only arcs forced long
 #: (``arcs=`` given, or the ``MAX_ARCS`` clamp) reach this.
 STIFF_GROWTH = 20.0
+#: The default arcs also keep ``rho * h`` at about this, ``rho`` the spectral radius of
+#: ``df/dy`` (oscillations included). Not for conditioning (oscillations do not amplify
+#: errors) but for cost: all arcs share one step sequence in arc-local time, whose length the
+#: fastest oscillation per arc sets, while a call of generated arm code costs about the same
+#: on 4 points as on 100. Measured on the three-link example at R = 1 (36 states, elastic
+#: modes up to 344 rad/s, growth exponent 2.4, so 4 arcs by growth alone): one solve took
+#: 390-720 s with 4 arcs, 49 s with 40, 21 s with 120 and with 300. With 20 rad per arc the
+#: two-link problems keep their growth-rule arcs (their ``int rho dt`` is 20-111 against
+#: ``int g dt / 3`` of 4-1184) except at the first steps of the 4-mode arm.
+RADIANS_PER_ARC = 20.0
 #: The growth rate is sampled at no more guess nodes than this (evenly by index, so that a
 #: collocation mesh's clustering is kept).
 GROWTH_SAMPLES = 200
@@ -142,8 +152,11 @@ def solve(
         ``[4, min(2000, max_nodes)]``, where ``g(t)`` is the largest ``|Re|`` of an eigenvalue
         of ``fun_jac`` on the guess (at up to 200 guess nodes, linearly interpolated, floored
         at a quarter of its maximum). Each arc then has ``g h`` of about 3; constant ``g``
-        gives uniform arcs. Real parts, not the spectral radius: oscillations do not amplify
-        errors, and lightly damped elastic modes would otherwise ask for useless arcs.
+        gives uniform arcs. Real parts for conditioning: oscillations do not amplify errors.
+        For cost, more arcs are placed where the spectral radius asks for more than
+        ``int rho dt / 20`` (``RADIANS_PER_ARC``): then ``max(g / 3, rho / 20)`` is
+        equidistributed instead, so that no arc holds more than about 20 radians of the
+        fastest oscillation (all arcs share one step sequence).
     ivp_method : str, optional
         The ``solve_ivp`` method: "DOP853", "RK45", "RK23", "Radau" or "BDF". Default
         "DOP853", or "Radau" when some arc has ``g h > 20`` (stiff arcs; only when ``arcs``
@@ -411,32 +424,54 @@ def _fd_bc_jac(bc: Callable, scale: np.ndarray) -> Callable:
 
 
 def _growth_rates(fun_jac, t, y):
-    """Largest ``|Re eig(df/dy)|`` at (up to ``GROWTH_SAMPLES``) guess nodes.
+    """Largest ``|Re eig(df/dy)|`` and ``|eig(df/dy)|`` at (up to ``GROWTH_SAMPLES``) guess nodes.
 
     Returns
     -------
     t_samples : ndarray, shape (p,)
         Includes ``t[0]`` and ``t[-1]``.
     growth : ndarray, shape (p,)
+        The growth rate ``g`` (real parts).
+    radius : ndarray, shape (p,)
+        The spectral radius ``rho`` (oscillations included).
     """
     idx = np.unique(np.linspace(0, t.size - 1, min(t.size, GROWTH_SAMPLES)).round().astype(int))
     jac = _check_return(fun_jac(t[idx], y[:, idx]), (y.shape[0],) * 2 + (idx.size,), "fun_jac")
     eigenvalues = np.linalg.eigvals(np.moveaxis(jac, 2, 0))
-    return t[idx], np.max(np.abs(eigenvalues.real), axis=1)
+    return t[idx], np.max(np.abs(eigenvalues.real), axis=1), np.max(np.abs(eigenvalues), axis=1)
 
 
-def _place_arcs(t_samples, growth, max_arcs):
-    """Arc boundaries equidistributing ``int g dt`` (see :func:`solve`); shape (K + 1,)."""
+def _place_arcs(t_samples, growth, radius, max_arcs):
+    """Arc boundaries for the default rule (see :func:`solve`); shape (K + 1,), and the wish.
+
+    The growth rule: boundaries equidistributing ``int g dt`` (``g`` floored at
+    ``GROWTH_FLOOR`` of its maximum), ``K = ceil(int g dt / GROWTH_PER_ARC)``. Only when the
+    oscillation rule ``ceil(int rho dt / RADIANS_PER_ARC)`` asks for more arcs, the density
+    ``max(g / GROWTH_PER_ARC, rho / RADIANS_PER_ARC)`` places them instead; otherwise the
+    arcs are those of the growth rule exactly.
+    """
     g_max = float(growth.max())
-    density = np.maximum(growth, GROWTH_FLOOR * g_max) if g_max > 0 else np.ones_like(growth)
-    cumulative = np.concatenate(
-        [[0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * np.diff(t_samples))]
-    )
-    wanted = math.ceil(cumulative[-1] / GROWTH_PER_ARC) if g_max > 0 else MIN_ARCS
+    if g_max > 0:
+        density = np.maximum(growth, GROWTH_FLOOR * g_max)
+        cumulative = _integral(t_samples, density)
+        wanted = math.ceil(cumulative[-1] / GROWTH_PER_ARC)
+    else:
+        density, wanted = np.ones_like(growth), MIN_ARCS
+        cumulative = _integral(t_samples, density)
+    oscillation = radius / RADIANS_PER_ARC
+    if math.ceil(_integral(t_samples, oscillation)[-1]) > max(wanted, MIN_ARCS):
+        growth_part = density / GROWTH_PER_ARC if g_max > 0 else 0.0
+        cumulative = _integral(t_samples, np.maximum(growth_part, oscillation))
+        wanted = math.ceil(cumulative[-1])
     count = min(max(wanted, MIN_ARCS), max_arcs)
     t_arcs = np.interp(np.linspace(0.0, cumulative[-1], count + 1), cumulative, t_samples)
     t_arcs[0], t_arcs[-1] = t_samples[0], t_samples[-1]
     return t_arcs, wanted
+
+
+def _integral(t, values):
+    """Cumulative trapezoid integral of ``values`` over ``t``, starting at 0."""
+    return np.concatenate([[0.0], np.cumsum(0.5 * (values[1:] + values[:-1]) * np.diff(t))])
 
 
 def _growth_per_arc(t_samples, growth, t_arcs):
@@ -537,10 +572,10 @@ class _Problem:
         dbc_dya = _check_return(jacs[0], (n, n), "bc_jac[0]")
         dbc_dyb = _check_return(jacs[1], (n, n), "bc_jac[1]")
 
-        t_samples, growth = _growth_rates(fun_jac, t, y)
+        t_samples, growth, radius = _growth_rates(fun_jac, t, y)
         if t_arcs is None:
             k_max = min(MAX_ARCS, max_nodes)
-            t_arcs, wanted = _place_arcs(t_samples, growth, k_max)
+            t_arcs, wanted = _place_arcs(t_samples, growth, radius, k_max)
             if wanted > k_max:
                 notes.append(f"the growth rate asks for {wanted} arcs, clamped to {k_max}")
         growth_per_arc = _growth_per_arc(t_samples, growth, t_arcs)
