@@ -11,7 +11,8 @@ alongside each arc (never finite differences of whole integrations).
 Why many arcs: the optimal-control systems ``y = [x; lambda]`` are Hamiltonian, so every decaying
 fast mode has a growing partner. A single shot amplifies errors by ``exp(g (b - a))`` for the
 largest growth rate ``g``; an arc of length ``h`` only by ``exp(g h)``. The default arcs keep
-``g h`` at about 3 (see :func:`solve`).
+``g h`` at about 3, and, for cost rather than conditioning, no more than about 20 radians of
+the fastest oscillation in one arc (see :func:`solve` and ``RADIANS_PER_ARC``).
 
 All arcs are integrated at once, as one system in an arc-local time ``tau in [0, 1]``
 (``t = t_k + h_k tau``), so ``fun`` and ``fun_jac`` are called on ``K`` points per stage instead
