@@ -155,15 +155,10 @@ def _command_solve(args) -> int:
     metrics = solution.metrics
     if not args.quiet:
         state = "converged" if solution.success else "did NOT converge"
+        state += f" ({solution.stats.method})"
         check = solution.second_order
         if solution.success and check.checked:
-            state += (
-                f" ({solution.stats.method}), a local minimum"
-                if check.minimum
-                else f" ({solution.stats.method}), NOT a minimum"
-            )
-        else:
-            state += f" ({solution.stats.method})"
+            state += ", a local minimum" if check.minimum else ", NOT a minimum"
         print(
             f"{problem.name}: {state}; cost {solution.cost['total']:.6g}, "
             f"J_deflection {metrics['J_deflection']:.6g}, J_joint_velocity {metrics['J_joint_velocity']:.6g}, "

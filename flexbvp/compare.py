@@ -23,6 +23,7 @@ import numpy as np
 
 from .exceptions import ConfigError
 from .report import staged_folder
+from .solution import TIP_COLUMNS
 
 __all__ = [
     "DEFAULT_COMPARE_DIR",
@@ -36,15 +37,7 @@ __all__ = [
 
 DEFAULT_COMPARE_DIR = Path("flexbvp-compare")
 #: the columns every overlay needs; the indexed ones (theta_1, ...) are found by prefix
-_REQUIRED_COLUMNS = (
-    "t",
-    "tip_x",
-    "tip_y",
-    "tip_x_rigid",
-    "tip_y_rigid",
-    "tip_deflection",
-    "tracking_error",
-)
+_REQUIRED_COLUMNS = ("t", *TIP_COLUMNS)
 
 
 @dataclass

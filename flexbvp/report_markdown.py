@@ -188,8 +188,8 @@ def _solver_section(solution) -> list[str]:
     )
     if stats.fallback:
         lines += [f"Fallback: {stats.fallback}", ""]
-    check = solution.second_order.describe().removeprefix("second-order check: ")
-    lines += [f"Second-order check: {check}.", ""]
+    check = solution.second_order.describe()
+    lines += [f"{check[0].upper()}{check[1:]}.", ""]
     if stats.steps:
         R = np.asarray(solution.problem.objective.R, dtype=float)
         rows = []

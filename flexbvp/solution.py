@@ -21,6 +21,15 @@ from .exceptions import FlexbvpError
 from .solvers.conjugate_points import JacobiCheck, jacobi_check
 
 SAMPLES = 4001
+#: The un-indexed columns of ``trajectory.csv`` (tip positions and errors), in file order.
+TIP_COLUMNS = (
+    "tip_x",
+    "tip_y",
+    "tip_x_rigid",
+    "tip_y_rigid",
+    "tip_deflection",
+    "tracking_error",
+)
 # Warning thresholds (SPEC §4)
 _DEFLECTION_FRACTION = 0.05  # tip deflection above 5 % of the link length
 _RATE_FRACTION = 0.5  # link angular rate above half the first natural frequency
@@ -268,14 +277,7 @@ class Solution:
         ]
         header += [f"phi_{i}" for i in range(1, r + 1)] + [f"phi_dot_{i}" for i in range(1, r + 1)]
         header += [f"u_{i}" for i in range(1, nu + 1)] + [f"tau_{i}" for i in range(1, n + 1)]
-        header += [
-            "tip_x",
-            "tip_y",
-            "tip_x_rigid",
-            "tip_y_rigid",
-            "tip_deflection",
-            "tracking_error",
-        ]
+        header += list(TIP_COLUMNS)
         header += [f"lambda_{i}" for i in range(1, N + 1)]
         columns = [
             s["t"][None],

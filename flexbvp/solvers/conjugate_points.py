@@ -118,6 +118,7 @@ class JacobiCheck:
         }
 
     def describe(self) -> str:
+        """One line for warnings and reports, starting with "second-order check: "."""
         if not self.checked:
             return f"second-order check: not available ({self.unavailable})"
         if self.minimum:
