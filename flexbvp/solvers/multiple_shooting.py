@@ -67,11 +67,12 @@ STIFF_GROWTH = 20.0
 #: ``df/dy`` (oscillations included). Not for conditioning (oscillations do not amplify
 #: errors) but for cost: all arcs share one step sequence in arc-local time, whose length the
 #: fastest oscillation per arc sets, while a call of generated arm code costs about the same
-#: on 4 points as on 100. Measured on the three-link example at R = 1 (36 states, elastic
-#: modes up to 344 rad/s, growth exponent 2.4, so 4 arcs by growth alone): one solve took
-#: 390-720 s with 4 arcs, 49 s with 40, 21 s with 120 and with 300. With 20 rad per arc the
-#: two-link problems keep their growth-rule arcs (their ``int rho dt`` is 20-111 against
-#: ``int g dt / 3`` of 4-1184) except at the first steps of the 4-mode arm.
+#: on 4 points as on 100. On the three-link example at R = 1 (36 states, elastic modes up to
+#: 344 rad/s, growth exponent 2.4, so 4 arcs by growth alone) one solve took 512 s with 4 arcs,
+#: 61 s with 40, 51 s with the default 69 and 20 s with 120 (``benchmarks/bench_shooting_arcs.py``,
+#: results/shooting_arcs.md, on a loaded machine). With 20 rad per arc the two-link problems keep
+#: their growth-rule arcs (``int rho dt`` of 20-111 against ``int g dt / 3`` of 4-1184 on their
+#: first guesses and solutions) except at the first steps of the 4-mode arm.
 RADIANS_PER_ARC = 20.0
 #: The growth rate is sampled at no more guess nodes than this (evenly by index, so that a
 #: collocation mesh's clustering is kept).
