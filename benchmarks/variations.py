@@ -58,6 +58,14 @@ def _payload(document: dict) -> None:
     document["robot"]["payload"] = {"mass": 0.05, "inertia": 1e-4}
 
 
+def _payload_at_R(value: float) -> Callable[[dict], None]:
+    def edit(document: dict) -> None:
+        _payload(document)
+        document["objective"]["R"] = value
+
+    return edit
+
+
 def _damping(document: dict) -> None:
     for link in document["robot"]["links"]:
         link["joint_damping"] = 0.1
@@ -101,6 +109,7 @@ def _unchanged(document: dict) -> None:
 VARIATIONS: dict[str, tuple[Callable[[dict], None], str]] = {
     "p1": (_unchanged, "the paper's problem 1 itself"),
     "payload": (_payload, "tip payload 0.05 kg, 1e-4 kg m^2"),
+    "payload-R1e-4": (_payload_at_R(1e-4), "the payload at R = 1e-4 (tests/test_search.py)"),
     "damping": (_damping, "joint_damping 0.1 N m s/rad (both joints), damping_ratio 0.05"),
     "path-cosine-dip": (
         _path("2 - 0.25*(1 - cos(pi*t/2))"),

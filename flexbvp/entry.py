@@ -2,7 +2,9 @@
 
 A problem with ``solver.homotopy`` is reached from its start problem by continuation in the
 fields it names (:func:`flexbvp.search.homotopy.solve_by_homotopy`); every other problem, and any
-solve given a first guess or a built planning, goes to :func:`flexbvp.planner.solve`.
+solve given a first guess or a built planning, goes to :func:`flexbvp.planner.solve`. When that
+search ends on no local minimum and the arm carries a load (payload, gravity), the homotopy from
+the unloaded arm is tried as well (:mod:`flexbvp.search.automatic`).
 """
 
 from __future__ import annotations
@@ -34,13 +36,23 @@ def solve(
         return solve_by_homotopy(
             problem, options=_options(problem, options, method), progress=progress
         )
-    return planner.solve(
+    found = planner.solve(
         problem,
         options=options,
         method=method,
         progress=progress,
         planning=planning,
         guess=guess,
+    )
+    if guess is not None or planning is not None:
+        return found  # the caller chose the path
+    from .search import automatic
+
+    options = _options(problem, options, method)
+    if not automatic.wanted(found, options, problem):
+        return found
+    return automatic.solve_with_fallback_homotopy(
+        problem, found, options, progress or (lambda line: None)
     )
 
 

@@ -10,8 +10,10 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
+from .config.schema import SEARCH_PATHS
+
 METHODS = ("auto", "collocation", "shooting")
-STARTS = ("continuation", "cautious", "direct", "shooting")
+STARTS = SEARCH_PATHS
 
 
 @dataclass(frozen=True)
@@ -47,9 +49,10 @@ class SolveOptions:
         cannot be planned in reasonable time (naming ``task.t_final``).
     starts : "auto" or tuple of str
         The paths of the search for the best minimum (:mod:`flexbvp.search.strategy`):
-        ``"continuation"``, ``"cautious"``, ``"direct"``, ``"shooting"``; ``"auto"``: all of
-        them (``cautious`` only when ``continuation`` did not end on a minimum, ``shooting`` only
-        when nothing converged).
+        ``"continuation"``, ``"cautious"``, ``"direct"``, ``"shooting"``, ``"homotopy"``;
+        ``"auto"``: all of them (``cautious`` only when ``continuation`` did not end on a
+        minimum, ``shooting`` only when nothing converged, ``homotopy`` only when no other path
+        ended on a minimum).
     guard : bool
         Refuse continuation steps that leave the branch of minima
         (:class:`flexbvp.search.guards.MinimumBranchGuard`).

@@ -173,3 +173,76 @@ def test_a_start_that_leads_the_plain_continuation_to_a_saddle_still_ends_on_the
     solution = solve(problem, options=options)
     assert solution.success and solution.second_order.minimum
     assert solution.metrics["J_deflection"] == pytest.approx(1.43871e-3, rel=1e-5)
+
+
+# CasADi direct transcription of the payload case at R = 1e-4 (benchmarks/variations.py
+# --only payload-R1e-4: Hermite-Simpson, IPOPT, from a naive start; N = 400 and 800 give
+# 0.025265271 and 0.025265275). The saddle branch's cost there, 2.17, is the one the
+# robust-solving issue measured on the unguarded continuation.
+PAYLOAD_OPTIMUM_R1e_4 = 0.0252653
+PAYLOAD_SADDLE_R1e_4 = 2.17
+
+
+def payload_problem_at(R: float):
+    from flexbvp import parse_problem
+
+    document = payload_problem().to_dict()
+    document["objective"]["R"] = R
+    return parse_problem(document, source="payload at R")
+
+
+def test_the_load_fields_are_the_payload_and_gravity_that_are_not_zero():
+    from flexbvp.search.automatic import load_fields
+
+    assert load_fields(load_example("paper-deflection")) == []
+    assert load_fields(payload_problem()) == [
+        ("robot.payload.mass", 0.0),
+        ("robot.payload.inertia", 0.0),
+    ]
+    document = load_example("paper-deflection").to_dict()
+    document["robot"]["gravity"] = 9.81
+    from flexbvp import parse_problem
+
+    assert load_fields(parse_problem(document, source="gravity")) == [("robot.gravity", 0.0)]
+
+
+def test_when_continuation_ends_on_a_saddle_the_homotopy_from_the_unloaded_arm_finds_the_minimum():
+    """Unguarded steps of x10 in R put the payload case on its saddle branch (a converged
+    extremal that is not a minimum). The search then continues from the arm without payload,
+    which the same steps solve, in the payload at the asked R, and returns that minimum; both
+    extremals are listed."""
+    problem = payload_problem_at(1e-4)
+    options = SolveOptions.from_problem(problem).replace(
+        guard=False,
+        starts=("continuation", "homotopy"),
+        continuation=(1e4, 1e3, 1e2, 1e1, 1.0),
+    )
+    lines: list[str] = []
+    solution = solve(problem, options=options, progress=lines.append)
+    assert solution.success, solution.message
+    assert solution.second_order.checked and solution.second_order.minimum
+    assert solution.cost["total"] == pytest.approx(PAYLOAD_OPTIMUM_R1e_4, rel=1e-5)
+    saddle, minimum = solution.extremals
+    assert saddle["second_order"] == "not a minimum" and not saddle["chosen"]
+    assert saddle["cost"] == pytest.approx(PAYLOAD_SADDLE_R1e_4, rel=1e-2)
+    assert minimum["chosen"] and minimum["second_order"] == "local minimum"
+    assert minimum["how"].startswith("homotopy from the unloaded arm")
+    assert any("trying the homotopy from the unloaded arm" in line for line in lines)
+    assert any("the homotopy from the unloaded arm" in w for w in solution.warnings)
+
+
+def test_the_homotopy_path_is_not_tried_when_not_allowed_or_when_a_minimum_was_found():
+    from flexbvp.search import automatic
+
+    problem = payload_problem_at(1e-4)
+    options = SolveOptions.from_problem(problem).replace(starts=("continuation",))
+
+    class Answer:  # what the fallback looks at: success and the second-order verdict
+        success = False
+        second_order = None
+
+    assert not automatic.wanted(Answer(), options, problem)
+    assert not automatic.wanted(Answer(), options.replace(starts="auto"), load_example(
+        "paper-deflection"
+    ))
+    assert automatic.wanted(Answer(), options.replace(starts="auto"), problem)

@@ -257,6 +257,12 @@ class Homotopy(_Plain):
     steps: str | int = "auto"
 
 
+#: The paths of the search for the best minimum (docs/solver.md, "Several extremals"): the first
+#: four run in :mod:`flexbvp.search.strategy`; ``homotopy`` (from the unloaded arm) runs after
+#: them, in :mod:`flexbvp.search.automatic`, when none of them ended on a minimum.
+SEARCH_PATHS = ("continuation", "cautious", "direct", "shooting", "homotopy")
+
+
 @dataclass(frozen=True)
 class Solver(_Plain):
     """Boundary-value solver options; ``continuation`` is "auto", "off" or R scalings;

@@ -34,6 +34,7 @@ from ..exceptions import ConfigError, ExpressionError
 from ..expressions import Expression, decimal_digits, is_number, parse_expression
 from .schema import (
     FLEXIBLE_ONLY,
+    SEARCH_PATHS,
     Final,
     Homotopy,
     HomotopyField,
@@ -752,10 +753,6 @@ def _parse_solver(value: Any, problems: _Problems) -> Solver | None:
     if problems.since(mark):
         return None
     return Solver(method, tol, max_nodes, continuation, arcs, homotopy, starts, time_limit)
-
-
-#: The paths of the search for the best minimum (flexbvp.search.strategy, docs/solver.md).
-SEARCH_PATHS = ("continuation", "cautious", "direct", "shooting")
 
 
 def _parse_starts(sec: _Section, problems: _Problems):

@@ -283,6 +283,7 @@ def solve_by_homotopy(
     options: SolveOptions | None = None,
     progress: Callable[[str], None] | None = None,
     accept_step: StepGuard | None = None,
+    deadline: float | None = None,
 ) -> Solution:
     """Solve ``problem`` by a homotopy from a start problem that differs in ``fields``.
 
@@ -304,6 +305,8 @@ def solve_by_homotopy(
     accept_step : callable, optional
         Asked about every converged step in ``s`` (:func:`flexbvp.solvers.continuation.
         continuation`); a refused step is retried nearer the last accepted one.
+    deadline : float, optional
+        A ``time.perf_counter()`` value: the homotopy stops at its last converged step then.
 
     Returns
     -------
@@ -364,6 +367,7 @@ def solve_by_homotopy(
         policy=HOMOTOPY_POLICY,
         accept_step=accept_step,
         name="p",
+        deadline=deadline,
         **method_options,
     )
     homotopy_steps = [_step_dict(record, path) for record in result.steps]

@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import simpson
 
+from ..config.schema import SEARCH_PATHS
 from ..exceptions import FlexbvpError
 from ..solvers.auto import Outcome, continue_in_R, continue_with_fallback, shooting_fallback
 from ..solvers.base import BVPSolution
@@ -40,7 +41,6 @@ CAUTIOUS_POLICY = StepPolicy(initial_factor=10**0.25, max_factor=10**0.5, max_st
 #: ``SAME_STATES`` relative to each component's range.
 SAME_COST = 1e-6
 SAME_STATES = 1e-3
-PATHS = ("continuation", "cautious", "direct", "shooting")
 
 
 @dataclass
@@ -238,7 +238,7 @@ def search(
     family, ocp = planning.bvp, planning.ocp
     began = time.perf_counter()
     deadline = None if options.time_limit is None else began + options.time_limit
-    allowed = PATHS if options.starts == "auto" else tuple(options.starts)
+    allowed = SEARCH_PATHS if options.starts == "auto" else tuple(options.starts)
     guard = MinimumBranchGuard(ocp) if options.guard else None
     found: list[Extremal] = []
     failures: list[Extremal] = []

@@ -1,0 +1,139 @@
+"""The homotopy the search falls back on: from the unloaded arm to the loaded one.
+
+When no path of :func:`flexbvp.search.strategy.search` ends on a local minimum, the problem is
+often one the planner can solve with less load on the arm: a tip payload or gravity changes the
+extremals' landscape (the payload case in docs/solver.md, where the first large R-step lands on
+a saddle branch), while the same arm without them solves. :func:`solve_with_fallback_homotopy`
+then solves the unloaded arm (its own search, continuation in R included) and continues in the
+load from 0 to the asked value at the asked R (:func:`flexbvp.search.homotopy.solve_by_homotopy`),
+checks the end with Jacobi's condition, and returns whichever of the two answers is the better
+minimum, listing both extremals.
+
+Only loads are continued in, because their zero is a natural start that keeps the state layout:
+a stiffness, a damping or a path has no such neutral value, and the direct starts are what the
+search uses for those.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from ..config.schema import SEARCH_PATHS, Problem
+from ..options import SolveOptions
+from ..solution import Solution
+from .homotopy import solve_by_homotopy
+
+#: Two answers are the same extremal when their costs agree to this (relative).
+SAME_COST = 1e-6
+
+
+def load_fields(problem: Problem) -> list[tuple[str, float]]:
+    """The fields that load the arm beyond its own links, each with its start value 0: the tip
+    payload's mass and inertia and gravity, those that are not zero already."""
+    robot = problem.robot
+    candidates = [
+        ("robot.payload.mass", robot.payload.mass),
+        ("robot.payload.inertia", robot.payload.inertia),
+        ("robot.gravity", robot.gravity),
+    ]
+    return [(path, 0.0) for path, value in candidates if value != 0.0]
+
+
+def is_minimum(solution: Solution) -> bool:
+    """Converged at the asked R, and Jacobi's condition holds."""
+    return bool(solution.success) and bool(solution.second_order.minimum)
+
+
+def wanted(solution: Solution, options: SolveOptions, problem: Problem) -> bool:
+    """Whether the fallback homotopy should run after ``solution`` (the search's answer)."""
+    allowed = options.starts == "auto" or "homotopy" in options.starts
+    return allowed and bool(load_fields(problem)) and not is_minimum(solution)
+
+
+def solve_with_fallback_homotopy(
+    problem: Problem,
+    found: Solution,
+    options: SolveOptions,
+    progress: Callable[[str], None],
+) -> Solution:
+    """The better of ``found`` (the search's answer) and the homotopy from the unloaded arm."""
+    fields = load_fields(problem)
+    names = ", ".join(path for path, _ in fields)
+    how = f"homotopy from the unloaded arm ({names} from 0)"
+    deadline = None
+    if options.time_limit is not None:
+        left = options.time_limit - found.stats.time_s
+        if left <= 0.0:
+            found.extra_warnings.append(f"no time was left for the {how}")
+            return found
+        deadline = time.perf_counter() + left
+        options = options.replace(time_limit=left)
+    progress(f"no path ended on a local minimum; trying the {how}")
+    # the start problem's own search must not come back here
+    start_paths = tuple(p for p in _paths(options) if p != "homotopy")
+    reached = solve_by_homotopy(
+        problem,
+        fields,
+        options=options.replace(starts=start_paths),
+        progress=progress,
+        deadline=deadline,
+    )
+    verdict = _verdict(reached)
+    progress(
+        f"{how}: "
+        + (
+            f"an extremal of cost {reached.cost['total']:.6g}, {verdict}"
+            if reached.success
+            else f"did not reach the asked problem ({reached.message})"
+        )
+    )
+    if not reached.success:
+        found.extra_warnings.append(f"the {how} did not reach the asked problem: {reached.message}")
+        return found
+    entry = _extremal_entry(reached, how, verdict)
+    better = is_minimum(reached) and (
+        not is_minimum(found) or reached.cost["total"] < found.cost["total"]
+    )
+    listed = [dict(e) for e in found.extremals]
+    known = [e for e in listed if _same_cost(e["cost"], reached.cost["total"])]
+    if better:
+        for e in listed:
+            e["chosen"] = e is (known[0] if known else None)
+        reached.extremals = listed + ([] if known else [{**entry, "chosen": True}])
+        reached.extra_warnings.append(
+            f"no path of the search ended on a local minimum; the {how} did (cost "
+            f"{reached.cost['total']:.6g}), which is returned"
+        )
+        return reached
+    if not known:
+        found.extremals = listed + [entry]
+    return found
+
+
+def _paths(options: SolveOptions) -> tuple[str, ...]:
+    return SEARCH_PATHS if options.starts == "auto" else tuple(options.starts)
+
+
+def _verdict(solution: Solution) -> str:
+    check = solution.second_order
+    if not getattr(check, "checked", False):
+        return "not checked"
+    return "local minimum" if check.minimum else "not a minimum"
+
+
+def _same_cost(a: float, b: float) -> bool:
+    return abs(a - b) <= SAME_COST * max(abs(a), abs(b), 1e-300)
+
+
+def _extremal_entry(solution: Solution, how: str, verdict: str) -> dict:
+    metrics = solution.metrics
+    return {
+        "cost": solution.cost["total"],
+        "J_deflection": metrics["J_deflection"],
+        "J_joint_velocity": metrics["J_joint_velocity"],
+        "second_order": verdict,
+        "how": how,
+        "method": solution.stats.method,
+        "chosen": False,
+    }
