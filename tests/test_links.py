@@ -147,7 +147,10 @@ def test_fem_link_frequencies_are_the_fe_model_frequencies():
     props = link_properties(
         flexible_link(length, mu, ei, modes=4, discretization="fem", elements=6)
     )
-    assert_allclose(props.natural_frequencies, omega, rtol=1e-12)
+    # two routes through LAPACK (the FE eigenproblem, and the modal one after projection):
+    # each rounds to about cond * eps, cond ~ (omega_max / omega_min)^2 ~ 1e3 here, and
+    # SciPy releases differ in the last digits, so 1e-12 was tighter than rounding allows
+    assert_allclose(props.natural_frequencies, omega, rtol=1e-10)
 
 
 # ----------------------------------------------------------------------------- shapes

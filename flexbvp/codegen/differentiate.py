@@ -45,24 +45,17 @@ def forward_jacobian(assignments, outputs, variables, prefix="_d"):
         ``jacobian[i][j] = d outputs[i] / d variables[j]`` in terms of those symbols.
     """
     index = {v: j for j, v in enumerate(variables)}
-    derivative: dict = {}  # symbol -> {variable index: symbol of its derivative}
+    # symbol -> {variable index: symbol of its derivative}; the variables map to themselves
+    derivative: dict = {v: {j: _ONE} for v, j in index.items()}
     new_symbol = _Names(prefix)
 
-    def gradient(expression):
-        result: dict = {}
-        for atom in expression.free_symbols:
-            if atom in index:
-                inner = {index[atom]: sp.Integer(1)}
-            else:
-                inner = derivative.get(atom)
-                if not inner:
-                    continue
-            local = sp.diff(expression, atom)
-            if local == 0:
-                continue
-            for j, d in inner.items():
-                result[j] = result.get(j, sp.Integer(0)) + local * d
-        return result
+    def gradient(expression) -> dict:
+        """``{j: d expression / d variables[j]}``, the zeros left out."""
+        terms: dict = {}
+        for atom, local in local_derivatives(expression, derivative).items():
+            for j, d in derivative[atom].items():
+                terms.setdefault(j, []).append(local if d is _ONE else local * d)
+        return {j: sp.Add(*parts) for j, parts in terms.items()}
 
     new_assignments = []
     for symbol, expression in assignments:
@@ -80,6 +73,88 @@ def forward_jacobian(assignments, outputs, variables, prefix="_d"):
         row = gradient(sp.sympify(output))
         jacobian.append([row.get(j, sp.Integer(0)) for j in range(len(variables))])
     return new_assignments, jacobian
+
+
+_ONE = sp.Integer(1)
+
+
+def local_derivatives(expression, relevant) -> dict:
+    """``{atom: d expression / d atom}`` for the symbols of ``expression`` that ``relevant``
+    holds with a non-empty entry, the zeros left out.
+
+    One walk of the expression tree, each subexpression visited once, by the rules of the
+    operations the model's expressions consist of (sums, products, powers, sin, cos); anything
+    else goes to ``sympy.diff``. SymPy's own ``diff`` on every atom in turn asks every
+    subexpression for its free symbols and assumptions again, which made these derivatives
+    the bulk of a cold derivation of a three-link arm.
+    """
+    memo: dict = {}
+
+    def walk(node) -> dict:
+        known = memo.get(node)
+        if known is not None:
+            return known
+        if node.is_Symbol:
+            result = {node: _ONE} if relevant.get(node) else {}
+        elif node.is_Number or not node.args:
+            result = {}
+        elif node.is_Add:
+            result = _summed(walk(arg) for arg in node.args)
+        elif node.is_Mul:
+            args = node.args
+            parts = []
+            for i, arg in enumerate(args):
+                inner = walk(arg)
+                if inner:
+                    rest = sp.Mul(*(args[:i] + args[i + 1 :]))
+                    parts.append({a: rest * d for a, d in inner.items()})
+            result = _summed(parts)
+        elif node.is_Pow:
+            base, exponent = node.args
+            inner_base, inner_exponent = walk(base), walk(exponent)
+            if not inner_exponent:
+                factor = exponent * base ** (exponent - 1)
+                result = {a: factor * d for a, d in inner_base.items()}
+            else:
+                parts = [{a: node * sp.log(base) * d for a, d in inner_exponent.items()}]
+                factor = node * exponent / base
+                parts.append({a: factor * d for a, d in inner_base.items()})
+                result = _summed(parts)
+        elif isinstance(node, sp.sin | sp.cos) and len(node.args) == 1:
+            (arg,) = node.args
+            outer = sp.cos(arg) if isinstance(node, sp.sin) else -sp.sin(arg)
+            result = {a: outer * d for a, d in walk(arg).items()}
+        else:  # a function the model does not use today: SymPy's rule
+            result = {}
+            for atom in node.free_symbols:
+                if relevant.get(atom):
+                    local = sp.diff(node, atom)
+                    if local != 0:
+                        result[atom] = local
+        memo[node] = result
+        return result
+
+    return {a: d for a, d in walk(sp.sympify(expression)).items() if d != 0}
+
+
+def jacobian(expressions, variables) -> sp.Matrix:
+    """``d expressions[i] / d variables[j]``, one tree walk per expression
+    (:func:`local_derivatives`) instead of one ``sympy.diff`` per entry."""
+    relevant = {v: True for v in variables}
+    rows = []
+    for expression in expressions:
+        local = local_derivatives(expression, relevant)
+        rows.append([local.get(v, sp.Integer(0)) for v in variables])
+    return sp.Matrix(len(rows), len(variables), lambda i, j: rows[i][j])
+
+
+def _summed(parts) -> dict:
+    """The sum of several ``{atom: derivative}`` maps, each sum formed once."""
+    terms: dict = {}
+    for part in parts:
+        for atom, value in part.items():
+            terms.setdefault(atom, []).append(value)
+    return {a: values[0] if len(values) == 1 else sp.Add(*values) for a, values in terms.items()}
 
 
 def shared_graph(outputs, prefix="_s"):

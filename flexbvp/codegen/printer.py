@@ -49,12 +49,59 @@ class FunctionSpec:
 
 
 class _Printer(NumPyPrinter):
-    """NumPy printer that writes ``numpy.`` module prefixes and plain float literals."""
+    """NumPy printer that writes ``numpy.`` module prefixes and plain float literals.
+
+    Terms are printed in the order SymPy holds them (``order="none"``): sorting every sum into
+    its canonical order was half the printing time of a three-link arm's module, and the
+    generated code is not read term by term.
+    """
 
     def __init__(self):
         super().__init__(
-            {"fully_qualified_modules": True, "inline": True, "allow_unknown_functions": False}
+            {
+                "fully_qualified_modules": True,
+                "inline": True,
+                "allow_unknown_functions": False,
+                "order": "none",
+            }
         )
+
+
+def _code(node, fallback: _Printer) -> str:
+    """Python source of ``node``: sums, products, powers, numbers, sin and cos written here
+    (each term once, in SymPy's order, fully parenthesised), anything else by ``fallback``.
+
+    The generated modules hold tens of thousands of small expressions; SymPy's printer spends
+    most of their generation on each node's precedence and term order.
+    """
+    if node.is_Symbol:
+        return node.name
+    if node.is_Integer:
+        return f"({int(node)})" if node < 0 else str(int(node))
+    if node.is_Rational:
+        return f"({int(node.p)}/{int(node.q)})"
+    if node.is_Float:
+        value = float(node)
+        return f"({value!r})" if value < 0 else repr(value)
+    if node.is_Add:
+        return "(" + " + ".join(_code(arg, fallback) for arg in node.args) + ")"
+    if node.is_Mul:
+        args = list(node.args)
+        if args[0] == -1:
+            return "(-" + "*".join(_code(arg, fallback) for arg in args[1:]) + ")"
+        return "(" + "*".join(_code(arg, fallback) for arg in args) + ")"
+    if node.is_Pow:
+        base, exponent = node.args
+        code = _code(base, fallback)
+        if exponent == sp.Rational(1, 2):
+            return f"numpy.sqrt({code})"
+        if exponent == -sp.Rational(1, 2):
+            return f"(1/numpy.sqrt({code}))"
+        return f"({code}**{_code(exponent, fallback)})"
+    if isinstance(node, sp.sin | sp.cos) and len(node.args) == 1:
+        name = "numpy.sin" if isinstance(node, sp.sin) else "numpy.cos"
+        return f"{name}({_code(node.args[0], fallback)})"
+    return f"({fallback.doprint(node)})"
 
 
 def _as_array(values) -> sp.Array:
@@ -121,7 +168,7 @@ def generate_function(spec: FunctionSpec, *, cse: bool = True) -> str:
     shape = f"numpy.broadcast_shapes({', '.join(point_shapes)})" if point_shapes else "()"
     lines.append(f"    _shape = {shape}")
     for symbol, value in tuple(spec.assignments) + tuple(replacements):
-        lines.append(f"    {symbol} = {printer.doprint(value)}")
+        lines.append(f"    {symbol} = {_code(sp.sympify(value), printer)}")
     position = 0
     for output, array in zip(spec.outputs, arrays, strict=True):
         dims = tuple(array.shape)
@@ -135,7 +182,7 @@ def generate_function(spec: FunctionSpec, *, cse: bool = True) -> str:
             target = (
                 f"{output.name}[{', '.join(map(str, index))}]" if dims else f"{output.name}[...]"
             )
-            lines.append(f"    {target} = {printer.doprint(value)}")
+            lines.append(f"    {target} = {_code(value, printer)}")
         position += count
     lines.append(f"    return {', '.join(o.name for o in spec.outputs)}")
     return "\n".join(lines) + "\n"

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from ..codegen.differentiate import jacobian
 from .structure import ArmStructure, _upper_entries
 
 
@@ -166,12 +167,15 @@ def derive_arm(structure: ArmStructure) -> SymbolicArm:
             potential += gravity * payload_mass * position[1]
 
     qd_vector = sp.Matrix(qd)
-    q_vector = sp.Matrix(q)
-    mass_matrix = sp.hessian(kinetic, qd)
+    # derivatives by one tree walk per expression (flexbvp.codegen.differentiate.jacobian):
+    # SymPy's term-by-term diff was most of a cold derivation of a three-link arm
+    second = jacobian(list(jacobian([kinetic], qd)), qd)
+    # the upper triangle mirrored, so that M is symmetric to the last bit
+    mass_matrix = sp.Matrix(len(qd), len(qd), lambda i, j: second[min(i, j), max(i, j)])
     # Coriolis and centrifugal terms: d/dt(dT/dqd) - dT/dq with qdd = 0
     momentum = mass_matrix * qd_vector
-    coriolis = momentum.jacobian(q_vector) * qd_vector - sp.Matrix([kinetic]).jacobian(q_vector).T
-    forcing = coriolis + sp.Matrix([potential]).jacobian(q_vector).T
+    coriolis = jacobian(momentum, q) * qd_vector - jacobian([kinetic], q).T
+    forcing = coriolis + jacobian([potential], q).T
     for i, link in enumerate(structure.links, start=1):
         if link.joint_damping:
             forcing[i - 1] += names[f"c_{i}"] * theta_dot[i - 1]
