@@ -90,3 +90,29 @@ def test_from_the_minimum_velocity_guess_the_direct_starts_go_first_and_converge
     chosen = [e for e in solution.extremals if e["chosen"]]
     assert chosen and chosen[0]["how"].startswith("direct start")
     assert not any(m.startswith("solving by collocation: continuation in R") for m in messages)
+
+
+def test_the_guess_budget_counts_processor_time_not_a_busy_machines_wall_time():
+    """A harmonic oscillator whose right-hand side sleeps 2 ms per call (wall time that a busy
+    machine would add, with no processor time): a budget of 0.05 s is not spent by the ~0.5 s
+    of sleeping. The same budget is spent by a right-hand side that computes for as long."""
+    import time
+
+    from flexbvp.exceptions import GuessTimeLimitError
+
+    def sleeping(t, x):
+        time.sleep(0.002)
+        return np.array([x[1], -x[0]])
+
+    t, y = forward_guess(sleeping, [1.0, 0.0], 0.0, 3.0, n_costates=2, time_limit=0.05)
+    # x = cos t: the guess is the oscillator's motion, not cut short
+    np.testing.assert_allclose(y[0], np.cos(t), atol=1e-6)
+
+    def computing(t, x):
+        until = time.process_time() + 0.002
+        while time.process_time() < until:
+            pass
+        return np.array([x[1], -x[0]])
+
+    with pytest.raises(GuessTimeLimitError, match="budget of processor time"):
+        forward_guess(computing, [1.0, 0.0], 0.0, 3.0, n_costates=2, time_limit=0.05)

@@ -54,7 +54,8 @@ def forward_guess(
     rtol, atol : float
         Integration tolerances.
     time_limit : float, optional
-        Seconds the integration may take; beyond them :class:`GuessTimeLimitError` is raised.
+        Seconds of processor time the integration may take (not wall time, so that a busy
+        machine does not change the outcome); beyond them :class:`GuessTimeLimitError` is raised.
     progress : callable, optional
         Receives a one-line message about every two seconds of integration (how far it got).
     method : str
@@ -124,13 +125,16 @@ def forward_guess(
 
     solver = None
     t_good, x_good, step_bound = a, x0, np.inf
-    started = last_report = time.perf_counter()
+    # The budget is processor time: it exists to catch a final time far too long for the arm,
+    # and that must not depend on how busy the machine is (wall time doubles under load).
+    started, last_report = time.process_time(), time.perf_counter()
     while done < nodes:
         now = time.perf_counter()
-        if solver is not None and time_limit is not None and now - started > time_limit:
+        used = time.process_time() - started
+        if solver is not None and time_limit is not None and used > time_limit:
             err = GuessTimeLimitError(
                 f"the guess integration reached only t = {solver.t:.6g} of [{a:g}, {b:g}] "
-                f"within its {time_limit:g} s budget",
+                f"within its {time_limit:g} s budget of processor time",
                 time=solver.t,
             )
             err.partial = partial()

@@ -1,0 +1,288 @@
+"""How the cost of an arm grows with its links and modes: derivation, code, evaluation, solve.
+
+    python benchmarks/bench_scaling.py [--arms 2x2,3x2,3x3,4x2,5x4] [--points 1000]
+                                       [--solve 2x2,3x2] [--output FILE]
+
+(default output: benchmarks/results/scaling.md). An arm ``NxM`` has ``N`` links: link 1 a rigid
+aluminium tube (1 m), links 2..N flexible aluminium strips (1 m, 20 mm x 4 mm, as in the
+``three-link`` example) of ``M`` modes each. A two-link arm tracks an x path, a longer one an x-y
+circle of radius 0.2 m, from rest, with joints 1..N-2 (N-1 for two links) redundant. Every
+measurement runs in a fresh Python process on an empty or a warm code cache:
+
+- *cold arm* / *cold ocp*: deriving the model (``M``, ``d``) and the necessary conditions with
+  SymPy, generating, writing and importing their modules (``flexbvp.build`` on an empty cache,
+  the two phases timed apart from its progress lines);
+- *cached*: ``flexbvp.build`` in a new process on the warm cache;
+- *rhs* / *jacobian*: the boundary problem's right-hand side and its Jacobian at ``--points``
+  points (median of 7), per point;
+- *solve* (only the arms in ``--solve``): ``flexbvp.solve`` with the default options at the
+  paper's ``R = 1e-6`` and ``tol = 1e-6``, warm cache; and every process's peak resident memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import resource
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+RESULTS = HERE / "results" / "scaling.md"
+DEFAULT_ARMS = "2x1,2x2,2x4,3x1,3x2,3x3,3x4,4x2,4x4,5x2,5x4"
+STRIP = {
+    "density": 2710.0,
+    "area": "0.02*0.004",
+    "flexible": True,
+    "youngs_modulus": "71e9",
+    "second_moment": "0.02*0.004**3/12",
+}
+
+
+def problem_document(links: int, modes: int) -> dict:
+    """The problem file of arm ``links x modes`` (module docstring) as a mapping."""
+    chain = [{"length": 1.0, "density": 2710.0, "area": 2.0e-4, "flexible": False}]
+    chain += [{"length": 1.0, **STRIP, "modes": modes} for _ in range(links - 1)]
+    elastic = modes * (links - 1)
+    smooth = "pi*(1 - cos(pi*t/4))"  # 0 to 2 pi, at rest at both ends
+    if links == 2:
+        tip = {"x": "1.6 - 0.2*(1 - cos(pi*t/4))"}
+        redundant = [1]
+        theta = _elbow(1.6, 0.6, 0.0)
+    else:
+        centre = (0.45 * links, 0.3 * links)
+        tip = {
+            "x": f"{centre[0]} + 0.2*cos({smooth})",
+            "y": f"{centre[1]} + 0.2*sin({smooth})",
+        }
+        redundant = list(range(1, links - 1))
+        theta = _chain_ik(links, centre[0] + 0.2, centre[1])
+    return {
+        "name": f"chain-{links}x{modes}",
+        "robot": {"gravity": 0.0, "links": chain},
+        "task": {
+            "t_final": 4.0,
+            "tip": tip,
+            "tip_point": "rigid",
+            "redundant_joints": redundant,
+        },
+        "initial": {
+            "theta": theta,
+            "theta_dot": [0.0] * links,
+            "phi": [0.0] * elastic,
+            "phi_dot": [0.0] * elastic,
+            "consistency": "project",
+        },
+        "objective": {"kind": "deflection", "C": "identity", "R": 1e-6},
+        "solver": {"tol": 1e-6},
+    }
+
+
+def _elbow(x: float, y: float, base: float) -> list[float]:
+    """Relative angles of two unit links, the first turned from ``base``, whose tip is at
+    ``(x, y)`` relative to their base (elbow to the right of the line to the target)."""
+    distance = math.hypot(x, y)
+    inner = math.acos(max(-1.0, min(1.0, (distance**2 - 2.0) / 2.0)))
+    first = math.atan2(y, x) - math.atan2(math.sin(inner), 1.0 + math.cos(inner))
+    return [first - base, inner]
+
+
+def _chain_ik(links: int, x: float, y: float) -> list[float]:
+    """A configuration of ``links`` unit links with the tip at ``(x, y)``: the redundant links
+    fanned at 0.5 rad, then 0.2 rad between each, and the last two by two-link IK."""
+    angles, px, py, absolute = [], 0.0, 0.0, 0.0
+    for k in range(links - 2):
+        relative = 0.5 if k == 0 else 0.2
+        absolute += relative
+        angles.append(relative)
+        px, py = px + math.cos(absolute), py + math.sin(absolute)
+    last_two = _elbow(x - px, y - py, absolute)
+    return angles + last_two
+
+
+# ----------------------------------------------------------------------------- worker side
+
+
+def _worker(mode: str, links: int, modes: int, points: int) -> dict:
+    import numpy as np
+
+    import flexbvp
+
+    problem = flexbvp.parse_problem(problem_document(links, modes), source="bench_scaling")
+    marks: dict[str, float] = {}
+    started = time.perf_counter()
+
+    def progress(line: str) -> None:
+        if line.startswith("arm code: generated") or line.startswith("arm code: cache hit"):
+            marks["arm"] = time.perf_counter()
+
+    planning = flexbvp.build(problem, progress)
+    built = time.perf_counter()
+    result: dict = {"build_s": built - started, "components": 2 * planning.ocp.layout.N}
+    if mode == "cold":
+        result["arm_s"] = marks.get("arm", started) - started
+        result["ocp_s"] = built - marks.get("arm", started)
+    if mode == "cached":
+        bvp = planning.bvp(1.0)
+        rng = np.random.default_rng(0)
+        t = np.linspace(0.0, float(problem.task.t_final), points)
+        guess_t, guess_y = planning.first_guess(flexbvp.SolveOptions.from_problem(problem))
+        y = np.array([np.interp(t, guess_t, row) for row in guess_y])
+        y *= 1.0 + 1e-3 * rng.standard_normal(y.shape)
+        for name in ("fun", "fun_jac"):
+            function = getattr(bvp, name)
+            function(t, y)  # warm-up
+            times = []
+            for _ in range(7):
+                t0 = time.perf_counter()
+                value = function(t, y)
+                times.append(time.perf_counter() - t0)
+            if not np.all(np.isfinite(value)):
+                raise SystemExit(f"{name} returned non-finite values")
+            result[f"{name}_per_point_s"] = statistics.median(times) / points
+    if mode == "solve":
+        t0 = time.perf_counter()
+        solution = flexbvp.solve(problem, planning=planning)
+        result["solve_s"] = time.perf_counter() - t0
+        result["success"] = bool(solution.success)
+        result["cost"] = float(solution.cost["total"])
+        result["nodes"] = int(solution.stats.nodes)
+    result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    return result
+
+
+# ----------------------------------------------------------------------------- driver side
+
+
+def _run(mode: str, links: int, modes: int, cache: Path, points: int, timeout: float) -> dict:
+    env = dict(os.environ, FLEXBVP_CACHE_DIR=str(cache), MPLBACKEND="Agg")
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH", "")]))
+    command = [sys.executable, str(Path(__file__).resolve()), "--worker", mode]
+    command += [str(links), str(modes), str(points)]
+    try:
+        done = subprocess.run(
+            command, env=env, capture_output=True, text=True, check=False, timeout=timeout
+        )
+    except subprocess.TimeoutExpired:
+        return {"error": f"more than {timeout:g} s"}
+    if done.returncode != 0:
+        last = (done.stderr.strip().splitlines() or ["?"])[-1]
+        return {"error": f"exit {done.returncode}: {last}"}
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def _seconds(value) -> str:
+    if value is None:
+        return "–"
+    if value >= 1.0:
+        return f"{value:.2f} s"
+    if value >= 1e-3:
+        return f"{value * 1e3:.1f} ms"
+    return f"{value * 1e6:.1f} µs"
+
+
+def _row(name: str, cold: dict, cached: dict, solved: dict | None) -> str:
+    def cell(record: dict, key: str, text=_seconds) -> str:
+        if "error" in record:
+            return record["error"]
+        return text(record.get(key))
+
+    def memory(record: dict | None) -> str:
+        if record is None or "error" in record:
+            return "–"
+        return f"{record['peak_rss_mb']:.0f} MB"
+
+    solve = "–"
+    if solved is not None:
+        solve = solved.get("error") or (
+            f"{_seconds(solved['solve_s'])}, {'converged' if solved['success'] else 'FAILED'}, "
+            f"{solved['nodes']} nodes, cost {solved['cost']:.6g}"
+        )
+    cells = [
+        name,
+        str(cold.get("components", cached.get("components", "?"))),
+        cell(cold, "arm_s"),
+        cell(cold, "ocp_s"),
+        memory(cold),
+        cell(cached, "build_s"),
+        cell(cached, "fun_per_point_s"),
+        cell(cached, "fun_jac_per_point_s"),
+        solve,
+        memory(solved),
+    ]
+    return "| " + " | ".join(cells) + " |"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--arms", default=DEFAULT_ARMS, help="comma-separated LINKSxMODES")
+    parser.add_argument("--solve", default="", help="arms to solve too (comma-separated)")
+    parser.add_argument("--points", type=int, default=1000)
+    parser.add_argument("--timeout", type=float, default=1800.0, help="seconds per process")
+    parser.add_argument("--output", default=str(RESULTS))
+    parser.add_argument("--worker", nargs=4, metavar=("MODE", "LINKS", "MODES", "POINTS"))
+    args = parser.parse_args(argv)
+    if args.worker:
+        mode, links, modes, points = args.worker
+        print(json.dumps(_worker(mode, int(links), int(modes), int(points))))
+        return 0
+
+    def parse(text: str) -> list[tuple[int, int]]:
+        arms = []
+        for item in filter(None, (part.strip() for part in text.split(","))):
+            links, _, modes = item.partition("x")
+            if not (links.isdigit() and modes.isdigit() and int(links) >= 2 and int(modes) >= 1):
+                parser.error(f"an arm is LINKSxMODES with LINKS >= 2, MODES >= 1 (got {item!r})")
+            arms.append((int(links), int(modes)))
+        return arms
+
+    arms, to_solve = parse(args.arms), set(parse(args.solve))
+    lines = []
+    for links, modes in arms:
+        name = f"{links}x{modes}"
+        cache = Path(tempfile.mkdtemp(prefix="flexbvp-scaling-"))
+        try:
+            cold = _run("cold", links, modes, cache, args.points, args.timeout)
+            cached = _run("cached", links, modes, cache, args.points, args.timeout)
+            solved = None
+            if (links, modes) in to_solve and "error" not in cold:
+                solved = _run("solve", links, modes, cache, args.points, args.timeout)
+        finally:
+            shutil.rmtree(cache, ignore_errors=True)
+        line = _row(name, cold, cached, solved)
+        print(line, file=sys.stderr, flush=True)
+        lines.append(line)
+    command = "python benchmarks/bench_scaling.py " + " ".join(
+        argv if argv is not None else sys.argv[1:]
+    )
+    header = [
+        "# Scaling with links and modes",
+        "",
+        f"`{command.strip()}`, {time.strftime('%Y-%m-%d %H:%M')}; Python "
+        f"{platform.python_version()}, {os.cpu_count()} CPUs; one process per cell (module "
+        "docstring of `benchmarks/bench_scaling.py`).",
+        "",
+        "| arm (links x modes) | BVP components | cold arm code | cold ocp code | peak memory "
+        "(cold) | cached build | rhs per point | Jacobian per point | solve (R = 1e-6, tol "
+        "1e-6) | peak memory (solve) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    text = "\n".join(header + lines) + "\n"
+    output = Path(args.output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(text, encoding="utf-8")
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
