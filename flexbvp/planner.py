@@ -109,8 +109,9 @@ class Planning:
         """The ``u = 0`` motion (the redundant joints coast) with zero costates.
 
         Sampled on at most half of ``options.max_nodes`` so that the solver has room to refine.
-        A guess that needs more than ``options.guess_time_limit`` seconds is refused as input
-        (ConfigError naming ``task.t_final``).
+        When coasting cannot follow the task, or needs more than ``options.guess_time_limit``
+        seconds of processor time, the rigid arm's minimum-velocity motion replaces it (kind
+        ``"minimum velocity"``).
         """
         options = options or SolveOptions()
         ocp = self.ocp
@@ -137,18 +138,15 @@ class Planning:
             )
             return t, y, "coasting"
         except GuessTimeLimitError as error:
-            raise ConfigError(
-                [
-                    f"task.t_final = {ocp.t_final:g} s: the first guess (the coasting motion) "
-                    f"could not be integrated within {options.guess_time_limit:g} s ({error}); "
-                    "is the final time in seconds?"
-                ]
-            ) from None
+            # a final time far too long for the arm is refused before (preflight); this is an
+            # arm whose elastic modes make the coasting motion slow to integrate
+            why = f"the coasting motion is too slow to integrate ({error})"
+            coasting = str(error)
         except (SingularReductionError, IntegrationError) as error:
+            why = f"coasting cannot follow the task ({error})"
             coasting = str(error)
         (progress or (lambda message: None))(
-            f"first guess: coasting cannot follow the task ({coasting}); using the rigid arm's "
-            "minimum-velocity motion instead"
+            f"first guess: {why}; using the rigid arm's minimum-velocity motion instead"
         )
         return (*self._minimum_velocity_guess(nodes, coasting), "minimum velocity")
 

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import flexbvp.planner
-from flexbvp import SolveOptions, build, load_problem
+from flexbvp import SolveOptions, build, load_example, load_problem
 from flexbvp.cli import main
 from flexbvp.exceptions import IntegrationError, NoFirstGuessError, SingularReductionError
 from flexbvp.solvers.initial_guess import forward_guess
@@ -116,3 +116,19 @@ def test_the_guess_budget_counts_processor_time_not_a_busy_machines_wall_time():
 
     with pytest.raises(GuessTimeLimitError, match="budget of processor time"):
         forward_guess(computing, [1.0, 0.0], 0.0, 3.0, n_costates=2, time_limit=0.05)
+
+
+def test_a_coasting_motion_too_slow_to_integrate_gives_way_to_the_minimum_velocity_motion():
+    """A budget of 1 ms of processor time cannot integrate the paper arm's coasting motion; the
+    first guess is then the rigid arm's minimum-velocity motion (not a refusal of the input)."""
+    planning = build(load_example("paper-deflection"))
+    options = SolveOptions.from_problem(planning.problem).replace(guess_time_limit=1e-3)
+    messages: list[str] = []
+    t, y, kind = planning.first_guess_and_kind(options, messages.append)
+    assert kind == "minimum velocity"
+    assert any("the coasting motion is too slow to integrate" in m for m in messages)
+    # the guess follows the task: its rigid tip is on the path x = 2 cos t at every node
+    lay = planning.ocp.layout
+    q = np.vstack([y[lay.state_blocks["theta"]], y[lay.state_blocks["phi"]]])
+    tip = planning.arm.kinematics(q)["tip_rigid"]
+    np.testing.assert_allclose(tip[0], 2 * np.cos(t), atol=1e-6)
