@@ -1,4 +1,4 @@
-"""An independent direct method on the paper's two problems: CasADi + IPOPT, Hermite-Simpson.
+"""An independent direct method on the planning problems: CasADi + IPOPT, Hermite-Simpson.
 
     python benchmarks/direct_casadi.py [--intervals 100,200,400,800,1600] [--repeats 3]
                                        [--problems paper-joint-velocity,paper-deflection]
@@ -30,10 +30,17 @@ directly, with a different tool and without any of flexbvp's generated code:
   states ``theta_1, theta_1', Phi, Phi'``; algebraic ``theta_2, theta_2'`` as in p2;
   ``theta_2''`` from ``g'' = 0`` and ``Phi''`` from the elastic rows of ``M qdd + d = [tau; 0]``.
 
-The model also takes what a user varies on this arm (``benchmarks/variations.py``): a tip
-payload (point mass and inertia at the deflected end of link 2), joint and modal damping, any
-link data, a rigid-tip task in x or in y on any path of ``t`` (written in CasADi from the problem
-file's text by ``casadi_path``) and any start (``theta_2(0)`` projected onto the task by Newton).
+The model (``ChainArm``) is that of any planar chain of rigid and flexible links
+(``benchmarks/variations.py`` varies it): the frames of docs/model.md, each link's kinetic energy
+written in its own frame from its modal numbers, a tip payload (point mass and inertia at the
+deflected end of the last link), joint and modal damping, gravity along ``-y``, any link data; a
+rigid-tip task in x, y or both on any path of ``t`` (written in CasADi from the problem file's
+text by ``casadi_path``), any redundant joints (``task.redundant_joints``: differential states
+``theta_r, theta_r'``, control ``u = theta_r''``) with the others dependent (algebraic
+``theta_d, theta_d'``, their accelerations from ``g'' = 0``, which is affine in them), and any
+start (the dependent angles at ``t = 0`` projected onto the task by Newton). The objective is
+``deflection``, ``joint_velocity`` (with their ``C``) or ``custom`` (its ``Q``); when ``Q``
+weighs the joints alone, only the kinematics is transcribed, as for p2.
 
 Before solving, the CasADi model is checked against flexbvp's at random states (``M``, ``d``
 and the reduced ``xdot = f(t, x, u)`` on states that satisfy the task, and the path with its
@@ -43,8 +50,8 @@ model.
 Transcription: Hermite-Simpson (separated form) on a mesh graded towards both ends
 (``t = tf ((1 - w) s + w (1 - cos(pi s)) / 2)``, w = 0.9), where the optimum has boundary layers;
 Simpson quadrature of the cost; IPOPT with CasADi's exact Hessian. Start: the positions of the
-``u = 0`` motion (``theta_1 = theta_1(0) + theta_1'(0) t``, ``theta_2`` from the constraint,
-``Phi = 0``, ``theta_2' = 0``), not flexbvp's solution (``DirectProblem.start_from`` starts
+``u = 0`` motion (``theta_r = theta_r(0) + theta_r'(0) t``, ``theta_d`` from the constraint,
+``Phi = 0``, ``theta_d' = 0``), not flexbvp's solution (``DirectProblem.start_from`` starts
 from a given trajectory instead). The mesh is refined (``--intervals``) to show the direct cost
 converging.
 
@@ -87,6 +94,11 @@ def _load(name: str):
 
 
 GRADING = 0.9
+# CasADi's expand (the whole NLP as one SX graph, its Hessian derived symbolically) pays for a
+# small model; for a larger one, building that graph inside the first solve costs more than the
+# iterations (the three-link arm of benchmarks/variations.py, 1332 operations in the reduced
+# dynamics against p1's 139: 100 s expanded against 30 s not, N = 100, same 13 iterations)
+EXPAND_UP_TO = 500  # operations of ChainArm.accelerations
 
 
 def _require_casadi():
@@ -168,68 +180,110 @@ def casadi_path(ca, source: str, t):
     return ca.SX(build(ast.parse(source, mode="eval")))
 
 
-class PaperArm:
-    """The paper's arm (rigid link 1, flexible link 2) in CasADi symbolics, from modal numbers.
+def _turned(ca, angle, vector):
+    """``vector`` written in a frame turned by ``angle`` (``R(angle)^T vector``)."""
+    c, s = ca.cos(angle), ca.sin(angle)
+    return ca.vertcat(c * vector[0] + s * vector[1], -s * vector[0] + c * vector[1])
 
-    Beyond the paper's problems: a tip payload (point mass and inertia at the deflected end of
-    link 2), joint and modal damping, any link data, a rigid-tip task in x or in y on any path
-    that ``casadi_path`` can write, with joint 1 redundant (``u = theta_1''``).
+
+def _solve_affine(ca, expression, unknowns):
+    """The ``unknowns`` that zero ``expression``, which is affine in them (``A z + b = 0``)."""
+    A = ca.jacobian(expression, unknowns)
+    b = ca.substitute(expression, unknowns, ca.SX.zeros(unknowns.shape))
+    # one unknown: the division itself (ca.solve would go through a symbolic QR)
+    return -b / A if A.shape == (1, 1) else -ca.solve(A, b)
+
+
+_WELL_CONDITIONED = 1e3  # condition number of dg/dtheta_d at the model check's states
+
+
+class ChainArm:
+    """A planar chain of rigid and flexible links in CasADi symbolics, from modal numbers.
+
+    The frames of docs/model.md: ``alpha_i = alpha_(i-1) + theta_i + s_(i-1) . Phi_(i-1)``,
+    joint ``i`` at the deflected end of link ``i-1``. Each link's kinetic energy is the closed
+    form of docs/model.md, written in its own frame with the velocity of its joint carried from
+    link to link; a tip payload (point mass and inertia at the deflected end of the last link),
+    joint and modal damping and gravity along ``-y`` are included. The task: the rigid tip in
+    x, y or both on any path that ``casadi_path`` can write, any joints redundant
+    (``task.redundant_joints``, ``u`` their accelerations) and the others dependent.
     """
 
     def __init__(self, ca, problem):
         from flexbvp.model.links import link_properties
 
-        doc = problem.to_dict()
-        links = problem.robot.links
-        if len(links) != 2 or links[0].flexible or not links[1].flexible:
-            raise ValueError(
-                "the direct model is written for the paper's arm: rigid link 1, flexible link 2"
-            )
-        task = doc["task"]
-        if len(task["tip"]) != 1 or task["tip_point"] != "rigid":
-            raise ValueError(
-                f"the direct model is written for one rigid-tip coordinate (got {task['tip']})"
-            )
-        if tuple(task["redundant_joints"]) != (1,):
-            raise ValueError("the direct model is written with joint 1 redundant")
-        if problem.robot.gravity:
-            raise ValueError("the direct model is written without gravity")
-        p1, p2 = (link_properties(link) for link in links)
+        task = problem.task
+        if task.tip_point != "rigid":
+            raise ValueError("the direct model is written for the rigid tip (task.tip_point)")
+        links = [link_properties(link) for link in problem.robot.links]
         self.ca = ca
-        self.L1, self.L2 = p1.length, p2.length
-        self.r = r = p2.num_elastic
-        self.coordinate, self.path_source = next(iter(task["tip"].items()))
-        th, thd = ca.SX.sym("theta", 2), ca.SX.sym("theta_dot", 2)
+        self.n = n = len(links)
+        self.lengths = [p.length for p in links]
+        self.r = r = sum(p.num_elastic for p in links)
+        self.redundant = [j - 1 for j in task.redundant_joints]
+        self.dependent_joints = [j for j in range(n) if j not in self.redundant]
+        self.coordinates = task.coordinates
+        self.path_sources = [source for source in problem.to_dict()["task"]["tip"].values()]
+        gravity = float(problem.robot.gravity)
+        th, thd = ca.SX.sym("theta", n), ca.SX.sym("theta_dot", n)
         ph, phd = ca.SX.sym("Phi", r), ca.SX.sym("Phi_dot", r)
         q, qd = ca.vertcat(th, ph), ca.vertcat(thd, phd)
-        a, b = ca.DM(p2.shape_integral), ca.DM(p2.moment_integral)
-        modal_mass, modal_stiffness = ca.DM(p2.modal_mass), ca.DM(p2.modal_stiffness)
-        # link 1 (rigid): its joint does not move; 2 T1 = I1 theta1'^2
-        kinetic = 0.5 * p1.inertia * thd[0] ** 2
-        # velocity of link 1's end in link 1's frame, then in link 2's frame (turned by theta2)
-        end = ca.vertcat(0, p1.length * thd[0])
-        c2, s2 = ca.cos(th[1]), ca.sin(th[1])
-        P = ca.vertcat(c2 * end[0] + s2 * end[1], -s2 * end[0] + c2 * end[1])
-        alpha_dot = thd[0] + thd[1]
-        twice_t2 = (
-            p2.mass * ca.sumsqr(end)
-            + alpha_dot**2 * (p2.inertia + ca.bilin(modal_mass, ph, ph))
-            + ca.bilin(modal_mass, phd, phd)
-            - 2 * P[0] * alpha_dot * ca.dot(a, ph)
-            + 2 * P[1] * (alpha_dot * p2.first_moment + ca.dot(a, phd))
-            + 2 * alpha_dot * ca.dot(b, phd)
-        )
-        kinetic += 0.5 * twice_t2
+
+        kinetic = potential = 0
+        damping = [] if any(p.joint_damping or np.any(p.modal_damping) for p in links) else None
+        # walking out along the chain: the previous link's deflected end (its velocity in that
+        # link's frame, its end slope and rate) and the joint's position in the base frame
+        end_velocity, slope, slope_rate = ca.SX.zeros(2), 0, 0
+        alpha, alpha_dot, joint = 0, 0, ca.SX.zeros(2)
+        offset = 0
+        for i, p in enumerate(links):
+            phi, phi_dot = ph[offset : offset + p.num_elastic], phd[offset : offset + p.num_elastic]
+            offset += p.num_elastic
+            turn, turn_rate = th[i] + slope, thd[i] + slope_rate
+            alpha, alpha_dot = alpha + turn, alpha_dot + turn_rate
+            P = _turned(ca, turn, end_velocity)  # the joint's velocity in link i's frame
+            twice_t = p.mass * ca.sumsqr(P) + alpha_dot**2 * p.inertia
+            twice_t += 2 * P[1] * alpha_dot * p.first_moment
+            if p.flexible:
+                a, b = ca.DM(p.shape_integral), ca.DM(p.moment_integral)
+                modal_mass = ca.DM(p.modal_mass)
+                twice_t += (
+                    alpha_dot**2 * ca.bilin(modal_mass, phi, phi)
+                    + ca.bilin(modal_mass, phi_dot, phi_dot)
+                    - 2 * P[0] * alpha_dot * ca.dot(a, phi)
+                    + 2 * P[1] * ca.dot(a, phi_dot)
+                    + 2 * alpha_dot * ca.dot(b, phi_dot)
+                )
+                potential += 0.5 * ca.bilin(ca.DM(p.modal_stiffness), phi, phi)
+                deflection = ca.dot(ca.DM(p.tip_value), phi)
+                deflection_rate = ca.dot(ca.DM(p.tip_value), phi_dot)
+                slope = ca.dot(ca.DM(p.tip_slope), phi)
+                slope_rate = ca.dot(ca.DM(p.tip_slope), phi_dot)
+            else:
+                deflection = deflection_rate = slope = slope_rate = 0
+            kinetic += 0.5 * twice_t
+            if gravity:
+                # height of a point at xi: joint_y + xi sin(alpha) + w(xi) cos(alpha)
+                shape = ca.dot(ca.DM(p.shape_integral), phi) if p.flexible else 0
+                potential += gravity * (
+                    p.mass * joint[1] + p.first_moment * ca.sin(alpha) + shape * ca.cos(alpha)
+                )
+            if damping is not None:
+                damping.append(p.joint_damping * thd[i])
+            # the deflected end [L, e.Phi] of link i: its velocity in link i's frame
+            end_velocity = (
+                P + alpha_dot * ca.vertcat(-deflection, p.length) + ca.vertcat(0, deflection_rate)
+            )
+            joint = joint + ca.vertcat(
+                ca.cos(alpha) * p.length - ca.sin(alpha) * deflection,
+                ca.sin(alpha) * p.length + ca.cos(alpha) * deflection,
+            )
         payload = problem.robot.payload
         if payload.mass or payload.inertia:
-            # the deflected end of link 2: [L2, e.Phi] in link 2's frame, turned by s.Phi
-            e, s = ca.DM(p2.tip_value), ca.DM(p2.tip_slope)
-            tip_velocity = (
-                P + alpha_dot * ca.vertcat(-ca.dot(e, ph), self.L2) + ca.vertcat(0, ca.dot(e, phd))
-            )
-            kinetic += 0.5 * float(payload.mass) * ca.sumsqr(tip_velocity)
-            kinetic += 0.5 * float(payload.inertia) * (alpha_dot + ca.dot(s, phd)) ** 2
-        potential = 0.5 * ca.bilin(modal_stiffness, ph, ph)
+            kinetic += 0.5 * float(payload.mass) * ca.sumsqr(end_velocity)
+            kinetic += 0.5 * float(payload.inertia) * (alpha_dot + slope_rate) ** 2
+            if gravity:
+                potential += gravity * float(payload.mass) * joint[1]
         mass_matrix = ca.hessian(kinetic, qd)[0]
         forcing = (
             ca.mtimes(ca.jacobian(ca.mtimes(mass_matrix, qd), q), qd)
@@ -238,87 +292,93 @@ class PaperArm:
         )
         # viscous damping: at the joints, and D Phi' in the elastic rows (written only where
         # present, so that an undamped arm's NLP is the paper's, term for term)
-        if p1.joint_damping or p2.joint_damping or np.any(p2.modal_damping):
-            forcing += ca.vertcat(
-                p1.joint_damping * thd[0],
-                p2.joint_damping * thd[1],
-                ca.mtimes(ca.DM(p2.modal_damping), phd),
-            )
+        if damping is not None:
+            offset = 0
+            for p in links:
+                if p.flexible:
+                    rates = phd[offset : offset + p.num_elastic]
+                    damping.append(ca.mtimes(ca.DM(p.modal_damping), rates))
+                    offset += p.num_elastic
+            forcing += ca.vertcat(*damping)
         self.dynamics = ca.Function("dynamics", [q, qd], [mass_matrix, forcing])
 
-        # the task constraint and its derivatives (rigid tip, eq. 6 and 9)
+        # the task constraint and its derivatives (rigid tip, eqs. 6 and 9)
         t = ca.SX.sym("t")
-        path = casadi_path(ca, self.path_source, t)
+        path = ca.vertcat(*(casadi_path(ca, source, t) for source in self.path_sources))
         self.path = ca.Function(
             "path", [t], [path, ca.jacobian(path, t), ca.jacobian(ca.jacobian(path, t), t)]
         )
-        if self.coordinate == "x":
-            tip = self.L1 * ca.cos(th[0]) + self.L2 * ca.cos(th[0] + th[1])
-        else:
-            tip = self.L1 * ca.sin(th[0]) + self.L2 * ca.sin(th[0] + th[1])
-        g = tip - path
+        absolute = ca.cumsum(th)
+        rigid_tip = {
+            "x": sum(L * ca.cos(absolute[i]) for i, L in enumerate(self.lengths)),
+            "y": sum(L * ca.sin(absolute[i]) for i, L in enumerate(self.lengths)),
+        }
+        g = ca.vertcat(*(rigid_tip[c] for c in self.coordinates)) - path
         g_dot = ca.jacobian(g, th) @ thd + ca.jacobian(g, t)
-        qdd_theta = ca.SX.sym("theta_ddot", 2)
-        g_ddot = (
-            ca.jacobian(g_dot, th) @ thd
-            + ca.jacobian(g_dot, thd) @ qdd_theta
-            + ca.jacobian(g_dot, t)
-        )
+        thdd = ca.SX.sym("theta_ddot", n)
+        g_ddot = ca.jacobian(g_dot, th) @ thd + ca.jacobian(g_dot, thd) @ thdd
+        g_ddot += ca.jacobian(g_dot, t)
         self.constraint = ca.Function("constraint", [t, th, thd], [g, g_dot])
-        # g and g' are affine in theta2' and g'' in theta2'': the dependent joint's rate and
-        # its slope dg/dtheta2 (for Newton on theta2)
-        theta2_rate = -ca.substitute(g_dot, thd[1], 0) / ca.jacobian(g_dot, thd[1])
-        self.dependent = ca.Function(
-            "dependent", [t, th, thd], [g, ca.jacobian(g, th[1]), theta2_rate]
-        )
-        # g'' is linear in theta''; with theta1'' = u it gives theta2''
-        u = ca.SX.sym("u")
-        free = ca.substitute(g_ddot, qdd_theta, ca.vertcat(u, 0))
-        slope = ca.jacobian(g_ddot, qdd_theta[1])
-        theta2_ddot = -free / slope
-        theta_ddot = ca.vertcat(u, theta2_ddot)
-        mass_matrix_e, forcing_e = mass_matrix, forcing
-        M21, M22 = mass_matrix_e[2:, :2], mass_matrix_e[2:, 2:]
-        phi_ddot = -ca.solve(M22, ca.mtimes(M21, theta_ddot) + forcing_e[2:])
+        dep, red = self.dependent_joints, self.redundant
+        # g and g' are affine in the dependent rates, g'' in the dependent accelerations: the
+        # dependent rates and dg/dtheta_d (for Newton on the dependent angles)
+        rates = _solve_affine(ca, g_dot, thd[dep])
+        self.dependent = ca.Function("dependent", [t, th, thd], [g, ca.jacobian(g, th[dep]), rates])
+        u = ca.SX.sym("u", len(red))
+        g_ddot = ca.substitute(g_ddot, thdd[red], u)
+        theta_ddot = ca.SX.zeros(n)
+        theta_ddot[red] = u
+        theta_ddot[dep] = _solve_affine(ca, g_ddot, thdd[dep])
+        if r:
+            M21, M22 = mass_matrix[n:, :n], mass_matrix[n:, n:]
+            phi_ddot = -ca.solve(M22, ca.mtimes(M21, theta_ddot) + forcing[n:])
+        else:
+            phi_ddot = ca.SX.zeros(0)
         self.accelerations = ca.Function("accelerations", [t, q, qd, u], [theta_ddot, phi_ddot])
 
-    def follow(
-        self, times: np.ndarray, theta1: np.ndarray, theta1_dot: np.ndarray, theta2_start: float
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """``theta_2`` and ``theta_2'`` on the task for a given ``theta_1(t)``, by Newton on the
-        constraint from ``theta2_start`` at ``times[0]``, continued in time (``times`` sorted)."""
-        theta2, rate = np.empty_like(times), np.empty_like(times)
-        value = float(theta2_start)
+    def follow(self, times, theta_red, theta_red_dot, dependent_start):
+        """The dependent angles and rates on the task for given redundant ones (rows of
+        ``theta_red``, ``theta_red_dot`` at ``times``), by Newton on the constraint from
+        ``dependent_start`` at ``times[0]``, continued in time (``times`` sorted)."""
+        dep, red = self.dependent_joints, self.redundant
+        angles = np.empty((len(dep), times.size))
+        rates = np.empty_like(angles)
+        value = np.array(dependent_start, dtype=float)
+        theta, theta_dot = np.zeros(self.n), np.zeros(self.n)
         for k, tk in enumerate(times):
+            theta[red], theta_dot[red] = theta_red[:, k], theta_red_dot[:, k]
             for _ in range(50):
-                g, slope, _ = self.dependent(tk, [theta1[k], value], [theta1_dot[k], 0.0])
-                step = float(g) / float(slope)
-                value -= step
-                if abs(step) < 1e-14:
+                theta[dep] = value
+                g, slope, _ = self.dependent(tk, theta, theta_dot)
+                step = np.linalg.solve(np.atleast_2d(np.array(slope)), np.array(g).ravel())
+                value = value - step
+                if np.max(np.abs(step)) < 1e-14:
                     break
-            theta2[k] = value
-            rate[k] = float(self.dependent(tk, [theta1[k], value], [theta1_dot[k], 0.0])[2])
-        return theta2, rate
+            theta[dep] = value
+            angles[:, k] = value
+            rates[:, k] = np.array(self.dependent(tk, theta, theta_dot)[2]).ravel()
+        return angles, rates
 
-    def initial_theta2(self, problem) -> tuple[float, float]:
-        """The start projected onto the task: ``theta_2(0)`` (Newton from the given value) and
-        ``theta_2'(0)`` from ``g' = 0``."""
-        theta = [float(v) for v in problem.initial.theta]
-        theta_dot = [float(v) for v in problem.initial.theta_dot]
-        theta2, rate = self.follow(
-            np.zeros(1), np.array([theta[0]]), np.array([theta_dot[0]]), theta[1]
+    def initial_dependent(self, problem) -> tuple[np.ndarray, np.ndarray]:
+        """The start projected onto the task: the dependent angles at ``t = 0`` (Newton from the
+        given values) and their rates from ``g' = 0``."""
+        theta = np.array(problem.initial.theta, dtype=float)
+        theta_dot = np.array(problem.initial.theta_dot, dtype=float)
+        red = self.redundant
+        angles, rates = self.follow(
+            np.zeros(1), theta[red, None], theta_dot[red, None], theta[self.dependent_joints]
         )
-        return float(theta2[0]), float(rate[0])
+        return angles[:, 0], rates[:, 0]
 
     def check_against_flexbvp(self, planning, points: int = 200, seed: int = 0) -> dict:
         """Largest relative differences of M, d, xdot and the path's jets from flexbvp's."""
         rng = np.random.default_rng(seed)
         arm, ocp = planning.arm, planning.ocp
-        r = self.r
+        n, r = self.n, self.r
         q = np.vstack(
-            [rng.uniform(-np.pi, np.pi, (2, points)), rng.uniform(-0.05, 0.05, (r, points))]
+            [rng.uniform(-np.pi, np.pi, (n, points)), rng.uniform(-0.05, 0.05, (r, points))]
         )
-        qd = rng.uniform(-2.0, 2.0, (2 + r, points))
+        qd = rng.uniform(-2.0, 2.0, (n + r, points))
         mass_ref, forcing_ref = arm.dynamics(q, qd)
         worst_m = worst_d = 0.0
         for k in range(points):
@@ -333,32 +393,29 @@ class PaperArm:
                 np.max(np.abs(forcing - forcing_ref[:, k]))
                 / (1 + np.max(np.abs(forcing_ref[:, k]))),
             )
-        # reduced dynamics on states that satisfy the task (theta2 from the constraint)
+        # reduced dynamics on states that satisfy the task (dependent angles by Newton)
         tf = float(planning.problem.task.t_final)
-        t, th1, th2 = self._states_on_task(rng, points, tf)
+        t, theta = self._states_on_task(rng, points, tf)
         points = t.size
-        th1d = rng.uniform(-1.0, 1.0, points)
-        th2d = np.array(
-            [
-                float(self.dependent(t[k], [th1[k], th2[k]], [th1d[k], 0.0])[2])
-                for k in range(points)
-            ]
-        )
+        theta_dot = rng.uniform(-1.0, 1.0, (n, points))
+        for k in range(points):
+            rates = self.dependent(t[k], theta[:, k], theta_dot[:, k])[2]
+            theta_dot[self.dependent_joints, k] = np.array(rates).ravel()
         phi = rng.uniform(-0.05, 0.05, (r, points))
         phid = rng.uniform(-0.5, 0.5, (r, points))
-        u = rng.uniform(-10.0, 10.0, (1, points))
-        x = np.vstack([th1, th2, th1d, th2d, phi, phid])
+        u = rng.uniform(-10.0, 10.0, (len(self.redundant), points))
+        x = np.vstack([theta, theta_dot, phi, phid])
         xdot_ref = ocp.state_derivative(t, x, u)
         worst_f = 0.0
         for k in range(points):
             thdd, phdd = self.accelerations(
                 t[k],
-                x[[0, 1] + list(range(4, 4 + r)), k],
-                x[[2, 3] + list(range(4 + r, 4 + 2 * r)), k],
-                u[0, k],
+                np.concatenate([theta[:, k], phi[:, k]]),
+                np.concatenate([theta_dot[:, k], phid[:, k]]),
+                u[:, k],
             )
             mine = np.concatenate(
-                [x[2:4, k], np.array(thdd).ravel(), x[4 + r :, k], np.array(phdd).ravel()]
+                [theta_dot[:, k], np.array(thdd).ravel(), phid[:, k], np.array(phdd).ravel()]
             )
             worst_f = max(
                 worst_f,
@@ -367,9 +424,9 @@ class PaperArm:
         # the path and its derivatives against the task's jets
         times = np.linspace(0.0, tf, 101)
         jets = planning.problem.task.tip_jets(times)
-        mine = np.array([[float(v) for v in self.path(tk)] for tk in times]).T
+        mine = [np.array([np.array(self.path(tk)[k]).ravel() for tk in times]).T for k in range(3)]
         worst_p = max(
-            float(np.max(np.abs(mine[k] - jets[k][0])) / (1 + np.max(np.abs(jets[k][0]))))
+            float(np.max(np.abs(mine[k] - jets[k])) / (1 + np.max(np.abs(jets[k]))))
             for k in range(3)
         )
         return {
@@ -381,23 +438,27 @@ class PaperArm:
         }
 
     def _states_on_task(self, rng, points: int, tf: float):
-        """Random ``(t, theta1, theta2)`` on the task, both branches of theta2."""
-        t = rng.uniform(0.0, tf, 4 * points)
-        th1 = rng.uniform(-np.pi, np.pi, 4 * points)
-        values = np.array([float(self.path(tk)[0]) for tk in t])
-        if self.coordinate == "x":
-            c = (values - self.L1 * np.cos(th1)) / self.L2
-            ok = np.abs(c) < 0.99
-            sign = rng.choice([-1.0, 1.0], t.size)
-            th12 = sign * np.arccos(np.clip(c, -1, 1))
-        else:
-            c = (values - self.L1 * np.sin(th1)) / self.L2
-            ok = np.abs(c) < 0.99
-            upper = rng.choice([0.0, 1.0], t.size)
-            base = np.arcsin(np.clip(c, -1, 1))
-            th12 = np.where(upper > 0, np.pi - base, base)
-        keep = np.flatnonzero(ok)[:points]
-        return t[keep], th1[keep], (th12 - th1)[keep]
+        """Random ``(t, theta)`` on the task: the dependent angles by Newton from random ones,
+        kept where it converged away from singular configurations (where both reductions lose
+        digits as the condition number of dg/dtheta_d grows)."""
+        dep = self.dependent_joints
+        times, found = [], []
+        for _ in range(20 * points):
+            tk, theta = rng.uniform(0.0, tf), rng.uniform(-np.pi, np.pi, self.n)
+            for _ in range(30):
+                g, slope, _ = self.dependent(tk, theta, np.zeros(self.n))
+                slope = np.atleast_2d(np.array(slope))
+                if np.linalg.cond(slope) > _WELL_CONDITIONED:
+                    break
+                theta[dep] -= np.linalg.solve(slope, np.array(g).ravel())
+            g, slope, _ = self.dependent(tk, theta, np.zeros(self.n))
+            on_task = np.max(np.abs(np.array(g))) < 1e-12
+            if on_task and np.linalg.cond(np.array(slope)) < _WELL_CONDITIONED:
+                times.append(tk)
+                found.append(theta)
+                if len(times) == points:
+                    break
+        return np.array(times), np.array(found).T
 
 
 # ----------------------------------------------------------------------------- transcription
@@ -408,41 +469,70 @@ def graded_mesh(t_final: float, intervals: int) -> np.ndarray:
     return t_final * ((1 - GRADING) * s + GRADING * (1 - np.cos(np.pi * s)) / 2)
 
 
+def _joint_vector(ca, n: int, redundant, dependent, of_redundant, of_dependent):
+    """A joint-ordered vector (angles or rates) from its redundant and dependent parts."""
+    joints = ca.SX.zeros(n)
+    joints[redundant] = of_redundant
+    joints[dependent] = of_dependent
+    return joints
+
+
+def state_weight(problem, n: int, r: int) -> np.ndarray:
+    """``Q`` of ``F = x^T Q x + u^T R u`` on ``x = [theta, theta', Phi, Phi']`` (eqs. 13-15)."""
+    objective = problem.objective
+    if objective.kind == "custom":
+        return np.asarray(objective.Q, dtype=float)
+    Q = np.zeros((2 * (n + r), 2 * (n + r)))
+    block = slice(2 * n, 2 * n + r) if objective.kind == "deflection" else slice(n, 2 * n)
+    Q[block, block] = np.asarray(objective.C, dtype=float)
+    return Q
+
+
 class DirectProblem:
-    """Hermite-Simpson transcription of one of the two problems, built once, solved many times."""
+    """Hermite-Simpson transcription of the planning problem, built once, solved many times.
+
+    Differential states ``x = [theta_r, theta_r', Phi, Phi']`` (the redundant joints, then the
+    elastic coordinates; only ``theta_r, theta_r'`` when the cost involves the joints alone, as
+    p2's, whose optimum the flexible model does not enter), algebraic ``z = [theta_d, theta_d']``
+    (the dependent joints, tied to the task by ``g = 0`` and ``g' = 0`` at every node and
+    midpoint), control ``u = theta_r''``.
+    """
 
     def __init__(
-        self, ca, arm: PaperArm, problem, intervals: int, max_seconds: float | None = None
+        self, ca, arm: ChainArm, problem, intervals: int, max_seconds: float | None = None
     ):
         self.ca = ca
         self.kind = problem.objective.kind
-        if self.kind not in ("deflection", "joint_velocity"):
-            raise ValueError(f"objective {self.kind!r} is not one of the paper's")
-        C = np.asarray(problem.objective.C, dtype=float)
-        R = float(np.asarray(problem.objective.R, dtype=float).ravel()[0])
+        n, r = arm.n, arm.r
+        red, dep = arm.redundant, arm.dependent_joints
+        nr, nd = len(red), len(dep)
+        Q = state_weight(problem, n, r)
+        R = np.asarray(problem.objective.R, dtype=float)
         tf = float(problem.task.t_final)
         self.R, self.tf = R, tf
-        theta0 = [float(v) for v in problem.initial.theta]
-        self.theta1_0 = theta0[0]
-        r = arm.r
-        flexible = self.kind == "deflection"
-        # differential states x, algebraic z = [theta2, theta2'], control u = theta1''
-        nx = 2 + (2 * r if flexible else 0)
-        t, x, z, u = ca.SX.sym("t"), ca.SX.sym("x", nx), ca.SX.sym("z", 2), ca.SX.sym("u")
-        th, thd = ca.vertcat(x[0], z[0]), ca.vertcat(x[1], z[1])
+        self.redundant, self.dependent = red, dep
+        flexible = bool(np.any(Q[2 * n :, :]) or np.any(Q[:, 2 * n :]))
+        nx = 2 * nr + (2 * r if flexible else 0)
+        t, x, z, u = ca.SX.sym("t"), ca.SX.sym("x", nx), ca.SX.sym("z", 2 * nd), ca.SX.sym("u", nr)
+        th = _joint_vector(ca, n, red, dep, x[:nr], z[:nd])
+        thd = _joint_vector(ca, n, red, dep, x[nr : 2 * nr], z[nd:])
         g, g_dot = arm.constraint(t, th, thd)
         if flexible:
-            ph, phd = x[2 : 2 + r], x[2 + r :]
+            ph, phd = x[2 * nr : 2 * nr + r], x[2 * nr + r :]
             _, phi_ddot = arm.accelerations(t, ca.vertcat(th, ph), ca.vertcat(thd, phd), u)
-            xdot = ca.vertcat(x[1], u, phd, phi_ddot)
-            running = ca.bilin(ca.DM(C), ph, ph) + R * u**2
+            xdot = ca.vertcat(x[nr : 2 * nr], u, phd, phi_ddot)
+            state = ca.vertcat(th, thd, ph, phd)
         else:
-            xdot = ca.vertcat(x[1], u)
-            running = ca.bilin(ca.DM(C), thd, thd) + R * u**2
+            xdot = ca.vertcat(x[nr:], u)
+            state = ca.vertcat(th, thd)
+            Q = Q[: 2 * n, : 2 * n]
+        # only Q's nonzero entries enter the graph
+        running = ca.bilin(ca.sparsify(ca.DM(Q)), state, state) + ca.bilin(ca.DM(R), u, u)
         f = ca.Function("f", [t, x, z, u], [xdot])
         alg = ca.Function("alg", [t, x, z], [ca.vertcat(g, g_dot)])
         cost = ca.Function("L", [x, z, u], [running])
         self.r = r if flexible else 0
+        self.n, self.nr, self.nd = n, nr, nd
 
         mesh = graded_mesh(tf, intervals)
         h = np.diff(mesh)
@@ -451,13 +541,13 @@ class DirectProblem:
         opti = ca.Opti()
         X, Z, U = (
             opti.variable(nx, intervals + 1),
-            opti.variable(2, intervals + 1),
-            opti.variable(1, intervals + 1),
+            opti.variable(2 * nd, intervals + 1),
+            opti.variable(nr, intervals + 1),
         )
         XM, ZM, UM = (
             opti.variable(nx, intervals),
-            opti.variable(2, intervals),
-            opti.variable(1, intervals),
+            opti.variable(2 * nd, intervals),
+            opti.variable(nr, intervals),
         )
         fn = f.map(intervals + 1)
         fm = f.map(intervals)
@@ -468,12 +558,13 @@ class DirectProblem:
         opti.subject_to(X[:, 1:] == X[:, :-1] + H / 6 * (F[:, :-1] + 4 * FM + F[:, 1:]))
         opti.subject_to(alg.map(intervals + 1)(ca.DM(mesh).T, X, Z) == 0)
         opti.subject_to(alg.map(intervals)(ca.DM(mid).T, XM, ZM) == 0)
+        theta0 = np.asarray(problem.initial.theta, dtype=float)
+        theta_dot0 = np.asarray(problem.initial.theta_dot, dtype=float)
         x0 = np.zeros(nx)
-        x0[0] = self.theta1_0
-        x0[1] = float(problem.initial.theta_dot[0])
+        x0[:nr], x0[nr : 2 * nr] = theta0[red], theta_dot0[red]
         if flexible:
-            x0[2 : 2 + r] = np.asarray(problem.initial.phi, dtype=float)
-            x0[2 + r :] = np.asarray(problem.initial.phi_dot, dtype=float)
+            x0[2 * nr : 2 * nr + r] = np.asarray(problem.initial.phi, dtype=float)
+            x0[2 * nr + r :] = np.asarray(problem.initial.phi_dot, dtype=float)
         opti.subject_to(X[:, 0] == x0)
         Ln, Lm = cost.map(intervals + 1)(X, Z, U), cost.map(intervals)(XM, ZM, UM)
         objective = ca.sum2(ca.DM(h).T / 6 * (Ln[:, :-1] + 4 * Lm + Ln[:, 1:]))
@@ -489,29 +580,33 @@ class DirectProblem:
         }
         if max_seconds is not None:
             ipopt["max_wall_time"] = float(max_seconds)
-        opti.solver("ipopt", {"print_time": False, "expand": True}, ipopt)
+        expand = arm.accelerations.n_instructions() <= EXPAND_UP_TO
+        opti.solver("ipopt", {"print_time": False, "expand": expand}, ipopt)
         self.opti, self.vars = opti, (X, Z, U, XM, ZM, UM)
         self.objective_expr, self.nx, self.intervals = objective, nx, intervals
-        self.theta2_0 = arm.initial_theta2(problem)[0]
+        self.dependent_0 = arm.initial_dependent(problem)[0]
         self._initial_guess(arm, x0)
 
     def _initial_guess(self, arm, x0):
-        """The positions of the ``u = 0`` motion: theta1 moves at its initial rate, theta2
-        follows the task (continued in time from the projected start), Phi = 0; theta2' = 0.
+        """The positions of the ``u = 0`` motion: the redundant joints move at their initial
+        rates, the dependent ones follow the task (continued in time from the projected start),
+        Phi = 0; the dependent rates are 0.
 
-        theta2' is left at zero, not at its value on the task: from the consistent rates IPOPT
+        They are left at zero, not at their values on the task: from the consistent rates IPOPT
         takes several times more iterations to the same optimum (measured on p1, in
         benchmarks/README.md).
         """
         X, Z, U, XM, ZM, UM = self.vars
+        nr = self.nr
         times = np.concatenate([self.mesh, self.mid])
         order = np.argsort(times, kind="stable")
-        th1 = x0[0] + x0[1] * times[order]
-        th2, _ = arm.follow(times[order], th1, np.full_like(th1, x0[1]), self.theta2_0)
+        angles = x0[:nr, None] + x0[nr : 2 * nr, None] * times[order]
+        rates = np.repeat(x0[nr : 2 * nr, None], times.size, axis=1)
+        following, _ = arm.follow(times[order], angles, rates, self.dependent_0)
         guess = np.zeros((self.nx, times.size))
-        guess[0, order], guess[1, order] = th1, x0[1]
-        dependent = np.zeros((2, times.size))
-        dependent[0, order] = th2
+        guess[:nr, order], guess[nr : 2 * nr, order] = angles, rates
+        dependent = np.zeros((2 * self.nd, times.size))
+        dependent[: self.nd, order] = following
         nodes = self.mesh.size
         self.opti.set_initial(X, guess[:, :nodes])
         self.opti.set_initial(Z, dependent[:, :nodes])
@@ -522,19 +617,17 @@ class DirectProblem:
 
     def start_from(self, trajectory) -> None:
         """Start IPOPT from a given trajectory instead: ``trajectory(t)`` returns a dict with
-        ``theta``, ``theta_dot`` (2, m), ``phi``, ``phi_dot`` (r, m) and ``u`` (1, m), e.g.
+        ``theta``, ``theta_dot`` (n, m), ``phi``, ``phi_dot`` (r, m) and ``u`` (n - s, m), e.g.
         ``flexbvp``'s ``Solution.evaluate``."""
         X, Z, U, XM, ZM, UM = self.vars
-        r = self.r
+        r, red, dep = self.r, self.redundant, self.dependent
         for times, Xv, Zv, Uv in ((self.mesh, X, Z, U), (self.mid, XM, ZM, UM)):
             s = trajectory(times)
-            guess = np.zeros((self.nx, times.size))
-            guess[0], guess[1] = s["theta"][0], s["theta_dot"][0]
-            if r:
-                guess[2 : 2 + r], guess[2 + r :] = s["phi"], s["phi_dot"]
-            self.opti.set_initial(Xv, guess)
-            self.opti.set_initial(Zv, np.vstack([s["theta"][1], s["theta_dot"][1]]))
-            self.opti.set_initial(Uv, np.atleast_2d(s["u"])[0])
+            theta, theta_dot = np.atleast_2d(s["theta"]), np.atleast_2d(s["theta_dot"])
+            parts = [theta[red], theta_dot[red]] + ([s["phi"], s["phi_dot"]] if r else [])
+            self.opti.set_initial(Xv, np.vstack(parts))
+            self.opti.set_initial(Zv, np.vstack([theta[dep], theta_dot[dep]]))
+            self.opti.set_initial(Uv, np.atleast_2d(s["u"]))
 
     def solve(self) -> dict:
         started = time.perf_counter()
@@ -547,7 +640,9 @@ class DirectProblem:
         elapsed = time.perf_counter() - started
         stats = self.opti.stats()
         X, Z, U, XM, ZM, UM = (np.atleast_2d(np.array(sol.value(v))) for v in self.vars)
-        r = self.r
+        # a single row comes back as a row, a single column (one node) never happens
+        r, nr, nd = self.r, self.nr, self.nd
+        red, dep = self.redundant, self.dependent
         node_w = np.zeros(self.intervals + 1)
         node_w[:-1] += self.h / 6
         node_w[1:] += self.h / 6
@@ -556,13 +651,25 @@ class DirectProblem:
         def simpson(at_nodes, at_mids):
             return float(node_w @ at_nodes + mid_w @ at_mids)
 
-        control = simpson(self.R * U[0] ** 2, self.R * UM[0] ** 2)
+        def joints(Xv, Zv, part):
+            values = np.empty((self.n, Xv.shape[1]))
+            values[red] = Xv[part * nr : (part + 1) * nr]
+            values[dep] = Zv[part * nd : (part + 1) * nd]
+            return values
+
+        def control(Uv):
+            return np.einsum("im,ij,jm->m", Uv, self.R, Uv)
+
+        control_cost = simpson(control(U), control(UM))
         J1 = (
-            simpson(np.sum(X[2 : 2 + r] ** 2, axis=0), np.sum(XM[2 : 2 + r] ** 2, axis=0))
+            simpson(
+                np.sum(X[2 * nr : 2 * nr + r] ** 2, axis=0),
+                np.sum(XM[2 * nr : 2 * nr + r] ** 2, axis=0),
+            )
             if r
             else float("nan")
         )
-        J2 = simpson(X[1] ** 2 + Z[1] ** 2, XM[1] ** 2 + ZM[1] ** 2)
+        J2 = simpson(np.sum(joints(X, Z, 1) ** 2, axis=0), np.sum(joints(XM, ZM, 1) ** 2, axis=0))
         cost = float(sol.value(self.objective_expr))
         return {
             "success": ok and bool(stats.get("success", False)),
@@ -570,17 +677,17 @@ class DirectProblem:
             "iterations": int(stats.get("iter_count", -1)),
             "time_s": elapsed,
             "cost": cost,
-            "control": control,
-            "state": cost - control,
+            "control": control_cost,
+            "state": cost - control_cost,
             "J_deflection": J1,
             "J_joint_velocity": J2,
             "t": self.mesh,
-            "theta": np.vstack([X[0], Z[0]]),
-            "theta_dot": np.vstack([X[1], Z[1]]),
-            "phi_dot": X[2 + r :] if r else None,
-            "theta2_0_offset": float(Z[0, 0] - self.theta2_0),
-            "u": U[0],
-            "phi": X[2 : 2 + r] if r else None,
+            "theta": joints(X, Z, 0),
+            "theta_dot": joints(X, Z, 1),
+            "phi_dot": X[2 * nr + r :] if r else None,
+            "dependent_0_offset": float(np.max(np.abs(Z[:nd, 0] - self.dependent_0))),
+            "u": U,
+            "phi": X[2 * nr : 2 * nr + r] if r else None,
         }
 
 
@@ -645,7 +752,7 @@ def compare(
         name = f"{name} (R = {R:g})"
     progress(f"{name}: flexbvp (indirect) ...")
     indirect = _indirect(problem, repeats)
-    arm = PaperArm(ca, problem)
+    arm = ChainArm(ca, problem)
     check = arm.check_against_flexbvp(indirect["planning"])
     progress(
         f"{name}: CasADi model vs flexbvp: M {check['mass_matrix']:.1e}, d "

@@ -6,7 +6,8 @@
 (default output: benchmarks/results/variations.md). Each variation is the paper's two-link
 deflection problem (``paper-deflection``: R = 1e-6, t_f = 2 s, x = 2 cos(t)) with one thing
 changed: a tip payload, damping, another tip path, a task in y, another start, a softer or a
-stiffer link 2. For each one:
+stiffer link 2; the last, ``three-link-xy``, is the arm of the ``three-link`` example (a rigid
+link and two flexible ones, two dependent joints) on its x-y circle. For each one:
 
 (a) ``flexbvp.solve(problem)`` with the default settings (``solver.starts: auto``), in a child
     process stopped after ``--timeout`` seconds: success, cost, J1, time, the number of
@@ -42,7 +43,7 @@ HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "variations.md"
 sys.path.insert(0, str(HERE))
 
-from direct_casadi import DirectProblem, PaperArm, _require_casadi, graded_mesh  # noqa: E402
+from direct_casadi import ChainArm, DirectProblem, _require_casadi, graded_mesh  # noqa: E402
 
 AGREE = 1e-4  # relative cost difference called agreement
 # two meshes whose costs differ by more than this (relative) found different minima: the
@@ -101,6 +102,29 @@ def _stiffness(factor: float) -> Callable[[dict], None]:
     return edit
 
 
+def _three_link_xy(document: dict) -> None:
+    """The arm and circle of the ``three-link`` example in place of p1's arm and task, with two
+    modes per flexible link, the deflection cost at ``THREE_LINK_R`` and p1's solver settings.
+
+    A rigid link and two flexible strips with a 50 g payload, the tip on a circle of radius
+    0.2 m in x and y (joint 1 redundant), from rest on the path and back to rest at t = 4 s.
+    """
+    from flexbvp import load_example
+
+    arm = load_example("three-link").to_dict()
+    for link in arm["robot"]["links"][1:]:
+        link["modes"] = 2
+    document["robot"], document["task"] = arm["robot"], arm["task"]
+    document["initial"] = {"theta": arm["initial"]["theta"], "consistency": "project"}
+    document["objective"] = {"kind": "deflection", "C": "identity", "R": THREE_LINK_R}
+
+
+# The smallest R of the three-link row that flexbvp's default solve reached within the 300 s
+# timeout (benchmarks/README.md): aimed at the paper's 1e-6, its continuation in R had
+# converged at 1e-3 after 250 s and 3.2e-4 after 280 s, then took minutes per step.
+THREE_LINK_R = 1e-3
+
+
 def _unchanged(document: dict) -> None:
     pass
 
@@ -122,6 +146,11 @@ VARIATIONS: dict[str, tuple[Callable[[dict], None], str]] = {
     "start-theta1-90deg": (_start(math.pi / 2, -0.5), "theta1(0) = pi/2, theta2 projected"),
     "link2-0.3E": (_stiffness(0.3), "link 2 Young's modulus x 0.3"),
     "link2-3E": (_stiffness(3.0), "link 2 Young's modulus x 3"),
+    "three-link-xy": (
+        _three_link_xy,
+        "three links (rigid, 2 flexible with 2 modes), 50 g payload, x-y circle from rest, "
+        f"R = {THREE_LINK_R:g}",
+    ),
 }
 
 
@@ -239,16 +268,18 @@ def _interpolant(result: dict):
 
 
 def singular_crossings(arm, result: dict) -> int:
-    """How often theta2 passes the configuration where the task cannot fix it (dg/dtheta2 = 0)
-    between two mesh nodes.
+    """How often the dependent joints pass a configuration where the task cannot fix them
+    (``det dg/dtheta_d = 0``) between two mesh nodes.
 
-    theta2 is an algebraic variable of the transcription, tied to the task only at the nodes
-    and midpoints: it can change branch between two of them at no cost. A motion of the arm
-    cannot (theta2'' is unbounded there), so a solution that does is an artefact of the mesh.
+    The dependent angles are algebraic variables of the transcription, tied to the task only at
+    the nodes and midpoints: they can change branch between two of them at no cost. A motion of
+    the arm cannot (their accelerations are unbounded there), so a solution that does is an
+    artefact of the mesh.
     """
+    rest = np.zeros(arm.n)
     slopes = np.array(
         [
-            float(arm.dependent(t, theta, [0.0, 0.0])[1])
+            np.linalg.det(np.atleast_2d(np.array(arm.dependent(t, theta, rest)[1])))
             for t, theta in zip(result["t"], result["theta"].T, strict=True)
         ]
     )
@@ -266,7 +297,7 @@ def _mesh_row(arm, n: int, result: dict, answer, started_from: str) -> dict:
         "time_s": result["time_s"],
         "cost": result["cost"],
         "J1": result["J_deflection"],
-        "theta2_0_offset": result["theta2_0_offset"],
+        "dependent_0_offset": result["dependent_0_offset"],
     }
     if answer is not None and answer.get("trajectory"):
         mine = answer["trajectory"][n]["mesh"]
@@ -309,7 +340,7 @@ def run_direct(ca, arm, problem, intervals: list[int], start: str, answer, timeo
                 row, result = other, second
         kept.append((row, result))
     out = {"start": start, "meshes": rows, "time_s": sum(r["time_s"] for r in rows)}
-    # a solution that changes theta2's branch between nodes is not a motion of the arm
+    # a solution that changes the dependent joints' branch between nodes is not a motion of the arm
     rows = [{**row, "success": row["success"] and not row["crossings"]} for row, _ in kept]
     converged = [r for r in rows if r["success"]]
     if (
@@ -352,7 +383,7 @@ def run_variation(ca, name: str, intervals: list[int], timeout: float, progress)
         )
     else:
         progress(f"{name}: flexbvp {answer['state']}: {answer['message']}")
-    arm = PaperArm(ca, problem)
+    arm = ChainArm(ca, problem)
     check = arm.check_against_flexbvp(planning)
     progress(
         f"{name}: CasADi model vs flexbvp: M {check['mass_matrix']:.1e}, d {check['forcing']:.1e},"
@@ -414,7 +445,7 @@ def _direct_cell(d: dict | None) -> str:
     if d is None:
         return "(no flexbvp answer)"
     notes = [
-        f"N {r['intervals']} from {r['from']}: {_cost(r['cost'])}, θ2 changes branch between "
+        f"N {r['intervals']} from {r['from']}: {_cost(r['cost'])}, θ_d changes branch between "
         "nodes (mesh artefact, not used)"
         for r in d["meshes"]
         if r["success"] and r["crossings"]
@@ -459,7 +490,9 @@ def report(rows: list[dict], command: str, intervals: list[int], timeout: float)
         f"{metadata.version('flexbvp')} (from `{_flexbvp_root()}`), casadi {casadi.__version__} "
         f"(IPOPT, MUMPS), numpy {np.__version__}.",
         "",
-        "Each row is `paper-deflection` (R = 1e-6, t_f = 2 s) with one change. flexbvp: "
+        "Each row is `paper-deflection` (R = 1e-6, t_f = 2 s) with one change, but "
+        "three-link-xy: the `three-link` example's arm (two modes per flexible link) and x-y "
+        "circle, at the R given. flexbvp: "
         "`flexbvp.solve(problem)` with default settings, in a child process stopped after "
         f"{timeout:g} s. Direct: `benchmarks/direct_casadi.py`'s Hermite-Simpson transcription "
         f"(CasADi + IPOPT, tol 1e-10), N = {', '.join(map(str, intervals))} intervals, from the "
@@ -546,7 +579,7 @@ def report(rows: list[dict], command: str, intervals: list[int], timeout: float)
     lines += [
         "",
         "| variation | start | N | started from | success | IPOPT iterations | time | cost | J1 | "
-        "max abs Δθ to flexbvp (rad) | θ2(0) − projected start | θ2 branch changes |",
+        "max abs Δθ to flexbvp (rad) | θ_d(0) − projected start | branch changes of θ_d |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for row in rows:
@@ -559,7 +592,7 @@ def report(rows: list[dict], command: str, intervals: list[int], timeout: float)
                     f"{r['iterations']} | "
                     f"{r['time_s']:.2f} s | {r['cost']:.8g} | {_cost(r['J1'])} | "
                     f"{diff} | "
-                    f"{r['theta2_0_offset']:.1e} | {r['crossings']} |"
+                    f"{r['dependent_0_offset']:.1e} | {r['crossings']} |"
                 )
     lines.append("")
     return "\n".join(lines)
