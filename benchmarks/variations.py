@@ -168,14 +168,20 @@ def build_problem(name: str):
 # ----------------------------------------------------------------------------- (a) flexbvp
 
 
-def _flexbvp_child(name: str, intervals: list[int], connection) -> None:
-    """Solve with the default settings; send a summary and the answer on each direct mesh."""
+def _flexbvp_child(name: str, intervals: list[int], connection, verbose: bool) -> None:
+    """Solve with the default settings; send a summary and the answer on each direct mesh
+    (``verbose``: flexbvp's progress messages on stderr)."""
     try:
         import flexbvp
 
         problem = build_problem(name)
         started = time.perf_counter()
-        solution = flexbvp.solve(problem)
+        solution = flexbvp.solve(
+            problem,
+            progress=(lambda message: print(f"  {name}: {message}", file=sys.stderr, flush=True))
+            if verbose
+            else None,
+        )
         elapsed = time.perf_counter() - started
         extremals = list(solution.extremals)
         chosen = next((e for e in extremals if e.get("chosen")), None)
@@ -215,10 +221,12 @@ def _flexbvp_child(name: str, intervals: list[int], connection) -> None:
     connection.close()
 
 
-def run_flexbvp(name: str, intervals: list[int], timeout: float) -> dict:
+def run_flexbvp(name: str, intervals: list[int], timeout: float, verbose: bool = False) -> dict:
     context = multiprocessing.get_context("fork")
     receiver, sender = context.Pipe(duplex=False)
-    child = context.Process(target=_flexbvp_child, args=(name, intervals, sender), daemon=True)
+    child = context.Process(
+        target=_flexbvp_child, args=(name, intervals, sender, verbose), daemon=True
+    )
     started = time.perf_counter()
     child.start()
     sender.close()
@@ -368,13 +376,15 @@ def run_direct(ca, arm, problem, intervals: list[int], start: str, answer, timeo
 # ----------------------------------------------------------------------------- one row
 
 
-def run_variation(ca, name: str, intervals: list[int], timeout: float, progress) -> dict:
+def run_variation(
+    ca, name: str, intervals: list[int], timeout: float, progress, verbose: bool = False
+) -> dict:
     from flexbvp.planner import build
 
     problem = build_problem(name)
     planning = build(problem)  # generates (or loads) this arm's model code outside the timing
     progress(f"{name}: flexbvp (default settings, timeout {timeout:g} s) ...")
-    answer = run_flexbvp(name, intervals, timeout)
+    answer = run_flexbvp(name, intervals, timeout, verbose)
     if answer["state"] == "done":
         progress(
             f"{name}: flexbvp {'converged' if answer['success'] else 'FAILED'}, cost "
@@ -606,6 +616,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--intervals", default="400,800", help="comma-separated mesh sizes")
     parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")
+    parser.add_argument(
+        "--verbose", action="store_true", help="flexbvp's progress messages on stderr"
+    )
     args = parser.parse_args(argv)
     ca = _require_casadi()
     try:
@@ -622,7 +635,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = []
     for name in names:
         try:
-            rows.append(run_variation(ca, name, intervals, args.timeout, progress))
+            rows.append(run_variation(ca, name, intervals, args.timeout, progress, args.verbose))
         except Exception as error:  # e.g. the problem is refused: a row, not the end of the run
             progress(f"{name}: {type(error).__name__}: {error}")
             rows.append(
