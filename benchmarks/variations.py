@@ -31,6 +31,7 @@ import math
 import multiprocessing
 import platform
 import re
+import shlex
 import sys
 import time
 import traceback
@@ -119,9 +120,9 @@ def _three_link_xy(document: dict) -> None:
     document["objective"] = {"kind": "deflection", "C": "identity", "R": THREE_LINK_R}
 
 
-# The smallest R of the three-link row that flexbvp's default solve reached within the 300 s
-# timeout (benchmarks/README.md): aimed at the paper's 1e-6, its continuation in R had
-# converged at 1e-3 after 250 s and 3.2e-4 after 280 s, then took minutes per step.
+# R of the three-link row: the paper's 1e-6 is out of reach of flexbvp's default solve in the
+# suite's 300 s on a shared 2-core machine (aimed at it, the continuation in R had reached
+# 1.5e-4 after 617 s); at 1e-3 it converged in 553 s (benchmarks/README.md).
 THREE_LINK_R = 1e-3
 
 
@@ -651,7 +652,7 @@ def main(argv: list[str] | None = None) -> int:
     command = (
         prefix
         + "python benchmarks/variations.py "
-        + " ".join(argv if argv is not None else sys.argv[1:])
+        + shlex.join(argv if argv is not None else sys.argv[1:])
     )
     text = report(rows, command.strip(), intervals, args.timeout)
     output = Path(args.output)
