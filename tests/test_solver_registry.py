@@ -58,7 +58,16 @@ def test_method_solves_closed_form(method, case_name):
 
 
 def test_all_is_pinned():
-    assert flexbvp.solvers.__all__ == ["BVP", "BVPSolution", "METHODS", "get_method"]
+    assert flexbvp.solvers.__all__ == [
+        "BVP",
+        "BVPResult",
+        "BVPSolution",
+        "METHODS",
+        "METHOD_OPTIONS",
+        "get_method",
+        "solve_bvp",
+        "solve_problem",
+    ]
 
 
 def test_registry_names():

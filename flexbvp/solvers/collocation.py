@@ -50,6 +50,9 @@ def solve(
     max_nodes: int = 100000,
     verbose: int = 0,
     bc_tol: float | None = None,
+    p=None,
+    S=None,
+    time_limit: float | None = None,
 ) -> BVPSolution:
     """Solve ``bvp`` by collocation from the guess ``(t, y)``.
 
@@ -72,13 +75,23 @@ def solve(
         Passed to ``solve_bvp``.
     bc_tol : float or None
         Tolerance on the (scaled) boundary residuals; ``None`` means ``tol``.
+    p : array_like, shape (k,), optional
+        Initial values of unknown parameters, as in ``scipy.integrate.solve_bvp``: then
+        ``bvp.fun(t, y, p)``, ``bvp.bc(ya, yb, p)`` (``n + k`` rows) and the Jacobians take
+        ``p`` and return its derivatives too (``df_dp``, ``dbc_dp``). Not with ``bvp.scale``.
+    S : array_like, shape (n, n), optional
+        The singular term ``S y / (t - a)``, as in ``scipy.integrate.solve_bvp``. Not with
+        ``bvp.scale``.
+    time_limit : float or None
+        Seconds the solve may take; checked at every call of ``fun``. When they run out the
+        solve ends with ``status = 6`` and the guess (``solve_bvp`` keeps no iterate to return).
 
     Returns
     -------
     BVPSolution
         ``status`` is ``solve_bvp``'s: 0 converged, 1 node budget exceeded, 2 singular collocation
-        Jacobian, 3 boundary conditions not met in 10 iterations; 4 (never from ``solve_bvp``
-        itself) a non-finite last iterate. ``niter`` is ``solve_bvp``'s
+        Jacobian, 3 boundary conditions not met in 10 iterations; ours: 4 a non-finite last
+        iterate, 5 out of memory, 6 ``time_limit`` reached (5 and 6 return the guess). ``niter`` is ``solve_bvp``'s
         iteration count (one Newton solve per mesh). ``max_residual`` is the largest of
         ``solve_bvp``'s per-interval rms relative residuals, in the scaled variables (NaN when
         the iterate is not finite).
@@ -88,7 +101,8 @@ def solve(
         ``fun_jac``; the one up-front check call is not counted. ``extra`` holds ``yp`` (shape
         ``(n, m)``,
         ``fun`` at the nodes), ``rms_residuals`` (shape ``(m - 1,)``), ``scale`` and
-        ``bc_row_scale`` (both shape ``(n,)``, ones when unscaled).
+        ``bc_row_scale`` (both shape ``(n,)``, ones when unscaled), and ``p`` (the found
+        parameters, or None).
 
     Raises
     ------
@@ -101,7 +115,14 @@ def solve(
     n = _check_problem(bvp)
     t, y = _check_guess(bvp, n, t, y)
     tol, bc_tol, max_nodes = _check_options(tol, bc_tol, max_nodes, verbose, t.size)
-    _check_callbacks(bvp, n, t, y)
+    special = p is not None or S is not None
+    if special and bvp.scale is not None:
+        raise ValueError("`p` and `S` cannot be combined with `bvp.scale`.")
+    if not special:
+        # solve_bvp checks the shapes itself when p or S is given, with its own messages
+        _check_callbacks(bvp, n, t, y)
+    params = () if p is None else (np.asarray(p, dtype=float),)
+    deadline = None if time_limit is None else t_start + float(time_limit)
 
     s = np.ones(n) if bvp.scale is None else _check_scale(bvp.scale, n)
     r = np.ones(n) if bvp.scale is None else _bc_row_scale(bvp, s, y[:, 0], y[:, -1])
@@ -109,27 +130,35 @@ def solve(
     counts = {"nfev": 0, "njev": 0}
     s_col = s[:, None]
 
-    def fun_hat(x, yh):
+    # With p the callbacks take it as a third argument; without, as SciPy calls them. The
+    # scale is 1 whenever p is given, so only the unscaled path has to carry p through.
+    def fun_hat(x, yh, *q):
+        if deadline is not None and time.perf_counter() > deadline:
+            raise _TimeUp
         counts["nfev"] += x.size
-        return bvp.fun(x, s_col * yh) / s_col
+        return bvp.fun(x, s_col * yh, *q) / s_col
 
-    def bc_hat(ya, yb):
-        return bvp.bc(s * ya, s * yb) / r
+    def bc_hat(ya, yb, *q):
+        return bvp.bc(s * ya, s * yb, *q) / (1.0 if q else r)
 
     fun_jac_hat = None
     if bvp.fun_jac is not None:
         # d(fun_i / s_i) / d(yhat_j) = J_ij s_j / s_i
         jac_factor = (s[None, :] / s[:, None])[:, :, None]
 
-        def fun_jac_hat(x, yh):
+        def fun_jac_hat(x, yh, *q):
             counts["njev"] += x.size
+            if q:
+                return bvp.fun_jac(x, yh, *q)
             return bvp.fun_jac(x, s_col * yh) * jac_factor
 
     bc_jac_hat = None
     if bvp.bc_jac is not None:
         bc_factor = s[None, :] / r[:, None]
 
-        def bc_jac_hat(ya, yb):
+        def bc_jac_hat(ya, yb, *q):
+            if q:
+                return bvp.bc_jac(ya, yb, *q)
             dya, dyb = bvp.bc_jac(s * ya, s * yb)
             return np.asarray(dya) * bc_factor, np.asarray(dyb) * bc_factor
 
@@ -144,6 +173,8 @@ def solve(
                 bc_hat,
                 t,
                 y / s_col,
+                p=params[0] if params else None,
+                S=S,
                 fun_jac=fun_jac_hat,
                 bc_jac=bc_jac_hat,
                 tol=tol,
@@ -155,6 +186,14 @@ def solve(
             # the sparse LU of a large mesh can exhaust memory long before max_nodes: that is
             # non-convergence with this budget, reported, not a crash
             return _out_of_memory(t, y, max_nodes, time.perf_counter() - t_start)
+        except _TimeUp:
+            return _guess_returned(
+                t,
+                y,
+                _STATUS_TIME_LIMIT,
+                f"time limit of {float(time_limit):g} s reached; the guess is returned",
+                time.perf_counter() - t_start,
+            )
     success, status, message = bool(res.success), int(res.status), res.message
     finite = bool(np.all(np.isfinite(res.y)) and np.all(np.isfinite(res.rms_residuals)))
     if not finite:
@@ -187,15 +226,33 @@ def solve(
             "rms_residuals": res.rms_residuals,
             "scale": s,
             "bc_row_scale": r,
+            "p": None if res.p is None else np.asarray(res.p, dtype=float),
         },
     )
 
 
 _STATUS_OUT_OF_MEMORY = 5
+_STATUS_TIME_LIMIT = 6
+
+
+class _TimeUp(Exception):
+    """Raised from inside ``fun`` to end ``solve_bvp`` when the time limit has passed."""
 
 
 def _out_of_memory(t, y, max_nodes, elapsed):
     """A failed result holding the guess, for a solve that ran out of memory."""
+    return _guess_returned(
+        t,
+        y,
+        _STATUS_OUT_OF_MEMORY,
+        f"solve_bvp ran out of memory refining the mesh (max_nodes = {max_nodes}); "
+        "lower solver.max_nodes or loosen tol",
+        elapsed,
+    )
+
+
+def _guess_returned(t, y, status, message, elapsed):
+    """A failed result holding the guess (linearly interpolated)."""
 
     def sol(x):
         x = np.atleast_1d(np.asarray(x, dtype=float))
@@ -203,11 +260,8 @@ def _out_of_memory(t, y, max_nodes, elapsed):
 
     return BVPSolution(
         success=False,
-        status=_STATUS_OUT_OF_MEMORY,
-        message=(
-            f"solve_bvp ran out of memory refining the mesh (max_nodes = {max_nodes}); "
-            "lower solver.max_nodes or loosen tol"
-        ),
+        status=status,
+        message=message,
         t=t,
         y=y,
         sol=sol,

@@ -39,9 +39,14 @@ from .driver import (
     STATUS_INITIAL_INTEGRATION_FAILED,
     STATUS_MAX_ITERATIONS,
     STATUS_STALLED,
+    STATUS_TIME_LIMIT,
     ShootingProblem,
 )
+from .arcs import MAX_ARCS
 from .setup import DENSE_UNKNOWNS, ShootingSetup
+
+#: Default of the ``refinements`` option of :func:`solve`.
+REFINEMENTS = 3
 
 __all__ = [
     "DENSE_UNKNOWNS",
@@ -49,6 +54,8 @@ __all__ = [
     "STATUS_INITIAL_INTEGRATION_FAILED",
     "STATUS_MAX_ITERATIONS",
     "STATUS_STALLED",
+    "STATUS_TIME_LIMIT",
+    "REFINEMENTS",
     "ShootingSetup",
     "solve",
 ]
@@ -66,6 +73,8 @@ def solve(
     max_iterations: int = 50,
     dense_unknowns: int = DENSE_UNKNOWNS,
     verbose: int = 0,
+    refinements: int = REFINEMENTS,
+    time_limit: float | None = None,
 ) -> BVPSolution:
     """Solve ``bvp`` by multiple shooting, starting from the guess ``(t, y)``.
 
@@ -115,6 +124,16 @@ def solve(
         always takes the sparse path; ``max_nodes * n`` or more always the dense one.
     verbose : {0, 1, 2}, optional
         0 silent, 1 a summary line, 2 also the setup and one line per iteration; to stderr.
+    refinements : int, optional
+        How many times a failed solve is repeated with twice the arcs (default
+        ``REFINEMENTS = 3``; 0: never), each time with a fresh ``max_iterations``: from its best
+        iterate after a stall, from the guess when the arcs could not be integrated. When the
+        arcs cannot be doubled any more (``max_nodes``) or twice doubling did not help the
+        integration, the arcs are integrated by "Radau" instead (see Notes).
+    time_limit : float or None, optional
+        Seconds the solve may take, refinements included. Checked at every evaluation of the
+        right-hand side, so a single runaway integration is stopped too; the best iterate so
+        far is returned with ``status = 4``.
 
     Returns
     -------
@@ -128,14 +147,17 @@ def solve(
         ``max_residual`` the largest scaled residual, ``nfev``/``njev`` the points ``fun`` and
         ``fun_jac`` were evaluated on. ``status``: 0 converged, 1 ``max_iterations``
         exhausted, 2 stalled (``least_squares`` stopped short of ``tol``, or a singular
-        Jacobian), 3 the arcs cannot be integrated from the guess (the guess is returned).
+        Jacobian), 3 the arcs cannot be integrated from the guess (the guess is returned),
+        4 ``time_limit`` reached, 5 the residual is within ``tol`` but the error estimate is
+        not. ``niter``, ``nfev`` and ``njev`` add up over the refinements.
         ``extra``: ``t_arcs`` (shape ``(K + 1,)``), ``arc_starts`` (shape ``(n, K)``),
         ``ivp_method``, ``ivp_rtol``, ``growth_rate`` (estimated ``max g``),
         ``growth_per_arc`` (estimated ``max g h``), ``arc_amplification`` (the largest 2-norm
         of a scaled arc propagator at the last iterate: the measured counterpart of
         ``exp(g h)``), ``linear_algebra`` ("dense" or "sparse"), ``lsq_status``,
-        ``failed_integrations`` (rejected trial points) and ``jacobian`` ("analytic" or
-        "finite-difference").
+        ``failed_integrations`` (rejected trial points), ``jacobian`` ("analytic" or
+        "finite-difference"), ``error_estimate`` (see Notes) and ``refinements`` (the
+        repeated solves, each ``(arcs, ivp_method, message)``).
 
     Raises
     ------
@@ -176,24 +198,88 @@ def solve(
     block diagonal ``diag(h_k J_k, ..., h_k J_k)``: the term ``(dJ/dy) Y`` of ``dY'/dy`` is left
     out, which only slows their Newton iteration, not the accuracy of the result.
 
-    The iteration stops at the first iterate within ``tol``, so the solution is accurate to
-    about ``tol`` times the conditioning of the problem (not to the integrator's ``rtol``).
+    Stopping rule. A residual within ``tol`` alone does not bound the error: the error of the
+    arc starts is about ``J^-1 r``, which exceeds ``r`` by up to the condition number of the
+    shooting matrix. Once the residual is within ``tol``, Newton corrections (at most
+    ``POLISH_STEPS``, each one integration) continue until ``max |J^-1 r|`` (in units of
+    ``scale``) is within ``tol`` too; that number is ``extra["error_estimate"]``. It bounds the
+    error of the discrete problem's solution to first order; the integration error (``rtol``
+    above, two orders below ``tol``) comes on top, amplified by the same conditioning.
+
+    Refinements. A stall from a plain guess is mostly a Newton step that is poor over long arcs
+    (the linearisation holds over a shorter distance the larger ``exp(g h)``); halving every
+    arc makes the residual closer to linear in the unknowns, and the new solve starts from
+    the best trajectory found, integrated across the old arc boundaries.
     """
     started = time.perf_counter()
-    setup = ShootingSetup.from_inputs(
-        bvp,
-        t,
-        y,
-        tol=tol,
-        max_nodes=max_nodes,
-        arcs=arcs,
-        ivp_method=ivp_method,
-        max_iterations=max_iterations,
-        dense_unknowns=dense_unknowns,
-        verbose=verbose,
-    )
+    if time_limit is not None:
+        time_limit = float(time_limit)
+        if not time_limit > 0:
+            raise ValueError(f"`time_limit` must be > 0 seconds or None, but is {time_limit}.")
+    if isinstance(refinements, bool) or not isinstance(refinements, int | np.integer):
+        raise ValueError(f"`refinements` must be a non-negative integer, but is {refinements!r}.")
+    if refinements < 0:
+        raise ValueError(f"`refinements` must be a non-negative integer, but is {refinements}.")
+    deadline = None if time_limit is None else started + time_limit
+    options = {
+        "tol": tol,
+        "max_nodes": max_nodes,
+        "max_iterations": max_iterations,
+        "dense_unknowns": dense_unknowns,
+        "verbose": verbose,
+        "deadline": deadline,
+    }
+    setup = ShootingSetup.from_inputs(bvp, t, y, arcs=arcs, ivp_method=ivp_method, **options)
     result = ShootingProblem(setup).run()
+    history = []
+    totals = [result.niter, result.nfev, result.njev]
+    integration_failures = 0
+    while not result.success and len(history) < refinements:
+        if result.status == STATUS_TIME_LIMIT:
+            break
+        step = _refinement(setup, result, t, y, max_nodes, integration_failures)
+        if step is None:
+            break
+        history.append((setup.K, setup.ivp_method, result.message))
+        integration_failures += result.status == STATUS_INITIAL_INTEGRATION_FAILED
+        t_next, y_next, t_arcs, method = step
+        if verbose >= 1:
+            print(
+                f"shooting: {result.message}; again with {t_arcs.size - 1} arcs by {method}",
+                file=sys.stderr,
+            )
+        setup = ShootingSetup.from_inputs(
+            bvp, t_next, y_next, arcs=t_arcs, ivp_method=method, **options
+        )
+        result = ShootingProblem(setup).run()
+        totals = [a + b for a, b in zip(totals, (result.niter, result.nfev, result.njev))]
+    result.niter, result.nfev, result.njev = totals
+    result.extra["refinements"] = history
+    if history:
+        result.message += f" (after {len(history)} refinement(s) of the arcs)"
     result.time_s = time.perf_counter() - started
     if verbose >= 1:
         print(f"shooting: {result.message} [{result.time_s:.3g} s]", file=sys.stderr)
     return result
+
+
+def _refinement(setup, result, t, y, max_nodes, integration_failures):
+    """The next attempt after the failed ``result``: ``(t, y, t_arcs, ivp_method)`` or None.
+
+    A guess whose arcs could not be integrated is retried from the guess with arcs of half the
+    length (a blow-up needs time to develop), and by Radau after two such failures (a stiff
+    arc, or one the explicit method cannot step through); a stall or an exhausted budget is
+    retried from the best iterate with halved arcs.
+    """
+    doubled = np.sort(np.concatenate([setup.t_arcs, 0.5 * (setup.t_arcs[1:] + setup.t_arcs[:-1])]))
+    can_double = doubled.size - 1 <= min(max_nodes, MAX_ARCS)
+    radau = setup.ivp_method == "Radau"
+    if result.status == STATUS_INITIAL_INTEGRATION_FAILED:
+        if can_double and integration_failures < 2:
+            return t, y, doubled, setup.ivp_method
+        return (None if radau else (t, y, setup.t_arcs, "Radau"))
+    usable = np.all(np.isfinite(result.y)) and result.t.size >= 2
+    t_next, y_next = (result.t, result.y) if usable else (t, y)
+    if can_double:
+        return t_next, y_next, doubled, setup.ivp_method
+    return None if radau else (t_next, y_next, setup.t_arcs, "Radau")

@@ -19,7 +19,12 @@ from scipy.optimize import OptimizeResult, least_squares
 from scipy.sparse.linalg import LinearOperator, SuperLU, splu
 
 from ..base import BVPSolution
-from .propagation import ArcPropagator, IntegrationFailed, OutputIntegrationFailed
+from .propagation import (
+    ArcPropagator,
+    IntegrationFailed,
+    OutputIntegrationFailed,
+    TimeLimitReached,
+)
 from .setup import ShootingSetup
 
 __all__ = [
@@ -28,6 +33,8 @@ __all__ = [
     "STATUS_INITIAL_INTEGRATION_FAILED",
     "STATUS_MAX_ITERATIONS",
     "STATUS_STALLED",
+    "STATUS_TIME_LIMIT",
+    "STATUS_ERROR_ESTIMATE",
     "GuessInterpolant",
     "ShootingProblem",
 ]
@@ -39,6 +46,12 @@ STATUS_CONVERGED = 0
 STATUS_MAX_ITERATIONS = 1
 STATUS_STALLED = 2
 STATUS_INITIAL_INTEGRATION_FAILED = 3
+STATUS_TIME_LIMIT = 4
+STATUS_ERROR_ESTIMATE = 5
+
+#: Newton corrections taken after the residual is within ``tol`` while the error estimate is
+#: not (each costs one integration).
+POLISH_STEPS = 4
 
 #: What :meth:`ShootingProblem.evaluate` returns: the residual (shape ``(K * n,)``, infinite
 #: where the arcs cannot be integrated), its Jacobian (ndarray or CSR; None on failure), the
@@ -177,21 +190,45 @@ class ShootingProblem:
                 file=sys.stderr,
             )
         x0 = self.x_guess()
-        r0, _, _, failure = self.evaluate(x0)
+        try:
+            r0, _, _, failure = self.evaluate(x0)
+        except TimeLimitReached as stop:
+            result = self._failed_start(stop)
+            result.status = STATUS_TIME_LIMIT
+            result.message = f"{stop} on the guess; the guess is returned"
+            return result
         if failure is not None:
             return self._failed_start(failure)
 
         lsq_status, lsq_message = None, "the guess is within tol"
-        if np.max(np.abs(r0)) > self.tol:
-            solver = self._dense_least_squares if setup.dense else self._sparse_least_squares
-            lsq_status, lsq_message = solver(x0)
+        timed_out = None
+        try:
+            if np.max(np.abs(r0)) > self.tol:
+                solver = self._dense_least_squares if setup.dense else self._sparse_least_squares
+                lsq_status, lsq_message = solver(x0)
+            error_estimate = self._polish()
+        except TimeLimitReached as stop:
+            timed_out = stop
+            error_estimate = self.error_estimate()
         _, (r, _, scaled_props, _), _, x = self._best
         max_residual = float(np.max(np.abs(r)))
         niter = self.integrations
 
-        if max_residual <= self.tol:
+        if max_residual <= self.tol and error_estimate <= self.tol:
             status = STATUS_CONVERGED
-            message = f"converged: max scaled residual {max_residual:.2e} <= tol {self.tol:g}"
+            message = (
+                f"converged: max scaled residual {max_residual:.2e} <= tol {self.tol:g}, "
+                f"error estimate {error_estimate:.2e}"
+            )
+        elif timed_out is not None:
+            status = STATUS_TIME_LIMIT
+            message = f"{timed_out}; max scaled residual {max_residual:.2e}"
+        elif max_residual <= self.tol:
+            status = STATUS_ERROR_ESTIMATE
+            message = (
+                f"the residual is within tol ({max_residual:.2e}) but the error estimate "
+                f"{error_estimate:.2e} is not (tol {self.tol:g})"
+            )
         elif lsq_status == 0:
             status = STATUS_MAX_ITERATIONS
             message = (
@@ -235,8 +272,59 @@ class ShootingProblem:
             max_residual=max_residual,
             nfev=setup.fun.points,
             njev=setup.fun_jac.points,
-            extra=self._extra(starts, amplification, lsq_status),
+            extra={
+                **self._extra(starts, amplification, lsq_status),
+                "error_estimate": error_estimate,
+                # per arc: its continuity defect (the last arc: the boundary conditions)
+                "arc_residuals": np.max(np.abs(r.reshape(self.K, self.n)), axis=1),
+            },
         )
+
+    # ---- the error estimate ----------------------------------------------------------------------
+
+    def newton_step(self) -> np.ndarray | None:
+        """``J^-1 r`` at the best iterate (scaled units), or None for a singular Jacobian."""
+        _, (r, jac, _, _), _, _ = self._best
+        try:
+            if self.setup.dense:
+                step = np.linalg.solve(jac, r)
+            else:
+                step = splu(jac.tocsc()).solve(r)
+        except (np.linalg.LinAlgError, RuntimeError):
+            return None
+        return step if np.all(np.isfinite(step)) else None
+
+    def error_estimate(self) -> float:
+        """The largest component of the Newton correction at the best iterate: to first order
+        how far its arc starts are from the zero of the discrete residual, in units of
+        ``scale`` (infinite for a singular Jacobian)."""
+        step = self.newton_step()
+        return float("inf") if step is None else float(np.max(np.abs(step)))
+
+    def _polish(self) -> float:
+        """Newton corrections while the residual is within tol but the error estimate is not.
+
+        A small defect does not bound the error when the shooting matrix is ill-conditioned:
+        the error is about ``|J^-1 r|``, which can exceed ``|r|`` by the condition number.
+        Each correction roughly squares it. Returns the error estimate at the final iterate.
+        """
+        for _ in range(POLISH_STEPS + 1):
+            r = self._best[1][0]
+            step = self.newton_step()
+            estimate = float("inf") if step is None else float(np.max(np.abs(step)))
+            if (
+                step is None
+                or estimate <= self.tol
+                or np.max(np.abs(r)) > self.tol
+                or self.integrations >= self.setup.max_iterations + POLISH_STEPS
+            ):
+                return estimate
+            key = self._best[0]
+            self.evaluate(self._best[3] - step)
+            if self._best[0] == key:
+                # the correction did not lower the residual: rounding level reached
+                return estimate
+        return self.error_estimate()
 
     def _print_iteration(self, iteration: int, residual: np.ndarray) -> None:
         if self.setup.verbose >= 2:

@@ -15,6 +15,7 @@ exact derivatives of the discrete problem (never finite differences of whole int
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -39,6 +40,7 @@ __all__ = [
     "IntegrationFailed",
     "OutputIntegrationFailed",
     "Propagation",
+    "TimeLimitReached",
     "ivp_tolerances",
 ]
 
@@ -58,6 +60,14 @@ class IntegrationFailed(Exception):
     Always caught inside the shooting package: a failed trial point of the least-squares
     iteration gets a non-finite residual (``least_squares`` then shrinks its trust region); a
     failed initial point ends the solve with ``success = False``.
+    """
+
+
+class TimeLimitReached(Exception):
+    """The setup's deadline passed during an integration (checked in the right-hand side).
+
+    Not an :class:`IntegrationFailed`: the trial point is not bad, the time is up, so it ends
+    the whole solve (with its best iterate) instead of shrinking a trust region.
     """
 
 
@@ -116,7 +126,11 @@ class ArcPropagator:
         self.integrations = 0
 
     def integrate(
-        self, starts: np.ndarray, sensitivities: bool = True, dense_output: bool = False
+        self,
+        starts: np.ndarray,
+        sensitivities: bool = True,
+        dense_output: bool = False,
+        check_deadline: bool = True,
     ) -> Propagation:
         """Integrate every arc from its start.
 
@@ -128,11 +142,15 @@ class ArcPropagator:
             Also integrate ``Y' = J Y``, ``Y(t_k) = I``.
         dense_output : bool
             Return the dense output.
+        check_deadline : bool
+            Stop with ``TimeLimitReached`` once ``setup.deadline`` has passed.
 
         Raises
         ------
         IntegrationFailed
             On a non-finite derivative or a failed ``solve_ivp``.
+        TimeLimitReached
+            When ``setup.deadline`` passes during the integration.
         """
         setup = self.setup
         K, n = setup.K, setup.n
@@ -145,8 +163,13 @@ class ArcPropagator:
             w0[:, 1:, :] = np.eye(n)
         h, t0 = setup.h, setup.t_arcs[:-1]
         fun, fun_jac = setup.fun, setup.fun_jac
+        deadline = setup.deadline if check_deadline else None
 
         def rhs(tau: float, w: np.ndarray) -> np.ndarray:
+            # checked here, not between integrations: one integration alone can run away
+            # (a stiff arc taken by an explicit method crawls at tiny steps)
+            if deadline is not None and time.perf_counter() > deadline:
+                raise TimeLimitReached(f"time limit reached at tau = {tau:.6g} of an integration")
             w = w.reshape(K, cols, n)
             tk = t0 + h * tau
             yk = w[:, 0, :].T
@@ -229,7 +252,9 @@ class ArcPropagator:
         K, n = setup.K, setup.n
         note = None
         try:
-            ode = self.integrate(starts, sensitivities=False, dense_output=True).ode
+            ode = self.integrate(
+                starts, sensitivities=False, dense_output=True, check_deadline=False
+            ).ode
             cols = 1
         except IntegrationFailed as failure:
             cols = n + 1
@@ -240,7 +265,9 @@ class ArcPropagator:
                     f"states) would exceed {SENSITIVITY_OUTPUT_STATES}"
                 ) from None
             try:
-                ode = self.integrate(starts, sensitivities=True, dense_output=True).ode
+                ode = self.integrate(
+                    starts, sensitivities=True, dense_output=True, check_deadline=False
+                ).ode
             except IntegrationFailed as repeated:
                 raise OutputIntegrationFailed(
                     f"the final arcs could not be integrated for output ({failure}; with "

@@ -85,6 +85,9 @@ class ShootingSetup:
         The largest growth rate ``g`` estimated on the guess.
     growth_per_arc : float
         The largest ``g h`` estimated over the arcs.
+    deadline : float or None
+        ``time.perf_counter()`` value after which an integration stops (``TimeLimitReached``),
+        checked at every evaluation of the right-hand side.
     """
 
     bvp: BVP
@@ -104,6 +107,7 @@ class ShootingSetup:
     notes: tuple[str, ...]
     growth_rate: float
     growth_per_arc: float
+    deadline: float | None = None
 
     @property
     def n(self) -> int:
@@ -159,6 +163,7 @@ class ShootingSetup:
         max_iterations: int = 50,
         dense_unknowns: int = DENSE_UNKNOWNS,
         verbose: int = 0,
+        deadline: float | None = None,
     ) -> ShootingSetup:
         """Validate the inputs of :func:`flexbvp.solvers.shooting.solve` and fix the setup.
 
@@ -246,6 +251,7 @@ class ShootingSetup:
             notes=tuple(notes),
             growth_rate=float(growth.max()),
             growth_per_arc=growth_per_arc,
+            deadline=deadline,
         )
 
 
