@@ -59,8 +59,7 @@ def check_options(method: str, options: dict) -> None:
     if unknown:
         takes = ", ".join(METHOD_OPTIONS[method]) or "no options of its own"
         raise ValueError(
-            f"method={method!r} does not take the option(s) {', '.join(unknown)}; "
-            f"it takes {takes}."
+            f"method={method!r} does not take the option(s) {', '.join(unknown)}; it takes {takes}."
         )
 
 
@@ -117,6 +116,7 @@ def _shoot(bvp, t, y, p, S, time_limit, shared, options) -> BVPSolution:
 def _augmented(bvp: BVP, n: int, k: int, S) -> BVP:
     """The problem in ``z = [y; p]`` with ``p' = 0``, and the singular term in ``fun``."""
     a = float(bvp.a)
+    zone = SINGULAR_ZONE * (float(bvp.b) - a)
     with_p = k > 0
     if S is not None:
         S = np.asarray(S, dtype=float)
@@ -133,7 +133,9 @@ def _augmented(bvp: BVP, n: int, k: int, S) -> BVP:
         ``p``, as in SciPy."""
         values, which = np.unique(q, axis=1, return_inverse=True)
         which = np.ravel(which)
-        parts = [call(x[which == j], y[:, which == j], values[:, j]) for j in range(values.shape[1])]
+        parts = [
+            call(x[which == j], y[:, which == j], values[:, j]) for j in range(values.shape[1])
+        ]
         return parts, which
 
     def fun(x, z):
@@ -146,7 +148,7 @@ def _augmented(bvp: BVP, n: int, k: int, S) -> BVP:
         else:
             f = np.asarray(bvp.fun(x, y), dtype=float)
         if S is not None:
-            f = _singular(f, S, D, x, y, a)
+            f = _singular(f, S, D, x, y, a, zone)
         return np.vstack([f, np.zeros((k, np.size(x)))]) if with_p else f
 
     fun_jac = None
@@ -165,7 +167,7 @@ def _augmented(bvp: BVP, n: int, k: int, S) -> BVP:
                 df_dy, df_dp = np.asarray(bvp.fun_jac(x, y), dtype=float), np.zeros((n, 0, m))
             if S is not None:
                 near = x - a
-                inside = near > 0
+                inside = near > zone
                 df_dy = np.where(
                     inside,
                     df_dy + S[:, :, None] / np.where(inside, near, 1.0),
@@ -195,10 +197,16 @@ def _augmented(bvp: BVP, n: int, k: int, S) -> BVP:
     return BVP(fun, bc, bvp.a, bvp.b, n + k, fun_jac=fun_jac, bc_jac=bc_jac)
 
 
-def _singular(f, S, D, x, y, a):
-    """``f + S y / (x - a)`` for ``x > a``, ``D f`` at ``x = a`` (``D = (I - S)^+``)."""
+#: Within this fraction of the interval from ``a`` the singular right-hand side is taken at its
+#: limit ``D f``: an integrator's first stage can land at ``x - a = 1e-307``, where
+#: ``S y / (x - a)`` overflows for any ``y`` not exactly on the solution.
+SINGULAR_ZONE = float(np.sqrt(np.finfo(float).eps))
+
+
+def _singular(f, S, D, x, y, a, zone=0.0):
+    """``f + S y / (x - a)`` for ``x > a + zone``, ``D f`` nearer ``a`` (``D = (I - S)^+``)."""
     near = np.asarray(x, dtype=float) - a
-    inside = near > 0
+    inside = near > zone
     return np.where(inside, f + (S @ y) / np.where(inside, near, 1.0), D @ f)
 
 
@@ -326,7 +334,9 @@ def solve_bvp(
     """
     x = np.asarray(x, dtype=float)
     if x.ndim != 1 or x.size < 2:
-        raise ValueError(f"`x` must be 1-dimensional with at least 2 nodes, but has shape {x.shape}.")
+        raise ValueError(
+            f"`x` must be 1-dimensional with at least 2 nodes, but has shape {x.shape}."
+        )
     y = np.asarray(y, dtype=float)
     if y.ndim != 2:
         raise ValueError(f"`y` must be 2-dimensional, but has shape {y.shape}.")

@@ -91,8 +91,9 @@ def solve(
     BVPSolution
         ``status`` is ``solve_bvp``'s: 0 converged, 1 node budget exceeded, 2 singular collocation
         Jacobian, 3 boundary conditions not met in 10 iterations; ours: 4 a non-finite last
-        iterate, 5 out of memory, 6 ``time_limit`` reached (5 and 6 return the guess). ``niter`` is ``solve_bvp``'s
-        iteration count (one Newton solve per mesh). ``max_residual`` is the largest of
+        iterate, 5 out of memory, 6 ``time_limit`` reached (5 and 6 return the guess).
+        ``niter`` is ``solve_bvp``'s iteration count (one Newton solve per mesh).
+        ``max_residual`` is the largest of
         ``solve_bvp``'s per-interval rms relative residuals, in the scaled variables (NaN when
         the iterate is not finite).
         ``sol`` is ``solve_bvp``'s cubic :class:`~scipy.interpolate.PPoly` in the original

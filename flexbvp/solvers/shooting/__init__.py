@@ -34,6 +34,7 @@ import time
 import numpy as np
 
 from ..base import BVP, BVPSolution
+from .arcs import MAX_ARCS
 from .driver import (
     STATUS_CONVERGED,
     STATUS_INITIAL_INTEGRATION_FAILED,
@@ -42,7 +43,6 @@ from .driver import (
     STATUS_TIME_LIMIT,
     ShootingProblem,
 )
-from .arcs import MAX_ARCS
 from .setup import DENSE_UNKNOWNS, ShootingSetup
 
 #: Default of the ``refinements`` option of :func:`solve`.
@@ -252,7 +252,8 @@ def solve(
             bvp, t_next, y_next, arcs=t_arcs, ivp_method=method, **options
         )
         result = ShootingProblem(setup).run()
-        totals = [a + b for a, b in zip(totals, (result.niter, result.nfev, result.njev))]
+        counts = (result.niter, result.nfev, result.njev)
+        totals = [a + b for a, b in zip(totals, counts, strict=True)]
     result.niter, result.nfev, result.njev = totals
     result.extra["refinements"] = history
     if history:
@@ -277,7 +278,7 @@ def _refinement(setup, result, t, y, max_nodes, integration_failures):
     if result.status == STATUS_INITIAL_INTEGRATION_FAILED:
         if can_double and integration_failures < 2:
             return t, y, doubled, setup.ivp_method
-        return (None if radau else (t, y, setup.t_arcs, "Radau"))
+        return None if radau else (t, y, setup.t_arcs, "Radau")
     usable = np.all(np.isfinite(result.y)) and result.t.size >= 2
     t_next, y_next = (result.t, result.y) if usable else (t, y)
     if can_double:
