@@ -429,6 +429,8 @@ def test_iteration_budget_exhausted_is_a_result(linear_algebra):
         case.y_guess + 3.0,
         max_iterations=1,
         dense_unknowns=LINEAR_ALGEBRA[linear_algebra],
+        # one solve's budget: the refinements after a failure have budgets of their own
+        refinements=0,
     )
     assert not result.success
     assert result.extra["linear_algebra"] == linear_algebra
@@ -461,6 +463,7 @@ def test_problem_without_solution_stalls_without_raising(linear_algebra):
         case.y_guess,
         max_iterations=30,
         dense_unknowns=LINEAR_ALGEBRA[linear_algebra],
+        refinements=0,
     )
     assert not result.success
     assert result.extra["linear_algebra"] == linear_algebra
@@ -481,7 +484,7 @@ def test_blow_up_from_the_guess_is_a_result():
         bc_jac=lambda ya, yb: (np.eye(1), np.zeros((1, 1))),
     )
     t = np.linspace(0.0, 1.0, 5)
-    result = solve(bvp, t, np.full((1, 5), 10.0))
+    result = solve(bvp, t, np.full((1, 5), 10.0), refinements=0)
     assert not result.success
     assert result.status == shooting.STATUS_INITIAL_INTEGRATION_FAILED
     assert "cannot be integrated from the initial guess" in result.message

@@ -321,10 +321,11 @@ def solve_bvp(
         (collocation: SciPy's per-interval rms relative residuals; shooting: the largest
         scaled continuity defect of each arc, the last arc's entry being the boundary
         conditions), ``niter``, ``status`` (the method's code, see its ``solve``),
-        ``message``, ``success``. Added: ``method``, ``start``, ``error_estimate`` (shooting:
-        the largest Newton correction ``|J^-1 r|`` at the answer, which bounds the error to
-        first order; collocation: the largest rms relative residual, a bound on the defect
-        only, since SciPy estimates no error), ``nfev``, ``njev``, ``time_s``, ``solution``.
+        ``message``, ``success``. Added: ``method``, ``start``, ``error_estimate``
+        (shooting: the largest Newton correction at the answer relative to ``1 + |y|``,
+        ``max |J^-1 r| / (1 + |x|)``, which bounds the relative error to first order;
+        collocation: the largest rms relative residual, a bound on the defect only, since SciPy
+        estimates no error), ``nfev``, ``njev``, ``time_s``, ``solution``.
 
     Raises
     ------

@@ -200,11 +200,14 @@ def solve(
 
     Stopping rule. A residual within ``tol`` alone does not bound the error: the error of the
     arc starts is about ``J^-1 r``, which exceeds ``r`` by up to the condition number of the
-    shooting matrix. Once the residual is within ``tol``, Newton corrections (at most
-    ``POLISH_STEPS``, each one integration) continue until ``max |J^-1 r|`` (in units of
-    ``scale``) is within ``tol`` too; that number is ``extra["error_estimate"]``. It bounds the
-    error of the discrete problem's solution to first order; the integration error (``rtol``
-    above, two orders below ``tol``) comes on top, amplified by the same conditioning.
+    shooting matrix. Once the residual is within ``tol``, Newton corrections ``-J^-1 r``
+    (halved when the whole one does not lower the residual), then, if they stop, the
+    least-squares iteration with a tighter target (up to ``POLISH_ROUNDS`` rounds) go on, at
+    most ``POLISH_EVALUATIONS`` residual evaluations each beyond ``max_iterations``, until
+    ``max |J^-1 r| / (1 + |x|)`` (``x`` the unknowns, in units of ``scale``) is within ``tol``
+    too; that number is ``extra["error_estimate"]``. It bounds the relative error of the
+    discrete problem's solution to first order; the integration error (``rtol`` above, two
+    orders below ``tol``) comes on top, amplified by the same conditioning.
 
     Refinements. A stall from a plain guess is mostly a Newton step that is poor over long arcs
     (the linearisation holds over a shorter distance the larger ``exp(g h)``); halving every

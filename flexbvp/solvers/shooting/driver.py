@@ -49,9 +49,12 @@ STATUS_INITIAL_INTEGRATION_FAILED = 3
 STATUS_TIME_LIMIT = 4
 STATUS_ERROR_ESTIMATE = 5
 
-#: Newton corrections taken after the residual is within ``tol`` while the error estimate is
-#: not (each costs one integration).
-POLISH_STEPS = 4
+#: Residual evaluations the error polish may add to ``max_iterations``
+#: (see :meth:`ShootingProblem._polish`).
+POLISH_EVALUATIONS = 10
+POLISH_ROUNDS = 3
+
+_EPS = float(np.finfo(float).eps)
 
 #: What :meth:`ShootingProblem.evaluate` returns: the residual (shape ``(K * n,)``, infinite
 #: where the arcs cannot be integrated), its Jacobian (ndarray or CSR; None on failure), the
@@ -77,6 +80,8 @@ class ShootingProblem:
         self.setup = setup
         self.K, self.n = setup.K, setup.n
         self.tol = setup.tol
+        # residual evaluations allowed to the least-squares iteration
+        self.budget = setup.max_iterations
         self.propagator = ArcPropagator(setup) if propagator is None else propagator
         self.notes = list(setup.notes)
         self.failed_integrations = 0
@@ -295,35 +300,63 @@ class ShootingProblem:
         return step if np.all(np.isfinite(step)) else None
 
     def error_estimate(self) -> float:
-        """The largest component of the Newton correction at the best iterate: to first order
-        how far its arc starts are from the zero of the discrete residual, in units of
-        ``scale`` (infinite for a singular Jacobian)."""
-        step = self.newton_step()
-        return float("inf") if step is None else float(np.max(np.abs(step)))
+        """The Newton correction at the best iterate, relative: to first order how far its arc
+        starts are from the zero of the discrete residual, ``max |dx| / (1 + |x|)`` over the
+        scaled unknowns (as collocation's residual is relative to ``1 + |f|``; infinite for a
+        singular Jacobian)."""
+        return self._relative(self.newton_step())
+
+    def _relative(self, step: np.ndarray | None) -> float:
+        if step is None:
+            return float("inf")
+        return float(np.max(np.abs(step) / (1.0 + np.abs(self._best[3]))))
 
     def _polish(self) -> float:
-        """Newton corrections while the residual is within tol but the error estimate is not.
+        """Iterate on while the residual is within tol but the error estimate is not.
 
         A small defect does not bound the error when the shooting matrix is ill-conditioned:
         the error is about ``|J^-1 r|``, which can exceed ``|r|`` by the condition number.
-        Each correction roughly squares it. Returns the error estimate at the final iterate.
+        First the correction ``-J^-1 r`` is taken whole or, when that does not lower the
+        residual, halved up to twice (each try one integration; factorising ``J`` is cheap
+        next to it). When none lowers it (a large correction along a nearly singular
+        direction, where the linear model does not hold), the least-squares iteration runs on
+        asking for a residual as much smaller as the estimate exceeds ``tol``, for up to
+        ``POLISH_ROUNDS`` rounds. At most ``POLISH_EVALUATIONS`` residual evaluations go to the
+        corrections and to each round. Returns the error estimate at the final iterate.
         """
-        for _ in range(POLISH_STEPS + 1):
-            r = self._best[1][0]
+        spent, tol = 0, self.tol
+        while True:
             step = self.newton_step()
-            estimate = float("inf") if step is None else float(np.max(np.abs(step)))
-            if (
-                step is None
-                or estimate <= self.tol
-                or np.max(np.abs(r)) > self.tol
-                or self.integrations >= self.setup.max_iterations + POLISH_STEPS
-            ):
+            estimate = self._relative(step)
+            r = self._best[1][0]
+            if step is None or estimate <= tol or np.max(np.abs(r)) > tol:
                 return estimate
-            key = self._best[0]
-            self.evaluate(self._best[3] - step)
+            key, x = self._best[0], self._best[3]
+            for fraction in (1.0, 0.5, 0.25):
+                if spent >= POLISH_EVALUATIONS:
+                    break
+                spent += 1
+                self.evaluate(x - fraction * step)
+                if self._best[0] != key:
+                    break
             if self._best[0] == key:
-                # the correction did not lower the residual: rounding level reached
-                return estimate
+                break
+        # the trust region's turn: rounds asking for ever smaller residuals
+        try:
+            for _ in range(POLISH_ROUNDS):
+                r = self._best[1][0]
+                if not np.isfinite(estimate) or estimate <= tol or np.max(np.abs(r)) > tol:
+                    break
+                self.tol = max(float(np.max(np.abs(r))) * tol / (4.0 * estimate), 100 * _EPS)
+                self.budget = self.integrations + POLISH_EVALUATIONS
+                key = self._best[0]
+                dense = self.setup.dense
+                (self._dense_least_squares if dense else self._sparse_least_squares)(self._best[3])
+                if self._best[0] == key:
+                    break
+                estimate = self.error_estimate()
+        finally:
+            self.tol = tol
         return self.error_estimate()
 
     def _print_iteration(self, iteration: int, residual: np.ndarray) -> None:
@@ -366,7 +399,7 @@ class ShootingProblem:
             gtol=1e-15,
             x_scale=1.0,
             # + 1: least_squares' first evaluation, at x0, is the cached one.
-            max_nfev=self.setup.max_iterations - self.integrations + 1,
+            max_nfev=self.budget - self.integrations + 1,
             callback=callback,
         )
         return result.status, result.message
@@ -387,7 +420,7 @@ class ShootingProblem:
             new_cost = float(np.dot(r, r))
             if np.max(np.abs(r)) <= self.tol:
                 return -2, "converged"
-            if self.integrations >= self.setup.max_iterations:
+            if self.integrations >= self.budget:
                 return 0, "max_iterations reached"
             if cost is not None and new_cost > (1.0 - 1e-8) * cost:
                 # What ftol detects inside one run, here across runs.
@@ -415,7 +448,7 @@ class ShootingProblem:
                 xtol=1e-15,
                 gtol=1e-15,
                 x_scale=radius,
-                max_nfev=self.setup.max_iterations - self.integrations + 1,
+                max_nfev=self.budget - self.integrations + 1,
                 callback=_stop_after_accepted_step,
             )
             self._print_iteration(iteration, result.fun)

@@ -126,11 +126,7 @@ class ArcPropagator:
         self.integrations = 0
 
     def integrate(
-        self,
-        starts: np.ndarray,
-        sensitivities: bool = True,
-        dense_output: bool = False,
-        check_deadline: bool = True,
+        self, starts: np.ndarray, sensitivities: bool = True, dense_output: bool = False
     ) -> Propagation:
         """Integrate every arc from its start.
 
@@ -141,16 +137,15 @@ class ArcPropagator:
         sensitivities : bool
             Also integrate ``Y' = J Y``, ``Y(t_k) = I``.
         dense_output : bool
-            Return the dense output.
-        check_deadline : bool
-            Stop with ``TimeLimitReached`` once ``setup.deadline`` has passed.
+            Return the dense output. Only the output of accepted starts asks for it, and that
+            integration is not stopped by ``setup.deadline``: it repeats one that succeeded.
 
         Raises
         ------
         IntegrationFailed
             On a non-finite derivative or a failed ``solve_ivp``.
         TimeLimitReached
-            When ``setup.deadline`` passes during the integration.
+            When ``setup.deadline`` passes during an integration without dense output.
         """
         setup = self.setup
         K, n = setup.K, setup.n
@@ -163,7 +158,7 @@ class ArcPropagator:
             w0[:, 1:, :] = np.eye(n)
         h, t0 = setup.h, setup.t_arcs[:-1]
         fun, fun_jac = setup.fun, setup.fun_jac
-        deadline = setup.deadline if check_deadline else None
+        deadline = None if dense_output else setup.deadline
 
         def rhs(tau: float, w: np.ndarray) -> np.ndarray:
             # checked here, not between integrations: one integration alone can run away
@@ -252,9 +247,7 @@ class ArcPropagator:
         K, n = setup.K, setup.n
         note = None
         try:
-            ode = self.integrate(
-                starts, sensitivities=False, dense_output=True, check_deadline=False
-            ).ode
+            ode = self.integrate(starts, sensitivities=False, dense_output=True).ode
             cols = 1
         except IntegrationFailed as failure:
             cols = n + 1
@@ -265,9 +258,7 @@ class ArcPropagator:
                     f"states) would exceed {SENSITIVITY_OUTPUT_STATES}"
                 ) from None
             try:
-                ode = self.integrate(
-                    starts, sensitivities=True, dense_output=True, check_deadline=False
-                ).ode
+                ode = self.integrate(starts, sensitivities=True, dense_output=True).ode
             except IntegrationFailed as repeated:
                 raise OutputIntegrationFailed(
                     f"the final arcs could not be integrated for output ({failure}; with "
