@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import LinAlgError, lu_factor, lu_solve
 from scipy.optimize import OptimizeResult, least_squares
 from scipy.sparse.linalg import LinearOperator, SuperLU, splu
 
@@ -55,6 +56,12 @@ POLISH_EVALUATIONS = 10
 POLISH_ROUNDS = 3
 
 _EPS = float(np.finfo(float).eps)
+
+#: The damped Newton iteration's smallest damping factor; below it the iteration hands over to
+#: the trust region (``least_squares``).
+LAMBDA_MIN = 1e-4
+#: What :meth:`ShootingProblem._damped_newton` returns when it hands over.
+STATUS_NEWTON_STALLED = 3
 
 #: What :meth:`ShootingProblem.evaluate` returns: the residual (shape ``(K * n,)``, infinite
 #: where the arcs cannot be integrated), its Jacobian (ndarray or CSR; None on failure), the
@@ -209,8 +216,13 @@ class ShootingProblem:
         timed_out = None
         try:
             if np.max(np.abs(r0)) > self.tol:
-                solver = self._dense_least_squares if setup.dense else self._sparse_least_squares
-                lsq_status, lsq_message = solver(x0)
+                lsq_status, lsq_message = self._damped_newton(x0)
+                if lsq_status == STATUS_NEWTON_STALLED:
+                    # the trust region from the best point, with what is left of the budget
+                    solver = (
+                        self._dense_least_squares if setup.dense else self._sparse_least_squares
+                    )
+                    lsq_status, lsq_message = solver(self._best[3])
             error_estimate = self._polish()
         except TimeLimitReached as stop:
             timed_out = stop
@@ -367,6 +379,76 @@ class ShootingProblem:
                 f"{np.max(np.abs(residual)):.3e}",
                 file=sys.stderr,
             )
+
+    def _factorise(self, jac):
+        """A solver ``v -> J^-1 v`` for the Jacobian (dense LU or sparse LU), or None."""
+        try:
+            if self.setup.dense:
+                factors = lu_factor(jac, check_finite=True)
+                if not np.all(np.isfinite(factors[0])) or np.min(np.abs(np.diag(factors[0]))) == 0:
+                    return None
+                return lambda v: lu_solve(factors, v)
+            lu = splu(jac.tocsc())
+            return lu.solve
+        except (LinAlgError, RuntimeError, ValueError):
+            return None
+
+    def _damped_newton(self, x0: np.ndarray) -> tuple[int, str]:
+        """Damped Newton with the natural monotonicity test (Deuflhard's global Newton method).
+
+        The least-squares merit ``|r|^2`` is a poor guide when the shooting matrix is
+        ill-conditioned: a trust region on it crawls along the curved valley (measured: the
+        Mazzia-Cash T32 at eps = 1e-2 from a straight line, 0.3 % decrease per step for 50
+        steps). This iteration measures progress by the simplified Newton correction
+        ``J_k^-1 r(x_k + lambda dx_k)``, which is affine invariant, takes the full step where it
+        is good and damps by Deuflhard's prediction from the last two corrections. Returns
+        ``(status, message)`` as the least-squares paths do, ``STATUS_NEWTON_STALLED`` when
+        the damping falls below ``LAMBDA_MIN`` or the Jacobian is singular (then the trust
+        region takes over).
+        """
+        x, lam = x0, 1.0
+        previous = None  # (|dx_{k-1}|, lambda_{k-1}) and the simplified correction at x_k
+        iteration = 0
+        while True:
+            r, jac, _, _ = self.evaluate(x)
+            if np.max(np.abs(r)) <= self.tol:
+                return -2, "converged"
+            if self.integrations >= self.budget:
+                return 0, "max_iterations reached"
+            solve = self._factorise(jac)
+            if solve is None:
+                return STATUS_NEWTON_STALLED, "singular shooting Jacobian"
+            dx = -solve(r)
+            norm_dx = float(np.linalg.norm(dx))
+            if not np.isfinite(norm_dx):
+                return STATUS_NEWTON_STALLED, "non-finite Newton step"
+            if previous is not None:
+                (norm_prev, lam_prev), dx_bar = previous
+                gap = float(np.linalg.norm(dx_bar - dx))
+                mu = norm_prev * float(np.linalg.norm(dx_bar)) / max(gap * norm_dx, 1e-300)
+                lam = min(1.0, mu * lam_prev)
+            iteration += 1
+            while True:
+                if lam < LAMBDA_MIN:
+                    return STATUS_NEWTON_STALLED, f"damping factor below {LAMBDA_MIN:g}"
+                if self.integrations >= self.budget:
+                    return 0, "max_iterations reached"
+                trial = x + lam * dx
+                r_trial, _, _, failure = self.evaluate(trial)
+                if failure is not None:
+                    lam *= 0.25
+                    continue
+                dx_bar = -solve(r_trial)
+                theta = float(np.linalg.norm(dx_bar)) / norm_dx
+                if theta < 1.0 - lam / 4.0 or np.max(np.abs(r_trial)) <= self.tol:
+                    break
+                # the monotonicity test failed: Deuflhard's correction of the damping
+                gap = float(np.linalg.norm(dx_bar - (1.0 - lam) * dx))
+                mu = 0.5 * norm_dx * lam**2 / max(gap, 1e-300)
+                lam = min(0.5 * lam, mu)
+            self._print_iteration(iteration, r_trial)
+            previous = ((norm_dx, lam), dx_bar)
+            x = trial
 
     def _dense_least_squares(self, x0: np.ndarray) -> tuple[int, str]:
         """One ``least_squares`` run on the dense Jacobian. Returns ``(status, message)``.
