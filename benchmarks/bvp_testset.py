@@ -1,7 +1,7 @@
 """The Mazzia-Cash BVP test set, solved by each method of ``flexbvp.solvers.solve_bvp``.
 
     python benchmarks/bvp_testset.py [--methods scipy,collocation,shooting,auto] [--only T2]
-                                     [--tol 1e-3] [--max-nodes 5000] [--time-limit 60]
+                                     [--tol 1e-3] [--max-nodes 5000] [--time-limit 120]
 
 The problems are T1-T33 of F. Mazzia and J. R. Cash, "A Fortran test set for boundary value
 problem solvers", AIP Conf. Proc. 1648, 020009 (2015), restated here as first-order systems on
@@ -771,7 +771,7 @@ def main(argv=None):
     parser.add_argument("--only", default=None, help="problem names, comma separated")
     parser.add_argument("--tol", type=float, default=1e-3)
     parser.add_argument("--max-nodes", type=int, default=5000)
-    parser.add_argument("--time-limit", type=float, default=30.0)
+    parser.add_argument("--time-limit", type=float, default=120.0)
     parser.add_argument("--output", default=str(HERE / "results" / "bvp_testset.md"))
     args = parser.parse_args(argv)
     methods = args.methods.split(",")

@@ -205,6 +205,37 @@ def test_stall_of_a_single_solve_is_resolved_by_refined_arcs():
     assert res.error_estimate <= 1e-3
 
 
+def test_trust_region_crawl_is_gone():
+    # Mazzia-Cash T32 at eps = 1e-2 from the straight line (y'''' = (y' y'' - y y''') / eps,
+    # y(0) = y'(0) = 0, y(1) = 1, y'(1) = 0): the trust region on |r|^2 alone decreased the
+    # residual by 0.3 % a step and used up its 50 evaluations at 4e-2; the damped Newton
+    # iteration converges in a few. Reference: plain solve_bvp at tol 1e-8.
+    eps = 1e-2
+
+    def fun(x, y):
+        return np.vstack([y[1], y[2], y[3], (y[1] * y[2] - y[0] * y[3]) / eps])
+
+    def fun_jac(x, y):
+        jac = np.zeros((4, 4, x.size))
+        jac[0, 1] = jac[1, 2] = jac[2, 3] = 1.0
+        jac[3] = np.array([-y[3], y[2], y[1], -y[0]]) / eps
+        return jac
+
+    def bc(ya, yb):
+        return np.array([ya[0], ya[1], yb[0] - 1.0, yb[1]])
+
+    x = np.array([0.0, 1.0])
+    y = np.zeros((4, 2))
+    y[0, 1] = 1.0
+    res = solve_bvp(fun, bc, x, y, fun_jac=fun_jac, method="shooting", refinements=0)
+    assert res.success, res.message
+    assert res.niter <= 15
+    x_fine = np.linspace(0, 1, 101)
+    tight = scipy_solve_bvp(fun, bc, x, y, fun_jac=fun_jac, tol=1e-8, max_nodes=10**5)
+    assert tight.success
+    assert_allclose(res.sol(x_fine), tight.sol(x_fine), atol=1e-3 * np.max(np.abs(tight.y)))
+
+
 def test_error_estimate_bounds_the_error():
     # Bratu's upper solution at tol 1e-6: the estimate |J^-1 r| is within tol and the error of
     # y'(0) against the closed form is of that order too
