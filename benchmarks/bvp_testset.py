@@ -306,6 +306,22 @@ def _turning(name, ua, ub, exact, dexact, with_u=True, forcing=True):
     )
 
 
+def _convection(name, ub, exact, dexact):
+    """``eps u'' + u' = 0``, ``u(0) = 1``, ``u(1) = ub(eps)`` (T8, T18)."""
+    return scalar(
+        name,
+        0.0,
+        1.0,
+        lambda x, u, v, e: -v / e,
+        _zero,
+        lambda x, u, v, e: -1.0 / e,
+        _const(1.0),
+        ub,
+        exact,
+        dexact,
+    )
+
+
 def _t8():
     def exact(x, e):
         return (2.0 - math.exp(-1.0 / e) - np.exp(-x / e)) / -math.expm1(-1.0 / e)
@@ -313,18 +329,7 @@ def _t8():
     def dexact(x, e):
         return np.exp(-x / e) / e / -math.expm1(-1.0 / e)
 
-    return scalar(
-        "T8",
-        0.0,
-        1.0,
-        lambda x, u, v, e: -v / e,
-        _zero,
-        lambda x, u, v, e: -1.0 / e,
-        _const(1.0),
-        _const(2.0),
-        exact,
-        dexact,
-    )
+    return _convection("T8", _const(2.0), exact, dexact)
 
 
 def _t9():
@@ -389,14 +394,8 @@ def _t17():
 
 
 def _t18():
-    return scalar(
+    return _convection(
         "T18",
-        0.0,
-        1.0,
-        lambda x, u, v, e: -v / e,
-        _zero,
-        lambda x, u, v, e: -1.0 / e,
-        _const(1.0),
         lambda e: math.exp(-1.0 / e),
         lambda x, e: np.exp(-x / e),
         lambda x, e: -np.exp(-x / e) / e,

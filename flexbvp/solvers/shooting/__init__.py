@@ -43,7 +43,7 @@ from .driver import (
     STATUS_TIME_LIMIT,
     ShootingProblem,
 )
-from .setup import DENSE_UNKNOWNS, ShootingSetup
+from .setup import DENSE_UNKNOWNS, ShootingSetup, non_negative_int
 
 #: Default of the ``refinements`` option of :func:`solve`.
 REFINEMENTS = 3
@@ -219,10 +219,7 @@ def solve(
         time_limit = float(time_limit)
         if not time_limit > 0:
             raise ValueError(f"`time_limit` must be > 0 seconds or None, but is {time_limit}.")
-    if isinstance(refinements, bool) or not isinstance(refinements, int | np.integer):
-        raise ValueError(f"`refinements` must be a non-negative integer, but is {refinements!r}.")
-    if refinements < 0:
-        raise ValueError(f"`refinements` must be a non-negative integer, but is {refinements}.")
+    refinements = non_negative_int(refinements, "refinements")
     deadline = None if time_limit is None else started + time_limit
     options = {
         "tol": tol,
@@ -272,8 +269,8 @@ def _refinement(setup, result, t, y, max_nodes, integration_failures):
 
     A guess whose arcs could not be integrated is retried from the guess with arcs of half the
     length (a blow-up needs time to develop), and by Radau after two such failures (a stiff
-    arc, or one the explicit method cannot step through); a stall or an exhausted budget is
-    retried from the best iterate with halved arcs.
+    arc, or one the explicit method cannot step through); any other failure is retried from
+    the best iterate with halved arcs.
     """
     doubled = np.sort(np.concatenate([setup.t_arcs, 0.5 * (setup.t_arcs[1:] + setup.t_arcs[:-1])]))
     can_double = doubled.size - 1 <= min(max_nodes, MAX_ARCS)

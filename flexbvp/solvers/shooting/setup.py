@@ -19,7 +19,7 @@ from ..base import BVP
 from . import arcs as arc_rules
 from .tolerances import IVP_METHODS, ivp_tolerances
 
-__all__ = ["DENSE_UNKNOWNS", "EPS", "Counted", "ShootingSetup"]
+__all__ = ["DENSE_UNKNOWNS", "EPS", "Counted", "ShootingSetup", "non_negative_int"]
 
 EPS = np.finfo(float).eps
 
@@ -184,7 +184,7 @@ class ShootingSetup:
         tol = _checked_tol(tol)
         max_nodes = _positive_int(max_nodes, "max_nodes")
         max_iterations = _positive_int(max_iterations, "max_iterations")
-        dense_unknowns = _non_negative_int(dense_unknowns, "dense_unknowns")
+        dense_unknowns = non_negative_int(dense_unknowns, "dense_unknowns")
         if isinstance(verbose, bool) or verbose not in (0, 1, 2):
             raise ValueError(f"`verbose` must be 0, 1 or 2, but is {verbose!r}.")
         if ivp_method is not None and ivp_method not in IVP_METHODS:
@@ -266,7 +266,7 @@ def _positive_int(value: object, name: str) -> int:
     return number
 
 
-def _non_negative_int(value: object, name: str) -> int:
+def non_negative_int(value: object, name: str) -> int:
     number = _integer(value, name, "a non-negative integer")
     if number < 0:
         raise ValueError(f"`{name}` must be a non-negative integer, but is {number}.")
