@@ -82,6 +82,7 @@ import numbers
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -831,7 +832,13 @@ def _secant_prediction(
 
 def _resolve_method(method: str | Method) -> Method:
     if isinstance(method, str):
-        return get_method(method)
+        solve = get_method(method)
+        if method == "shooting":
+            # A failed step is retried closer by the step rule, the continuation's own
+            # refinement; shooting's (more arcs, same step) would only repeat the failure at
+            # several times the cost. ``method_options`` may still ask for it.
+            return partial(solve, refinements=0)
+        return solve
     if callable(method):
         return method
     raise TypeError(f"`method` must be a method name or a callable, got {type(method)!r}")
