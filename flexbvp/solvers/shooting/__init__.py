@@ -168,10 +168,13 @@ def solve(
 
     Notes
     -----
-    The system is square; ``least_squares(method="trf")`` solves it, its trust region making
-    the Newton step safe from a poor guess ("lm" would need a dense Jacobian always and has no
-    callback). The Jacobian is block bidiagonal (scaled arc propagators ``G_k`` and ``-I``)
-    plus the boundary-condition rows, assembled as a CSR matrix.
+    The system is square. A damped Newton iteration with the natural monotonicity test
+    (Deuflhard; :meth:`.driver.ShootingProblem._damped_newton`) solves it first; when its
+    damping falls below ``LAMBDA_MIN`` or the Jacobian is singular, ``least_squares(method=
+    "trf")`` goes on from the best point, its trust region making the step safe from a poor
+    guess ("lm" would need a dense Jacobian always and has no callback). The Jacobian is block
+    bidiagonal (scaled arc propagators ``G_k`` and ``-I``) plus the boundary-condition rows,
+    assembled as a CSR matrix. The two paths below are the trust region's.
 
     - Up to ``dense_unknowns`` unknowns it is passed dense with ``tr_solver="exact"``
       (``least_squares`` refuses "exact" with sparse matrices).
