@@ -8,7 +8,7 @@ from bvp_cases import boundary_layer, bratu, linear_quadratic
 from numpy.testing import assert_allclose
 from scipy.interpolate import PPoly
 
-from flexbvp.solvers import BVP, get_method
+from flexbvp.solvers import BVP, get_method, solve_problem
 from flexbvp.solvers.collocation import solve
 
 TOL = 1e-6
@@ -65,7 +65,13 @@ def test_closed_form_cases(case):
 
 
 def test_registry_resolves_to_this_module():
-    assert get_method("collocation") is solve
+    # the registry's entry is the common entry point bound to this method, which calls solve
+    method = get_method("collocation")
+    assert method.func is solve_problem and method.keywords == {"method": "collocation"}
+    case = linear_quadratic()
+    via_registry = method(case.bvp, case.t_guess, case.y_guess, tol=1e-6, max_nodes=10000)
+    direct = solve(case.bvp, case.t_guess, case.y_guess, tol=1e-6, max_nodes=10000)
+    np.testing.assert_array_equal(via_registry.y, direct.y)
 
 
 def _rescaled_lq(factor):
