@@ -15,11 +15,17 @@ from collections.abc import Callable
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import LinAlgError, lu_factor, lu_solve
 from scipy.optimize import OptimizeResult, least_squares
 from scipy.sparse.linalg import LinearOperator, SuperLU, splu
 
 from ..base import BVPSolution
-from .propagation import ArcPropagator, IntegrationFailed, OutputIntegrationFailed
+from .propagation import (
+    ArcPropagator,
+    IntegrationFailed,
+    OutputIntegrationFailed,
+    TimeLimitReached,
+)
 from .setup import ShootingSetup
 
 __all__ = [
@@ -28,6 +34,8 @@ __all__ = [
     "STATUS_INITIAL_INTEGRATION_FAILED",
     "STATUS_MAX_ITERATIONS",
     "STATUS_STALLED",
+    "STATUS_TIME_LIMIT",
+    "STATUS_ERROR_ESTIMATE",
     "GuessInterpolant",
     "ShootingProblem",
 ]
@@ -39,6 +47,21 @@ STATUS_CONVERGED = 0
 STATUS_MAX_ITERATIONS = 1
 STATUS_STALLED = 2
 STATUS_INITIAL_INTEGRATION_FAILED = 3
+STATUS_TIME_LIMIT = 4
+STATUS_ERROR_ESTIMATE = 5
+
+#: Residual evaluations the error polish may add to ``max_iterations``
+#: (see :meth:`ShootingProblem._polish`).
+POLISH_EVALUATIONS = 10
+POLISH_ROUNDS = 3
+
+_EPS = float(np.finfo(float).eps)
+
+#: The damped Newton iteration's smallest damping factor; below it the iteration hands over to
+#: the trust region (``least_squares``).
+LAMBDA_MIN = 1e-4
+#: What :meth:`ShootingProblem._damped_newton` returns when it hands over.
+STATUS_NEWTON_STALLED = 3
 
 #: What :meth:`ShootingProblem.evaluate` returns: the residual (shape ``(K * n,)``, infinite
 #: where the arcs cannot be integrated), its Jacobian (ndarray or CSR; None on failure), the
@@ -64,6 +87,8 @@ class ShootingProblem:
         self.setup = setup
         self.K, self.n = setup.K, setup.n
         self.tol = setup.tol
+        # residual evaluations allowed to the least-squares iteration
+        self.budget = setup.max_iterations
         self.propagator = ArcPropagator(setup) if propagator is None else propagator
         self.notes = list(setup.notes)
         self.failed_integrations = 0
@@ -177,21 +202,50 @@ class ShootingProblem:
                 file=sys.stderr,
             )
         x0 = self.x_guess()
-        r0, _, _, failure = self.evaluate(x0)
+        try:
+            r0, _, _, failure = self.evaluate(x0)
+        except TimeLimitReached as stop:
+            result = self._failed_start(stop)
+            result.status = STATUS_TIME_LIMIT
+            result.message = f"{stop} on the guess; the guess is returned"
+            return result
         if failure is not None:
             return self._failed_start(failure)
 
         lsq_status, lsq_message = None, "the guess is within tol"
-        if np.max(np.abs(r0)) > self.tol:
-            solver = self._dense_least_squares if setup.dense else self._sparse_least_squares
-            lsq_status, lsq_message = solver(x0)
+        timed_out = None
+        try:
+            if np.max(np.abs(r0)) > self.tol:
+                lsq_status, lsq_message = self._damped_newton(x0)
+                if lsq_status == STATUS_NEWTON_STALLED:
+                    # the trust region from the best point, with what is left of the budget
+                    solver = (
+                        self._dense_least_squares if setup.dense else self._sparse_least_squares
+                    )
+                    lsq_status, lsq_message = solver(self._best[3])
+            error_estimate = self._polish()
+        except TimeLimitReached as stop:
+            timed_out = stop
+            error_estimate = self.error_estimate()
         _, (r, _, scaled_props, _), _, x = self._best
         max_residual = float(np.max(np.abs(r)))
         niter = self.integrations
 
-        if max_residual <= self.tol:
+        if max_residual <= self.tol and error_estimate <= self.tol:
             status = STATUS_CONVERGED
-            message = f"converged: max scaled residual {max_residual:.2e} <= tol {self.tol:g}"
+            message = (
+                f"converged: max scaled residual {max_residual:.2e} <= tol {self.tol:g}, "
+                f"error estimate {error_estimate:.2e}"
+            )
+        elif timed_out is not None:
+            status = STATUS_TIME_LIMIT
+            message = f"{timed_out}; max scaled residual {max_residual:.2e}"
+        elif max_residual <= self.tol:
+            status = STATUS_ERROR_ESTIMATE
+            message = (
+                f"the residual is within tol ({max_residual:.2e}) but the error estimate "
+                f"{error_estimate:.2e} is not (tol {self.tol:g})"
+            )
         elif lsq_status == 0:
             status = STATUS_MAX_ITERATIONS
             message = (
@@ -235,8 +289,87 @@ class ShootingProblem:
             max_residual=max_residual,
             nfev=setup.fun.points,
             njev=setup.fun_jac.points,
-            extra=self._extra(starts, amplification, lsq_status),
+            extra={
+                **self._extra(starts, amplification, lsq_status),
+                "error_estimate": error_estimate,
+                # per arc: its continuity defect (the last arc: the boundary conditions)
+                "arc_residuals": np.max(np.abs(r.reshape(self.K, self.n)), axis=1),
+            },
         )
+
+    # ---- the error estimate ----------------------------------------------------------------------
+
+    def newton_step(self) -> np.ndarray | None:
+        """``J^-1 r`` at the best iterate (scaled units), or None for a singular Jacobian."""
+        _, (r, jac, _, _), _, _ = self._best
+        try:
+            if self.setup.dense:
+                step = np.linalg.solve(jac, r)
+            else:
+                step = splu(jac.tocsc()).solve(r)
+        except (np.linalg.LinAlgError, RuntimeError):
+            return None
+        return step if np.all(np.isfinite(step)) else None
+
+    def error_estimate(self) -> float:
+        """The Newton correction at the best iterate, relative: to first order how far its arc
+        starts are from the zero of the discrete residual, ``max |dx| / (1 + |x|)`` over the
+        scaled unknowns (as collocation's residual is relative to ``1 + |f|``; infinite for a
+        singular Jacobian)."""
+        return self._relative(self.newton_step())
+
+    def _relative(self, step: np.ndarray | None) -> float:
+        if step is None:
+            return float("inf")
+        return float(np.max(np.abs(step) / (1.0 + np.abs(self._best[3]))))
+
+    def _polish(self) -> float:
+        """Iterate on while the residual is within tol but the error estimate is not.
+
+        A small defect does not bound the error when the shooting matrix is ill-conditioned:
+        the error is about ``|J^-1 r|``, which can exceed ``|r|`` by the condition number.
+        First the correction ``-J^-1 r`` is taken whole or, when that does not lower the
+        residual, halved up to twice (each try one integration; factorising ``J`` is cheap
+        next to it). When none lowers it (a large correction along a nearly singular
+        direction, where the linear model does not hold), the least-squares iteration runs on
+        asking for a residual as much smaller as the estimate exceeds ``tol``, for up to
+        ``POLISH_ROUNDS`` rounds. At most ``POLISH_EVALUATIONS`` residual evaluations go to the
+        corrections and to each round. Returns the error estimate at the final iterate.
+        """
+        spent, tol = 0, self.tol
+        while True:
+            step = self.newton_step()
+            estimate = self._relative(step)
+            r = self._best[1][0]
+            if step is None or estimate <= tol or np.max(np.abs(r)) > tol:
+                return estimate
+            key, x = self._best[0], self._best[3]
+            for fraction in (1.0, 0.5, 0.25):
+                if spent >= POLISH_EVALUATIONS:
+                    break
+                spent += 1
+                self.evaluate(x - fraction * step)
+                if self._best[0] != key:
+                    break
+            if self._best[0] == key:
+                break
+        # the trust region's turn: rounds asking for ever smaller residuals
+        try:
+            for _ in range(POLISH_ROUNDS):
+                r = self._best[1][0]
+                if not np.isfinite(estimate) or estimate <= tol or np.max(np.abs(r)) > tol:
+                    break
+                self.tol = max(float(np.max(np.abs(r))) * tol / (4.0 * estimate), 100 * _EPS)
+                self.budget = self.integrations + POLISH_EVALUATIONS
+                key = self._best[0]
+                dense = self.setup.dense
+                (self._dense_least_squares if dense else self._sparse_least_squares)(self._best[3])
+                if self._best[0] == key:
+                    break
+                estimate = self.error_estimate()
+        finally:
+            self.tol = tol
+        return self.error_estimate()
 
     def _print_iteration(self, iteration: int, residual: np.ndarray) -> None:
         if self.setup.verbose >= 2:
@@ -246,6 +379,76 @@ class ShootingProblem:
                 f"{np.max(np.abs(residual)):.3e}",
                 file=sys.stderr,
             )
+
+    def _factorise(self, jac):
+        """A solver ``v -> J^-1 v`` for the Jacobian (dense LU or sparse LU), or None."""
+        try:
+            if self.setup.dense:
+                factors = lu_factor(jac, check_finite=True)
+                if not np.all(np.isfinite(factors[0])) or np.min(np.abs(np.diag(factors[0]))) == 0:
+                    return None
+                return lambda v: lu_solve(factors, v)
+            lu = splu(jac.tocsc())
+            return lu.solve
+        except (LinAlgError, RuntimeError, ValueError):
+            return None
+
+    def _damped_newton(self, x0: np.ndarray) -> tuple[int, str]:
+        """Damped Newton with the natural monotonicity test (Deuflhard's global Newton method).
+
+        The least-squares merit ``|r|^2`` is a poor guide when the shooting matrix is
+        ill-conditioned: a trust region on it crawls along the curved valley (measured: the
+        Mazzia-Cash T32 at eps = 1e-2 from a straight line, 0.3 % decrease per step for 50
+        steps). This iteration measures progress by the simplified Newton correction
+        ``J_k^-1 r(x_k + lambda dx_k)``, which is affine invariant, takes the full step where it
+        is good and damps by Deuflhard's prediction from the last two corrections. Returns
+        ``(status, message)`` as the least-squares paths do, ``STATUS_NEWTON_STALLED`` when
+        the damping falls below ``LAMBDA_MIN`` or the Jacobian is singular (then the trust
+        region takes over).
+        """
+        x, lam = x0, 1.0
+        previous = None  # (|dx_{k-1}|, lambda_{k-1}) and the simplified correction at x_k
+        iteration = 0
+        while True:
+            r, jac, _, _ = self.evaluate(x)
+            if np.max(np.abs(r)) <= self.tol:
+                return -2, "converged"
+            if self.integrations >= self.budget:
+                return 0, "max_iterations reached"
+            solve = self._factorise(jac)
+            if solve is None:
+                return STATUS_NEWTON_STALLED, "singular shooting Jacobian"
+            dx = -solve(r)
+            norm_dx = float(np.linalg.norm(dx))
+            if not np.isfinite(norm_dx):
+                return STATUS_NEWTON_STALLED, "non-finite Newton step"
+            if previous is not None:
+                (norm_prev, lam_prev), dx_bar = previous
+                gap = float(np.linalg.norm(dx_bar - dx))
+                mu = norm_prev * float(np.linalg.norm(dx_bar)) / max(gap * norm_dx, 1e-300)
+                lam = min(1.0, mu * lam_prev)
+            iteration += 1
+            while True:
+                if lam < LAMBDA_MIN:
+                    return STATUS_NEWTON_STALLED, f"damping factor below {LAMBDA_MIN:g}"
+                if self.integrations >= self.budget:
+                    return 0, "max_iterations reached"
+                trial = x + lam * dx
+                r_trial, _, _, failure = self.evaluate(trial)
+                if failure is not None:
+                    lam *= 0.25
+                    continue
+                dx_bar = -solve(r_trial)
+                theta = float(np.linalg.norm(dx_bar)) / norm_dx
+                if theta < 1.0 - lam / 4.0 or np.max(np.abs(r_trial)) <= self.tol:
+                    break
+                # the monotonicity test failed: Deuflhard's correction of the damping
+                gap = float(np.linalg.norm(dx_bar - (1.0 - lam) * dx))
+                mu = 0.5 * norm_dx * lam**2 / max(gap, 1e-300)
+                lam = min(0.5 * lam, mu)
+            self._print_iteration(iteration, r_trial)
+            previous = ((norm_dx, lam), dx_bar)
+            x = trial
 
     def _dense_least_squares(self, x0: np.ndarray) -> tuple[int, str]:
         """One ``least_squares`` run on the dense Jacobian. Returns ``(status, message)``.
@@ -278,7 +481,7 @@ class ShootingProblem:
             gtol=1e-15,
             x_scale=1.0,
             # + 1: least_squares' first evaluation, at x0, is the cached one.
-            max_nfev=self.setup.max_iterations - self.integrations + 1,
+            max_nfev=self.budget - self.integrations + 1,
             callback=callback,
         )
         return result.status, result.message
@@ -299,7 +502,7 @@ class ShootingProblem:
             new_cost = float(np.dot(r, r))
             if np.max(np.abs(r)) <= self.tol:
                 return -2, "converged"
-            if self.integrations >= self.setup.max_iterations:
+            if self.integrations >= self.budget:
                 return 0, "max_iterations reached"
             if cost is not None and new_cost > (1.0 - 1e-8) * cost:
                 # What ftol detects inside one run, here across runs.
@@ -327,7 +530,7 @@ class ShootingProblem:
                 xtol=1e-15,
                 gtol=1e-15,
                 x_scale=radius,
-                max_nfev=self.setup.max_iterations - self.integrations + 1,
+                max_nfev=self.budget - self.integrations + 1,
                 callback=_stop_after_accepted_step,
             )
             self._print_iteration(iteration, result.fun)

@@ -19,7 +19,7 @@ from ..base import BVP
 from . import arcs as arc_rules
 from .tolerances import IVP_METHODS, ivp_tolerances
 
-__all__ = ["DENSE_UNKNOWNS", "EPS", "Counted", "ShootingSetup"]
+__all__ = ["DENSE_UNKNOWNS", "EPS", "Counted", "ShootingSetup", "non_negative_int"]
 
 EPS = np.finfo(float).eps
 
@@ -85,6 +85,9 @@ class ShootingSetup:
         The largest growth rate ``g`` estimated on the guess.
     growth_per_arc : float
         The largest ``g h`` estimated over the arcs.
+    deadline : float or None
+        ``time.perf_counter()`` value after which an integration stops (``TimeLimitReached``),
+        checked at every evaluation of the right-hand side.
     """
 
     bvp: BVP
@@ -104,6 +107,7 @@ class ShootingSetup:
     notes: tuple[str, ...]
     growth_rate: float
     growth_per_arc: float
+    deadline: float | None = None
 
     @property
     def n(self) -> int:
@@ -159,6 +163,7 @@ class ShootingSetup:
         max_iterations: int = 50,
         dense_unknowns: int = DENSE_UNKNOWNS,
         verbose: int = 0,
+        deadline: float | None = None,
     ) -> ShootingSetup:
         """Validate the inputs of :func:`flexbvp.solvers.shooting.solve` and fix the setup.
 
@@ -179,7 +184,7 @@ class ShootingSetup:
         tol = _checked_tol(tol)
         max_nodes = _positive_int(max_nodes, "max_nodes")
         max_iterations = _positive_int(max_iterations, "max_iterations")
-        dense_unknowns = _non_negative_int(dense_unknowns, "dense_unknowns")
+        dense_unknowns = non_negative_int(dense_unknowns, "dense_unknowns")
         if isinstance(verbose, bool) or verbose not in (0, 1, 2):
             raise ValueError(f"`verbose` must be 0, 1 or 2, but is {verbose!r}.")
         if ivp_method is not None and ivp_method not in IVP_METHODS:
@@ -246,6 +251,7 @@ class ShootingSetup:
             notes=tuple(notes),
             growth_rate=float(growth.max()),
             growth_per_arc=growth_per_arc,
+            deadline=deadline,
         )
 
 
@@ -260,7 +266,7 @@ def _positive_int(value: object, name: str) -> int:
     return number
 
 
-def _non_negative_int(value: object, name: str) -> int:
+def non_negative_int(value: object, name: str) -> int:
     number = _integer(value, name, "a non-negative integer")
     if number < 0:
         raise ValueError(f"`{name}` must be a non-negative integer, but is {number}.")
