@@ -112,7 +112,10 @@ def _load(config: str | None):
 
 def _command_check(args) -> int:
     from .planner import preflight
+    from .sweep import is_sweep_file
 
+    if is_sweep_file(args.config):
+        return _command_sweep(args, check_only=True)
     problem = _load(args.config)
     # every check that needs no solve, so that solve never refuses what check accepted
     checked = preflight(problem)
@@ -255,6 +258,35 @@ def _command_solve(args) -> int:
     return EXIT_OK if solution.success else EXIT_NOT_CONVERGED
 
 
+def _command_sweep(args, check_only: bool = False) -> int:
+    from .sweep import SweepProgress, check_points, load_sweep, run_sweep, with_neighbours
+
+    sweep = load_sweep(args.config)
+    if check_only:
+        check_points(sweep)
+        print(f"{args.config}: valid ({len(sweep.points)} points of {sweep.base.name})")
+        return EXIT_OK
+    if getattr(args, "cold", False):
+        sweep = with_neighbours(sweep, False)
+    done = run_sweep(
+        sweep,
+        args.output,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        plots=not args.no_plots,
+        method=args.method,
+        progress=SweepProgress(quiet=args.quiet),
+        on_open=lambda folder: setattr(args, "claim", folder),
+    )
+    if not args.quiet:
+        print(
+            f"{sweep.name}: {done.converged} of {done.total} points converged "
+            f"({done.skipped} done before, {done.solved} now) -> {args.output}",
+            file=sys.stderr,
+        )
+    return EXIT_OK if done.converged == done.total else EXIT_NOT_CONVERGED
+
+
 def _command_compare(args) -> int:
     from .compare import compare
 
@@ -323,6 +355,21 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--quiet", action="store_true", help="no progress on stderr")
     compare.set_defaults(run=_command_compare)
+
+    sweep = commands.add_parser("sweep", help="solve a problem at every point of a sweep file")
+    sweep.add_argument("config", metavar="SWEEP", help="sweep file (YAML, docs/sweep.md)")
+    sweep.add_argument(
+        "-o", "--output", required=True, help="the sweep's folder (resumed if it exists)"
+    )
+    sweep.add_argument("--workers", type=int, help="processes of the local pool (default: CPUs)")
+    sweep.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask scheduler to run on instead")
+    sweep.add_argument(
+        "--method", choices=("auto", "collocation", "shooting"), help="override solver.method"
+    )
+    sweep.add_argument("--cold", action="store_true", help="no neighbour starts: every point cold")
+    sweep.add_argument("--no-plots", action="store_true", help="skip the figures")
+    sweep.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    sweep.set_defaults(run=_command_sweep)
 
     example = commands.add_parser("example", help="print a ready problem file; no NAME lists them")
     example.add_argument("name", nargs="?")

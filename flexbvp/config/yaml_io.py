@@ -25,6 +25,8 @@ __all__ = [
     "dump_problem",
     "load_problem",
     "parse_problem_text",
+    "parse_yaml_text",
+    "read_text_file",
 ]
 
 #: Largest problem file (bytes) or text (characters) accepted. A problem file is a few
@@ -96,10 +98,19 @@ def parse_problem_text(text: str, source: str = "<text>") -> Problem:
         message has the line and column), or describes an invalid problem (every problem, one
         per line).
     """
+    return parse_problem(parse_yaml_text(text, source), source)
+
+
+def parse_yaml_text(text: str, source: str = "<text>"):
+    """The document of a YAML text, read as problem files are (safe, bounded, no duplicate keys).
+
+    Raises ConfigError (one line, with the line and column where known) if the text is longer
+    than :data:`MAX_FILE_BYTES` characters or is not valid YAML.
+    """
     if len(text) > MAX_FILE_BYTES:
         raise _too_large(source, "the text", len(text))
     try:
-        document = yaml.load(text, Loader=_StrictLoader)  # noqa: S506 -- a SafeLoader
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 -- a SafeLoader
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark or error.context_mark
         where = f"{source}:{mark.line + 1}:{mark.column + 1}" if mark else source
@@ -108,7 +119,6 @@ def parse_problem_text(text: str, source: str = "<text>") -> Problem:
         raise ConfigError([f"{source}: invalid YAML: {error}"], source) from None
     except RecursionError:
         raise ConfigError([f"{source}: invalid YAML: nested too deeply"], source) from None
-    return parse_problem(document, source)
 
 
 def _read_bounded(path: str | Path, source: str) -> bytes:
@@ -145,19 +155,28 @@ def load_problem(path: str | Path) -> Problem:
         or describes an invalid problem (every problem, one per line).
     """
     source = str(path)
+    return parse_problem_text(read_text_file(path, "a problem file"), source)
+
+
+def read_text_file(path: str | Path, what: str = "a problem file") -> str:
+    """The UTF-8 text of a file of at most :data:`MAX_FILE_BYTES` bytes (checked before reading).
+
+    Raises ConfigError naming the file if it is missing, a folder, unreadable, too large or not
+    UTF-8 text; ``what`` names what it should have been (``"a problem file"``).
+    """
+    source = str(path)
     try:
         data = _read_bounded(path, source)
     except FileNotFoundError:
         raise ConfigError([f"{source}: no such file"], source) from None
     except IsADirectoryError:
-        raise ConfigError([f"{source}: is a folder, not a problem file"], source) from None
+        raise ConfigError([f"{source}: is a folder, not {what}"], source) from None
     except OSError as error:
         raise ConfigError([f"{source}: cannot be read ({error.strerror})"], source) from None
     try:
-        text = data.decode("utf-8")
+        return data.decode("utf-8")
     except UnicodeDecodeError:
         raise ConfigError([f"{source}: is not UTF-8 text"], source) from None
-    return parse_problem_text(text, source)
 
 
 def dump_problem(problem: Problem) -> str:

@@ -283,6 +283,7 @@ def solve_by_homotopy(
     options: SolveOptions | None = None,
     progress: Callable[[str], None] | None = None,
     accept_step: StepGuard | None = None,
+    start_mesh: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Solution:
     """Solve ``problem`` by a homotopy from a start problem that differs in ``fields``.
 
@@ -304,6 +305,11 @@ def solve_by_homotopy(
     accept_step : callable, optional
         Asked about every converged step in ``s`` (:func:`flexbvp.solvers.continuation.
         continuation`); a refused step is retried nearer the last accepted one.
+    start_mesh : (t, y), optional
+        A converged solution of the start problem already at hand, on its mesh (``t`` shape
+        (m,) over the start problem's ``[0, t_final]``, ``y = [x; lambda]``; e.g. a neighbour's
+        in a parameter sweep, docs/sweep.md): the homotopy starts from it, and the start problem
+        is not solved again.
 
     Returns
     -------
@@ -331,20 +337,26 @@ def solve_by_homotopy(
     options = options or SolveOptions.from_problem(path.target)
     for note in path.notes:
         say(f"homotopy: {note}")
-    say(f"homotopy: solving the start problem (s = 0: {path.describe(0.0)})")
-    first = solve(path.start, options=options, progress=say)
-    start_steps = [{"phase": "start", **step} for step in first.stats.steps]
-    if not first.success:
-        first.message = (
-            f"homotopy stopped at s = 0: the start problem ({path.describe(0.0)}) did not "
-            f"converge: {first.message}"
-        )
-        first.stats.steps = start_steps
-        return first
+    if start_mesh is None:
+        say(f"homotopy: solving the start problem (s = 0: {path.describe(0.0)})")
+        first = solve(path.start, options=options, progress=say)
+        start_steps = [{"phase": "start", **step} for step in first.stats.steps]
+        if not first.success:
+            first.message = (
+                f"homotopy stopped at s = 0: the start problem ({path.describe(0.0)}) did not "
+                f"converge: {first.message}"
+            )
+            first.stats.steps = start_steps
+            return first
+        t_start, y_start = first.mesh, first.y_mesh
+    else:
+        say(f"homotopy: from the given solution of the start problem ({path.describe(0.0)})")
+        t_start, y_start = (np.asarray(a, dtype=float) for a in start_mesh)
+        start_steps = []
 
     # the start is scaled as the start problem's solution says (what the continuation would
     # otherwise find out by solving it once more)
-    family = _Family(path, start_scale=auto_scale(first.y_mesh))
+    family = _Family(path, start_scale=auto_scale(y_start))
     ratio = path.time_ratio(0.0)
     say(f"homotopy in s from 0 to 1 ({', '.join(path.paths)}), at each problem's own R")
     method, method_options = _method(options)
@@ -354,11 +366,11 @@ def solve_by_homotopy(
         family,
         1.0,
         2.0,
-        first.mesh / ratio,
-        first.y_mesh,
+        t_start / ratio,
+        y_start,
         method=method,
         tol=options.tol,
-        max_nodes=min(options.max_nodes, NODES_PER_START_NODE * max(first.stats.nodes, 100)),
+        max_nodes=min(options.max_nodes, NODES_PER_START_NODE * max(t_start.size, 100)),
         schedule=schedule,
         progress=_Relabel(path, family, say) if progress is not None else None,
         policy=HOMOTOPY_POLICY,
@@ -382,8 +394,12 @@ def solve_by_homotopy(
     if result.success:
         final.message = (
             f"reached the asked problem by homotopy in {', '.join(path.paths)} from s = 0 "
-            f"({path.describe(0.0)}) in {len(result.steps)} solves ({failed} failed), after "
-            f"{len(start_steps)} solves of the start problem"
+            f"({path.describe(0.0)}) in {len(result.steps)} solves ({failed} failed), "
+            + (
+                "from the given solution of the start problem"
+                if start_mesh is not None
+                else f"after {len(start_steps)} solves of the start problem"
+            )
         )
         return Solution(family.planning(1.0), final, stats, R_scale=1.0)
     return _stopped(path, family, result, stats)

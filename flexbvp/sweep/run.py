@@ -1,0 +1,518 @@
+"""Running a sweep: its folder, the workers, the order of the points, resumption (docs/sweep.md).
+
+``OUT/`` holds ``sweep.json`` (the points and the base problem, which tell a rerun of this sweep
+from another), ``points/<id>/`` (one output folder per point, claimed, staged and renamed into
+place as ``flexbvp solve`` does it), ``results.csv`` (rewritten atomically after every point),
+``figures/`` and ``report.md``. The folder is locked while a sweep runs in it.
+
+A rerun skips every point whose folder is complete (its marker, ``summary.json`` and
+``sweep-point.json``): what was finished is never solved again, and a crash, a signal or a lost
+worker costs only the points in flight. The workers are a local process pool
+(:class:`concurrent.futures.ProcessPoolExecutor`) or the workers of an existing Dask cluster
+(``dask.distributed``); in either case they write the point folders themselves, so ``OUT`` must
+be on a file system the workers share.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import errno
+import fcntl
+import json
+import multiprocessing
+import os
+import shutil
+import uuid
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .._version import __version__
+from ..exceptions import ConfigError, FlexbvpError, OutputLocationError
+from ..output_folder import MARKER, shared_mode
+from ..rundata import read_solution_mesh
+from .order import neighbour_plan
+from .point import Neighbour, PointOutcome, PointTask, read_point, solve_point
+from .progress import SweepProgress
+from .results import RESULTS_FILE, point_row, write_csv_atomically, write_figures, write_report
+from .spec import Sweep
+
+__all__ = ["SWEEP_FILE", "SweepRun", "check_points", "run_sweep"]
+
+SWEEP_FILE = "sweep.json"
+POINTS = "points"
+_LOCK = ".flexbvp-sweep-lock"
+_KIND = "sweep"
+#: A point whose worker is lost this many times is given up (it may be what kills them).
+MAX_LOSSES = 2
+
+
+@dataclass
+class SweepRun:
+    """What a run of a sweep did.
+
+    Attributes
+    ----------
+    folder : Path
+    rows : list of dict
+        The ``results.csv`` rows, in point order (finished points only).
+    skipped : int
+        Points already complete before this run.
+    solved : int
+        Points finished by this run (converged or not, or stopped by an error).
+    """
+
+    folder: Path
+    total: int
+    rows: list[dict] = field(default_factory=list)
+    skipped: int = 0
+    solved: int = 0
+
+    @property
+    def converged(self) -> int:
+        return sum(bool(row.get("success")) for row in self.rows)
+
+    @property
+    def complete(self) -> bool:
+        """Every point finished, and none stopped by an error."""
+        return len(self.rows) == self.total and not any(row.get("error") for row in self.rows)
+
+
+def check_points(sweep: Sweep, progress: Callable[[str], None] | None = None) -> None:
+    """Every check of ``flexbvp check`` on every point (docs/problem-file.md); ConfigError
+    lists every point that fails, one line per problem, naming the point and its values."""
+    from ..planner import preflight
+
+    lines = []
+    for point in sweep.points:
+        try:
+            preflight(point.problem)
+        except ConfigError as error:
+            lines += [f"point {point.id} ({point.describe()}): {line}" for line in error.problems]
+        except FlexbvpError as error:
+            lines.append(f"point {point.id} ({point.describe()}): {error}")
+    if lines:
+        raise ConfigError(lines, sweep.source)
+    (progress or (lambda line: None))(f"{len(sweep.points)} points checked")
+
+
+class SweepFolder:
+    """``OUT``, opened for one run: checked, created if needed, locked until :meth:`close`."""
+
+    def __init__(self, directory, sweep: Sweep):
+        self.shown = Path(directory)
+        self.directory = Path(os.path.abspath(directory))
+        self.sweep = sweep
+        self._fd: int | None = None
+        self._check()
+        try:
+            self.directory.joinpath(POINTS).mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise OutputLocationError(
+                f"output folder {self.shown}: cannot create it: {error.strerror}"
+            ) from None
+        self._lock()
+        self._check()  # again under the lock: another run may have started it meanwhile
+        self._record()
+
+    def _check(self) -> None:
+        where = f"output folder {self.shown}"
+        d = self.directory
+        if str(self.shown).strip() == "":
+            raise OutputLocationError("output folder (-o) must not be empty")
+        if d.exists() and not d.is_dir():
+            raise OutputLocationError(f"{where} exists and is not a folder")
+        cwd = Path.cwd().resolve()
+        if d.resolve() in (cwd, *cwd.parents):
+            raise OutputLocationError(f"{where} is the current folder or contains it")
+        if not d.is_dir():
+            return
+        marker = d / MARKER
+        if marker.is_file():
+            try:
+                kind = json.loads(marker.read_text("utf-8")).get("kind")
+            except (OSError, ValueError, AttributeError):
+                kind = None
+            if kind != _KIND:
+                raise OutputLocationError(
+                    f"{where} holds the output of flexbvp {kind or 'another command'}, not a "
+                    "sweep; choose another -o"
+                )
+            if self._recorded() != _plain(self.sweep.to_dict()):
+                raise OutputLocationError(
+                    f"{where} holds another sweep (its base problem or points differ from "
+                    f"{self.sweep.source}); choose another -o"
+                )
+        elif any(name.name not in (POINTS, _LOCK) for name in d.iterdir()):
+            raise OutputLocationError(
+                f"{where} exists and is not a flexbvp sweep folder (no {MARKER} in it); "
+                "choose another -o"
+            )
+
+    def _recorded(self):
+        try:
+            return json.loads((self.directory / SWEEP_FILE).read_text("utf-8"))
+        except (OSError, ValueError):
+            return None
+
+    def _lock(self) -> None:
+        path = self.directory / _LOCK
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, shared_mode(False))
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as error:
+            os.close(fd)
+            if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise OutputLocationError(
+                    f"output folder {self.shown} is being written by another flexbvp sweep; "
+                    "wait for it or choose another -o"
+                ) from None
+            raise
+        self._fd = fd
+
+    def _record(self) -> None:
+        if not (self.directory / MARKER).is_file():
+            text = json.dumps(_plain(self.sweep.to_dict()), indent=1) + "\n"
+            (self.directory / SWEEP_FILE).write_text(text, "utf-8")
+            marker = {"flexbvp_version": __version__, "kind": _KIND}
+            (self.directory / MARKER).write_text(json.dumps(marker) + "\n", "utf-8")
+        # what a run that died while writing a point left: its staging folder (we hold the lock)
+        for leftover in self.directory.joinpath(POINTS).glob(".*.tmp-*"):
+            shutil.rmtree(leftover, ignore_errors=True)
+
+    def point_folder(self, point_id: str) -> Path:
+        return self.directory / POINTS / point_id
+
+    def kept(self) -> str:
+        """What an interrupted run leaves (for the message that reports the interruption)."""
+        return f"the finished points are kept in {self.shown}; run the sweep again to go on"
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.unlink(self.directory / _LOCK)
+            os.close(self._fd)
+            self._fd = None
+
+
+def _plain(document):
+    """A document as JSON reads it back (tuples as lists), for comparing with ``sweep.json``."""
+    return json.loads(json.dumps(document))
+
+
+# ============================================================================ the workers
+
+
+class _Lost(Exception):
+    """The worker of a point went away before it answered."""
+
+
+class _LocalPool:
+    """A process pool of ``workers`` processes, made anew when one of them dies."""
+
+    #: a dead worker breaks the pool: every point in flight is lost with it
+    loses_all = True
+
+    def __init__(self, workers: int):
+        self.slots = workers
+        self.where = f"a local pool of {workers} process{'es' * (workers != 1)}"
+        self._make()
+
+    def _make(self) -> None:
+        # spawn: a fresh interpreter per worker, whatever threads the driver runs
+        context = multiprocessing.get_context("spawn")
+        self.executor = concurrent.futures.ProcessPoolExecutor(self.slots, mp_context=context)
+
+    def submit(self, task: PointTask):
+        return self.executor.submit(solve_point, task)
+
+    def wait(self, futures) -> set:
+        done, _ = concurrent.futures.wait(
+            futures, timeout=1.0, return_when=concurrent.futures.FIRST_COMPLETED
+        )
+        return done
+
+    def result(self, future) -> PointOutcome:
+        try:
+            return future.result()
+        except concurrent.futures.process.BrokenProcessPool as error:
+            raise _Lost(str(error) or "a worker process died") from None
+
+    def recover(self) -> None:
+        """After a lost worker: the broken pool is replaced (every point in flight is lost)."""
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        self._make()
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True, cancel_futures=True)
+
+
+class _DaskCluster:
+    """The workers of the Dask cluster whose scheduler is at ``address``."""
+
+    #: the scheduler moves the work of a lost worker to another; only that point is at stake
+    loses_all = False
+
+    def __init__(self, address: str):
+        try:
+            import distributed
+        except ImportError:
+            raise OutputLocationError(
+                "--scheduler needs dask.distributed: pip install 'flexbvp[distributed]'"
+            ) from None
+        self._distributed = distributed
+        try:
+            self.client = distributed.Client(address, timeout="10s", set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as error:
+            raise OutputLocationError(
+                f"--scheduler {address}: cannot connect to a Dask scheduler there ({error})"
+            ) from None
+        self.slots = max(1, sum(self.client.nthreads().values()))
+        self.where = f"the Dask cluster at {address} ({self.slots} worker threads)"
+
+    def submit(self, task: PointTask):
+        key = f"flexbvp-point-{task.id}-{uuid.uuid4().hex[:8]}"
+        return self.client.submit(solve_point, task, key=key, pure=False)
+
+    def wait(self, futures) -> set:
+        try:
+            done, _ = self._distributed.wait(
+                list(futures), timeout=1.0, return_when="FIRST_COMPLETED"
+            )
+        except TimeoutError:
+            return set()
+        return set(done)
+
+    def result(self, future) -> PointOutcome:
+        try:
+            return future.result()
+        except self._distributed.KilledWorker as error:
+            raise _Lost(f"its worker was lost ({error})") from None
+        except self._distributed.client.FutureCancelledError as error:
+            raise _Lost(f"cancelled ({error})") from None
+
+    def recover(self) -> None:
+        """Nothing to do: the scheduler moves the work of a lost worker itself."""
+
+    def close(self) -> None:
+        self.client.close()
+
+
+# ============================================================================ the run
+
+
+def run_sweep(
+    sweep: Sweep,
+    out,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    plots: bool = True,
+    method: str | None = None,
+    progress: SweepProgress | None = None,
+    check: bool = True,
+    on_open: Callable[[SweepFolder], None] | None = None,
+) -> SweepRun:
+    """Solve every point of ``sweep`` not yet finished in ``out`` (see the module docstring).
+
+    Parameters
+    ----------
+    sweep : Sweep
+    out : path
+        The sweep's folder: created, or resumed if it holds this sweep.
+    workers : int, optional
+        Processes of the local pool (default: the machine's CPU count).
+    scheduler : str, optional
+        ``tcp://HOST:PORT`` of an existing Dask scheduler: its workers solve the points.
+    plots : bool
+        Figures of every point (as its problem's ``output.plots`` asks) and of the sweep.
+    method : str, optional
+        Overrides ``solver.method`` of every point.
+    progress : SweepProgress, optional
+    check : bool
+        Run every point's checks (:func:`check_points`) before anything is written.
+    on_open : callable, optional
+        Called with the opened :class:`SweepFolder` (the CLI reports an interruption by it).
+
+    Raises
+    ------
+    ConfigError
+        A point fails its checks (nothing is written).
+    OutputLocationError
+        ``out`` cannot hold this sweep, or the scheduler cannot be reached.
+    """
+    say = progress or SweepProgress(quiet=True)
+    if workers is not None and workers < 1:
+        raise ConfigError([f"--workers must be at least 1 (got {workers})"])
+    if check:
+        check_points(sweep)
+    folder = SweepFolder(out, sweep)
+    if on_open is not None:
+        on_open(folder)
+    try:
+        return _Run(sweep, folder, plots, method, say).go(
+            _DaskCluster(scheduler)
+            if scheduler is not None
+            else _LocalPool(workers or os.cpu_count() or 1)
+        )
+    finally:
+        folder.close()
+        say.close()
+
+
+class _Run:
+    def __init__(self, sweep, folder, plots, method, say):
+        self.sweep, self.folder, self.plots, self.method, self.say = (
+            sweep,
+            folder,
+            plots,
+            method,
+            say,
+        )
+        self.rows: dict[str, dict] = {}
+        self.meshes: dict[int, tuple | None] = {}  # converged minima's (t, y), None: unusable
+        self.result = SweepRun(folder.directory, len(sweep.points))
+
+    def go(self, pool) -> SweepRun:
+        sweep, say = self.sweep, self.say
+        try:
+            finished = self._resume()
+            plan = neighbour_plan(sweep.shape, pool.slots, sweep.neighbours)
+            todo = [k for k in plan.order if k not in finished]
+            failed = sum(not row.get("success") for row in self.rows.values())
+            say.note(
+                f"sweep {sweep.name}: {len(sweep.points)} points, {len(finished)} already done, "
+                f"{len(todo)} to solve on {pool.where}"
+            )
+            say.start(len(sweep.points), len(finished), failed)
+            self._write_results()
+            self._loop(pool, plan, todo, finished)
+        finally:
+            pool.close()
+        say.close()
+        self._write_results()
+        figures = []
+        if self.plots and self.rows:
+            figures = write_figures(self.folder.directory / "figures", sweep, self.result.rows)
+        write_report(self.folder.directory, sweep, self.result.rows, figures)
+        return self.result
+
+    def _resume(self) -> set[int]:
+        finished = set()
+        for point in self.sweep.points:
+            read = read_point(self.folder.point_folder(point.id))
+            if read is None:
+                continue
+            summary, record = read
+            self.rows[point.id] = point_row(point.values, summary, record)
+            finished.add(point.index)
+            self.result.skipped += 1
+        return finished
+
+    def _neighbour(self, plan, k: int) -> Neighbour | None:
+        """The nearest ancestor of point ``k`` with a converged minimum, if any."""
+        parent = plan.parents[k]
+        while parent is not None:
+            mesh = self._mesh(parent)
+            if mesh is not None:
+                point = self.sweep.points[parent]
+                return Neighbour(point.id, point.values, *mesh)
+            parent = plan.parents[parent]
+        return None
+
+    def _mesh(self, k: int):
+        if k not in self.meshes:  # finished before this run: from its folder
+            point = self.sweep.points[k]
+            folder = self.folder.point_folder(point.id)
+            read = read_point(folder)
+            mesh = None
+            if read is not None and read[0]["success"]:
+                if read[0]["second_order"].get("local_minimum"):
+                    try:
+                        mesh = read_solution_mesh(folder / "solution.npz")
+                    except ConfigError:
+                        mesh = None
+            self.meshes[k] = mesh
+        return self.meshes[k]
+
+    def _task(self, plan, k: int) -> PointTask:
+        point = self.sweep.points[k]
+        return PointTask(
+            id=point.id,
+            values=point.values,
+            document=point.problem.to_dict(),
+            folder=str(self.folder.point_folder(point.id)),
+            neighbour=self._neighbour(plan, k) if self.sweep.neighbours else None,
+            plots=self.plots and point.problem.output.plots,
+            method=self.method,
+        )
+
+    def _loop(self, pool, plan, todo: list[int], finished: set[int]) -> None:
+        flight: dict = {}
+        losses: dict[int, int] = {}
+        capacity = pool.slots + 1  # one queued beyond the workers keeps them busy
+
+        def ready(k: int) -> bool:
+            parent = plan.parents[k]
+            return not self.sweep.neighbours or parent is None or parent in finished
+
+        while todo or flight:
+            for k in [k for k in todo if ready(k)][: max(0, capacity - len(flight))]:
+                todo.remove(k)
+                flight[pool.submit(self._task(plan, k))] = k
+            self.say.running_now(len(flight))
+            lost = []
+            for future in pool.wait(flight):
+                self._collect(pool, flight.pop(future), future, lost, finished)
+            if lost and pool.loses_all:
+                # in a broken pool every point in flight went with the one that broke it
+                for future, k in list(flight.items()):
+                    if future.done():
+                        self._collect(pool, k, future, lost, finished)
+                    else:
+                        lost.append((k, "lost with the pool"))
+                flight.clear()
+                pool.recover()
+            for k, why in lost:
+                losses[k] = losses.get(k, 0) + 1
+                point = self.sweep.points[k]
+                if losses[k] < MAX_LOSSES:
+                    self.say.note(
+                        f"point {point.id}: its worker was lost ({why}); solving it again"
+                    )
+                    todo.insert(0, k)
+                    continue
+                error = f"its worker was lost {losses[k]} times ({why})"
+                self._finished(k, PointOutcome(point.id, None, {"id": point.id}, error=error))
+                finished.add(k)
+
+    def _collect(self, pool, k: int, future, lost: list, finished: set[int]) -> None:
+        try:
+            outcome = pool.result(future)
+        except _Lost as why:
+            lost.append((k, str(why)))
+            return
+        self._finished(k, outcome)
+        finished.add(k)
+
+    def _finished(self, k: int, outcome: PointOutcome) -> None:
+        point = self.sweep.points[k]
+        row = point_row(point.values, outcome.summary, outcome.record, outcome.error)
+        self.rows[point.id] = row
+        self.meshes[k] = (outcome.t, outcome.y) if outcome.usable else None
+        self.result.solved += 1
+        self._write_results()
+        if outcome.error:
+            line = f"point {point.id} ({point.describe()}): error: {outcome.error}"
+        else:
+            state = "converged" if row["success"] else "did NOT converge"
+            line = (
+                f"point {point.id} ({point.describe()}): {state}, cost {row['cost.total']:.6g}, "
+                f"{row['start']} start, {row.get('wall_time_s', float('nan')):.2f} s"
+            )
+        self.say.finished(line, failed=not row.get("success"))
+
+    def _write_results(self) -> None:
+        self.result.rows = [self.rows[p.id] for p in self.sweep.points if p.id in self.rows]
+        write_csv_atomically(
+            self.folder.directory / RESULTS_FILE, self.sweep.paths, self.result.rows
+        )
