@@ -198,11 +198,12 @@ def _command_inspect(args) -> int:
 
 
 def _command_example(args) -> int:
-    from .examples import EXAMPLES, example_text
+    from .examples import EXAMPLES, SWEEP_EXAMPLES, example_text
 
     if args.name is None:
-        width = max(len(name) for name in EXAMPLES)
-        for name, description in EXAMPLES.items():
+        listed = {**EXAMPLES, **SWEEP_EXAMPLES}
+        width = max(len(name) for name in listed)
+        for name, description in listed.items():
             print(f"{name:<{width}}  {description}")
         return EXIT_OK
     sys.stdout.write(example_text(args.name))

@@ -43,7 +43,7 @@ def test_unknown_example_lists_the_names():
     with pytest.raises(
         ConfigError,
         match=r"^unknown example 'paper' \(examples: paper-deflection, paper-joint-velocity, "
-        r"three-link\)$",
+        r"three-link, sweep-initial-configuration\)$",
     ):
         example_text("paper")
     with pytest.raises(ConfigError, match=r"^unknown example '../config'"):
@@ -155,4 +155,9 @@ def test_three_link_example():
 def test_public_names():
     import flexbvp.examples
 
-    assert flexbvp.examples.__all__ == ["EXAMPLES", "example_text", "load_example"]
+    assert flexbvp.examples.__all__ == [
+        "EXAMPLES",
+        "SWEEP_EXAMPLES",
+        "example_text",
+        "load_example",
+    ]

@@ -12,7 +12,7 @@ from importlib import resources
 from ..config import Problem, parse_problem_text
 from ..exceptions import ConfigError
 
-__all__ = ["EXAMPLES", "example_text", "load_example"]
+__all__ = ["EXAMPLES", "SWEEP_EXAMPLES", "example_text", "load_example"]
 
 #: Example name -> one-line description, in the order ``flexbvp example`` lists them.
 EXAMPLES: dict[str, str] = {
@@ -26,6 +26,12 @@ EXAMPLES: dict[str, str] = {
         "rigid + two flexible links, tip on a circle in x and y, minimum elastic deflection"
     ),
 }
+#: Example sweep files (docs/sweep.md): ``flexbvp example NAME`` prints them too.
+SWEEP_EXAMPLES: dict[str, str] = {
+    "sweep-initial-configuration": (
+        "a sweep: theta1(0) of problem 1 varied (theta2(0) projected), J1 against the start"
+    ),
+}
 
 
 def example_text(name: str) -> str:
@@ -34,7 +40,7 @@ def example_text(name: str) -> str:
     Parameters
     ----------
     name : str
-        One of :data:`EXAMPLES`.
+        One of :data:`EXAMPLES` or :data:`SWEEP_EXAMPLES`.
 
     Returns
     -------
@@ -45,14 +51,14 @@ def example_text(name: str) -> str:
     ConfigError
         If there is no example of that name (the message lists the names).
     """
-    if name not in EXAMPLES:
-        known = ", ".join(EXAMPLES)
+    if name not in EXAMPLES and name not in SWEEP_EXAMPLES:
+        known = ", ".join([*EXAMPLES, *SWEEP_EXAMPLES])
         raise ConfigError([f"unknown example {name!r} (examples: {known})"])
     return resources.files(__name__).joinpath(f"{name}.yaml").read_text(encoding="utf-8")
 
 
 def load_example(name: str) -> Problem:
-    """The validated problem of an example.
+    """The validated problem of an example (a problem, not a sweep: :data:`EXAMPLES`).
 
     Parameters
     ----------
@@ -66,6 +72,8 @@ def load_example(name: str) -> Problem:
     Raises
     ------
     ConfigError
-        If there is no example of that name.
+        If there is no example problem of that name.
     """
+    if name in SWEEP_EXAMPLES:
+        raise ConfigError([f"example {name!r} is a sweep file, not a problem (docs/sweep.md)"])
     return parse_problem_text(example_text(name), source=f"example {name}")

@@ -87,7 +87,11 @@ def solve_point(task: PointTask) -> PointOutcome:
     held = None
     try:
         problem = parse_problem(task.document, f"point {task.id}")
-        held = claim(task.folder, kind="sweep point", label=f"point {task.id}: output folder")
+        # force: a folder there is an incomplete one (the driver skips complete ones), and only
+        # a folder flexbvp wrote is ever replaced
+        held = claim(
+            task.folder, force=True, kind="sweep point", label=f"point {task.id}: output folder"
+        )
         solution, record["start"], record["neighbour"] = _solve(problem, task)
         record["wall_time_s"] = time.perf_counter() - began
         write_staged(solution, held, plots=task.plots)

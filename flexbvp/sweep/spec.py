@@ -264,9 +264,14 @@ def _number(value: Any, where: str, lines: list[str]) -> float | None:
         lines.append(f"{where}: expected a number or an expression, got {_short(value)}")
         return None
     try:
-        number = parse_expression(value, allow_t=False, path=where).value()
+        expression = parse_expression(value, allow_t=False, path=where)
     except ExpressionError as error:
-        lines.append(str(error))
+        lines.append(str(error))  # already prefixed with the path
+        return None
+    try:
+        number = expression.value()
+    except ExpressionError as error:
+        lines.append(f"{where}: {error}")
         return None
     if not math.isfinite(number):
         lines.append(f"{where} must be finite (got {value!r})")

@@ -1,0 +1,290 @@
+"""Parameter sweeps (flexbvp.sweep, docs/sweep.md): the file, the plan, the runs and resumption.
+
+The numbers: J2 = 0.0959191 at tf = 2 s is the paper's problem 2 (eq. 15; an independent direct
+transcription agrees, tests/test_homotopy.py); J2 grows with tf because the tip path x = 2 cos(t)
+runs further the longer it lasts, and the joints must move further with it.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_helpers import example_file, run
+from hypothesis import given
+from hypothesis import strategies as st
+
+from flexbvp import load_example, solve
+from flexbvp.config.validation import with_field_values
+from flexbvp.exceptions import ConfigError
+from flexbvp.search.homotopy import solve_by_homotopy
+from flexbvp.sweep import SweepProgress, load_sweep, parse_sweep, run_sweep
+from flexbvp.sweep.order import neighbour_plan
+
+PAPER_J2 = 0.0959191
+TF = [1.5, 2.0, 2.5]
+
+
+def sweep_file(folder: Path, vary: str, extra: str = "") -> Path:
+    """A sweep of the paper's problem 2 (its figures off, so that only the sweep draws)."""
+    example_file(folder, "paper-joint-velocity", extra="output: {plots: false}\n")
+    path = folder / "sweep.yaml"
+    path.write_text(f"base: paper-joint-velocity.yaml\nvary:\n{vary}{extra}", encoding="utf-8")
+    return path
+
+
+def rows(folder: Path) -> list[dict]:
+    with open(folder / "results.csv", newline="", encoding="utf-8") as stream:
+        return list(csv.DictReader(stream))
+
+
+# ----------------------------------------------------------------------------- the sweep file
+
+
+def test_every_problem_of_a_sweep_file_is_one_line_naming_the_field(tmp_path):
+    document = {
+        "base": "paper-joint-velocity",
+        "mdoe": "grid",
+        "neighbours": "yes",
+        "vary": {
+            "task.t_final": {"start": 1, "stop": 2},
+            "robot.links[1].modes": [1, 2],
+            "task.nothing": [1.0],
+            "objective.R[0][0]": ["1e-6", "sqrt(-1)"],
+        },
+    }
+    with pytest.raises(ConfigError) as error:
+        parse_sweep(document, tmp_path, "s.yaml")
+    lines = error.value.problems
+    expected = [
+        "mdoe: unknown key; did you mean mode?",
+        "neighbours must be true or false",
+        "vary.task.t_final.num is required",
+        "vary.robot.links[1].modes: robot.links[1].modes is a whole number",
+        "vary.task.nothing: task.nothing is not set in this problem",
+        "vary.objective.R[0][0][1]",
+    ]
+    assert len(lines) == len(expected), lines
+    for line, start in zip(lines, expected, strict=True):
+        assert line.startswith(start), (line, start)
+
+
+def test_zip_needs_lists_of_one_length_and_invalid_points_name_the_point(tmp_path):
+    with pytest.raises(ConfigError, match=r"mode zip needs lists of one length \(got "):
+        parse_sweep(
+            {
+                "base": "paper-joint-velocity",
+                "mode": "zip",
+                "vary": {"task.t_final": [1, 2], "robot.payload.mass": [0.0, 0.1, 0.2]},
+            },
+            tmp_path,
+        )
+    with pytest.raises(ConfigError) as error:
+        parse_sweep({"base": "paper-joint-velocity", "vary": {"task.t_final": [2, -1]}}, tmp_path)
+    assert error.value.problems == [
+        "point 0001 (task.t_final = -1): task.t_final must be > 0 (got -1.0)"
+    ]
+
+
+def test_an_invalid_sweep_exits_2_and_writes_nothing(tmp_path):
+    path = sweep_file(tmp_path, "  task.t_final: [2, -1]\n")
+    code, out, err = run(["sweep", str(path), "-o", str(tmp_path / "out")])
+    assert code == 2 and out == ""
+    assert err == "error: point 0001 (task.t_final = -1): task.t_final must be > 0 (got -1.0)\n"
+    assert not (tmp_path / "out").exists()
+    code, out, err = run(["check", str(path)])
+    assert code == 2 and "point 0001" in err
+
+
+def test_grid_points_and_the_example_sweep(tmp_path):
+    sweep = parse_sweep(
+        {
+            "base": "paper-joint-velocity",
+            "vary": {
+                "task.t_final": [2, 3],
+                "robot.payload.mass": {"start": 0, "stop": 1, "num": 3},
+            },
+        },
+        tmp_path,
+    )
+    assert sweep.shape == (2, 3) and [p.id for p in sweep.points][:2] == ["0000", "0001"]
+    assert sweep.points[4].values == {"task.t_final": 3.0, "robot.payload.mass": 0.5}
+    assert sweep.points[4].problem.robot.payload.mass == 0.5
+    code, text, _ = run(["example", "sweep-initial-configuration"])
+    assert code == 0
+    (tmp_path / "ic.yaml").write_text(text, encoding="utf-8")
+    example = load_sweep(tmp_path / "ic.yaml")
+    assert example.base.objective.kind == "deflection" and example.paths == ("initial.theta[0]",)
+    assert example.base.initial.consistency == "project"
+    code, out, _ = run(["check", str(tmp_path / "ic.yaml")])
+    assert code == 0 and "valid (11 points of paper-deflection)" in out
+
+
+@given(
+    shape=st.lists(st.integers(1, 6), min_size=1, max_size=3).map(tuple),
+    roots=st.integers(1, 4),
+)
+def test_every_point_starts_from_a_grid_neighbour_solved_before_it(shape, roots):
+    plan = neighbour_plan(shape, roots)
+    total = int(np.prod(shape))
+    assert sorted(plan.order) == list(range(total))
+    position = {k: n for n, k in enumerate(plan.order)}
+    cold = [k for k, parent in enumerate(plan.parents) if parent is None]
+    assert len(cold) == min(roots, total)
+    for k, parent in enumerate(plan.parents):
+        if parent is None:
+            continue
+        a, b = np.unravel_index(k, shape), np.unravel_index(parent, shape)
+        assert sum(abs(int(i) - int(j)) for i, j in zip(a, b, strict=True)) == 1
+        assert position[parent] < position[k]
+
+
+# ----------------------------------------------------------------------------- the neighbours
+
+
+def test_a_homotopy_from_a_given_neighbour_solution_reaches_the_cold_optimum(
+    paper_joint_velocity,
+):
+    # the reference: the same problem solved cold by the R-continuation
+    problem = with_field_values(load_example("paper-joint-velocity"), {"task.t_final": 2.2})
+    cold = solve(problem)
+    warm = solve_by_homotopy(
+        problem,
+        {"task.t_final": 2.0},
+        start_mesh=(paper_joint_velocity.mesh, paper_joint_velocity.y_mesh),
+    )
+    assert cold.success and warm.success, warm.message
+    assert all(step["phase"] == "homotopy" for step in warm.stats.steps)  # no start solve
+    assert warm.metrics["J_joint_velocity"] == pytest.approx(
+        cold.metrics["J_joint_velocity"], rel=1e-6
+    )
+
+
+# ----------------------------------------------------------------------------- the runs
+
+
+def test_a_tf_sweep_of_problem_2_on_the_local_pool_and_its_rerun(tmp_path):
+    path = sweep_file(tmp_path, f"  task.t_final: {TF}\n")
+    out = tmp_path / "out"
+    code, _, err = run(["sweep", str(path), "-o", str(out), "--workers", "2"])
+    assert code == 0, err
+    table = rows(out)
+    assert [float(r["task.t_final"]) for r in table] == TF
+    assert all(r["success"] == "true" and r["method"] for r in table)
+    j2 = [float(r["J_joint_velocity"]) for r in table]
+    assert j2[1] == pytest.approx(PAPER_J2, rel=1e-6)
+    assert j2[0] < j2[1] < j2[2]
+    for column in ("cost.total", "J_deflection", "max_tip_deflection", "solver.time_s"):
+        assert all(float(r[column]) > 0 for r in table), column
+    # one root on two workers' worth of points: the others start from it
+    assert sorted(r["start"] for r in table).count("neighbour") >= 1
+    for r in table:
+        assert (out / "points" / r["point"] / "summary.json").is_file()
+        assert not (out / "points" / r["point"] / "figures").exists()  # output.plots: false
+    assert (out / "figures" / "J_joint_velocity.png").is_file()
+    assert "| 0001 | 2 | yes |" in (out / "report.md").read_text()
+    assert "3/3 done" in err and not [p for p in out.rglob("*") if ".tmp-" in p.name]
+
+    # a point whose folder is not complete is solved again; the others are skipped
+    (out / "points" / "0002" / "sweep-point.json").unlink()
+    before = (out / "points" / "0000" / "summary.json").stat().st_mtime_ns
+    code, _, err = run(["sweep", str(path), "-o", str(out), "--workers", "1", "--no-plots"])
+    assert code == 0, err
+    assert "2 already done, 1 to solve" in err
+    assert (out / "points" / "0000" / "summary.json").stat().st_mtime_ns == before
+    again = rows(out)
+    assert [r["J_joint_velocity"] for r in again][:2] == [r["J_joint_velocity"] for r in table][:2]
+    assert float(again[2]["J_joint_velocity"]) == pytest.approx(j2[2], rel=1e-6)
+
+    # another sweep in the same folder is refused, nothing changed
+    other = sweep_file(tmp_path, "  task.t_final: [2.0]\n")
+    code, _, err = run(["sweep", str(other), "-o", str(out)])
+    assert code == 2 and "holds another sweep" in err
+
+
+def _pool_workers() -> list[int]:
+    """The process ids of this process's pool workers (spawned interpreters)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            status = (entry / "status").read_text()
+            command = (entry / "cmdline").read_bytes().decode(errors="replace")
+        except OSError:
+            continue
+        ppid = int(
+            next(line for line in status.splitlines() if line.startswith("PPid:")).split()[1]
+        )
+        if ppid == os.getpid() and "spawn_main" in command:
+            pids.append(int(entry.name))
+    return pids
+
+
+class _KillAfterFirst(SweepProgress):
+    """Kills the pool's worker process when the first point has finished (a lost worker)."""
+
+    killed: list[int]
+
+    def finished(self, line, failed):
+        super().finished(line, failed)
+        if self.done == 1:
+            self.killed = _pool_workers()
+            for pid in self.killed:
+                os.kill(pid, signal.SIGKILL)
+
+
+def test_a_killed_pool_worker_costs_only_its_point_and_the_rerun_has_every_point(tmp_path):
+    sweep = load_sweep(sweep_file(tmp_path, f"  task.t_final: {TF}\n"))
+    out = tmp_path / "out"
+    killer = _KillAfterFirst(quiet=True)
+    done = run_sweep(sweep, out, workers=1, plots=False, progress=killer)
+    assert killer.killed, "no worker process was found to kill"
+    assert done.complete and done.solved == 3, [r.get("error") for r in done.rows]
+    again = run_sweep(sweep, out, workers=1, plots=False)
+    assert again.complete and again.skipped == 3 and again.solved == 0
+    j2 = [float(r["J_joint_velocity"]) for r in rows(out)]
+    assert j2[1] == pytest.approx(PAPER_J2, rel=1e-6) and j2[0] < j2[1] < j2[2]
+
+
+def test_a_sweep_on_a_dask_cluster_with_a_retired_worker(tmp_path):
+    from distributed import Client, LocalCluster
+
+    sweep = load_sweep(sweep_file(tmp_path, f"  task.t_final: {TF}\n"))
+    out = tmp_path / "out"
+    with (
+        LocalCluster(
+            n_workers=2,
+            threads_per_worker=1,
+            processes=False,
+            protocol="tcp",
+            host="127.0.0.1",
+            dashboard_address=None,
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+
+        class RetireAfterFirst(SweepProgress):
+            def finished(self, line, failed):
+                super().finished(line, failed)
+                if self.done == 1:
+                    workers = list(client.scheduler_info()["workers"])
+                    client.retire_workers(workers[:1], close_workers=True)
+
+        first = run_sweep(
+            sweep,
+            out,
+            scheduler=cluster.scheduler_address,
+            plots=False,
+            progress=RetireAfterFirst(quiet=True),
+        )
+        assert len(client.scheduler_info()["workers"]) == 1
+        again = run_sweep(sweep, out, scheduler=cluster.scheduler_address, plots=False)
+    assert again.complete and again.skipped + again.solved == 3
+    assert first.solved == 3 and again.skipped == first.converged
+    j2 = [float(r["J_joint_velocity"]) for r in rows(out)]
+    assert j2[1] == pytest.approx(PAPER_J2, rel=1e-6) and j2[0] < j2[1] < j2[2]
