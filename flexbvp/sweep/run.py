@@ -242,8 +242,13 @@ class _LocalPool:
         self.executor.shutdown(wait=False, cancel_futures=True)
         self._make()
 
-    def close(self) -> None:
-        self.executor.shutdown(wait=True, cancel_futures=True)
+    def close(self, interrupted: bool = False) -> None:
+        if interrupted:
+            # a stop signal or an error of the driver: the points in flight are given up now
+            # (their staging folders are removed by the next run), not waited for
+            for process in list(getattr(self.executor, "_processes", {}).values()):
+                process.terminate()
+        self.executor.shutdown(wait=not interrupted, cancel_futures=True)
 
 
 class _DaskCluster:
@@ -267,11 +272,14 @@ class _DaskCluster:
                 f"--scheduler {address}: cannot connect to a Dask scheduler there ({error})"
             ) from None
         self.slots = max(1, sum(self.client.nthreads().values()))
+        self._submitted: list = []
         self.where = f"the Dask cluster at {address} ({self.slots} worker threads)"
 
     def submit(self, task: PointTask):
         key = f"flexbvp-point-{task.id}-{uuid.uuid4().hex[:8]}"
-        return self.client.submit(solve_point, task, key=key, pure=False)
+        future = self.client.submit(solve_point, task, key=key, pure=False)
+        self._submitted = [f for f in self._submitted if not f.done()] + [future]
+        return future
 
     def wait(self, futures) -> set:
         try:
@@ -293,7 +301,9 @@ class _DaskCluster:
     def recover(self) -> None:
         """Nothing to do: the scheduler moves the work of a lost worker itself."""
 
-    def close(self) -> None:
+    def close(self, interrupted: bool = False) -> None:
+        if interrupted:
+            self.client.cancel(self._submitted)
         self.client.close()
 
 
@@ -386,8 +396,10 @@ class _Run:
             say.start(len(sweep.points), len(finished), failed)
             self._write_results()
             self._loop(pool, plan, todo, finished)
-        finally:
-            pool.close()
+        except BaseException:
+            pool.close(interrupted=True)
+            raise
+        pool.close()
         say.close()
         self._write_results()
         figures = []
