@@ -288,3 +288,30 @@ def test_a_sweep_on_a_dask_cluster_with_a_retired_worker(tmp_path):
     assert first.solved == 3 and again.skipped == first.converged
     j2 = [float(r["J_joint_velocity"]) for r in rows(out)]
     assert j2[1] == pytest.approx(PAPER_J2, rel=1e-6) and j2[0] < j2[1] < j2[2]
+
+
+@pytest.mark.slow
+def test_a_stopped_sweep_keeps_its_finished_points_and_goes_on(tmp_path):
+    import subprocess
+    import sys
+    import time
+
+    path = sweep_file(tmp_path, "  task.t_final: [2.0, 2.5]\n")
+    out = tmp_path / "out"
+    command = [sys.executable, "-m", "flexbvp", "sweep", str(path), "-o", str(out)]
+    log = tmp_path / "log"
+    with open(log, "w") as stream:
+        driver = subprocess.Popen([*command, "--workers", "1"], stderr=stream, cwd=tmp_path)
+    deadline = time.monotonic() + 120
+    while "1/2 done" not in log.read_text() and driver.poll() is None:
+        assert time.monotonic() < deadline, log.read_text()
+        time.sleep(0.2)
+    driver.send_signal(signal.SIGTERM)
+    assert driver.wait(60) in (0, 143), log.read_text()
+    if driver.returncode == 143:  # stopped with the second point in flight
+        assert "interrupted by SIGTERM; the finished points are kept in" in log.read_text()
+        assert len(rows(out)) == 1
+    again = subprocess.run(command, capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert [float(r["task.t_final"]) for r in rows(out)] == [2.0, 2.5]
+    assert not [p for p in out.rglob("*") if ".tmp-" in p.name or "lock" in p.name]
