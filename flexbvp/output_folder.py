@@ -127,6 +127,42 @@ def _check_location(directory: Path, force: bool, label: str) -> None:
             )
 
 
+def hold_lock(path: Path, where: str) -> int:
+    """An exclusive lock (``flock``) on the file ``path``, created if need be; the open file
+    descriptor holds it (the kernel releases it when the process dies). ``where`` begins the
+    messages (``output folder OUT``). Raises OutputLocationError when another run holds it.
+
+    The holder before us removes the file when it is done; a lock taken on a file that was
+    removed in between is no lock, so it is taken again on the file now there.
+    """
+    while True:
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT, shared_mode(False))
+        except OSError as error:
+            raise OutputLocationError(
+                f"{where}: cannot write in {path.parent}: {error.strerror}"
+            ) from error
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError as error:
+            os.close(fd)
+            if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
+                raise OutputLocationError(
+                    f"{where} is being written by another flexbvp run; "
+                    "wait for it or choose another -o"
+                ) from None
+            raise
+        try:
+            same = os.path.samestat(os.fstat(fd), os.stat(path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            os.ftruncate(fd, 0)
+            os.write(fd, f"{os.getpid()}\n".encode())
+            return fd
+        os.close(fd)
+
+
 class Claim:
     """An output location held by this run; see the module docstring."""
 
@@ -159,35 +195,7 @@ class Claim:
             self._created_parents.append(parent)
 
     def _lock(self, label: str) -> None:
-        while True:
-            try:
-                fd = os.open(self._lock_path, os.O_RDWR | os.O_CREAT, shared_mode(False))
-            except OSError as error:
-                raise OutputLocationError(
-                    f"{label} {self.shown}: cannot write in {self.directory.parent}: "
-                    f"{error.strerror}"
-                ) from error
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as error:
-                os.close(fd)
-                if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                    raise OutputLocationError(
-                        f"{label} {self.shown} is being written by another flexbvp run; "
-                        "wait for it or choose another -o"
-                    ) from None
-                raise
-            # the holder before us may have removed the file between our open and our lock
-            try:
-                same = os.path.samestat(os.fstat(fd), os.stat(self._lock_path))
-            except FileNotFoundError:
-                same = False
-            if same:
-                self._lock_fd = fd
-                os.ftruncate(fd, 0)
-                os.write(fd, f"{os.getpid()}\n".encode())
-                return
-            os.close(fd)
+        self._lock_fd = hold_lock(self._lock_path, f"{label} {self.shown}")
 
     def acquire(self, force: bool, label: str) -> Claim:
         _check_location(self.shown, force, label)

@@ -251,6 +251,16 @@ def _to_float(value: Any, path: str, problems: _Problems) -> float | None:
         return None
 
 
+def read_number(value: Any, path: str) -> float:
+    """A number or a constant expression (``"pi/3"``) -> float, read as a problem file's numbers
+    are; ConfigError with one line naming ``path`` if it is neither."""
+    problems = _Problems()
+    number = _to_float(value, path, problems)
+    if problems.lines:
+        raise ConfigError(problems.lines)
+    return number
+
+
 def _to_int(value: Any, path: str, problems: _Problems) -> int | None:
     number = _to_float(value, path, problems)
     if number is None:

@@ -16,8 +16,6 @@ be on a file system the workers share.
 from __future__ import annotations
 
 import concurrent.futures
-import errno
-import fcntl
 import json
 import multiprocessing
 import os
@@ -29,7 +27,7 @@ from pathlib import Path
 
 from .._version import __version__
 from ..exceptions import ConfigError, FlexbvpError, OutputLocationError
-from ..output_folder import MARKER, shared_mode
+from ..output_folder import MARKER, hold_lock
 from ..rundata import read_solution_mesh
 from .order import neighbour_plan
 from .point import Neighbour, PointOutcome, PointTask, read_point, solve_point
@@ -156,19 +154,7 @@ class SweepFolder:
             return None
 
     def _lock(self) -> None:
-        path = self.directory / _LOCK
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, shared_mode(False))
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as error:
-            os.close(fd)
-            if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise OutputLocationError(
-                    f"output folder {self.shown} is being written by another flexbvp sweep; "
-                    "wait for it or choose another -o"
-                ) from None
-            raise
-        self._fd = fd
+        self._fd = hold_lock(self.directory / _LOCK, f"output folder {self.shown}")
 
     def _record(self) -> None:
         if not (self.directory / MARKER).is_file():

@@ -26,10 +26,9 @@ from typing import Any
 import numpy as np
 
 from ..config import Problem, load_problem, parse_problem
-from ..config.validation import field_path, field_value, with_field_values
+from ..config.validation import field_path, field_value, read_number, with_field_values
 from ..config.yaml_io import parse_yaml_text, read_text_file
-from ..exceptions import ConfigError, ExpressionError
-from ..expressions import is_number, parse_expression
+from ..exceptions import ConfigError
 
 __all__ = [
     "MAX_POINTS",
@@ -260,18 +259,10 @@ def _values(spec: Any, where: str, lines: list[str]) -> list[float] | None:
 
 
 def _number(value: Any, where: str, lines: list[str]) -> float | None:
-    if not (is_number(value) or isinstance(value, str)):
-        lines.append(f"{where}: expected a number or an expression, got {_short(value)}")
-        return None
     try:
-        expression = parse_expression(value, allow_t=False, path=where)
-    except ExpressionError as error:
-        lines.append(str(error))  # already prefixed with the path
-        return None
-    try:
-        number = expression.value()
-    except ExpressionError as error:
-        lines.append(f"{where}: {error}")
+        number = read_number(value, where)
+    except ConfigError as error:
+        lines.extend(error.problems)
         return None
     if not math.isfinite(number):
         lines.append(f"{where} must be finite (got {value!r})")
