@@ -1,12 +1,13 @@
 """Wall time of a 32-point sweep on the local pool: 1 and 2 workers, neighbour or cold starts.
 
-    python benchmarks/bench_sweep.py [--points 32] [--workers 1 2] [--sweeps initial tf]
+    python benchmarks/bench_sweep.py [--points 32] [--workers 1 2] [--sweeps tf initial]
 
-Two sweeps of the paper's arm (docs/sweep.md):
+Two sweeps of the paper's arm (docs/sweep.md), ``--points`` values each:
 
-- ``initial``: the ``sweep-initial-configuration`` example (problem 1, theta1(0) from 0.6 to
-  1.6 rad, theta2(0) projected), with ``--points`` values;
-- ``tf``: problem 2 with ``task.t_final`` from 1.8 to 2.6 s, ``--points`` values.
+- ``tf`` (default): problem 2 with ``task.t_final`` from 1.8 to 2.6 s;
+- ``initial``: the ``sweep-initial-configuration`` example (problem 1, theta2(0) projected)
+  with theta1(0) from 0.9 to 1.4 rad. (Cold starts at the example's smallest angles take
+  minutes, see benchmarks/README.md.)
 
 Each is run by :func:`flexbvp.sweep.run_sweep` into a fresh folder (no figures), once per
 number of workers, with neighbour starts and with every point cold (``--cold``). The wall time
@@ -36,7 +37,7 @@ RESULTS = Path(__file__).resolve().parent / "results" / "sweep.md"
 
 def sweeps(points: int) -> dict:
     initial = parse_yaml_text(example_text("sweep-initial-configuration"))
-    initial["vary"] = {"initial.theta[0]": {"start": 0.6, "stop": 1.6, "num": points}}
+    initial["vary"] = {"initial.theta[0]": {"start": 0.9, "stop": 1.4, "num": points}}
     tf = {
         "name": "tf",
         "base": "paper-joint-velocity",
@@ -75,7 +76,7 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--points", type=int, default=32)
     parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--sweeps", nargs="+", default=["initial", "tf"])
+    parser.add_argument("--sweeps", nargs="+", choices=("tf", "initial"), default=["tf"])
     args = parser.parse_args(argv)
     chosen = {name: sweep for name, sweep in sweeps(args.points).items() if name in args.sweeps}
     for sweep in chosen.values():

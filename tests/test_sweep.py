@@ -143,6 +143,48 @@ def test_every_point_starts_from_a_grid_neighbour_solved_before_it(shape, roots)
         assert position[parent] < position[k]
 
 
+def test_a_grid_of_two_fields_is_drawn_as_heat_maps_and_the_bar_counts(tmp_path):
+    import io
+
+    from matplotlib.image import imread
+
+    from flexbvp.sweep.results import point_row, write_figures, write_report
+
+    sweep = parse_sweep(
+        {
+            "base": "paper-joint-velocity",
+            "vary": {"task.t_final": [2, 3], "robot.payload.mass": [0.0, 0.1, 0.2]},
+        },
+        tmp_path,
+    )
+    rows_ = []
+    for point in sweep.points[:-1]:  # the last point unfinished: a blank cell
+        summary = {
+            "success": True,
+            "method": "collocation",
+            "cost": {"total": 1.0 + point.index},
+            "metrics": {"J_joint_velocity": 0.1 * point.index, "max_abs_torque": [1.0, 2.0]},
+            "solver": {"time_s": 0.5},
+        }
+        rows_.append(point_row(point.values, summary, {"id": point.id, "start": "cold"}))
+    rows_[1] = point_row(sweep.points[1].values, None, {"id": "0001"}, "a singular reduction")
+    names = write_figures(tmp_path / "figures", sweep, rows_)
+    assert names == ["cost.total.png", "J_joint_velocity.png"]  # lists are not scalars
+    assert imread(tmp_path / "figures" / "cost.total.png").shape[2] in (3, 4)
+    write_report(tmp_path, sweep, rows_, names)
+    report = (tmp_path / "report.md").read_text()
+    assert "| 0001 | 2 | 0.1 | error |" in report and "point 0001: a singular reduction" in report
+
+    stream = io.StringIO()
+    bar = SweepProgress(stream, bar=True)
+    bar.start(total=4, done=1, failed=0)
+    bar.finished("point 0002: converged", failed=True)
+    bar.close()
+    drawn = stream.getvalue()
+    assert "\r[" in drawn and "2/4 done, 1 failed" in drawn and "left" in drawn
+    assert "point 0002" not in drawn  # on a terminal the bar says it, not a line per point
+
+
 # ----------------------------------------------------------------------------- the neighbours
 
 

@@ -172,11 +172,11 @@ def write_report(folder: Path, sweep, rows: list[dict], figures: list[str]) -> N
         kind = "neighbour" if row.get("start") == "neighbour" else "cold"
         if row.get("start", "").startswith("cold (neighbour"):
             kind = "cold after a failed neighbour start"
-        starts.setdefault(kind, []).append(float(row.get("wall_time_s") or np.nan))
+        starts.setdefault(kind, []).append(row.get("wall_time_s"))
     for kind, times in starts.items():
-        lines.append(
-            f"- {kind} starts: {len(times)}, median time per point {np.nanmedian(times):.3g} s"
-        )
+        known = [float(t) for t in times if t is not None]
+        median = f", median time per point {np.median(known):.3g} s" if known else ""
+        lines.append(f"- {kind} starts: {len(times)}{median}")
     lines += ["", "## Points", ""]
     shown = [*sweep.paths, "success", "cost.total", *metric_names(rows, sweep.paths)[1:], "start"]
     lines.append("| point | " + " | ".join(shown) + " |")
