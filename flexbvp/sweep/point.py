@@ -121,6 +121,7 @@ def solve_point(task: PointTask) -> PointOutcome:
 def _solve(problem, task: PointTask):
     """``(solution, how it started, the neighbour's id or None)``."""
     from ..entry import solve
+    from ..exceptions import FlexbvpError
     from ..options import SolveOptions
     from ..search.homotopy import solve_by_homotopy
 
@@ -132,12 +133,16 @@ def _solve(problem, task: PointTask):
         }
         why = "no field differs"
         if changed:
-            solution = solve_by_homotopy(
-                problem, changed, options=options, start_mesh=(neighbour.t, neighbour.y)
-            )
-            if solution.success and solution.second_order.minimum:
-                return solution, "neighbour", neighbour.id
-            why = "not a minimum" if solution.success else "did not converge"
+            try:
+                solution = solve_by_homotopy(
+                    problem, changed, options=options, start_mesh=(neighbour.t, neighbour.y)
+                )
+            except FlexbvpError as error:  # e.g. a singular reduction on the way
+                why = _one_line(error)
+            else:
+                if solution.success and solution.second_order.minimum:
+                    return solution, "neighbour", neighbour.id
+                why = "not a minimum" if solution.success else "did not converge"
         return solve(problem, options=options), f"cold (neighbour start: {why})", neighbour.id
     return solve(problem, options=options), "cold", None
 
