@@ -20,6 +20,7 @@ benchmarks/results/sweep.md.
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import statistics
 import tempfile
@@ -82,6 +83,7 @@ def main(argv=None) -> None:
     for sweep in chosen.values():
         build(sweep.base)  # the code cache: set-up, not timed
     rows = []
+    load_before = os.getloadavg()
     for name, sweep in chosen.items():
         base = None
         for workers in args.workers:
@@ -96,10 +98,14 @@ def main(argv=None) -> None:
                     f"speed-up {row['speedup']:.2f}",
                     flush=True,
                 )
-    write(rows, args)
+    write(rows, args, (load_before, os.getloadavg()))
 
 
-def write(rows: list[dict], args) -> None:
+def _seconds(value: float) -> str:
+    return "-" if value != value else f"{value:.2f} s"  # NaN: no such point
+
+
+def write(rows: list[dict], args, loads) -> None:
     command = (
         f"python benchmarks/bench_sweep.py --points {args.points} --workers "
         f"{' '.join(map(str, args.workers))} --sweeps {' '.join(args.sweeps)}"
@@ -109,7 +115,10 @@ def write(rows: list[dict], args) -> None:
         "",
         f"`{command}`, {time.strftime('%Y-%m-%d %H:%M')}; warm code cache, no figures.",
         "",
-        f"Python {platform.python_version()} on {platform.platform()}; flexbvp {__version__}",
+        f"Python {platform.python_version()} on {platform.platform()}, {os.cpu_count()} CPUs; "
+        f"flexbvp {__version__}. Load average (1, 5, 15 min) before: "
+        f"{', '.join(f'{v:.1f}' for v in loads[0])}; after: "
+        f"{', '.join(f'{v:.1f}' for v in loads[1])}.",
         "",
         "Wall time of the whole run; speed-up against the same sweep on 1 worker with cold starts."
         " Point times are each point's whole time in its worker (solve and output folder).",
@@ -123,7 +132,7 @@ def write(rows: list[dict], args) -> None:
         lines.append(
             f"| {r['sweep']} | {r['workers']} | {'neighbour' if r['neighbours'] else 'cold'} "
             f"| {r['wall']:.1f} s | {r['speedup']:.2f} | {r['converged']}/{r['total']} "
-            f"| {r['warm']} | {r['warm_median']:.2f} s | {r['cold_median']:.2f} s "
+            f"| {r['warm']} | {_seconds(r['warm_median'])} | {_seconds(r['cold_median'])} "
             f"| {r['fallbacks']} | {r['point_time']:.1f} s |"
         )
     RESULTS.write_text("\n".join(lines) + "\n", encoding="utf-8")

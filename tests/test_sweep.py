@@ -357,3 +357,21 @@ def test_a_stopped_sweep_keeps_its_finished_points_and_goes_on(tmp_path):
     assert again.returncode == 0, again.stderr
     assert [float(r["task.t_final"]) for r in rows(out)] == [2.0, 2.5]
     assert not [p for p in out.rglob("*") if ".tmp-" in p.name or "lock" in p.name]
+
+
+@pytest.mark.slow
+def test_the_starting_configuration_sweep_reaches_the_independent_optima(tmp_path):
+    # theta1(0) of problem 1, theta2(0) projected: the costs at pi/4, pi/3 and pi/2 are those of
+    # the independent CasADi direct transcription (README, "Benchmarks", benchmarks/variations.py)
+    document = {
+        "base": "paper-deflection",
+        "vary": {"initial.theta[0]": ["pi/4", "pi/3", "pi/2"]},
+    }
+    sweep = parse_sweep(document, tmp_path, "initial.yaml")
+    done = run_sweep(sweep, tmp_path / "out", workers=1, plots=False)
+    assert done.complete and done.converged == 3
+    # one worker: the middle point is the root, the others start from it
+    assert [r["start"] for r in done.rows] == ["neighbour", "cold", "neighbour"]
+    costs = [r["cost.total"] for r in done.rows]
+    # to the digits the table gives (0.00188316: six, so 3e-6 of rounding)
+    assert costs == pytest.approx([0.002317001, 0.00188316, 0.002653539], rel=4e-6)
