@@ -362,8 +362,9 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument(
         "-o", "--output", required=True, help="the sweep's folder (resumed if it exists)"
     )
-    sweep.add_argument("--workers", type=int, help="processes of the local pool (default: CPUs)")
-    sweep.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask scheduler to run on instead")
+    where = sweep.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="processes of the local pool (default: CPUs)")
+    where.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask scheduler to run on instead")
     sweep.add_argument(
         "--method", choices=("auto", "collocation", "shooting"), help="override solver.method"
     )

@@ -341,15 +341,20 @@ def run_sweep(
         raise ConfigError([f"--workers must be at least 1 (got {workers})"])
     if check:
         check_points(sweep)
-    folder = SweepFolder(out, sweep)
+    # the workers first: a scheduler that cannot be reached leaves nothing written
+    if scheduler is not None:
+        pool = _DaskCluster(scheduler)
+    else:
+        pool = _LocalPool(workers or os.cpu_count() or 1)  # its processes start with the work
+    try:
+        folder = SweepFolder(out, sweep)
+    except BaseException:
+        pool.close()
+        raise
     if on_open is not None:
         on_open(folder)
     try:
-        return _Run(sweep, folder, plots, method, say).go(
-            _DaskCluster(scheduler)
-            if scheduler is not None
-            else _LocalPool(workers or os.cpu_count() or 1)
-        )
+        return _Run(sweep, folder, plots, method, say).go(pool)
     finally:
         folder.close()
         say.close()
