@@ -12,7 +12,7 @@ from numpy.testing import assert_allclose
 
 from flexbvp.cli import main
 from flexbvp.config import load_problem
-from flexbvp.examples import EXAMPLES, example_text, load_example
+from flexbvp.examples import EXAMPLES, SWEEP_EXAMPLES, example_text, load_example
 
 # the paper's arm (section 5; the area is the one the built-in example fixes, docs/model.md):
 # rho = 2710 kg/m^3, A = sqrt(12 I), I = 50e-12 m^4, E = 71e9 Pa
@@ -45,8 +45,9 @@ def test_example_without_a_name_lists_the_examples(capsys):
     code, out, err = run(["example"], capsys)
     assert code == 0 and err == ""
     lines = out.splitlines()
-    assert [line.split()[0] for line in lines] == list(EXAMPLES)
-    for line, description in zip(lines, EXAMPLES.values(), strict=True):
+    listed = {**EXAMPLES, **SWEEP_EXAMPLES}  # the problems, then the sweep files
+    assert [line.split()[0] for line in lines] == list(listed)
+    for line, description in zip(lines, listed.values(), strict=True):
         assert line.endswith(description)
 
 
@@ -63,7 +64,7 @@ def test_example_prints_a_file_that_loads(name, capsys, tmp_path):
 def test_unknown_example_is_exit_2_with_the_names(capsys):
     code, out, err = run(["example", "nope"], capsys)
     assert code == 2 and out == ""
-    names = "paper-deflection, paper-joint-velocity, three-link"
+    names = "paper-deflection, paper-joint-velocity, three-link, sweep-initial-configuration"
     assert err == f"error: unknown example 'nope' (examples: {names})\n"
 
 

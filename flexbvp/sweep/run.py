@@ -136,7 +136,7 @@ class SweepFolder:
                     f"{where} holds the output of flexbvp {kind or 'another command'}, not a "
                     "sweep; choose another -o"
                 )
-            if self._recorded() != _plain(self.sweep.to_dict()):
+            if not _same_sweep(self._recorded(), _plain(self.sweep.to_dict())):
                 raise OutputLocationError(
                     f"{where} holds another sweep (its base problem or points differ from "
                     f"{self.sweep.source}); choose another -o"
@@ -178,6 +178,15 @@ class SweepFolder:
             os.unlink(self.directory / _LOCK)
             os.close(self._fd)
             self._fd = None
+
+
+def _same_sweep(recorded, asked) -> bool:
+    """Whether ``sweep.json`` records the sweep asked for (its name may have changed)."""
+    if not isinstance(recorded, dict):
+        return False
+    return {k: v for k, v in recorded.items() if k != "name"} == {
+        k: v for k, v in asked.items() if k != "name"
+    }
 
 
 def _plain(document):
