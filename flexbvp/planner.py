@@ -26,9 +26,10 @@ from .exceptions import (
     SingularReductionError,
 )
 from .model.arm import Arm
+from .ocp.final_states import FinalStates, resolve_final_states
 from .ocp.generated_code import ocp_module
 from .ocp.objective import control_weight, state_weight
-from .ocp.problem import Layout, OptimalControlProblem
+from .ocp.problem import OptimalControlProblem
 from .ocp.redundancy import minimum_velocity_motion
 from .ocp.task import Projection, check_reachable, check_resolvable, consistent_initial_state
 from .options import SolveOptions
@@ -45,13 +46,15 @@ class Preflight:
     arm: Arm
     x0: np.ndarray
     projection: Projection
+    final: FinalStates = field(default_factory=FinalStates)
 
 
 def preflight(problem, progress: Callable[[str], None] | None = None) -> Preflight:
     """Run every check of ``problem`` that needs no solve (``flexbvp check`` runs exactly this).
 
     The path must stay in the workspace, the start must lie on it (or be projected onto it), and
-    the motion must be resolvable by a mesh of reasonable size. Raises ConfigError.
+    the motion must be resolvable by a mesh of reasonable size, and the final states asked for
+    must agree with the task at ``tf`` (:mod:`flexbvp.ocp.final_states`). Raises ConfigError.
     """
     say = progress or (lambda message: None)
     check_reachable(problem.task, [link.length for link in problem.robot.links])
@@ -60,7 +63,8 @@ def preflight(problem, progress: Callable[[str], None] | None = None) -> Preflig
     check_resolvable(problem.task, arm, problem.solver.max_nodes)
     redundant = tuple(j - 1 for j in problem.task.redundant_joints)
     x0, projection = consistent_initial_state(arm, problem.task, problem.initial, redundant)
-    return Preflight(arm, x0, projection)
+    final = resolve_final_states(arm, problem.task, problem.final, redundant)
+    return Preflight(arm, x0, projection, final)
 
 
 @dataclass
@@ -71,6 +75,8 @@ class Planning:
     arm: Arm
     ocp: OptimalControlProblem
     projection: Projection
+    # the final states enforced, and the ones dropped as implied by the task
+    final_states: FinalStates = field(default_factory=FinalStates)
     # times at which solver iterates met a singular reduction (see Planning.bvp)
     singular_events: list = field(default_factory=list)
 
@@ -202,9 +208,15 @@ def build(problem, progress: Callable[[str], None] | None = None) -> Planning:
         R,
         checked.x0,
         problem.task.t_final,
-        _final_states(problem.final, n, r),
+        checked.final.fixed,
     )
-    return Planning(problem=problem, arm=arm, ocp=ocp, projection=checked.projection)
+    return Planning(
+        problem=problem,
+        arm=arm,
+        ocp=ocp,
+        projection=checked.projection,
+        final_states=checked.final,
+    )
 
 
 def _start_scaling(R: np.ndarray, options: SolveOptions) -> tuple[float, float]:
@@ -229,17 +241,6 @@ def _check_schedule(problem) -> None:
                 f"{start:g} (where the continuation starts) to 1 (the requested R); got {values}"
             ]
         )
-
-
-def _final_states(final, n: int, r: int) -> dict:
-    """``{index in x: value}`` for the components ``final:`` fixes at ``tf``."""
-    blocks = Layout(n, r, (), 0).state_blocks
-    fixed = {}
-    for name, block in blocks.items():
-        values = getattr(final, name)
-        if values is not None:
-            fixed.update({block.start + k: float(v) for k, v in enumerate(values)})
-    return fixed
 
 
 def _schedule(setting):
@@ -329,6 +330,7 @@ def solve(
             _extremal_dict(e, k == found.chosen_index) for k, e in enumerate(found.extremals)
         ],
     )
+    solution_.extra_warnings.extend(planning.final_states.notes())
     solution_.extra_warnings.extend(found.notes)
     times = [t for t in planning.singular_events if t is not None]
     if not result.success and times:

@@ -9,9 +9,12 @@ the cheapest one that passes the second-order test (docs/solver.md, "Several ext
    guarded (:class:`~flexbvp.search.guards.MinimumBranchGuard`).
 2. ``direct``: direct transcriptions from naive starts at the requested R (:mod:`flexbvp.direct`),
    each refined by the indirect method there unless it is an extremal already found.
-3. ``cautious``: the R-continuation with small steps (factors of at most ``10**0.5``), when no
+3. with states fixed at ``tf``: the free-end problem, then a continuation of the final values
+   from its ``x(tf)`` to the asked ones (:mod:`flexbvp.search.final_values`), when no path so
+   far ended on a minimum.
+4. ``cautious``: the R-continuation with small steps (factors of at most ``10**0.5``), when no
    path so far ended on a minimum: large steps are what jump branches.
-4. ``shooting``: with ``method: auto``, multiple shooting from the best iterate of the failed
+5. ``shooting``: with ``method: auto``, multiple shooting from the best iterate of the failed
    collocation paths (:mod:`flexbvp.solvers.auto`), when no path converged.
 
 Extremals found by several paths are counted once. Every extremal is reported with how it was
@@ -32,6 +35,7 @@ from ..solvers.auto import Outcome, continue_in_R, continue_with_fallback, shoot
 from ..solvers.base import BVPSolution
 from ..solvers.continuation import ContinuationResult
 from ..solvers.step_control import StepPolicy
+from .final_values import ease_final_states
 from .guards import COST_SAMPLES, MinimumBranchGuard, second_order_check
 
 #: The step rule of the ``cautious`` path: factors of 10**0.25 at first, 10**0.5 at most.
@@ -152,6 +156,10 @@ DIRECT_MIN_INTERVALS = 10
 #: within this (relative; the trapezoid rule's error at DIRECT_INTERVALS) and its states agree.
 DIRECT_SAME_COST = 2e-2
 DIRECT_SAME_STATES = 5e-2
+#: Once a minimum is known, a direct start's refinement gets at most this many times its nodes:
+#: one that needs more is not converging to a neighbour of it (measured: a refinement of the
+#: rest-to-rest example at R = 1e-6 ran to 72901 nodes in 140 s and failed, twice).
+DIRECT_REFINE_NODES = 4
 
 
 def _direct_paths(planning, guess, found, options, method, R_max, progress, deadline):
@@ -194,8 +202,16 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
             progress(f"direct start {direct.start}: the extremal found before; not refined")
             continue
         t, y = direct.bvp_guess()
+        known = [e.solution.nodes for e in found if e.minimum and e.method == "collocation"]
+        budget = (
+            options
+            if not known
+            else options.replace(
+                max_nodes=min(options.max_nodes, DIRECT_REFINE_NODES * max(known))
+            )
+        )
         result = continue_in_R(
-            planning.bvp, 1.0, t, y, options, "off", R_max, progress, deadline=deadline
+            planning.bvp, 1.0, t, y, budget, "off", R_max, progress, deadline=deadline
         )
         yield f"direct start ({direct.start}) refined at the requested R", Outcome(result, method)
 
@@ -289,6 +305,17 @@ def search(
             planning, (t, y), found, options, first, R_max, progress, deadline
         ):
             record(how, outcome)
+    if (
+        ocp.final
+        and not any(e.minimum for e in found)
+        and schedule == "auto"
+        and not out_of_time()
+    ):
+        how = "continuation of the final values from the free-end solution"
+        result = ease_final_states(
+            planning, start, t, y, options, schedule, R_max, progress, deadline=deadline
+        )
+        record(how, Outcome(result, first))
     settled = any(e.minimum for e in found)
     # small steps cannot help when the solve at the start itself failed (the same solve again)
     started = main is None or main.converged or main.result.parameter is not None

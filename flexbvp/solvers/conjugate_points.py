@@ -62,6 +62,12 @@ __all__ = ["JacobiCheck", "expm_stack", "jacobi_check"]
 #: Intervals are split so that ``max |Re eig J(t_mid)| h`` stays below this: one step's
 #: propagator then grows by about ``e^40`` at most, far from overflow.
 MAX_STEP_GROWTH = 40.0
+#: ``det X`` of the orthonormal basis has a trustworthy sign only where ``sigma_min(X)`` is
+#: well above the sweep's errors. With fixed final states ``X(tf)`` is singular and
+#: ``sigma_min(X)`` grows from 0 as a power of ``tf - t`` (the higher, the more integrators
+#: between the control and a fixed component); until it passes this value the sign of ``det X``
+#: is rounding, and no conjugate point is looked for.
+RELIABLE_SIGMA = 1e-6
 #: Degree of the Taylor polynomial of :func:`expm_stack`.
 TAYLOR_DEGREE = 18
 
@@ -189,18 +195,30 @@ def jacobi_check(
     basis, _ = _orthonormal(start / balance[:, None])
     conjugate = None
     min_sigma, min_time = 1.0, float(t[-1])
+    # the last node whose det X has a trustworthy sign: (time, det there, in the basis of then)
+    reliable = (float(t[-1]), 1.0) if not fixed else None
     for k in range(h.size - 1, -1, -1):
-        later = np.linalg.det(basis[:N])
         moved = propagators[k] @ basis
-        earlier = np.linalg.det(moved[:N])
-        basis, _ = _orthonormal(moved)
+        basis, triangle = _orthonormal(moved)
         sigma = float(np.linalg.svd(basis[:N], compute_uv=False)[-1])
         if sigma < min_sigma:
             min_sigma, min_time = sigma, float(t[k])
-        # later == 0 only at b with fixed states: that zero is the end condition itself
-        if conjugate is None and later != 0 and np.sign(earlier) != np.sign(later):
-            # both determinants in the same column basis: linear interpolation of the zero
-            conjugate = float(t[k + 1] - h[k] * later / (later - earlier))
+        if conjugate is not None or sigma <= RELIABLE_SIGMA:
+            continue
+        # det X(t_k) in the column basis of the last reliable node: the orthonormalisations
+        # since then only divide by det of positive-diagonal triangles, which keeps its sign
+        here = np.linalg.det(basis[:N])
+        if reliable is not None and np.sign(here) != np.sign(reliable[1]):
+            later_time, later = reliable
+            # det X(t_k) in the basis of t_k+1: that of t_k times det of the last triangle
+            # (made positive-diagonal by _orthonormal)
+            earlier = here * np.prod(np.abs(np.diag(triangle)))
+            if later_time == float(t[k + 1]):
+                conjugate = float(t[k + 1] - h[k] * later / (later - earlier))
+            else:  # a sign change across nodes of unreliable sign: the midpoint of the gap
+                conjugate = 0.5 * (later_time + float(t[k]))
+            continue
+        reliable = (float(t[k]), here)
     return JacobiCheck(conjugate, min_sigma, min_time, int(h.size))
 
 
