@@ -166,7 +166,26 @@ def _metrics_section(solution) -> list[str]:
     rows += [
         [f"max abs τ_{i} (N·m)", _g(v, 4)] for i, v in enumerate(metrics["max_abs_torque"], start=1)
     ]
+    rows += _residual_rows(solution)
     return ["## Results", ""] + _table(["quantity", "value"], rows)
+
+
+def _residual_rows(solution) -> list[list[str]]:
+    """The vibration left after tf (flexbvp.model.free_vibration), when the arm has a flexible
+    link and a window was asked for."""
+    residual, metrics = solution.residual, solution.metrics
+    rows = [["energy at tf, elastic + kinetic (J)", _g(metrics["residual_energy"], 4)]]
+    if residual.t.size:
+        periods = residual.t[-1] / residual.period
+        rows.insert(
+            0,
+            [
+                f"residual vibration: largest tip deflection in {_g(periods, 3)} periods "
+                f"({_g(residual.t[-1], 4)} s) after tf, joints held (m)",
+                _g(metrics["residual_vibration"], 4),
+            ],
+        )
+    return rows
 
 
 def _solver_section(solution) -> list[str]:

@@ -18,6 +18,7 @@ from scipy.integrate import simpson
 
 from ._version import __version__
 from .exceptions import FlexbvpError
+from .model.free_vibration import FreeVibration, free_vibration
 from .solvers.conjugate_points import JacobiCheck, jacobi_check
 
 SAMPLES = 4001
@@ -243,7 +244,22 @@ class Solution:
             "max_tip_deflection": float(np.max(s["tip_deflection"])),
             "max_tracking_error": float(np.max(s["tracking_error"])),
             "max_abs_torque": [float(v) for v in np.max(np.abs(s["tau"]), axis=1)],
+            # which tip the tracking error is of (task.tip_point)
+            "tracked_tip": self.problem.task.tip_point,
+            "residual_vibration": self.residual.largest,
+            "residual_energy": self.residual.energy,
         }
+
+    @cached_property
+    def residual(self) -> FreeVibration:
+        """The free vibration after ``tf`` with the joints held at their final angles, over
+        ``output.residual_periods`` periods of the slowest mode
+        (:mod:`flexbvp.model.free_vibration`)."""
+        s = self.evaluate(np.array([self.t_final]))
+        q = np.concatenate([s["theta"][:, -1], s["phi"][:, -1]])
+        qd = np.concatenate([s["theta_dot"][:, -1], s["phi_dot"][:, -1]])
+        periods = float(getattr(self.problem.output, "residual_periods", 5.0))
+        return free_vibration(self.planning.arm, q, qd, periods)
 
     @cached_property
     def second_order(self) -> JacobiCheck:

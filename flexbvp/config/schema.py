@@ -279,6 +279,9 @@ class Output(_Plain):
     dir: str | None = None
     plots: bool = True
     animate: bool = False
+    # the window after tf, in periods of the slowest flexible mode, in which the arm's free
+    # vibration with the joints held is simulated (0: none); docs/outputs.md
+    residual_periods: float = 5.0
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -1071,7 +1071,10 @@ def _parse_output(value: Any, problems: _Problems) -> Output | None:
         problems.add("output.dir", "must not be empty (use null for the default)")
     plots = sec.boolean("plots", True)
     animate = sec.boolean("animate", False)
-    return None if problems.since(mark) else Output(directory, plots, animate)
+    periods = sec.number(
+        "residual_periods", 5.0, (lambda v: 0 <= v <= 1000, "must be >= 0 and <= 1000")
+    )
+    return None if problems.since(mark) else Output(directory, plots, animate, periods)
 
 
 # =========================================================================== public API

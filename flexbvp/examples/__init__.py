@@ -25,6 +25,10 @@ EXAMPLES: dict[str, str] = {
     "three-link": (
         "rigid + two flexible links, tip on a circle in x and y, minimum elastic deflection"
     ),
+    "rest-to-rest": (
+        "the paper's arm moving its tip from x = 2 to 1.5 m in 4 s and stopping there, at rest"
+    ),
+    "elastic-tip": "the paper's problem 1 with the deflected tip, not the rigid one, on the path",
 }
 
 

@@ -6,6 +6,8 @@
 - ``joints.png`` — joint angles and velocities
 - ``control_torques.png`` — the control u (redundant joint accelerations) and the joint torques
 - ``costates.png`` — the costates lambda, one panel per block of the state
+- ``residual_vibration.png`` — the tip deflection during the motion and after it, the joints held
+  at their final angles (``output.residual_periods`` periods of the slowest mode)
 """
 
 from __future__ import annotations
@@ -48,6 +50,7 @@ FIGURES = {
     "joints": "joint angles and joint velocities",
     "control_torques": "control u (redundant joint accelerations) and joint torques",
     "costates": "costates lambda",
+    "residual_vibration": "tip deflection during the motion and after tf with the joints held",
 }
 # units of the cost J = int F dt, for the costate axes (lambda = dJ/dx)
 _COST_UNITS = {"deflection": "m²·s", "joint_velocity": "rad²/s"}
@@ -109,6 +112,32 @@ def _tip_deflection(solution: Solution, size: tuple[float, float]) -> Figure:
             color="0.4",
         )
     set_run_title(figure, "Elastic tip deflection", solution)
+    return figure
+
+
+def _residual_vibration(solution: Solution, size: tuple[float, float]) -> Figure:
+    s = solution.samples
+    residual = solution.residual
+    tf = solution.t_final
+    curves = [Curve(s["t"], s["tip_deflection"], "during the motion", color="k", lw=1.4)]
+    if residual.t.size:
+        periods = residual.t[-1] / residual.period
+        label = f"after tf, joints held ({periods:.3g} periods of {residual.period:.3g} s)"
+        curves.append(Curve(tf + residual.t, residual.tip_deflection, label, "-", lw=1.2))
+    figure, axes = new_figure(size)
+    ax = axes[0, 0]
+    draw_panel(
+        ax,
+        curves,
+        ylabel="tip deflection |elastic − rigid| (m)",
+        xlabel=_TIME,
+        log_if_helpful=True,
+    )
+    ax.axvline(tf, color="0.6", lw=0.8, ls=":")
+    if not residual.t.size:
+        why = "no flexible links" if not solution.planning.arm.num_elastic else "no window asked"
+        ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center", color="0.4")
+    set_run_title(figure, "Residual vibration", solution)
     return figure
 
 
@@ -242,6 +271,7 @@ _BUILDERS: dict[str, Callable[..., Figure]] = {
     "joints": _joints,
     "control_torques": _control_torques,
     "costates": _costates,
+    "residual_vibration": _residual_vibration,
 }
 
 
