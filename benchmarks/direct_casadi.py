@@ -475,6 +475,9 @@ class DirectProblem:
             x0[2 : 2 + r] = np.asarray(problem.initial.phi, dtype=float)
             x0[2 + r :] = np.asarray(problem.initial.phi_dot, dtype=float)
         opti.subject_to(X[:, 0] == x0)
+        for index, value in self._final_conditions(problem, flexible):
+            block, row = index
+            opti.subject_to((X if block == "X" else Z)[row, -1] == value)
         Ln, Lm = cost.map(intervals + 1)(X, Z, U), cost.map(intervals)(XM, ZM, UM)
         objective = ca.sum2(ca.DM(h).T / 6 * (Ln[:, :-1] + 4 * Lm + Ln[:, 1:]))
         # the costs are of order 1e-3 (p1) to 1e-1 (p2): scale so IPOPT's tolerance means something
@@ -494,6 +497,34 @@ class DirectProblem:
         self.objective_expr, self.nx, self.intervals = objective, nx, intervals
         self.theta2_0 = arm.initial_theta2(problem)[0]
         self._initial_guess(arm, x0)
+
+    @staticmethod
+    def _final_conditions(problem, flexible: bool) -> list[tuple[tuple[str, int], float]]:
+        """``((block, row), value)`` of the states ``final:`` fixes at the last node.
+
+        theta_2 and its rate are the algebraic unknowns ``Z``, tied to ``X`` by the task at every
+        node. ``final:`` gives a block for both joints or for none, so theta_1's value (or rate)
+        is fixed whenever theta_2's is, and with it the task decides theta_2's: only theta_1's
+        is imposed (a constraint implied by the others would leave IPOPT with linearly
+        dependent constraint gradients). Whether the request agrees with the task is flexbvp's
+        check, not repeated here.
+        """
+        final = problem.final
+        conditions = []
+        for name, rows in (("theta", 0), ("theta_dot", 1)):
+            values = getattr(final, name)
+            if values is None:
+                continue
+            conditions.append((("X", rows), float(values[0])))
+        for name, offset in (("phi", 2), ("phi_dot", None)):
+            values = getattr(final, name)
+            if values is None:
+                continue
+            if not flexible:
+                raise ValueError("final phi / phi_dot need the deflection objective here")
+            start = offset if offset is not None else 2 + len(values)
+            conditions += [(("X", start + k), float(v)) for k, v in enumerate(values)]
+        return conditions
 
     def _initial_guess(self, arm, x0):
         """The positions of the ``u = 0`` motion: theta1 moves at its initial rate, theta2

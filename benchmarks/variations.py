@@ -97,6 +97,20 @@ def _unchanged(document: dict) -> None:
     pass
 
 
+def _rest_task(R: float, at_rest: bool) -> Callable[[dict], None]:
+    """The rest-to-rest example's task (x from 2 to 1.5 m in 4 s) at control weight R, brought
+    to rest at t_final or with the paper's free end."""
+
+    def edit(document: dict) -> None:
+        document["task"]["t_final"] = 4.0
+        document["task"]["tip"] = {"x": "2 - 0.25*(1 - cos(pi*t/4))"}
+        document["objective"]["R"] = R
+        if at_rest:
+            document["final"] = {"theta_dot": [0.0, 0.0], "phi": 0.0, "phi_dot": 0.0}
+
+    return edit
+
+
 #: name -> (edit of p1's document, what it changes)
 VARIATIONS: dict[str, tuple[Callable[[dict], None], str]] = {
     "p1": (_unchanged, "the paper's problem 1 itself"),
@@ -113,6 +127,16 @@ VARIATIONS: dict[str, tuple[Callable[[dict], None], str]] = {
     "start-theta1-90deg": (_start(math.pi / 2, -0.5), "theta1(0) = pi/2, theta2 projected"),
     "link2-0.3E": (_stiffness(0.3), "link 2 Young's modulus x 0.3"),
     "link2-3E": (_stiffness(3.0), "link 2 Young's modulus x 3"),
+    "rest-free-R1e-4": (
+        _rest_task(1e-4, False),
+        "x = 2 - 0.25 (1 - cos(pi t / 4)), tf = 4 s, R = 1e-4, free end",
+    ),
+    "rest-to-rest-R1e-4": (
+        _rest_task(1e-4, True),
+        "the same, at rest at tf (theta_dot, phi, phi_dot = 0)",
+    ),
+    "rest-free-R1e-6": (_rest_task(1e-6, False), "x as above, tf = 4 s, R = 1e-6, free end"),
+    "rest-to-rest-R1e-6": (_rest_task(1e-6, True), "the same, at rest at tf"),
 }
 
 

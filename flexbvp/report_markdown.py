@@ -39,6 +39,9 @@ _FIGURES = {
         "Control u (accelerations of the redundant joints) and joint torques (eq. 1)."
     ),
     "costates.png": "Costates λ (eq. 19).",
+    "residual_vibration.png": (
+        "Tip deflection during the motion and after it, the joints held at their final angles."
+    ),
     "animation.gif": "The arm moving along its path.",
 }
 

@@ -136,3 +136,56 @@ def bratu(lam=1.0):
     y = np.zeros((2, t.size))
     bvp = BVP(fun=fun, bc=bc, a=0.0, b=1.0, n=2, fun_jac=fun_jac, bc_jac=bc_jac)
     return Case(f"bratu(lam={lam})", bvp, exact, t, y)
+
+
+def oscillator_to_rest(w=2.0, t_final=3.0, x0=(1.0, 0.0)):
+    """An undamped oscillator x'' + w^2 x = u driven to rest, x(T) = 0, with least control
+    energy int u^2 dt; its free-end form (lambda(T) = 0) has u = 0.
+
+    Indirect form: y = [x, v, lambda_x, lambda_v], u = -lambda_v / 2, lambda' = -A^T lambda.
+    Linear, y' = H y: the exact solution is expm(H t) y(0), lambda(0) fixed by x(T) = 0 (the
+    minimum-energy control of the controllability Gramian). Returns the Case of the fixed end
+    and ``with_final(values)``, the BVP with ``{index in x: value}`` fixed at T (the others'
+    costates zero there).
+    """
+    A = np.array([[0.0, 1.0], [-(w**2), 0.0]])
+    b = np.array([[0.0], [1.0]])
+    H = np.block([[A, -(b @ b.T) / 2.0], [np.zeros((2, 2)), -A.T]])
+    x0 = np.asarray(x0, dtype=float)
+    Phi_T = expm(H * t_final)
+    lam0 = np.linalg.solve(Phi_T[:2, 2:], -Phi_T[:2, :2] @ x0)
+    y0 = np.concatenate([x0, lam0])
+
+    def exact(t):
+        return np.stack([expm(H * ti) @ y0 for ti in np.atleast_1d(t)], axis=1)
+
+    def with_final(values):
+        def bc(ya, yb):
+            end = yb[2:].copy()
+            for k, v in values.items():
+                end[k] = yb[k] - v
+            return np.concatenate([ya[:2] - x0, end])
+
+        def bc_jac(ya, yb):
+            da, db = np.zeros((4, 4)), np.zeros((4, 4))
+            da[0, 0] = da[1, 1] = 1.0
+            db[2, 2] = db[3, 3] = 1.0
+            for k in values:
+                db[2 + k, 2 + k], db[2 + k, k] = 0.0, 1.0
+            return da, db
+
+        return BVP(
+            fun=lambda t, y: H @ y,
+            bc=bc,
+            a=0.0,
+            b=t_final,
+            n=4,
+            fun_jac=lambda t, y: np.repeat(H[:, :, None], y.shape[1], axis=2),
+            bc_jac=bc_jac,
+        )
+
+    t = np.linspace(0.0, t_final, 11)
+    y = np.zeros((4, t.size))
+    y[0] = x0[0]
+    case = Case(f"oscillator-to-rest(w={w})", with_final({0: 0.0, 1: 0.0}), exact, t, y)
+    return case, with_final

@@ -264,7 +264,9 @@ def test_unknown_key_suggests_the_closest():
 def test_unknown_key_without_a_close_match_lists_the_valid_keys():
     document = paper()
     document["output"] = {"zzz": 1}
-    assert only_problem(document) == "output.zzz: unknown key (valid keys: dir, plots, animate)"
+    assert only_problem(document) == (
+        "output.zzz: unknown key (valid keys: dir, plots, animate, residual_periods)"
+    )
 
 
 def test_unknown_top_level_and_non_string_keys():

@@ -18,7 +18,13 @@ PAPER = ("paper-deflection", "paper-joint-velocity")
 
 
 def test_example_names_and_descriptions():
-    assert list(EXAMPLES) == ["paper-deflection", "paper-joint-velocity", "three-link"]
+    assert list(EXAMPLES) == [
+        "paper-deflection",
+        "paper-joint-velocity",
+        "three-link",
+        "rest-to-rest",
+        "elastic-tip",
+    ]
     for description in EXAMPLES.values():
         assert isinstance(description, str) and description and "\n" not in description
 
@@ -43,7 +49,7 @@ def test_unknown_example_lists_the_names():
     with pytest.raises(
         ConfigError,
         match=r"^unknown example 'paper' \(examples: paper-deflection, paper-joint-velocity, "
-        r"three-link\)$",
+        r"three-link, rest-to-rest, elastic-tip\)$",
     ):
         example_text("paper")
     with pytest.raises(ConfigError, match=r"^unknown example '../config'"):

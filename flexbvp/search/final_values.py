@@ -44,6 +44,17 @@ def with_final_values(planning, values: dict):
     return replace(planning, ocp=ocp, singular_events=planning.singular_events)
 
 
+def final_value_family(make_bvp: Callable, reached: dict, asked: dict) -> Callable:
+    """``family(p)``, ``p = 1 + s``: ``make_bvp(values)`` with the final values
+    ``(1 - s) reached + s asked`` (``{index in x: value}`` each)."""
+
+    def family(p: float):
+        s = min(1.0, max(0.0, round(p - 1.0, 12)))
+        return make_bvp({k: (1.0 - s) * reached[k] + s * asked[k] for k in asked})
+
+    return family
+
+
 def ease_final_states(
     planning,
     start: float,
@@ -81,10 +92,9 @@ def ease_final_states(
     asked = dict(planning.ocp.final)
     reached = {k: float(solution.sol(np.array([planning.ocp.t_final]))[k, 0]) for k in asked}
 
-    def family(p: float):
-        s = min(1.0, max(0.0, round(p - 1.0, 12)))
-        values = {k: (1.0 - s) * reached[k] + s * asked[k] for k in asked}
-        return with_final_values(planning, values).bvp(1.0)
+    family = final_value_family(
+        lambda values: with_final_values(planning, values).bvp(1.0), reached, asked
+    )
 
     progress(
         "final values: continuation in s from the free end's x(tf) (s = 0) to the asked "
