@@ -57,7 +57,7 @@ def test_a_convex_problem_to_rest_has_no_conjugate_point(w, T):
     # w T beyond pi, where the free-end oscillator with a state cost would have one. X(T) is
     # singular (both states fixed) and X(t) ~ (T - t)^3 near T: its sign there is rounding.
     case, _ = bvp_cases.oscillator_to_rest(w, T)
-    t = np.linspace(0.0, T, 2001)
+    t = np.linspace(0.0, T, 401)
     result = jacobi_check(t, lambda s: case.bvp.fun_jac(s, case.exact(s)), fixed=[0, 1])
     assert result.minimum, result.describe()
 

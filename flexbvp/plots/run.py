@@ -40,7 +40,7 @@ from .panels import DPI, LINESTYLES, SIZE, Curve, draw_panel, new_figure, save
 if TYPE_CHECKING:
     from ..solution import Solution
 
-__all__ = ["FIGURES", "draw_figure", "render_figures"]
+__all__ = ["FIGURES", "draw_figure", "render_figures", "residual_overlay"]
 
 #: the figures :func:`render_figures` draws, in order (file stem -> what it shows)
 FIGURES = {
@@ -115,17 +115,36 @@ def _tip_deflection(solution: Solution, size: tuple[float, float]) -> Figure:
     return figure
 
 
-def _residual_vibration(solution: Solution, size: tuple[float, float]) -> Figure:
+def _residual_curves(solution: Solution, label: str = "", style: str = "-", color=None):
+    """The tip deflection during the motion (thin) and after tf with the joints held."""
     s = solution.samples
     residual = solution.residual
-    tf = solution.t_final
-    curves = [Curve(s["t"], s["tip_deflection"], "during the motion", color="k", lw=1.4)]
+    prefix = f"{label}: " if label else ""
+    curves = [
+        Curve(s["t"], s["tip_deflection"], f"{prefix}during the motion", style, color=color, lw=1.0)
+    ]
     if residual.t.size:
         periods = residual.t[-1] / residual.period
-        label = f"after tf, joints held ({periods:.3g} periods of {residual.period:.3g} s)"
-        curves.append(Curve(tf + residual.t, residual.tip_deflection, label, "-", lw=1.2))
+        after = f"{prefix}after tf, joints held ({periods:.3g} periods of {residual.period:.3g} s)"
+        curves.append(
+            Curve(
+                solution.t_final + residual.t,
+                residual.tip_deflection,
+                after,
+                style,
+                color=color,
+                lw=1.6,
+            )
+        )
+    return curves
+
+
+def _residual_vibration(solution: Solution, size: tuple[float, float]) -> Figure:
+    residual = solution.residual
     figure, axes = new_figure(size)
     ax = axes[0, 0]
+    curves = _residual_curves(solution)
+    curves[0] = Curve(curves[0].x, curves[0].y, curves[0].label, color="k", lw=1.4)
     draw_panel(
         ax,
         curves,
@@ -133,11 +152,29 @@ def _residual_vibration(solution: Solution, size: tuple[float, float]) -> Figure
         xlabel=_TIME,
         log_if_helpful=True,
     )
-    ax.axvline(tf, color="0.6", lw=0.8, ls=":")
+    ax.axvline(solution.t_final, color="0.6", lw=0.8, ls=":")
     if not residual.t.size:
         why = "no flexible links" if not solution.planning.arm.num_elastic else "no window asked"
         ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center", color="0.4")
     set_run_title(figure, "Residual vibration", solution)
+    return figure
+
+
+def residual_overlay(
+    solutions: Sequence[Solution], labels: Sequence[str], *, size: tuple[float, float] = SIZE
+) -> Figure:
+    """The residual vibration of several runs of one task on one log axis (e.g. the free end
+    against the motion brought to rest)."""
+    figure, axes = new_figure(size)
+    ax = axes[0, 0]
+    curves = []
+    for k, (solution, label) in enumerate(zip(solutions, labels, strict=True)):
+        curves += _residual_curves(solution, label, LINESTYLES[k % len(LINESTYLES)], f"C{k}")
+    draw_panel(
+        ax, curves, ylabel="tip deflection |elastic − rigid| (m)", xlabel=_TIME, log_if_helpful=True
+    )
+    ax.axvline(solutions[0].t_final, color="0.6", lw=0.8, ls=":")
+    figure.suptitle("Residual vibration after tf, joints held")
     return figure
 
 

@@ -14,7 +14,9 @@ satisfy the linearised terminal condition ``dlambda(tf) = 0`` are ``W(t) c`` wit
     W' = J W,    W(tf) = [I; 0],    W = [X; Lambda]  (each block N x N).
 
 (A state fixed at ``tf`` has ``dx_k(tf) = 0`` and ``dlambda_k(tf)`` free instead: its column
-of ``W(tf)`` is ``e_{N+k}``.)
+of ``W(tf)`` is ``e_{N+k}``. ``X`` is then singular at ``tf`` and numerically singular for a while
+before it, where the sign of ``det X`` is rounding: signs are compared only at nodes where
+``sigma_min(X)`` passes :data:`RELIABLE_SIGMA`, each with the last such node.)
 
 A conjugate point is a time ``t_c < tf`` at which ``X(t_c)`` is singular: then the second
 variation vanishes on a perturbation that is zero on ``[0, t_c]``, and
@@ -66,8 +68,10 @@ MAX_STEP_GROWTH = 40.0
 #: well above the sweep's errors. With fixed final states ``X(tf)`` is singular and
 #: ``sigma_min(X)`` grows from 0 as a power of ``tf - t`` (the higher, the more integrators
 #: between the control and a fixed component); until it passes this value the sign of ``det X``
-#: is rounding, and no conjugate point is looked for.
-RELIABLE_SIGMA = 1e-6
+#: is rounding, and no conjugate point is looked for. Measured on the rest-to-rest example's
+#: optimum at R = 1e-4: with 1e-14 the sign noise gives a conjugate point at 3.97 s of 4 s; from
+#: 1e-12 up none; with 1e-10 the stretch not looked at is the last 0.09 s.
+RELIABLE_SIGMA = 1e-10
 #: Degree of the Taylor polynomial of :func:`expm_stack`.
 TAYLOR_DEGREE = 18
 
