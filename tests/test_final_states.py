@@ -14,12 +14,14 @@ import numpy as np
 import pytest
 from cli_helpers import run as run_cli
 from numpy.testing import assert_allclose
+from scipy.integrate import simpson
 
-from flexbvp import load_example, solve
+from flexbvp import load_example, parse_problem, solve
 from flexbvp.config import Final, dump_problem
 from flexbvp.exceptions import ConfigError
-from flexbvp.planner import preflight
-from flexbvp.search.final_values import final_value_family
+from flexbvp.options import SolveOptions
+from flexbvp.planner import _start_scaling, preflight
+from flexbvp.search.final_values import ease_final_states, final_value_family
 from flexbvp.solvers.conjugate_points import jacobi_check
 from flexbvp.solvers.continuation import continuation
 from flexbvp.solvers.step_control import StepPolicy
@@ -194,11 +196,26 @@ def test_rest_to_rest_at_the_paper_weight(rest_problem):
     document = rest_problem.to_dict()
     document["objective"]["R"] = 1e-6
     document["solver"]["starts"] = ["continuation"]
-    from flexbvp import parse_problem
-
     solution = solve(parse_problem(document))
     assert solution.success
     assert _at_rest(solution) <= 1e-6
     assert solution.second_order.minimum
     free = solve(parse_problem({**document, "final": {}}))
     assert solution.metrics["residual_vibration"] < 1e-2 * free.metrics["residual_vibration"]
+
+
+def test_the_final_value_continuation_reaches_the_same_rest_to_rest_optimum(rest_and_free):
+    # the path the search takes when the plain continuation does not end on a minimum, run on
+    # its own: free end at R = 1e-4 first, then the final values moved to rest
+    rest, _ = rest_and_free
+    planning = rest.planning
+    options = SolveOptions.from_problem(rest.problem)
+    R_max, start = _start_scaling(planning.ocp.R, options)
+    t, y = planning.first_guess(options)
+    result = ease_final_states(planning, start, t, y, options, "auto", R_max, lambda line: None)
+    assert result.success and result.parameter == 1.0
+    s = np.linspace(0.0, rest.t_final, 401)
+    state, control = planning.ocp.running_cost(s, result.solution.sol(s), 1.0)
+    assert_allclose(simpson(state + control, x=s), rest.cost["total"], rtol=1e-5)
+    end = result.solution.sol(np.array([rest.t_final]))[:8, 0]
+    assert np.max(np.abs(end[[2, 3, 4, 5, 6, 7]])) <= 1e-6
