@@ -63,7 +63,7 @@ def test_example_prints_a_file_that_loads(name, capsys, tmp_path):
 def test_unknown_example_is_exit_2_with_the_names(capsys):
     code, out, err = run(["example", "nope"], capsys)
     assert code == 2 and out == ""
-    names = "paper-deflection, paper-joint-velocity, three-link"
+    names = "paper-deflection, paper-joint-velocity, three-link, rest-to-rest, elastic-tip"
     assert err == f"error: unknown example 'nope' (examples: {names})\n"
 
 
