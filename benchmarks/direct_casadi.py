@@ -566,6 +566,9 @@ class DirectProblem:
             x0[2 * nr : 2 * nr + r] = np.asarray(problem.initial.phi, dtype=float)
             x0[2 * nr + r :] = np.asarray(problem.initial.phi_dot, dtype=float)
         opti.subject_to(X[:, 0] == x0)
+        for index, value in self._final_conditions(problem, flexible):
+            block, row = index
+            opti.subject_to((X if block == "X" else Z)[row, -1] == value)
         Ln, Lm = cost.map(intervals + 1)(X, Z, U), cost.map(intervals)(XM, ZM, UM)
         objective = ca.sum2(ca.DM(h).T / 6 * (Ln[:, :-1] + 4 * Lm + Ln[:, 1:]))
         # the costs are of order 1e-3 (p1) to 1e-1 (p2): scale so IPOPT's tolerance means something
@@ -586,6 +589,34 @@ class DirectProblem:
         self.objective_expr, self.nx, self.intervals = objective, nx, intervals
         self.dependent_0 = arm.initial_dependent(problem)[0]
         self._initial_guess(arm, x0)
+
+    def _final_conditions(self, problem, flexible: bool) -> list[tuple[tuple[str, int], float]]:
+        """``((block, row), value)`` of the states ``final:`` fixes at the last node.
+
+        The dependent joints' angles and rates are the algebraic unknowns ``Z``, tied to ``X``
+        by the task at every node. ``final:`` gives a block for all joints or for none, so the
+        redundant joints' values (or rates) are fixed whenever the dependent ones' are, and
+        with them the task decides the dependent ones: only the redundant joints' are imposed
+        (a constraint implied by the others would leave IPOPT with linearly dependent
+        constraint gradients). Whether the request agrees with the task is flexbvp's check,
+        not repeated here.
+        """
+        final, nr, r = problem.final, self.nr, self.r
+        conditions = []
+        for name, first_row in (("theta", 0), ("theta_dot", nr)):
+            values = getattr(final, name)
+            if values is None:
+                continue
+            rows = enumerate(self.redundant)
+            conditions += [(("X", first_row + k), float(values[joint])) for k, joint in rows]
+        for name, first_row in (("phi", 2 * nr), ("phi_dot", 2 * nr + r)):
+            values = getattr(final, name)
+            if values is None:
+                continue
+            if not flexible:
+                raise ValueError("final phi / phi_dot need the deflection objective here")
+            conditions += [(("X", first_row + k), float(v)) for k, v in enumerate(values)]
+        return conditions
 
     def _initial_guess(self, arm, x0):
         """The positions of the ``u = 0`` motion: the redundant joints move at their initial

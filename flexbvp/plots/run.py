@@ -6,6 +6,8 @@
 - ``joints.png`` — joint angles and velocities
 - ``control_torques.png`` — the control u (redundant joint accelerations) and the joint torques
 - ``costates.png`` — the costates lambda, one panel per block of the state
+- ``residual_vibration.png`` — the tip deflection during the motion and after it, the joints held
+  at their final angles (``output.residual_periods`` periods of the slowest mode)
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from .panels import DPI, LINESTYLES, SIZE, Curve, draw_panel, new_figure, save
 if TYPE_CHECKING:
     from ..solution import Solution
 
-__all__ = ["FIGURES", "draw_figure", "render_figures"]
+__all__ = ["FIGURES", "draw_figure", "render_figures", "residual_overlay"]
 
 #: the figures :func:`render_figures` draws, in order (file stem -> what it shows)
 FIGURES = {
@@ -48,6 +50,7 @@ FIGURES = {
     "joints": "joint angles and joint velocities",
     "control_torques": "control u (redundant joint accelerations) and joint torques",
     "costates": "costates lambda",
+    "residual_vibration": "tip deflection during the motion and after tf with the joints held",
 }
 # units of the cost J = int F dt, for the costate axes (lambda = dJ/dx)
 _COST_UNITS = {"deflection": "m²·s", "joint_velocity": "rad²/s"}
@@ -109,6 +112,69 @@ def _tip_deflection(solution: Solution, size: tuple[float, float]) -> Figure:
             color="0.4",
         )
     set_run_title(figure, "Elastic tip deflection", solution)
+    return figure
+
+
+def _residual_curves(solution: Solution, label: str = "", style: str = "-", color=None):
+    """The tip deflection during the motion (thin) and after tf with the joints held."""
+    s = solution.samples
+    residual = solution.residual
+    prefix = f"{label}: " if label else ""
+    curves = [
+        Curve(s["t"], s["tip_deflection"], f"{prefix}during the motion", style, color=color, lw=1.0)
+    ]
+    if residual.t.size:
+        periods = residual.t[-1] / residual.period
+        after = f"{prefix}after tf, joints held ({periods:.3g} periods of {residual.period:.3g} s)"
+        curves.append(
+            Curve(
+                solution.t_final + residual.t,
+                residual.tip_deflection,
+                after,
+                style,
+                color=color,
+                lw=1.6,
+            )
+        )
+    return curves
+
+
+def _residual_vibration(solution: Solution, size: tuple[float, float]) -> Figure:
+    residual = solution.residual
+    figure, axes = new_figure(size)
+    ax = axes[0, 0]
+    curves = _residual_curves(solution)
+    curves[0] = Curve(curves[0].x, curves[0].y, curves[0].label, color="k", lw=1.4)
+    draw_panel(
+        ax,
+        curves,
+        ylabel="tip deflection |elastic − rigid| (m)",
+        xlabel=_TIME,
+        log_if_helpful=True,
+    )
+    ax.axvline(solution.t_final, color="0.6", lw=0.8, ls=":")
+    if not residual.t.size:
+        why = "no flexible links" if not solution.planning.arm.num_elastic else "no window asked"
+        ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center", color="0.4")
+    set_run_title(figure, "Residual vibration", solution)
+    return figure
+
+
+def residual_overlay(
+    solutions: Sequence[Solution], labels: Sequence[str], *, size: tuple[float, float] = SIZE
+) -> Figure:
+    """The residual vibration of several runs of one task on one log axis (e.g. the free end
+    against the motion brought to rest)."""
+    figure, axes = new_figure(size)
+    ax = axes[0, 0]
+    curves = []
+    for k, (solution, label) in enumerate(zip(solutions, labels, strict=True)):
+        curves += _residual_curves(solution, label, LINESTYLES[k % len(LINESTYLES)], f"C{k}")
+    draw_panel(
+        ax, curves, ylabel="tip deflection |elastic − rigid| (m)", xlabel=_TIME, log_if_helpful=True
+    )
+    ax.axvline(solutions[0].t_final, color="0.6", lw=0.8, ls=":")
+    figure.suptitle("Residual vibration after tf, joints held")
     return figure
 
 
@@ -242,6 +308,7 @@ _BUILDERS: dict[str, Callable[..., Figure]] = {
     "joints": _joints,
     "control_torques": _control_torques,
     "costates": _costates,
+    "residual_vibration": _residual_vibration,
 }
 
 
