@@ -255,7 +255,8 @@ def test_a_trajectory_that_cannot_be_checked_says_so(paper_optimum):
     # e.g. a failed solve's iterate with non-finite values or outside the workspace: the
     # check reports why instead of raising from summary() or warnings
     broken = copy.copy(paper_optimum)
-    for cached in ("second_order", "warnings"):
+    # every cached view of the trajectory goes, whatever ran before this test
+    for cached in ("second_order", "warnings", "samples", "cost", "metrics"):
         broken.__dict__.pop(cached, None)
     rows = paper_optimum.y_mesh.shape[0]
     broken._sol = lambda t: np.full((rows, np.size(t)), np.nan)

@@ -189,8 +189,11 @@ class OptimalControlProblem:
 
     def _check_regular(self, t: np.ndarray, e_z: np.ndarray) -> None:
         # the cheap test first; the condition number only where the determinant looks bad
-        determinant = np.abs(np.linalg.det(e_z))
-        scale = np.prod(np.linalg.norm(e_z, axis=2), axis=1)
+        # a failed iterate may hold non-finite values: they pass through as NaN (the callers
+        # report a trajectory that cannot be evaluated), without a floating-point warning here
+        with np.errstate(invalid="ignore", over="ignore"):
+            determinant = np.abs(np.linalg.det(e_z))
+            scale = np.prod(np.linalg.norm(e_z, axis=2), axis=1)
         suspicious = determinant <= 1e-10 * scale
         if np.any(suspicious):
             condition = np.linalg.cond(e_z[suspicious])
