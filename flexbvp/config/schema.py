@@ -39,7 +39,7 @@ Vector = tuple[float, ...]
 
 #: Link keys that only a flexible link may have.
 FLEXIBLE_ONLY = ("youngs_modulus", "second_moment", "modes", "discretization", "elements",
-                 "damping_ratio")  # fmt: skip
+                 "damping_ratio", "geometric_stiffening")  # fmt: skip
 
 
 def _plain(value: Any) -> Any:
@@ -84,6 +84,9 @@ class Link(_Plain):
         Modal damping ratio, 0 <= damping_ratio < 1.
     joint_damping : float
         Viscous damping at the driving joint, N m s/rad.
+    geometric_stiffening : bool
+        Whether the beam's axial foreshortening enters the energies (docs/model.md, "Geometric
+        stiffening"); off by default, as in the paper's linear model.
     """
 
     length: float
@@ -98,6 +101,7 @@ class Link(_Plain):
     elements: int = 8
     damping_ratio: float = 0.0
     joint_damping: float = 0.0
+    geometric_stiffening: bool = False
 
     @property
     def num_elastic(self) -> int:

@@ -455,6 +455,7 @@ def _parse_link(value: Any, path: str, problems: _Problems) -> Link | None:
     elements = sec.integer("elements", 8, _between(1, MAX_ELEMENTS))
     damping_ratio = sec.number("damping_ratio", 0.0, (lambda v: 0 <= v < 1, "must be >= 0 and < 1"))
     joint_damping = sec.number("joint_damping", 0.0, _physical("joint_damping"))
+    geometric_stiffening = sec.boolean("geometric_stiffening", False)
 
     # The mass comes from exactly one of density * area or mass_per_length.
     if sec.has("mass_per_length"):
@@ -520,6 +521,7 @@ def _parse_link(value: Any, path: str, problems: _Problems) -> Link | None:
         elements=elements,
         damping_ratio=damping_ratio,
         joint_damping=joint_damping,
+        geometric_stiffening=geometric_stiffening,
     )
 
 

@@ -2,7 +2,8 @@
 
 This is the kinematics of docs/model.md written directly in NumPy: used to draw the arm with its
 links in their deflected shape, and, being independent of the symbolic derivation, as a check of it
-(the kinetic energy integrated over these points must equal ``1/2 qd^T M(q) qd``). It works with
+(the kinetic energy integrated over these points must equal ``1/2 qd^T M(q) qd``; for a link
+with geometric stiffening, to second order in the elastic coordinates). It works with
 complex ``q`` too, so velocities can be taken by complex-step differentiation.
 """
 
@@ -51,14 +52,19 @@ def link_points(arm, q, stations=None):
             w = np.tensordot(props.basis.values(xi), coords, axes=(0, 0))  # (len(xi), ...)
             end_w = np.tensordot(props.tip_value, coords, axes=(0, 0))
             end_slope = np.tensordot(props.tip_slope, coords, axes=(0, 0))
+            # the foreshortening of a stiffened link (zero otherwise)
+            u = props.axial_shortening(xi, coords)
+            end_u = props.axial_shortening(np.array([props.length]), coords)[0]
         else:
             w = np.zeros(xi.shape + q.shape[1:], dtype=q.dtype)
             end_w = np.zeros(q.shape[1:], dtype=q.dtype)
             end_slope = np.zeros(q.shape[1:], dtype=q.dtype)
-        local = np.stack([np.broadcast_to(xi.reshape(xi.shape + (1,) * (q.ndim - 1)), w.shape), w])
+            u = end_u = 0.0
+        along = np.broadcast_to(xi.reshape(xi.shape + (1,) * (q.ndim - 1)), w.shape) + u
+        local = np.stack([along, w])
         points.append(position[:, None] + _rotate(alpha[None], local))
         position = position + _rotate(
-            alpha, np.stack([np.full(alpha.shape, props.length, dtype=q.dtype), end_w])
+            alpha, np.stack([np.full(alpha.shape, props.length, dtype=q.dtype) + end_u, end_w])
         )
     return points
 

@@ -17,6 +17,14 @@ integrating ``mu |v|^2 / 2`` over the link gives, exactly for the linear displac
 with the modal integrals of ``flexbvp.model.links``. ``P`` is carried from link to link in the
 local frames, so only sines and cosines of *relative* angles appear.
 
+Geometric stiffening (docs/model.md). A stiffened link's points also move along it by the
+foreshortening ``u(xi) = -1/2 Phi^T G(xi) Phi``; kept to second order in the elastic coordinates,
+the kinetic energy gains
+
+    2 dT_i = -2 P_1 Phi^T H Phidot - P_2 alphadot Phi^T H Phi - alphadot^2 Phi^T J Phi
+
+and the link's end, where the next link is clamped, is at ``[L - 1/2 Phi^T G Phi, e.Phi]``.
+
 Equations of motion: ``M(q) qdd + d(q, qd) = [tau; 0]`` with
 ``d = (d(M qd)/dq) qd - dT/dq + dV/dq + damping`` (the Coriolis and centrifugal terms without
 Christoffel loops), ``q = [theta; Phi]``.
@@ -28,7 +36,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from .structure import ArmStructure, _upper_entries
+from .structure import FORESHORTENING_LABELS, ArmStructure, _upper_entries
 
 
 @dataclass(frozen=True)
@@ -82,6 +90,25 @@ def _symmetric(names, prefix, index, pattern, size):
     for row, column in _upper_entries(pattern):
         matrix[row, column] = matrix[column, row] = names[f"{prefix}_{index}_{row}_{column}"]
     return matrix
+
+
+def _foreshortening(names, index, link, phi, phi_dot):
+    """The second-order axial displacement of a stiffened link (docs/model.md).
+
+    Returns ``u(L)``, its rate, and ``(int mu u, int mu udot, int mu xi u)``.
+    """
+    size = link.num_elastic
+    g, h, j = (
+        _symmetric(names, label, index, link.foreshortening_pattern, size)
+        for label in FORESHORTENING_LABELS
+    )
+    half = sp.Rational(1, 2)
+    end = -half * (phi.T * g * phi)[0]
+    end_rate = -(phi.T * g * phi_dot)[0]
+    mean = -half * (phi.T * h * phi)[0]
+    mean_rate = -(phi.T * h * phi_dot)[0]
+    moment = -half * (phi.T * j * phi)[0]
+    return end, end_rate, (mean, mean_rate, moment)
 
 
 def derive_arm(structure: ArmStructure) -> SymbolicArm:
@@ -139,8 +166,22 @@ def derive_arm(structure: ArmStructure) -> SymbolicArm:
             )
             potential += sp.Rational(1, 2) * (phi.T * modal_stiffness * phi)[0]
             next_slope, next_slope_rate = (s.T * phi)[0], (s.T * phi_dot)[0]
+            if link.geometric_stiffening:
+                shortening, shortening_rate, mean_shortening = _foreshortening(
+                    names, i, link, phi, phi_dot
+                )
+                twice_t += (
+                    2 * velocity[0] * mean_shortening[1]
+                    + 2 * velocity[1] * alpha_dot * mean_shortening[0]
+                    + 2 * alpha_dot**2 * mean_shortening[2]
+                )
+            else:
+                shortening = shortening_rate = sp.Integer(0)
+                mean_shortening = (sp.Integer(0),)
         else:
             a_phi = e_phi = e_phi_dot = sp.Integer(0)
+            shortening = shortening_rate = sp.Integer(0)
+            mean_shortening = (sp.Integer(0),)
             twice_t = (
                 mass * speed_squared + alpha_dot**2 * inertia + 2 * velocity[1] * alpha_dot * first
             )
@@ -149,11 +190,18 @@ def derive_arm(structure: ArmStructure) -> SymbolicArm:
 
         c, s_ = sp.cos(alpha), sp.sin(alpha)
         if structure.gravity:
-            potential += gravity * (mass * position[1] + first * s_ + a_phi * c)
+            potential += gravity * (
+                mass * position[1] + (first + mean_shortening[0]) * s_ + a_phi * c
+            )
 
         # the deflected end of this link, where the next one is clamped
-        velocity = velocity + alpha_dot * sp.Matrix([-e_phi, length]) + sp.Matrix([0, e_phi_dot])
-        position = position + sp.Matrix([c * length - s_ * e_phi, s_ * length + c * e_phi])
+        along = length + shortening
+        velocity = (
+            velocity
+            + alpha_dot * sp.Matrix([-e_phi, along])
+            + sp.Matrix([shortening_rate, e_phi_dot])
+        )
+        position = position + sp.Matrix([c * along - s_ * e_phi, s_ * along + c * e_phi])
         end_slope, end_slope_rate = next_slope, next_slope_rate
         rigid_angle = rigid_angle + theta[i - 1]
         tip_rigid = tip_rigid + length * sp.Matrix([sp.cos(rigid_angle), sp.sin(rigid_angle)])

@@ -16,7 +16,7 @@ NumPy only: this module runs on the cached path, where SymPy is never imported.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -249,6 +249,14 @@ class LinkProperties:
         ``phi_k(L)`` and ``phi_k'(L)``.
     basis : ShapeBasis or None
         The shape functions themselves, for drawing the deflected link and for checks.
+    geometric_stiffening : bool
+        Whether the axial foreshortening ``u(xi) = -1/2 int_0^xi w'^2`` enters the energies
+        (docs/model.md, "Geometric stiffening").
+    foreshortening, foreshortening_mass, foreshortening_moment : ndarray, shape (r, r)
+        ``G = int phi' phi'^T``, ``H = int mu (L - xi) phi' phi'^T`` and
+        ``J = int mu (L^2 - xi^2) / 2 phi' phi'^T`` over ``[0, L]``: the end's shortening is
+        ``-1/2 Phi^T G Phi``, ``int mu u = -1/2 Phi^T H Phi``, ``int mu xi u = -1/2 Phi^T J Phi``.
+        Empty (0, 0) when the link is rigid.
     """
 
     length: float
@@ -264,6 +272,10 @@ class LinkProperties:
     tip_value: np.ndarray
     tip_slope: np.ndarray
     basis: ShapeBasis | None = None
+    geometric_stiffening: bool = False
+    foreshortening: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    foreshortening_mass: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    foreshortening_moment: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def num_elastic(self) -> int:
@@ -286,6 +298,23 @@ class LinkProperties:
         if not self.flexible:
             return np.zeros(np.shape(xi) + np.shape(phi)[1:])
         return np.tensordot(self.basis.values(xi), phi, axes=(0, 0))
+
+    def axial_shortening(self, xi: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """``u(xi) = -1/2 int_0^xi w'(sigma)^2 d sigma`` (zero unless the link is stiffened).
+
+        Shapes as :meth:`deflection`. Integrated by Gauss-Legendre on each ``[0, xi]``: exact
+        for the assumed modes, and within the finite elements' own accuracy for their modes.
+        """
+        xi = np.atleast_1d(np.asarray(xi, dtype=float))
+        phi = np.asarray(phi)
+        if not (self.flexible and self.geometric_stiffening):
+            return np.zeros(xi.shape + phi.shape[1:], dtype=phi.dtype)
+        x, w = np.polynomial.legendre.leggauss(_GAUSS_POINTS_MODES)
+        sigma = np.multiply.outer(xi, 0.5 * (x + 1.0))  # (len(xi), g) on [0, xi]
+        slope = np.tensordot(self.basis.slopes(sigma.ravel()), phi, axes=(0, 0))
+        slope = slope.reshape(sigma.shape + phi.shape[1:])
+        weights = (0.5 * xi[:, None] * w[None]).reshape(sigma.shape + (1,) * (phi.ndim - 1))
+        return -0.5 * np.sum(weights * slope**2, axis=1)
 
 
 def _generalised_eigenvalues(stiffness: np.ndarray, mass: np.ndarray) -> np.ndarray:
@@ -343,6 +372,19 @@ def link_properties(link) -> LinkProperties:
     modal_mass = 0.5 * (modal_mass + modal_mass.T)
     modal_stiffness = 0.5 * (modal_stiffness + modal_stiffness.T)
     end = np.array([length])
+    slope = basis.slopes(xi)
+    stiffening = {}
+    if getattr(link, "geometric_stiffening", False):
+        # u(xi) = -1/2 int_0^xi w'^2; swapping the order of integration (mu uniform),
+        # int mu u = -1/2 mu int (L - sigma) w'(sigma)^2 and int mu xi u has (L^2 - sigma^2) / 2
+        stiffening = {
+            "geometric_stiffening": True,
+            "foreshortening": _symmetrised((slope * w) @ slope.T),
+            "foreshortening_mass": _symmetrised(mu * (slope * (w * (length - xi))) @ slope.T),
+            "foreshortening_moment": _symmetrised(
+                mu * (slope * (w * (length**2 - xi**2) / 2.0)) @ slope.T
+            ),
+        }
     return LinkProperties(
         length=length,
         mass=mu * length,
@@ -357,4 +399,9 @@ def link_properties(link) -> LinkProperties:
         tip_value=basis.values(end)[:, 0],
         tip_slope=basis.slopes(end)[:, 0],
         basis=basis,
+        **stiffening,
     )
+
+
+def _symmetrised(matrix: np.ndarray) -> np.ndarray:
+    return 0.5 * (matrix + matrix.T)

@@ -22,6 +22,9 @@ from .links import LinkProperties
 # rounding made nonzero (clamped-free modes are orthogonal); treating it as structural zero
 # keeps the symbolic expressions small.
 _ZERO_RELATIVE = 1e-12
+#: Parameter-name prefixes of a stiffened link's foreshortening matrices (docs/model.md):
+#: ``G`` for the end's shortening, ``H`` and ``J`` for the kinetic energy.
+FORESHORTENING_LABELS = ("G", "H", "J")
 
 
 @dataclass(frozen=True)
@@ -32,6 +35,9 @@ class LinkStructure:
     stiffness_pattern: tuple[tuple[bool, ...], ...]
     damping_pattern: tuple[tuple[bool, ...], ...]
     joint_damping: bool
+    # the foreshortening matrices G, H, J of a stiffened link share one pattern
+    geometric_stiffening: bool = False
+    foreshortening_pattern: tuple[tuple[bool, ...], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -83,6 +89,10 @@ class ArmStructure:
             ):
                 for row, column in _upper_entries(pattern):
                     names.append(f"{label}_{i}_{row}_{column}")
+            if link.geometric_stiffening:
+                for label in FORESHORTENING_LABELS:
+                    for row, column in _upper_entries(link.foreshortening_pattern):
+                        names.append(f"{label}_{i}_{row}_{column}")
         if self.payload:
             names += ["m_p", "J_p"]
         if self.gravity:
@@ -101,6 +111,8 @@ class ArmStructure:
                         "stiffness_pattern": link.stiffness_pattern,
                         "damping_pattern": link.damping_pattern,
                         "joint_damping": link.joint_damping,
+                        "geometric_stiffening": link.geometric_stiffening,
+                        "foreshortening_pattern": link.foreshortening_pattern,
                     }
                     for link in self.links
                 ],
@@ -131,6 +143,15 @@ def _pattern(matrix: np.ndarray) -> tuple[tuple[bool, ...], ...]:
     return tuple(tuple(bool(v) for v in row) for row in nonzero)
 
 
+def _foreshortening_pattern(p: LinkProperties) -> tuple[tuple[bool, ...], ...]:
+    if not p.geometric_stiffening:
+        return ()
+    union = np.abs(p.foreshortening) / np.max(np.abs(p.foreshortening))
+    for matrix in (p.foreshortening_mass, p.foreshortening_moment):
+        union = np.maximum(union, np.abs(matrix) / np.max(np.abs(matrix)))
+    return _pattern(union)
+
+
 def arm_structure(
     properties: list[LinkProperties], gravity: float, payload_mass: float, payload_inertia: float
 ) -> ArmStructure:
@@ -142,6 +163,8 @@ def arm_structure(
             stiffness_pattern=_pattern(p.modal_stiffness),
             damping_pattern=_pattern(p.modal_damping),
             joint_damping=p.joint_damping != 0.0,
+            geometric_stiffening=p.geometric_stiffening,
+            foreshortening_pattern=_foreshortening_pattern(p),
         )
         for p in properties
     )
@@ -172,6 +195,11 @@ def parameter_vector(
         ):
             for row, column in _upper_entries(pattern):
                 values.append(matrix[row, column])
+        if link.geometric_stiffening:
+            # in the order of FORESHORTENING_LABELS
+            for matrix in (p.foreshortening, p.foreshortening_mass, p.foreshortening_moment):
+                for row, column in _upper_entries(link.foreshortening_pattern):
+                    values.append(matrix[row, column])
     if structure.payload:
         values += [payload_mass, payload_inertia]
     if structure.gravity:
