@@ -270,6 +270,28 @@ def _command_compare(args) -> int:
     return EXIT_OK
 
 
+def _command_verify(args) -> int:
+    from .verify import verify
+
+    with _Progress(args.quiet) as progress:
+        result = verify(
+            args.folder,
+            elements=args.elements,
+            force=args.force,
+            plots=not args.no_plots,
+            progress=progress,
+        )
+    print(
+        f"{args.folder}: peak tip deflection planned {result['planned_max_tip_deflection']:.4g} m,"
+        f" replayed {result['replayed_max_tip_deflection']:.4g} m (largest difference "
+        f"{result['max_tip_deflection_difference']:.3g} m); residual vibration planned "
+        f"{result['planned_residual_tip_deflection']:.3g} m, replayed "
+        f"{result['replayed_residual_tip_deflection']:.3g} m -> {Path(args.folder) / 'verify'}",
+        file=sys.stderr,
+    )
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="flexbvp",
@@ -323,6 +345,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     compare.add_argument("--quiet", action="store_true", help="no progress on stderr")
     compare.set_defaults(run=_command_compare)
+
+    verify = commands.add_parser(
+        "verify", help="replay a plan in Exudyn (extra 'verify') and compare: OUT/verify/"
+    )
+    verify.add_argument("folder", metavar="OUT", help="an output folder of flexbvp solve")
+    verify.add_argument(
+        "--elements", type=int, default=12, help="ANCF elements per flexible link (default 12)"
+    )
+    verify.add_argument("--no-plots", action="store_true", help="skip the figures")
+    verify.add_argument("--force", action="store_true", help="replace an existing OUT/verify")
+    verify.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    verify.set_defaults(run=_command_verify)
 
     example = commands.add_parser("example", help="print a ready problem file; no NAME lists them")
     example.add_argument("name", nargs="?")

@@ -1,0 +1,121 @@
+"""The elastic coordinates' response to a prescribed joint motion (docs/model.md).
+
+With the joint angles given as functions of time, eq. (2) alone is an ordinary differential
+equation for the elastic coordinates,
+
+    M22(q) Phidd = -(M21(q) thdd + d2(q, qd)),    q = [theta(t); Phi],
+
+cheap to integrate. It answers two questions about a planned motion: how a different model of the
+same arm (one with geometric stiffening) deflects along it, and how the arm vibrates once the
+joints stop and hold their final angles (the residual vibration).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy.integrate import solve_ivp
+from scipy.interpolate import make_interp_spline
+
+# A quintic spline through the sampled angles: its second derivative (the joint accelerations)
+# is smooth, so the integrators see no kinks between samples.
+_SPLINE_DEGREE = 5
+_RTOL, _ATOL_FRACTION = 1e-9, 1e-12
+
+
+class JointMotion:
+    """Joint angles sampled on ``t`` (shape (n, m)), as a smooth function of time.
+
+    After the last sample the joints hold their final angles (rates and accelerations zero).
+    """
+
+    def __init__(self, t: np.ndarray, theta: np.ndarray):
+        self.t_final = float(t[-1])
+        self._spline = make_interp_spline(t, np.asarray(theta, dtype=float).T, k=_SPLINE_DEGREE)
+        self._final = np.asarray(theta, dtype=float)[:, -1]
+
+    def __call__(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``theta, theta_dot, theta_ddot`` at ``t``: each shape (n,) or (n, len(t))."""
+        t_array = np.asarray(t, dtype=float)
+        inside = np.minimum(t_array, self.t_final)
+        held = t_array > self.t_final
+        values = [self._spline(inside, nu=k).T for k in range(3)]
+        values[0] = np.where(held, self._final.reshape((-1,) + (1,) * t_array.ndim), values[0])
+        for k in (1, 2):
+            values[k] = np.where(held, 0.0, values[k])
+        return tuple(values)
+
+
+def elastic_response(arm, motion: JointMotion, t_eval, phi0, phi_dot0):
+    """``Phi, Phidot`` (each (r, len(t_eval))) of ``arm`` with its joints moving as ``motion``.
+
+    ``t_eval`` starts at 0; past ``motion.t_final`` the joints hold still. A motion that ends
+    with the joints still turning is stopped at once: the joints' impulse leaves the elastic
+    coordinates' momentum ``M21 thd + M22 Phid`` unchanged, so ``Phid`` jumps by
+    ``M22^-1 M21 thd(t_final)``; the integration restarts there.
+    """
+    r = arm.num_elastic
+    t_eval = np.asarray(t_eval, dtype=float)
+
+    def rhs(t, y):
+        theta, theta_dot, theta_ddot = motion(t)
+        q = np.concatenate([theta, y[:r]])
+        qd = np.concatenate([theta_dot, y[r:]])
+        parts = arm.partitioned(q, qd)
+        load = parts["M12"].T @ theta_ddot + parts["d2"]
+        return np.concatenate([y[r:], np.linalg.solve(parts["M22"], -load)])
+
+    y = np.concatenate([np.asarray(phi0, dtype=float), np.asarray(phi_dot0, dtype=float)])
+    scale = max(float(np.max(np.abs(y))), 1e-3 * max(p.length for p in arm.properties))
+    pieces, start = [], 0.0
+    for stop in sorted({min(motion.t_final, t_eval[-1]), t_eval[-1]}):
+        if stop <= start:
+            continue
+        inside = t_eval[(t_eval >= start) & (t_eval <= stop)]
+        if pieces:
+            inside = inside[inside > start]
+        solved = solve_ivp(
+            rhs,
+            (start, stop),
+            y,
+            method="DOP853",
+            t_eval=inside,
+            rtol=_RTOL,
+            atol=_ATOL_FRACTION * scale,
+            dense_output=True,
+        )
+        if not solved.success:
+            raise RuntimeError(f"the elastic response could not be integrated: {solved.message}")
+        pieces.append(solved.y)
+        y, start = solved.sol(stop), stop
+        if stop == motion.t_final:
+            y = _stopped(arm, motion, y)
+    values = np.hstack(pieces) if pieces else y[:, None]
+    return values[:r], values[r:]
+
+
+def _stopped(arm, motion: JointMotion, y: np.ndarray) -> np.ndarray:
+    """The elastic state just after the joints stop at ``t_final`` (see elastic_response)."""
+    n, r = arm.num_joints, arm.num_elastic
+    theta, theta_dot, _ = motion(motion.t_final)
+    q = np.concatenate([theta, y[:r]])
+    parts = arm.partitioned(q, np.zeros(n + r))
+    jump = np.linalg.solve(parts["M22"], parts["M12"].T @ theta_dot)
+    return np.concatenate([y[:r], y[r:] + jump])
+
+
+def tip_deflection(arm, motion: JointMotion, t, phi) -> np.ndarray:
+    """``|tip_elastic - tip_rigid|`` at ``t`` (shape (m,)) for elastic coordinates ``phi``."""
+    theta = motion(t)[0]
+    kinematics = arm.kinematics(np.vstack([theta, phi]))
+    return np.linalg.norm(kinematics["tip_elastic"] - kinematics["tip_rigid"], axis=0)
+
+
+def stiffened_robot(robot):
+    """``robot`` with geometric stiffening on every flexible link."""
+    links = tuple(
+        dataclasses.replace(link, geometric_stiffening=True) if link.flexible else link
+        for link in robot.links
+    )
+    return dataclasses.replace(robot, links=links)
