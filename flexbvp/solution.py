@@ -288,13 +288,23 @@ class Solution:
                 )
             first = props.natural_frequencies[0]
             rate = float(np.max(np.abs(s["link_rates"][index - 1])))
-            if rate > _RATE_FRACTION * first:
+            # a stiffened link has no centrifugal softening to exploit
+            if rate > _RATE_FRACTION * first and not props.geometric_stiffening:
                 notes.append(
                     f"link {index} turns at up to {rate:.3g} rad/s, above half its first natural "
                     f"frequency ({first:.3g} rad/s): there the linear model's centrifugal "
                     "softening is not physical and the planned motion may exploit it; check the "
                     "result with a geometrically exact model"
                 )
+        estimate = self.stiffening_estimate
+        if estimate is not None and "stiffened_max_tip_deflection" in estimate:
+            notes.append(
+                "with geometric stiffening (docs/model.md) the same joint motion deflects the tip "
+                f"by up to {estimate['stiffened_max_tip_deflection']:.3g} m, "
+                f"{estimate['ratio']:.3g} times the planned "
+                f"{estimate['planned_max_tip_deflection']:.3g} m: plan with "
+                "geometric_stiffening: true, and check with flexbvp verify"
+            )
         cost = self.cost
         if cost["total"] > 0 and cost["control"] > _CONTROL_SHARE * cost["total"]:
             notes.append(
@@ -307,6 +317,43 @@ class Solution:
         if not self.success:
             notes.append(f"the solver did not converge: {self.message}")
         return notes
+
+    @cached_property
+    def stiffening_estimate(self) -> dict | None:
+        """How far to trust a plan made without geometric stiffening (docs/outputs.md).
+
+        ``None`` unless some flexible link without stiffening turns faster than half its first
+        natural frequency (the warning above); then the tip deflection of the stiffened model
+        along the same joint motion, by a forward simulation of its elastic coordinates
+        (:func:`flexbvp.model.prescribed.stiffened_tip_deflection`).
+        """
+        s = self.samples
+        arm = self.planning.arm
+        fast = [
+            index
+            for index, props in enumerate(arm.properties, start=1)
+            if props.flexible
+            and not props.geometric_stiffening
+            and np.max(np.abs(s["link_rates"][index - 1]))
+            > _RATE_FRACTION * props.natural_frequencies[0]
+        ]
+        if not fast:
+            return None
+        from .model.prescribed import stiffened_tip_deflection
+
+        planned = float(np.max(s["tip_deflection"]))
+        estimate = {"links": fast, "planned_max_tip_deflection": planned}
+        try:
+            stiffened = stiffened_tip_deflection(
+                self.problem.robot, s["t"], s["theta"], s["phi"][:, 0], s["phi_dot"][:, 0]
+            )
+        except (RuntimeError, np.linalg.LinAlgError) as error:
+            estimate["not_available"] = str(error)
+            return estimate
+        peak = float(np.max(stiffened))
+        estimate["stiffened_max_tip_deflection"] = peak
+        estimate["ratio"] = peak / planned if planned > 0 else None
+        return estimate
 
     def summary(self) -> dict:
         """The content of ``summary.json``."""
@@ -324,6 +371,7 @@ class Solution:
             "initial_projection": self.planning.projection.to_dict(),
             "second_order": self.second_order.to_dict(),
             "warnings": self.warnings,
+            "stiffening_estimate": self.stiffening_estimate,
             "R_scale": self.R_scale,
             "extremals": self.extremals,
             "columns": column_units(self.trajectory_header(), self.planning.ocp.layout),

@@ -112,6 +112,18 @@ def tip_deflection(arm, motion: JointMotion, t, phi) -> np.ndarray:
     return np.linalg.norm(kinematics["tip_elastic"] - kinematics["tip_rigid"], axis=0)
 
 
+def stiffened_tip_deflection(robot, t, theta, phi0, phi_dot0, progress=None) -> np.ndarray:
+    """The tip deflection (shape (m,)) of ``robot`` with geometric stiffening on every flexible
+    link, its joints moving as ``theta`` (shape (n, m)) on ``t``, from the elastic state
+    ``phi0, phi_dot0``: what a stiffened model says of a motion planned without it."""
+    from .arm import Arm
+
+    arm = Arm(stiffened_robot(robot), progress)
+    motion = JointMotion(t, theta)
+    phi, _ = elastic_response(arm, motion, t, phi0, phi_dot0)
+    return tip_deflection(arm, motion, t, phi)
+
+
 def stiffened_robot(robot):
     """``robot`` with geometric stiffening on every flexible link."""
     links = tuple(

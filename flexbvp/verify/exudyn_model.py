@@ -113,6 +113,17 @@ def _initial_frames(arm, q0, qd0, elements: int):
     return frames
 
 
+def _rigid_body(items, mass: float, inertia: float, node):
+    """A planar rigid body, under the parameter names of the installed Exudyn (``mass`` and
+    ``inertia`` since 1.12, ``physicsMass`` and ``physicsInertia`` before)."""
+    import inspect
+
+    parameters = inspect.signature(items.ObjectRigidBody2D).parameters
+    if "mass" in parameters:
+        return items.ObjectRigidBody2D(mass=mass, inertia=inertia, nodeNumber=node)
+    return items.ObjectRigidBody2D(physicsMass=mass, physicsInertia=inertia, nodeNumber=node)
+
+
 class _LastTime:
     """``motion(t)``'s angles and rates as floats, kept for the last ``t``: the solver asks for
     them dozens of times per step (every joint, every Newton iteration), always at one time."""
@@ -229,11 +240,7 @@ def replay(arm, motion, q0, qd0, hold: float, elements: int = DEFAULT_ELEMENTS) 
                 )
             )
             body = mbs.AddObject(
-                items.ObjectRigidBody2D(
-                    physicsMass=props.mass,
-                    physicsInertia=props.mass * length**2 / 12.0,
-                    nodeNumber=node,
-                )
+                _rigid_body(items, props.mass, props.mass * length**2 / 12.0, node)
             )
             start = mbs.AddMarker(
                 items.MarkerBodyRigid(bodyNumber=body, localPosition=[-length / 2, 0, 0])
@@ -285,11 +292,7 @@ def replay(arm, motion, q0, qd0, hold: float, elements: int = DEFAULT_ELEMENTS) 
                 initialVelocities=[*tip["velocity"][:, -1], 0.0],
             )
         )
-        body = mbs.AddObject(
-            items.ObjectRigidBody2D(
-                physicsMass=float(payload.mass), physicsInertia=inertia, nodeNumber=node
-            )
-        )
+        body = mbs.AddObject(_rigid_body(items, float(payload.mass), inertia, node))
         held = mbs.AddMarker(items.MarkerBodyRigid(bodyNumber=body, localPosition=[0, 0, 0]))
         mbs.AddObject(
             items.ObjectJointGeneric(
