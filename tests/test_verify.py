@@ -8,12 +8,15 @@ kinematics, nothing of the planner's model but the link data and the planned joi
 - the paper's problem-1 optimum, planned on the linear model: the replay deflects at least five
   times as much (the optimum exploits the linear model's centrifugal softening), and the plan's
   own trust estimate says so;
-- the same problem planned with geometric stiffening (and enough modes that no unmodelled one is
-  left to exploit): planned and replayed peaks agree within 10 %.
+- a beam spun up past its first natural frequency: the stiffened model's tip deflection agrees
+  with the replay within 1 %, where the linear model diverges;
+- the problem-1 optimum planned with geometric stiffening: the stiffened model with six modes
+  along its joint motion predicts the replay's peak within 2 %.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -21,10 +24,39 @@ import pytest
 from cli_helpers import example_file, run
 
 from flexbvp import load_example, load_problem, solve, write_output
+from flexbvp.config import Link, Payload, Robot
+from flexbvp.model.arm import Arm
+from flexbvp.model.prescribed import (
+    JointMotion,
+    elastic_response,
+    stiffened_tip_deflection,
+    tip_deflection,
+)
 from flexbvp.verify import verify
+from flexbvp.verify.exudyn_model import replay
 
 # the first clamped natural frequency of the paper's link 2, rad/s (docs/model.md)
 FIRST_FREQUENCY = 1.607
+
+
+def _paper_link(**extra):
+    """The paper's link 2 (docs/model.md, "The paper's example")."""
+    area = float(np.sqrt(12 * 50e-12))
+    return Link(
+        length=4.0,
+        mass_per_length=2710.0 * area,
+        density=2710.0,
+        area=area,
+        flexible=True,
+        youngs_modulus=71e9,
+        second_moment=50e-12,
+        modes=2,
+        **extra,
+    )
+
+
+def _robot(*links):
+    return Robot(links=links, gravity=0.0, payload=Payload(0.0, 0.0))
 
 
 def _planned(tmp_path, problem, name):
@@ -68,25 +100,57 @@ def test_linear_optimum_of_problem_1_deflects_far_more_when_replayed(tmp_path):
     assert result["replayed_max_tip_deflection"] >= 5.0 * result["planned_max_tip_deflection"]
 
 
-def test_stiffened_optimum_of_problem_1_holds_when_replayed(tmp_path):
-    # four modes: with two, the stiffened optimum leans on the missing third mode instead
-    # (README, "Plans that hold")
+def test_a_beam_spun_up_past_its_first_frequency_deflects_as_the_stiffened_model_says():
+    # the paper's link 2 alone, its hub spun up smoothly (rate W (10 s^3 - 15 s^4 + 6 s^5),
+    # s = t / T) to 1.5 times its first natural frequency: the linear model, whose stiffness
+    # K - Omega^2 M turns negative past omega_1, diverges; the stiffened one follows the beam
+    t_final, top = 40.0, 2.4
+    t = np.linspace(0.0, t_final, 801)
+    s = t / t_final
+    motion = JointMotion(t, (top * t_final * (2.5 * s**4 - 3 * s**5 + s**6))[None])
+    peaks = {}
+    for stiffening in (False, True):
+        arm = Arm(_robot(_paper_link(geometric_stiffening=stiffening)))
+        phi, _ = elastic_response(arm, motion, t, np.zeros(2), np.zeros(2))
+        peaks[stiffening] = float(np.max(tip_deflection(arm, motion, t, phi)))
+    assert top > 1.4 * arm.properties[0].natural_frequencies[0]
+    replayed = replay(arm, motion, np.zeros(3), np.zeros(3), hold=0.01)
+    rigid = arm.kinematics(np.vstack([motion(replayed.t)[0], np.zeros((2, replayed.t.size))]))
+    exact = float(np.max(np.linalg.norm(replayed.tip - rigid["tip_rigid"], axis=0)))
+    assert 0.1 < exact < 0.05 * 4.0  # a small deflection of the 4 m beam (m)
+    assert abs(peaks[True] - exact) <= 0.01 * exact, (peaks, exact)
+    assert peaks[False] > 100 * exact, (peaks, exact)
+
+
+def test_stiffened_optimum_of_problem_1_is_replayed_as_the_stiffened_beam_predicts(tmp_path):
+    # planned with two stiffened modes, the optimum leans on the third mode the plan leaves out
+    # (README, "Plans that hold"); the stiffened model with six modes along the same joint
+    # motion predicts the replay's peak
     path = example_file(
         tmp_path,
         name="paper-deflection",
         replace=[
-            ("      modes: 2\n", "      modes: 4\n"),
             (
                 "      damping_ratio: 0.0\n",
                 "      damping_ratio: 0.0\n      geometric_stiffening: true\n",
-            ),
+            )
         ],
     )
-    solution, folder = _planned(tmp_path, load_problem(path), "stiffened")
-    assert solution.summary()["stiffening_estimate"] is None
+    problem = load_problem(path)
+    solution, folder = _planned(tmp_path, problem, "stiffened")
+    assert solution.summary()["stiffening_estimate"] is None  # nothing left to warn about
     result = verify(folder, plots=False)
-    planned, replayed = result["planned_max_tip_deflection"], result["replayed_max_tip_deflection"]
-    assert abs(replayed - planned) <= 0.10 * planned, result
+    six = dataclasses.replace(
+        problem.robot,
+        links=tuple(
+            dataclasses.replace(link, modes=6) if link.flexible else link
+            for link in problem.robot.links
+        ),
+    )
+    s = solution.samples
+    predicted = stiffened_tip_deflection(six, s["t"], s["theta"], np.zeros(6), np.zeros(6))
+    replayed = result["replayed_max_tip_deflection"]
+    assert abs(float(np.max(predicted)) - replayed) <= 0.02 * replayed, result
 
 
 def test_without_exudyn_verify_says_how_to_install_it(tmp_path, monkeypatch):

@@ -10,6 +10,7 @@ output folder (:mod:`flexbvp.output_folder`).
 
 from __future__ import annotations
 
+import csv
 import importlib.util
 import json
 from collections.abc import Callable
@@ -100,6 +101,7 @@ def verify(
         (held.staging / "verify.json").write_text(
             json.dumps(result, indent=2) + "\n", encoding="utf-8"
         )
+        _write_replay_table(held.staging / "replay.csv", series)
         if plots:
             from .figures import draw_verify_figures
 
@@ -177,6 +179,7 @@ def _compare(arm, motion, run, replayed, hold: float) -> tuple[dict, dict]:
         "planned_deflection": planned,
         "replay_t": replayed.t,
         "replay_deflection": replay_deflection,
+        "replay_tip": replayed.tip,
         "planned_model_t": model_t,
         "planned_model_deflection": planned_model,
         "planned_torque": planned_torque,
@@ -184,6 +187,21 @@ def _compare(arm, motion, run, replayed, hold: float) -> tuple[dict, dict]:
         "t_final": t_final,
     }
     return result, series
+
+
+def _write_replay_table(path: Path, series: dict) -> None:
+    """``replay.csv``: the replay's samples (docs/verify.md)."""
+    torque = series["replay_torque"]
+    header = ["t", "tip_x", "tip_y", "tip_deflection"] + [
+        f"tau_{i}" for i in range(1, torque.shape[0] + 1)
+    ]
+    rows = np.vstack(
+        [series["replay_t"], series["replay_tip"], series["replay_deflection"], torque]
+    ).T
+    with open(path, "w", newline="", encoding="utf-8") as stream:
+        writer = csv.writer(stream)
+        writer.writerow(header)
+        writer.writerows([[f"{v:.12g}" for v in row] for row in rows])
 
 
 def _interp_finite(x, xp, fp) -> np.ndarray:
