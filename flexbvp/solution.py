@@ -294,7 +294,7 @@ class Solution:
                     f"link {index} turns at up to {rate:.3g} rad/s, above half its first natural "
                     f"frequency ({first:.3g} rad/s): there the linear model's centrifugal "
                     "softening is not physical and the planned motion may exploit it; check the "
-                    "result with a geometrically exact model"
+                    "result with a geometrically exact model (flexbvp verify)"
                 )
         estimate = self.stiffening_estimate
         if estimate is not None and "stiffened_max_tip_deflection" in estimate:

@@ -12,13 +12,14 @@
   in the elastic coordinates.
 """
 
+import dataclasses
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 from scipy.integrate import quad, simpson
-from test_dynamics import COMPLEX_STEP, _free_motion, rigid, robot
+from test_dynamics import COMPLEX_STEP, _free_motion, flexible, rigid, robot
 
-from flexbvp.config import Link
 from flexbvp.model.arm import Arm
 from flexbvp.model.geometry import link_points
 from flexbvp.model.links import cantilever_roots
@@ -28,15 +29,7 @@ PUBLISHED_K1 = 1.193
 
 
 def stiffened(length=1.0, mu=1.0, ei=100.0, modes=2, stiffening=True):
-    return Link(
-        length=length,
-        mass_per_length=mu,
-        flexible=True,
-        youngs_modulus=ei,
-        second_moment=1.0,
-        modes=modes,
-        geometric_stiffening=stiffening,
-    )
+    return dataclasses.replace(flexible(length, mu, ei, modes), geometric_stiffening=stiffening)
 
 
 def _rayleigh_ritz_k1() -> float:

@@ -309,24 +309,14 @@ def replay(arm, motion, q0, qd0, hold: float, elements: int = DEFAULT_ELEMENTS) 
                 )
             )
 
+    def stored(sensor, **where):
+        return mbs.AddSensor(sensor(**where, storeInternal=True, writeToFile=False))
+
+    at_position, torque_local = exu.OutputVariableType.Position, exu.OutputVariableType.TorqueLocal
     sensors = [
-        mbs.AddSensor(
-            items.SensorMarker(
-                markerNumber=tip_marker,
-                outputVariableType=exu.OutputVariableType.Position,
-                storeInternal=True,
-                writeToFile=False,
-            )
-        )
+        stored(items.SensorMarker, markerNumber=tip_marker, outputVariableType=at_position)
     ] + [
-        mbs.AddSensor(
-            items.SensorObject(
-                objectNumber=joint,
-                outputVariableType=exu.OutputVariableType.TorqueLocal,
-                storeInternal=True,
-                writeToFile=False,
-            )
-        )
+        stored(items.SensorObject, objectNumber=joint, outputVariableType=torque_local)
         for joint in joints
     ]
     mbs.Assemble()
