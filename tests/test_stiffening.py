@@ -161,3 +161,34 @@ def test_kinetic_energy_agrees_with_quadrature_to_second_order():
         errors.append(abs(model - _direct_kinetic_energy(arm, q, qd)))
     assert errors[0] > 0  # the dropped terms are there ...
     assert errors[1] < errors[0] / 2**2.9  # ... and of third order
+
+
+def test_the_flag_is_part_of_the_structure_and_so_of_the_cache_key():
+    linear = Arm(robot(rigid(), stiffened(stiffening=False)))
+    stiff = Arm(robot(rigid(), stiffened(stiffening=True)))
+    assert linear.structure.to_json() != stiff.structure.to_json()
+    assert len(stiff.params) == len(linear.params) + 3 * 3  # G, H, J: 3 upper entries each
+
+
+def test_the_problem_file_field_is_validated(tmp_path):
+    from cli_helpers import example_file, run
+
+    wrong = example_file(
+        tmp_path,
+        replace=[
+            ("      flexible: false\n", "      flexible: false\n      geometric_stiffening: true\n")
+        ],
+    )
+    code, _, err = run(["check", str(wrong)])
+    assert code == 2
+    assert "robot.links[0].geometric_stiffening: only for flexible links" in err
+    wrong.write_text(
+        wrong.read_text()
+        .replace(
+            "      flexible: false\n      geometric_stiffening: true\n", "      flexible: false\n"
+        )
+        .replace("      modes: 2\n", "      modes: 2\n      geometric_stiffening: 3\n"),
+        encoding="utf-8",
+    )
+    code, _, err = run(["check", str(wrong)])
+    assert code == 2 and "robot.links[1].geometric_stiffening" in err
