@@ -574,8 +574,9 @@ def test_family_must_return_a_bvp():
 
 
 def test_unknown_method_option_is_an_error():
+    # one clear message naming the option and the method (flexbvp.solvers.solve_bvp's rule)
     case = boundary_layer(1e-1)
-    with pytest.raises(TypeError, match="unexpected keyword argument 'bogus'"):
+    with pytest.raises(ValueError, match="method='collocation' does not take the option.*bogus"):
         continuation(layer_family, 1e-1, 1e-2, case.t_guess, case.y_guess, bogus=1)
 
 

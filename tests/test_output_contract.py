@@ -184,6 +184,10 @@ def test_a_name_too_long_for_the_default_folder_leaves_nothing(tmp_path, monkeyp
 # ----------------------------------------------------------------------------- signals
 
 
+def _default_interrupt() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.slow  # a real subprocess per signal
 @pytest.mark.parametrize("stop", ["SIGTERM", "SIGINT", "SIGHUP"])
 def test_a_stop_signal_while_figures_are_drawn_leaves_no_staging_folder(tmp_path, stop):
@@ -196,6 +200,9 @@ def test_a_stop_signal_while_figures_are_drawn_leaves_no_staging_folder(tmp_path
         text=True,
         cwd=tmp_path,
         env=dict(os.environ, MPLBACKEND="Agg"),
+        # as from a terminal: a test run started in the background (``&`` in a script) ignores
+        # SIGINT, its children inherit that, and Python then installs no KeyboardInterrupt
+        preexec_fn=_default_interrupt,
     )
     lines = []
     for line in process.stderr:  # progress arrives line by line
