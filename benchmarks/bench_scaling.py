@@ -246,21 +246,6 @@ def main(argv: list[str] | None = None) -> int:
         return arms
 
     arms, to_solve = parse(args.arms), set(parse(args.solve))
-    lines = []
-    for links, modes in arms:
-        name = f"{links}x{modes}"
-        cache = Path(tempfile.mkdtemp(prefix="flexbvp-scaling-"))
-        try:
-            cold = _run("cold", links, modes, cache, args.points, args.timeout)
-            cached = _run("cached", links, modes, cache, args.points, args.timeout)
-            solved = None
-            if (links, modes) in to_solve and "error" not in cold:
-                solved = _run("solve", links, modes, cache, args.points, args.timeout)
-        finally:
-            shutil.rmtree(cache, ignore_errors=True)
-        line = _row(name, cold, cached, solved)
-        print(line, file=sys.stderr, flush=True)
-        lines.append(line)
     command = "python benchmarks/bench_scaling.py " + " ".join(
         argv if argv is not None else sys.argv[1:]
     )
@@ -276,11 +261,26 @@ def main(argv: list[str] | None = None) -> int:
         "1e-6) | peak memory (solve) |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    text = "\n".join(header + lines) + "\n"
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(text, encoding="utf-8")
-    print(text)
+    lines: list[str] = []
+    for links, modes in arms:
+        name = f"{links}x{modes}"
+        cache = Path(tempfile.mkdtemp(prefix="flexbvp-scaling-"))
+        try:
+            cold = _run("cold", links, modes, cache, args.points, args.timeout)
+            cached = _run("cached", links, modes, cache, args.points, args.timeout)
+            solved = None
+            if (links, modes) in to_solve and "error" not in cold:
+                solved = _run("solve", links, modes, cache, args.points, args.timeout)
+        finally:
+            shutil.rmtree(cache, ignore_errors=True)
+        line = _row(name, cold, cached, solved)
+        print(line, file=sys.stderr, flush=True)
+        lines.append(line)
+        # written after every arm, so that a run stopped early keeps the rows it measured
+        output.write_text("\n".join(header + lines) + "\n", encoding="utf-8")
+    print(output.read_text(encoding="utf-8"))
     return 0
 
 
