@@ -109,6 +109,11 @@ class SolveOptions:
         settings.update({key: value for key, value in overrides.items() if value is not None})
         return cls(**settings)
 
+    @property
+    def paths(self) -> tuple[str, ...]:
+        """The search paths ``starts`` allows (all of :data:`STARTS` for ``"auto"``)."""
+        return STARTS if self.starts == "auto" else tuple(self.starts)
+
     def replace(self, **changes) -> SolveOptions:
         return dataclasses.replace(self, **changes)
 

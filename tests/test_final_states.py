@@ -140,6 +140,13 @@ def test_final_rates_consistent_with_the_path_are_accepted(rest_problem):
             r"\(1\.5\) m \(final\.theta\[1\] would have to differ\)",
         ),
         (
+            # the arm stretched along x: 2 + 4 = 6 m against 1.5 m, at a configuration where
+            # the task Jacobian is zero (so no fixed angle is implied by the others there)
+            {"theta": (0.0, 0.0), "phi": (0.0, 0.0)},
+            r"final: theta / phi put the rigid tip 4\.5 m from the path's end X\(tf\) = "
+            r"\(1\.5\) m \(final\.theta\[0\]",
+        ),
+        (
             {"theta": _consistent_angles(0.9), "theta_dot": (0.1, 0.0)},
             r"final: theta_dot / phi_dot give the rigid tip a velocity 0\.\d+ m/s off the "
             r"path's X'\(tf\)",

@@ -123,8 +123,13 @@ def resolve_final_states(arm, task, final, redundant) -> FinalStates:
     _, jac = kinematics(generic)
 
     dropped_q = _redundant(jac, set(position), [k for k in order if k in position])
+    # the fixed positions decide the tip (in some direction) when the free coordinates cannot
+    # move it there: e.g. every coordinate fixed, where the rank test above releases nothing
+    # at a singular configuration such as a stretched arm
+    free_q = [k for k in range(nq) if k not in position]
+    determined = bool(position) and _rank(jac[:, free_q]) < jac.shape[0]
     final_q = None
-    if dropped_q:
+    if dropped_q or determined:
         # the requested values with the coordinates left free fitted to the path's end
         final_q = _fit_free(kinematics, generic, set(position), X)
         miss = float(np.linalg.norm(kinematics(final_q)[0] - X))
@@ -132,8 +137,8 @@ def resolve_final_states(arm, task, final, redundant) -> FinalStates:
             raise ConfigError(
                 [
                     f"final: theta / phi put the {label} tip {miss:.3g} m from the path's end "
-                    f"X(tf) = {_vector(X)} m ({_list(names, dropped_q)} would have to "
-                    "differ); leave final.theta out or give angles on the path"
+                    f"X(tf) = {_vector(X)} m ({_list(names, dropped_q or sorted(position))} "
+                    "would have to differ); leave final.theta out or give angles on the path"
                 ]
             )
         _, jac = kinematics(final_q)

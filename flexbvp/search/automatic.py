@@ -19,7 +19,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from ..config.schema import SEARCH_PATHS, Problem
+from ..config.schema import Problem
 from ..options import SolveOptions
 from ..solution import Solution
 from .homotopy import solve_by_homotopy
@@ -47,8 +47,7 @@ def is_minimum(solution: Solution) -> bool:
 
 def wanted(solution: Solution, options: SolveOptions, problem: Problem) -> bool:
     """Whether the fallback homotopy should run after ``solution`` (the search's answer)."""
-    allowed = options.starts == "auto" or "homotopy" in options.starts
-    return allowed and bool(load_fields(problem)) and not is_minimum(solution)
+    return "homotopy" in options.paths and bool(load_fields(problem)) and not is_minimum(solution)
 
 
 def solve_with_fallback_homotopy(
@@ -71,7 +70,7 @@ def solve_with_fallback_homotopy(
         options = options.replace(time_limit=left)
     progress(f"no path ended on a local minimum; trying the {how}")
     # the start problem's own search must not come back here
-    start_paths = tuple(p for p in _paths(options) if p != "homotopy")
+    start_paths = tuple(p for p in options.paths if p != "homotopy")
     reached = solve_by_homotopy(
         problem,
         fields,
@@ -109,10 +108,6 @@ def solve_with_fallback_homotopy(
     if not known:
         found.extremals = listed + [entry]
     return found
-
-
-def _paths(options: SolveOptions) -> tuple[str, ...]:
-    return SEARCH_PATHS if options.starts == "auto" else tuple(options.starts)
 
 
 def _verdict(solution: Solution) -> str:

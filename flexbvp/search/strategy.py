@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.integrate import simpson
 
-from ..config.schema import SEARCH_PATHS
 from ..exceptions import FlexbvpError
 from ..solvers.auto import Outcome, continue_in_R, continue_with_fallback, shooting_fallback
 from ..solvers.base import BVPSolution
@@ -254,7 +253,7 @@ def search(
     family, ocp = planning.bvp, planning.ocp
     began = time.perf_counter()
     deadline = None if options.time_limit is None else began + options.time_limit
-    allowed = SEARCH_PATHS if options.starts == "auto" else tuple(options.starts)
+    allowed = options.paths
     guard = MinimumBranchGuard(ocp) if options.guard else None
     found: list[Extremal] = []
     failures: list[Extremal] = []
