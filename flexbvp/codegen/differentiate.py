@@ -148,6 +148,13 @@ def jacobian(expressions, variables) -> sp.Matrix:
     return sp.Matrix(len(rows), len(variables), lambda i, j: rows[i][j])
 
 
+def directional_derivative(expression, variables, direction):
+    """``sum_j d expression / d variables[j] * direction[j]`` by one tree walk
+    (:func:`local_derivatives`), without forming the gradient as a matrix first."""
+    local = local_derivatives(expression, {v: True for v in variables})
+    return sp.Add(*(local[v] * w for v, w in zip(variables, direction, strict=True) if v in local))
+
+
 def _summed(parts) -> dict:
     """The sum of several ``{atom: derivative}`` maps, each sum formed once."""
     terms: dict = {}

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import sympy as sp
 
-from ..codegen.differentiate import jacobian
+from ..codegen.differentiate import directional_derivative, jacobian
 from .structure import FORESHORTENING_LABELS, ArmStructure, _upper_entries
 
 
@@ -214,15 +214,19 @@ def derive_arm(structure: ArmStructure) -> SymbolicArm:
         if structure.gravity:
             potential += gravity * payload_mass * position[1]
 
-    qd_vector = sp.Matrix(qd)
     # derivatives by one tree walk per expression (flexbvp.codegen.differentiate.jacobian):
     # SymPy's term-by-term diff was most of a cold derivation of a three-link arm
-    second = jacobian(list(jacobian([kinetic], qd)), qd)
+    # T is quadratic in qd, so its gradient is the momentum M qd itself; taking it from the
+    # gradient spares the symbolic product M qd, which (with the one below) was most of this
+    # function's time on a four-link arm
+    momentum = list(jacobian([kinetic], qd))
+    second = jacobian(momentum, qd)
     # the upper triangle mirrored, so that M is symmetric to the last bit
     mass_matrix = sp.Matrix(len(qd), len(qd), lambda i, j: second[min(i, j), max(i, j)])
-    # Coriolis and centrifugal terms: d/dt(dT/dqd) - dT/dq with qdd = 0
-    momentum = mass_matrix * qd_vector
-    coriolis = jacobian(momentum, q) * qd_vector - jacobian([kinetic], q).T
+    # Coriolis and centrifugal terms: d/dt(dT/dqd) - dT/dq with qdd = 0, the first term the
+    # derivative of the momentum along qd
+    rates = [directional_derivative(p, q, qd) for p in momentum]
+    coriolis = sp.Matrix(rates) - jacobian([kinetic], q).T
     forcing = coriolis + jacobian([potential], q).T
     for i, link in enumerate(structure.links, start=1):
         if link.joint_damping:
