@@ -78,6 +78,45 @@ def forward_jacobian(assignments, outputs, variables, prefix="_d"):
 _ONE = sp.Integer(1)
 
 
+def reverse_gradient(assignments, output, variables, prefix="_b"):
+    """Gradient of the scalar ``output`` in ``variables`` by reverse accumulation over the graph.
+
+    Each quantity ``s_k`` gets one adjoint ``b_k = d output / d s_k = sum over its users u of
+    b_u (du/ds_k)``, taken from the last assignment back to the first: one new symbol per
+    quantity, where the forward mode of :func:`forward_jacobian` needs one per quantity and
+    variable. A Hessian is then one forward pass over this gradient's graph, of the size of
+    the graph times the number of variables, instead of a forward pass over a forward pass,
+    which grows with the square of the number of variables.
+
+    Returns
+    -------
+    adjoint_assignments : list of (Symbol, Expr)
+        The adjoints in evaluation order, to follow ``assignments``.
+    gradient : list of Expr
+        ``d output / d variables[j]`` in terms of those symbols.
+    """
+    relevant = {symbol: True for symbol, _ in assignments}
+    relevant.update({v: True for v in variables})
+    contributions: dict = {}
+
+    def spread(adjoint, expression) -> None:
+        for atom, local in local_derivatives(expression, relevant).items():
+            contributions.setdefault(atom, []).append(local if adjoint is _ONE else adjoint * local)
+
+    spread(_ONE, sp.sympify(output))
+    new_symbol = _Names(prefix)
+    adjoint_assignments = []
+    for symbol, expression in reversed(assignments):
+        parts = contributions.pop(symbol, None)
+        if not parts:
+            continue
+        adjoint = new_symbol()
+        adjoint_assignments.append((adjoint, sp.Add(*parts)))
+        spread(adjoint, expression)
+    gradient = [sp.Add(*contributions.get(v, ())) for v in variables]
+    return adjoint_assignments, gradient
+
+
 def local_derivatives(expression, relevant) -> dict:
     """``{atom: d expression / d atom}`` for the symbols of ``expression`` that ``relevant``
     holds with a non-empty entry, the zeros left out.

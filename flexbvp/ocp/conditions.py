@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import sympy as sp
 
-from ..codegen.differentiate import forward_jacobian, shared_graph
+from ..codegen.differentiate import forward_jacobian, reverse_gradient, shared_graph
 from ..codegen.printer import Argument, FunctionSpec, Output
 from ..model.lagrangian import derive_arm
 
@@ -58,23 +58,30 @@ def ocp_function_specs(structure, coordinates, tip_point) -> list[FunctionSpec]:
     # x = [theta, theta_dot, Phi, Phi_dot] (eq. 7)
     x_symbols = arm.q[:n] + arm.qd[:n] + arm.q[n:] + arm.qd[n:]
 
-    # First and second derivatives by forward differentiation over the shared expression graph
-    # (flexbvp.codegen.differentiate): term-by-term SymPy differentiation of the expanded
-    # Hessian grows too fast with the number of coordinates.
+    # Derivatives over the shared expression graph (flexbvp.codegen.differentiate):
+    # term-by-term SymPy differentiation of the expanded Hessian grows too fast with the
+    # number of coordinates. The Jacobians Hmx, Hqx by forward differentiation; the gradient
+    # of the scalar mu^T (E qdd + e) by reverse accumulation, and its Hessian by one forward
+    # pass over that gradient's graph (forward over forward grew with the square of the
+    # state's size: most of a cold derivation of a four-link arm).
     residual = E * qdd + e
     adjoint_rows = E.T * mu
     graph, reduced = shared_graph(list(residual) + list(adjoint_rows), prefix="_s")
-    first, jacobian = forward_jacobian(graph, reduced, x_symbols, prefix="_d")
+    jacobian_graph, jacobian = forward_jacobian(graph, reduced, x_symbols, prefix="_d")
     h_mx = sp.Matrix(jacobian[:constraints])
     h_qx = sp.Matrix(jacobian[constraints:])
-    gradient = h_mx.T * mu
-    second, h_xx_rows = forward_jacobian(first, list(gradient), x_symbols, prefix="_h")
+    weighted = sp.Add(*(mu[i] * reduced[i] for i in range(constraints)))
+    adjoints, gradient = reverse_gradient(graph, weighted, x_symbols, prefix="_b")
+    gradient_graph = list(graph) + adjoints
+    hessian_graph, h_xx_rows = forward_jacobian(gradient_graph, gradient, x_symbols, prefix="_h")
     # a Hessian: take the upper triangle and mirror it, so it is symmetric to the last bit
     size = len(x_symbols)
     h_xx = sp.Matrix(size, size, lambda i, j: h_xx_rows[min(i, j)][max(i, j)])
-    # the costate gradient needs only the first-order graph; the Hessian needs both
-    first = tuple(first)
-    second = tuple(second)
+    # the gradient needs the graph and its adjoints; the Hessian also the forward Jacobian's
+    # derivatives, which the second pass's list does not hold (the graph's own assignments
+    # are in both lists, so they are taken once)
+    in_graph = {symbol for symbol, _ in graph}
+    hessian_graph = tuple(jacobian_graph) + tuple(a for a in hessian_graph if a[0] not in in_graph)
 
     state_args = (
         Argument("x", x_symbols),
@@ -94,13 +101,13 @@ def ocp_function_specs(structure, coordinates, tip_point) -> list[FunctionSpec]:
             state_args,
             (Output("G", list(gradient)),),
             "G = d/dx [mu^T (E qdd + e)].",
-            assignments=first,
+            assignments=tuple(gradient_graph),
         ),
         FunctionSpec(
             "hessian",
             state_args,
             (Output("Hmx", h_mx), Output("Hqx", h_qx), Output("Hxx", h_xx)),
             "d(E qdd + e)/dx, d(E^T mu)/dx and the Hessian of mu^T (E qdd + e) in x.",
-            assignments=second,
+            assignments=hessian_graph,
         ),
     ]
