@@ -101,12 +101,12 @@ GRADING = 0.9
 EXPAND_UP_TO = 500  # operations of ChainArm.accelerations
 
 
-def _require_casadi():
+def _require_casadi(script: str = "direct_casadi.py"):
     try:
         import casadi
     except ImportError:
         print(
-            "direct_casadi.py needs CasADi, the optional extra 'bench' of flexbvp; install it "
+            f"{script} needs CasADi, the optional extra 'bench' of flexbvp; install it "
             "with\n"
             '    pip install -e ".[bench]"\n'
             "(from the repository root), or: pip install 'casadi>=3.6'",
