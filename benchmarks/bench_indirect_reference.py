@@ -25,16 +25,16 @@ elastic coordinates, R = 1e-6, eqs. 13-15 of the paper), side by side:
   Function over horizontally stacked arguments) and passed to ``scipy.integrate.solve_bvp`` with
   ``fun_jac`` and ``bc_jac``; boundary conditions ``x(0) = x0``, ``lambda(tf) = 0``. First guess:
   the ``u = 0`` motion integrated by DOP853 (``solve_ivp``) on 101 nodes, costates zero. A
-  fixed continuation in R of 11 hand-picked steps (``SCHEDULE``: the decades from 1 to 1e-5,
-  then half-decades), each warm-started on the last solution and its mesh, the steps before the
-  target to tol 1e-3 and the target to tol 1e-6.
+  fixed continuation in R of 11 hand-picked steps (``SCHEDULE``: decades from 1 to 1e-4, a
+  half-decade to 1e-5, then quarter-decades), each warm-started on the last solution and its
+  mesh, the steps before the target to tol 1e-3 and the target to tol 1e-6.
 
   The costates are those of the cost divided by the current weight ``w`` (``mu = lambda / w``,
   the same optimum): the control ``u = -R^-1 B^T lambda / 2`` is set by a combination of costates
   several orders of magnitude below the costates themselves, and ``solve_bvp``'s error test,
   relative to ``1 + |f|``, is absolute on small components; unscaled, the continuation's mesh
-  grows towards the node budget below R = 1e-4 and the solve at 1e-6 fails (ad hoc, on this
-  schedule's decades and half-decades). With ``mu``, ``u`` is of order one.
+  grows towards the node budget below R = 1e-4 and the solve at 1e-6 fails (ad hoc, on a
+  schedule of decades and half-decades). With ``mu``, ``u`` is of order one.
 - **The direct method** (``DirectProblem`` of ``benchmarks/direct_casadi.py``: Hermite-Simpson
   + IPOPT on the same CasADi model), at the mesh that reaches 1e-6 relative accuracy in the
   cost: the smallest N of ``--intervals`` whose cost differs from flexbvp's (tol 1e-6) by at
@@ -74,7 +74,7 @@ from direct_casadi import (  # noqa: E402
 RESULTS = HERE / "results" / "indirect_reference.md"
 PROBLEM = "paper-deflection"
 # the control weight's largest eigenvalue at each step: decades while they converge easily, then
-# half-decades, where the boundary layers of the optimum sharpen fastest
+# shorter steps, where the boundary layers of the optimum sharpen fastest
 SCHEDULE = (1.0, 1e-1, 1e-2, 1e-3, 1e-4, 10**-4.5, 1e-5, 10**-5.25, 10**-5.5, 10**-5.75, 1e-6)
 STEP_TOL = 1e-3  # the steps before the target only supply a first guess
 MAX_NODES = 100000
@@ -433,18 +433,20 @@ def report(result: dict, args, command: str) -> str:
         f"the end. Python {platform.python_version()}, flexbvp {metadata.version('flexbvp')}, "
         f"casadi {casadi.__version__}, numpy {np.__version__}, scipy {scipy.__version__}.",
         "",
-        "| method | wall (median) | min to max | cost ∫F dt | J1 = ∫Φ'Φ dt | cost rel. diff. to "
-        "flexbvp | mesh | set-up (not timed) |",
+        "| method | wall (median) | min to max | cost ∫F dt | J1 = ∫Φ'Φ dt | rel. diff. to "
+        "flexbvp: cost, J1 | mesh | set-up (not timed) |",
         "|---|---|---|---|---|---|---|---|",
         f"| flexbvp (`planner.solve`, warm cache) | {wall('flexbvp')} | {fb['cost']:.9g} "
         f"| {fb['J_deflection']:.9g} | | {fb['nodes']} nodes, {fb['steps']} continuation steps "
         f"({fb['failed_steps']} failed) | {result['build']['flexbvp']:.2f} s (`planner.build`) |",
         f"| indirect reference (CasADi + `solve_bvp`) | {wall('reference')} | {ref['cost']:.9g} "
-        f"| {ref['J_deflection']:.9g} | {_relative(ref['cost'], yardstick):.1e} "
+        f"| {ref['J_deflection']:.9g} | {_relative(ref['cost'], yardstick):.1e}, "
+        f"{_relative(ref['J_deflection'], fb['J_deflection']):.1e} "
         f"| {ref['nodes']} nodes, {len(ref['steps'])} continuation steps "
         f"| {result['build']['reference']:.2f} s (graphs, Functions) |",
         f"| direct (CasADi + IPOPT, Hermite-Simpson) | {wall('direct')} | {direct['cost']:.9g} "
-        f"| {direct['J_deflection']:.9g} | {_relative(direct['cost'], yardstick):.1e} "
+        f"| {direct['J_deflection']:.9g} | {_relative(direct['cost'], yardstick):.1e}, "
+        f"{_relative(direct['J_deflection'], fb['J_deflection']):.1e} "
         f"| {chosen['intervals']} intervals | {result['build']['direct']:.2f} s (NLP) |",
         "",
         f"**flexbvp / reference = {ratio:.2f}** (target <= {TARGET_RATIO:.2f}: "
