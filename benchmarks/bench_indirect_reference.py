@@ -447,7 +447,8 @@ def report(result: dict, args, command: str) -> str:
         f"| direct (CasADi + IPOPT, Hermite-Simpson) | {wall('direct')} | {direct['cost']:.9g} "
         f"| {direct['J_deflection']:.9g} | {_relative(direct['cost'], yardstick):.1e}, "
         f"{_relative(direct['J_deflection'], fb['J_deflection']):.1e} "
-        f"| {chosen['intervals']} intervals | {result['build']['direct']:.2f} s (NLP) |",
+        f"| {chosen['intervals']} intervals, {direct['iterations']} IPOPT iterations "
+        f"| {result['build']['direct']:.2f} s (NLP) |",
         "",
         f"**flexbvp / reference = {ratio:.2f}** (target <= {TARGET_RATIO:.2f}: "
         f"{'met' if ratio <= TARGET_RATIO else 'missed'}); flexbvp / direct = "
@@ -498,7 +499,7 @@ def report(result: dict, args, command: str) -> str:
         "",
         "The IPOPT times of this table are each NLP's first solve, which includes the set-up "
         "CasADi does there (the NLP expanded into one SX graph, its derivatives formed); the timed "
-        "rounds solve the built NLP again from the same start.",
+        "rounds solve the built NLP again from the same start (the same iterations).",
     ]
     return "\n".join(lines) + "\n"
 
