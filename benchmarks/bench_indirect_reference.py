@@ -68,7 +68,9 @@ from direct_casadi import (  # noqa: E402
     DirectProblem,
     _require_casadi,
     _solve_affine,
+    parse_intervals,
     state_weight,
+    write_report,
 )
 
 RESULTS = HERE / "results" / "indirect_reference.md"
@@ -517,12 +519,7 @@ def main(argv: list[str] | None = None) -> int:
     _require_casadi("bench_indirect_reference.py")
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
-    try:
-        args.intervals = [int(v) for v in args.intervals.split(",") if v.strip()]
-    except ValueError:
-        parser.error(f"--intervals must be comma-separated integers (got {args.intervals!r})")
-    if not args.intervals or min(args.intervals) < 2:
-        parser.error("--intervals must be integers >= 2")
+    args.intervals = parse_intervals(parser, args.intervals)
 
     def progress(message: str) -> None:
         print(message, file=sys.stderr, flush=True)
@@ -531,12 +528,7 @@ def main(argv: list[str] | None = None) -> int:
     command = "python benchmarks/bench_indirect_reference.py " + " ".join(
         argv if argv is not None else sys.argv[1:]
     )
-    text = report(result, args, command.strip())
-    output = Path(args.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(text, encoding="utf-8")
-    print(text)
-    progress(f"written to {output}")
+    write_report(report(result, args, command.strip()), args.output, progress)
     return 0
 
 

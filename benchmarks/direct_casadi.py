@@ -918,6 +918,26 @@ def _report(results: list[dict], args, command: str) -> str:
     return "\n".join(lines)
 
 
+def parse_intervals(parser: argparse.ArgumentParser, text: str) -> list[int]:
+    """``--intervals``: comma-separated mesh sizes, each at least 2 (else a usage error)."""
+    try:
+        intervals = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        parser.error(f"--intervals must be comma-separated integers (got {text!r})")
+    if not intervals or min(intervals) < 2:
+        parser.error("--intervals must be integers >= 2")
+    return intervals
+
+
+def write_report(text: str, output: str | Path, progress) -> None:
+    """Write a benchmark's markdown report, print it, and say where it went."""
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(text, encoding="utf-8")
+    print(text)
+    progress(f"written to {output}")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -937,12 +957,7 @@ def main(argv: list[str] | None = None) -> int:
     ca = _require_casadi()
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
-    try:
-        intervals = [int(v) for v in args.intervals.split(",") if v.strip()]
-    except ValueError:
-        parser.error(f"--intervals must be comma-separated integers (got {args.intervals!r})")
-    if not intervals or min(intervals) < 2:
-        parser.error("--intervals must be integers >= 2")
+    intervals = parse_intervals(parser, args.intervals)
 
     def progress(message: str) -> None:
         print(message, file=sys.stderr, flush=True)
@@ -958,12 +973,7 @@ def main(argv: list[str] | None = None) -> int:
     command = "python benchmarks/direct_casadi.py " + " ".join(
         argv if argv is not None else sys.argv[1:]
     )
-    report = _report(results, args, command.strip())
-    output = Path(args.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(report, encoding="utf-8")
-    print(report)
-    progress(f"written to {output}")
+    write_report(_report(results, args, command.strip()), args.output, progress)
     return 0
 
 

@@ -44,7 +44,13 @@ HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "variations.md"
 sys.path.insert(0, str(HERE))
 
-from direct_casadi import ChainArm, DirectProblem, _require_casadi, graded_mesh  # noqa: E402
+from direct_casadi import (  # noqa: E402
+    ChainArm,
+    DirectProblem,
+    _require_casadi,
+    graded_mesh,
+    write_report,
+)
 
 AGREE = 1e-4  # relative cost difference called agreement
 # two meshes whose costs differ by more than this (relative) found different minima: the
@@ -678,12 +684,7 @@ def main(argv: list[str] | None = None) -> int:
         + "python benchmarks/variations.py "
         + shlex.join(argv if argv is not None else sys.argv[1:])
     )
-    text = report(rows, command.strip(), intervals, args.timeout)
-    output = Path(args.output)
-    output.parent.mkdir(parents=True, exist_ok=True)
-    output.write_text(text, encoding="utf-8")
-    print(text)
-    progress(f"written to {output}")
+    write_report(report(rows, command.strip(), intervals, args.timeout), args.output, progress)
     return 0
 
 
