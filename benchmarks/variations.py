@@ -132,6 +132,13 @@ def _three_link_xy(document: dict) -> None:
 THREE_LINK_R = 1e-3
 
 
+def _final_time(value: float) -> Callable[[dict], None]:
+    def edit(document: dict) -> None:
+        document["task"]["t_final"] = value
+
+    return edit
+
+
 def _unchanged(document: dict) -> None:
     pass
 
@@ -165,6 +172,7 @@ VARIATIONS: dict[str, tuple[Callable[[dict], None], str]] = {
     "y-task": (_y_task, "y = 5.6 - (1 - cos(pi t / 2)), x free"),
     "start-theta1-45deg": (_start(math.pi / 4, 0.6), "theta1(0) = pi/4, theta2 projected"),
     "start-theta1-90deg": (_start(math.pi / 2, -0.5), "theta1(0) = pi/2, theta2 projected"),
+    "tf-3": (_final_time(3.0), "t_final = 3 s (two local minima, tests/test_search.py)"),
     "link2-0.3E": (_stiffness(0.3), "link 2 Young's modulus x 0.3"),
     "link2-3E": (_stiffness(3.0), "link 2 Young's modulus x 3"),
     "three-link-xy": (

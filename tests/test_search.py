@@ -246,3 +246,32 @@ def test_the_homotopy_path_is_not_tried_when_not_allowed_or_when_a_minimum_was_f
         "paper-deflection"
     ))
     assert automatic.wanted(Answer(), options.replace(starts="auto"), problem)
+
+
+# Problem 1 with t_final = 3 s has two local minima. No problem of this class has minima known
+# in closed form (a rigid arm's reduced dynamics is theta_r'' = u with quadratic costs, a
+# convex problem; non-convexity comes only with the flexible dynamics or the inverse
+# kinematics), so both are referenced by the CasADi direct method (benchmarks/direct_casadi.py,
+# Hermite-Simpson, IPOPT) started from each of flexbvp's two extremals and converging back to
+# it, Richardson over N = 400 and 800: 0.0020563606 (found by the R-continuation) and
+# 0.0019143508 (a direct start at rest, refined), each within 6e-10 of flexbvp's.
+TF3_CONTINUATION_MINIMUM = 0.0020563606
+TF3_BETTER_MINIMUM = 0.0019143508
+
+
+def test_of_two_local_minima_the_cheaper_is_returned_and_both_are_listed():
+    document = load_example("paper-deflection").to_dict()
+    document["task"]["t_final"] = 3.0
+    from flexbvp import parse_problem
+
+    problem = parse_problem(document, source="p1 at tf = 3 s")
+    solution = solve(problem)
+    assert solution.success and solution.second_order.minimum
+    assert solution.cost["total"] == pytest.approx(TF3_BETTER_MINIMUM, rel=1e-6)
+    minima = sorted(e["cost"] for e in solution.extremals if e["second_order"] == "local minimum")
+    assert len(minima) == 2
+    assert minima == pytest.approx([TF3_BETTER_MINIMUM, TF3_CONTINUATION_MINIMUM], rel=1e-6)
+    chosen = [e for e in solution.extremals if e["chosen"]]
+    assert len(chosen) == 1 and chosen[0]["cost"] == min(minima)
+    # the default path (R-continuation) found the dearer one: the user is told
+    assert any("cheaper" in w for w in solution.warnings), solution.warnings
