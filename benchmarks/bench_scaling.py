@@ -3,11 +3,12 @@
     python benchmarks/bench_scaling.py [--arms 2x2,3x2,3x3,4x2,5x4] [--points 1000]
                                        [--solve 2x2,3x2] [--output FILE]
 
-(default output: benchmarks/results/scaling.md). An arm ``NxM`` has ``N`` links: link 1 a rigid
-aluminium tube (1 m), links 2..N flexible aluminium strips (1 m, 20 mm x 4 mm, as in the
-``three-link`` example) of ``M`` modes each. A two-link arm tracks an x path, a longer one an x-y
-circle of radius 0.2 m, from rest, with joints 1..N-2 (N-1 for two links) redundant. Every
-measurement runs in a fresh Python process on an empty or a warm code cache:
+(default output: benchmarks/results/scaling.md, with the figure ``scaling.png`` beside it;
+``--plot FILE.md`` draws the figure of a written table again). An arm ``NxM`` has ``N`` links:
+link 1 a rigid aluminium tube (1 m), links 2..N flexible aluminium strips (1 m, 20 mm x 4 mm,
+as in the ``three-link`` example) of ``M`` modes each. A two-link arm tracks an x path, a longer
+one an x-y circle of radius 0.2 m, from rest, with joints 1..N-2 (N-1 for two links) redundant.
+Every measurement runs in a fresh Python process on an empty or a warm code cache:
 
 - *cold arm* / *cold ocp*: deriving the model (``M``, ``d``) and the necessary conditions with
   SymPy, generating, writing and importing their modules (``flexbvp.build`` on an empty cache,
@@ -222,6 +223,73 @@ def _row(name: str, cold: dict, cached: dict, solved: dict | None) -> str:
     return "| " + " | ".join(cells) + " |"
 
 
+_UNITS = {"µs": 1e-6, "ms": 1e-3, "s": 1.0}
+
+
+def _parse_seconds(cell: str) -> float | None:
+    """``"731.7 ms"`` -> 0.7317; the start of a solve cell (``"87.58 s, converged, ..."``);
+    None for a cell without a time (an error, ``–``)."""
+    words = cell.replace(",", " ").split()
+    if len(words) >= 2 and words[1] in _UNITS:
+        try:
+            return float(words[0]) * _UNITS[words[1]]
+        except ValueError:
+            return None
+    return None
+
+
+def plot_table(table: Path) -> Path:
+    """Draw the table's times against the boundary problem's size, next to it as ``.png``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = [
+        [c.strip() for c in line.strip().strip("|").split("|")]
+        for line in table.read_text(encoding="utf-8").splitlines()
+        if line.startswith("| ") and line[2].isdigit()
+    ]
+    series = {
+        "cold derivation (arm + ocp code)": lambda r: _sum(
+            _parse_seconds(r[2]), _parse_seconds(r[3])
+        ),
+        "cached build": lambda r: _parse_seconds(r[5]),
+        "Jacobian, 1000 points": lambda r: _scaled(_parse_seconds(r[7]), 1000),
+        "solve (R = 1e-6, tol 1e-6)": lambda r: _parse_seconds(r[8]),
+    }
+    figure, axes = plt.subplots(figsize=(7, 4.5))
+    for label, value in series.items():
+        points = sorted(
+            (int(r[1]), value(r), r[0]) for r in rows if r[1].isdigit() and value(r) is not None
+        )
+        if points:
+            axes.plot([p[0] for p in points], [p[1] for p in points], "o-", label=label)
+            if label.startswith("cold"):
+                for size, seconds, name in points:
+                    axes.annotate(name, (size, seconds), textcoords="offset points", xytext=(3, 4))
+    axes.set_xscale("log")
+    axes.set_yscale("log")
+    axes.set_xlabel("boundary problem components (2 x state size)")
+    axes.set_ylabel("seconds")
+    axes.set_title("flexbvp: cost against links x modes")
+    axes.grid(True, which="both", alpha=0.3)
+    axes.legend()
+    figure.tight_layout()
+    target = table.with_suffix(".png")
+    figure.savefig(target, dpi=110)
+    plt.close(figure)
+    return target
+
+
+def _sum(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None else a + b
+
+
+def _scaled(a: float | None, factor: float) -> float | None:
+    return None if a is None else a * factor
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--arms", default=DEFAULT_ARMS, help="comma-separated LINKSxMODES")
@@ -229,8 +297,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--points", type=int, default=1000)
     parser.add_argument("--timeout", type=float, default=1800.0, help="seconds per process")
     parser.add_argument("--output", default=str(RESULTS))
+    parser.add_argument("--plot", metavar="TABLE", help="only draw the figure of a table")
     parser.add_argument("--worker", nargs=4, metavar=("MODE", "LINKS", "MODES", "POINTS"))
     args = parser.parse_args(argv)
+    if args.plot:
+        print(plot_table(Path(args.plot)))
+        return 0
     if args.worker:
         mode, links, modes, points = args.worker
         print(json.dumps(_worker(mode, int(links), int(modes), int(points))))
@@ -280,6 +352,7 @@ def main(argv: list[str] | None = None) -> int:
         lines.append(line)
         # written after every arm, so that a run stopped early keeps the rows it measured
         output.write_text("\n".join(header + lines) + "\n", encoding="utf-8")
+        plot_table(output)
     print(output.read_text(encoding="utf-8"))
     return 0
 
