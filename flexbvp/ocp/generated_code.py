@@ -38,14 +38,15 @@ def ocp_module(
 
 
 def _expected_time(structure) -> str:
-    """A rough duration for a cold derivation: it grows about like the cube of the coordinates
-    (two links of one and two modes take seconds, three links of three modes a minute or two)."""
+    """A rough duration for a cold derivation (benchmarks/results/scaling.md: two links of two
+    modes take a fraction of a second, three links of three modes seconds, five links of four
+    modes about two minutes)."""
     coordinates = structure.num_coordinates
     if coordinates <= 5:
         return "a few seconds"
-    if coordinates <= 7:
+    if coordinates <= 12:
         return "up to a minute"
-    return "one to several minutes (it is cached afterwards)"
+    return "one to a few minutes (it is cached afterwards)"
 
 
 def ocp_module_source(structure, coordinates, tip_point, *, cse: bool = True) -> str:
