@@ -3,8 +3,10 @@
 A problem with ``solver.homotopy`` is reached from its start problem by continuation in the
 fields it names (:func:`flexbvp.search.homotopy.solve_by_homotopy`); every other problem, and any
 solve given a first guess or a built planning, goes to :func:`flexbvp.planner.solve`. When that
-search ends on no local minimum and the arm carries a load (payload, gravity), the homotopy from
-the unloaded arm is tried as well (:mod:`flexbvp.search.automatic`).
+search ends on no local minimum, an arm with more than two modes on a link is solved with fewer
+and the rest added (:mod:`flexbvp.search.modes`), and an arm that carries a load (payload,
+gravity) is reached by the homotopy from the unloaded arm (:mod:`flexbvp.search.automatic`).
+``solver.starts`` may ask for either path by name; with only them, the search itself does not run.
 """
 
 from __future__ import annotations
@@ -36,24 +38,23 @@ def solve(
         return solve_by_homotopy(
             problem, options=_options(problem, options, method), progress=progress
         )
-    found = planner.solve(
-        problem,
-        options=options,
-        method=method,
-        progress=progress,
-        planning=planning,
-        guess=guess,
-    )
-    if guess is not None or planning is not None:
-        return found  # the caller chose the path
-    from .search import automatic
-
     options = _options(problem, options, method)
+    if guess is not None or planning is not None:
+        # the caller chose the path
+        return planner.solve(
+            problem, options=options, progress=progress, planning=planning, guess=guess
+        )
+    from .search import automatic, modes
+
+    say = progress or (lambda line: None)
+    found = None
+    if set(options.paths) & set(modes.SEARCH_PATHS) or not modes.wanted(None, options, problem):
+        found = planner.solve(problem, options=options, progress=progress)
+    if modes.wanted(found, options, problem):
+        found = modes.solve_from_fewer_modes(problem, found, options, say)
     if not automatic.wanted(found, options, problem):
         return found
-    return automatic.solve_with_fallback_homotopy(
-        problem, found, options, progress or (lambda line: None)
-    )
+    return automatic.solve_with_fallback_homotopy(problem, found, options, say)
 
 
 def _options(problem, options: SolveOptions | None, method: str | None) -> SolveOptions:

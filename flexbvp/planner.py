@@ -255,6 +255,7 @@ def solve(
     progress: Callable[[str], None] | None = None,
     planning: Planning | None = None,
     guess: tuple[np.ndarray, np.ndarray] | None = None,
+    guess_R_scale: float | None = None,
 ) -> Solution:
     """Solve ``problem`` (a :class:`flexbvp.config.Problem`).
 
@@ -276,6 +277,9 @@ def solve(
         (2N, m), e.g. ``(solution.mesh, solution.y_mesh)`` of another solve or
         ``flexbvp.load_solution_mesh("solution.npz")``. The solve then starts at the requested
         R (no continuation, unless ``options.continuation`` lists values).
+    guess_R_scale : float, optional
+        With ``guess``: start at this multiple of the requested R from it, and continue in R
+        from there (``options.continuation`` "auto"); default: at the requested R.
 
     Returns
     -------
@@ -300,7 +304,10 @@ def solve(
     else:
         kind = "given"
         t, y = _checked_guess(guess, planning.ocp)
-        schedule = "off" if schedule == "auto" else schedule
+        if guess_R_scale is None:
+            schedule = "off" if schedule == "auto" else schedule
+        else:
+            start = float(guess_R_scale)
     if schedule == "off":
         start = 1.0
     found = search(planning, start, t, y, options, schedule, R_max, say, guess_kind=kind)

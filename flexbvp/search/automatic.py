@@ -22,10 +22,8 @@ from collections.abc import Callable
 from ..config.schema import Problem
 from ..options import SolveOptions
 from ..solution import Solution
+from .alternatives import is_minimum, the_better, verdict
 from .homotopy import solve_by_homotopy
-
-#: Two answers are the same extremal when their costs agree to this (relative).
-SAME_COST = 1e-6
 
 
 def load_fields(problem: Problem) -> list[tuple[str, float]]:
@@ -38,11 +36,6 @@ def load_fields(problem: Problem) -> list[tuple[str, float]]:
         ("robot.gravity", robot.gravity),
     ]
     return [(path, 0.0) for path, value in candidates if value != 0.0]
-
-
-def is_minimum(solution: Solution) -> bool:
-    """Converged at the asked R, and Jacobi's condition holds."""
-    return bool(solution.success) and bool(solution.second_order.minimum)
 
 
 def wanted(solution: Solution, options: SolveOptions, problem: Problem) -> bool:
@@ -78,57 +71,12 @@ def solve_with_fallback_homotopy(
         progress=progress,
         deadline=deadline,
     )
-    verdict = _verdict(reached)
     progress(
         f"{how}: "
         + (
-            f"an extremal of cost {reached.cost['total']:.6g}, {verdict}"
+            f"an extremal of cost {reached.cost['total']:.6g}, {verdict(reached)}"
             if reached.success
             else f"did not reach the asked problem ({reached.message})"
         )
     )
-    if not reached.success:
-        found.extra_warnings.append(f"the {how} did not reach the asked problem: {reached.message}")
-        return found
-    entry = _extremal_entry(reached, how, verdict)
-    better = is_minimum(reached) and (
-        not is_minimum(found) or reached.cost["total"] < found.cost["total"]
-    )
-    listed = [dict(e) for e in found.extremals]
-    known = [e for e in listed if _same_cost(e["cost"], reached.cost["total"])]
-    if better:
-        for e in listed:
-            e["chosen"] = e is (known[0] if known else None)
-        reached.extremals = listed + ([] if known else [{**entry, "chosen": True}])
-        reached.extra_warnings.append(
-            f"no path of the search ended on a local minimum; the {how} did (cost "
-            f"{reached.cost['total']:.6g}), which is returned"
-        )
-        return reached
-    if not known:
-        found.extremals = listed + [entry]
-    return found
-
-
-def _verdict(solution: Solution) -> str:
-    check = solution.second_order
-    if not getattr(check, "checked", False):
-        return "not checked"
-    return "local minimum" if check.minimum else "not a minimum"
-
-
-def _same_cost(a: float, b: float) -> bool:
-    return abs(a - b) <= SAME_COST * max(abs(a), abs(b), 1e-300)
-
-
-def _extremal_entry(solution: Solution, how: str, verdict: str) -> dict:
-    metrics = solution.metrics
-    return {
-        "cost": solution.cost["total"],
-        "J_deflection": metrics["J_deflection"],
-        "J_joint_velocity": metrics["J_joint_velocity"],
-        "second_order": verdict,
-        "how": how,
-        "method": solution.stats.method,
-        "chosen": False,
-    }
+    return the_better(found, reached, how)
