@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from flexbvp import ConfigError, SolveOptions, build, load_example, parse_problem
+from flexbvp import ConfigError, SolveOptions, build, load_example, parse_problem, solve
 from flexbvp.model.arm import Arm
 from flexbvp.model.links import cantilever_roots, link_properties
 from flexbvp.search.modes import embed, kept_indices, mode_ladder, wanted, with_modes
@@ -171,3 +171,45 @@ def test_modes_is_a_search_path_of_the_problem_file():
     document["solver"]["starts"] = ["mode"]
     with pytest.raises(ConfigError, match="unknown path 'mode'"):
         parse_problem(document, source="typo")
+
+
+# The 4-mode linear problem 1 (benchmarks/suite.py's deflection-modes4) by the independent direct
+# method of benchmarks/direct_casadi.py (CasADi + IPOPT, Hermite-Simpson on 1600 intervals, its
+# own model built from the modal numbers): cost 0.00229058, 6.3e-8 from the indirect optimum
+# (benchmarks/results/direct_modes4.md).
+FOUR_MODE_OPTIMUM = 0.00229058
+
+
+def test_from_two_modes_the_four_mode_optimum_needs_less_work_than_the_continuation():
+    """The modes path solves the 4-mode arm only at the requested R, from the 2-mode optimum
+    embedded; the R-continuation from the coasting motion solves it at every step. Both reach
+    the independent optimum; the work on the 4-mode arm (solves, and nodes times Newton
+    iterations summed over them) is counted, not timed (measured: 2 solves against 21, and
+    about half the work; the times are in benchmarks/results/modes.md)."""
+    document = load_example("paper-deflection").to_dict()
+    document["robot"]["links"][1]["modes"] = 4
+    document["initial"]["phi"] = document["initial"]["phi_dot"] = 0.0
+    document["objective"]["C"] = "identity"
+    problem = parse_problem(document, source="four modes")
+    options = SolveOptions.from_problem(problem)
+    lines: list[str] = []
+    by_modes = solve(problem, options=options.replace(starts=("modes",)), progress=lines.append)
+    continued = solve(problem, options=options.replace(starts=("continuation",)))
+    for solution in (by_modes, continued):
+        assert solution.success, solution.message
+        assert solution.cost["total"] == pytest.approx(FOUR_MODE_OPTIMUM, rel=1e-5)
+        assert solution.second_order.minimum
+    (found,) = by_modes.extremals
+    assert found["how"].startswith("start from fewer modes (2 modes on link 2 -> 4 modes")
+    assert found["chosen"] and found["second_order"] == "local minimum"
+    on_four = [step for step in by_modes.stats.steps if step["modes"] == [0, 4]]
+    on_two = [step for step in by_modes.stats.steps if step["modes"] == [0, 2]]
+    assert on_two and on_four and len(on_two) + len(on_four) == len(by_modes.stats.steps)
+    assert all(step["R_scale"] == 1.0 for step in on_four)  # no continuation on 4 modes
+
+    def work(steps):
+        return sum(step["nodes"] * step["iterations"] for step in steps)
+
+    assert len(on_four) < len(continued.stats.steps) / 4
+    assert work(on_four) < work(continued.stats.steps)
+    assert any("refined at the requested R from 2 modes" in line for line in lines)
