@@ -140,7 +140,8 @@ def report(rows, check_modes) -> str:
         [
             "# Problem 1 with geometric stiffening, planned with more modes, and verified",
             "",
-            f"`python benchmarks/bench_modes.py`, {time.strftime('%Y-%m-%d %H:%M')}.",
+            f"`{' '.join(['python benchmarks/bench_modes.py', *sys.argv[1:]])}`, "
+            f"{time.strftime('%Y-%m-%d %H:%M')}.",
             "",
             f"Python {platform.python_version()}, flexbvp {__version__}. Problem 1 with "
             "`geometric_stiffening: true` and `modes: m` on link 2; replayed by `flexbvp verify` "

@@ -49,10 +49,11 @@ class SolveOptions:
         cannot be planned in reasonable time (naming ``task.t_final``).
     starts : "auto" or tuple of str
         The paths of the search for the best minimum (:mod:`flexbvp.search.strategy`):
-        ``"continuation"``, ``"cautious"``, ``"direct"``, ``"shooting"``, ``"homotopy"``;
-        ``"auto"``: all of them (``cautious`` only when ``continuation`` did not end on a
-        minimum, ``shooting`` only when nothing converged, ``homotopy`` only when no other path
-        ended on a minimum).
+        ``"continuation"``, ``"cautious"``, ``"direct"``, ``"shooting"``, ``"modes"``,
+        ``"homotopy"``; ``"auto"``: all of them (``cautious`` only when ``continuation`` did not
+        end on a minimum, ``shooting`` only when nothing converged, ``modes`` and ``homotopy``
+        only when no other path ended on a minimum; :mod:`flexbvp.search.modes`,
+        :mod:`flexbvp.search.automatic`).
     guard : bool
         Refuse continuation steps that leave the branch of minima
         (:class:`flexbvp.search.guards.MinimumBranchGuard`).
