@@ -214,26 +214,22 @@ def solve_from_fewer_modes(
         guess = (current.mesh, embed(current.y_mesh, below, rung))
         refine = options.replace(starts=("continuation",), continuation="auto")
         progress(f"{how}: {describe(rung)}, refined at the requested R from {describe(below)}")
-        current = solve(
-            asked,
-            options=_limited(refine, left()),
-            progress=progress,
-            planning=planning,
-            guess=guess,
-        )
-        steps += _labelled(current, rung)
-        if not current.success and (left() is None or left() > 0.0):
-            progress(
-                f"{how}: {describe(rung)} did not converge at the requested R; continuing in R "
-                f"from {RETRY_R_SCALE:g} times it"
-            )
+        # at the requested R; if that fails, once more by a continuation from a larger R
+        for scale in (None, RETRY_R_SCALE):
+            if scale is not None:
+                if current.success or (left() is not None and left() <= 0.0):
+                    break
+                progress(
+                    f"{how}: {describe(rung)} did not converge at the requested R; continuing "
+                    f"in R from {scale:g} times it"
+                )
             current = solve(
                 asked,
                 options=_limited(refine, left()),
                 progress=progress,
                 planning=planning,
                 guess=guess,
-                guess_R_scale=RETRY_R_SCALE,
+                guess_R_scale=scale,
             )
             steps += _labelled(current, rung)
         progress(f"{how}: {describe(rung)}: {_said(current)}")
