@@ -213,3 +213,19 @@ def test_from_two_modes_the_four_mode_optimum_needs_less_work_than_the_continuat
     assert len(on_four) < len(continued.stats.steps) / 4
     assert work(on_four) < work(continued.stats.steps)
     assert any("refined at the requested R from 2 modes" in line for line in lines)
+
+
+def test_a_path_stopped_below_the_asked_modes_returns_the_asked_problem_not_the_rung():
+    """Out of time at the bottom rung: the answer is still a solution (not converged) of the
+    asked 4-mode problem, by its own R-continuation, and a warning says where the path stopped;
+    a 2-mode trajectory in its place would be another problem's."""
+    problem = stiffened(4)
+    options = SolveOptions.from_problem(problem).replace(starts=("modes",), time_limit=1e-3)
+    solution = solve(problem, options=options)
+    assert not solution.success
+    assert solution.planning.arm.num_elastic == 4
+    assert solution.y_mesh.shape[0] == 2 * 2 * (2 + 4)
+    assert any(
+        "start from fewer modes" in w and "stopped at 2 modes on link 2" in w
+        for w in solution.warnings
+    )
