@@ -189,6 +189,9 @@ def solve_from_fewer_modes(
             return None
         return options.time_limit - spent - (time.perf_counter() - began)
 
+    if found is not None and left() is not None and left() <= 0.0:
+        found.extra_warnings.append(f"no time was left for the {how}")
+        return found
     if found is not None:
         progress(
             f"{how}: "
