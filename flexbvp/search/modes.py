@@ -6,7 +6,7 @@ functions whatever the number kept (:func:`flexbvp.model.links.link_properties`)
 of the arm with fewer modes is a point of the full state space too, with the left-out modal
 coordinates, their rates and their costates at zero (:func:`embed`): there the full arm's mass
 matrix, velocity terms, tip and cost restricted to the kept coordinates are the fewer-mode
-arm's, exactly (``tests/test_search_modes.py``). What it lacks is the left-out modes' own
+arm's, to round-off (``tests/test_search_modes.py``). What it lacks is the left-out modes' own
 response to the motion, small when their frequencies are far above what the motion excites.
 
 The number of modes cannot be continued in like a real field (docs/problem-file.md,
@@ -17,9 +17,10 @@ each rung adds up to :data:`MODES_PER_RUNG` modes per link and refines the embed
 the rung below by the indirect method at the requested R, without continuation. A refinement
 that fails is retried once by a short R-continuation: from :data:`RETRY_R_SCALE` times the
 requested R, from the same embedded guess (a larger R is a better-conditioned problem whose
-optimum moves the new modes less). The path ends at the asked modes, or at the first rung that
-fails; its end is checked by Jacobi's condition like every extremal (docs/solver.md, "Several
-extremals").
+optimum moves the new modes less). The path ends at the asked modes, its end checked by
+Jacobi's condition like every extremal (docs/solver.md, "Several extremals"), or at the first
+rung that fails: then the search's answer stands, or, when the search did not run, the asked
+problem's own R-continuation is the answer (a rung's solution is another problem's).
 
 Why rungs of two and not one jump: the left-out modes matter most when the optimum leans on them.
 Planned with two stiffened modes, problem 1's optimum excites the third mode to 0.29 m of tip
