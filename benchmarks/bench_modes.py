@@ -100,7 +100,7 @@ def table(rows: list[dict], check_modes) -> str:
     lines = [
         "| modes | solved by | converged | time | cost | local minimum | planned peak | "
         f"replayed peak | replayed / planned | {more} |",
-        "|---" * (8 + len(check_modes)) + "|",
+        "|---" * (9 + len(check_modes)) + "|",
     ]
     for row in rows:
         replayed = row.get("replayed")
