@@ -20,7 +20,14 @@ from numpy.testing import assert_allclose
 from flexbvp import ConfigError, SolveOptions, build, load_example, parse_problem, solve
 from flexbvp.model.arm import Arm
 from flexbvp.model.links import cantilever_roots, link_properties
-from flexbvp.search.modes import embed, kept_indices, mode_ladder, wanted, with_modes
+from flexbvp.search.modes import (
+    embed,
+    fewest_modes,
+    halfway,
+    kept_indices,
+    wanted,
+    with_modes,
+)
 
 
 def stiffened(modes: int, discretization: str = "modes"):
@@ -35,12 +42,17 @@ def stiffened(modes: int, discretization: str = "modes"):
     return parse_problem(document, source=f"stiffened, {modes} modes")
 
 
-def test_the_rungs_climb_two_modes_at_a_time_from_at_most_two():
-    assert mode_ladder((0, 6)) == [(0, 2), (0, 4), (0, 6)]
-    assert mode_ladder((0, 5)) == [(0, 2), (0, 4), (0, 5)]
-    assert mode_ladder((0, 2)) == [(0, 2)]
-    assert mode_ladder((1, 0, 3)) == [(1, 0, 2), (1, 0, 3)]
-    assert mode_ladder((3, 7)) == [(2, 2), (3, 4), (3, 6), (3, 7)]
+def test_the_path_starts_from_two_modes_and_halves_a_step_that_fails():
+    assert fewest_modes((0, 6)) == (0, 2)
+    assert fewest_modes((1, 0, 3)) == (1, 0, 2)
+    assert halfway((0, 2), (0, 6)) == (0, 4)
+    assert halfway((0, 2), (0, 8)) == (0, 5)
+    assert halfway((0, 2), (0, 4)) == (0, 3)
+    # a link within one mode of the target takes its last step with the others
+    assert halfway((2, 2), (3, 6)) == (3, 4)
+    # a step of one mode per link is not halved
+    assert halfway((0, 2), (0, 3)) == (0, 2)
+    assert halfway((2, 2), (3, 3)) == (2, 2)
 
 
 @pytest.mark.parametrize("discretization", ["modes", "fem"])
@@ -200,7 +212,7 @@ def test_from_two_modes_the_four_mode_optimum_needs_less_work_than_the_continuat
         assert solution.cost["total"] == pytest.approx(FOUR_MODE_OPTIMUM, rel=1e-5)
         assert solution.second_order.minimum
     (found,) = by_modes.extremals
-    assert found["how"].startswith("start from fewer modes (2 modes on link 2 -> 4 modes")
+    assert found["how"] == "start from fewer modes (2 modes on link 2 to 4 modes on link 2)"
     assert found["chosen"] and found["second_order"] == "local minimum"
     on_four = [step for step in by_modes.stats.steps if step["modes"] == [0, 4]]
     on_two = [step for step in by_modes.stats.steps if step["modes"] == [0, 2]]
@@ -226,6 +238,6 @@ def test_a_path_stopped_below_the_asked_modes_returns_the_asked_problem_not_the_
     assert solution.planning.arm.num_elastic == 4
     assert solution.y_mesh.shape[0] == 2 * 2 * (2 + 4)
     assert any(
-        "start from fewer modes" in w and "stopped at 2 modes on link 2" in w
+        "start from fewer modes" in w and "stopped: 2 modes on link 2 did not converge" in w
         for w in solution.warnings
     )

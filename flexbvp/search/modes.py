@@ -10,22 +10,25 @@ arm's, to round-off (``tests/test_search_modes.py``). What it lacks is the left-
 response to the motion, small when their frequencies are far above what the motion excites.
 
 The number of modes cannot be continued in like a real field (docs/problem-file.md,
-``solver.homotopy``): it changes the state layout. It is climbed instead, in rungs
-(:func:`mode_ladder`): the arm with at most :data:`FEWEST_MODES` modes per link (the paper's
-model, which the search solves fastest and most reliably) is solved by the whole search, then
-each rung adds up to :data:`MODES_PER_RUNG` modes per link and refines the embedded solution of
-the rung below by the indirect method at the requested R, without continuation. A refinement
-that fails is retried once by a short R-continuation: from :data:`RETRY_R_SCALE` times the
-requested R, from the same embedded guess (a larger R is a better-conditioned problem whose
-optimum moves the new modes less). The path ends at the asked modes, its end checked by
-Jacobi's condition like every extremal (docs/solver.md, "Several extremals"), or at the first
-rung that fails: then the search's answer stands, or, when the search did not run, the asked
-problem's own R-continuation is the answer (a rung's solution is another problem's).
+``solver.homotopy``): it changes the state layout. It is stepped instead, with a step rule like
+the R-continuation's: the arm with at most :data:`FEWEST_MODES` modes per link
+(:func:`fewest_modes`: the paper's model, which the search solves fastest and most reliably) is
+solved by the search, then its solution is embedded in the asked arm and refined by the
+indirect method at the requested R, without continuation. A refinement that fails is retried
+once by a short R-continuation: from :data:`RETRY_R_SCALE` times the requested R, from the same
+embedded guess (a larger R is a better-conditioned problem whose optimum moves the new modes
+less). When that fails too, the step is halved (:func:`halfway`): the arm with modes halfway
+is refined first, and from it the asked one again. The path ends at the asked modes, its end
+checked by Jacobi's condition like every extremal (docs/solver.md, "Several extremals"), or when
+a step of one mode per link fails: then the search's answer stands, or, when the search did not
+run, the asked problem's own R-continuation is the answer (a solution with fewer modes is
+another problem's).
 
-Why rungs of two and not one jump: the left-out modes matter most when the optimum leans on them.
-Planned with two stiffened modes, problem 1's optimum excites the third mode to 0.29 m of tip
-deflection where it plans 0.046 m (README, "Plans that hold"); from four modes on, the next ones
-add a few tens of percent at most. A rung then starts where its new modes are a correction.
+Why the whole step first: measured on problem 1 with six stiffened modes on link 2, the
+2-mode optimum embedded converges at six modes in two solves (the start and its re-scaled
+repeat, as every refinement), as fast as from the 4-mode optimum, so a rung at four modes only
+adds its own solves. The halving is for arms whose optimum leans on the modes left out more
+than that one does.
 """
 
 from __future__ import annotations
@@ -44,11 +47,11 @@ from .alternatives import the_better, verdict
 
 __all__ = [
     "FEWEST_MODES",
-    "MODES_PER_RUNG",
     "RETRY_R_SCALE",
     "embed",
     "kept_indices",
-    "mode_ladder",
+    "fewest_modes",
+    "halfway",
     "solve_from_fewer_modes",
     "wanted",
     "with_modes",
@@ -56,8 +59,6 @@ __all__ = [
 
 #: The bottom rung: at most this many modes per flexible link.
 FEWEST_MODES = 2
-#: Each rung adds at most this many modes per flexible link.
-MODES_PER_RUNG = 2
 #: A rung whose refinement at the requested R fails is retried by an R-continuation from this
 #: multiple of the requested R to it (the control term then dominates more, and the optimum
 #: moves the new modes less).
@@ -69,17 +70,20 @@ def mode_counts(problem: Problem) -> tuple[int, ...]:
     return tuple(link.num_elastic for link in problem.robot.links)
 
 
-def mode_ladder(counts: tuple[int, ...]) -> list[tuple[int, ...]]:
-    """The rungs from the bottom (``min(m_i, FEWEST_MODES)``) to ``counts``, both included.
+def fewest_modes(counts: tuple[int, ...]) -> tuple[int, ...]:
+    """Where the path starts: ``min(m_i, FEWEST_MODES)`` modes on link ``i``."""
+    return tuple(min(m, FEWEST_MODES) for m in counts)
 
-    ``mode_ladder((0, 6)) == [(0, 2), (0, 4), (0, 6)]``; ``mode_ladder((0, 2)) == [(0, 2)]``.
+
+def halfway(below: tuple[int, ...], above: tuple[int, ...]) -> tuple[int, ...]:
+    """The modes halfway from ``below`` to ``above`` (at least one more on every link that has
+    more above), or ``below`` itself when every link is within one mode of ``above``.
+
+    ``halfway((0, 2), (0, 6)) == (0, 4)``; ``halfway((0, 2), (0, 3)) == (0, 2)``.
     """
-    rung = tuple(min(m, FEWEST_MODES) for m in counts)
-    ladder = [rung]
-    while rung != tuple(counts):
-        rung = tuple(min(m, k + MODES_PER_RUNG) for m, k in zip(counts, rung, strict=True))
-        ladder.append(rung)
-    return ladder
+    if all(a - b <= 1 for b, a in zip(below, above, strict=True)):
+        return below
+    return tuple(b + max((a - b) // 2, min(a - b, 1)) for b, a in zip(below, above, strict=True))
 
 
 def wanted(found: Solution | None, options: SolveOptions, problem: Problem) -> bool:
@@ -177,12 +181,12 @@ def solve_from_fewer_modes(
     options: SolveOptions,
     progress: Callable[[str], None],
 ) -> Solution:
-    """The better of ``found`` (the search's answer, None when it did not run) and the climb up
-    :func:`mode_ladder` to ``problem``'s modes (see the module docstring)."""
+    """The better of ``found`` (the search's answer, None when it did not run) and the start
+    from :func:`fewest_modes` (see the module docstring)."""
     began = time.perf_counter()
     counts = mode_counts(problem)
-    ladder = mode_ladder(counts)
-    how = "start from fewer modes (" + " -> ".join(describe(rung) for rung in ladder) + ")"
+    below = fewest_modes(counts)
+    how = f"start from fewer modes ({describe(below)} to {describe(counts)})"
     spent = 0.0 if found is None else found.stats.time_s
 
     def left() -> float | None:
@@ -190,7 +194,10 @@ def solve_from_fewer_modes(
             return None
         return options.time_limit - spent - (time.perf_counter() - began)
 
-    if found is not None and left() is not None and left() <= 0.0:
+    def out_of_time() -> bool:
+        return left() is not None and left() <= 0.0
+
+    if found is not None and out_of_time():
         found.extra_warnings.append(f"no time was left for the {how}")
         return found
     if found is not None:
@@ -198,54 +205,44 @@ def solve_from_fewer_modes(
             f"{how}: "
             + ("asked for" if options.starts != "auto" else "no path ended on a local minimum")
         )
-    bottom = with_modes(problem, ladder[0])
     paths = tuple(p for p in options.paths if p in SEARCH_PATHS) or "auto"
-    progress(f"{how}: solving the arm with {describe(ladder[0])}")
+    progress(f"{how}: solving the arm with {describe(below)}")
     current = solve(
-        bottom, options=_limited(options.replace(starts=paths), left()), progress=progress
+        with_modes(problem, below),
+        options=_limited(options.replace(starts=paths), left()),
+        progress=progress,
     )
-    steps = _labelled(current, ladder[0])
-    progress(f"{how}: {describe(ladder[0])}: {_said(current)}")
-    for below, rung in zip(ladder, ladder[1:], strict=False):
-        if not current.success:
+    steps = _labelled(current, below)
+    progress(f"{how}: {describe(below)}: {_said(current)}")
+    target = counts
+    why = "" if current.success else f"{describe(below)} did not converge: {current.message}"
+    while current.success and below != counts:
+        if out_of_time():
+            why = f"the time limit ended it at {describe(below)}"
             break
-        if left() is not None and left() <= 0.0:
-            current.success = False
-            current.message = f"the time limit ended the {how} at {describe(below)}"
+        refined, tried = _refined(
+            problem, current, below, target, options, left, progress, f"{how}: {describe(target)}"
+        )
+        steps += tried
+        progress(f"{how}: {describe(target)}: {_said(refined)}")
+        if refined.success:
+            current, below, target = refined, target, counts
+            continue
+        smaller = halfway(below, target)
+        if smaller == below or out_of_time():
+            current = refined
+            why = f"the step from {describe(below)} to {describe(target)} failed: {refined.message}"
             break
-        asked = problem if rung == counts else with_modes(problem, rung)
-        planning = build(asked, progress)
-        guess = (current.mesh, embed(current.y_mesh, below, rung))
-        refine = options.replace(starts=("continuation",), continuation="auto")
-        progress(f"{how}: {describe(rung)}, refined at the requested R from {describe(below)}")
-        # at the requested R; if that fails, once more by a continuation from a larger R
-        for scale in (None, RETRY_R_SCALE):
-            if scale is not None:
-                if current.success or (left() is not None and left() <= 0.0):
-                    break
-                progress(
-                    f"{how}: {describe(rung)} did not converge at the requested R; continuing "
-                    f"in R from {scale:g} times it"
-                )
-            current = solve(
-                asked,
-                options=_limited(refine, left()),
-                progress=progress,
-                planning=planning,
-                guess=guess,
-                guess_R_scale=scale,
-            )
-            steps += _labelled(current, rung)
-        progress(f"{how}: {describe(rung)}: {_said(current)}")
+        progress(f"{how}: trying {describe(smaller)} first")
+        target = smaller
     reached = current
     reached.stats.steps = steps
     reached.stats.continuation_steps = len(steps)
     reached.stats.time_s = spent + time.perf_counter() - began
-    stopped = mode_counts(reached.planning.problem)
-    if stopped == counts:
+    if mode_counts(reached.planning.problem) == counts:
         return the_better(found, reached, how)
     # stopped below the asked modes: a solution of another problem, which is no answer
-    why = f"the {how} stopped at {describe(stopped)}: {reached.message}"
+    why = f"the {how} stopped: {why}"
     progress(why)
     if found is not None:
         found.extra_warnings.append(why)
@@ -260,6 +257,37 @@ def solve_from_fewer_modes(
     )
     plain.extra_warnings.append(why)
     return plain
+
+
+def _refined(problem, current, below, target, options, left, progress, label):
+    """``current`` (a solution with ``below`` modes) embedded in the arm with ``target`` modes
+    and refined by collocation at the requested R; if that fails, once more by a continuation
+    from :data:`RETRY_R_SCALE` times the requested R. Returns the last solve and every step."""
+    asked = problem if target == mode_counts(problem) else with_modes(problem, target)
+    planning = build(asked, progress)
+    guess = (current.mesh, embed(current.y_mesh, below, target))
+    refine = options.replace(starts=("continuation",), continuation="auto")
+    progress(f"{label}, refined at the requested R from {describe(below)}")
+    steps: list[dict] = []
+    solution = None
+    for scale in (None, RETRY_R_SCALE):
+        if solution is not None:
+            if solution.success or (left() is not None and left() <= 0.0):
+                break
+            progress(
+                f"{label} did not converge at the requested R; continuing in R from "
+                f"{scale:g} times it"
+            )
+        solution = solve(
+            asked,
+            options=_limited(refine, left()),
+            progress=progress,
+            planning=planning,
+            guess=guess,
+            guess_R_scale=scale,
+        )
+        steps += _labelled(solution, target)
+    return solution, steps
 
 
 def _limited(options: SolveOptions, left: float | None) -> SolveOptions:
