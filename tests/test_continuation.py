@@ -83,7 +83,7 @@ def test_remeshing_stops_the_node_count_ratchet(intermediate_tol):
     # inserted stays; re-meshed, the count follows what each eps needs.
     start = boundary_layer(1e-1)
     schedule = list(np.geomspace(1e-1, 1e-6, 22)[1:-1])
-    nodes = {}
+    nodes, niter = {}, {}
     for remesh in (True, False):
         res = continuation(
             layer_family,
@@ -100,6 +100,7 @@ def test_remeshing_stops_the_node_count_ratchet(intermediate_tol):
         t = check_grid(0.0, 1.0, layer_at=0.0)
         assert_matches(boundary_layer(1e-6).exact, res.solution.sol, t, TOL)
         nodes[remesh] = [s.nodes for s in res.steps]
+        niter[remesh] = [s.niter for s in res.steps]
     # the ratchet itself: solve_bvp only inserts nodes
     assert all(b >= a for a, b in zip(nodes[False], nodes[False][1:], strict=False))
     direct = solve(layer_family(1e-6), start.t_guess, start.y_guess, tol=TOL)
@@ -111,11 +112,13 @@ def test_remeshing_stops_the_node_count_ratchet(intermediate_tol):
     else:
         # The 21 solves before the target are solved to INTERMEDIATE_TOL, where eps needs far
         # fewer nodes, so the ratchet is there at a smaller scale (measured 113 nodes at the last
-        # of them without re-meshing, 70 re-meshed); the target's step refines from that mesh to
-        # tol, which takes the same nodes whatever the ratchet left behind, and the difference
-        # at the end is smaller than with every step at tol (measured 547 against 403).
+        # of them without re-meshing, 70 re-meshed). The target's step tightens the tolerance a
+        # thousandfold: re-meshed, it starts on the mesh the residual model predicts for tol
+        # (flexbvp.solvers.mesh, "Refining"), and converges in 2 iterations on 485 nodes;
+        # without, solve_bvp refines the loose mesh in 4 iterations to 547 nodes.
         assert nodes[True][-2] < 0.7 * nodes[False][-2]
-        assert nodes[True][-1] < 0.8 * nodes[False][-1]
+        assert niter[True][-1] <= 2 < niter[False][-1]
+        assert nodes[True][-1] < nodes[False][-1]
     assert nodes[True][-1] <= 1.1 * direct.nodes
 
 
@@ -834,7 +837,9 @@ def oscillator(t, x):
 
 
 def test_forward_guess_integrates_and_appends_zero_costates():
-    t, y = forward_guess(oscillator, [1.0, 0.0], 0.0, 2 * np.pi, n_costates=2, nodes=21)
+    t, y = forward_guess(
+        oscillator, [1.0, 0.0], 0.0, 2 * np.pi, n_costates=2, nodes=21, rtol=1e-8, atol=1e-10
+    )
     assert t.shape == (21,) and y.shape == (4, 21)
     assert t[0] == 0.0 and t[-1] == 2 * np.pi
     # exact: cos t, -sin t; rtol 1e-8 over one period leaves well under 1e-6

@@ -5,10 +5,12 @@ minima and saddles. One continuation from the coasting motion finds one of them.
 the paths that ``options.starts`` allows, each ending in an extremal (or a failure), and returns
 the cheapest one that passes the second-order test (docs/solver.md, "Several extremals"):
 
-1. ``continuation``: the R-continuation from the first guess with the default step rule,
-   guarded (:class:`~flexbvp.search.guards.MinimumBranchGuard`).
-2. ``direct``: direct transcriptions from naive starts at the requested R (:mod:`flexbvp.direct`),
-   each refined by the indirect method there unless it is an extremal already found.
+1. ``direct``: direct transcriptions from naive starts at the requested R (:mod:`flexbvp.direct`),
+   each refined by the indirect method there unless it is an extremal already found. They go
+   first because they are cheap (a transcription on 100 intervals takes about a second).
+2. ``continuation``: the R-continuation from the first guess with the default step rule,
+   guarded (:class:`~flexbvp.search.guards.MinimumBranchGuard`); not run when the first guess
+   is the minimum-velocity motion and a direct start found a minimum.
 3. with states fixed at ``tf``: the free-end problem, then a continuation of the final values
    from its ``x(tf)`` to the asked ones (:mod:`flexbvp.search.final_values`), when no path so
    far ended on a minimum.
@@ -19,6 +21,18 @@ the cheapest one that passes the second-order test (docs/solver.md, "Several ext
 
 Extremals found by several paths are counted once. Every extremal is reported with how it was
 found; a warning says when the default path found a dearer minimum than the one returned.
+
+Polishing
+    Once a local minimum is known, every later path is solved to the loose tolerance of the
+    continuation's intermediate steps (``StepPolicy.loose_tol``, 1e-3) and refined to ``tol``
+    only when its end could be the result: a local minimum whose cost is within
+    ``POLISH_MARGIN`` (1 %) of the cheapest one known. An end that is the extremal known already
+    (cost within ``LOOSE_SAME_COST``, states within ``LOOSE_SAME_STATES``) is reported once; an
+    end that cannot be the result is reported as it is, with its tolerance in its ``how``. The
+    tightening solve is the dearest of a path (the target's tolerance takes about ten times the
+    nodes of the loose one); on the three-link arm of ``benchmarks/bench_scaling.py`` it was
+    half a minute spent on a dearer minimum. The refinement starts from the loose solution on
+    the mesh the residual model predicts for ``tol`` (:func:`flexbvp.solvers.mesh.coarsen`).
 """
 
 from __future__ import annotations
@@ -33,7 +47,8 @@ from scipy.integrate import simpson
 from ..exceptions import FlexbvpError
 from ..solvers.auto import Outcome, continue_in_R, continue_with_fallback, shooting_fallback
 from ..solvers.base import BVPSolution
-from ..solvers.continuation import ContinuationResult
+from ..solvers.continuation import ContinuationResult, auto_scale
+from ..solvers.mesh import coarsen
 from ..solvers.step_control import StepPolicy
 from .final_values import ease_final_states
 from .guards import COST_SAMPLES, MinimumBranchGuard, second_order_check
@@ -147,6 +162,48 @@ def _rank(extremal: Extremal) -> tuple:
     return (2, 0.0)
 
 
+#: Once a minimum is known, a path solved to the loose tolerance is refined to ``tol`` only when
+#: it ends on a minimum whose cost is within this of the cheapest one known (relative): the loose
+#: cost is accurate to far better than 1 % (measured: module docstring, "Polishing").
+POLISH_MARGIN = 1e-2
+#: ... and an extremal solved to the loose tolerance is one known already when its cost agrees
+#: with it to ``LOOSE_SAME_COST`` (relative) and its states to ``LOOSE_SAME_STATES`` of each
+#: component's range.
+LOOSE_SAME_COST = 1e-2
+LOOSE_SAME_STATES = 1e-2
+#: Once a minimum is known, a path may use at most this many times the work (node-iterations,
+#: :attr:`~flexbvp.solvers.continuation.ContinuationResult.work`) of all the paths before it.
+PATH_WORK = 2
+
+
+def _rough_extremal(ocp, how: str, outcome: Outcome) -> Extremal:
+    """A path's end solved to the loose tolerance: its costs, no second-order verdict (Jacobi's
+    condition on a loose mesh is not to be trusted: on the paper's joint-velocity problem it
+    found conjugate points on every loose end at R = 1e-6, none at tol)."""
+    result = outcome.result
+    cost = states = j1 = j2 = float("nan")
+    if result.success:
+        try:
+            cost, states, j1, j2 = _costs(ocp, result.solution)
+        except (FlexbvpError, ValueError):
+            pass
+    return Extremal(
+        how, result, outcome.method, cost, states, j1, j2, "not checked", None, outcome.fallback
+    )
+
+
+def _close(ocp, rough: Extremal, known: Extremal) -> bool:
+    """Whether ``rough``, solved to the loose tolerance, is the converged extremal ``known``."""
+    if not known.converged:
+        return False
+    if abs(rough.cost - known.cost) > LOOSE_SAME_COST * max(abs(known.cost), 1e-300):
+        return False
+    t = np.linspace(0.0, ocp.t_final, 201)
+    x = np.asarray(rough.solution.sol(t))[: ocp.layout.N]
+    x_known = np.asarray(known.solution.sol(t))[: ocp.layout.N]
+    return _states_close(x_known, x, LOOSE_SAME_STATES)
+
+
 #: The direct starts of the ``direct`` path (flexbvp.direct.starts) and their mesh.
 DIRECT_STARTS = ("coasting", "rest")
 DIRECT_INTERVALS = 100
@@ -178,7 +235,11 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
     solutions = []
     for name in DIRECT_STARTS:
         if deadline is not None and time.perf_counter() > deadline:
-            break
+            return
+        if any(e.minimum for e in found):
+            # the naive starts are there for when the first does not end on a minimum
+            progress("a local minimum is known; no more direct starts")
+            return
         x, u = start_point(planning, mesh, name, coasting=coasting)
         direct = solve_direct(ocp, mesh, x, u, R_scale=1.0, start=name)
         progress(
@@ -187,32 +248,24 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
         )
         # an SQP that ran out of iterations near a minimum is still a good first guess
         usable = np.isfinite(direct.cost) and np.all(np.isfinite(direct.x))
-        if direct.success and any(e.minimum and _matches(ocp, direct, e) for e in found):
-            # a naive start that converges to the minimum already found: the other naive starts
-            # are there for when the first does not
-            progress(f"direct start {name}: the local minimum found before; no more direct starts")
-            break
-        if usable and not any(_matches(ocp, direct, other, 1e-6) for other in solutions):
-            solutions.append(direct)
-    for direct in solutions:
-        if deadline is not None and time.perf_counter() > deadline:
-            return
+        if not usable or any(_matches(ocp, direct, other, 1e-6) for other in solutions):
+            continue
+        solutions.append(direct)
         if any(_matches(ocp, direct, e) for e in found):
             progress(f"direct start {direct.start}: the extremal found before; not refined")
             continue
         t, y = direct.bvp_guess()
-        known = [e.solution.nodes for e in found if e.minimum and e.method == "collocation"]
-        budget = (
-            options
-            if not known
-            else options.replace(
-                max_nodes=min(options.max_nodes, DIRECT_REFINE_NODES * max(known))
+
+        def refine(asked, accept=None, max_work=None, t=t, y=y):
+            known = [e.solution.nodes for e in found if e.minimum and e.method == "collocation"]
+            most = asked.max_nodes if not known else DIRECT_REFINE_NODES * max(known)
+            budget = asked.replace(max_nodes=min(asked.max_nodes, most))
+            result = continue_in_R(
+                planning.bvp, 1.0, t, y, budget, "off", R_max, progress, deadline=deadline
             )
-        )
-        result = continue_in_R(
-            planning.bvp, 1.0, t, y, budget, "off", R_max, progress, deadline=deadline
-        )
-        yield f"direct start ({direct.start}) refined at the requested R", Outcome(result, method)
+            return Outcome(result, method)
+
+        yield f"direct start ({direct.start}) refined at the requested R", refine
 
 
 def _matches(ocp, direct, other, rtol: float = DIRECT_SAME_COST) -> bool:
@@ -274,42 +327,98 @@ def search(
     def out_of_time() -> bool:
         return deadline is not None and time.perf_counter() > deadline
 
+    loose_guard = MinimumBranchGuard(ocp, jacobi=False) if options.guard else None
+    spent = [0]  # node-iterations of every path so far
+
+    def run_path(how: str, runner: Callable[..., Outcome]) -> Extremal:
+        """Run a path; once a minimum is known, to the loose tolerance only, within a work
+        bound, and refined to ``tol`` only when it could be the result (module docstring,
+        "Polishing")."""
+        minima = [e.cost for e in found if e.minimum]
+        loose = StepPolicy().loose_tol(options.tol)
+        if not minima or loose <= options.tol:
+            outcome = runner(options, guard, None)
+            spent[0] += outcome.result.work
+            return record(how, outcome)
+        outcome = runner(options.replace(tol=loose), loose_guard, PATH_WORK * spent[0])
+        spent[0] += outcome.result.work
+        rough = _rough_extremal(ocp, how, outcome)
+        if not rough.converged:
+            failures.append(rough)
+            return rough
+        same = [e for e in found if _close(ocp, rough, e)]
+        if same:
+            progress(
+                f"{how}: the extremal found before (cost {rough.cost:.6g} at tol {loose:g}, "
+                f"{same[0].cost:.6g} at tol {options.tol:g})"
+            )
+            return same[0]
+        if rough.cost > (1.0 + POLISH_MARGIN) * min(minima):
+            rough.how = f"{how} (solved to tol {loose:g}, dearer than a minimum: not refined)"
+            found.append(rough)
+            progress(
+                f"{how}: an extremal of cost {rough.cost:.6g} at tol {loose:g}; not refined to "
+                f"tol {options.tol:g}, the minimum of cost {min(minima):.6g} is cheaper"
+            )
+            return rough
+        progress(
+            f"{how}: cost {rough.cost:.6g} at tol {loose:g}; refining it to tol {options.tol:g}"
+        )
+        # from the mesh the residual model predicts for tol (flexbvp.solvers.mesh, "Refining")
+        scale = auto_scale(rough.solution.y)
+        t_start, y_start = rough.solution.t, rough.solution.y
+        yp = np.asarray(family(1.0).fun(t_start, y_start), dtype=float)
+        most = max(t_start.size, options.max_nodes // 2)
+        t_start, y_start = coarsen(
+            t_start, y_start, yp, scale=scale, tol=options.tol, max_nodes=most
+        )
+        polished = continue_in_R(
+            family,
+            1.0,
+            t_start,
+            y_start,
+            options,
+            "off",
+            R_max,
+            progress,
+            deadline=deadline,
+            scale=scale,
+        )
+        spent[0] += polished.work
+        polished.steps = list(outcome.result.steps) + list(polished.steps)
+        return record(how, Outcome(polished, outcome.method, outcome.fallback))
+
     first = "shooting" if options.method == "shooting" else "collocation"
     # a guess the caller gave is the path they asked for: no other starts then
     guess_is_free = schedule == "auto" or options.starts != "auto"
     main_path, main = "", None
-    direct_first = guess_kind == "minimum velocity"
-    if "direct" in allowed and direct_first and guess_is_free:
-        for how, outcome in _direct_paths(
+    if "direct" in allowed and guess_is_free:
+        # the cheap paths first: what they find bounds the work of the continuation
+        for how, refine in _direct_paths(
             planning, (t, y), found, options, first, R_max, progress, deadline
         ):
-            record(how, outcome)
-    if "continuation" in allowed and not (direct_first and any(e.minimum for e in found)):
+            run_path(how, refine)
+    without_continuation = guess_kind == "minimum velocity" and any(e.minimum for e in found)
+    if "continuation" in allowed and not without_continuation and not out_of_time():
         main_path = "R-continuation from the first guess"
-        outcome = continue_with_fallback(
-            family,
-            start,
-            t,
-            y,
-            options.replace(fallback=False),
-            schedule,
-            R_max,
-            progress,
-            accept_step=guard,
-            deadline=deadline,
-        )
-        main = record(main_path, outcome)
-    if "direct" in allowed and not direct_first and not out_of_time() and guess_is_free:
-        for how, outcome in _direct_paths(
-            planning, (t, y), found, options, first, R_max, progress, deadline
-        ):
-            record(how, outcome)
-    if (
-        ocp.final
-        and not any(e.minimum for e in found)
-        and schedule == "auto"
-        and not out_of_time()
-    ):
+
+        def continue_from_guess(asked, accept, max_work) -> Outcome:
+            return continue_with_fallback(
+                family,
+                start,
+                t,
+                y,
+                asked.replace(fallback=False),
+                schedule,
+                R_max,
+                progress,
+                accept_step=accept,
+                deadline=deadline,
+                max_work=max_work,
+            )
+
+        main = run_path(main_path, continue_from_guess)
+    if ocp.final and not any(e.minimum for e in found) and schedule == "auto" and not out_of_time():
         how = "continuation of the final values from the free-end solution"
         result = ease_final_states(
             planning, start, t, y, options, schedule, R_max, progress, deadline=deadline
@@ -379,10 +488,17 @@ def search(
     chosen = min(everything, key=_rank)
     minima = [e for e in found if e.minimum]
     dearer = [e for e in minima if e.how == main_path and e is not chosen]
+    rough = [e for e in found if main_path and e.how.startswith(f"{main_path} (solved to")]
     if dearer and chosen.minimum:
         notes.append(
             f"the {main_path} found a local minimum of cost {dearer[0].cost:.6g}; "
             f"{chosen.how} found a cheaper one ({chosen.cost:.6g}), which is returned"
+        )
+    elif rough and chosen.minimum:
+        notes.append(
+            f"the {main_path} ended on an extremal of cost {rough[0].cost:.6g} (solved to the "
+            f"loose tolerance only); {chosen.how} found a cheaper local minimum "
+            f"({chosen.cost:.6g}), which is returned"
         )
     index = found.index(chosen) if chosen in found else None
     return SearchOutcome(

@@ -38,12 +38,13 @@ def continue_with_fallback(
     *,
     accept_step: StepGuard | None = None,
     deadline: float | None = None,
+    max_work: int | None = None,
 ) -> Outcome:
     """Continue ``family`` from ``start`` to 1 by ``options.method`` (see the module docstring).
 
     ``family(p)`` is the boundary problem at control weight ``p R``; ``R_max`` (the largest
-    eigenvalue of R) only labels the progress messages in the user's units. ``accept_step`` and
-    ``deadline`` go to :func:`~flexbvp.solvers.continuation.continuation`.
+    eigenvalue of R) only labels the progress messages in the user's units. ``accept_step``,
+    ``deadline`` and ``max_work`` go to :func:`~flexbvp.solvers.continuation.continuation`.
     """
     first = "shooting" if options.method == "shooting" else "collocation"
     progress(f"solving by {first}: continuation in R from {start * R_max:.3g} to {R_max:.3g}")
@@ -58,6 +59,7 @@ def continue_with_fallback(
         progress,
         accept_step=accept_step,
         deadline=deadline,
+        max_work=max_work,
     )
     if result.success or options.method != "auto" or not options.fallback:
         return Outcome(result, first)
@@ -79,9 +81,12 @@ def continue_in_R(
     policy: StepPolicy | None = None,
     accept_step: StepGuard | None = None,
     deadline: float | None = None,
+    scale: str | np.ndarray | None = "auto",
+    max_work: int | None = None,
 ) -> ContinuationResult:
     """One continuation in R from ``start`` to 1 by ``options.method`` (no fallback), with
-    progress in the user's units (``R = R_max p``) and the shooting options when it shoots."""
+    progress in the user's units (``R = R_max p``) and the shooting options when it shoots.
+    ``scale`` and ``max_work`` go to :func:`~flexbvp.solvers.continuation.continuation`."""
     method = "shooting" if options.method == "shooting" else "collocation"
     return continuation(
         family,
@@ -99,6 +104,8 @@ def continue_in_R(
         policy=policy,
         accept_step=accept_step,
         deadline=deadline,
+        scale=scale,
+        max_work=max_work,
         **(_shooting_options(options) if method == "shooting" else {}),
     )
 

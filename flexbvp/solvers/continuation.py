@@ -48,17 +48,24 @@ Warm start and re-meshing
     without re-meshing a continuation ends with every node that any step needed. ``coarsen`` is
     told the step's tolerance, so the node count aims at what the solution needs at that
     tolerance (a mesh over-resolved by the Newton iterates of its own step comes back to that),
-    but a mesh is never refined: the target's step starts from at most the nodes of the loose
-    solution before it, and ``solve_bvp`` refines from there. The predictor and the node budget
-    work on the re-meshed guess.
+    except on the target's step, which tightens the tolerance: there the mesh is refined to what
+    the residual model predicts for ``tol`` (at most half of ``max_nodes``; ``coarsen``'s
+    ``max_nodes``), so that ``solve_bvp`` starts near its final mesh instead of growing the loose
+    one in five to seven Newton-and-refine iterations; the step's node budget then counts those
+    nodes without the tolerance factor. The predictor and the node budget work on the re-meshed
+    guess.
 
 Scaling (``scale="auto"``)
     Unless ``family(p)`` sets ``BVP.scale`` itself, each step gets ``BVP.scale`` from the last
     converged solution by :func:`auto_scale`. The first solve at ``start`` is unscaled (there is
     no converged solution to measure yet, and a first guess with zero costates says nothing about
     their size); when its auto scale has a component below ``RESCALE_START_BELOW`` (0.1), the
-    start is solved once more, scaled, from its own solution, so that the start solution -- and
-    a ``schedule="off"`` solve -- is as accurate in the small components as every later step.
+    start is solved once more, scaled, from its own solution re-meshed for the scale (refining
+    allowed), so that the start solution -- and a ``schedule="off"`` solve -- is as accurate in
+    the small components as every later step. When the *guess* already has such a component (a
+    direct start's costates) and the start is the target, the unscaled solve is only a first
+    guess of the scaled one and is held to the loose tolerance; should its solution have no
+    small component after all, it is solved once more, unscaled, to ``tol``.
 
 Guard (``accept_step``)
     A step the method converged on is accepted unless ``accept_step(candidate)`` (a
@@ -248,6 +255,18 @@ class ContinuationResult:
     steps: list[StepRecord] = field(default_factory=list)
     total_time_s: float = 0.0
 
+    @property
+    def work(self) -> int:
+        """Node-iterations: the sum of ``nodes * niter`` over :attr:`steps`, failures included.
+        Each of a method's iterations costs about in proportion to its nodes (collocation: one
+        Newton solve on the mesh; shooting: one on the arcs), so this measures the work of the
+        continuation apart from the machine and its load."""
+        return _work(self.steps)
+
+
+def _work(steps: Sequence[StepRecord]) -> int:
+    return int(sum(step.nodes * max(step.niter, 1) for step in steps))
+
 
 def auto_scale(y: ArrayLike) -> np.ndarray:
     """Component scales for ``BVP.scale`` from a solution.
@@ -305,6 +324,7 @@ def continuation(
     name: str = "p",
     display_scale: float = 1.0,
     deadline: float | None = None,
+    max_work: int | None = None,
     **method_options: Any,
 ) -> ContinuationResult:
     """Solve ``family(target)`` by continuation from ``family(start)``.
@@ -365,6 +385,10 @@ def continuation(
     deadline : float or None
         A ``time.perf_counter()`` value after which no further step is started: the run ends
         with the last accepted solution, ``success`` False and a message that says so.
+    max_work : int or None
+        The same for work: no further step is started once the solves so far used more than
+        this many node-iterations (:attr:`ContinuationResult.work`). A machine-independent
+        bound, unlike ``deadline``.
     **method_options
         Passed to the method (e.g. ``bc_tol``, ``verbose`` for collocation). Options the method
         does not take are a ``TypeError`` from the method, not ignored.
@@ -389,6 +413,7 @@ def continuation(
         name=name,
         display_scale=display_scale,
         deadline=deadline,
+        max_work=max_work,
         method_options=method_options,
     )
     return driver.run(controller, t, y)
@@ -416,6 +441,7 @@ class ContinuationDriver:
     name : str
     display_scale : float
     deadline : float or None
+    max_work : int or None
     method_options : dict
         See :func:`continuation` for each.
     """
@@ -430,6 +456,7 @@ class ContinuationDriver:
     name: str = "p"
     display_scale: float = 1.0
     deadline: float | None = None
+    max_work: int | None = None
     method_options: dict[str, Any] = field(default_factory=dict)
     _solve: Method = field(init=False, repr=False, compare=False)
     _fixed_scale: np.ndarray | None = field(init=False, repr=False, compare=False)
@@ -478,6 +505,15 @@ class ContinuationDriver:
                     f"{self._value(controller.target)})",
                     conv.p,
                 )
+            if self.max_work is not None and run.work > self.max_work:
+                return run.result(
+                    conv.solution,
+                    False,
+                    f"the work bound ({self.max_work} node-iterations) ended the continuation "
+                    f"at {self._at(conv.p)} (target {self._value(controller.target)}) after "
+                    f"{run.work}",
+                    conv.p,
+                )
             trial = controller.next_trial()
             solved = self._solve_step(run, controller, trial, conv, previous)
             if solved is None:
@@ -521,7 +557,12 @@ class ContinuationDriver:
         p, tol = controller.current, controller.tol_at(controller.current)
         began = time.perf_counter()
         bvp = self._problem(p, None)
-        first = run.solve(p, bvp, t, y, began, max_nodes=self.max_nodes, tol=tol)
+        auto = isinstance(self.scale, str)
+        # a guess already small in some component will be solved again, scaled: at the target
+        # (schedule "off") the unscaled solve then only has to be a first guess of that one
+        again = auto and bvp.scale is None and _smallest_scale(y) < RESCALE_START_BELOW
+        first_tol = controller.policy.loose_tol(controller.tol) if again else tol
+        first = run.solve(p, bvp, t, y, began, max_nodes=self.max_nodes, tol=first_tol)
         if not first.record.success:
             return run.result(
                 first.solution,
@@ -531,20 +572,44 @@ class ContinuationDriver:
                 None,
             )
         start = _Accepted(p, first.solution, bvp)
-        auto = isinstance(self.scale, str)
-        small = np.min(auto_scale(first.solution.y)) < RESCALE_START_BELOW
-        if not (auto and bvp.scale is None and small):
+        small = _smallest_scale(first.solution.y) < RESCALE_START_BELOW
+        loose = first_tol != tol
+        if not (auto and bvp.scale is None and (small or loose)):
             return start
         if len(run.steps) >= controller.policy.max_steps:
-            return start
+            return start if not loose else run.stopped(start, controller)
         began = time.perf_counter()
-        bvp = self._problem(p, first.solution)
+        if not small:
+            # the guess was small, its solution is not: the unscaled solve once more, at tol
+            t_again, y_again = self._remeshed(first.solution, bvp, bvp, tol, refine=True)
+            again = run.solve(
+                p,
+                bvp,
+                t_again,
+                y_again,
+                began,
+                max_nodes=self.max_nodes,
+                tol=tol,
+                note="start again, to tol",
+            )
+            if not again.record.success:
+                return run.result(
+                    again.solution,
+                    False,
+                    f"the solve at the start value {self._at(p)} converged to {first_tol:g} but "
+                    f"not to tol = {tol:g}: {again.record.message}",
+                    None,
+                )
+            return _Accepted(p, again.solution, bvp)
+        unscaled, bvp = bvp, self._problem(p, first.solution)
         smallest = f"{np.min(bvp.scale):.3g}"
+        # the scale changes what every interval must meet: a mesh made for it
+        t_scaled, y_scaled = self._remeshed(first.solution, unscaled, bvp, tol, refine=True)
         polished = run.solve(
             p,
             bvp,
-            first.solution.t,
-            first.solution.y,
+            t_scaled,
+            y_scaled,
             began,
             max_nodes=self.max_nodes,
             tol=tol,
@@ -574,8 +639,12 @@ class ContinuationDriver:
         None when ``max_steps`` leaves no room for that retry."""
         began = time.perf_counter()
         bvp = self._problem(trial.p, conv.solution)
-        t, y, predicted = self._first_guess(trial, bvp, conv, previous)
-        budget = controller.policy.node_budget(len(t), trial.tol_from, trial.tol, self.max_nodes)
+        # a step that tightens the tolerance (the target's) starts on the mesh predicted for it
+        refine = trial.tol < trial.tol_from
+        t, y, predicted = self._first_guess(trial, bvp, conv, previous, refine)
+        # ... whose nodes already include what the tighter tolerance needs
+        tol_from = trial.tol if refine and self.remesh else trial.tol_from
+        budget = controller.policy.node_budget(len(t), tol_from, trial.tol, self.max_nodes)
         step = dict(trial=trial, predicted=predicted, previous=conv)
         solved = run.solve(trial.p, bvp, t, y, began, max_nodes=budget, **step)
         out_of_chances = controller.is_last_chance(trial)
@@ -585,15 +654,30 @@ class ContinuationDriver:
             return None
         return run.solve(trial.p, bvp, t, y, time.perf_counter(), max_nodes=self.max_nodes, **step)
 
+    def _remeshed(
+        self, solution: BVPSolution, solved: BVP, bvp: BVP, tol: float, *, refine: bool
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``solution`` (of ``solved``) on a mesh for ``bvp`` at ``tol`` by
+        :func:`~flexbvp.solvers.mesh.coarsen`; ``refine``: the mesh may grow, to at most half
+        of ``max_nodes`` (module docstring, "Warm start and re-meshing")."""
+        t, y = solution.t, solution.y
+        if not self.remesh:
+            return t, y
+        yp = np.asarray(solved.fun(t, y), dtype=float)
+        most = max(len(t), self.max_nodes // 2) if refine else None
+        return coarsen(t, y, yp, scale=bvp.scale, tol=tol, max_nodes=most)
+
     def _first_guess(
-        self, trial: Trial, bvp: BVP, conv: _Accepted, previous: _Accepted | None
+        self,
+        trial: Trial,
+        bvp: BVP,
+        conv: _Accepted,
+        previous: _Accepted | None,
+        refine: bool = False,
     ) -> tuple[np.ndarray, np.ndarray, bool]:
         """The mesh and first guess of ``trial`` (re-meshed warm start or secant prediction),
         and whether it is the prediction (module docstring, "Predictor" and "Warm start")."""
-        t, y = conv.solution.t, conv.solution.y
-        if self.remesh:
-            yp = np.asarray(conv.bvp.fun(t, y), dtype=float)
-            t, y = coarsen(t, y, yp, scale=bvp.scale, tol=trial.tol)
+        t, y = self._remeshed(conv.solution, conv.bvp, bvp, trial.tol, refine=refine)
         if not (
             previous is not None and callable(conv.solution.sol) and callable(previous.solution.sol)
         ):
@@ -668,6 +752,11 @@ class _Run:
         self.driver = driver
         self.steps: list[StepRecord] = []
         self.clock = time.perf_counter()
+
+    @property
+    def work(self) -> int:
+        """Node-iterations so far (:attr:`ContinuationResult.work`)."""
+        return _work(self.steps)
 
     def solve(
         self,
@@ -749,6 +838,11 @@ class _Run:
             steps=self.steps,
             total_time_s=time.perf_counter() - self.clock,
         )
+
+
+def _smallest_scale(y: ArrayLike) -> float:
+    """The smallest component of :func:`auto_scale` of ``y``."""
+    return float(np.min(auto_scale(y)))
 
 
 def _refusal(verdict: object) -> str:

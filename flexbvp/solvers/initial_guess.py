@@ -18,6 +18,13 @@ _METHODS = {"DOP853": DOP853, "RK45": RK45, "Radau": Radau, "BDF": BDF, "LSODA":
 # A singular time is located to this fraction of the interval, with at most this many restarts.
 _SINGULAR_TIME_RESOLUTION = 1e-9
 _MAX_RESTARTS = 40
+# The guess is sampled on ~100 nodes and only starts Newton's iteration: 1e-6 is far below what
+# that sampling resolves. Each call of an arm's generated code on one point costs about 1 ms
+# (the three-link arm with two strips of 2 modes), and DOP853's steps are accuracy-limited on the
+# coasting motion: measured on that arm, 8307 calls at rtol 1e-8 (10 s), 5355 at 1e-6, with the
+# guess changed by at most 3e-6 (an elastic rate).
+GUESS_RTOL = 1e-6
+GUESS_ATOL = 1e-8
 # seconds between progress lines of a long guess integration
 _REPORT_EVERY_S = 2.0
 
@@ -30,8 +37,8 @@ def forward_guess(
     *,
     n_costates,
     nodes=51,
-    rtol=1e-8,
-    atol=1e-10,
+    rtol=GUESS_RTOL,
+    atol=GUESS_ATOL,
     method="DOP853",
     time_limit: float | None = None,
     progress=None,
@@ -61,7 +68,7 @@ def forward_guess(
     method : str
         The ``scipy.integrate`` solver class. The default ``"DOP853"`` suits the coasting motion
         of a lightly damped flexible arm: it is oscillatory (elastic modes), not stiff in the
-        dissipative sense, and there an explicit 8th-order method at ``rtol = 1e-8`` is both
+        dissipative sense, and there an explicit 8th-order method at ``rtol = 1e-6`` is both
         accurate and cheap and needs no Jacobian, while BDF and Radau would damp the modes
         numerically. Use ``"Radau"`` or ``"LSODA"`` for a heavily damped (stiff) model.
 

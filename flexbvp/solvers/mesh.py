@@ -37,6 +37,15 @@ stand above their rounding error; on meshes refined to residuals of about ``1e-1
 below about ``1e-4`` of the solution's scale of variation) they no longer do, the fourth
 derivative is underestimated and too few nodes come back. Continuation meshes, solved to
 ``1e-3`` or to the target's ``tol``, are far from that.
+
+Refining (``max_nodes=``, with ``tol``): the same count, from a mesh that does *not* meet ``tol``
+-- the solution of the solve before, at a looser tolerance -- places as many nodes as the model
+says ``tol`` needs, up to ``max_nodes``. ``solve_bvp`` inserts at most two nodes per interval
+and iteration, with a Newton solve on every intermediate mesh; tightening the tolerance a
+thousandfold from a mesh made for the looser one (``(1e3)^(1/3) = 10`` times the nodes) takes it
+five to seven such iterations, while from the predicted mesh it starts close to the end. The
+prediction is only as good as the fourth derivative estimated on the coarser mesh: a layer
+under-resolved there is under-predicted, and ``solve_bvp`` still refines it.
 """
 
 from __future__ import annotations
@@ -73,6 +82,7 @@ def coarsen(
     min_nodes: int = 11,
     scale: ArrayLike | None = None,
     tol: float | None = None,
+    max_nodes: int | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Redistribute the nodes of a solution so they follow where it is hard to resolve.
 
@@ -102,6 +112,10 @@ def coarsen(
         at half of ``tol`` by the residual model of the module docstring, instead of at half the
         worst given residual: an over-resolved mesh (continuation steps refine for their Newton
         iterates, not only for the solution) then comes back to what the solution needs.
+    max_nodes : int or None
+        With ``tol``: the mesh may also be *refined*, to as many nodes as the residual model
+        says ``tol`` needs, at most ``max_nodes`` (module docstring, "Refining"). None: at most
+        ``m`` nodes come back.
 
     Returns
     -------
@@ -159,15 +173,19 @@ def coarsen(
         # What every new interval's h * density aims at (the cube root of its residual, in units
         # of _RESIDUAL_CONSTANT).
         per_interval = worst
+        most = m
         if tol is not None and target_nodes is None:
-            per_interval = max(worst, (_RESIDUAL_MARGIN * tol / _RESIDUAL_CONSTANT) ** (1.0 / 3.0))
+            aim = (_RESIDUAL_MARGIN * tol / _RESIDUAL_CONSTANT) ** (1.0 / 3.0)
+            per_interval = max(worst, aim)
+            if max_nodes is not None:
+                per_interval, most = aim, max(m, int(max_nodes))
         # Bound every interval by (b - a) / (min_nodes - 1): a floor on the density, relative to
         # the same per_interval that the node count divides by (relative to `worst` instead, a
         # tol-based count would stretch the intervals of a smooth region far past the bound).
         density = np.maximum(density, per_interval * (min_nodes - 1) / (b - a))
         cumulative = np.concatenate([[0.0], np.cumsum(density * h)])
         if target_nodes is None:
-            k = int(np.clip(np.ceil(cumulative[-1] / per_interval) + 1, min_nodes, m))
+            k = int(np.clip(np.ceil(cumulative[-1] / per_interval) + 1, min_nodes, most))
         else:
             k = int(target_nodes)
         t_new = np.interp(np.linspace(0.0, cumulative[-1], k), cumulative, t)
