@@ -32,8 +32,12 @@ def payload_problem():
 
 @pytest.fixture(scope="module")
 def payload_solution():
+    # the guarded R-continuation alone: the default search runs the direct starts first, and
+    # returns their refinement when it is the same minimum
+    problem = payload_problem()
+    options = SolveOptions.from_problem(problem).replace(starts=("continuation",))
     started = time.perf_counter()
-    solution = solve(payload_problem())
+    solution = solve(problem, options=options)
     return solution, time.perf_counter() - started
 
 

@@ -64,8 +64,13 @@ Scaling (``scale="auto"``)
     allowed), so that the start solution -- and a ``schedule="off"`` solve -- is as accurate in
     the small components as every later step. When the *guess* already has such a component (a
     direct start's costates) and the start is the target, the unscaled solve is only a first
-    guess of the scaled one and is held to the loose tolerance; should its solution have no
-    small component after all, it is solved once more, unscaled, to ``tol``.
+    guess and is held to the loose tolerance, and so is the scaled solve after it: the small
+    components of an unscaled solution may be wrong by 100 %, and a mesh predicted for ``tol``
+    from them is too (measured on the three-link arm of ``benchmarks/bench_scaling.py``: 571
+    nodes unscaled, 2449 scaled at 1e-3, then 23213 predicted and 23316 at the end in 2
+    iterations; straight from the unscaled solution, 3 iterations to 23953). Then the scaled
+    solve to ``tol``. Should the unscaled solution have no small component after all, it is
+    solved once more, unscaled, to ``tol``.
 
 Guard (``accept_step``)
     A step the method converged on is accepted unless ``accept_step(candidate)`` (a
@@ -603,28 +608,37 @@ class ContinuationDriver:
             return _Accepted(p, again.solution, bvp)
         unscaled, bvp = bvp, self._problem(p, first.solution)
         smallest = f"{np.min(bvp.scale):.3g}"
-        # the scale changes what every interval must meet: a mesh made for it
-        t_scaled, y_scaled = self._remeshed(first.solution, unscaled, bvp, tol, refine=True)
-        polished = run.solve(
-            p,
-            bvp,
-            t_scaled,
-            y_scaled,
-            began,
-            max_nodes=self.max_nodes,
-            tol=tol,
-            note=f"start again, auto-scaled, smallest scale {smallest}",
-        )
+        # the scale changes what every interval must meet: a mesh made for it; from a loose
+        # unscaled solve first to the loose tolerance, scaled, whose small components (wrong by
+        # up to 100 % unscaled) then predict the mesh of tol
+        solved, scaled_tol = (first.solution, unscaled), (first_tol if loose else tol)
+        for stage in ("start again, auto-scaled", "start again, to tol")[: 1 + loose]:
+            t_scaled, y_scaled = self._remeshed(*solved, bvp, scaled_tol, refine=True)
+            polished = run.solve(
+                p,
+                bvp,
+                t_scaled,
+                y_scaled,
+                began,
+                max_nodes=self.max_nodes,
+                tol=scaled_tol,
+                note=f"{stage}, smallest scale {smallest}",
+            )
+            if not polished.record.success:
+                break
+            solved, scaled_tol, began = (polished.solution, bvp), tol, time.perf_counter()
+            bvp = self._problem(p, polished.solution)
+            smallest = f"{np.min(bvp.scale):.3g}"
         if not polished.record.success:
             return run.result(
-                first.solution,
+                solved[0],
                 False,
                 f"the solve at the start value {self._at(p)} converged unscaled but failed with "
                 f"the auto scale (smallest {smallest}): {polished.record.message}; pass "
                 "scale=None or set BVP.scale in family",
                 p,
             )
-        return _Accepted(p, polished.solution, bvp)
+        return _Accepted(p, polished.solution, solved[1])
 
     def _solve_step(
         self,
