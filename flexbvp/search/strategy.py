@@ -40,6 +40,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from types import SimpleNamespace
 
 import numpy as np
 from scipy.integrate import simpson
@@ -128,12 +129,34 @@ def _extremal(ocp, how: str, outcome: Outcome, guard: MinimumBranchGuard | None)
         if guard is not None and guard.checked and guard.checked[0] is result.solution:
             check = guard.checked[1]
         else:
-            check = second_order_check(ocp, result.solution, 1.0)
+            check = second_order_check(ocp, _swept(result), 1.0)
         if check is not None and check.checked:
             verdict = "local minimum" if check.minimum else "not a minimum"
     return Extremal(
         how, result, outcome.method, cost, states, j1, j2, verdict, check, outcome.fallback
     )
+
+
+#: Jacobi's condition is swept over a mesh at least as fine as the one the residual model gives
+#: a solution at this tolerance (flexbvp.solvers.mesh.coarsen): the sweep's Magnus steps need
+#: short intervals where the system is stiff, and a loose solution's own mesh has long ones
+#: (measured on the paper's joint-velocity problem at tol 1e-3: on its own 126 nodes the sweep
+#: finds a conjugate point at 1.64 s; on 500, 1000, 2000 or 4000 uniform nodes, or the 987 of
+#: this rule, none, as at tol 1e-6).
+SWEEP_TOL = 1e-6
+
+
+def _swept(result: ContinuationResult):
+    """``result.solution``, or, when it was solved looser than ``SWEEP_TOL``, the same
+    interpolant on the mesh predicted for ``SWEEP_TOL``: what Jacobi's condition is swept over."""
+    solution = result.solution
+    solved_to = result.steps[-1].tol if result.steps else float("nan")
+    if not (solved_to > SWEEP_TOL and callable(solution.sol)):
+        return solution
+    t, y = np.asarray(solution.t), np.asarray(solution.y)
+    most = 50 * t.size
+    mesh, _ = coarsen(t, y, solution.sol, scale=auto_scale(y), tol=SWEEP_TOL, max_nodes=most)
+    return SimpleNamespace(t=mesh, sol=solution.sol)
 
 
 def _states_close(x: np.ndarray, other: np.ndarray, rtol: float) -> bool:
@@ -335,12 +358,13 @@ def search(
         bound, and refined to ``tol`` only when it could be the result (module docstring,
         "Polishing")."""
         minima = [e.cost for e in found if e.minimum]
-        loose = StepPolicy().loose_tol(options.tol)
-        if not minima or loose <= options.tol:
+        if not minima:
             outcome = runner(options, guard, None)
             spent[0] += outcome.result.work
             return record(how, outcome)
-        outcome = runner(options.replace(tol=loose), loose_guard, PATH_WORK * spent[0])
+        loose = StepPolicy().loose_tol(options.tol)
+        asked = options.replace(tol=loose) if loose > options.tol else options
+        outcome = runner(asked, loose_guard, PATH_WORK * spent[0])
         spent[0] += outcome.result.work
         rough = _rough_extremal(ocp, how, outcome)
         if not rough.converged:
@@ -361,6 +385,8 @@ def search(
                 f"tol {options.tol:g}, the minimum of cost {min(minima):.6g} is cheaper"
             )
             return rough
+        if loose <= options.tol:  # solved to tol already
+            return record(how, outcome)
         progress(
             f"{how}: cost {rough.cost:.6g} at tol {loose:g}; refining it to tol {options.tol:g}"
         )
