@@ -829,6 +829,44 @@ def test_coarsen_with_tol_comes_back_to_what_the_solution_needs():
     assert t_same.size <= direct.nodes
 
 
+
+def test_coarsen_refines_a_loose_solution_to_the_mesh_of_a_tighter_tol():
+    # boundary_layer(1e-4) solved to 1e-3 (62 nodes), then to TOL = 1e-6: from its own mesh
+    # solve_bvp refines in several iterations (measured 4, to 298 nodes); from the mesh the
+    # residual model predicts for TOL, the re-solve needs one and inserts nothing
+    case = boundary_layer(1e-4)
+    loose = solve(case.bvp, case.t_guess, case.y_guess, tol=1e-3)
+    assert loose.success
+    from_loose = solve(case.bvp, loose.t, loose.y, tol=TOL)
+    t_new, y_new = coarsen(loose.t, loose.y, loose.extra["yp"], tol=TOL, max_nodes=100000)
+    assert t_new.size > 3 * loose.nodes
+    assert_allclose(y_new, loose.sol(t_new), rtol=1e-12, atol=1e-12)
+    again = solve(case.bvp, t_new, y_new, tol=TOL)
+    assert again.success
+    assert again.niter == 1 < from_loose.niter
+    assert again.nodes == t_new.size
+    assert_matches(case.exact, again.sol, check_grid(0.0, 1.0, layer_at=0.0), TOL)
+    # max_nodes caps the refinement; below the given nodes it caps nothing
+    capped, _ = coarsen(loose.t, loose.y, loose.extra["yp"], tol=TOL, max_nodes=100)
+    assert capped.size == 100
+    kept, _ = coarsen(loose.t, loose.y, loose.extra["yp"], tol=TOL, max_nodes=10)
+    assert kept.size == loose.nodes
+
+
+def test_a_work_bound_ends_the_continuation_between_steps():
+    method = FakeMethod(max_factor=4.0)
+    free = run_fake(method)
+    assert free.success
+    # work: nodes times iterations over the solves (the fake takes one iteration per solve)
+    assert free.work == sum(s.nodes * s.niter for s in free.steps)
+    bound = free.work // 2
+    res = run_fake(FakeMethod(max_factor=4.0), max_work=bound)
+    assert not res.success and res.parameter is not None and res.parameter > 1e-6
+    assert res.message.startswith(f"the work bound ({bound} node-iterations) ended")
+    # no step starts once the work exceeds the bound: the last one started within it
+    assert res.work > bound >= res.work - res.steps[-1].nodes * res.steps[-1].niter
+
+
 # --- initial_guess.forward_guess --------------------------------------------------------------
 
 

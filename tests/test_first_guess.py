@@ -104,7 +104,9 @@ def test_the_guess_budget_counts_processor_time_not_a_busy_machines_wall_time():
         time.sleep(0.002)
         return np.array([x[1], -x[0]])
 
-    t, y = forward_guess(sleeping, [1.0, 0.0], 0.0, 3.0, n_costates=2, time_limit=0.05)
+    t, y = forward_guess(
+        sleeping, [1.0, 0.0], 0.0, 3.0, n_costates=2, time_limit=0.05, rtol=1e-8, atol=1e-10
+    )
     # x = cos t: the guess is the oscillator's motion, not cut short
     np.testing.assert_allclose(y[0], np.cos(t), atol=1e-6)
 

@@ -250,3 +250,16 @@ def test_the_homotopy_path_is_not_tried_when_not_allowed_or_when_a_minimum_was_f
         "paper-deflection"
     ))
     assert automatic.wanted(Answer(), options.replace(starts="auto"), problem)
+
+
+def test_at_a_loose_tol_the_paper_joint_velocity_optimum_is_still_a_minimum():
+    """Problem 2 at tol 1e-3 (126 nodes): Jacobi's condition swept on that mesh finds a conjugate
+    point at 1.64 s, on 500 or more uniform nodes none; the search sweeps the mesh predicted for
+    1e-6 (flexbvp.search.strategy.SWEEP_TOL) and returns the paper's minimum (J2 = 0.0959191,
+    module docstring) as a local minimum, as at tol 1e-6."""
+    problem = load_example("paper-joint-velocity")
+    options = SolveOptions.from_problem(problem).replace(tol=1e-3)
+    solution = solve(problem, options=options)
+    assert solution.success, solution.message
+    assert solution.second_order.checked and solution.second_order.minimum
+    assert solution.metrics["J_joint_velocity"] == pytest.approx(0.0959191, rel=1e-3)

@@ -22,17 +22,23 @@ the cheapest one that passes the second-order test (docs/solver.md, "Several ext
 Extremals found by several paths are counted once. Every extremal is reported with how it was
 found; a warning says when the default path found a dearer minimum than the one returned.
 
-Polishing
+Polishing and the work bound
     Once a local minimum is known, every later path is solved to the loose tolerance of the
-    continuation's intermediate steps (``StepPolicy.loose_tol``, 1e-3) and refined to ``tol``
-    only when its end could be the result: a local minimum whose cost is within
-    ``POLISH_MARGIN`` (1 %) of the cheapest one known. An end that is the extremal known already
-    (cost within ``LOOSE_SAME_COST``, states within ``LOOSE_SAME_STATES``) is reported once; an
-    end that cannot be the result is reported as it is, with its tolerance in its ``how``. The
-    tightening solve is the dearest of a path (the target's tolerance takes about ten times the
-    nodes of the loose one); on the three-link arm of ``benchmarks/bench_scaling.py`` it was
-    half a minute spent on a dearer minimum. The refinement starts from the loose solution on
-    the mesh the residual model predicts for ``tol`` (:func:`flexbvp.solvers.mesh.coarsen`).
+    continuation's intermediate steps (``StepPolicy.loose_tol``, 1e-3), guarded without Jacobi's
+    condition (on a loose mesh it is not to be trusted, see ``SWEEP_TOL``), and refined to
+    ``tol`` only when its end could be the result: cost within ``POLISH_MARGIN`` (1 %) of the
+    cheapest minimum known. An end that is the extremal known already (cost within
+    ``LOOSE_SAME_COST``, states within ``LOOSE_SAME_STATES``) is reported once; an end that
+    cannot be the result is reported as it is, second order not checked, with its tolerance in
+    its ``how``. The tightening solve is the dearest of a path (the target's tolerance takes
+    about ten times the nodes of the loose one); on the 3x2 arm of
+    ``benchmarks/bench_scaling.py`` it was 48 s spent on a dearer minimum. The refinement starts
+    from the loose solution on the mesh the residual model predicts for ``tol``
+    (:func:`flexbvp.solvers.mesh.coarsen`). Such a path may also use at most ``PATH_WORK`` (2)
+    times the work of all the paths before it, in node-iterations
+    (:attr:`~flexbvp.solvers.continuation.ContinuationResult.work`), which unlike
+    ``time_limit`` does not depend on the machine's load; a continuation stopped by it is a
+    failed path, not an extremal.
 """
 
 from __future__ import annotations
@@ -187,7 +193,8 @@ def _rank(extremal: Extremal) -> tuple:
 
 #: Once a minimum is known, a path solved to the loose tolerance is refined to ``tol`` only when
 #: it ends on a minimum whose cost is within this of the cheapest one known (relative): the loose
-#: cost is accurate to far better than 1 % (measured: module docstring, "Polishing").
+#: cost is accurate to far better than 1 % (measured on the 3x2 arm: 3.615195e-5 at 1e-3,
+#: 3.61519e-5 at 1e-6).
 POLISH_MARGIN = 1e-2
 #: ... and an extremal solved to the loose tolerance is one known already when its cost agrees
 #: with it to ``LOOSE_SAME_COST`` (relative) and its states to ``LOOSE_SAME_STATES`` of each
@@ -239,6 +246,12 @@ DIRECT_SAME_STATES = 5e-2
 #: one that needs more is not converging to a neighbour of it (measured: a refinement of the
 #: rest-to-rest example at R = 1e-6 ran to 72901 nodes in 140 s and failed, twice).
 DIRECT_REFINE_NODES = 4
+#: The first solve of a refinement (unscaled, from the direct mesh) gets at most this many times
+#: the direct mesh's nodes; the solves after it start from its converged solution. Measured: on
+#: the 3x2 arm of benchmarks/bench_scaling.py that solve takes 571 nodes from 101; on the
+#: rest-to-rest example at R = 1e-6 the refinement of an SQP that ran out of iterations, with
+#: the whole of max_nodes, ran for minutes without converging.
+DIRECT_START_NODES = 20
 
 
 def _direct_paths(planning, guess, found, options, method, R_max, progress, deadline):
@@ -274,6 +287,8 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
         if not usable or any(_matches(ocp, direct, other, 1e-6) for other in solutions):
             continue
         solutions.append(direct)
+        if deadline is not None and time.perf_counter() > deadline:
+            return
         if any(_matches(ocp, direct, e) for e in found):
             progress(f"direct start {direct.start}: the extremal found before; not refined")
             continue
@@ -284,7 +299,16 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
             most = asked.max_nodes if not known else DIRECT_REFINE_NODES * max(known)
             budget = asked.replace(max_nodes=min(asked.max_nodes, most))
             result = continue_in_R(
-                planning.bvp, 1.0, t, y, budget, "off", R_max, progress, deadline=deadline
+                planning.bvp,
+                1.0,
+                t,
+                y,
+                budget,
+                "off",
+                R_max,
+                progress,
+                deadline=deadline,
+                start_nodes=DIRECT_START_NODES * t.size,
             )
             return Outcome(result, method)
 
@@ -356,7 +380,7 @@ def search(
     def run_path(how: str, runner: Callable[..., Outcome]) -> Extremal:
         """Run a path; once a minimum is known, to the loose tolerance only, within a work
         bound, and refined to ``tol`` only when it could be the result (module docstring,
-        "Polishing")."""
+        "Polishing and the work bound")."""
         minima = [e.cost for e in found if e.minimum]
         if not minima:
             outcome = runner(options, guard, None)

@@ -83,10 +83,12 @@ def continue_in_R(
     deadline: float | None = None,
     scale: str | np.ndarray | None = "auto",
     max_work: int | None = None,
+    start_nodes: int | None = None,
 ) -> ContinuationResult:
     """One continuation in R from ``start`` to 1 by ``options.method`` (no fallback), with
     progress in the user's units (``R = R_max p``) and the shooting options when it shoots.
-    ``scale`` and ``max_work`` go to :func:`~flexbvp.solvers.continuation.continuation`."""
+    ``scale``, ``max_work`` and ``start_nodes`` go to
+    :func:`~flexbvp.solvers.continuation.continuation`."""
     method = "shooting" if options.method == "shooting" else "collocation"
     return continuation(
         family,
@@ -106,6 +108,7 @@ def continue_in_R(
         deadline=deadline,
         scale=scale,
         max_work=max_work,
+        start_nodes=start_nodes,
         **(_shooting_options(options) if method == "shooting" else {}),
     )
 

@@ -330,6 +330,7 @@ def continuation(
     display_scale: float = 1.0,
     deadline: float | None = None,
     max_work: int | None = None,
+    start_nodes: int | None = None,
     **method_options: Any,
 ) -> ContinuationResult:
     """Solve ``family(target)`` by continuation from ``family(start)``.
@@ -394,6 +395,10 @@ def continuation(
         The same for work: no further step is started once the solves so far used more than
         this many node-iterations (:attr:`ContinuationResult.work`). A machine-independent
         bound, unlike ``deadline``.
+    start_nodes : int or None
+        The node budget of the first solve at ``start`` (None: ``max_nodes``); the solves after
+        it, the scaled re-solves of the start included, start from a converged solution and get
+        ``max_nodes``.
     **method_options
         Passed to the method (e.g. ``bc_tol``, ``verbose`` for collocation). Options the method
         does not take are a ``TypeError`` from the method, not ignored.
@@ -419,6 +424,7 @@ def continuation(
         display_scale=display_scale,
         deadline=deadline,
         max_work=max_work,
+        start_nodes=start_nodes,
         method_options=method_options,
     )
     return driver.run(controller, t, y)
@@ -447,6 +453,7 @@ class ContinuationDriver:
     display_scale : float
     deadline : float or None
     max_work : int or None
+    start_nodes : int or None
     method_options : dict
         See :func:`continuation` for each.
     """
@@ -462,6 +469,7 @@ class ContinuationDriver:
     display_scale: float = 1.0
     deadline: float | None = None
     max_work: int | None = None
+    start_nodes: int | None = None
     method_options: dict[str, Any] = field(default_factory=dict)
     _solve: Method = field(init=False, repr=False, compare=False)
     _fixed_scale: np.ndarray | None = field(init=False, repr=False, compare=False)
@@ -502,14 +510,8 @@ class ContinuationDriver:
         while not controller.done:
             if len(run.steps) >= policy.max_steps:
                 return run.stopped(conv, controller)
-            if self.deadline is not None and time.perf_counter() > self.deadline:
-                return run.result(
-                    conv.solution,
-                    False,
-                    f"the time limit ended the continuation at {self._at(conv.p)} (target "
-                    f"{self._value(controller.target)})",
-                    conv.p,
-                )
+            if self._out_of_time():
+                return self._timed_out(run, conv.solution, conv.p, controller)
             if self.max_work is not None and run.work > self.max_work:
                 return run.result(
                     conv.solution,
@@ -554,6 +556,21 @@ class ContinuationDriver:
             controller.target,
         )
 
+    def _out_of_time(self) -> bool:
+        return self.deadline is not None and time.perf_counter() > self.deadline
+
+    def _timed_out(
+        self, run: _Run, solution: BVPSolution, p: float, controller: StepController
+    ) -> ContinuationResult:
+        """The result when the deadline passed: ``solution``, the last converged, at ``p``."""
+        return run.result(
+            solution,
+            False,
+            f"the time limit ended the continuation at {self._at(p)} (target "
+            f"{self._value(controller.target)})",
+            p,
+        )
+
     def _solve_start(
         self, run: _Run, controller: StepController, t: ArrayLike, y: ArrayLike
     ) -> _Accepted | ContinuationResult:
@@ -567,7 +584,10 @@ class ContinuationDriver:
         # (schedule "off") the unscaled solve then only has to be a first guess of that one
         again = auto and bvp.scale is None and _smallest_scale(y) < RESCALE_START_BELOW
         first_tol = controller.policy.loose_tol(controller.tol) if again else tol
-        first = run.solve(p, bvp, t, y, began, max_nodes=self.max_nodes, tol=first_tol)
+        budget = (
+            self.max_nodes if self.start_nodes is None else min(self.start_nodes, self.max_nodes)
+        )
+        first = run.solve(p, bvp, t, y, began, max_nodes=max(budget, len(t)), tol=first_tol)
         if not first.record.success:
             return run.result(
                 first.solution,
@@ -583,6 +603,8 @@ class ContinuationDriver:
             return start
         if len(run.steps) >= controller.policy.max_steps:
             return start if not loose else run.stopped(start, controller)
+        if self._out_of_time():
+            return self._timed_out(run, first.solution, p, controller)
         began = time.perf_counter()
         if not small:
             # the guess was small, its solution is not: the unscaled solve once more, at tol
@@ -629,6 +651,8 @@ class ContinuationDriver:
             solved, scaled_tol, began = (polished.solution, bvp), tol, time.perf_counter()
             bvp = self._problem(p, polished.solution)
             smallest = f"{np.min(bvp.scale):.3g}"
+            if loose and stage != "start again, to tol" and self._out_of_time():
+                return self._timed_out(run, polished.solution, p, controller)
         if not polished.record.success:
             return run.result(
                 solved[0],
