@@ -272,10 +272,6 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
     for name in DIRECT_STARTS:
         if deadline is not None and time.perf_counter() > deadline:
             return
-        if any(e.minimum for e in found):
-            # the naive starts are there for when the first does not end on a minimum
-            progress("a local minimum is known; no more direct starts")
-            return
         x, u = start_point(planning, mesh, name, coasting=coasting)
         direct = solve_direct(ocp, mesh, x, u, R_scale=1.0, start=name)
         progress(
@@ -403,6 +399,9 @@ def search(
             return same[0]
         if rough.cost > (1.0 + POLISH_MARGIN) * min(minima):
             rough.how = f"{how} (solved to tol {loose:g}, dearer than a minimum: not refined)"
+            rough.check = second_order_check(ocp, _swept(rough.result), 1.0)
+            if rough.check is not None and rough.check.checked:
+                rough.verdict = "local minimum" if rough.check.minimum else "not a minimum"
             found.append(rough)
             progress(
                 f"{how}: an extremal of cost {rough.cost:.6g} at tol {loose:g}; not refined to "
@@ -536,19 +535,13 @@ def search(
         )
         everything = [_extremal(ocp, "R-continuation from the first guess", outcome, guard)]
     chosen = min(everything, key=_rank)
-    minima = [e for e in found if e.minimum]
-    dearer = [e for e in minima if e.how == main_path and e is not chosen]
-    rough = [e for e in found if main_path and e.how.startswith(f"{main_path} (solved to")]
-    if dearer and chosen.minimum:
+    # the extremal the default path ended on (one found before by another path, maybe)
+    ended = main if main is not None and main.converged else None
+    if ended is not None and ended is not chosen and chosen.minimum:
+        kind = "a local minimum" if ended.minimum else "an extremal"
         notes.append(
-            f"the {main_path} found a local minimum of cost {dearer[0].cost:.6g}; "
-            f"{chosen.how} found a cheaper one ({chosen.cost:.6g}), which is returned"
-        )
-    elif rough and chosen.minimum:
-        notes.append(
-            f"the {main_path} ended on an extremal of cost {rough[0].cost:.6g} (solved to the "
-            f"loose tolerance only); {chosen.how} found a cheaper local minimum "
-            f"({chosen.cost:.6g}), which is returned"
+            f"the {main_path} found {kind} of cost {ended.cost:.6g}; "
+            f"{chosen.how} found a cheaper minimum ({chosen.cost:.6g}), which is returned"
         )
     index = found.index(chosen) if chosen in found else None
     return SearchOutcome(
