@@ -275,9 +275,22 @@ def test_resolved_config_loads_back_to_the_same_problem(solved):
 def test_default_progress_goes_to_stderr(solved):
     lines = solved.err.splitlines()
     steps = [line for line in lines if "continuation step" in line]
-    assert len(steps) == solved.summary["solver"]["continuation_steps"]
-    for k, line in enumerate(steps, start=1):
-        assert f"continuation step {k}:" in line and "converged" in line
+    # every path of the search numbers its solves from 1 (the direct start's refinement first,
+    # then the R-continuation); the returned path's solves are the summary's
+    paths, run = [], []
+    for line in steps:
+        if "continuation step 1:" in line and run:
+            paths.append(run)
+            run = []
+        run.append(line)
+    paths.append(run)
+    for path in paths:
+        for k, line in enumerate(path, start=1):
+            assert f"continuation step {k}:" in line
+    counts = [len(path) for path in paths]
+    assert solved.summary["solver"]["continuation_steps"] in counts
+    returned = paths[counts.index(solved.summary["solver"]["continuation_steps"])]
+    assert all("converged" in line for line in returned)
     assert any("arm code:" in line for line in lines)  # derivation, generation or cache hit
     assert any("results written to" in line for line in lines)
     # every warning of the summary reaches the user on stderr

@@ -390,7 +390,9 @@ def test_progress_names_R_in_the_users_units_and_states_each_step_once(tmp_path)
     code, _, err = run(["solve", str(config), "-o", str(tmp_path / "out"), "--no-plots"])
     assert code == 0
     steps = [line for line in err.splitlines() if "continuation step" in line]
-    # the problem's R is 1e-6; the continuation starts where R = 1 (start_control_weight)
-    assert "continuation step 1: R = 1 (start) converged" in steps[0]
+    # the problem's R is 1e-6; the R-continuation (after the direct start's refinement at
+    # R = 1e-6) starts where R = 1 (start_control_weight)
+    assert "continuation step 1: R = 1e-06 (start) converged" in steps[0]
+    assert any("continuation step 1: R = 1 (start) converged" in line for line in steps)
     assert "R = 1e-06 (factor" in steps[-1]
     assert not any("p = " in line or "(factor 1)" in line for line in steps)

@@ -29,8 +29,8 @@ Polishing and the work bound
     ``tol`` only when its end could be the result: cost within ``POLISH_MARGIN`` (1 %) of the
     cheapest minimum known. An end that is the extremal known already (cost within
     ``LOOSE_SAME_COST``, states within ``LOOSE_SAME_STATES``) is reported once; an end that
-    cannot be the result is reported as it is, second order not checked, with its tolerance in
-    its ``how``. The tightening solve is the dearest of a path (the target's tolerance takes
+    cannot be the result is reported as it is, with its tolerance in its ``how`` and its
+    second-order verdict swept over the mesh of ``SWEEP_TOL``. The tightening solve is the dearest of a path (the target's tolerance takes
     about ten times the nodes of the loose one); on the 3x2 arm of
     ``benchmarks/bench_scaling.py`` it was 48 s spent on a dearer minimum. The refinement starts
     from the loose solution on the mesh the residual model predicts for ``tol``
@@ -207,9 +207,8 @@ PATH_WORK = 2
 
 
 def _rough_extremal(ocp, how: str, outcome: Outcome) -> Extremal:
-    """A path's end solved to the loose tolerance: its costs, no second-order verdict (Jacobi's
-    condition on a loose mesh is not to be trusted: on the paper's joint-velocity problem it
-    found conjugate points on every loose end at R = 1e-6, none at tol)."""
+    """A path's end solved to the loose tolerance: its costs, its second-order verdict not yet
+    made (Jacobi's condition on a loose mesh is not to be trusted, see ``SWEEP_TOL``)."""
     result = outcome.result
     cost = states = j1 = j2 = float("nan")
     if result.success:
