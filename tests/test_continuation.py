@@ -829,7 +829,6 @@ def test_coarsen_with_tol_comes_back_to_what_the_solution_needs():
     assert t_same.size <= direct.nodes
 
 
-
 def test_coarsen_refines_a_loose_solution_to_the_mesh_of_a_tighter_tol():
     # boundary_layer(1e-4) solved to 1e-3 (62 nodes), then to TOL = 1e-6: from its own mesh
     # solve_bvp refines in several iterations (measured 4, to 298 nodes); from the mesh the

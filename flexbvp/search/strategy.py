@@ -30,12 +30,12 @@ Polishing and the work bound
     cheapest minimum known. An end that is the extremal known already (cost within
     ``LOOSE_SAME_COST``, states within ``LOOSE_SAME_STATES``) is reported once; an end that
     cannot be the result is reported as it is, with its tolerance in its ``how`` and its
-    second-order verdict swept over the mesh of ``SWEEP_TOL``. The tightening solve is the dearest of a path (the target's tolerance takes
-    about ten times the nodes of the loose one); on the 3x2 arm of
-    ``benchmarks/bench_scaling.py`` it was 48 s spent on a dearer minimum. The refinement starts
-    from the loose solution on the mesh the residual model predicts for ``tol``
-    (:func:`flexbvp.solvers.mesh.coarsen`). Such a path may also use at most ``PATH_WORK`` (2)
-    times the work of all the paths before it, in node-iterations
+    second-order verdict swept over the mesh of ``SWEEP_TOL``. The tightening solve is the
+    dearest of a path (the target's tolerance takes about ten times the nodes of the loose
+    one); on the 3x2 arm of ``benchmarks/bench_scaling.py`` it was 48 s spent on a dearer
+    minimum. The refinement starts from the loose solution on the mesh the residual model
+    predicts for ``tol`` (:func:`flexbvp.solvers.mesh.coarsen`). Such a path may also use at
+    most ``PATH_WORK`` (2) times the work of all the paths before it, in node-iterations
     (:attr:`~flexbvp.solvers.continuation.ContinuationResult.work`), which unlike
     ``time_limit`` does not depend on the machine's load; a continuation stopped by it is a
     failed path, not an extremal.
