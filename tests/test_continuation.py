@@ -83,7 +83,7 @@ def test_remeshing_stops_the_node_count_ratchet(intermediate_tol):
     # inserted stays; re-meshed, the count follows what each eps needs.
     start = boundary_layer(1e-1)
     schedule = list(np.geomspace(1e-1, 1e-6, 22)[1:-1])
-    nodes = {}
+    nodes, niter = {}, {}
     for remesh in (True, False):
         res = continuation(
             layer_family,
@@ -100,6 +100,7 @@ def test_remeshing_stops_the_node_count_ratchet(intermediate_tol):
         t = check_grid(0.0, 1.0, layer_at=0.0)
         assert_matches(boundary_layer(1e-6).exact, res.solution.sol, t, TOL)
         nodes[remesh] = [s.nodes for s in res.steps]
+        niter[remesh] = [s.niter for s in res.steps]
     # the ratchet itself: solve_bvp only inserts nodes
     assert all(b >= a for a, b in zip(nodes[False], nodes[False][1:], strict=False))
     direct = solve(layer_family(1e-6), start.t_guess, start.y_guess, tol=TOL)
@@ -111,11 +112,13 @@ def test_remeshing_stops_the_node_count_ratchet(intermediate_tol):
     else:
         # The 21 solves before the target are solved to INTERMEDIATE_TOL, where eps needs far
         # fewer nodes, so the ratchet is there at a smaller scale (measured 113 nodes at the last
-        # of them without re-meshing, 70 re-meshed); the target's step refines from that mesh to
-        # tol, which takes the same nodes whatever the ratchet left behind, and the difference
-        # at the end is smaller than with every step at tol (measured 547 against 403).
+        # of them without re-meshing, 70 re-meshed). The target's step tightens the tolerance a
+        # thousandfold: re-meshed, it starts on the mesh the residual model predicts for tol
+        # (flexbvp.solvers.mesh, "Refining"), and converges in 2 iterations on 485 nodes;
+        # without, solve_bvp refines the loose mesh in 4 iterations to 547 nodes.
         assert nodes[True][-2] < 0.7 * nodes[False][-2]
-        assert nodes[True][-1] < 0.8 * nodes[False][-1]
+        assert niter[True][-1] <= 2 < niter[False][-1]
+        assert nodes[True][-1] < nodes[False][-1]
     assert nodes[True][-1] <= 1.1 * direct.nodes
 
 
@@ -826,6 +829,43 @@ def test_coarsen_with_tol_comes_back_to_what_the_solution_needs():
     assert t_same.size <= direct.nodes
 
 
+def test_coarsen_refines_a_loose_solution_to_the_mesh_of_a_tighter_tol():
+    # boundary_layer(1e-4) solved to 1e-3 (62 nodes), then to TOL = 1e-6: from its own mesh
+    # solve_bvp refines in several iterations (measured 4, to 298 nodes); from the mesh the
+    # residual model predicts for TOL, the re-solve needs one and inserts nothing
+    case = boundary_layer(1e-4)
+    loose = solve(case.bvp, case.t_guess, case.y_guess, tol=1e-3)
+    assert loose.success
+    from_loose = solve(case.bvp, loose.t, loose.y, tol=TOL)
+    t_new, y_new = coarsen(loose.t, loose.y, loose.extra["yp"], tol=TOL, max_nodes=100000)
+    assert t_new.size > 3 * loose.nodes
+    assert_allclose(y_new, loose.sol(t_new), rtol=1e-12, atol=1e-12)
+    again = solve(case.bvp, t_new, y_new, tol=TOL)
+    assert again.success
+    assert again.niter == 1 < from_loose.niter
+    assert again.nodes == t_new.size
+    assert_matches(case.exact, again.sol, check_grid(0.0, 1.0, layer_at=0.0), TOL)
+    # max_nodes caps the refinement; below the given nodes it caps nothing
+    capped, _ = coarsen(loose.t, loose.y, loose.extra["yp"], tol=TOL, max_nodes=100)
+    assert capped.size == 100
+    kept, _ = coarsen(loose.t, loose.y, loose.extra["yp"], tol=TOL, max_nodes=10)
+    assert kept.size == loose.nodes
+
+
+def test_a_work_bound_ends_the_continuation_between_steps():
+    method = FakeMethod(max_factor=4.0)
+    free = run_fake(method)
+    assert free.success
+    # work: nodes times iterations over the solves (the fake takes one iteration per solve)
+    assert free.work == sum(s.nodes * s.niter for s in free.steps)
+    bound = free.work // 2
+    res = run_fake(FakeMethod(max_factor=4.0), max_work=bound)
+    assert not res.success and res.parameter is not None and res.parameter > 1e-6
+    assert res.message.startswith(f"the work bound ({bound} node-iterations) ended")
+    # no step starts once the work exceeds the bound: the last one started within it
+    assert res.work > bound >= res.work - res.steps[-1].nodes * res.steps[-1].niter
+
+
 # --- initial_guess.forward_guess --------------------------------------------------------------
 
 
@@ -834,7 +874,9 @@ def oscillator(t, x):
 
 
 def test_forward_guess_integrates_and_appends_zero_costates():
-    t, y = forward_guess(oscillator, [1.0, 0.0], 0.0, 2 * np.pi, n_costates=2, nodes=21)
+    t, y = forward_guess(
+        oscillator, [1.0, 0.0], 0.0, 2 * np.pi, n_costates=2, nodes=21, rtol=1e-8, atol=1e-10
+    )
     assert t.shape == (21,) and y.shape == (4, 21)
     assert t[0] == 0.0 and t[-1] == 2 * np.pi
     # exact: cos t, -sin t; rtol 1e-8 over one period leaves well under 1e-6

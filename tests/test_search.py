@@ -32,8 +32,12 @@ def payload_problem():
 
 @pytest.fixture(scope="module")
 def payload_solution():
+    # the guarded R-continuation alone: the default search runs the direct starts first, and
+    # returns their refinement when it is the same minimum
+    problem = payload_problem()
+    options = SolveOptions.from_problem(problem).replace(starts=("continuation",))
     started = time.perf_counter()
-    solution = solve(payload_problem())
+    solution = solve(problem, options=options)
     return solution, time.perf_counter() - started
 
 
@@ -275,3 +279,16 @@ def test_of_two_local_minima_the_cheaper_is_returned_and_both_are_listed():
     assert len(chosen) == 1 and chosen[0]["cost"] == min(minima)
     # the default path (R-continuation) found the dearer one: the user is told
     assert any("cheaper" in w for w in solution.warnings), solution.warnings
+
+
+def test_at_a_loose_tol_the_paper_joint_velocity_optimum_is_still_a_minimum():
+    """Problem 2 at tol 1e-3 (126 nodes): Jacobi's condition swept on that mesh finds a conjugate
+    point at 1.64 s, on 500 or more uniform nodes none; the search sweeps the mesh predicted for
+    1e-6 (flexbvp.search.strategy.SWEEP_TOL) and returns the paper's minimum (J2 = 0.0959191,
+    module docstring) as a local minimum, as at tol 1e-6."""
+    problem = load_example("paper-joint-velocity")
+    options = SolveOptions.from_problem(problem).replace(tol=1e-3)
+    solution = solve(problem, options=options)
+    assert solution.success, solution.message
+    assert solution.second_order.checked and solution.second_order.minimum
+    assert solution.metrics["J_joint_velocity"] == pytest.approx(0.0959191, rel=1e-3)
