@@ -246,9 +246,9 @@ def test_the_homotopy_path_is_not_tried_when_not_allowed_or_when_a_minimum_was_f
         second_order = None
 
     assert not automatic.wanted(Answer(), options, problem)
-    assert not automatic.wanted(Answer(), options.replace(starts="auto"), load_example(
-        "paper-deflection"
-    ))
+    assert not automatic.wanted(
+        Answer(), options.replace(starts="auto"), load_example("paper-deflection")
+    )
     assert automatic.wanted(Answer(), options.replace(starts="auto"), problem)
 
 
