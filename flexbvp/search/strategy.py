@@ -159,10 +159,15 @@ def _swept(result: ContinuationResult):
     solved_to = result.steps[-1].tol if result.steps else float("nan")
     if not (solved_to > SWEEP_TOL and callable(solution.sol)):
         return solution
-    t, y = np.asarray(solution.t), np.asarray(solution.y)
-    most = 50 * t.size
-    mesh, _ = coarsen(t, y, solution.sol, scale=auto_scale(y), tol=SWEEP_TOL, max_nodes=most)
+    mesh, _ = _predicted_mesh(solution, SWEEP_TOL, 50 * np.size(solution.t))
     return SimpleNamespace(t=mesh, sol=solution.sol)
+
+
+def _predicted_mesh(solution: BVPSolution, tol: float, most: int):
+    """``(t, y)`` of ``solution`` on the mesh the residual model predicts for ``tol`` under its
+    own auto scale, at most ``most`` nodes (:func:`flexbvp.solvers.mesh.coarsen`, refining)."""
+    t, y = np.asarray(solution.t), np.asarray(solution.y)
+    return coarsen(t, y, solution.sol, scale=auto_scale(y), tol=tol, max_nodes=most)
 
 
 def _states_close(x: np.ndarray, other: np.ndarray, rtol: float) -> bool:
@@ -289,6 +294,9 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
             continue
         t, y = direct.bvp_guess()
 
+        # a refinement is one solve at the requested R: the step guard and the work bound,
+        # which act between the steps of a continuation, do not apply to it; its node budget
+        # bounds it
         def refine(asked, accept=None, max_work=None, t=t, y=y):
             known = [e.solution.nodes for e in found if e.minimum and e.method == "collocation"]
             most = asked.max_nodes if not known else DIRECT_REFINE_NODES * max(known)
@@ -414,12 +422,8 @@ def search(
         )
         # from the mesh the residual model predicts for tol (flexbvp.solvers.mesh, "Refining")
         scale = auto_scale(rough.solution.y)
-        t_start, y_start = rough.solution.t, rough.solution.y
-        yp = np.asarray(family(1.0).fun(t_start, y_start), dtype=float)
-        most = max(t_start.size, options.max_nodes // 2)
-        t_start, y_start = coarsen(
-            t_start, y_start, yp, scale=scale, tol=options.tol, max_nodes=most
-        )
+        most = max(np.size(rough.solution.t), options.max_nodes // 2)
+        t_start, y_start = _predicted_mesh(rough.solution, options.tol, most)
         polished = continue_in_R(
             family,
             1.0,
