@@ -22,6 +22,10 @@ from scipy.interpolate import make_interp_spline
 # is smooth, so the integrators see no kinks between samples.
 _SPLINE_DEGREE = 5
 _RTOL, _ATOL_FRACTION = 1e-9, 1e-12
+# The stiffened model's deflection only sizes a warning (how far to trust the plan): a looser
+# tolerance serves. Measured on the paper's problem 1: the peak 0.345910 m at rtol 1e-9 and 1e-7
+# (agreeing to 1.2e-6 relative), in 3.4 s and 1.3 s.
+ESTIMATE_RTOL = 1e-7
 
 
 class JointMotion:
@@ -47,8 +51,9 @@ class JointMotion:
         return tuple(values)
 
 
-def elastic_response(arm, motion: JointMotion, t_eval, phi0, phi_dot0):
-    """``Phi, Phidot`` (each (r, len(t_eval))) of ``arm`` with its joints moving as ``motion``.
+def elastic_response(arm, motion: JointMotion, t_eval, phi0, phi_dot0, rtol: float = _RTOL):
+    """``Phi, Phidot`` (each (r, len(t_eval))) of ``arm`` with its joints moving as ``motion``,
+    integrated to the relative tolerance ``rtol``.
 
     ``t_eval`` starts at 0; past ``motion.t_final`` the joints hold still. A motion that ends
     with the joints still turning is stopped at once: the joints' impulse leaves the elastic
@@ -81,7 +86,7 @@ def elastic_response(arm, motion: JointMotion, t_eval, phi0, phi_dot0):
             y,
             method="DOP853",
             t_eval=inside,
-            rtol=_RTOL,
+            rtol=rtol,
             atol=_ATOL_FRACTION * scale,
             dense_output=True,
         )
@@ -120,7 +125,7 @@ def stiffened_tip_deflection(robot, t, theta, phi0, phi_dot0, progress=None) -> 
 
     arm = Arm(stiffened_robot(robot), progress)
     motion = JointMotion(t, theta)
-    phi, _ = elastic_response(arm, motion, t, phi0, phi_dot0)
+    phi, _ = elastic_response(arm, motion, t, phi0, phi_dot0, rtol=ESTIMATE_RTOL)
     return tip_deflection(arm, motion, t, phi)
 
 
