@@ -17,7 +17,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from flexbvp import SingularReductionError, build, load_example, solve
+from flexbvp import SingularReductionError, SolveOptions, build, load_example, solve
 from flexbvp.direct import (
     Transcription,
     direct_starts,
@@ -175,6 +175,29 @@ def test_costate_estimates_converge_to_the_indirect_costates(joint_velocity):
         assert fine < coarse / 1.8, errors
 
 
+def test_the_guess_costates_give_the_direct_control_through_the_control_law(joint_velocity):
+    """The law ``u = -R^{-1} f_u^T lambda / 2`` (eq. 21) divides by R = 1e-6: at t = 0 the raw
+    estimate ``-mu_0`` misses the direct control by O(h) / R; the guess's costates are changed
+    there (and nowhere else beyond round-off) until the law gives it."""
+    indirect, direct = joint_velocity
+    ocp = indirect.planning.ocp
+    N = ocp.layout.N
+    for K in (50, 100, 200):
+        solution = direct[K]
+        size = np.max(np.abs(solution.u))
+        raw = ocp.control(solution.t, np.vstack([solution.x, solution.costates()]))
+        t, y = solution.bvp_guess()
+        guessed = ocp.control(t, y)
+        # the defect the change repairs, and that only at t = 0: interior nodes hold the law
+        assert np.max(np.abs(raw[:, 0] - solution.u[:, 0])) > 10 * size
+        assert_allclose(raw[:, 1:-1], solution.u[:, 1:-1], atol=1e-6 * size)
+        assert_allclose(guessed[:, :-1], solution.u[:, :-1], atol=1e-6 * size)
+        # lambda(tf) = 0, the boundary condition, is kept
+        assert np.array_equal(y[N:, -1], solution.costates()[:, -1])
+        change = np.abs(y[N:] - solution.costates())
+        assert np.max(change[:, 1:]) <= 1e-9 * np.max(np.abs(y[N:]))
+
+
 def test_the_starts_of_problem_2_all_reach_one_minimum(joint_velocity):
     indirect, _ = joint_velocity
     found = direct_starts(indirect.planning, intervals=50)
@@ -259,3 +282,76 @@ def test_sqp_reports_a_start_that_cannot_be_evaluated():
     result = sqp(sp.identity(1, format="csc"), lambda z: (values(z), None), values, np.ones(1))
     assert not result.success and result.status == 3
     assert "cannot follow the task at t = 0.5 s" in result.message
+
+
+# ================================================================ a larger arm: three links
+
+
+def three_link_joint_velocity():
+    """The 3x2 arm of benchmarks/bench_scaling.py (a rigid tube, two flexible strips of two modes
+    each: 28 components) on its x-y circle from rest, joint-velocity objective, R = 1e-6."""
+    from flexbvp import parse_problem
+
+    strip = {
+        "length": 1.0,
+        "density": 2710.0,
+        "area": "0.02*0.004",
+        "flexible": True,
+        "youngs_modulus": "71e9",
+        "second_moment": "0.02*0.004**3/12",
+        "modes": 2,
+    }
+    smooth = "pi*(1 - cos(pi*t/4))"
+    document = {
+        "name": "three-link-joint-velocity",
+        "robot": {
+            "gravity": 0.0,
+            "links": [
+                {"length": 1.0, "density": 2710.0, "area": 2.0e-4, "flexible": False},
+                strip,
+                dict(strip),
+            ],
+        },
+        "task": {
+            "t_final": 4.0,
+            "tip": {"x": f"1.35 + 0.2*cos({smooth})", "y": f"0.9 + 0.2*sin({smooth})"},
+            "tip_point": "rigid",
+            "redundant_joints": [1],
+        },
+        # theta_1 = 0.5 rad, the last two by two-link inverse kinematics: tip at (1.55, 0.9)
+        "initial": {
+            "theta": [0.5, -1.1041, 2.3261],
+            "theta_dot": [0.0, 0.0, 0.0],
+            "phi": [0.0] * 4,
+            "phi_dot": [0.0] * 4,
+            "consistency": "project",
+        },
+        "objective": {"kind": "joint_velocity", "R": 1e-6},
+        "solver": {"tol": 1e-3},
+    }
+    return parse_problem(document, source="three-link joint-velocity test")
+
+
+def test_a_direct_start_on_a_three_link_arm_is_refined_at_the_requested_R():
+    """The refinement of a direct start (no continuation) on 28 components. It used to fail in
+    one Newton iteration (the control law at the raw t = 0 costates gave |u| = 1783 against the
+    direct 0.49) and then, from the 101 direct nodes, wander to 8000 nodes; from the guess of
+    ``DirectSolution.bvp_guess`` on the mesh predicted for the loose tolerance it converges.
+    Reference: the direct transcription itself, Richardson-extrapolated over 100 and 200
+    intervals (the trapezoid rule's cost error is O(h^2); measured: 0.3472513, and 0.3472473
+    over 200 and 400, against flexbvp's 0.3472440 at tol 1e-3)."""
+    problem = three_link_joint_velocity()
+    planning = build(problem)
+    options = SolveOptions.from_problem(problem).replace(starts=("direct",))
+    solution = solve(problem, planning=planning, options=options)
+    assert solution.success, solution.message
+    assert all(step["R_scale"] == 1.0 for step in solution.stats.steps)
+    costs = {}
+    for K in (100, 200):
+        t = uniform_mesh(planning.ocp.t_final, K)
+        x, u = start_point(planning, t, "coasting")
+        direct = solve_direct(planning.ocp, t, x, u)
+        assert direct.success, direct.message
+        costs[K] = direct.cost
+    extrapolated = (4 * costs[200] - costs[100]) / 3
+    assert solution.cost["total"] == pytest.approx(extrapolated, rel=1e-4)

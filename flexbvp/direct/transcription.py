@@ -28,6 +28,16 @@ ends the boundary multipliers give it: ``lambda(0) = -mu_0`` and ``lambda(tf) = 
 fixed components, 0 in the free ones (eq. 23). Stationarity in ``u_k`` is then the discrete
 control law ``u_k = -R^{-1} f_u^T lambda_k / 2`` (eq. 21) with the node value
 ``lambda_k = -(h_(k-1) nu_(k-1) + h_k nu_k) / (h_(k-1) + h_k)``. See docs/solver.md.
+
+**The indirect method's guess** (:meth:`DirectSolution.bvp_guess`). The law divides by R: at
+the paper's ``R = 1e-6`` an error of ``1e-6`` in ``f_u^T lambda`` moves ``u`` by one. The
+interior estimates satisfy it (it is the discrete stationarity in ``u_k``), but at ``t = 0``
+the law holds for ``-nu_0``, not for ``lambda_0 = -mu_0``, which differs by ``O(h)``: on a
+three-link arm (28 components, joint-velocity objective, 100 intervals) the law at ``-mu_0``
+gave ``|u| = 1783`` where the direct control is 0.49, and the indirect refinement started from
+it failed in one Newton iteration. So the guess's costates are the estimates changed, at every
+node but the last (where ``lambda(tf)`` is the boundary condition), by the least amount that
+makes the law give the direct control; in the interior that change is at round-off.
 """
 
 from __future__ import annotations
@@ -265,8 +275,30 @@ class DirectSolution:
         return self.transcription.costates(self.multipliers)
 
     def bvp_guess(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(t, y = [x; lambda])`` for ``flexbvp.solve(problem, guess=...)``."""
-        return self.t.copy(), np.vstack([self.x, self.costates()])
+        """``(t, y = [x; lambda])`` for ``flexbvp.solve(problem, guess=...)``: the states, and
+        the costate estimates made consistent with the control (module docstring, "The
+        indirect method's guess")."""
+        lam = self.costates()
+        lam[:, :-1] = consistent_costates(
+            self.transcription.problem,
+            self.t[:-1],
+            self.x[:, :-1],
+            self.u[:, :-1],
+            lam[:, :-1],
+            self.transcription.R,
+        )
+        return self.t.copy(), np.vstack([self.x, lam])
+
+
+def consistent_costates(problem, t, x, u, lam, R) -> np.ndarray:
+    """``lam`` (N, m) changed by the least amount (in the 2-norm, at each point) that makes the
+    control law ``u = -R^{-1} f_u^T lam / 2`` (eq. 21) give ``u`` (nu, m) at ``x`` (N, m)."""
+    _, _, f_u = dynamics_and_jacobians(problem, t, x, u)  # (m, N, nu)
+    lam_points = np.asarray(lam, dtype=float).T
+    miss = np.einsum("mnv,mn->mv", f_u, lam_points) + 2.0 * np.asarray(u, dtype=float).T @ R.T
+    gram = np.einsum("mnv,mnw->mvw", f_u, f_u)
+    step = np.linalg.solve(gram, miss[..., None])[..., 0]
+    return (lam_points - np.einsum("mnv,mv->mn", f_u, step)).T
 
 
 def solve_direct(

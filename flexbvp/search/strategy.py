@@ -50,6 +50,7 @@ from types import SimpleNamespace
 
 import numpy as np
 from scipy.integrate import simpson
+from scipy.interpolate import make_interp_spline
 
 from ..exceptions import FlexbvpError
 from ..solvers.auto import Outcome, continue_in_R, continue_with_fallback, shooting_fallback
@@ -292,12 +293,14 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
         if any(_matches(ocp, direct, e) for e in found):
             progress(f"direct start {direct.start}: the extremal found before; not refined")
             continue
-        t, y = direct.bvp_guess()
+        t, y = _refinement_mesh(*direct.bvp_guess(), StepPolicy().loose_tol(options.tol))
 
         # a refinement is one solve at the requested R: the step guard and the work bound,
         # which act between the steps of a continuation, do not apply to it; its node budget
         # bounds it
-        def refine(asked, accept=None, max_work=None, t=t, y=y):
+        first_nodes = DIRECT_START_NODES * direct.t.size
+
+        def refine(asked, accept=None, max_work=None, t=t, y=y, first_nodes=first_nodes):
             known = [e.solution.nodes for e in found if e.minimum and e.method == "collocation"]
             most = asked.max_nodes if not known else DIRECT_REFINE_NODES * max(known)
             budget = asked.replace(max_nodes=min(asked.max_nodes, most))
@@ -311,11 +314,31 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
                 R_max,
                 progress,
                 deadline=deadline,
-                start_nodes=DIRECT_START_NODES * t.size,
+                start_nodes=first_nodes,
             )
             return Outcome(result, method)
 
         yield f"direct start ({direct.start}) refined at the requested R", refine
+
+
+def _refinement_mesh(t: np.ndarray, y: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+    """A direct solution's guess ``(t, y)`` on the mesh the residual model predicts for ``tol``
+    from its cubic spline (:func:`flexbvp.solvers.mesh.coarsen`), never coarser than ``t``, at
+    most ``DIRECT_START_NODES`` times its nodes.
+
+    The refinement's first solve is held to ``tol``, unscaled. On the direct mesh itself
+    collocation cannot see what the coarse trapezoid rule smeared (an elastic mode of a few
+    intervals' period): measured on the 3x2 arm of benchmarks/bench_scaling.py (joint-velocity
+    objective, 101 nodes), Newton's iterates wandered to 8078 nodes and failed; from the 367
+    nodes predicted for 1e-3 it converged in 6 iterations on 1449.
+    """
+    spline = make_interp_spline(t, y.T, k=3)
+    mesh, values = coarsen(
+        t, y, lambda s: spline(s).T, tol=tol, max_nodes=DIRECT_START_NODES * t.size
+    )
+    if mesh.size <= t.size:
+        return t, y
+    return mesh, values
 
 
 def _matches(ocp, direct, other, rtol: float = DIRECT_SAME_COST) -> bool:
