@@ -72,8 +72,9 @@ MAX_STEP_GROWTH = 40.0
 #: optimum at R = 1e-4: with 1e-14 the sign noise gives a conjugate point at 3.97 s of 4 s; from
 #: 1e-12 up none; with 1e-10 the stretch not looked at is the last 0.09 s.
 RELIABLE_SIGMA = 1e-10
-#: Degree of the Taylor polynomial of :func:`expm_stack`.
-TAYLOR_DEGREE = 18
+#: Degree of the Taylor polynomial of :func:`expm_stack`: its truncation error at a norm of 1/2,
+#: ``0.5^14 / 14! = 7e-16``, is at the rounding of double precision.
+TAYLOR_DEGREE = 13
 
 
 @dataclass(frozen=True)
@@ -172,10 +173,11 @@ def jacobi_check(
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
         raise ValueError("`t` must be a strictly increasing 1-d mesh of at least 2 points.")
-    t = _split_long_steps(t, jacobian)
+    gauss = _gauss_jacobians(t, jacobian)
+    refined = _split_long_steps(t, gauss)
+    if refined.size > t.size:
+        t, gauss = refined, _gauss_jacobians(refined, jacobian)
     h = np.diff(t)
-    offset = math.sqrt(3.0) / 6.0
-    gauss = [_stacked(jacobian, t[:-1] + (0.5 + side * offset) * h) for side in (-1.0, 1.0)]
     N = gauss[0].shape[1] // 2
     # One constant diagonal similarity balances the blocks (the costate coupling is of order
     # 1 / R, the rest of order 1): expm then needs a few squarings instead of twenty. Scaling
@@ -232,7 +234,7 @@ def expm_stack(a: np.ndarray) -> np.ndarray:
     Why not ``scipy.linalg.expm``: on a stack it treats one matrix at a time, about 12 ms per
     16 x 16 matrix here, 13 s for the paper problem's mesh. This is scaling and squaring with
     a Taylor polynomial: each matrix is scaled by ``2^-s`` to a 1-norm of at most 1/2, where
-    the degree-``TAYLOR_DEGREE`` truncation error is below ``0.5^19 / 19! = 2e-23`` relative,
+    the degree-``TAYLOR_DEGREE`` truncation error is below ``0.5^14 / 14! = 7e-16`` relative,
     then squared back ``s`` times (each matrix its own ``s``).
     """
     a = np.asarray(a, dtype=float)
@@ -268,17 +270,37 @@ def _stacked(jacobian, t):
     return np.moveaxis(jac, -1, 0)
 
 
-def _split_long_steps(t, jacobian):
-    """Refine ``t`` so that no step grows by more than about ``e^MAX_STEP_GROWTH``.
+def _gauss_jacobians(t, jacobian):
+    """``jacobian`` at the two Gauss points of every interval of ``t``: two (m-1, 2N, 2N)."""
+    h = np.diff(t)
+    offset = math.sqrt(3.0) / 6.0
+    return [_stacked(jacobian, t[:-1] + (0.5 + side * offset) * h) for side in (-1.0, 1.0)]
+
+
+def _split_long_steps(t, gauss):
+    """``t`` refined so that no step grows by more than about ``e^MAX_STEP_GROWTH``; ``gauss``
+    the Jacobians at its Gauss points (:func:`_gauss_jacobians`).
 
     The growth of a step is bounded with the spectral abscissa ``max |Re eig J| h``, not with a
-    norm: the coupling block of the costates is of order ``1 / R`` (1e6 on the paper's
+    norm of ``J``: the coupling block of the costates is of order ``1 / R`` (1e6 on the paper's
     problems) while the rates are of order 1e3, and a norm would ask for a hundred times more
-    steps.
+    steps. A norm of the *balanced* ``J`` (one diagonal similarity, as in the sweep) bounds the
+    spectral radius too, and is nearly as tight: the eigenvalues are computed only where it
+    exceeds ``MAX_STEP_GROWTH`` (measured on the 3x2 arm of benchmarks/bench_scaling.py, 28860
+    intervals: the bound is at most 3.1, the eigenvalues' 0.87, and skipping them saves 3.6 s).
     """
     h = np.diff(t)
-    jac = _stacked(jacobian, t[:-1] + 0.5 * h)
-    growth = np.max(np.abs(np.linalg.eigvals(jac).real), axis=1) * h
+    growth = np.zeros(h.size)
+    _, (balance, _) = matrix_balance(
+        np.mean(np.abs(gauss[0]), axis=0), permute=False, separate=True
+    )
+    for jac in gauss:
+        balanced = jac * balance[None, None, :] / balance[None, :, None]
+        bound = np.abs(balanced).sum(axis=2).max(axis=1) * h
+        large = bound > MAX_STEP_GROWTH
+        if np.any(large):
+            bound[large] = np.max(np.abs(np.linalg.eigvals(jac[large]).real), axis=1) * h[large]
+        growth = np.maximum(growth, bound)
     pieces = np.maximum(1, np.ceil(growth / MAX_STEP_GROWTH)).astype(int)
     if np.all(pieces == 1):
         return t
