@@ -176,3 +176,24 @@ def test_a_fixed_final_state_replaces_its_costate_condition():
     assert_allclose(residual[N + np.array(fixed)], yb[fixed])  # Phi(tf) = 0, Phi_dot(tf) = 0
     free = [k for k in range(N) if k not in fixed]
     assert_allclose(residual[N + np.array(free)], yb[N + np.array(free)])
+
+
+@pytest.mark.parametrize("name", sorted(PROBLEMS))
+def test_a_motion_through_a_singular_configuration_is_found_between_nodes(name):
+    """With the task in x and joint 2 dependent, ``E_z = dx_tip/dtheta_2`` is, at zero
+    deflection, ``-L2 sin(theta_1 + theta_2)`` (the elastic tip adds terms in ``Phi`` only): it
+    vanishes where the arm is straight. A motion with ``theta_1 + theta_2 = t - 1`` passes there
+    at t = 1 s, between the nodes of a coarse mesh; linear interpolation of ``det E_z`` (odd in
+    ``t - 1``) finds it to O(h^3)."""
+    planning = build(PROBLEMS[name]())
+    ocp = planning.ocp
+    t = np.linspace(0.0, 2.0, 12)
+    x = np.zeros((ocp.layout.N, t.size))
+    x[0] = 0.3
+    x[1] = t - 1.0 - 0.3
+    x[3] = 1.0  # theta_2 rate
+    crossing = ocp.singular_crossing(t, x)
+    assert crossing == pytest.approx(1.0, abs=1e-3)
+    bent = x.copy()
+    bent[1] = 0.5 + 0.2 * t  # theta_1 + theta_2 from 0.8 to 1.2 rad: never straight
+    assert ocp.singular_crossing(t, bent) is None

@@ -208,6 +208,26 @@ class OptimalControlProblem:
                     time=first,
                 )
 
+    def singular_crossing(self, t: np.ndarray, x: np.ndarray) -> float | None:
+        """The first time at which the states ``x`` (N, m) on ``t`` pass through a configuration
+        where the dependent joints cannot follow the task, or None.
+
+        ``det E_z`` is continuous along a continuous motion, so where it changes sign between
+        two nodes it vanished between them (linearly interpolated here), even when no node is
+        near it: a trajectory on a coarse mesh (a direct transcription's) can step over the
+        singular configuration, which the reduced dynamics (eq. 9) cannot pass.
+        """
+        _, e_z, _, _ = self._system(t, x)
+        with np.errstate(invalid="ignore", over="ignore"):
+            determinant = np.linalg.det(e_z)
+        sign = np.sign(determinant)
+        changes = np.flatnonzero(sign[:-1] * sign[1:] < 0)
+        if changes.size == 0:
+            return None
+        k = int(changes[0])
+        before, after = determinant[k], determinant[k + 1]
+        return float(t[k] + (t[k + 1] - t[k]) * before / (before - after))
+
     def accelerations(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``qdd`` for given ``u``: the forward reduced dynamics, shape (nq, m)."""
         x = np.atleast_2d(np.asarray(x, dtype=float).T).T
