@@ -22,6 +22,8 @@ def test_example_names_and_descriptions():
         "paper-deflection",
         "paper-joint-velocity",
         "three-link",
+        "three-link-1e-6",
+        "four-link",
         "rest-to-rest",
         "elastic-tip",
     ]
@@ -49,7 +51,8 @@ def test_unknown_example_lists_the_names():
     with pytest.raises(
         ConfigError,
         match=r"^unknown example 'paper' \(examples: paper-deflection, paper-joint-velocity, "
-        r"three-link, rest-to-rest, elastic-tip, sweep-initial-configuration\)$",
+        r"three-link, three-link-1e-6, four-link, rest-to-rest, elastic-tip, "
+        r"sweep-initial-configuration\)$",
     ):
         example_text("paper")
     with pytest.raises(ConfigError, match=r"^unknown example '../config'"):
@@ -167,3 +170,28 @@ def test_public_names():
         "example_text",
         "load_example",
     ]
+
+
+@pytest.mark.parametrize(
+    "name, links, redundant, centre",
+    [("three-link-1e-6", 3, (1,), (1.35, 0.9)), ("four-link", 4, (1, 2), (1.8, 1.2))],
+)
+def test_the_examples_at_the_papers_settings(name, links, redundant, centre):
+    problem = load_example(name)
+    robot = problem.robot
+    assert_allclose(problem.objective.R, 1e-6 * np.eye(len(redundant)))
+    assert problem.solver.tol == 1e-6
+    assert [link.flexible for link in robot.links] == [False] + [True] * (links - 1)
+    assert [link.num_elastic for link in robot.links] == [0] + [2] * (links - 1)
+    task = problem.task
+    assert task.coordinates == ("x", "y") and task.redundant_joints == redundant
+    # the start is on the path to 1e-4 m, at rest; a closed circle of 0.2 m about the centre
+    t = np.linspace(0.0, task.t_final, 401)
+    X, Xd, _ = task.tip_jets(t)
+    lengths = np.array([link.length for link in robot.links])
+    angles = np.cumsum(problem.initial.theta)
+    tip0 = [np.sum(lengths * np.cos(angles)), np.sum(lengths * np.sin(angles))]
+    assert_allclose(tip0, X[:, 0], atol=1e-4)
+    assert_allclose(Xd[:, [0, -1]], 0.0, atol=1e-12)
+    assert_allclose(X[:, -1], X[:, 0], atol=1e-12)
+    assert_allclose(np.hypot(X[0] - centre[0], X[1] - centre[1]), 0.2, rtol=1e-12)

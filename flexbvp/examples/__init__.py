@@ -25,6 +25,12 @@ EXAMPLES: dict[str, str] = {
     "three-link": (
         "rigid + two flexible links, tip on a circle in x and y, minimum elastic deflection"
     ),
+    "three-link-1e-6": (
+        "rigid + two flexible strips of 2 modes, a circle in x and y, at R = 1e-6 and tol 1e-6"
+    ),
+    "four-link": (
+        "rigid + three flexible strips, a circle in x and y, two redundant joints, R = 1e-6"
+    ),
     "rest-to-rest": (
         "the paper's arm moving its tip from x = 2 to 1.5 m in 4 s and stopping there, at rest"
     ),
