@@ -11,7 +11,9 @@ elastic coordinates, R = 1e-6, eqs. 13-15 of the paper), side by side:
 
 - **flexbvp**: ``flexbvp.planner.solve`` with the problem's own settings (method ``auto``,
   tol 1e-6), the model and its generated code built once beforehand (the warm cache), as in
-  ``bench_planner.py``.
+  ``bench_planner.py``; and once more with the search restricted to one path
+  (``solver.starts: [direct]``: the direct starts and their refinement at the requested R),
+  the default search's other paths being what the reference, a single path, does not do.
 - **The indirect reference** (``CasadiIndirect``): what a careful user would build by hand from
   CasADi expression graphs, without any of flexbvp's generated code or solvers. The reduced
   dynamics ``x' = f(t, x, u)`` on ``x = [theta, theta', Phi, Phi']`` are ``ChainArm``'s
@@ -257,11 +259,16 @@ class CasadiIndirect:
 # ----------------------------------------------------------------------------- the run
 
 
-def _flexbvp(problem, planning) -> dict:
+def _flexbvp(problem, planning, starts: tuple[str, ...] | None = None) -> dict:
+    """``planner.solve`` with the default options, or with ``solver.starts`` set to ``starts``."""
+    from flexbvp import SolveOptions
     from flexbvp.planner import solve
 
+    options = SolveOptions.from_problem(problem)
+    if starts is not None:
+        options = options.replace(starts=starts)
     started = time.perf_counter()
-    solution = solve(problem, planning=planning)
+    solution = solve(problem, planning=planning, options=options)
     elapsed = time.perf_counter() - started
     if not solution.success:
         return {"success": False, "message": solution.message}
@@ -330,6 +337,10 @@ def _summary(runs: list[dict]) -> dict:
     }
 
 
+#: flexbvp's second row: the search restricted to the direct starts and their refinement.
+ONE_PATH = ("direct",)
+
+
 def run(args, progress) -> dict:
     from flexbvp import load_example
     from flexbvp.planner import build
@@ -365,10 +376,11 @@ def run(args, progress) -> dict:
         ca, reference.arm, problem, args.intervals, first["cost"], progress
     )
 
-    runs = {"flexbvp": [], "reference": [], "direct": []}
+    runs = {"flexbvp": [], "flexbvp-direct": [], "reference": [], "direct": []}
     for k in range(args.repeats):
         outcome = {
             "flexbvp": _flexbvp(problem, planning),
+            "flexbvp-direct": _flexbvp(problem, planning, ONE_PATH),
             "reference": reference.solve(),
             "direct": chosen["direct"].solve(),
         }
@@ -380,7 +392,8 @@ def run(args, progress) -> dict:
                 )
             runs[name].append(result)
         progress(
-            f"round {k + 1}: flexbvp {outcome['flexbvp']['time_s']:.2f} s, reference "
+            f"round {k + 1}: flexbvp {outcome['flexbvp']['time_s']:.2f} s (one path "
+            f"{outcome['flexbvp-direct']['time_s']:.2f} s), reference "
             f"{outcome['reference']['time_s']:.2f} s, direct {outcome['direct']['time_s']:.2f} s"
         )
     return {
@@ -414,6 +427,8 @@ def report(result: dict, args, command: str) -> str:
     yardstick = s["flexbvp"]["last"]["cost"]
     ratio = s["flexbvp"]["median"] / s["reference"]["median"]
     ratio_direct = s["flexbvp"]["median"] / s["direct"]["median"]
+    ratio_one_path = s["flexbvp-direct"]["median"] / s["reference"]["median"]
+    one = s["flexbvp-direct"]["last"]
     chosen = result["chosen"]
     reached = chosen["rel"] is not None and chosen["rel"] <= ACCURACY
     fb, ref, direct = (s[k]["last"] for k in ("flexbvp", "reference", "direct"))
@@ -441,6 +456,11 @@ def report(result: dict, args, command: str) -> str:
         f"| flexbvp (`planner.solve`, warm cache) | {wall('flexbvp')} | {fb['cost']:.9g} "
         f"| {fb['J_deflection']:.9g} | | {fb['nodes']} nodes, {fb['steps']} continuation steps "
         f"({fb['failed_steps']} failed) | {result['build']['flexbvp']:.2f} s (`planner.build`) |",
+        f"| flexbvp, one path (`solver.starts: [direct]`) | {wall('flexbvp-direct')} "
+        f"| {one['cost']:.9g} | {one['J_deflection']:.9g} "
+        f"| {_relative(one['cost'], yardstick):.1e}, "
+        f"{_relative(one['J_deflection'], fb['J_deflection']):.1e} | {one['nodes']} nodes, "
+        f"{one['steps']} solves ({one['failed_steps']} failed) | |",
         f"| indirect reference (CasADi + `solve_bvp`) | {wall('reference')} | {ref['cost']:.9g} "
         f"| {ref['J_deflection']:.9g} | {_relative(ref['cost'], yardstick):.1e}, "
         f"{_relative(ref['J_deflection'], fb['J_deflection']):.1e} "
@@ -454,7 +474,9 @@ def report(result: dict, args, command: str) -> str:
         "",
         f"**flexbvp / reference = {ratio:.2f}** (target <= {TARGET_RATIO:.2f}: "
         f"{'met' if ratio <= TARGET_RATIO else 'missed'}); flexbvp / direct = "
-        f"{ratio_direct:.2f}. The paper's J1 for problem 1 is reported in the README "
+        f'{ratio_direct:.2f}. The default search runs several paths (docs/solver.md, "Several '
+        f"extremals\"); with the direct start's path alone flexbvp / reference = "
+        f"{ratio_one_path:.2f}. The paper's J1 for problem 1 is reported in the README "
         '("The paper\'s example").',
         "",
         "The reference's continuation (its last timed run; refinements: `solve_bvp`'s mesh "
