@@ -265,3 +265,27 @@ def test_a_trajectory_that_cannot_be_checked_says_so(paper_optimum):
     assert check.describe().startswith("second-order check: not available (")
     assert check.to_dict()["local_minimum"] is None
     assert check.describe() in broken.warnings
+
+
+def test_a_stiff_extremal_is_swept_in_split_steps_without_overflow():
+    """``x' = u``, cost ``u^2 + q x^2`` (a convex linear-quadratic problem: no conjugate point):
+    ``x' = -lambda / 2``, ``lambda' = -2 q x``, eigenvalues ``+-sqrt(q)``. At ``sqrt(q) = 1000``
+    on 10 intervals of 0.1 each step would grow by ``e^100``: the sweep splits every interval
+    into ``ceil(100 / MAX_STEP_GROWTH) = 3`` and still finds the minimum. Also with a second,
+    slow component, whose intervals need no split: the split follows the fastest one."""
+    from flexbvp.solvers.conjugate_points import MAX_STEP_GROWTH
+
+    for rates in ([1000.0], [1000.0, 1.0]):
+        N = len(rates)
+        J = np.zeros((2 * N, 2 * N))
+        for i, rate in enumerate(rates):
+            J[i, N + i] = -0.5
+            J[N + i, i] = -2.0 * rate**2
+
+        def jacobian(t, J=J):
+            return np.repeat(J[:, :, None], np.size(t), axis=2)
+
+        result = jacobi_check(np.linspace(0.0, 1.0, 11), jacobian)
+        assert result.minimum, result
+        assert result.steps == 10 * math.ceil(1000.0 * 0.1 / MAX_STEP_GROWTH)
+        assert 0.0 < result.min_sigma <= 1.0

@@ -306,7 +306,9 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
                 "not refined"
             )
             continue
-        t, y = _refinement_mesh(*direct.bvp_guess(), StepPolicy().loose_tol(options.tol))
+        # within the refinement's first budget, and leaving it room within the node limit
+        most = max(direct.t.size, min(DIRECT_START_NODES * direct.t.size, options.max_nodes // 2))
+        t, y = _refinement_mesh(*direct.bvp_guess(), StepPolicy().loose_tol(options.tol), most)
 
         # a refinement is one solve at the requested R: the step guard and the work bound,
         # which act between the steps of a continuation, do not apply to it; its node budget
@@ -334,10 +336,12 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
         yield f"direct start ({direct.start}) refined at the requested R", refine
 
 
-def _refinement_mesh(t: np.ndarray, y: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+def _refinement_mesh(
+    t: np.ndarray, y: np.ndarray, tol: float, most: int
+) -> tuple[np.ndarray, np.ndarray]:
     """A direct solution's guess ``(t, y)`` on the mesh the residual model predicts for ``tol``
     from its cubic spline (:func:`flexbvp.solvers.mesh.coarsen`), never coarser than ``t``, at
-    most ``DIRECT_START_NODES`` times its nodes.
+    most ``most`` nodes.
 
     The refinement's first solve is held to ``tol``, unscaled. On the direct mesh itself
     collocation cannot see what the coarse trapezoid rule smeared (an elastic mode of a few
@@ -346,10 +350,8 @@ def _refinement_mesh(t: np.ndarray, y: np.ndarray, tol: float) -> tuple[np.ndarr
     nodes predicted for 1e-3 it converged in 6 iterations on 1449.
     """
     spline = make_interp_spline(t, y.T, k=3)
-    mesh, values = coarsen(
-        t, y, lambda s: spline(s).T, tol=tol, max_nodes=DIRECT_START_NODES * t.size
-    )
-    if mesh.size <= t.size:
+    mesh, values = coarsen(t, y, lambda s: spline(s).T, tol=tol, max_nodes=most)
+    if mesh.size <= t.size or mesh.size > most:
         return t, y
     return mesh, values
 
