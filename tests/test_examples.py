@@ -148,17 +148,26 @@ def test_three_link_example():
     assert len(problem.initial.phi) == 6
 
     # The start is on the path to 1e-3 m, at rest, and the whole circle is within reach.
-    t = np.linspace(0.0, task.t_final, 401)
-    X, Xd, _ = task.tip_jets(t)
+    X = _starts_on_a_closed_circle(problem, (2.2, 1.0), 1e-3)
     lengths = np.array([link.length for link in robot.links])
-    angles = np.cumsum(problem.initial.theta)
-    tip0 = [np.sum(lengths * np.cos(angles)), np.sum(lengths * np.sin(angles))]
-    assert_allclose(tip0, X[:, 0], atol=1e-3)
-    assert_allclose(Xd[:, [0, -1]], 0.0, atol=1e-12)
-    assert_allclose(X[:, -1], X[:, 0], atol=1e-12)  # a closed circle
     radius = np.hypot(*X)
     assert radius.max() < 0.9 * lengths.sum() and radius.min() > lengths.max()
-    assert_allclose(np.hypot(X[0] - 2.2, X[1] - 1.0), 0.2, rtol=1e-12)
+
+
+def _starts_on_a_closed_circle(problem, centre, atol) -> np.ndarray:
+    """Check that the rigid tip of ``problem``'s start is on its path (to ``atol``), the path a
+    circle of 0.2 m about ``centre`` starting and ending at rest; return the path (2, 401)."""
+    task = problem.task
+    t = np.linspace(0.0, task.t_final, 401)
+    X, Xd, _ = task.tip_jets(t)
+    lengths = np.array([link.length for link in problem.robot.links])
+    angles = np.cumsum(problem.initial.theta)
+    tip0 = [np.sum(lengths * np.cos(angles)), np.sum(lengths * np.sin(angles))]
+    assert_allclose(tip0, X[:, 0], atol=atol)
+    assert_allclose(Xd[:, [0, -1]], 0.0, atol=1e-12)
+    assert_allclose(X[:, -1], X[:, 0], atol=1e-12)  # a closed circle
+    assert_allclose(np.hypot(X[0] - centre[0], X[1] - centre[1]), 0.2, rtol=1e-12)
+    return X
 
 
 def test_public_names():
@@ -185,13 +194,4 @@ def test_the_examples_at_the_papers_settings(name, links, redundant, centre):
     assert [link.num_elastic for link in robot.links] == [0] + [2] * (links - 1)
     task = problem.task
     assert task.coordinates == ("x", "y") and task.redundant_joints == redundant
-    # the start is on the path to 1e-4 m, at rest; a closed circle of 0.2 m about the centre
-    t = np.linspace(0.0, task.t_final, 401)
-    X, Xd, _ = task.tip_jets(t)
-    lengths = np.array([link.length for link in robot.links])
-    angles = np.cumsum(problem.initial.theta)
-    tip0 = [np.sum(lengths * np.cos(angles)), np.sum(lengths * np.sin(angles))]
-    assert_allclose(tip0, X[:, 0], atol=1e-4)
-    assert_allclose(Xd[:, [0, -1]], 0.0, atol=1e-12)
-    assert_allclose(X[:, -1], X[:, 0], atol=1e-12)
-    assert_allclose(np.hypot(X[0] - centre[0], X[1] - centre[1]), 0.2, rtol=1e-12)
+    _starts_on_a_closed_circle(problem, centre, 1e-4)
