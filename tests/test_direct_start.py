@@ -355,3 +355,40 @@ def test_a_direct_start_on_a_three_link_arm_is_refined_at_the_requested_R():
         costs[K] = direct.cost
     extrapolated = (4 * costs[200] - costs[100]) / 3
     assert solution.cost["total"] == pytest.approx(extrapolated, rel=1e-4)
+
+
+class LinearSystem:
+    """``x' = A x + B u`` with its own Jacobians: a generic problem for the costate repair."""
+
+    def __init__(self, A: np.ndarray, B: np.ndarray) -> None:
+        self.A, self.B = A, B
+
+    def state_derivative(self, t, x, u):
+        return self.A @ x + self.B @ u
+
+    def state_derivative_jacobians(self, t, x, u):
+        m = x.shape[1]
+        return np.repeat(self.A[:, :, None], m, axis=2), np.repeat(self.B[:, :, None], m, axis=2)
+
+
+@given(seed=st.integers(0, 2**31 - 1), acting=st.sampled_from([2, 1]))
+def test_consistent_costates_satisfy_the_control_law_with_the_least_change(seed, acting):
+    """After the repair ``-R^{-1} B^T lambda / 2 = u`` for every control that acts (``acting``
+    of the two: with one, B has a zero column and that control cannot be reached), and the
+    change lies in the range of B (the least-norm one)."""
+    from flexbvp.direct.transcription import consistent_costates
+
+    rng = np.random.default_rng(seed)
+    N, m = 4, 6
+    B = rng.normal(size=(N, 2))
+    B[:, acting:] = 0.0
+    problem = LinearSystem(rng.normal(size=(N, N)), B)
+    R = np.diag(rng.uniform(1e-6, 1.0, size=2))
+    t, x = np.linspace(0.0, 1.0, m), rng.normal(size=(N, m))
+    u, lam = rng.normal(size=(2, m)), rng.normal(size=(N, m))
+    repaired = consistent_costates(problem, t, x, u, lam, R)
+    law = -np.linalg.solve(R, B.T @ repaired) / 2
+    assert_allclose(law[:acting], u[:acting], rtol=1e-8, atol=1e-8)
+    change = repaired - lam
+    in_range = B[:, :acting] @ np.linalg.lstsq(B[:, :acting], change, rcond=None)[0]
+    assert_allclose(change, in_range, atol=1e-10 * (1.0 + np.max(np.abs(change))))

@@ -292,12 +292,15 @@ class DirectSolution:
 
 def consistent_costates(problem, t, x, u, lam, R) -> np.ndarray:
     """``lam`` (N, m) changed by the least amount (in the 2-norm, at each point) that makes the
-    control law ``u = -R^{-1} f_u^T lam / 2`` (eq. 21) give ``u`` (nu, m) at ``x`` (N, m)."""
+    control law ``u = -R^{-1} f_u^T lam / 2`` (eq. 21) give ``u`` (nu, m) at ``x`` (N, m).
+
+    Where a control does not act on the dynamics (``f_u`` rank-deficient) no costate can give
+    it: the pseudo-inverse then makes the law as close as it can in the other controls."""
     _, _, f_u = dynamics_and_jacobians(problem, t, x, u)  # (m, N, nu)
     lam_points = np.asarray(lam, dtype=float).T
     miss = np.einsum("mnv,mn->mv", f_u, lam_points) + 2.0 * np.asarray(u, dtype=float).T @ R.T
     gram = np.einsum("mnv,mnw->mvw", f_u, f_u)
-    step = np.linalg.solve(gram, miss[..., None])[..., 0]
+    step = np.einsum("mvw,mw->mv", np.linalg.pinv(gram, hermitian=True), miss)
     return (lam_points - np.einsum("mnv,mv->mn", f_u, step)).T
 
 
