@@ -70,6 +70,7 @@ from direct_casadi import (  # noqa: E402
     DirectProblem,
     _require_casadi,
     _solve_affine,
+    command_line,
     parse_intervals,
     state_weight,
     write_report,
@@ -547,10 +548,8 @@ def main(argv: list[str] | None = None) -> int:
         print(message, file=sys.stderr, flush=True)
 
     result = run(args, progress)
-    command = "python benchmarks/bench_indirect_reference.py " + " ".join(
-        argv if argv is not None else sys.argv[1:]
-    )
-    write_report(report(result, args, command.strip()), args.output, progress)
+    command = command_line("bench_indirect_reference.py", argv)
+    write_report(report(result, args, command), args.output, progress)
     return 0
 
 

@@ -929,6 +929,13 @@ def parse_intervals(parser: argparse.ArgumentParser, text: str) -> list[int]:
     return intervals
 
 
+def command_line(script: str, argv: list[str] | None) -> str:
+    """The command a report says it came from: ``python benchmarks/SCRIPT`` and its arguments
+    (``argv``, or the process's own when None)."""
+    arguments = argv if argv is not None else sys.argv[1:]
+    return " ".join(["python", f"benchmarks/{script}", *arguments])
+
+
 def write_report(text: str, output: str | Path, progress) -> None:
     """Write a benchmark's markdown report, print it, and say where it went."""
     output = Path(output)
@@ -970,10 +977,8 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError:
             parser.error(f"--R must be comma-separated numbers (got {args.R!r})")
     results = [compare(ca, n, intervals, args.repeats, progress, R) for n in names for R in weights]
-    command = "python benchmarks/direct_casadi.py " + " ".join(
-        argv if argv is not None else sys.argv[1:]
-    )
-    write_report(_report(results, args, command.strip()), args.output, progress)
+    command = command_line("direct_casadi.py", argv)
+    write_report(_report(results, args, command), args.output, progress)
     return 0
 
 

@@ -306,14 +306,14 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
                 "not refined"
             )
             continue
+        first_nodes = DIRECT_START_NODES * direct.t.size
         # within the refinement's first budget, and leaving it room within the node limit
-        most = max(direct.t.size, min(DIRECT_START_NODES * direct.t.size, options.max_nodes // 2))
+        most = max(direct.t.size, min(first_nodes, options.max_nodes // 2))
         t, y = _refinement_mesh(*direct.bvp_guess(), StepPolicy().loose_tol(options.tol), most)
 
         # a refinement is one solve at the requested R: the step guard and the work bound,
         # which act between the steps of a continuation, do not apply to it; its node budget
         # bounds it
-        first_nodes = DIRECT_START_NODES * direct.t.size
 
         def refine(asked, accept=None, max_work=None, t=t, y=y, first_nodes=first_nodes):
             known = [e.solution.nodes for e in found if e.minimum and e.method == "collocation"]
@@ -351,7 +351,7 @@ def _refinement_mesh(
     """
     spline = make_interp_spline(t, y.T, k=3)
     mesh, values = coarsen(t, y, lambda s: spline(s).T, tol=tol, max_nodes=most)
-    if mesh.size <= t.size or mesh.size > most:
+    if mesh.size <= t.size:
         return t, y
     return mesh, values
 

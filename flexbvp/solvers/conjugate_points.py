@@ -173,20 +173,13 @@ def jacobi_check(
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
         raise ValueError("`t` must be a strictly increasing 1-d mesh of at least 2 points.")
-    gauss = _gauss_jacobians(t, jacobian)
-    refined = _split_long_steps(t, gauss)
+    balance, (a1, a2) = _balanced_gauss_jacobians(t, jacobian)
+    refined = _split_long_steps(t, (a1, a2))
     if refined.size > t.size:
-        t, gauss = refined, _gauss_jacobians(refined, jacobian)
+        t = refined
+        balance, (a1, a2) = _balanced_gauss_jacobians(t, jacobian)
     h = np.diff(t)
-    N = gauss[0].shape[1] // 2
-    # One constant diagonal similarity balances the blocks (the costate coupling is of order
-    # 1 / R, the rest of order 1): expm then needs a few squarings instead of twenty. Scaling
-    # the rows of W by positive constants changes neither where X is singular nor the sign of
-    # det X.
-    _, (balance, _) = matrix_balance(
-        np.mean(np.abs(gauss[0]), axis=0), permute=False, separate=True
-    )
-    a1, a2 = (jac * balance[None, None, :] / balance[None, :, None] for jac in gauss)
+    N = a1.shape[1] // 2
     # Fourth-order Magnus step over [t_k, t_k+1]; its inverse propagates backward.
     step = h[:, None, None]
     omega = 0.5 * step * (a1 + a2) + math.sqrt(3.0) / 12.0 * step**2 * (a2 @ a1 - a1 @ a2)
@@ -270,33 +263,41 @@ def _stacked(jacobian, t):
     return np.moveaxis(jac, -1, 0)
 
 
-def _gauss_jacobians(t, jacobian):
-    """``jacobian`` at the two Gauss points of every interval of ``t``: two (m-1, 2N, 2N)."""
+def _balanced_gauss_jacobians(t, jacobian):
+    """``(balance, [a1, a2])``: ``jacobian`` at the two Gauss points of every interval of ``t``
+    (each (m-1, 2N, 2N)), balanced by one constant diagonal similarity ``D^-1 J D``,
+    ``balance = diag(D)``.
+
+    The similarity balances the blocks (the costate coupling is of order 1 / R, the rest of
+    order 1): expm then needs a few squarings instead of twenty, and a norm bounds the
+    eigenvalues tightly (:func:`_split_long_steps`). Scaling the rows of W by positive
+    constants changes neither where X is singular nor the sign of det X.
+    """
     h = np.diff(t)
     offset = math.sqrt(3.0) / 6.0
-    return [_stacked(jacobian, t[:-1] + (0.5 + side * offset) * h) for side in (-1.0, 1.0)]
+    gauss = [_stacked(jacobian, t[:-1] + (0.5 + side * offset) * h) for side in (-1.0, 1.0)]
+    _, (balance, _) = matrix_balance(
+        np.mean(np.abs(gauss[0]), axis=0), permute=False, separate=True
+    )
+    return balance, [jac * balance[None, None, :] / balance[None, :, None] for jac in gauss]
 
 
-def _split_long_steps(t, gauss):
-    """``t`` refined so that no step grows by more than about ``e^MAX_STEP_GROWTH``; ``gauss``
-    the Jacobians at its Gauss points (:func:`_gauss_jacobians`).
+def _split_long_steps(t, balanced):
+    """``t`` refined so that no step grows by more than about ``e^MAX_STEP_GROWTH``;
+    ``balanced`` the balanced Jacobians at its Gauss points (:func:`_balanced_gauss_jacobians`).
 
     The growth of a step is bounded with the spectral abscissa ``max |Re eig J| h``, not with a
     norm of ``J``: the coupling block of the costates is of order ``1 / R`` (1e6 on the paper's
     problems) while the rates are of order 1e3, and a norm would ask for a hundred times more
-    steps. A norm of the *balanced* ``J`` (one diagonal similarity, as in the sweep) bounds the
+    steps. A norm of the *balanced* ``J`` (similar to ``J``: the same eigenvalues) bounds the
     spectral radius too, and is nearly as tight: the eigenvalues are computed only where it
     exceeds ``MAX_STEP_GROWTH`` (measured on the 3x2 arm of benchmarks/bench_scaling.py, 28860
     intervals: the bound is at most 3.1, the eigenvalues' 0.87, and skipping them saves 3.6 s).
     """
     h = np.diff(t)
     growth = np.zeros(h.size)
-    _, (balance, _) = matrix_balance(
-        np.mean(np.abs(gauss[0]), axis=0), permute=False, separate=True
-    )
-    for jac in gauss:
-        balanced = jac * balance[None, None, :] / balance[None, :, None]
-        bound = np.abs(balanced).sum(axis=2).max(axis=1) * h
+    for jac in balanced:
+        bound = np.abs(jac).sum(axis=2).max(axis=1) * h
         large = bound > MAX_STEP_GROWTH
         if np.any(large):
             bound[large] = np.max(np.abs(np.linalg.eigvals(jac[large]).real), axis=1) * h[large]
