@@ -60,6 +60,10 @@ class SolveOptions:
     time_limit : float or None
         Seconds the whole solve may take; when they run out the best result so far is returned,
         marked as such (None: no limit).
+    parallel : bool
+        Solve the search's direct starts at once, each after the first in a forked process,
+        where that is safe (Linux, a second core, no other thread in the process;
+        :mod:`flexbvp.search.background`); False: in turn. The result is the same.
     """
 
     method: str = "auto"
@@ -75,6 +79,7 @@ class SolveOptions:
     starts: str | tuple[str, ...] = "auto"
     guard: bool = True
     time_limit: float | None = None
+    parallel: bool = True
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:

@@ -289,3 +289,30 @@ def test_a_stiff_extremal_is_swept_in_split_steps_without_overflow():
         assert result.minimum, result
         assert result.steps == 10 * math.ceil(1000.0 * 0.1 / MAX_STEP_GROWTH)
         assert 0.0 < result.min_sigma <= 1.0
+
+
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    half=st.integers(1, 4),
+    steps=st.integers(1, 120),
+    size=st.floats(0.01, 3.0),
+)
+def test_the_grouped_sweep_gives_the_bases_of_one_orthonormalisation_per_step(
+    seed, half, steps, size
+):
+    """``_node_bases`` orthonormalises once per group of steps; the reference here, written
+    independently, does so after every step (``W_k = P_k W_k+1``, QR with positive diagonal).
+    Random propagators ``expm(-Omega_k)``, ``|Omega_k|`` up to a few units, so that groups of
+    one step and of many both occur."""
+    from flexbvp.solvers.conjugate_points import _node_bases, _orthonormal
+
+    rng = np.random.default_rng(seed)
+    omega = size * rng.standard_normal((steps, 2 * half, 2 * half)) / (2 * half)
+    propagators = np.stack([expm(-a) for a in omega])
+    final, _ = _orthonormal(rng.standard_normal((2 * half, half)))
+    grouped = _node_bases(propagators, omega, final)
+    basis, expected = final, np.empty_like(grouped)
+    for k in range(steps - 1, -1, -1):
+        q, r = np.linalg.qr(propagators[k] @ basis)
+        basis = expected[k] = q * np.sign(np.diag(r))
+    assert_allclose(grouped, expected, atol=1e-9)

@@ -386,7 +386,9 @@ def test_a_solution_keeps_its_control_weight_when_the_planning_is_reused():
 
 
 def test_progress_names_R_in_the_users_units_and_states_each_step_once(tmp_path):
-    config = example_file(tmp_path)
+    # the R-continuation listed: with starts auto it is not run when both direct starts end
+    # on the minimum, as here
+    config = example_file(tmp_path, extra="solver:\n  starts: [direct, continuation]\n")
     code, _, err = run(["solve", str(config), "-o", str(tmp_path / "out"), "--no-plots"])
     assert code == 0
     steps = [line for line in err.splitlines() if "continuation step" in line]

@@ -107,6 +107,12 @@ class Layout:
         return {name: x[block] for name, block in self.state_blocks.items()}
 
 
+#: How many meshes' path accelerations ``OptimalControlProblem`` remembers (all forgotten
+#: when full): a collocation iteration evaluates on two (nodes, midpoints), its residual check on a
+#: third, the Jacobi sweep and the cost quadrature on others.
+_REMEMBERED_MESHES = 8
+
+
 class OptimalControlProblem:
     """Reduced dynamics and necessary conditions of one planning problem.
 
@@ -144,6 +150,7 @@ class OptimalControlProblem:
         self.arm = arm
         self.module = module
         self.tip_jets = tip_jets
+        self._tip_accelerations: dict[bytes, np.ndarray] = {}
         s = np.asarray(tip_jets(np.zeros(1))[0]).shape[0]
         self.layout = Layout(
             arm.num_joints, arm.num_elastic, tuple(int(j) for j in redundant), s + arm.num_elastic
@@ -180,12 +187,28 @@ class OptimalControlProblem:
         """``E_z, E_u`` (points first) and the right-hand side offset ``e - [Xdd; 0]``."""
         q, qd = self.split(x)
         E, e = self.module.constraint(q, qd, self.arm.params)
-        _, _, xdd = self.tip_jets(np.atleast_1d(t))
+        xdd = self._tip_acceleration(t)
         e = e.copy()
         e[: self.num_task] -= np.broadcast_to(xdd, e[: self.num_task].shape)
         E = _points_first(E)
         lay = self.layout
         return E, E[:, :, lay.z_columns], E[:, :, lay.u_columns], _points_first(e)
+
+    def _tip_acceleration(self, t) -> np.ndarray:
+        """``X''(t)``, shape (s, m), remembered for the last few meshes: a collocation solve
+        evaluates the right-hand side on the same nodes and midpoints in every Newton
+        iteration, and the path's expression tree was a third of the time of ``_system`` on
+        problem 1."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        key = t.tobytes()
+        xdd = self._tip_accelerations.get(key)
+        if xdd is None:
+            xdd = self.tip_jets(t)[2]
+            xdd.setflags(write=False)
+            if len(self._tip_accelerations) >= _REMEMBERED_MESHES:
+                self._tip_accelerations.clear()  # one step, safe when threads share the problem
+            self._tip_accelerations[key] = xdd
+        return xdd
 
     def _check_regular(self, t: np.ndarray, e_z: np.ndarray) -> None:
         # the cheap test first; the condition number only where the determinant looks bad

@@ -43,6 +43,8 @@ Polishing and the work bound
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -58,6 +60,7 @@ from ..solvers.base import BVPSolution
 from ..solvers.continuation import ContinuationResult, auto_scale
 from ..solvers.mesh import coarsen
 from ..solvers.step_control import StepPolicy
+from . import background
 from .final_values import ease_final_states
 from .guards import COST_SAMPLES, MinimumBranchGuard, second_order_check
 
@@ -259,9 +262,10 @@ DIRECT_REFINE_NODES = 4
 DIRECT_START_NODES = 20
 
 
-def _direct_paths(planning, guess, found, options, method, R_max, progress, deadline):
+def _direct_paths(planning, guess, found, options, method, R_max, progress, deadline, ends):
     """Direct transcriptions from naive starts at the requested R, each refined by the indirect
-    method there (no continuation): the hybrid approach of von Stryk and Bulirsch."""
+    method there (no continuation): the hybrid approach of von Stryk and Bulirsch. Every usable
+    direct solution is appended to ``ends``."""
     from ..direct import solve_direct, start_point, uniform_mesh
 
     ocp = planning.ocp
@@ -273,19 +277,55 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
     # the first guess (the coasting motion, or what replaced it) on the direct mesh
     t_guess, y_guess = guess
     coasting = np.array([np.interp(mesh, t_guess, row) for row in y_guess[: ocp.layout.N]])
+
+    def solve_start(name: str):
+        x, u = start_point(planning, mesh, name, coasting=coasting)
+        direct = solve_direct(ocp, mesh, x, u, R_scale=1.0, start=name)
+        # what goes back from a forked process: the transcription holds the generated code
+        return dataclasses.replace(direct, transcription=None)
+
+    # the starts after the first are solved on the other cores while the first is solved and
+    # refined here (flexbvp.search.background); the rest in turn
+    cores = background.free_cores() - 1
+    later = {}
+    for name in DIRECT_STARTS[1:]:
+        later[name] = background.Background(
+            functools.partial(solve_start, name), fork=options.parallel and cores > 0
+        )
+        cores -= later[name].forked
+    try:
+        yield from _refined_starts(
+            planning, found, options, method, R_max, progress, deadline, ends, solve_start, later
+        )
+    finally:
+        for handle in later.values():
+            handle.cancel()
+
+
+def _refined_starts(
+    planning, found, options, method, R_max, progress, deadline, ends, solve_start, later
+):
+    """The loop of :func:`_direct_paths` over ``DIRECT_STARTS``: the first solved here, the
+    others collected from ``later``."""
+    from ..direct.transcription import Transcription
+
+    ocp = planning.ocp
     solutions = []
     for name in DIRECT_STARTS:
         if deadline is not None and time.perf_counter() > deadline:
             return
-        x, u = start_point(planning, mesh, name, coasting=coasting)
-        direct = solve_direct(ocp, mesh, x, u, R_scale=1.0, start=name)
+        direct = later[name].result() if name in later else solve_start(name)
+        direct.transcription = Transcription(ocp, direct.t, direct.R_scale)
         progress(
             f"direct start {name}: {direct.message}, cost {direct.cost:.8g}, "
             f"{direct.iterations} iterations, {direct.time_s:.2f} s"
         )
         # an SQP that ran out of iterations near a minimum is still a good first guess
         usable = np.isfinite(direct.cost) and np.all(np.isfinite(direct.x))
-        if not usable or any(_matches(ocp, direct, other, 1e-6) for other in solutions):
+        if not usable:
+            continue
+        ends.append(direct)
+        if any(_matches(ocp, direct, other, 1e-6) for other in solutions):
             continue
         solutions.append(direct)
         if deadline is not None and time.perf_counter() > deadline:
@@ -334,6 +374,24 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
             return Outcome(result, method)
 
         yield f"direct start ({direct.start}) refined at the requested R", refine
+
+
+def _agreed_minimum(ocp, ends: list, found: list[Extremal]) -> Extremal | None:
+    """The local minimum in ``found`` that every one of the direct starts ended on, when each
+    of ``DIRECT_STARTS`` gave a usable direct solution and they all match it; else None.
+
+    Starts as different as the coasting motion and the arm at rest, converging to one minimum,
+    say that its basin holds both: the R-continuation from the coasting motion would be a third
+    opinion, the dearest (on problem 1 about 2 s, against 1 s for the rest of the search), and
+    in every case measured it found no cheaper minimum (benchmarks/variations.py). Starts that
+    disagree (problem 1 at tf = 3 s: two minima) leave the continuation to run.
+    """
+    if len(ends) < len(DIRECT_STARTS):
+        return None
+    for extremal in found:
+        if extremal.minimum and all(_matches(ocp, direct, extremal) for direct in ends):
+            return extremal
+    return None
 
 
 def _refinement_mesh(
@@ -482,13 +540,22 @@ def search(
     # a guess the caller gave is the path they asked for: no other starts then
     guess_is_free = schedule == "auto" or options.starts != "auto"
     main_path, main = "", None
+    direct_ends: list = []
     if "direct" in allowed and guess_is_free:
         # the cheap paths first: what they find bounds the work of the continuation
         for how, refine in _direct_paths(
-            planning, (t, y), found, options, first, R_max, progress, deadline
+            planning, (t, y), found, options, first, R_max, progress, deadline, direct_ends
         ):
             run_path(how, refine)
-    without_continuation = guess_kind == "minimum velocity" and any(e.minimum for e in found)
+    agreed = _agreed_minimum(ocp, direct_ends, found) if options.starts == "auto" else None
+    if agreed is not None:
+        progress(
+            f"the {len(direct_ends)} direct starts all ended on the minimum of cost "
+            f"{agreed.cost:.6g}; the R-continuation is not run (solver.starts lists it to run it)"
+        )
+    without_continuation = agreed is not None or (
+        guess_kind == "minimum velocity" and any(e.minimum for e in found)
+    )
     if "continuation" in allowed and not without_continuation and not out_of_time():
         main_path = "R-continuation from the first guess"
 

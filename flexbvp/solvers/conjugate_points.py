@@ -191,34 +191,89 @@ def jacobi_check(
     start = np.vstack([np.eye(N), np.zeros((N, N))])
     for k in fixed:
         start[[k, N + k], k] = 0.0, 1.0
-    basis, _ = _orthonormal(start / balance[:, None])
+    final_basis, _ = _orthonormal(start / balance[:, None])
+    bases = _node_bases(propagators, omega, final_basis)
+    # the bases at t_k and, for the interpolation of det X, at t_k in the basis of t_k+1
+    following = np.concatenate([bases[1:], final_basis[None]])
+    top = slice(0, N)
+    sigmas = np.linalg.svd(bases[:, top], compute_uv=False)[:, -1]
+    dets = np.linalg.det(bases[:, top])
+    dets_before = np.linalg.det((propagators @ following)[:, top])
+
     conjugate = None
     min_sigma, min_time = 1.0, float(t[-1])
     # the last node whose det X has a trustworthy sign: (time, det there, in the basis of then)
     reliable = (float(t[-1]), 1.0) if not fixed else None
     for k in range(h.size - 1, -1, -1):
-        moved = propagators[k] @ basis
-        basis, triangle = _orthonormal(moved)
-        sigma = float(np.linalg.svd(basis[:N], compute_uv=False)[-1])
+        sigma = float(sigmas[k])
         if sigma < min_sigma:
             min_sigma, min_time = sigma, float(t[k])
         if conjugate is not None or sigma <= RELIABLE_SIGMA:
             continue
         # det X(t_k) in the column basis of the last reliable node: the orthonormalisations
         # since then only divide by det of positive-diagonal triangles, which keeps its sign
-        here = np.linalg.det(basis[:N])
+        here = float(dets[k])
         if reliable is not None and np.sign(here) != np.sign(reliable[1]):
             later_time, later = reliable
-            # det X(t_k) in the basis of t_k+1: that of t_k times det of the last triangle
-            # (made positive-diagonal by _orthonormal)
-            earlier = here * np.prod(np.abs(np.diag(triangle)))
             if later_time == float(t[k + 1]):
+                # both in the basis of t_k+1
+                earlier = float(dets_before[k])
                 conjugate = float(t[k + 1] - h[k] * later / (later - earlier))
             else:  # a sign change across nodes of unreliable sign: the midpoint of the gap
                 conjugate = 0.5 * (later_time + float(t[k]))
             continue
         reliable = (float(t[k]), here)
     return JacobiCheck(conjugate, min_sigma, min_time, int(h.size))
+
+
+#: The sweep orthonormalises the basis once per group of consecutive steps whose propagators'
+#: condition numbers multiply to at most ``e^GROUP_LOG_CONDITION`` (each bounded by
+#: ``exp(2 |Omega_k|_1)``): within a group the columns lose at most four of their sixteen
+#: digits to the growing modes, and every node's basis is then orthonormalised from its
+#: group's end in one batched QR. At most ``GROUP_STEPS`` steps make a group.
+GROUP_LOG_CONDITION = math.log(1e4)
+GROUP_STEPS = 64
+
+
+def _node_bases(propagators, omega, final_basis):
+    """The orthonormal basis (positive-diagonal QR) of ``W(t_k)`` at every node but the last,
+    shape (m-1, 2N, N), from ``propagators[k]`` (``W(t_k) = P_k W(t_k+1)``) and the basis at the
+    last node.
+
+    The same bases as orthonormalising after every step (the Q of a QR with positive diagonal
+    is that of the matrix times any positive-diagonal triangle), in a Python loop over groups
+    of steps (``GROUP_LOG_CONDITION``) instead of over steps: on problem 1's 1397 intervals the
+    per-step loop (a QR, an SVD and a determinant each) was three quarters of the check.
+    """
+    steps = propagators.shape[0]
+    cost = 2.0 * np.abs(omega).sum(axis=1).max(axis=1)
+    # group ends, sweeping backward: the group of step k ends at node end[k]
+    end = np.empty(steps, dtype=int)
+    group_end, used, length = steps, 0.0, 0
+    for k in range(steps - 1, -1, -1):
+        if length and (used + cost[k] > GROUP_LOG_CONDITION or length >= GROUP_STEPS):
+            group_end, used, length = k + 1, 0.0, 0
+        end[k] = group_end
+        used += cost[k]
+        length += 1
+    depth = end - 1 - np.arange(steps)  # steps after k within its group
+    # partial products P_k P_k+1 ... P_end-1, batched over the groups, one depth at a time
+    partial = np.empty_like(propagators)
+    last = depth == 0
+    partial[last] = propagators[last]
+    for d in range(1, int(depth.max(initial=0)) + 1):
+        at = np.flatnonzero(depth == d)
+        partial[at] = propagators[at] @ partial[at + 1]
+    # the basis at each group's end (the next group's start), sweeping backward over groups
+    firsts = np.flatnonzero(np.r_[True, end[1:] != end[:-1]])
+    group = np.cumsum(np.r_[True, end[1:] != end[:-1]]) - 1  # the group of every step
+    at_end = np.empty((firsts.size,) + final_basis.shape)
+    basis = final_basis
+    for g in range(firsts.size - 1, -1, -1):
+        at_end[g] = basis
+        basis = _orthonormal(partial[firsts[g]] @ basis)[0]
+    q, r = np.linalg.qr(partial @ at_end[group])
+    return q * np.sign(np.diagonal(r, axis1=1, axis2=2))[:, None, :]
 
 
 def expm_stack(a: np.ndarray) -> np.ndarray:

@@ -125,7 +125,8 @@ def _solve(problem, task: PointTask):
     from ..options import SolveOptions
     from ..search.homotopy import solve_by_homotopy
 
-    options = SolveOptions.from_problem(problem, method=task.method)
+    # the sweep's workers use every core already: a point's direct starts are solved in turn
+    options = SolveOptions.from_problem(problem, method=task.method).replace(parallel=False)
     neighbour = task.neighbour
     if neighbour is not None:
         changed = {

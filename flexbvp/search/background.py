@@ -1,0 +1,119 @@
+"""A computation run in a forked process while the caller goes on.
+
+The direct starts of a search (:mod:`flexbvp.search.strategy`) are independent of each other:
+while the first one is solved and refined here, the next is solved on another core. On
+problem 1 the start at rest is an SQP of 48 iterations (0.44 s), a third of the whole search.
+
+A fork, not a fresh interpreter: the child has the generated code and the arm's model already
+(a fresh interpreter would spend longer importing them than the SQP takes), and sends back only
+its result, pickled through a pipe. Forking is safe only where nothing else runs in the
+process, so a computation is forked only on Linux, with a second core free to this process, and
+when the process runs no other thread (a Dask worker or a thread pool runs it in turn instead,
+as do the workers of a sweep, which use every core already). Whatever goes wrong in the child
+(it is killed, its result cannot be pickled) the computation is run again here, in turn.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import signal
+import sys
+import threading
+from collections.abc import Callable
+from typing import Generic, TypeVar
+
+T = TypeVar("T")
+
+
+def free_cores() -> int:
+    """The cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def can_fork() -> bool:
+    """Whether a computation may be forked here (module docstring)."""
+    return (
+        sys.platform.startswith("linux")
+        and hasattr(os, "fork")
+        and free_cores() >= 2
+        and threading.active_count() == 1
+    )
+
+
+class Background(Generic[T]):
+    """``function()`` started in a forked process when ``fork`` and :func:`can_fork`, else
+    run when its :meth:`result` is asked for.
+
+    ``function`` must return something that can be pickled; what it prints or reports in the
+    child is lost, so it should return what the caller is to report.
+    """
+
+    def __init__(self, function: Callable[[], T], *, fork: bool = True) -> None:
+        self._function = function
+        self._pid: int | None = None
+        self._pipe: int | None = None
+        if fork and can_fork():
+            self._start()
+
+    @property
+    def forked(self) -> bool:
+        """Whether the computation runs in a child process (until its result is collected)."""
+        return self._pid is not None
+
+    def _start(self) -> None:
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: compute, send, and leave without the parent's clean-up
+            try:
+                os.close(read)
+                try:
+                    outcome = (True, self._function())
+                except BaseException as error:  # noqa: BLE001 -- it is the parent's to handle
+                    outcome = (False, error)
+                try:
+                    payload = pickle.dumps(outcome, pickle.HIGHEST_PROTOCOL)
+                except Exception:  # what cannot be pickled is computed in the parent again
+                    payload = b""
+                with os.fdopen(write, "wb") as pipe:
+                    pipe.write(payload)
+            finally:
+                os._exit(0)
+        os.close(write)
+        self._pid, self._pipe = pid, read
+
+    def result(self) -> T:
+        """The function's value (waiting for the child); its exception is raised here."""
+        if self._pid is None:
+            return self._function()
+        with os.fdopen(self._pipe, "rb") as pipe:
+            payload = pipe.read()
+        self._reap()
+        try:
+            succeeded, value = pickle.loads(payload)
+        except Exception:  # the child died or could not send: compute it here
+            return self._function()
+        if succeeded:
+            return value
+        raise value
+
+    def cancel(self) -> None:
+        """Stop the child, if one still runs; its result is not wanted."""
+        if self._pid is None:
+            return
+        try:
+            os.kill(self._pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        os.close(self._pipe)
+        self._reap()
+
+    def _reap(self) -> None:
+        try:
+            os.waitpid(self._pid, 0)
+        except ChildProcessError:
+            pass
+        self._pid = self._pipe = None

@@ -1,0 +1,143 @@
+"""flexbvp.search.background: a computation in a forked process, and the search's use of it.
+
+Forking needs a process with one thread; the test runner's workers may run more, so the forked
+cases run in a fresh interpreter (``python -c``), started for real.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+import threading
+
+import pytest
+
+from flexbvp.search.background import Background, can_fork, free_cores
+
+pytestmark = pytest.mark.skipif(
+    not sys.platform.startswith("linux") or free_cores() < 2,
+    reason="forking is used on Linux with two cores or more only",
+)
+
+
+def _run(script: str, timeout: float = 300.0) -> str:
+    done = subprocess.run(
+        [sys.executable, "-c", textwrap.dedent(script)],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
+    assert done.returncode == 0, done.stderr
+    return done.stdout
+
+
+def test_without_fork_the_function_runs_when_its_result_is_asked_for():
+    calls = []
+    handle = Background(lambda: calls.append(1) or 42, fork=False)
+    assert not handle.forked and calls == []
+    assert handle.result() == 42 and calls == [1]
+
+
+def test_no_fork_while_another_thread_runs():
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert not can_fork()
+        handle = Background(lambda: 7)
+        assert not handle.forked and handle.result() == 7
+    finally:
+        stop.set()
+        other.join()
+
+
+def test_a_forked_computation_runs_in_another_process_and_returns_its_value():
+    out = _run(
+        """
+        import os
+        from flexbvp.search.background import Background
+        handle = Background(lambda: (os.getpid(), [1.5, "x"]))
+        assert handle.forked
+        pid, value = handle.result()
+        assert not handle.forked
+        print(pid != os.getpid(), value)
+        """
+    )
+    assert out.split() == ["True", "[1.5,", "'x']"]
+
+
+def test_the_childs_exception_is_raised_in_the_parent():
+    out = _run(
+        """
+        from flexbvp.search.background import Background
+        def fails():
+            raise ValueError("in the child")
+        handle = Background(fails)
+        assert handle.forked
+        try:
+            handle.result()
+        except ValueError as error:
+            print("raised:", error)
+        """
+    )
+    assert out.strip() == "raised: in the child"
+
+
+def test_a_result_that_cannot_be_sent_back_is_computed_in_the_parent():
+    out = _run(
+        """
+        import os
+        from flexbvp.search.background import Background
+        handle = Background(lambda: (os.getpid(), lambda: None))  # a lambda does not pickle
+        assert handle.forked
+        pid, _ = handle.result()
+        print(pid == os.getpid())
+        """
+    )
+    assert out.strip() == "True"
+
+
+def test_cancel_stops_the_child_at_once():
+    out = _run(
+        """
+        import os, time
+        from flexbvp.search.background import Background
+        handle = Background(lambda: time.sleep(60))
+        pid = handle._pid
+        started = time.perf_counter()
+        handle.cancel()
+        took = time.perf_counter() - started
+        try:
+            os.kill(pid, 0)
+            alive = True
+        except ProcessLookupError:
+            alive = False
+        print(took < 5, alive, handle.forked)
+        """
+    )
+    assert out.split() == ["True", "False", "False"]
+
+
+def test_the_paper_problem_solved_with_its_starts_at_once_is_the_one_solved_in_turn():
+    """Problem 1 with the start at rest forked, and in turn: the same extremals, the same
+    optimum to round-off (the same computations, in another order)."""
+    out = _run(
+        """
+        from flexbvp import load_example, SolveOptions
+        from flexbvp.planner import build, solve
+        from flexbvp.search.background import can_fork
+        problem = load_example("paper-deflection")
+        planning = build(problem)
+        assert can_fork()
+        for parallel in (True, False):
+            options = SolveOptions.from_problem(problem).replace(parallel=parallel)
+            solution = solve(problem, options=options, planning=planning)
+            assert solution.success
+            print(repr(solution.cost["total"]), len(solution.extremals),
+                  solution.stats.nodes)
+        """
+    )
+    forked, in_turn = (line.split() for line in out.strip().splitlines())
+    assert forked[1:] == in_turn[1:]
+    assert float(forked[0]) == pytest.approx(float(in_turn[0]), rel=1e-12)
