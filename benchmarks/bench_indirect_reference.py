@@ -11,9 +11,11 @@ elastic coordinates, R = 1e-6, eqs. 13-15 of the paper), side by side:
 
 - **flexbvp**: ``flexbvp.planner.solve`` with the problem's own settings (method ``auto``,
   tol 1e-6), the model and its generated code built once beforehand (the warm cache), as in
-  ``bench_planner.py``; and once more with the search restricted to one path
-  (``solver.starts: [direct]``: the direct starts and their refinement at the requested R),
-  the default search's other paths being what the reference, a single path, does not do.
+  ``bench_planner.py``: the direct starts from the coasting motion and from rest, the second
+  solved in a forked process while the first is refined (docs/solver.md, "Several
+  extremals"). Twice more: on one core (``SolveOptions(parallel=False)``: the starts in
+  turn), and with the R-continuation as well (``solver.starts: [direct, continuation]``,
+  which ``auto`` leaves out when the starts agree, as here).
 - **The indirect reference** (``CasadiIndirect``): what a careful user would build by hand from
   CasADi expression graphs, without any of flexbvp's generated code or solvers. The reduced
   dynamics ``x' = f(t, x, u)`` on ``x = [theta, theta', Phi, Phi']`` are ``ChainArm``'s
@@ -260,14 +262,12 @@ class CasadiIndirect:
 # ----------------------------------------------------------------------------- the run
 
 
-def _flexbvp(problem, planning, starts: tuple[str, ...] | None = None) -> dict:
-    """``planner.solve`` with the default options, or with ``solver.starts`` set to ``starts``."""
+def _flexbvp(problem, planning, **changes) -> dict:
+    """``planner.solve`` with the problem's options, ``changes`` (``SolveOptions`` fields) made."""
     from flexbvp import SolveOptions
     from flexbvp.planner import solve
 
-    options = SolveOptions.from_problem(problem)
-    if starts is not None:
-        options = options.replace(starts=starts)
+    options = SolveOptions.from_problem(problem).replace(**changes)
     started = time.perf_counter()
     solution = solve(problem, planning=planning, options=options)
     elapsed = time.perf_counter() - started
@@ -286,6 +286,16 @@ def _flexbvp(problem, planning, starts: tuple[str, ...] | None = None) -> dict:
 
 def _relative(a: float, b: float) -> float:
     return abs(a - b) / abs(b)
+
+
+def _variant_row(label: str, wall: str, run: dict, default: dict) -> str:
+    """A table row of a flexbvp variant, compared with the default's last run."""
+    return (
+        f"| {label} | {wall} | {run['cost']:.9g} | {run['J_deflection']:.9g} "
+        f"| {_relative(run['cost'], default['cost']):.1e}, "
+        f"{_relative(run['J_deflection'], default['J_deflection']):.1e} | {run['nodes']} nodes, "
+        f"{run['steps']} solves ({run['failed_steps']} failed) | |"
+    )
 
 
 def _direct_mesh(ca, arm, problem, ladder, yardstick: float, progress) -> tuple[dict, list]:
@@ -338,8 +348,11 @@ def _summary(runs: list[dict]) -> dict:
     }
 
 
-#: flexbvp's second row: the search restricted to the direct starts and their refinement.
-ONE_PATH = ("direct",)
+#: flexbvp's other rows: ``SolveOptions`` changed.
+VARIANTS = {
+    "flexbvp-in-turn": {"parallel": False},
+    "flexbvp-continuation": {"starts": ("direct", "continuation")},
+}
 
 
 def run(args, progress) -> dict:
@@ -377,14 +390,12 @@ def run(args, progress) -> dict:
         ca, reference.arm, problem, args.intervals, first["cost"], progress
     )
 
-    runs = {"flexbvp": [], "flexbvp-direct": [], "reference": [], "direct": []}
+    runs = {"flexbvp": [], **{name: [] for name in VARIANTS}, "reference": [], "direct": []}
     for k in range(args.repeats):
-        outcome = {
-            "flexbvp": _flexbvp(problem, planning),
-            "flexbvp-direct": _flexbvp(problem, planning, ONE_PATH),
-            "reference": reference.solve(),
-            "direct": chosen["direct"].solve(),
-        }
+        outcome = {"flexbvp": _flexbvp(problem, planning)}
+        outcome.update({name: _flexbvp(problem, planning, **v) for name, v in VARIANTS.items()})
+        outcome["reference"] = reference.solve()
+        outcome["direct"] = chosen["direct"].solve()
         for name, result in outcome.items():
             if not result["success"]:
                 raise SystemExit(
@@ -393,8 +404,9 @@ def run(args, progress) -> dict:
                 )
             runs[name].append(result)
         progress(
-            f"round {k + 1}: flexbvp {outcome['flexbvp']['time_s']:.2f} s (one path "
-            f"{outcome['flexbvp-direct']['time_s']:.2f} s), reference "
+            f"round {k + 1}: flexbvp {outcome['flexbvp']['time_s']:.2f} s (in turn "
+            f"{outcome['flexbvp-in-turn']['time_s']:.2f} s, with the R-continuation "
+            f"{outcome['flexbvp-continuation']['time_s']:.2f} s), reference "
             f"{outcome['reference']['time_s']:.2f} s, direct {outcome['direct']['time_s']:.2f} s"
         )
     return {
@@ -428,8 +440,7 @@ def report(result: dict, args, command: str) -> str:
     yardstick = s["flexbvp"]["last"]["cost"]
     ratio = s["flexbvp"]["median"] / s["reference"]["median"]
     ratio_direct = s["flexbvp"]["median"] / s["direct"]["median"]
-    ratio_one_path = s["flexbvp-direct"]["median"] / s["reference"]["median"]
-    one = s["flexbvp-direct"]["last"]
+    ratio_in_turn = s["flexbvp-in-turn"]["median"] / s["reference"]["median"]
     chosen = result["chosen"]
     reached = chosen["rel"] is not None and chosen["rel"] <= ACCURACY
     fb, ref, direct = (s[k]["last"] for k in ("flexbvp", "reference", "direct"))
@@ -457,11 +468,16 @@ def report(result: dict, args, command: str) -> str:
         f"| flexbvp (`planner.solve`, warm cache) | {wall('flexbvp')} | {fb['cost']:.9g} "
         f"| {fb['J_deflection']:.9g} | | {fb['nodes']} nodes, {fb['steps']} continuation steps "
         f"({fb['failed_steps']} failed) | {result['build']['flexbvp']:.2f} s (`planner.build`) |",
-        f"| flexbvp, one path (`solver.starts: [direct]`) | {wall('flexbvp-direct')} "
-        f"| {one['cost']:.9g} | {one['J_deflection']:.9g} "
-        f"| {_relative(one['cost'], yardstick):.1e}, "
-        f"{_relative(one['J_deflection'], fb['J_deflection']):.1e} | {one['nodes']} nodes, "
-        f"{one['steps']} solves ({one['failed_steps']} failed) | |",
+        *(
+            _variant_row(label, wall(name), s[name]["last"], fb)
+            for name, label in (
+                ("flexbvp-in-turn", "flexbvp, one core (`parallel=False`)"),
+                (
+                    "flexbvp-continuation",
+                    "flexbvp, with the R-continuation (`starts: [direct, continuation]`)",
+                ),
+            )
+        ),
         f"| indirect reference (CasADi + `solve_bvp`) | {wall('reference')} | {ref['cost']:.9g} "
         f"| {ref['J_deflection']:.9g} | {_relative(ref['cost'], yardstick):.1e}, "
         f"{_relative(ref['J_deflection'], fb['J_deflection']):.1e} "
@@ -475,9 +491,8 @@ def report(result: dict, args, command: str) -> str:
         "",
         f"**flexbvp / reference = {ratio:.2f}** (target <= {TARGET_RATIO:.2f}: "
         f"{'met' if ratio <= TARGET_RATIO else 'missed'}); flexbvp / direct = "
-        f'{ratio_direct:.2f}. The default search runs several paths (docs/solver.md, "Several '
-        f"extremals\"); with the direct start's path alone flexbvp / reference = "
-        f"{ratio_one_path:.2f}. The paper's J1 for problem 1 is reported in the README "
+        f"{ratio_direct:.2f}; on one core flexbvp / reference = {ratio_in_turn:.2f}. The paper's "
+        "J1 for problem 1 is reported in the README "
         '("The paper\'s example").',
         "",
         "The reference's continuation (its last timed run; refinements: `solve_bvp`'s mesh "

@@ -64,13 +64,18 @@ Scaling (``scale="auto"``)
     allowed), so that the start solution -- and a ``schedule="off"`` solve -- is as accurate in
     the small components as every later step. When the *guess* already has such a component (a
     direct start's costates) and the start is the target, the unscaled solve is only a first
-    guess and is held to the loose tolerance, and so is the scaled solve after it: the small
-    components of an unscaled solution may be wrong by 100 %, and a mesh predicted for ``tol``
-    from them is too (measured on the three-link arm of ``benchmarks/bench_scaling.py``: 571
-    nodes unscaled, 2449 scaled at 1e-3, then 23213 predicted and 23316 at the end in 2
-    iterations; straight from the unscaled solution, 3 iterations to 23953). Then the scaled
-    solve to ``tol``. Should the unscaled solution have no small component after all, it is
-    solved once more, unscaled, to ``tol``.
+    guess and is held to the loose tolerance, and the scaled solve after it to the geometric
+    mean of the loose tolerance and ``tol``: the small components of an unscaled solution may
+    be wrong by 100 %, and a mesh predicted for ``tol`` from them is too (measured on the
+    three-link arm of ``benchmarks/bench_scaling.py``: 571 nodes unscaled, 2449 scaled at 1e-3,
+    then 23213 predicted and 23316 at the end in 2 iterations; straight from the unscaled
+    solution, 3 iterations to 23953). Then the scaled solve to ``tol``. The intermediate
+    tolerance makes that last solve, the dearest, one Newton iteration (``solve_bvp`` stops
+    Newton at residuals 1.5 orders below ``tol``, which one step from a solution accurate to
+    the mean reaches) on a mesh predicted from a more accurate solution: on problem 1, 1285
+    nodes in one iteration, 0.17 s, against 1397 in two, 0.44 s, from the loose tolerance.
+    Should the unscaled solution have no small component after all, it is solved once more,
+    unscaled, to ``tol``.
 
 Guard (``accept_step``)
     A step the method converged on is accepted unless ``accept_step(candidate)`` (a
@@ -631,9 +636,10 @@ class ContinuationDriver:
         unscaled, bvp = bvp, self._problem(p, first.solution)
         smallest = f"{np.min(bvp.scale):.3g}"
         # the scale changes what every interval must meet: a mesh made for it; from a loose
-        # unscaled solve first to the loose tolerance, scaled, whose small components (wrong by
-        # up to 100 % unscaled) then predict the mesh of tol
-        solved, scaled_tol = (first.solution, unscaled), (first_tol if loose else tol)
+        # unscaled solve first to an intermediate tolerance, scaled, whose small components
+        # (wrong by up to 100 % unscaled) then predict the mesh of tol
+        middle = math.sqrt(first_tol * tol)
+        solved, scaled_tol = (first.solution, unscaled), (middle if loose else tol)
         for stage in ("start again, auto-scaled", "start again, to tol")[: 1 + loose]:
             t_scaled, y_scaled = self._remeshed(*solved, bvp, scaled_tol, refine=True)
             polished = run.solve(
