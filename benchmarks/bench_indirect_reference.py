@@ -471,7 +471,7 @@ def report(result: dict, args, command: str) -> str:
         *(
             _variant_row(label, wall(name), s[name]["last"], fb)
             for name, label in (
-                ("flexbvp-in-turn", "flexbvp, one core (`parallel=False`)"),
+                ("flexbvp-in-turn", "flexbvp, the starts in turn (`parallel=False`)"),
                 (
                     "flexbvp-continuation",
                     "flexbvp, with the R-continuation (`starts: [direct, continuation]`)",
@@ -491,8 +491,8 @@ def report(result: dict, args, command: str) -> str:
         "",
         f"**flexbvp / reference = {ratio:.2f}** (target <= {TARGET_RATIO:.2f}: "
         f"{'met' if ratio <= TARGET_RATIO else 'missed'}); flexbvp / direct = "
-        f"{ratio_direct:.2f}; on one core flexbvp / reference = {ratio_in_turn:.2f}. The paper's "
-        "J1 for problem 1 is reported in the README "
+        f"{ratio_direct:.2f}; with the starts in turn flexbvp / reference = "
+        f"{ratio_in_turn:.2f}. The paper's J1 for problem 1 is reported in the README "
         '("The paper\'s example").',
         "",
         "The reference's continuation (its last timed run; refinements: `solve_bvp`'s mesh "

@@ -292,3 +292,26 @@ def test_at_a_loose_tol_the_paper_joint_velocity_optimum_is_still_a_minimum():
     assert solution.success, solution.message
     assert solution.second_order.checked and solution.second_order.minimum
     assert solution.metrics["J_joint_velocity"] == pytest.approx(0.0959191, rel=1e-3)
+
+
+def test_when_both_direct_starts_end_on_one_minimum_the_continuation_is_not_run():
+    """Problem 1: the starts from the coasting motion and from rest reach one minimum (the
+    paper's, J1 = 1.43871e-3), so ``starts: auto`` leaves the R-continuation out; listed, it
+    runs, from R = 1 (within its work bound, which stops it before the target here), and the
+    answer is the same minimum."""
+    problem = load_example("paper-deflection")
+    planning = build(problem)
+    runs = {}
+    for starts in ("auto", ("direct", "continuation")):
+        lines = []
+        options = SolveOptions.from_problem(problem).replace(starts=starts)
+        solution = solve(problem, options=options, planning=planning, progress=lines.append)
+        assert solution.success and solution.second_order.minimum
+        assert solution.metrics["J_deflection"] == pytest.approx(1.43871e-3, rel=1e-5)
+        assert len(solution.extremals) == 1
+        continued = any("continuation step 1: R = 1 (start)" in line for line in lines)
+        runs[starts if isinstance(starts, str) else "listed"] = (continued, lines)
+    continued, lines = runs["auto"]
+    assert not continued
+    assert any("direct starts all ended on the minimum" in line for line in lines), lines
+    assert runs["listed"][0]

@@ -7,10 +7,13 @@ the cheapest one that passes the second-order test (docs/solver.md, "Several ext
 
 1. ``direct``: direct transcriptions from naive starts at the requested R (:mod:`flexbvp.direct`),
    each refined by the indirect method there unless it is an extremal already found. They go
-   first because they are cheap (a transcription on 100 intervals takes about a second).
+   first because they are cheap (a transcription on 100 intervals takes about a second). The
+   starts after the first are solved in forked processes while the first is solved and
+   refined here (:mod:`flexbvp.search.background`, ``options.parallel``).
 2. ``continuation``: the R-continuation from the first guess with the default step rule,
    guarded (:class:`~flexbvp.search.guards.MinimumBranchGuard`); not run when the first guess
-   is the minimum-velocity motion and a direct start found a minimum.
+   is the minimum-velocity motion and a direct start found a minimum, nor, with ``starts``
+   ``"auto"``, when every direct start ended on one minimum (:func:`_agreed_minimum`).
 3. with states fixed at ``tf``: the free-end problem, then a continuation of the final values
    from its ``x(tf)`` to the asked ones (:mod:`flexbvp.search.final_values`), when no path so
    far ended on a minimum.
@@ -267,6 +270,7 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
     method there (no continuation): the hybrid approach of von Stryk and Bulirsch. Every usable
     direct solution is appended to ``ends``."""
     from ..direct import solve_direct, start_point, uniform_mesh
+    from ..direct.transcription import Transcription
 
     ocp = planning.ocp
     # the refinement starts on the direct mesh: leave it room within the node budget
@@ -294,104 +298,108 @@ def _direct_paths(planning, guess, found, options, method, R_max, progress, dead
         )
         cores -= later[name].forked
     try:
-        yield from _refined_starts(
-            planning, found, options, method, R_max, progress, deadline, ends, solve_start, later
-        )
+        solutions = []
+        for name in DIRECT_STARTS:
+            if deadline is not None and time.perf_counter() > deadline:
+                return
+            direct = later[name].result() if name in later else solve_start(name)
+            direct.transcription = Transcription(ocp, direct.t, direct.R_scale)
+            progress(
+                f"direct start {name}: {direct.message}, cost {direct.cost:.8g}, "
+                f"{direct.iterations} iterations, {direct.time_s:.2f} s"
+            )
+            # an SQP that ran out of iterations near a minimum is still a good first guess
+            usable = np.isfinite(direct.cost) and np.all(np.isfinite(direct.x))
+            if not usable:
+                continue
+            ends.append(direct)
+            if any(_matches(ocp, direct, other, 1e-6) for other in solutions):
+                continue
+            solutions.append(direct)
+            if deadline is not None and time.perf_counter() > deadline:
+                return
+            if any(_matches(ocp, direct, e) for e in found):
+                progress(f"direct start {direct.start}: the extremal found before; not refined")
+                continue
+            crossing = ocp.singular_crossing(direct.t, direct.x)
+            if crossing is not None:
+                # between two nodes the direct motion stepped over a configuration the reduced
+                # dynamics cannot pass: no extremal of the boundary problem is near it (measured on
+                # the three-link example with two modes per link at R = 1e-6: the refinement of
+                # such a start failed after 20 Newton iterations on 8995 nodes, 46 s)
+                planning.singular_events.append(crossing)
+                progress(
+                    f"direct start {direct.start}: its motion passes through a configuration where "
+                    f"the dependent joints cannot follow the task (near t = {crossing:.4g} s); "
+                    "not refined"
+                )
+                continue
+            first_nodes = DIRECT_START_NODES * direct.t.size
+            # within the refinement's first budget, and leaving it room within the node limit
+            most = max(direct.t.size, min(first_nodes, options.max_nodes // 2))
+            t, y = _refinement_mesh(*direct.bvp_guess(), StepPolicy().loose_tol(options.tol), most)
+
+            # a refinement is one solve at the requested R: the step guard and the work bound,
+            # which act between the steps of a continuation, do not apply to it; its node budget
+            # bounds it
+
+            def refine(asked, accept=None, max_work=None, t=t, y=y, first_nodes=first_nodes):
+                known = [e.solution.nodes for e in found if e.minimum and e.method == "collocation"]
+                most = asked.max_nodes if not known else DIRECT_REFINE_NODES * max(known)
+                budget = asked.replace(max_nodes=min(asked.max_nodes, most))
+                result = continue_in_R(
+                    planning.bvp,
+                    1.0,
+                    t,
+                    y,
+                    budget,
+                    "off",
+                    R_max,
+                    progress,
+                    deadline=deadline,
+                    start_nodes=first_nodes,
+                )
+                return Outcome(result, method)
+
+            yield _refined_how(direct.start), refine
     finally:
         for handle in later.values():
             handle.cancel()
 
 
-def _refined_starts(
-    planning, found, options, method, R_max, progress, deadline, ends, solve_start, later
-):
-    """The loop of :func:`_direct_paths` over ``DIRECT_STARTS``: the first solved here, the
-    others collected from ``later``."""
-    from ..direct.transcription import Transcription
-
-    ocp = planning.ocp
-    solutions = []
-    for name in DIRECT_STARTS:
-        if deadline is not None and time.perf_counter() > deadline:
-            return
-        direct = later[name].result() if name in later else solve_start(name)
-        direct.transcription = Transcription(ocp, direct.t, direct.R_scale)
-        progress(
-            f"direct start {name}: {direct.message}, cost {direct.cost:.8g}, "
-            f"{direct.iterations} iterations, {direct.time_s:.2f} s"
-        )
-        # an SQP that ran out of iterations near a minimum is still a good first guess
-        usable = np.isfinite(direct.cost) and np.all(np.isfinite(direct.x))
-        if not usable:
-            continue
-        ends.append(direct)
-        if any(_matches(ocp, direct, other, 1e-6) for other in solutions):
-            continue
-        solutions.append(direct)
-        if deadline is not None and time.perf_counter() > deadline:
-            return
-        if any(_matches(ocp, direct, e) for e in found):
-            progress(f"direct start {direct.start}: the extremal found before; not refined")
-            continue
-        crossing = ocp.singular_crossing(direct.t, direct.x)
-        if crossing is not None:
-            # between two nodes the direct motion stepped over a configuration the reduced
-            # dynamics cannot pass: no extremal of the boundary problem is near it (measured on
-            # the three-link example with two modes per link at R = 1e-6: the refinement of
-            # such a start failed after 20 Newton iterations on 8995 nodes, 46 s)
-            planning.singular_events.append(crossing)
-            progress(
-                f"direct start {direct.start}: its motion passes through a configuration where "
-                f"the dependent joints cannot follow the task (near t = {crossing:.4g} s); "
-                "not refined"
-            )
-            continue
-        first_nodes = DIRECT_START_NODES * direct.t.size
-        # within the refinement's first budget, and leaving it room within the node limit
-        most = max(direct.t.size, min(first_nodes, options.max_nodes // 2))
-        t, y = _refinement_mesh(*direct.bvp_guess(), StepPolicy().loose_tol(options.tol), most)
-
-        # a refinement is one solve at the requested R: the step guard and the work bound,
-        # which act between the steps of a continuation, do not apply to it; its node budget
-        # bounds it
-
-        def refine(asked, accept=None, max_work=None, t=t, y=y, first_nodes=first_nodes):
-            known = [e.solution.nodes for e in found if e.minimum and e.method == "collocation"]
-            most = asked.max_nodes if not known else DIRECT_REFINE_NODES * max(known)
-            budget = asked.replace(max_nodes=min(asked.max_nodes, most))
-            result = continue_in_R(
-                planning.bvp,
-                1.0,
-                t,
-                y,
-                budget,
-                "off",
-                R_max,
-                progress,
-                deadline=deadline,
-                start_nodes=first_nodes,
-            )
-            return Outcome(result, method)
-
-        yield f"direct start ({direct.start}) refined at the requested R", refine
-
-
 def _agreed_minimum(ocp, ends: list, found: list[Extremal]) -> Extremal | None:
-    """The local minimum in ``found`` that every one of the direct starts ended on, when each
-    of ``DIRECT_STARTS`` gave a usable direct solution and they all match it; else None.
+    """The local minimum the first direct start was refined to, when every one of
+    ``DIRECT_STARTS`` gave a usable direct solution (``ends``, in the order solved), each after
+    the first is the first's (the same KKT point: costs within 1e-6) or matches that minimum,
+    and no start found a cheaper one; else None.
 
     Starts as different as the coasting motion and the arm at rest, converging to one minimum,
     say that its basin holds both: the R-continuation from the coasting motion would be a third
-    opinion, the dearest (on problem 1 about 2 s, against 1 s for the rest of the search), and
-    in every case measured it found no cheaper minimum (benchmarks/variations.py). Starts that
-    disagree (problem 1 at tf = 3 s: two minima) leave the continuation to run.
+    opinion, the dearest (on problem 1 about 2 s, against 1 s for the rest of the search; on
+    the three-link example 80 s against 40 s), and in every case measured it found no cheaper
+    minimum (benchmarks/variations.py). Starts that disagree (problem 1 at tf = 3 s: two
+    minima) leave the continuation to run. The first start's own direct solution is not
+    compared with its refinement: on 100 intervals an elastic mode's states may differ by more
+    than ``DIRECT_SAME_STATES`` from the refined ones (the three-link example).
     """
     if len(ends) < len(DIRECT_STARTS):
         return None
-    for extremal in found:
-        if extremal.minimum and all(_matches(ocp, direct, extremal) for direct in ends):
-            return extremal
-    return None
+    first = ends[0]
+    reached = [e for e in found if e.how.startswith(_refined_how(first.start))]
+    if not reached or not reached[0].minimum:
+        return None
+    minimum = reached[0]
+    if any(e.minimum and e.cost < minimum.cost for e in found):
+        return None
+    for direct in ends[1:]:
+        if not (_matches(ocp, direct, first, 1e-6) or _matches(ocp, direct, minimum)):
+            return None
+    return minimum
+
+
+def _refined_how(start: str) -> str:
+    """How the extremal refined from the direct start ``start`` was found (its ``how``)."""
+    return f"direct start ({start}) refined at the requested R"
 
 
 def _refinement_mesh(
