@@ -85,6 +85,10 @@ class _Progress:
     def __enter__(self) -> _Progress:
         if not self.quiet:
             self._thread = threading.Thread(target=self._beat, daemon=True, name="progress")
+            # it only waits and prints: the search may fork beside it (flexbvp.search.background)
+            from .search.background import FORK_SAFE
+
+            setattr(self._thread, FORK_SAFE, True)
             self._thread.start()
         return self
 

@@ -119,6 +119,53 @@ def test_cancel_stops_the_child_at_once():
     assert out.split() == ["True", "False", "False"]
 
 
+def test_a_thread_marked_fork_safe_does_not_prevent_the_fork_and_an_unmarked_one_does():
+    out = _run(
+        """
+        import threading
+        from flexbvp.search.background import FORK_SAFE, Background, can_fork
+        stop = threading.Event()
+        marked = threading.Thread(target=stop.wait)
+        setattr(marked, FORK_SAFE, True)
+        marked.start()
+        handle = Background(lambda: 3)
+        print(can_fork(), handle.forked, handle.result())
+        plain = threading.Thread(target=stop.wait)
+        plain.start()
+        print(can_fork())
+        stop.set()
+        """
+    )
+    assert out.split() == ["True", "True", "3", "False"]
+
+
+def test_what_the_child_prints_or_warns_does_not_reach_the_parents_streams():
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            textwrap.dedent(
+                """
+                import warnings
+                from flexbvp.search.background import Background
+                def noisy():
+                    print("from the child")
+                    warnings.warn("a warning in the child")
+                    return 5
+                handle = Background(noisy)
+                assert handle.forked
+                print("result", handle.result())
+                """
+            ),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["result", "5"] and done.stderr == ""
+
+
 def test_the_paper_problem_solved_with_its_starts_at_once_is_the_one_solved_in_turn():
     """Problem 1 with the start at rest forked, and in turn: the same extremals, the same
     optimum to round-off (the same computations, in another order)."""

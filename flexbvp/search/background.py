@@ -8,8 +8,9 @@ A fork, not a fresh interpreter: the child has the generated code and the arm's 
 (a fresh interpreter would spend longer importing them than the SQP takes), and sends back only
 its result, pickled through a pipe. Forking is safe only where nothing else runs in the
 process, so a computation is forked only on Linux, with a second core free to this process, and
-when the process runs no other thread (a Dask worker or a thread pool runs it in turn instead,
-as do the workers of a sweep, which use every core already). Whatever goes wrong in the child
+when the process runs no other thread but ones marked ``FORK_SAFE`` (the CLI's progress
+heartbeat); a Dask worker or a thread pool runs it in turn instead, as do the workers of a
+sweep, which use every core already. Whatever goes wrong in the child
 (it is killed, its result cannot be pickled) the computation is run again here, in turn.
 """
 
@@ -20,6 +21,7 @@ import pickle
 import signal
 import sys
 import threading
+import warnings
 from collections.abc import Callable
 from typing import Generic, TypeVar
 
@@ -34,13 +36,20 @@ def free_cores() -> int:
         return os.cpu_count() or 1
 
 
+#: Set to True on a thread that may run while this module forks: one that only waits and
+#: reports, never holding a lock that the child takes (the child's standard streams are new
+#: ones and it shows no warnings). The CLI's progress heartbeat is such a thread.
+FORK_SAFE = "flexbvp_fork_safe"
+
+
 def can_fork() -> bool:
     """Whether a computation may be forked here (module docstring)."""
+    others = [t for t in threading.enumerate() if t is not threading.current_thread()]
     return (
         sys.platform.startswith("linux")
         and hasattr(os, "fork")
         and free_cores() >= 2
-        and threading.active_count() == 1
+        and all(getattr(t, FORK_SAFE, False) for t in others)
     )
 
 
@@ -66,10 +75,17 @@ class Background(Generic[T]):
 
     def _start(self) -> None:
         read, write = os.pipe()
-        pid = os.fork()
+        with warnings.catch_warnings():
+            # Python 3.12 warns of fork in a process with threads: only FORK_SAFE ones run
+            warnings.simplefilter("ignore", DeprecationWarning)
+            pid = os.fork()
         if pid == 0:  # the child: compute, send, and leave without the parent's clean-up
             try:
                 os.close(read)
+                # streams of its own (a thread of the parent may have held theirs at the fork),
+                # and no warnings: the child's report is its result
+                sys.stdout = sys.stderr = open(os.devnull, "w")  # noqa: SIM115
+                warnings.simplefilter("ignore")
                 try:
                     outcome = (True, self._function())
                 except BaseException as error:  # noqa: BLE001 -- it is the parent's to handle
