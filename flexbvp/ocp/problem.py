@@ -20,6 +20,7 @@ batched NumPy over the mesh points; the only SymPy products used are the generat
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import ModuleType
@@ -42,13 +43,20 @@ _SINGULAR_CONDITION = 1e12
 
 
 def _points_first(a: np.ndarray) -> np.ndarray:
-    """(..., m) -> (m, ...): batched linear algebra wants the point axis first."""
-    return np.moveaxis(a, -1, 0)
+    """(..., m) -> (m, ...): batched linear algebra wants the point axis first (a view; a
+    transpose, which on one point costs a fifth of ``np.moveaxis``)."""
+    return a.transpose((a.ndim - 1, *range(a.ndim - 1)))
+
+
+def _frozen(index: np.ndarray) -> np.ndarray:
+    index.setflags(write=False)
+    return index
 
 
 @dataclass(frozen=True)
 class Layout:
-    """Where everything sits in ``x``, ``q`` and ``y = [x; lambda]``."""
+    """Where everything sits in ``x``, ``q`` and ``y = [x; lambda]``. The index arrays are
+    computed once (every right-hand side uses them) and are read-only."""
 
     n: int  # joints
     r: int  # elastic coordinates
@@ -67,26 +75,26 @@ class Layout:
     def dependent(self) -> tuple[int, ...]:
         return tuple(j for j in range(self.n) if j not in self.redundant)
 
-    @property
+    @functools.cached_property
     def z_columns(self) -> np.ndarray:
         """Columns of ``qdd`` solved for: the dependent joints, then every elastic coordinate."""
-        return np.array(self.dependent + tuple(range(self.n, self.nq)), dtype=int)
+        return _frozen(np.array(self.dependent + tuple(range(self.n, self.nq)), dtype=int))
 
-    @property
+    @functools.cached_property
     def u_columns(self) -> np.ndarray:
-        return np.array(self.redundant, dtype=int)
+        return _frozen(np.array(self.redundant, dtype=int))
 
-    @property
+    @functools.cached_property
     def position_index(self) -> np.ndarray:
         """Entries of ``x`` that hold ``q = [theta, Phi]``."""
         n, r = self.n, self.r
-        return np.concatenate([np.arange(n), 2 * n + np.arange(r)]).astype(int)
+        return _frozen(np.concatenate([np.arange(n), 2 * n + np.arange(r)]).astype(int))
 
-    @property
+    @functools.cached_property
     def velocity_index(self) -> np.ndarray:
         """Entries of ``x`` that hold ``qd = [theta_dot, Phi_dot]``."""
         n, r = self.n, self.r
-        return np.concatenate([n + np.arange(n), 2 * n + r + np.arange(r)]).astype(int)
+        return _frozen(np.concatenate([n + np.arange(n), 2 * n + r + np.arange(r)]).astype(int))
 
     @property
     def state_blocks(self) -> dict[str, slice]:
