@@ -73,7 +73,10 @@ Scaling (``scale="auto"``)
     tolerance makes that last solve, the dearest, one Newton iteration (``solve_bvp`` stops
     Newton at residuals 1.5 orders below ``tol``, which one step from a solution accurate to
     the mean reaches) on a mesh predicted from a more accurate solution: on problem 1, 1285
-    nodes in one iteration, 0.17 s, against 1397 in two, 0.44 s, from the loose tolerance.
+    nodes in one iteration, 0.17 s, against 1397 in two, 0.44 s, from the loose tolerance. It
+    does not always: on the 4x2 arm of ``benchmarks/bench_scaling.py`` the last solve still
+    takes two iterations (19095 nodes) and the intermediate one (6463 nodes, 13 s) is extra
+    work, the whole solve 110 s against 89 s (one run each).
     Should the unscaled solution have no small component after all, it is solved once more,
     unscaled, to ``tol``.
 
