@@ -147,6 +147,31 @@ def test_analytic_jacobian_equals_finite_differences(planning):
         assert_allclose(analytic, numeric, rtol=1e-5, atol=1e-6 * np.abs(analytic).max())
 
 
+@pytest.mark.parametrize("seed", range(5))
+def test_one_point_gives_the_digits_of_the_same_point_among_others(planning, seed):
+    """The generated code is called on NumPy scalars for a single point (an integrator's call)
+    and on arrays otherwise (``flexbvp.ocp.problem._generated``): the right-hand side, its
+    Jacobian and the accelerations at one point equal those of that point in a batch of 7, to
+    rounding. Scalar and array sines, cosines and powers may differ in the last bit, and an
+    entry that is a sum of large terms shows that relative to the largest entry, not to itself
+    (measured: 2e-13 of the largest Jacobian entry, 1e9), hence the norm-wise test."""
+    ocp = planning.ocp
+    t, y = _random_y(planning, 7, seed)
+    N = ocp.layout.N
+    u = np.random.default_rng(seed).standard_normal((len(ocp.layout.redundant), 7))
+    batch = (ocp.rhs(t, y), ocp.rhs_jacobian(t, y), ocp.accelerations(t, y[:N], u))
+    for k in (0, 3, 6):
+        one = (
+            ocp.rhs(t[k : k + 1], y[:, k : k + 1]),
+            ocp.rhs_jacobian(t[k : k + 1], y[:, k : k + 1]),
+            ocp.accelerations(t[k : k + 1], y[:N, k : k + 1], u[:, k : k + 1]),
+        )
+        for single, many in zip(one, batch, strict=True):
+            assert single.shape[-1] == 1
+            scale = np.max(np.abs(many[..., k]))
+            assert np.max(np.abs(single[..., 0] - many[..., k])) <= 1e-12 * scale
+
+
 def test_boundary_conditions_and_their_jacobian(planning):
     ocp = planning.ocp
     N = ocp.layout.N

@@ -48,6 +48,19 @@ def _points_first(a: np.ndarray) -> np.ndarray:
     return a.transpose((a.ndim - 1, *range(a.ndim - 1)))
 
 
+def _generated(function, *arrays_and_params) -> tuple[np.ndarray, ...]:
+    """``function(*arrays, params)`` of the generated code, whose arrays have the point axis
+    last; on one point it is called on the points' columns (NumPy scalars then, not arrays of
+    one element: ten times faster, the same values to rounding; on the four-link arm 0.14 ms
+    against 1.54 ms per call of ``constraint``) and the point axis put back. Integrators call
+    the right-hand side one point at a time: the coasting first guess, shooting's arcs."""
+    *arrays, params = arrays_and_params
+    if arrays[0].ndim != 2 or arrays[0].shape[1] != 1:
+        return function(*arrays, params)
+    outputs = function(*(a[:, 0] for a in arrays), params)
+    return tuple(np.asarray(out)[..., None] for out in outputs)
+
+
 def _frozen(index: np.ndarray) -> np.ndarray:
     index.setflags(write=False)
     return index
@@ -194,7 +207,7 @@ class OptimalControlProblem:
     def _system(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...]:
         """``E_z, E_u`` (points first) and the right-hand side offset ``e - [Xdd; 0]``."""
         q, qd = self.split(x)
-        E, e = self.module.constraint(q, qd, self.arm.params)
+        E, e = _generated(self.module.constraint, q, qd, self.arm.params)
         xdd = self._tip_acceleration(t)
         e = e.copy()
         e[: self.num_task] -= np.broadcast_to(xdd, e[: self.num_task].shape)
@@ -311,7 +324,7 @@ class OptimalControlProblem:
         """``y' = [f(t, x, u*); -dH/dx]`` for ``y = [x; lambda]`` of shape (2N, m)."""
         lay = self.layout
         x, lam, _, _, mu, _, qdd = self._optimal(t, y, R_scale)
-        G = self.module.gradient(x, qdd.T, mu.T, self.arm.params)
+        (G,) = _generated(lambda *a: (self.module.gradient(*a),), x, qdd.T, mu.T, self.arm.params)
         out = np.empty_like(y)
         N = lay.N
         out[lay.position_index] = x[lay.velocity_index]
@@ -328,7 +341,8 @@ class OptimalControlProblem:
         m = y.shape[1]
         x, lam, e_z, e_u, mu, u, qdd = self._optimal(t, y, R_scale)
         h_mx, h_qx, h_xx = (
-            _points_first(a) for a in self.module.hessian(x, qdd.T, mu.T, self.arm.params)
+            _points_first(a)
+            for a in _generated(self.module.hessian, x, qdd.T, mu.T, self.arm.params)
         )
         zc, uc = lay.z_columns, lay.u_columns
         e_z_t = np.swapaxes(e_z, 1, 2)
