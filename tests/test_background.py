@@ -119,6 +119,39 @@ def test_cancel_stops_the_child_at_once():
     assert out.split() == ["True", "False", "False"]
 
 
+def test_a_stop_signal_while_waiting_stops_the_child_and_is_raised():
+    """The CLI turns SIGTERM into an exception; raised while the parent waits for the child,
+    it must reach the caller as itself (not as an error of closing the pipe twice), with the
+    child stopped."""
+    out = _run(
+        """
+        import os, signal, time
+        from flexbvp.search.background import Background
+        class Stop(Exception):
+            pass
+        def stop(signum, frame):
+            raise Stop()
+        signal.signal(signal.SIGALRM, stop)
+        handle = Background(lambda: time.sleep(60))
+        pid = handle._pid
+        started = time.perf_counter()
+        signal.alarm(1)
+        try:
+            handle.result()
+        except Stop:
+            print("raised")
+        handle.cancel()  # nothing left to stop: harmless
+        try:
+            os.kill(pid, 0)
+            alive = True
+        except ProcessLookupError:
+            alive = False
+        print(time.perf_counter() - started < 10, alive, handle.forked)
+        """
+    )
+    assert out.split() == ["raised", "True", "False", "False"]
+
+
 def test_a_thread_marked_fork_safe_does_not_prevent_the_fork_and_an_unmarked_one_does():
     out = _run(
         """

@@ -48,17 +48,20 @@ def _points_first(a: np.ndarray) -> np.ndarray:
     return a.transpose((a.ndim - 1, *range(a.ndim - 1)))
 
 
-def _generated(function, *arrays_and_params) -> tuple[np.ndarray, ...]:
+def _generated(function, *arrays_and_params):
     """``function(*arrays, params)`` of the generated code, whose arrays have the point axis
     last; on one point it is called on the points' columns (NumPy scalars then, not arrays of
     one element: ten times faster, the same values to rounding; on the four-link arm 0.14 ms
-    against 1.54 ms per call of ``constraint``) and the point axis put back. Integrators call
-    the right-hand side one point at a time: the coasting first guess, shooting's arcs."""
+    against 1.54 ms per call of ``constraint``) and the point axis put back on its array, or
+    on each of its tuple of arrays. Integrators call the right-hand side one point at a time:
+    the coasting first guess, shooting's arcs."""
     *arrays, params = arrays_and_params
     if arrays[0].ndim != 2 or arrays[0].shape[1] != 1:
         return function(*arrays, params)
     outputs = function(*(a[:, 0] for a in arrays), params)
-    return tuple(np.asarray(out)[..., None] for out in outputs)
+    if isinstance(outputs, tuple):
+        return tuple(np.asarray(out)[..., None] for out in outputs)
+    return np.asarray(outputs)[..., None]
 
 
 def _frozen(index: np.ndarray) -> np.ndarray:
@@ -324,7 +327,7 @@ class OptimalControlProblem:
         """``y' = [f(t, x, u*); -dH/dx]`` for ``y = [x; lambda]`` of shape (2N, m)."""
         lay = self.layout
         x, lam, _, _, mu, _, qdd = self._optimal(t, y, R_scale)
-        (G,) = _generated(lambda *a: (self.module.gradient(*a),), x, qdd.T, mu.T, self.arm.params)
+        G = _generated(self.module.gradient, x, qdd.T, mu.T, self.arm.params)
         out = np.empty_like(y)
         N = lay.N
         out[lay.position_index] = x[lay.velocity_index]

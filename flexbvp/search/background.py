@@ -102,11 +102,17 @@ class Background(Generic[T]):
         self._pid, self._pipe = pid, read
 
     def result(self) -> T:
-        """The function's value (waiting for the child); its exception is raised here."""
+        """The function's value (waiting for the child); its exception is raised here. An
+        exception while waiting (a stop signal) stops the child before it is raised."""
         if self._pid is None:
             return self._function()
-        with os.fdopen(self._pipe, "rb") as pipe:
-            payload = pipe.read()
+        pipe, self._pipe = self._pipe, None  # closed by the file object from here on
+        try:
+            with os.fdopen(pipe, "rb") as stream:
+                payload = stream.read()
+        except BaseException:
+            self.cancel()
+            raise
         self._reap()
         try:
             succeeded, value = pickle.loads(payload)
@@ -124,7 +130,8 @@ class Background(Generic[T]):
             os.kill(self._pid, signal.SIGKILL)
         except ProcessLookupError:
             pass
-        os.close(self._pipe)
+        if self._pipe is not None:
+            os.close(self._pipe)
         self._reap()
 
     def _reap(self) -> None:

@@ -193,12 +193,8 @@ def jacobi_check(
         start[[k, N + k], k] = 0.0, 1.0
     final_basis, _ = _orthonormal(start / balance[:, None])
     bases = _node_bases(propagators, omega, final_basis)
-    # the bases at t_k and, for the interpolation of det X, at t_k in the basis of t_k+1
-    following = np.concatenate([bases[1:], final_basis[None]])
-    top = slice(0, N)
-    sigmas = np.linalg.svd(bases[:, top], compute_uv=False)[:, -1]
-    dets = np.linalg.det(bases[:, top])
-    dets_before = np.linalg.det((propagators @ following)[:, top])
+    sigmas = np.linalg.svd(bases[:, :N], compute_uv=False)[:, -1]
+    dets = np.linalg.det(bases[:, :N])
 
     conjugate = None
     min_sigma, min_time = 1.0, float(t[-1])
@@ -216,8 +212,9 @@ def jacobi_check(
         if reliable is not None and np.sign(here) != np.sign(reliable[1]):
             later_time, later = reliable
             if later_time == float(t[k + 1]):
-                # both in the basis of t_k+1
-                earlier = float(dets_before[k])
+                # det X(t_k) in the basis of t_k+1, as ``later`` is
+                following = bases[k + 1] if k + 1 < h.size else final_basis
+                earlier = float(np.linalg.det((propagators[k] @ following)[:N]))
                 conjugate = float(t[k + 1] - h[k] * later / (later - earlier))
             else:  # a sign change across nodes of unreliable sign: the midpoint of the gap
                 conjugate = 0.5 * (later_time + float(t[k]))
