@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from ..exceptions import ConfigError, ExpressionError
-from ..expressions import Expression, decimal_digits, is_number, parse_expression
+from ..expressions import decimal_digits, is_number, parse_expression
 from .schema import (
     FLEXIBLE_ONLY,
     SEARCH_PATHS,
@@ -50,6 +50,7 @@ from .schema import (
     Task,
     Vector,
 )
+from .tip_path import tip_path_problem
 
 __all__ = [
     "CONTINUABLE_SECTIONS",
@@ -99,8 +100,6 @@ MAX_NATURAL_FREQUENCY = 1e12
 
 # beta_k L of the first two clamped-free modes; beyond, (k - 1/2) pi to better than 1e-3.
 _CANTILEVER_ROOTS = (1.8751040687119611, 4.6940911329741746)
-# Tip paths are checked for finite values and derivatives on this many points of [0, t_final].
-_TIP_CHECK_POINTS = 201
 _NAME_PATTERN = re.compile(r"[A-Za-z0-9._-]+")
 # A Python integer key with more bits than this is not printed (str() refuses beyond 4300 digits).
 _PRINTABLE_BITS = 10_000
@@ -620,24 +619,13 @@ def _parse_tip(sec: _Section, t_final: float | None, problems: _Problems):
         except ExpressionError as error:
             problems.add_line(str(error))
             continue
-        if t_final is not None and not _tip_is_finite(expression, t_final, path, problems):
-            continue
+        if t_final is not None:
+            problem = tip_path_problem(expression, t_final)
+            if problem is not None:
+                problems.add(path, problem)
+                continue
         pairs.append((coordinate, expression))
     return tuple(pairs) if len(pairs) == len(tip_sec.data) and pairs else None
-
-
-def _tip_is_finite(expression: Expression, t_final: float, path: str, problems: _Problems) -> bool:
-    """The solver needs X, X' and X'' everywhere on [0, t_final]: check a fine grid."""
-    t = np.linspace(0.0, t_final, _TIP_CHECK_POINTS)
-    for order, values in enumerate(expression.jet(t)):
-        bad = ~np.isfinite(values)
-        if bad.any():
-            what = ("its value", "its first derivative", "its second derivative")[order]
-            problems.add(
-                path, f"{what} is not finite at t = {t[np.argmax(bad)]:.6g} (on [0, t_final])"
-            )
-            return False
-    return True
 
 
 def _parse_redundant_joints(sec, n, redundancy, problems) -> tuple[int, ...]:
