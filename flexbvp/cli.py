@@ -115,12 +115,20 @@ def _load(config: str | None):
 
 
 def _command_check(args) -> int:
+    from .config import parse_problem
+    from .config.yaml_io import parse_yaml_text, read_text_file
     from .planner import preflight
-    from .sweep import is_sweep_file
+    from .sweep import check_points, parse_sweep
+    from .sweep.spec import is_sweep_document
 
-    if is_sweep_file(args.config):
-        return _command_sweep(args, check_only=True)
-    problem = _load(args.config)
+    # read once and parse from the text: a pipe (check <(flexbvp example NAME)) reads only once
+    document = parse_yaml_text(read_text_file(args.config), args.config)
+    if is_sweep_document(document):
+        sweep = parse_sweep(document, Path(args.config).parent, args.config)
+        check_points(sweep)
+        print(f"{args.config}: valid ({len(sweep.points)} points of {sweep.base.name})")
+        return EXIT_OK
+    problem = parse_problem(document, args.config)
     # every check that needs no solve, so that solve never refuses what check accepted
     checked = preflight(problem)
     n, r = problem.robot.num_joints, problem.robot.num_elastic
@@ -263,14 +271,10 @@ def _command_solve(args) -> int:
     return EXIT_OK if solution.success else EXIT_NOT_CONVERGED
 
 
-def _command_sweep(args, check_only: bool = False) -> int:
-    from .sweep import SweepProgress, check_points, load_sweep, run_sweep, with_neighbours
+def _command_sweep(args) -> int:
+    from .sweep import SweepProgress, load_sweep, run_sweep, with_neighbours
 
     sweep = load_sweep(args.config)
-    if check_only:
-        check_points(sweep)
-        print(f"{args.config}: valid ({len(sweep.points)} points of {sweep.base.name})")
-        return EXIT_OK
     if getattr(args, "cold", False):
         sweep = with_neighbours(sweep, False)
     done = run_sweep(

@@ -101,6 +101,18 @@ MAX_NATURAL_FREQUENCY = 1e12
 # beta_k L of the first two clamped-free modes; beyond, (k - 1/2) pi to better than 1e-3.
 _CANTILEVER_ROOTS = (1.8751040687119611, 4.6940911329741746)
 _NAME_PATTERN = re.compile(r"[A-Za-z0-9._-]+")
+# The longest name (bytes) of a file or folder on the usual file systems (ext4, XFS, Btrfs,
+# APFS; NTFS: 255 UTF-16 units).
+_NAME_MAX = 255
+# Beside the output folder NAME, the run creates ``.NAME.flexbvp-lock`` and staging folders
+# ``.NAME.tmp-XXXXXXXX`` (flexbvp/output_folder.py): 14 characters more than the name.
+_NAME_OVERHEAD = 14
+#: Longest ``name``: its output folder and the files beside it fit any usual file system.
+MAX_NAME_LENGTH = _NAME_MAX - _NAME_OVERHEAD
+# Names Windows gives to devices, with any extension: no file or folder can be called so there.
+_RESERVED_NAMES = frozenset(
+    ["CON", "PRN", "AUX", "NUL"] + [f"{port}{k}" for port in ("COM", "LPT") for k in range(1, 10)]
+)
 # A Python integer key with more bits than this is not printed (str() refuses beyond 4300 digits).
 _PRINTABLE_BITS = 10_000
 
@@ -1060,12 +1072,56 @@ def _check_homotopy(problem: Problem, problems: _Problems, base: str) -> None:
                 )
 
 
+def _check_name(name: str, problems: _Problems) -> None:
+    """``name`` is the default output folder's name: one the file system can hold."""
+    if not _NAME_PATTERN.fullmatch(name) or name in (".", ".."):
+        problems.add(
+            "name", f"must be a folder name of letters, digits, '-', '_' and '.' (got {name!r})"
+        )
+    elif len(name) > MAX_NAME_LENGTH:
+        problems.add(
+            "name",
+            f"must be at most {MAX_NAME_LENGTH} characters long (got {len(name)}): the output "
+            f"folder beside its lock and staging files (the name and {_NAME_OVERHEAD} more "
+            f"characters) must fit the {_NAME_MAX} bytes a file system allows in a name",
+        )
+    elif name.split(".")[0].upper() in _RESERVED_NAMES:
+        problems.add(
+            "name",
+            f"must not be {name!r}: {name.split('.')[0]} is a device name on Windows, where "
+            "no folder can have it",
+        )
+
+
+def _check_directory(directory: str, problems: _Problems) -> None:
+    """``output.dir``: a path whose every part the file system can hold (checked here, so that
+    ``check`` refuses what ``solve`` would)."""
+    if not directory.strip():
+        problems.add("output.dir", "must not be empty (use null for the default)")
+        return
+    if "\0" in directory:
+        problems.add("output.dir", "must not contain a NUL character")
+        return
+    parts = [part for part in directory.split("/") if part]
+    for k, part in enumerate(parts):
+        limit = _NAME_MAX - _NAME_OVERHEAD if k == len(parts) - 1 else _NAME_MAX
+        size = len(part.encode("utf-8", "surrogatepass"))
+        if size > limit:
+            problems.add(
+                "output.dir",
+                f"the folder name {part[:40]}... is {size} bytes long; at most "
+                f"{limit} fit the file system"
+                + (" with the lock and staging files beside it" if limit < _NAME_MAX else ""),
+            )
+            return
+
+
 def _parse_output(value: Any, problems: _Problems) -> Output | None:
     mark = problems.mark()
     sec = _Section(value, "output", _keys(Output), problems)
     directory = sec.string("dir", None)
-    if directory is not None and not directory.strip():
-        problems.add("output.dir", "must not be empty (use null for the default)")
+    if directory is not None:
+        _check_directory(directory, problems)
     plots = sec.boolean("plots", True)
     animate = sec.boolean("animate", False)
     periods = sec.number(
@@ -1112,10 +1168,8 @@ def parse_problem(document: dict[str, Any], source: str = "<dict>") -> Problem:
     for key in ("robot", "task", "initial"):
         top.require(key)
     name = top.string("name", "flexbvp-problem")
-    if name is not None and (not _NAME_PATTERN.fullmatch(name) or name in (".", "..")):
-        problems.add(
-            "name", f"must be a folder name of letters, digits, '-', '_' and '.' (got {name!r})"
-        )
+    if name is not None:
+        _check_name(name, problems)
     robot, n, r = None, None, None
     if top.has("robot"):
         robot, n, r = _parse_robot(top.data["robot"], problems)
