@@ -3,9 +3,9 @@
 Reading uses PyYAML's safe loader (no tags that build Python objects) with three additions:
 duplicate keys are an error (PyYAML silently keeps the last one); an integer written with more
 than :data:`MAX_INTEGER_CHARACTERS` characters is kept as an
-:class:`~flexbvp.config.validation.OversizedInteger` that validation reports as too large for
+:class:`~flexbvp.config.reader.OversizedInteger` that validation reports as too large for
 the field it sits in; and a file or text larger than :data:`MAX_FILE_BYTES` is refused before
-any of it is parsed (docs/problem-file.md, "Limits").
+any of it is parsed (docs/problem-file.md, "Value ranges").
 """
 
 from __future__ import annotations
@@ -16,8 +16,9 @@ from pathlib import Path
 import yaml
 
 from ..exceptions import ConfigError
+from .reader import OversizedInteger
 from .schema import Problem
-from .validation import OversizedInteger, parse_problem
+from .validation import parse_problem
 
 __all__ = [
     "MAX_FILE_BYTES",

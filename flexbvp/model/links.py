@@ -20,37 +20,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-# Roots of 1 + cos(x) cosh(x) = 0 beyond the first few are pi (k - 1/2) to double precision;
-# Newton from that start converges for every k.
-_CANTILEVER_START = (1.8751040687119611, 4.6940911329741746, 7.8547574382376126)
+from ..cantilever import cantilever_roots
 
 # Gauss-Legendre points per element (FE) or for the whole link (assumed modes). 64 points
 # integrate the products of clamped-free modes 1..10 (beta L < 32) to machine precision.
 _GAUSS_POINTS_MODES = 64
 # A cubic times a cubic times xi is degree 7: four Gauss points are exact, five leave margin.
 _GAUSS_POINTS_PER_ELEMENT = 5
-
-
-def cantilever_roots(count: int) -> np.ndarray:
-    """The first ``count`` roots ``beta_k L`` of ``1 + cos(x) cosh(x) = 0``.
-
-    Returns
-    -------
-    ndarray, shape (count,)
-    """
-    roots = []
-    for k in range(1, count + 1):
-        x = _CANTILEVER_START[k - 1] if k <= len(_CANTILEVER_START) else np.pi * (k - 0.5)
-        for _ in range(50):
-            # divide by cosh to keep the iteration well scaled for large x
-            g = np.cos(x) + 1.0 / np.cosh(x)
-            dg = -np.sin(x) - np.tanh(x) / np.cosh(x)
-            step = g / dg
-            x -= step
-            if abs(step) < 1e-15 * x:
-                break
-        roots.append(x)
-    return np.array(roots)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,153 @@
+"""The ``solver`` section: method, tolerance, node budget, continuation, homotopy and search.
+
+Only the homotopy's form is checked here; what its paths name, and whether its start problem is
+valid, needs the whole problem (:mod:`.validation`).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .paths import field_path, format_path
+from .reader import (
+    POSITIVE,
+    Problems,
+    Section,
+    between,
+    checked,
+    describe,
+    ge,
+    join_path,
+    keys_of,
+    to_float,
+)
+from .schema import SEARCH_PATHS, Homotopy, HomotopyField, Solver
+
+__all__ = ["MAX_HOMOTOPY_STEPS", "parse_solver"]
+
+#: The most equal steps ``solver.homotopy.steps`` may ask for.
+MAX_HOMOTOPY_STEPS = 1000
+
+
+def parse_solver(value: Any, problems: Problems) -> Solver | None:
+    mark = problems.mark()
+    sec = Section(value, "solver", keys_of(Solver), problems)
+    method = sec.choice("method", ("auto", "collocation", "shooting"), "auto")
+    tol = sec.number("tol", 1e-6, (lambda v: 0 < v < 1, "must be > 0 and < 1"))
+    max_nodes = sec.integer("max_nodes", 100000, ge(10))
+    arcs = sec.integer("arcs", None, ge(1))
+    continuation = _parse_continuation(sec, problems)
+    homotopy = _parse_homotopy(sec.data.get("homotopy"), sec.path_of("homotopy"), problems)
+    starts = _parse_starts(sec, problems)
+    time_limit = sec.number("time_limit", None, (lambda v: v > 0, "must be > 0 (seconds)"))
+    if problems.since(mark):
+        return None
+    return Solver(method, tol, max_nodes, continuation, arcs, homotopy, starts, time_limit)
+
+
+def _parse_starts(sec: Section, problems: Problems):
+    raw = sec.data.get("starts", "auto")
+    path = sec.path_of("starts")
+    if raw == "auto":
+        return "auto"
+    names = [raw] if isinstance(raw, str) else raw
+    if (
+        not isinstance(names, list | tuple)
+        or not names
+        or not all(isinstance(name, str) for name in names)
+    ):
+        problems.add(path, f"must be auto or a list of {', '.join(SEARCH_PATHS)} (got {raw!r})")
+        return None
+    unknown = [name for name in names if name not in SEARCH_PATHS]
+    if unknown:
+        problems.add(
+            path,
+            f"unknown path {unknown[0]!r}; expected auto or a list of {', '.join(SEARCH_PATHS)}",
+        )
+        return None
+    if len(set(names)) != len(names):
+        problems.add(path, "lists a path twice")
+        return None
+    return tuple(names)
+
+
+def _parse_continuation(sec: Section, problems: Problems):
+    raw = sec.data.get("continuation", "auto")
+    path = sec.path_of("continuation")
+    # YAML 1.1 reads an unquoted ``off`` (and ``on``) as a bool.
+    if isinstance(raw, bool):
+        raw = "auto" if raw else "off"
+    if isinstance(raw, str) and raw in ("auto", "off"):
+        return raw
+    if isinstance(raw, (list, tuple)) and raw:
+        scalings = [
+            checked(problems, f"{path}[{i}]", to_float(v, f"{path}[{i}]", problems), POSITIVE)
+            for i, v in enumerate(raw)
+        ]
+        return tuple(scalings)
+    problems.add(path, f"expected auto, off or a non-empty list of R scalings, got {describe(raw)}")
+    return None
+
+
+def _parse_homotopy(raw: Any, path: str, problems: Problems) -> Homotopy | None:
+    """``solver.homotopy``: a list of ``{path, from}`` fields, or a mapping with ``fields`` and
+    ``steps``. Only the form is checked here; what the paths name, and whether the start problem
+    is valid, needs the whole problem (:func:`_check_homotopy`)."""
+    if raw is None:
+        return None
+    if isinstance(raw, (list, tuple)):
+        raw, fields_path = {"fields": raw}, path
+    else:
+        fields_path = join_path(path, "fields")
+    if not isinstance(raw, dict):
+        problems.add(
+            path,
+            "expected a list of fields ({path: ..., from: ...}) or a mapping with fields and "
+            f"steps, got {describe(raw)}",
+        )
+        return None
+    mark = problems.mark()
+    sec = Section(raw, path, ("fields", "steps"), problems)
+    steps = sec.data.get("steps", "auto")
+    if steps != "auto":
+        if isinstance(steps, (bool, str, list, tuple, dict)):
+            shown = repr(steps) if isinstance(steps, str) else describe(steps)
+            problems.add(sec.path_of("steps"), f"expected auto or a number of steps, got {shown}")
+            steps = None
+        else:
+            steps = sec.integer("steps", "auto", between(1, MAX_HOMOTOPY_STEPS))
+    raw_fields = sec.data.get("fields")
+    entries: list[HomotopyField | None] = []
+    if raw_fields is None:
+        sec.require("fields")
+    elif not isinstance(raw_fields, (list, tuple)):
+        problems.add(
+            fields_path, f"expected a list of fields ({{path, from}}), got {describe(raw_fields)}"
+        )
+    elif not raw_fields:
+        problems.add(fields_path, "must list at least one field")
+    else:
+        entries = [
+            _parse_homotopy_field(item, f"{fields_path}[{k}]", problems)
+            for k, item in enumerate(raw_fields)
+        ]
+    if problems.since(mark):
+        return None
+    return Homotopy(tuple(entries), steps)
+
+
+def _parse_homotopy_field(value: Any, path: str, problems: Problems) -> HomotopyField | None:
+    mark = problems.mark()
+    sec = Section(value, path, ("path", "from"), problems)
+    field = sec.string("path", None)
+    if field is None:
+        sec.require("path")
+    else:
+        try:
+            field = format_path(field_path(field))
+        except ValueError as error:
+            problems.add(sec.path_of("path"), str(error))
+    start = sec.number("from")
+    if problems.since(mark):
+        return None
+    return HomotopyField(field, start)
