@@ -23,21 +23,42 @@ MAX_ELEMENTS = 200
 def _parse_link(value: Any, path: str, problems: Problems) -> Link | None:
     mark = problems.mark()
     sec = Section(value, path, keys_of(Link), problems)
-    length = sec.number("length", check=physical("length"))
-    density = sec.number("density", None, physical("density"))
-    area = sec.number("area", None, physical("area"))
-    mass_per_length = sec.number("mass_per_length", None, physical("mass_per_length"))
-    flexible = sec.boolean("flexible", False)
-    youngs_modulus = sec.number("youngs_modulus", None, physical("youngs_modulus"))
-    second_moment = sec.number("second_moment", None, physical("second_moment"))
-    modes = sec.integer("modes", 2, between(1, MAX_MODES))
-    discretization = sec.choice("discretization", ("modes", "fem"), "modes")
-    elements = sec.integer("elements", 8, between(1, MAX_ELEMENTS))
-    damping_ratio = sec.number("damping_ratio", 0.0, (lambda v: 0 <= v < 1, "must be >= 0 and < 1"))
-    joint_damping = sec.number("joint_damping", 0.0, physical("joint_damping"))
-    geometric_stiffening = sec.boolean("geometric_stiffening", False)
+    fields = _read_link(sec)
+    _check_mass_keys(sec, path, problems)
+    _check_beam_keys(sec, fields, problems)
+    if problems.since(mark):
+        return None
+    if fields["mass_per_length"] is None:
+        fields["mass_per_length"] = _mass_per_length(fields, path, problems)
+    if fields["mass_per_length"] is None or not _frequency_in_range(fields, path, problems):
+        return None
+    return Link(**fields)
 
-    # The mass comes from exactly one of density * area or mass_per_length.
+
+def _read_link(sec: Section) -> dict[str, Any]:
+    """Every field of a link, converted and range-checked one by one (None where it failed), in
+    the order of the messages."""
+    return {
+        "length": sec.number("length", check=physical("length")),
+        "density": sec.number("density", None, physical("density")),
+        "area": sec.number("area", None, physical("area")),
+        "mass_per_length": sec.number("mass_per_length", None, physical("mass_per_length")),
+        "flexible": sec.boolean("flexible", False),
+        "youngs_modulus": sec.number("youngs_modulus", None, physical("youngs_modulus")),
+        "second_moment": sec.number("second_moment", None, physical("second_moment")),
+        "modes": sec.integer("modes", 2, between(1, MAX_MODES)),
+        "discretization": sec.choice("discretization", ("modes", "fem"), "modes"),
+        "elements": sec.integer("elements", 8, between(1, MAX_ELEMENTS)),
+        "damping_ratio": sec.number(
+            "damping_ratio", 0.0, (lambda v: 0 <= v < 1, "must be >= 0 and < 1")
+        ),
+        "joint_damping": sec.number("joint_damping", 0.0, physical("joint_damping")),
+        "geometric_stiffening": sec.boolean("geometric_stiffening", False),
+    }
+
+
+def _check_mass_keys(sec: Section, path: str, problems: Problems) -> None:
+    """The mass comes from exactly one of density * area or mass_per_length."""
     if sec.has("mass_per_length"):
         if sec.has("density") or sec.has("area"):
             problems.add(path, "give either density and area or mass_per_length, not both")
@@ -48,61 +69,64 @@ def _parse_link(value: Any, path: str, problems: Problems) -> Link | None:
     elif not sec.has("density") and sec.is_mapping:
         problems.add(path, "the mass is missing: give density and area, or mass_per_length")
 
-    if flexible is True:
+
+def _check_beam_keys(sec: Section, fields: dict[str, Any], problems: Problems) -> None:
+    """A flexible link has a beam (E, I) and its discretisation; a rigid one has neither."""
+    if fields["flexible"] is True:
         for key in ("youngs_modulus", "second_moment"):
             if not sec.has(key):
                 problems.add(sec.path_of(key), "is required for a flexible link")
-        if discretization == "modes" and sec.has("elements"):
+        modes, elements = fields["modes"], fields["elements"]
+        if fields["discretization"] == "modes" and sec.has("elements"):
             problems.add(sec.path_of("elements"), "only for discretization: fem")
-        if discretization == "fem" and modes is not None and elements is not None:
+        if fields["discretization"] == "fem" and modes is not None and elements is not None:
             if modes > 2 * elements:
                 problems.add(
                     sec.path_of("modes"),
                     f"must be <= 2 * elements = {2 * elements} with discretization: fem "
                     f"(got {modes})",
                 )
-    elif flexible is False:
+    elif fields["flexible"] is False:
         for key in FLEXIBLE_ONLY:
             if sec.has(key):
                 problems.add(sec.path_of(key), "only for flexible links (this one is rigid)")
 
-    if problems.since(mark):
-        return None
-    if mass_per_length is None:
-        mass_per_length = density * area
-        low, high, _ = RANGES["mass_per_length"]
-        if not low <= mass_per_length <= high:
-            problems.add(
-                path,
-                f"density * area {range_text('mass_per_length')} (the range of mass_per_length; "
-                f"got {mass_per_length!r})",
-            )
-            return None
-    if flexible:
-        omega = highest_frequency(length, mass_per_length, youngs_modulus * second_moment, modes)
-        if not omega <= MAX_NATURAL_FREQUENCY:
-            problems.add(
-                path,
-                f"natural frequency of mode {modes} is about {omega:.3g} rad/s, more than "
-                f"{MAX_NATURAL_FREQUENCY:g} rad/s (check length, youngs_modulus, second_moment "
-                "and the mass)",
-            )
-            return None
-    return Link(
-        length=length,
-        mass_per_length=mass_per_length,
-        density=density,
-        area=area,
-        flexible=flexible,
-        youngs_modulus=youngs_modulus,
-        second_moment=second_moment,
-        modes=modes,
-        discretization=discretization,
-        elements=elements,
-        damping_ratio=damping_ratio,
-        joint_damping=joint_damping,
-        geometric_stiffening=geometric_stiffening,
+
+def _mass_per_length(fields: dict[str, Any], path: str, problems: Problems) -> float | None:
+    """density * area, which must lie in the range of mass_per_length."""
+    mass_per_length = fields["density"] * fields["area"]
+    low, high, _ = RANGES["mass_per_length"]
+    if low <= mass_per_length <= high:
+        return mass_per_length
+    problems.add(
+        path,
+        f"density * area {range_text('mass_per_length')} (the range of mass_per_length; "
+        f"got {mass_per_length!r})",
     )
+    return None
+
+
+def _frequency_in_range(fields: dict[str, Any], path: str, problems: Problems) -> bool:
+    """Whether a flexible link's highest mode stays below MAX_NATURAL_FREQUENCY (reported if
+    not); a rigid link has no modes."""
+    if not fields["flexible"]:
+        return True
+    modes = fields["modes"]
+    omega = highest_frequency(
+        fields["length"],
+        fields["mass_per_length"],
+        fields["youngs_modulus"] * fields["second_moment"],
+        modes,
+    )
+    if omega <= MAX_NATURAL_FREQUENCY:
+        return True
+    problems.add(
+        path,
+        f"natural frequency of mode {modes} is about {omega:.3g} rad/s, more than "
+        f"{MAX_NATURAL_FREQUENCY:g} rad/s (check length, youngs_modulus, second_moment "
+        "and the mass)",
+    )
+    return False
 
 
 def highest_frequency(
