@@ -1,20 +1,27 @@
-"""What ``check`` accepts, ``solve`` can use: names the file system holds, a pipe read once.
+"""What ``check`` accepts, ``solve`` can use: names the file system holds, tolerances and node
+budgets the solvers take, a pipe read once.
 
-The name bounds are checked against the output folder's own refusal (flexbvp/output_folder.py,
-which asks the file system), not against the constant in the validation code.
+The bounds are checked against what the other side does: the output folder's own refusal
+(flexbvp/output_folder.py, which asks the file system), the boundary methods' refusal of a
+tolerance, the search's first meshes.
 """
 
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from cli_helpers import example_file, run
 from test_config import minimal, problems_of
 
 from flexbvp.config import parse_problem
+from flexbvp.config.solver import MIN_NODES, MIN_TOL
 from flexbvp.config.validation import MAX_NAME_LENGTH
 from flexbvp.exceptions import OutputLocationError
+from flexbvp.options import SolveOptions
 from flexbvp.output_folder import claim
+from flexbvp.search.strategy import DIRECT_INTERVALS
+from flexbvp.solvers import solve_bvp
 
 
 def _named(name: str) -> dict:
@@ -103,3 +110,49 @@ def test_check_reads_a_sweep_from_a_pipe(tmp_path):
     )
     assert done.returncode == 0, done.stderr
     assert "valid (2 points of paper-joint-velocity)" in done.stdout
+
+
+# ----------------------------------------------------------------------------- tol, max_nodes
+
+
+def _linear_bvp():
+    # y'' = -y on [0, 1], y(0) = 0, y(1) = sin(1): the solution is sin(t)
+    fun = lambda t, y: np.vstack([y[1], -y[0]])  # noqa: E731
+    bc = lambda ya, yb: np.array([ya[0], yb[0] - np.sin(1.0)])  # noqa: E731
+    t = np.linspace(0.0, 1.0, 11)
+    return fun, bc, t, np.zeros((2, t.size))
+
+
+@pytest.mark.parametrize("method", ["collocation", "shooting"])
+def test_the_smallest_tol_is_the_one_both_methods_accept(method):
+    fun, bc, t, y = _linear_bvp()
+    with pytest.raises(ValueError, match="`tol` must be at least"):
+        solve_bvp(fun, bc, t, y, tol=np.nextafter(MIN_TOL, 0.0), method=method, max_nodes=10000)
+    solve_bvp(fun, bc, t, y, tol=MIN_TOL, method=method, max_nodes=10000)
+
+
+def test_the_smallest_max_nodes_holds_the_search_first_meshes():
+    # the first guess and the direct starts' meshes each get at most half of max_nodes
+    assert MIN_NODES == 2 * max(SolveOptions().guess_nodes, DIRECT_INTERVALS + 1)
+
+
+@pytest.mark.parametrize(
+    ("solver", "expected"),
+    [
+        (
+            "{tol: 1.0e-15}",
+            "error: solver.tol must be at least 2.22e-14, 100 machine epsilons: below it the "
+            "residual the boundary solvers measure is rounding error, and they refuse it "
+            "(got 1e-15)\n",
+        ),
+        (
+            "{max_nodes: 10}",
+            f"error: solver.max_nodes must be >= {MIN_NODES}: the search starts from a first "
+            "guess of 101 nodes and from direct transcriptions of 101 nodes, each given at most "
+            "half of the budget so that the solves that refine it have room (got 10)\n",
+        ),
+    ],
+)
+def test_check_refuses_a_tol_or_node_budget_solve_cannot_use(tmp_path, solver, expected):
+    problem = example_file(tmp_path, extra=f"solver: {solver}\n")
+    assert run(["check", str(problem)]) == (2, "", expected)

@@ -555,7 +555,17 @@ def _set(document, path, value):
             r"^solver\.method: expected one of auto, collocation, shooting, got 'newton'$",
         ),
         (("solver",), {"tol": 1}, r"^solver\.tol must be > 0 and < 1 \(got 1\.0\)$"),
-        (("solver",), {"max_nodes": 5}, r"^solver\.max_nodes must be >= 10 \(got 5\)$"),
+        (
+            ("solver",),
+            {"max_nodes": 5},
+            r"^solver\.max_nodes must be >= 202: the search starts from a first guess of 101 nodes"
+            r" .* \(got 5\)$",
+        ),
+        (
+            ("solver",),
+            {"tol": 1e-15},
+            r"^solver\.tol must be at least 2\.22e-14, 100 machine epsilons: .* \(got 1e-15\)$",
+        ),
         (("solver",), {"arcs": 0}, r"^solver\.arcs must be >= 1 \(got 0\)$"),
         (
             ("solver",),

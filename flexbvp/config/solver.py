@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from .paths import field_path, format_path
 from .reader import (
     POSITIVE,
@@ -23,18 +25,43 @@ from .reader import (
 )
 from .schema import SEARCH_PATHS, Homotopy, HomotopyField, Solver
 
-__all__ = ["MAX_HOMOTOPY_STEPS", "parse_solver"]
+__all__ = ["MAX_HOMOTOPY_STEPS", "MIN_NODES", "MIN_TOL", "parse_solver"]
 
 #: The most equal steps ``solver.homotopy.steps`` may ask for.
 MAX_HOMOTOPY_STEPS = 1000
+#: The smallest ``solver.tol``: 100 machine epsilons. Below it a residual is rounding error;
+#: SciPy's ``solve_bvp`` raises such a tolerance to this with a warning, and both methods
+#: (flexbvp/solvers/collocation.py, flexbvp/solvers/shooting/setup.py) refuse it.
+MIN_TOL = 100 * float(np.finfo(float).eps)
+# The search's first meshes (flexbvp/planner.py, flexbvp/search/strategy.py): the first guess
+# has SolveOptions.guess_nodes nodes and each direct start DIRECT_INTERVALS intervals, each at
+# most half of max_nodes so that its refinement has room.
+_FIRST_GUESS_NODES = 101
+_DIRECT_NODES = 101
+#: The smallest ``solver.max_nodes``: room for the search's first meshes twice over.
+MIN_NODES = 2 * max(_FIRST_GUESS_NODES, _DIRECT_NODES)
+_TOL_CHECKS = [
+    (lambda v: 0 < v < 1, "must be > 0 and < 1"),
+    (
+        lambda v: v >= MIN_TOL,
+        f"must be at least {MIN_TOL:.3g}, 100 machine epsilons: below it the residual the "
+        "boundary solvers measure is rounding error, and they refuse it",
+    ),
+]
+_NODE_CHECK = (
+    lambda v: v >= MIN_NODES,
+    f"must be >= {MIN_NODES}: the search starts from a first guess of {_FIRST_GUESS_NODES} "
+    f"nodes and from direct transcriptions of {_DIRECT_NODES} nodes, each given at most half "
+    "of the budget so that the solves that refine it have room",
+)
 
 
 def parse_solver(value: Any, problems: Problems) -> Solver | None:
     mark = problems.mark()
     sec = Section(value, "solver", keys_of(Solver), problems)
     method = sec.choice("method", ("auto", "collocation", "shooting"), "auto")
-    tol = sec.number("tol", 1e-6, (lambda v: 0 < v < 1, "must be > 0 and < 1"))
-    max_nodes = sec.integer("max_nodes", 100000, ge(10))
+    tol = sec.number("tol", 1e-6, _TOL_CHECKS)
+    max_nodes = sec.integer("max_nodes", 100000, _NODE_CHECK)
     arcs = sec.integer("arcs", None, ge(1))
     continuation = _parse_continuation(sec, problems)
     homotopy = _parse_homotopy(sec.data.get("homotopy"), sec.path_of("homotopy"), problems)
