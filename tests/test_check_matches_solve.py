@@ -6,15 +6,17 @@ The bounds are checked against what the other side does: the output folder's own
 tolerance, the search's first meshes.
 """
 
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 from cli_helpers import example_file, run
 from test_config import minimal, problems_of
 
-from flexbvp.config import parse_problem
+from flexbvp.config import RANGES, parse_problem
 from flexbvp.config.solver import MIN_NODES, MIN_TOL
 from flexbvp.config.validation import MAX_NAME_LENGTH
 from flexbvp.exceptions import OutputLocationError
@@ -156,3 +158,40 @@ def test_the_smallest_max_nodes_holds_the_search_first_meshes():
 def test_check_refuses_a_tol_or_node_budget_solve_cannot_use(tmp_path, solver, expected):
     problem = example_file(tmp_path, extra=f"solver: {solver}\n")
     assert run(["check", str(problem)]) == (2, "", expected)
+
+
+def test_the_value_ranges_documented_are_the_ones_enforced():
+    text = (Path(__file__).parent.parent / "docs" / "problem-file.md").read_text(encoding="utf-8")
+    section = text.split("## Value ranges", 1)[1].split("\n## ", 1)[0]
+    row = re.compile(r"^\| `([a-z_.\[\]]+)`[^|]* \| ([0-9e.+-]+) \| ([0-9e.+-]+) \| (.+) \|$", re.M)
+    documented = {
+        re.sub(r"^(robot\.links\[i\]\.|robot\.|task\.)", "", field): (float(low), float(high))
+        for field, low, high, _ in row.findall(section)
+    }
+    assert documented == {name: (low, high) for name, (low, high, _) in RANGES.items()}
+    # ... and a value just outside a documented range is refused
+    document = minimal()
+    document["task"]["t_final"] = 2e6
+    (line,) = problems_of(document)
+    assert line == "task.t_final must be between 1e-06 s and 1e+06 s (got 2000000.0)"
+
+
+@pytest.mark.parametrize(
+    ("replace", "quoted_before"),
+    [
+        ([('x: "2*cos(t)"', 'x: "2 - 0.3*abs(t-1)"')], "A path that uses `abs`"),
+        ([("t_final: 2.0", "t_final: 1.0e5")], "A rigid-only arm has no such limit"),
+    ],
+)
+def test_the_errors_quoted_in_the_problem_file_page_are_what_check_prints(
+    tmp_path, replace, quoted_before
+):
+    text = (Path(__file__).parent.parent / "docs" / "problem-file.md").read_text(encoding="utf-8")
+    problem = example_file(tmp_path, "paper-deflection", replace=replace)
+    code, out, err = run(["check", str(problem)])
+    assert code == 2 and out == ""
+    (line,) = err.splitlines()
+    before = text.split(quoted_before, 1)[0]
+    quoted = line.removeprefix("error: ")
+    # the page quotes the line whole, in a block or inline (wrapped at spaces)
+    assert line in before or " ".join(quoted.split()) in " ".join(before.split())

@@ -2,7 +2,7 @@
 
 Each test here pins an input that used to escape validation as a Python exception (ValueError,
 MemoryError, OverflowError in the modal integrals) instead of one ConfigError line naming the
-field (docs/problem-file.md, "Limits").
+field (docs/problem-file.md, "Value ranges").
 """
 
 import copy
