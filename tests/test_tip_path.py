@@ -9,10 +9,12 @@ jumps by 8.
 import math
 import re
 
+import numpy as np
 import pytest
 from cli_helpers import example_file, run
 from hypothesis import given
 from hypothesis import strategies as st
+from numpy.testing import assert_allclose
 from test_config import minimal, problems_of
 
 from flexbvp.config import parse_problem
@@ -151,3 +153,21 @@ def test_a_break_beyond_t_final_is_not_a_break():
     parse_problem(_with_tip({"x": "2 - 0.1*abs(t - 3)"}))
     with pytest.raises(ConfigError, match=r"^task\.tip\.x: has a kink at t = 3 s"):
         parse_problem(_with_tip({"x": "2 - 0.1*abs(t - 3)"}, t_final=4.0))
+
+
+def test_a_kink_next_to_the_end_is_named_with_its_own_time():
+    (found,) = _breaks("2 - 0.1*abs(t - 1.999999)")
+    assert found.time == pytest.approx(1.999999, abs=1e-12) and found.edge is None
+    (line,) = problems_of(_with_tip({"x": "2 - 0.1*abs(t - 1.999999)"}))
+    assert line.startswith("task.tip.x: has a kink at t = 1.999999 s")
+
+
+def test_every_kink_of_a_path_with_thousands_is_found():
+    # sin(40 t) = 1/2 at 40 t = pi/6 + 2 pi k and 5 pi/6 + 2 pi k: 637 + 637 times in [0, 100]
+    k = np.arange(637)
+    expected = np.sort(np.concatenate([np.pi / 6 + 2 * np.pi * k, 5 * np.pi / 6 + 2 * np.pi * k]))
+    expected /= 40
+    breaks = _breaks("2 - 0.1*abs(sin(40*t) - 0.5)", t_final=100.0)
+    assert_allclose([b.time for b in breaks], expected, rtol=0, atol=1e-12)
+    # X' jumps by 2 * 0.1 * |40 cos(40 t)| there, with |cos(40 t)| = cos(pi/6)
+    assert_allclose([abs(b.after - b.before) for b in breaks], 8 * np.cos(np.pi / 6), rtol=1e-6)

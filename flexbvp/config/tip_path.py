@@ -43,9 +43,12 @@ _FINITE_CHECK_POINTS = 201
 _GRID_POINTS = 4001
 # Bisection steps: 2**-60 of a grid cell is below the float spacing of any time in range.
 _BISECTIONS = 60
-# The one-sided offsets, as fractions of t_final: eight decades from 1e-3 to 1e-10. The
-# smallest is still 1e4 float spacings away from any time in [0, t_final].
-_OFFSETS = 1e-3 * 10.0 ** -np.arange(8)
+# The one-sided offsets: eight decades down from 1e-3 t_final (less near another candidate or an
+# end), so at least 1e-10 t_final, still 1e4 float spacings away from any time in [0, t_final].
+_LARGEST_OFFSET = 1e-3
+_DECADES = 8
+# A candidate this close to an end (relative to t_final) is a break at the end itself.
+_AT_END = 1e-9
 # A difference between the sides below this fraction of the path's own scale (the largest
 # |X|, |X'| or |X''| on the grid) is rounding, not a jump.
 _NEGLIGIBLE = 1e-8
@@ -89,7 +92,7 @@ class PathBreak:
     def describe(self) -> str:
         """What breaks, where, in words (without the field's name)."""
         what, unit = _WHAT[self.order], _UNITS[self.order]
-        at = f"t = {self.time:.6g} s"
+        at = f"t = {self.time:.10g} s"  # enough digits to tell a break near an end from it
         if self.unbounded:
             finite = np.isfinite(self.before) and np.isfinite(self.after)
             return f"{what} is {'unbounded' if finite else 'not finite'} near {at}"
@@ -156,19 +159,10 @@ def path_breaks(expression: Expression, t_final: float) -> list[PathBreak]:
         return []  # only smooth operations: nothing to look for (the paper's paths)
     t = np.linspace(0.0, t_final, _GRID_POINTS)
     candidates = np.unique(np.concatenate([_zeros(node, t, kind) for node, kind in arguments]))
-    candidates = _merge_close(candidates, 1e-12 * t_final)
+    candidates = _merge_close(candidates, _AT_END * t_final)
     if candidates.size == 0:
         return []
-    scales = _scales(expression, t)
-    # how far each candidate is from the next one: the offsets must not reach past it
-    gaps = np.diff(candidates, prepend=-np.inf, append=np.inf)
-    neighbours = np.minimum(gaps[:-1], gaps[1:])
-    found = []
-    for time, neighbour in zip(candidates, neighbours, strict=True):
-        broken = _confirm(expression, float(time), t_final, neighbour, scales)
-        if broken is not None:
-            found.append(broken)
-    return found
+    return _confirm(expression, candidates, t_final, _scales(expression, t))
 
 
 # --------------------------------------------------------------------------- candidates
@@ -294,39 +288,56 @@ def _scales(expression: Expression, t: np.ndarray) -> np.ndarray:
     return np.maximum(np.array(out), np.finfo(float).tiny)
 
 
-def _confirm(expression, time, t_final, neighbour, scales) -> PathBreak | None:
-    """The lowest derivative that jumps or blows up at ``time``, or None if none does."""
-    reach = min(1e-3 * t_final, 0.25 * neighbour)
-    at_start, at_end = time <= 1e-12 * t_final, time >= t_final * (1 - 1e-12)
-    if not (at_start or at_end):
-        reach = min(reach, 0.5 * time, 0.5 * (t_final - time))
-    h = reach * 10.0 ** -np.arange(len(_OFFSETS))
-    if at_start or at_end:
-        end = 0.0 if at_start else t_final
-        inside = np.array(expression.jet(end + h if at_start else end - h))
-        at = np.array(expression.jet(np.array([end])))[:, 0]
-        sides = (np.broadcast_to(at[:, None], inside.shape), inside)
-        time, edge = end, "start" if at_start else "end"
-    else:
-        sides = (np.array(expression.jet(time - h)), np.array(expression.jet(time + h)))
-        edge = None
-    for order in range(3):
-        broken = _broken(sides[0][order], sides[1][order], scales[order])
-        if broken is not None:
-            return PathBreak(time, order, *broken, edge=edge)
-    return None
+def _confirm(expression, candidates, t_final, scales) -> list[PathBreak]:
+    """The candidates at which X, X' or X'' jumps or blows up, each with the lowest such
+    derivative; all candidates at once (a path can have thousands: ``abs(sin(40*t))``)."""
+    # the offsets must reach neither the next candidate nor past an end
+    gaps = np.diff(candidates, prepend=-np.inf, append=np.inf)
+    reach = np.minimum(_LARGEST_OFFSET * t_final, 0.25 * np.minimum(gaps[:-1], gaps[1:]))
+    edge = np.where(
+        candidates <= _AT_END * t_final,
+        "start",
+        np.where(candidates >= t_final * (1 - _AT_END), "end", ""),
+    )
+    interior = edge == ""
+    to_end = 0.5 * np.minimum(candidates, t_final - candidates)
+    reach = np.where(interior, np.minimum(reach, to_end), reach)
+    h = reach[:, None] * 10.0 ** -np.arange(_DECADES)
+    time = np.where(edge == "start", 0.0, np.where(edge == "end", t_final, candidates))
+    inward = np.where(edge == "end", -1.0, 1.0)[:, None]
+    # one side: just before the candidate, or the formula at the end itself
+    before = np.array(expression.jet(np.where(interior[:, None], time[:, None] - h, time[:, None])))
+    after = np.array(expression.jet(time[:, None] + inward * h))
+    order = np.full(len(candidates), -1)
+    unbounded = np.zeros(len(candidates), bool)
+    for k in (2, 1, 0):  # the lowest derivative that breaks wins
+        jump, grows = _broken(before[k], after[k], scales[k])
+        order = np.where(jump | grows, k, order)
+        unbounded = np.where(jump | grows, grows & ~jump, unbounded)
+    return [
+        PathBreak(
+            float(time[i]),
+            int(order[i]),
+            float(before[order[i], i, -1]),
+            float(after[order[i], i, -1]),
+            bool(unbounded[i]),
+            edge[i] or None,
+        )
+        for i in np.flatnonzero(order >= 0)
+    ]
 
 
 def _broken(before: np.ndarray, after: np.ndarray, scale: float):
-    """``(before, after, unbounded)`` if one-sided sequences (largest offset first) show a jump
-    or a blow-up, else None."""
+    """Which rows of one-sided values (shape (candidates, offsets), largest offset first) show
+    a jump (the difference between the sides settles), and which a blow-up (a value not finite,
+    or growing as the offset shrinks)."""
     size = np.maximum(np.abs(before), np.abs(after))
-    if not np.all(np.isfinite(size)):
-        return float(before[-1]), float(after[-1]), True
-    if size[-1] > _NEGLIGIBLE * scale and size[-1] > _GROWTH * size[-4]:
-        return float(before[-1]), float(after[-1]), True
-    difference = after - before
-    last = abs(difference[-1])
-    if last > _NEGLIGIBLE * scale and abs(difference[-1] - difference[-2]) < _SETTLED * last:
-        return float(before[-1]), float(after[-1]), False
-    return None
+    with np.errstate(invalid="ignore"):
+        grows = ~np.all(np.isfinite(size), axis=1) | (
+            (size[:, -1] > _NEGLIGIBLE * scale) & (size[:, -1] > _GROWTH * size[:, -4])
+        )
+        difference = after - before
+        last = np.abs(difference[:, -1])
+        settled = np.abs(difference[:, -1] - difference[:, -2]) < _SETTLED * last
+        jump = (last > _NEGLIGIBLE * scale) & settled & ~grows
+    return jump, grows
