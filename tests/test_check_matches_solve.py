@@ -24,6 +24,7 @@ from flexbvp.options import SolveOptions
 from flexbvp.output_folder import claim
 from flexbvp.search.strategy import DIRECT_INTERVALS
 from flexbvp.solvers import solve_bvp
+from flexbvp.solvers.step_control import StepPolicy
 
 
 def _named(name: str) -> dict:
@@ -133,9 +134,11 @@ def test_the_smallest_tol_is_the_one_both_methods_accept(method):
     solve_bvp(fun, bc, t, y, tol=MIN_TOL, method=method, max_nodes=10000)
 
 
-def test_the_smallest_max_nodes_holds_the_search_first_meshes():
-    # the first guess and the direct starts' meshes each get at most half of max_nodes
-    assert MIN_NODES == 2 * max(SolveOptions().guess_nodes, DIRECT_INTERVALS + 1)
+def test_the_smallest_max_nodes_is_a_continuation_step_s_budget_and_holds_the_first_meshes():
+    # each continuation step gets at least the policy's floor; the first guess and the direct
+    # starts' meshes each at most half of max_nodes
+    assert MIN_NODES == StepPolicy().node_budget_floor
+    assert MIN_NODES >= 2 * max(SolveOptions().guess_nodes, DIRECT_INTERVALS + 1)
 
 
 @pytest.mark.parametrize(
@@ -149,9 +152,9 @@ def test_the_smallest_max_nodes_holds_the_search_first_meshes():
         ),
         (
             "{max_nodes: 10}",
-            f"error: solver.max_nodes must be >= {MIN_NODES}: the search starts from a first "
-            "guess of 101 nodes and from direct transcriptions of 101 nodes, each given at most "
-            "half of the budget so that the solves that refine it have room (got 10)\n",
+            f"error: solver.max_nodes must be >= {MIN_NODES}: every step of the continuation in R "
+            "is given at least 600 nodes, and the first guess (101 nodes) and the direct starts "
+            "at most half of the budget (got 10)\n",
         ),
     ],
 )

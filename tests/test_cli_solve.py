@@ -350,7 +350,7 @@ def test_force_replaces_the_folder_and_quiet_prints_no_progress(tmp_path):
 
 def test_a_run_that_does_not_converge_exits_1_and_still_writes(tmp_path):
     # the smallest node budget a problem file may give, far below what R = 1e-6 needs at once
-    solver = "{max_nodes: 202, method: collocation, starts: [continuation], continuation: off}"
+    solver = "{max_nodes: 600, method: collocation, starts: [continuation], continuation: off}"
     config = example_file(tmp_path, extra=f"solver: {solver}\n")
     target = tmp_path / "out"
     code, out, err = run(["solve", str(config), "-o", str(target), "--no-plots"])

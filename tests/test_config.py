@@ -558,8 +558,8 @@ def _set(document, path, value):
         (
             ("solver",),
             {"max_nodes": 5},
-            r"^solver\.max_nodes must be >= 202: the search starts from a first guess of 101 nodes"
-            r" .* \(got 5\)$",
+            r"^solver\.max_nodes must be >= 600: every step of the continuation in R is given at "
+            r"least 600 nodes, .* \(got 5\)$",
         ),
         (
             ("solver",),

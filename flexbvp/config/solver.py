@@ -33,13 +33,17 @@ MAX_HOMOTOPY_STEPS = 1000
 #: SciPy's ``solve_bvp`` raises such a tolerance to this with a warning, and both methods
 #: (flexbvp/solvers/collocation.py, flexbvp/solvers/shooting/setup.py) refuse it.
 MIN_TOL = 100 * float(np.finfo(float).eps)
-# The search's first meshes (flexbvp/planner.py, flexbvp/search/strategy.py): the first guess
-# has SolveOptions.guess_nodes nodes and each direct start DIRECT_INTERVALS intervals, each at
-# most half of max_nodes so that its refinement has room.
+# The solve's own meshes (flexbvp/planner.py, flexbvp/search/strategy.py,
+# flexbvp/solvers/step_control.py): the first guess has SolveOptions.guess_nodes nodes and each
+# direct start DIRECT_INTERVALS intervals, each at most half of max_nodes so that the solves
+# refining it have room; each continuation step gets at least NODE_BUDGET_FLOOR nodes.
 _FIRST_GUESS_NODES = 101
 _DIRECT_NODES = 101
-#: The smallest ``solver.max_nodes``: room for the search's first meshes twice over.
-MIN_NODES = 2 * max(_FIRST_GUESS_NODES, _DIRECT_NODES)
+_STEP_NODES = 600
+#: The smallest ``solver.max_nodes``: a continuation step's smallest budget, which also holds
+#: the first meshes twice over. Below it the search starves (the paper's joint-velocity problem:
+#: no result within 400 s at 100 nodes, an internal error at 200 and 202, converged at 600).
+MIN_NODES = max(_STEP_NODES, 2 * _FIRST_GUESS_NODES, 2 * _DIRECT_NODES)
 _TOL_CHECKS = [
     (lambda v: 0 < v < 1, "must be > 0 and < 1"),
     (
@@ -50,9 +54,9 @@ _TOL_CHECKS = [
 ]
 _NODE_CHECK = (
     lambda v: v >= MIN_NODES,
-    f"must be >= {MIN_NODES}: the search starts from a first guess of {_FIRST_GUESS_NODES} "
-    f"nodes and from direct transcriptions of {_DIRECT_NODES} nodes, each given at most half "
-    "of the budget so that the solves that refine it have room",
+    f"must be >= {MIN_NODES}: every step of the continuation in R is given at least "
+    f"{_STEP_NODES} nodes, and the first guess ({_FIRST_GUESS_NODES} nodes) and the direct "
+    "starts at most half of the budget",
 )
 
 
