@@ -95,6 +95,7 @@ def _parse_redundant_joints(sec, n, redundancy, problems) -> tuple[int, ...]:
 
 
 def parse_initial(value: Any, n: int | None, r: int | None, problems: Problems):
+    """The state at t = 0 (n joints, r elastic coordinates; None where not known)."""
     mark = problems.mark()
     sec = Section(value, "initial", keys_of(Initial), problems)
     per_joint, per_elastic = "one per joint", "one per elastic coordinate"
@@ -118,6 +119,7 @@ def parse_initial(value: Any, n: int | None, r: int | None, problems: Problems):
 
 
 def parse_final(value: Any, n: int | None, r: int | None, problems: Problems):
+    """The state components fixed at t_final (a block left out is free)."""
     mark = problems.mark()
     sec = Section(value, "final", keys_of(Final), problems)
     vectors = {}

@@ -13,6 +13,7 @@ __all__ = ["parse_objective"]
 
 
 def parse_objective(value: Any, n, r, s, problems: Problems) -> Objective | None:
+    """The cost's kind and weights, sized by n, r and s (None where not known)."""
     mark = problems.mark()
     sec = Section(value, "objective", keys_of(Objective), problems)
     kind = sec.choice("kind", ("deflection", "joint_velocity", "custom"), "deflection")

@@ -12,22 +12,14 @@ from .schema import Output
 __all__ = ["MAX_NAME_LENGTH", "check_name", "parse_output"]
 
 _NAME_PATTERN = re.compile(r"[A-Za-z0-9._-]+")
-
-
 # The longest name (bytes) of a file or folder on the usual file systems (ext4, XFS, Btrfs,
 # APFS; NTFS: 255 UTF-16 units).
 _NAME_MAX = 255
-
-
 # Beside the output folder NAME, the run creates ``.NAME.flexbvp-lock`` and staging folders
 # ``.NAME.tmp-XXXXXXXX`` (flexbvp/output_folder.py): 14 characters more than the name.
 _NAME_OVERHEAD = 14
-
-
 #: Longest ``name``: its output folder and the files beside it fit any usual file system.
 MAX_NAME_LENGTH = _NAME_MAX - _NAME_OVERHEAD
-
-
 # Names Windows gives to devices, with any extension: no file or folder can be called so there.
 _RESERVED_NAMES = frozenset(
     ["CON", "PRN", "AUX", "NUL"] + [f"{port}{k}" for port in ("COM", "LPT") for k in range(1, 10)]
@@ -79,6 +71,7 @@ def _check_directory(directory: str, problems: Problems) -> None:
 
 
 def parse_output(value: Any, problems: Problems) -> Output | None:
+    """Where results go and what is drawn."""
     mark = problems.mark()
     sec = Section(value, "output", keys_of(Output), problems)
     directory = sec.string("dir", None)

@@ -28,19 +28,11 @@ __all__ = [
 
 #: The sections of a problem whose numeric fields a homotopy may continue in.
 CONTINUABLE_SECTIONS = ("robot", "task", "initial", "final", "objective")
-
-
 _PATH_PART = re.compile(r"\.([A-Za-z_][A-Za-z0-9_]*)|\[([0-9]+)\]")
-
-
 _PATH_HEAD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
-
-
 # Matrices of the document: a path into one names an entry by row and column, and a homotopy
 # moves the entry and its mirror image together, so that the matrix stays symmetric.
 MATRICES = (("objective", "C"), ("objective", "Q"), ("objective", "R"))
-
-
 # Whole numbers of the document: they choose the model's size and layout, not a value in it.
 _COUNTS = "modes, elements and redundant_joints"
 

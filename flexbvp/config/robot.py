@@ -15,8 +15,6 @@ __all__ = ["MAX_ELEMENTS", "MAX_MODES", "highest_frequency", "parse_robot"]
 # Limits that keep a typo from asking for a model nobody can derive (and from building huge
 # tuples while validating): assumed-mode shapes beyond ~20 are numerically meaningless anyway.
 MAX_MODES = 20
-
-
 MAX_ELEMENTS = 200
 
 

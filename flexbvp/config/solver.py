@@ -61,6 +61,7 @@ _NODE_CHECK = (
 
 
 def parse_solver(value: Any, problems: Problems) -> Solver | None:
+    """The solver options; the homotopy's form only (module docstring)."""
     mark = problems.mark()
     sec = Section(value, "solver", keys_of(Solver), problems)
     method = sec.choice("method", ("auto", "collocation", "shooting"), "auto")
