@@ -39,7 +39,7 @@ def test_the_longest_name_fits_the_output_folder_and_one_more_does_not(tmp_path)
     held = claim(tmp_path / longest)  # what solve does first with the default folder
     held.release()
     (line,) = problems_of(_named(longest + "a"))
-    assert line.startswith(f"name must be at most {MAX_NAME_LENGTH} characters long (got ")
+    assert line.startswith(f"name is too long ({MAX_NAME_LENGTH + 1} characters, at most ")
     with pytest.raises(OutputLocationError, match="is too long"):
         claim(tmp_path / (longest + "a"))
 
@@ -49,9 +49,9 @@ def test_a_300_character_name_is_refused_by_check(tmp_path):
     code, out, err = run(["check", str(problem)])
     assert code == 2 and out == ""
     assert err == (
-        f"error: name must be at most {MAX_NAME_LENGTH} characters long (got 300): the output "
-        "folder beside its lock and staging files (the name and 14 more characters) must fit "
-        "the 255 bytes a file system allows in a name\n"
+        f"error: name is too long (300 characters, at most {MAX_NAME_LENGTH}): the output folder "
+        "and the lock and staging files beside it (14 characters more) must fit the 255 bytes a "
+        "file system allows in a name\n"
     )
 
 

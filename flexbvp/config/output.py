@@ -35,9 +35,9 @@ def check_name(name: str, problems: Problems) -> None:
     elif len(name) > MAX_NAME_LENGTH:
         problems.add(
             "name",
-            f"must be at most {MAX_NAME_LENGTH} characters long (got {len(name)}): the output "
-            f"folder beside its lock and staging files (the name and {_NAME_OVERHEAD} more "
-            f"characters) must fit the {_NAME_MAX} bytes a file system allows in a name",
+            f"is too long ({len(name)} characters, at most {MAX_NAME_LENGTH}): the output folder "
+            f"and the lock and staging files beside it ({_NAME_OVERHEAD} characters more) must "
+            f"fit the {_NAME_MAX} bytes a file system allows in a name",
         )
     elif name.split(".")[0].upper() in _RESERVED_NAMES:
         problems.add(
