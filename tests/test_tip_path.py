@@ -171,3 +171,20 @@ def test_every_kink_of_a_path_with_thousands_is_found():
     assert_allclose([b.time for b in breaks], expected, rtol=0, atol=1e-12)
     # X' jumps by 2 * 0.1 * |40 cos(40 t)| there, with |cos(40 t)| = cos(pi/6)
     assert_allclose([abs(b.after - b.before) for b in breaks], 8 * np.cos(np.pi / 6), rtol=1e-6)
+
+
+@given(at=st.floats(0.05, 1.95), height=st.floats(1e-3, 1.0))
+def test_any_step_is_found_with_its_height(at, height):
+    # (t - a)/abs(t - a) is -1 before a and 1 after: a step of 2 * height/2 = height
+    breaks = _breaks(f"1.5 + 0.2*cos(t) + {height / 2!r}*(t - {at!r})/abs(t - {at!r})")
+    (found,) = breaks
+    assert found.order == 0 and found.time == pytest.approx(at, rel=1e-12, abs=1e-12)
+    assert found.after - found.before == pytest.approx(height, rel=1e-6)
+
+
+@given(at=st.floats(0.05, 1.95), curvature=st.floats(1e-2, 1.0))
+def test_any_jump_of_the_second_derivative_is_found_with_its_size(at, curvature):
+    # c ((t - a) + abs(t - a))**2 is 0 before a and 4 c (t - a)**2 after: X'' jumps by 8 c
+    (found,) = _breaks(f"1.5 + 0.2*sin(t) + {curvature!r}*((t - {at!r}) + abs(t - {at!r}))**2")
+    assert found.order == 2 and found.time == pytest.approx(at, rel=1e-12, abs=1e-12)
+    assert found.after - found.before == pytest.approx(8 * curvature, rel=1e-6)
