@@ -137,6 +137,8 @@ def test_cli_check_and_solve_refuse_a_kinked_path_with_exit_2(tmp_path):
         ("2 - 0.3*abs(t-1)", "1"),
         ("2*cos(t) + 0.1*abs(t-1.003)", "1.003"),
         ("1.9 + 0.1*(t - 1.01)/abs(t - 1.01)", "1.01"),
+        # a step on a grid point, where the formula itself is 0/0: named as the step it is
+        ("1.9 + 0.1*(t - 1)/abs(t - 1)", "1"),
     ):
         problem = example_file(tmp_path, replace=[('x: "2*cos(t)"', f'x: "{path_text}"')])
         code, out, err = run(["check", str(problem)])
