@@ -66,6 +66,7 @@ from ..solvers.step_control import StepPolicy
 from . import background
 from .final_values import ease_final_states
 from .guards import COST_SAMPLES, MinimumBranchGuard, second_order_check
+from .raised import continue_from_raised_direct
 
 #: The step rule of the ``cautious`` path: factors of 10**0.25 at first, 10**0.5 at most.
 CAUTIOUS_POLICY = StepPolicy(initial_factor=10**0.25, max_factor=10**0.5, max_steps=200)
@@ -617,6 +618,21 @@ def search(
             deadline=deadline,
         )
         record(how, Outcome(result, first))
+    if (
+        "direct" in allowed
+        and guess_is_free
+        and not any(e.minimum for e in found)
+        and schedule == "auto"
+        and not out_of_time()
+    ):
+        intervals = min(DIRECT_INTERVALS, options.max_nodes // 2)
+        mesh = np.linspace(0.0, ocp.t_final, intervals + 1)
+        coasting = np.array([np.interp(mesh, t, row) for row in y[: ocp.layout.N]])
+        raised = continue_from_raised_direct(
+            planning, coasting, mesh, options, start, R_max, progress, deadline
+        )
+        if raised is not None:
+            record(*raised)
     if (
         "shooting" in allowed
         and not found
