@@ -6,7 +6,7 @@ A time measured on another day, on another machine, says little about a change; 
 codes on this machine in one sitting. ``COMMIT`` is checked out into a temporary git worktree
 (removed afterwards); each round runs, one after the other, a fresh Python process of each
 tree (the earlier one first), each with its own empty code cache, which solves each problem
-once untimed and then ``--repeats`` times by ``flexbvp.planner.solve`` on a built planning and
+once untimed and then ``--repeats`` times by ``flexbvp.solve`` on a built planning and
 reports the median. Prints a table; writes nothing in the repository.
 """
 
@@ -26,7 +26,7 @@ PROBLEMS = ("paper-deflection", "paper-joint-velocity")
 WORKER = """
 import statistics, sys, time
 from flexbvp import load_example
-from flexbvp.planner import build, solve
+from flexbvp import build, solve
 repeats = int(sys.argv[1])
 for name in sys.argv[2:]:
     problem = load_example(name)

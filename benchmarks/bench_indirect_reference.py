@@ -9,7 +9,7 @@
 Three solvers of ``paper-deflection`` (the cost ``F = x^T Q x + u^T R u`` with ``Q`` on the
 elastic coordinates, R = 1e-6, eqs. 13-15 of the paper), side by side:
 
-- **flexbvp**: ``flexbvp.planner.solve`` with the problem's own settings (method ``auto``,
+- **flexbvp**: ``flexbvp.solve`` with the problem's own settings (method ``auto``,
   tol 1e-6), the model and its generated code built once beforehand (the warm cache), as in
   ``bench_planner.py``: the direct starts from the coasting motion and from rest, the second
   solved in a forked process while the first is refined (docs/solver.md, "Several
@@ -263,9 +263,8 @@ class CasadiIndirect:
 
 
 def _flexbvp(problem, planning, **changes) -> dict:
-    """``planner.solve`` with the problem's options, ``changes`` (``SolveOptions`` fields) made."""
-    from flexbvp import SolveOptions
-    from flexbvp.planner import solve
+    """``flexbvp.solve`` with the problem's options, ``changes`` (``SolveOptions`` fields) made."""
+    from flexbvp import SolveOptions, solve
 
     options = SolveOptions.from_problem(problem).replace(**changes)
     started = time.perf_counter()
@@ -465,7 +464,7 @@ def report(result: dict, args, command: str) -> str:
         "| method | wall (median) | min to max | cost ∫F dt | J1 = ∫Φ'Φ dt | rel. diff. to "
         "flexbvp: cost, J1 | mesh | set-up (not timed) |",
         "|---|---|---|---|---|---|---|---|",
-        f"| flexbvp (`planner.solve`, warm cache) | {wall('flexbvp')} | {fb['cost']:.9g} "
+        f"| flexbvp (`flexbvp.solve`, warm cache) | {wall('flexbvp')} | {fb['cost']:.9g} "
         f"| {fb['J_deflection']:.9g} | | {fb['nodes']} nodes, {fb['steps']} continuation steps "
         f"({fb['failed_steps']} failed) | {result['build']['flexbvp']:.2f} s (`planner.build`) |",
         *(

@@ -3,7 +3,7 @@
     python benchmarks/bench_planner.py [--repeats 5]
 
 For each problem: the model and the generated code are loaded once (setup, not timed); then
-`flexbvp.planner.solve` runs `--repeats` times and the medians are reported. A run that did not
+`flexbvp.solve` runs `--repeats` times and the medians are reported. A run that did not
 converge is not a time: the script stops with an error instead. After each
 solve, and outside its timing, the second-order check (`Solution.second_order`, Jacobi's
 condition) is timed on its own. Writes the table to benchmarks/results/planner.md.
@@ -20,8 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from flexbvp import __version__, load_example
-from flexbvp.planner import build, solve
+from flexbvp import __version__, build, load_example, solve
 
 TARGETS = {"paper-joint-velocity": 1.5, "paper-deflection": 3.0}  # seconds, issue targets
 RESULTS = Path(__file__).resolve().parent / "results" / "planner.md"

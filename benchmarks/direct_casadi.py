@@ -56,7 +56,7 @@ from a given trajectory instead). The mesh is refined (``--intervals``) to show 
 converging.
 
 Timing: the NLP is built outside the timing; the time is that of ``Opti.solve`` (IPOPT), the
-median over ``--repeats`` converged solves. flexbvp's time is ``planner.solve`` with
+median over ``--repeats`` converged solves. flexbvp's time is ``flexbvp.solve`` with
 ``method="collocation"`` and the model built beforehand (as in ``bench_planner.py``). A run that
 did not converge is not a time.
 """
@@ -726,7 +726,7 @@ class DirectProblem:
 
 
 def _indirect(problem, repeats: int) -> dict:
-    from flexbvp.planner import build, solve
+    from flexbvp import build, solve
 
     planning = build(problem)  # setup, not timed
     times, last = [], None
@@ -839,7 +839,7 @@ def _report(results: list[dict], args, command: str) -> str:
         "the "
         "scaled objective, exact Hessian; start: the positions of the u = 0 motion. Time = IPOPT "
         "solve "
-        f"(NLP build outside), median of {args.repeats}. Indirect: `flexbvp.planner.solve` (method "
+        f"(NLP build outside), median of {args.repeats}. Indirect: `flexbvp.solve` (method "
         f"`collocation`), model built outside the timing, median of {args.repeats}.",
         "",
         "Model check (CasADi model from `link_properties` numbers vs flexbvp's generated "

@@ -17,7 +17,7 @@ p1, ``paper-joint-velocity`` = p2), one-factor variations of p1 and the three-li
 Every (problem, method) pair runs in its own Python process (``--worker``), so a hung or crashed
 case cannot stop the suite. The worker builds the model and the generated code first (setup,
 not timed; a cold cache may derive for minutes, bounded by ``--timeout-setup``), then runs
-``flexbvp.planner.solve`` with the method forced, ``--repeats`` times. Each run is bounded by
+``flexbvp.solve`` with the method forced, ``--repeats`` times. Each run is bounded by
 ``--timeout-per-run`` seconds (then it is recorded as ``timeout`` and the process is killed).
 A run that did not converge records its failure and message and is not timed;
 the solver is deterministic, so after a failure or a timeout the pair is not repeated. The
@@ -211,7 +211,7 @@ def _limit_memory(gigabytes: float) -> None:
 
 def _worker(name: str, method: str, repeats: int, memory_gb: float) -> int:
     _limit_memory(memory_gb)
-    from flexbvp.planner import build, solve
+    from flexbvp import build, solve
 
     def progress(message: str) -> None:
         print(message, file=sys.stderr, flush=True)
@@ -670,7 +670,7 @@ def _write(
             code_line,
             "",
             "Each (problem, method) in its own process; the model build is outside the timing; "
-            "wall = median over the converged runs of `planner.solve` with the method forced "
+            "wall = median over the converged runs of `flexbvp.solve` with the method forced "
             "(a run that did not converge is not timed). `nodes/arcs`: collocation nodes or "
             "shooting arcs at the end; `fun evals`/`jac evals`: points at which the state-costate "
             "right-hand side and its Jacobian were evaluated, all continuation steps included; "
@@ -706,7 +706,7 @@ def growth_analysis(names: list[str], directory: Path, progress, command: str) -
     """
     import numpy as np
 
-    from flexbvp.planner import build, solve
+    from flexbvp import build, solve
 
     arcs = {}
     previous = directory / "suite.json"

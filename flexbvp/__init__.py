@@ -10,7 +10,6 @@ The library in four calls::
 
 from ._version import __version__
 from .config import Problem, dump_problem, load_problem, parse_problem
-from .entry import solve
 from .examples import EXAMPLES, load_example
 from .exceptions import (
     CacheError,
@@ -25,6 +24,7 @@ from .exceptions import (
 from .options import SolveOptions
 from .planner import Planning, build, preflight
 from .report import load_solution_mesh, write_output
+from .search.solve import solve
 from .solution import Solution
 
 __all__ = [

@@ -215,9 +215,9 @@ def _command_example(args) -> int:
 
 
 def _command_solve(args) -> int:
-    from .entry import solve
     from .output_folder import claim
     from .report import default_output_dir, write_staged
+    from .search.solve import solve
 
     if args.output is not None and not args.output.strip():
         raise OutputLocationError("output folder (-o) must not be empty")

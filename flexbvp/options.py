@@ -11,6 +11,7 @@ import dataclasses
 from dataclasses import dataclass
 
 from .config.schema import SEARCH_PATHS
+from .solvers.settings import ContinuationSettings
 
 METHODS = ("auto", "collocation", "shooting")
 STARTS = SEARCH_PATHS
@@ -119,6 +120,30 @@ class SolveOptions:
     def paths(self) -> tuple[str, ...]:
         """The search paths ``starts`` allows (all of :data:`STARTS` for ``"auto"``)."""
         return STARTS if self.starts == "auto" else tuple(self.starts)
+
+    def continuation_settings(
+        self, display_scale: float = 1.0, deadline: float | None = None
+    ) -> ContinuationSettings:
+        """The R-continuation these options ask for (:mod:`flexbvp.solvers.settings`): its
+        method and the method's options, ``tol``, ``max_nodes``, the schedule, ``deadline``;
+        ``display_scale`` (the largest eigenvalue of R) shows ``p`` as ``R = display_scale p``;
+        with ``method: auto`` and ``fallback``, shooting's options for the retry."""
+        shooting: dict = {"arcs": self.arcs} if self.arcs else {}
+        if self.dense_unknowns is not None:
+            shooting["dense_unknowns"] = self.dense_unknowns
+        method = "shooting" if self.method == "shooting" else "collocation"
+        schedule = self.continuation
+        return ContinuationSettings(
+            method=method,
+            method_options=shooting if method == "shooting" else {},
+            tol=self.tol,
+            max_nodes=self.max_nodes,
+            schedule=schedule if isinstance(schedule, str) else tuple(map(float, schedule)),
+            deadline=deadline,
+            display_scale=display_scale,
+            name="R",
+            fallback_options=shooting if self.method == "auto" and self.fallback else None,
+        )
 
     def replace(self, **changes) -> SolveOptions:
         return dataclasses.replace(self, **changes)

@@ -1,13 +1,10 @@
-"""From a problem to a solution: build the model and the necessary conditions, then solve.
+"""From a problem to the boundary problem a search solves, and from its answer to a Solution.
 
-The pipeline: :func:`preflight` (every check that needs no solve), :func:`build` (the arm's
-dynamics and the necessary conditions, derived or loaded from the code cache), :func:`solve`.
-
-The boundary problem is hard at the small control weights people ask for (the paper's
-``R = 1e-6`` is stiff and singularly perturbed), so the solve is a homotopy in ``R``: start
-where the control term dominates and the problem is nearly linear around the ``u = 0`` motion,
-then walk ``R`` down to the requested value with adaptive steps, warm starts, re-meshing and
-component scaling (``flexbvp.solvers.continuation``; docs/solver.md).
+:func:`preflight` runs every check that needs no solve; :func:`build` derives (or loads from the
+code cache) the arm's dynamics and the necessary conditions into a :class:`Planning`;
+:func:`start_of` gives the first guess and where the R-continuation starts; :func:`solution_of`
+turns what the search found into a :class:`~flexbvp.solution.Solution`. The search itself
+(:mod:`flexbvp.search`) stands above this module and calls it; nothing here solves.
 """
 
 from __future__ import annotations
@@ -33,7 +30,6 @@ from .ocp.problem import OptimalControlProblem
 from .ocp.redundancy import minimum_velocity_motion
 from .ocp.task import Projection, check_reachable, check_resolvable, consistent_initial_state
 from .options import SolveOptions
-from .search.strategy import search
 from .solution import Solution, SolverStats
 from .solvers import BVP, BVPSolution
 from .solvers.initial_guess import forward_guess
@@ -77,19 +73,21 @@ class Planning:
     projection: Projection
     # the final states enforced, and the ones dropped as implied by the task
     final_states: FinalStates = field(default_factory=FinalStates)
-    # times at which solver iterates met a singular reduction (see Planning.bvp)
-    singular_events: list = field(default_factory=list)
 
-    def bvp(self, R_scale: float) -> BVP:
+    def bvp(self, R_scale: float, on_singular: Callable[[float | None], None] | None = None) -> BVP:
         """The boundary problem at control weight ``R_scale * R``.
 
         A Newton iterate can pass through a configuration where the dependent joints cannot
         follow the task; there the right-hand side is undefined, which the solver must see as
         a failed iterate (non-finite values), not as an error of the problem.
+        ``on_singular(time)`` is told each time (the search keeps them; the planning is not
+        changed by a solve).
         """
         ocp = self.ocp
         return BVP(
-            fun=_undefined_as_nan(lambda t, y: ocp.rhs(t, y, R_scale), lambda y: y.shape, self),
+            fun=_undefined_as_nan(
+                lambda t, y: ocp.rhs(t, y, R_scale), lambda y: y.shape, on_singular
+            ),
             bc=ocp.bc,
             a=0.0,
             b=ocp.t_final,
@@ -97,7 +95,7 @@ class Planning:
             fun_jac=_undefined_as_nan(
                 lambda t, y: ocp.rhs_jacobian(t, y, R_scale),
                 lambda y: (y.shape[0],) + y.shape,
-                self,
+                on_singular,
             ),
             bc_jac=ocp.bc_jacobian,
         )
@@ -175,13 +173,14 @@ class Planning:
         return t, y
 
 
-def _undefined_as_nan(function, shape, planning):
+def _undefined_as_nan(function, shape, on_singular):
     def guarded(t, y):
         try:
             return function(t, y)
         except SingularReductionError as error:
-            # kept so that a failed solve can say when the arm could not follow the task
-            planning.singular_events.append(error.time)
+            # told so that a failed solve can say when the arm could not follow the task
+            if on_singular is not None:
+                on_singular(error.time)
             return np.full(shape(y), np.nan)
 
     return guarded
@@ -247,55 +246,35 @@ def _schedule(setting):
     return tuple(float(v) for v in setting)
 
 
-def solve(
-    problem,
-    *,
-    options: SolveOptions | None = None,
-    method: str | None = None,
-    progress: Callable[[str], None] | None = None,
-    planning: Planning | None = None,
+@dataclass(frozen=True)
+class Start:
+    """Where a search starts: the first guess ``(t, y)`` and what it is (``kind``: "coasting",
+    "minimum velocity" or "given"), the first R scaling ``start`` of the R-continuation, its
+    ``schedule``, and ``R_max`` (the largest eigenvalue of R, the unit of the events)."""
+
+    t: np.ndarray
+    y: np.ndarray
+    kind: str
+    start: float
+    schedule: str | tuple[float, ...]
+    R_max: float
+
+
+def start_of(
+    planning: Planning,
+    options: SolveOptions,
     guess: tuple[np.ndarray, np.ndarray] | None = None,
     guess_R_scale: float | None = None,
-) -> Solution:
-    """Solve ``problem`` (a :class:`flexbvp.config.Problem`).
+    progress: Callable[[str], None] | None = None,
+) -> Start:
+    """The :class:`Start` of a solve: the coasting first guess (or the rigid arm's minimum-
+    velocity motion, :meth:`Planning.first_guess_and_kind`), or ``guess``, checked.
 
-    Parameters
-    ----------
-    problem : flexbvp.config.Problem
-    options : SolveOptions, optional
-        How to solve; default: what ``problem.solver`` asks for
-        (:meth:`SolveOptions.from_problem`).
-    method : {"auto", "collocation", "shooting"}, optional
-        Overrides ``options.method``.
-    progress : callable, optional
-        Receives one-line progress messages.
-    planning : Planning, optional
-        A result of :func:`build` to reuse (the model and generated code are then not rebuilt).
-        It is not changed by the solve.
-    guess : (t, y), optional
-        A first guess at the requested R: ``t`` shape (m,), ``y = [x; lambda]`` shape
-        (2N, m), e.g. ``(solution.mesh, solution.y_mesh)`` of another solve or
-        ``flexbvp.load_solution_mesh("solution.npz")``. The solve then starts at the requested
-        R (no continuation, unless ``options.continuation`` lists values).
-    guess_R_scale : float, optional
-        With ``guess``: start at this multiple of the requested R from it, and continue in R
-        from there (``options.continuation`` "auto"); default: at the requested R.
-
-    Returns
-    -------
-    Solution
-        Converged or not; see ``Solution.success`` and ``Solution.message``.
+    A ``guess`` is at the requested R: the solve then starts there (no continuation, unless
+    ``options.continuation`` lists values), or at ``guess_R_scale`` times it with the
+    continuation ``options`` ask for.
     """
     say = progress or (lambda message: None)
-    started = time.perf_counter()
-    try:
-        options = (options or SolveOptions.from_problem(problem)).replace(
-            **({"method": method} if method is not None else {})
-        )
-    except ValueError as error:
-        raise ConfigError([f"solver options: {error}"]) from None
-    planning = planning or build(problem, say)
-    planning.singular_events.clear()
     R_max, start = _start_scaling(planning.ocp.R, options)
     schedule = _schedule(options.continuation)
     if guess is None:
@@ -310,7 +289,13 @@ def solve(
             start = float(guess_R_scale)
     if schedule == "off":
         start = 1.0
-    found = search(planning, start, t, y, options, schedule, R_max, say, guess_kind=kind)
+    return Start(t, y, kind, start, schedule, R_max)
+
+
+def solution_of(planning: Planning, found, started: float, R_max: float, start: float) -> Solution:
+    """The :class:`~flexbvp.solution.Solution` of what a search ``found`` (a
+    :class:`flexbvp.search.state.SearchOutcome`), begun at ``time.perf_counter()`` ``started``
+    from the R scaling ``start``; ``R_max`` is the largest eigenvalue of R."""
     outcome = found.chosen
     result = outcome.result
     final: BVPSolution = result.solution
@@ -337,11 +322,11 @@ def solve(
     )
     solution_.extra_warnings.extend(planning.final_states.notes())
     solution_.extra_warnings.extend(found.notes)
-    times = [t for t in planning.singular_events if t is not None]
+    times = [t for t in found.crossings if t is not None]
     if not result.success and times:
         solution_.extra_warnings.append(
             "solver iterates reached configurations where the dependent joints cannot follow the "
-            f"task ({len(planning.singular_events)} times, first at t = {min(times):.4g} s): the "
+            f"task ({len(found.crossings)} times, first at t = {min(times):.4g} s): the "
             "optimum may want to pass through a singular configuration; a different choice of "
             "redundant_joints may help"
         )
@@ -363,6 +348,15 @@ def _checked_guess(guess, ocp):
                 f"got {t.shape} and {y.shape}"
             ]
         )
+    for name, values in (("t", t), ("y", y)):
+        bad = np.argwhere(~np.isfinite(values))
+        if bad.size:
+            raise ConfigError(
+                [
+                    f"guess: {name} must be finite, but {name}{list(map(int, bad[0]))} is "
+                    f"{values[tuple(bad[0])]} ({len(bad)} non-finite values)"
+                ]
+            )
     if not (abs(t[0]) <= 1e-12 * ocp.t_final and abs(t[-1] - ocp.t_final) <= 1e-9 * ocp.t_final):
         raise ConfigError(
             [f"guess: t must run from 0 to t_final = {ocp.t_final:g} (got {t[0]:g} to {t[-1]:g})"]

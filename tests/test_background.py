@@ -205,7 +205,7 @@ def test_the_paper_problem_solved_with_its_starts_at_once_is_the_one_solved_in_t
     out = _run(
         """
         from flexbvp import load_example, SolveOptions
-        from flexbvp.planner import build, solve
+        from flexbvp import build, solve
         from flexbvp.search.background import can_fork
         problem = load_example("paper-deflection")
         planning = build(problem)

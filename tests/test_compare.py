@@ -8,12 +8,12 @@ import pytest
 from matplotlib.image import imread
 from numpy.testing import assert_allclose
 
+from flexbvp import solve
 from flexbvp.cli import main
 from flexbvp.compare import DEFAULT_COMPARE_DIR, compare, metrics_table
 from flexbvp.examples import load_example
 from flexbvp.exceptions import ConfigError
 from flexbvp.output_folder import MARKER
-from flexbvp.planner import solve
 from flexbvp.plots import COMPARE_FIGURES
 from flexbvp.report import write_output
 from flexbvp.rundata import load_run, run_from_solution

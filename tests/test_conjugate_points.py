@@ -27,7 +27,8 @@ from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm, matrix_balance
 
-from flexbvp import SolveOptions, planner
+import flexbvp
+from flexbvp import SolveOptions
 from flexbvp.examples import load_example
 from flexbvp.solvers.conjugate_points import expm_stack, jacobi_check
 
@@ -210,7 +211,7 @@ def second_extremal():
     options = SolveOptions.from_problem(problem).replace(
         start_control_weight=1e-2, guard=False, starts=("continuation",)
     )
-    solution = planner.solve(problem, options=options)
+    solution = flexbvp.solve(problem, options=options)
     assert solution.success, solution.message
     assert solution.metrics["J_deflection"] > 0.1
     return solution

@@ -1,5 +1,6 @@
 """flexbvp.solvers.continuation, .mesh and .initial_guess."""
 
+import dataclasses
 import math
 import re
 
@@ -20,6 +21,7 @@ from flexbvp.solvers.continuation import (
     NODE_BUDGET_FLOOR,
     NODE_BUDGET_GROWTH,
     ContinuationResult,
+    ContinuationSettings,
     StepPolicy,
     auto_scale,
     continuation,
@@ -28,6 +30,27 @@ from flexbvp.solvers.initial_guess import forward_guess
 from flexbvp.solvers.mesh import coarsen
 
 TOL = 1e-6
+
+_POLICY_FIELDS = ("max_steps", "min_factor", "intermediate_tol")
+_SETTINGS_FIELDS = {f.name for f in dataclasses.fields(ContinuationSettings)}
+
+
+def _continue(family, start, target, t, y, *, progress=None, events=None, policy=None, **options):
+    """:func:`continuation` with its settings given as keywords: the step policy's fields, the
+    settings' fields, ``progress(line)`` fed each step event's text, and every other keyword a
+    method option."""
+    accept_step = options.pop("accept_step", None)
+    changes = {key: options.pop(key) for key in _POLICY_FIELDS if key in options}
+    policy = StepPolicy() if policy is None else policy
+    if changes and isinstance(policy, StepPolicy):
+        policy = dataclasses.replace(policy, **changes)
+    fields = {key: options.pop(key) for key in list(options) if key in _SETTINGS_FIELDS}
+    settings = ContinuationSettings(policy=policy, method_options=options, **fields)
+    if progress is not None:
+        events = lambda event: progress(event.text)  # noqa: E731
+    return continuation(
+        family, start, target, t, y, settings, events=events, accept_step=accept_step
+    )
 
 
 def layer_family(p):
@@ -39,7 +62,7 @@ def layer_family(p):
 
 def test_boundary_layer_down_to_1e_6_matches_closed_form():
     start = boundary_layer(1e-1)
-    res = continuation(layer_family, 1e-1, 1e-6, start.t_guess, start.y_guess, tol=TOL)
+    res = _continue(layer_family, 1e-1, 1e-6, start.t_guess, start.y_guess, tol=TOL)
     assert isinstance(res, ContinuationResult)
     assert res.success, res.message
     assert res.parameter == 1e-6
@@ -65,14 +88,14 @@ def test_corner_layer_fails_directly_and_converges_by_continuation():
     _, _, t_direct, y_direct = corner_layer(1e-3)
     family = lambda p: corner_layer(p)[0]  # noqa: E731
 
-    direct = continuation(family, 1e-1, 1e-3, t_direct, y_direct, schedule="off")
+    direct = _continue(family, 1e-1, 1e-3, t_direct, y_direct, schedule="off")
     assert not direct.success
     assert direct.parameter is None
     assert direct.message.startswith(
         "the solve at the start value p = 0.001 failed: A singular Jacobian encountered"
     )
 
-    res = continuation(family, 1e-1, 1e-3, t, y, tol=TOL)
+    res = _continue(family, 1e-1, 1e-3, t, y, tol=TOL)
     assert res.success, res.message
     assert_matches(corner_layer(1e-3)[1], res.solution.sol, check_grid(0, 1, 0.745), TOL)
 
@@ -85,7 +108,7 @@ def test_remeshing_stops_the_node_count_ratchet(intermediate_tol):
     schedule = list(np.geomspace(1e-1, 1e-6, 22)[1:-1])
     nodes, niter = {}, {}
     for remesh in (True, False):
-        res = continuation(
+        res = _continue(
             layer_family,
             1e-1,
             1e-6,
@@ -137,7 +160,7 @@ def test_auto_scale_makes_tiny_components_accurate():
             solutions.append(solve(bvp, t, y, **options))
             return solutions[-1]
 
-        res = continuation(family, 1e-2, 1e-4, t, y, scale=scale, tol=TOL, method=method)
+        res = _continue(family, 1e-2, 1e-4, t, y, scale=scale, tol=TOL, method=method)
         assert res.success, res.message
         errors[scale] = np.max(np.abs(res.solution.sol(tt) - target_exact), axis=1) / peak
         if scale == "auto":
@@ -243,7 +266,7 @@ Y0 = np.ones((1, 11))
 
 
 def run_fake(method, start=1.0, target=1e-6, **options):
-    return continuation(fake_family, start, target, T0, Y0, method=method, **options)
+    return _continue(fake_family, start, target, T0, Y0, method=method, **options)
 
 
 def test_failure_shrinks_and_easy_success_grows():
@@ -418,7 +441,7 @@ def test_the_rescaled_start_is_not_shown_as_the_start_again():
     # a first guess of magnitude 1e-3: its auto scale is below RESCALE_START_BELOW, so the start
     # is solved twice, unscaled and then scaled
     lines = []
-    res = continuation(
+    res = _continue(
         fake_family, 1.0, 1e-2, T0, 1e-3 * Y0, method=FakeMethod(), progress=lines.append
     )
     assert res.success
@@ -524,7 +547,7 @@ def test_policy_and_its_shorthands():
     # a shorthand overrides the policy's field
     res = run_fake(FakeMethod(wall=0.5), policy=StepPolicy(min_factor=1.5), min_factor=1.02)
     assert res.message.endswith("would be below min_factor = 1.02")
-    with pytest.raises(TypeError, match=r"^`policy` must be a StepPolicy or None"):
+    with pytest.raises(TypeError, match=r"^`policy` must be a StepPolicy, got"):
         run_fake(FakeMethod(), policy={"initial_factor": 2.0})
 
 
@@ -549,7 +572,7 @@ def test_policy_and_its_shorthands():
         ({"scale": "yes"}, ValueError, r"^`scale` must be 'auto', an array or None, got 'yes'\.$"),
         ({"method": "nope"}, ValueError, r"^unknown method 'nope'; expected one of collocation"),
         ({"method": 3}, TypeError, r"^`method` must be a method name or a callable"),
-        ({"progress": "print"}, ValueError, r"^`progress` must be callable or None\.$"),
+        ({"events": "print"}, ValueError, r"^`events` must be callable or None\.$"),
         ({"name": ""}, ValueError, r"^`name` must be a non-empty string, got ''\.$"),
         (
             {"display_scale": 0.0},
@@ -568,19 +591,19 @@ def test_input_validation(options, error, match):
     for key in ("start", "target"):
         args[key] = options.pop(key, args[key])
     with pytest.raises(error, match=match):
-        continuation(fake_family, args["start"], args["target"], T0, Y0, **options)
+        _continue(fake_family, args["start"], args["target"], T0, Y0, **options)
 
 
 def test_family_must_return_a_bvp():
     with pytest.raises(TypeError, match=r"^family\(p\) must return a flexbvp\.solvers\.BVP"):
-        continuation(lambda p: None, 1.0, 1e-6, T0, Y0, method=FakeMethod())
+        _continue(lambda p: None, 1.0, 1e-6, T0, Y0, method=FakeMethod())
 
 
 def test_unknown_method_option_is_an_error():
     # one clear message naming the option and the method (flexbvp.solvers.solve_bvp's rule)
     case = boundary_layer(1e-1)
     with pytest.raises(ValueError, match="method='collocation' does not take the option.*bogus"):
-        continuation(layer_family, 1e-1, 1e-2, case.t_guess, case.y_guess, bogus=1)
+        _continue(layer_family, 1e-1, 1e-2, case.t_guess, case.y_guess, bogus=1)
 
 
 # --- tolerances, node budget and predictor, with a fake method -----------------------------------
@@ -617,7 +640,7 @@ def test_node_budget_per_step(max_nodes, m):
     # remesh=False: every guess is on the m nodes of the start
     method = FakeMethod()
     t, y = np.linspace(0.0, 1.0, m), np.ones((1, m))
-    res = continuation(
+    res = _continue(
         fake_family, 1.0, 1e-6, t, y, method=method, tol=TOL, max_nodes=max_nodes, remesh=False
     )
     assert res.success
@@ -701,7 +724,7 @@ def log_linear_family(p):
 
 def test_secant_prediction_is_exact_for_a_solution_linear_in_log_p():
     method = FakeMethod(max_factor=4.0, exact=log_linear)
-    res = continuation(log_linear_family, 1.0, 1e-6, T0, Y0, method=method, tol=TOL)
+    res = _continue(log_linear_family, 1.0, 1e-6, T0, Y0, method=method, tol=TOL)
     assert res.success, res.message
     converged = 0
     for step, (t, y) in zip(res.steps, method.guesses, strict=True):
@@ -717,7 +740,7 @@ def test_secant_prediction_is_capped_at_two_steps_ahead():
     # 0.9 -> 1e-3 is 65 times the step 1 -> 0.9 in log p: extrapolated only twice that step,
     # which for this solution is exactly the solution at 0.9 * 0.9**2
     method = FakeMethod(exact=log_linear)
-    res = continuation(log_linear_family, 1.0, 1e-3, T0, Y0, method=method, tol=TOL, schedule=[0.9])
+    res = _continue(log_linear_family, 1.0, 1e-3, T0, Y0, method=method, tol=TOL, schedule=[0.9])
     assert res.success
     assert [s.predicted for s in res.steps] == [False, False, True]
     t, y = method.guesses[2]
@@ -739,14 +762,14 @@ def test_secant_prediction_skipped_where_fun_is_not_finite():
     # 1 -> 0.1 -> 0.01: the secant gives (2 sqrt(0.1) - 1) (1 + t) < 0 at 0.01, where fun is
     # NaN: the plain warm start, the solution at 0.1, is the guess
     method = FakeMethod(exact=root_exact)
-    res = continuation(root_family, 1.0, 1e-2, T0, Y0, method=method, schedule=[0.1])
+    res = _continue(root_family, 1.0, 1e-2, T0, Y0, method=method, schedule=[0.1])
     assert res.success
     assert [s.predicted for s in res.steps] == [False, False, False]
     t, y = method.guesses[2]
     assert_allclose(y, root_exact(t, 0.1), rtol=1e-12)
     # 1 -> 0.5 -> 0.25: the secant stays in the domain and is used: (2 sqrt(0.5) - 1) (1 + t)
     method = FakeMethod(exact=root_exact)
-    res = continuation(root_family, 1.0, 0.25, T0, Y0, method=method, schedule=[0.5])
+    res = _continue(root_family, 1.0, 0.25, T0, Y0, method=method, schedule=[0.5])
     assert res.success
     assert [s.predicted for s in res.steps] == [False, False, True]
     t, y = method.guesses[2]

@@ -23,7 +23,7 @@ from flexbvp.options import SolveOptions
 from flexbvp.planner import _start_scaling, preflight
 from flexbvp.search.final_values import ease_final_states, final_value_family
 from flexbvp.solvers.conjugate_points import jacobi_check
-from flexbvp.solvers.continuation import continuation
+from flexbvp.solvers.continuation import ContinuationSettings, continuation
 from flexbvp.solvers.step_control import StepPolicy
 
 
@@ -43,8 +43,7 @@ def test_the_final_values_continued_from_the_free_end_reach_the_closed_form():
         2.0,
         t,
         free,
-        tol=1e-8,
-        policy=StepPolicy(initial_factor=1.2, max_factor=1.5),
+        ContinuationSettings(tol=1e-8, policy=StepPolicy(initial_factor=1.2, max_factor=1.5)),
     )
     assert result.success
     s = np.linspace(0.0, T, 201)
@@ -219,7 +218,8 @@ def test_the_final_value_continuation_reaches_the_same_rest_to_rest_optimum(rest
     options = SolveOptions.from_problem(rest.problem)
     R_max, start = _start_scaling(planning.ocp.R, options)
     t, y = planning.first_guess(options)
-    result = ease_final_states(planning, start, t, y, options, "auto", R_max, lambda line: None)
+    settings = options.continuation_settings(R_max)
+    result = ease_final_states(planning, start, t, y, settings, options.guard)
     assert result.success and result.parameter == 1.0
     s = np.linspace(0.0, rest.t_final, 401)
     state, control = planning.ocp.running_cost(s, result.solution.sol(s), 1.0)

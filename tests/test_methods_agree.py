@@ -21,8 +21,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from flexbvp import build, solve
 from flexbvp.examples import load_example
-from flexbvp.planner import build, solve
 
 COST_RTOL = 1e-7
 

@@ -16,10 +16,10 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
+from flexbvp import build, solve
 from flexbvp.config import parse_problem
 from flexbvp.examples import load_example
 from flexbvp.exceptions import ConfigError
-from flexbvp.planner import build, solve
 
 PAPER_J2 = 0.0959  # the paper, section 5, problem 2
 

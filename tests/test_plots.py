@@ -17,10 +17,9 @@ import pytest
 from matplotlib.image import imread
 from PIL import Image
 
-from flexbvp import plots
+from flexbvp import plots, solve
 from flexbvp.cli import main
 from flexbvp.examples import example_text, load_example
-from flexbvp.planner import solve
 from flexbvp.report import write_output
 from flexbvp.report_markdown import write_report_markdown
 

@@ -17,7 +17,7 @@ import pytest
 
 from flexbvp import SolveOptions, build, load_example, solve
 from flexbvp.search.guards import MinimumBranchGuard, second_order_check, state_cost
-from flexbvp.solvers.continuation import StepCandidate, continuation
+from flexbvp.solvers.continuation import ContinuationSettings, StepCandidate, continuation
 
 PAYLOAD_OPTIMUM = 4.5372e-3
 
@@ -64,9 +64,8 @@ def test_the_first_step_unguarded_lands_on_a_branch_that_is_not_a_minimum():
     start, target = 1.0 / R, 0.1 / R
 
     def run(guard):
-        return continuation(
-            planning.bvp, start, target, t, y, tol=1e-4, max_nodes=20000, accept_step=guard
-        )
+        settings = ContinuationSettings(tol=1e-4, max_nodes=20000)
+        return continuation(planning.bvp, start, target, t, y, settings, accept_step=guard)
 
     unguarded = run(None)
     guarded = run(MinimumBranchGuard(ocp, target=target))

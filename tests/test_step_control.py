@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from flexbvp.solvers.base import BVP, BVPSolution
-from flexbvp.solvers.continuation import continuation
+from flexbvp.solvers.continuation import ContinuationSettings, continuation
 from flexbvp.solvers.step_control import (
     INTERMEDIATE_TOL,
     NODE_BUDGET_FLOOR,
@@ -232,7 +232,8 @@ def test_the_driver_solves_exactly_what_the_controller_proposes():
         else:
             controller = controller.reject(trial)
     t, y = np.linspace(0.0, 1.0, 11), np.ones((1, 11))
-    res = continuation(family, 1.0, 1e-5, t, y, method=converges_up_to(4.0), policy=policy)
+    settings = ContinuationSettings(method=converges_up_to(4.0), policy=policy)
+    res = continuation(family, 1.0, 1e-5, t, y, settings)
     assert res.success
     assert [s.p for s in res.steps] == expected
     # 3 (ok), 9 (fails), 3 (held), 9 fails, 3, ...: never more than 4 once 9 has failed

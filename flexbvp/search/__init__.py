@@ -1,13 +1,14 @@
-"""Ways into a non-convex problem, and the choice among what they find (docs/solver.md).
+"""How a problem is solved: the search over several paths and the choice among what they find
+(docs/solver.md, "The solve at a glance").
 
-- :mod:`~flexbvp.search.guards` -- continuation steps that stay on a branch of minima;
-- :mod:`~flexbvp.search.strategy` -- several paths (continuation, small steps, direct starts,
-  shooting), the distinct extremals they find, and the cheapest minimum among them;
-- :mod:`~flexbvp.search.background` -- a computation (a direct start) run in a forked process
-  meanwhile;
-- :mod:`~flexbvp.search.homotopy` -- continuation in any numeric field of the problem, from a
-  start problem that solves to the one asked (``solver.homotopy``, docs/problem-file.md).
+- :mod:`~flexbvp.search.solve` -- ``flexbvp.solve``: every path, in order;
+- :mod:`~flexbvp.search.loop` -- the loop over paths and the paths on the asked problem;
+- :mod:`~flexbvp.search.state` -- what the search knows: the extremals, failures, notes, work;
+- :mod:`~flexbvp.search.paths`, :mod:`~flexbvp.search.direct_path` -- the paths themselves;
+- :mod:`~flexbvp.search.modes`, :mod:`~flexbvp.search.automatic`,
+  :mod:`~flexbvp.search.homotopy` -- the paths through a neighbouring problem;
+- :mod:`~flexbvp.search.guards`, :mod:`~flexbvp.search.final_values`,
+  :mod:`~flexbvp.search.background`, :mod:`~flexbvp.search.alternatives` -- what they use.
 
-The package imports none of them itself: :mod:`flexbvp.planner` uses ``strategy``, and
-``homotopy`` builds on the planner, so importing them here would make a cycle.
+The package imports none of them itself, so that importing one module runs only what it needs.
 """

@@ -1,6 +1,6 @@
 """The search's answer against another path's: which is returned, and every extremal listed.
 
-The paths that run after :func:`flexbvp.search.strategy.search` (the homotopy from the unloaded
+The paths that run after :func:`flexbvp.search.loop.search` (the homotopy from the unloaded
 arm, :mod:`flexbvp.search.automatic`; the start from fewer modes, :mod:`flexbvp.search.modes`)
 each end in a :class:`~flexbvp.solution.Solution` of the asked problem. :func:`the_better` keeps
 the better minimum of the two and lists both extremals in ``Solution.extremals`` (docs/solver.md,

@@ -1,6 +1,6 @@
 """The homotopy the search falls back on: from the unloaded arm to the loaded one.
 
-When no path of :func:`flexbvp.search.strategy.search` ends on a local minimum, the problem is
+When no path of :func:`flexbvp.search.loop.search` ends on a local minimum, the problem is
 often one the planner can solve with less load on the arm: a tip payload or gravity changes the
 extremals' landscape (the payload case in docs/solver.md, where the first large R-step lands on
 a saddle branch), while the same arm without them solves. :func:`solve_with_fallback_homotopy`
@@ -17,13 +17,14 @@ search uses for those.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 
 from ..config.schema import Problem
+from ..events import Sink, note_sink
 from ..options import SolveOptions
 from ..solution import Solution
 from .alternatives import is_minimum, the_better, verdict
-from .homotopy import solve_by_homotopy
+from .homotopy import homotopy_solve
+from .state import SearchState
 
 
 def load_fields(problem: Problem) -> list[tuple[str, float]]:
@@ -43,13 +44,28 @@ def wanted(solution: Solution, options: SolveOptions, problem: Problem) -> bool:
     return "homotopy" in options.paths and bool(load_fields(problem)) and not is_minimum(solution)
 
 
+class LoadHomotopyPath:
+    """The ``homotopy`` path: from the unloaded arm, when the search found no local minimum."""
+
+    name = "homotopy"
+
+    def wanted(self, state: SearchState) -> bool:
+        return not state.given and wanted(state.answer(), state.options, state.problem)
+
+    def run(self, state: SearchState) -> None:
+        state.solution = solve_with_fallback_homotopy(
+            state.problem, state.answer(), state.options, state.events
+        )
+
+
 def solve_with_fallback_homotopy(
     problem: Problem,
     found: Solution,
     options: SolveOptions,
-    progress: Callable[[str], None],
+    events: Sink | None,
 ) -> Solution:
     """The better of ``found`` (the search's answer) and the homotopy from the unloaded arm."""
+    progress = note_sink(events)
     fields = load_fields(problem)
     names = ", ".join(path for path, _ in fields)
     how = f"homotopy from the unloaded arm ({names} from 0)"
@@ -64,11 +80,11 @@ def solve_with_fallback_homotopy(
     progress(f"no path ended on a local minimum; trying the {how}")
     # the start problem's own search must not come back here
     start_paths = tuple(p for p in options.paths if p != "homotopy")
-    reached = solve_by_homotopy(
+    reached = homotopy_solve(
         problem,
         fields,
         options=options.replace(starts=start_paths),
-        progress=progress,
+        events=events,
         deadline=deadline,
     )
     progress(

@@ -23,8 +23,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from ..solvers.auto import continue_in_R
+from ..events import Note, Sink, emit
 from ..solvers.continuation import ContinuationResult, continuation
+from ..solvers.settings import ContinuationSettings
 from ..solvers.step_control import StepPolicy
 from .guards import MinimumBranchGuard, second_order_check
 
@@ -41,7 +42,7 @@ def with_final_values(planning, values: dict):
     """``planning`` with the final states ``values`` (``{index in x: value}``) fixed."""
     ocp = copy.copy(planning.ocp)
     ocp.final = dict(values)
-    return replace(planning, ocp=ocp, singular_events=planning.singular_events)
+    return replace(planning, ocp=ocp)
 
 
 def final_value_family(make_bvp: Callable, reached: dict, asked: dict) -> Callable:
@@ -60,31 +61,31 @@ def ease_final_states(
     start: float,
     t: np.ndarray,
     y: np.ndarray,
-    options,
-    schedule,
-    R_max: float,
-    progress: Callable[[str], None],
+    settings: ContinuationSettings,
+    guard: bool = True,
     *,
-    deadline: float | None = None,
+    events: Sink | None = None,
+    on_singular: Callable[[float | None], None] | None = None,
 ) -> ContinuationResult:
-    """The two phases of the module from the first guess ``(t, y)`` at R scaling ``start``.
+    """The two phases of the module from the first guess ``(t, y)`` at R scaling ``start``:
+    the R-continuation of the free end under ``settings`` (no fallback), then the continuation
+    in ``s``; ``guard``: each guarded (:class:`~flexbvp.search.guards.MinimumBranchGuard`, then
+    :class:`MinimumAtEnd`); ``on_singular`` is told where an iterate met a singular reduction.
 
     Returns the continuation in ``s`` (its ``parameter`` is ``1 + s``), or the free end's failed
     continuation when that phase did not converge.
     """
     free = free_end(planning)
-    progress("final values: the free-end problem first")
-    first = continue_in_R(
-        free.bvp,
+    emit(events, Note("final values: the free-end problem first"))
+    first = continuation(
+        lambda p: free.bvp(p, on_singular),
         start,
+        1.0,
         t,
         y,
-        options,
-        schedule,
-        R_max,
-        progress,
-        accept_step=MinimumBranchGuard(free.ocp) if options.guard else None,
-        deadline=deadline,
+        settings,
+        events=events,
+        accept_step=MinimumBranchGuard(free.ocp) if guard else None,
     )
     if not first.success:
         return first
@@ -93,28 +94,35 @@ def ease_final_states(
     reached = {k: float(solution.sol(np.array([planning.ocp.t_final]))[k, 0]) for k in asked}
 
     family = final_value_family(
-        lambda values: with_final_values(planning, values).bvp(1.0), reached, asked
+        lambda values: with_final_values(planning, values).bvp(1.0, on_singular), reached, asked
     )
 
-    progress(
-        "final values: continuation in s from the free end's x(tf) (s = 0) to the asked "
-        "final states (s = 1)"
+    emit(
+        events,
+        Note(
+            "final values: continuation in s from the free end's x(tf) (s = 0) to the asked "
+            "final states (s = 1)"
+        ),
     )
-    method = "shooting" if options.method == "shooting" else "collocation"
+    in_s = settings.replace(
+        method_options={},
+        schedule="auto",
+        policy=FINAL_VALUES_POLICY,
+        name="1 + s",
+        display_scale=1.0,
+        max_work=None,
+        start_nodes=None,
+        scale="auto",
+    )
     result = continuation(
         family,
         1.0,
         2.0,
         np.asarray(solution.t),
         np.asarray(solution.y),
-        method=method,
-        tol=options.tol,
-        max_nodes=options.max_nodes,
-        progress=progress,
-        policy=FINAL_VALUES_POLICY,
-        accept_step=MinimumAtEnd(planning.ocp) if options.guard else None,
-        name="1 + s",
-        deadline=deadline,
+        in_s,
+        events=events,
+        accept_step=MinimumAtEnd(planning.ocp) if guard else None,
     )
     result.steps = list(first.steps) + list(result.steps)
     if not result.success:

@@ -32,7 +32,6 @@ them share one interval and the last one, at ``s = 1``, is the asked problem its
 from __future__ import annotations
 
 import math
-import re
 import time
 from collections import OrderedDict
 from collections.abc import Callable, Iterable, Mapping
@@ -42,10 +41,11 @@ import numpy as np
 
 from ..config.schema import Homotopy, HomotopyField, Problem
 from ..config.validation import field_value, parse_problem, with_field_values
+from ..events import Event, Sink, Step, fan_out, log_event, note_sink, text_sink
 from ..model.links import link_properties
 from ..model.structure import arm_structure
 from ..options import SolveOptions
-from ..planner import Planning, build, solve
+from ..planner import Planning, build
 from ..solution import Solution, SolverStats
 from ..solvers import BVP
 from ..solvers.continuation import (
@@ -56,6 +56,7 @@ from ..solvers.continuation import (
     continuation,
 )
 from ..solvers.step_control import StepPolicy
+from .loop import search
 
 __all__ = [
     "GEOMETRIC_ABOVE",
@@ -98,10 +99,6 @@ _UNITS = {
 # How many plannings (one per value of s) a solve keeps: the continuation builds each step's
 # problem more than once (its solve, a retry, the scaled start), and the last few are enough.
 _PLANNINGS_KEPT = 4
-# What collocation says when a solve would need more nodes than it was given.
-_NODES_EXCEEDED = "The maximum number of mesh nodes is exceeded"
-# The continuation's progress line, as flexbvp.solvers.continuation writes it.
-_STEP_LINE = re.compile(r"^continuation step (\d+): \S+ = \S+ \(([^)]*)\) (.*)$")
 
 
 def _is_geometric(start: float, end: float) -> bool:
@@ -282,6 +279,7 @@ def solve_by_homotopy(
     steps: str | int | None = None,
     options: SolveOptions | None = None,
     progress: Callable[[str], None] | None = None,
+    events: Sink | None = None,
     accept_step: StepGuard | None = None,
     deadline: float | None = None,
     start_mesh: tuple[np.ndarray, np.ndarray] | None = None,
@@ -303,6 +301,10 @@ def solve_by_homotopy(
         "auto"), to ``options.tol`` at ``s = 1`` and the loose tolerance of a continuation before.
     progress : callable, optional
         One line per solve; the homotopy's lines name ``s`` and every field's value.
+    events : callable, optional
+        Every event (:mod:`flexbvp.events`); the homotopy's steps are
+        :class:`~flexbvp.events.Step` events of kind ``"homotopy"``. Every event also goes to
+        the ``"flexbvp"`` logger.
     accept_step : callable, optional
         Asked about every converged step in ``s`` (:func:`flexbvp.solvers.continuation.
         continuation`); a refused step is retried nearer the last accepted one.
@@ -329,8 +331,34 @@ def solve_by_homotopy(
     ConfigError
         If the fields are not a valid homotopy of ``problem`` (see :class:`HomotopyPath`).
     """
+    sink = fan_out(log_event, events, None if progress is None else text_sink(progress))
+    return homotopy_solve(
+        problem,
+        fields,
+        steps=steps,
+        options=options,
+        events=sink,
+        accept_step=accept_step,
+        deadline=deadline,
+        start_mesh=start_mesh,
+    )
+
+
+def homotopy_solve(
+    problem: Problem,
+    fields: Iterable[HomotopyField | tuple[str, float]] | Mapping[str, float] | None = None,
+    *,
+    steps: str | int | None = None,
+    options: SolveOptions | None = None,
+    events: Sink | None = None,
+    accept_step: StepGuard | None = None,
+    deadline: float | None = None,
+    start_mesh: tuple[np.ndarray, np.ndarray] | None = None,
+) -> Solution:
+    """:func:`solve_by_homotopy` with its events sent to ``events`` as they are (the search's
+    own sink, which logs them already)."""
     began = time.perf_counter()
-    say = progress or (lambda line: None)
+    say = note_sink(events)
     if fields is None:
         if problem.solver.homotopy is None:
             raise ValueError("no fields given and the problem has no solver.homotopy")
@@ -342,7 +370,7 @@ def solve_by_homotopy(
         say(f"homotopy: {note}")
     if start_mesh is None:
         say(f"homotopy: solving the start problem (s = 0: {path.describe(0.0)})")
-        first = solve(path.start, options=options, progress=say)
+        first = search(path.start, options, events)
         start_steps = [{"phase": "start", **step} for step in first.stats.steps]
         if not first.success:
             first.message = (
@@ -362,25 +390,26 @@ def solve_by_homotopy(
     family = _Family(path, start_scale=auto_scale(y_start))
     ratio = path.time_ratio(0.0)
     say(f"homotopy in s from 0 to 1 ({', '.join(path.paths)}), at each problem's own R")
-    method, method_options = _method(options)
     steps_ = path.homotopy.steps
-    schedule = "auto" if steps_ == "auto" else [1.0 + k / steps_ for k in range(1, steps_)]
+    schedule = "auto" if steps_ == "auto" else tuple(1.0 + k / steps_ for k in range(1, steps_))
+    # the homotopy by options.method (collocation for auto), with no fallback
+    settings = options.continuation_settings(deadline=deadline).replace(
+        max_nodes=min(options.max_nodes, NODES_PER_START_NODE * max(t_start.size, 100)),
+        schedule=schedule,
+        policy=HOMOTOPY_POLICY,
+        name="p",
+        fallback_options=None,
+    )
+    method = settings.method
     result = continuation(
         family,
         1.0,
         2.0,
         t_start / ratio,
         y_start,
-        method=method,
-        tol=options.tol,
-        max_nodes=min(options.max_nodes, NODES_PER_START_NODE * max(t_start.size, 100)),
-        schedule=schedule,
-        progress=_Relabel(path, family, say) if progress is not None else None,
-        policy=HOMOTOPY_POLICY,
+        settings,
+        events=_relabelled(path, events),
         accept_step=accept_step,
-        name="p",
-        deadline=deadline,
-        **method_options,
     )
     homotopy_steps = [_step_dict(record, path) for record in result.steps]
     all_steps = start_steps + homotopy_steps
@@ -409,16 +438,6 @@ def solve_by_homotopy(
     return _stopped(path, family, result, stats)
 
 
-def _method(options: SolveOptions) -> tuple[str, dict]:
-    """The homotopy's method and its options: shooting if asked for, else collocation."""
-    if options.method != "shooting":
-        return "collocation", {}
-    method_options = {"arcs": options.arcs} if options.arcs else {}
-    if options.dense_unknowns is not None:
-        method_options["dense_unknowns"] = options.dense_unknowns
-    return "shooting", method_options
-
-
 def _s_of(p: float) -> float:
     """``s`` of the continuation's parameter ``p = 1 + s`` (12 digits, as the steps are)."""
     return min(1.0, max(0.0, round(p - 1.0, 12)))
@@ -426,13 +445,12 @@ def _s_of(p: float) -> float:
 
 class _Family:
     """``family(p)``: the boundary problem of ``problem_at(p - 1)`` at its own R, in the time
-    of the asked interval (module docstring); remembers the last ``p`` asked for."""
+    of the asked interval (module docstring)."""
 
     def __init__(self, path: HomotopyPath, start_scale: np.ndarray | None = None) -> None:
         self.path = path
         self.start_scale = start_scale
         self._plannings: OrderedDict[float, Planning] = OrderedDict()
-        self.last_p = 1.0
 
     def planning(self, s: float) -> Planning:
         if s in self._plannings:
@@ -445,7 +463,6 @@ class _Family:
         return planning
 
     def __call__(self, p: float) -> BVP:
-        self.last_p = p
         s = _s_of(p)
         bvp = self.planning(s).bvp(1.0)
         if s == 0.0 and self.start_scale is not None:
@@ -471,24 +488,21 @@ def _stretched(bvp: BVP, ratio: float) -> BVP:
     return replace(bvp, fun=fun, fun_jac=fun_jac, a=bvp.a / ratio, b=bvp.b / ratio)
 
 
-class _Relabel:
-    """The continuation's progress lines in the homotopy's terms: ``s`` and the fields."""
+def _relabelled(path: HomotopyPath, events: Sink | None) -> Sink | None:
+    """``events`` with the continuation's steps in the homotopy's terms: ``s`` and the fields
+    for ``p = 1 + s``, a step's size in ``s``."""
+    if events is None:
+        return None
 
-    def __init__(self, path: HomotopyPath, family: _Family, say: Callable[[str], None]) -> None:
-        self.path, self.family, self.say = path, family, say
+    def relabel(event: Event) -> None:
+        if isinstance(event, Step):
+            s = _s_of(event.p)
+            how = event.how if event.start else f"step in s {event.p * (1 - 1 / event.factor):.3g}"
+            where = f"s = {s:.4g}, {path.describe(s)}"
+            event = replace(event, kind="homotopy", where=where, how=how)
+        events(event)
 
-    def __call__(self, line: str) -> None:
-        match = _STEP_LINE.match(line)
-        if match is None:
-            self.say(line)
-            return
-        number, how, rest = match.groups()
-        p = self.family.last_p
-        s = _s_of(p)
-        if how.startswith("factor "):
-            factor = float(how.split()[1])
-            how = f"step in s {p * (1.0 - 1.0 / factor):.3g}"
-        self.say(f"homotopy step {number}: s = {s:.4g}, {self.path.describe(s)} ({how}) {rest}")
+    return relabel
 
 
 def _step_dict(record: StepRecord, path: HomotopyPath) -> dict:
@@ -516,7 +530,7 @@ def _stopped(
     why = ""
     if last is not None and not last.success:
         reason = last.refused or last.message
-        if not last.refused and last.message.startswith(_NODES_EXCEEDED) and last.max_nodes:
+        if not last.refused and last.out_of_nodes and last.max_nodes:
             reason = (
                 f"it needed more than {last.max_nodes} nodes, the homotopy's limit of "
                 f"{NODES_PER_START_NODE} times the start solution's or max_nodes"

@@ -34,20 +34,24 @@ than that one does.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 
 import numpy as np
 
 from ..config.schema import Problem
 from ..config.validation import parse_problem
+from ..events import Sink, note_sink
 from ..options import SolveOptions
-from ..planner import build, solve
+from ..planner import build
 from ..solution import Solution
 from .alternatives import the_better, verdict
+from .loop import SEARCH_ORDER, search
+from .paths import SEARCH_PATHS
+from .state import SearchState
 
 __all__ = [
     "FEWEST_MODES",
     "RETRY_R_SCALE",
+    "ModesPath",
     "embed",
     "kept_indices",
     "fewest_modes",
@@ -160,10 +164,6 @@ def _restricted(matrix, index: np.ndarray) -> list:
     return np.asarray(matrix, dtype=float)[np.ix_(index, index)].tolist()
 
 
-#: The paths of the search itself (:mod:`flexbvp.search.strategy`), which the bottom rung uses.
-SEARCH_PATHS = ("continuation", "cautious", "direct", "shooting")
-
-
 def describe(counts: tuple[int, ...]) -> str:
     """``"2 modes on link 2"``, ``"2 and 4 modes on links 2 and 3"``: the flexible links'."""
     links = [(i, m) for i, m in enumerate(counts, start=1) if m]
@@ -175,14 +175,36 @@ def describe(counts: tuple[int, ...]) -> str:
     return f"{modes} modes on links {names}"
 
 
+class ModesPath:
+    """The ``modes`` path: the start from fewer modes, after the search (module docstring)."""
+
+    name = "modes"
+
+    def wanted(self, state: SearchState) -> bool:
+        return not state.given and wanted(self._found(state), state.options, state.problem)
+
+    def run(self, state: SearchState) -> None:
+        found = self._found(state)
+        state.solution = solve_from_fewer_modes(state.problem, found, state.options, state.events)
+
+    @staticmethod
+    def _found(state: SearchState) -> Solution | None:
+        """The search's answer, or None when it is not to run (only this path asked for)."""
+        options, problem = state.options, state.problem
+        if set(options.paths) & set(SEARCH_PATHS) or not wanted(None, options, problem):
+            return state.answer()
+        return None
+
+
 def solve_from_fewer_modes(
     problem: Problem,
     found: Solution | None,
     options: SolveOptions,
-    progress: Callable[[str], None],
+    events: Sink | None,
 ) -> Solution:
     """The better of ``found`` (the search's answer, None when it did not run) and the start
     from :func:`fewest_modes` (see the module docstring)."""
+    progress = note_sink(events)
     began = time.perf_counter()
     counts = mode_counts(problem)
     below = fewest_modes(counts)
@@ -207,10 +229,8 @@ def solve_from_fewer_modes(
         )
     paths = tuple(p for p in options.paths if p in SEARCH_PATHS) or "auto"
     progress(f"{how}: solving the arm with {describe(below)}")
-    current = solve(
-        with_modes(problem, below),
-        options=_limited(options.replace(starts=paths), left()),
-        progress=progress,
+    current = search(
+        with_modes(problem, below), _limited(options.replace(starts=paths), left()), events
     )
     steps = _labelled(current, below)
     progress(f"{how}: {describe(below)}: {_said(current)}")
@@ -221,7 +241,7 @@ def solve_from_fewer_modes(
             why = f"the time limit ended it at {describe(below)}"
             break
         refined, tried = _refined(
-            problem, current, below, target, options, left, progress, f"{how}: {describe(target)}"
+            problem, current, below, target, options, left, events, f"{how}: {describe(target)}"
         )
         steps += tried
         progress(f"{how}: {describe(target)}: {_said(refined)}")
@@ -250,19 +270,16 @@ def solve_from_fewer_modes(
     # nothing else ran: the asked problem's own R-continuation, as the search runs when no
     # path is allowed
     progress("solving the asked problem by its R-continuation instead")
-    plain = solve(
-        problem,
-        options=_limited(options.replace(starts=("continuation",)), left()),
-        progress=progress,
-    )
+    plain = search(problem, _limited(options.replace(starts=("continuation",)), left()), events)
     plain.extra_warnings.append(why)
     return plain
 
 
-def _refined(problem, current, below, target, options, left, progress, label):
+def _refined(problem, current, below, target, options, left, events, label):
     """``current`` (a solution with ``below`` modes) embedded in the arm with ``target`` modes
     and refined by collocation at the requested R; if that fails, once more by a continuation
     from :data:`RETRY_R_SCALE` times the requested R. Returns the last solve and every step."""
+    progress = note_sink(events)
     asked = problem if target == mode_counts(problem) else with_modes(problem, target)
     planning = build(asked, progress)
     guess = (current.mesh, embed(current.y_mesh, below, target))
@@ -278,10 +295,11 @@ def _refined(problem, current, below, target, options, left, progress, label):
                 f"{label} did not converge at the requested R; continuing in R from "
                 f"{scale:g} times it"
             )
-        solution = solve(
+        solution = search(
             asked,
-            options=_limited(refine, left()),
-            progress=progress,
+            _limited(refine, left()),
+            events,
+            paths=SEARCH_ORDER,
             planning=planning,
             guess=guess,
             guess_R_scale=scale,

@@ -2,19 +2,21 @@
 
 Shooting starts from collocation's best iterate (its last converged continuation step) when
 that iterate is usable, else from the first guess, and continues from that step's parameter.
-The outcome says which method produced the result and why the fallback ran (docs/solver.md).
+The outcome says which method produced the result and why the fallback ran (docs/solver.md,
+"method: auto").
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from ..events import Caution, Note, Sink, emit
 from .base import BVP
 from .continuation import ContinuationResult, StepGuard, continuation
-from .step_control import StepPolicy
+from .settings import ContinuationSettings
 
 
 @dataclass
@@ -31,93 +33,29 @@ def continue_with_fallback(
     start: float,
     t: np.ndarray,
     y: np.ndarray,
-    options,
-    schedule: str | Sequence[float],
-    R_max: float,
-    progress: Callable[[str], None],
+    settings: ContinuationSettings,
     *,
+    events: Sink | None = None,
     accept_step: StepGuard | None = None,
-    deadline: float | None = None,
-    max_work: int | None = None,
 ) -> Outcome:
-    """Continue ``family`` from ``start`` to 1 by ``options.method`` (see the module docstring).
+    """Continue ``family`` from ``start`` to 1 by ``settings.method``, then, when that fails and
+    ``settings.fallback_options`` allows it, by multiple shooting (see the module docstring).
 
-    ``family(p)`` is the boundary problem at control weight ``p R``; ``R_max`` (the largest
-    eigenvalue of R) only labels the progress messages in the user's units. ``accept_step``,
-    ``deadline`` and ``max_work`` go to :func:`~flexbvp.solvers.continuation.continuation`.
+    ``family(p)`` is the boundary problem at control weight ``p R``; ``settings.display_scale``
+    (the largest eigenvalue of R) only labels the events in the user's units.
     """
-    first = "shooting" if options.method == "shooting" else "collocation"
-    progress(f"solving by {first}: continuation in R from {start * R_max:.3g} to {R_max:.3g}")
-    result = continue_in_R(
-        family,
-        start,
-        t,
-        y,
-        options,
-        schedule,
-        R_max,
-        progress,
-        accept_step=accept_step,
-        deadline=deadline,
-        max_work=max_work,
+    method = _method_name(settings)
+    shown = settings.display_scale
+    emit(
+        events,
+        Note(f"solving by {method}: continuation in R from {start * shown:.3g} to {shown:.3g}"),
     )
-    if result.success or options.method != "auto" or not options.fallback:
-        return Outcome(result, first)
-    return shooting_fallback(
-        family, start, t, y, result, options, schedule, R_max, progress, deadline, accept_step
+    result = continuation(
+        family, start, 1.0, t, y, settings, events=events, accept_step=accept_step
     )
-
-
-def continue_in_R(
-    family: Callable[[float], BVP],
-    start: float,
-    t: np.ndarray,
-    y: np.ndarray,
-    options,
-    schedule: str | Sequence[float],
-    R_max: float,
-    progress: Callable[[str], None],
-    *,
-    policy: StepPolicy | None = None,
-    accept_step: StepGuard | None = None,
-    deadline: float | None = None,
-    scale: str | np.ndarray | None = "auto",
-    max_work: int | None = None,
-    start_nodes: int | None = None,
-) -> ContinuationResult:
-    """One continuation in R from ``start`` to 1 by ``options.method`` (no fallback), with
-    progress in the user's units (``R = R_max p``) and the shooting options when it shoots.
-    ``scale``, ``max_work`` and ``start_nodes`` go to
-    :func:`~flexbvp.solvers.continuation.continuation`."""
-    method = "shooting" if options.method == "shooting" else "collocation"
-    return continuation(
-        family,
-        start,
-        1.0,
-        t,
-        y,
-        method=method,
-        tol=options.tol,
-        max_nodes=options.max_nodes,
-        schedule=schedule,
-        progress=progress,
-        name="R",
-        display_scale=R_max,
-        policy=policy,
-        accept_step=accept_step,
-        deadline=deadline,
-        scale=scale,
-        max_work=max_work,
-        start_nodes=start_nodes,
-        **(_shooting_options(options) if method == "shooting" else {}),
-    )
-
-
-def _shooting_options(options) -> dict:
-    shooting = {"arcs": options.arcs} if options.arcs else {}
-    if options.dense_unknowns is not None:
-        shooting["dense_unknowns"] = options.dense_unknowns
-    return shooting
+    if result.success or settings.fallback_options is None or method != "collocation":
+        return Outcome(result, method)
+    return shooting_fallback(family, start, t, y, result, settings, events, accept_step)
 
 
 def shooting_fallback(
@@ -126,18 +64,17 @@ def shooting_fallback(
     t: np.ndarray,
     y: np.ndarray,
     failed: ContinuationResult,
-    options,
-    schedule: str | Sequence[float],
-    R_max: float,
-    progress: Callable[[str], None],
-    deadline: float | None = None,
+    settings: ContinuationSettings,
+    events: Sink | None = None,
     accept_step: StepGuard | None = None,
 ) -> Outcome:
-    """Multiple shooting after the collocation continuation ``failed``, from its best iterate."""
+    """Multiple shooting after the collocation continuation ``failed``, from its best iterate
+    (from the first guess ``(t, y)`` at ``start`` when that iterate is not usable)."""
     fallback = (
         f"collocation failed ({failed.message}); retried by multiple shooting from its best iterate"
     )
-    progress("warning: " + fallback)
+    emit(events, Caution(fallback))
+    shooting = settings.shooting()
     best = failed.solution
     warm_start = failed.parameter if failed.parameter is not None else start
     # a diverged iterate (or one where the arm cannot follow the task) is no warm start:
@@ -147,24 +84,15 @@ def shooting_fallback(
         with np.errstate(all="ignore"):
             usable = bool(np.all(np.isfinite(family(warm_start).fun(best.t, best.y))))
     best_t, best_y = (best.t, best.y) if usable else (t, y)
+    from_best = shooting.replace(schedule=settings.schedule if warm_start == 1.0 else "auto")
     shot = continuation(
-        family,
-        warm_start,
-        1.0,
-        best_t,
-        best_y,
-        method="shooting",
-        tol=options.tol,
-        max_nodes=options.max_nodes,
-        schedule=schedule if warm_start == 1.0 else "auto",
-        progress=progress,
-        name="R",
-        display_scale=R_max,
-        accept_step=accept_step,
-        deadline=deadline,
-        **_shooting_options(options),
+        family, warm_start, 1.0, best_t, best_y, from_best, events=events, accept_step=accept_step
     )
     if shot.success or not failed.solution.success:
         shot.steps = list(failed.steps) + list(shot.steps)
         return Outcome(shot, "shooting", fallback)
     return Outcome(failed, "collocation", fallback)
+
+
+def _method_name(settings: ContinuationSettings) -> str:
+    return settings.method if isinstance(settings.method, str) else "custom"

@@ -120,10 +120,10 @@ def solve_point(task: PointTask) -> PointOutcome:
 
 def _solve(problem, task: PointTask):
     """``(solution, how it started, the neighbour's id or None)``."""
-    from ..entry import solve
     from ..exceptions import FlexbvpError
     from ..options import SolveOptions
     from ..search.homotopy import solve_by_homotopy
+    from ..search.solve import solve
 
     # the sweep's workers use every core already: a point's direct starts are solved in turn
     options = SolveOptions.from_problem(problem, method=task.method).replace(parallel=False)

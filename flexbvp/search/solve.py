@@ -1,0 +1,89 @@
+"""``flexbvp.solve``: a problem's answer, by the paths its ``solver.starts`` allows.
+
+A problem with ``solver.homotopy`` is reached from its start problem by continuation in the
+fields it names (:func:`flexbvp.search.homotopy.solve_by_homotopy`). Every other problem goes
+to the search (:func:`flexbvp.search.loop.search`) over :data:`PATHS`: the paths on the asked
+problem (:data:`~flexbvp.search.loop.SEARCH_ORDER`), then, when they end on no local minimum,
+the start from fewer modes (:mod:`flexbvp.search.modes`) and the homotopy from the unloaded arm
+(:mod:`flexbvp.search.automatic`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from ..events import Sink, fan_out, log_event, text_sink
+from ..options import SolveOptions
+from ..planner import Planning
+from ..solution import Solution
+from .automatic import LoadHomotopyPath
+from .homotopy import homotopy_solve
+from .loop import SEARCH_ORDER, resolved_options, search
+from .modes import ModesPath
+from .paths import Path
+
+#: Every path of a solve, in the order they run.
+PATHS: tuple[Path, ...] = (*SEARCH_ORDER, ModesPath(), LoadHomotopyPath())
+
+
+def solve(
+    problem,
+    *,
+    options: SolveOptions | None = None,
+    method: str | None = None,
+    progress: Callable[[str], None] | None = None,
+    events: Sink | None = None,
+    planning: Planning | None = None,
+    guess: tuple[np.ndarray, np.ndarray] | None = None,
+    guess_R_scale: float | None = None,
+) -> Solution:
+    """Solve ``problem`` (a :class:`flexbvp.config.Problem`).
+
+    Parameters
+    ----------
+    problem : flexbvp.config.Problem
+    options : SolveOptions, optional
+        How to solve; default: what ``problem.solver`` asks for
+        (:meth:`SolveOptions.from_problem`).
+    method : {"auto", "collocation", "shooting"}, optional
+        Overrides ``options.method``.
+    progress : callable, optional
+        ``progress(line)`` gets one line per step, note and warning (the events' text).
+    events : callable, optional
+        ``events(event)`` gets every :mod:`flexbvp.events` event. Either way every event also
+        goes to the ``"flexbvp"`` logger.
+    planning : Planning, optional
+        A result of :func:`flexbvp.build` to reuse (the model and generated code are then not
+        rebuilt). It is not changed by the solve. With it, only the paths on the asked problem
+        run.
+    guess : (t, y), optional
+        A first guess at the requested R: ``t`` shape (m,), ``y = [x; lambda]`` shape
+        (2N, m), e.g. ``(solution.mesh, solution.y_mesh)`` of another solve or
+        ``flexbvp.load_solution_mesh("solution.npz")``. The solve then starts at the requested
+        R (no continuation, unless ``options.continuation`` lists values), by the paths on the
+        asked problem only.
+    guess_R_scale : float, optional
+        With ``guess``: start at this multiple of the requested R from it, and continue in R
+        from there (``options.continuation`` "auto"); default: at the requested R.
+
+    Returns
+    -------
+    Solution
+        Converged or not; see ``Solution.success`` and ``Solution.message``.
+    """
+    sink = fan_out(log_event, events, None if progress is None else text_sink(progress))
+    options = resolved_options(problem, options, method)
+    asks_homotopy = getattr(problem.solver, "homotopy", None) is not None
+    if asks_homotopy and guess is None and planning is None:
+        return homotopy_solve(problem, options=options, events=sink)
+    return search(
+        problem,
+        options,
+        sink,
+        paths=PATHS,
+        planning=planning,
+        guess=guess,
+        guess_R_scale=guess_R_scale,
+    )
