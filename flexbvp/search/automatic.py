@@ -50,7 +50,10 @@ class LoadHomotopyPath:
     name = "homotopy"
 
     def wanted(self, state: SearchState) -> bool:
-        return not state.given and wanted(state.answer(), state.options, state.problem)
+        options, problem = state.options, state.problem
+        if state.given or "homotopy" not in options.paths or not load_fields(problem):
+            return False  # decided before the search's answer is asked for
+        return wanted(state.answer(), options, problem)
 
     def run(self, state: SearchState) -> None:
         state.solution = solve_with_fallback_homotopy(

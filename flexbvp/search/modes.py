@@ -181,7 +181,10 @@ class ModesPath:
     name = "modes"
 
     def wanted(self, state: SearchState) -> bool:
-        return not state.given and wanted(self._found(state), state.options, state.problem)
+        options, problem = state.options, state.problem
+        if state.given or not wanted(None, options, problem):  # not without the search's answer
+            return False
+        return wanted(self._found(state), options, problem)
 
     def run(self, state: SearchState) -> None:
         found = self._found(state)
