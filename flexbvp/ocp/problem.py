@@ -24,7 +24,7 @@ import functools
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import ModuleType
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -67,6 +67,19 @@ def _generated(function, *arrays_and_params):
 def _frozen(index: np.ndarray) -> np.ndarray:
     index.setflags(write=False)
     return index
+
+
+class _Optimal(NamedTuple):
+    """What :meth:`OptimalControlProblem._optimal` computes at m points (points first where
+    the shape says m first)."""
+
+    x: np.ndarray  # states, (N, m)
+    lam: np.ndarray  # costates, (N, m)
+    e_z: np.ndarray  # the task's Jacobian in the dependent accelerations, (m, k, k)
+    e_u: np.ndarray  # ... in the controlled (redundant) accelerations, (m, k, nu)
+    mu: np.ndarray  # the constraint's multipliers, (m, k)
+    u: np.ndarray  # the optimal control, (m, nu)
+    qdd: np.ndarray  # the accelerations of every joint and mode, (m, nq)
 
 
 @dataclass(frozen=True)
@@ -299,7 +312,7 @@ class OptimalControlProblem:
         xdot[lay.velocity_index] = qdd
         return xdot
 
-    def _optimal(self, t: np.ndarray, y: np.ndarray, R_scale: float) -> tuple[np.ndarray, ...]:
+    def _optimal(self, t: np.ndarray, y: np.ndarray, R_scale: float) -> _Optimal:
         """Control, accelerations and adjoint at the points of ``y`` (points first)."""
         lay = self.layout
         N = lay.N
@@ -316,11 +329,11 @@ class OptimalControlProblem:
         qdd = np.empty((x.shape[1], lay.nq))
         qdd[:, lay.u_columns] = u
         qdd[:, lay.z_columns] = z
-        return x, lam, e_z, e_u, mu, u, qdd
+        return _Optimal(x, lam, e_z, e_u, mu, u, qdd)
 
     def control(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
         """The optimal control of eq. (21) along ``y`` of shape (2N, m) -> (nu, m)."""
-        return self._optimal(t, y, R_scale)[5].T
+        return self._optimal(t, y, R_scale).u.T
 
     # the boundary-value problem ---------------------------------------------------------------
     def rhs(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:

@@ -11,13 +11,13 @@ linear-algebra paths (dense, sparse LU) work is in the Notes of
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
 from scipy.linalg import LinAlgError, lu_factor, lu_solve
 from scipy.optimize import OptimizeResult, least_squares
-from scipy.sparse.linalg import LinearOperator, SuperLU, splu
+from scipy.sparse.linalg import splu
 
 from ..base import BVPSolution
 from .propagation import (
@@ -27,6 +27,7 @@ from .propagation import (
     TimeLimitReached,
 )
 from .setup import ShootingSetup
+from .sparse_path import sparse_least_squares
 
 __all__ = [
     "METHOD_NAME",
@@ -69,6 +70,15 @@ STATUS_NEWTON_STALLED = 3
 Evaluation = tuple[np.ndarray, np.ndarray | sp.csr_matrix | None, np.ndarray | None, str | None]
 
 
+class _Best(NamedTuple):
+    """The lowest-residual iterate evaluated so far."""
+
+    key: bytes  # the iterate's cache key
+    evaluation: Evaluation
+    cost: float  # |r|^2
+    x: np.ndarray  # the iterate (scaled unknowns)
+
+
 class ShootingProblem:
     """The discrete shooting problem of one setup, with its residual/Jacobian cache.
 
@@ -93,8 +103,7 @@ class ShootingProblem:
         self.notes = list(setup.notes)
         self.failed_integrations = 0
         self._cache: dict[bytes, Evaluation] = {}
-        # (key, evaluation, |r|^2, x) of the lowest |r| evaluated
-        self._best: tuple[bytes, Evaluation, float, np.ndarray] | None = None
+        self._best: _Best | None = None
         self._pattern = self._jacobian_pattern()
 
     @property
@@ -131,8 +140,8 @@ class ShootingProblem:
         key = x.tobytes()
         if key in self._cache:
             return self._cache[key]
-        if self._best is not None and key == self._best[0]:
-            return self._best[1]
+        if self._best is not None and key == self._best.key:
+            return self._best.evaluation
         setup = self.setup
         K, n, scale = self.K, self.n, setup.scale
         s = self.starts(x)
@@ -174,8 +183,8 @@ class ShootingProblem:
         # it, and returned at the end as the best iterate.
         if entry[3] is None:
             cost = float(np.dot(entry[0], entry[0]))
-            if self._best is None or cost < self._best[2]:
-                self._best = (key, entry, cost, x.copy())
+            if self._best is None or cost < self._best.cost:
+                self._best = _Best(key, entry, cost, x.copy())
         return entry
 
     def residual(self, x: np.ndarray) -> np.ndarray:
@@ -222,12 +231,12 @@ class ShootingProblem:
                     solver = (
                         self._dense_least_squares if setup.dense else self._sparse_least_squares
                     )
-                    lsq_status, lsq_message = solver(self._best[3])
+                    lsq_status, lsq_message = solver(self._best.x)
             error_estimate = self._polish()
         except TimeLimitReached as stop:
             timed_out = stop
             error_estimate = self.error_estimate()
-        _, (r, _, scaled_props, _), _, x = self._best
+        (r, _, scaled_props, _), x = self._best.evaluation, self._best.x
         max_residual = float(np.max(np.abs(r)))
         niter = self.integrations
 
@@ -301,7 +310,7 @@ class ShootingProblem:
 
     def newton_step(self) -> np.ndarray | None:
         """``J^-1 r`` at the best iterate (scaled units), or None for a singular Jacobian."""
-        _, (r, jac, _, _), _, _ = self._best
+        r, jac, _, _ = self._best.evaluation
         try:
             if self.setup.dense:
                 step = np.linalg.solve(jac, r)
@@ -321,7 +330,7 @@ class ShootingProblem:
     def _relative(self, step: np.ndarray | None) -> float:
         if step is None:
             return float("inf")
-        return float(np.max(np.abs(step) / (1.0 + np.abs(self._best[3]))))
+        return float(np.max(np.abs(step) / (1.0 + np.abs(self._best.x))))
 
     def _polish(self) -> float:
         """Iterate on while the residual is within tol but the error estimate is not.
@@ -340,31 +349,31 @@ class ShootingProblem:
         while True:
             step = self.newton_step()
             estimate = self._relative(step)
-            r = self._best[1][0]
+            r = self._best.evaluation[0]
             if step is None or estimate <= tol or np.max(np.abs(r)) > tol:
                 return estimate
-            key, x = self._best[0], self._best[3]
+            key, x = self._best.key, self._best.x
             for fraction in (1.0, 0.5, 0.25):
                 if spent >= POLISH_EVALUATIONS:
                     break
                 spent += 1
                 self.evaluate(x - fraction * step)
-                if self._best[0] != key:
+                if self._best.key != key:
                     break
-            if self._best[0] == key:
+            if self._best.key == key:
                 break
         # the trust region's turn: rounds asking for ever smaller residuals
         try:
             for _ in range(POLISH_ROUNDS):
-                r = self._best[1][0]
+                r = self._best.evaluation[0]
                 if not np.isfinite(estimate) or estimate <= tol or np.max(np.abs(r)) > tol:
                     break
                 self.tol = max(float(np.max(np.abs(r))) * tol / (4.0 * estimate), 100 * _EPS)
                 self.budget = self.integrations + POLISH_EVALUATIONS
-                key = self._best[0]
+                key = self._best.key
                 dense = self.setup.dense
-                (self._dense_least_squares if dense else self._sparse_least_squares)(self._best[3])
-                if self._best[0] == key:
+                (self._dense_least_squares if dense else self._sparse_least_squares)(self._best.x)
+                if self._best.key == key:
                     break
                 estimate = self.error_estimate()
         finally:
@@ -487,84 +496,9 @@ class ShootingProblem:
         return result.status, result.message
 
     def _sparse_least_squares(self, x0: np.ndarray) -> tuple[int, str]:
-        """Newton steps by sparse LU, each globalised by one ``least_squares`` run.
-
-        Run ``k`` solves for ``w`` with ``x = x_k + J_k^-1 w`` from ``w = 0`` (see
-        :func:`flexbvp.solvers.shooting.solve`, Notes) and stops after its first accepted
-        step. Returns ``(status, message)`` with ``least_squares``' status codes (-2:
-        converged); the iterate it ends on is ``self._best``.
-        """
-        x, iteration = x0, 0
-        cost = None
-        radius = None
-        while True:
-            r, jac, _, _ = self.evaluate(x)
-            new_cost = float(np.dot(r, r))
-            if np.max(np.abs(r)) <= self.tol:
-                return -2, "converged"
-            if self.integrations >= self.budget:
-                return 0, "max_iterations reached"
-            if cost is not None and new_cost > (1.0 - 1e-8) * cost:
-                # What ftol detects inside one run, here across runs.
-                return 2, "no decrease of the residual"
-            cost = new_cost
-            try:
-                lu = splu(jac.tocsc())
-            except RuntimeError as error:
-                return 2, f"singular shooting Jacobian: {error}"
-            iteration += 1
-            if radius is None:
-                # The first trial step may be the full Newton step (|w| = |r|).
-                radius = float(np.linalg.norm(r))
-            result = least_squares(
-                self._mapped_residual(lu, x),
-                np.zeros_like(x),
-                jac=self._mapped_jacobian(lu, x),
-                method="trf",
-                tr_solver="lsmr",
-                # No Tikhonov term: with J(x) J_k^-1 = I it would only shorten the Newton step.
-                tr_options={"regularize": False},
-                # From w = 0 trf's first radius is 1 in units of x_scale: x_scale carries the
-                # radius from run to run.
-                ftol=1e-8,
-                xtol=1e-15,
-                gtol=1e-15,
-                x_scale=radius,
-                max_nfev=self.budget - self.integrations + 1,
-                callback=_stop_after_accepted_step,
-            )
-            self._print_iteration(iteration, result.fun)
-            if result.status != -2:
-                # Ended without accepting a step (budget, or xtol on a rejected one).
-                return result.status, result.message
-            x = _mapped_point(lu, x, result.x)
-            # Twice the accepted step, as trf doubles after a good one. In the Newton regime
-            # |w| = |r_k| >= |r_{k+1}|, so the next full Newton step always fits.
-            radius = 2.0 * float(np.linalg.norm(result.x))
-
-    def _mapped_residual(
-        self, lu: SuperLU, x_ref: np.ndarray
-    ) -> Callable[[np.ndarray], np.ndarray]:
-        def residual(w: np.ndarray) -> np.ndarray:
-            return self.residual(_mapped_point(lu, x_ref, w))
-
-        return residual
-
-    def _mapped_jacobian(
-        self, lu: SuperLU, x_ref: np.ndarray
-    ) -> Callable[[np.ndarray], LinearOperator]:
-        size = self.K * self.n
-
-        def jacobian(w: np.ndarray) -> LinearOperator:
-            jac = self.jacobian(_mapped_point(lu, x_ref, w))
-            return LinearOperator(
-                (size, size),
-                dtype=float,
-                matvec=lambda v: jac @ lu.solve(np.ravel(v)),
-                rmatvec=lambda u: lu.solve(jac.T @ np.ravel(u), trans="T"),
-            )
-
-        return jacobian
+        """The sparse path (:func:`~flexbvp.solvers.shooting.sparse_path.sparse_least_squares`);
+        the iterate it ends on is ``self._best``."""
+        return sparse_least_squares(self, x0)
 
     # ---- results ---------------------------------------------------------------------------------
 
@@ -607,17 +541,6 @@ class ShootingProblem:
             "failed_integrations": self.failed_integrations,
             "jacobian": setup.jacobian_source,
         }
-
-
-def _mapped_point(lu: SuperLU, x_ref: np.ndarray, w: np.ndarray) -> np.ndarray:
-    # w = 0 must give x_ref bit for bit (x_ref + 0.0 turns -0.0 into 0.0), or the cached
-    # evaluation at x_ref would be missed and the arcs integrated again.
-    return x_ref if not np.any(w) else x_ref + lu.solve(w)
-
-
-def _stop_after_accepted_step(intermediate_result: OptimizeResult) -> None:
-    """``least_squares`` callback of the sparse path: stop after each accepted step."""
-    raise StopIteration
 
 
 class GuessInterpolant:
