@@ -133,6 +133,23 @@ EXCEPTIONS = {
     # solve_by_homotopy's keywords are its public interface; homotopy_solve mirrors them
     ("flexbvp/search/homotopy.py", "solve_by_homotopy"),
     ("flexbvp/search/homotopy.py", "homotopy_solve"),
+    # scipy.integrate.solve_bvp's signature, kept so that a SciPy user's call runs unchanged
+    ("flexbvp/solvers/api.py", "solve_bvp"),
+    # the method contract: solve_bvp's options, the same for every method
+    ("flexbvp/solvers/api.py", "solve_problem"),
+    ("flexbvp/solvers/api.py", "_shooting_after"),
+    ("flexbvp/solvers/collocation.py", "solve"),
+    ("flexbvp/solvers/shooting/__init__.py", "solve"),
+    ("flexbvp/solvers/shooting/setup.py", "from_inputs"),
+    ("flexbvp/solvers/initial_guess.py", "forward_guess"),
+    # not yet split, each one numbered algorithm read top to bottom (docs/solver.md): the
+    # start's scaled re-solves, one solve's record, the shooting iteration, one arc's
+    # integration, the augmented problem of solve_bvp's p and S
+    ("flexbvp/solvers/continuation_driver.py", "_solve_start"),
+    ("flexbvp/solvers/continuation_driver.py", "solve"),
+    ("flexbvp/solvers/shooting/driver.py", "run"),
+    ("flexbvp/solvers/shooting/propagation.py", "integrate"),
+    ("flexbvp/solvers/api.py", "_augmented"),
 }
 
 

@@ -93,7 +93,7 @@ def _dearer(state: SearchState, rough: Extremal, tol: float, cheapest: float) ->
     """A loose end dearer than a known minimum: listed as it is, with its tolerance in its
     ``how`` and in its verdict, which is swept over the mesh of ``policy.sweep_tol``."""
     how = rough.how
-    rough.how = f"{how} (solved to tol {tol:g} only: dearer than a known minimum)"
+    rough.how = f"{how}, to tol {tol:g} only: dearer than a known minimum"
     rough.check = check = _second_order(state, rough)
     if check is not None and check.checked:
         kind = "local minimum" if check.minimum else "not a minimum"
