@@ -283,7 +283,7 @@ def test_of_two_local_minima_the_cheaper_is_returned_and_both_are_listed():
 def test_at_a_loose_tol_the_paper_joint_velocity_optimum_is_still_a_minimum():
     """Problem 2 at tol 1e-3 (126 nodes): Jacobi's condition swept on that mesh finds a conjugate
     point at 1.64 s, on 500 or more uniform nodes none; the search sweeps the mesh predicted for
-    1e-6 (flexbvp.search.strategy.SWEEP_TOL) and returns the paper's minimum (J2 = 0.0959191,
+    1e-6 (SearchPolicy.sweep_tol) and returns the paper's minimum (J2 = 0.0959191,
     module docstring) as a local minimum, as at tol 1e-6."""
     problem = load_example("paper-joint-velocity")
     options = SolveOptions.from_problem(problem).replace(tol=1e-3)

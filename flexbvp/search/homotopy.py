@@ -1,6 +1,6 @@
 """Homotopy in any numeric field of a problem: reach the asked problem from one that solves.
 
-Continuation in the control weight R (:func:`flexbvp.planner.solve`) is one path into the arm's
+Continuation in the control weight R (:func:`flexbvp.solve`) is one path into the arm's
 non-convex boundary problem. When it fails on the problem asked -- a payload, a softer link, a
 longer motion -- it often succeeds on a neighbour (no payload, the paper's stiffness), and that
 neighbour's solution is a good first guess for a problem a little nearer the one asked. This
@@ -13,7 +13,7 @@ module walks that chain:
     stiffness from 71e9 to 21e9 Pa walks in equal ratios), linearly otherwise (a payload from 0).
     Every ``problem_at(s)`` is validated as a problem file is (docs/problem-file.md).
 :func:`solve_by_homotopy`
-    Solves ``problem_at(0)`` by :func:`flexbvp.planner.solve` (its own continuation in R), then
+    Solves ``problem_at(0)`` by the search (:func:`flexbvp.search.loop.search`), then
     continues in ``s`` from 0 to 1 at each problem's own R, warm-starting each step from the last
     one, by :func:`flexbvp.solvers.continuation.continuation`.
 
