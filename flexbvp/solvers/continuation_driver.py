@@ -168,7 +168,7 @@ class ContinuationDriver:
         budget = (
             self.max_nodes if self.start_nodes is None else min(self.start_nodes, self.max_nodes)
         )
-        first = run.solve(p, bvp, t, y, began, max_nodes=max(budget, len(t)), tol=first_tol)
+        first = run.solve(p, bvp, (t, y), began, max_nodes=max(budget, len(t)), tol=first_tol)
         if not first.record.success:
             return run.result(
                 first.solution,
@@ -186,43 +186,61 @@ class ContinuationDriver:
             return start if not loose else run.stopped(start, controller)
         if self._out_of_time():
             return self._timed_out(run, first.solution, p, controller)
-        began = time.perf_counter()
         if not small:
             # the guess was small, its solution is not: the unscaled solve once more, at tol
-            t_again, y_again = self._remeshed(first.solution, bvp, bvp, tol, refine=True)
-            again = run.solve(
-                p,
-                bvp,
-                t_again,
-                y_again,
-                began,
-                max_nodes=self.max_nodes,
-                tol=tol,
-                note="start again, to tol",
+            return self._start_again_to_tol(run, start, first_tol, tol)
+        return self._start_scaled(run, controller, start, first_tol, tol)
+
+    def _start_again_to_tol(
+        self, run: _Run, start: _Accepted, first_tol: float, tol: float
+    ) -> _Accepted | ContinuationResult:
+        """The unscaled start solved once more, to ``tol``, from its loose solution."""
+        p, bvp, began = start.p, start.bvp, time.perf_counter()
+        t_again, y_again = self._remeshed(start.solution, bvp, bvp, tol, refine=True)
+        again = run.solve(
+            p,
+            bvp,
+            (t_again, y_again),
+            began,
+            max_nodes=self.max_nodes,
+            tol=tol,
+            note="start again, to tol",
+        )
+        if not again.record.success:
+            return run.result(
+                again.solution,
+                False,
+                f"the solve at the start value {self._at(p)} converged to {first_tol:g} but "
+                f"not to tol = {tol:g}: {again.record.message}",
+                None,
             )
-            if not again.record.success:
-                return run.result(
-                    again.solution,
-                    False,
-                    f"the solve at the start value {self._at(p)} converged to {first_tol:g} but "
-                    f"not to tol = {tol:g}: {again.record.message}",
-                    None,
-                )
-            return _Accepted(p, again.solution, bvp)
-        unscaled, bvp = bvp, self._problem(p, first.solution)
+        return _Accepted(p, again.solution, bvp)
+
+    def _start_scaled(
+        self,
+        run: _Run,
+        controller: StepController,
+        start: _Accepted,
+        first_tol: float,
+        tol: float,
+    ) -> _Accepted | ContinuationResult:
+        """The start solved again with the auto scale of its unscaled solution ``start``: to
+        ``tol``, or, when that was loose, to an intermediate tolerance first."""
+        p, unscaled, began = start.p, start.bvp, time.perf_counter()
+        loose = first_tol != tol
+        bvp = self._problem(p, start.solution)
         smallest = f"{np.min(bvp.scale):.3g}"
         # the scale changes what every interval must meet: a mesh made for it; from a loose
         # unscaled solve first to an intermediate tolerance, scaled, whose small components
         # (wrong by up to 100 % unscaled) then predict the mesh of tol
         middle = math.sqrt(first_tol * tol)
-        solved, scaled_tol = (first.solution, unscaled), (middle if loose else tol)
+        solved, scaled_tol = (start.solution, unscaled), (middle if loose else tol)
         for stage in ("start again, auto-scaled", "start again, to tol")[: 1 + loose]:
             t_scaled, y_scaled = self._remeshed(*solved, bvp, scaled_tol, refine=True)
             polished = run.solve(
                 p,
                 bvp,
-                t_scaled,
-                y_scaled,
+                (t_scaled, y_scaled),
                 began,
                 max_nodes=self.max_nodes,
                 tol=scaled_tol,
@@ -265,14 +283,16 @@ class ContinuationDriver:
         # ... whose nodes already include what the tighter tolerance needs
         tol_from = trial.tol if refine and self.remesh else trial.tol_from
         budget = controller.policy.node_budget(len(t), tol_from, trial.tol, self.max_nodes)
-        step = dict(trial=trial, predicted=predicted, previous=conv)
-        solved = run.solve(trial.p, bvp, t, y, began, max_nodes=budget, **step)
+        step = _StepOf(trial, predicted, conv)
+        solved = run.solve(trial.p, bvp, (t, y), began, max_nodes=budget, step=step)
         out_of_chances = controller.is_last_chance(trial)
         if solved.solution.success or budget >= self.max_nodes or not out_of_chances:
             return solved
         if len(run.steps) >= controller.policy.max_steps:
             return None
-        return run.solve(trial.p, bvp, t, y, time.perf_counter(), max_nodes=self.max_nodes, **step)
+        return run.solve(
+            trial.p, bvp, (t, y), time.perf_counter(), max_nodes=self.max_nodes, step=step
+        )
 
     def _remeshed(
         self, solution: BVPSolution, solved: BVP, bvp: BVP, tol: float, *, refine: bool
@@ -349,6 +369,16 @@ class _Accepted:
 
 
 @dataclass(frozen=True)
+class _StepOf:
+    """What a solve of a step (not of the start) is of: its trial, whether its guess is the
+    secant prediction, and the last accepted solution, which the guard compares with."""
+
+    trial: Trial
+    predicted: bool
+    previous: _Accepted
+
+
+@dataclass(frozen=True)
 class _Solved:
     """One solve: the problem, the method's solution, and its record."""
 
@@ -382,24 +412,24 @@ class _Run:
         self,
         p: float,
         bvp: BVP,
-        t: ArrayLike,
-        y: ArrayLike,
+        guess: tuple[ArrayLike, ArrayLike],
         began: float,
         *,
         max_nodes: int,
         tol: float | None = None,
-        trial: Trial | None = None,
-        predicted: bool = False,
-        previous: _Accepted | None = None,
+        step: _StepOf | None = None,
         note: str = "start",
     ) -> _Solved:
-        """Solve ``bvp`` from ``(t, y)``, ask the guard, record and report the solve.
+        """Solve ``bvp`` from ``guess = (t, y)``, ask the guard, record and report the solve.
 
-        ``trial``: the step this solve is of, with its tolerance (None at the start, with ``tol``
-        and described by ``note``); ``previous``: the step's last accepted solution, for the
-        guard.
+        ``step``: the step this solve is of, with its tolerance (None at the start, with ``tol``
+        and described by ``note``).
         """
         driver = self.driver
+        t, y = guess
+        trial = None if step is None else step.trial
+        predicted = False if step is None else step.predicted
+        previous = None if step is None else step.previous
         if trial is not None:
             tol = trial.tol
         sol = driver._solve(bvp, t, y, tol=tol, max_nodes=max_nodes, **driver.method_options)
