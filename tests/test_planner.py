@@ -152,3 +152,23 @@ def test_custom_weights_equal_to_a_preset_give_the_preset_optimum():
     assert preset.success and custom.success
     assert_allclose(custom.cost["total"], preset.cost["total"], rtol=1e-10)
     assert_allclose(custom.y_mesh, preset.y_mesh, rtol=1e-10, atol=1e-14)
+
+
+def test_a_guess_with_a_nan_is_refused_by_name():
+    # SciPy's own message for a non-finite guess names neither the guess nor where it is
+    problem = load_example("paper-deflection")
+    planning = build(problem)
+    t = np.linspace(0.0, problem.task.t_final, 11)
+    y = np.zeros((2 * planning.ocp.layout.N, t.size))
+    y[3, 4] = np.nan
+    with pytest.raises(ConfigError, match=r"guess: y must be finite, but y\[3, 4\] is nan \(1 "):
+        solve(problem, planning=planning, guess=(t, y))
+
+
+
+def test_a_planning_holds_nothing_a_solve_could_append_to():
+    # a solve reuses a built planning and must not change it: no list, dict or set in it (the
+    # singular configurations the iterates meet are the search's, returned in its outcome)
+    planning = build(load_example("paper-deflection"))
+    held = {name: type(value) for name, value in vars(planning).items()}
+    assert not {name for name, kind in held.items() if kind in (list, dict, set)}, held

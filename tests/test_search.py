@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from flexbvp import SolveOptions, build, load_example, solve
+from flexbvp import SolveOptions, build, load_example, parse_problem, solve
 from flexbvp.search.guards import MinimumBranchGuard, second_order_check, state_cost
 from flexbvp.solvers.continuation import ContinuationSettings, StepCandidate, continuation
 
@@ -314,3 +314,22 @@ def test_when_both_direct_starts_end_on_one_minimum_the_continuation_is_not_run(
     assert not continued
     assert any("direct starts all ended on the minimum" in line for line in lines), lines
     assert runs["listed"][0]
+
+
+def test_an_extremal_solved_to_the_loose_tolerance_only_says_so():
+    """Problem 1 with link 2 three times softer: the start from rest ends on a dearer extremal
+    (0.007659 against 0.0075675; the cheaper one is the direct method's minimum in
+    benchmarks/results/variations.md), solved to the loose tolerance only. Its label says it was
+    refined to that tolerance only, and its verdict, that it was made at that tolerance."""
+    document = load_example("paper-deflection").to_dict()
+    link = document["robot"]["links"][1]
+    link["youngs_modulus"] = 0.3 * float(link["youngs_modulus"])
+    solution = solve(parse_problem(document, source="softer link 2"))
+    assert solution.cost["total"] == pytest.approx(0.007567513, rel=1e-6)
+    dearer = [e for e in solution.extremals if not e["chosen"]]
+    assert len(dearer) == 1
+    assert dearer[0]["how"] == (
+        "direct start (rest) refined at the requested R, to tol 0.001 only: dearer than a "
+        "known minimum"
+    )
+    assert dearer[0]["second_order"].endswith(" at tol 0.001, not refined")
