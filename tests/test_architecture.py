@@ -142,11 +142,6 @@ EXCEPTIONS = {
     ("flexbvp/solvers/shooting/__init__.py", "solve"),
     ("flexbvp/solvers/shooting/setup.py", "from_inputs"),
     ("flexbvp/solvers/initial_guess.py", "forward_guess"),
-    # not yet split, each one numbered algorithm read top to bottom (docs/solver.md): the
-    # shooting iteration, one arc's integration, the augmented problem of solve_bvp's p and S
-    ("flexbvp/solvers/shooting/driver.py", "run"),
-    ("flexbvp/solvers/shooting/propagation.py", "integrate"),
-    ("flexbvp/solvers/api.py", "_augmented"),
 }
 
 

@@ -166,14 +166,7 @@ def _augmented(bvp: BVP, n: int, k: int, S) -> BVP:
             else:
                 df_dy, df_dp = np.asarray(bvp.fun_jac(x, y), dtype=float), np.zeros((n, 0, m))
             if S is not None:
-                near = x - a
-                inside = near > zone
-                df_dy = np.where(
-                    inside,
-                    df_dy + S[:, :, None] / np.where(inside, near, 1.0),
-                    np.einsum("ij,jkm->ikm", D, df_dy),
-                )
-                df_dp = np.where(inside, df_dp, np.einsum("ij,jkm->ikm", D, df_dp))
+                df_dy, df_dp = _singular_jacobian(df_dy, df_dp, S, D, x - a, zone)
             jac = np.zeros((n + k, n + k, m))
             jac[:n, :n] = df_dy
             jac[:n, n:] = df_dp
@@ -208,6 +201,17 @@ def _singular(f, S, D, x, y, a, zone=0.0):
     near = np.asarray(x, dtype=float) - a
     inside = near > zone
     return np.where(inside, f + (S @ y) / np.where(inside, near, 1.0), D @ f)
+
+
+def _singular_jacobian(df_dy, df_dp, S, D, near, zone):
+    """The derivatives of :func:`_singular`'s right-hand side, ``near = x - a``."""
+    inside = near > zone
+    df_dy = np.where(
+        inside,
+        df_dy + S[:, :, None] / np.where(inside, near, 1.0),
+        np.einsum("ij,jkm->ikm", D, df_dy),
+    )
+    return df_dy, np.where(inside, df_dp, np.einsum("ij,jkm->ikm", D, df_dp))
 
 
 def _split(result: BVPSolution, n: int, k: int) -> BVPSolution:

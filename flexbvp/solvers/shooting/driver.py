@@ -240,34 +240,9 @@ class ShootingProblem:
         max_residual = float(np.max(np.abs(r)))
         niter = self.integrations
 
-        if max_residual <= self.tol and error_estimate <= self.tol:
-            status = STATUS_CONVERGED
-            message = (
-                f"converged: max scaled residual {max_residual:.2e} <= tol {self.tol:g}, "
-                f"error estimate {error_estimate:.2e}"
-            )
-        elif timed_out is not None:
-            status = STATUS_TIME_LIMIT
-            message = f"{timed_out}; max scaled residual {max_residual:.2e}"
-        elif max_residual <= self.tol:
-            status = STATUS_ERROR_ESTIMATE
-            message = (
-                f"the residual is within tol ({max_residual:.2e}) but the error estimate "
-                f"{error_estimate:.2e} is not (tol {self.tol:g})"
-            )
-        elif lsq_status == 0:
-            status = STATUS_MAX_ITERATIONS
-            message = (
-                f"max_iterations = {setup.max_iterations} residual evaluations used up; "
-                f"max scaled residual {max_residual:.2e} > tol {self.tol:g}"
-            )
-        else:
-            status = STATUS_STALLED
-            message = (
-                f"stalled ({lsq_message}) at max scaled residual {max_residual:.2e} > "
-                f"tol {self.tol:g}: a better guess (continuation) or shorter arcs "
-                "may help"
-            )
+        status, message = self._verdict(
+            max_residual, error_estimate, timed_out, lsq_status, lsq_message
+        )
         message += f" ({self.K} arcs, {setup.ivp_method}, {niter} residual evaluations)"
 
         amplification = float(np.max(np.linalg.norm(scaled_props, ord=2, axis=(1, 2))))
@@ -305,6 +280,46 @@ class ShootingProblem:
                 "arc_residuals": np.max(np.abs(r.reshape(self.K, self.n)), axis=1),
             },
         )
+
+    def _verdict(
+        self,
+        max_residual: float,
+        error_estimate: float,
+        timed_out: TimeLimitReached | None,
+        lsq_status: int | None,
+        lsq_message: str,
+    ) -> tuple[int, str]:
+        """The run's status and message from where the iteration ended."""
+        setup = self.setup
+        if max_residual <= self.tol and error_estimate <= self.tol:
+            status = STATUS_CONVERGED
+            message = (
+                f"converged: max scaled residual {max_residual:.2e} <= tol {self.tol:g}, "
+                f"error estimate {error_estimate:.2e}"
+            )
+        elif timed_out is not None:
+            status = STATUS_TIME_LIMIT
+            message = f"{timed_out}; max scaled residual {max_residual:.2e}"
+        elif max_residual <= self.tol:
+            status = STATUS_ERROR_ESTIMATE
+            message = (
+                f"the residual is within tol ({max_residual:.2e}) but the error estimate "
+                f"{error_estimate:.2e} is not (tol {self.tol:g})"
+            )
+        elif lsq_status == 0:
+            status = STATUS_MAX_ITERATIONS
+            message = (
+                f"max_iterations = {setup.max_iterations} residual evaluations used up; "
+                f"max scaled residual {max_residual:.2e} > tol {self.tol:g}"
+            )
+        else:
+            status = STATUS_STALLED
+            message = (
+                f"stalled ({lsq_message}) at max scaled residual {max_residual:.2e} > "
+                f"tol {self.tol:g}: a better guess (continuation) or shorter arcs "
+                "may help"
+            )
+        return status, message
 
     # ---- the error estimate ----------------------------------------------------------------------
 

@@ -180,19 +180,7 @@ class ArcPropagator:
 
         options = {}
         if setup.ivp_method in IMPLICIT_METHODS:
-            blocks = K * cols
-            indices, indptr = np.arange(blocks), np.arange(blocks + 1)
-
-            def jac_augmented(tau: float, w: np.ndarray) -> sp.csc_matrix:
-                # diag(h_k J_k, ..., h_k J_k): the term (dJ/dy) Y of dY'/dy is left out, which
-                # only slows the implicit method's Newton iteration, not the result's accuracy.
-                w = w.reshape(K, cols, n)
-                jac = np.asarray(fun_jac(t0 + h * tau, w[:, 0, :].T), dtype=float)
-                per_arc = np.moveaxis(jac, 2, 0) * h[:, None, None]
-                data = np.repeat(per_arc, cols, axis=0)
-                return sp.bsr_matrix((data, indices, indptr), shape=(blocks * n,) * 2).tocsc()
-
-            options["jac"] = jac_augmented
+            options["jac"] = _augmented_jacobian(fun_jac, t0, h, (K, cols, n))
 
         atol = np.empty((K, cols, n))
         atol[:, 0, :] = setup.atol_y
@@ -316,3 +304,21 @@ class ArcInterpolant:
             values = self.arc_values(tau[part])
             out[:, part] = values[k[part], :, np.arange(values.shape[2])].T
         return out[:, 0] if scalar else out
+
+
+def _augmented_jacobian(fun_jac, t0: np.ndarray, h: np.ndarray, shape: tuple[int, int, int]):
+    """The implicit integrator's Jacobian of the arcs' augmented system (``K`` arcs of ``cols``
+    columns of ``n``): diag(h_k J_k, ..., h_k J_k). The term (dJ/dy) Y of dY'/dy is left out,
+    which only slows the implicit method's Newton iteration, not the result's accuracy."""
+    K, cols, n = shape
+    blocks = K * cols
+    indices, indptr = np.arange(blocks), np.arange(blocks + 1)
+
+    def jac_augmented(tau: float, w: np.ndarray) -> sp.csc_matrix:
+        w = w.reshape(K, cols, n)
+        jac = np.asarray(fun_jac(t0 + h * tau, w[:, 0, :].T), dtype=float)
+        per_arc = np.moveaxis(jac, 2, 0) * h[:, None, None]
+        data = np.repeat(per_arc, cols, axis=0)
+        return sp.bsr_matrix((data, indices, indptr), shape=(blocks * n,) * 2).tocsc()
+
+    return jac_augmented
