@@ -1,8 +1,8 @@
 """A computation run in a forked process while the caller goes on.
 
-The direct starts of a search (:mod:`flexbvp.search.strategy`) are independent of each other:
-while the first one is solved and refined here, the next is solved on another core. On
-problem 1 the start at rest is an SQP of 48 iterations (0.44 s), a third of the whole search.
+The direct starts of a search (:mod:`flexbvp.search.direct_path`) are independent of each
+other: while the first one is solved and refined here, the next is solved on another core (on
+problem 1 the start at rest is a third of the whole search, benchmarks/results/search_design.md).
 
 A fork, not a fresh interpreter: the child has the generated code and the arm's model already
 (a fresh interpreter would spend longer importing them than the SQP takes), and sends back only

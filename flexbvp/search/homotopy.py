@@ -536,7 +536,7 @@ def _stopped(
                 f"{NODES_PER_START_NODE} times the start solution's or max_nodes"
             )
         why = f": the step to s = {_s_of(last.p):.4g} failed ({reason})"
-    elif "max_steps" in result.message:
+    elif len(result.steps) >= HOMOTOPY_POLICY.max_steps:
         why = f": {HOMOTOPY_POLICY.max_steps} solves were not enough"
     final = result.solution
     ratio = path.time_ratio(s)

@@ -24,11 +24,10 @@ a step of one mode per link fails: then the search's answer stands, or, when the
 run, the asked problem's own R-continuation is the answer (a solution with fewer modes is
 another problem's).
 
-Why the whole step first: measured on problem 1 with six stiffened modes on link 2, the
-2-mode optimum embedded converges at six modes in two solves (the start and its re-scaled
-repeat, as every refinement), as fast as from the 4-mode optimum, so a rung at four modes only
-adds its own solves. The halving is for arms whose optimum leans on the modes left out more
-than that one does.
+Why the whole step first: on the arms measured the fewest-mode optimum embedded converges at
+the asked modes as fast as from a rung halfway (benchmarks/results/search_design.md), so a rung
+only adds its own solves. The halving is for arms whose optimum leans on the modes left out
+more than those do.
 """
 
 from __future__ import annotations

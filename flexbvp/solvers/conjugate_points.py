@@ -276,8 +276,8 @@ def _node_bases(propagators, omega, final_basis):
 def expm_stack(a: np.ndarray) -> np.ndarray:
     """``expm`` of every matrix of a stack, shape (p, n, n), in batched NumPy operations.
 
-    Why not ``scipy.linalg.expm``: on a stack it treats one matrix at a time, about 12 ms per
-    16 x 16 matrix here, 13 s for the paper problem's mesh. This is scaling and squaring with
+    Why not ``scipy.linalg.expm``: on a stack it treats one matrix at a time, seconds for a
+    mesh of thousands (benchmarks/results/search_design.md). This is scaling and squaring with
     a Taylor polynomial: each matrix is scaled by ``2^-s`` to a 1-norm of at most 1/2, where
     the degree-``TAYLOR_DEGREE`` truncation error is below ``0.5^14 / 14! = 7e-16`` relative,
     then squared back ``s`` times (each matrix its own ``s``).
@@ -343,8 +343,7 @@ def _split_long_steps(t, balanced):
     problems) while the rates are of order 1e3, and a norm would ask for a hundred times more
     steps. A norm of the *balanced* ``J`` (similar to ``J``: the same eigenvalues) bounds the
     spectral radius too, and is nearly as tight: the eigenvalues are computed only where it
-    exceeds ``MAX_STEP_GROWTH`` (measured on the 3x2 arm of benchmarks/bench_scaling.py, 28860
-    intervals: the bound is at most 3.1, the eigenvalues' 0.87, and skipping them saves 3.6 s).
+    exceeds ``MAX_STEP_GROWTH`` (benchmarks/results/search_design.md).
     """
     h = np.diff(t)
     growth = np.zeros(h.size)

@@ -19,10 +19,8 @@ _METHODS = {"DOP853": DOP853, "RK45": RK45, "Radau": Radau, "BDF": BDF, "LSODA":
 _SINGULAR_TIME_RESOLUTION = 1e-9
 _MAX_RESTARTS = 40
 # The guess is sampled on ~100 nodes and only starts Newton's iteration: 1e-6 is far below what
-# that sampling resolves. Each call of an arm's generated code on one point costs about 1 ms
-# (the three-link arm with two strips of 2 modes), and DOP853's steps are accuracy-limited on the
-# coasting motion: measured on that arm, 8307 calls at rtol 1e-8 (10 s), 5355 at 1e-6, with the
-# guess changed by at most 3e-6 (an elastic rate).
+# that sampling resolves, and DOP853's steps are accuracy-limited on the coasting motion, so a
+# tighter rtol only costs calls (benchmarks/results/search_design.md).
 GUESS_RTOL = 1e-6
 GUESS_ATOL = 1e-8
 # seconds between progress lines of a long guess integration
