@@ -1,4 +1,5 @@
-"""What a solve reports while it runs: event objects sent to a sink (docs/solver.md, "The solve at a glance").
+"""What a solve reports while it runs: event objects sent to a sink (docs/solver.md, "The
+solve at a glance").
 
 A *sink* is any callable taking one event. The solvers and the search only build events and
 hand them on; turning them into text is the business of the edges: the command line prints
