@@ -950,3 +950,33 @@ def test_forward_guess_validates_xdot():
         forward_guess(lambda t, x: np.zeros(3), [1.0, 0.0], 0.0, 1.0, n_costates=2)
     with pytest.raises(ValueError, match=r"^`nodes` must be an integer >= 2, got 1\.$"):
         forward_guess(oscillator, [1.0, 0.0], 0.0, 1.0, n_costates=2, nodes=1)
+
+
+# --- method: auto's fallback ---------------------------------------------------------------------
+
+
+def test_the_fallback_shoots_from_the_first_guess_when_collocations_iterate_fails():
+    """Collocation converges at the start (its iterate: y = 7) and fails every step after it;
+    shooting fails from any guess holding that iterate and converges from the first guess
+    (y = 1): the fallback must end converged, by shooting from the guess."""
+    from flexbvp.solvers.auto import continue_with_fallback
+
+    def solution(ok, t, y, message):
+        return BVPSolution(ok, 0 if ok else 1, message, t, y, None, "fake", niter=1, nodes=t.size)
+
+    def collocation(bvp, t, y, *, tol, max_nodes):
+        ok = bvp.fun.p == 10.0
+        return solution(ok, t, 7.0 * np.ones_like(y), "ok" if ok else "too far")
+
+    def shooting(bvp, t, y, *, tol, max_nodes):
+        ok = not np.any(np.asarray(y) == 7.0)
+        return solution(ok, t, np.array(y), "ok" if ok else "astray")
+
+    settings = ContinuationSettings(
+        method=collocation, fallback_method=shooting, fallback_options={}, remesh=False
+    )
+    outcome = continue_with_fallback(fake_family, 10.0, T0, Y0, settings)
+    assert outcome.result.success and outcome.method == "shooting"
+    assert outcome.fallback.endswith("that failed, and shooting from the first guess was tried")
+    # the steps of all three runs, collocation's first
+    assert outcome.result.steps[0].message == "ok" and not outcome.result.steps[1].success

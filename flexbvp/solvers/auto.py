@@ -1,8 +1,10 @@
 """``method: auto``: the continuation by collocation, and multiple shooting when it fails.
 
 Shooting starts from collocation's best iterate (its last converged continuation step) when
-that iterate is usable, else from the first guess, and continues from that step's parameter.
-The outcome says which method produced the result and why the fallback ran (docs/solver.md,
+that iterate is usable, and continues from that step's parameter; when that fails, or the
+iterate is not usable, it starts from the first guess where collocation began: a failed
+collocation's iterate can lead shooting astray where the guess does not. The outcome says which
+method produced the result and why the fallback ran (docs/solver.md,
 "method: auto").
 """
 
@@ -53,7 +55,7 @@ def continue_with_fallback(
     result = continuation(
         family, start, 1.0, t, y, settings, events=events, accept_step=accept_step
     )
-    if result.success or settings.fallback_options is None or method != "collocation":
+    if result.success or settings.fallback_options is None:
         return Outcome(result, method)
     return shooting_fallback(family, start, t, y, result, settings, events, accept_step)
 
@@ -68,8 +70,8 @@ def shooting_fallback(
     events: Sink | None = None,
     accept_step: StepGuard | None = None,
 ) -> Outcome:
-    """Multiple shooting after the collocation continuation ``failed``, from its best iterate
-    (from the first guess ``(t, y)`` at ``start`` when that iterate is not usable)."""
+    """Multiple shooting after the collocation continuation ``failed``: from its best iterate,
+    then, when that fails or is not usable, from the first guess ``(t, y)`` at ``start``."""
     fallback = (
         f"collocation failed ({failed.message}); retried by multiple shooting from its best iterate"
     )
@@ -83,13 +85,33 @@ def shooting_fallback(
     if usable:
         with np.errstate(all="ignore"):
             usable = bool(np.all(np.isfinite(family(warm_start).fun(best.t, best.y))))
-    best_t, best_y = (best.t, best.y) if usable else (t, y)
-    from_best = shooting.replace(schedule=settings.schedule if warm_start == 1.0 else "auto")
-    shot = continuation(
-        family, warm_start, 1.0, best_t, best_y, from_best, events=events, accept_step=accept_step
-    )
+    steps = list(failed.steps)
+    shot = None
+    if usable:
+        from_best = shooting.replace(schedule=settings.schedule if warm_start == 1.0 else "auto")
+        shot = continuation(
+            family,
+            warm_start,
+            1.0,
+            best.t,
+            best.y,
+            from_best,
+            events=events,
+            accept_step=accept_step,
+        )
+        steps += shot.steps
+    if shot is None or not shot.success:
+        if shot is not None:
+            fallback += "; that failed, and shooting from the first guess was tried"
+            emit(events, Note("multiple shooting from collocation's iterate failed"))
+        emit(events, Note("multiple shooting from the first guess"))
+        from_guess = shooting.replace(schedule=settings.schedule if start == 1.0 else "auto")
+        shot = continuation(
+            family, start, 1.0, t, y, from_guess, events=events, accept_step=accept_step
+        )
+        steps += shot.steps
     if shot.success or not failed.solution.success:
-        shot.steps = list(failed.steps) + list(shot.steps)
+        shot.steps = steps
         return Outcome(shot, "shooting", fallback)
     return Outcome(failed, "collocation", fallback)
 

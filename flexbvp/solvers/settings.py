@@ -63,6 +63,8 @@ class ContinuationSettings:
     fallback_options : mapping or None
         ``method: auto``: multiple shooting's options for the retry after collocation fails
         (:func:`flexbvp.solvers.auto.continue_with_fallback`); None: no retry.
+    fallback_method : str or callable
+        The method of that retry (``"shooting"``; another with the method contract in tests).
     """
 
     method: str | Method = "collocation"
@@ -79,6 +81,7 @@ class ContinuationSettings:
     remesh: bool = True
     start_nodes: int | None = None
     fallback_options: Mapping[str, Any] | None = None
+    fallback_method: str | Method = "shooting"
 
     def __post_init__(self) -> None:
         if not isinstance(self.policy, StepPolicy):
@@ -111,7 +114,7 @@ class ContinuationSettings:
         """The fallback's continuation: multiple shooting with its options, under the default
         step rule, with no work bound and the whole node budget at the start."""
         return self.replace(
-            method="shooting",
+            method=self.fallback_method,
             method_options=dict(self.fallback_options or {}),
             policy=StepPolicy(),
             max_work=None,
