@@ -260,6 +260,15 @@ class Start:
     R_max: float
 
 
+def schedule_of(options: SolveOptions, guess=None, guess_R_scale: float | None = None):
+    """The R-continuation's schedule: ``options.continuation``, "off" for a ``guess`` at the
+    requested R when the schedule is "auto"."""
+    schedule = _schedule(options.continuation)
+    if guess is not None and guess_R_scale is None and schedule == "auto":
+        return "off"
+    return schedule
+
+
 def start_of(
     planning: Planning,
     options: SolveOptions,
@@ -276,16 +285,14 @@ def start_of(
     """
     say = progress or (lambda message: None)
     R_max, start = _start_scaling(planning.ocp.R, options)
-    schedule = _schedule(options.continuation)
+    schedule = schedule_of(options, guess, guess_R_scale)
     if guess is None:
         say("first guess: the coasting motion (u = 0)")
         t, y, kind = planning.first_guess_and_kind(options, say)
     else:
         kind = "given"
         t, y = _checked_guess(guess, planning.ocp)
-        if guess_R_scale is None:
-            schedule = "off" if schedule == "auto" else schedule
-        else:
+        if guess_R_scale is not None:
             start = float(guess_R_scale)
     if schedule == "off":
         start = 1.0

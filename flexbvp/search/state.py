@@ -20,7 +20,7 @@ from scipy.integrate import simpson
 from ..events import Note, SingularCrossing, Sink, emit, note_sink
 from ..exceptions import FlexbvpError
 from ..options import SolveOptions
-from ..planner import Planning, Start, build, solution_of, start_of
+from ..planner import Planning, Start, build, schedule_of, solution_of, start_of
 from ..solution import Solution
 from ..solvers.auto import Outcome, continue_with_fallback
 from ..solvers.base import BVPSolution
@@ -199,11 +199,7 @@ class SearchState:
     @property
     def schedule(self):
         """The R-continuation's schedule, known before any guess is built."""
-        setting = self.options.continuation
-        schedule = setting if isinstance(setting, str) else tuple(map(float, setting))
-        if self._guess is not None and self._guess_R_scale is None and schedule == "auto":
-            return "off"
-        return schedule
+        return schedule_of(self.options, self._guess, self._guess_R_scale)
 
     @functools.cached_property
     def settings(self) -> ContinuationSettings:
