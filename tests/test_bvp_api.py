@@ -325,3 +325,32 @@ def test_bad_time_limit_is_a_clear_error():
     x = np.linspace(0, 1, 5)
     with pytest.raises(ValueError, match="`time_limit` must be > 0"):
         solve_bvp(bratu_fun, bratu_bc, x, np.zeros((2, 5)), time_limit=0)
+
+
+@pytest.mark.slow
+def test_auto_shoots_from_the_guess_when_collocations_iterate_diverged():
+    """Troesch's problem with mu = 10 (the Mazzia-Cash set's T23 at eps = 0.1) from the straight
+    line: collocation's last iterate diverges (slopes near 9e3, non-finite residuals), shooting
+    from it does not converge in the time given, and shooting from the guess does; ``auto``
+    must end converged, from the guess, within the same time. The reference is the tight
+    collocation solve of benchmarks/bvp_testset.py's method: u(1) = 1 and u'(0) from a plain
+    solve_bvp at tol 1e-8 on the converged mesh."""
+    fun, bc, fun_jac, bc_jac = troesch(10.0)
+    x = np.linspace(0, 1, 2)
+    y = np.vstack((x, np.zeros(2)))
+    kw = dict(fun_jac=fun_jac, bc_jac=bc_jac, tol=1e-3, max_nodes=5000)
+    with np.errstate(over="ignore", invalid="ignore"):
+        colloc = solve_bvp(fun, bc, x, y, method="collocation", **kw)
+        assert not colloc.success and not np.all(np.isfinite(colloc.rms_residuals))
+        astray = solve_bvp(fun, bc, colloc.x, colloc.y, method="shooting", time_limit=10, **kw)
+        assert not astray.success
+        res = solve_bvp(fun, bc, x, y, method="auto", time_limit=60, **kw)
+    assert res.success, res.message
+    assert res.method == "shooting" and res.start == "guess"
+    with np.errstate(over="ignore", invalid="ignore"):
+        tight = scipy_solve_bvp(
+            fun, bc, res.x, res.y, fun_jac=fun_jac, bc_jac=bc_jac, tol=1e-8, max_nodes=10**6
+        )
+    assert tight.success
+    s = np.linspace(0, 1, 101)
+    assert_allclose(res.sol(s)[0], tight.sol(s)[0], atol=1e-3)

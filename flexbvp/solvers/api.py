@@ -14,8 +14,8 @@ the ``n + k`` boundary conditions fix them; ``S y / (x - a)`` is added to ``fun`
 valid when ``S y(a) = 0``).
 
 ``method="auto"`` is collocation, then, if it fails, shooting from the better of
-collocation's last iterate and the guess (the smaller discrete residual, below), then from the
-other one if time is left; ``result.method`` and ``result.start`` say what produced the answer.
+collocation's last iterate (when its residuals are finite) and the guess (the smaller discrete
+residual, below), then from the other one, the first given at most half of a time limit; ``result.method`` and ``result.start`` say what produced the answer.
 """
 
 from __future__ import annotations
@@ -227,17 +227,23 @@ def _split(result: BVPSolution, n: int, k: int) -> BVPSolution:
 
 
 def _shooting_after(bvp, t, y, failed, p, S, started, time_limit, shared, options):
-    """``method="auto"`` after a failed collocation: shooting from the better start."""
+    """``method="auto"`` after a failed collocation: shooting from the better start, then from
+    the other. Collocation's iterate is a start only when its residuals are finite (a diverged
+    iterate sends shooting's integrations where they crawl), and with a time limit the first
+    start gets at most half of what is left, so that the second is tried too."""
     starts = [("guess", np.asarray(t, dtype=float), np.asarray(y, dtype=float), p)]
-    if failed.y.shape[1] >= 2 and np.all(np.isfinite(failed.y)):
+    usable = np.all(np.isfinite(failed.y)) and np.isfinite(failed.max_residual)
+    if failed.y.shape[1] >= 2 and usable:
         q = p if failed.extra.get("p") is None else failed.extra["p"]
         starts.append(("collocation iterate", failed.t, failed.y, q))
     starts.sort(key=lambda start: _discrete_residual(bvp, start[1], start[2], start[3], S))
     best = None
-    for name, t_start, y_start, q in starts:
+    for k, (name, t_start, y_start, q) in enumerate(starts):
         left = None if time_limit is None else time_limit - (time.perf_counter() - started)
         if left is not None and left <= 0:
             break
+        if left is not None and k < len(starts) - 1:
+            left /= 2.0
         shot = _shoot(bvp, t_start, y_start, q, S, left, shared, options)
         shot.extra["start"] = name
         shot.extra["collocation_message"] = failed.message
