@@ -15,7 +15,8 @@ valid when ``S y(a) = 0``).
 
 ``method="auto"`` is collocation, then, if it fails, shooting from the better of
 collocation's last iterate (when its residuals are finite) and the guess (the smaller discrete
-residual, below), then from the other one, the first given at most half of a time limit; ``result.method`` and ``result.start`` say what produced the answer.
+residual, below), then from the other one, the first given at most half of a time limit;
+``result.method`` and ``result.start`` say what produced the answer.
 """
 
 from __future__ import annotations
