@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 import flexbvp.planner
+import flexbvp.search.solve
 from flexbvp import SolveOptions, build, load_example, load_problem
 from flexbvp.cli import main
 from flexbvp.exceptions import IntegrationError, NoFirstGuessError, SingularReductionError
@@ -67,7 +68,7 @@ def test_no_first_guess_is_exit_1_not_invalid_input(monkeypatch, tmp_path):
     def nothing(*args, **kwargs):
         raise NoFirstGuessError("no first guess could be built: coasting stopped (...)")
 
-    monkeypatch.setattr(flexbvp.planner, "solve", nothing)
+    monkeypatch.setattr(flexbvp.search.solve, "solve", nothing)
     err = io.StringIO()
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         code = main(["solve", str(CIRCLE), "-o", str(tmp_path / "out"), "--quiet"])

@@ -24,6 +24,7 @@ from cli_helpers import example_file, run
 
 import flexbvp.cli
 import flexbvp.planner
+import flexbvp.search.solve
 from flexbvp.cli import _Progress, main
 from flexbvp.output_folder import MARKER, claim
 
@@ -43,7 +44,7 @@ def no_solve(monkeypatch):
     def reached(*args, **kwargs):
         raise AssertionError("the run got past the output checks")
 
-    monkeypatch.setattr(flexbvp.planner, "solve", reached)
+    monkeypatch.setattr(flexbvp.search.solve, "solve", reached)
     monkeypatch.setattr(flexbvp.planner, "build", reached)
 
 
@@ -254,7 +255,7 @@ def test_an_internal_error_is_exit_3_with_one_line(tmp_path, monkeypatch):
     def broken(*args, **kwargs):
         raise ZeroDivisionError("a bug")
 
-    monkeypatch.setattr(flexbvp.planner, "solve", broken)
+    monkeypatch.setattr(flexbvp.search.solve, "solve", broken)
     code, out, err = run(["solve", str(config), "-o", str(tmp_path / "out"), "--quiet"])
     assert code == 3 and out == ""
     assert len(err.splitlines()) == 1
