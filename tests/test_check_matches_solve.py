@@ -22,7 +22,7 @@ from flexbvp.config.validation import MAX_NAME_LENGTH
 from flexbvp.exceptions import OutputLocationError
 from flexbvp.options import SolveOptions
 from flexbvp.output_folder import claim
-from flexbvp.search.strategy import DIRECT_INTERVALS
+from flexbvp.search.direct_path import DIRECT_POLICY
 from flexbvp.solvers import solve_bvp
 from flexbvp.solvers.step_control import StepPolicy
 
@@ -138,7 +138,7 @@ def test_the_smallest_max_nodes_is_a_continuation_step_s_budget_and_holds_the_fi
     # each continuation step gets at least the policy's floor; the first guess and the direct
     # starts' meshes each at most half of max_nodes
     assert MIN_NODES == StepPolicy().node_budget_floor
-    assert MIN_NODES >= 2 * max(SolveOptions().guess_nodes, DIRECT_INTERVALS + 1)
+    assert MIN_NODES >= 2 * max(SolveOptions().guess_nodes, DIRECT_POLICY.intervals + 1)
 
 
 @pytest.mark.parametrize(

@@ -15,9 +15,9 @@ import time
 import numpy as np
 import pytest
 
-from flexbvp import SolveOptions, build, load_example, solve
+from flexbvp import SolveOptions, build, load_example, parse_problem, solve
 from flexbvp.search.guards import MinimumBranchGuard, second_order_check, state_cost
-from flexbvp.solvers.continuation import StepCandidate, continuation
+from flexbvp.solvers.continuation import ContinuationSettings, StepCandidate, continuation
 
 PAYLOAD_OPTIMUM = 4.5372e-3
 
@@ -64,9 +64,8 @@ def test_the_first_step_unguarded_lands_on_a_branch_that_is_not_a_minimum():
     start, target = 1.0 / R, 0.1 / R
 
     def run(guard):
-        return continuation(
-            planning.bvp, start, target, t, y, tol=1e-4, max_nodes=20000, accept_step=guard
-        )
+        settings = ContinuationSettings(tol=1e-4, max_nodes=20000)
+        return continuation(planning.bvp, start, target, t, y, settings, accept_step=guard)
 
     unguarded = run(None)
     guarded = run(MinimumBranchGuard(ocp, target=target))
@@ -284,7 +283,7 @@ def test_of_two_local_minima_the_cheaper_is_returned_and_both_are_listed():
 def test_at_a_loose_tol_the_paper_joint_velocity_optimum_is_still_a_minimum():
     """Problem 2 at tol 1e-3 (126 nodes): Jacobi's condition swept on that mesh finds a conjugate
     point at 1.64 s, on 500 or more uniform nodes none; the search sweeps the mesh predicted for
-    1e-6 (flexbvp.search.strategy.SWEEP_TOL) and returns the paper's minimum (J2 = 0.0959191,
+    1e-6 (SearchPolicy.sweep_tol) and returns the paper's minimum (J2 = 0.0959191,
     module docstring) as a local minimum, as at tol 1e-6."""
     problem = load_example("paper-joint-velocity")
     options = SolveOptions.from_problem(problem).replace(tol=1e-3)
@@ -315,3 +314,22 @@ def test_when_both_direct_starts_end_on_one_minimum_the_continuation_is_not_run(
     assert not continued
     assert any("direct starts all ended on the minimum" in line for line in lines), lines
     assert runs["listed"][0]
+
+
+def test_an_extremal_solved_to_the_loose_tolerance_only_says_so():
+    """Problem 1 with link 2 three times softer: the start from rest ends on a dearer extremal
+    (0.007659 against 0.0075675; the cheaper one is the direct method's minimum in
+    benchmarks/results/variations.md), solved to the loose tolerance only. Its label says it was
+    refined to that tolerance only, and its verdict, that it was made at that tolerance."""
+    document = load_example("paper-deflection").to_dict()
+    link = document["robot"]["links"][1]
+    link["youngs_modulus"] = 0.3 * float(link["youngs_modulus"])
+    solution = solve(parse_problem(document, source="softer link 2"))
+    assert solution.cost["total"] == pytest.approx(0.007567513, rel=1e-6)
+    dearer = [e for e in solution.extremals if not e["chosen"]]
+    assert len(dearer) == 1
+    assert dearer[0]["how"] == (
+        "direct start (rest) refined at the requested R, to tol 0.001 only: dearer than a "
+        "known minimum"
+    )
+    assert dearer[0]["second_order"].endswith(" at tol 0.001, not refined")

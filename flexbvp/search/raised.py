@@ -1,37 +1,39 @@
-"""Direct starts at a raised control weight, continued in R down to the weight asked.
+"""The ``direct`` path's second attempt: direct starts at a raised control weight, continued in
+R down to the weight asked, when no path of the search ended on a minimum.
 
 Both usual ways in assume something that a deflected tip on a path does not give. The
 R-continuation starts from the coasting motion (``u = 0``) at a large R, where the optimum is
 close to it; a direct start is refined at the requested R, where the boundary layers are
-thinnest. With ``task.tip_point: elastic`` the dependent joints must cancel the tip's
-deflection, and the zero dynamics of a flexible link whose tip is held on a path are
-non-minimum-phase: the coasting motion has a real, unstable eigenvalue (about +18 1/s on the
-paper's arm) and its elastic coordinates grow by orders of magnitude within ``tf``, so the
-continuation's first solve fails; and at the paper's R = 1e-6 the refinement of a direct start
-on 100 intervals does not converge either. At a control weight a few decades larger the direct
-transcription resolves the optimum and its refinement converges; from there the continuation
-in R reaches the weight asked (docs/solver.md, "Unstable zero dynamics").
-
-This path runs when no other path ended on a minimum: the direct starts of the ``direct`` path
-solved at R scalings ``RAISE_FACTOR``, ``RAISE_FACTOR**2``, ... (below the continuation's
-start), each usable one refined there and continued in R to 1, until one reaches it.
+thinnest. With ``task.tip_point: elastic`` the zero dynamics are non-minimum-phase: the coasting
+motion is unstable and the continuation's first solve fails, and at a small R the refinement of
+a direct start on its coarse mesh does not converge either. At a control weight a few decades
+larger the direct transcription resolves the optimum and its refinement converges; from there
+the continuation in R reaches the weight asked (docs/solver.md, "Unstable zero dynamics").
 """
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..solvers.auto import Outcome, continue_in_R
+from ..direct import solve_direct, start_point, uniform_mesh
+from ..solvers.auto import Outcome
+from ..solvers.continuation import continuation
+from .direct_path import DIRECT_POLICY, DirectPolicy
+from .state import Extremal, SearchState
 
-#: How much each rung of the ladder raises R (two decades: one rung takes the paper's R = 1e-6
-#: to 1e-4, where its elastic-tip example is solved by a direct start alone).
-RAISE_FACTOR = 100.0
+
+@dataclass(frozen=True)
+class RaisedPolicy:
+    """Which raised control weights are tried."""
+
+    # each rung raises R by this factor: two decades take the paper's R = 1e-6 to 1e-4, where
+    # its elastic-tip example is solved by a direct start alone
+    factor: float = 100.0
 
 
-def raised_scalings(start: float, factor: float = RAISE_FACTOR) -> list[float]:
+def raised_scalings(start: float, factor: float = RaisedPolicy.factor) -> list[float]:
     """The R scalings tried, ``factor, factor**2, ...`` strictly below ``start`` (the first
     scaling of the R-continuation, where the problem is nearest its coasting motion)."""
     scalings = []
@@ -47,53 +49,59 @@ def raised_how(start: str, scaling: float, R_max: float) -> str:
     return f"direct start ({start}) at R = {scaling * R_max:.3g}, continued in R"
 
 
-def continue_from_raised_direct(
-    planning,
-    coasting: np.ndarray,
-    mesh: np.ndarray,
-    options,
-    start: float,
-    R_max: float,
-    progress: Callable[[str], None],
-    deadline: float | None = None,
-) -> tuple[str, Outcome] | None:
-    """The first direct start at a raised R whose continuation in R reaches the R asked, as
-    ``(how, outcome)``; the last failed one when none does; None when no start was usable.
+class RaisedDirectPath:
+    """Direct starts at R scalings ``factor, factor**2, ...`` (below the continuation's start),
+    each usable one refined there and continued in R to the weight asked, until one reaches it.
+    Runs under ``solver.starts: direct`` when no other path ended on a minimum."""
 
-    ``coasting`` (N, m): the first guess's states on the direct ``mesh``; ``start``: the
-    R-continuation's first scaling (the ladder stays below it).
-    """
-    from ..direct import solve_direct, start_point
+    name = "direct at a raised R"
 
-    ocp = planning.ocp
-    method = "shooting" if options.method == "shooting" else "collocation"
-    last = None
-    for scaling in raised_scalings(start):
-        for name in ("coasting", "rest"):
-            if deadline is not None and time.perf_counter() > deadline:
-                return last
-            x, u = start_point(planning, mesh, name, coasting=coasting)
-            direct = solve_direct(ocp, mesh, x, u, R_scale=scaling, start=name)
-            progress(
-                f"direct start {name} at R = {scaling * R_max:.3g}: {direct.message}, cost "
-                f"{direct.cost:.8g}, {direct.iterations} iterations, {direct.time_s:.2f} s"
-            )
-            if not direct.success or ocp.singular_crossing(direct.t, direct.x) is not None:
-                continue
-            t, y = direct.bvp_guess()
-            result = continue_in_R(
-                planning.bvp,
-                scaling,
-                t,
-                y,
-                options.replace(method=method),
-                "auto",
-                R_max,
-                progress,
-                deadline=deadline,
-                start_nodes=min(options.max_nodes // 2, 20 * t.size),
-            )
-            last = (raised_how(name, scaling, R_max), Outcome(result, method))
-            if result.success:
-                return last
-    return last
+    def __init__(
+        self, policy: RaisedPolicy = RaisedPolicy(), direct: DirectPolicy = DIRECT_POLICY
+    ) -> None:
+        self.policy, self.direct = policy, direct
+
+    def wanted(self, state: SearchState) -> bool:
+        if "direct" not in state.options.paths or state.settled or state.out_of_time():
+            return False
+        # a guess the caller gave is the path they asked for; a listed schedule is followed
+        return state.schedule == "auto" and state.start.schedule == "auto"
+
+    def run(self, state: SearchState) -> Extremal | None:
+        ocp, start = state.ocp, state.start
+        intervals = min(self.direct.intervals, state.options.max_nodes // 2)
+        if intervals < self.direct.min_intervals:
+            return None
+        mesh = uniform_mesh(ocp.t_final, intervals)
+        coasting = np.array([np.interp(mesh, start.t, row) for row in start.y[: ocp.layout.N]])
+        last = None
+        for scaling in raised_scalings(start.start, self.policy.factor):
+            for name in self.direct.starts:
+                if state.out_of_time():
+                    return last
+                last = self._continued(state, mesh, coasting, name, scaling) or last
+                if last is not None and last.converged:
+                    return last
+        return last
+
+    def _continued(self, state: SearchState, mesh, coasting, name: str, scaling: float):
+        """The direct start ``name`` at ``scaling R``, continued in R to 1 (None when the
+        direct solution is not usable)."""
+        ocp = state.ocp
+        x, u = start_point(state.planning, mesh, name, coasting=coasting)
+        direct = solve_direct(ocp, mesh, x, u, R_scale=scaling, start=name)
+        R_max = state.start.R_max
+        state.say(
+            f"direct start {name} at R = {scaling * R_max:.3g}: {direct.message}, cost "
+            f"{direct.cost:.8g}, {direct.iterations} iterations, {direct.time_s:.2f} s"
+        )
+        if not direct.success or ocp.singular_crossing(direct.t, direct.x) is not None:
+            return None
+        t, y = direct.bvp_guess()
+        settings = state.settings.replace(
+            schedule="auto",
+            fallback_options=None,
+            start_nodes=min(state.options.max_nodes // 2, self.direct.start_nodes * t.size),
+        )
+        result = continuation(state.family, scaling, 1.0, t, y, settings, events=state.events)
+        return state.record(raised_how(name, scaling, R_max), Outcome(result, state.first_method))
