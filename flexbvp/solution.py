@@ -4,8 +4,8 @@ Non-convergence is a result, not an exception (as SciPy's ``BVPResult``): a ``So
 carries ``success``, ``status``, ``message`` and the solver's counters, and its trajectory is the
 best iterate the solver had.
 
-Integrals and maxima are taken on ``SAMPLES`` uniform points (docs/outputs.md), with Simpson's
-rule for the integrals.
+Integrals are taken on the solution's own mesh (:mod:`flexbvp.ocp.costs`), maxima on ``SAMPLES``
+uniform points (docs/outputs.md).
 """
 
 from __future__ import annotations
@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
-from scipy.integrate import simpson
 
 from ._version import __version__
 from .exceptions import FlexbvpError
 from .model.free_vibration import FreeVibration, free_vibration
+from .ocp.costs import Integrals, solution_integrals
 from .solvers.conjugate_points import JacobiCheck, jacobi_check
 
 SAMPLES = 4001
@@ -147,6 +147,7 @@ class Solution:
         self.mesh = np.asarray(bvp_solution.t)
         self.y_mesh = np.asarray(bvp_solution.y)
         self._sol = bvp_solution.sol
+        self._bvp_solution = bvp_solution  # its mesh and interpolant, for the integrals
         self.t_final = planning.ocp.t_final
         self.extra_warnings: list[str] = []
 
@@ -222,25 +223,25 @@ class Solution:
         return self.samples["t"]
 
     # costs and metrics ----------------------------------------------------------------------
-    def _integral(self, values) -> float:
-        return float(simpson(values, x=self.samples["t"]))
+    @cached_property
+    def _integrals(self) -> Integrals:
+        return solution_integrals(self.planning.ocp, self._bvp_solution, self.R_scale)
 
     @cached_property
     def cost(self) -> dict:
-        """``total = int F dt``, ``state = int x^T Q x dt``, ``control = int u^T R u dt``."""
-        s = self.samples
-        y = np.vstack([s["theta"], s["theta_dot"], s["phi"], s["phi_dot"], s["lambda"]])
-        state, control = self.planning.ocp.running_cost(s["t"], y, self.R_scale)
-        state_i, control_i = self._integral(state), self._integral(control)
-        return {"total": state_i + control_i, "state": state_i, "control": control_i}
+        """``total = int F dt``, ``state = int x^T Q x dt``, ``control = int u^T R u dt``, on
+        the solution's own mesh (:func:`flexbvp.ocp.costs.solution_integrals`)."""
+        integrals = self._integrals
+        return {"total": integrals.total, "state": integrals.state, "control": integrals.control}
 
     @cached_property
     def metrics(self) -> dict:
-        """The paper's J1 and J2 and the maxima listed in docs/outputs.md."""
+        """The paper's J1 and J2 (on the mesh, as the cost) and the maxima listed in
+        docs/outputs.md (on ``SAMPLES`` uniform points)."""
         s = self.samples
         return {
-            "J_deflection": self._integral(np.sum(s["phi"] ** 2, axis=0)),
-            "J_joint_velocity": self._integral(np.sum(s["theta_dot"] ** 2, axis=0)),
+            "J_deflection": self._integrals.J_deflection,
+            "J_joint_velocity": self._integrals.J_joint_velocity,
             "max_tip_deflection": float(np.max(s["tip_deflection"])),
             "max_tracking_error": float(np.max(s["tracking_error"])),
             "max_abs_torque": [float(v) for v in np.max(np.abs(s["tau"]), axis=1)],
