@@ -325,32 +325,32 @@ def solve(
         steps=[_step_dict(step) for step in result.steps],
         fallback=outcome.fallback,
     )
-    solution_ = Solution(
-        planning,
-        _with_message(final, result),
-        stats,
-        R_scale=R_scale,
-        second_order=found.check if result.success else None,
-        extremals=[
-            _extremal_dict(e, k == found.chosen_index) for k, e in enumerate(found.extremals)
-        ],
-    )
-    solution_.extra_warnings.extend(planning.final_states.notes())
-    solution_.extra_warnings.extend(found.notes)
+    notes = [*planning.final_states.notes(), *found.notes]
     times = [t for t in planning.singular_events if t is not None]
     if not result.success and times:
-        solution_.extra_warnings.append(
+        notes.append(
             "solver iterates reached configurations where the dependent joints cannot follow the "
             f"task ({len(planning.singular_events)} times, first at t = {min(times):.4g} s): the "
             "optimum may want to pass through a singular configuration; a different choice of "
             "redundant_joints may help"
         )
     if not result.success and result.parameter is not None and result.parameter != 1.0:
-        solution_.extra_warnings.append(
+        notes.append(
             "the trajectory returned is the last converged continuation step, at "
             f"R = {result.parameter * R_max:.3g} instead of {R_max:.3g}"
         )
-    return solution_
+    # the result owns what it reports, diagnosed once (flexbvp.diagnostics)
+    return Solution(
+        planning,
+        _with_message(final, result),
+        stats,
+        R_scale=R_scale,
+        extremals=[
+            _extremal_dict(e, k == found.chosen_index) for k, e in enumerate(found.extremals)
+        ],
+        second_order=found.check if result.success else None,
+        notes=notes,
+    )
 
 
 def _checked_guess(guess, ocp):

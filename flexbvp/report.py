@@ -18,6 +18,7 @@ import numpy as np
 
 from .config import dump_problem
 from .output_folder import Claim, claimed
+from .result_files import summary, trajectory_table
 from .rundata import TRAJECTORY_POINTS, read_solution_mesh
 
 
@@ -43,9 +44,9 @@ def _json_ready(value):
 def write_files(solution, folder: Path) -> None:
     """``summary.json``, ``trajectory.csv``, ``solution.npz`` and ``config.resolved.yaml``."""
     (folder / "summary.json").write_text(
-        json.dumps(_json_ready(solution.summary()), indent=2) + "\n", encoding="utf-8"
+        json.dumps(_json_ready(summary(solution)), indent=2) + "\n", encoding="utf-8"
     )
-    header, rows = solution.trajectory_table(TRAJECTORY_POINTS)
+    header, rows = trajectory_table(solution, TRAJECTORY_POINTS)
     with open(folder / "trajectory.csv", "w", newline="", encoding="utf-8") as stream:
         writer = csv.writer(stream)
         writer.writerow(header)
@@ -63,7 +64,7 @@ def save_solution(solution, path: Path) -> None:
         success=solution.success,
         R_scale=solution.R_scale,
         method=solution.stats.method,
-        state_size=solution.planning.ocp.layout.N,
+        state_size=solution.layout.N,
     )
 
 

@@ -40,7 +40,8 @@ _FIGURES = {
     ),
     "costates.png": "Costates λ (eq. 19).",
     "residual_vibration.png": (
-        "Tip deflection during the motion and after it, the joints held at their final angles."
+        "Tip deflection during the motion and after it, the joints braked at tf (the beam keeps "
+        "its momentum)."
     ),
     "animation.gif": "The arm moving along its path.",
 }
@@ -83,7 +84,7 @@ def _table(header: list[str], rows: list[list[str]], align: str | None = None) -
 
 def _problem_section(solution) -> list[str]:
     problem = solution.problem
-    arm = solution.planning.arm
+    arm = solution.arm
     task = problem.task
     lines = ["## Problem", ""]
     n, r = arm.num_joints, arm.num_elastic
@@ -128,8 +129,8 @@ def _problem_section(solution) -> list[str]:
         f" θ̇(0) = {_vector(initial.theta_dot)} rad/s, Φ(0) = {_vector(initial.phi)} m,"
         f" Φ̇(0) = {_vector(initial.phi_dot)} m/s (consistency: {initial.consistency}).",
     ]
-    projection = solution.planning.projection
-    if projection.changed:
+    projection = solution.projection
+    if projection is not None and projection.changed:
         lines.append(f"- **Projected start**: {projection.describe()}.")
     fixed = [
         (name, getattr(problem.final, name)) for name in ("theta", "theta_dot", "phi", "phi_dot")
@@ -178,13 +179,13 @@ def _residual_rows(solution) -> list[list[str]]:
     link and a window was asked for."""
     residual, metrics = solution.residual, solution.metrics
     rows = [["energy at tf, elastic + kinetic (J)", _g(metrics["residual_energy"], 4)]]
-    if residual.t.size:
+    if residual is not None and residual.t.size:
         periods = residual.t[-1] / residual.period
         rows.insert(
             0,
             [
                 f"residual vibration: largest tip deflection in {_g(periods, 3)} periods "
-                f"({_g(residual.t[-1], 4)} s) after tf, joints held (m)",
+                f"({_g(residual.t[-1], 4)} s) after tf, joints braked at tf (m)",
                 _g(metrics["residual_vibration"], 4),
             ],
         )
@@ -307,6 +308,8 @@ def write_report_markdown(solution, folder) -> Path:
     lines += ["## Warnings", ""]
     lines += [f"- {warning}" for warning in warnings] if warnings else ["None."]
     lines.append("")
+    if solution.notes:
+        lines += ["## Notes", ""] + [f"- {note}" for note in solution.notes] + [""]
     lines += _solver_section(solution)
     lines += _figures_section(folder)
     path = folder / "report.md"

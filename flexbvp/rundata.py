@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .exceptions import ConfigError
-from .solution import TIP_COLUMNS
+from .result_files import TIP_COLUMNS, summary, trajectory_table
 
 if TYPE_CHECKING:
     from .solution import Solution
@@ -304,9 +304,9 @@ def run_from_solution(solution: Solution, name: str | None = None) -> Run:
     name : str, optional
         The label of the run; default the problem's name.
     """
-    header, rows = solution.trajectory_table(TRAJECTORY_POINTS)
+    header, rows = trajectory_table(solution, TRAJECTORY_POINTS)
     columns = {key: rows[:, k] for k, key in enumerate(header)}
-    return Run(name or solution.problem.name, solution.summary(), columns, None)
+    return Run(name or solution.problem.name, summary(solution), columns, None)
 
 
 def unique_names(runs: Sequence[Run]) -> None:

@@ -4,6 +4,13 @@ Non-convergence is a result, not an exception (as SciPy's ``BVPResult``): a ``So
 carries ``success``, ``status``, ``message`` and the solver's counters, and its trajectory is the
 best iterate the solver had.
 
+A ``Solution`` is a snapshot (as SciPy's ``OptimizeResult``): it owns what it was made with (the
+problem, the reduced dynamics it evaluates, the mesh and interpolant) and its diagnostics (the
+warnings, the second-order verdict, the stiffening estimate, the residual vibration), computed
+once by the solve (:func:`flexbvp.diagnostics.diagnose`) and only read afterwards. Reading a
+property never solves or simulates anything; reusing the planning that built it for another
+solve changes nothing it reports.
+
 Integrals are taken on the solution's own mesh (:mod:`flexbvp.ocp.costs`), maxima on ``SAMPLES``
 uniform points (docs/outputs.md).
 """
@@ -16,61 +23,14 @@ from functools import cached_property
 import numpy as np
 
 from ._version import __version__
-from .exceptions import FlexbvpError
-from .model.free_vibration import FreeVibration, free_vibration
+from .diagnostics import Diagnostics, diagnose
 from .ocp.costs import Integrals, solution_integrals
-from .solvers.conjugate_points import JacobiCheck, jacobi_check
+from .solvers.conjugate_points import JacobiCheck
 
 SAMPLES = 4001
-#: The un-indexed columns of ``trajectory.csv`` (tip positions and errors), in file order.
-TIP_COLUMNS = (
-    "tip_x",
-    "tip_y",
-    "tip_x_rigid",
-    "tip_y_rigid",
-    "tip_deflection",
-    "tracking_error",
-)
-#: The unit of each ``trajectory.csv`` column by its name without the index (docs/outputs.md).
-#: Modes are normalised to a unit tip value, so elastic coordinates are in metres; "[J]" is the
-#: unit of the cost (of ``x^T Q x`` integrated over time).
-COLUMN_UNITS = {
-    "t": "s",
-    "theta": "rad",
-    "theta_dot": "rad/s",
-    "phi": "m",
-    "phi_dot": "m/s",
-    "u": "rad/s^2",
-    "tau": "N m",
-    **{name: "m" for name in TIP_COLUMNS},
-    "lambda_theta": "[J]/rad",
-    "lambda_theta_dot": "[J] s/rad",
-    "lambda_phi": "[J]/m",
-    "lambda_phi_dot": "[J] s/m",
-}
-
-
-def column_units(header: list[str], layout) -> dict[str, str]:
-    """``{column: unit}`` for a ``trajectory.csv`` header of an arm with ``layout``."""
-    costate_units = []
-    for name, block in layout.state_blocks.items():
-        costate_units += [COLUMN_UNITS[f"lambda_{name}"]] * (block.stop - block.start)
-    units = {}
-    for column in header:
-        stem, _, index = column.rpartition("_")
-        if column in COLUMN_UNITS:
-            units[column] = COLUMN_UNITS[column]
-        elif stem == "lambda":
-            units[column] = costate_units[int(index) - 1]
-        else:
-            units[column] = COLUMN_UNITS[stem]
-    return units
-
-
-# Warning thresholds (docs/outputs.md, "warnings")
-_DEFLECTION_FRACTION = 0.05  # tip deflection above 5 % of the link length
-_RATE_FRACTION = 0.5  # link angular rate above half the first natural frequency
-_CONTROL_SHARE = 0.10  # the R term above 10 % of the cost
+#: ``status`` of a result whose solver converged but whose tip is off the path by more than the
+#: bound (:class:`flexbvp.diagnostics.Tracking`); the methods' own codes are below 5.
+STATUS_OFF_PATH = 5
 
 
 @dataclass
@@ -98,15 +58,29 @@ class SolverStats:
 
 
 class Solution:
-    """An optimal (or best-effort) trajectory of a planning problem.
+    """An optimal (or best-effort) trajectory of a planning problem, diagnosed once.
 
     Parameters
     ----------
     planning : flexbvp.planner.Planning
-        The built problem (arm, reduced dynamics, weights, initial projection).
+        The built problem the trajectory solves. Not kept: the solution takes the problem, the
+        reduced dynamics it evaluates (``ocp``), the arm model and the projection of the start.
     bvp_solution : flexbvp.solvers.BVPSolution
         What the boundary-value method returned.
     stats : SolverStats
+    R_scale : float
+        The control weight the trajectory was solved at, as a multiple of the problem's R: 1
+        when converged, else the last converged continuation step's.
+    extremals : list of dict, optional
+        Every distinct extremal the search found, this one marked ``chosen``.
+    second_order : JacobiCheck, optional
+        Jacobi's check already made on this trajectory (not made again).
+    notes : sequence of str
+        What the search has to say about the result (listed first among the warnings).
+
+    The constructor diagnoses the result (:func:`flexbvp.diagnostics.diagnose`). A result whose
+    tip is off the path by more than the tracking bound is not a success, whatever the solver
+    said: ``status`` :data:`STATUS_OFF_PATH`, the error in ``message`` and in the warnings.
 
     Attributes
     ----------
@@ -118,6 +92,16 @@ class Solution:
         The solver's mesh.
     y_mesh : ndarray, shape (2N, m)
         ``[x; lambda]`` on the mesh.
+    problem : flexbvp.config.Problem
+    ocp : flexbvp.ocp.problem.OptimalControlProblem
+        The reduced dynamics and necessary conditions it was solved with.
+    arm : flexbvp.model.arm.Arm
+    layout : the state layout of ``ocp``.
+    projection : flexbvp.ocp.task.Projection
+        What the consistency projection changed in the initial joint angles.
+    diagnostics : flexbvp.diagnostics.Diagnostics
+    extra_warnings : list of str
+        Warnings a later stage of the search adds to a finished result (listed last).
     """
 
     def __init__(
@@ -129,17 +113,15 @@ class Solution:
         R_scale: float = 1.0,
         extremals: list[dict] | None = None,
         second_order: JacobiCheck | None = None,
+        notes=(),
     ):
-        self.planning = planning
-        if second_order is not None:  # already made on this trajectory: not made again
-            self.__dict__["second_order"] = second_order
-        # every distinct extremal the search found (flexbvp.search.strategy), this one marked
-        self.extremals: list[dict] = list(extremals or [])
-        # the control weight this trajectory was solved at, as a multiple of the problem's R:
-        # 1 when converged, else the last converged continuation step's. The solution's own,
-        # so that reusing ``planning`` for another solve cannot change what this one means.
-        self.R_scale = float(R_scale)
         self.problem = planning.problem
+        self.ocp = planning.ocp
+        self.arm = planning.ocp.arm
+        self.layout = planning.ocp.layout
+        self.projection = planning.projection
+        self.extremals: list[dict] = [dict(e) for e in extremals or []]
+        self.R_scale = float(R_scale)
         self.success = bool(bvp_solution.success)
         self.status = int(bvp_solution.status)
         self.message = str(bvp_solution.message)
@@ -147,9 +129,13 @@ class Solution:
         self.mesh = np.asarray(bvp_solution.t)
         self.y_mesh = np.asarray(bvp_solution.y)
         self._sol = bvp_solution.sol
-        self._bvp_solution = bvp_solution  # its mesh and interpolant, for the integrals
-        self.t_final = planning.ocp.t_final
+        self.t_final = float(planning.ocp.t_final)
         self.extra_warnings: list[str] = []
+        self.diagnostics: Diagnostics = diagnose(self, notes=notes, second_order=second_order)
+        if self.success and self.diagnostics.tracking.off_path:
+            self.success = False
+            self.status = STATUS_OFF_PATH
+            self.message = self.diagnostics.tracking.describe()
 
     # the trajectory ------------------------------------------------------------------------
     def y(self, t) -> np.ndarray:
@@ -179,8 +165,7 @@ class Solution:
             ``tracking_error`` (m,) over the constrained coordinates, with the tip point the task
             uses; ``link_rates`` (n, m) absolute angular rates of the links' rigid frames.
         """
-        ocp = self.planning.ocp
-        lay = ocp.layout
+        ocp, lay = self.ocp, self.layout
         t = self._checked_times(t)
         y = self.y(t)
         x = y[: lay.N]
@@ -188,12 +173,12 @@ class Solution:
         u = ocp.control(t, y, self.R_scale)
         qdd = ocp.accelerations(t, x, u)
         q, qd = ocp.split(x)
-        tau = self.planning.arm.torques(q, qd, qdd)
-        kin = self.planning.arm.kinematics(q, qd)
-        tip_point = self.problem.task.tip_point
-        rows = [{"x": 0, "y": 1}[c] for c in self.problem.task.coordinates]
-        X, _, _ = self.problem.task.tip_jets(t)
-        tracking = np.linalg.norm(kin[f"tip_{tip_point}"][rows] - X, axis=0)
+        tau = self.arm.torques(q, qd, qdd)
+        kin = self.arm.kinematics(q, qd)
+        task = self.problem.task
+        rows = [{"x": 0, "y": 1}[c] for c in task.coordinates]
+        X, _, _ = task.tip_jets(t)
+        tracking = np.linalg.norm(kin[f"tip_{task.tip_point}"][rows] - X, axis=0)
         return {
             "t": t,
             **parts,
@@ -210,7 +195,7 @@ class Solution:
 
     @cached_property
     def samples(self) -> dict:
-        """:meth:`evaluate` on ``SAMPLES`` uniform points of ``[0, tf]``."""
+        """:meth:`evaluate` on ``SAMPLES`` uniform points of ``[0, tf]`` (remembered)."""
         return self.evaluate(np.linspace(0.0, self.t_final, SAMPLES))
 
     # convenience views ----------------------------------------------------------------------
@@ -225,20 +210,21 @@ class Solution:
     # costs and metrics ----------------------------------------------------------------------
     @cached_property
     def _integrals(self) -> Integrals:
-        return solution_integrals(self.planning.ocp, self._bvp_solution, self.R_scale)
+        return solution_integrals(self.ocp, _MeshSolution(self.mesh, self._sol), self.R_scale)
 
-    @cached_property
+    @property
     def cost(self) -> dict:
         """``total = int F dt``, ``state = int x^T Q x dt``, ``control = int u^T R u dt``, on
         the solution's own mesh (:func:`flexbvp.ocp.costs.solution_integrals`)."""
         integrals = self._integrals
         return {"total": integrals.total, "state": integrals.state, "control": integrals.control}
 
-    @cached_property
+    @property
     def metrics(self) -> dict:
         """The paper's J1 and J2 (on the mesh, as the cost) and the maxima listed in
         docs/outputs.md (on ``SAMPLES`` uniform points)."""
         s = self.samples
+        residual = self.residual
         return {
             "J_deflection": self._integrals.J_deflection,
             "J_joint_velocity": self._integrals.J_joint_velocity,
@@ -247,133 +233,42 @@ class Solution:
             "max_abs_torque": [float(v) for v in np.max(np.abs(s["tau"]), axis=1)],
             # which tip the tracking error is of (task.tip_point)
             "tracked_tip": self.problem.task.tip_point,
-            "residual_vibration": self.residual.largest,
-            "residual_energy": self.residual.energy,
+            "residual_vibration": residual.largest if residual is not None else None,
+            "residual_energy": residual.energy if residual is not None else None,
         }
 
-    @cached_property
-    def residual(self) -> FreeVibration:
-        """The free vibration after ``tf`` with the joints held at their final angles, over
-        ``output.residual_periods`` periods of the slowest mode
-        (:mod:`flexbvp.model.free_vibration`)."""
-        s = self.evaluate(np.array([self.t_final]))
-        q = np.concatenate([s["theta"][:, -1], s["phi"][:, -1]])
-        qd = np.concatenate([s["theta_dot"][:, -1], s["phi_dot"][:, -1]])
-        periods = float(getattr(self.problem.output, "residual_periods", 5.0))
-        return free_vibration(self.planning.arm, q, qd, periods)
-
-    @cached_property
-    def second_order(self) -> JacobiCheck:
-        """Jacobi's condition along the trajectory (:mod:`flexbvp.solvers.conjugate_points`).
-
-        States fixed at ``tf`` (``final:``) enter as perturbations that vanish there.
-        """
-        ocp = self.planning.ocp
-        R_scale = self.R_scale
-
-        def jacobian(t):
-            y = self.y(t)
-            if not np.all(np.isfinite(y)):
-                raise ValueError("the trajectory has non-finite values")
-            return ocp.rhs_jacobian(t, y, R_scale)
-
-        try:
-            return jacobi_check(self.mesh, jacobian, fixed=list(ocp.final))
-        except (ValueError, FlexbvpError) as error:
-            # a failed solve's iterate may leave the workspace or hold non-finite values
-            return JacobiCheck.not_available(str(error))
-
-    @cached_property
+    # the diagnostics, as the solve computed them ---------------------------------------------
+    @property
     def warnings(self) -> list[str]:
         """What a user must see about this result (also printed on stderr by the CLI)."""
-        s = self.samples
-        notes = list(self.extra_warnings)
-        arm = self.planning.arm
-        if self.planning.projection.changed:
-            notes.append(self.planning.projection.describe())
-        for index, (props, block) in enumerate(
-            zip(arm.properties, arm.elastic_slices(), strict=True), start=1
-        ):
-            if not props.flexible:
-                continue
-            tip = np.max(np.abs(s["phi"][block].T @ props.tip_value))
-            if tip > _DEFLECTION_FRACTION * props.length:
-                notes.append(
-                    f"link {index}: tip deflection reaches {tip:.3g} m, "
-                    f"{100 * tip / props.length:.1f} % of its "
-                    f"length; beyond about 5 % the linear small-deflection model is not accurate"
-                )
-            first = props.natural_frequencies[0]
-            rate = float(np.max(np.abs(s["link_rates"][index - 1])))
-            # a stiffened link has no centrifugal softening to exploit
-            if rate > _RATE_FRACTION * first and not props.geometric_stiffening:
-                notes.append(
-                    f"link {index} turns at up to {rate:.3g} rad/s, above half its first natural "
-                    f"frequency ({first:.3g} rad/s): there the linear model's centrifugal "
-                    "softening is not physical and the planned motion may exploit it; check the "
-                    "result with a geometrically exact model (flexbvp verify)"
-                )
-        estimate = self.stiffening_estimate
-        if estimate is not None and "stiffened_max_tip_deflection" in estimate:
-            notes.append(
-                "with geometric stiffening (docs/model.md) the same joint motion deflects the tip "
-                f"by up to {estimate['stiffened_max_tip_deflection']:.3g} m, "
-                f"{estimate['ratio']:.3g} times the planned "
-                f"{estimate['planned_max_tip_deflection']:.3g} m: plan with "
-                "geometric_stiffening: true, and check with flexbvp verify"
-            )
-        cost = self.cost
-        if cost["total"] > 0 and cost["control"] > _CONTROL_SHARE * cost["total"]:
-            notes.append(
-                f"the control term u^T R u is {100 * cost['control'] / cost['total']:.0f} % of the "
-                "cost: R is not small enough to leave the objective alone"
-            )
-        check = self.second_order
-        if check.conjugate_point is not None or (self.success and not check.checked):
-            notes.append(check.describe())
-        if not self.success:
-            notes.append(f"the solver did not converge: {self.message}")
-        return notes
+        return [*self.diagnostics.warnings, *self.extra_warnings]
 
-    @cached_property
+    @property
+    def notes(self) -> list[str]:
+        """What is worth knowing about this result but asks for nothing (report and summary)."""
+        return list(self.diagnostics.notes)
+
+    @property
+    def second_order(self) -> JacobiCheck:
+        """Jacobi's condition along the trajectory (:mod:`flexbvp.solvers.conjugate_points`)."""
+        return self.diagnostics.second_order
+
+    @property
     def stiffening_estimate(self) -> dict | None:
-        """How far to trust a plan made without geometric stiffening (docs/outputs.md).
+        """How far to trust a plan made without geometric stiffening (docs/outputs.md)."""
+        estimate = self.diagnostics.stiffening_estimate
+        return None if estimate is None else dict(estimate)
 
-        ``None`` unless some flexible link without stiffening turns faster than half its first
-        natural frequency (the warning above); then the tip deflection of the stiffened model
-        along the same joint motion, by a forward simulation of its elastic coordinates
-        (:func:`flexbvp.model.prescribed.stiffened_tip_deflection`).
-        """
-        s = self.samples
-        arm = self.planning.arm
-        fast = [
-            index
-            for index, props in enumerate(arm.properties, start=1)
-            if props.flexible
-            and not props.geometric_stiffening
-            and np.max(np.abs(s["link_rates"][index - 1]))
-            > _RATE_FRACTION * props.natural_frequencies[0]
-        ]
-        if not fast:
-            return None
-        from .model.prescribed import stiffened_tip_deflection
-
-        planned = float(np.max(s["tip_deflection"]))
-        estimate = {"links": fast, "planned_max_tip_deflection": planned}
-        try:
-            stiffened = stiffened_tip_deflection(
-                self.problem.robot, s["t"], s["theta"], s["phi"][:, 0], s["phi_dot"][:, 0]
-            )
-        except (RuntimeError, np.linalg.LinAlgError) as error:
-            estimate["not_available"] = str(error)
-            return estimate
-        peak = float(np.max(stiffened))
-        estimate["stiffened_max_tip_deflection"] = peak
-        estimate["ratio"] = peak / planned if planned > 0 else None
-        return estimate
+    @property
+    def residual(self):
+        """The free vibration after ``tf`` with the joints braked
+        (:mod:`flexbvp.model.free_vibration`)."""
+        return self.diagnostics.residual
 
     def summary(self) -> dict:
-        """The content of ``summary.json``."""
+        """The solution's part of ``summary.json`` (the writers add the table's units:
+        :func:`flexbvp.result_files.summary`)."""
+        projection = self.projection.to_dict() if self.projection is not None else None
         return {
             "name": self.problem.name,
             "success": self.success,
@@ -385,47 +280,15 @@ class Solution:
             "cost": self.cost,
             "metrics": self.metrics,
             "solver": self.stats.to_dict(),
-            "initial_projection": self.planning.projection.to_dict(),
+            "initial_projection": projection,
             "second_order": self.second_order.to_dict(),
             "warnings": self.warnings,
+            "notes": self.notes,
             "stiffening_estimate": self.stiffening_estimate,
+            "tracking": self.diagnostics.tracking.to_dict(),
             "R_scale": self.R_scale,
             "extremals": self.extremals,
-            "columns": column_units(self.trajectory_header(), self.planning.ocp.layout),
         }
-
-    def trajectory_header(self) -> list[str]:
-        """The column names of ``trajectory.csv``."""
-        lay = self.planning.ocp.layout
-        n, r, nu, N = lay.n, lay.r, len(lay.redundant), lay.N
-        header = ["t"]
-        header += [f"theta_{i}" for i in range(1, n + 1)] + [
-            f"theta_dot_{i}" for i in range(1, n + 1)
-        ]
-        header += [f"phi_{i}" for i in range(1, r + 1)] + [f"phi_dot_{i}" for i in range(1, r + 1)]
-        header += [f"u_{i}" for i in range(1, nu + 1)] + [f"tau_{i}" for i in range(1, n + 1)]
-        header += list(TIP_COLUMNS)
-        header += [f"lambda_{i}" for i in range(1, N + 1)]
-        return header
-
-    def trajectory_table(self, points: int = 401) -> tuple[list[str], np.ndarray]:
-        """Header and rows of ``trajectory.csv`` on ``points`` uniform times."""
-        s = self.evaluate(np.linspace(0.0, self.t_final, points))
-        columns = [
-            s["t"][None],
-            s["theta"],
-            s["theta_dot"],
-            s["phi"],
-            s["phi_dot"],
-            s["u"],
-            s["tau"],
-            s["tip_elastic"],
-            s["tip_rigid"],
-            s["tip_deflection"][None],
-            s["tracking_error"][None],
-            s["lambda"],
-        ]
-        return self.trajectory_header(), np.vstack(columns).T
 
     def __repr__(self) -> str:
         state = "converged" if self.success else "NOT converged"
@@ -433,3 +296,12 @@ class Solution:
             f"<Solution {self.problem.name!r}: {state}, cost {self.cost['total']:.6g}, "
             f"method {self.stats.method}>"
         )
+
+
+@dataclass(frozen=True)
+class _MeshSolution:
+    """The mesh and the interpolant, as :func:`flexbvp.ocp.costs.solution_integrals` reads a
+    solver's result."""
+
+    t: np.ndarray
+    sol: object

@@ -162,7 +162,7 @@ def _riccati_escape(solution):
     Jacobian; integrated by Radau from ``tf`` towards 0 in balanced coordinates. Returns the
     time where ``max |P|`` passes 1e8, or None if it reaches ``t = 0`` bounded.
     """
-    ocp, R_scale = solution.planning.ocp, solution.R_scale
+    ocp, R_scale = solution.ocp, solution.R_scale
     N = ocp.layout.N
 
     def jacobian(t):
@@ -241,7 +241,7 @@ def test_the_second_extremal_is_flagged_as_no_minimum(second_extremal):
 
 
 def test_the_check_converges_with_the_mesh(second_extremal):
-    ocp, R_scale = second_extremal.planning.ocp, second_extremal.R_scale
+    ocp, R_scale = second_extremal.ocp, second_extremal.R_scale
     mesh = second_extremal.mesh
     halves = np.sort(np.concatenate([mesh, 0.5 * (mesh[1:] + mesh[:-1])]))
     refined = jacobi_check(halves, lambda t: ocp.rhs_jacobian(t, second_extremal.y(t), R_scale))

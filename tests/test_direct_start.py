@@ -141,7 +141,7 @@ def test_bad_inputs_are_refused_with_what_was_expected():
 @pytest.fixture(scope="module")
 def joint_velocity(paper_joint_velocity):
     """The indirect solution of problem 2 and direct solutions from the coasting start."""
-    planning = paper_joint_velocity.planning
+    planning = build(paper_joint_velocity.problem)
     direct = {}
     for K in (50, 100, 200):
         t = uniform_mesh(planning.ocp.t_final, K)
@@ -161,7 +161,7 @@ def test_direct_cost_converges_to_the_indirect_cost_at_second_order(joint_veloci
 
 def test_costate_estimates_converge_to_the_indirect_costates(joint_velocity):
     indirect, direct = joint_velocity
-    N = indirect.planning.ocp.layout.N
+    N = indirect.ocp.layout.N
     errors = []
     for K in (50, 100, 200):
         t = direct[K].t
@@ -180,7 +180,7 @@ def test_the_guess_costates_give_the_direct_control_through_the_control_law(join
     estimate ``-mu_0`` misses the direct control by O(h) / R; the guess's costates are changed
     there (and nowhere else beyond round-off) until the law gives it."""
     indirect, direct = joint_velocity
-    ocp = indirect.planning.ocp
+    ocp = indirect.ocp
     N = ocp.layout.N
     for K in (50, 100, 200):
         solution = direct[K]
@@ -200,14 +200,14 @@ def test_the_guess_costates_give_the_direct_control_through_the_control_law(join
 
 def test_the_starts_of_problem_2_all_reach_one_minimum(joint_velocity):
     indirect, _ = joint_velocity
-    found = direct_starts(indirect.planning, intervals=50)
+    found = direct_starts(build(indirect.problem), intervals=50)
     assert len(found) == 1
     assert found[0].start == "coasting"
 
 
 def test_exact_derivatives_match_finite_differences(joint_velocity):
     indirect, _ = joint_velocity
-    ocp = indirect.planning.ocp
+    ocp = indirect.ocp
     rng = np.random.default_rng(3)
     t = np.linspace(0.0, ocp.t_final, 7)
     x = indirect.y(t)[: ocp.layout.N] + 1e-2 * rng.standard_normal((ocp.layout.N, t.size))

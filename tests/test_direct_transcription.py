@@ -295,7 +295,7 @@ def _indirect_control_on(sol, grid):
 @pytest.mark.slow
 def test_forward_simulation_reproduces_the_indirect_cost(deflection):
     """The shooting integrator and the indirect solution measure the same cost functional."""
-    ocp = deflection.planning.ocp
+    ocp = deflection.ocp
     N, Q, R = ocp.layout.N, ocp.Q, float(ocp.R[0, 0])
 
     def f(t, z):
@@ -330,7 +330,7 @@ def test_deflection_direct_shooting_reaches_no_lower_cost(deflection):
     # warm start on 40 pieces: the sampled optimum itself costs 2.2 x J_indirect (measured
     # 4.06e-3: the +-60 rad/s^2 swing is not piecewise linear), and Gauss-Newton brings it to
     # +0.027 % within 12 evaluations (+0.026 % when run to convergence)
-    fine = _Shooting(deflection.planning.ocp, _deflection_grid(40))
+    fine = _Shooting(deflection.ocp, _deflection_grid(40))
     J_fine = fine.minimise(_indirect_control_on(deflection, fine.grid), J_indirect, max_nfev=12)
     assert fine.costs[0] > 2 * J_indirect
     assert min(fine.costs) >= J_indirect * (1 - rounding), (
@@ -341,7 +341,7 @@ def test_deflection_direct_shooting_reaches_no_lower_cost(deflection):
     # plain start u = 0 on 24 pieces: from 771 x the indirect cost (1.45, the coasting motion)
     # down towards it from above; measured +0.33 % after 25 evaluations (+0.32 % at convergence,
     # the same value as from the sampled optimum: one minimum in reach)
-    coarse = _Shooting(deflection.planning.ocp, _deflection_grid(24))
+    coarse = _Shooting(deflection.ocp, _deflection_grid(24))
     J_coarse = coarse.minimise(np.zeros(coarse.grid.size), J_indirect, max_nfev=25)
     assert coarse.costs[0] > 100 * J_indirect
     assert min(coarse.costs) >= J_indirect * (1 - rounding), (

@@ -20,7 +20,7 @@ from flexbvp import load_example, parse_problem, solve
 from flexbvp.config import Final, dump_problem
 from flexbvp.exceptions import ConfigError
 from flexbvp.options import SolveOptions
-from flexbvp.planner import _start_scaling, preflight
+from flexbvp.planner import _start_scaling, build, preflight
 from flexbvp.search.final_values import ease_final_states, final_value_family
 from flexbvp.solvers.conjugate_points import jacobi_check
 from flexbvp.solvers.continuation import continuation
@@ -215,7 +215,7 @@ def test_the_final_value_continuation_reaches_the_same_rest_to_rest_optimum(rest
     # the path the search takes when the plain continuation does not end on a minimum, run on
     # its own: free end at R = 1e-4 first, then the final values moved to rest
     rest, _ = rest_and_free
-    planning = rest.planning
+    planning = build(rest.problem)
     options = SolveOptions.from_problem(rest.problem)
     R_max, start = _start_scaling(planning.ocp.R, options)
     t, y = planning.first_guess(options)

@@ -43,7 +43,7 @@ def test_shooting_reproduces_collocation(name):
     assert not by_shooting.stats.fallback
     assert_allclose(by_shooting.cost["total"], by_collocation.cost["total"], rtol=COST_RTOL)
     t = np.linspace(0.0, problem.task.t_final, 2001)
-    states = by_collocation.planning.ocp.layout.N
+    states = by_collocation.ocp.layout.N
     a = by_collocation.y(t)[:states]
     b = by_shooting.y(t)[:states]
     # max norm, each component relative to its own size (Phi ~ 1e-2 m, theta ~ 1 rad)

@@ -40,9 +40,9 @@ def test_problem_2_reproduces_the_paper(joint_velocity):
     # the paper quotes 3 significant digits: 0.5 % covers its rounding
     assert abs(sol.metrics["J_joint_velocity"] - PAPER_J2) <= 0.005 * PAPER_J2
     assert sol.metrics["max_tracking_error"] <= 1e-6
-    theta2 = sol.planning.ocp.x0[1]
+    theta2 = sol.ocp.x0[1]
     assert_allclose(theta2, math.acos(0.25) - math.pi / 3, atol=1e-12)
-    assert sol.planning.projection.changed
+    assert sol.projection.changed
     assert any("projected" in w for w in sol.warnings)
 
 
@@ -55,9 +55,14 @@ def test_problem_1_converges_and_beats_problem_2_on_deflection(deflection, joint
     assert p1.metrics["J_deflection"] < p2.metrics["J_deflection"] / 100
     assert p1.metrics["J_joint_velocity"] > p2.metrics["J_joint_velocity"]
     # the R term is a sizeable share of the deflection optimum, and the optimum drives link 2
-    # faster than half its first natural frequency; both must be reported (docs/solver.md)
-    assert any("control term" in w for w in p1.warnings)
-    assert any("natural frequency" in w for w in p1.warnings)
+    # faster than half its first natural frequency; both must be reported (docs/solver.md): the
+    # first as a note (it asks the user for nothing), the second as a warning
+    assert any("control term" in n for n in p1.notes)
+    assert not any("control term" in w for w in p1.warnings)
+    rate = next(w for w in p1.warnings if "natural frequency" in w)
+    # the threshold compared to is printed as such: half of link 2's first frequency
+    first = p1.arm.properties[1].natural_frequencies[0]
+    assert f"above {0.5 * first:.3g} rad/s (half its first natural frequency, {first:.3g}" in rate
 
 
 def test_costs_add_up(joint_velocity):
@@ -69,7 +74,7 @@ def test_costs_add_up(joint_velocity):
 
 def _simulate_cost(solution, control):
     """Cost of the open-loop control ``control(t)`` by forward simulation from x0."""
-    ocp = solution.planning.ocp
+    ocp = solution.ocp
 
     def rhs(t, x):
         u = np.atleast_1d(control(t))[:, None]

@@ -149,7 +149,7 @@ def test_magnification_only_for_invisible_deflections(solutions):
     # the same motion with deflections 1e4 times smaller: magnified to 6-15 % of the link
     tiny = SimpleNamespace(
         samples={**solution.samples, "phi": solution.samples["phi"] * 1e-4},
-        planning=solution.planning,
+        arm=solution.arm,
     )
     factor = plots.deflection_magnification(tiny)
     largest = solution.metrics["max_tip_deflection"] * 1e-4 / 4.0
@@ -158,7 +158,7 @@ def test_magnification_only_for_invisible_deflections(solutions):
     assert f"{factor:g}"[0] in "125"  # a round factor, stated in the legend
     # a rigid motion has nothing to magnify
     still = SimpleNamespace(
-        samples={**solution.samples, "phi": 0 * solution.samples["phi"]}, planning=solution.planning
+        samples={**solution.samples, "phi": 0 * solution.samples["phi"]}, arm=solution.arm
     )
     assert plots.deflection_magnification(still) == 1.0
 
@@ -267,7 +267,7 @@ def test_a_rigid_arm_draws_without_elastic_parts(tmp_path):
         initial=replace(problem.initial, phi=(), phi_dot=()),
     )
     solution = solve(problem)
-    assert solution.planning.arm.num_elastic == 0
+    assert solution.arm.num_elastic == 0
     assert plots.deflection_magnification(solution) == 1.0
     paths = plots.render_figures(solution, tmp_path, animate=True)
     assert [p.name for p in paths] == [f"{name}.png" for name in plots.FIGURES] + ["animation.gif"]

@@ -235,7 +235,7 @@ def test_a_path_stopped_below_the_asked_modes_returns_the_asked_problem_not_the_
     options = SolveOptions.from_problem(problem).replace(starts=("modes",), time_limit=1e-3)
     solution = solve(problem, options=options)
     assert not solution.success
-    assert solution.planning.arm.num_elastic == 4
+    assert solution.arm.num_elastic == 4
     assert solution.y_mesh.shape[0] == 2 * 2 * (2 + 4)
     assert any(
         "start from fewer modes" in w and "stopped: 2 modes on link 2 did not converge" in w

@@ -18,6 +18,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.interpolate import make_interp_spline
 
+from .free_vibration import braked_rates
+
 # A quintic spline through the sampled angles: its second derivative (the joint accelerations)
 # is smooth, so the integrators see no kinks between samples.
 _SPLINE_DEGREE = 5
@@ -56,9 +58,8 @@ def elastic_response(arm, motion: JointMotion, t_eval, phi0, phi_dot0, rtol: flo
     integrated to the relative tolerance ``rtol``.
 
     ``t_eval`` starts at 0; past ``motion.t_final`` the joints hold still. A motion that ends
-    with the joints still turning is stopped at once: the joints' impulse leaves the elastic
-    coordinates' momentum ``M21 thd + M22 Phid`` unchanged, so ``Phid`` jumps by
-    ``M22^-1 M21 thd(t_final)``; the integration restarts there.
+    with the joints still turning is braked at once, the elastic momentum kept
+    (:func:`flexbvp.model.free_vibration.braked_rates`); the integration restarts there.
     """
     r = arm.num_elastic
     t_eval = np.asarray(t_eval, dtype=float)
@@ -101,13 +102,13 @@ def elastic_response(arm, motion: JointMotion, t_eval, phi0, phi_dot0, rtol: flo
 
 
 def _stopped(arm, motion: JointMotion, y: np.ndarray) -> np.ndarray:
-    """The elastic state just after the joints stop at ``t_final`` (see elastic_response)."""
-    n, r = arm.num_joints, arm.num_elastic
+    """The elastic state just after the joints stop at ``t_final``
+    (:func:`flexbvp.model.free_vibration.braked_rates`)."""
+    r = arm.num_elastic
     theta, theta_dot, _ = motion(motion.t_final)
     q = np.concatenate([theta, y[:r]])
-    parts = arm.partitioned(q, np.zeros(n + r))
-    jump = np.linalg.solve(parts["M22"], parts["M12"].T @ theta_dot)
-    return np.concatenate([y[:r], y[r:] + jump])
+    qd = np.concatenate([theta_dot, y[r:]])
+    return np.concatenate([y[:r], braked_rates(arm, q, qd)])
 
 
 def tip_deflection(arm, motion: JointMotion, t, phi) -> np.ndarray:

@@ -66,7 +66,7 @@ def animate(
     if fps <= 0:
         raise ValueError(f"fps must be > 0, got {fps}")
     path = Path(path)
-    arm = solution.planning.arm
+    arm = solution.arm
     factor = deflection_magnification(solution)
     times = np.linspace(0.0, solution.t_final, frames)
     snap = solution.evaluate(times)

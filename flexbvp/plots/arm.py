@@ -78,7 +78,7 @@ def _nice_factor(value: float) -> float:
 
 def link_tip_deflections(solution: Solution, samples: dict) -> list[tuple[int, float, np.ndarray]]:
     """``(link index (1-based), length, w_i(L_i, t))`` for every flexible link."""
-    arm = solution.planning.arm
+    arm = solution.arm
     out = []
     for index, (props, block) in enumerate(
         zip(arm.properties, arm.elastic_slices(), strict=True), start=1

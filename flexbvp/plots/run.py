@@ -64,7 +64,7 @@ def _tracking_error(solution: Solution, size: tuple[float, float]) -> Figure:
     rows = [{"x": 0, "y": 1}[c] for c in task.coordinates]
     X, _, _ = task.tip_jets(s["t"])
     points = (("rigid", "-"), ("elastic", "--"))
-    if solution.planning.arm.num_elastic == 0:
+    if solution.arm.num_elastic == 0:
         points = ((task.tip_point, "-"),)  # both tips are one point
     curves = []
     for point, style in points:
@@ -154,7 +154,7 @@ def _residual_vibration(solution: Solution, size: tuple[float, float]) -> Figure
     )
     ax.axvline(solution.t_final, color="0.6", lw=0.8, ls=":")
     if not residual.t.size:
-        why = "no flexible links" if not solution.planning.arm.num_elastic else "no window asked"
+        why = "no flexible links" if not solution.arm.num_elastic else "no window asked"
         ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center", color="0.4")
     set_run_title(figure, "Residual vibration", solution)
     return figure
@@ -193,7 +193,7 @@ def _colourbar(figure: Figure, ax, t_final: float) -> None:
 
 def _configurations(solution: Solution, size: tuple[float, float]) -> Figure:
     s = solution.samples
-    arm = solution.planning.arm
+    arm = solution.arm
     times = np.linspace(0.0, solution.t_final, _SNAPSHOTS)
     snap = solution.evaluate(times)
     factor = deflection_magnification(solution)
@@ -267,7 +267,7 @@ def _control_torques(solution: Solution, size: tuple[float, float]) -> Figure:
 
 def _costates(solution: Solution, size: tuple[float, float]) -> Figure:
     s = solution.samples
-    lam = solution.planning.ocp.layout.state_parts(s["lambda"])
+    lam = solution.layout.state_parts(s["lambda"])
     unit = _COST_UNITS.get(solution.problem.objective.kind, "cost unit")
     blocks = [
         (r"\theta", "[J]/rad", lam["theta"]),

@@ -239,7 +239,7 @@ def solve_from_fewer_modes(
     reached.stats.steps = steps
     reached.stats.continuation_steps = len(steps)
     reached.stats.time_s = spent + time.perf_counter() - began
-    if mode_counts(reached.planning.problem) == counts:
+    if mode_counts(reached.problem) == counts:
         return the_better(found, reached, how)
     # stopped below the asked modes: a solution of another problem, which is no answer
     why = f"the {how} stopped: {why}"

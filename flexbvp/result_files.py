@@ -1,0 +1,107 @@
+"""What a solution's ``summary.json`` and ``trajectory.csv`` hold (docs/outputs.md).
+
+The layout of the trajectory table (its columns, in file order, and their units) belongs to the
+files, not to the result: :class:`flexbvp.solution.Solution` evaluates the trajectory, and this
+module lays it out. The writers (:mod:`flexbvp.report`) and the in-memory runs of the comparison
+(:mod:`flexbvp.rundata`) both build on it, so a folder and a run in memory hold the same numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "COLUMN_UNITS",
+    "TIP_COLUMNS",
+    "column_units",
+    "summary",
+    "trajectory_header",
+    "trajectory_table",
+]
+
+#: The un-indexed columns of ``trajectory.csv`` (tip positions and errors), in file order.
+TIP_COLUMNS = (
+    "tip_x",
+    "tip_y",
+    "tip_x_rigid",
+    "tip_y_rigid",
+    "tip_deflection",
+    "tracking_error",
+)
+#: The unit of each ``trajectory.csv`` column by its name without the index (docs/outputs.md).
+#: Modes are normalised to a unit tip value, so elastic coordinates are in metres; "[J]" is the
+#: unit of the cost (of ``x^T Q x`` integrated over time).
+COLUMN_UNITS = {
+    "t": "s",
+    "theta": "rad",
+    "theta_dot": "rad/s",
+    "phi": "m",
+    "phi_dot": "m/s",
+    "u": "rad/s^2",
+    "tau": "N m",
+    **{name: "m" for name in TIP_COLUMNS},
+    "lambda_theta": "[J]/rad",
+    "lambda_theta_dot": "[J] s/rad",
+    "lambda_phi": "[J]/m",
+    "lambda_phi_dot": "[J] s/m",
+}
+
+
+def column_units(header: list[str], layout) -> dict[str, str]:
+    """``{column: unit}`` for a ``trajectory.csv`` header of an arm with ``layout``."""
+    costate_units = []
+    for name, block in layout.state_blocks.items():
+        costate_units += [COLUMN_UNITS[f"lambda_{name}"]] * (block.stop - block.start)
+    units = {}
+    for column in header:
+        stem, _, index = column.rpartition("_")
+        if column in COLUMN_UNITS:
+            units[column] = COLUMN_UNITS[column]
+        elif stem == "lambda":
+            units[column] = costate_units[int(index) - 1]
+        else:
+            units[column] = COLUMN_UNITS[stem]
+    return units
+
+
+def trajectory_header(layout) -> list[str]:
+    """The column names of ``trajectory.csv`` for an arm with ``layout``."""
+    n, r, nu, N = layout.n, layout.r, len(layout.redundant), layout.N
+    header = ["t"]
+    header += [f"theta_{i}" for i in range(1, n + 1)]
+    header += [f"theta_dot_{i}" for i in range(1, n + 1)]
+    header += [f"phi_{i}" for i in range(1, r + 1)] + [f"phi_dot_{i}" for i in range(1, r + 1)]
+    header += [f"u_{i}" for i in range(1, nu + 1)] + [f"tau_{i}" for i in range(1, n + 1)]
+    header += list(TIP_COLUMNS)
+    header += [f"lambda_{i}" for i in range(1, N + 1)]
+    return header
+
+
+def trajectory_table(solution, points: int) -> tuple[list[str], np.ndarray]:
+    """Header and rows (shape (points, columns)) of ``trajectory.csv`` on ``points`` uniform
+    times of ``[0, tf]``."""
+    s = solution.evaluate(np.linspace(0.0, solution.t_final, points))
+    columns = [
+        s["t"][None],
+        s["theta"],
+        s["theta_dot"],
+        s["phi"],
+        s["phi_dot"],
+        s["u"],
+        s["tau"],
+        s["tip_elastic"],
+        s["tip_rigid"],
+        s["tip_deflection"][None],
+        s["tracking_error"][None],
+        s["lambda"],
+    ]
+    return trajectory_header(solution.layout), np.vstack(columns).T
+
+
+def summary(solution) -> dict:
+    """The content of ``summary.json``: the solution's own summary and the units of the
+    trajectory table's columns."""
+    return {
+        **solution.summary(),
+        "columns": column_units(trajectory_header(solution.layout), solution.layout),
+    }
