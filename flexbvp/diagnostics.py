@@ -105,7 +105,10 @@ def diagnose(
         Whether to estimate the stiffened model's deflection when a link turns fast (a forward
         simulation of another model of the arm).
     """
-    s = solution.samples
+    try:
+        s = solution.samples
+    except (FlexbvpError, ValueError) as error:  # a failed iterate the arm cannot follow
+        return _not_evaluable(solution, notes, error)
     arm = solution.arm
     warnings, infos = list(notes), []
     if solution.projection is not None and solution.projection.changed:
@@ -140,6 +143,21 @@ def diagnose(
         stiffening_estimate=estimate,
         residual=_residual(solution),
         tracking=tracking,
+    )
+
+
+def _not_evaluable(solution, notes, error) -> Diagnostics:
+    why = f"the trajectory cannot be evaluated: {error}"
+    warnings = [*notes, why]
+    if not solution.success:
+        warnings.append(f"the solver did not converge: {solution.message}")
+    return Diagnostics(
+        warnings=tuple(warnings),
+        notes=(),
+        second_order=JacobiCheck.not_available(why),
+        stiffening_estimate=None,
+        residual=None,
+        tracking=Tracking(float("nan"), float("nan"), float("nan")),
     )
 
 
@@ -264,9 +282,12 @@ def singular_distance(solution, s=None) -> tuple[float, float]:
     jacobian = arm.kinematics(q)[f"jacobian_{task.tip_point}"]
     rows = [{"x": 0, "y": 1}[c] for c in task.coordinates]
     block = np.moveaxis(jacobian[rows][:, dependent], -1, 0)  # (m, s, s)
-    distance = np.abs(np.linalg.det(block)) / np.prod(reach)
-    distance = np.where(np.isfinite(distance), distance, 0.0)
-    k = int(np.argmin(distance))
+    with np.errstate(invalid="ignore"):  # a failed iterate may hold NaN
+        distance = np.abs(np.linalg.det(block)) / np.prod(reach)
+    finite = np.isfinite(distance)
+    if not np.any(finite):  # a failed iterate: nothing to say
+        return float("nan"), float("nan")
+    k = int(np.argmin(np.where(finite, distance, np.inf)))
     return float(distance[k]), float(s["t"][k])
 
 

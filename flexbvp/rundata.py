@@ -176,7 +176,7 @@ def read_trajectory(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
         If the file cannot be read or is not UTF-8; if its header lacks a required column
         (``t`` and the tip columns, docs/outputs.md), names a column twice or has an empty name;
         if a row has another number of cells than the header or a cell is not a number; if it
-        has fewer than two samples.
+        has fewer than two samples; if its times do not increase from row to row.
     """
     path = Path(path)
     text = _read_text(path)
@@ -215,6 +215,16 @@ def read_trajectory(path: str | os.PathLike[str]) -> dict[str, np.ndarray]:
                 raise ConfigError(
                     [f"{path}: line {line}, column {header[column]}: {cell!r} is not a number"]
                 ) from None
+    times = values[:, header.index("t")]
+    later = np.diff(times) > 0  # False for a NaN too
+    if not np.all(later):
+        k = int(np.flatnonzero(~later)[0])
+        raise ConfigError(
+            [
+                f"{path}: line {k + 3}, column t: the times must increase from row to row "
+                f"(got {times[k]:g} s, then {times[k + 1]:g} s)"
+            ]
+        )
     return {name: values[:, k] for k, name in enumerate(header)}
 
 

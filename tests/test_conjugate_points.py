@@ -15,7 +15,6 @@ Reference values:
 
 from __future__ import annotations
 
-import copy
 import math
 
 import bvp_cases
@@ -29,6 +28,8 @@ from scipy.linalg import expm, matrix_balance
 
 from flexbvp import SolveOptions, planner
 from flexbvp.examples import load_example
+from flexbvp.solution import Solution
+from flexbvp.solvers import BVPSolution
 from flexbvp.solvers.conjugate_points import expm_stack, jacobi_check
 
 
@@ -254,17 +255,24 @@ def test_the_check_converges_with_the_mesh(second_extremal):
 def test_a_trajectory_that_cannot_be_checked_says_so(paper_optimum):
     # e.g. a failed solve's iterate with non-finite values or outside the workspace: the
     # check reports why instead of raising from summary() or warnings
-    broken = copy.copy(paper_optimum)
-    # every cached view of the trajectory goes, whatever ran before this test
-    for cached in ("second_order", "warnings", "samples", "cost", "metrics"):
-        broken.__dict__.pop(cached, None)
     rows = paper_optimum.y_mesh.shape[0]
-    broken._sol = lambda t: np.full((rows, np.size(t)), np.nan)
+    iterate = BVPSolution(
+        success=True,
+        status=0,
+        message="The algorithm converged to the desired accuracy.",
+        t=paper_optimum.mesh,
+        y=np.full_like(paper_optimum.y_mesh, np.nan),
+        sol=lambda t: np.full((rows, np.size(t)), np.nan),
+        method="collocation",
+    )
+    broken = Solution(planner.build(paper_optimum.problem), iterate, paper_optimum.stats)
     check = broken.second_order
     assert not check.checked and not check.minimum
     assert check.describe().startswith("second-order check: not available (")
     assert check.to_dict()["local_minimum"] is None
     assert check.describe() in broken.warnings
+    # and a trajectory that is nowhere finite is off the path: not a success
+    assert not broken.success and broken.message.startswith("the tip is off the path")
 
 
 def test_a_stiff_extremal_is_swept_in_split_steps_without_overflow():

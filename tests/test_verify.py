@@ -18,10 +18,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import shutil
 
 import numpy as np
 import pytest
 from cli_helpers import example_file, run
+from numpy.testing import assert_allclose
 
 from flexbvp import load_example, load_problem, solve, write_output
 from flexbvp.config import Link, Payload, Robot
@@ -98,6 +100,15 @@ def test_linear_optimum_of_problem_1_deflects_far_more_when_replayed(tmp_path):
     assert code == 0, err
     result = json.loads((folder / "verify" / "verify.json").read_text(encoding="utf-8"))
     assert result["replayed_max_tip_deflection"] >= 5.0 * result["planned_max_tip_deflection"]
+    # one residual vibration: the folder's own and verify's planned one are the same number (the
+    # joints braked at tf, the beam keeping its momentum; 0.775 m, far above the 0.020 m left
+    # when the joints' impulse is dropped), measured over the same window as the replay's
+    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    residual = summary["metrics"]["residual_vibration"]
+    assert residual > 0.5
+    assert_allclose(result["planned_residual_tip_deflection"], residual, rtol=1e-6)
+    periods = solution.problem.output.residual_periods
+    assert_allclose(result["hold_time"], periods * solution.residual.period, rtol=1e-12)
 
 
 def test_a_beam_spun_up_past_its_first_frequency_deflects_as_the_stiffened_model_says():
@@ -203,3 +214,16 @@ def test_verify_refuses_a_folder_that_is_no_plan(tmp_path):
     assert code == 2 and "no such output folder" in err
     code, _, err = run(["verify", str(tmp_path), "--elements", "1"])
     assert code == 2 and "--elements" in err
+
+
+def test_verify_refuses_a_trajectory_whose_times_do_not_increase(small_plan, tmp_path):
+    folder = tmp_path / "shuffled"
+    shutil.copytree(small_plan, folder)
+    table = folder / "trajectory.csv"
+    lines = table.read_text(encoding="utf-8").splitlines()
+    lines[5], lines[6] = lines[6], lines[5]  # two samples swapped: line 6 is later than line 7
+    table.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    code, out, err = run(["verify", str(folder), "--no-plots"])
+    assert code == 2, err
+    assert f"{table}: line 7, column t: the times must increase from row to row" in err
+    assert not (folder / "verify").exists()

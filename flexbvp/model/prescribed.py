@@ -24,10 +24,11 @@ from .free_vibration import braked_rates
 # is smooth, so the integrators see no kinks between samples.
 _SPLINE_DEGREE = 5
 _RTOL, _ATOL_FRACTION = 1e-9, 1e-12
-# The stiffened model's deflection only sizes a warning (how far to trust the plan): a looser
-# tolerance serves. Measured on the paper's problem 1: the peak 0.345910 m at rtol 1e-9 and 1e-7
-# (agreeing to 1.2e-6 relative), in 3.4 s and 1.3 s.
-ESTIMATE_RTOL = 1e-7
+# The stiffened model's deflection only sizes a warning (how far to trust the plan, advised on
+# when it is 10 % larger): a loose tolerance serves, and the solve computes it on every result
+# whose links turn fast. Measured on the paper's problem 1: the peak 0.345910 m at rtol 1e-7 and
+# 0.345815 m at 1e-5 (3e-4 relative apart), the second five times faster.
+ESTIMATE_RTOL = 1e-5
 
 
 class JointMotion:

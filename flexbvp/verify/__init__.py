@@ -21,7 +21,8 @@ import numpy as np
 from ..config import load_problem
 from ..exceptions import ConfigError, FlexbvpError
 from ..model.arm import Arm
-from ..model.prescribed import JointMotion, elastic_response, tip_deflection
+from ..model.free_vibration import FreeVibration, braked_vibration
+from ..model.prescribed import JointMotion
 from ..output_folder import claimed
 from ..rundata import load_run
 from .exudyn_model import DEFAULT_ELEMENTS, replay
@@ -31,7 +32,8 @@ __all__ = ["DEFAULT_ELEMENTS", "INSTALL_HINT", "verify"]
 INSTALL_HINT = (
     "flexbvp verify needs Exudyn, the optional extra 'verify': pip install 'flexbvp[verify]'"
 )
-#: How long the replay goes on after the plan ends, in periods of the lowest clamped frequency.
+#: How long the replay goes on after the plan ends, in periods of the lowest clamped frequency,
+#: when the plan has no residual window (``output.residual_periods: 0``).
 HOLD_PERIODS = 2.0
 #: The range of ``--elements``.
 ELEMENT_RANGE = (2, 64)
@@ -50,11 +52,24 @@ def _read_plan(folder: Path):
     return run, problem
 
 
-def _hold_time(arm, t_final: float) -> float:
+def _hold_time(arm, t_final: float, braked: FreeVibration) -> float:
+    """The replay's time after ``t_final``: the plan's residual window, so that both residual
+    vibrations are measured over the same time (else :data:`HOLD_PERIODS`)."""
+    if braked.t.size > 1:
+        return float(braked.t[-1])
     lowest = [float(p.natural_frequencies[0]) for p in arm.properties if p.flexible]
     if not lowest:
         return 0.1 * t_final
     return HOLD_PERIODS * 2.0 * np.pi / min(lowest)
+
+
+def _braked(arm, run, problem) -> FreeVibration:
+    """The plan's residual vibration, from its state at ``tf`` (the table's last row), as the
+    solve computed it for ``summary.json`` (:func:`flexbvp.model.free_vibration.braked_vibration`).
+    """
+    q = np.concatenate([run.series("theta")[:, -1], run.series("phi")[:, -1]])
+    qd = np.concatenate([run.series("theta_dot")[:, -1], run.series("phi_dot")[:, -1]])
+    return braked_vibration(arm, q, qd, float(problem.output.residual_periods))
 
 
 def verify(
@@ -93,11 +108,11 @@ def verify(
         motion = JointMotion(t, theta)
         q0 = np.concatenate([theta[:, 0], phi[:, 0]])
         qd0 = np.concatenate([run.series("theta_dot")[:, 0], phi_dot[:, 0]])
-        hold = _hold_time(arm, motion.t_final)
+        braked = _braked(arm, run, problem)
+        hold = _hold_time(arm, motion.t_final, braked)
         say(f"replaying the plan in Exudyn ({elements} ANCF elements per flexible link)")
         replayed = replay(arm, motion, q0, qd0, hold, elements)
-        say("the planned model after the joints stop")
-        result, series = _compare(arm, motion, run, replayed, hold)
+        result, series = _compare(arm, motion, run, replayed, hold, braked)
         (held.staging / "verify.json").write_text(
             json.dumps(result, indent=2) + "\n", encoding="utf-8"
         )
@@ -110,7 +125,7 @@ def verify(
     return result
 
 
-def _compare(arm, motion, run, replayed, hold: float) -> tuple[dict, dict]:
+def _compare(arm, motion, run, replayed, hold: float, braked) -> tuple[dict, dict]:
     t = run.t
     t_final = motion.t_final
     n = arm.num_joints
@@ -125,13 +140,10 @@ def _compare(arm, motion, run, replayed, hold: float) -> tuple[dict, dict]:
     replay_on_plan = np.interp(t, replayed.t[during], replay_deflection[during])
     difference = np.abs(replay_on_plan - planned)
 
-    # the plan's own model once the joints stop: the same hold as the replay
-    hold_t = np.linspace(t_final, t_final + hold, 801)
-    model_t = np.concatenate([t, hold_t[1:]])
-    phi0, phi_dot0 = run.series("phi")[:, 0], run.series("phi_dot")[:, 0]
-    phi, _ = elastic_response(arm, motion, model_t, phi0, phi_dot0)
-    planned_model = tip_deflection(arm, motion, model_t, phi)
-    planned_residual = float(np.max(planned_model[t.size :])) if hold_t.size > 1 else 0.0
+    # the plan's own model once the joints are braked, as in summary.json (its residual window)
+    model_t = np.concatenate([t, t_final + braked.t[1:]])
+    planned_model = np.concatenate([planned, braked.tip_deflection[1:]])
+    planned_residual = braked.largest
 
     planned_torque = run.series("tau")
     torque_on_plan = np.vstack(
