@@ -6,7 +6,7 @@
 - ``joints.png`` — joint angles and velocities
 - ``control_torques.png`` — the control u (redundant joint accelerations) and the joint torques
 - ``costates.png`` — the costates lambda, one panel per block of the state
-- ``residual_vibration.png`` — the tip deflection during the motion and after it, the joints held
+- ``residual_vibration.png`` — the tip deflection during the motion and after it, the joints braked
   at their final angles (``output.residual_periods`` periods of the slowest mode)
 """
 
@@ -50,7 +50,7 @@ FIGURES = {
     "joints": "joint angles and joint velocities",
     "control_torques": "control u (redundant joint accelerations) and joint torques",
     "costates": "costates lambda",
-    "residual_vibration": "tip deflection during the motion and after tf with the joints held",
+    "residual_vibration": "tip deflection during the motion and after tf with the joints braked",
 }
 # units of the cost J = int F dt, for the costate axes (lambda = dJ/dx)
 _COST_UNITS = {"deflection": "m²·s", "joint_velocity": "rad²/s"}
@@ -116,16 +116,17 @@ def _tip_deflection(solution: Solution, size: tuple[float, float]) -> Figure:
 
 
 def _residual_curves(solution: Solution, label: str = "", style: str = "-", color=None):
-    """The tip deflection during the motion (thin) and after tf with the joints held."""
+    """The tip deflection during the motion (thin) and after tf with the joints braked."""
     s = solution.samples
     residual = solution.residual
     prefix = f"{label}: " if label else ""
     curves = [
         Curve(s["t"], s["tip_deflection"], f"{prefix}during the motion", style, color=color, lw=1.0)
     ]
-    if residual.t.size:
+    if residual is not None and residual.t.size:
         periods = residual.t[-1] / residual.period
-        after = f"{prefix}after tf, joints held ({periods:.3g} periods of {residual.period:.3g} s)"
+        window = f"{periods:.3g} periods of {residual.period:.3g} s"
+        after = f"{prefix}after tf, joints braked ({window})"
         curves.append(
             Curve(
                 solution.t_final + residual.t,
@@ -153,7 +154,7 @@ def _residual_vibration(solution: Solution, size: tuple[float, float]) -> Figure
         log_if_helpful=True,
     )
     ax.axvline(solution.t_final, color="0.6", lw=0.8, ls=":")
-    if not residual.t.size:
+    if residual is None or not residual.t.size:
         why = "no flexible links" if not solution.arm.num_elastic else "no window asked"
         ax.text(0.5, 0.5, why, transform=ax.transAxes, ha="center", va="center", color="0.4")
     set_run_title(figure, "Residual vibration", solution)
@@ -174,7 +175,7 @@ def residual_overlay(
         ax, curves, ylabel="tip deflection |elastic − rigid| (m)", xlabel=_TIME, log_if_helpful=True
     )
     ax.axvline(solutions[0].t_final, color="0.6", lw=0.8, ls=":")
-    figure.suptitle("Residual vibration after tf, joints held")
+    figure.suptitle("Residual vibration after tf, joints braked")
     return figure
 
 

@@ -25,7 +25,7 @@ def draw_verify_figures(series: dict, folder: Path, name: str) -> list[Path]:
         xlabel="t (s)",
     )
     ax.axvline(t_final, color="0.5", lw=0.8, ls=":")
-    figure.suptitle(f"{plain(name)}: tip deflection, plan and replay (joints held after t_final)")
+    figure.suptitle(f"{plain(name)}: tip deflection, plan and replay (joints braked at t_final)")
     paths = [save(figure, folder / VERIFY_FIGURES[0], DPI)]
 
     torque = series["planned_torque"]
