@@ -218,7 +218,7 @@ def test_verify_refuses_a_folder_that_is_no_plan(tmp_path):
 
 def test_verify_refuses_a_trajectory_whose_times_do_not_increase(small_plan, tmp_path):
     folder = tmp_path / "shuffled"
-    shutil.copytree(small_plan, folder)
+    shutil.copytree(small_plan, folder, ignore=shutil.ignore_patterns("verify"))
     table = folder / "trajectory.csv"
     lines = table.read_text(encoding="utf-8").splitlines()
     lines[5], lines[6] = lines[6], lines[5]  # two samples swapped: line 6 is later than line 7
