@@ -166,3 +166,20 @@ def test_reading_a_solution_runs_nothing(paper_deflection, monkeypatch):
     assert paper_deflection.warnings and paper_deflection.second_order.checked
     assert paper_deflection.stiffening_estimate is not None
     assert paper_deflection.metrics["residual_vibration"] > 0
+
+
+def test_the_folder_reports_the_notes_apart_from_the_warnings(tmp_path, paper_deflection):
+    import json
+
+    from flexbvp import write_output
+
+    folder = write_output(paper_deflection, tmp_path / "p1", plots=False)
+    summary = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    assert summary["notes"] == paper_deflection.notes and summary["notes"]
+    assert summary["tracking"]["off_path"] is False
+    assert summary["tracking"]["bound"] == pytest.approx(6e-6)
+    report = (folder / "report.md").read_text(encoding="utf-8")
+    warnings, notes = report.split("## Warnings")[1].split("## Notes")
+    assert "the control term" not in warnings and "the control term" in notes.split("## ")[0]
+    # the units of the table's columns come with the writers, as before
+    assert summary["columns"]["theta_1"] == "rad" and summary["columns"]["tip_x"] == "m"
