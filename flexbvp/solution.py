@@ -29,8 +29,8 @@ from .solvers.conjugate_points import JacobiCheck
 
 SAMPLES = 4001
 #: ``status`` of a result whose solver converged but whose tip is off the path by more than the
-#: bound (:class:`flexbvp.diagnostics.Tracking`); the methods' own codes are below 5.
-STATUS_OFF_PATH = 5
+#: bound (:class:`flexbvp.diagnostics.Tracking`); the methods' own codes are 0 to 6.
+STATUS_OFF_PATH = 10
 
 
 @dataclass
