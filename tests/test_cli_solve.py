@@ -461,10 +461,11 @@ def test_solve_without_a_file_solves_the_paper_deflection_example(tmp_path):
     assert_allclose(metrics["J_deflection"], cost["state"], rtol=1e-12)
     assert metrics["J_deflection"] < 0.01 and metrics["J_joint_velocity"] > PAPER_J2
     assert metrics["max_tracking_error"] < 1e-6
-    # the R term is a sizeable share (docs/solver.md), and link 2 turns faster than half its first
-    # natural frequency; both are warned about, on stderr as well
-    for fragment in ("control term", "natural frequency"):
-        warning = next(w for w in summary["warnings"] if fragment in w)
-        assert f"warning: {warning}" in err.splitlines()
+    # the R term is a sizeable share (docs/solver.md): a note, in the summary only; link 2 turns
+    # faster than half its first natural frequency: a warning, on stderr as well
+    assert any("control term" in note for note in summary["notes"])
+    assert not any("control term" in line for line in err.splitlines())
+    warning = next(w for w in summary["warnings"] if "natural frequency" in w)
+    assert f"warning: {warning}" in err.splitlines()
     assert load_problem(target / "config.resolved.yaml").name == "paper-deflection"
     assert contents(tmp_path) == ["deflection"]
