@@ -48,4 +48,4 @@ objective:
   C: identity
   R: 1.0e-4
 output:
-  residual_periods: 5             # free vibration after t_final, joints held, in periods
+  residual_periods: 5             # free vibration after t_final, joints braked, in periods
