@@ -43,9 +43,9 @@ class Tracking:
     The reduced dynamics put the task only in the acceleration, ``J qdd + Jdot qd = X''`` (eq.
     9): a solution that satisfies its equations to the tolerance ``tol`` has its joint angles
     right to about ``tol`` (rad, the solver's scaled residual), and a joint angle error moves
-    the tip by at most the arm's reach times it. The bound is therefore ``tol * reach``. On the
-    shipped examples the error is below ``1e-4`` of it; a path with a jump or a kink in ``X`` or
-    ``X'`` (invisible in ``X''``) leaves the tip metres-times-the-jump off, far above it.
+    the tip by at most the arm's reach times it. The bound is therefore ``tol * reach``; the
+    shipped examples stay far below it (``benchmarks/results/tracking.md``). A path with a jump
+    or a kink in ``X`` or ``X'`` is invisible in ``X''`` and leaves the tip off by the jump.
     """
 
     max_error: float  # m, on the result's uniform samples
