@@ -15,7 +15,6 @@ Reference values:
 
 from __future__ import annotations
 
-import copy
 import math
 
 import bvp_cases
@@ -30,6 +29,8 @@ from scipy.linalg import expm, matrix_balance
 import flexbvp
 from flexbvp import SolveOptions
 from flexbvp.examples import load_example
+from flexbvp.solution import Solution
+from flexbvp.solvers import BVPSolution
 from flexbvp.solvers.conjugate_points import expm_stack, jacobi_check
 
 
@@ -163,7 +164,7 @@ def _riccati_escape(solution):
     Jacobian; integrated by Radau from ``tf`` towards 0 in balanced coordinates. Returns the
     time where ``max |P|`` passes 1e8, or None if it reaches ``t = 0`` bounded.
     """
-    ocp, R_scale = solution.planning.ocp, solution.R_scale
+    ocp, R_scale = solution.ocp, solution.R_scale
     N = ocp.layout.N
 
     def jacobian(t):
@@ -242,7 +243,7 @@ def test_the_second_extremal_is_flagged_as_no_minimum(second_extremal):
 
 
 def test_the_check_converges_with_the_mesh(second_extremal):
-    ocp, R_scale = second_extremal.planning.ocp, second_extremal.R_scale
+    ocp, R_scale = second_extremal.ocp, second_extremal.R_scale
     mesh = second_extremal.mesh
     halves = np.sort(np.concatenate([mesh, 0.5 * (mesh[1:] + mesh[:-1])]))
     refined = jacobi_check(halves, lambda t: ocp.rhs_jacobian(t, second_extremal.y(t), R_scale))
@@ -255,17 +256,24 @@ def test_the_check_converges_with_the_mesh(second_extremal):
 def test_a_trajectory_that_cannot_be_checked_says_so(paper_optimum):
     # e.g. a failed solve's iterate with non-finite values or outside the workspace: the
     # check reports why instead of raising from summary() or warnings
-    broken = copy.copy(paper_optimum)
-    # every cached view of the trajectory goes, whatever ran before this test
-    for cached in ("second_order", "warnings", "samples", "cost", "metrics"):
-        broken.__dict__.pop(cached, None)
     rows = paper_optimum.y_mesh.shape[0]
-    broken._sol = lambda t: np.full((rows, np.size(t)), np.nan)
+    iterate = BVPSolution(
+        success=True,
+        status=0,
+        message="The algorithm converged to the desired accuracy.",
+        t=paper_optimum.mesh,
+        y=np.full_like(paper_optimum.y_mesh, np.nan),
+        sol=lambda t: np.full((rows, np.size(t)), np.nan),
+        method="collocation",
+    )
+    broken = Solution(planner.build(paper_optimum.problem), iterate, paper_optimum.stats)
     check = broken.second_order
     assert not check.checked and not check.minimum
     assert check.describe().startswith("second-order check: not available (")
     assert check.to_dict()["local_minimum"] is None
     assert check.describe() in broken.warnings
+    # and a trajectory that is nowhere finite is off the path: not a success
+    assert not broken.success and broken.message.startswith("the tip is off the path")
 
 
 def test_a_stiff_extremal_is_swept_in_split_steps_without_overflow():

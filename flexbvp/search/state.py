@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 from types import SimpleNamespace
 
 import numpy as np
-from scipy.integrate import simpson
 
 from ..events import Note, SingularCrossing, Sink, emit, note_sink
 from ..exceptions import FlexbvpError
+from ..ocp.costs import solution_integrals as costs
 from ..options import SolveOptions
 from ..planner import Planning, Start, build, schedule_of, solution_of, start_of
 from ..solution import Solution
@@ -28,7 +28,7 @@ from ..solvers.continuation import ContinuationResult, auto_scale
 from ..solvers.mesh import coarsen
 from ..solvers.settings import ContinuationSettings
 from ..solvers.step_control import StepPolicy
-from .guards import COST_SAMPLES, MinimumBranchGuard, second_order_check
+from .guards import MinimumBranchGuard, second_order_check
 
 
 @dataclass(frozen=True)
@@ -96,21 +96,6 @@ class SearchOutcome:
     notes: list[str] = field(default_factory=list)
     check: object = None  # the chosen extremal's JacobiCheck (None: not made)
     crossings: list = field(default_factory=list)  # times iterates met a singular reduction
-
-
-def costs(ocp, solution: BVPSolution) -> tuple[float, float, float, float]:
-    """``(cost, state cost, J1, J2)`` of a solution at the requested R, from one evaluation."""
-    t = np.linspace(0.0, ocp.t_final, COST_SAMPLES)
-    y = np.asarray(solution.sol(t))
-    with np.errstate(all="ignore"):
-        state, control = ocp.running_cost(t, y, 1.0)
-    parts = ocp.layout.state_parts(y[: ocp.layout.N])
-    return (
-        float(simpson(state + control, x=t)),
-        float(simpson(state, x=t)),
-        float(simpson(np.sum(parts["phi"] ** 2, axis=0), x=t)),
-        float(simpson(np.sum(parts["theta_dot"] ** 2, axis=0), x=t)),
-    )
 
 
 def states_close(x: np.ndarray, other: np.ndarray, rtol: float) -> bool:
