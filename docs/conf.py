@@ -1,0 +1,74 @@
+"""Sphinx configuration of the flexbvp documentation site.
+
+Build it with ``python -m sphinx -W -b html docs docs/_build/html`` (the ``docs`` extra:
+``pip install ".[docs]"``). The pages are MyST Markdown; the API reference is rendered from the
+numpydoc docstrings, the CLI reference from :func:`flexbvp.cli.build_parser`, and the gallery's
+scripts (``docs/gallery/``) are executed on every build, so an example that breaks fails it.
+"""
+
+import os
+import sys
+from pathlib import Path
+
+DOCS = Path(__file__).resolve().parent
+# the package of this checkout, also when it is not installed
+sys.path.insert(0, str(DOCS.parent))
+# this site's own extension modules (the gallery's figure scraper)
+sys.path.insert(0, str(DOCS / "_ext"))
+# figures are drawn off-screen, also by the gallery's scripts
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import flexbvp  # noqa: E402
+
+project = "flexbvp"
+author = "the flexbvp developers"
+copyright = "the flexbvp developers"
+release = flexbvp.__version__
+version = release
+
+extensions = [
+    "myst_parser",
+    "sphinx.ext.autodoc",
+    "sphinx.ext.mathjax",
+    "numpydoc",
+    "sphinxarg.ext",
+    "sphinx_gallery.gen_gallery",
+]
+
+source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
+root_doc = "index"
+exclude_patterns = ["_build", "README.md", "gallery/README.rst", "auto_gallery/*.ipynb"]
+
+# MyST: headings get anchors, so that "page.md#section" links resolve
+myst_heading_anchors = 3
+myst_enable_extensions = ["dollarmath", "colon_fence"]
+
+html_theme = "alabaster"
+html_title = f"flexbvp {release}"
+html_static_path = []
+
+# The gallery: every script of docs/gallery/ is run on every build (a failing one fails it) and
+# becomes a page of docs/auto_gallery/ with its output and figures. The scripts solve with the
+# code cache that FLEXBVP_CACHE_DIR names (CI sets a private one).
+sphinx_gallery_conf = {
+    "examples_dirs": "gallery",
+    "gallery_dirs": "auto_gallery",
+    "filename_pattern": r"/plot_",
+    "ignore_pattern": r"__init__\.py",
+    "within_subsection_order": "FileNameSortKey",
+    "image_scrapers": ("matplotlib", "flexbvp_figures.scrape"),
+    "abort_on_example_error": True,
+    "only_warn_on_example_error": False,
+    "remove_config_comments": True,
+    "download_all_examples": False,
+    "plot_gallery": "True",
+    "show_memory": False,
+    "capture_repr": (),
+    "min_reported_time": 1,
+}
+
+# numpydoc: the API pages list a class's members through autodoc, not a second table
+numpydoc_show_class_members = False
+numpydoc_xref_param_type = False
+autodoc_member_order = "bysource"
+autodoc_typehints = "none"
