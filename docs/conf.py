@@ -46,6 +46,8 @@ myst_enable_extensions = ["dollarmath", "colon_fence"]
 html_theme = "alabaster"
 html_title = f"flexbvp {release}"
 html_static_path = []
+# room for the gallery's code lines (up to 100 characters) beside the sidebar
+html_theme_options = {"page_width": "1240px", "sidebar_width": "240px"}
 
 # The gallery: every script of docs/gallery/ is run on every build (a failing one fails it) and
 # becomes a page of docs/auto_gallery/ with its output and figures. The scripts solve with the
@@ -56,7 +58,8 @@ sphinx_gallery_conf = {
     "filename_pattern": r"/plot_",
     "ignore_pattern": r"__init__\.py",
     "within_subsection_order": "FileNameSortKey",
-    "image_scrapers": ("matplotlib", "flexbvp_figures.scrape"),
+    # flexbvp's own figures first: pyplot's, once closed by its scraper, look like them
+    "image_scrapers": ("flexbvp_figures.scrape", "matplotlib"),
     "abort_on_example_error": True,
     "only_warn_on_example_error": False,
     "remove_config_comments": True,

@@ -3,7 +3,8 @@
 flexbvp draws every figure on a canvas of its own and never through pyplot (flexbvp.plots), so
 sphinx-gallery's matplotlib scraper, which asks pyplot for its open figures, does not see them.
 This scraper saves every such figure that a block of an example leaves in the example's
-namespace, once, after the pyplot figures of the same block.
+namespace, once, before the pyplot figures of the same block (conf.py runs it first: a pyplot
+figure that the matplotlib scraper has closed has lost its manager and would look like ours).
 """
 
 from matplotlib.figure import Figure

@@ -28,12 +28,17 @@ print(
 figure = draw_figure(solution, "residual_vibration")
 
 # %%
-# The same from the numbers: the motion's tip deflection, then the free vibration.
+# Against a plan that does not end at rest: problem 1 of the paper ends with its joints still
+# turning, and stopping them there leaves the link ringing.
 
-state = solution.samples
+moving = solve(load_example("paper-deflection"))
+print(f"problem 1: largest tip deflection after t_final {moving.residual.largest:.3g} m")
+
 fig, axis = plt.subplots(figsize=(8, 3.5), layout="constrained")
-axis.plot(state["t"], 1e3 * state["tip_deflection"], label="planned motion")
-axis.plot(solution.t_final + residual.t, 1e3 * residual.tip_deflection, label="joints held")
-axis.axvline(solution.t_final, color="grey", lw=0.8)
-axis.set(xlabel="t (s)", ylabel="tip deflection (mm)")
+for label, run in (("rest-to-rest", solution), ("problem 1 (ends moving)", moving)):
+    during = run.samples
+    after = run.residual
+    line = axis.semilogy(during["t"], during["tip_deflection"], label=label)[0]
+    axis.semilogy(run.t_final + after.t, after.tip_deflection, color=line.get_color(), ls="--")
+axis.set(xlabel="t (s)", ylabel="tip deflection (m)", ylim=(1e-12, 1), title="dashed: joints held")
 axis.legend()

@@ -32,7 +32,7 @@ sweep = parse_sweep(
 
 out = Path(tempfile.mkdtemp()) / "sweep"  # any new folder; run again, it resumes
 done = run_sweep(sweep, out, workers=2)
-print(f"{done.converged} of {done.total} points converged, in {out}")
+print(f"{done.converged} of {done.total} points converged")
 
 # %%
 # The table, one row per point, as ``results.csv`` holds it.
@@ -40,29 +40,32 @@ print(f"{done.converged} of {done.total} points converged, in {out}")
 for row in done.rows:
     print(
         f"t_final {row['task.t_final']:>4} s, payload {row['robot.payload.mass']:>4} kg: "
-        f"J2 = {float(row['J_joint_velocity']):.4f}, converged {row['success']}"
+        f"J2 = {float(row['J_joint_velocity']):.4f}, J1 = {float(row['J_deflection']):.3g}, "
+        f"converged {row['success']}"
     )
 
 # %%
-# The heat map: the smallest joint-velocity cost ``J2`` at each point of the grid. A longer
-# motion on the same path needs slower joints; the payload hardly changes this objective's
-# optimum (the joint-velocity problem does not see the link's elasticity).
+# The heat maps, one value per point of the grid. The tip travels further along
+# ``x = 2 cos(t)`` in a longer time, so ``J2`` grows with ``t_final``; the payload does not
+# change it at all, since the joint-velocity optimum does not depend on the arm's dynamics. The
+# same motion deflects a loaded link more, though: ``J1`` of these plans grows with the payload.
 
 t_finals = sorted({float(row["task.t_final"]) for row in done.rows})
 masses = sorted({float(row["robot.payload.mass"]) for row in done.rows})
-grid = np.full((len(masses), len(t_finals)), np.nan)
-for row in done.rows:
-    column = t_finals.index(float(row["task.t_final"]))
-    grid[masses.index(float(row["robot.payload.mass"])), column] = float(row["J_joint_velocity"])
 
-fig, axis = plt.subplots(figsize=(6, 3.5), layout="constrained")
-image = axis.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
-axis.set_xticks(range(len(t_finals)), [f"{value:g}" for value in t_finals])
-axis.set_yticks(range(len(masses)), [f"{value:g}" for value in masses])
-axis.set(xlabel="task.t_final (s)", ylabel="robot.payload.mass (kg)", title="J2 at each point")
-for (i, j), value in np.ndenumerate(grid):
-    axis.text(j, i, f"{value:.3f}", ha="center", va="center", color="white")
-fig.colorbar(image, label="J_joint_velocity (rad²/s)")
+fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), layout="constrained")
+for axis, metric in zip(axes, ("J_joint_velocity", "J_deflection"), strict=True):
+    grid = np.full((len(masses), len(t_finals)), np.nan)  # a point that failed stays blank
+    for row in done.rows:
+        i = masses.index(float(row["robot.payload.mass"]))
+        grid[i, t_finals.index(float(row["task.t_final"]))] = float(row[metric])
+    image = axis.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+    for (i, j), value in np.ndenumerate(grid):
+        axis.text(j, i, f"{value:.3g}", ha="center", va="center", color="white")
+    axis.set_xticks(range(len(t_finals)), [f"{value:g}" for value in t_finals])
+    axis.set_yticks(range(len(masses)), [f"{value:g}" for value in masses])
+    axis.set(xlabel="task.t_final (s)", ylabel="robot.payload.mass (kg)", title=metric)
+    fig.colorbar(image, ax=axis)
 
 # %%
 # The sweep draws the same kind of figure itself, one per metric, into ``OUT/figures/``:
