@@ -41,7 +41,6 @@ exclude_patterns = ["_build", "README.md", "gallery/README.rst", "auto_gallery/*
 
 # MyST: headings get anchors, so that "page.md#section" links resolve
 myst_heading_anchors = 3
-myst_enable_extensions = ["dollarmath", "colon_fence"]
 
 html_theme = "alabaster"
 html_title = f"flexbvp {release}"
@@ -49,9 +48,10 @@ html_static_path = []
 # room for the gallery's code lines (up to 100 characters) beside the sidebar
 html_theme_options = {"page_width": "1240px", "sidebar_width": "240px"}
 
-# The gallery: every script of docs/gallery/ is run on every build (a failing one fails it) and
-# becomes a page of docs/auto_gallery/ with its output and figures. The scripts solve with the
-# code cache that FLEXBVP_CACHE_DIR names (CI sets a private one).
+# The gallery: every script of docs/gallery/ is run (a failing one stops the build with an error)
+# and becomes a page of docs/auto_gallery/ with its output and figures. A fresh checkout runs
+# them all; a local rebuild reruns only the scripts changed since (sphinx-gallery's MD5 check).
+# The scripts solve with the code cache that FLEXBVP_CACHE_DIR names (CI sets a private one).
 sphinx_gallery_conf = {
     "examples_dirs": "gallery",
     "gallery_dirs": "auto_gallery",
