@@ -29,7 +29,8 @@ def scrape(block, block_vars, gallery_conf):
         if getattr(figure, _SHOWN, False):
             continue
         path = next(block_vars["image_path_iterator"])
-        figure.savefig(path, dpi=100)
+        # tight: what is drawn beyond the figure's box (a legend below the axes) is not cut off
+        figure.savefig(path, dpi=100, bbox_inches="tight")
         setattr(figure, _SHOWN, True)
         paths.append(path)
     return figure_rst(paths, gallery_conf["src_dir"])
