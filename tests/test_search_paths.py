@@ -97,3 +97,11 @@ def test_a_progress_callable_still_gets_lines():
     flexbvp.solve(problem, options=options, progress=lines.append)
     assert "first guess: the coasting motion (u = 0)" in lines
     assert any(line.startswith("continuation step 1: R = 1 (start) converged") for line in lines)
+
+
+def test_the_listed_paths_are_the_names_solver_starts_accepts():
+    # every path a user can name is listed once, in the order the search runs them; the one
+    # path with no name of its own (final values) runs with any path on the problem itself
+    names = [path.name for path in solve_module.PATHS]
+    assert len(set(names)) == len(names)
+    assert set(names) - {"final_values"} == set(flexbvp.options.STARTS)

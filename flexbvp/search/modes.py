@@ -44,7 +44,7 @@ from ..planner import build
 from ..solution import Solution
 from .alternatives import the_better, verdict
 from .loop import SEARCH_ORDER, search
-from .paths import SEARCH_PATHS
+from .paths import NAMES_ON_THE_PROBLEM
 from .state import SearchState
 
 __all__ = [
@@ -193,7 +193,7 @@ class ModesPath:
     def _found(state: SearchState) -> Solution | None:
         """The search's answer, or None when it is not to run (only this path asked for)."""
         options, problem = state.options, state.problem
-        if set(options.paths) & set(SEARCH_PATHS) or not wanted(None, options, problem):
+        if set(options.paths) & set(NAMES_ON_THE_PROBLEM) or not wanted(None, options, problem):
             return state.answer()
         return None
 
@@ -229,7 +229,7 @@ def solve_from_fewer_modes(
             f"{how}: "
             + ("asked for" if options.starts != "auto" else "no path ended on a local minimum")
         )
-    paths = tuple(p for p in options.paths if p in SEARCH_PATHS) or "auto"
+    paths = tuple(p for p in options.paths if p in NAMES_ON_THE_PROBLEM) or "auto"
     progress(f"{how}: solving the arm with {describe(below)}")
     current = search(
         with_modes(problem, below), _limited(options.replace(starts=paths), left()), events

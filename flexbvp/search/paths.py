@@ -26,9 +26,9 @@ from .final_values import ease_final_states
 from .guards import second_order_check
 from .state import Extremal, SearchState, predicted_mesh
 
-#: The names ``solver.starts`` gives the paths of the search itself (the ``modes`` and
+#: The names ``solver.starts`` gives the paths on the asked problem itself (the ``modes`` and
 #: ``homotopy`` paths solve other problems on the way).
-SEARCH_PATHS = ("continuation", "cautious", "direct", "shooting")
+NAMES_ON_THE_PROBLEM = ("continuation", "cautious", "direct", "shooting")
 
 
 class Path(Protocol):
@@ -164,7 +164,7 @@ class FinalValuesPath:
 
     def wanted(self, state: SearchState) -> bool:
         # not a name of solver.starts: it runs with any path of the search itself
-        if not set(state.options.paths) & set(SEARCH_PATHS):
+        if not set(state.options.paths) & set(NAMES_ON_THE_PROBLEM):
             return False
         if state.settled or state.schedule != "auto" or state.out_of_time():
             return False
