@@ -48,14 +48,7 @@ def _every_folder_reports_one_cost(tmp_path_factory):
     yield
     import json
 
-    import flexbvp.search.strategy as strategy
-    from flexbvp.ocp.costs import solution_integrals
 
-    # until the search takes its costs from the same function (a one-line change there), its
-    # table integrates on its own and this cannot hold
-    costs = strategy._costs
-    if costs is not solution_integrals and "solution_integrals" not in costs.__code__.co_names:
-        return
     differing = []
     for path in sorted(tmp_path_factory.getbasetemp().rglob("summary.json")):
         try:

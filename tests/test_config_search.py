@@ -38,12 +38,12 @@ def test_a_list_of_paths_and_a_time_limit_round_trip():
         (
             "solver: {starts: [bogus]}",
             "solver.starts: unknown path 'bogus'; expected auto or a list of continuation, "
-            "cautious, direct, shooting, modes, homotopy",
+            "cautious, direct, raised, shooting, modes, homotopy",
         ),
         (
             "solver: {starts: 5}",
-            "solver.starts must be auto or a list of continuation, cautious, direct, shooting, "
-            "modes, homotopy (got 5)",
+            "solver.starts must be auto or a list of continuation, cautious, direct, raised, "
+            "shooting, modes, homotopy (got 5)",
         ),
         ("solver: {starts: [direct, direct]}", "solver.starts: lists a path twice"),
         ("solver: {time_limit: 0}", "solver.time_limit must be > 0 (seconds) (got 0.0)"),

@@ -266,7 +266,7 @@ def test_a_trajectory_that_cannot_be_checked_says_so(paper_optimum):
         sol=lambda t: np.full((rows, np.size(t)), np.nan),
         method="collocation",
     )
-    broken = Solution(planner.build(paper_optimum.problem), iterate, paper_optimum.stats)
+    broken = Solution(flexbvp.build(paper_optimum.problem), iterate, paper_optimum.stats)
     check = broken.second_order
     assert not check.checked and not check.minimum
     assert check.describe().startswith("second-order check: not available (")

@@ -10,7 +10,7 @@ from cli_helpers import example_file
 from cli_helpers import run as run_cli
 from numpy.testing import assert_allclose
 
-import flexbvp.entry
+import flexbvp.search.solve
 from flexbvp import build
 from flexbvp.diagnostics import (
     _describe_stiffening,
@@ -79,7 +79,7 @@ def test_solve_exits_1_naming_the_tracking_error(
     tmp_path, monkeypatch, paper_deflection, deflection_planning
 ):
     off = _shifted(paper_deflection, deflection_planning, 1e-3)
-    monkeypatch.setattr(flexbvp.entry, "solve", lambda *args, **kwargs: off)
+    monkeypatch.setattr(flexbvp.search.solve, "solve", lambda *args, **kwargs: off)
     path = example_file(tmp_path, "paper-deflection")
     code, _, err = run_cli(["solve", str(path), "-o", str(tmp_path / "out"), "--no-plots"])
     assert code == 1

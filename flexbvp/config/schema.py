@@ -262,10 +262,18 @@ class Homotopy(_Plain):
 
 
 #: The paths of the search for the best minimum (docs/solver.md, "Several extremals"): the first
-#: four run in :mod:`flexbvp.search.strategy`; ``modes`` (a start from fewer modes,
+#: five solve the asked problem (:mod:`flexbvp.search.loop`); ``modes`` (a start from fewer modes,
 #: :mod:`flexbvp.search.modes`) and ``homotopy`` (from the unloaded arm,
 #: :mod:`flexbvp.search.automatic`) run after them, when none of them ended on a minimum.
-SEARCH_PATHS = ("continuation", "cautious", "direct", "shooting", "modes", "homotopy")
+SEARCH_PATHS = (
+    "continuation",
+    "cautious",
+    "direct",
+    "raised",
+    "shooting",
+    "modes",
+    "homotopy",
+)
 
 
 @dataclass(frozen=True)

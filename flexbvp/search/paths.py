@@ -28,7 +28,7 @@ from .state import Extremal, SearchState, predicted_mesh
 
 #: The names ``solver.starts`` gives the paths on the asked problem itself (the ``modes`` and
 #: ``homotopy`` paths solve other problems on the way).
-NAMES_ON_THE_PROBLEM = ("continuation", "cautious", "direct", "shooting")
+NAMES_ON_THE_PROBLEM = ("continuation", "cautious", "direct", "raised", "shooting")
 
 
 class Path(Protocol):

@@ -1,4 +1,4 @@
-"""The ``direct`` path's second attempt: direct starts at a raised control weight, continued in
+"""The ``raised`` path: direct starts at a raised control weight, continued in
 R down to the weight asked, when no path of the search ended on a minimum.
 
 Both usual ways in assume something that a deflected tip on a path does not give. The
@@ -52,9 +52,9 @@ def raised_how(start: str, scaling: float, R_max: float) -> str:
 class RaisedDirectPath:
     """Direct starts at R scalings ``factor, factor**2, ...`` (below the continuation's start),
     each usable one refined there and continued in R to the weight asked, until one reaches it.
-    Runs under ``solver.starts: direct`` when no other path ended on a minimum."""
+    Runs (``solver.starts``: ``raised``) when no other path ended on a minimum."""
 
-    name = "direct at a raised R"
+    name = "raised"
 
     def __init__(
         self, policy: RaisedPolicy = RaisedPolicy(), direct: DirectPolicy = DIRECT_POLICY
@@ -62,7 +62,7 @@ class RaisedDirectPath:
         self.policy, self.direct = policy, direct
 
     def wanted(self, state: SearchState) -> bool:
-        if "direct" not in state.options.paths or state.settled or state.out_of_time():
+        if self.name not in state.options.paths or state.settled or state.out_of_time():
             return False
         # a guess the caller gave is the path they asked for; a listed schedule is followed
         return state.schedule == "auto" and state.start.schedule == "auto"
