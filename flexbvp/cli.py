@@ -222,6 +222,12 @@ def _command_example(args) -> int:
     return EXIT_OK
 
 
+def _command_schema(args) -> int:
+    from .config.json_schema import print_schema
+
+    return print_schema()
+
+
 def _command_solve(args) -> int:
     from .entry import solve
     from .output_folder import claim
@@ -413,6 +419,9 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--force", action="store_true", help="replace an existing OUT/verify")
     verify.add_argument("--quiet", action="store_true", help="no progress on stderr")
     verify.set_defaults(run=_command_verify)
+
+    schema = commands.add_parser("schema", help="print the JSON Schema of problem files")
+    schema.set_defaults(run=_command_schema)
 
     example = commands.add_parser("example", help="print a ready problem file; no NAME lists them")
     example.add_argument("name", nargs="?")

@@ -38,7 +38,7 @@ def test_licence_file_is_bsd_3_clause_of_the_developers():
     assert text.startswith("Copyright (c) 2026, the flexbvp developers All rights reserved.")
     for condition in BSD_3_CLAUSE_CONDITIONS:
         assert condition in text
-    assert "THIS SOFTWARE IS PROVIDED BY THE COPYRIGHT HOLDERS AND CONTRIBUTORS \"AS IS\"" in text
+    assert 'THIS SOFTWARE IS PROVIDED BY THE COPYRIGHT HOLDERS AND CONTRIBUTORS "AS IS"' in text
 
 
 def test_pyproject_declares_the_licence_as_an_spdx_expression():

@@ -11,7 +11,11 @@ from .reader import Problems, Section, between, checked, keys_of, plural, to_int
 from .schema import Final, Initial, Task
 from .tip_path import tip_path_problem
 
-__all__ = ["parse_final", "parse_initial", "parse_task"]
+__all__ = ["CONSISTENCY_RULES", "TIP_POINTS", "parse_final", "parse_initial", "parse_task"]
+
+#: The values of ``task.tip_point`` and of ``initial.consistency``.
+TIP_POINTS = ("rigid", "elastic")
+CONSISTENCY_RULES = ("project", "strict")
 
 
 def parse_task(value: Any, n: int | None, problems: Problems) -> tuple[Task | None, int | None]:
@@ -19,7 +23,7 @@ def parse_task(value: Any, n: int | None, problems: Problems) -> tuple[Task | No
     mark = problems.mark()
     sec = Section(value, "task", keys_of(Task), problems)
     t_final = sec.number("t_final", check=physical("t_final"))
-    tip_point = sec.choice("tip_point", ("rigid", "elastic"), "rigid")
+    tip_point = sec.choice("tip_point", TIP_POINTS, "rigid")
     tip = _parse_tip(sec, t_final, problems)
     s = len(tip) if tip else None
 
@@ -112,7 +116,7 @@ def parse_initial(value: Any, n: int | None, r: int | None, problems: Problems):
     ):
         raw = sec.data.get(key, 0.0)
         vectors[key] = to_vector(raw, sec.path_of(key), problems, length, what, True)
-    consistency = sec.choice("consistency", ("project", "strict"), "project")
+    consistency = sec.choice("consistency", CONSISTENCY_RULES, "project")
     if problems.since(mark):
         return None
     return Initial(theta, vectors["theta_dot"], vectors["phi"], vectors["phi_dot"], consistency)

@@ -9,14 +9,17 @@ import numpy as np
 from .reader import Problems, Section, keys_of, to_matrix
 from .schema import Matrix, Objective
 
-__all__ = ["parse_objective"]
+__all__ = ["OBJECTIVE_KINDS", "parse_objective"]
+
+#: The values of ``objective.kind``.
+OBJECTIVE_KINDS = ("deflection", "joint_velocity", "custom")
 
 
 def parse_objective(value: Any, n, r, s, problems: Problems) -> Objective | None:
     """The cost's kind and weights, sized by n, r and s (None where not known)."""
     mark = problems.mark()
     sec = Section(value, "objective", keys_of(Objective), problems)
-    kind = sec.choice("kind", ("deflection", "joint_velocity", "custom"), "deflection")
+    kind = sec.choice("kind", OBJECTIVE_KINDS, "deflection")
     C = Q = None
     if kind in ("deflection", "joint_velocity"):
         if sec.has("Q"):

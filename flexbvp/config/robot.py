@@ -10,12 +10,14 @@ from .ranges import MAX_NATURAL_FREQUENCY, RANGES, physical, range_text
 from .reader import Problems, Section, between, describe, keys_of
 from .schema import FLEXIBLE_ONLY, Link, Payload, Robot
 
-__all__ = ["MAX_ELEMENTS", "MAX_MODES", "highest_frequency", "parse_robot"]
+__all__ = ["DISCRETIZATIONS", "MAX_ELEMENTS", "MAX_MODES", "highest_frequency", "parse_robot"]
 
 # Limits that keep a typo from asking for a model nobody can derive (and from building huge
 # tuples while validating): assumed-mode shapes beyond ~20 are numerically meaningless anyway.
 MAX_MODES = 20
 MAX_ELEMENTS = 200
+#: The values of a link's ``discretization``.
+DISCRETIZATIONS = ("modes", "fem")
 
 
 def _parse_link(value: Any, path: str, problems: Problems) -> Link | None:
@@ -45,7 +47,7 @@ def _read_link(sec: Section) -> dict[str, Any]:
         "youngs_modulus": sec.number("youngs_modulus", None, physical("youngs_modulus")),
         "second_moment": sec.number("second_moment", None, physical("second_moment")),
         "modes": sec.integer("modes", 2, between(1, MAX_MODES)),
-        "discretization": sec.choice("discretization", ("modes", "fem"), "modes"),
+        "discretization": sec.choice("discretization", DISCRETIZATIONS, "modes"),
         "elements": sec.integer("elements", 8, between(1, MAX_ELEMENTS)),
         "damping_ratio": sec.number(
             "damping_ratio", 0.0, (lambda v: 0 <= v < 1, "must be >= 0 and < 1")

@@ -25,7 +25,10 @@ from .reader import (
 )
 from .schema import SEARCH_PATHS, Homotopy, HomotopyField, Solver
 
-__all__ = ["MAX_HOMOTOPY_STEPS", "MIN_NODES", "MIN_TOL", "parse_solver"]
+__all__ = ["MAX_HOMOTOPY_STEPS", "METHODS", "MIN_NODES", "MIN_TOL", "parse_solver"]
+
+#: The values of ``solver.method``.
+METHODS = ("auto", "collocation", "shooting")
 
 #: The most equal steps ``solver.homotopy.steps`` may ask for.
 MAX_HOMOTOPY_STEPS = 1000
@@ -64,7 +67,7 @@ def parse_solver(value: Any, problems: Problems) -> Solver | None:
     """The solver options; the homotopy's form only (module docstring)."""
     mark = problems.mark()
     sec = Section(value, "solver", keys_of(Solver), problems)
-    method = sec.choice("method", ("auto", "collocation", "shooting"), "auto")
+    method = sec.choice("method", METHODS, "auto")
     tol = sec.number("tol", 1e-6, _TOL_CHECKS)
     max_nodes = sec.integer("max_nodes", 100000, _NODE_CHECK)
     arcs = sec.integer("arcs", None, ge(1))

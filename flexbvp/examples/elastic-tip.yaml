@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../config/problem.schema.json
 # The paper's problem 1 with the true, deflected tip on the path: task.tip_point: elastic
 # constrains h(theta, Phi), the end of the bent link 2, instead of the rigid kinematics h(theta)
 # of eq. (6). Eq. (9) then involves Phi'' as well (J's Phi columns are no longer zero), and is

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../config/problem.schema.json
 # A four-link arm in a horizontal plane at the paper's settings (R = 1e-6, tol = 1e-6): a rigid
 # aluminium tube at the base and three flexible aluminium strips of two modes each, the tip
 # tracing a full circle of radius 0.2 m in x and y while the elastic deflection is minimised.

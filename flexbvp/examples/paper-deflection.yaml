@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../config/problem.schema.json
 # Problem 1 of Homaei & Keshmiri, "Optimal Path Planning for Flexible Redundant Robot
 # Manipulators": minimise the elastic deflection of a two-link arm (rigid link 1, flexible
 # link 2) whose tip follows x = 2 cos(t) (eq. 24), J1 = integral of Phi^T C Phi dt (eq. 14).

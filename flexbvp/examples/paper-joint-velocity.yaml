@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../config/problem.schema.json
 # Problem 2 of Homaei & Keshmiri, "Optimal Path Planning for Flexible Redundant Robot
 # Manipulators": the same arm and tip path as problem 1, minimising the joint velocities,
 # J2 = integral of theta_dot^T C theta_dot dt (eq. 15). The paper reports J2 = 0.0959.

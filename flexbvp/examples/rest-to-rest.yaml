@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../config/problem.schema.json
 # The paper's arm (problem 1, minimum elastic deflection) brought to rest: its tip moves along
 # x from 2 m to 1.5 m on a smooth path in 4 s and stops there, with the elastic coordinates and
 # every joint rate zero at t_final. The paper leaves the final state free (lambda(tf) = 0,

@@ -1,3 +1,4 @@
+# yaml-language-server: $schema=../config/problem.schema.json
 # A three-link arm in a horizontal plane: a rigid aluminium tube at the base and two flexible
 # aluminium strips, the tip tracing a full circle of radius 0.2 m (x and y both constrained,
 # so one joint is redundant) while the elastic deflection is minimised.
