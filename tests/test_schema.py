@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+import flexbvp.examples
 from flexbvp.cli import main
 from flexbvp.config import parse_problem
 from flexbvp.config.json_schema import SCHEMA_FILE, problem_schema, schema_text
@@ -23,7 +24,8 @@ from flexbvp.exceptions import ConfigError
 jsonschema = pytest.importorskip("jsonschema")
 
 ROOT = Path(__file__).resolve().parents[1]
-EXAMPLES_DIR = ROOT / "flexbvp" / "examples"
+# the examples' folder of the flexbvp imported (an installed one holds the schema too)
+EXAMPLES_DIR = Path(flexbvp.examples.__file__).parent
 EDITOR_COMMENT = re.compile(r"# yaml-language-server: \$schema=(\S+)")
 
 

@@ -105,6 +105,9 @@ def _section(
             for field in fields(cls)
             if field.default is MISSING and field.default_factory is MISSING
         )
+    unknown = {field.name for field in fields(cls)} ^ set(properties)
+    if unknown:  # a field added to (or removed from) the dataclass needs its schema here
+        raise KeyError(f"{cls.__name__}: no schema for, or no field, {sorted(unknown)}")
     described = {}
     for field in fields(cls):
         schema = properties[field.name]
