@@ -11,6 +11,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import jsonschema  # the test extra
 import pytest
 import yaml
 
@@ -20,8 +21,6 @@ from flexbvp.config import parse_problem
 from flexbvp.config.json_schema import SCHEMA_FILE, problem_schema, schema_text
 from flexbvp.examples import EXAMPLES, SWEEP_EXAMPLES, example_text
 from flexbvp.exceptions import ConfigError
-
-jsonschema = pytest.importorskip("jsonschema")
 
 ROOT = Path(__file__).resolve().parents[1]
 # the examples' folder of the flexbvp imported (an installed one holds the schema too)
