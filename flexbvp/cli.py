@@ -21,6 +21,7 @@ import sys
 import threading
 import time
 import traceback
+import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -29,6 +30,7 @@ from .exceptions import (
     CacheError,
     ConfigError,
     FlexbvpError,
+    FlexbvpWarning,
     Interrupted,
     NoFirstGuessError,
     OutputLocationError,
@@ -445,10 +447,28 @@ def _interrupted(args, signum: int) -> int:
     return 128 + signum
 
 
+@contextmanager
+def _warnings_as_lines():
+    """flexbvp's warnings (:class:`FlexbvpWarning`) as one ``warning: ...`` line each on stderr,
+    whatever filter the caller set; other warnings as Python shows them."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("default", FlexbvpWarning)
+        show = warnings.showwarning
+
+        def one_line(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, FlexbvpWarning):
+                print(f"warning: {message}", file=sys.stderr, flush=True)
+            else:
+                show(message, category, filename, lineno, file, line)
+
+        warnings.showwarning = one_line
+        yield
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        with _stop_signals_raise():
+        with _stop_signals_raise(), _warnings_as_lines():
             return args.run(args)
     except ConfigError as error:
         for problem in error.problems:

@@ -84,3 +84,11 @@ class NoFirstGuessError(FlexbvpError, RuntimeError):
 
     A solver outcome, not an input error: the CLI exits 1 (not converged) with its message.
     """
+
+
+class FlexbvpWarning(UserWarning):
+    """Base class of the warnings flexbvp issues (the CLI prints them as ``warning: ...``)."""
+
+
+class CacheWarning(FlexbvpWarning):
+    """The code cache folder could hold code another user wrote: a private one is used."""

@@ -5,8 +5,10 @@ A run *claims* its output location before any derivation or solve:
 1. the location is checked (not empty, parents are folders, names fit the file system, not the
    current folder or one that contains it, and an existing folder is replaced only with
    ``force`` and only if flexbvp wrote it, recognised by its :data:`MARKER` file);
-2. a lock file beside the target is created and locked (``flock``), so a second run aimed at the
-   same folder is refused at once; the kernel releases the lock if the process dies;
+2. a lock file beside the target is created and locked (:mod:`flexbvp.file_lock`: ``flock``
+   where the platform has it), so a second run aimed at the same folder is refused at once; the
+   kernel releases the lock if the process dies, and a link planted at the lock's path is
+   refused, never written through;
 3. a staging folder beside the target is created, which proves the location writable.
 
 Results are written into the staging folder and renamed into place by :meth:`Claim.commit`;
@@ -17,8 +19,6 @@ folder (or the old one, untouched).
 
 from __future__ import annotations
 
-import errno
-import fcntl
 import json
 import os
 import shutil
@@ -29,6 +29,7 @@ from pathlib import Path
 
 from ._version import __version__
 from .exceptions import OutputLocationError
+from .file_lock import FileLock, LockBusy, UnsafeLockFile
 
 #: The file that marks a folder as written by flexbvp (``--force`` replaces only such folders).
 MARKER = ".flexbvp-output"
@@ -127,40 +128,25 @@ def _check_location(directory: Path, force: bool, label: str) -> None:
             )
 
 
-def hold_lock(path: Path, where: str) -> int:
-    """An exclusive lock (``flock``) on the file ``path``, created if need be; the open file
-    descriptor holds it (the kernel releases it when the process dies). ``where`` begins the
-    messages (``output folder OUT``). Raises OutputLocationError when another run holds it.
-
-    The holder before us removes the file when it is done; a lock taken on a file that was
-    removed in between is no lock, so it is taken again on the file now there.
-    """
-    while True:
-        try:
-            fd = os.open(path, os.O_RDWR | os.O_CREAT, shared_mode(False))
-        except OSError as error:
-            raise OutputLocationError(
-                f"{where}: cannot write in {path.parent}: {error.strerror}"
-            ) from error
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as error:
-            os.close(fd)
-            if error.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                raise OutputLocationError(
-                    f"{where} is being written by another flexbvp run; "
-                    "wait for it or choose another -o"
-                ) from None
-            raise
-        try:
-            same = os.path.samestat(os.fstat(fd), os.stat(path))
-        except FileNotFoundError:
-            same = False
-        if same:
-            os.ftruncate(fd, 0)
-            os.write(fd, f"{os.getpid()}\n".encode())
-            return fd
-        os.close(fd)
+def hold_lock(path: Path, where: str) -> FileLock:
+    """An exclusive lock on the file ``path`` (:class:`flexbvp.file_lock.FileLock`: created if
+    need be, never followed if it is a link, released if the process dies). ``where`` begins the
+    messages (``output folder OUT``). Raises OutputLocationError when another run holds it or
+    the path holds anything but a plain file."""
+    try:
+        return FileLock.acquire(path)
+    except LockBusy:
+        raise OutputLocationError(
+            f"{where} is being written by another flexbvp run; wait for it or choose another -o"
+        ) from None
+    except UnsafeLockFile as error:
+        raise OutputLocationError(
+            f"{where}: {error}, not flexbvp's lock; remove it (nothing was written through it)"
+        ) from None
+    except OSError as error:
+        raise OutputLocationError(
+            f"{where}: cannot write in {path.parent}: {error.strerror or error}"
+        ) from error
 
 
 class Claim:
@@ -172,7 +158,7 @@ class Claim:
         self.kind = kind
         self.staging: Path | None = None
         self.committed = False
-        self._lock_fd: int | None = None
+        self._lock: FileLock | None = None
         self._lock_path = self.directory.parent / f".{self.directory.name}{_LOCK_SUFFIX}"
         self._created_parents: list[Path] = []
 
@@ -194,14 +180,11 @@ class Claim:
                 ) from error
             self._created_parents.append(parent)
 
-    def _lock(self, label: str) -> None:
-        self._lock_fd = hold_lock(self._lock_path, f"{label} {self.shown}")
-
     def acquire(self, force: bool, label: str) -> Claim:
         _check_location(self.shown, force, label)
         try:
             self._make_parents(label)
-            self._lock(label)
+            self._lock = hold_lock(self._lock_path, f"{label} {self.shown}")
             # checked again under the lock: another run may have finished in between
             _check_location(self.shown, force, label)
             try:
@@ -252,13 +235,9 @@ class Claim:
             if self.staging is not None:
                 shutil.rmtree(self.staging, ignore_errors=True)
                 self.staging = None
-            if self._lock_fd is not None:
-                try:
-                    os.unlink(self._lock_path)
-                except FileNotFoundError:
-                    pass
-                os.close(self._lock_fd)
-                self._lock_fd = None
+            if self._lock is not None:
+                self._lock.release()
+                self._lock = None
             for parent in reversed(self._created_parents):
                 try:
                     parent.rmdir()  # only if still empty

@@ -9,30 +9,46 @@ Each entry is a real ``.py`` file whose first lines record the key and a SHA-256
 an entry whose key or checksum does not match (stale, truncated, edited) is regenerated, never
 imported. Writes go to a temporary file that is renamed into place, so a crash cannot leave a
 half-written entry behind.
+
+The checksum proves an entry whole, not who wrote it, so code is run only from a folder and a
+file no other user can have written: a cache folder owned by someone else or writable by other
+users is left alone (a :class:`~flexbvp.exceptions.CacheWarning`, then a private cache), and an
+entry is used only if it is a regular file of this user's, of bounded size, read without
+following links or waiting on pipes; the text checked is the text run.
 """
 
 from __future__ import annotations
 
+import errno
 import hashlib
-import importlib.util
 import os
+import stat
 import sys
 import tempfile
+import types
+import warnings
 from collections.abc import Callable, Sequence
 from importlib import metadata
 from pathlib import Path
 
 from .._version import __version__
-from ..exceptions import CacheError
+from ..exceptions import CacheError, CacheWarning
 
 _MAGIC = "# flexbvp generated module: do not edit (regenerated when stale)"
 
 
 def cache_dir() -> Path:
-    """``FLEXBVP_CACHE_DIR`` if set, else the user's cache folder (XDG, macOS, Windows)."""
+    """``FLEXBVP_CACHE_DIR`` if set, else the user's cache folder (XDG, macOS, Windows).
+
+    Code is imported from it only if nobody else can write there (:func:`usable_cache_dir`)."""
     configured = os.environ.get("FLEXBVP_CACHE_DIR")
     if configured:
         return Path(configured).expanduser()
+    return default_cache_dir()
+
+
+def default_cache_dir() -> Path:
+    """The user's own cache folder: ``flexbvp`` in the XDG, macOS or Windows cache folder."""
     if sys.platform == "win32":
         base = Path(os.environ.get("LOCALAPPDATA", Path.home() / "AppData" / "Local"))
     elif sys.platform == "darwin":
@@ -68,12 +84,163 @@ def _body_checksum(body: str) -> str:
     return hashlib.sha256(body.encode()).hexdigest()
 
 
-def _entry_problem(path: Path, key: str) -> str | None:
-    """Why the entry at ``path`` cannot be used, or None if it is valid."""
+# ----------------------------------------------------------------------------- whom to trust
+# The checksum beside the code proves an entry whole, not who wrote it: whoever can write the
+# code can write its checksum. So code is imported only from a folder and a file that nobody but
+# this user (or root) can have written. Windows has no owner ids or mode bits to test (its
+# access lists protect the user's own cache folder); there every folder is trusted.
+_CHECKS_OWNERS = hasattr(os, "getuid")
+_OTHERS_WRITE = stat.S_IWGRP | stat.S_IWOTH
+
+
+def _trusted_owner(uid: int) -> bool:
+    return uid in (os.getuid(), 0)
+
+
+def _why_untrusted(status: os.stat_result) -> str | None:
+    """Why a file or folder with ``status`` may hold what another user wrote, or None."""
+    if not _CHECKS_OWNERS:
+        return None
+    if not _trusted_owner(status.st_uid):
+        return f"owned by another user (uid {status.st_uid})"
+    if status.st_mode & _OTHERS_WRITE:
+        return f"writable by other users (mode {stat.S_IMODE(status.st_mode):04o})"
+    return None
+
+
+def _replaceable_by_others(folder: Path) -> Path | None:
+    """A folder at or above ``folder`` in which another user could rename what we made, or None.
+
+    Such a folder is writable by every user without the sticky bit (``/tmp`` has it)."""
+    absolute = Path(os.path.abspath(folder))
+    chains = {absolute, *absolute.parents}
     try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as error:
-        return f"unreadable ({error})"
+        resolved = absolute.resolve()
+        chains |= {resolved, *resolved.parents}
+    except OSError:
+        pass
+    for above in sorted(chains, key=lambda path: len(path.parts)):
+        try:
+            mode = above.stat().st_mode
+        except OSError:
+            continue  # not there yet: made by us
+        if mode & stat.S_IWOTH and not mode & stat.S_ISVTX:
+            return above
+    return None
+
+
+def _folder_problem(folder: Path) -> str | None:
+    """Why code in ``folder`` must not be imported, or None (also when it does not exist yet)."""
+    if not _CHECKS_OWNERS:
+        return None
+    try:
+        status = folder.stat()
+    except OSError:
+        status = None  # not there yet, or not a folder: reported when it is written to
+    if status is not None:
+        if not stat.S_ISDIR(status.st_mode):
+            return None  # reported when it is written to, as a folder that cannot be made
+        why = _why_untrusted(status)
+        if why:
+            return why
+    above = _replaceable_by_others(folder.parent)
+    if above is not None:
+        return f"inside {above}, where every user can rename what another made"
+    return None
+
+
+_temporary_caches: list[tempfile.TemporaryDirectory] = []
+
+
+def _private_cache(base: Path) -> Path:
+    """A cache folder only this user can write, for when ``base`` cannot be trusted: the
+    sub-folder ``private-<uid>`` of ``base`` (made 0700) where nobody can rename it, else the
+    user's own default cache, else a temporary folder removed at exit."""
+    candidates = []
+    if _replaceable_by_others(base) is None:
+        candidates.append(base / f"private-{os.getuid()}")
+    default = default_cache_dir()
+    if Path(os.path.abspath(default)) != Path(os.path.abspath(base)):
+        candidates.append(default)
+    for candidate in candidates:
+        try:
+            candidate.mkdir(mode=0o700, parents=True, exist_ok=True)
+        except OSError:
+            continue
+        if candidate.is_dir() and _folder_problem(candidate) is None:
+            return candidate
+    if not _temporary_caches:
+        _temporary_caches.append(tempfile.TemporaryDirectory(prefix="flexbvp-cache-"))
+    return Path(_temporary_caches[0].name)
+
+
+def usable_cache_dir() -> Path:
+    """:func:`cache_dir`, or a private cache with a :class:`CacheWarning` if others could have
+    written code into it (a folder not owned by this user, or writable by other users)."""
+    base = cache_dir()
+    problem = _folder_problem(base)
+    if problem is None:
+        return base
+    private = _private_cache(base)
+    warnings.warn(
+        f"the code cache {base} is {problem}: code found there could have been planted by "
+        f"another user, so none of it is imported; using the private cache {private} instead "
+        f"(chmod go-w, or set FLEXBVP_CACHE_DIR to a folder of your own)",
+        CacheWarning,
+        stacklevel=3,
+    )
+    return private
+
+
+# ----------------------------------------------------------------------------- reading entries
+#: The largest entry read; a generated module of the largest arm is well below it.
+MAX_ENTRY_BYTES = 64 * 2**20
+_NOFOLLOW = getattr(os, "O_NOFOLLOW", 0)
+_NONBLOCK = getattr(os, "O_NONBLOCK", 0)  # a named pipe at the path must not block the read
+_BINARY = getattr(os, "O_BINARY", 0)
+_LINK_ERRORS = {errno.ELOOP, getattr(errno, "EMLINK", errno.ELOOP)}
+
+
+def _kind_of(mode: int) -> str:
+    if stat.S_ISFIFO(mode):
+        return "a named pipe"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def _read_entry(path: Path) -> tuple[str | None, str | None]:
+    """``(text, None)`` of the entry at ``path``, or ``(None, why it cannot be used)``.
+
+    The file is opened without following a link and without waiting on a pipe, must be a
+    regular file this user (or root) owns and others cannot write, and is read up to
+    :data:`MAX_ENTRY_BYTES`: a planted link to ``/dev/zero`` or a pipe is refused at once."""
+    try:
+        fd = os.open(path, os.O_RDONLY | _NOFOLLOW | _NONBLOCK | _BINARY)
+    except OSError as error:
+        if error.errno in _LINK_ERRORS:
+            return None, "a symbolic link, not a file written by flexbvp"
+        return None, f"unreadable ({error.strerror or error})"
+    with os.fdopen(fd, "rb") as stream:
+        status = os.fstat(fd)
+        if not stat.S_ISREG(status.st_mode):
+            return None, _kind_of(status.st_mode)
+        why = _why_untrusted(status)
+        if why:
+            return None, why
+        data = stream.read(MAX_ENTRY_BYTES + 1)
+    if len(data) > MAX_ENTRY_BYTES:
+        return None, f"larger than any generated module ({MAX_ENTRY_BYTES} bytes at most)"
+    try:
+        return data.decode("utf-8"), None
+    except UnicodeDecodeError:
+        return None, "unreadable (not UTF-8 text)"
+
+
+def _entry_problem(text: str, key: str) -> str | None:
+    """Why the entry ``text`` cannot be used under ``key``, or None if it is valid."""
     lines = text.split("\n", 3)
     if len(lines) < 4 or lines[0] != _MAGIC:
         return "not a flexbvp cache entry"
@@ -84,22 +251,27 @@ def _entry_problem(path: Path, key: str) -> str | None:
     return None
 
 
-def _import_file(path: Path, name: str):
-    spec = importlib.util.spec_from_file_location(name, path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+def _module_from_text(text: str, path: Path, name: str):
+    """The module whose source is ``text``: the very text that was checked is run, never the
+    file read again (nor a compiled copy beside it), so it cannot be swapped in between."""
+    module = types.ModuleType(name)
+    module.__file__ = str(path)
+    exec(compile(text, str(path), "exec"), module.__dict__)  # noqa: S102 - our checked entry
     return module
 
 
-def _umask() -> int:
+def _entry_mode() -> int:
+    """0644 under the umask: readable by whoever the user shares with, writable by nobody else
+    (an entry others can write would not be trusted again)."""
     mask = os.umask(0)
     os.umask(mask)
-    return mask
+    return 0o666 & ~mask & ~_OTHERS_WRITE
 
 
 def _write_atomically(path: Path, text: str) -> None:
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
+        # a cache folder flexbvp makes is never writable by others, whatever the umask
+        path.parent.mkdir(mode=0o755, parents=True, exist_ok=True)
         handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".py")
     except OSError as error:
         raise CacheError(
@@ -109,8 +281,8 @@ def _write_atomically(path: Path, text: str) -> None:
     try:
         with os.fdopen(handle, "w", encoding="utf-8") as stream:
             stream.write(text)
-        # mkstemp makes the file 0600: a shared cache needs the mode the umask asks for
-        os.chmod(temporary, 0o666 & ~_umask())
+        # mkstemp makes the file 0600: a cache read by others needs the mode the umask asks for
+        os.chmod(temporary, _entry_mode())
         os.replace(temporary, path)
     except OSError as error:
         Path(temporary).unlink(missing_ok=True)
@@ -154,18 +326,19 @@ def load_or_generate(
     """
     say = progress or (lambda message: None)
     key = cache_key(kind, recipe, sources)
-    path = cache_dir() / f"{kind}-{key[:40]}.py"
+    path = usable_cache_dir() / f"{kind}-{key[:40]}.py"
     module_name = f"flexbvp_generated_{kind}_{key[:16]}"
-    if path.is_dir():
+    if path.is_dir() and not path.is_symlink():
         raise CacheError(
             f"the cache entry {path} is a folder, not a file; remove it "
             "(or set FLEXBVP_CACHE_DIR to another cache folder)"
         )
-    if path.exists():
-        problem = _entry_problem(path, key)
+    if path.exists() or path.is_symlink():
+        text, problem = _read_entry(path)
+        problem = problem or _entry_problem(text, key)
         if problem is None:
             say(f"{kind} code: cache hit ({path.name})")
-            return _import_file(path, module_name), True
+            return _module_from_text(text, path, module_name), True
         say(f"{kind} code: cache entry {path.name} is {problem}; regenerating")
     else:
         say(f"{kind} code: not cached; deriving with SymPy")
@@ -173,4 +346,4 @@ def load_or_generate(
     text = f"{_MAGIC}\n# key: {key}\n# body-sha256: {_body_checksum(body)}\n{body}"
     _write_atomically(path, text)
     say(f"{kind} code: generated and cached ({path.name})")
-    return _import_file(path, module_name), False
+    return _module_from_text(text, path, module_name), False

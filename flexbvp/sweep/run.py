@@ -101,7 +101,7 @@ class SweepFolder:
         self.shown = Path(directory)
         self.directory = Path(os.path.abspath(directory))
         self.sweep = sweep
-        self._fd: int | None = None
+        self._lock = None
         self._check()
         try:
             self.directory.joinpath(POINTS).mkdir(parents=True, exist_ok=True)
@@ -109,7 +109,7 @@ class SweepFolder:
             raise OutputLocationError(
                 f"output folder {self.shown}: cannot create it: {error.strerror}"
             ) from None
-        self._lock()
+        self._hold_lock()
         self._check()  # again under the lock: another run may have started it meanwhile
         self._record()
 
@@ -153,8 +153,8 @@ class SweepFolder:
         except (OSError, ValueError):
             return None
 
-    def _lock(self) -> None:
-        self._fd = hold_lock(self.directory / _LOCK, f"output folder {self.shown}")
+    def _hold_lock(self) -> None:
+        self._lock = hold_lock(self.directory / _LOCK, f"output folder {self.shown}")
 
     def _record(self) -> None:
         if not (self.directory / MARKER).is_file():
@@ -174,10 +174,9 @@ class SweepFolder:
         return f"the finished points are kept in {self.shown}; run the sweep again to go on"
 
     def close(self) -> None:
-        if self._fd is not None:
-            os.unlink(self.directory / _LOCK)
-            os.close(self._fd)
-            self._fd = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
 
 
 def _same_sweep(recorded, asked) -> bool:
