@@ -380,3 +380,29 @@ def test_the_checked_text_is_what_runs_no_compiled_copy_is_kept(tmp_path, monkey
     module, hit = load_or_generate("probe", "recipe", lambda: "VALUE = 7\n")
     assert hit and module.VALUE == 7
     assert [p.name for p in folder.iterdir()] == [entry_path(folder).name]
+
+
+# ----------------------------------------------------------------------------- a sweep's base
+
+SECRETS = {
+    "credentials": "[default]\naws_access_key_id = AKIA-SECRET-1\nkey = wJalr-SECRET-2\n",
+    "env": "API_TOKEN=SECRET-3\n",
+    "keys.yaml": "password: SECRET-4\ntoken: SECRET-5\n",
+    "alias.yaml": "token: *SECRET-6\n",
+    "tagged.yaml": "token: !SECRET-7 x\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(SECRETS))
+def test_a_sweep_base_that_is_not_a_problem_file_is_named_not_quoted(tmp_path, name):
+    (tmp_path / name).write_text(SECRETS[name], encoding="utf-8")
+    sweep = tmp_path / "sweep.yaml"
+    sweep.write_text(f"base: {name}\nvary:\n  task.t_final: [1.5]\n", encoding="utf-8")
+    code, out, err = run(["check", str(sweep)])
+    assert code == 2 and out == ""
+    assert "SECRET" not in err and "password" not in err and "token" not in err.lower()
+    base = tmp_path / name
+    assert err in (
+        f"error: base: {base} is not valid YAML (flexbvp check {base} shows where)\n",
+        f"error: base: {base} is not a problem file (it sets none of robot, task, initial, ...)\n",
+    )

@@ -307,7 +307,9 @@ def test_a_sweep_on_a_dask_cluster_with_a_retired_worker(tmp_path):
             host="127.0.0.1",
             dashboard_address=None,
         ) as cluster,
-        Client(cluster) as client,
+        # the test's own client, for retiring a worker: not the default, so the sweep must work
+        # through its own client alone
+        Client(cluster, set_as_default=False) as client,
     ):
 
         class RetireAfterFirst(SweepProgress):

@@ -19,7 +19,10 @@ import concurrent.futures
 import json
 import multiprocessing
 import os
+import re
 import shutil
+import socket
+import threading
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -246,7 +249,12 @@ class _LocalPool:
 
 
 class _DaskCluster:
-    """The workers of the Dask cluster whose scheduler is at ``address``."""
+    """The workers of the Dask cluster whose scheduler is at ``address``.
+
+    Every call goes through this sweep's own client: it is not made the process's default
+    (a library must not change what ``dask`` does elsewhere in the caller's program), so no
+    function that looks for a default client (``distributed.wait``, ``as_completed``) is used.
+    """
 
     #: the scheduler moves the work of a lost worker to another; only that point is at stake
     loses_all = False
@@ -259,30 +267,36 @@ class _DaskCluster:
                 "--scheduler needs dask.distributed: pip install 'flexbvp[distributed]'"
             ) from None
         self._distributed = distributed
+        probe_scheduler(address)
         try:
-            self.client = distributed.Client(address, timeout="10s", set_as_default=False)
+            self.client = distributed.Client(
+                address, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False
+            )
         except (OSError, TimeoutError, ValueError) as error:
             raise OutputLocationError(
                 f"--scheduler {address}: cannot connect to a Dask scheduler there ({error})"
             ) from None
         self.slots = max(1, sum(self.client.nthreads().values()))
         self._submitted: list = []
+        # set by every future as it finishes (from the client's thread): wait() sleeps on it
+        self._some_done = threading.Event()
         self.where = f"the Dask cluster at {address} ({self.slots} worker threads)"
 
     def submit(self, task: PointTask):
         key = f"flexbvp-point-{task.id}-{uuid.uuid4().hex[:8]}"
         future = self.client.submit(solve_point, task, key=key, pure=False)
+        future.add_done_callback(lambda _: self._some_done.set())
         self._submitted = [f for f in self._submitted if not f.done()] + [future]
         return future
 
     def wait(self, futures) -> set:
-        try:
-            done, _ = self._distributed.wait(
-                list(futures), timeout=1.0, return_when="FIRST_COMPLETED"
-            )
-        except TimeoutError:
-            return set()
-        return set(done)
+        done = {future for future in futures if future.done()}
+        if not done:
+            self._some_done.wait(timeout=1.0)
+            # cleared before looking: a future that finishes from here on sets it again
+            self._some_done.clear()
+            done = {future for future in futures if future.done()}
+        return done
 
     def result(self, future) -> PointOutcome:
         try:
@@ -299,6 +313,70 @@ class _DaskCluster:
         if interrupted:
             self.client.cancel(self._submitted)
         self.client.close()
+
+
+#: Seconds to reach a scheduler: an address where none answers is refused this quickly.
+CONNECT_TIMEOUT_S = 5
+_ADDRESS = re.compile(
+    r"(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9a-fA-F:.]+\]|[^:/\s\[\]]+)"
+    r":(?P<port>[0-9]{1,5})"
+)
+
+
+def probe_scheduler(address: str) -> None:
+    """Refuse at once, as an OutputLocationError, an address where no Dask scheduler answers.
+
+    The address must read ``tcp://HOST:PORT`` (or ``tls://``, or ``HOST:PORT``); something must
+    listen there; and it must answer as a Dask scheduler within :data:`CONNECT_TIMEOUT_S`.
+    Checked before a client is made, because a client that fails half-way blocks the
+    interpreter's exit for tens of seconds."""
+    import asyncio
+
+    where = f"--scheduler {address}"
+    match = _ADDRESS.fullmatch(address.strip())
+    if match is None or not 0 < int(match["port"]) < 65536:
+        raise OutputLocationError(
+            f"{where}: expected the address of a Dask scheduler, tcp://HOST:PORT "
+            "(e.g. tcp://127.0.0.1:8786)"
+        )
+    host, port = match["host"].strip("[]"), int(match["port"])
+    try:
+        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S):
+            pass
+    except socket.gaierror:
+        raise OutputLocationError(f"{where}: unknown host {host}") from None
+    except TimeoutError:
+        raise OutputLocationError(
+            f"{where}: no answer from {host}:{port} within {CONNECT_TIMEOUT_S} s"
+        ) from None
+    except OSError as error:
+        raise OutputLocationError(
+            f"{where}: nothing answers at {host}:{port} ({error.strerror or error}); "
+            "is the scheduler running?"
+        ) from None
+    try:
+        kind = asyncio.run(_identity(f"{match['scheme'] or 'tcp'}://{match['host']}:{port}"))
+    except Exception:  # noqa: BLE001 - whatever a server that is no scheduler makes the
+        # protocol raise (a timeout, a closed connection, garbage read as a huge frame)
+        kind = None
+    if kind != "Scheduler":
+        raise OutputLocationError(
+            f"{where}: something answers at {host}:{port}, but not as a Dask scheduler"
+        )
+
+
+async def _identity(address: str) -> str | None:
+    """What the server at ``address`` says it is (``"Scheduler"``), by Dask's own protocol."""
+    import asyncio
+
+    from distributed.core import rpc
+
+    server = rpc(address, timeout=CONNECT_TIMEOUT_S)
+    try:
+        info = await asyncio.wait_for(server.identity(), CONNECT_TIMEOUT_S)
+    finally:
+        await server.close_rpc()
+    return info.get("type") if isinstance(info, dict) else None
 
 
 # ============================================================================ the run
@@ -347,14 +425,14 @@ def run_sweep(
     say = progress or SweepProgress(quiet=True)
     if workers is not None and workers < 1:
         raise ConfigError([f"--workers must be at least 1 (got {workers})"])
-    if check:
-        check_points(sweep)
-    # the workers first: a scheduler that cannot be reached leaves nothing written
+    # the workers first: a scheduler that cannot be reached is said at once, nothing written
     if scheduler is not None:
         pool = _DaskCluster(scheduler)
     else:
         pool = _LocalPool(workers or os.cpu_count() or 1)  # its processes start with the work
     try:
+        if check:
+            check_points(sweep, say.note)
         folder = SweepFolder(out, sweep)
     except BaseException:
         pool.close()

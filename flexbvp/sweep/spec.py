@@ -19,13 +19,13 @@ from __future__ import annotations
 import difflib
 import itertools
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..config import Problem, load_problem, parse_problem
+from ..config import Problem, parse_problem
 from ..config.validation import field_path, field_value, read_number, with_field_values
 from ..config.yaml_io import parse_yaml_text, read_text_file
 from ..exceptions import ConfigError
@@ -48,6 +48,8 @@ MODES = ("grid", "zip")
 #: Most points one sweep may have: a sweep of more is almost surely a typo in ``num``.
 MAX_POINTS = 100_000
 _RANGE_KEYS = ("start", "stop", "num")
+#: The top-level keys of a problem file: a base that sets none of them is not one.
+_PROBLEM_KEYS = frozenset(field.name for field in fields(Problem))
 
 
 @dataclass(frozen=True)
@@ -176,19 +178,38 @@ def parse_sweep(document: Any, folder: Path | str = ".", source: str = "<sweep>"
 
 
 def _base(value: Any, folder: Path, lines: list[str]) -> tuple[Problem | None, str]:
+    """The base problem. A file named as ``base`` that is not a problem file is named, never
+    quoted: a sweep file from elsewhere could point its base at a file of secrets, and the
+    messages of a check are made to be shown."""
     from ..examples import EXAMPLES, load_example
 
     if value is None:
         lines.append("base is required (a problem file, relative to the sweep file)")
         return None, ""
     if not isinstance(value, str) or not value.strip():
-        lines.append(f"base must be the path of a problem file (got {value!r})")
+        lines.append(f"base must be the path of a problem file (got {_short(value)})")
         return None, ""
     path = folder / value
+    if not path.exists() and value in EXAMPLES:
+        return load_example(value), f"example {value}"
     try:
-        if not path.exists() and value in EXAMPLES:
-            return load_example(value), f"example {value}"
-        return load_problem(path), str(path)
+        # what these messages say is about the file (missing, a folder, too large), not in it
+        text = read_text_file(path, "a problem file")
+    except ConfigError as error:
+        lines.extend(f"base: {line}" for line in error.problems)
+        return None, ""
+    try:
+        document = parse_yaml_text(text, str(path))
+    except ConfigError:
+        lines.append(f"base: {path} is not valid YAML (flexbvp check {path} shows where)")
+        return None, ""
+    if not isinstance(document, dict) or not _PROBLEM_KEYS.intersection(map(str, document)):
+        lines.append(
+            f"base: {path} is not a problem file (it sets none of robot, task, initial, ...)"
+        )
+        return None, ""
+    try:
+        return parse_problem(document, str(path)), str(path)
     except ConfigError as error:
         lines.extend(f"base: {line}" for line in error.problems)
         return None, ""
