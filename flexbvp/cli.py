@@ -268,9 +268,10 @@ def _command_solve(args) -> int:
 def _command_sweep(args, check_only: bool = False) -> int:
     from .sweep import SweepProgress, check_points, load_sweep, run_sweep, with_neighbours
 
-    sweep = load_sweep(args.config)
+    progress = SweepProgress(quiet=getattr(args, "quiet", False))
+    sweep = load_sweep(args.config, progress.note)
     if check_only:
-        check_points(sweep)
+        check_points(sweep, progress.note)
         print(f"{args.config}: valid ({len(sweep.points)} points of {sweep.base.name})")
         return EXIT_OK
     if getattr(args, "cold", False):
@@ -282,7 +283,7 @@ def _command_sweep(args, check_only: bool = False) -> int:
         scheduler=args.scheduler,
         plots=not args.no_plots,
         method=args.method,
-        progress=SweepProgress(quiet=args.quiet),
+        progress=progress,
         on_open=lambda folder: setattr(args, "claim", folder),
     )
     if not args.quiet:

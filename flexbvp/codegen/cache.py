@@ -20,6 +20,7 @@ following links or waiting on pipes; the text checked is the text run.
 from __future__ import annotations
 
 import errno
+import functools
 import hashlib
 import os
 import stat
@@ -58,23 +59,41 @@ def default_cache_dir() -> Path:
     return base / "flexbvp"
 
 
+# The key is computed for every arm and every problem (a sweep's check builds one per point):
+# what it reads from disk is read again only when the file changed.
+_fingerprints: dict[tuple, str] = {}
+
+
 def _fingerprint(sources: Sequence[Path]) -> str:
-    digest = hashlib.sha256()
-    for path in sources:
-        path = Path(path)
-        digest.update(path.name.encode())
-        digest.update(path.read_bytes() if path.exists() else b"<missing>")
-    return digest.hexdigest()
+    stamps = []
+    for path in map(Path, sources):
+        try:
+            status = path.stat()
+            stamps.append((str(path), status.st_ino, status.st_size, status.st_mtime_ns))
+        except OSError:
+            stamps.append((str(path), None))
+    stamps = tuple(stamps)
+    if stamps not in _fingerprints:
+        digest = hashlib.sha256()
+        for path in map(Path, sources):
+            digest.update(path.name.encode())
+            digest.update(path.read_bytes() if path.exists() else b"<missing>")
+        _fingerprints[stamps] = digest.hexdigest()
+    return _fingerprints[stamps]
+
+
+@functools.cache
+def _sympy_version() -> str:
+    try:
+        return metadata.version("sympy")
+    except metadata.PackageNotFoundError:  # pragma: no cover - sympy is a dependency
+        return "unknown"
 
 
 def cache_key(kind: str, recipe: str, sources: Sequence[Path] = ()) -> str:
     """SHA-256 over the recipe, the versions and the source files that generate the code."""
-    try:
-        sympy_version = metadata.version("sympy")
-    except metadata.PackageNotFoundError:  # pragma: no cover - sympy is a dependency
-        sympy_version = "unknown"
     digest = hashlib.sha256()
-    for part in (kind, recipe, __version__, sympy_version, _fingerprint(sources)):
+    for part in (kind, recipe, __version__, _sympy_version(), _fingerprint(sources)):
         digest.update(part.encode())
         digest.update(b"\0")
     return digest.hexdigest()
@@ -251,12 +270,18 @@ def _entry_problem(text: str, key: str) -> str | None:
     return None
 
 
+@functools.lru_cache(maxsize=64)
+def _compiled(text: str, filename: str):
+    # the same checked text compiles to the same code: compiled once per process
+    return compile(text, filename, "exec")
+
+
 def _module_from_text(text: str, path: Path, name: str):
-    """The module whose source is ``text``: the very text that was checked is run, never the
+    """A new module whose source is ``text``: the very text that was checked is run, never the
     file read again (nor a compiled copy beside it), so it cannot be swapped in between."""
     module = types.ModuleType(name)
     module.__file__ = str(path)
-    exec(compile(text, str(path), "exec"), module.__dict__)  # noqa: S102 - our checked entry
+    exec(_compiled(text, str(path)), module.__dict__)  # noqa: S102 - our checked entry
     return module
 
 

@@ -15,6 +15,7 @@ NumPy only: this module runs on the cached path, where SymPy is never imported.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -72,8 +73,14 @@ class ShapeBasis:
     weights: np.ndarray
 
 
+@functools.cache
+def _legendre(points: int) -> tuple[np.ndarray, np.ndarray]:
+    # an eigenvalue problem of size `points`: computed once, not for every link of every point
+    return np.polynomial.legendre.leggauss(points)
+
+
 def _gauss(a: float, b: float, points: int) -> tuple[np.ndarray, np.ndarray]:
-    x, w = np.polynomial.legendre.leggauss(points)
+    x, w = _legendre(points)
     half = 0.5 * (b - a)
     return a + half * (x + 1.0), half * w
 

@@ -114,3 +114,24 @@ class SweepProgress:
             self.stream.write("\n")
             self.stream.flush()
             self._drawn = False
+
+
+class StageCounter:
+    """Counts through a long stage (checking 100 000 points) and says how far it is, at most
+    every ``every`` seconds, so that no stage is silent for long: ``checking the points: 12000
+    of 100000 (00:40 left)``.
+
+    ``say`` receives each line; nothing is said for a stage shorter than ``every``.
+    """
+
+    def __init__(self, what: str, total: int, say, every: float = 10.0):
+        self.what, self.total, self.say, self.every = what, total, say, every
+        self._began = self._said = time.perf_counter()
+
+    def count(self, done: int) -> None:
+        now = time.perf_counter()
+        if now - self._said < self.every or not 0 < done < self.total:
+            return
+        self._said = now
+        left = (now - self._began) / done * (self.total - done)
+        self.say(f"{self.what}: {done} of {self.total} ({_duration(left)} left)")

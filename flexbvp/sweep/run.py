@@ -15,14 +15,17 @@ be on a file system the workers share.
 
 from __future__ import annotations
 
+import _thread
 import concurrent.futures
 import json
 import multiprocessing
+import multiprocessing.connection
 import os
 import re
 import shutil
 import socket
 import threading
+import time
 import uuid
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -34,7 +37,7 @@ from ..output_folder import MARKER, hold_lock
 from ..rundata import read_solution_mesh
 from .order import neighbour_plan
 from .point import Neighbour, PointOutcome, PointTask, read_point, solve_point
-from .progress import SweepProgress
+from .progress import StageCounter, SweepProgress
 from .results import RESULTS_FILE, point_row, write_csv_atomically, write_figures, write_report
 from .spec import Sweep
 
@@ -84,8 +87,11 @@ def check_points(sweep: Sweep, progress: Callable[[str], None] | None = None) ->
     lists every point that fails, one line per problem, naming the point and its values."""
     from ..planner import preflight
 
+    say = progress or (lambda line: None)
+    counter = StageCounter("checking the points", len(sweep.points), say)
     lines = []
-    for point in sweep.points:
+    for done, point in enumerate(sweep.points):
+        counter.count(done)
         try:
             preflight(point.problem)
         except ConfigError as error:
@@ -94,7 +100,7 @@ def check_points(sweep: Sweep, progress: Callable[[str], None] | None = None) ->
             lines.append(f"point {point.id} ({point.describe()}): {error}")
     if lines:
         raise ConfigError(lines, sweep.source)
-    (progress or (lambda line: None))(f"{len(sweep.points)} points checked")
+    say(f"{len(sweep.points)} points checked")
 
 
 class SweepFolder:
@@ -217,7 +223,9 @@ class _LocalPool:
     def _make(self) -> None:
         # spawn: a fresh interpreter per worker, whatever threads the driver runs
         context = multiprocessing.get_context("spawn")
-        self.executor = concurrent.futures.ProcessPoolExecutor(self.slots, mp_context=context)
+        self.executor = concurrent.futures.ProcessPoolExecutor(
+            self.slots, mp_context=context, initializer=die_with_the_driver
+        )
 
     def submit(self, task: PointTask):
         return self.executor.submit(solve_point, task)
@@ -246,6 +254,30 @@ class _LocalPool:
             for process in list(getattr(self.executor, "_processes", {}).values()):
                 process.terminate()
         self.executor.shutdown(wait=not interrupted, cancel_futures=True)
+
+
+#: Seconds a pool worker whose driver died gives the point in hand to clean up before it exits.
+ORPHAN_GRACE_S = 5.0
+
+
+def die_with_the_driver() -> None:
+    """In a pool worker: end this process when the driver that started it is gone.
+
+    A driver killed outright (SIGKILL, a crash) cannot stop its workers, and nothing else would:
+    each waits for work on a queue whose other end it holds itself. So a thread waits on the
+    driver's sentinel (readable once the driver has ended); then the point in hand is stopped as
+    a Ctrl-C would stop it (its staging folder and lock removed), and the process exits."""
+    driver = multiprocessing.parent_process()
+    if driver is None:
+        return
+
+    def watch() -> None:
+        multiprocessing.connection.wait([driver.sentinel])
+        _thread.interrupt_main()
+        time.sleep(ORPHAN_GRACE_S)  # a worker waiting for work never sees the interrupt
+        os._exit(128 + 9)
+
+    threading.Thread(target=watch, name="driver-watch", daemon=True).start()
 
 
 class _DaskCluster:

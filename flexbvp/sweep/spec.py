@@ -19,6 +19,7 @@ from __future__ import annotations
 import difflib
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 from typing import Any
@@ -29,6 +30,7 @@ from ..config import Problem, parse_problem
 from ..config.validation import field_path, field_value, read_number, with_field_values
 from ..config.yaml_io import parse_yaml_text, read_text_file
 from ..exceptions import ConfigError
+from .progress import StageCounter
 
 __all__ = [
     "MAX_POINTS",
@@ -114,11 +116,13 @@ class Sweep:
         }
 
 
-def load_sweep(path) -> Sweep:
-    """Read and validate a sweep file; ConfigError lists every problem, one per line."""
+def load_sweep(path, progress: Callable[[str], None] | None = None) -> Sweep:
+    """Read and validate a sweep file; ConfigError lists every problem, one per line.
+
+    ``progress`` receives a line now and then while a large sweep's points are built."""
     source = str(path)
     text = read_text_file(path, "a sweep file")
-    return parse_sweep(parse_yaml_text(text, source), Path(path).parent, source)
+    return parse_sweep(parse_yaml_text(text, source), Path(path).parent, source, progress)
 
 
 def is_sweep_document(document: Any) -> bool:
@@ -134,7 +138,12 @@ def is_sweep_file(path) -> bool:
         return False
 
 
-def parse_sweep(document: Any, folder: Path | str = ".", source: str = "<sweep>") -> Sweep:
+def parse_sweep(
+    document: Any,
+    folder: Path | str = ".",
+    source: str = "<sweep>",
+    progress: Callable[[str], None] | None = None,
+) -> Sweep:
     """Validate a sweep document; ``base`` paths are relative to ``folder``."""
     lines: list[str] = []
     if not isinstance(document, dict):
@@ -162,7 +171,7 @@ def parse_sweep(document: Any, folder: Path | str = ".", source: str = "<sweep>"
         raise ConfigError(lines, source)
     paths = tuple(axes)
     values = tuple(tuple(v) for v in axes.values())
-    points = _points(base, paths, values, mode, shape, source)
+    points = _points(base, paths, values, mode, shape, source, progress)
     return Sweep(
         name=name,
         source=source,
@@ -308,9 +317,10 @@ def _shape(axes: dict[str, list[float]], mode: str, lines: list[str]) -> tuple[i
     return shape
 
 
-def _points(base, paths, axes, mode, shape, source) -> tuple[SweepPoint, ...]:
+def _points(base, paths, axes, mode, shape, source, progress) -> tuple[SweepPoint, ...]:
     """Every point's problem, validated; ConfigError lists every invalid point's problems."""
     total = math.prod(shape)
+    counter = StageCounter("reading the points", total, progress or (lambda line: None))
     width = max(4, len(str(total - 1)))
     if mode == "zip":
         grids = [(k,) for k in range(total)]
@@ -320,6 +330,7 @@ def _points(base, paths, axes, mode, shape, source) -> tuple[SweepPoint, ...]:
         combos = [tuple(axes[j][i] for j, i in enumerate(grid)) for grid in grids]
     points, lines = [], []
     for index, (grid, combo) in enumerate(zip(grids, combos, strict=True)):
+        counter.count(index)
         values = dict(zip(paths, combo, strict=True))
         point_id = f"{index:0{width}d}"
         try:
