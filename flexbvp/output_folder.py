@@ -257,12 +257,10 @@ class Claim:
 def _apply_umask(folder: Path) -> None:
     """mkdtemp makes folders 0700: give the result the modes the user's umask asks for."""
     folder_mode, file_mode = shared_mode(True), shared_mode(False)
-    for root, folders, files in os.walk(folder):
-        os.chmod(root, folder_mode)
-        for name in files:
-            os.chmod(os.path.join(root, name), file_mode)
-        for name in folders:
-            os.chmod(os.path.join(root, name), folder_mode)
+    folder.chmod(folder_mode)
+    for path in folder.rglob("*"):
+        if not path.is_symlink():
+            path.chmod(folder_mode if path.is_dir() else file_mode)
 
 
 @contextmanager
