@@ -6,26 +6,63 @@ The library in four calls::
     problem = load_problem("problem.yaml")      # or load_example("paper-deflection")
     solution = solve(problem)                     # or solve(problem, options=SolveOptions(...))
     solution.metrics["J_deflection"], solution.evaluate(t)["theta"]
+
+The names below are imported when first used (PEP 562), so that ``import flexbvp`` -- and the
+``flexbvp`` command, which imports this package first -- costs nothing until the library is
+used: ``flexbvp --version`` need not load NumPy, SciPy and SymPy.
 """
 
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
 from ._version import __version__
-from .config import Problem, dump_problem, load_problem, parse_problem
-from .entry import solve
-from .examples import EXAMPLES, load_example
-from .exceptions import (
-    CacheError,
-    ConfigError,
-    ExpressionError,
-    FlexbvpError,
-    IntegrationError,
-    ModelError,
-    OutputLocationError,
-    SingularReductionError,
-)
-from .options import SolveOptions
-from .planner import Planning, build, preflight
-from .report import load_solution_mesh, write_output
-from .solution import Solution
+
+#: Each public name and the module it comes from.
+_SOURCES = {
+    "Problem": "config",
+    "dump_problem": "config",
+    "load_problem": "config",
+    "parse_problem": "config",
+    "solve": "entry",
+    "EXAMPLES": "examples",
+    "load_example": "examples",
+    "CacheError": "exceptions",
+    "ConfigError": "exceptions",
+    "ExpressionError": "exceptions",
+    "FlexbvpError": "exceptions",
+    "IntegrationError": "exceptions",
+    "ModelError": "exceptions",
+    "OutputLocationError": "exceptions",
+    "SingularReductionError": "exceptions",
+    "SolveOptions": "options",
+    "Planning": "planner",
+    "build": "planner",
+    "preflight": "planner",
+    "load_solution_mesh": "report",
+    "write_output": "report",
+    "Solution": "solution",
+}
+
+if TYPE_CHECKING:  # what a type checker and an editor see
+    from .config import Problem, dump_problem, load_problem, parse_problem
+    from .entry import solve
+    from .examples import EXAMPLES, load_example
+    from .exceptions import (
+        CacheError,
+        ConfigError,
+        ExpressionError,
+        FlexbvpError,
+        IntegrationError,
+        ModelError,
+        OutputLocationError,
+        SingularReductionError,
+    )
+    from .options import SolveOptions
+    from .planner import Planning, build, preflight
+    from .report import load_solution_mesh, write_output
+    from .solution import Solution
 
 __all__ = [
     "EXAMPLES",
@@ -52,3 +89,16 @@ __all__ = [
     "solve",
     "write_output",
 ]
+
+
+def __getattr__(name: str):
+    source = _SOURCES.get(name)
+    if source is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{source}", __name__), name)
+    globals()[name] = value  # imported once
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import signal
 import sys
 import threading
@@ -25,6 +24,7 @@ import warnings
 from contextlib import contextmanager
 from pathlib import Path
 
+from . import streams
 from ._version import __version__
 from .exceptions import (
     CacheError,
@@ -44,6 +44,12 @@ HEARTBEAT_S = 10.0
 DEFAULT_EXAMPLE = "paper-deflection"
 
 
+def _say(line: str) -> None:
+    """One line on stderr (progress, warnings, errors); if its reader has gone (``2>&1 | head``)
+    the run goes on and finishes its work silently (:mod:`flexbvp.streams`)."""
+    streams.write(sys.stderr, f"{line}\n")
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse exits with 2 on usage errors already; keep its one-line message."""
 
@@ -55,9 +61,9 @@ class _Parser(argparse.ArgumentParser):
 class _Progress:
     """One line per message on stderr, with the time since the start; silent when quiet.
 
-    While a command works, a heartbeat thread repeats the last message with the time it has been
-    running whenever nothing was said for :data:`HEARTBEAT_S` seconds, so that no stage (a
-    derivation, a first guess, a long continuation step) is silent for long.
+    While a command works, a heartbeat thread says how long it has been since the last message
+    whenever nothing was said for :data:`HEARTBEAT_S` seconds, so that no stage (a derivation, a
+    first guess, a long continuation step) is silent for long.
     """
 
     def __init__(self, quiet: bool, heartbeat: float = HEARTBEAT_S):
@@ -65,7 +71,7 @@ class _Progress:
         self.heartbeat = heartbeat
         self.start = time.perf_counter()
         self._last = self.start
-        self._last_message = ""
+        self._spoke = False
         self._since = self.start
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -73,7 +79,7 @@ class _Progress:
 
     def _print(self, message: str) -> None:
         now = time.perf_counter()
-        print(f"[{now - self.start:7.2f}s] {message}", file=sys.stderr, flush=True)
+        _say(f"[{now - self.start:7.2f}s] {message}")
         self._last = now
 
     def __call__(self, message: str) -> None:
@@ -81,7 +87,7 @@ class _Progress:
             return
         with self._lock:
             self._print(message)
-            self._last_message = message
+            self._spoke = True
             self._since = self._last
 
     def __enter__(self) -> _Progress:
@@ -102,9 +108,11 @@ class _Progress:
     def _beat(self) -> None:
         while not self._stop.wait(min(1.0, self.heartbeat / 4)):
             with self._lock:
-                if self._last_message and time.perf_counter() - self._last >= self.heartbeat:
+                if self._spoke and time.perf_counter() - self._last >= self.heartbeat:
                     elapsed = time.perf_counter() - self._since
-                    self._print(f"... still working ({elapsed:.0f} s since: {self._last_message})")
+                    # the time since the last line, not that line again: the step it reported
+                    # may be over, and the next one has not said what it is yet
+                    self._print(f"... still working ({elapsed:.0f} s since the last line)")
 
 
 def _load(config: str | None):
@@ -131,7 +139,7 @@ def _command_check(args) -> int:
         f"objective {problem.objective.kind})"
     )
     if checked.projection.changed:
-        print(f"warning: {checked.projection.describe()}", file=sys.stderr)
+        _say(f"warning: {checked.projection.describe()}")
     return EXIT_OK
 
 
@@ -239,7 +247,7 @@ def _command_solve(args) -> int:
     finally:
         held.release()
     for warning in solution.warnings:
-        print(f"warning: {warning}", file=sys.stderr)
+        _say(f"warning: {warning}")
     metrics = solution.metrics
     if not args.quiet:
         state = "converged" if solution.success else "did NOT converge"
@@ -255,12 +263,11 @@ def _command_solve(args) -> int:
                 if len(solution.extremals) > minima
                 else ")"
             )
-        print(
+        _say(
             f"{problem.name}: {state}; cost {solution.cost['total']:.6g}, "
             f"J_deflection {metrics['J_deflection']:.6g}, "
             f"J_joint_velocity {metrics['J_joint_velocity']:.6g}, "
-            f"max tracking error {metrics['max_tracking_error']:.3g} m -> {held.shown}",
-            file=sys.stderr,
+            f"max tracking error {metrics['max_tracking_error']:.3g} m -> {held.shown}"
         )
     return EXIT_OK if solution.success else EXIT_NOT_CONVERGED
 
@@ -287,10 +294,9 @@ def _command_sweep(args, check_only: bool = False) -> int:
         on_open=lambda folder: setattr(args, "claim", folder),
     )
     if not args.quiet:
-        print(
+        _say(
             f"{sweep.name}: {done.converged} of {done.total} points converged "
-            f"({done.skipped} done before, {done.solved} now) -> {args.output}",
-            file=sys.stderr,
+            f"({done.skipped} done before, {done.solved} now) -> {args.output}"
         )
     return EXIT_OK if done.converged == done.total else EXIT_NOT_CONVERGED
 
@@ -321,13 +327,12 @@ def _command_verify(args) -> int:
             plots=not args.no_plots,
             progress=progress,
         )
-    print(
+    _say(
         f"{args.folder}: peak tip deflection planned {result['planned_max_tip_deflection']:.4g} m,"
         f" replayed {result['replayed_max_tip_deflection']:.4g} m (largest difference "
         f"{result['max_tip_deflection_difference']:.3g} m); residual vibration planned "
         f"{result['planned_residual_tip_deflection']:.3g} m, replayed "
-        f"{result['replayed_residual_tip_deflection']:.3g} m -> {Path(args.folder) / 'verify'}",
-        file=sys.stderr,
+        f"{result['replayed_residual_tip_deflection']:.3g} m -> {Path(args.folder) / 'verify'}"
     )
     return EXIT_OK
 
@@ -419,20 +424,29 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _raise_interrupted(signum, frame):
-    raise Interrupted(signum)
-
-
 @contextmanager
-def _stop_signals_raise():
-    """SIGTERM and SIGHUP raise :class:`Interrupted` (SIGINT already raises KeyboardInterrupt),
-    so that the cleanup of a claimed output folder runs whatever the moment of the signal."""
+def _stop_signals_raise(received: list[int]):
+    """SIGINT raises KeyboardInterrupt, SIGTERM and SIGHUP :class:`Interrupted`, so that the
+    cleanup of a claimed output folder runs whatever the moment of the signal. Each is also
+    appended to ``received``: a library may turn the exception into another (NumPy turns an
+    import that Ctrl-C stopped into an ImportError), and the error that follows a stop signal is
+    reported as the signal. A SIGINT that is ignored (a background job) is left so."""
+
+    def stop(signum, frame):
+        received.append(signum)
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise Interrupted(signum)
+
     previous = {}
     if threading.current_thread() is threading.main_thread():
-        for name in ("SIGTERM", "SIGHUP"):
-            if hasattr(signal, name):
-                number = getattr(signal, name)
-                previous[number] = signal.signal(number, _raise_interrupted)
+        for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+            number = getattr(signal, name, None)
+            if number is None:
+                continue
+            if name == "SIGINT" and signal.getsignal(number) is not signal.default_int_handler:
+                continue
+            previous[number] = signal.signal(number, stop)
     try:
         yield
     finally:
@@ -444,7 +458,7 @@ def _interrupted(args, signum: int) -> int:
     held = getattr(args, "claim", None)
     kept = held.kept() if held is not None else "nothing was written"
     name = signal.Signals(signum).name
-    print(f"interrupted by {name}; {kept}", file=sys.stderr)
+    _say(f"interrupted by {name}; {kept}")
     return 128 + signum
 
 
@@ -458,7 +472,7 @@ def _warnings_as_lines():
 
         def one_line(message, category, filename, lineno, file=None, line=None):
             if issubclass(category, FlexbvpWarning):
-                print(f"warning: {message}", file=sys.stderr, flush=True)
+                _say(f"warning: {message}")
             else:
                 show(message, category, filename, lineno, file, line)
 
@@ -467,64 +481,81 @@ def _warnings_as_lines():
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = None
+    received: list[int] = []
     try:
-        with _stop_signals_raise(), _warnings_as_lines():
-            return args.run(args)
+        # everything inside: a Ctrl-C at any moment, the start-up included, is one line and 130
+        with _stop_signals_raise(received):
+            args = build_parser().parse_args(argv)
+            with _warnings_as_lines():
+                return args.run(args)
     except ConfigError as error:
         for problem in error.problems:
-            print(f"error: {problem}", file=sys.stderr)
+            _say(f"error: {problem}")
         return EXIT_INVALID
     except OutputLocationError as error:
-        print(f"error: {error}", file=sys.stderr)
+        _say(f"error: {error}")
         return EXIT_INVALID
     except CacheError as error:
-        print(f"error: {error}", file=sys.stderr)
+        _say(f"error: {error}")
         return EXIT_INVALID
     except NoFirstGuessError as error:
         # a solver outcome, not an input error: nothing to write, and not converged
-        print(f"error: {error}", file=sys.stderr)
+        _say(f"error: {error}")
         return EXIT_NOT_CONVERGED
     except (SingularReductionError, FlexbvpError) as error:
         # the task cannot be followed from the given start (a singular reduction) and similar
         # problems of the input: a message, never a traceback
-        print(f"error: {error}", file=sys.stderr)
+        _say(f"error: {error}")
         return EXIT_INVALID
     except BrokenPipeError:
-        # the reader closed stdout early (e.g. `| head -1`): nothing more can be said there;
-        # point stdout at /dev/null so that the interpreter's final flush does not fail again
-        devnull = os.open(os.devnull, os.O_WRONLY)
-        os.dup2(devnull, sys.stdout.fileno())
+        # the reader closed stdout early (e.g. `| head -1`): nothing more can be said there,
+        # and the interpreter's final flush must not fail again
+        streams.silence(sys.stdout)
         return EXIT_BROKEN_PIPE
     except OSError as error:
         # the file system refused a write that no check could foresee (full, removed meanwhile)
-        where = f" {error.filename}:" if error.filename else ""
-        print(
-            f"error: {args.command}: cannot write the results:{where} {error.strerror or error}",
-            file=sys.stderr,
-        )
+        _say(f"error: {_command(args)}: {_write_failure(args, error)}")
         return EXIT_INVALID
     except KeyboardInterrupt:
         return _interrupted(args, signal.SIGINT)
     except Interrupted as stop:
         return _interrupted(args, stop.signum)
     except MemoryError:
-        print(
-            f"error: {args.command}: out of memory; a smaller problem (fewer modes, a larger tol, "
-            "a smaller solver.max_nodes) may fit",
-            file=sys.stderr,
+        if received:
+            return _interrupted(args, received[0])
+        _say(
+            f"error: {_command(args)}: out of memory; a smaller problem (fewer modes, a larger "
+            "tol, a smaller solver.max_nodes) may fit"
         )
         return EXIT_INTERNAL
     except Exception as error:  # an internal error: one line, the traceback on request
-        if args.debug:
+        if received:  # what a stop signal became (see _stop_signals_raise)
+            return _interrupted(args, received[0])
+        if getattr(args, "debug", False):
             traceback.print_exc()
         where = traceback.extract_tb(error.__traceback__)[-1]
-        print(
-            f"error: internal error in {args.command}: {type(error).__name__}: {error} "
-            f"(at {Path(where.filename).name}:{where.lineno}; run with --debug for the traceback)",
-            file=sys.stderr,
+        _say(
+            f"error: internal error in {_command(args)}: {type(error).__name__}: {error} "
+            f"(at {Path(where.filename).name}:{where.lineno}; run with --debug for the traceback)"
         )
         return EXIT_INTERNAL
+
+
+def _command(args) -> str:
+    return getattr(args, "command", None) or "flexbvp"
+
+
+def _write_failure(args, error: OSError) -> str:
+    """``cannot write the results to OUT: No space left on device (...); nothing was written``:
+    the folder the run was writing, the file if the system named it, and what was kept."""
+    held = getattr(args, "claim", None)
+    reason = error.strerror or str(error)
+    if held is None:
+        place = f" to {error.filename}" if error.filename else ""
+        return f"cannot write the results{place}: {reason}"
+    detail = f" (writing {error.filename})" if error.filename else ""
+    return f"cannot write the results to {held.shown}: {reason}{detail}; {held.kept()}"
 
 
 if __name__ == "__main__":  # pragma: no cover

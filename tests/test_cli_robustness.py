@@ -119,3 +119,196 @@ def test_a_long_stage_says_how_far_it_is():
     for done in range(5):
         slow.count(done)
     assert quiet == []  # a stage shorter than the interval says nothing
+
+
+# ----------------------------------------------------------------------------- a closed stderr
+
+
+def run_with_stderr_closed_after_one_line(command: list[str], cwd: Path) -> tuple[int, str]:
+    """Run ``flexbvp COMMAND`` whose stderr reader goes away after one line (``2>&1 | head -1``):
+    its exit code and that line."""
+    process = subprocess.Popen(
+        [sys.executable, "-m", "flexbvp", *command],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        env=environment(),
+        cwd=cwd,
+    )
+    first = process.stderr.readline().decode()
+    process.stderr.close()  # the reader is gone: every later write to stderr meets EPIPE
+    return process.wait(timeout=600), first
+
+
+@pytest.mark.slow
+def test_a_solve_whose_stderr_closes_finishes_and_writes_its_folder(tmp_path):
+    config = example_file(tmp_path)
+    code, first = run_with_stderr_closed_after_one_line(
+        ["solve", str(config), "-o", "out", "--no-plots"], tmp_path
+    )
+    assert first.endswith("paper-joint-velocity\n")  # the first progress line
+    assert code == 0
+    assert (tmp_path / "out" / "summary.json").is_file()
+    assert staging_folders(tmp_path) == []
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "paper-joint-velocity.yaml"]
+
+
+@pytest.mark.slow
+def test_a_sweep_whose_stderr_closes_finishes_every_point(tmp_path):
+    sweep = sweep_file(tmp_path, "[1.5, 2.0]")
+    code, _ = run_with_stderr_closed_after_one_line(
+        ["sweep", str(sweep), "-o", "out", "--workers", "1", "--no-plots"], tmp_path
+    )
+    assert code == 0
+    rows = (tmp_path / "out" / "results.csv").read_text(encoding="utf-8").splitlines()
+    assert len(rows) == 3 and all(",true," in row for row in rows[1:])
+    assert staging_folders(tmp_path) == []
+
+
+def test_progress_after_its_reader_has_gone_is_dropped_and_the_run_goes_on(monkeypatch):
+    from flexbvp import streams
+    from flexbvp.sweep.progress import SweepProgress
+
+    class Gone:
+        writes = 0
+
+        def write(self, text):
+            self.writes += 1
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self):
+            raise BrokenPipeError(32, "Broken pipe")
+
+    stream = Gone()
+    assert streams.write(stream, "a line\n") is False
+    progress = SweepProgress(stream=Gone(), bar=False)
+    progress.start(2, 0)
+    progress.note("sweep s: 2 points")  # meets the closed stream: progress stops there
+    progress.finished("point 0000: converged", failed=False)
+    progress.close()
+    assert progress.quiet and progress.stream.writes == 1 and progress.done == 1
+
+
+# ----------------------------------------------------------------------------- Ctrl-C
+
+
+def test_ctrl_c_while_the_arguments_are_read_is_one_line_and_130(monkeypatch, capsys):
+    import flexbvp.cli
+
+    def interrupted():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(flexbvp.cli, "build_parser", interrupted)
+    assert flexbvp.cli.main(["solve"]) == 130
+    assert capsys.readouterr().err == "interrupted by SIGINT; nothing was written\n"
+
+
+def test_ctrl_c_while_the_library_is_imported_is_one_line_and_130(monkeypatch, capsys, tmp_path):
+    import flexbvp.cli
+
+    def importing(config):  # where `flexbvp solve` first imports NumPy, SciPy and the model
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(flexbvp.cli, "_load", importing)
+    assert flexbvp.cli.main(["solve", "x.yaml", "-o", str(tmp_path / "out")]) == 130
+    assert capsys.readouterr().err == "interrupted by SIGINT; nothing was written\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+# `flexbvp ...` from its first line on: the interpreter is up and has imported the command line
+# (flexbvp.cli, about 40 ms; a signal before is Python's own to report). It says "ready" on
+# stdout, then runs the command, which imports the library (NumPy, SciPy, the model) as it needs
+# it: the start-up that took 1.4 s.
+RUN_WHEN_READY = (
+    "import os, sys\n"
+    "from flexbvp.cli import main\n"
+    "os.write(1, b'ready\\n')\n"
+    "sys.exit(main(sys.argv[1:]))\n"
+)
+
+
+@pytest.mark.slow
+def test_ctrl_c_at_any_moment_of_the_start_up_prints_no_traceback(tmp_path):
+    config = example_file(tmp_path)
+    for delay in (0.0, 0.01, 0.03, 0.06, 0.1, 0.2, 0.4, 0.8):
+        process = subprocess.Popen(
+            [sys.executable, "-c", RUN_WHEN_READY, "solve", str(config), "-o", "out"]
+            + ["--no-plots"],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            env=environment(),
+            cwd=tmp_path,
+        )
+        assert process.stdout.readline() == b"ready\n"
+        time.sleep(delay)
+        process.send_signal(signal.SIGINT)
+        err = process.communicate(timeout=120)[1].decode()
+        assert process.returncode in (130, 0), (delay, err)
+        assert "Traceback" not in err and "KeyboardInterrupt" not in err, (delay, err)
+        if process.returncode == 130 and err:
+            assert err.splitlines()[-1].startswith("interrupted by SIGINT; "), (delay, err)
+        assert staging_folders(tmp_path) == [], delay
+        assert not (tmp_path / "out").exists() or process.returncode == 0, delay
+        if process.returncode == 0:  # it finished before the signal came
+            break
+
+
+# ----------------------------------------------------------------------------- a full disk
+
+
+def test_a_full_disk_names_the_folder_being_written(tmp_path, monkeypatch):
+    import errno
+
+    from cli_helpers import run
+
+    import flexbvp.entry
+    import flexbvp.report
+
+    def solved(*args, **kwargs):
+        return object()
+
+    def disk_full(*args, **kwargs):  # what a write() on a full file system raises: no file name
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(flexbvp.entry, "solve", solved)
+    monkeypatch.setattr(flexbvp.report, "write_staged", disk_full)
+    config = example_file(tmp_path)
+    target = tmp_path / "out"
+    code, out, err = run(["solve", str(config), "-o", str(target), "--quiet"])
+    assert code == 2 and out == ""
+    assert err == (
+        f"error: solve: cannot write the results to {target}: No space left on device; "
+        "nothing was written\n"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["paper-joint-velocity.yaml"]
+
+
+# ----------------------------------------------------------------------------- a quick start
+
+
+def test_version_and_the_command_line_import_no_numerics():
+    script = (
+        "import sys\n"
+        "from flexbvp.cli import main\n"
+        "try:\n"
+        "    main(['--version'])\n"
+        "except SystemExit:\n"
+        "    pass\n"
+        "heavy = sorted({'numpy', 'scipy', 'sympy', 'matplotlib', 'yaml'} & set(sys.modules))\n"
+        "print(heavy)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        env=environment(),
+        timeout=60,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines() == [f"flexbvp {_version()}", "[]"]
+
+
+def _version() -> str:
+    from flexbvp._version import __version__
+
+    return __version__

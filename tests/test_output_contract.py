@@ -354,7 +354,9 @@ def test_long_work_is_never_silent(capsys):
     lines = capsys.readouterr().err.splitlines()
     assert lines[0].endswith("deriving")
     assert len(lines) >= 3 and all("still working" in line for line in lines[1:])
-    assert lines[-1].endswith("since: deriving)")
+    assert lines[-1].endswith(" s since the last line)")
+    # the step is not said again: it may be over, and a repeat reads as if it were not
+    assert not any("deriving" in line for line in lines[1:])
 
 
 def test_evaluate_refuses_times_outside_the_interval(paper_joint_velocity):

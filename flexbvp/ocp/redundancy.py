@@ -14,7 +14,6 @@ conditions on the rates.
 from __future__ import annotations
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ..exceptions import IntegrationError
 
@@ -30,6 +29,8 @@ def minimum_velocity_motion(
 
     Raises IntegrationError when the integration stops (a rank-deficient Jacobian on the way).
     """
+    from scipy.integrate import solve_ivp  # here: `flexbvp check` needs no integrator
+
     n, r = arm.num_joints, arm.num_elastic
     rows = [_TIP_ROWS[c] for c in task.coordinates]
     gain = _GAIN / task.t_final

@@ -10,6 +10,8 @@ from __future__ import annotations
 import sys
 import time
 
+from .. import streams
+
 __all__ = ["SweepProgress"]
 
 _BAR = 24  # characters of the bar
@@ -71,18 +73,22 @@ class SweepProgress:
         pace = (time.perf_counter() - self._began) / solved
         return pace * (self.total - self.done)
 
+    def _write(self, text: str) -> None:
+        # a reader that has gone (`2>&1 | head`) ends the progress, never the sweep
+        if not self.quiet and not streams.write(self.stream, text):
+            self.quiet = True
+
     def _draw(self) -> None:
         if self.quiet or not self.bar:
             return
         filled = int(_BAR * self.done / max(self.total, 1))
         line = f"\r[{'#' * filled}{'.' * (_BAR - filled)}] {self.counts()}"
-        self.stream.write(f"{line}\x1b[K")
-        self.stream.flush()
+        self._write(f"{line}\x1b[K")
         self._drawn = True
 
     def _clear(self) -> None:
         if self._drawn:
-            self.stream.write("\r\x1b[K")
+            self._write("\r\x1b[K")
             self._drawn = False
 
     def note(self, line: str) -> None:
@@ -90,7 +96,7 @@ class SweepProgress:
         if self.quiet:
             return
         self._clear()
-        print(line, file=self.stream, flush=True)
+        self._write(f"{line}\n")
         self._draw()
 
     def running_now(self, count: int) -> None:
@@ -107,12 +113,11 @@ class SweepProgress:
         if self.bar:
             self._draw()
         else:
-            print(f"{line} ({self.counts()})", file=self.stream, flush=True)
+            self._write(f"{line} ({self.counts()})\n")
 
     def close(self) -> None:
         if self._drawn and not self.quiet:
-            self.stream.write("\n")
-            self.stream.flush()
+            self._write("\n")
             self._drawn = False
 
 

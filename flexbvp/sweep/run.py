@@ -23,6 +23,7 @@ import multiprocessing.connection
 import os
 import re
 import shutil
+import signal
 import socket
 import threading
 import time
@@ -241,6 +242,8 @@ class _LocalPool:
             return future.result()
         except concurrent.futures.process.BrokenProcessPool as error:
             raise _Lost(str(error) or "a worker process died") from None
+        except SystemExit as stopped:  # its worker was sent SIGTERM (die_with_the_driver)
+            raise _Lost(f"its worker was stopped (exit {stopped.code})") from None
 
     def recover(self) -> None:
         """After a lost worker: the broken pool is replaced (every point in flight is lost)."""
@@ -261,23 +264,33 @@ ORPHAN_GRACE_S = 5.0
 
 
 def die_with_the_driver() -> None:
-    """In a pool worker: end this process when the driver that started it is gone.
+    """In a pool worker: stop signals that leave nothing behind, and no life after the driver.
 
+    Ctrl-C reaches every process of the terminal's group: the driver stops the workers itself
+    (a worker would only print a traceback), so a worker ignores SIGINT, and SIGTERM (how the
+    driver stops it) ends the point in hand as an exception, which removes its staging folder.
     A driver killed outright (SIGKILL, a crash) cannot stop its workers, and nothing else would:
     each waits for work on a queue whose other end it holds itself. So a thread waits on the
-    driver's sentinel (readable once the driver has ended); then the point in hand is stopped as
-    a Ctrl-C would stop it (its staging folder and lock removed), and the process exits."""
+    driver's sentinel (readable once the driver has ended), then stops this process the same way.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _exit_quietly)
     driver = multiprocessing.parent_process()
     if driver is None:
         return
 
     def watch() -> None:
         multiprocessing.connection.wait([driver.sentinel])
-        _thread.interrupt_main()
+        _thread.interrupt_main(signal.SIGTERM)
         time.sleep(ORPHAN_GRACE_S)  # a worker waiting for work never sees the interrupt
-        os._exit(128 + 9)
+        os._exit(128 + signal.SIGTERM)
 
     threading.Thread(target=watch, name="driver-watch", daemon=True).start()
+
+
+def _exit_quietly(signum, frame):
+    # SystemExit: the point's clean-up runs, and the process ends without a traceback
+    raise SystemExit(128 + signum)
 
 
 class _DaskCluster:
