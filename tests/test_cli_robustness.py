@@ -55,8 +55,12 @@ def _alive(processes) -> list:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("signum", [signal.SIGKILL, signal.SIGTERM], ids=["KILL", "TERM"])
+@pytest.mark.parametrize(
+    "signum", [signal.SIGKILL, signal.SIGTERM, signal.SIGINT], ids=["KILL", "TERM", "Ctrl-C"]
+)
 def test_a_stopped_sweep_driver_leaves_no_pool_worker_running(tmp_path, signum):
+    """KILL and TERM go to the driver alone; Ctrl-C, as a terminal sends it, to the driver and
+    every worker (its process group)."""
     psutil = pytest.importorskip("psutil")
     sweep = sweep_file(tmp_path)
     out = tmp_path / "out"
@@ -68,6 +72,7 @@ def test_a_stopped_sweep_driver_leaves_no_pool_worker_running(tmp_path, signum):
             stderr=err,
             env=environment(),
             cwd=tmp_path,
+            start_new_session=True,  # a process group of its own, as a terminal's job has
         )
     descendants = []
     try:
@@ -81,16 +86,26 @@ def test_a_stopped_sweep_driver_leaves_no_pool_worker_running(tmp_path, signum):
             time.sleep(0.1)
         assert driver.poll() is None, (tmp_path / "driver.err").read_text()
         assert len(descendants) >= 2, descendants
-        os.kill(driver.pid, signum)
+        if signum == signal.SIGINT:
+            os.killpg(driver.pid, signum)
+        else:
+            os.kill(driver.pid, signum)
         driver.wait(timeout=60)
-        if signum == signal.SIGTERM:
-            assert driver.returncode == 128 + signal.SIGTERM
+        err = (tmp_path / "driver.err").read_text(encoding="utf-8")
+        if signum != signal.SIGKILL:
+            assert driver.returncode == 128 + signum, err
+            assert err.splitlines()[-1].startswith(
+                f"interrupted by {signal.Signals(signum).name}; the finished points are kept in"
+            ), err
+            assert "Traceback" not in err, err
         # a worker notices its driver's end at once and exits within its grace period
         deadline = time.monotonic() + 30
         while _alive(descendants) and time.monotonic() < deadline:
             time.sleep(0.2)
         left = _alive(descendants)
         assert not left, [process.cmdline()[:3] for process in left]
+        # each stopped its point as a stop signal would: no staging folder left behind
+        assert staging_folders(out) == []
     finally:
         if driver.poll() is None:
             driver.kill()

@@ -363,7 +363,7 @@ class _DaskCluster:
 #: Seconds to reach a scheduler: an address where none answers is refused this quickly.
 CONNECT_TIMEOUT_S = 5
 _ADDRESS = re.compile(
-    r"(?:(?P<scheme>tcp|tls)://)?(?P<host>\[[0-9a-fA-F:.]+\]|[^:/\s\[\]]+)"
+    r"(?:(?P<scheme>tcp)://)?(?P<host>\[[0-9a-fA-F:.]+\]|[^:/\s\[\]]+)"
     r":(?P<port>[0-9]{1,5})"
 )
 
@@ -371,7 +371,7 @@ _ADDRESS = re.compile(
 def probe_scheduler(address: str) -> None:
     """Refuse at once, as an OutputLocationError, an address where no Dask scheduler answers.
 
-    The address must read ``tcp://HOST:PORT`` (or ``tls://``, or ``HOST:PORT``); something must
+    The address must read ``tcp://HOST:PORT`` (or ``HOST:PORT``); something must
     listen there; and it must answer as a Dask scheduler within :data:`CONNECT_TIMEOUT_S`.
     Checked before a client is made, because a client that fails half-way blocks the
     interpreter's exit for tens of seconds."""
