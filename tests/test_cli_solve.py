@@ -436,7 +436,8 @@ def test_a_failure_while_writing_leaves_no_folder(tmp_path, monkeypatch, failure
     expected = (
         "interrupted by SIGINT; nothing was written"
         if outcome == 130
-        else "error: solve: cannot write the results: No space left on device"
+        else f"error: solve: cannot write the results to {target}: No space left on device; "
+        "nothing was written"
     )
     assert err.splitlines()[-1] == expected
     assert staged and staged[0].parent == tmp_path  # it was staged beside the target...

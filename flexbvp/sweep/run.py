@@ -85,7 +85,8 @@ class SweepRun:
 
 def check_points(sweep: Sweep, progress: Callable[[str], None] | None = None) -> None:
     """Every check of ``flexbvp check`` on every point (docs/problem-file.md); ConfigError
-    lists every point that fails, one line per problem, naming the point and its values."""
+    lists every point that fails, one line per problem, naming the point and its values.
+    ``progress`` receives a line every 10 s of a long check."""
     from ..planner import preflight
 
     say = progress or (lambda line: None)
@@ -101,7 +102,6 @@ def check_points(sweep: Sweep, progress: Callable[[str], None] | None = None) ->
             lines.append(f"point {point.id} ({point.describe()}): {error}")
     if lines:
         raise ConfigError(lines, sweep.source)
-    say(f"{len(sweep.points)} points checked")
 
 
 class SweepFolder:
@@ -478,6 +478,7 @@ def run_sweep(
     try:
         if check:
             check_points(sweep, say.note)
+            say.note(f"{len(sweep.points)} points checked")
         folder = SweepFolder(out, sweep)
     except BaseException:
         pool.close()
