@@ -186,9 +186,11 @@ def test_planted_code_in_a_cache_writable_by_others_is_not_run(shared, mode):
         "cache "
     )
     private = Path(message.split("using the private cache ")[1].split(" instead")[0])
-    if mode & stat.S_ISVTX or not mode & stat.S_IWOTH:
-        # nobody can rename a sub-folder of ours in a sticky folder (or one only a group writes)
+    if mode & stat.S_ISVTX:
+        # nobody can rename a sub-folder of ours in a sticky folder
         assert private == folder / f"private-{os.getuid()}"
+    else:  # anyone who may write there could rename it: the user's own default cache
+        assert private == cache.default_cache_dir()
     assert stat.S_IMODE(private.stat().st_mode) & 0o077 == 0
     assert private.stat().st_uid == os.getuid()
     # the next run finds its own entry in the private cache, and still never the planted one
@@ -225,7 +227,7 @@ def test_a_cache_inside_a_folder_anyone_can_rename_in_is_not_trusted(tmp_path, m
         module, hit = load_or_generate("probe", "recipe", genuine)
     assert (hit, module.VALUE, marker.exists()) == (False, "generated", False)
     # the private cache is not a sub-folder of the unsafe one but the user's own default
-    assert (tmp_path / "home-cache" / "flexbvp").is_dir()
+    assert cache.default_cache_dir().is_dir()
 
 
 @needs_posix

@@ -173,10 +173,20 @@ _temporary_caches: list[tempfile.TemporaryDirectory] = []
 
 def _private_cache(base: Path) -> Path:
     """A cache folder only this user can write, for when ``base`` cannot be trusted: the
-    sub-folder ``private-<uid>`` of ``base`` (made 0700) where nobody can rename it, else the
+    sub-folder ``private-<uid>`` of ``base`` (made 0700) if nobody else can rename it, else the
     user's own default cache, else a temporary folder removed at exit."""
     candidates = []
-    if _replaceable_by_others(base) is None:
+    try:
+        mode = base.stat().st_mode
+    except OSError:
+        mode = None
+    # a sub-folder is ours to keep only where no one else may rename entries: a folder only we
+    # write, or one with the sticky bit (as /tmp), inside folders that are safe in turn
+    if (
+        mode is not None
+        and (not mode & _OTHERS_WRITE or mode & stat.S_ISVTX)
+        and _replaceable_by_others(base) is None
+    ):
         candidates.append(base / f"private-{os.getuid()}")
     default = default_cache_dir()
     if Path(os.path.abspath(default)) != Path(os.path.abspath(base)):
