@@ -12,10 +12,8 @@ The names below are imported when first used (PEP 562), so that ``import flexbvp
 used: ``flexbvp --version`` need not load NumPy, SciPy and SymPy.
 """
 
-from __future__ import annotations
-
 import importlib
-from typing import TYPE_CHECKING
+import typing
 
 from ._version import __version__
 
@@ -45,7 +43,7 @@ _SOURCES = {
     "Solution": "solution",
 }
 
-if TYPE_CHECKING:  # what a type checker and an editor see
+if typing.TYPE_CHECKING:  # what a type checker and an editor see
     from .config import Problem, dump_problem, load_problem, parse_problem
     from .entry import solve
     from .examples import EXAMPLES, load_example

@@ -90,8 +90,11 @@ def test_a_stopped_sweep_driver_leaves_no_pool_worker_running(tmp_path, signum):
             os.killpg(driver.pid, signum)
         else:
             os.kill(driver.pid, signum)
-        driver.wait(timeout=60)
-        err = (tmp_path / "driver.err").read_text(encoding="utf-8")
+        try:
+            driver.wait(timeout=60)
+        finally:
+            err = (tmp_path / "driver.err").read_text(encoding="utf-8")
+            print(err)
         if signum != signal.SIGKILL:
             assert driver.returncode == 128 + signum, err
             assert err.splitlines()[-1].startswith(
@@ -109,6 +112,7 @@ def test_a_stopped_sweep_driver_leaves_no_pool_worker_running(tmp_path, signum):
     finally:
         if driver.poll() is None:
             driver.kill()
+            driver.wait(timeout=60)
         for process in _alive(descendants):
             process.kill()
 

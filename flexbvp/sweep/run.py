@@ -29,6 +29,7 @@ import threading
 import time
 import uuid
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -229,7 +230,11 @@ class _LocalPool:
         )
 
     def submit(self, task: PointTask):
-        return self.executor.submit(solve_point, task)
+        # the pool starts its processes here: they are born with Ctrl-C blocked, so that one
+        # still starting when Ctrl-C reaches the terminal's group ignores it too (see
+        # die_with_the_driver); the driver's own Ctrl-C is only deferred to the end of this call
+        with _ctrl_c_blocked():
+            return self.executor.submit(_solve_in_pool, task)
 
     def wait(self, futures) -> set:
         done, _ = concurrent.futures.wait(
@@ -252,10 +257,20 @@ class _LocalPool:
 
     def close(self, interrupted: bool = False) -> None:
         if interrupted:
-            # a stop signal or an error of the driver: the points in flight are given up now
-            # (their staging folders are removed by the next run), not waited for
-            for process in list(getattr(self.executor, "_processes", {}).values()):
+            # a stop signal or an error of the driver: the points in flight are given up now,
+            # not waited for. SIGTERM lets each worker remove its staging folder; one that is
+            # not gone in a few seconds (stuck writing to a queue nobody reads any more) is
+            # killed, or the interpreter's exit would wait for it (the next run removes what
+            # it leaves)
+            processes = list(getattr(self.executor, "_processes", {}).values())
+            for process in processes:
                 process.terminate()
+            deadline = time.monotonic() + ORPHAN_GRACE_S
+            for process in processes:
+                process.join(max(0.0, deadline - time.monotonic()))
+                if process.is_alive():
+                    process.kill()
+                    process.join(ORPHAN_GRACE_S)
         self.executor.shutdown(wait=not interrupted, cancel_futures=True)
 
 
@@ -273,7 +288,9 @@ def die_with_the_driver() -> None:
     each waits for work on a queue whose other end it holds itself. So a thread waits on the
     driver's sentinel (readable once the driver has ended), then stops this process the same way.
     """
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C pending since the start is dropped
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     signal.signal(signal.SIGTERM, _exit_quietly)
     driver = multiprocessing.parent_process()
     if driver is None:
@@ -281,11 +298,36 @@ def die_with_the_driver() -> None:
 
     def watch() -> None:
         multiprocessing.connection.wait([driver.sentinel])
+        _driver_gone.set()  # a point still queued for this worker is not begun (_solve_in_pool)
         _thread.interrupt_main(signal.SIGTERM)
         time.sleep(ORPHAN_GRACE_S)  # a worker waiting for work never sees the interrupt
         os._exit(128 + signal.SIGTERM)
 
     threading.Thread(target=watch, name="driver-watch", daemon=True).start()
+
+
+#: Set in a pool worker whose driver has ended.
+_driver_gone = threading.Event()
+
+
+def _solve_in_pool(task: PointTask) -> PointOutcome:
+    """:func:`solve_point` in a pool worker, unless the driver is gone (then the worker stops)."""
+    if _driver_gone.is_set():
+        raise SystemExit(128 + signal.SIGTERM)
+    return solve_point(task)
+
+
+@contextmanager
+def _ctrl_c_blocked():
+    """SIGINT blocked in this thread (a process started meanwhile inherits the mask)."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 def _exit_quietly(signum, frame):
