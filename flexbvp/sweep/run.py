@@ -247,8 +247,6 @@ class _LocalPool:
             return future.result()
         except concurrent.futures.process.BrokenProcessPool as error:
             raise _Lost(str(error) or "a worker process died") from None
-        except SystemExit as stopped:  # its worker was sent SIGTERM (die_with_the_driver)
-            raise _Lost(f"its worker was stopped (exit {stopped.code})") from None
 
     def recover(self) -> None:
         """After a lost worker: the broken pool is replaced (every point in flight is lost)."""
@@ -313,8 +311,13 @@ _driver_gone = threading.Event()
 def _solve_in_pool(task: PointTask) -> PointOutcome:
     """:func:`solve_point` in a pool worker, unless the driver is gone (then the worker stops)."""
     if _driver_gone.is_set():
-        raise SystemExit(128 + signal.SIGTERM)
-    return solve_point(task)
+        os._exit(128 + signal.SIGTERM)
+    try:
+        return solve_point(task)
+    except SystemExit as stop:
+        # a stop signal (die_with_the_driver): the point has removed its staging folder on the
+        # way here; the process ends now instead of waiting for more work
+        os._exit(stop.code)
 
 
 @contextmanager
