@@ -15,13 +15,21 @@ be on a file system the workers share.
 
 from __future__ import annotations
 
+import _thread
 import concurrent.futures
 import json
 import multiprocessing
+import multiprocessing.connection
 import os
+import re
 import shutil
+import signal
+import socket
+import threading
+import time
 import uuid
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -31,7 +39,7 @@ from ..output_folder import MARKER, hold_lock
 from ..rundata import read_solution_mesh
 from .order import neighbour_plan
 from .point import Neighbour, PointOutcome, PointTask, read_point, solve_point
-from .progress import SweepProgress
+from .progress import StageCounter, SweepProgress
 from .results import RESULTS_FILE, point_row, write_csv_atomically, write_figures, write_report
 from .spec import Sweep
 
@@ -78,11 +86,15 @@ class SweepRun:
 
 def check_points(sweep: Sweep, progress: Callable[[str], None] | None = None) -> None:
     """Every check of ``flexbvp check`` on every point (docs/problem-file.md); ConfigError
-    lists every point that fails, one line per problem, naming the point and its values."""
+    lists every point that fails, one line per problem, naming the point and its values.
+    ``progress`` receives a line every 10 s of a long check."""
     from ..planner import preflight
 
+    say = progress or (lambda line: None)
+    counter = StageCounter("checking the points", len(sweep.points), say)
     lines = []
-    for point in sweep.points:
+    for done, point in enumerate(sweep.points):
+        counter.count(done)
         try:
             preflight(point.problem)
         except ConfigError as error:
@@ -91,7 +103,6 @@ def check_points(sweep: Sweep, progress: Callable[[str], None] | None = None) ->
             lines.append(f"point {point.id} ({point.describe()}): {error}")
     if lines:
         raise ConfigError(lines, sweep.source)
-    (progress or (lambda line: None))(f"{len(sweep.points)} points checked")
 
 
 class SweepFolder:
@@ -101,7 +112,7 @@ class SweepFolder:
         self.shown = Path(directory)
         self.directory = Path(os.path.abspath(directory))
         self.sweep = sweep
-        self._fd: int | None = None
+        self._lock = None
         self._check()
         try:
             self.directory.joinpath(POINTS).mkdir(parents=True, exist_ok=True)
@@ -109,7 +120,7 @@ class SweepFolder:
             raise OutputLocationError(
                 f"output folder {self.shown}: cannot create it: {error.strerror}"
             ) from None
-        self._lock()
+        self._hold_lock()
         self._check()  # again under the lock: another run may have started it meanwhile
         self._record()
 
@@ -153,8 +164,8 @@ class SweepFolder:
         except (OSError, ValueError):
             return None
 
-    def _lock(self) -> None:
-        self._fd = hold_lock(self.directory / _LOCK, f"output folder {self.shown}")
+    def _hold_lock(self) -> None:
+        self._lock = hold_lock(self.directory / _LOCK, f"output folder {self.shown}")
 
     def _record(self) -> None:
         if not (self.directory / MARKER).is_file():
@@ -174,10 +185,9 @@ class SweepFolder:
         return f"the finished points are kept in {self.shown}; run the sweep again to go on"
 
     def close(self) -> None:
-        if self._fd is not None:
-            os.unlink(self.directory / _LOCK)
-            os.close(self._fd)
-            self._fd = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
 
 
 def _same_sweep(recorded, asked) -> bool:
@@ -215,10 +225,16 @@ class _LocalPool:
     def _make(self) -> None:
         # spawn: a fresh interpreter per worker, whatever threads the driver runs
         context = multiprocessing.get_context("spawn")
-        self.executor = concurrent.futures.ProcessPoolExecutor(self.slots, mp_context=context)
+        self.executor = concurrent.futures.ProcessPoolExecutor(
+            self.slots, mp_context=context, initializer=die_with_the_driver
+        )
 
     def submit(self, task: PointTask):
-        return self.executor.submit(solve_point, task)
+        # the pool starts its processes here: they are born with Ctrl-C blocked, so that one
+        # still starting when Ctrl-C reaches the terminal's group ignores it too (see
+        # die_with_the_driver); the driver's own Ctrl-C is only deferred to the end of this call
+        with _ctrl_c_blocked():
+            return self.executor.submit(_solve_in_pool, task)
 
     def wait(self, futures) -> set:
         done, _ = concurrent.futures.wait(
@@ -239,15 +255,96 @@ class _LocalPool:
 
     def close(self, interrupted: bool = False) -> None:
         if interrupted:
-            # a stop signal or an error of the driver: the points in flight are given up now
-            # (their staging folders are removed by the next run), not waited for
-            for process in list(getattr(self.executor, "_processes", {}).values()):
+            # a stop signal or an error of the driver: the points in flight are given up now,
+            # not waited for. SIGTERM lets each worker remove its staging folder; one that is
+            # not gone in a few seconds (stuck writing to a queue nobody reads any more) is
+            # killed, or the interpreter's exit would wait for it (the next run removes what
+            # it leaves)
+            processes = list(getattr(self.executor, "_processes", {}).values())
+            for process in processes:
                 process.terminate()
+            deadline = time.monotonic() + ORPHAN_GRACE_S
+            for process in processes:
+                process.join(max(0.0, deadline - time.monotonic()))
+                if process.is_alive():
+                    process.kill()
+                    process.join(ORPHAN_GRACE_S)
         self.executor.shutdown(wait=not interrupted, cancel_futures=True)
 
 
+#: Seconds a pool worker whose driver died gives the point in hand to clean up before it exits.
+ORPHAN_GRACE_S = 5.0
+
+
+def die_with_the_driver() -> None:
+    """In a pool worker: stop signals that leave nothing behind, and no life after the driver.
+
+    Ctrl-C reaches every process of the terminal's group: the driver stops the workers itself
+    (a worker would only print a traceback), so a worker ignores SIGINT, and SIGTERM (how the
+    driver stops it) ends the point in hand as an exception, which removes its staging folder.
+    A driver killed outright (SIGKILL, a crash) cannot stop its workers, and nothing else would:
+    each waits for work on a queue whose other end it holds itself. So a thread waits on the
+    driver's sentinel (readable once the driver has ended), then stops this process the same way.
+    """
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # a Ctrl-C pending since the start is dropped
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    signal.signal(signal.SIGTERM, _exit_quietly)
+    driver = multiprocessing.parent_process()
+    if driver is None:
+        return
+
+    def watch() -> None:
+        multiprocessing.connection.wait([driver.sentinel])
+        _driver_gone.set()  # a point still queued for this worker is not begun (_solve_in_pool)
+        _thread.interrupt_main(signal.SIGTERM)
+        time.sleep(ORPHAN_GRACE_S)  # a worker waiting for work never sees the interrupt
+        os._exit(128 + signal.SIGTERM)
+
+    threading.Thread(target=watch, name="driver-watch", daemon=True).start()
+
+
+#: Set in a pool worker whose driver has ended.
+_driver_gone = threading.Event()
+
+
+def _solve_in_pool(task: PointTask) -> PointOutcome:
+    """:func:`solve_point` in a pool worker, unless the driver is gone (then the worker stops)."""
+    if _driver_gone.is_set():
+        os._exit(128 + signal.SIGTERM)
+    try:
+        return solve_point(task)
+    except SystemExit as stop:
+        # a stop signal (die_with_the_driver): the point has removed its staging folder on the
+        # way here; the process ends now instead of waiting for more work
+        os._exit(stop.code)
+
+
+@contextmanager
+def _ctrl_c_blocked():
+    """SIGINT blocked in this thread (a process started meanwhile inherits the mask)."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
+
+
+def _exit_quietly(signum, frame):
+    # SystemExit: the point's clean-up runs, and the process ends without a traceback
+    raise SystemExit(128 + signum)
+
+
 class _DaskCluster:
-    """The workers of the Dask cluster whose scheduler is at ``address``."""
+    """The workers of the Dask cluster whose scheduler is at ``address``.
+
+    Every call goes through this sweep's own client: it is not made the process's default
+    (a library must not change what ``dask`` does elsewhere in the caller's program), so no
+    function that looks for a default client (``distributed.wait``, ``as_completed``) is used.
+    """
 
     #: the scheduler moves the work of a lost worker to another; only that point is at stake
     loses_all = False
@@ -260,30 +357,36 @@ class _DaskCluster:
                 "--scheduler needs dask.distributed: pip install 'flexbvp[distributed]'"
             ) from None
         self._distributed = distributed
+        probe_scheduler(address)
         try:
-            self.client = distributed.Client(address, timeout="10s", set_as_default=False)
+            self.client = distributed.Client(
+                address, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False
+            )
         except (OSError, TimeoutError, ValueError) as error:
             raise OutputLocationError(
                 f"--scheduler {address}: cannot connect to a Dask scheduler there ({error})"
             ) from None
         self.slots = max(1, sum(self.client.nthreads().values()))
         self._submitted: list = []
+        # set by every future as it finishes (from the client's thread): wait() sleeps on it
+        self._some_done = threading.Event()
         self.where = f"the Dask cluster at {address} ({self.slots} worker threads)"
 
     def submit(self, task: PointTask):
         key = f"flexbvp-point-{task.id}-{uuid.uuid4().hex[:8]}"
         future = self.client.submit(solve_point, task, key=key, pure=False)
+        future.add_done_callback(lambda _: self._some_done.set())
         self._submitted = [f for f in self._submitted if not f.done()] + [future]
         return future
 
     def wait(self, futures) -> set:
-        try:
-            done, _ = self._distributed.wait(
-                list(futures), timeout=1.0, return_when="FIRST_COMPLETED"
-            )
-        except TimeoutError:
-            return set()
-        return set(done)
+        done = {future for future in futures if future.done()}
+        if not done:
+            self._some_done.wait(timeout=1.0)
+            # cleared before looking: a future that finishes from here on sets it again
+            self._some_done.clear()
+            done = {future for future in futures if future.done()}
+        return done
 
     def result(self, future) -> PointOutcome:
         try:
@@ -300,6 +403,70 @@ class _DaskCluster:
         if interrupted:
             self.client.cancel(self._submitted)
         self.client.close()
+
+
+#: Seconds to reach a scheduler: an address where none answers is refused this quickly.
+CONNECT_TIMEOUT_S = 5
+_ADDRESS = re.compile(
+    r"(?:(?P<scheme>tcp)://)?(?P<host>\[[0-9a-fA-F:.]+\]|[^:/\s\[\]]+)"
+    r":(?P<port>[0-9]{1,5})"
+)
+
+
+def probe_scheduler(address: str) -> None:
+    """Refuse at once, as an OutputLocationError, an address where no Dask scheduler answers.
+
+    The address must read ``tcp://HOST:PORT`` (or ``HOST:PORT``); something must
+    listen there; and it must answer as a Dask scheduler within :data:`CONNECT_TIMEOUT_S`.
+    Checked before a client is made, because a client that fails half-way blocks the
+    interpreter's exit for tens of seconds."""
+    import asyncio
+
+    where = f"--scheduler {address}"
+    match = _ADDRESS.fullmatch(address.strip())
+    if match is None or not 0 < int(match["port"]) < 65536:
+        raise OutputLocationError(
+            f"{where}: expected the address of a Dask scheduler, tcp://HOST:PORT "
+            "(e.g. tcp://127.0.0.1:8786)"
+        )
+    host, port = match["host"].strip("[]"), int(match["port"])
+    try:
+        with socket.create_connection((host, port), timeout=CONNECT_TIMEOUT_S):
+            pass
+    except socket.gaierror:
+        raise OutputLocationError(f"{where}: unknown host {host}") from None
+    except TimeoutError:
+        raise OutputLocationError(
+            f"{where}: no answer from {host}:{port} within {CONNECT_TIMEOUT_S} s"
+        ) from None
+    except OSError as error:
+        raise OutputLocationError(
+            f"{where}: nothing answers at {host}:{port} ({error.strerror or error}); "
+            "is the scheduler running?"
+        ) from None
+    try:
+        kind = asyncio.run(_identity(f"{match['scheme'] or 'tcp'}://{match['host']}:{port}"))
+    except Exception:  # noqa: BLE001 - whatever a server that is no scheduler makes the
+        # protocol raise (a timeout, a closed connection, garbage read as a huge frame)
+        kind = None
+    if kind != "Scheduler":
+        raise OutputLocationError(
+            f"{where}: something answers at {host}:{port}, but not as a Dask scheduler"
+        )
+
+
+async def _identity(address: str) -> str | None:
+    """What the server at ``address`` says it is (``"Scheduler"``), by Dask's own protocol."""
+    import asyncio
+
+    from distributed.core import rpc
+
+    server = rpc(address, timeout=CONNECT_TIMEOUT_S)
+    try:
+        info = await asyncio.wait_for(server.identity(), CONNECT_TIMEOUT_S)
+    finally:
+        await server.close_rpc()
+    return info.get("type") if isinstance(info, dict) else None
 
 
 # ============================================================================ the run
@@ -348,14 +515,15 @@ def run_sweep(
     say = progress or SweepProgress(quiet=True)
     if workers is not None and workers < 1:
         raise ConfigError([f"--workers must be at least 1 (got {workers})"])
-    if check:
-        check_points(sweep)
-    # the workers first: a scheduler that cannot be reached leaves nothing written
+    # the workers first: a scheduler that cannot be reached is said at once, nothing written
     if scheduler is not None:
         pool = _DaskCluster(scheduler)
     else:
         pool = _LocalPool(workers or os.cpu_count() or 1)  # its processes start with the work
     try:
+        if check:
+            check_points(sweep, say.note)
+            say.note(f"{len(sweep.points)} points checked")
         folder = SweepFolder(out, sweep)
     except BaseException:
         pool.close()
