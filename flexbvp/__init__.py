@@ -45,7 +45,6 @@ _SOURCES = {
 
 if typing.TYPE_CHECKING:  # what a type checker and an editor see
     from .config import Problem, dump_problem, load_problem, parse_problem
-    from .search.solve import solve
     from .examples import EXAMPLES, load_example
     from .exceptions import (
         CacheError,
@@ -60,6 +59,7 @@ if typing.TYPE_CHECKING:  # what a type checker and an editor see
     from .options import SolveOptions
     from .planner import Planning, build, preflight
     from .report import load_solution_mesh, write_output
+    from .search.solve import solve
     from .solution import Solution
 
 __all__ = [

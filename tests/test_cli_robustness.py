@@ -279,8 +279,8 @@ def test_a_full_disk_names_the_folder_being_written(tmp_path, monkeypatch):
 
     from cli_helpers import run
 
-    import flexbvp.entry
     import flexbvp.report
+    import flexbvp.search.solve
 
     def solved(*args, **kwargs):
         return object()
@@ -288,7 +288,7 @@ def test_a_full_disk_names_the_folder_being_written(tmp_path, monkeypatch):
     def disk_full(*args, **kwargs):  # what a write() on a full file system raises: no file name
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
 
-    monkeypatch.setattr(flexbvp.entry, "solve", solved)
+    monkeypatch.setattr(flexbvp.search.solve, "solve", solved)
     monkeypatch.setattr(flexbvp.report, "write_staged", disk_full)
     config = example_file(tmp_path)
     target = tmp_path / "out"

@@ -27,6 +27,7 @@ import pytest
 from cli_helpers import example_file, run
 
 import flexbvp.planner
+import flexbvp.search.solve
 from flexbvp.codegen import cache
 from flexbvp.codegen.cache import cache_key, load_or_generate
 from flexbvp.exceptions import CacheWarning, OutputLocationError
@@ -43,7 +44,7 @@ def no_solve(monkeypatch):
     def reached(*args, **kwargs):
         raise AssertionError("the run got past the output checks")
 
-    monkeypatch.setattr(flexbvp.planner, "solve", reached)
+    monkeypatch.setattr(flexbvp.search.solve, "solve", reached)
     monkeypatch.setattr(flexbvp.planner, "build", reached)
 
 
