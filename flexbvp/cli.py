@@ -410,6 +410,9 @@ def build_parser() -> argparse.ArgumentParser:
     verify.add_argument("--quiet", action="store_true", help="no progress on stderr")
     verify.set_defaults(run=_command_verify)
 
+    from .export_commands import add_parsers
+
+    add_parsers(commands)  # export, plot
     example = commands.add_parser("example", help="print a ready problem file; no NAME lists them")
     example.add_argument("name", nargs="?")
     example.set_defaults(run=_command_example)

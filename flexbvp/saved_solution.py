@@ -1,0 +1,152 @@
+"""A :class:`~flexbvp.solution.Solution` rebuilt from an output folder, without solving.
+
+An output folder of ``flexbvp solve`` keeps the solver's mesh and values (``solution.npz``,
+``y = [x; lambda]`` at the nodes) and the problem with every default filled in
+(``config.resolved.yaml``). With the problem's generated code (from the code cache, or derived
+again) that is everything the trajectory needs: collocation's interpolant is the cubic Hermite
+spline through ``y`` and ``f(t, y)`` at the nodes (Kierzenka and Shampine's Lobatto IIIA method,
+SciPy's ``solve_bvp``), so :func:`collocation_interpolant` rebuilds it to round-off, and every
+quantity of :meth:`Solution.evaluate` follows from it as it did in the solve.
+
+``flexbvp export`` and ``flexbvp plot`` read folders through :func:`load_solution`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicHermiteSpline
+
+from .config import load_problem
+from .exceptions import ConfigError
+from .rundata import read_solution_mesh, read_summary
+from .solution import Solution, SolverStats
+from .solvers import BVPSolution
+from .solvers.conjugate_points import JacobiCheck
+
+__all__ = ["FOLDER_FILES", "collocation_interpolant", "load_solution"]
+
+#: What a folder must hold to rebuild its solution.
+FOLDER_FILES = ("solution.npz", "config.resolved.yaml", "summary.json")
+
+
+def collocation_interpolant(t: np.ndarray, y: np.ndarray, yp: np.ndarray) -> CubicHermiteSpline:
+    """The piecewise cubic through ``y`` (shape (n, m)) with slopes ``yp = f(t, y)`` at the nodes
+    ``t`` (shape (m,)): the interpolant of a 4th-order Lobatto IIIA collocation solution."""
+    return CubicHermiteSpline(t, y, yp, axis=1)
+
+
+def _checked_folder(folder: Path) -> None:
+    if not folder.is_dir():
+        raise ConfigError([f"{folder}: no such output folder"])
+    missing = [name for name in FOLDER_FILES if not (folder / name).is_file()]
+    if missing:
+        raise ConfigError([f"{folder}: not a flexbvp output folder (no {' or '.join(missing)})"])
+
+
+def _saved_R_scale(path: Path) -> float:
+    with open(path, "rb") as stream, np.load(stream, allow_pickle=False) as data:
+        return float(data["R_scale"]) if "R_scale" in data.files else 1.0
+
+
+def _second_order(saved: dict | None) -> JacobiCheck | None:
+    """Jacobi's check as ``summary.json`` recorded it (not made again)."""
+    if not isinstance(saved, dict) or "steps" not in saved:
+        return None
+    if not saved.get("checked", False):
+        return JacobiCheck.not_available(str(saved.get("unavailable") or "not recorded"))
+
+    def number(key):
+        value = saved.get(key)
+        return float("nan") if value is None else float(value)
+
+    return JacobiCheck(saved.get("conjugate_point"), number("min_sigma"),
+                       number("min_sigma_time"), int(saved["steps"]))  # fmt: skip
+
+
+def _stats(summary: dict) -> SolverStats:
+    solver = summary.get("solver") or {}
+    fields = ("time_s", "nodes", "iterations", "max_residual", "continuation_steps")
+    values = {key: solver.get(key) for key in fields}
+    return SolverStats(
+        method=str(solver.get("method", summary.get("method", ""))),
+        time_s=float(values["time_s"] or 0.0),
+        nodes=int(values["nodes"] or 0),
+        iterations=int(values["iterations"] or 0),
+        max_residual=float("nan") if values["max_residual"] is None else values["max_residual"],
+        continuation_steps=int(values["continuation_steps"] or 0),
+        steps=list(solver.get("steps") or []),
+        fallback=str(solver.get("fallback") or ""),
+    )
+
+
+def load_solution(
+    folder: str | os.PathLike[str], progress: Callable[[str], None] | None = None
+) -> Solution:
+    """The :class:`Solution` an output folder was written from, rebuilt without solving.
+
+    Parameters
+    ----------
+    folder : path-like
+        An output folder of ``flexbvp solve`` (it holds :data:`FOLDER_FILES`).
+    progress : callable, optional
+        Receives one-line progress messages (the code cache's hit or derivation).
+
+    Returns
+    -------
+    Solution
+        Its interpolant rebuilt by :func:`collocation_interpolant` on the saved mesh; success,
+        message, solver counters, extremals and Jacobi's check as ``summary.json`` has them; the
+        other diagnostics computed again from the same trajectory.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the folder or the file that is missing, unreadable or does not fit the
+        problem (e.g. a ``solution.npz`` of another arm).
+    """
+    from .planner import build  # the model and generated code: only when a folder is read
+
+    folder = Path(folder)
+    _checked_folder(folder)
+    summary = read_summary(folder / "summary.json")
+    t, y = read_solution_mesh(folder / "solution.npz")
+    problem = load_problem(folder / "config.resolved.yaml")
+    planning = build(problem, progress)
+    ocp = planning.ocp
+    rows = 2 * ocp.layout.N
+    if y.shape[0] != rows or not np.isclose(t[-1], ocp.t_final) or t[0] != 0.0:
+        raise ConfigError(
+            [
+                f"{folder / 'solution.npz'}: does not fit config.resolved.yaml (y has "
+                f"{y.shape[0]} rows on [{t[0]:g}, {t[-1]:g}] s; the problem has {rows} on "
+                f"[0, {ocp.t_final:g}] s)"
+            ]
+        )
+    R_scale = _saved_R_scale(folder / "solution.npz")
+    with np.errstate(all="ignore"):
+        yp = ocp.rhs(t, y, R_scale)
+    sol = collocation_interpolant(t, y, yp)
+    success = bool(summary.get("success", False))
+    result = BVPSolution(
+        success=success,
+        status=0 if success else 2,
+        message=str(summary.get("message", "")),
+        t=t,
+        y=y,
+        sol=sol,
+        method=str(summary.get("method", "")),
+        nodes=int(t.size),
+    )
+    solution = Solution(
+        planning,
+        result,
+        _stats(summary),
+        R_scale=R_scale,
+        extremals=summary.get("extremals") or [],
+        second_order=_second_order(summary.get("second_order")),
+    )
+    return solution
