@@ -19,7 +19,7 @@ import numpy as np
 from .config import dump_problem
 from .output_folder import Claim, claimed
 from .result_files import summary, trajectory_table
-from .rundata import TRAJECTORY_POINTS, read_solution_mesh
+from .rundata import read_solution_mesh
 
 
 def default_output_dir(problem) -> Path:
@@ -46,7 +46,7 @@ def write_files(solution, folder: Path) -> None:
     (folder / "summary.json").write_text(
         json.dumps(_json_ready(summary(solution)), indent=2) + "\n", encoding="utf-8"
     )
-    header, rows = trajectory_table(solution, TRAJECTORY_POINTS)
+    header, rows = trajectory_table(solution)
     with open(folder / "trajectory.csv", "w", newline="", encoding="utf-8") as stream:
         writer = csv.writer(stream)
         writer.writerow(header)

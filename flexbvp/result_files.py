@@ -35,6 +35,7 @@ COLUMN_UNITS = {
     "t": "s",
     "theta": "rad",
     "theta_dot": "rad/s",
+    "theta_ddot": "rad/s^2",
     "phi": "m",
     "phi_dot": "m/s",
     "u": "rad/s^2",
@@ -70,6 +71,7 @@ def trajectory_header(layout) -> list[str]:
     header = ["t"]
     header += [f"theta_{i}" for i in range(1, n + 1)]
     header += [f"theta_dot_{i}" for i in range(1, n + 1)]
+    header += [f"theta_ddot_{i}" for i in range(1, n + 1)]
     header += [f"phi_{i}" for i in range(1, r + 1)] + [f"phi_dot_{i}" for i in range(1, r + 1)]
     header += [f"u_{i}" for i in range(1, nu + 1)] + [f"tau_{i}" for i in range(1, n + 1)]
     header += list(TIP_COLUMNS)
@@ -77,14 +79,20 @@ def trajectory_header(layout) -> list[str]:
     return header
 
 
-def trajectory_table(solution, points: int) -> tuple[list[str], np.ndarray]:
+def trajectory_table(solution, points: int | None = None) -> tuple[list[str], np.ndarray]:
     """Header and rows (shape (points, columns)) of ``trajectory.csv`` on ``points`` uniform
-    times of ``[0, tf]``."""
+    times of ``[0, tf]`` (default ``output.samples`` of the problem).
+
+    The joint accelerations are the reduced dynamics' (``qdd``: the redundant joints' ``u``,
+    the dependent joints' from the task), not differences of the rates."""
+    if points is None:
+        points = solution.problem.output.samples
     s = solution.evaluate(np.linspace(0.0, solution.t_final, points))
     columns = [
         s["t"][None],
         s["theta"],
         s["theta_dot"],
+        s["qdd"][: solution.layout.n],
         s["phi"],
         s["phi_dot"],
         s["u"],

@@ -45,7 +45,7 @@ __all__ = [
     "unique_names",
 ]
 
-#: the number of uniform samples in ``trajectory.csv`` (over ``[0, tf]``, both ends included)
+#: the default of ``output.samples``: the uniform samples of ``trajectory.csv`` over ``[0, tf]``
 TRAJECTORY_POINTS = 401
 #: the largest summary.json or trajectory.csv read (far above what flexbvp writes for any arm)
 MAX_FILE_BYTES = 64 * 2**20
@@ -314,7 +314,7 @@ def run_from_solution(solution: Solution, name: str | None = None) -> Run:
     name : str, optional
         The label of the run; default the problem's name.
     """
-    header, rows = trajectory_table(solution, TRAJECTORY_POINTS)
+    header, rows = trajectory_table(solution)
     columns = {key: rows[:, k] for k, key in enumerate(header)}
     return Run(name or solution.problem.name, summary(solution), columns, None)
 

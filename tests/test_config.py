@@ -265,7 +265,7 @@ def test_unknown_key_without_a_close_match_lists_the_valid_keys():
     document = paper()
     document["output"] = {"zzz": 1}
     assert only_problem(document) == (
-        "output.zzz: unknown key (valid keys: dir, plots, animate, residual_periods)"
+        "output.zzz: unknown key (valid keys: dir, plots, animate, residual_periods, samples)"
     )
 
 

@@ -275,3 +275,51 @@ def test_a_folder_that_is_not_an_output_folder_exits_2(tmp_path):
     )
     code, _, err = run(["export", str(tmp_path / "missing")])
     assert code == 2 and err == f"error: {tmp_path / 'missing'}: no such output folder\n"
+
+
+# ------------------------------------------------------------------- trajectory.csv, samples
+def test_trajectory_csv_has_the_joint_accelerations(paper_deflection, folder):
+    from flexbvp.rundata import read_trajectory
+
+    columns = read_trajectory(folder / "trajectory.csv")
+    assert columns["t"].size == 401  # output.samples' default
+    names = list(columns)
+    assert names.index("theta_ddot_1") == names.index("theta_dot_2") + 1
+    s = paper_deflection.evaluate(columns["t"])
+    assert_allclose(columns["theta_ddot_2"], s["qdd"][1], rtol=1e-11, atol=1e-11)
+    # the redundant joint's acceleration is the control u (eq. 11)
+    assert_allclose(columns["theta_ddot_1"], columns["u_1"], rtol=1e-11, atol=1e-11)
+    units = json.loads((folder / "summary.json").read_text())["columns"]
+    assert units["theta_ddot_1"] == "rad/s^2"
+
+
+def test_output_samples_sets_the_rows_of_trajectory_csv(paper_deflection, tmp_path):
+    import copy
+    from dataclasses import replace
+
+    from flexbvp import write_output
+    from flexbvp.rundata import read_trajectory
+
+    solution = copy.copy(paper_deflection)
+    problem = solution.problem
+    solution.problem = replace(problem, output=replace(problem.output, samples=51))
+    folder = write_output(solution, tmp_path / "p1", plots=False)
+    columns = read_trajectory(folder / "trajectory.csv")
+    assert_allclose(columns["t"], np.linspace(0, 2, 51), rtol=0, atol=1e-12)
+    assert "samples: 51" in (folder / "config.resolved.yaml").read_text()
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (1, r"output.samples must be >= 2 and <= 1000000 \(got 1\)"),
+        (2.5, "output.samples: expected a whole number, got 2.5"),
+    ],
+)
+def test_output_samples_is_checked(value, message):
+    from flexbvp import ConfigError, load_example, parse_problem
+
+    document = load_example("paper-deflection").to_dict()
+    document["output"]["samples"] = value
+    with pytest.raises(ConfigError, match=message):
+        parse_problem(document)

@@ -293,6 +293,8 @@ class Output(_Plain):
     # the window after tf, in periods of the slowest flexible mode, in which the arm's free
     # vibration with the joints held is simulated (0: none); docs/outputs.md
     residual_periods: float = 5.0
+    # the rows of trajectory.csv, at uniform times over [0, tf]; docs/outputs.md
+    samples: int = 401
 
 
 @dataclass(frozen=True, kw_only=True)

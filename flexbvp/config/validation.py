@@ -1083,7 +1083,10 @@ def _parse_output(value: Any, problems: _Problems) -> Output | None:
     periods = sec.number(
         "residual_periods", 5.0, (lambda v: 0 <= v <= 1000, "must be >= 0 and <= 1000")
     )
-    return None if problems.since(mark) else Output(directory, plots, animate, periods)
+    samples = sec.integer(
+        "samples", 401, (lambda v: 2 <= v <= 1_000_000, "must be >= 2 and <= 1000000")
+    )
+    return None if problems.since(mark) else Output(directory, plots, animate, periods, samples)
 
 
 # =========================================================================== public API
