@@ -290,12 +290,61 @@ class Solution:
             "extremals": self.extremals,
         }
 
+    def _overview(self) -> tuple[str, list[tuple[str, str]]]:
+        """The title and ``(label, text)`` rows that :meth:`__repr__` and :meth:`_repr_html_`
+        show: success, method, costs, the key metrics, the solver's counters."""
+        state = "converged" if self.success else f"NOT converged (status {self.status})"
+        check = self.second_order
+        if self.success and check.checked:
+            state += ", a local minimum" if check.minimum else ", NOT a minimum"
+        title = f"Solution {self.problem.name!r}: {state}, method {self.stats.method}"
+        try:
+            cost, metrics = self.cost, self.metrics
+        except (ValueError, ArithmeticError, RuntimeError) as error:  # an unusable iterate
+            return title, [("trajectory", f"cannot be evaluated ({error})")]
+        residual = metrics["residual_vibration"]
+        torques = ", ".join(f"{v:.3g}" for v in metrics["max_abs_torque"])
+        rows = [
+            ("cost", f"{cost['total']:.6g} = state {cost['state']:.6g} + control "
+                     f"{cost['control']:.6g}"),
+            ("J_deflection", f"{metrics['J_deflection']:.6g} m^2 s"),
+            ("J_joint_velocity", f"{metrics['J_joint_velocity']:.6g} rad^2/s"),
+            ("max tip deflection", f"{metrics['max_tip_deflection']:.3g} m"),
+            ("max tracking error", f"{metrics['max_tracking_error']:.3g} m"),
+            ("max |torque|", f"{torques} N m"),
+            ("residual vibration", "none" if residual is None else f"{residual:.3g} m"),
+            ("solver", f"{self.stats.nodes} nodes, max residual {self.stats.max_residual:.3g}, "
+                       f"{self.stats.time_s:.3g} s"),
+        ]  # fmt: skip
+        if not self.success:
+            rows.insert(0, ("message", self.message))
+        return title, rows
+
     def __repr__(self) -> str:
-        state = "converged" if self.success else "NOT converged"
-        return (
-            f"<Solution {self.problem.name!r}: {state}, cost {self.cost['total']:.6g}, "
-            f"method {self.stats.method}>"
+        """A few lines: success and method, the costs, the key metrics, the warnings (each cut
+        to one line; :attr:`warnings` has them whole)."""
+        title, rows = self._overview()
+        width = max(len(label) for label, _ in rows)
+        lines = [f"<{title}"] + [f"  {label:<{width}}  {text}" for label, text in rows]
+        warnings = self.warnings
+        if warnings:
+            lines.append(f"  {len(warnings)} warning{'s' if len(warnings) > 1 else ''}:")
+            lines += [f"  - {w if len(w) <= 92 else w[:89] + '...'}" for w in warnings]
+        return "\n".join(lines) + ">"
+
+    def _repr_html_(self) -> str:
+        """The same as :meth:`__repr__` as a small HTML table, the warnings whole (notebooks)."""
+        from html import escape
+
+        title, rows = self._overview()
+        cells = "".join(
+            f"<tr><th style='text-align:left'>{escape(label)}</th><td style='text-align:left'>"
+            f"{escape(text)}</td></tr>"
+            for label, text in rows
         )
+        warnings = "".join(f"<li>{escape(w)}</li>" for w in self.warnings)
+        listed = f"<p>{len(self.warnings)} warning(s):</p><ul>{warnings}</ul>" if warnings else ""
+        return f"<div><strong>{escape(title)}</strong><table>{cells}</table>{listed}</div>"
 
 
 @dataclass(frozen=True)
