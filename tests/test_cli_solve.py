@@ -149,6 +149,7 @@ def test_trajectory_csv_header_and_times(solved):
     expected += [f"theta_{i}" for i in range(1, n + 1)] + [
         f"theta_dot_{i}" for i in range(1, n + 1)
     ]
+    expected += [f"theta_ddot_{i}" for i in range(1, n + 1)]
     expected += [f"phi_{i}" for i in range(1, r + 1)] + [f"phi_dot_{i}" for i in range(1, r + 1)]
     expected += ["u_1"] + [f"tau_{i}" for i in range(1, n + 1)]
     expected += ["tip_x", "tip_y", "tip_x_rigid", "tip_y_rigid", "tip_deflection", "tracking_error"]
