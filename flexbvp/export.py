@@ -309,11 +309,13 @@ def _format_of(fmt: str | None, output: str | None) -> str:
 
 
 def _csv_text(columns, rows, meta) -> str:
+    # the column names first, then the notes: numpy.genfromtxt(names=True), numpy.loadtxt
+    # (skiprows=1) and pandas.read_csv(comment="#") then all read the file as it is
     stream = io.StringIO(newline="")
-    for line in _accuracy_lines(meta):
-        stream.write(f"# {line}\n")
     writer = csv.writer(stream, lineterminator="\n")
     writer.writerow(columns)
+    for line in _accuracy_lines(meta):
+        stream.write(f"# {line}\n")
     writer.writerows([[f"{v:.12g}" for v in row] for row in rows])
     return stream.getvalue()
 

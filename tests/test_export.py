@@ -323,3 +323,12 @@ def test_output_samples_is_checked(value, message):
     document["output"]["samples"] = value
     with pytest.raises(ConfigError, match=message):
         parse_problem(document)
+
+
+def test_numpy_reads_the_csv_as_it_is(folder, tmp_path):
+    path = tmp_path / "plan.csv"
+    code, _, err = run(["export", str(folder), "--rate", "100", "-o", str(path)])
+    assert code == 0, err
+    table = np.genfromtxt(path, delimiter=",", names=True)
+    assert table.shape == (201,) and table.dtype.names[:2] == ("t", "theta_1")
+    assert np.loadtxt(path, delimiter=",", skiprows=1).shape == (201, 19)
