@@ -435,6 +435,9 @@ def build_parser() -> argparse.ArgumentParser:
     schema = commands.add_parser("schema", help="print the JSON Schema of problem files")
     schema.set_defaults(run=_command_schema)
 
+    from .export_commands import add_parsers
+
+    add_parsers(commands)  # export, plot
     example = commands.add_parser("example", help="print a ready problem file; no NAME lists them")
     example.add_argument("name", nargs="?")
     example.set_defaults(run=_command_example)

@@ -23,7 +23,7 @@ from typing import Any
 
 from .motion import CONSISTENCY_RULES, TIP_POINTS
 from .objective import OBJECTIVE_KINDS
-from .output import _NAME_PATTERN, MAX_NAME_LENGTH
+from .output import _NAME_PATTERN, MAX_NAME_LENGTH, MAX_SAMPLES
 from .ranges import RANGES
 from .robot import DISCRETIZATIONS, MAX_ELEMENTS, MAX_MODES
 from .schema import (
@@ -291,6 +291,7 @@ def _output() -> dict:
         "plots": {"type": "boolean"},
         "animate": {"type": "boolean"},
         "residual_periods": _number(0),
+        "samples": _integer(2, MAX_SAMPLES),
     }
     return _section(Output, properties)
 

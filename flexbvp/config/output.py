@@ -70,6 +70,11 @@ def _check_directory(directory: str, problems: Problems) -> None:
             return
 
 
+#: The rows of trajectory.csv (output.samples): the default, and the most.
+SAMPLES_DEFAULT = 401
+MAX_SAMPLES = 1_000_000
+
+
 def parse_output(value: Any, problems: Problems) -> Output | None:
     """Where results go and what is drawn."""
     mark = problems.mark()
@@ -82,4 +87,9 @@ def parse_output(value: Any, problems: Problems) -> Output | None:
     periods = sec.number(
         "residual_periods", 5.0, (lambda v: 0 <= v <= 1000, "must be >= 0 and <= 1000")
     )
-    return None if problems.since(mark) else Output(directory, plots, animate, periods)
+    samples = sec.integer(
+        "samples",
+        SAMPLES_DEFAULT,
+        (lambda v: 2 <= v <= MAX_SAMPLES, f"must be >= 2 and <= {MAX_SAMPLES}"),
+    )
+    return None if problems.since(mark) else Output(directory, plots, animate, periods, samples)
