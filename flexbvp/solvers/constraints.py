@@ -1,0 +1,235 @@
+"""Inequality constraints in the indirect method, smoothed by a parameter ``eps > 0``.
+
+Two pieces, each a frozen description and pure functions over arrays (docs/solver.md, "Limits
+and free final time: the design"):
+
+:class:`ControlBox` -- a box ``lower <= u <= upper`` on the controls, by a logarithmic barrier
+    on ``u`` (Bertrand & Epenoy, Optimal Control Appl. Methods 23, 2002). For each component,
+    with ``u = c + h v`` (``c`` the box's centre, ``h`` its half-width), the Hamiltonian's part in
+    ``u`` is ``1/2 r u^2 + g u`` and the barrier is ``eps B(u)``, ``B = -ln(1 - v^2) >= 0``; the
+    control law is its minimiser::
+
+        phi(v) = 1/2 a v^2 + b v - eps ln(1 - v^2),   a = r h^2,  b = h (r c + g)      (1)
+        phi'(v) = 0  <=>  F(v) = (a v + b)(1 - v^2) + 2 eps v = 0                    (2)
+
+    ``phi`` is strictly convex on ``(-1, 1)`` for ``eps > 0`` and ``F(-1) = -2 eps < 0 <
+    F(1)``, so (2) has exactly one root there: the law is smooth, strictly inside the box for
+    every ``eps > 0``, and tends to ``clip(-g / r, lower, upper)`` as ``eps -> 0`` (to
+    ``-sign(g)`` with ``r = 0``, the bang-bang law). Each ``eps`` is the exact minimum principle
+    of the problem whose running cost has ``eps B(u)`` added, so the costate equations are the
+    usual ``lambda' = -dH/dx`` at ``u*`` (``dH/du = 0`` there), and the BVP Jacobian needs only
+    ``du*/dg`` (implicit differentiation of (2), :func:`box_control`).
+
+:func:`inverse_penalty` -- a pure state constraint ``G(x) >= 0`` by the interior penalty
+    ``eps / G`` added to the running cost (Lasdon, Warren & Rice, "An interior penalty method
+    for inequality constrained optimal control problems", IEEE Trans. Automatic Control 12,
+    1967). It is infinite on the boundary strongly enough to keep the extremal strictly inside
+    for constraints of order 1 and 2: a trajectory that touches ``G = 0`` does so like
+    ``G ~ k (t - t0)^2`` (order 2) or faster, and ``int dt / (t - t0)^2`` diverges, while a
+    logarithmic penalty's ``int ln|t - t0| dt`` does not and lets the extremal touch. The
+    caller chains ``dP/dG``, ``d2P/dG2`` with ``G``'s own derivatives into ``lambda'`` and its
+    Jacobian.
+
+Nothing here solves a BVP; :mod:`flexbvp.solvers.smoothing` drives ``eps`` to its target.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+__all__ = ["ControlBox", "barrier_root", "box_barrier", "box_control", "inverse_penalty"]
+
+# Newton on (2) inside a bracket: a few steps from the start below; the bisection fallback
+# halves the bracket at worst, so this many reach round-off from any start.
+_MAX_ITERATIONS = 100
+# |v| <= 1: an absolute step of a few units in the last place is round-off.
+_ROOT_TOL = 4 * np.finfo(float).eps
+
+
+@dataclass(frozen=True)
+class ControlBox:
+    """A box ``lower <= u <= upper`` on ``k`` controls (the same for every time).
+
+    Attributes
+    ----------
+    lower, upper : ndarray, shape (k,)
+        Finite, ``lower < upper`` componentwise.
+    """
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    def __post_init__(self) -> None:
+        lower = np.atleast_1d(np.asarray(self.lower, dtype=float))
+        upper = np.atleast_1d(np.asarray(self.upper, dtype=float))
+        if lower.shape != upper.shape or lower.ndim != 1:
+            raise ValueError(
+                f"`lower` and `upper` must be 1-dimensional of one shape, but have shapes "
+                f"{lower.shape} and {upper.shape}."
+            )
+        if not (np.all(np.isfinite(lower)) and np.all(np.isfinite(upper))):
+            raise ValueError("`lower` and `upper` must be finite.")
+        if np.any(lower >= upper):
+            bad = int(np.argmax(lower >= upper))
+            raise ValueError(
+                f"`lower` must be below `upper` in every component, but component {bad} has "
+                f"lower = {lower[bad]:g} >= upper = {upper[bad]:g}."
+            )
+        object.__setattr__(self, "lower", lower)
+        object.__setattr__(self, "upper", upper)
+
+    @classmethod
+    def symmetric(cls, bound: ArrayLike) -> ControlBox:
+        """``|u_i| <= bound_i``."""
+        bound = np.atleast_1d(np.asarray(bound, dtype=float))
+        return cls(-bound, bound)
+
+    @property
+    def centre(self) -> np.ndarray:
+        return 0.5 * (self.lower + self.upper)
+
+    @property
+    def half_width(self) -> np.ndarray:
+        return 0.5 * (self.upper - self.lower)
+
+    def clip(self, u: ArrayLike) -> np.ndarray:
+        """``u``, shape ``(k, m)``, clipped into the box: the law at ``eps = 0``."""
+        return np.clip(u, self.lower[:, None], self.upper[:, None])
+
+
+def barrier_root(a: ArrayLike, b: ArrayLike, eps: float) -> tuple[np.ndarray, np.ndarray]:
+    """The minimiser ``v`` of (1) in ``(-1, 1)`` and ``dv/db``, elementwise.
+
+    Parameters
+    ----------
+    a : array_like
+        ``r h^2 >= 0`` (broadcast against ``b``).
+    b : array_like
+        ``h (r c + g)``.
+    eps : float
+        The barrier weight, > 0.
+
+    Returns
+    -------
+    v, dv_db : ndarray, shape of ``b``
+        ``dv/db = -(1 - v^2) / F'(v)`` from (2), ``F'(v) = phi''(v) (1 - v^2) > 0`` at the root.
+    """
+    eps = float(eps)
+    if not eps > 0:
+        raise ValueError(f"`eps` must be > 0, but is {eps}.")
+    a, b = np.broadcast_arrays(np.asarray(a, dtype=float), np.asarray(b, dtype=float))
+    if np.any(a < 0):
+        raise ValueError("`a` (the weight r h^2) must be >= 0.")
+    # The root lies between 0 and the nearer of the two one-term roots, the barrier's alone
+    # (closed form of (2) with a = 0) and the clip of -b / a: phi' has the sign of b at 0 and
+    # the opposite sign at both (each adds a term of that sign to the other's zero). Newton on
+    # (2) from that end, kept inside the shrinking bracket, takes a few steps.
+    barrier_only = -b / (eps + np.sqrt(eps * eps + b * b))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        clipped = np.where(a > 0, np.clip(-b / np.where(a > 0, a, 1.0), -1.0, 1.0), barrier_only)
+    v = np.where(np.abs(barrier_only) < np.abs(clipped), barrier_only, clipped)
+    low, high = np.minimum(v, 0.0), np.maximum(v, 0.0)
+    for _ in range(_MAX_ITERATIONS):
+        F = (a * v + b) * (1.0 - v * v) + 2.0 * eps * v
+        low = np.where(F < 0, v, low)
+        high = np.where(F > 0, v, high)
+        dF = a * (1.0 - v * v) - 2.0 * v * (a * v + b) + 2.0 * eps
+        with np.errstate(divide="ignore", invalid="ignore"):
+            newton = v - F / dF
+        inside = (newton >= low) & (newton <= high) & np.isfinite(newton)
+        step = np.where(inside, newton, 0.5 * (low + high))
+        done = np.abs(step - v) <= _ROOT_TOL
+        v = step
+        if np.all(done):
+            break
+    dF = a * (1.0 - v * v) - 2.0 * v * (a * v + b) + 2.0 * eps
+    return v, -(1.0 - v * v) / dF
+
+
+def box_control(
+    box: ControlBox, gradient: ArrayLike, weight: ArrayLike, eps: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The smoothed control law of a box and its derivative in the gradient.
+
+    Parameters
+    ----------
+    box : ControlBox
+        ``k`` components.
+    gradient : array_like, shape (k, m)
+        ``g``: the coefficient of ``u`` in the Hamiltonian (for ``x' = a(x) + B(x) u`` and a
+        running cost ``1/2 u^T R u``, ``g = B^T lambda``).
+    weight : array_like, shape (k,) or (k, m)
+        ``r``: the diagonal of ``R``, >= 0 (0 for a Hamiltonian linear in ``u``).
+    eps : float
+        The barrier weight, > 0.
+
+    Returns
+    -------
+    u : ndarray, shape (k, m)
+        The minimiser of ``1/2 r u^2 + g u + eps B(u)`` in the box, strictly inside it.
+    du_dg : ndarray, shape (k, m)
+        ``du/dg`` (the law is componentwise, so this is the diagonal of ``du/dg``): chained
+        with ``dg/dy`` it gives the control's rows of the BVP Jacobian.
+    """
+    g = np.atleast_2d(np.asarray(gradient, dtype=float))
+    if g.shape[0] != box.lower.size:
+        raise ValueError(
+            f"`gradient` is expected to have {box.lower.size} rows, but has {g.shape[0]}."
+        )
+    r = np.asarray(weight, dtype=float)
+    r = r[:, None] if r.ndim == 1 else r
+    c, h = box.centre[:, None], box.half_width[:, None]
+    v, dv_db = barrier_root(r * h * h, h * (r * c + g), eps)
+    return c + h * v, h * h * dv_db
+
+
+def box_barrier(box: ControlBox, u: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """``B(u) = -ln(1 - v^2)`` summed over the components, and ``dB/du``, per point.
+
+    Parameters
+    ----------
+    u : array_like, shape (k, m)
+        Strictly inside the box.
+
+    Returns
+    -------
+    value : ndarray, shape (m,)
+        What ``eps`` multiplies in the running cost (and in the Hamiltonian).
+    gradient : ndarray, shape (k, m)
+    """
+    u = np.atleast_2d(np.asarray(u, dtype=float))
+    c, h = box.centre[:, None], box.half_width[:, None]
+    v = (u - c) / h
+    gap = 1.0 - v * v
+    if np.any(gap <= 0):
+        raise ValueError("`u` must be strictly inside the box.")
+    return np.sum(-np.log(gap), axis=0), 2.0 * v / (h * gap)
+
+
+def inverse_penalty(margin: ArrayLike, eps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The interior penalty ``P = eps / G`` of a constraint ``G >= 0`` and its derivatives.
+
+    Parameters
+    ----------
+    margin : array_like
+        ``G`` at the points, > 0 (the extremals of the penalised problem stay strictly inside).
+    eps : float
+        The penalty weight, > 0.
+
+    Returns
+    -------
+    P, dP_dG, d2P_dG2 : ndarray, shape of ``margin``
+        ``eps / G``, ``-eps / G^2``, ``2 eps / G^3``. For a running cost ``L + P(G(x))`` the
+        costate gets ``-dP/dG dG/dx`` and the Jacobian ``-(d2P/dG2 dG/dx dG/dx^T + dP/dG
+        d2G/dx2)``. Where ``G <= 0`` (an iterate outside) the values are ``inf``.
+    """
+    eps = float(eps)
+    if not eps > 0:
+        raise ValueError(f"`eps` must be > 0, but is {eps}.")
+    G = np.asarray(margin, dtype=float)
+    with np.errstate(divide="ignore"):
+        inverse = np.where(G > 0, 1.0 / np.where(G > 0, G, 1.0), np.inf)
+    return eps * inverse, -eps * inverse**2, 2.0 * eps * inverse**3
