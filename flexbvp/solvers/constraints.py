@@ -169,7 +169,9 @@ def box_control(
     Returns
     -------
     u : ndarray, shape (k, m)
-        The minimiser of ``1/2 r u^2 + g u + eps B(u)`` in the box, strictly inside it.
+        The minimiser of ``1/2 r u^2 + g u + eps B(u)`` in the box, strictly inside it (to
+        round-off: where ``eps / |g|`` is below the spacing of doubles near 1, ``u`` rounds to
+        the bound).
     du_dg : ndarray, shape (k, m)
         ``du/dg`` (the law is componentwise, so this is the diagonal of ``du/dg``): chained
         with ``dg/dy`` it gives the control's rows of the BVP Jacobian.
