@@ -22,12 +22,14 @@ def folder(paper_deflection, tmp_path_factory):
 
 @pytest.fixture
 def no_solving(monkeypatch):
-    import flexbvp.planner
+    import flexbvp.search.loop
+    import flexbvp.search.solve
 
     def refuse(*args, **kwargs):
         raise AssertionError("flexbvp plot solved")
 
-    monkeypatch.setattr(flexbvp.planner, "search", refuse)
+    monkeypatch.setattr(flexbvp.search.solve, "search", refuse)
+    monkeypatch.setattr(flexbvp.search.loop, "search", refuse)
 
 
 def test_png_redrawn_from_the_folder_is_the_solve_figure(folder, tmp_path, no_solving):
