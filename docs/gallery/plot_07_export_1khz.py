@@ -71,3 +71,10 @@ for label, values, axis in zip(
 for axis in axes[1]:
     axis.set(xlabel="time_from_start (s)")
 axes[0, 0].legend()
+
+# %%
+# From the command line, an output folder gives the same rows (and the elastic coordinates, the
+# tip and the accuracy of the interpolant in the file) without Python::
+#
+#     flexbvp solve -o results/p1
+#     flexbvp export results/p1 --rate 1000 -o plan.csv        # or --format json|mat|npz
