@@ -6,8 +6,10 @@ A time measured on another day, on another machine, says little about a change; 
 codes on this machine in one sitting. ``COMMIT`` is checked out into a temporary git worktree
 (removed afterwards); each round runs, one after the other, a fresh Python process of each
 tree (the earlier one first), each with its own empty code cache, which solves each problem
-once untimed and then ``--repeats`` times by ``flexbvp.solve`` on a built planning and
-reports the median. Prints a table; writes nothing in the repository.
+once untimed and then ``--repeats`` times by ``flexbvp.solve`` on a built planning, reading
+its warnings (what ``flexbvp solve`` and ``write_output`` read: since the diagnostics are made
+by the solve itself, an earlier tree that made them when read would otherwise be timed
+without them), and reports the median. Prints a table; writes nothing in the repository.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ for name in sys.argv[2:]:
     for _ in range(repeats):
         started = time.perf_counter()
         solution = solve(problem, planning=planning)
+        solution.warnings
         walls.append(time.perf_counter() - started)
         if not solution.success:
             sys.exit(f"{name}: did not converge ({solution.message})")

@@ -55,7 +55,7 @@ def _every_folder_reports_one_cost(tmp_path_factory):
             summary = json.loads(path.read_text(encoding="utf-8"))
             total = summary["cost"]["total"]
             chosen = [e for e in summary.get("extremals") or [] if e.get("chosen")]
-        except (ValueError, KeyError, TypeError, AttributeError):
+        except (ValueError, KeyError, TypeError, AttributeError, RecursionError):
             continue  # a file a test wrote broken on purpose
         if not summary.get("success") or not chosen or total is None:
             continue

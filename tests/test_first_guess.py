@@ -112,8 +112,8 @@ def test_the_guess_budget_counts_processor_time_not_a_busy_machines_wall_time():
     np.testing.assert_allclose(y[0], np.cos(t), atol=1e-6)
 
     def computing(t, x):
-        until = time.process_time() + 0.002
-        while time.process_time() < until:
+        until = time.thread_time() + 0.002
+        while time.thread_time() < until:
             pass
         return np.array([x[1], -x[0]])
 

@@ -69,8 +69,11 @@ def test_a_claimed_folder_is_refused_at_once(tmp_path, no_solve):
 
 @pytest.mark.slow  # a real subprocess
 def test_two_concurrent_runs_into_one_folder_one_is_refused(tmp_path):
-    """Two real processes: the second is refused while the first works; the first result stays."""
-    config = example_file(tmp_path)
+    """Two real processes: the second is refused while the first works; the first result stays.
+
+    The first derives its model into an empty code cache after claiming the folder (seconds of
+    SymPy), so the second, a fraction of that later, always finds the folder held."""
+    config = example_file(tmp_path, "paper-deflection")
     target = tmp_path / "out"
     command = [
         sys.executable,
@@ -82,7 +85,7 @@ def test_two_concurrent_runs_into_one_folder_one_is_refused(tmp_path):
         str(target),
         "--no-plots",
     ]
-    env = dict(os.environ, MPLBACKEND="Agg")
+    env = dict(os.environ, MPLBACKEND="Agg", FLEXBVP_CACHE_DIR=str(tmp_path / "cold-cache"))
     first = subprocess.Popen(
         command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, cwd=tmp_path
     )

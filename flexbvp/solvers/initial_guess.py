@@ -131,11 +131,13 @@ def forward_guess(
     solver = None
     t_good, x_good, step_bound = a, x0, np.inf
     # The budget is processor time: it exists to catch a final time far too long for the arm,
-    # and that must not depend on how busy the machine is (wall time doubles under load).
-    started, last_report = time.process_time(), time.perf_counter()
+    # and that must not depend on how busy the machine is (wall time doubles under load). It is
+    # this thread's: the process's other threads (a progress heartbeat, a client's event loop)
+    # are not the integration's work.
+    started, last_report = time.thread_time(), time.perf_counter()
     while done < nodes:
         now = time.perf_counter()
-        used = time.process_time() - started
+        used = time.thread_time() - started
         if solver is not None and time_limit is not None and used > time_limit:
             err = GuessTimeLimitError(
                 f"the guess integration reached only t = {solver.t:.6g} of [{a:g}, {b:g}] "
