@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 from .exceptions import ConfigError
-from .result_files import COLUMN_UNITS, TIP_COLUMNS
+from .result_files import COLUMN_UNITS, TIP_COLUMNS, json_ready
 
 __all__ = [
     "DEFAULT_RATE",
@@ -381,13 +381,13 @@ def export(
     meta = _metadata(solution, folder, names, times)
     stdout = stdout or sys.stdout
     if fmt == "json":
-        text = json.dumps(_json_ready(joint_trajectory(solution, times, meta))) + "\n"
+        text = json.dumps(json_ready(joint_trajectory(solution, times, meta))) + "\n"
         return _emit_text(text, output, stdout, times.size)
     rows = export_table(solution, times, names)
     if fmt == "csv":
         return _emit_text(_csv_text(names, rows, meta), output, stdout, times.size)
     arrays = {name: rows[:, k] for k, name in enumerate(names)}
-    described = json.dumps(_json_ready(meta))
+    described = json.dumps(json_ready(meta))
     if fmt == "npz":
 
         def write(path):
@@ -411,13 +411,3 @@ def _emit_text(text: str, output, stdout, count: int) -> int:
         _write_atomically(Path(output), lambda path: Path(path).write_text(text, encoding="utf-8"))
     return int(count)
 
-
-def _json_ready(value):
-    """NaN and infinity are not JSON: null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_ready(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_ready(v) for v in value]
-    return value

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -18,7 +17,7 @@ import numpy as np
 
 from .config import dump_problem
 from .output_folder import Claim, claimed
-from .result_files import summary, trajectory_table
+from .result_files import json_ready, summary, trajectory_table
 from .rundata import read_solution_mesh
 
 
@@ -28,23 +27,10 @@ def default_output_dir(problem) -> Path:
     return Path("flexbvp-results") / problem.name
 
 
-def _json_ready(value):
-    """NaN and infinity are not JSON: write them as null."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _json_ready(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_json_ready(v) for v in value]
-    if isinstance(value, np.generic):
-        return _json_ready(value.item())
-    return value
-
-
 def write_files(solution, folder: Path) -> None:
     """``summary.json``, ``trajectory.csv``, ``solution.npz`` and ``config.resolved.yaml``."""
     (folder / "summary.json").write_text(
-        json.dumps(_json_ready(summary(solution)), indent=2) + "\n", encoding="utf-8"
+        json.dumps(json_ready(summary(solution)), indent=2) + "\n", encoding="utf-8"
     )
     header, rows = trajectory_table(solution)
     with open(folder / "trajectory.csv", "w", newline="", encoding="utf-8") as stream:

@@ -8,9 +8,12 @@ module lays it out. The writers (:mod:`flexbvp.report`) and the in-memory runs o
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 __all__ = [
+    "json_ready",
     "COLUMN_UNITS",
     "TIP_COLUMNS",
     "column_units",
@@ -113,3 +116,17 @@ def summary(solution) -> dict:
         **solution.summary(),
         "columns": column_units(trajectory_header(solution.layout), solution.layout),
     }
+
+
+def json_ready(value):
+    """``value`` with NaN and infinity as null (they are not JSON) and NumPy scalars as Python's:
+    what every JSON file of flexbvp is written from."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_ready(v) for v in value]
+    return value
