@@ -275,7 +275,8 @@ def test_unknown_top_level_and_non_string_keys():
     document[3] = 4
     assert problems_of(document) == [
         "robto: unknown key (did you mean 'robot'?)",
-        "3: unknown key (valid keys: name, robot, task, initial, final, objective, solver, output)",
+        "3: unknown key (valid keys: name, robot, task, initial, final, objective, solver, output, "
+        "limits)",
     ]
 
 

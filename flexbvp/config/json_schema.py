@@ -31,6 +31,7 @@ from .schema import (
     SEARCH_PATHS,
     Final,
     Initial,
+    Limits,
     Link,
     Objective,
     Output,
@@ -296,6 +297,15 @@ def _output() -> dict:
     return _section(Output, properties)
 
 
+def _limits() -> dict:
+    """Per item: a number b for [-b, b], a pair [lo, hi] (either null), or null for none."""
+    side = {"anyOf": [*_number()["anyOf"], _NULL]}
+    pair = {"type": "array", "items": side, "minItems": 2, "maxItems": 2}
+    bound = {"anyOf": [*_number(0)["anyOf"], pair, _NULL]}
+    items = {"type": "array", "items": bound}
+    return _section(Limits, {kind: items for kind in Limits.KINDS})
+
+
 def problem_schema() -> dict:
     """The JSON Schema (draft 2020-12) of a problem file (docs/problem-file.md)."""
     name = {
@@ -313,6 +323,7 @@ def problem_schema() -> dict:
         "objective": _objective(),
         "solver": _solver(),
         "output": _output(),
+        "limits": _limits(),
     }
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",

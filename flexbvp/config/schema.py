@@ -22,6 +22,7 @@ __all__ = [
     "Homotopy",
     "HomotopyField",
     "Initial",
+    "Limits",
     "Link",
     "Matrix",
     "Objective",
@@ -36,6 +37,10 @@ __all__ = [
 
 Matrix = tuple[tuple[float, ...], ...]
 Vector = tuple[float, ...]
+
+#: One limit as the problem file gives it: a number ``b`` for ``[-b, b]``, a pair
+#: ``(lo, hi)`` (either side None for no bound on that side), or None for no limit.
+Bound = float | tuple[float | None, float | None] | None
 
 #: Link keys that only a flexible link may have.
 FLEXIBLE_ONLY = ("youngs_modulus", "second_moment", "modes", "discretization", "elements",
@@ -305,6 +310,53 @@ class Output(_Plain):
     samples: int = 401
 
 
+@dataclass(frozen=True)
+class Limits(_Plain):
+    """What the real arm can do (docs/problem-file.md, "limits"), in SI units.
+
+    Each field is None (no limit of that kind) or one :data:`Bound` per item: per joint for
+    ``torque`` (N m), ``joint_velocity`` (rad/s) and ``joint_angle`` (rad); per redundant joint,
+    in ``task.redundant_joints``' order, for ``acceleration`` (rad/s^2, a box on u); per
+    flexible link, base to tip, for ``tip_deflection`` (m, the deflection w_i(L_i) of the
+    link's tip).
+    """
+
+    torque: tuple[Bound, ...] | None = None
+    joint_velocity: tuple[Bound, ...] | None = None
+    joint_angle: tuple[Bound, ...] | None = None
+    acceleration: tuple[Bound, ...] | None = None
+    tip_deflection: tuple[Bound, ...] | None = None
+
+    #: the kinds, in the order the problem file documents them
+    KINDS = ("torque", "joint_velocity", "joint_angle", "acceleration", "tip_deflection")
+
+    @property
+    def any(self) -> bool:
+        """Whether any item of any kind has a bound."""
+        return any(
+            bound is not None for kind in self.KINDS for bound in (getattr(self, kind) or ())
+        )
+
+    def interval(self, kind: str, index: int) -> tuple[float, float]:
+        """``(lo, hi)`` of item ``index`` (0-based) of ``kind``; infinite where unbounded."""
+        bounds = getattr(self, kind)
+        bound = None if bounds is None else bounds[index]
+        if bound is None:
+            return -np.inf, np.inf
+        if isinstance(bound, tuple):
+            lo, hi = bound
+            return (-np.inf if lo is None else float(lo)), (np.inf if hi is None else float(hi))
+        return -float(bound), float(bound)
+
+    def intervals(self, kind: str) -> list[tuple[int, float, float]]:
+        """``(index, lo, hi)`` of every bounded item of ``kind``."""
+        out = []
+        for index, bound in enumerate(getattr(self, kind) or ()):
+            if bound is not None:
+                out.append((index, *self.interval(kind, index)))
+        return out
+
+
 @dataclass(frozen=True, kw_only=True)
 class Problem(_Plain):
     """A complete, validated problem (docs/problem-file.md)."""
@@ -317,6 +369,7 @@ class Problem(_Plain):
     objective: Objective
     solver: Solver = Solver()
     output: Output = Output()
+    limits: Limits = Limits()
 
     def to_dict(self) -> dict[str, Any]:
         """The problem as a document of builtin types that ``parse_problem`` turns back
