@@ -111,6 +111,24 @@ class Arm:
         generalised = np.einsum("ij...,j...->i...", mass, qdd) + forcing
         return generalised[: self.num_joints]
 
+    @property
+    def flexible_links(self) -> tuple[int, ...]:
+        """0-based indices of the flexible links, base to tip."""
+        return tuple(i for i, props in enumerate(self.properties) if props.flexible)
+
+    def tip_deflection_rows(self) -> np.ndarray:
+        """``W`` of shape (f, r): ``W @ Phi`` are the flexible links' tip deflections
+        ``w_i(L_i)`` (m, transverse to each link's rigid axis; docs/model.md), one row per
+        flexible link, base to tip (``limits.tip_deflection``' order)."""
+        slices = self.elastic_slices()
+        rows = np.zeros((len(self.flexible_links), self.num_elastic))
+        flexible = 0
+        for props, elastic in zip(self.properties, slices, strict=True):
+            if props.flexible:
+                rows[flexible, elastic] = props.tip_value
+                flexible += 1
+        return rows
+
     def summary(self) -> dict:
         """The model as ``flexbvp inspect`` reports it."""
         links = []
