@@ -37,7 +37,7 @@ _SOURCES = {
     "SolveOptions": "options",
     "Planning": "planner",
     "build": "planner",
-    "preflight": "planner",
+    "preflight": "problem_checks",  # no solver imported: what `flexbvp check` runs
     "load_solution_mesh": "report",
     "write_output": "report",
     "Solution": "solution",
@@ -57,7 +57,8 @@ if typing.TYPE_CHECKING:  # what a type checker and an editor see
         SingularReductionError,
     )
     from .options import SolveOptions
-    from .planner import Planning, build, preflight
+    from .planner import Planning, build
+    from .problem_checks import preflight
     from .report import load_solution_mesh, write_output
     from .search.solve import solve
     from .solution import Solution

@@ -127,7 +127,7 @@ def _load(config: str | None):
 def _command_check(args) -> int:
     from .config import parse_problem
     from .config.yaml_io import parse_yaml_text, read_text_file
-    from .planner import preflight
+    from .problem_checks import preflight
     from .sweep import check_points, parse_sweep
     from .sweep.spec import is_sweep_document
 

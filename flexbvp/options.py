@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 from .config.schema import SEARCH_PATHS
-from .solvers.settings import ContinuationSettings
+
+if TYPE_CHECKING:  # imported where used: `flexbvp check` reads the options but runs no solver
+    from .solvers.settings import ContinuationSettings
 
 METHODS = ("auto", "collocation", "shooting")
 STARTS = SEARCH_PATHS
@@ -128,6 +131,8 @@ class SolveOptions:
         method and the method's options, ``tol``, ``max_nodes``, the schedule, ``deadline``;
         ``display_scale`` (the largest eigenvalue of R) shows ``p`` as ``R = display_scale p``;
         with ``method: auto`` and ``fallback``, shooting's options for the retry."""
+        from .solvers.settings import ContinuationSettings
+
         shooting: dict = {"arcs": self.arcs} if self.arcs else {}
         if self.dense_unknowns is not None:
             shooting["dense_unknowns"] = self.dense_unknowns

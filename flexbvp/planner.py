@@ -1,7 +1,8 @@
 """From a problem to the boundary problem a search solves, and from its answer to a Solution.
 
-:func:`preflight` runs every check that needs no solve; :func:`build` derives (or loads from the
-code cache) the arm's dynamics and the necessary conditions into a :class:`Planning`;
+:func:`preflight` runs every check that needs no solve (in :mod:`flexbvp.problem_checks`, which
+imports no solver, for ``flexbvp check``); :func:`build` derives (or loads from the code cache)
+the arm's dynamics and the necessary conditions into a :class:`Planning`;
 :func:`start_of` gives the first guess and where the R-continuation starts; :func:`solution_of`
 turns what the search found into a :class:`~flexbvp.solution.Solution`. The search itself
 (:mod:`flexbvp.search`) stands above this module and calls it; nothing here solves.
@@ -23,44 +24,17 @@ from .exceptions import (
     SingularReductionError,
 )
 from .model.arm import Arm
-from .ocp.final_states import FinalStates, resolve_final_states
+from .ocp.final_states import FinalStates
 from .ocp.generated_code import ocp_module
 from .ocp.objective import control_weight, state_weight
 from .ocp.problem import OptimalControlProblem
 from .ocp.redundancy import minimum_velocity_motion
-from .ocp.task import Projection, check_reachable, check_resolvable, consistent_initial_state
+from .ocp.task import Projection
 from .options import SolveOptions
+from .problem_checks import Preflight, preflight, start_scaling  # noqa: F401 (their old home)
 from .solution import Solution, SolverStats
 from .solvers import BVP, BVPSolution
 from .solvers.initial_guess import forward_guess
-
-
-@dataclass(frozen=True)
-class Preflight:
-    """What every check that needs no solve produced: the arm and the consistent start."""
-
-    arm: Arm
-    x0: np.ndarray
-    projection: Projection
-    final: FinalStates = field(default_factory=FinalStates)
-
-
-def preflight(problem, progress: Callable[[str], None] | None = None) -> Preflight:
-    """Run every check of ``problem`` that needs no solve (``flexbvp check`` runs exactly this).
-
-    The path must stay in the workspace, the start must lie on it (or be projected onto it), and
-    the motion must be resolvable by a mesh of reasonable size, and the final states asked for
-    must agree with the task at ``tf`` (:mod:`flexbvp.ocp.final_states`). Raises ConfigError.
-    """
-    say = progress or (lambda message: None)
-    check_reachable(problem.task, [link.length for link in problem.robot.links])
-    _check_schedule(problem)
-    arm = Arm(problem.robot, progress=say)
-    check_resolvable(problem.task, arm, problem.solver.max_nodes)
-    redundant = tuple(j - 1 for j in problem.task.redundant_joints)
-    x0, projection = consistent_initial_state(arm, problem.task, problem.initial, redundant)
-    final = resolve_final_states(arm, problem.task, problem.final, redundant)
-    return Preflight(arm, x0, projection, final)
 
 
 @dataclass
@@ -216,30 +190,6 @@ def build(problem, progress: Callable[[str], None] | None = None) -> Planning:
     )
 
 
-def _start_scaling(R: np.ndarray, options: SolveOptions) -> tuple[float, float]:
-    """``(R_max, start)``: the largest eigenvalue of R and the first R scaling visited."""
-    R_max = float(np.max(np.linalg.eigvalsh(R)))
-    return R_max, max(1.0, options.start_control_weight / R_max)
-
-
-def _check_schedule(problem) -> None:
-    """A listed continuation must run from the first R scaling down to the requested R (1)."""
-    options = SolveOptions.from_problem(problem)
-    if isinstance(options.continuation, str):
-        return
-    _, start = _start_scaling(control_weight(problem.objective), options)
-    values = [float(v) for v in options.continuation]
-    inside = all(1.0 <= v <= start * (1 + 1e-12) for v in values)
-    monotone = all(a > b for a, b in zip(values, values[1:], strict=False))
-    if not (inside and monotone):
-        raise ConfigError(
-            [
-                "solver.continuation: the R scalings must decrease strictly from at most "
-                f"{start:g} (where the continuation starts) to 1 (the requested R); got {values}"
-            ]
-        )
-
-
 def _schedule(setting):
     if setting in ("auto", "off"):
         return setting
@@ -284,7 +234,7 @@ def start_of(
     continuation ``options`` ask for.
     """
     say = progress or (lambda message: None)
-    R_max, start = _start_scaling(planning.ocp.R, options)
+    R_max, start = start_scaling(planning.ocp.R, options)
     schedule = schedule_of(options, guess, guess_R_scale)
     if guess is None:
         say("first guess: the coasting motion (u = 0)")

@@ -20,7 +20,7 @@ from flexbvp import load_example, parse_problem, solve
 from flexbvp.config import Final, dump_problem
 from flexbvp.exceptions import ConfigError
 from flexbvp.options import SolveOptions
-from flexbvp.planner import _start_scaling, build, preflight
+from flexbvp.planner import build, preflight, start_scaling
 from flexbvp.search.final_values import ease_final_states, final_value_family
 from flexbvp.solvers.conjugate_points import jacobi_check
 from flexbvp.solvers.continuation import ContinuationSettings, continuation
@@ -216,7 +216,7 @@ def test_the_final_value_continuation_reaches_the_same_rest_to_rest_optimum(rest
     rest, _ = rest_and_free
     planning = build(rest.problem)
     options = SolveOptions.from_problem(rest.problem)
-    R_max, start = _start_scaling(planning.ocp.R, options)
+    R_max, start = start_scaling(planning.ocp.R, options)
     t, y = planning.first_guess(options)
     settings = options.continuation_settings(R_max)
     result = ease_final_states(planning, start, t, y, settings, options.guard)

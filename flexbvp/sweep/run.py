@@ -88,7 +88,7 @@ def check_points(sweep: Sweep, progress: Callable[[str], None] | None = None) ->
     """Every check of ``flexbvp check`` on every point (docs/problem-file.md); ConfigError
     lists every point that fails, one line per problem, naming the point and its values.
     ``progress`` receives a line every 10 s of a long check."""
-    from ..planner import preflight
+    from ..problem_checks import preflight
 
     say = progress or (lambda line: None)
     counter = StageCounter("checking the points", len(sweep.points), say)

@@ -1,0 +1,63 @@
+"""What a command loads: ``flexbvp check`` runs every check of a solve without a solver.
+
+A check reads the file, builds the arm from its generated code (cached) and projects the start:
+NumPy only. SciPy's integrators, optimisers and sparse solvers, matplotlib and SymPy are the
+solve's, the figures' and a cold cache's (docs/problem-file.md, "What flexbvp check checks").
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import flexbvp
+from flexbvp.examples import example_text, load_example
+
+ROOT = Path(__file__).resolve().parent.parent
+NOT_FOR_A_CHECK = ("scipy.integrate", "scipy.optimize", "scipy.sparse", "matplotlib", "sympy")
+
+
+def _loaded_by(arguments: list[str]) -> tuple[subprocess.CompletedProcess, list[str]]:
+    """Run ``flexbvp ARGUMENTS`` in a fresh interpreter; the modules of NOT_FOR_A_CHECK it
+    loaded."""
+    script = (
+        "import sys\n"
+        "from flexbvp.cli import main\n"
+        f"code = main({arguments!r})\n"
+        f"print(sorted(set({NOT_FOR_A_CHECK!r}) & set(sys.modules)))\n"
+        "sys.exit(code)\n"
+    )
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=path, MPLBACKEND="Agg"),
+        timeout=120,
+        check=False,
+    )
+    return done, done.stdout.splitlines()[-1:]
+
+
+def test_check_loads_no_solver_no_plotting_and_no_sympy(tmp_path):
+    flexbvp.preflight(load_example("paper-deflection"))  # the generated code in the cache
+    path = tmp_path / "p1.yaml"
+    path.write_text(example_text("paper-deflection"), encoding="utf-8")
+    done, loaded = _loaded_by(["check", str(path)])
+    assert done.returncode == 0, done.stderr
+    assert "valid (paper-deflection" in done.stdout
+    assert loaded == ["[]"], loaded
+
+
+def test_check_still_refuses_what_solve_refuses_without_a_solver(tmp_path):
+    # the schedule check moved with preflight: a listed continuation that rises is refused
+    text = example_text("paper-deflection") + "solver:\n  continuation: [1, 10]\n"
+    path = tmp_path / "rising.yaml"
+    path.write_text(text, encoding="utf-8")
+    done, loaded = _loaded_by(["check", str(path)])
+    assert done.returncode == 2, done.stdout + done.stderr
+    assert "solver.continuation" in done.stderr
+    assert "Traceback" not in done.stderr
+    assert loaded == ["[]"], loaded
