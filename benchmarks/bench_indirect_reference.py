@@ -86,7 +86,8 @@ SCHEDULE = (1.0, 1e-1, 1e-2, 1e-3, 1e-4, 10**-4.5, 1e-5, 10**-5.25, 10**-5.5, 10
 STEP_TOL = 1e-3  # the steps before the target only supply a first guess
 MAX_NODES = 100000
 ACCURACY = 1e-6  # relative accuracy in cost asked of the direct method
-TARGET_RATIO = 1 / 3  # flexbvp's wall time over the reference's
+TARGET_RATIO = 1 / 3  # flexbvp's wall time over the reference's (also on one core)
+TARGET_RATIO_FORKED = 1 / 5  # the same with the second direct start forked onto a free core
 
 
 class CasadiIndirect:
@@ -470,7 +471,10 @@ def report(result: dict, args, command: str) -> str:
         *(
             _variant_row(label, wall(name), s[name]["last"], fb)
             for name, label in (
-                ("flexbvp-in-turn", "flexbvp, the starts in turn (`parallel=False`)"),
+                (
+                    "flexbvp-in-turn",
+                    "flexbvp, forked start disabled (`parallel=False`: the starts in turn)",
+                ),
                 (
                     "flexbvp-continuation",
                     "flexbvp, with the R-continuation (`starts: [direct, continuation]`)",
@@ -489,9 +493,12 @@ def report(result: dict, args, command: str) -> str:
         f"| {result['build']['direct']:.2f} s (NLP) |",
         "",
         f"**flexbvp / reference = {ratio:.2f}** (target <= {TARGET_RATIO:.2f}: "
-        f"{'met' if ratio <= TARGET_RATIO else 'missed'}); flexbvp / direct = "
-        f"{ratio_direct:.2f}; with the starts in turn flexbvp / reference = "
-        f"{ratio_in_turn:.2f}. The paper's J1 for problem 1 is reported in the README "
+        f"{'met' if ratio <= TARGET_RATIO else 'missed'}; <= {TARGET_RATIO_FORKED:.2f}: "
+        f"{'met' if ratio <= TARGET_RATIO_FORKED else 'missed'}); flexbvp / direct = "
+        f"{ratio_direct:.2f}; **with the forked start disabled flexbvp / reference = "
+        f"{ratio_in_turn:.2f}** (target <= {TARGET_RATIO:.2f}: "
+        f"{'met' if ratio_in_turn <= TARGET_RATIO else 'missed'}). "
+        "The paper's J1 for problem 1 is reported in the README "
         '("The paper\'s example").',
         "",
         "The reference's continuation (its last timed run; refinements: `solve_bvp`'s mesh "

@@ -1,0 +1,209 @@
+"""What a user waits for: flexbvp's commands timed as whole processes, against the CasADi-built
+indirect reference's process, side by side in one run.
+
+    python benchmarks/bench_process.py [--repeats 5] [--cores both|all|one] [--no-reference]
+                                       [--output FILE]
+
+(default output: benchmarks/results/process.md). Each command is started as a new interpreter
+(``python -m flexbvp ...``), exactly as from a shell, and timed from start to exit: imports,
+reading the file, the cached generated code, the solve, the warnings' checks (the stiffening
+estimate, the residual vibration), writing the folder and (unless ``--no-plots``) the figures.
+The generated-code cache is warmed once before the timed runs (a cold cache is a derivation,
+timed by ``bench_scaling.py``).
+
+Rows: ``flexbvp --version``; ``flexbvp check`` of the paper's problem 1; ``flexbvp solve`` of
+problem 1 with and without figures; the indirect reference (``bench_indirect_reference.py``'s
+``CasadiIndirect``: CasADi graphs, ``solve_bvp`` and its continuation in R) as a process of its
+own that imports what it needs, builds its Functions and solves. The rounds alternate the
+commands (A, B, C, ..., A, B, C, ...) so that a drift in the machine's speed touches every row
+alike; medians, and the ratios of medians.
+
+``--cores one`` runs every process under ``taskset -c 0``: one core, so flexbvp's second direct
+start, which is otherwise forked onto a free core (flexbvp.search.background), runs in turn (the
+serial path: a busy laptop, a sweep's worker, a cluster job of one thread). ``both`` (default)
+runs the whole table twice, on all cores and on one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results" / "process.md"
+PROBLEM = "paper-deflection"
+TARGET_SOLVE_RATIO = 1 / 3  # the whole solve's process over the reference's (issue's bar)
+TARGET_QUICK_S = 0.3  # flexbvp --version and flexbvp check
+
+#: The reference as its own process: what a user of it would run.
+REFERENCE_SCRIPT = """
+import sys
+sys.path.insert(0, {here!r})
+from bench_indirect_reference import PROBLEM, CasadiIndirect
+from direct_casadi import _require_casadi
+from flexbvp import load_example
+solved = CasadiIndirect(_require_casadi("bench_process.py"), load_example(PROBLEM)).solve()
+if not solved["success"]:
+    sys.exit("the reference did not converge")
+print(f"{{solved['cost']:.12g}}")
+"""
+
+
+def _commands(problem_file: Path, folder: Path, with_reference: bool) -> dict[str, list[str]]:
+    python = sys.executable
+    solve = [python, "-m", "flexbvp", "solve", str(problem_file), "--force", "--quiet"]
+    commands = {
+        "flexbvp --version": [python, "-m", "flexbvp", "--version"],
+        "flexbvp check": [python, "-m", "flexbvp", "check", str(problem_file)],
+        "flexbvp solve (figures included)": [*solve, "-o", str(folder / "with-figures")],
+        "flexbvp solve --no-plots": [*solve, "-o", str(folder / "no-plots"), "--no-plots"],
+    }
+    if with_reference:
+        commands["indirect reference (CasADi + solve_bvp)"] = [
+            python,
+            "-c",
+            REFERENCE_SCRIPT.format(here=str(HERE)),
+        ]
+    return commands
+
+
+def _timed(command: list[str], pinned: bool) -> tuple[float, float, int]:
+    """``(wall seconds, processor seconds, exit code)`` of one run of ``command``."""
+    if pinned:
+        command = ["taskset", "-c", "0", *command]
+    before = os.times()
+    started = time.perf_counter()
+    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    wall = time.perf_counter() - started
+    after = os.times()
+    cpu = (after.children_user - before.children_user) + (
+        after.children_system - before.children_system
+    )
+    if done.returncode not in (0, 1):
+        raise SystemExit(f"{' '.join(command[:6])} ... exited {done.returncode}: {done.stderr}")
+    return wall, cpu, done.returncode
+
+
+def run_table(commands: dict[str, list[str]], repeats: int, pinned: bool, progress) -> dict:
+    for command in commands.values():  # warm-up: the code cache, the file system's caches
+        _timed(command, pinned)
+    walls = {name: [] for name in commands}
+    cpus = {name: [] for name in commands}
+    for k in range(repeats):
+        for name, command in commands.items():
+            wall, cpu, _ = _timed(command, pinned)
+            walls[name].append(wall)
+            cpus[name].append(cpu)
+        progress(
+            f"{'one core' if pinned else 'all cores'}, round {k + 1}: "
+            + ", ".join(f"{name} {walls[name][-1]:.2f} s" for name in commands)
+        )
+    return {"walls": walls, "cpus": cpus}
+
+
+def _row(name: str, walls: list[float], cpus: list[float], reference: float | None) -> str:
+    median = statistics.median(walls)
+    ratio = f"{median / reference:.2f}" if reference else ""
+    return (
+        f"| {name} | {median:.3f} s | {min(walls):.3f} to {max(walls):.3f} s | "
+        f"{statistics.median(cpus):.3f} s | {ratio} |"
+    )
+
+
+def report(tables: dict, args, command: str, load_start, load_end) -> str:
+    lines = [
+        "# flexbvp's commands as whole processes, against the indirect reference's",
+        "",
+        f"`{command}`, {time.strftime('%Y-%m-%d %H:%M')}; {args.repeats} timed rounds after a "
+        "warm-up, the commands alternating in each round; medians.",
+        "",
+        f"Machine: {platform.platform()}, {os.cpu_count()} CPUs, shared; load average "
+        f"{', '.join(f'{v:.2f}' for v in load_start)} at the start, "
+        f"{', '.join(f'{v:.2f}' for v in load_end)} at the end. Python "
+        f"{platform.python_version()}.",
+    ]
+    reference_name = "indirect reference (CasADi + solve_bvp)"
+    for mode, table in tables.items():
+        walls, cpus = table["walls"], table["cpus"]
+        reference = statistics.median(walls[reference_name]) if reference_name in walls else None
+        lines += [
+            "",
+            f"## {mode}",
+            "",
+            "| process | wall (median) | min to max | processor time (median) | / reference |",
+            "|---|---|---|---|---|",
+        ]
+        lines += [_row(name, walls[name], cpus[name], reference) for name in walls]
+        verdicts = []
+        for name in ("flexbvp --version", "flexbvp check"):
+            median = statistics.median(walls[name])
+            met = "met" if median <= TARGET_QUICK_S else "missed"
+            verdicts.append(f"{name} {median:.2f} s (target <= {TARGET_QUICK_S} s: {met})")
+        if reference:
+            for name in ("flexbvp solve (figures included)", "flexbvp solve --no-plots"):
+                ratio = statistics.median(walls[name]) / reference
+                met = "met" if ratio <= TARGET_SOLVE_RATIO else "missed"
+                verdicts.append(
+                    f"{name} / reference = {ratio:.2f} (target <= {TARGET_SOLVE_RATIO:.2f}: {met})"
+                )
+        lines += ["", "; ".join(verdicts) + "."]
+    lines += [
+        "",
+        "One core: every process under `taskset -c 0`, so flexbvp's second direct start runs in "
+        "turn instead of in a forked process (the forked start disabled).",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5, help="timed rounds (median)")
+    parser.add_argument("--cores", choices=("both", "all", "one"), default="both")
+    parser.add_argument("--no-reference", action="store_true", help="flexbvp's rows only")
+    parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")
+    args = parser.parse_args(argv)
+    if args.repeats < 1:
+        parser.error("--repeats must be >= 1")
+    if args.cores != "all" and shutil.which("taskset") is None:
+        parser.error("--cores one and both need taskset (util-linux)")
+    with_reference = not args.no_reference
+    if with_reference:
+        try:
+            import casadi  # noqa: F401
+        except ImportError:
+            parser.error("the reference needs CasADi: pip install -e '.[bench]', or --no-reference")
+
+    def progress(message: str) -> None:
+        print(message, file=sys.stderr, flush=True)
+
+    from flexbvp.examples import example_text
+
+    load_start = os.getloadavg()
+    with tempfile.TemporaryDirectory(prefix="flexbvp-process-") as work:
+        folder = Path(work)
+        problem_file = folder / f"{PROBLEM}.yaml"
+        problem_file.write_text(example_text(PROBLEM), encoding="utf-8")
+        commands = _commands(problem_file, folder, with_reference)
+        modes = {"both": (False, True), "all": (False,), "one": (True,)}[args.cores]
+        tables = {}
+        for pinned in modes:
+            title = "One core (`taskset -c 0`: forked start disabled)" if pinned else "All cores"
+            tables[title] = run_table(commands, args.repeats, pinned, progress)
+    shown = ["python", "benchmarks/bench_process.py", *(argv if argv is not None else sys.argv[1:])]
+    text = report(tables, args, " ".join(shown), load_start, os.getloadavg())
+    Path(args.output).write_text(text, encoding="utf-8")
+    print(text)
+    progress(f"written to {args.output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
