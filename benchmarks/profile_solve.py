@@ -489,6 +489,23 @@ def _mb(value: int) -> str:
     return f"{value / 2**20:.0f} MB" if value else ""
 
 
+def _commit() -> str:
+    """The checkout's commit (short), or "" outside a git checkout."""
+    import subprocess
+
+    try:
+        done = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            cwd=HERE,
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+    except OSError:
+        return ""
+    return done.stdout.strip() if done.returncode == 0 else ""
+
+
 def report(result: dict, args, command: str) -> str:
     phases = sorted(result["phases"].values(), key=lambda p: p.order)
     load = os.getloadavg() if hasattr(os, "getloadavg") else None
@@ -503,7 +520,8 @@ def report(result: dict, args, command: str) -> str:
         f"Machine: {platform.platform()}, {os.cpu_count()} CPUs "
         f"({result['cores']} given to this process), load average "
         + (", ".join(f"{v:.2f}" for v in load) if load else "n/a")
-        + f" at the end. Python {platform.python_version()}, flexbvp {result['version']}. "
+        + f" at the end. Python {platform.python_version()}, flexbvp {result['version']}"
+        + (f" (commit {_commit()}). " if _commit() else ". ")
         + ("cProfile on (it slows Python-heavy phases: compare the wall times with a plain run); "
            if not args.no_cprofile else "cProfile off; ")
         + ("tracemalloc on." if args.tracemalloc else "tracemalloc off.")
