@@ -319,7 +319,11 @@ def kinds_of(profile: cProfile.Profile, cache_dir: str) -> dict[str, float]:
                 result["other (interpreter, NumPy)"] = 1.0
             for caller, edge in callers.items():
                 weight = (edge[2] + 1e-12) / total
-                inherited = shares(caller, depth + 1) if caller in stats else {"other": 1.0}
+                inherited = (
+                    shares(caller, depth + 1)
+                    if caller in stats
+                    else {"other (interpreter, NumPy)": 1.0}  # called from another phase
+                )
                 for name, value in inherited.items():
                     result[name] += weight * value
             result = dict(result)
@@ -418,6 +422,8 @@ def run(args) -> dict:
     started = time.perf_counter()
     imports = []
     for label, names in IMPORTS:
+        if args.no_plots:  # what the command would not import
+            names = tuple(name for name in names if name != "flexbvp.plots")
         rss_before = resident_bytes()
         seconds = _timed_import(names)
         imports.append((label, seconds, resident_bytes() - rss_before))
