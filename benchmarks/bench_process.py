@@ -75,13 +75,20 @@ def _commands(problem_file: Path, folder: Path, with_reference: bool) -> dict[st
     return commands
 
 
+#: The children's environment: byte code cached as for any installed package (a user's
+#: PYTHONDONTWRITEBYTECODE would have every run compile the package's sources again).
+CHILD_ENVIRONMENT = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+
+
 def _timed(command: list[str], pinned: bool) -> tuple[float, float, int]:
     """``(wall seconds, processor seconds, exit code)`` of one run of ``command``."""
     if pinned:
         command = ["taskset", "-c", "0", *command]
     before = os.times()
     started = time.perf_counter()
-    done = subprocess.run(command, capture_output=True, text=True, check=False)
+    done = subprocess.run(
+        command, capture_output=True, text=True, check=False, env=CHILD_ENVIRONMENT
+    )
     wall = time.perf_counter() - started
     after = os.times()
     cpu = (after.children_user - before.children_user) + (
@@ -128,7 +135,8 @@ def report(tables: dict, args, command: str, load_start, load_end) -> str:
         f"Machine: {platform.platform()}, {os.cpu_count()} CPUs, shared; load average "
         f"{', '.join(f'{v:.2f}' for v in load_start)} at the start, "
         f"{', '.join(f'{v:.2f}' for v in load_end)} at the end. Python "
-        f"{platform.python_version()}.",
+        f"{platform.python_version()}. Byte code cached (the children run without "
+        "PYTHONDONTWRITEBYTECODE).",
     ]
     reference_name = "indirect reference (CasADi + solve_bvp)"
     for mode, table in tables.items():
