@@ -550,7 +550,10 @@ def report(result: dict, args, command: str) -> str:
         "## Phases",
         "",
         "Exclusive: without the phases inside it. Peak RSS: the largest resident memory seen "
-        "while the phase ran (sampled); `*`: the process's peak (getrusage) rose inside it.",
+        "while the phase ran (sampled); `*`: the process's peak (getrusage) rose inside it."
+        + (" Tracemalloc peak: the most Python and NumPy memory allocated since the command "
+           "began (not before: the imports, the cached code) held at once while the phase ran."
+           if args.tracemalloc else ""),
         "",
         "| phase | calls | wall, inclusive | wall, exclusive | peak RSS |"
         + (" tracemalloc peak |" if args.tracemalloc else ""),
