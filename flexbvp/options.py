@@ -61,6 +61,9 @@ class SolveOptions:
     time_limit : float or None
         Seconds the whole solve may take; when they run out the best result so far is returned,
         marked as such (None: no limit).
+    memory_limit : int or None
+        Bytes each collocation solve may use (None: a fraction of the machine's memory;
+        :mod:`flexbvp.solvers.memory`).
     parallel : bool
         Solve the search's direct starts at once, each after the first in a forked process,
         where that is safe (Linux, a second core, no other thread in the process;
@@ -81,6 +84,7 @@ class SolveOptions:
     guard: bool = True
     time_limit: float | None = None
     parallel: bool = True
+    memory_limit: int | None = None
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -112,6 +116,7 @@ class SolveOptions:
             "arcs": solver.arcs,
             "starts": getattr(solver, "starts", "auto"),
             "time_limit": getattr(solver, "time_limit", None),
+            "memory_limit": getattr(solver, "memory_limit", None),
         }
         settings.update({key: value for key, value in overrides.items() if value is not None})
         return cls(**settings)
@@ -135,7 +140,7 @@ class SolveOptions:
         schedule = self.continuation
         return ContinuationSettings(
             method=method,
-            method_options=shooting if method == "shooting" else {},
+            method_options=shooting if method == "shooting" else self._collocation_options,
             tol=self.tol,
             max_nodes=self.max_nodes,
             schedule=schedule if isinstance(schedule, str) else tuple(map(float, schedule)),
@@ -144,6 +149,10 @@ class SolveOptions:
             name="R",
             fallback_options=shooting if self.method == "auto" and self.fallback else None,
         )
+
+    @property
+    def _collocation_options(self) -> dict:
+        return {} if self.memory_limit is None else {"memory_limit": self.memory_limit}
 
     def replace(self, **changes) -> SolveOptions:
         return dataclasses.replace(self, **changes)

@@ -41,7 +41,14 @@ from .schema import (
     Solver,
     Task,
 )
-from .solver import MAX_HOMOTOPY_STEPS, METHODS, MIN_NODES, MIN_TOL
+from .solver import (
+    MAX_HOMOTOPY_STEPS,
+    MEMORY_SIZE_PATTERN,
+    METHODS,
+    MIN_MEMORY_LIMIT,
+    MIN_NODES,
+    MIN_TOL,
+)
 
 __all__ = ["SCHEMA_FILE", "SCHEMA_ID", "problem_schema", "schema_text"]
 
@@ -282,6 +289,19 @@ def _solver() -> dict:
             ]
         },
         "time_limit": _number(0, above=True),
+        # bytes, or a size with its unit; null: a fraction of the machine's memory
+        "memory_limit": {
+            "anyOf": [
+                {"type": "number", "minimum": MIN_MEMORY_LIMIT},
+                {
+                    "type": "string",
+                    "pattern": MEMORY_SIZE_PATTERN,
+                    "description": "a size such as '4 GB' or '512 MiB'",
+                },
+                _EXPRESSION,
+                _NULL,
+            ]
+        },
     }
     return _section(Solver, properties)
 

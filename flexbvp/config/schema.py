@@ -294,6 +294,7 @@ class Solver(_Plain):
     homotopy: Homotopy | None = None
     starts: str | tuple[str, ...] = "auto"
     time_limit: float | None = None
+    memory_limit: int | None = None  # bytes; None: a fraction of the machine's memory
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ valid, needs the whole problem (:mod:`.validation`).
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import numpy as np
@@ -25,7 +26,16 @@ from .reader import (
 )
 from .schema import SEARCH_PATHS, Homotopy, HomotopyField, Solver
 
-__all__ = ["MAX_HOMOTOPY_STEPS", "METHODS", "MIN_NODES", "MIN_TOL", "parse_solver"]
+__all__ = [
+    "MAX_HOMOTOPY_STEPS",
+    "MEMORY_SIZE_PATTERN",
+    "METHODS",
+    "MIN_MEMORY_LIMIT",
+    "MIN_NODES",
+    "MIN_TOL",
+    "parse_memory_size",
+    "parse_solver",
+]
 
 #: The values of ``solver.method``.
 METHODS = ("auto", "collocation", "shooting")
@@ -47,6 +57,24 @@ _STEP_NODES = 600
 #: the first meshes twice over. Below it the search starves (the paper's joint-velocity problem:
 #: no result within 400 s at 100 nodes, an internal error at 200 and 202, converged at 600).
 MIN_NODES = max(_STEP_NODES, 2 * _FIRST_GUESS_NODES, 2 * _DIRECT_NODES)
+#: The smallest ``solver.memory_limit``, in bytes: a plain number below it is almost surely a size
+#: meant in other units (``4`` for 4 GB).
+MIN_MEMORY_LIMIT = 10**6
+# The units of a memory size, case-insensitive: powers of 1000 and of 1024.
+_MEMORY_UNITS = {
+    "b": 1,
+    "kb": 10**3,
+    "mb": 10**6,
+    "gb": 10**9,
+    "tb": 10**12,
+    "kib": 2**10,
+    "mib": 2**20,
+    "gib": 2**30,
+    "tib": 2**40,
+}
+#: A memory size's form (a number and a unit), also the JSON Schema's pattern.
+MEMORY_SIZE_PATTERN = r"^\s*([0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)\s*([a-zA-Z]+)\s*$"
+_MEMORY_SIZE = re.compile(MEMORY_SIZE_PATTERN)
 _TOL_CHECKS = [
     (lambda v: 0 < v < 1, "must be > 0 and < 1"),
     (
@@ -75,9 +103,52 @@ def parse_solver(value: Any, problems: Problems) -> Solver | None:
     homotopy = _parse_homotopy(sec.data.get("homotopy"), sec.path_of("homotopy"), problems)
     starts = _parse_starts(sec, problems)
     time_limit = sec.number("time_limit", None, (lambda v: v > 0, "must be > 0 (seconds)"))
+    memory_limit = _parse_memory_limit(sec, problems)
     if problems.since(mark):
         return None
-    return Solver(method, tol, max_nodes, continuation, arcs, homotopy, starts, time_limit)
+    return Solver(
+        method, tol, max_nodes, continuation, arcs, homotopy, starts, time_limit, memory_limit
+    )
+
+
+def parse_memory_size(text: str) -> int | None:
+    """``"4 GB"``, ``"512MiB"``, ``"2.5e9 B"`` -> bytes (int); None for a string that is not a
+    number followed by one of the units B, kB, MB, GB, TB (powers of 1000) or KiB, MiB, GiB,
+    TiB (powers of 1024), in any case."""
+    match = _MEMORY_SIZE.match(text)
+    if match is None or match.group(2).lower() not in _MEMORY_UNITS:
+        return None
+    return int(float(match.group(1)) * _MEMORY_UNITS[match.group(2).lower()])
+
+
+def _parse_memory_limit(sec: Section, problems: Problems) -> int | None:
+    """``solver.memory_limit``: null (the default, a fraction of the machine's memory), a
+    number of bytes (or an expression) or a size with its unit (``"4 GB"``)."""
+    raw = sec.data.get("memory_limit")
+    if raw is None:
+        return None
+    path = sec.path_of("memory_limit")
+    size = parse_memory_size(raw) if isinstance(raw, str) else None
+    if size is None:
+        if isinstance(raw, str) and _MEMORY_SIZE.match(raw):
+            unit = _MEMORY_SIZE.match(raw).group(2)
+            problems.add(
+                path,
+                f"unknown unit {unit!r}; expected B, kB, MB, GB, TB, KiB, MiB, GiB or TiB "
+                f"(got {raw!r})",
+            )
+            return None
+        size = to_float(raw, path, problems)
+        if size is None:
+            return None
+    if not (np.isfinite(size) and size >= MIN_MEMORY_LIMIT):
+        problems.add(
+            path,
+            f"must be at least {MIN_MEMORY_LIMIT} bytes (1 MB), a number of bytes or a size "
+            f"such as '4 GB' (got {raw!r})",
+        )
+        return None
+    return int(size)
 
 
 def _parse_starts(sec: Section, problems: Problems):

@@ -33,7 +33,7 @@ __all__ = ["METHOD_OPTIONS", "BVPResult", "check_options", "solve_bvp", "solve_p
 
 #: The options each method takes besides the shared arguments (``**options``).
 METHOD_OPTIONS = {
-    "collocation": (),
+    "collocation": ("memory_limit",),
     "shooting": ("arcs", "ivp_method", "max_iterations", "dense_unknowns", "refinements"),
 }
 METHOD_OPTIONS["auto"] = METHOD_OPTIONS["collocation"] + METHOD_OPTIONS["shooting"]
@@ -92,8 +92,17 @@ def solve_problem(
     started = time.perf_counter()
     shared = {"tol": tol, "max_nodes": max_nodes, "verbose": verbose}
     if method in ("collocation", "auto"):
+        memory_limit = options.pop("memory_limit", None)
         result = collocation.solve(
-            bvp, t, y, bc_tol=bc_tol, p=p, S=S, time_limit=time_limit, **shared
+            bvp,
+            t,
+            y,
+            bc_tol=bc_tol,
+            p=p,
+            S=S,
+            time_limit=time_limit,
+            memory_limit=memory_limit,
+            **shared,
         )
         if method == "collocation" or result.success:
             return result
@@ -320,8 +329,10 @@ def solve_bvp(
     **options
         Method-specific: for "shooting" (and "auto") ``arcs``, ``ivp_method``,
         ``max_iterations``, ``dense_unknowns`` and ``refinements``
-        (:func:`flexbvp.solvers.shooting.solve`); "collocation" takes none. Any other name is
-        refused with a ``ValueError`` naming it.
+        (:func:`flexbvp.solvers.shooting.solve`); for "collocation" (and "auto")
+        ``memory_limit``, the bytes its meshes' Newton solves may use
+        (:func:`flexbvp.solvers.collocation.solve`). Any other name is refused with a
+        ``ValueError`` naming it.
 
     Returns
     -------

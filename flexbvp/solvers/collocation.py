@@ -24,12 +24,14 @@ mixing components is measured in the units of its largest one, and a row that de
 
 from __future__ import annotations
 
+import re
 import time
 
 import numpy as np
 from scipy.integrate import solve_bvp
 from scipy.interpolate import PPoly
 
+from . import memory
 from .base import BVP, BVPSolution
 
 _EPS = np.finfo(float).eps
@@ -53,6 +55,7 @@ def solve(
     p=None,
     S=None,
     time_limit: float | None = None,
+    memory_limit: int | None = None,
 ) -> BVPSolution:
     """Solve ``bvp`` by collocation from the guess ``(t, y)``.
 
@@ -85,13 +88,22 @@ def solve(
     time_limit : float or None
         Seconds the solve may take; checked at every call of ``fun``. When they run out the
         solve ends with ``status = 6`` and the guess (``solve_bvp`` keeps no iterate to return).
+    memory_limit : int or None
+        Bytes the solve may use (None: :func:`flexbvp.solvers.memory.default_limit`); never
+        more than the address-space limit leaves (:func:`~flexbvp.solvers.memory.effective_limit`).
+        ``solve_bvp``'s meshes are held to the most nodes whose Newton solve
+        :func:`~flexbvp.solvers.memory.newton_peak_bytes` predicts within it: a solve that would
+        need a larger one ends with ``status = 7`` and the message names the limit and the mesh,
+        before that Newton solve starts (a first mesh already too large: before anything runs).
 
     Returns
     -------
     BVPSolution
         ``status`` is ``solve_bvp``'s: 0 converged, 1 node budget exceeded, 2 singular collocation
         Jacobian, 3 boundary conditions not met in 10 iterations; ours: 4 a non-finite last
-        iterate, 5 out of memory, 6 ``time_limit`` reached (5 and 6 return the guess).
+        iterate, 5 out of memory (an allocation failed all the same), 6 ``time_limit`` reached
+        (5 and 6 return the guess), 7 the memory limit would be exceeded (the last iterate, or
+        the guess when its mesh is already too large).
         ``niter`` is ``solve_bvp``'s iteration count (one Newton solve per mesh).
         ``max_residual`` is the largest of
         ``solve_bvp``'s per-interval rms relative residuals, in the scaled variables (NaN when
@@ -124,6 +136,19 @@ def solve(
         _check_callbacks(bvp, n, t, y)
     params = () if p is None else (np.asarray(p, dtype=float),)
     deadline = None if time_limit is None else t_start + float(time_limit)
+
+    limit = memory.effective_limit(None if memory_limit is None else int(memory_limit))
+    k = 0 if p is None else int(np.size(p))
+    memory_nodes = max_nodes if limit is None else memory.largest_mesh(limit, n, k)
+    if t.size > memory_nodes:
+        return _guess_returned(
+            t,
+            y,
+            _STATUS_MEMORY_LIMIT,
+            _memory_message(limit, memory_nodes, t.size, n + k, first=True),
+            time.perf_counter() - t_start,
+        )
+    mesh_cap = min(max_nodes, memory_nodes)
 
     s = np.ones(n) if bvp.scale is None else _check_scale(bvp.scale, n)
     r = np.ones(n) if bvp.scale is None else _bc_row_scale(bvp, s, y[:, 0], y[:, -1])
@@ -179,14 +204,22 @@ def solve(
                 fun_jac=fun_jac_hat,
                 bc_jac=bc_jac_hat,
                 tol=tol,
-                max_nodes=max_nodes,
+                max_nodes=mesh_cap,
                 verbose=verbose,
                 bc_tol=bc_tol,
             )
         except MemoryError:
-            # the sparse LU of a large mesh can exhaust memory long before max_nodes: that is
-            # non-convergence with this budget, reported, not a crash
-            return _out_of_memory(t, y, max_nodes, time.perf_counter() - t_start)
+            # the prediction is conservative, but the machine's other processes take memory
+            # too: an allocation that fails all the same is non-convergence with this memory,
+            # reported, not a crash
+            return _out_of_memory(t, y, limit, time.perf_counter() - t_start)
+        except RuntimeError as error:
+            # SuperLU reports a failed allocation in its triangular solves (outside the
+            # factorisation, whose failures SciPy turns into MemoryError or "singular") as a
+            # RuntimeError "Malloc fails for ..."; any other RuntimeError is not ours to hide
+            if not _SUPERLU_OUT_OF_MEMORY.search(str(error)):
+                raise
+            return _out_of_memory(t, y, limit, time.perf_counter() - t_start)
         except _TimeUp:
             return _guess_returned(
                 t,
@@ -196,6 +229,10 @@ def solve(
                 time.perf_counter() - t_start,
             )
     success, status, message = bool(res.success), int(res.status), res.message
+    if status == 1 and mesh_cap < max_nodes:
+        # solve_bvp stopped before a mesh over mesh_cap: the memory limit's, not max_nodes'
+        status = _STATUS_MEMORY_LIMIT
+        message = _memory_message(limit, memory_nodes, None, n + k, first=False)
     finite = bool(np.all(np.isfinite(res.y)) and np.all(np.isfinite(res.rms_residuals)))
     if not finite:
         # solve_bvp cannot report success on a non-finite iterate (its tests are then False),
@@ -234,21 +271,41 @@ def solve(
 
 _STATUS_OUT_OF_MEMORY = 5
 _STATUS_TIME_LIMIT = 6
+_STATUS_MEMORY_LIMIT = 7
+
+# SuperLU's messages for a failed allocation ("Malloc fails for work in dgstrs().", "Not
+# enough memory ...").
+_SUPERLU_OUT_OF_MEMORY = re.compile(r"malloc fail|not enough memory|out of memory", re.I)
 
 
 class _TimeUp(Exception):
     """Raised from inside ``fun`` to end ``solve_bvp`` when the time limit has passed."""
 
 
-def _out_of_memory(t, y, max_nodes, elapsed):
+def _out_of_memory(t, y, limit, elapsed):
     """A failed result holding the guess, for a solve that ran out of memory."""
+    within = "" if limit is None else f" within the memory limit of {memory.format_bytes(limit)}"
     return _guess_returned(
         t,
         y,
         _STATUS_OUT_OF_MEMORY,
-        f"solve_bvp ran out of memory refining the mesh (max_nodes = {max_nodes}); "
-        "lower solver.max_nodes or loosen tol",
+        f"out of memory: an allocation of the collocation solve failed{within} (the machine's "
+        "other processes use memory too); lower solver.memory_limit or loosen tol",
         elapsed,
+    )
+
+
+def _memory_message(limit, memory_nodes, nodes, components, *, first):
+    """Why a solve was refused before a Newton solve that would exceed the memory limit."""
+    if first:
+        predicted = memory.format_bytes(memory.newton_peak_bytes(nodes, components))
+        what = f"the first mesh has {nodes} nodes (a Newton solve on it needs about {predicted})"
+    else:
+        what = "the residuals ask for a finer mesh than that"
+    return (
+        f"memory limit of {memory.format_bytes(limit)} (solver.memory_limit) reached: it allows "
+        f"Newton solves on at most {memory_nodes} nodes of {components} components, and {what}; "
+        "raise solver.memory_limit or loosen tol"
     )
 
 

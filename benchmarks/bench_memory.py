@@ -1,0 +1,206 @@
+"""Peak memory of a collocation solve against its prediction, and a solve under ``ulimit -v``.
+
+    python benchmarks/bench_memory.py calibrate [--examples three-link-1e-6,paper-deflection]
+                                                [--meshes 500,1000,2000,4000,8000,16000]
+    python benchmarks/bench_memory.py ulimit [--limit-kb 4000000] [--objective joint_velocity]
+
+``calibrate``: for each example and mesh size ``m``, a fresh process builds the example (warm
+code cache), interpolates its first guess onto ``m`` equispaced nodes and runs one
+:func:`flexbvp.solvers.collocation.solve` with ``max_nodes = m`` at the example's R and
+``tol``: Newton's iterations on that one mesh, which is what ``solve_bvp`` does between two
+refinements. The measured peak is the process's high-water mark of resident memory (``VmHWM``,
+reset through ``/proc/self/clear_refs`` just before the solve) above its resident memory then;
+the prediction is :func:`flexbvp.solvers.memory.newton_peak_bytes`. Also printed: the sparse
+LU's non-zeros (``L.nnz + U.nnz`` of the last factorisation) per entry ``n^2 m``.
+
+``ulimit``: ``flexbvp solve`` of the ``three-link-1e-6`` example (with ``--objective``, default
+the joint-velocity objective) in a process whose address space is limited to ``--limit-kb``
+kB (``ulimit -v``); prints its exit code, time, peak memory and last line. It must be 0 or 1,
+never 3.
+
+Results: ``benchmarks/results/memory.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+
+def _status_kb(key: str) -> int:
+    with open("/proc/self/status", encoding="ascii") as status:
+        for line in status:
+            if line.startswith(key):
+                return int(line.split()[1])
+    raise RuntimeError(f"no {key} in /proc/self/status")
+
+
+def _worker(example: str, m: int) -> dict:
+    import numpy as np
+    import scipy.integrate._bvp as scipy_bvp
+
+    import flexbvp
+    from flexbvp.examples import load_example
+    from flexbvp.solvers import collocation, memory
+
+    problem = load_example(example)
+    planning = flexbvp.build(problem)
+    options = flexbvp.SolveOptions.from_problem(problem)
+    bvp = planning.bvp(1.0)
+    guess_t, guess_y = planning.first_guess(options)
+    t = np.linspace(guess_t[0], guess_t[-1], m)
+    y = np.array([np.interp(t, guess_t, row) for row in guess_y])
+
+    factors = []
+    original = scipy_bvp.splu
+
+    def counted(matrix, *args, **kwargs):
+        lu = original(matrix, *args, **kwargs)
+        factors.append((int(matrix.nnz), int(lu.L.nnz + lu.U.nnz)))
+        return lu
+
+    scipy_bvp.splu = counted
+    before = _status_kb("VmRSS")
+    with open("/proc/self/clear_refs", "w", encoding="ascii") as reset:
+        reset.write("5")
+    started = time.perf_counter()
+    solution = collocation.solve(
+        bvp, t, y, tol=problem.solver.tol, max_nodes=m, memory_limit=10**15
+    )
+    elapsed = time.perf_counter() - started
+    peak = (_status_kb("VmHWM") - before) * 1024
+    n = bvp.n
+    return {
+        "example": example,
+        "m": m,
+        "n": n,
+        "status": solution.status,
+        "niter": solution.niter,
+        "time_s": elapsed,
+        "peak_bytes": peak,
+        "predicted_bytes": memory.newton_peak_bytes(m, n),
+        "bytes_per_entry": peak / (n * n * m),
+        "jacobian_nnz": factors[-1][0] if factors else 0,
+        "lu_nnz": factors[-1][1] if factors else 0,
+        "factorisations": len(factors),
+    }
+
+
+def _environment() -> dict:
+    env = dict(os.environ, MPLBACKEND="Agg")
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH", "")]))
+    return env
+
+
+def calibrate(examples: list[str], meshes: list[int]) -> list[str]:
+    rows = [
+        "| example | n | nodes m | Newton iterations | measured peak | predicted | measured "
+        "bytes per n^2 m | LU non-zeros per n^2 m | time |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    from flexbvp.solvers.memory import format_bytes
+
+    for example in examples:
+        for m in meshes:
+            command = [sys.executable, __file__, "worker", example, str(m)]
+            done = subprocess.run(
+                command, env=_environment(), capture_output=True, text=True, check=False
+            )
+            if done.returncode != 0:
+                last = (done.stderr.strip().splitlines() or ["?"])[-1]
+                rows.append(f"| {example} | | {m} | exit {done.returncode}: {last} | | | | | |")
+                print(rows[-1], file=sys.stderr, flush=True)
+                continue
+            r = json.loads(done.stdout.strip().splitlines()[-1])
+            nn = r["n"] ** 2 * r["m"]
+            verdict = "" if r["predicted_bytes"] >= r["peak_bytes"] else " (UNDER)"
+            rows.append(
+                f"| {example} | {r['n']} | {m} | {r['niter']} ({r['factorisations']} LU) | "
+                f"{format_bytes(r['peak_bytes'])} | {format_bytes(r['predicted_bytes'])}"
+                f"{verdict} | {r['bytes_per_entry']:.0f} | {r['lu_nnz'] / nn:.2f} | "
+                f"{r['time_s']:.1f} s |"
+            )
+            print(rows[-1], file=sys.stderr, flush=True)
+    return rows
+
+
+def under_ulimit(limit_kb: int, objective: str) -> list[str]:
+    import yaml
+
+    from flexbvp.examples import example_text
+
+    document = yaml.safe_load(example_text("three-link-1e-6"))
+    document["objective"] = {"kind": objective, "R": document["objective"]["R"]}
+    if objective == "deflection":
+        document["objective"]["C"] = "identity"
+    folder = Path(tempfile.mkdtemp(prefix="flexbvp-ulimit-"))
+    problem_file = folder / "problem.yaml"
+    problem_file.write_text(yaml.safe_dump(document), encoding="utf-8")
+
+    def limit_address_space() -> None:
+        resource.setrlimit(resource.RLIMIT_AS, (limit_kb * 1024, limit_kb * 1024))
+
+    command = [sys.executable, "-m", "flexbvp", "solve", str(problem_file), "--no-plots"]
+    command += ["-o", str(folder / "out")]
+    started = time.perf_counter()
+    done = subprocess.run(
+        command,
+        env=_environment(),
+        capture_output=True,
+        text=True,
+        check=False,
+        preexec_fn=limit_address_space,
+    )
+    elapsed = time.perf_counter() - started
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024.0
+    last = (done.stdout.strip().splitlines() or done.stderr.strip().splitlines() or ["?"])[-1]
+    out = folder / "out"
+    written = sorted(p.name for p in out.glob("*")) if out.exists() else []
+    return [
+        f"`ulimit -v {limit_kb}`, three-link-1e-6, objective {objective}: exit {done.returncode}, "
+        f"{elapsed:.1f} s, peak resident {peak:.0f} MB, output files {len(written)}",
+        "",
+        "    " + last,
+        "",
+        "stderr (last 8 lines):",
+        "",
+        *("    " + line for line in done.stderr.strip().splitlines()[-8:]),
+    ]
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    cal = sub.add_parser("calibrate")
+    cal.add_argument("--examples", default="three-link-1e-6,paper-deflection")
+    cal.add_argument("--meshes", default="500,1000,2000,4000,8000,16000")
+    lim = sub.add_parser("ulimit")
+    lim.add_argument("--limit-kb", type=int, default=4000000)
+    lim.add_argument("--objective", default="joint_velocity")
+    work = sub.add_parser("worker")
+    work.add_argument("example")
+    work.add_argument("m", type=int)
+    args = parser.parse_args(argv)
+    if args.command == "worker":
+        print(json.dumps(_worker(args.example, args.m)))
+        return 0
+    if args.command == "calibrate":
+        rows = calibrate(args.examples.split(","), [int(m) for m in args.meshes.split(",")])
+    else:
+        rows = under_ulimit(args.limit_kb, args.objective)
+    print("\n".join(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
