@@ -53,13 +53,16 @@ def _worker(example: str, m: int) -> dict:
     from flexbvp.examples import load_example
     from flexbvp.solvers import collocation, memory
 
-    problem = load_example(example)
-    planning = flexbvp.build(problem)
-    options = flexbvp.SolveOptions.from_problem(problem)
-    bvp = planning.bvp(1.0)
-    guess_t, guess_y = planning.first_guess(options)
-    t = np.linspace(guess_t[0], guess_t[-1], m)
-    y = np.array([np.interp(t, guess_t, row) for row in guess_y])
+    if example == "layer":
+        bvp, t, y, tol = _layer(m)
+    else:
+        problem = load_example(example)
+        planning = flexbvp.build(problem)
+        options = flexbvp.SolveOptions.from_problem(problem)
+        bvp, tol = planning.bvp(1.0), problem.solver.tol
+        guess_t, guess_y = planning.first_guess(options)
+        t = np.linspace(guess_t[0], guess_t[-1], m)
+        y = np.array([np.interp(t, guess_t, row) for row in guess_y])
 
     factors = []
     original = scipy_bvp.splu
@@ -70,15 +73,15 @@ def _worker(example: str, m: int) -> dict:
         return lu
 
     scipy_bvp.splu = counted
-    before = _status_kb("VmRSS")
+    before, size_before = _status_kb("VmRSS"), _status_kb("VmSize")
     with open("/proc/self/clear_refs", "w", encoding="ascii") as reset:
         reset.write("5")
     started = time.perf_counter()
-    solution = collocation.solve(
-        bvp, t, y, tol=problem.solver.tol, max_nodes=m, memory_limit=10**15
-    )
+    solution = collocation.solve(bvp, t, y, tol=tol, max_nodes=m, memory_limit=10**15)
     elapsed = time.perf_counter() - started
     peak = (_status_kb("VmHWM") - before) * 1024
+    # VmPeak cannot be reset: it is the larger of the set-up's peak and the solve's
+    virtual = (_status_kb("VmPeak") - size_before) * 1024
     n = bvp.n
     return {
         "example": example,
@@ -88,12 +91,42 @@ def _worker(example: str, m: int) -> dict:
         "niter": solution.niter,
         "time_s": elapsed,
         "peak_bytes": peak,
+        "virtual_peak_bytes": virtual,
         "predicted_bytes": memory.newton_peak_bytes(m, n),
+        "predicted_virtual_bytes": memory.newton_address_space_bytes(m, n),
         "bytes_per_entry": peak / (n * n * m),
         "jacobian_nnz": factors[-1][0] if factors else 0,
         "lu_nnz": factors[-1][1] if factors else 0,
         "factorisations": len(factors),
     }
+
+
+def _layer(m: int):
+    """``1e-6 y'' = y``, ``y(0) = 1``, ``y(1) = 0`` (two components), a perturbed exact solution
+    on ``m`` equispaced nodes and ``tol = 1e-10``: the smallest ``n``, where the per-node share
+    of the memory (the state, residuals, indices) weighs most against the ``n^2 m`` blocks."""
+    import numpy as np
+
+    from flexbvp.solvers import BVP
+
+    eps = 1e-6
+    k = 1.0 / np.sqrt(eps)
+
+    def fun(t, y):
+        return np.vstack([y[1], y[0] / eps])
+
+    def fun_jac(t, y):
+        jac = np.zeros((2, 2, y.shape[1]))
+        jac[0, 1], jac[1, 0] = 1.0, 1.0 / eps
+        return jac
+
+    def bc(ya, yb):
+        return np.array([ya[0] - 1.0, yb[0]])
+
+    t = np.linspace(0.0, 1.0, m)
+    exact = np.vstack([np.exp(-k * t), -k * np.exp(-k * t)])
+    y = exact * (1.0 + 1e-3 * np.sin(7.0 * t))
+    return BVP(fun=fun, bc=bc, a=0.0, b=1.0, n=2, fun_jac=fun_jac), t, y, 1e-10
 
 
 def _environment() -> dict:
@@ -104,9 +137,9 @@ def _environment() -> dict:
 
 def calibrate(examples: list[str], meshes: list[int]) -> list[str]:
     rows = [
-        "| example | n | nodes m | Newton iterations | measured peak | predicted | measured "
-        "bytes per n^2 m | LU non-zeros per n^2 m | time |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| example | n | nodes m | Newton iterations | measured peak (resident) | predicted | "
+        "bytes per n^2 m | peak address space | predicted | LU non-zeros per n^2 m | time |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     from flexbvp.solvers.memory import format_bytes
 
@@ -123,12 +156,16 @@ def calibrate(examples: list[str], meshes: list[int]) -> list[str]:
                 continue
             r = json.loads(done.stdout.strip().splitlines()[-1])
             nn = r["n"] ** 2 * r["m"]
-            verdict = "" if r["predicted_bytes"] >= r["peak_bytes"] else " (UNDER)"
+            under = "" if r["predicted_bytes"] >= r["peak_bytes"] else " (UNDER)"
+            virtual_under = (
+                "" if r["predicted_virtual_bytes"] >= r["virtual_peak_bytes"] else " (UNDER)"
+            )
             rows.append(
                 f"| {example} | {r['n']} | {m} | {r['niter']} ({r['factorisations']} LU) | "
-                f"{format_bytes(r['peak_bytes'])} | {format_bytes(r['predicted_bytes'])}"
-                f"{verdict} | {r['bytes_per_entry']:.0f} | {r['lu_nnz'] / nn:.2f} | "
-                f"{r['time_s']:.1f} s |"
+                f"{format_bytes(r['peak_bytes'])} | {format_bytes(r['predicted_bytes'])}{under} | "
+                f"{r['bytes_per_entry']:.0f} | {format_bytes(r['virtual_peak_bytes'])} | "
+                f"{format_bytes(r['predicted_virtual_bytes'])}{virtual_under} | "
+                f"{r['lu_nnz'] / nn:.2f} | {r['time_s']:.1f} s |"
             )
             print(rows[-1], file=sys.stderr, flush=True)
     return rows
@@ -182,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     cal = sub.add_parser("calibrate")
-    cal.add_argument("--examples", default="three-link-1e-6,paper-deflection")
+    cal.add_argument("--examples", default="three-link-1e-6,paper-deflection,layer")
     cal.add_argument("--meshes", default="500,1000,2000,4000,8000,16000")
     lim = sub.add_parser("ulimit")
     lim.add_argument("--limit-kb", type=int, default=4000000)

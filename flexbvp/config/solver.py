@@ -73,7 +73,7 @@ _MEMORY_UNITS = {
     "tib": 2**40,
 }
 #: A memory size's form (a number and a unit), also the JSON Schema's pattern.
-MEMORY_SIZE_PATTERN = r"^\s*([0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)\s*([a-zA-Z]+)\s*$"
+MEMORY_SIZE_PATTERN = r"^\s*([-+]?[0-9]+(?:\.[0-9]*)?(?:[eE][+-]?[0-9]+)?)\s*([a-zA-Z]+)\s*$"
 _MEMORY_SIZE = re.compile(MEMORY_SIZE_PATTERN)
 _TOL_CHECKS = [
     (lambda v: 0 < v < 1, "must be > 0 and < 1"),

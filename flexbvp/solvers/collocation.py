@@ -90,7 +90,7 @@ def solve(
         solve ends with ``status = 6`` and the guess (``solve_bvp`` keeps no iterate to return).
     memory_limit : int or None
         Bytes the solve may use (None: :func:`flexbvp.solvers.memory.default_limit`); never
-        more than the address-space limit leaves (:func:`~flexbvp.solvers.memory.effective_limit`).
+        more than the address-space limit leaves (:func:`~flexbvp.solvers.memory.budget`).
         ``solve_bvp``'s meshes are held to the most nodes whose Newton solve
         :func:`~flexbvp.solvers.memory.newton_peak_bytes` predicts within it: a solve that would
         need a larger one ends with ``status = 7`` and the message names the limit and the mesh,
@@ -137,15 +137,16 @@ def solve(
     params = () if p is None else (np.asarray(p, dtype=float),)
     deadline = None if time_limit is None else t_start + float(time_limit)
 
-    limit = memory.effective_limit(None if memory_limit is None else int(memory_limit))
+    budget = memory.budget(None if memory_limit is None else int(memory_limit))
     k = 0 if p is None else int(np.size(p))
-    memory_nodes = max_nodes if limit is None else memory.largest_mesh(limit, n, k)
+    most = budget.largest_mesh(n, k)
+    memory_nodes = max_nodes if most is None else most
     if t.size > memory_nodes:
         return _guess_returned(
             t,
             y,
             _STATUS_MEMORY_LIMIT,
-            _memory_message(limit, memory_nodes, t.size, n + k, first=True),
+            _memory_message(budget, memory_nodes, t.size, n, k),
             time.perf_counter() - t_start,
         )
     mesh_cap = min(max_nodes, memory_nodes)
@@ -212,14 +213,14 @@ def solve(
             # the prediction is conservative, but the machine's other processes take memory
             # too: an allocation that fails all the same is non-convergence with this memory,
             # reported, not a crash
-            return _out_of_memory(t, y, limit, time.perf_counter() - t_start)
+            return _out_of_memory(t, y, budget.describe(n, k), time.perf_counter() - t_start)
         except RuntimeError as error:
             # SuperLU reports a failed allocation in its triangular solves (outside the
             # factorisation, whose failures SciPy turns into MemoryError or "singular") as a
             # RuntimeError "Malloc fails for ..."; any other RuntimeError is not ours to hide
             if not _SUPERLU_OUT_OF_MEMORY.search(str(error)):
                 raise
-            return _out_of_memory(t, y, limit, time.perf_counter() - t_start)
+            return _out_of_memory(t, y, budget.describe(n, k), time.perf_counter() - t_start)
         except _TimeUp:
             return _guess_returned(
                 t,
@@ -232,7 +233,7 @@ def solve(
     if status == 1 and mesh_cap < max_nodes:
         # solve_bvp stopped before a mesh over mesh_cap: the memory limit's, not max_nodes'
         status = _STATUS_MEMORY_LIMIT
-        message = _memory_message(limit, memory_nodes, None, n + k, first=False)
+        message = _memory_message(budget, memory_nodes, None, n, k)
     finite = bool(np.all(np.isfinite(res.y)) and np.all(np.isfinite(res.rms_residuals)))
     if not finite:
         # solve_bvp cannot report success on a non-finite iterate (its tests are then False),
@@ -283,29 +284,28 @@ class _TimeUp(Exception):
 
 
 def _out_of_memory(t, y, limit, elapsed):
-    """A failed result holding the guess, for a solve that ran out of memory."""
-    within = "" if limit is None else f" within the memory limit of {memory.format_bytes(limit)}"
+    """A failed result holding the guess, for a solve whose allocation failed all the same."""
     return _guess_returned(
         t,
         y,
         _STATUS_OUT_OF_MEMORY,
-        f"out of memory: an allocation of the collocation solve failed{within} (the machine's "
-        "other processes use memory too); lower solver.memory_limit or loosen tol",
+        f"out of memory: an allocation of the collocation solve failed within the {limit} (the "
+        "machine's other processes use memory too); lower solver.memory_limit or loosen tol",
         elapsed,
     )
 
 
-def _memory_message(limit, memory_nodes, nodes, components, *, first):
-    """Why a solve was refused before a Newton solve that would exceed the memory limit."""
-    if first:
-        predicted = memory.format_bytes(memory.newton_peak_bytes(nodes, components))
+def _memory_message(budget, memory_nodes, nodes, n, k):
+    """Why a solve was refused before a Newton solve that would exceed the memory limit;
+    ``nodes``: the first mesh's, when it is the one refused (None: a refined mesh)."""
+    if nodes is not None:
+        predicted = memory.format_bytes(memory.newton_peak_bytes(nodes, n, k))
         what = f"the first mesh has {nodes} nodes (a Newton solve on it needs about {predicted})"
     else:
         what = "the residuals ask for a finer mesh than that"
     return (
-        f"memory limit of {memory.format_bytes(limit)} (solver.memory_limit) reached: it allows "
-        f"Newton solves on at most {memory_nodes} nodes of {components} components, and {what}; "
-        "raise solver.memory_limit or loosen tol"
+        f"{budget.describe(n, k)} reached: it allows Newton solves on at most {memory_nodes} "
+        f"nodes of {n + k} components, and {what}; raise solver.memory_limit or loosen tol"
     )
 
 

@@ -2,37 +2,48 @@
 
 ``scipy.integrate.solve_bvp`` keeps its mesh fixed during each Newton solve and refines only
 between them, checking ``max_nodes`` before it builds a larger mesh. The Newton solve on the
-largest mesh is what fills the memory: the collocation Jacobian (``2 (m - 1)`` blocks of
-``n x n``, built from the model's Jacobian at the nodes and midpoints and several temporaries
-of the same size), its sparse LU factors (SuperLU's fill: several times the Jacobian's
-non-zeros) and, while the next iteration factorises, the previous factors too. All of these
-grow like ``n^2 m``, so :func:`newton_peak_bytes` predicts the peak as ``_BYTES_PER_ENTRY`` bytes
-per entry ``n^2 m`` (plus the ``(n + k)`` unknown parameters' share), and :func:`largest_mesh`
-turns a memory limit into the largest mesh whose Newton solve fits. The constant is measured
-(``benchmarks/bench_memory.py``, results in ``benchmarks/results/memory.md``): the peak resident
-memory of one ``solve_bvp`` solve above the process's resident memory before it, on the
-three-link and the paper's arms at 500 to 16 000 nodes, and taken with a margin above the
-largest ratio measured, so that the prediction errs towards refusing.
+largest mesh is what fills the memory: the model's Jacobian at the nodes and midpoints, the
+collocation Jacobian's ``2 (m - 1)`` blocks of ``n x n`` and the temporaries that build them,
+the sparse matrix and its LU factors (SuperLU's fill on these matrices is small: ``L`` and ``U``
+hold about 1.2 times the Jacobian's non-zeros) and, while the next iteration factorises, the
+previous factors too. All of it grows like ``n^2 m``, with a share per component and node (the
+state, the residuals at three points per interval) that weighs only for small ``n``.
+:func:`newton_peak_bytes` predicts the peak of resident memory that way.
 
-The limit (:func:`effective_limit`): the one asked for (``solver.memory_limit``), by default
-:data:`DEFAULT_FRACTION` of the machine's memory, and never more than what the address-space
-limit (``RLIMIT_AS``, ``ulimit -v``) leaves above the process's present size: past that every
-allocation fails, whatever the machine has.
+The address space a solve reserves is much larger than what it touches: SuperLU first asks for
+room for the factors by a fill estimate of its own (about twenty times the matrix's non-zeros,
+shrunk only when the request is refused), so ``ulimit -v`` bounds the meshes about ten times
+more tightly than the same amount of resident memory does. :func:`newton_address_space_bytes`
+predicts that reservation; an address-space limit is held to it, because past it SuperLU's
+next allocations fail.
+
+Both constants are measured (``benchmarks/bench_memory.py calibrate``, results in
+``benchmarks/results/memory.md``): the peak resident memory (``VmHWM``) and address space
+(``VmPeak``) of one ``solve_bvp`` solve above the process's before it, on the three-link and
+the paper's arms (28 and 16 components) and a two-component layer problem at 1000 to 12 000
+nodes, and rounded up above the largest ratio measured, so that the prediction errs towards
+refusing.
+
+The limits (:func:`budget`): the one asked for (``solver.memory_limit``), by default
+:data:`DEFAULT_FRACTION` of the machine's memory, on resident memory; and what the
+address-space limit (``RLIMIT_AS``, ``ulimit -v``) leaves above the process's present size.
 """
 
 from __future__ import annotations
 
 import os
 import resource
+from dataclasses import dataclass
 
 __all__ = [
     "DEFAULT_FRACTION",
+    "MemoryBudget",
     "address_space_headroom",
+    "budget",
     "default_limit",
-    "effective_limit",
     "format_bytes",
-    "largest_mesh",
     "machine_memory",
+    "newton_address_space_bytes",
     "newton_peak_bytes",
 ]
 
@@ -40,11 +51,81 @@ __all__ = [
 #: leaving the rest to the other processes of a busy machine (a forked second start included).
 DEFAULT_FRACTION = 0.5
 
-# Peak bytes of one Newton solve per entry n^2 m of the collocation Jacobian's blocks; measured
-# (module docstring) and rounded up.
-_BYTES_PER_ENTRY = 300
-# What one Newton solve needs whatever its size (SciPy's and SuperLU's fixed workspaces).
+# Peak bytes of one Newton solve: per entry n^2 m of the collocation Jacobian's blocks and per
+# component and node. Measured (module docstring): at most 308 and about 190 (the two-component
+# problem's per-node share beyond its 4 entries per node).
+_RESIDENT_PER_ENTRY = 360
+_RESIDENT_PER_VALUE = 200
+# Address space, likewise: at most 3090 per entry measured (VmPeak), nothing more per node.
+_ADDRESS_PER_ENTRY = 3600
+_ADDRESS_PER_VALUE = 0
+# What any Newton solve needs whatever its size (SciPy's and SuperLU's fixed workspaces; the
+# measured intercept is about 33 MB of address space, less of resident memory).
 _FIXED_BYTES = 32 * 2**20
+
+
+@dataclass(frozen=True)
+class MemoryBudget:
+    """What a solve may use: ``resident`` bytes of memory (the asked limit or the default)
+    and ``address_space`` bytes of address space (what ``RLIMIT_AS`` leaves); None: no such
+    limit."""
+
+    resident: int | None
+    address_space: int | None
+
+    def largest_mesh(self, n: int, k: int = 0) -> int | None:
+        """The most nodes whose Newton solve fits both limits (None: no limit; 0: none fits)."""
+        fits = [
+            _nodes_within(limit, n + k, per_entry, per_value)
+            for limit, per_entry, per_value in (
+                (self.resident, _RESIDENT_PER_ENTRY, _RESIDENT_PER_VALUE),
+                (self.address_space, _ADDRESS_PER_ENTRY, _ADDRESS_PER_VALUE),
+            )
+            if limit is not None
+        ]
+        return min(fits) if fits else None
+
+    def describe(self, n: int, k: int = 0) -> str:
+        """The binding limit in words: ``"memory limit of 12.6 GB (solver.memory_limit)"``, or
+        ``"memory limit of 2.1 GB of address space (what ulimit -v leaves)"``."""
+        resident = _nodes_within(self.resident, n + k, _RESIDENT_PER_ENTRY, _RESIDENT_PER_VALUE)
+        address = _nodes_within(self.address_space, n + k, _ADDRESS_PER_ENTRY, _ADDRESS_PER_VALUE)
+        if self.address_space is not None and (self.resident is None or address < resident):
+            return (
+                f"memory limit of {format_bytes(self.address_space)} of address space "
+                "(what ulimit -v leaves)"
+            )
+        return f"memory limit of {format_bytes(self.resident)} (solver.memory_limit)"
+
+
+def _nodes_within(limit: int | None, width: int, per_entry: float, per_value: float) -> int:
+    if limit is None:
+        return 2**62
+    per_node = per_entry * width * width + per_value * width
+    return max(0, int((limit - _FIXED_BYTES) // per_node))
+
+
+def budget(asked: int | None = None) -> MemoryBudget:
+    """The budget of a solve starting now: ``asked`` bytes (None: :func:`default_limit`) and
+    what :func:`address_space_headroom` leaves."""
+    resident = default_limit() if asked is None else int(asked)
+    return MemoryBudget(resident, address_space_headroom())
+
+
+def newton_peak_bytes(m: int, n: int, k: int = 0) -> int:
+    """The predicted peak resident memory of one Newton solve of ``solve_bvp`` on ``m`` nodes,
+    ``n`` components and ``k`` unknown parameters, in bytes (module docstring)."""
+    width = n + k
+    return int(
+        _FIXED_BYTES + (_RESIDENT_PER_ENTRY * width * width + _RESIDENT_PER_VALUE * width) * m
+    )
+
+
+def newton_address_space_bytes(m: int, n: int, k: int = 0) -> int:
+    """The same solve's predicted peak of address space (what ``ulimit -v`` bounds)."""
+    width = n + k
+    return int(_FIXED_BYTES + (_ADDRESS_PER_ENTRY * width * width + _ADDRESS_PER_VALUE * width) * m)
+
 
 def format_bytes(size: float) -> str:
     """``1.5e9`` -> ``"1.5 GB"`` (powers of 1000, as :func:`parse_size` reads them)."""
@@ -98,28 +179,3 @@ def default_limit() -> int | None:
     """:data:`DEFAULT_FRACTION` of :func:`machine_memory` (None when that is unknown)."""
     total = machine_memory()
     return None if total is None else int(DEFAULT_FRACTION * total)
-
-
-def effective_limit(asked: int | None = None) -> int | None:
-    """The bytes a solve may use now: ``asked`` (None: :func:`default_limit`), and at most
-    :func:`address_space_headroom`. None: no limit is known."""
-    limit = default_limit() if asked is None else int(asked)
-    headroom = address_space_headroom()
-    if headroom is not None:
-        limit = headroom if limit is None else min(limit, headroom)
-    return limit
-
-
-def newton_peak_bytes(m: int, n: int, k: int = 0) -> int:
-    """The predicted peak memory of one Newton solve of ``solve_bvp`` on ``m`` nodes, ``n``
-    components and ``k`` unknown parameters, in bytes (module docstring)."""
-    width = n + k
-    return int(_FIXED_BYTES + _BYTES_PER_ENTRY * width * width * m)
-
-
-def largest_mesh(limit: int, n: int, k: int = 0) -> int:
-    """The most nodes whose Newton solve :func:`newton_peak_bytes` predicts within ``limit``
-    bytes (0 when not even the fixed share fits)."""
-    width = n + k
-    room = limit - _FIXED_BYTES
-    return max(0, int(room // (_BYTES_PER_ENTRY * width * width)))
