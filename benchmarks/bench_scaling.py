@@ -1,7 +1,8 @@
 """How the cost of an arm grows with its links and modes: derivation, code, evaluation, solve.
 
     python benchmarks/bench_scaling.py [--arms 2x2,3x2,3x3,4x2,5x4] [--points 1000]
-                                       [--solve 2x2,3x2] [--output FILE]
+                                       [--solve 2x2,3x2] [--objectives deflection,joint_velocity]
+                                       [--output FILE]
 
 (default output: benchmarks/results/scaling.md, with the figure ``scaling.png`` beside it;
 ``--plot FILE.md`` draws the figure of a written table again). An arm ``NxM`` has ``N`` links:
@@ -17,7 +18,9 @@ Every measurement runs in a fresh Python process on an empty or a warm code cach
 - *rhs* / *jacobian*: the boundary problem's right-hand side and its Jacobian at ``--points``
   points (median of 7), per point;
 - *solve* (only the arms in ``--solve``): ``flexbvp.solve`` with the default options at the
-  paper's ``R = 1e-6`` and ``tol = 1e-6``, warm cache; and every process's peak resident memory.
+  paper's ``R = 1e-6`` and ``tol = 1e-6``, warm cache, once per objective of ``--objectives``
+  (default the deflection objective; ``joint_velocity`` adds a pair of columns); and every
+  process's peak resident memory.
 """
 
 from __future__ import annotations
@@ -49,7 +52,7 @@ STRIP = {
 }
 
 
-def problem_document(links: int, modes: int) -> dict:
+def problem_document(links: int, modes: int, objective: str = "deflection") -> dict:
     """The problem file of arm ``links x modes`` (module docstring) as a mapping."""
     chain = [{"length": 1.0, "density": 2710.0, "area": 2.0e-4, "flexible": False}]
     chain += [{"length": 1.0, **STRIP, "modes": modes} for _ in range(links - 1)]
@@ -83,7 +86,11 @@ def problem_document(links: int, modes: int) -> dict:
             "phi_dot": [0.0] * elastic,
             "consistency": "project",
         },
-        "objective": {"kind": "deflection", "C": "identity", "R": 1e-6},
+        "objective": (
+            {"kind": "deflection", "C": "identity", "R": 1e-6}
+            if objective == "deflection"
+            else {"kind": objective, "R": 1e-6}
+        ),
         "solver": {"tol": 1e-6},
     }
 
@@ -114,11 +121,13 @@ def _chain_ik(links: int, x: float, y: float) -> list[float]:
 
 
 def _worker(mode: str, links: int, modes: int, points: int) -> dict:
+    mode, _, objective = mode.partition(":")
     import numpy as np
 
     import flexbvp
 
-    problem = flexbvp.parse_problem(problem_document(links, modes), source="bench_scaling")
+    document = problem_document(links, modes, objective or "deflection")
+    problem = flexbvp.parse_problem(document, source="bench_scaling")
     marks: dict[str, float] = {}
     started = time.perf_counter()
 
@@ -156,6 +165,7 @@ def _worker(mode: str, links: int, modes: int, points: int) -> dict:
         result["solve_s"] = time.perf_counter() - t0
         result["success"] = bool(solution.success)
         result["cost"] = float(solution.cost["total"])
+        result["cost_repr"] = repr(float(solution.cost["total"]))
         result["nodes"] = int(solution.stats.nodes)
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return result
@@ -191,7 +201,7 @@ def _seconds(value) -> str:
     return f"{value * 1e6:.1f} µs"
 
 
-def _row(name: str, cold: dict, cached: dict, solved: dict | None) -> str:
+def _row(name: str, cold: dict, cached: dict, solves: list[dict | None]) -> str:
     def cell(record: dict, key: str, text=_seconds) -> str:
         if "error" in record:
             return record["error"]
@@ -202,12 +212,14 @@ def _row(name: str, cold: dict, cached: dict, solved: dict | None) -> str:
             return "–"
         return f"{record['peak_rss_mb']:.0f} MB"
 
-    solve = "–"
-    if solved is not None:
-        solve = solved.get("error") or (
+    def solve(solved: dict | None) -> str:
+        if solved is None:
+            return "–"
+        return solved.get("error") or (
             f"{_seconds(solved['solve_s'])}, {'converged' if solved['success'] else 'FAILED'}, "
-            f"{solved['nodes']} nodes, cost {solved['cost']:.6g}"
+            f"{solved['nodes']} nodes, cost {solved['cost']:.10g}"
         )
+
     cells = [
         name,
         str(cold.get("components", cached.get("components", "?"))),
@@ -217,9 +229,9 @@ def _row(name: str, cold: dict, cached: dict, solved: dict | None) -> str:
         cell(cached, "build_s"),
         cell(cached, "fun_per_point_s"),
         cell(cached, "fun_jac_per_point_s"),
-        solve,
-        memory(solved),
     ]
+    for solved in solves:
+        cells += [solve(solved), memory(solved)]
     return "| " + " | ".join(cells) + " |"
 
 
@@ -294,6 +306,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--arms", default=DEFAULT_ARMS, help="comma-separated LINKSxMODES")
     parser.add_argument("--solve", default="", help="arms to solve too (comma-separated)")
+    parser.add_argument(
+        "--objectives", default="deflection", help="objectives of the solves (comma-separated)"
+    )
     parser.add_argument("--points", type=int, default=1000)
     parser.add_argument("--timeout", type=float, default=1800.0, help="seconds per process")
     parser.add_argument("--output", default=str(RESULTS))
@@ -318,6 +333,7 @@ def main(argv: list[str] | None = None) -> int:
         return arms
 
     arms, to_solve = parse(args.arms), set(parse(args.solve))
+    objectives = [k.strip() for k in args.objectives.split(",") if k.strip()]
     command = "python benchmarks/bench_scaling.py " + " ".join(
         argv if argv is not None else sys.argv[1:]
     )
@@ -329,9 +345,14 @@ def main(argv: list[str] | None = None) -> int:
         "docstring of `benchmarks/bench_scaling.py`).",
         "",
         "| arm (links x modes) | BVP components | cold arm code | cold ocp code | peak memory "
-        "(cold) | cached build | rhs per point | Jacobian per point | solve (R = 1e-6, tol "
-        "1e-6) | peak memory (solve) |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "(cold) | cached build | rhs per point | Jacobian per point | "
+        + " | ".join(
+            f"solve{'' if k == 'deflection' else ', ' + k} (R = 1e-6, tol 1e-6) | peak memory "
+            "(solve) "
+            for k in objectives
+        )
+        + "|",
+        "|---|---|---|---|---|---|---|---|" + "---|---|" * len(objectives),
     ]
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
@@ -342,12 +363,15 @@ def main(argv: list[str] | None = None) -> int:
         try:
             cold = _run("cold", links, modes, cache, args.points, args.timeout)
             cached = _run("cached", links, modes, cache, args.points, args.timeout)
-            solved = None
+            solves: list[dict | None] = [None] * len(objectives)
             if (links, modes) in to_solve and "error" not in cold:
-                solved = _run("solve", links, modes, cache, args.points, args.timeout)
+                solves = [
+                    _run(f"solve:{k}", links, modes, cache, args.points, args.timeout)
+                    for k in objectives
+                ]
         finally:
             shutil.rmtree(cache, ignore_errors=True)
-        line = _row(name, cold, cached, solved)
+        line = _row(name, cold, cached, solves)
         print(line, file=sys.stderr, flush=True)
         lines.append(line)
         # written after every arm, so that a run stopped early keeps the rows it measured

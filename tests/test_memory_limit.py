@@ -117,7 +117,7 @@ def test_another_runtime_error_of_the_linear_solve_is_not_hidden(monkeypatch):
 def test_the_address_space_limit_caps_the_default():
     # In a child process (the test process's own limit must stay as it is): with RLIMIT_AS a
     # little above the present size, the default limit is what is left, and the layer problem
-    # (10123 nodes at tol 1e-10 without a limit; 40 MiB hold about 7000 of its Newton solves),
+    # (10123 nodes at tol 1e-10 without a limit; 56 MiB of address space hold about 580),
     # which without a limit would grow its mesh until an allocation fails, is stopped by the
     # memory limit instead.
     script = textwrap.dedent(
@@ -127,7 +127,7 @@ def test_the_address_space_limit_caps_the_default():
         from bvp_cases import boundary_layer
         from flexbvp.solvers import collocation, memory
         size = memory._process_size()
-        room = 40 * 2**20
+        room = 56 * 2**20
         resource.setrlimit(resource.RLIMIT_AS, (size + room, resource.RLIM_INFINITY))
         limit = memory.budget().address_space
         case = boundary_layer(1e-6)
@@ -213,10 +213,10 @@ def test_a_tiny_memory_limit_ends_the_solve_with_exit_1_naming_it(tmp_path):
 
 
 def test_under_ulimit_v_a_solve_exits_0_or_1_never_3(tmp_path):
-    # The cheap case of benchmarks/bench_memory.py's `ulimit`: the paper's deflection problem
-    # in a process limited to 1.5 GB of address space (the three-link arm's own run is the
-    # benchmark's).
-    problem = example_file(tmp_path, "paper-deflection")
+    # The cheap case of benchmarks/bench_memory.py's `ulimit`: the paper's joint-velocity
+    # problem in a process limited to 1.5 GiB of address space (the three-link arm's own run is
+    # the benchmark's).
+    problem = example_file(tmp_path, "paper-joint-velocity")
     script = textwrap.dedent(
         f"""
         import resource, sys

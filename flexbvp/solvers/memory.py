@@ -47,21 +47,26 @@ __all__ = [
     "newton_peak_bytes",
 ]
 
-#: The default limit, as a fraction of the machine's memory (MemTotal): a solve may use half,
-#: leaving the rest to the other processes of a busy machine (a forked second start included).
-DEFAULT_FRACTION = 0.5
+#: The default limit, as a fraction of the machine's memory (MemTotal). The prediction is
+#: conservative (measured peaks are 60 to 85 % of it on the arms' large meshes), so three
+#: quarters of the machine leaves room for the other processes of a busy machine.
+DEFAULT_FRACTION = 0.75
 
-# Peak bytes of one Newton solve: per entry n^2 m of the collocation Jacobian's blocks and per
-# component and node. Measured (module docstring): at most 308 and about 190 (the two-component
-# problem's per-node share beyond its 4 entries per node).
-_RESIDENT_PER_ENTRY = 360
+# Peak bytes of one Newton solve: per entry n^2 m of the collocation Jacobian's blocks, per
+# component and node, and whatever the size. Measured (module docstring): 200 to 310 bytes per
+# entry at 1000 to 16 000 nodes, the larger ratios on the smaller meshes, where the arm model's
+# fixed share (its generated code's temporaries) weighs more; about 190 bytes per value beyond
+# the entries on the two-component problem. The fixed share covers the arms' intercept.
+_RESIDENT_PER_ENTRY = 280
 _RESIDENT_PER_VALUE = 200
-# Address space, likewise: at most 3090 per entry measured (VmPeak), nothing more per node.
+_RESIDENT_FIXED = 128 * 2**20
+# Address space, likewise: 3040 to 3240 bytes per entry measured (VmPeak), nothing more per
+# node, an intercept of about 33 MB.
 _ADDRESS_PER_ENTRY = 3600
 _ADDRESS_PER_VALUE = 0
-# What any Newton solve needs whatever its size (SciPy's and SuperLU's fixed workspaces; the
-# measured intercept is about 33 MB of address space, less of resident memory).
-_FIXED_BYTES = 32 * 2**20
+_ADDRESS_FIXED = 48 * 2**20
+_RESIDENT = (_RESIDENT_PER_ENTRY, _RESIDENT_PER_VALUE, _RESIDENT_FIXED)
+_ADDRESS = (_ADDRESS_PER_ENTRY, _ADDRESS_PER_VALUE, _ADDRESS_FIXED)
 
 
 @dataclass(frozen=True)
@@ -76,11 +81,8 @@ class MemoryBudget:
     def largest_mesh(self, n: int, k: int = 0) -> int | None:
         """The most nodes whose Newton solve fits both limits (None: no limit; 0: none fits)."""
         fits = [
-            _nodes_within(limit, n + k, per_entry, per_value)
-            for limit, per_entry, per_value in (
-                (self.resident, _RESIDENT_PER_ENTRY, _RESIDENT_PER_VALUE),
-                (self.address_space, _ADDRESS_PER_ENTRY, _ADDRESS_PER_VALUE),
-            )
+            _nodes_within(limit, n + k, *model)
+            for limit, model in ((self.resident, _RESIDENT), (self.address_space, _ADDRESS))
             if limit is not None
         ]
         return min(fits) if fits else None
@@ -88,8 +90,8 @@ class MemoryBudget:
     def describe(self, n: int, k: int = 0) -> str:
         """The binding limit in words: ``"memory limit of 12.6 GB (solver.memory_limit)"``, or
         ``"memory limit of 2.1 GB of address space (what ulimit -v leaves)"``."""
-        resident = _nodes_within(self.resident, n + k, _RESIDENT_PER_ENTRY, _RESIDENT_PER_VALUE)
-        address = _nodes_within(self.address_space, n + k, _ADDRESS_PER_ENTRY, _ADDRESS_PER_VALUE)
+        resident = _nodes_within(self.resident, n + k, *_RESIDENT)
+        address = _nodes_within(self.address_space, n + k, *_ADDRESS)
         if self.address_space is not None and (self.resident is None or address < resident):
             return (
                 f"memory limit of {format_bytes(self.address_space)} of address space "
@@ -98,11 +100,17 @@ class MemoryBudget:
         return f"memory limit of {format_bytes(self.resident)} (solver.memory_limit)"
 
 
-def _nodes_within(limit: int | None, width: int, per_entry: float, per_value: float) -> int:
+def _nodes_within(limit: int | None, width: int, per_entry: int, per_value: int, fixed: int):
+    """The most nodes of ``width`` components whose Newton solve the model predicts within
+    ``limit`` bytes (a very large number for no limit)."""
     if limit is None:
         return 2**62
     per_node = per_entry * width * width + per_value * width
-    return max(0, int((limit - _FIXED_BYTES) // per_node))
+    return max(0, int((limit - fixed) // per_node))
+
+
+def _predicted(m: int, width: int, per_entry: int, per_value: int, fixed: int) -> int:
+    return int(fixed + (per_entry * width * width + per_value * width) * m)
 
 
 def budget(asked: int | None = None) -> MemoryBudget:
@@ -115,16 +123,12 @@ def budget(asked: int | None = None) -> MemoryBudget:
 def newton_peak_bytes(m: int, n: int, k: int = 0) -> int:
     """The predicted peak resident memory of one Newton solve of ``solve_bvp`` on ``m`` nodes,
     ``n`` components and ``k`` unknown parameters, in bytes (module docstring)."""
-    width = n + k
-    return int(
-        _FIXED_BYTES + (_RESIDENT_PER_ENTRY * width * width + _RESIDENT_PER_VALUE * width) * m
-    )
+    return _predicted(m, n + k, *_RESIDENT)
 
 
 def newton_address_space_bytes(m: int, n: int, k: int = 0) -> int:
     """The same solve's predicted peak of address space (what ``ulimit -v`` bounds)."""
-    width = n + k
-    return int(_FIXED_BYTES + (_ADDRESS_PER_ENTRY * width * width + _ADDRESS_PER_VALUE * width) * m)
+    return _predicted(m, n + k, *_ADDRESS)
 
 
 def format_bytes(size: float) -> str:
