@@ -19,8 +19,9 @@ Every measurement runs in a fresh Python process on an empty or a warm code cach
   points (median of 7), per point;
 - *solve* (only the arms in ``--solve``): ``flexbvp.solve`` with the default options at the
   paper's ``R = 1e-6`` and ``tol = 1e-6``, warm cache, once per objective of ``--objectives``
-  (default the deflection objective; ``joint_velocity`` adds a pair of columns); and every
-  process's peak resident memory.
+  (default the deflection objective; ``joint_velocity`` adds a pair of columns), with the final
+  mesh's nodes within ``END_WINDOW`` of either end and its smallest step (where a boundary
+  layer's nodes would be); and every process's peak resident memory.
 """
 
 from __future__ import annotations
@@ -50,6 +51,11 @@ STRIP = {
     "youngs_modulus": "71e9",
     "second_moment": "0.02*0.004**3/12",
 }
+
+
+# The nodes within this many seconds of t = 0 and t = tf are counted apart in a solve's cell
+# (three widths of the boundary layer of R = 1e-6, about 3.4e-4 s).
+END_WINDOW = 1e-3
 
 
 def problem_document(links: int, modes: int, objective: str = "deflection") -> dict:
@@ -167,6 +173,11 @@ def _worker(mode: str, links: int, modes: int, points: int) -> dict:
         result["cost"] = float(solution.cost["total"])
         result["cost_repr"] = repr(float(solution.cost["total"]))
         result["nodes"] = int(solution.stats.nodes)
+        # where the nodes are: a boundary layer at either end would hold many of them
+        mesh = np.asarray(solution.mesh)
+        ends = (mesh - mesh[0] < END_WINDOW) | (mesh[-1] - mesh < END_WINDOW)
+        result["end_nodes"] = int(np.sum(ends))
+        result["smallest_step"] = float(np.min(np.diff(mesh)))
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return result
 
@@ -217,7 +228,7 @@ def _row(name: str, cold: dict, cached: dict, solves: list[dict | None]) -> str:
             return "–"
         return solved.get("error") or (
             f"{_seconds(solved['solve_s'])}, {'converged' if solved['success'] else 'FAILED'}, "
-            f"{solved['nodes']} nodes, cost {solved['cost']:.10g}"
+            f"{solved['nodes']} nodes{_ends(solved)}, cost {solved['cost']:.10g}"
         )
 
     cells = [
@@ -233,6 +244,15 @@ def _row(name: str, cold: dict, cached: dict, solves: list[dict | None]) -> str:
     for solved in solves:
         cells += [solve(solved), memory(solved)]
     return "| " + " | ".join(cells) + " |"
+
+
+def _ends(solved: dict) -> str:
+    if "end_nodes" not in solved:
+        return ""
+    return (
+        f" ({solved['end_nodes']} within {END_WINDOW * 1e3:g} ms of the ends, smallest step "
+        f"{solved['smallest_step']:.2g} s)"
+    )
 
 
 _UNITS = {"µs": 1e-6, "ms": 1e-3, "s": 1.0}
