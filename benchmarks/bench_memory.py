@@ -3,6 +3,7 @@
     python benchmarks/bench_memory.py calibrate [--examples three-link-1e-6,paper-deflection]
                                                 [--meshes 500,1000,2000,4000,8000,16000]
     python benchmarks/bench_memory.py ulimit [--limit-kb 4000000] [--objective joint_velocity]
+                                             [--method collocation]
 
 ``calibrate``: for each example and mesh size ``m``, a fresh process builds the example (warm
 code cache), interpolates its first guess onto ``m`` equispaced nodes and runs one
@@ -35,6 +36,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
+# this tree's flexbvp, in this process as in the ones it starts (_environment)
+sys.path.insert(0, str(ROOT))
 
 
 def _status_kb(key: str) -> int:
@@ -171,7 +174,7 @@ def calibrate(examples: list[str], meshes: list[int]) -> list[str]:
     return rows
 
 
-def under_ulimit(limit_kb: int, objective: str) -> list[str]:
+def under_ulimit(limit_kb: int, objective: str, method: str | None) -> list[str]:
     import yaml
 
     from flexbvp.examples import example_text
@@ -188,7 +191,7 @@ def under_ulimit(limit_kb: int, objective: str) -> list[str]:
         resource.setrlimit(resource.RLIMIT_AS, (limit_kb * 1024, limit_kb * 1024))
 
     command = [sys.executable, "-m", "flexbvp", "solve", str(problem_file), "--no-plots"]
-    command += ["-o", str(folder / "out")]
+    command += ["-o", str(folder / "out")] + ([] if method is None else ["--method", method])
     started = time.perf_counter()
     done = subprocess.run(
         command,
@@ -204,7 +207,8 @@ def under_ulimit(limit_kb: int, objective: str) -> list[str]:
     out = folder / "out"
     written = sorted(p.name for p in out.glob("*")) if out.exists() else []
     return [
-        f"`ulimit -v {limit_kb}`, three-link-1e-6, objective {objective}: exit {done.returncode}, "
+        f"`ulimit -v {limit_kb}`, three-link-1e-6, objective {objective}, method "
+        f"{method or 'auto'}: exit {done.returncode}, "
         f"{elapsed:.1f} s, peak resident {peak:.0f} MB, output files {len(written)}",
         "",
         "    " + last,
@@ -224,6 +228,7 @@ def main(argv: list[str] | None = None) -> int:
     lim = sub.add_parser("ulimit")
     lim.add_argument("--limit-kb", type=int, default=4000000)
     lim.add_argument("--objective", default="joint_velocity")
+    lim.add_argument("--method", default=None, help="flexbvp solve --method (default: the file's)")
     work = sub.add_parser("worker")
     work.add_argument("example")
     work.add_argument("m", type=int)
@@ -234,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "calibrate":
         rows = calibrate(args.examples.split(","), [int(m) for m in args.meshes.split(",")])
     else:
-        rows = under_ulimit(args.limit_kb, args.objective)
+        rows = under_ulimit(args.limit_kb, args.objective, args.method)
     print("\n".join(rows))
     return 0
 

@@ -368,10 +368,10 @@ def main(argv: list[str] | None = None) -> int:
         "(cold) | cached build | rhs per point | Jacobian per point | "
         + " | ".join(
             f"solve{'' if k == 'deflection' else ', ' + k} (R = 1e-6, tol 1e-6) | peak memory "
-            "(solve) "
+            "(solve)"
             for k in objectives
         )
-        + "|",
+        + " |",
         "|---|---|---|---|---|---|---|---|" + "---|---|" * len(objectives),
     ]
     output = Path(args.output)
