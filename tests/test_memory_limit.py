@@ -41,6 +41,7 @@ def test_a_limit_for_40_nodes_stops_the_layer_before_a_larger_mesh():
     assert held.nodes <= 40
     assert held.niter >= 1
     assert "memory limit of" in held.message and "at most 40 nodes" in held.message
+    assert held.message.endswith("raise solver.memory_limit or loosen tol")
 
 
 def test_a_first_mesh_over_the_limit_is_refused_before_any_newton_solve():
@@ -144,7 +145,8 @@ def test_the_address_space_limit_caps_the_default():
     record = json.loads(done.stdout.strip().splitlines()[-1])
     assert 0 < record["limit"] <= record["room"]
     assert record["status"] == STATUS_MEMORY_LIMIT, record["message"]
-    assert "memory limit of" in record["message"]
+    assert "of address space (what ulimit -v leaves) reached" in record["message"]
+    assert record["message"].endswith("raise ulimit -v or loosen tol")
 
 
 def test_memory_sizes_read_with_their_units():

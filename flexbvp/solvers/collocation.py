@@ -299,13 +299,13 @@ def _memory_message(budget, memory_nodes, nodes, n, k):
     """Why a solve was refused before a Newton solve that would exceed the memory limit;
     ``nodes``: the first mesh's, when it is the one refused (None: a refined mesh)."""
     if nodes is not None:
-        predicted = memory.format_bytes(memory.newton_peak_bytes(nodes, n, k))
+        predicted = memory.format_bytes(budget.predicted(nodes, n, k))
         what = f"the first mesh has {nodes} nodes (a Newton solve on it needs about {predicted})"
     else:
         what = "the residuals ask for a finer mesh than that"
     return (
         f"{budget.describe(n, k)} reached: it allows Newton solves on at most {memory_nodes} "
-        f"nodes of {n + k} components, and {what}; raise solver.memory_limit or loosen tol"
+        f"nodes of {n + k} components, and {what}; {budget.remedy(n, k)}"
     )
 
 

@@ -87,17 +87,33 @@ class MemoryBudget:
         ]
         return min(fits) if fits else None
 
+    def address_space_binds(self, n: int, k: int = 0) -> bool:
+        """Whether the address-space limit, not the resident one, is the tighter here."""
+        if self.address_space is None:
+            return False
+        resident = _nodes_within(self.resident, n + k, *_RESIDENT)
+        return _nodes_within(self.address_space, n + k, *_ADDRESS) < resident
+
     def describe(self, n: int, k: int = 0) -> str:
         """The binding limit in words: ``"memory limit of 12.6 GB (solver.memory_limit)"``, or
         ``"memory limit of 2.1 GB of address space (what ulimit -v leaves)"``."""
-        resident = _nodes_within(self.resident, n + k, *_RESIDENT)
-        address = _nodes_within(self.address_space, n + k, *_ADDRESS)
-        if self.address_space is not None and (self.resident is None or address < resident):
+        if self.address_space_binds(n, k):
             return (
                 f"memory limit of {format_bytes(self.address_space)} of address space "
                 "(what ulimit -v leaves)"
             )
         return f"memory limit of {format_bytes(self.resident)} (solver.memory_limit)"
+
+    def predicted(self, m: int, n: int, k: int = 0) -> int:
+        """What a Newton solve on ``m`` nodes needs of the binding limit's kind, in bytes."""
+        if self.address_space_binds(n, k):
+            return newton_address_space_bytes(m, n, k)
+        return newton_peak_bytes(m, n, k)
+
+    def remedy(self, n: int, k: int = 0) -> str:
+        """What lifts the binding limit."""
+        which = "ulimit -v" if self.address_space_binds(n, k) else "solver.memory_limit"
+        return f"raise {which} or loosen tol"
 
 
 def _nodes_within(limit: int | None, width: int, per_entry: int, per_value: int, fixed: int):
