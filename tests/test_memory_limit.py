@@ -231,3 +231,21 @@ def test_under_ulimit_v_a_solve_exits_0_or_1_never_3(tmp_path):
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True)
     assert done.returncode in (0, 1), done.stderr
     assert "internal error" not in done.stderr
+
+
+def test_shooting_out_of_memory_is_a_failed_solve_naming_the_limit(monkeypatch):
+    # multiple shooting's memory is not predicted; an allocation that fails in it (the
+    # three-link arm's shooting fallback under ulimit -v 4000000 did) is a failed solve
+    import flexbvp.solvers.api as api
+
+    def exhausted(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(api.shooting, "solve", exhausted)
+    case = boundary_layer(1e-2)
+    result = solve_problem(case.bvp, case.t_guess, case.y_guess, method="shooting")
+    assert not result.success and result.status == api.SHOOTING_OUT_OF_MEMORY
+    assert result.method == "shooting"
+    assert result.message.startswith("out of memory: an allocation of multiple shooting failed")
+    assert "memory limit of" in result.message
+    np.testing.assert_array_equal(result.y, case.y_guess)

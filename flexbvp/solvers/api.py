@@ -26,7 +26,7 @@ import time
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from . import collocation, shooting
+from . import collocation, memory, shooting
 from .base import BVP, BVPSolution
 
 __all__ = ["METHOD_OPTIONS", "BVPResult", "check_options", "solve_bvp", "solve_problem"]
@@ -110,7 +110,55 @@ def solve_problem(
     return _shoot(bvp, t, y, p, S, time_limit, shared, options)
 
 
+#: Shooting's status when an allocation failed (its own codes are 0-5): a failed solve that
+#: returns the guess, as collocation's status 5 is.
+SHOOTING_OUT_OF_MEMORY = 6
+
+
 def _shoot(bvp, t, y, p, S, time_limit, shared, options) -> BVPSolution:
+    """Shooting, with ``p`` and ``S`` posed as the module docstring says; running out of
+    memory is a failed solve (:data:`SHOOTING_OUT_OF_MEMORY`), not an exception."""
+    started = time.perf_counter()
+    try:
+        return _shoot_posed(bvp, t, y, p, S, time_limit, shared, options)
+    except MemoryError:
+        # multiple shooting's memory is not predicted (its arcs' Jacobians are n x n each, its
+        # linear algebra dense or sparse by size), but an allocation that fails is a step
+        # that failed, for the continuation and the search to handle, not an internal error
+        limit = memory.budget().describe(int(bvp.n))
+        return _guess_result(
+            t,
+            y,
+            "shooting",
+            SHOOTING_OUT_OF_MEMORY,
+            f"out of memory: an allocation of multiple shooting failed within the {limit}",
+            time.perf_counter() - started,
+        )
+
+
+def _guess_result(t, y, method, status, message, elapsed) -> BVPSolution:
+    """A failed result holding the guess, linearly interpolated."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+
+    def sol(x):
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        return np.vstack([np.interp(x, t, row) for row in y])
+
+    return BVPSolution(
+        success=False,
+        status=status,
+        message=message,
+        t=t,
+        y=y,
+        sol=sol,
+        method=method,
+        nodes=int(t.size),
+        time_s=elapsed,
+    )
+
+
+def _shoot_posed(bvp, t, y, p, S, time_limit, shared, options) -> BVPSolution:
     """Shooting, with ``p`` and ``S`` posed as the module docstring says."""
     if p is None and S is None:
         return shooting.solve(bvp, t, y, time_limit=time_limit, **shared, **options)
