@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+from .limits.activity import limits_summary
+
 __all__ = [
     "json_ready",
     "COLUMN_UNITS",
@@ -110,12 +112,16 @@ def trajectory_table(solution, points: int | None = None) -> tuple[list[str], np
 
 
 def summary(solution) -> dict:
-    """The content of ``summary.json``: the solution's own summary and the units of the
-    trajectory table's columns."""
-    return {
+    """The content of ``summary.json``: the solution's own summary, the units of the
+    trajectory table's columns and, when the problem has limits, what the result did with them
+    (``limits``, :func:`flexbvp.limits.activity.limits_summary`; no such key otherwise)."""
+    out = {
         **solution.summary(),
         "columns": column_units(trajectory_header(solution.layout), solution.layout),
     }
+    if solution.problem.limits.any:
+        out["limits"] = limits_summary(solution)
+    return out
 
 
 def json_ready(value):

@@ -1,0 +1,431 @@
+"""What a result did with its limits: per bounded item the bound, the values reached, the
+violation, and the arcs where the limit is active (``summary.json["limits"]``, ``report.md``,
+the figures; docs/outputs.md).
+
+What is measured
+----------------
+Every bounded item of every kind of ``problem.limits`` is one :class:`LimitActivity`: the torque
+of a joint (``tau`` row ``j``), the rate or the angle of a joint (``theta_dot``, ``theta``), the
+control of a redundant joint (``u`` row ``k``, in ``task.redundant_joints``' order) and the tip
+deflection ``w_i(L_i)`` of a flexible link (row ``i`` of ``arm.tip_deflection_rows() @ phi``).
+Its values are taken on a grid of the solution's mesh nodes and :data:`SUBDIVISIONS` points
+inside every mesh interval (the interpolant between nodes, where state limits can be crossed),
+and once more at the nodes alone: the controls and the torques are what the solver imposes at
+the nodes, so their bound must hold there to round-off, and ``violation_at_nodes`` says whether
+it does.
+
+The margin of a value ``v`` to a bound ``[lo, hi]`` is ``m = min(v - lo, hi - v)``: positive
+inside, negative outside; the violation is ``max(0, -m)``. The bound's size ``s``, against which
+margins and the tolerance are relative, is its half-width ``(hi - lo) / 2`` when both ends are
+finite (``b`` for the symmetric bound ``b``), ``|end|`` for a one-sided bound, and 1 (in the
+limit's unit) for a one-sided bound at 0.
+
+When a limit is active
+----------------------
+A limit is active where its margin is at most ``tol = rtol * s`` (default
+:data:`ACTIVE_RTOL`, 1e-3): a relative distance, not contact, because a solution obtained by a
+barrier, a penalty or a saturation function (docs/solver.md) approaches its bounds on the arcs
+without ever reaching them, by a standoff that falls with the smoothing parameter. ``rtol`` must
+exceed that standoff (each arc reports its closest margin, so a reader sees the standoff) and be
+well below any margin a user would call slack. Each side (lower, upper) is treated on its own.
+
+- An **active interval** is a maximal interval on which ``m <= tol``. Its ends are the junction
+  times: where ``m = tol``, located by Brent's method on the dense interpolant between the two
+  grid points that bracket the change (to ``1e-12 tf``, far below the mesh spacing); an interval
+  that reaches ``0`` or ``tf`` starts or ends there. A margin that dips within ``tol`` between
+  two grid points is found by refining each grid minimum of the margin below ``10 tol``.
+- It is a **touch** (a contact at one instant, reported at its time) rather than an **arc** when
+  its margin has the shape of a contact: the part of the interval within a tenth of the way from
+  its closest margin ``m0`` to ``tol`` (``m <= m0 + (tol - m0) / 10``) is less than half the
+  interval. A quadratic contact gives ``1/sqrt(10) = 0.32``; an arc that is flat (a standoff of
+  constant size) for longer than its approach gives more than 1/2. An interval that goes beyond
+  the bound by more than ``tol`` is always an arc: the value crossed the bound and came back.
+- Each interval gives ``time``, where its margin is smallest (bounded Brent minimisation
+  around the best of 129 uniform points), and ``margin``, that smallest margin relative to ``s``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq, minimize_scalar
+
+__all__ = [
+    "ACTIVE_RTOL",
+    "KIND_UNITS",
+    "SUBDIVISIONS",
+    "ActiveInterval",
+    "dense_grid",
+    "LimitActivity",
+    "limit_activity",
+    "limits_summary",
+]
+
+#: the active tolerance, relative to the bound's size (module docstring)
+ACTIVE_RTOL = 1e-3
+#: points inside every mesh interval at which the values are taken, besides the nodes
+SUBDIVISIONS = 8
+#: the unit of each kind's values and bounds (as the problem file gives them, SI)
+KIND_UNITS = {
+    "torque": "N m",
+    "joint_velocity": "rad/s",
+    "joint_angle": "rad",
+    "acceleration": "rad/s^2",
+    "tip_deflection": "m",
+}
+_KINDS = tuple(KIND_UNITS)  # the problem file's order (flexbvp.config.schema.Limits.KINDS)
+_CORE_SHARE = 0.1  # how far from m0 toward tol the core of an interval reaches
+_TOUCH_CORE = 0.5  # an interval whose core is a smaller share of it is a touch
+_CANDIDATE = 10.0  # grid minima of the margin below this many tolerances are refined
+_REFINE_POINTS = 129  # uniform points on which an interval's closest margin is first sought
+_TIME_TOL = 1e-12  # junction and closest times, relative to tf
+
+
+@dataclass(frozen=True)
+class ActiveInterval:
+    """One interval where a limit is active (module docstring).
+
+    Attributes
+    ----------
+    side : {"lower", "upper"}
+        Which end of the bound.
+    start, end : float
+        The junction times (s), or 0 and ``tf`` where the interval reaches them.
+    time : float
+        Where the margin is smallest (s): the touch's instant, the arc's deepest point.
+    margin : float
+        That margin relative to the bound's size (negative: beyond the bound).
+    touch : bool
+        A contact at ``time`` rather than an arc.
+    """
+
+    side: str
+    start: float
+    end: float
+    time: float
+    margin: float
+    touch: bool
+
+    def to_dict(self) -> dict:
+        return {
+            "side": self.side,
+            "kind": "touch" if self.touch else "arc",
+            "start": self.start,
+            "end": self.end,
+            "time": self.time,
+            "margin": self.margin,
+        }
+
+
+@dataclass(frozen=True)
+class LimitActivity:
+    """What a solution did with one bounded item (module docstring).
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`KIND_UNITS`.
+    item : int
+        1-based position in the problem file's list of that kind.
+    name : str
+        The quantity, as ``trajectory.csv`` names it (``tau_2``, ``theta_dot_1``, ``theta_3``,
+        ``u_1``), or ``w_2(L_2)`` for the tip deflection of link 2.
+    number : int
+        The joint (1-based) the item is of, or for ``tip_deflection`` the link.
+    lo, hi : float
+        The bound, infinite where open.
+    size, tolerance : float
+        The bound's size and the absolute active tolerance.
+    largest, smallest : float
+        The extreme values on the dense grid, refined between its points inside the active
+        intervals; ``largest_at_nodes``, ``smallest_at_nodes`` at the mesh nodes alone.
+    violation, violation_at_nodes : float
+        The largest violation (>= 0; 0 inside), as ``largest``, and at the nodes alone.
+    margin : float
+        The smallest margin relative to ``size``, as ``largest`` (negative when violated).
+    intervals : tuple of ActiveInterval
+        In time order.
+    """
+
+    kind: str
+    item: int
+    name: str
+    number: int
+    lo: float
+    hi: float
+    size: float
+    tolerance: float
+    largest: float
+    smallest: float
+    largest_at_nodes: float
+    smallest_at_nodes: float
+    violation: float
+    violation_at_nodes: float
+    margin: float
+    intervals: tuple[ActiveInterval, ...]
+
+    @property
+    def unit(self) -> str:
+        return KIND_UNITS[self.kind]
+
+    @property
+    def violated(self) -> bool:
+        """Beyond the bound somewhere on the dense grid (by any amount)."""
+        return self.violation > 0
+
+    @property
+    def arcs(self) -> tuple[ActiveInterval, ...]:
+        return tuple(interval for interval in self.intervals if not interval.touch)
+
+    @property
+    def touches(self) -> tuple[ActiveInterval, ...]:
+        return tuple(interval for interval in self.intervals if interval.touch)
+
+    def to_dict(self) -> dict:
+        """The entry of ``summary.json["limits"]["items"]`` (open ends as null)."""
+        return {
+            "kind": self.kind,
+            "item": self.item,
+            "name": self.name,
+            ("link" if self.kind == "tip_deflection" else "joint"): self.number,
+            "unit": self.unit,
+            "bound": [_finite_or_none(self.lo), _finite_or_none(self.hi)],
+            "size": self.size,
+            "max": self.largest,
+            "min": self.smallest,
+            "max_at_nodes": self.largest_at_nodes,
+            "min_at_nodes": self.smallest_at_nodes,
+            "violation": self.violation,
+            "violation_at_nodes": self.violation_at_nodes,
+            "relative_violation": self.violation / self.size,
+            "margin": self.margin,
+            "tolerance": self.tolerance,
+            "active": [interval.to_dict() for interval in self.intervals],
+        }
+
+
+def _finite_or_none(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+@dataclass(frozen=True)
+class _Item:
+    """A bounded item and how to read its values from :meth:`Solution.evaluate`'s dict."""
+
+    kind: str
+    item: int
+    name: str
+    number: int
+    lo: float
+    hi: float
+    values: Callable[[dict], np.ndarray]
+
+    @property
+    def size(self) -> float:
+        if np.isfinite(self.lo) and np.isfinite(self.hi):
+            half = 0.5 * (self.hi - self.lo)
+            return half if half > 0 else max(abs(self.lo), 1.0)
+        end = self.hi if np.isfinite(self.hi) else self.lo
+        return abs(end) if end != 0 else 1.0
+
+    def margin(self, samples: dict, side: str) -> np.ndarray:
+        v = self.values(samples)
+        return v - self.lo if side == "lower" else self.hi - v
+
+
+def _row(key: str, row: int) -> Callable[[dict], np.ndarray]:
+    return lambda samples: np.asarray(samples[key][row], dtype=float)
+
+
+def _deflection(rows: np.ndarray, row: int) -> Callable[[dict], np.ndarray]:
+    return lambda samples: rows[row] @ np.asarray(samples["phi"], dtype=float)
+
+
+def _items(solution) -> list[_Item]:
+    """Every bounded item of the solution's problem, in the problem file's order."""
+    limits = solution.problem.limits
+    redundant = solution.problem.task.redundant_joints
+    items = []
+    for kind in _KINDS:
+        for index, lo, hi in limits.intervals(kind):
+            k = index + 1
+            if kind == "torque":
+                item = _Item(kind, k, f"tau_{k}", k, lo, hi, _row("tau", index))
+            elif kind == "joint_velocity":
+                item = _Item(kind, k, f"theta_dot_{k}", k, lo, hi, _row("theta_dot", index))
+            elif kind == "joint_angle":
+                item = _Item(kind, k, f"theta_{k}", k, lo, hi, _row("theta", index))
+            elif kind == "acceleration":
+                item = _Item(kind, k, f"u_{k}", int(redundant[index]), lo, hi, _row("u", index))
+            else:
+                link = solution.arm.flexible_links[index] + 1
+                rows = solution.arm.tip_deflection_rows()
+                item = _Item(kind, k, f"w_{link}(L_{link})", link, lo, hi, _deflection(rows, index))
+            items.append(item)
+    return items
+
+
+def dense_grid(mesh: np.ndarray, subdivisions: int = SUBDIVISIONS) -> np.ndarray:
+    """The mesh nodes and ``subdivisions`` uniform points inside every mesh interval; the
+    nodes are every ``subdivisions + 1``-th point."""
+    mesh = np.asarray(mesh, dtype=float)
+    steps = np.linspace(0.0, 1.0, subdivisions + 2)[:-1]
+    inner = mesh[:-1, None] + np.diff(mesh)[:, None] * steps[None, :]
+    return np.append(inner.ravel(), mesh[-1])
+
+
+class _Side:
+    """The margin of one item to one end of its bound, as a function of time."""
+
+    def __init__(self, solution, item: _Item, side: str, tolerance: float):
+        self.solution, self.item, self.side, self.tolerance = solution, item, side, tolerance
+
+    def __call__(self, t) -> np.ndarray:
+        samples = self.solution.evaluate(np.atleast_1d(np.asarray(t, dtype=float)))
+        return self.item.margin(samples, self.side)
+
+    def at(self, t: float) -> float:
+        return float(self(t)[0])
+
+    def junction(self, outside: float, inside: float, xtol: float) -> float:
+        """The time between ``outside`` (margin above tol) and ``inside`` where m = tol."""
+        a, b = sorted((outside, inside))
+        return float(brentq(lambda t: self.at(t) - self.tolerance, a, b, xtol=xtol))
+
+    def closest(self, start: float, end: float, xtol: float) -> tuple[float, float]:
+        """``(time, margin)`` of the smallest margin on ``[start, end]``."""
+        if end <= start:
+            return start, self.at(start)
+        t = np.linspace(start, end, _REFINE_POINTS)
+        m = self(t)
+        k = int(np.argmin(m))
+        lo, hi = t[max(k - 1, 0)], t[min(k + 1, t.size - 1)]
+        found = minimize_scalar(self.at, bounds=(lo, hi), method="bounded",
+                                options={"xatol": xtol})  # fmt: skip
+        if found.fun < m[k]:
+            return float(found.x), float(found.fun)
+        return float(t[k]), float(m[k])
+
+    def is_touch(self, start: float, end: float, closest: float) -> bool:
+        """Whether the interval has the shape of a contact (module docstring)."""
+        tol = self.tolerance
+        if closest < -tol:
+            return False  # crossed the bound and came back: an arc
+        if end <= start:
+            return True
+        core = closest + _CORE_SHARE * (tol - closest)
+        m = self(np.linspace(start, end, _REFINE_POINTS))
+        return float(np.mean(m <= core)) < _TOUCH_CORE
+
+
+def _runs(active: np.ndarray) -> list[tuple[int, int]]:
+    """``(first, last)`` indices of every run of True in ``active``."""
+    padded = np.concatenate([[False], active, [False]])
+    changes = np.flatnonzero(np.diff(padded.astype(int)))
+    return list(zip(changes[::2], changes[1::2] - 1, strict=True))
+
+
+def _intervals(side: _Side, t: np.ndarray, m: np.ndarray) -> list[ActiveInterval]:
+    """The active intervals of one side, from its margin ``m`` on the grid ``t``."""
+    tol, size = side.tolerance, side.item.size
+    xtol = _TIME_TOL * max(t[-1], 1.0)
+    spans = []
+    for first, last in _runs(m <= tol):
+        start = t[0] if first == 0 else side.junction(t[first - 1], t[first], xtol)
+        end = t[-1] if last == t.size - 1 else side.junction(t[last + 1], t[last], xtol)
+        spans.append((start, end))
+    # a dip within tol between two grid points: refine the grid's local minima near tol
+    inner = np.arange(1, t.size - 1)
+    minima = inner[(m[inner] <= m[inner - 1]) & (m[inner] <= m[inner + 1])]
+    for k in minima[(m[minima] > tol) & (m[minima] < _CANDIDATE * tol)]:
+        time, closest = side.closest(t[k - 1], t[k + 1], xtol)
+        if closest <= tol:
+            spans.append((side.junction(t[k - 1], time, xtol), side.junction(t[k + 1], time, xtol)))
+    out = []
+    for start, end in sorted(spans):
+        time, closest = side.closest(start, end, xtol)
+        touch = side.is_touch(start, end, closest)
+        out.append(ActiveInterval(side.side, float(start), float(end), time, closest / size, touch))
+    return out
+
+
+def _activity(solution, item: _Item, samples: dict, t: np.ndarray, nodes) -> LimitActivity:
+    values = item.values(samples)
+    size = item.size
+    tolerance = ACTIVE_RTOL * size
+    margin = np.minimum(values - item.lo, item.hi - values)
+    intervals = []
+    for side in ("lower", "upper"):
+        if np.isfinite(item.lo if side == "lower" else item.hi):
+            edge = _Side(solution, item, side, tolerance)
+            intervals += _intervals(edge, t, item.margin(samples, side))
+    intervals.sort(key=lambda interval: interval.start)
+    # the intervals' closest margins are refined between grid points: the true extremes there
+    largest, smallest = float(np.max(values)), float(np.min(values))
+    for interval in intervals:
+        value = interval.margin * size
+        if interval.side == "upper":
+            largest = max(largest, item.hi - value)
+        else:
+            smallest = min(smallest, item.lo + value)
+    worst = min([float(np.min(margin))] + [i.margin * size for i in intervals])
+    return LimitActivity(
+        kind=item.kind,
+        item=item.item,
+        name=item.name,
+        number=item.number,
+        lo=item.lo,
+        hi=item.hi,
+        size=size,
+        tolerance=tolerance,
+        largest=largest,
+        smallest=smallest,
+        largest_at_nodes=float(np.max(values[nodes])),
+        smallest_at_nodes=float(np.min(values[nodes])),
+        violation=max(0.0, -worst),
+        violation_at_nodes=float(max(0.0, -np.min(margin[nodes]))),
+        margin=worst / size,
+        intervals=tuple(intervals),
+    )
+
+
+def limit_activity(solution, *, subdivisions: int = SUBDIVISIONS) -> list[LimitActivity]:
+    """What ``solution`` did with each bounded item of its problem's limits.
+
+    Parameters
+    ----------
+    solution : flexbvp.solution.Solution
+        Or any object with ``evaluate(t)`` (a dict with ``tau, theta, theta_dot`` (n, m),
+        ``u`` (n - s, m), ``phi`` (r, m)), ``mesh``, ``problem`` (``limits`` and
+        ``task.redundant_joints``) and ``arm`` (``flexible_links``, ``tip_deflection_rows``).
+    subdivisions : int
+        Points inside every mesh interval besides the nodes.
+
+    Returns
+    -------
+    list of LimitActivity
+        One per bounded item, in the problem file's order (kinds as
+        :data:`KIND_UNITS` lists them); empty when the problem has no limits.
+    """
+    items = _items(solution)
+    if not items:
+        return []
+    t = dense_grid(solution.mesh, subdivisions)
+    nodes = np.arange(0, t.size, subdivisions + 1)
+    samples = solution.evaluate(t)
+    return [_activity(solution, item, samples, t, nodes) for item in items]
+
+
+def limits_summary(solution, activity: list[LimitActivity] | None = None) -> dict:
+    """``summary.json["limits"]``: the tolerance rule, one entry per bounded item and the
+    smoothing record of the solve (``solution.smoothing``, null when it has none)."""
+    if activity is None:
+        activity = limit_activity(solution)
+    smoothing = getattr(solution, "smoothing", None)
+    return {
+        "active_relative_tolerance": ACTIVE_RTOL,
+        "items": [entry.to_dict() for entry in activity],
+        "smoothing": None if smoothing is None else dict(smoothing),
+    }
