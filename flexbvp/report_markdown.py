@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ._version import __version__
+from .limits.activity import ACTIVE_RTOL, limit_activity
 
 __all__ = ["write_report_markdown"]
 
@@ -174,6 +175,90 @@ def _metrics_section(solution) -> list[str]:
     return ["## Results", ""] + _table(["quantity", "value"], rows)
 
 
+_LIMIT_KINDS = {
+    "torque": "torque",
+    "joint_velocity": "joint velocity",
+    "joint_angle": "joint angle",
+    "acceleration": "control (acceleration)",
+    "tip_deflection": "tip deflection",
+}
+
+
+def _bound_text(entry) -> str:
+    ends = ["−∞" if not np.isfinite(entry.lo) else _g(entry.lo, 4),
+            "∞" if not np.isfinite(entry.hi) else _g(entry.hi, 4)]  # fmt: skip
+    return f"[{ends[0]}, {ends[1]}]"
+
+
+def _interval_text(interval) -> str:
+    side = "lower" if interval.side == "lower" else "upper"
+    if interval.touch:
+        return f"touch at {_g(interval.time, 6)} s ({side})"
+    return f"{_g(interval.start, 6)}–{_g(interval.end, 6)} s ({side})"
+
+
+def _limits_section(solution) -> list[str]:
+    """Per bounded item: the bound, the values reached, the violation and the active arcs
+    (flexbvp.limits.activity, as summary.json["limits"])."""
+    if not solution.problem.limits.any:
+        return []
+    activity = limit_activity(solution)
+    rows = []
+    for entry in activity:
+        owner = "link" if entry.kind == "tip_deflection" else "joint"
+        violation = _g(entry.violation, 3)
+        if entry.violated:
+            violation = f"**{violation}** ({_g(100 * entry.violation / entry.size, 3)} %)"
+        rows.append(
+            [
+                f"{_LIMIT_KINDS[entry.kind]} `{entry.name}` ({owner} {entry.number})",
+                f"{_bound_text(entry)} {entry.unit}",
+                f"{_g(entry.smallest, 4)} … {_g(entry.largest, 4)}",
+                violation,
+                _g(entry.violation_at_nodes, 3),
+                "; ".join(_interval_text(i) for i in entry.intervals) or "never",
+            ]
+        )
+    lines = ["## Limits", ""]
+    violated = [entry for entry in activity if entry.violated]
+    if violated:
+        names = ", ".join(
+            f"`{entry.name}` by {_g(entry.violation, 3)} {entry.unit}" for entry in violated
+        )
+        lines += [f"**The plan violates {len(violated)} of its {len(activity)} limit(s)**: "
+                  f"{names}.", ""]  # fmt: skip
+    else:
+        lines += [f"The plan keeps all {len(activity)} limit(s).", ""]
+    lines += _table(
+        ["limit", "bound", "reached (min … max)", "largest violation", "at mesh nodes", "active"],
+        rows,
+        "llrrrl",
+    )
+    lines += [
+        f"Active: where the value comes within {_g(100 * ACTIVE_RTOL)} % of the bound's size of "
+        "the bound (an arc, or a touch at one instant); the junction times are located on the "
+        "solution's interpolant between mesh nodes (summary.json, `limits`).",
+        "",
+    ]
+    lines += _smoothing_lines(getattr(solution, "smoothing", None))
+    return lines
+
+
+def _smoothing_lines(smoothing) -> list[str]:
+    """The smoothing of the limits by the solve, when it had one."""
+    if not smoothing:
+        return []
+    reached, target = smoothing.get("reached"), smoothing.get("target")
+    text = (
+        f"Smoothing of the limits: {smoothing.get('parameter', 'parameter')} from "
+        f"{_g(smoothing.get('start'), 3)} to {_g(reached, 3)} in {smoothing.get('steps', '–')} "
+        f"step(s), target {_g(target, 3)}"
+    )
+    if reached is None or target is None or not math.isclose(reached, target, rel_tol=1e-9):
+        text += " — **not driven to its end: the result does not solve the limited problem**"
+    return [text + ".", ""]
+
+
 def _residual_rows(solution) -> list[list[str]]:
     """The vibration left after tf (flexbvp.model.free_vibration), when the arm has a flexible
     link and a window was asked for."""
@@ -304,6 +389,7 @@ def write_report_markdown(solution, folder) -> Path:
     ]
     lines += _problem_section(solution)
     lines += _metrics_section(solution)
+    lines += _limits_section(solution)
     warnings = solution.warnings
     lines += ["## Warnings", ""]
     lines += [f"- {warning}" for warning in warnings] if warnings else ["None."]

@@ -99,8 +99,10 @@ def load_solution(
     -------
     Solution
         Its interpolant rebuilt by :func:`collocation_interpolant` on the saved mesh; success,
-        message, solver counters, extremals and Jacobi's check as ``summary.json`` has them; the
-        other diagnostics computed again from the same trajectory.
+        message, solver counters, extremals, Jacobi's check and the limits' smoothing record
+        (``smoothing``, when the solve had one) as ``summary.json`` has them; the other
+        diagnostics, and what the trajectory did with the limits of the problem, computed again
+        from the same trajectory.
 
     Raises
     ------
@@ -149,4 +151,14 @@ def load_solution(
         extremals=summary.get("extremals") or [],
         second_order=_second_order(summary.get("second_order")),
     )
+    smoothing = _smoothing(summary)
+    if smoothing is not None:
+        solution.smoothing = smoothing  # as the solve recorded it (not made again)
     return solution
+
+
+def _smoothing(summary: dict) -> dict | None:
+    """The limits' smoothing record of the solve, as ``summary.json["limits"]`` has it."""
+    limits = summary.get("limits")
+    smoothing = limits.get("smoothing") if isinstance(limits, dict) else None
+    return dict(smoothing) if isinstance(smoothing, dict) else None

@@ -46,6 +46,7 @@ well below any margin a user would call slack. Each side (lower, upper) is treat
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -409,13 +410,32 @@ def limit_activity(solution, *, subdivisions: int = SUBDIVISIONS) -> list[LimitA
         One per bounded item, in the problem file's order (kinds as
         :data:`KIND_UNITS` lists them); empty when the problem has no limits.
     """
+    key = (solution.problem.limits, subdivisions)
+    try:
+        known = _MEASURED.get(solution)
+    except TypeError:  # an object that cannot be referred to weakly: measured every time
+        known = None
+    if known is not None and known[0] == key:
+        return list(known[1])
     items = _items(solution)
     if not items:
         return []
     t = dense_grid(solution.mesh, subdivisions)
     nodes = np.arange(0, t.size, subdivisions + 1)
     samples = solution.evaluate(t)
-    return [_activity(solution, item, samples, t, nodes) for item in items]
+    found = [_activity(solution, item, samples, t, nodes) for item in items]
+    try:
+        _MEASURED[solution] = (key, tuple(found))
+    except TypeError:
+        pass
+    return found
+
+
+# What limit_activity found per solution, with the limits it was measured against: the summary,
+# the report and three figures of one run ask for it, and each measure evaluates the trajectory
+# a few hundred times. A solution's trajectory never changes (it is a snapshot), so only its
+# limits are compared.
+_MEASURED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
 def limits_summary(solution, activity: list[LimitActivity] | None = None) -> dict:

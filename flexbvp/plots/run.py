@@ -5,6 +5,10 @@
 - ``configurations.png`` — stick figures along the path, links in their deflected shape (Fig. 4)
 - ``joints.png`` — joint angles and velocities
 - ``control_torques.png`` — the control u (redundant joint accelerations) and the joint torques
+
+With ``limits:`` in the problem, the figures of the limited quantities (torques, controls, joint
+angles and rates, link tip deflections) draw each bound dashed and shade its active arcs
+(:mod:`flexbvp.plots.limits`).
 - ``costates.png`` — the costates lambda, one panel per block of the state
 - ``residual_vibration.png`` — the tip deflection during the motion and after it, the joints braked
   at their final angles (``output.residual_periods`` periods of the slowest mode)
@@ -35,6 +39,7 @@ from .arm import (
     scaled_coordinates,
     set_run_title,
 )
+from .limits import draw_limits, limits_of
 from .panels import DPI, LINESTYLES, SIZE, Curve, draw_panel, new_figure, save
 
 if TYPE_CHECKING:
@@ -93,6 +98,9 @@ def _tip_deflection(solution: Solution, size: tuple[float, float]) -> Figure:
     figure, axes = new_figure(size)
     ax = axes[0, 0]
     draw_panel(ax, curves, ylabel="deflection (m)", xlabel=_TIME)
+    # the curve of link item k (the k-th flexible link) is the panel's line k (0 is the arm tip)
+    bounded = limits_of(solution, "tip_deflection")
+    draw_limits(ax, bounded, [entry.item for entry in bounded])
     ax.axhline(0.0, color="0.6", lw=0.6)
     if len(links) == 1:
         # the paper states deflections as a share of the flexible link's length
@@ -246,6 +254,9 @@ def _joints(solution: Solution, size: tuple[float, float]) -> Figure:
     draw_panel(
         axes[1, 0], rates, ylabel="joint velocity (rad/s)", xlabel=_TIME, legend_columns=min(4, n)
     )
+    for ax, kind in ((axes[0, 0], "joint_angle"), (axes[1, 0], "joint_velocity")):
+        bounded = limits_of(solution, kind)  # item j bounds joint j, the panel's curve j - 1
+        draw_limits(ax, bounded, [entry.item - 1 for entry in bounded], legend_columns=min(4, n))
     set_run_title(figure, "Joint angles and velocities", solution)
     return figure
 
@@ -262,6 +273,9 @@ def _control_torques(solution: Solution, size: tuple[float, float]) -> Figure:
     figure, axes = new_figure(size, nrows=2)
     draw_panel(axes[0, 0], controls, ylabel="control u (rad/s²)", legend_columns=4)
     draw_panel(axes[1, 0], torques, ylabel="joint torque (N·m)", xlabel=_TIME, legend_columns=4)
+    for ax, kind in ((axes[0, 0], "acceleration"), (axes[1, 0], "torque")):
+        bounded = limits_of(solution, kind)  # item k is the panel's curve k - 1
+        draw_limits(ax, bounded, [entry.item - 1 for entry in bounded], legend_columns=4)
     set_run_title(figure, "Control and joint torques", solution)
     return figure
 
