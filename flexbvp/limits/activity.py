@@ -328,6 +328,18 @@ def _runs(active: np.ndarray) -> list[tuple[int, int]]:
     return list(zip(changes[::2], changes[1::2] - 1, strict=True))
 
 
+def _merged(spans: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """``spans`` in time order, overlapping ones joined (two grid minima of one dip, e.g. the
+    two equal points either side of it, refine to the same interval)."""
+    merged: list[tuple[float, float]] = []
+    for start, end in sorted(spans):
+        if merged and start <= merged[-1][1]:
+            merged[-1] = (merged[-1][0], max(merged[-1][1], end))
+        else:
+            merged.append((start, end))
+    return merged
+
+
 def _intervals(side: _Side, t: np.ndarray, m: np.ndarray) -> list[ActiveInterval]:
     """The active intervals of one side, from its margin ``m`` on the grid ``t``."""
     tol, size = side.tolerance, side.item.size
@@ -345,7 +357,7 @@ def _intervals(side: _Side, t: np.ndarray, m: np.ndarray) -> list[ActiveInterval
         if closest <= tol:
             spans.append((side.junction(t[k - 1], time, xtol), side.junction(t[k + 1], time, xtol)))
     out = []
-    for start, end in sorted(spans):
+    for start, end in _merged(spans):
         time, closest = side.closest(start, end, xtol)
         touch = side.is_touch(start, end, closest)
         out.append(ActiveInterval(side.side, float(start), float(end), time, closest / size, touch))
