@@ -376,3 +376,31 @@ def test_without_limits_nothing_of_the_limits_is_measured_or_written(
     assert "limits" not in json.loads((out / "summary.json").read_text(encoding="utf-8"))
     for name in ("control_torques", "joints", "tip_deflection"):
         assert _tagged(draw_figure(paper_deflection, name)) == {}
+
+
+# --------------------------------------------------------------------- the documentation
+
+
+def _documented_keys(table_heading: str) -> set[str]:
+    """The keys in the first column of the table after ``table_heading`` in docs/outputs.md's
+    "Limits" section."""
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parent.parent / "docs" / "outputs.md").read_text("utf-8")
+    section = text.split("#### Limits", 1)[1].split("\n#### ", 1)[0]
+    table = section.split(table_heading, 1)[1].split("\n\n", 2)[1]
+    keys = set()
+    for line in table.splitlines()[2:]:
+        first = line.split("|")[1]
+        keys.update(part.strip("` ") for part in first.replace(" or ", ",").split(","))
+    return keys
+
+
+def test_docs_outputs_lists_every_key_of_summary_limits():
+    out = limits_summary(sine_trajectory(1.0, 0.8))
+    assert _documented_keys('`summary.json["limits"]` holds') == set(out)
+    item = out["items"][0]
+    documented = _documented_keys("Each entry of `items`")
+    assert documented - {"link"} == set(item)  # "joint or link": a tip deflection has link
+    link = Trajectory({}, Limits(tip_deflection=(0.1,)), np.linspace(0.0, T, 3))
+    assert documented - {"joint"} == set(limit_activity(link)[0].to_dict())
