@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
 from .config import load_problem
+from .config.schema import Limits
 from .exceptions import ConfigError
 from .rundata import read_solution_mesh, read_summary
 from .solution import Solution, SolverStats
@@ -110,14 +112,13 @@ def load_solution(
         One line naming the folder or the file that is missing, unreadable or does not fit the
         problem (e.g. a ``solution.npz`` of another arm).
     """
-    from .planner import build  # the model and generated code: only when a folder is read
-
     folder = Path(folder)
     _checked_folder(folder)
     summary = read_summary(folder / "summary.json")
     t, y = read_solution_mesh(folder / "solution.npz")
     problem = load_problem(folder / "config.resolved.yaml")
-    planning = build(problem, progress)
+    smoothing = _smoothing(summary)
+    planning, caveat = _planning(problem, smoothing, progress)
     ocp = planning.ocp
     rows = 2 * ocp.layout.N
     if y.shape[0] != rows or not np.isclose(t[-1], ocp.t_final) or t[0] != 0.0:
@@ -151,10 +152,44 @@ def load_solution(
         extremals=summary.get("extremals") or [],
         second_order=_second_order(summary.get("second_order")),
     )
-    smoothing = _smoothing(summary)
+    solution.problem = problem  # with its limits, whichever equations the plan solves
     if smoothing is not None:
         solution.smoothing = smoothing  # as the solve recorded it (not made again)
+    if caveat:
+        solution.extra_warnings.append(caveat)
     return solution
+
+
+def _planning(problem, smoothing: dict | None, progress):
+    """The built problem whose equations the saved plan solves, and a caveat when the folder
+    does not say enough to rebuild them exactly.
+
+    A problem with limits is solved through the problem without them
+    (:mod:`flexbvp.search.limited`): a plan that kept every limit is that problem's own and has
+    no smoothing record; a plan of the limited problem solves its conditions with the barriers
+    at the weight the record names (``eps`` = ``reached``, relative to ``cost_scale``). The
+    control law, so the controls and torques, depends on that weight."""
+    from .planner import build  # the model and generated code: only when a folder is read
+
+    if not problem.limits.any:
+        return build(problem, progress), ""
+    if smoothing is None:
+        return build(replace(problem, limits=Limits()), progress), ""
+    planning = build(problem, progress)
+    at = getattr(planning.ocp, "at", None)
+    if at is None:
+        return planning, ""
+    eps = smoothing.get("reached")
+    eps = smoothing.get("start") if eps is None else eps
+    scale = smoothing.get("cost_scale")
+    caveat = ""
+    if scale is None:
+        caveat = (
+            "summary.json does not record the limits' cost_scale: the controls and torques "
+            f"of this folder are evaluated with the barriers at eps = {eps:g} relative to 1, "
+            "which may not be the weight the solve used"
+        )
+    return replace(planning, ocp=at(eps=eps, cost_scale=scale)), caveat
 
 
 def _smoothing(summary: dict) -> dict | None:
