@@ -347,6 +347,18 @@ def test_the_figures_draw_the_bounds_and_shade_the_arcs(judged, folder):
     assert bound.get_color() == ax.lines[1].get_color()
 
 
+def test_a_folder_with_limits_reloads_the_plan_it_holds(judged, folder):
+    # the plan solves the problem without limits (no smoothing was recorded): reloaded, its
+    # torques are the solve's, whatever the equations of the problem with limits would give
+    from flexbvp.saved_solution import load_solution
+
+    again = load_solution(folder)
+    assert again.problem.limits == judged.problem.limits or not again.problem.limits.any
+    t = np.linspace(0.0, judged.t_final, 501)
+    assert_allclose(again.evaluate(t)["tau"], judged.evaluate(t)["tau"], rtol=0, atol=1e-6)
+    assert getattr(again, "smoothing", None) is None
+
+
 def test_flexbvp_plot_redraws_the_limits_from_the_folder(judged, folder):
     from flexbvp.saved_solution import load_solution
 
