@@ -416,3 +416,13 @@ def test_docs_outputs_lists_every_key_of_summary_limits():
     assert documented - {"link"} == set(item)  # "joint or link": a tip deflection has link
     link = Trajectory({}, Limits(tip_deflection=(0.1,)), np.linspace(0.0, T, 3))
     assert documented - {"joint"} == set(limit_activity(link)[0].to_dict())
+
+
+def test_a_trajectory_that_cannot_be_evaluated_is_not_reported_inside_its_bound():
+    trajectory = Trajectory(
+        {"tau": lambda t: np.vstack([np.where(t > 1.0, np.nan, 0.1), 0 * t])},
+        Limits(torque=(0.8, None)),
+        np.linspace(0.0, T, 5),
+    )
+    (entry,) = limit_activity(trajectory)
+    assert np.isnan(entry.violation) and entry.violated

@@ -173,8 +173,8 @@ class LimitActivity:
 
     @property
     def violated(self) -> bool:
-        """Beyond the bound somewhere on the dense grid (by any amount)."""
-        return self.violation > 0
+        """Beyond the bound somewhere (by any amount), or not known to be within it (NaN)."""
+        return not self.violation <= 0
 
     @property
     def arcs(self) -> tuple[ActiveInterval, ...]:
@@ -383,7 +383,8 @@ def _activity(solution, item: _Item, samples: dict, t: np.ndarray, nodes) -> Lim
             largest = max(largest, item.hi - value)
         else:
             smallest = min(smallest, item.lo + value)
-    worst = min([float(np.min(margin))] + [i.margin * size for i in intervals])
+    # NaN (an unusable iterate) stays NaN: a violation that cannot be measured is not 0
+    worst = float(np.min(np.append(margin, [i.margin * size for i in intervals])))
     return LimitActivity(
         kind=item.kind,
         item=item.item,
@@ -397,11 +398,16 @@ def _activity(solution, item: _Item, samples: dict, t: np.ndarray, nodes) -> Lim
         smallest=smallest,
         largest_at_nodes=float(np.max(values[nodes])),
         smallest_at_nodes=float(np.min(values[nodes])),
-        violation=max(0.0, -worst),
-        violation_at_nodes=float(max(0.0, -np.min(margin[nodes]))),
+        violation=_violation(worst),
+        violation_at_nodes=_violation(float(np.min(margin[nodes]))),
         margin=worst / size,
         intervals=tuple(intervals),
     )
+
+
+def _violation(margin: float) -> float:
+    """How far beyond the bound a smallest margin is: 0 inside, NaN when not a number."""
+    return margin if np.isnan(margin) else max(0.0, -margin)
 
 
 def limit_activity(solution, *, subdivisions: int = SUBDIVISIONS) -> list[LimitActivity]:

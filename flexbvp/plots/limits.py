@@ -21,6 +21,7 @@ from ..limits.activity import LimitActivity, limit_activity
 __all__ = ["draw_limits", "limits_of"]
 
 _SHADE_ALPHA = 0.15
+_ROOM = 0.15  # y margin of a panel with limits, in parts of its data range
 # long dashes: the figures draw some curves with matplotlib's short "--" (a second link's end)
 _DASHES = (0, (8, 3))
 
@@ -68,10 +69,17 @@ def draw_limits(
             else:
                 ax.axvspan(interval.start, interval.end, color=colour, alpha=_SHADE_ALPHA,
                            lw=0, gid=gid)  # fmt: skip
+    # room above and below the bounds, so that the legend can sit clear of them
+    ax.set_ymargin(_ROOM)
+    ax.autoscale_view(scalex=False)
     handles, labels = ax.get_legend_handles_labels()
     handles.append(Line2D([], [], color="0.3", ls=_DASHES, lw=1.0))
     labels.append("limit")
-    if any(entry.intervals for entry in entries):
+    intervals = [interval for entry in entries for interval in entry.intervals]
+    if any(not interval.touch for interval in intervals):
         handles.append(Patch(color="0.3", alpha=_SHADE_ALPHA))
-        labels.append("active (shaded; dotted: touch)")
+        labels.append("active")
+    if any(interval.touch for interval in intervals):
+        handles.append(Line2D([], [], color="0.3", ls=":", lw=0.9))
+        labels.append("touch")
     ax.legend(handles, labels, fontsize=legend_size, ncols=legend_columns)
