@@ -302,6 +302,12 @@ def test_report_md_says_the_plan_violates_its_limits(folder):
     assert "**The plan violates 3 of its 3 limit(s)**" in section
     assert "`tau_1`" in section and "`theta_dot_2`" in section and "`w_2(L_2)`" in section
     assert f"[-{BOUND_TAU_1:.4g}, {BOUND_TAU_1:.4g}] N m" in section
+    # the torque's row lists its arcs with their junction times, as summary.json has them
+    written = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+    torque = written["limits"]["items"][0]
+    row = next(line for line in section.splitlines() if "`tau_1`" in line and "|" in line)
+    for arc in torque["active"]:
+        assert f"{arc['start']:.6g}–{arc['end']:.6g} s ({arc['side']})" in row
 
 
 def test_report_md_says_when_the_smoothing_stopped_short(judged, tmp_path, monkeypatch):

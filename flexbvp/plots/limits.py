@@ -21,7 +21,7 @@ from ..limits.activity import LimitActivity, limit_activity
 __all__ = ["draw_limits", "limits_of"]
 
 _SHADE_ALPHA = 0.15
-_ROOM = 0.15  # y margin of a panel with limits, in parts of its data range
+_ROOM = 0.25  # y margin of a panel with limits, in parts of its data range
 # long dashes: the figures draw some curves with matplotlib's short "--" (a second link's end)
 _DASHES = (0, (8, 3))
 
