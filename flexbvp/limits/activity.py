@@ -244,22 +244,28 @@ def _deflection(rows: np.ndarray, row: int) -> Callable[[dict], np.ndarray]:
     return lambda samples: rows[row] @ np.asarray(samples["phi"], dtype=float)
 
 
+#: kind -> the key of Solution.evaluate whose row ``index`` it bounds (the tip deflection is
+#: a combination of ``phi``'s rows instead)
+_ROWS = {
+    "torque": "tau",
+    "joint_velocity": "theta_dot",
+    "joint_angle": "theta",
+    "acceleration": "u",
+}
+
+
 def _items(solution) -> list[_Item]:
     """Every bounded item of the solution's problem, in the problem file's order."""
     limits = solution.problem.limits
-    redundant = solution.problem.task.redundant_joints
     items = []
     for kind in _KINDS:
         for index, lo, hi in limits.intervals(kind):
             k = index + 1
-            if kind == "torque":
-                item = _Item(kind, k, f"tau_{k}", k, lo, hi, _row("tau", index))
-            elif kind == "joint_velocity":
-                item = _Item(kind, k, f"theta_dot_{k}", k, lo, hi, _row("theta_dot", index))
-            elif kind == "joint_angle":
-                item = _Item(kind, k, f"theta_{k}", k, lo, hi, _row("theta", index))
-            elif kind == "acceleration":
-                item = _Item(kind, k, f"u_{k}", int(redundant[index]), lo, hi, _row("u", index))
+            if kind in _ROWS:
+                key = _ROWS[kind]
+                # u_k drives the k-th redundant joint; the other kinds' item k is joint k
+                joint = solution.problem.task.redundant_joints[index] if key == "u" else k
+                item = _Item(kind, k, f"{key}_{k}", int(joint), lo, hi, _row(key, index))
             else:
                 link = solution.arm.flexible_links[index] + 1
                 rows = solution.arm.tip_deflection_rows()
@@ -292,8 +298,16 @@ class _Side:
 
     def junction(self, outside: float, inside: float, xtol: float) -> float:
         """The time between ``outside`` (margin above tol) and ``inside`` where m = tol."""
+
+        def excess(t):
+            return self.at(t) - self.tolerance
+
+        if not (excess(outside) > 0 >= excess(inside)):
+            # the grid's margin and this one's differ by round-off right at tol: no change to
+            # locate between the two points, the grid's point stands
+            return float(inside)
         a, b = sorted((outside, inside))
-        return float(brentq(lambda t: self.at(t) - self.tolerance, a, b, xtol=xtol))
+        return float(brentq(excess, a, b, xtol=xtol))
 
     def closest(self, start: float, end: float, xtol: float) -> tuple[float, float]:
         """``(time, margin)`` of the smallest margin on ``[start, end]``."""
