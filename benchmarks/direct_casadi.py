@@ -42,10 +42,18 @@ start (the dependent angles at ``t = 0`` projected onto the task by Newton). The
 ``deflection``, ``joint_velocity`` (with their ``C``) or ``custom`` (its ``Q``); when ``Q``
 weighs the joints alone, only the kinematics is transcribed, as for p2.
 
-Before solving, the CasADi model is checked against flexbvp's at random states (``M``, ``d``
-and the reduced ``xdot = f(t, x, u)`` on states that satisfy the task, and the path with its
-two time derivatives against ``task.tip_jets``): that is an independent derivation of the same
-model.
+The problem's ``limits`` (``flexbvp.config.schema.Limits``) are imposed at every node and
+midpoint (``DirectProblem._limited``): the joint torques of the full dynamics (the joint rows of
+``M qdd + d``, ``ChainArm.torques``), the joint angles and rates, the box on ``u``, and each
+flexible link's tip deflection ``w_i(L_i) = e_i . Phi_i`` (the modes' tip values, 1 for
+flexbvp's normalised modes). A torque or tip-deflection limit keeps the elastic coordinates in
+the transcription even when the cost weighs the joints alone. ``benchmarks/bench_limits.py``
+uses them for the reference optima under limits.
+
+Before solving, the CasADi model is checked against flexbvp's at random states (``M``, ``d``,
+and the reduced ``xdot = f(t, x, u)`` and the torques on states that satisfy the task, and the
+path with its two time derivatives against ``task.tip_jets``): that is an independent
+derivation of the same model.
 
 Transcription: Hermite-Simpson (separated form) on a mesh graded towards both ends
 (``t = tf ((1 - w) s + w (1 - cos(pi s)) / 2)``, w = 0.9), where the optimum has boundary layers;
@@ -230,6 +238,8 @@ class ChainArm:
         q, qd = ca.vertcat(th, ph), ca.vertcat(thd, phd)
 
         kinetic = potential = 0
+        # rows of Phi giving each flexible link's tip deflection (the tip-deflection limit)
+        tip_rows = []
         damping = [] if any(p.joint_damping or np.any(p.modal_damping) for p in links) else None
         # walking out along the chain: the previous link's deflected end (its velocity in that
         # link's frame, its end slope and rate) and the joint's position in the base frame
@@ -256,6 +266,9 @@ class ChainArm:
                 )
                 potential += 0.5 * ca.bilin(ca.DM(p.modal_stiffness), phi, phi)
                 deflection = ca.dot(ca.DM(p.tip_value), phi)
+                row = np.zeros(r)
+                row[offset - p.num_elastic : offset] = p.tip_value
+                tip_rows.append(row)
                 deflection_rate = ca.dot(ca.DM(p.tip_value), phi_dot)
                 slope = ca.dot(ca.DM(p.tip_slope), phi)
                 slope_rate = ca.dot(ca.DM(p.tip_slope), phi_dot)
@@ -301,6 +314,7 @@ class ChainArm:
                     offset += p.num_elastic
             forcing += ca.vertcat(*damping)
         self.dynamics = ca.Function("dynamics", [q, qd], [mass_matrix, forcing])
+        self.tip_rows = np.array(tip_rows).reshape(len(tip_rows), r)
 
         # the task constraint and its derivatives (rigid tip, eqs. 6 and 9)
         t = ca.SX.sym("t")
@@ -335,6 +349,10 @@ class ChainArm:
         else:
             phi_ddot = ca.SX.zeros(0)
         self.accelerations = ca.Function("accelerations", [t, q, qd, u], [theta_ddot, phi_ddot])
+        # the joint torques of the motion: the joint rows of M qdd + d = [tau; 0] (eq. 1)
+        qdd = ca.vertcat(theta_ddot, phi_ddot)
+        tau = ca.mtimes(mass_matrix[:n, :], qdd) + forcing[:n]
+        self.torques = ca.Function("torques", [t, q, qd, u], [tau])
 
     def follow(self, times, theta_red, theta_red_dot, dependent_start):
         """The dependent angles and rates on the task for given redundant ones (rows of
@@ -406,8 +424,16 @@ class ChainArm:
         u = rng.uniform(-10.0, 10.0, (len(self.redundant), points))
         x = np.vstack([theta, theta_dot, phi, phid])
         xdot_ref = ocp.state_derivative(t, x, u)
-        worst_f = 0.0
+        # flexbvp's torques of its own accelerations, against this model's
+        q_ref, qd_ref = np.vstack([theta, phi]), np.vstack([theta_dot, phid])
+        qdd_ref = np.vstack([xdot_ref[n : 2 * n], xdot_ref[2 * n + r :]])
+        tau_ref = arm.torques(q_ref, qd_ref, qdd_ref)
+        worst_f = worst_tau = 0.0
         for k in range(points):
+            tau = np.array(self.torques(t[k], q_ref[:, k], qd_ref[:, k], u[:, k])).ravel()
+            worst_tau = max(
+                worst_tau, np.max(np.abs(tau - tau_ref[:, k])) / (1 + np.max(np.abs(tau_ref[:, k])))
+            )
             thdd, phdd = self.accelerations(
                 t[k],
                 np.concatenate([theta[:, k], phi[:, k]]),
@@ -433,6 +459,7 @@ class ChainArm:
             "mass_matrix": worst_m,
             "forcing": worst_d,
             "xdot": worst_f,
+            "torque": worst_tau,
             "path": worst_p,
             "points": points,
         }
@@ -499,7 +526,13 @@ class DirectProblem:
     """
 
     def __init__(
-        self, ca, arm: ChainArm, problem, intervals: int, max_seconds: float | None = None
+        self,
+        ca,
+        arm: ChainArm,
+        problem,
+        intervals: int,
+        max_seconds: float | None = None,
+        limits=None,
     ):
         self.ca = ca
         self.kind = problem.objective.kind
@@ -511,7 +544,14 @@ class DirectProblem:
         tf = float(problem.task.t_final)
         self.R, self.tf = R, tf
         self.redundant, self.dependent = red, dep
-        flexible = bool(np.any(Q[2 * n :, :]) or np.any(Q[:, 2 * n :]))
+        self.limits = problem.limits if limits is None else limits
+        weighs_phi = bool(np.any(Q[2 * n :, :]) or np.any(Q[:, 2 * n :]))
+        # a torque or tip-deflection limit needs the elastic coordinates whatever the cost weighs
+        flexible = bool(r) and (
+            weighs_phi
+            or bool(self.limits.intervals("torque"))
+            or bool(self.limits.intervals("tip_deflection"))
+        )
         nx = 2 * nr + (2 * r if flexible else 0)
         t, x, z, u = ca.SX.sym("t"), ca.SX.sym("x", nx), ca.SX.sym("z", 2 * nd), ca.SX.sym("u", nr)
         th = _joint_vector(ca, n, red, dep, x[:nr], z[:nd])
@@ -529,10 +569,18 @@ class DirectProblem:
         # only Q's nonzero entries enter the graph
         running = ca.bilin(ca.sparsify(ca.DM(Q)), state, state) + ca.bilin(ca.DM(R), u, u)
         f = ca.Function("f", [t, x, z, u], [xdot])
+        self.n, self.nr, self.nd = n, nr, nd
+        self.path_names, path_values, lower, upper = self._limited(arm, t, x, z, u, th, thd)
+        path = ca.Function("path", [t, x, z, u], [path_values])
+        # every joint's torque, reported whether limited or not (needs the elastic coordinates)
+        self.torques = None
+        if flexible or not r:
+            q = ca.vertcat(th, x[2 * nr : 2 * nr + r]) if r else th
+            qd = ca.vertcat(thd, x[2 * nr + r :]) if r else thd
+            self.torques = ca.Function("tau", [t, x, z, u], [arm.torques(t, q, qd, u)])
         alg = ca.Function("alg", [t, x, z], [ca.vertcat(g, g_dot)])
         cost = ca.Function("L", [x, z, u], [running])
         self.r = r if flexible else 0
-        self.n, self.nr, self.nd = n, nr, nd
 
         mesh = graded_mesh(tf, intervals)
         h = np.diff(mesh)
@@ -558,6 +606,16 @@ class DirectProblem:
         opti.subject_to(X[:, 1:] == X[:, :-1] + H / 6 * (F[:, :-1] + 4 * FM + F[:, 1:]))
         opti.subject_to(alg.map(intervals + 1)(ca.DM(mesh).T, X, Z) == 0)
         opti.subject_to(alg.map(intervals)(ca.DM(mid).T, XM, ZM) == 0)
+        # the limits at every node and midpoint (the collocation points of Hermite-Simpson)
+        if self.path_names:
+            for times, Xv, Zv, Uv in ((mesh, X, Z, U), (mid, XM, ZM, UM)):
+                values = path.map(times.size)(ca.DM(times).T, Xv, Zv, Uv)
+                for row, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
+                    if np.isfinite(lo):
+                        opti.subject_to(values[row, :] >= lo)
+                    if np.isfinite(hi):
+                        opti.subject_to(values[row, :] <= hi)
+        self.path, self.path_lower, self.path_upper = path, np.array(lower), np.array(upper)
         theta0 = np.asarray(problem.initial.theta, dtype=float)
         theta_dot0 = np.asarray(problem.initial.theta_dot, dtype=float)
         x0 = np.zeros(nx)
@@ -572,7 +630,7 @@ class DirectProblem:
         Ln, Lm = cost.map(intervals + 1)(X, Z, U), cost.map(intervals)(XM, ZM, UM)
         objective = ca.sum2(ca.DM(h).T / 6 * (Ln[:, :-1] + 4 * Lm + Ln[:, 1:]))
         # the costs are of order 1e-3 (p1) to 1e-1 (p2): scale so IPOPT's tolerance means something
-        self.objective_scale = 1.0 / (1e-3 if flexible else 1e-1)
+        self.objective_scale = 1.0 / (1e-3 if weighs_phi else 1e-1)
         opti.minimize(self.objective_scale * objective)
         ipopt = {
             "print_level": 0,
@@ -589,6 +647,31 @@ class DirectProblem:
         self.objective_expr, self.nx, self.intervals = objective, nx, intervals
         self.dependent_0 = arm.initial_dependent(problem)[0]
         self._initial_guess(arm, x0)
+
+    def _limited(self, arm: ChainArm, t, x, z, u, th, thd):
+        """The limited quantities as CasADi expressions of one collocation point's variables:
+        their names (``(kind, index)``, 0-based items as in ``Limits``), the stacked values and
+        their lower and upper bounds (infinite on an open side).
+
+        The torque is that of the full dynamics (``ChainArm.torques``), the tip deflection
+        ``w_i(L_i) = e_i . Phi_i`` with the tip values of link i's modes (``ChainArm.tip_rows``).
+        """
+        ca, limits, nr = self.ca, self.limits, self.nr
+        values = {"joint_angle": th, "joint_velocity": thd, "acceleration": u}
+        if limits.intervals("torque") or limits.intervals("tip_deflection"):
+            r = arm.r
+            ph, phd = x[2 * nr : 2 * nr + r], x[2 * nr + r : 2 * nr + 2 * r]
+            q, qd = ca.vertcat(th, ph), ca.vertcat(thd, phd)
+            values["torque"] = arm.torques(t, q, qd, u)
+            values["tip_deflection"] = ca.mtimes(ca.DM(arm.tip_rows), ph)
+        names, rows, lower, upper = [], [], [], []
+        for kind in limits.KINDS:
+            for index, lo, hi in limits.intervals(kind):
+                names.append((kind, index))
+                rows.append(values[kind][index])
+                lower.append(lo)
+                upper.append(hi)
+        return names, (ca.vertcat(*rows) if rows else ca.SX.zeros(0)), lower, upper
 
     def _final_conditions(self, problem, flexible: bool) -> list[tuple[tuple[str, int], float]]:
         """``((block, row), value)`` of the states ``final:`` fixes at the last node.
@@ -702,7 +785,21 @@ class DirectProblem:
         )
         J2 = simpson(np.sum(joints(X, Z, 1) ** 2, axis=0), np.sum(joints(XM, ZM, 1) ** 2, axis=0))
         cost = float(sol.value(self.objective_expr))
+        # the limited quantities and the torques at every collocation point, in time order
+        times = np.concatenate([self.mesh, self.mid])
+        order = np.argsort(times, kind="stable")
+
+        def at_points(function):
+            parts = [
+                np.array(function.map(tv.size)(tv[None, :], Xv, Zv, Uv)).reshape(-1, tv.size)
+                for tv, Xv, Zv, Uv in ((self.mesh, X, Z, U), (self.mid, XM, ZM, UM))
+            ]
+            return np.hstack(parts)[:, order]
+
         return {
+            "points_t": times[order],
+            "limited": at_points(self.path),
+            "torque": None if self.torques is None else at_points(self.torques),
             "success": ok and bool(stats.get("success", False)),
             "status": str(stats.get("return_status", "")),
             "iterations": int(stats.get("iter_count", -1)),
