@@ -30,6 +30,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import bench_limits  # noqa: E402  (the benchmarks folder is not a package)
 
 TORQUE_CASES = ("p1-torque-0.8", "p1-torque-0.6")
+MIXED = {"torque", "acceleration"}  # limits on the control (given the state)
 
 
 def relaxed(bound: float) -> float:
@@ -73,8 +74,11 @@ def test_reference_costs_are_the_richardson_extrapolation_of_the_meshes_recorded
         assert case["cost"] == pytest.approx(extrapolated, rel=1e-14), name
         change = max(abs(extrapolated - fine["cost"]), abs(fine["cost"] - coarse["cost"]))
         assert case["cost_error_estimate"] == pytest.approx(change)
-        # the indirect solver is to agree with it to 1e-5: the reference must be well finer
-        assert case["cost_error_estimate"] < 1e-5 / 4 * case["cost"], name
+        # the indirect solver is to agree with it to 1e-5 under torque limits, to 1e-4 under
+        # state limits (issue's tolerances): the reference must be well finer
+        kinds = {limit["kind"] for limit in case["limits_finest"]}
+        agreement = 1e-5 if kinds <= MIXED else 1e-4
+        assert case["cost_error_estimate"] < agreement / 4 * case["cost"], name
 
 
 def test_reference_torque_bounds_are_the_stated_fractions_of_the_unconstrained_peak(reference):
