@@ -1,11 +1,12 @@
 """Reference optima under limits, by the independent direct method of ``direct_casadi.py``.
 
     python benchmarks/bench_limits.py [--cases p1-torque-0.8,p1-torque-0.6,...]
-                                      [--intervals 400,800,1600] [--merge]
-                                      [--output FILE.md] [--reference FILE.json]
+                                      [--intervals 400,800,1600] [--merge] [--no-flexbvp]
+                                      [--compare] [--output FILE.md] [--reference FILE.json]
 
-(defaults: every case, 400,800,1600 intervals, ``benchmarks/results/limits_direct.md`` and
-``tests/data/limits_reference.json``). Needs the optional extra ``bench`` (CasADi).
+(defaults: every case, each on its own meshes (400,800,1600 intervals for problem 1),
+``benchmarks/results/limits_direct.md`` and ``tests/data/limits_reference.json``). Needs the
+optional extra ``bench`` (CasADi).
 
 Each case is a problem with ``limits`` (``flexbvp.config.schema.Limits``) solved by
 ``direct_casadi.DirectProblem``: Hermite-Simpson on the graded mesh, the limits imposed at every
@@ -33,9 +34,12 @@ The torque cases are the paper's problem 1 with a bound on the joint of larger p
 (``flexbvp.solve``, its ``metrics["max_abs_torque"]``): the bound is a number of the case, fixed
 by that solve, and written into the reference file with it.
 
-If the importable flexbvp solves problems with limits (``Solution.limits``), each case is also
-solved by ``flexbvp.solve`` and compared: relative cost difference to the extrapolated direct
-cost, junction times against the finest mesh's, and the peak against the bound.
+If the importable flexbvp solves problems with limits (its solution then carries
+``smoothing``), each case is also solved by ``flexbvp.solve`` with default settings
+(``--compare`` does only that, against the cases of the reference file) and compared: relative
+cost difference to the extrapolated direct cost, junction times against the finest direct
+mesh's, and the largest value against the bound. flexbvp's limited quantities are evaluated
+here from its trajectory (its mesh and a dense grid), not read from its own report.
 """
 
 from __future__ import annotations
@@ -132,6 +136,9 @@ def _tip_deflection_case(bound: float):
             "problem": dataclasses.replace(load_example("paper-deflection"), limits=limits),
             "limits": limits,
             "description": f"abs(w_2(L_2)) <= {bound:g} m (unconstrained optimum: 0.0538 m)",
+            # a state limit of order 2 touches at points between nodes: the cost converges at
+            # about order 2 there (400/800/1600 intervals), so one mesh finer
+            "intervals": [800, 1600, 3200],
         }
 
     return build
@@ -601,7 +608,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--intervals",
         default=None,
-        help="comma-separated meshes (default: 400,800,1600; 200,400,800 for the three-link arm)",
+        help="comma-separated meshes (default: per case; 400,800,1600 for problem 1)",
     )
     parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")
     parser.add_argument("--reference", default=str(REFERENCE), help="JSON reference file")
