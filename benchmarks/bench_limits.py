@@ -67,6 +67,8 @@ from direct_casadi import (  # noqa: E402  (the benchmarks folder is not a packa
 )
 
 RESULTS = HERE / "results" / "limits_direct.md"
+# flexbvp's answers with the limits, kept across runs so that the report shows every case
+COMPARISONS = HERE / "results" / "limits_flexbvp.json"
 REFERENCE = HERE.parent / "tests" / "data" / "limits_reference.json"
 RICHARDSON_ORDER = 4  # Hermite-Simpson's order for the cost
 ACTIVE_MARGIN = 1e-6  # of the bound's size: a collocation point this close is on the arc
@@ -167,6 +169,7 @@ CASES = {
     "p1-torque-0.8": _torque_case(0.8),
     "p1-torque-0.6": _torque_case(0.6),
     "three-link-elbow": _elbow_case(-1.2),
+    "three-link-elbow-1.4": _elbow_case(-1.4),
     "p1-tip-deflection-0.04": _tip_deflection_case(0.04),
 }
 
@@ -363,6 +366,31 @@ FLEXBVP_ACTIVE_MARGIN = 1e-4
 DENSE_POINTS = 20001
 
 
+def flexbvp_source() -> str:
+    """Which flexbvp answered: its folder's git commit (and whether it had local changes)."""
+    import subprocess
+
+    import flexbvp
+
+    folder = Path(flexbvp.__file__).resolve().parent
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(folder), "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(folder), "status", "--porcelain", "--", "."],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "flexbvp (not a git checkout)"
+    return f"flexbvp at {head}" + (" with local changes" if dirty else "")
+
+
 def flexbvp_with_limits(problem) -> dict | None:
     """``flexbvp.solve`` on the limited problem, if the importable flexbvp takes limits (it
     then attaches ``smoothing`` to a limited solution); None otherwise. Every limited quantity
@@ -547,13 +575,17 @@ def comparison_table(results: dict, comparisons: dict) -> list[str]:
         "",
         "| case | flexbvp | time | cost | rel. diff. to direct (Richardson) | direct error "
         "estimate (rel.) | junctions: largest difference to the finest direct mesh (s) | that "
-        "mesh's largest step (s) | largest value / bound | violation | closest to the bound |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "mesh's largest step (s) | largest value / bound | violation | closest to the bound "
+        "| which flexbvp, when |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, answer in comparisons.items():
         result = results[name]
         if not answer["success"]:
-            lines.append(f"| {name} | **no**: {answer['message']} | | | | | | | | | |")
+            lines.append(
+                f"| {name} | **no**: {answer['message']} | | | | | | | | | | "
+                f"{answer.get('source', '')}, {answer.get('date', '')} |"
+            )
             continue
         relative = (answer["cost"] - result["cost"]) / abs(result["cost"])
         junctions = junction_difference(result["limits_finest"], answer["limits"])
@@ -567,9 +599,10 @@ def comparison_table(results: dict, comparisons: dict) -> list[str]:
             f"| {name} | converged | {answer['time_s']:.1f} s | {answer['cost']:.10g} | "
             f"{relative:+.2e} | {result['cost_error_estimate'] / abs(result['cost']):.1e} | "
             f"{junctions} | {result['junction_step']:.2e} | {values} | {violation} | "
-            f"{closest} |"
+            f"{closest} | {answer['source']}, {answer['date']} |"
         )
-    return lines
+    commands = sorted({f"- `{a['command']}`" for a in comparisons.values()})
+    return [*lines, "", "flexbvp's answers by:", "", *commands]
 
 
 def junction_difference(direct: list[dict], flexbvp: list[dict]) -> str:
@@ -612,6 +645,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")
     parser.add_argument("--reference", default=str(REFERENCE), help="JSON reference file")
+    parser.add_argument(
+        "--comparisons", default=str(COMPARISONS), help="JSON file of flexbvp's answers"
+    )
     parser.add_argument(
         "--merge", action="store_true", help="keep the reference file's other cases"
     )
@@ -660,6 +696,16 @@ def main(argv: list[str] | None = None) -> int:
         reference.write_text(json.dumps(document, indent=1) + "\n", encoding="utf-8")
         progress(f"reference values written to {reference}")
     comparisons = {}
+    stored = Path(args.comparisons)
+    if stored.exists():
+        comparisons = json.loads(stored.read_text(encoding="utf-8"))
+    # an answer compared with a reference that has since been recomputed is dropped
+    comparisons = {
+        name: answer
+        for name, answer in comparisons.items()
+        if name in document["cases"]
+        and answer.get("reference_date") == document["cases"][name]["date"]
+    }
     if not args.no_flexbvp:
         for name in names:
             case = document["cases"][name]
@@ -670,8 +716,16 @@ def main(argv: list[str] | None = None) -> int:
             if answer is None:
                 progress("this flexbvp does not take limits: no comparison")
                 break
+            answer.update(
+                source=flexbvp_source(),
+                command=command,
+                date=time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                reference_date=case["date"],
+            )
             comparisons[name] = answer
             progress(f"{name}: flexbvp {answer.get('message', '')}")
+        stored.parent.mkdir(parents=True, exist_ok=True)
+        stored.write_text(json.dumps(comparisons, indent=1) + "\n", encoding="utf-8")
     write_report(markdown(document, comparisons, command), args.output, progress)
     return 0
 
