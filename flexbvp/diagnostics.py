@@ -34,6 +34,11 @@ _SINGULAR_DISTANCE = 0.05
 # below round-off of it.
 _TRACKING_TOLERANCES = 1.0
 _ROUND_OFF = 1e3 * np.finfo(float).eps
+#: ``status`` of a result of a problem with limits whose smoothing did not reach its end (the
+#: limits not moved to the asked values, or the barriers' weight not driven to its target):
+#: not a solution of the limited problem, whatever the solver said of the last solve
+#: (flexbvp.search.limited). The methods' own codes are 0 to 6, the tracking check's 10.
+STATUS_LIMITS = 11
 
 
 @dataclass(frozen=True)

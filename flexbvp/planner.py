@@ -25,6 +25,7 @@ from .exceptions import (
 from .model.arm import Arm
 from .ocp.final_states import FinalStates, resolve_final_states
 from .ocp.generated_code import ocp_module
+from .ocp.limits import limited_problem
 from .ocp.objective import control_weight, state_weight
 from .ocp.problem import OptimalControlProblem
 from .ocp.redundancy import minimum_velocity_motion
@@ -207,6 +208,8 @@ def build(problem, progress: Callable[[str], None] | None = None) -> Planning:
         problem.task.t_final,
         checked.final.fixed,
     )
+    if problem.limits.any:  # smoothed by barriers; the search sets their weight (search.limited)
+        ocp = limited_problem(ocp, problem.limits, say)
     return Planning(
         problem=problem,
         arm=arm,

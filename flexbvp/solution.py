@@ -131,6 +131,8 @@ class Solution:
         self._sol = bvp_solution.sol
         self.t_final = float(planning.ocp.t_final)
         self.extra_warnings: list[str] = []
+        # a problem with limits: what the smoothing of its barriers did (flexbvp.search.limited)
+        self.smoothing: dict | None = None
         self.diagnostics: Diagnostics = diagnose(self, notes=notes, second_order=second_order)
         if self.success and self.diagnostics.tracking.off_path:
             self.success = False

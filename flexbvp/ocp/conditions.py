@@ -111,3 +111,43 @@ def ocp_function_specs(structure, coordinates, tip_point) -> list[FunctionSpec]:
             assignments=hessian_graph,
         ),
     ]
+
+
+def torque_function_specs(structure) -> list[FunctionSpec]:
+    """Function specs of the limits' module: the joint torques' part of the costate equation.
+
+    A torque limit adds ``eps b(tau)`` to the running cost, ``tau = M_1 qdd + d_1`` (the first
+    ``n`` rows of ``M qdd + d``, eq. 1). At fixed ``qdd`` and the multipliers ``nu = eps b'(tau)``
+    the costate equation gets ``-d/dx [nu^T tau]`` (flexbvp.ocp.limits):
+
+    - ``torque_gradient(x, qdd, nu, p) -> T (N)``, ``T = d/dx [nu^T (M_1 qdd + d_1)]``.
+
+    The torques depend on the arm alone, not on the task, so one module serves every task of an
+    arm; it is derived only for a problem with a torque limit.
+    """
+    arm = derive_arm(structure)
+    n, r = structure.num_joints, structure.num_elastic
+    qdd = sp.Matrix(sp.symbols(f"qdd_1:{n + r + 1}", real=True))
+    nu = sp.Matrix(sp.symbols(f"nu_1:{n + 1}", real=True))
+    x_symbols = arm.q[:n] + arm.qd[:n] + arm.q[n:] + arm.qd[n:]
+    joint_rows = list(range(n))
+    torques = arm.mass_matrix.extract(joint_rows, list(range(n + r))) * qdd + arm.forcing.extract(
+        joint_rows, [0]
+    )
+    graph, reduced = shared_graph(list(torques), prefix="_s")
+    weighted = sp.Add(*(nu[i] * reduced[i] for i in range(n)))
+    adjoints, gradient = reverse_gradient(graph, weighted, x_symbols, prefix="_b")
+    return [
+        FunctionSpec(
+            "torque_gradient",
+            (
+                Argument("x", x_symbols),
+                Argument("qdd", tuple(qdd)),
+                Argument("nu", tuple(nu)),
+                Argument("p", arm.params),
+            ),
+            (Output("T", list(gradient)),),
+            "T = d/dx [nu^T (M_1 qdd + d_1)] at fixed qdd and nu.",
+            assignments=tuple(graph) + tuple(adjoints),
+        )
+    ]

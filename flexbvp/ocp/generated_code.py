@@ -37,6 +37,23 @@ def ocp_module(
     return module
 
 
+def limits_module(structure, progress: Callable[[str], None] | None = None):
+    """The generated module of the torque limits' costate terms for an arm
+    (``flexbvp.ocp.conditions.torque_function_specs``); its own cache entry, so that a problem
+    without limits never derives it and the optimal-control module stays what it was."""
+
+    def generate() -> str:
+        from ..codegen.printer import generate_module
+        from .conditions import torque_function_specs
+
+        return generate_module(torque_function_specs(structure))
+
+    module, _ = load_or_generate(
+        "limits", structure.to_json(), generate, progress, sources=OCP_CODE_SOURCES
+    )
+    return module
+
+
 def _expected_time(structure) -> str:
     """A rough duration for a cold derivation (benchmarks/results/scaling.md: two links of two
     modes take a fraction of a second, three links of three modes seconds, five links of four

@@ -20,6 +20,7 @@ from ..planner import Planning
 from ..solution import Solution
 from .automatic import LoadHomotopyPath
 from .homotopy import homotopy_solve
+from .limited import solve_with_limits
 from .loop import SEARCH_ORDER, resolved_options, search
 from .modes import ModesPath
 from .paths import Path
@@ -75,6 +76,10 @@ def solve(
     """
     sink = fan_out(log_event, events, None if progress is None else text_sink(progress))
     options = resolved_options(problem, options, method)
+    if problem.limits.any and planning is None and guess is None:
+        return solve_with_limits(
+            problem, options, sink, lambda free: solve(free, options=options, events=sink)
+        )
     asks_homotopy = getattr(problem.solver, "homotopy", None) is not None
     if asks_homotopy and guess is None and planning is None:
         return homotopy_solve(problem, options=options, events=sink)

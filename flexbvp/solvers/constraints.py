@@ -40,7 +40,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["ControlBox", "barrier_root", "box_barrier", "box_control", "inverse_penalty"]
+__all__ = [
+    "ControlBox",
+    "affine_barrier_control",
+    "barrier_root",
+    "box_barrier",
+    "box_control",
+    "extended_inverse_penalty",
+    "inverse_penalty",
+]
 
 # Newton on (2) inside a bracket: a few steps from the start below; the bisection fallback
 # halves the bracket at worst, so this many reach round-off from any start.
@@ -235,3 +243,182 @@ def inverse_penalty(margin: ArrayLike, eps: float) -> tuple[np.ndarray, np.ndarr
     with np.errstate(divide="ignore"):
         inverse = np.where(G > 0, 1.0 / np.where(G > 0, G, 1.0), np.inf)
     return eps * inverse, -eps * inverse**2, 2.0 * eps * inverse**3
+
+
+def affine_barrier_control(
+    weight: ArrayLike,
+    gradient: ArrayLike,
+    slope: ArrayLike,
+    offset: ArrayLike,
+    lower: ArrayLike,
+    upper: ArrayLike,
+    eps: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scalar control law under affine limits ``lower_k < slope_k u + offset_k < upper_k``.
+
+    At each of ``m`` points, ``u`` minimises the strictly convex
+
+        phi(u) = 1/2 r u^2 + g u + eps sum_k b_k(s_k),   s_k = a_k u + c_k,
+        b_k(s) = -ln(s - lower_k) - ln(upper_k - s)  (the finite sides only),           (3)
+
+    the law of one redundant joint under torque limits (``s_k`` a torque, affine in ``u`` at a
+    given state) and an acceleration box (``a = 1, c = 0``). ``phi'`` runs from ``-inf`` to
+    ``+inf`` across the open interval of feasible ``u``, so the root is unique. Near an active
+    limit it sits at a distance ``~ eps / |phi'|`` from the limit's end, which in ``u`` itself
+    would carry no correct digit of that distance; the root is therefore found as the distance
+    ``delta`` from the nearer end of the interval, by a bracketed Newton iteration on
+    ``delta phi'`` (almost linear in ``delta`` there: ``eps / |a|`` plus ``delta`` times the
+    rest), and every gap ``s_k - lower_k``, ``upper_k - s_k`` is formed from ``delta`` without
+    cancellation.
+
+    Parameters
+    ----------
+    weight : array_like, shape (m,) or ()
+        ``r > 0``.
+    gradient : array_like, shape (m,)
+        ``g``.
+    slope, offset : array_like, shape (m, K)
+        ``a_k``, ``c_k`` per point and limit.
+    lower, upper : array_like, shape (K,)
+        ``-inf`` / ``inf`` where a side is unbounded; ``lower < upper``.
+    eps : float
+        > 0.
+
+    Returns
+    -------
+    u : ndarray, shape (m,)
+        NaN where no ``u`` satisfies every limit.
+    gap_lower, gap_upper : ndarray, shape (m, K)
+        ``s_k - lower_k`` and ``upper_k - s_k`` at the root (``inf`` for an unbounded side):
+        ``b_k'(s_k) = 1 / gap_upper - 1 / gap_lower``.
+    """
+    eps = float(eps)
+    if not eps > 0:
+        raise ValueError(f"`eps` must be > 0, but is {eps}.")
+    g = np.atleast_1d(np.asarray(gradient, dtype=float))
+    r = np.broadcast_to(np.asarray(weight, dtype=float), g.shape)
+    a = np.atleast_2d(np.asarray(slope, dtype=float))
+    c = np.atleast_2d(np.asarray(offset, dtype=float))
+    lower = np.asarray(lower, dtype=float)[None, :]
+    upper = np.asarray(upper, dtype=float)[None, :]
+    # a limit that does not depend on u (a = 0, not met in practice) constrains nothing here
+    a = np.where(a == 0.0, np.finfo(float).tiny, a)
+    with np.errstate(invalid="ignore", over="ignore"):
+        # each limit's interval of u: the end where s reaches upper, and where it reaches lower
+        at_upper, at_lower = (upper - c) / a, (lower - c) / a
+    rising = a > 0
+    end_high = np.where(rising, at_upper, at_lower)  # U_k: the larger end in u
+    end_low = np.where(rising, at_lower, at_upper)  # L_k
+    high, low = np.min(end_high, axis=1), np.max(end_low, axis=1)
+    size = np.abs(a)
+
+    def derivative(d_high, d_low):
+        """``phi'`` and ``phi''`` from each limit's distances to its ends in u (>= 0)."""
+        gap_up = np.where(rising, d_high, d_low) * size
+        gap_down = np.where(rising, d_low, d_high) * size
+        with np.errstate(divide="ignore"):
+            slope_terms = 1.0 / gap_up - 1.0 / gap_down
+            curvature = 1.0 / gap_up**2 + 1.0 / gap_down**2
+        return eps * np.sum(a * slope_terms, axis=1), eps * np.sum(a * a * curvature, axis=1)
+
+    def phi_prime(v):
+        with np.errstate(invalid="ignore"):
+            barrier, _ = derivative(end_high - v[:, None], v[:, None] - end_low)
+        return r * v + g + barrier
+
+    feasible = low < high
+    # a point inside the interval, and the side of the root: phi'(ref) > 0 puts the root
+    # between the low end and ref, so it is sought as ref's distance above the low end
+    both = np.isfinite(low) & np.isfinite(high)
+    span = np.where(both, high - low, 1.0 + np.abs(np.where(np.isfinite(low), low, high)))
+    ref = np.where(both, 0.5 * (low + high), np.where(np.isfinite(low), low, high))
+    ref = np.where(feasible, ref, 0.0)
+    # an unbounded side: step away from the finite end until phi' has the sign that brackets
+    away = np.where(np.isfinite(low), 1.0, -1.0)
+    ref = np.where(both, ref, ref + away * span)
+    for _ in range(_MAX_ITERATIONS):
+        value = phi_prime(ref)
+        wrong = ~both & feasible & (value * away < 0)
+        if not np.any(wrong):
+            break
+        span = np.where(wrong, 2.0 * span, span)
+        ref = np.where(wrong, ref + away * span, ref)
+    from_low = phi_prime(ref) > 0
+    end = np.where(from_low, low, high)
+    # delta in (0, reach]: u = end + direction * delta
+    direction = np.where(from_low, 1.0, -1.0)
+    reach = np.abs(ref - end)
+
+    def distances(delta):
+        # np.where evaluates both sides: the unused one may be inf - inf
+        with np.errstate(invalid="ignore"):
+            return _distances(delta)
+
+    def _distances(delta):
+        d_high = np.where(
+            from_low[:, None],
+            (end_high - low[:, None]) - delta[:, None],
+            (end_high - high[:, None]) + delta[:, None],
+        )
+        d_low = np.where(
+            from_low[:, None],
+            (low[:, None] - end_low) + delta[:, None],
+            (high[:, None] - end_low) - delta[:, None],
+        )
+        return d_high, d_low
+
+    def residual(delta):
+        """``K(delta) = delta * sigma phi'``, > 0 near the end, <= 0 at ``reach``, and its
+        derivative in ``delta``."""
+        d_high, d_low = distances(delta)
+        barrier, curvature = derivative(d_high, d_low)
+        v = end + direction * delta
+        value = -direction * (r * v + g + barrier)  # sigma phi', positive near the end
+        return delta * value, value - delta * (r + curvature)
+
+    delta = 0.5 * reach
+    below, above = np.zeros_like(reach), reach.copy()
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for _ in range(_MAX_ITERATIONS):
+            K, dK = residual(delta)
+            below = np.where(K > 0, delta, below)
+            above = np.where(K <= 0, delta, above)
+            newton = delta - K / dK
+            inside = (newton > below) & (newton < above) & np.isfinite(newton)
+            step = np.where(inside, newton, 0.5 * (below + above))
+            done = (np.abs(step - delta) <= _ROOT_TOL * delta) | ~feasible
+            delta = step
+            if np.all(done):
+                break
+    d_high, d_low = distances(delta)
+    gap_up = np.where(rising, d_high, d_low) * size
+    gap_down = np.where(rising, d_low, d_high) * size
+    u = np.where(feasible, end + direction * delta, np.nan)
+    bad = ~feasible[:, None]
+    return u, np.where(bad, np.nan, gap_down), np.where(bad, np.nan, gap_up)
+
+
+def extended_inverse_penalty(
+    margin: ArrayLike, eps: float, knee: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`inverse_penalty` for ``G >= knee``, continued below ``knee`` by its quadratic
+    Taylor polynomial there (an extended interior penalty: twice continuously differentiable
+    and convex, finite for every ``G``).
+
+    A continuation step's warm start, and Newton's iterates, may leave the limit; the pure
+    interior penalty is undefined there and the step fails for no fault of the problem. With
+    ``knee`` well below the margin the extremal keeps at ``eps`` (``~ eps^(1/3)`` on a boundary
+    arc, docs/solver.md), the converged extremal never uses the extension: the caller checks
+    that it ends inside the limit.
+    """
+    G = np.asarray(margin, dtype=float)
+    knee = float(knee)
+    if not knee > 0:
+        raise ValueError(f"`knee` must be > 0, but is {knee}.")
+    P, dP, d2P = inverse_penalty(np.maximum(G, knee), eps)
+    below = G < knee
+    d = G - knee
+    P = np.where(below, eps * (1.0 / knee - d / knee**2 + d * d / knee**3), P)
+    dP = np.where(below, eps * (-1.0 / knee**2 + 2.0 * d / knee**3), dP)
+    d2P = np.where(below, 2.0 * eps / knee**3, d2P)
+    return P, dP, d2P

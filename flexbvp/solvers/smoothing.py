@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 from numpy.typing import ArrayLike
 
+from ..events import Sink
 from .base import BVP, BVPSolution
 from .continuation import continuation
 from .continuation_records import ContinuationResult
@@ -89,6 +90,8 @@ def smooth_out(
     t: ArrayLike,
     y: ArrayLike,
     settings: ContinuationSettings | None = None,
+    *,
+    events: Sink | None = None,
 ) -> SmoothingResult:
     """Solve ``family(schedule.target)`` by continuation from ``family(schedule.start)``.
 
@@ -101,6 +104,8 @@ def smooth_out(
         The first guess at ``schedule.start``.
     settings : ContinuationSettings, optional
         How each step is solved (its ``name`` is replaced by the schedule's).
+    events : callable, optional
+        ``events(step)`` gets a :class:`~flexbvp.events.Step` for every solve.
 
     Returns
     -------
@@ -109,7 +114,7 @@ def smooth_out(
     """
     settings = ContinuationSettings() if settings is None else settings
     settings = settings.replace(name=schedule.name)
-    result = continuation(family, schedule.start, schedule.target, t, y, settings)
+    result = continuation(family, schedule.start, schedule.target, t, y, settings, events=events)
     reached = result.parameter
     success = bool(result.success) and reached is not None and reached == schedule.target
     return SmoothingResult(success, reached, schedule.target, result.solution, result)

@@ -1,0 +1,425 @@
+"""The arm's optimal-control problem with limits: smoothed by barriers in the running cost.
+
+Each limit of ``problem.limits`` (docs/problem-file.md, "limits") adds a term to the running
+cost, weighted by ``eps * cost_scale`` (``cost_scale``: the unconstrained optimum's cost per
+second, so that ``eps`` is dimensionless and its error law the same on every problem;
+docs/solver.md, "Limits: the design"):
+
+- **torque** ``lo <= tau_j <= hi`` (a mixed constraint) and **acceleration** ``lo <= u_i <= hi``
+  (a box on the control): the logarithmic barrier ``b(s) = -ln((s - lo) / w) - ln((hi - s) / w)``
+  (``w`` the limit's size, ``flexbvp.solvers.constraints``). At a given state the accelerations
+  are affine in ``u``, ``qdd(u) = P_u u + p0``, so are the torques ``tau = M_1 qdd + d_1 = A u +
+  tau0``; the control law is the pointwise minimiser of the strictly convex
+
+      u^T R u + g^T u + eps sum b(A u + tau0) (+ the box's barrier),   g = P_u^T lambda_vel,
+
+  a scalar root for one redundant joint (``affine_barrier_control``). With the torques'
+  multipliers ``nu_j = eps b'(tau_j)`` the adjoint of the task's constraint becomes
+  ``E_z^T mu = (lambda_vel + M_1^T nu)_z`` and, by the envelope theorem, the costate equation
+  ``lambda' = -2 Q x - P lambda + G(mu) - d/dx [nu^T tau(x, qdd)]`` at fixed ``qdd, nu`` (the
+  generated ``torque_gradient``, ``flexbvp.ocp.conditions``): each ``eps`` is the exact minimum
+  principle of a perturbed problem.
+- **joint_angle, joint_velocity, tip_deflection** (pure state constraints, each linear in ``x``:
+  ``s = c^T x``): the interior penalty ``w / (s - lo) + w / (hi - s)`` (``inverse_penalty``),
+  whose gradient and Hessian in ``x`` are closed forms.
+
+The BVP Jacobian is exact with state limits only (the penalty's Hessian added to the
+unconstrained one); with torque or acceleration limits it is a forward-difference Jacobian of
+the right-hand side, all columns at once over every point (the law is a root: its exact
+Jacobian is one more implicit differentiation, not written yet).
+
+The cost reported is the problem's own, ``x^T Q x + u^T R u`` at the law's ``u``
+(:meth:`LimitedProblem.running_cost`); the barriers' share is :meth:`LimitedProblem.barrier_cost`.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from types import ModuleType
+from typing import NamedTuple
+
+import numpy as np
+
+from ..exceptions import ConfigError
+from ..solvers.constraints import (
+    ControlBox,
+    affine_barrier_control,
+    box_control,
+    extended_inverse_penalty,
+)
+from .generated_code import limits_module
+from .problem import OptimalControlProblem, _generated, _points_first
+
+#: The kinds whose limit acts on the control law (at a given state).
+CONTROL_KINDS = ("torque", "acceleration")
+#: The kinds that are pure state constraints.
+STATE_KINDS = ("joint_angle", "joint_velocity", "tip_deflection")
+
+
+@dataclass(frozen=True, eq=False)  # one item is one limit: compared and hashed by identity
+class LimitItem:
+    """One bounded item: ``lower <= value <= upper`` (``-inf``/``inf`` for an open side).
+
+    ``index`` is the item's 0-based place in its kind (a joint, a redundant joint, a flexible
+    link); ``row`` (state limits) is ``c`` with ``value = c^T x``; ``size`` the limit's scale
+    (half the interval, or the one finite bound's magnitude), which makes the barrier and the
+    penalty dimensionless.
+    """
+
+    kind: str
+    index: int
+    lower: float
+    upper: float
+    size: float
+    row: np.ndarray | None = None
+
+    @property
+    def label(self) -> str:
+        """The limit as ``solver.homotopy`` names it (0-based): ``limits.torque.0``."""
+        return f"limits.{self.kind}.{self.index}"
+
+    def widened(self, factor: float) -> LimitItem:
+        """The limit moved outwards by ``(factor - 1) size`` on each finite side."""
+        extra = (float(factor) - 1.0) * self.size
+        return replace(self, lower=self.lower - extra, upper=self.upper + extra)
+
+    def excess(self, values: np.ndarray) -> float:
+        """How far ``values`` go beyond the limit (negative: the margin left)."""
+        values = np.asarray(values, dtype=float)
+        return float(max(np.max(values - self.upper), np.max(self.lower - values)))
+
+
+def resolve_limits(limits, arm, layout) -> tuple[LimitItem, ...]:
+    """The bounded items of ``limits`` (a :class:`flexbvp.config.schema.Limits`) on this arm.
+
+    Raises ConfigError for an item that does not exist (a joint beyond the arm's, ...).
+    """
+    n, N = layout.n, layout.N
+    flexible = arm.tip_deflection_rows()
+    counts = {
+        "torque": n,
+        "joint_velocity": n,
+        "joint_angle": n,
+        "acceleration": len(layout.redundant),
+        "tip_deflection": flexible.shape[0],
+    }
+    items, errors = [], []
+    for kind in (*CONTROL_KINDS, *STATE_KINDS):
+        bounds = getattr(limits, kind) or ()
+        if len(bounds) > counts[kind]:
+            errors.append(
+                f"limits.{kind}: {len(bounds)} items given, but the arm has {counts[kind]}"
+            )
+            continue
+        for index, lower, upper in limits.intervals(kind):
+            finite = [abs(v) for v in (lower, upper) if np.isfinite(v)]
+            if not finite:
+                continue
+            if not lower < upper:
+                errors.append(f"limits.{kind}.{index}: the bound [{lower:g}, {upper:g}] is empty")
+                continue
+            size = 0.5 * (upper - lower) if len(finite) == 2 else (finite[0] or 1.0)
+            row = None
+            if kind in STATE_KINDS:
+                row = np.zeros(N)
+                if kind == "joint_angle":
+                    row[index] = 1.0
+                elif kind == "joint_velocity":
+                    row[n + index] = 1.0
+                else:
+                    row[layout.state_blocks["phi"]] = flexible[index]
+            items.append(LimitItem(kind, index, float(lower), float(upper), float(size), row))
+    if errors:
+        raise ConfigError(errors)
+    control = [item for item in items if item.kind in CONTROL_KINDS]
+    nu = len(layout.redundant)
+    if control and nu > 1 and any(item.kind == "torque" for item in control):
+        raise ConfigError(
+            [
+                "limits.torque: torque limits need one redundant joint (the control law is then "
+                f"a scalar root); this task has {nu}"
+            ]
+        )
+    return tuple(items)
+
+
+def limited_problem(base: OptimalControlProblem, limits, progress=None) -> LimitedProblem:
+    """``base`` with the bounded items of ``limits`` (the torque module derived or loaded when
+    a torque is limited)."""
+    items = resolve_limits(limits, base.arm, base.layout)
+    module = None
+    if any(item.kind == "torque" for item in items):
+        module = limits_module(base.arm.structure, progress)
+    return LimitedProblem(base, items, module)
+
+
+class _Law(NamedTuple):
+    """The limited control law at m points (points first)."""
+
+    u: np.ndarray  # (m, nu)
+    qdd: np.ndarray  # (m, nq)
+    mu: np.ndarray  # (m, k), the task constraint's multipliers
+    nu: np.ndarray  # (m, n), the torques' multipliers eps b'(tau), zero where unlimited
+    values: np.ndarray  # (m, K), each control limit's value (torque, u)
+    barrier: np.ndarray  # (m,), eps sum b over the control limits
+
+
+class LimitedProblem(OptimalControlProblem):
+    """:class:`OptimalControlProblem` with limits smoothed at ``eps`` (module docstring).
+
+    Parameters
+    ----------
+    base : OptimalControlProblem
+        The unconstrained problem (its arm, module, task, weights and ends are shared).
+    items : sequence of LimitItem
+    torque_module : module or None
+        The generated ``torque_gradient`` (``flexbvp.ocp.generated_code.limits_module``);
+        needed with a torque limit.
+    eps : float
+        The smoothing weight, dimensionless.
+    cost_scale : float
+        What ``eps`` is relative to: the unconstrained optimum's cost per second.
+    """
+
+    def __init__(
+        self,
+        base: OptimalControlProblem,
+        items: Sequence[LimitItem],
+        torque_module: ModuleType | None = None,
+        *,
+        eps: float = 1e-2,
+        cost_scale: float = 1.0,
+    ) -> None:
+        self.__dict__.update(base.__dict__)
+        self.items = tuple(items)
+        self.torque_module = torque_module
+        self.eps = float(eps)
+        self.cost_scale = float(cost_scale)
+        if any(item.kind == "torque" for item in self.items) and torque_module is None:
+            raise ValueError("a torque limit needs the generated torque_gradient module")
+        nu = len(self.layout.redundant)
+        if nu > 1 and self.control_items and not self._box_only:
+            raise ValueError("torque limits need one redundant joint")
+
+    # parameters ---------------------------------------------------------------------------
+    def at(
+        self,
+        *,
+        eps: float | None = None,
+        items: Sequence[LimitItem] | None = None,
+        cost_scale: float | None = None,
+    ) -> LimitedProblem:
+        """A copy at another ``eps``, cost scale or with other (e.g. widened) limits;
+        everything else, the generated code and the remembered path accelerations included,
+        is shared."""
+        other = copy.copy(self)
+        if eps is not None:
+            other.eps = float(eps)
+        if cost_scale is not None:
+            other.cost_scale = float(cost_scale)
+        if items is not None:
+            other.items = tuple(items)
+        return other
+
+    @property
+    def weight(self) -> float:
+        """``eps * cost_scale``: what multiplies the dimensionless barriers and penalties."""
+        return self.eps * self.cost_scale
+
+    @property
+    def knee(self) -> float:
+        """Where the state limits' penalty is continued by its Taylor polynomial (in parts of
+        the limit's size): ``sqrt(eps)``, far below the ``eps^(1/3)`` the extremal keeps."""
+        return float(np.sqrt(self.eps))
+
+    @property
+    def control_items(self) -> tuple[LimitItem, ...]:
+        return tuple(item for item in self.items if item.kind in CONTROL_KINDS)
+
+    @property
+    def state_items(self) -> tuple[LimitItem, ...]:
+        return tuple(item for item in self.items if item.kind in STATE_KINDS)
+
+    @property
+    def _box_only(self) -> bool:
+        return all(item.kind == "acceleration" for item in self.control_items)
+
+    # the control law ------------------------------------------------------------------------
+    def _law(self, t: np.ndarray, y: np.ndarray, R_scale: float) -> _Law:
+        lay = self.layout
+        N, n, nq = lay.N, lay.n, lay.nq
+        x, lam = y[:N], y[N:]
+        _, e_z, e_u, offset = self._system(t, x)
+        self._check_regular(t, e_z)
+        m = x.shape[1]
+        zc, uc = lay.z_columns, lay.u_columns
+        lam_vel = _points_first(lam[lay.velocity_index])
+        e_z_t = np.swapaxes(e_z, 1, 2)
+        mu0 = np.linalg.solve(e_z_t, lam_vel[:, zc][..., None])[..., 0]
+        g = lam_vel[:, uc] - np.einsum("mku,mk->mu", e_u, mu0)
+        # qdd(u) = P u + p0 at this state
+        nu_count = uc.size
+        P = np.zeros((m, nq, nu_count))
+        P[:, uc, np.arange(nu_count)] = 1.0
+        P[:, zc] = -np.linalg.solve(e_z, e_u)
+        p0 = np.zeros((m, nq))
+        p0[:, zc] = -np.linalg.solve(e_z, offset[..., None])[..., 0]
+        R = R_scale * self.R
+        items = self.control_items
+        torques = [item for item in items if item.kind == "torque"]
+        joints = [item.index for item in torques]
+        if torques:
+            q, qd = self.split(x)
+            mass, forcing = self.arm.dynamics(q, qd)
+            M1 = _points_first(mass)[:, joints, :]  # (m, T, nq)
+            A = M1 @ P  # (m, T, nu)
+            tau0 = np.einsum("mtq,mq->mt", M1, p0) + _points_first(forcing)[:, joints]
+        lower = np.array([item.lower for item in items])
+        upper = np.array([item.upper for item in items])
+        sizes = np.array([item.size for item in items])
+        if nu_count == 1:
+            slope = np.ones((m, len(items)))
+            offset_k = np.zeros((m, len(items)))
+            if torques:
+                slope[:, : len(torques)] = A[:, :, 0]
+                offset_k[:, : len(torques)] = tau0
+            u1, gap_lower, gap_upper = affine_barrier_control(
+                2.0 * R[0, 0], g[:, 0], slope, offset_k, lower, upper, self.weight
+            )
+            u = u1[:, None]
+            values = slope * u + offset_k
+        else:  # acceleration boxes alone, each on its own redundant joint (diagonal R)
+            box_lower, box_upper = np.full(nu_count, -np.inf), np.full(nu_count, np.inf)
+            for item in items:
+                box_lower[item.index], box_upper[item.index] = item.lower, item.upper
+            unconstrained = -0.5 * np.linalg.solve(R, g.T).T
+            u = unconstrained.copy()
+            boxed = np.array([item.index for item in items])
+            law, _ = box_control(
+                ControlBox(box_lower[boxed], box_upper[boxed]),
+                g[:, boxed].T,
+                2.0 * np.diag(R)[boxed],
+                self.weight,
+            )
+            u[:, boxed] = law.T
+            values = u[:, boxed]
+            gap_lower, gap_upper = values - lower, upper - values
+        with np.errstate(divide="ignore", invalid="ignore"):
+            log_terms = np.where(np.isfinite(lower), -np.log(gap_lower / sizes), 0.0) + np.where(
+                np.isfinite(upper), -np.log(gap_upper / sizes), 0.0
+            )
+            slopes = 1.0 / gap_upper - 1.0 / gap_lower
+        barrier = self.weight * np.sum(log_terms, axis=1)
+        qdd = np.einsum("mqu,mu->mq", P, u) + p0
+        nu = np.zeros((m, n))
+        adjoint = lam_vel.copy()
+        if torques:
+            nu[:, joints] = self.weight * slopes[:, : len(torques)]
+            adjoint += np.einsum("mtq,mt->mq", M1, nu[:, joints])
+        mu = np.linalg.solve(e_z_t, adjoint[:, zc][..., None])[..., 0]
+        return _Law(u, qdd, mu, nu, values, barrier)
+
+    def control(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
+        if not self.control_items:
+            return super().control(t, y, R_scale)
+        return self._law(t, y, R_scale).u.T
+
+    # the state limits' penalty --------------------------------------------------------------
+    def _penalty(self, x: np.ndarray):
+        """``(P, dP/dx, d2P/dx2)`` of the state limits at the points: (m,), (N, m), (N, N, m)."""
+        items = self.state_items
+        N, m = self.layout.N, x.shape[1]
+        value, grad, hess = np.zeros(m), np.zeros((N, m)), np.zeros((N, N, m))
+        for item in items:
+            s = item.row @ x
+            for side, bound in ((-1.0, item.lower), (1.0, item.upper)):
+                if not np.isfinite(bound):
+                    continue  # an open side
+                gap = side * (bound - s)
+                P, dP, d2P = extended_inverse_penalty(gap / item.size, self.weight, self.knee)
+                # the margin gap / size falls with s on the upper side, rises on the lower
+                value += P
+                grad += np.outer(item.row, -side * dP / item.size)
+                hess += np.einsum("i,j,m->ijm", item.row, item.row, d2P / item.size**2)
+        return value, grad, hess
+
+    # the boundary-value problem -------------------------------------------------------------
+    def rhs(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
+        lay = self.layout
+        N = lay.N
+        if not self.control_items:
+            out = super().rhs(t, y, R_scale)
+        else:
+            law = self._law(t, y, R_scale)
+            x, lam = y[:N], y[N:]
+            G = _generated(self.module.gradient, x, law.qdd.T, law.mu.T, self.arm.params)
+            if np.any(law.nu):
+                G = G - _generated(
+                    self.torque_module.torque_gradient, x, law.qdd.T, law.nu.T, self.arm.params
+                )
+            out = np.empty_like(y)
+            out[lay.position_index] = x[lay.velocity_index]
+            out[lay.velocity_index] = law.qdd.T
+            lam_dot = -2.0 * self.Q @ x + G
+            lam_dot[lay.velocity_index] -= lam[lay.position_index]
+            out[N:] = lam_dot
+        if self.state_items:
+            _, grad, _ = self._penalty(y[:N])
+            out[N:] -= grad
+        return out
+
+    def rhs_jacobian(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
+        N = self.layout.N
+        if self.control_items:
+            return self.finite_difference_jacobian(t, y, R_scale)
+        jac = super().rhs_jacobian(t, y, R_scale)
+        if self.state_items:
+            _, _, hess = self._penalty(y[:N])
+            jac[N:, :N] -= hess
+        return jac
+
+    def finite_difference_jacobian(
+        self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0
+    ) -> np.ndarray:
+        """``d y' / d y`` by forward differences, every column at once: one right-hand side
+        on ``2N + 1`` copies of the points. The step is relative to each component's own size
+        on this mesh (the costates of the deflection problem are small: NOTES in
+        docs/solver.md, "Scaling")."""
+        n2, m = y.shape
+        t = np.broadcast_to(np.atleast_1d(np.asarray(t, dtype=float)), (m,))
+        base = self.rhs(t, y, R_scale)
+        typical = np.max(np.abs(y), axis=1, keepdims=True)
+        step = np.sqrt(np.finfo(float).eps) * np.maximum(
+            np.abs(y), np.maximum(1e-3 * typical, 1e-12)
+        )
+        shifted = np.repeat(y[:, None, :], n2, axis=1)  # [:, k, :]: component k moved
+        columns = np.arange(n2)
+        shifted[columns, columns, :] += step
+        step = shifted[columns, columns, :] - y  # the step actually taken
+        moved = self.rhs(np.tile(t, n2), shifted.reshape(n2, n2 * m), R_scale)
+        return (moved.reshape(n2, n2, m) - base[:, None, :]) / step[None, :, :]
+
+    # what is reported -----------------------------------------------------------------------
+    def barrier_cost(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
+        """The smoothing's part of the running cost, shape (m,): ``eps cost_scale`` times the
+        barriers and penalties (not in :meth:`running_cost`, the problem's own cost)."""
+        N = self.layout.N
+        total = np.zeros(y.shape[1])
+        if self.control_items:
+            total += self._law(t, y, R_scale).barrier
+        if self.state_items:
+            total += self._penalty(y[:N])[0]
+        return total
+
+    def limit_values(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> dict:
+        """``{item: values (m,)}``: each limited quantity along ``y`` (a torque, an
+        acceleration, ``c^T x``)."""
+        out = {}
+        if self.control_items:
+            law = self._law(t, y, R_scale)
+            out.update(zip(self.control_items, law.values.T, strict=True))
+        for item in self.state_items:
+            out[item] = item.row @ y[: self.layout.N]
+        return out

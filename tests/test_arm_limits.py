@@ -1,0 +1,290 @@
+"""Limits on the arm by the indirect method (flexbvp.ocp.limits, flexbvp.search.limited).
+
+The pieces are checked against what they must equal by an independent route: the generated
+torque terms against finite differences of the arm's torques (eq. 1), the control law against a
+brute-force minimisation of the Hamiltonian written from the forward dynamics, the costate
+equation against finite differences of the minimised Hamiltonian (the envelope theorem). The
+paper's problem 1 under a torque limit on joint 1 (its peak, 70.16 N m, is the larger of the
+two) is then solved by default.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mpmath
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+
+from flexbvp import load_example, solve
+from flexbvp.config.schema import Limits
+from flexbvp.diagnostics import STATUS_LIMITS
+from flexbvp.exceptions import ConfigError
+from flexbvp.planner import build
+from flexbvp.search.limited import reached
+from flexbvp.solvers.constraints import affine_barrier_control
+
+
+@pytest.fixture(scope="module")
+def problem_1():
+    return load_example("paper-deflection")
+
+
+@pytest.fixture(scope="module")
+def torque_peak(paper_deflection):
+    """The unconstrained optimum's peak |tau_1| (70.16 N m by an independent direct method)."""
+    return float(np.max(np.abs(paper_deflection.samples["tau"][0])))
+
+
+def _with_limits(problem, **limits):
+    return dataclasses.replace(problem, limits=Limits(**limits))
+
+
+def _limited_ocp(problem, eps, cost_scale, **limits):
+    return build(_with_limits(problem, **limits)).ocp.at(eps=eps, cost_scale=cost_scale)
+
+
+def test_the_unconstrained_peak_is_the_direct_methods(torque_peak):
+    # the independent direct method's 70.16 N m (joint 1) is the one a torque limit must bind
+    assert torque_peak == pytest.approx(70.16, abs=0.01)
+
+
+# ----------------------------------------------------------------------- the pointwise law
+
+
+def _brute_force(phi, low, high):
+    """The minimiser of a convex ``phi`` on ``(low, high)`` by a bounded scalar search."""
+    inner = 1e-14 * (abs(low) + abs(high))
+    found = minimize_scalar(
+        phi, bounds=(low + inner, high - inner), method="bounded", options={"xatol": 1e-13}
+    )
+    return found.x
+
+
+@pytest.mark.parametrize(
+    ("r", "g", "a", "c", "lower", "upper"),
+    [
+        (2.0, 5.0, [1.0], [0.0], [-1.0], [1.0]),  # a box, the clip at -1 binding
+        (2.0, -0.1, [1.0], [0.0], [-1.0], [1.0]),  # a box, inside
+        (1e-6, 3e-5, [40.0, 1.0], [2.0, 0.0], [-30.0, -10.0], [30.0, 10.0]),  # torque and box
+        (2e-6, -1e-4, [-25.0], [5.0], [-np.inf], [20.0]),  # a one-sided torque limit
+    ],
+)
+def test_affine_barrier_control_is_the_brute_force_minimiser(r, g, a, c, lower, upper):
+    eps = 1e-7
+    a, c, lower, upper = (np.array(v, dtype=float) for v in (a, c, lower, upper))
+    u, gap_lower, gap_upper = affine_barrier_control(
+        r, np.array([g]), a[None], c[None], lower, upper, eps
+    )
+
+    # phi' by bisection in 40 digits: an independent root of the stationarity condition
+    mpmath.mp.dps = 40
+
+    def phi_prime(v):
+        total = mpmath.mpf(r) * v + g
+        for ak, ck, lo, hi in zip(a, c, lower, upper, strict=True):
+            s = mpmath.mpf(ak) * v + ck
+            if np.isfinite(hi):
+                total += eps * ak / (hi - s)
+            if np.isfinite(lo):
+                total -= eps * ak / (s - lo)
+        return total
+
+    ends = np.sort(np.vstack([(lower - c) / a, (upper - c) / a]), axis=0)
+    low = mpmath.mpf(np.max(ends[0])) if np.isfinite(np.max(ends[0])) else mpmath.mpf(-1e3)
+    high = mpmath.mpf(np.min(ends[1])) if np.isfinite(np.min(ends[1])) else mpmath.mpf(1e3)
+    for _ in range(200):
+        middle = (low + high) / 2
+        low, high = (middle, high) if phi_prime(middle) < 0 else (low, middle)
+    expected = float((low + high) / 2)
+    assert u[0] == pytest.approx(expected, rel=1e-14, abs=1e-15)
+    s = a * u[0] + c
+    # the gaps are the distances to the limits, formed without cancellation
+    np.testing.assert_allclose(gap_lower[0][np.isfinite(lower)], (s - lower)[np.isfinite(lower)])
+    np.testing.assert_allclose(gap_upper[0][np.isfinite(upper)], (upper - s)[np.isfinite(upper)])
+    assert np.all(s > lower) and np.all(s < upper)
+
+
+def test_torque_gradient_against_finite_differences(problem_1, paper_deflection, torque_peak):
+    ocp = _limited_ocp(problem_1, 1e-3, 1e-3, torque=(0.8 * torque_peak, None))
+    solution = paper_deflection
+    N = ocp.layout.N
+    y = solution.y_mesh[:, ::40]
+    x = y[:N]
+    qdd = ocp.accelerations(solution.mesh[::40], x, ocp.control(solution.mesh[::40], y))
+    weights = np.random.default_rng(1).normal(size=(ocp.layout.n, x.shape[1]))
+    generated = ocp.torque_module.torque_gradient(x, qdd, weights, ocp.arm.params)
+
+    def weighted_torques(states):
+        q, qd = ocp.split(states)
+        return np.sum(weights * ocp.arm.torques(q, qd, qdd), axis=0)
+
+    numeric = np.zeros_like(x)
+    for i in range(N):
+        step = 1e-6 * max(1.0, float(np.max(np.abs(x[i]))))
+        up, down = x.copy(), x.copy()
+        up[i] += step
+        down[i] -= step
+        numeric[i] = (weighted_torques(up) - weighted_torques(down)) / (2 * step)
+    assert np.max(np.abs(generated - numeric)) <= 1e-7 * np.max(np.abs(numeric))
+
+
+def _hamiltonian(ocp, t, y, u):
+    """``x^T Q x + u^T R u + eps b(tau) + lambda^T f(x, u)`` from the forward dynamics and the
+    arm's torques (eq. 1), written independently of the law's affine maps."""
+    N = ocp.layout.N
+    x, lam = y[:N], y[N:]
+    u = np.atleast_2d(u)
+    f = ocp.state_derivative(t, x, u)
+    qdd = ocp.accelerations(t, x, u)
+    q, qd = ocp.split(x)
+    tau = ocp.arm.torques(q, qd, qdd)
+    barrier = np.zeros(x.shape[1])
+    for item in ocp.control_items:
+        s = tau[item.index] if item.kind == "torque" else u[item.index]
+        barrier -= np.log((s - item.lower) / item.size) + np.log((item.upper - s) / item.size)
+    running = np.einsum("im,ij,jm->m", x, ocp.Q, x) + np.einsum("im,ij,jm->m", u, ocp.R, u)
+    return running + ocp.weight * barrier + np.sum(lam * f, axis=0)
+
+
+def test_control_law_minimises_the_hamiltonian(problem_1, paper_deflection, torque_peak):
+    # with the limit at 0.8 of the peak, the free optimum's costates ask for torques beyond it
+    # near t = 0, so the law binds there
+    ocp = _limited_ocp(problem_1, 1e-4, 1e-3, torque=(0.8 * torque_peak, None))
+    t = paper_deflection.mesh[::25]
+    y = paper_deflection.y_mesh[:, ::25]
+    u = ocp.control(t, y)[0]
+    bound = 0.8 * torque_peak
+    active = 0
+    for k in range(t.size):
+        tk, yk = t[k : k + 1], y[:, k : k + 1]
+
+        def phi(v, tk=tk, yk=yk):
+            with np.errstate(invalid="ignore"):
+                value = _hamiltonian(ocp, tk, yk, np.array([[v]]))[0]
+            return value if np.isfinite(value) else np.inf
+
+        # the feasible interval of u: the torque is affine in u at this state
+        q, qd = ocp.split(yk[: ocp.layout.N])
+        tau = [
+            ocp.arm.torques(q, qd, ocp.accelerations(tk, yk[: ocp.layout.N], [[v]]))[0, 0]
+            for v in (0.0, 1.0)
+        ]
+        ends = sorted(((-bound - tau[0]) / (tau[1] - tau[0]), (bound - tau[0]) / (tau[1] - tau[0])))
+        expected = _brute_force(phi, *ends)
+        assert u[k] == pytest.approx(expected, abs=1e-7 * (ends[1] - ends[0]))
+        unconstrained = paper_deflection.ocp.control(tk, yk)[0, 0]
+        active += not (ends[0] < unconstrained < ends[1])
+    assert active > 0  # the comparison covered points where the limit binds
+
+
+def test_costate_equation_is_the_minimised_hamiltonians_gradient(
+    problem_1, paper_deflection, torque_peak
+):
+    # envelope theorem: with H*(x, lambda) = min_u H, lambda' = -dH*/dx and x' = dH*/dlambda
+    ocp = _limited_ocp(problem_1, 1e-3, 1e-3, torque=(0.8 * torque_peak, None))
+    N = ocp.layout.N
+    t = paper_deflection.mesh[:40:8]
+    y = paper_deflection.y_mesh[:, :40:8]
+
+    def minimised(yy):
+        return _hamiltonian(ocp, t, yy, ocp.control(t, yy))
+
+    rhs = ocp.rhs(t, y)
+    numeric = np.zeros_like(y)
+    for i in range(2 * N):
+        step = 1e-6 * max(float(np.max(np.abs(y[i]))), 1e-3)
+        up, down = y.copy(), y.copy()
+        up[i] += step
+        down[i] -= step
+        numeric[i] = (minimised(up) - minimised(down)) / (2 * step)
+    scale_costates = np.max(np.abs(rhs[N:]), axis=1, keepdims=True)
+    np.testing.assert_allclose(rhs[N:], -numeric[:N], rtol=0, atol=1e-5 * np.max(scale_costates))
+    np.testing.assert_allclose(rhs[:N], numeric[N:], rtol=1e-6, atol=1e-9)
+
+
+def test_state_limit_jacobian_is_exact(problem_1, paper_deflection):
+    rate = float(np.max(np.abs(paper_deflection.samples["theta_dot"][1])))
+    ocp = _limited_ocp(problem_1, 1e-3, 1e-3, joint_velocity=(None, 1.5 * rate))
+    t, y = paper_deflection.mesh[::30], paper_deflection.y_mesh[:, ::30]
+    exact = ocp.rhs_jacobian(t, y)
+    numeric = ocp.finite_difference_jacobian(t, y)
+    scale = np.max(np.abs(exact), axis=(1, 2), keepdims=True) + 1e-12
+    assert np.max(np.abs(exact - numeric) / scale) < 1e-5
+
+
+def test_a_limit_on_a_joint_that_does_not_exist_is_refused(problem_1):
+    with pytest.raises(ConfigError, match="limits.torque"):
+        build(_with_limits(problem_1, torque=(1.0, 1.0, 1.0)))
+
+
+# ----------------------------------------------------------------------- solving problem 1
+
+
+@pytest.fixture(scope="module")
+def torque_limited(problem_1, torque_peak):
+    return {
+        fraction: solve(_with_limits(problem_1, torque=(fraction * torque_peak, None)))
+        for fraction in (0.8, 0.6)
+    }
+
+
+@pytest.mark.parametrize("fraction", [0.8, 0.6])
+def test_torque_limit_converges_and_holds_at_every_node(torque_limited, torque_peak, fraction):
+    solution = torque_limited[fraction]
+    assert solution.success, solution.message
+    smoothing = solution.smoothing
+    assert smoothing["reached"] == smoothing["target"] and smoothing["parameter"] == "eps"
+    bound = fraction * torque_peak
+    at_nodes = solution.evaluate(solution.mesh)["tau"][0]
+    assert np.max(np.abs(at_nodes)) <= bound
+    assert np.max(np.abs(solution.samples["tau"][0])) <= bound
+    # and the limit binds: the plan goes to within a part in 1e4 of it
+    assert np.max(np.abs(at_nodes)) >= bound * (1 - 1e-4)
+
+
+def test_cost_rises_as_the_torque_limit_tightens(torque_limited, paper_deflection):
+    free = paper_deflection.cost["total"]
+    at_08 = torque_limited[0.8].cost["total"]
+    at_06 = torque_limited[0.6].cost["total"]
+    assert free < at_08 < at_06
+
+
+def test_a_loose_limit_returns_the_unconstrained_optimum(problem_1, paper_deflection, torque_peak):
+    solution = solve(_with_limits(problem_1, torque=(1.2 * torque_peak, None)))
+    assert solution.success and solution.smoothing is None
+    assert solution.cost["total"] == paper_deflection.cost["total"]
+    np.testing.assert_array_equal(solution.y_mesh, paper_deflection.y_mesh)
+    assert solution.problem.limits.torque[0] == 1.2 * torque_peak
+
+
+def test_a_smoothing_stopped_short_is_a_failure(problem_1, torque_peak, monkeypatch):
+    # the barriers' weight may not be driven below 1e-4: the result must not claim success
+    from flexbvp.search import limited
+
+    real = limited.smooth_out
+
+    def short(family, schedule, t, y, settings, events=None):
+        stopped = dataclasses.replace(settings, max_work=0)
+        return real(family, schedule, t, y, stopped, events=events)
+
+    monkeypatch.setattr(limited, "smooth_out", short)
+    solution = solve(_with_limits(problem_1, torque=(0.8 * torque_peak, None)))
+    assert not solution.success
+    assert solution.status == STATUS_LIMITS
+    assert "limits.torque.0" in solution.message
+    assert solution.smoothing["reached"] != solution.smoothing["target"]
+
+
+def test_a_tip_deflection_limit_ends_inside_it(problem_1, paper_deflection):
+    rows = paper_deflection.arm.tip_deflection_rows()
+    deflection = rows @ paper_deflection.samples["phi"]
+    bound = 0.8 * float(np.max(np.abs(deflection)))
+    solution = solve(_with_limits(problem_1, tip_deflection=(bound,)))
+    assert solution.success, solution.message
+    (item, values), = reached(solution.ocp.items, solution).items()
+    assert item.kind == "tip_deflection"
+    assert np.max(np.abs(values)) <= bound
+    assert np.max(np.abs(values)) >= bound * (1 - 1e-4)  # the limit binds, within 1e-4 of it
+    assert solution.cost["total"] > paper_deflection.cost["total"]
