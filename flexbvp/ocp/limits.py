@@ -3,7 +3,7 @@
 Each limit of ``problem.limits`` (docs/problem-file.md, "limits") adds a term to the running
 cost, weighted by ``eps * cost_scale`` (``cost_scale``: the unconstrained optimum's cost per
 second, so that ``eps`` is dimensionless and its error law the same on every problem;
-docs/solver.md, "Limits: the design"):
+docs/solver.md, "Limits and free final time: the design"):
 
 - **torque** ``lo <= tau_j <= hi`` (a mixed constraint) and **acceleration** ``lo <= u_i <= hi``
   (a box on the control): the logarithmic barrier ``b(s) = -ln((s - lo) / w) - ln((hi - s) / w)``
@@ -231,8 +231,10 @@ class LimitedProblem(OptimalControlProblem):
     @property
     def knee(self) -> float:
         """Where the state limits' penalty is continued by its Taylor polynomial (in parts of
-        the limit's size): ``sqrt(eps)``, far below the ``eps^(1/3)`` the extremal keeps."""
-        return float(np.sqrt(self.eps))
+        the limit's size): ``eps``, far below the ``~ eps^(1/3)`` the extremal keeps, and stiff
+        enough outside (curvature ``~ 1 / eps^2``) that no extremal settles there (with
+        ``sqrt(eps)`` one did, 0.5 % beyond a tip-deflection limit of problem 1)."""
+        return self.eps
 
     @property
     def control_items(self) -> tuple[LimitItem, ...]:

@@ -1,7 +1,8 @@
 """The search of a problem with limits: from the unconstrained optimum to the limited one.
 
 The limits are smoothed by barriers weighted by ``eps`` (:mod:`flexbvp.ocp.limits`); the
-constrained extremal is the limit ``eps -> 0`` (docs/solver.md, "Limits: the design"). The path:
+constrained extremal is the limit ``eps -> 0`` (docs/solver.md, "Limits and free final time:
+the design"). The path:
 
 1. the problem without limits, solved as every problem is (:func:`flexbvp.solve`'s search);
 2. when its optimum keeps every limit, it is the limited problem's optimum too (it is feasible
@@ -42,6 +43,9 @@ EPS_TARGET = 1e-7
 #: The limits start this much further out than what the unconstrained optimum reached (in
 #: parts of the excess), so the first limited solve has every limit inactive.
 _START_MARGIN = 0.1
+#: How far a state limit may be left, in parts of its size (the interpolant between the
+#: nodes, the penalty's last digits): a plan beyond it is a failure.
+STATE_TOLERANCE = 1e-4
 
 
 def solve_with_limits(
@@ -159,7 +163,28 @@ def solve_with_limits(
         f"before its target {EPS_TARGET:g}: the plan does not meet the limits' optimality "
         "conditions",
     )
+    if solution.success:
+        beyond = _beyond(ocp.items, solution)
+        if beyond:
+            solution.success = False
+            solution.status = STATUS_LIMITS
+            solution.message = "the plan leaves " + ", ".join(
+                f"{item.label} by {value:.3g} ({value / item.size:.2g} of its size)"
+                for item, value in beyond.items()
+            )
     return solution
+
+
+def _beyond(items, solution: Solution) -> dict[LimitItem, float]:
+    """The limits that ``solution`` leaves, with how far: a torque or acceleration limit by
+    more than round-off, a state limit by more than :data:`STATE_TOLERANCE` of its size."""
+    out = {}
+    for item, values in reached(items, solution).items():
+        allowed = (STATE_TOLERANCE if item.row is not None else 1e-12) * item.size
+        excess = item.excess(values)
+        if not excess <= allowed:
+            out[item] = excess
+    return out
 
 
 def reached(items, solution: Solution) -> dict[LimitItem, np.ndarray]:

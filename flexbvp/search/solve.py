@@ -5,7 +5,8 @@ fields it names (:func:`flexbvp.search.homotopy.solve_by_homotopy`). Every other
 to the search (:func:`flexbvp.search.loop.search`) over :data:`PATHS`: the paths on the asked
 problem (:data:`~flexbvp.search.loop.SEARCH_ORDER`), then, when they end on no local minimum,
 the start from fewer modes (:mod:`flexbvp.search.modes`) and the homotopy from the unloaded arm
-(:mod:`flexbvp.search.automatic`).
+(:mod:`flexbvp.search.automatic`). A problem with limits is reached from its problem
+without them (:mod:`flexbvp.search.limited`).
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ def solve(
     planning : Planning, optional
         A result of :func:`flexbvp.build` to reuse (the model and generated code are then not
         rebuilt). It is not changed by the solve. With it, only the paths on the asked problem
-        run.
+        run. Not used for a problem with limits (its problem without them is solved first).
     guess : (t, y), optional
         A first guess at the requested R: ``t`` shape (m,), ``y = [x; lambda]`` shape
         (2N, m), e.g. ``(solution.mesh, solution.y_mesh)`` of another solve or
@@ -76,9 +77,14 @@ def solve(
     """
     sink = fan_out(log_event, events, None if progress is None else text_sink(progress))
     options = resolved_options(problem, options, method)
-    if problem.limits.any and planning is None and guess is None:
+    if problem.limits.any:  # the problem without them first (flexbvp.search.limited)
         return solve_with_limits(
-            problem, options, sink, lambda free: solve(free, options=options, events=sink)
+            problem,
+            options,
+            sink,
+            lambda free: solve(
+                free, options=options, events=sink, guess=guess, guess_R_scale=guess_R_scale
+            ),
         )
     asks_homotopy = getattr(problem.solver, "homotopy", None) is not None
     if asks_homotopy and guess is None and planning is None:
