@@ -11,6 +11,8 @@ two) is then solved by default.
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import mpmath
 import numpy as np
@@ -204,14 +206,38 @@ def test_costate_equation_is_the_minimised_hamiltonians_gradient(
     np.testing.assert_allclose(rhs[:N], numeric[N:], rtol=1e-6, atol=1e-9)
 
 
-def test_state_limit_jacobian_is_exact(problem_1, paper_deflection):
-    rate = float(np.max(np.abs(paper_deflection.samples["theta_dot"][1])))
-    ocp = _limited_ocp(problem_1, 1e-3, 1e-3, joint_velocity=(None, 1.5 * rate))
-    t, y = paper_deflection.mesh[::30], paper_deflection.y_mesh[:, ::30]
+def _central_jacobian(ocp, t, y, relative=1e-6):
+    """``d y' / d y`` by central differences (error ``~ relative^2``)."""
+    jac = np.zeros((y.shape[0],) + y.shape)
+    typical = np.max(np.abs(y), axis=1)
+    for i in range(y.shape[0]):
+        step = relative * max(float(typical[i]), 1e-12)
+        up, down = y.copy(), y.copy()
+        up[i] += step
+        down[i] -= step
+        jac[:, i] = (ocp.rhs(t, up) - ocp.rhs(t, down)) / (2 * step)
+    return jac
+
+
+@pytest.mark.parametrize(
+    "limits",
+    [
+        {"torque": (56.13, None)},
+        {"torque": (56.13, 0.8), "acceleration": (8.0,)},
+        {"acceleration": ((-3.0, 9.0),), "joint_velocity": (None, 3.0)},
+        {"joint_velocity": (None, 3.0), "tip_deflection": (0.05,)},
+    ],
+)
+def test_the_bvp_jacobian_is_exact(problem_1, paper_deflection, limits):
+    # the implicit differentiation of the pointwise conditions against central differences of
+    # the right-hand side (their error at this step: ~1e-8 of each row's size where exact)
+    ocp = _limited_ocp(problem_1, 1e-4, 1e-3, **limits)
+    t, y = paper_deflection.mesh[::20], paper_deflection.y_mesh[:, ::20]
     exact = ocp.rhs_jacobian(t, y)
-    numeric = ocp.finite_difference_jacobian(t, y)
-    scale = np.max(np.abs(exact), axis=(1, 2), keepdims=True) + 1e-12
-    assert np.max(np.abs(exact - numeric) / scale) < 1e-5
+    scale = np.max(np.abs(exact), axis=(1, 2), keepdims=True) + 1e-300
+    assert np.max(np.abs(exact - _central_jacobian(ocp, t, y)) / scale) < 1e-5
+    # and the forward-difference Jacobian (kept for checks) agrees to its own error
+    assert np.max(np.abs(exact - ocp.finite_difference_jacobian(t, y)) / scale) < 1e-3
 
 
 def test_a_limit_on_a_joint_that_does_not_exist_is_refused(problem_1):
@@ -283,8 +309,44 @@ def test_a_tip_deflection_limit_ends_inside_it(problem_1, paper_deflection):
     bound = 0.8 * float(np.max(np.abs(deflection)))
     solution = solve(_with_limits(problem_1, tip_deflection=(bound,)))
     assert solution.success, solution.message
-    (item, values), = reached(solution.ocp.items, solution).items()
+    ((item, values),) = reached(solution.ocp.items, solution).items()
     assert item.kind == "tip_deflection"
     assert np.max(np.abs(values)) <= bound
     assert np.max(np.abs(values)) >= bound * (1 - 1e-4)  # the limit binds, within 1e-4 of it
     assert solution.cost["total"] > paper_deflection.cost["total"]
+
+
+# ----------------------------------------------------------------------- the direct method
+
+#: Problem 1's optima under a torque limit by an independent direct method (CasADi + IPOPT,
+#: Hermite-Simpson on 400/800/1600 intervals, Richardson over the two finest), with the command
+#: that wrote them (benchmarks/bench_limits.py).
+REFERENCE = Path(__file__).parent / "data" / "limits_reference.json"
+
+
+def _arcs(solution, bound, threshold):
+    """``[(start, end)]`` where ``bound - |tau_1|`` is below ``threshold`` on a fine grid."""
+    t = np.linspace(0.0, solution.t_final, 20001)
+    margin = bound - np.abs(solution.evaluate(t)["tau"][0])
+    on = margin < threshold
+    edges = np.flatnonzero(np.diff(on.astype(int)))
+    starts = [t[k + 1] for k in edges if not on[k]]
+    ends = [t[k] for k in edges if on[k]]
+    return list(zip(starts, ends, strict=True))
+
+
+@pytest.mark.parametrize("fraction", [0.8, 0.6])
+def test_torque_limited_optimum_agrees_with_the_direct_method(torque_limited, fraction):
+    case = json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"][f"p1-torque-{fraction}"]
+    solution = torque_limited[fraction]
+    bound = case["limits"]["torque"][0]
+    assert bound == pytest.approx(solution.problem.limits.torque[0], rel=1e-12)  # the same
+    assert solution.cost["total"] == pytest.approx(case["cost"], rel=1e-5)
+    finest = case["meshes"][-1]
+    (limit,) = case["limits_finest"]
+    # the direct method's arcs: within 1e-6 of the bound's size
+    arcs = _arcs(solution, bound, 1e-6 * bound)
+    assert len(arcs) == len(limit["arcs"])
+    for (start, end), direct in zip(arcs, limit["arcs"], strict=True):
+        assert abs(start - direct["start"]) <= finest["largest_step"]
+        assert abs(end - direct["end"]) <= finest["largest_step"]

@@ -120,7 +120,9 @@ def torque_function_specs(structure) -> list[FunctionSpec]:
     ``n`` rows of ``M qdd + d``, eq. 1). At fixed ``qdd`` and the multipliers ``nu = eps b'(tau)``
     the costate equation gets ``-d/dx [nu^T tau]`` (flexbvp.ocp.limits):
 
-    - ``torque_gradient(x, qdd, nu, p) -> T (N)``, ``T = d/dx [nu^T (M_1 qdd + d_1)]``.
+    - ``torque_gradient(x, qdd, nu, p) -> T (N)``, ``T = d/dx [nu^T (M_1 qdd + d_1)]``;
+    - ``torque_hessian(x, qdd, nu, p) -> Tmx (n, N), Tqx (nq, N), Txx (N, N)``: ``d tau/dx``,
+      ``d(M_1^T nu)/dx`` and the Hessian of ``nu^T tau``, for the BVP Jacobian.
 
     The torques depend on the arm alone, not on the task, so one module serves every task of an
     arm; it is derived only for a problem with a torque limit.
@@ -134,20 +136,41 @@ def torque_function_specs(structure) -> list[FunctionSpec]:
     torques = arm.mass_matrix.extract(joint_rows, list(range(n + r))) * qdd + arm.forcing.extract(
         joint_rows, [0]
     )
-    graph, reduced = shared_graph(list(torques), prefix="_s")
+    # as for the task's conditions (ocp_function_specs): one shared graph of the torques and
+    # of M_1^T nu, the gradient of nu^T tau by reverse accumulation, the Jacobians and the
+    # Hessian by forward passes over it
+    adjoint_rows = arm.mass_matrix.extract(joint_rows, list(range(n + r))).T * nu
+    graph, reduced = shared_graph(list(torques) + list(adjoint_rows), prefix="_s")
+    jacobian_graph, jacobian = forward_jacobian(graph, reduced, x_symbols, prefix="_d")
+    t_mx = sp.Matrix(jacobian[:n])
+    t_qx = sp.Matrix(jacobian[n:])
     weighted = sp.Add(*(nu[i] * reduced[i] for i in range(n)))
     adjoints, gradient = reverse_gradient(graph, weighted, x_symbols, prefix="_b")
+    gradient_graph = list(graph) + adjoints
+    hessian_graph, t_xx_rows = forward_jacobian(gradient_graph, gradient, x_symbols, prefix="_h")
+    size = len(x_symbols)
+    t_xx = sp.Matrix(size, size, lambda i, j: t_xx_rows[min(i, j)][max(i, j)])
+    in_graph = {symbol for symbol, _ in graph}
+    hessian_graph = tuple(jacobian_graph) + tuple(a for a in hessian_graph if a[0] not in in_graph)
+    arguments = (
+        Argument("x", x_symbols),
+        Argument("qdd", tuple(qdd)),
+        Argument("nu", tuple(nu)),
+        Argument("p", arm.params),
+    )
     return [
         FunctionSpec(
             "torque_gradient",
-            (
-                Argument("x", x_symbols),
-                Argument("qdd", tuple(qdd)),
-                Argument("nu", tuple(nu)),
-                Argument("p", arm.params),
-            ),
+            arguments,
             (Output("T", list(gradient)),),
             "T = d/dx [nu^T (M_1 qdd + d_1)] at fixed qdd and nu.",
-            assignments=tuple(graph) + tuple(adjoints),
-        )
+            assignments=tuple(gradient_graph),
+        ),
+        FunctionSpec(
+            "torque_hessian",
+            arguments,
+            (Output("Tmx", t_mx), Output("Tqx", t_qx), Output("Txx", t_xx)),
+            "d(M_1 qdd + d_1)/dx, d(M_1^T nu)/dx and the Hessian of nu^T (M_1 qdd + d_1) in x.",
+            assignments=hessian_graph,
+        ),
     ]

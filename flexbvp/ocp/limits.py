@@ -164,6 +164,9 @@ class _Law(NamedTuple):
     nu: np.ndarray  # (m, n), the torques' multipliers eps b'(tau), zero where unlimited
     values: np.ndarray  # (m, K), each control limit's value (torque, u)
     barrier: np.ndarray  # (m,), eps sum b over the control limits
+    curvature: np.ndarray  # (m, K), b''(s) of each control limit (unweighted)
+    E: np.ndarray  # (m, k, nq), the task's Jacobian in qdd
+    M1: np.ndarray | None  # (m, T, nq), the limited torques' rows of M
 
 
 class LimitedProblem(OptimalControlProblem):
@@ -253,7 +256,7 @@ class LimitedProblem(OptimalControlProblem):
         lay = self.layout
         N, n, nq = lay.N, lay.n, lay.nq
         x, lam = y[:N], y[N:]
-        _, e_z, e_u, offset = self._system(t, x)
+        E, e_z, e_u, offset = self._system(t, x)
         self._check_regular(t, e_z)
         m = x.shape[1]
         zc, uc = lay.z_columns, lay.u_columns
@@ -272,6 +275,7 @@ class LimitedProblem(OptimalControlProblem):
         items = self.control_items
         torques = [item for item in items if item.kind == "torque"]
         joints = [item.index for item in torques]
+        M1 = None
         if torques:
             q, qd = self.split(x)
             mass, forcing = self.arm.dynamics(q, qd)
@@ -313,6 +317,7 @@ class LimitedProblem(OptimalControlProblem):
                 np.isfinite(upper), -np.log(gap_upper / sizes), 0.0
             )
             slopes = 1.0 / gap_upper - 1.0 / gap_lower
+            curvature = 1.0 / gap_upper**2 + 1.0 / gap_lower**2
         barrier = self.weight * np.sum(log_terms, axis=1)
         qdd = np.einsum("mqu,mu->mq", P, u) + p0
         nu = np.zeros((m, n))
@@ -321,7 +326,7 @@ class LimitedProblem(OptimalControlProblem):
             nu[:, joints] = self.weight * slopes[:, : len(torques)]
             adjoint += np.einsum("mtq,mt->mq", M1, nu[:, joints])
         mu = np.linalg.solve(e_z_t, adjoint[:, zc][..., None])[..., 0]
-        return _Law(u, qdd, mu, nu, values, barrier)
+        return _Law(u, qdd, mu, nu, values, barrier, curvature, E, M1)
 
     def control(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
         if not self.control_items:
@@ -375,12 +380,84 @@ class LimitedProblem(OptimalControlProblem):
     def rhs_jacobian(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
         N = self.layout.N
         if self.control_items:
-            return self.finite_difference_jacobian(t, y, R_scale)
-        jac = super().rhs_jacobian(t, y, R_scale)
+            jac = self._control_limits_jacobian(t, y, R_scale)
+        else:
+            jac = super().rhs_jacobian(t, y, R_scale)
         if self.state_items:
             _, _, hess = self._penalty(y[:N])
             jac[N:, :N] -= hess
         return jac
+
+    def _control_limits_jacobian(self, t, y, R_scale: float) -> np.ndarray:
+        """``d y' / d y`` with control limits, by implicit differentiation of the pointwise
+        conditions in ``w = (qdd, mu, nu)`` (module docstring):
+
+            E qdd + e = 0,
+            lambda_vel + M_1^T nu - E^T mu + [2 R u + eps beta'(u)]_u = 0,
+            nu - eps b'(tau(x, qdd)) = 0,
+
+        so ``dw = -F_w^{-1} F_(x, lambda)`` per point, and the costate equation's terms
+        ``G(x, qdd, mu) - T(x, qdd, nu)`` chain through it (the generated ``hessian`` and
+        ``torque_hessian``)."""
+        lay = self.layout
+        N, nq, k = lay.N, lay.nq, lay.constraints
+        law = self._law(t, y, R_scale)
+        m = y.shape[1]
+        x = y[:N]
+        h_mx, h_qx, h_xx = (
+            _points_first(a)
+            for a in _generated(self.module.hessian, x, law.qdd.T, law.mu.T, self.arm.params)
+        )
+        items = self.control_items
+        torques = [i for i, item in enumerate(items) if item.kind == "torque"]
+        joints = [items[i].index for i in torques]
+        T = len(torques)
+        if T:
+            t_mx, t_qx, t_xx = (
+                _points_first(a)
+                for a in _generated(
+                    self.torque_module.torque_hessian, x, law.qdd.T, law.nu.T, self.arm.params
+                )
+            )
+            t_mx = t_mx[:, joints]
+        else:
+            t_mx, t_qx, t_xx = np.zeros((m, 0, N)), np.zeros((m, nq, N)), np.zeros((m, N, N))
+        curvature = self.weight * law.curvature
+        uc = lay.u_columns
+        # the control's own block: 2 R + eps beta''(u) (the acceleration boxes)
+        control_block = np.broadcast_to(2.0 * R_scale * self.R, (m, uc.size, uc.size)).copy()
+        for i, item in enumerate(items):
+            if item.kind == "acceleration":
+                control_block[:, item.index, item.index] += curvature[:, i]
+        size = nq + k + T
+        F_w = np.zeros((m, size, size))
+        F_w[:, :k, :nq] = law.E
+        F_w[:, k + uc[:, None], uc[None, :]] = control_block
+        F_w[:, k : k + nq, nq : nq + k] = -np.swapaxes(law.E, 1, 2)
+        F_w[:, k + nq :, nq + k :] = np.eye(T)
+        if T:
+            F_w[:, k : k + nq, nq + k :] = np.swapaxes(law.M1, 1, 2)
+            F_w[:, k + nq :, :nq] = -curvature[:, torques, None] * law.M1
+        F_y = np.zeros((m, size, 2 * N))
+        F_y[:, :k, :N] = h_mx
+        F_y[:, k : k + nq, :N] = t_qx - h_qx
+        F_y[:, k + np.arange(nq), N + lay.velocity_index] = 1.0
+        if T:
+            F_y[:, k + nq :, :N] = -curvature[:, torques, None] * t_mx
+        dw = -np.linalg.solve(F_w, F_y)
+        dqdd, dmu, dnu = dw[:, :nq], dw[:, nq : nq + k], dw[:, nq + k :]
+
+        jac = np.zeros((m, 2 * N, 2 * N))
+        jac[:, lay.position_index, lay.velocity_index] = 1.0
+        jac[:, lay.velocity_index, :] = dqdd
+        jac[:, N:, :N] = -2.0 * self.Q + h_xx - t_xx
+        jac[:, N:, :] += (
+            np.swapaxes(h_qx - t_qx, 1, 2) @ dqdd
+            + np.swapaxes(h_mx, 1, 2) @ dmu
+            - np.swapaxes(t_mx, 1, 2) @ dnu
+        )
+        jac[:, N + lay.velocity_index, N + lay.position_index] -= 1.0
+        return np.moveaxis(jac, 0, -1)
 
     def finite_difference_jacobian(
         self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0
