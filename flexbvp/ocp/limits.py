@@ -20,13 +20,14 @@ docs/solver.md, "Limits and free final time: the design"):
   generated ``torque_gradient``, ``flexbvp.ocp.conditions``): each ``eps`` is the exact minimum
   principle of a perturbed problem.
 - **joint_angle, joint_velocity, tip_deflection** (pure state constraints, each linear in ``x``:
-  ``s = c^T x``): the interior penalty ``w / (s - lo) + w / (hi - s)`` (``inverse_penalty``),
-  whose gradient and Hessian in ``x`` are closed forms.
+  ``s = c^T x``): the interior penalty ``w / (s - lo) + w / (hi - s)``, continued by its
+  Taylor polynomial where the margin falls below ``eps`` of the size, so that a warm start
+  outside the limit is still an iterate (``extended_inverse_penalty``); its gradient and
+  Hessian in ``x`` are closed forms.
 
-The BVP Jacobian is exact with state limits only (the penalty's Hessian added to the
-unconstrained one); with torque or acceleration limits it is a forward-difference Jacobian of
-the right-hand side, all columns at once over every point (the law is a root: its exact
-Jacobian is one more implicit differentiation, not written yet).
+The BVP Jacobian is exact: with control limits by implicit differentiation of the pointwise
+conditions in ``(qdd, mu, nu)`` (:meth:`LimitedProblem._control_limits_jacobian`, with the
+generated ``torque_hessian``), with state limits the penalty's Hessian added.
 
 The cost reported is the problem's own, ``x^T Q x + u^T R u`` at the law's ``u``
 (:meth:`LimitedProblem.running_cost`); the barriers' share is :meth:`LimitedProblem.barrier_cost`.

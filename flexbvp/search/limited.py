@@ -59,7 +59,6 @@ def solve_with_limits(
     began = time.perf_counter()
     free = solve_free(dataclasses.replace(problem, limits=Limits()))
     planning = build(problem, note_sink(events))
-    ocp: LimitedProblem = planning.ocp
     free.problem = problem
     free.smoothing = None
     if not free.success:
@@ -68,111 +67,166 @@ def solve_with_limits(
             "were not applied)"
         )
         return free
+    ocp: LimitedProblem = planning.ocp
     excess = {item: item.excess(values) for item, values in reached(ocp.items, free).items()}
     over = {item: value for item, value in excess.items() if value >= 0}
     if not over:
-        emit(
-            events,
-            Note(
-                "limits: the optimum without limits keeps every limit (it is the optimum with them)"
-            ),
-        )
+        kept = "every limit holds on the optimum without limits: it is the optimum with them"
+        emit(events, Note(f"limits: {kept}"))
         free.diagnostics = dataclasses.replace(
-            free.diagnostics,
-            notes=(
-                *free.diagnostics.notes,
-                "every limit holds on the optimum without limits, which is therefore the "
-                "optimum with them",
-            ),
+            free.diagnostics, notes=(*free.diagnostics.notes, kept)
         )
         return free
     named = ", ".join(f"{item.label} (by {value:.4g})" for item, value in over.items())
     emit(events, Note(f"limits: the optimum without limits goes beyond {named}"))
-    widening = {
-        item: 1.0 + (1.0 + _START_MARGIN) * value / item.size for item, value in over.items()
-    }
-    start = max(widening.values())
+    path = _LimitedPath(planning, options, events, began, free.cost["total"] / ocp.t_final)
+    moved = path.move(free, over)
+    if not (moved.success and moved.parameter == 1.0):
+        return path.stopped_moving(moved)
+    solution = path.smooth(moved.solution)
+    beyond = _beyond(ocp.items, solution) if solution.success else {}
+    if beyond:
+        solution.success = False
+        solution.status = STATUS_LIMITS
+        solution.message = "the plan leaves " + ", ".join(
+            f"{item.label} by {value:.3g} ({value / item.size:.2g} of its size)"
+            for item, value in beyond.items()
+        )
+    return solution
 
-    def items_at(p: float) -> tuple[LimitItem, ...]:
+
+class _LimitedPath:
+    """Steps 3 and 4 of the module docstring on one planning of the limited problem."""
+
+    def __init__(self, planning: Planning, options, events, began: float, cost_scale: float):
+        self.planning, self.options, self.events, self.began = planning, options, events, began
+        self.items = planning.ocp.items
+        self.base = planning.ocp.at(eps=EPS_START, cost_scale=cost_scale)
+        deadline = None if options.time_limit is None else began + options.time_limit
+        self.settings = options.continuation_settings(1.0, deadline).replace(
+            schedule="auto", name="limits"
+        )
+        self.widening: dict[LimitItem, float] = {}
+        self.steps: list = []
+
+    def planned(self, limited: LimitedProblem) -> Planning:
+        return dataclasses.replace(self.planning, ocp=limited)
+
+    def items_at(self, p: float) -> tuple[LimitItem, ...]:
+        """The limits at continuation parameter ``p``: each one the free optimum went beyond
+        widened by ``min(p, its start)``, the others as asked."""
         return tuple(
-            item.widened(min(p, widening[item])) if item in widening else item for item in ocp.items
+            item.widened(min(p, self.widening[item])) if item in self.widening else item
+            for item in self.items
         )
 
-    cost_scale = free.cost["total"] / ocp.t_final
-    base = ocp.at(eps=EPS_START, cost_scale=cost_scale)
-    deadline = None if options.time_limit is None else began + options.time_limit
-    settings = options.continuation_settings(1.0, deadline).replace(schedule="auto", name="limits")
+    def move(self, free: Solution, over: dict[LimitItem, float]):
+        """The continuation in the limits at ``EPS_START``, from beyond what ``free`` reached
+        (by ``_START_MARGIN`` of the excess) down to the asked values (``p = 1``)."""
+        self.widening = {
+            item: 1.0 + (1.0 + _START_MARGIN) * value / item.size for item, value in over.items()
+        }
+        self.start = max(self.widening.values())
+        moved = continuation(
+            lambda p: self.planned(self.base.at(items=self.items_at(p))).bvp(1.0),
+            self.start,
+            1.0,
+            free.mesh,
+            free.y_mesh,
+            # only a way to the smoothing's start: solved to the loose tolerance
+            self.settings.loosened(),
+            events=self.events,
+        )
+        self.steps += [("limits", step) for step in moved.steps]
+        return moved
 
-    def planned(limited: LimitedProblem) -> Planning:
-        return dataclasses.replace(planning, ocp=limited)
-
-    moved = continuation(
-        lambda p: planned(base.at(items=items_at(p))).bvp(1.0),
-        start,
-        1.0,
-        free.mesh,
-        free.y_mesh,
-        settings,
-        events=events,
-    )
-    steps = list(moved.steps)
-    if not (moved.success and moved.parameter == 1.0):
+    def stopped_moving(self, moved) -> Solution:
         p = moved.parameter
-        final = base.at(items=items_at(p if p is not None else start))
-        return _result(
-            planned(final),
+        at = self.items_at(p if p is not None else self.start)
+        where = ", ".join(
+            f"{item.label} [{m.lower:.6g}, {m.upper:.6g}]"
+            for item, m in zip(self.items, at, strict=True)
+        )
+        return self._result(
+            self.base.at(items=at),
             moved.solution,
-            steps,
-            began,
-            options,
             None,
             False,
-            "the limits could not be moved to the asked values (the last reached: "
-            + _where(ocp.items, items_at(p) if p is not None else None)
-            + "); the limits may be too tight to be met",
+            f"the limits could not be moved to the asked values (the last reached: {where}); "
+            "they may be too tight to be met",
         )
-    limited = base.at(items=ocp.items)
-    smoothing = smooth_out(
-        lambda eps: planned(limited.at(eps=eps)).bvp(1.0),
-        SmoothingSchedule(EPS_START, EPS_TARGET, name="eps"),
-        moved.solution.t,
-        moved.solution.y,
-        settings,
-        events=events,
-    )
-    steps += list(smoothing.continuation.steps)
-    reached_eps = smoothing.reached
-    record = {
-        "parameter": "eps",
-        "start": EPS_START,
-        "target": EPS_TARGET,
-        "reached": reached_eps,
-        "steps": len(smoothing.continuation.steps),
+
+    def smooth(self, guess) -> Solution:
+        """``smooth_out`` in ``eps`` from ``EPS_START`` to ``EPS_TARGET`` at the asked limits."""
+        limited = self.base.at(items=self.items)
+        smoothing = smooth_out(
+            lambda eps: self.planned(limited.at(eps=eps)).bvp(1.0),
+            SmoothingSchedule(EPS_START, EPS_TARGET, name="eps"),
+            guess.t,
+            guess.y,
+            self.settings,
+            events=self.events,
+        )
+        self.steps += [("eps", step) for step in smoothing.continuation.steps]
+        reached_eps = smoothing.reached
+        record = {
+            "parameter": "eps",
+            "start": EPS_START,
+            "target": EPS_TARGET,
+            "reached": reached_eps,
+            "steps": len(smoothing.continuation.steps),
+        }
+        stopped = reached_eps if reached_eps is not None else EPS_START
+        return self._result(
+            limited.at(eps=stopped),
+            smoothing.solution,
+            record,
+            smoothing.success,
+            "the smoothing of the limits "
+            + ", ".join(item.label for item in self.items)
+            + f" stopped at eps = {stopped:.3g} before its target {EPS_TARGET:g}: the plan "
+            "does not meet the limits' optimality conditions",
+        )
+
+    def _result(self, limited, bvp_solution, smoothing, success, failure) -> Solution:
+        """The :class:`Solution` of the path: a failure keeps its plan, and says why."""
+        bvp_solution.success = bool(success and bvp_solution.success)
+        if not bvp_solution.success:
+            bvp_solution.status = STATUS_LIMITS
+            bvp_solution.message = failure
+        steps = self.steps
+        stats = SolverStats(
+            method=self.settings.method if isinstance(self.settings.method, str) else "custom",
+            time_s=time.perf_counter() - self.began,
+            nodes=int(np.size(bvp_solution.t)),
+            iterations=int(sum(step.niter for _, step in steps)),
+            max_residual=float(getattr(bvp_solution, "max_residual", np.nan)),
+            continuation_steps=len(steps),
+            steps=[_step_dict(phase, step) for phase, step in steps],
+        )
+        notes = [
+            f"limits: smoothed by barriers at eps = {limited.eps:.3g} (their share of the "
+            f"cost: {barrier_share(limited, bvp_solution):.3g})"
+        ]
+        solution = Solution(self.planned(limited), bvp_solution, stats, notes=notes)
+        solution.smoothing = smoothing
+        return solution
+
+
+def _step_dict(phase: str, step) -> dict:
+    """A step of the path as ``SolverStats.steps`` holds it: at the requested R, in ``phase``
+    ("limits": the factor the moved limits are widened by; "eps": the barriers' weight)."""
+    return {
+        "R_scale": 1.0,
+        "phase": phase,
+        "fields": {"limit factor" if phase == "limits" else "eps": float(step.p)},
+        "success": bool(step.success),
+        "nodes": int(step.nodes),
+        "iterations": int(step.niter),
+        "time_s": float(step.time_s),
+        "message": str(step.message),
+        "refused": str(step.refused),
     }
-    solution = _result(
-        planned(limited.at(eps=reached_eps or EPS_START)),
-        smoothing.solution,
-        steps,
-        began,
-        options,
-        record,
-        smoothing.success,
-        "the smoothing of the limits "
-        + ", ".join(item.label for item in ocp.items)
-        + f" stopped at eps = {reached_eps if reached_eps is not None else EPS_START:.3g} "
-        f"before its target {EPS_TARGET:g}: the plan does not meet the limits' optimality "
-        "conditions",
-    )
-    if solution.success:
-        beyond = _beyond(ocp.items, solution)
-        if beyond:
-            solution.success = False
-            solution.status = STATUS_LIMITS
-            solution.message = "the plan leaves " + ", ".join(
-                f"{item.label} by {value:.3g} ({value / item.size:.2g} of its size)"
-                for item, value in beyond.items()
-            )
-    return solution
 
 
 def _beyond(items, solution: Solution) -> dict[LimitItem, float]:
@@ -211,48 +265,3 @@ def barrier_share(ocp: LimitedProblem, solution) -> float:
         solution.t, solution.sol, lambda t, y: ocp.barrier_cost(t, y, 1.0)[None, :]
     )
     return float(total[0])
-
-
-def _where(items, moved) -> str:
-    if moved is None:
-        return "none"
-    return ", ".join(
-        f"{item.label} [{m.lower:.6g}, {m.upper:.6g}]" for item, m in zip(items, moved, strict=True)
-    )
-
-
-def _result(planning, bvp_solution, steps, began, options, smoothing, success, failure):
-    """The :class:`Solution` of the limited path: a failure keeps its plan, and says why."""
-    bvp_solution.success = bool(success and bvp_solution.success)
-    if not bvp_solution.success:
-        bvp_solution.status = STATUS_LIMITS
-        bvp_solution.message = failure
-    stats = SolverStats(
-        method="shooting" if options.method == "shooting" else "collocation",
-        time_s=time.perf_counter() - began,
-        nodes=int(np.size(bvp_solution.t)),
-        iterations=int(sum(step.niter for step in steps)),
-        max_residual=float(getattr(bvp_solution, "max_residual", np.nan)),
-        continuation_steps=len(steps),
-        steps=[
-            {
-                "R_scale": 1.0,
-                "parameter": float(step.p),
-                "success": bool(step.success),
-                "nodes": int(step.nodes),
-                "iterations": int(step.niter),
-                "time_s": float(step.time_s),
-                "message": str(step.message),
-                "refused": str(step.refused),
-            }
-            for step in steps
-        ],
-    )
-    ocp = planning.ocp
-    notes = [
-        f"limits: smoothed by barriers at eps = {ocp.eps:.3g} (their share of the cost: "
-        f"{barrier_share(ocp, bvp_solution):.3g})"
-    ]
-    solution = Solution(planning, bvp_solution, stats, notes=notes)
-    solution.smoothing = smoothing
-    return solution

@@ -296,106 +296,113 @@ def affine_barrier_control(
     if not eps > 0:
         raise ValueError(f"`eps` must be > 0, but is {eps}.")
     g = np.atleast_1d(np.asarray(gradient, dtype=float))
-    r = np.broadcast_to(np.asarray(weight, dtype=float), g.shape)
-    a = np.atleast_2d(np.asarray(slope, dtype=float))
-    c = np.atleast_2d(np.asarray(offset, dtype=float))
-    lower = np.asarray(lower, dtype=float)[None, :]
-    upper = np.asarray(upper, dtype=float)[None, :]
-    # a limit that does not depend on u (a = 0, not met in practice) constrains nothing here
-    a = np.where(a == 0.0, np.finfo(float).tiny, a)
-    with np.errstate(invalid="ignore", over="ignore"):
-        # each limit's interval of u: the end where s reaches upper, and where it reaches lower
-        at_upper, at_lower = (upper - c) / a, (lower - c) / a
-    rising = a > 0
-    end_high = np.where(rising, at_upper, at_lower)  # U_k: the larger end in u
-    end_low = np.where(rising, at_lower, at_upper)  # L_k
-    high, low = np.min(end_high, axis=1), np.max(end_low, axis=1)
-    size = np.abs(a)
-
-    def derivative(d_high, d_low):
-        """``phi'`` and ``phi''`` from each limit's distances to its ends in u (>= 0)."""
-        gap_up = np.where(rising, d_high, d_low) * size
-        gap_down = np.where(rising, d_low, d_high) * size
-        with np.errstate(divide="ignore"):
-            slope_terms = 1.0 / gap_up - 1.0 / gap_down
-            curvature = 1.0 / gap_up**2 + 1.0 / gap_down**2
-        return eps * np.sum(a * slope_terms, axis=1), eps * np.sum(a * a * curvature, axis=1)
-
-    def phi_prime(v):
-        with np.errstate(invalid="ignore"):
-            barrier, _ = derivative(end_high - v[:, None], v[:, None] - end_low)
-        return r * v + g + barrier
-
-    feasible = low < high
-    # a point inside the interval, and the side of the root: phi'(ref) > 0 puts the root
-    # between the low end and ref, so it is sought as ref's distance above the low end
-    both = np.isfinite(low) & np.isfinite(high)
-    span = np.where(both, high - low, 1.0 + np.abs(np.where(np.isfinite(low), low, high)))
-    ref = np.where(both, 0.5 * (low + high), np.where(np.isfinite(low), low, high))
-    ref = np.where(feasible, ref, 0.0)
-    # an unbounded side: step away from the finite end until phi' has the sign that brackets
-    away = np.where(np.isfinite(low), 1.0, -1.0)
-    ref = np.where(both, ref, ref + away * span)
-    for _ in range(_MAX_ITERATIONS):
-        value = phi_prime(ref)
-        wrong = ~both & feasible & (value * away < 0)
-        if not np.any(wrong):
-            break
-        span = np.where(wrong, 2.0 * span, span)
-        ref = np.where(wrong, ref + away * span, ref)
-    from_low = phi_prime(ref) > 0
-    end = np.where(from_low, low, high)
-    # delta in (0, reach]: u = end + direction * delta
-    direction = np.where(from_low, 1.0, -1.0)
-    reach = np.abs(ref - end)
-
-    def distances(delta):
-        # np.where evaluates both sides: the unused one may be inf - inf
-        with np.errstate(invalid="ignore"):
-            return _distances(delta)
-
-    def _distances(delta):
-        d_high = np.where(
-            from_low[:, None],
-            (end_high - low[:, None]) - delta[:, None],
-            (end_high - high[:, None]) + delta[:, None],
-        )
-        d_low = np.where(
-            from_low[:, None],
-            (low[:, None] - end_low) + delta[:, None],
-            (high[:, None] - end_low) - delta[:, None],
-        )
-        return d_high, d_low
-
-    def residual(delta):
-        """``K(delta) = delta * sigma phi'``, > 0 near the end, <= 0 at ``reach``, and its
-        derivative in ``delta``."""
-        d_high, d_low = distances(delta)
-        barrier, curvature = derivative(d_high, d_low)
-        v = end + direction * delta
-        value = -direction * (r * v + g + barrier)  # sigma phi', positive near the end
-        return delta * value, value - delta * (r + curvature)
-
+    law = _AffineLaw(
+        np.broadcast_to(np.asarray(weight, dtype=float), g.shape),
+        g,
+        np.atleast_2d(np.asarray(slope, dtype=float)),
+        np.atleast_2d(np.asarray(offset, dtype=float)),
+        np.asarray(lower, dtype=float)[None, :],
+        np.asarray(upper, dtype=float)[None, :],
+        eps,
+    )
+    end, direction, reach = law.bracket()
     delta = 0.5 * reach
     below, above = np.zeros_like(reach), reach.copy()
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for _ in range(_MAX_ITERATIONS):
-            K, dK = residual(delta)
+            K, dK = law.scaled_residual(delta, end, direction)
             below = np.where(K > 0, delta, below)
             above = np.where(K <= 0, delta, above)
             newton = delta - K / dK
             inside = (newton > below) & (newton < above) & np.isfinite(newton)
             step = np.where(inside, newton, 0.5 * (below + above))
-            done = (np.abs(step - delta) <= _ROOT_TOL * delta) | ~feasible
+            done = (np.abs(step - delta) <= _ROOT_TOL * delta) | ~law.feasible
             delta = step
             if np.all(done):
                 break
-    d_high, d_low = distances(delta)
-    gap_up = np.where(rising, d_high, d_low) * size
-    gap_down = np.where(rising, d_low, d_high) * size
-    u = np.where(feasible, end + direction * delta, np.nan)
-    bad = ~feasible[:, None]
-    return u, np.where(bad, np.nan, gap_down), np.where(bad, np.nan, gap_up)
+    gap_lower, gap_upper = law.gaps(*law.distances(delta, direction > 0))
+    bad = ~law.feasible[:, None]
+    u = np.where(law.feasible, end + direction * delta, np.nan)
+    return u, np.where(bad, np.nan, gap_lower), np.where(bad, np.nan, gap_upper)
+
+
+class _AffineLaw:
+    """The pieces of :func:`affine_barrier_control` at ``m`` points: each limit's interval of
+    ``u`` (ends ``L_k < U_k``), their intersection ``(low, high)``, and ``phi'`` from the
+    distances to the ends."""
+
+    def __init__(self, r, g, a, c, lower, upper, eps):
+        # a limit that does not depend on u (a = 0, not met in practice) constrains nothing
+        a = np.where(a == 0.0, np.finfo(float).tiny, a)
+        self.r, self.g, self.a, self.eps = r, g, a, eps
+        with np.errstate(invalid="ignore", over="ignore"):
+            at_upper, at_lower = (upper - c) / a, (lower - c) / a
+        self.rising = a > 0
+        self.end_high = np.where(self.rising, at_upper, at_lower)  # U_k
+        self.end_low = np.where(self.rising, at_lower, at_upper)  # L_k
+        self.high, self.low = np.min(self.end_high, axis=1), np.max(self.end_low, axis=1)
+        self.feasible = self.low < self.high
+
+    def gaps(self, d_high, d_low):
+        """``s - lower``, ``upper - s`` from the distances (>= 0) to each limit's ends in u."""
+        size = np.abs(self.a)
+        return (
+            np.where(self.rising, d_low, d_high) * size,
+            np.where(self.rising, d_high, d_low) * size,
+        )
+
+    def derivative(self, d_high, d_low):
+        """The barrier's ``phi'`` and ``phi''`` terms from the distances to the ends."""
+        gap_down, gap_up = self.gaps(d_high, d_low)
+        with np.errstate(divide="ignore"):
+            slope = 1.0 / gap_up - 1.0 / gap_down
+            curvature = 1.0 / gap_up**2 + 1.0 / gap_down**2
+        a = self.a
+        return self.eps * np.sum(a * slope, axis=1), self.eps * np.sum(a * a * curvature, axis=1)
+
+    def phi_prime(self, v):
+        with np.errstate(invalid="ignore"):
+            barrier, _ = self.derivative(self.end_high - v[:, None], v[:, None] - self.end_low)
+        return self.r * v + self.g + barrier
+
+    def bracket(self):
+        """``(end, direction, reach)``: the root is ``end + direction * delta``, ``delta`` in
+        ``(0, reach]``, from the end of the interval nearer to it (phi' at a point inside
+        tells which); an unbounded side is stepped away from until phi' brackets."""
+        low, high, feasible = self.low, self.high, self.feasible
+        both = np.isfinite(low) & np.isfinite(high)
+        span = np.where(both, high - low, 1.0 + np.abs(np.where(np.isfinite(low), low, high)))
+        ref = np.where(both, 0.5 * (low + high), np.where(np.isfinite(low), low, high))
+        ref = np.where(feasible, ref, 0.0)
+        away = np.where(np.isfinite(low), 1.0, -1.0)
+        ref = np.where(both, ref, ref + away * span)
+        for _ in range(_MAX_ITERATIONS):
+            wrong = ~both & feasible & (self.phi_prime(ref) * away < 0)
+            if not np.any(wrong):
+                break
+            span = np.where(wrong, 2.0 * span, span)
+            ref = np.where(wrong, ref + away * span, ref)
+        from_low = self.phi_prime(ref) > 0
+        end = np.where(from_low, low, high)
+        return end, np.where(from_low, 1.0, -1.0), np.abs(ref - end)
+
+    def distances(self, delta, from_low):
+        """Each limit's distances to its ends in u at ``end + direction * delta``, formed
+        without cancellation (np.where evaluates both sides: the unused one may be inf - inf)."""
+        low, high = self.low[:, None], self.high[:, None]
+        d, up = delta[:, None], from_low[:, None]
+        with np.errstate(invalid="ignore"):
+            d_high = np.where(up, (self.end_high - low) - d, (self.end_high - high) + d)
+            d_low = np.where(up, (low - self.end_low) + d, (high - self.end_low) - d)
+        return d_high, d_low
+
+    def scaled_residual(self, delta, end, direction):
+        """``K(delta) = delta * sigma phi'`` (> 0 near the end, <= 0 at ``reach``) and its
+        derivative in ``delta``."""
+        barrier, curvature = self.derivative(*self.distances(delta, direction > 0))
+        v = end + direction * delta
+        value = -direction * (self.r * v + self.g + barrier)  # sigma phi', > 0 near the end
+        return delta * value, value - delta * (self.r + curvature)
 
 
 def extended_inverse_penalty(
