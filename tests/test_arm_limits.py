@@ -23,6 +23,7 @@ from flexbvp import load_example, solve
 from flexbvp.config.schema import Limits
 from flexbvp.diagnostics import STATUS_LIMITS
 from flexbvp.exceptions import ConfigError
+from flexbvp.ocp.problem import OptimalControlProblem
 from flexbvp.planner import build
 from flexbvp.search.limited import reached
 from flexbvp.solvers.constraints import affine_barrier_control
@@ -324,15 +325,25 @@ def test_a_tip_deflection_limit_ends_inside_it(problem_1, paper_deflection):
 REFERENCE = Path(__file__).parent / "data" / "limits_reference.json"
 
 
-def _arcs(solution, bound, threshold):
-    """``[(start, end)]`` where ``bound - |tau_1|`` is below ``threshold`` on a fine grid."""
+def _arcs(solution, bound):
+    """``[(start, end)]`` of the active arcs of ``|tau_1| <= bound``: where the law without the
+    limit, at the plan's own states and costates, would exceed it (where the pointwise KKT
+    multiplier is positive), junctions interpolated linearly on a grid of 1e-4 s."""
     t = np.linspace(0.0, solution.t_final, 20001)
-    margin = bound - np.abs(solution.evaluate(t)["tau"][0])
-    on = margin < threshold
-    edges = np.flatnonzero(np.diff(on.astype(int)))
-    starts = [t[k + 1] for k in edges if not on[k]]
-    ends = [t[k] for k in edges if on[k]]
-    return list(zip(starts, ends, strict=True))
+    y = solution.y(t)
+    ocp = solution.ocp
+    x = y[: ocp.layout.N]
+    free_law = OptimalControlProblem.control(ocp, t, y)
+    q, qd = ocp.split(x)
+    tau = ocp.arm.torques(q, qd, ocp.accelerations(t, x, free_law))[0]
+    over = np.abs(tau) - bound
+    edges = np.flatnonzero(np.sign(over[:-1]) != np.sign(over[1:]))
+    crossings = [t[k] - over[k] * (t[k + 1] - t[k]) / (over[k + 1] - over[k]) for k in edges]
+    if over[0] > 0:
+        crossings.insert(0, 0.0)
+    if over[-1] > 0:
+        crossings.append(solution.t_final)
+    return list(zip(crossings[::2], crossings[1::2], strict=True))
 
 
 @pytest.mark.parametrize("fraction", [0.8, 0.6])
@@ -344,8 +355,7 @@ def test_torque_limited_optimum_agrees_with_the_direct_method(torque_limited, fr
     assert solution.cost["total"] == pytest.approx(case["cost"], rel=1e-5)
     finest = case["meshes"][-1]
     (limit,) = case["limits_finest"]
-    # the direct method's arcs: within 1e-6 of the bound's size
-    arcs = _arcs(solution, bound, 1e-6 * bound)
+    arcs = _arcs(solution, bound)
     assert len(arcs) == len(limit["arcs"])
     for (start, end), direct in zip(arcs, limit["arcs"], strict=True):
         assert abs(start - direct["start"]) <= finest["largest_step"]
