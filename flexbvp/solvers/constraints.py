@@ -306,17 +306,25 @@ def affine_barrier_control(
         eps,
     )
     end, direction, reach = law.bracket()
-    delta = 0.5 * reach
+    # from the law without limits where it is inside, else near the end (K is almost linear
+    # there): a few Newton steps either way
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unconstrained = direction * (-law.g / law.r - end)
+    delta = np.clip(np.nan_to_num(unconstrained, nan=0.0), 1e-6 * reach, reach)
     below, above = np.zeros_like(reach), reach.copy()
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         for _ in range(_MAX_ITERATIONS):
-            K, dK = law.scaled_residual(delta, end, direction)
+            K, dK, noise = law.scaled_residual(delta, end, direction)
             below = np.where(K > 0, delta, below)
             above = np.where(K <= 0, delta, above)
             newton = delta - K / dK
+            # converged when Newton's own step, or the residual, is round-off (tested before
+            # the bracket: at the root the step may land on a bracket end, which is no reason
+            # to bisect; and the residual's floor is the round-off of its largest term)
+            converged = (np.abs(newton - delta) <= _ROOT_TOL * delta) | (np.abs(K) <= noise)
             inside = (newton > below) & (newton < above) & np.isfinite(newton)
-            step = np.where(inside, newton, 0.5 * (below + above))
-            done = (np.abs(step - delta) <= _ROOT_TOL * delta) | ~law.feasible
+            step = np.where(inside | converged, newton, 0.5 * (below + above))
+            done = converged | ~law.feasible
             delta = step
             if np.all(done):
                 break
@@ -397,12 +405,15 @@ class _AffineLaw:
         return d_high, d_low
 
     def scaled_residual(self, delta, end, direction):
-        """``K(delta) = delta * sigma phi'`` (> 0 near the end, <= 0 at ``reach``) and its
-        derivative in ``delta``."""
+        """``K(delta) = delta * sigma phi'`` (> 0 near the end, <= 0 at ``reach``), its
+        derivative in ``delta``, and the round-off of ``K`` (a few units in the last place of
+        its largest term)."""
         barrier, curvature = self.derivative(*self.distances(delta, direction > 0))
         v = end + direction * delta
         value = -direction * (self.r * v + self.g + barrier)  # sigma phi', > 0 near the end
-        return delta * value, value - delta * (self.r + curvature)
+        largest = np.maximum(np.abs(self.r * v), np.maximum(np.abs(self.g), np.abs(barrier)))
+        noise = 8.0 * np.finfo(float).eps * delta * largest
+        return delta * value, value - delta * (self.r + curvature), noise
 
 
 def extended_inverse_penalty(
