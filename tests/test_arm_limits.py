@@ -263,6 +263,8 @@ def test_torque_limit_converges_and_holds_at_every_node(torque_limited, torque_p
     assert solution.success, solution.message
     smoothing = solution.smoothing
     assert smoothing["reached"] == smoothing["target"] and smoothing["parameter"] == "eps"
+    # the barriers' share is reported apart, and is small at the target
+    assert 0 < smoothing["barrier_cost"] < 1e-6 * solution.cost["total"]
     bound = fraction * torque_peak
     at_nodes = solution.evaluate(solution.mesh)["tau"][0]
     assert np.max(np.abs(at_nodes)) <= bound

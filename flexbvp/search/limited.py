@@ -150,7 +150,8 @@ class _LimitedPath:
         return self._result(
             self.base.at(items=at),
             moved.solution,
-            None,
+            # the smoothing never started: the limits were not reached
+            {**self._record(None), "steps": 0},
             False,
             f"the limits could not be moved to the asked values (the last reached: {where}); "
             "they may be too tight to be met",
@@ -169,13 +170,7 @@ class _LimitedPath:
         )
         self.steps += [("eps", step) for step in smoothing.continuation.steps]
         reached_eps = smoothing.reached
-        record = {
-            "parameter": "eps",
-            "start": EPS_START,
-            "target": EPS_TARGET,
-            "reached": reached_eps,
-            "steps": len(smoothing.continuation.steps),
-        }
+        record = {**self._record(reached_eps), "steps": len(smoothing.continuation.steps)}
         stopped = reached_eps if reached_eps is not None else EPS_START
         return self._result(
             limited.at(eps=stopped),
@@ -187,6 +182,15 @@ class _LimitedPath:
             + f" stopped at eps = {stopped:.3g} before its target {EPS_TARGET:g}: the plan "
             "does not meet the limits' optimality conditions",
         )
+
+    @staticmethod
+    def _record(reached_eps: float | None) -> dict:
+        return {
+            "parameter": "eps",
+            "start": EPS_START,
+            "target": EPS_TARGET,
+            "reached": reached_eps,
+        }
 
     def _result(self, limited, bvp_solution, smoothing, success, failure) -> Solution:
         """The :class:`Solution` of the path: a failure keeps its plan, and says why."""
@@ -204,12 +208,12 @@ class _LimitedPath:
             continuation_steps=len(steps),
             steps=[_step_dict(phase, step) for phase, step in steps],
         )
-        notes = [
-            f"limits: smoothed by barriers at eps = {limited.eps:.3g} (their share of the "
-            f"cost: {barrier_share(limited, bvp_solution):.3g})"
-        ]
-        solution = Solution(self.planned(limited), bvp_solution, stats, notes=notes)
-        solution.smoothing = smoothing
+        solution = Solution(self.planned(limited), bvp_solution, stats)
+        solution.smoothing = {
+            **smoothing,
+            # the barriers' and penalties' part of the smoothed cost (not in solution.cost)
+            "barrier_cost": barrier_share(limited, bvp_solution),
+        }
         return solution
 
 
