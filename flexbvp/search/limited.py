@@ -12,8 +12,9 @@ the design"). The path:
 4. then :func:`~flexbvp.solvers.smoothing.smooth_out` in ``eps`` down to :data:`EPS_TARGET`.
 
 A continuation that stopped short (the limits not reached, or ``eps`` not driven to its
-target) is a failure: the result is the last plan solved (the least violating one the path
-found), with :data:`~flexbvp.diagnostics.STATUS_LIMITS` and a message naming the limits.
+target), or a plan that leaves a limit, is a failure: the result is the last plan solved (at
+the tightest limits, or the smallest ``eps``, reached), with
+:data:`~flexbvp.diagnostics.STATUS_LIMITS` and a message naming the limits.
 """
 
 from __future__ import annotations
@@ -36,8 +37,9 @@ from ..solvers.continuation import continuation
 from ..solvers.smoothing import SmoothingSchedule, smooth_out
 
 #: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
-#: optimum's cost per second), and where the smoothing ends. At ``EPS_TARGET`` problem 1 under
-#: a torque limit has its cost within 1e-6 relative of the limit eps -> 0 (docs/solver.md).
+#: optimum's cost per second), and where the smoothing ends. Measured on problem 1
+#: (docs/solver.md): the cost's error is 5.7e-2 eps relative under a torque limit (1e-8 at the
+#: target, the solve's own floor) and falls like eps^(2/3) under a tip-deflection limit (3e-6).
 EPS_START = 1e-2
 EPS_TARGET = 1e-7
 #: The limits start this much further out than what the unconstrained optimum reached (in
