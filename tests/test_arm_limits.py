@@ -28,6 +28,11 @@ from flexbvp.planner import build
 from flexbvp.search.limited import reached
 from flexbvp.solvers.constraints import affine_barrier_control
 
+#: Optima under limits by an independent direct method (CasADi + IPOPT, Hermite-Simpson on
+#: graded meshes, Richardson over the two finest), each with the command that wrote it
+#: (benchmarks/bench_limits.py).
+REFERENCE = Path(__file__).parent / "data" / "limits_reference.json"
+
 
 @pytest.fixture(scope="module")
 def problem_1():
@@ -306,25 +311,21 @@ def test_a_smoothing_stopped_short_is_a_failure(problem_1, torque_peak, monkeypa
     assert solution.smoothing["reached"] != solution.smoothing["target"]
 
 
-def test_a_tip_deflection_limit_ends_inside_it(problem_1, paper_deflection):
-    rows = paper_deflection.arm.tip_deflection_rows()
-    deflection = rows @ paper_deflection.samples["phi"]
-    bound = 0.8 * float(np.max(np.abs(deflection)))
+def test_a_tip_deflection_limit_ends_inside_it_at_the_direct_methods_cost(problem_1):
+    # |w_2(L_2)| <= 0.04 m, where the unconstrained optimum reaches 0.0538 m; the direct
+    # method's cost (Richardson over 1600 and 3200 intervals) is in the reference file
+    case = json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"]["p1-tip-deflection-0.04"]
+    bound = case["limits"]["tip_deflection"][0]
     solution = solve(_with_limits(problem_1, tip_deflection=(bound,)))
     assert solution.success, solution.message
     ((item, values),) = reached(solution.ocp.items, solution).items()
     assert item.kind == "tip_deflection"
     assert np.max(np.abs(values)) <= bound
     assert np.max(np.abs(values)) >= bound * (1 - 1e-4)  # the limit binds, within 1e-4 of it
-    assert solution.cost["total"] > paper_deflection.cost["total"]
+    assert solution.cost["total"] == pytest.approx(case["cost"], rel=1e-5)
 
 
 # ----------------------------------------------------------------------- the direct method
-
-#: Problem 1's optima under a torque limit by an independent direct method (CasADi + IPOPT,
-#: Hermite-Simpson on 400/800/1600 intervals, Richardson over the two finest), with the command
-#: that wrote them (benchmarks/bench_limits.py).
-REFERENCE = Path(__file__).parent / "data" / "limits_reference.json"
 
 
 def _arcs(solution, bound):
