@@ -1,0 +1,273 @@
+"""The search of a problem with limits: from the unconstrained optimum to the limited one.
+
+The limits are smoothed by barriers weighted by ``eps`` (:mod:`flexbvp.ocp.limits`); the
+constrained extremal is the limit ``eps -> 0`` (docs/solver.md, "Limits and free final time:
+the design"). The path:
+
+1. the problem without limits, solved as every problem is (:func:`flexbvp.solve`'s search);
+2. when its optimum keeps every limit, it is the limited problem's optimum too (it is feasible
+   and optimal for a larger set of motions), returned unchanged;
+3. otherwise, at a moderate ``eps``, a continuation in the limits themselves, from just beyond
+   what the unconstrained optimum reached down to the asked values, warm-started from it;
+4. then :func:`~flexbvp.solvers.smoothing.smooth_out` in ``eps`` down to :data:`EPS_TARGET`.
+
+A continuation that stopped short (the limits not reached, or ``eps`` not driven to its
+target), or a plan that leaves a limit, is a failure: the result is the last plan solved (at
+the tightest limits, or the smallest ``eps``, reached), with
+:data:`~flexbvp.diagnostics.STATUS_LIMITS` and a message naming the limits.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from ..config.schema import Limits
+from ..diagnostics import STATUS_LIMITS
+from ..events import Note, Sink, emit, note_sink
+from ..ocp.costs import integrate_on_mesh
+from ..ocp.limits import LimitedProblem, LimitItem
+from ..options import SolveOptions
+from ..planner import Planning, build
+from ..solution import Solution, SolverStats
+from ..solvers.continuation import continuation
+from ..solvers.smoothing import SmoothingSchedule, smooth_out
+
+#: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
+#: optimum's cost per second), and where the smoothing ends. Measured on problem 1
+#: (docs/solver.md): the cost's error is 5.7e-2 eps relative under a torque limit (1e-8 at the
+#: target, the solve's own floor) and falls like eps^(2/3) under a tip-deflection limit (3e-6).
+EPS_START = 1e-2
+EPS_TARGET = 1e-7
+#: The limits start this much further out than what the unconstrained optimum reached (in
+#: parts of the excess), so the first limited solve has every limit inactive.
+_START_MARGIN = 0.1
+#: How far a state limit may be left, in parts of its size (the interpolant between the
+#: nodes, the penalty's last digits): a plan beyond it is a failure.
+STATE_TOLERANCE = 1e-4
+
+
+def solve_with_limits(
+    problem,
+    options: SolveOptions,
+    events: Sink | None,
+    solve_free: Callable[[object], Solution],
+) -> Solution:
+    """The answer to ``problem`` (with ``problem.limits.any``), ``solve_free(problem)`` being
+    the search of a problem without limits."""
+    began = time.perf_counter()
+    free = solve_free(dataclasses.replace(problem, limits=Limits()))
+    planning = build(problem, note_sink(events))
+    free.problem = problem
+    free.smoothing = None
+    if not free.success:
+        free.message = (
+            f"{free.message} (the problem without limits did not converge, so the limits "
+            "were not applied)"
+        )
+        return free
+    ocp: LimitedProblem = planning.ocp
+    excess = {item: item.excess(values) for item, values in reached(ocp.items, free).items()}
+    over = {item: value for item, value in excess.items() if value >= 0}
+    if not over:
+        kept = "every limit holds on the optimum without limits: it is the optimum with them"
+        emit(events, Note(f"limits: {kept}"))
+        free.diagnostics = dataclasses.replace(
+            free.diagnostics, notes=(*free.diagnostics.notes, kept)
+        )
+        return free
+    named = ", ".join(f"{item.label} (by {value:.4g})" for item, value in over.items())
+    emit(events, Note(f"limits: the optimum without limits goes beyond {named}"))
+    path = _LimitedPath(planning, options, events, began, free.cost["total"] / ocp.t_final)
+    moved = path.move(free, over)
+    if not (moved.success and moved.parameter == 1.0):
+        return path.stopped_moving(moved)
+    solution = path.smooth(moved.solution)
+    beyond = _beyond(ocp.items, solution) if solution.success else {}
+    if beyond:
+        solution.success = False
+        solution.status = STATUS_LIMITS
+        solution.message = "the plan leaves " + ", ".join(
+            f"{item.label} by {value:.3g} ({value / item.size:.2g} of its size)"
+            for item, value in beyond.items()
+        )
+    return solution
+
+
+class _LimitedPath:
+    """Steps 3 and 4 of the module docstring on one planning of the limited problem."""
+
+    def __init__(self, planning: Planning, options, events, began: float, cost_scale: float):
+        self.planning, self.options, self.events, self.began = planning, options, events, began
+        self.items = planning.ocp.items
+        self.base = planning.ocp.at(eps=EPS_START, cost_scale=cost_scale)
+        deadline = None if options.time_limit is None else began + options.time_limit
+        self.settings = options.continuation_settings(1.0, deadline).replace(
+            schedule="auto", name="limits"
+        )
+        self.widening: dict[LimitItem, float] = {}
+        self.steps: list = []
+
+    def planned(self, limited: LimitedProblem) -> Planning:
+        return dataclasses.replace(self.planning, ocp=limited)
+
+    def items_at(self, p: float) -> tuple[LimitItem, ...]:
+        """The limits at continuation parameter ``p``: each one the free optimum went beyond
+        widened by ``min(p, its start)``, the others as asked."""
+        return tuple(
+            item.widened(min(p, self.widening[item])) if item in self.widening else item
+            for item in self.items
+        )
+
+    def move(self, free: Solution, over: dict[LimitItem, float]):
+        """The continuation in the limits at ``EPS_START``, from beyond what ``free`` reached
+        (by ``_START_MARGIN`` of the excess) down to the asked values (``p = 1``)."""
+        self.widening = {
+            item: 1.0 + (1.0 + _START_MARGIN) * value / item.size for item, value in over.items()
+        }
+        self.start = max(self.widening.values())
+        moved = continuation(
+            lambda p: self.planned(self.base.at(items=self.items_at(p))).bvp(1.0),
+            self.start,
+            1.0,
+            free.mesh,
+            free.y_mesh,
+            # only a way to the smoothing's start: solved to the loose tolerance
+            self.settings.loosened(),
+            events=self.events,
+        )
+        self.steps += [("limits", step) for step in moved.steps]
+        return moved
+
+    def stopped_moving(self, moved) -> Solution:
+        p = moved.parameter
+        at = self.items_at(p if p is not None else self.start)
+        where = ", ".join(
+            f"{item.label} [{m.lower:.6g}, {m.upper:.6g}]"
+            for item, m in zip(self.items, at, strict=True)
+        )
+        return self._result(
+            self.base.at(items=at),
+            moved.solution,
+            # the smoothing never started: the limits were not reached
+            {**self._record(None), "steps": 0},
+            False,
+            f"the limits could not be moved to the asked values (the last reached: {where}); "
+            "they may be too tight to be met",
+        )
+
+    def smooth(self, guess) -> Solution:
+        """``smooth_out`` in ``eps`` from ``EPS_START`` to ``EPS_TARGET`` at the asked limits."""
+        limited = self.base.at(items=self.items)
+        smoothing = smooth_out(
+            lambda eps: self.planned(limited.at(eps=eps)).bvp(1.0),
+            SmoothingSchedule(EPS_START, EPS_TARGET, name="eps"),
+            guess.t,
+            guess.y,
+            self.settings,
+            events=self.events,
+        )
+        self.steps += [("eps", step) for step in smoothing.continuation.steps]
+        reached_eps = smoothing.reached
+        record = {**self._record(reached_eps), "steps": len(smoothing.continuation.steps)}
+        stopped = reached_eps if reached_eps is not None else EPS_START
+        return self._result(
+            limited.at(eps=stopped),
+            smoothing.solution,
+            record,
+            smoothing.success,
+            "the smoothing of the limits "
+            + ", ".join(item.label for item in self.items)
+            + f" stopped at eps = {stopped:.3g} before its target {EPS_TARGET:g}: the plan "
+            "does not meet the limits' optimality conditions",
+        )
+
+    @staticmethod
+    def _record(reached_eps: float | None) -> dict:
+        return {
+            "parameter": "eps",
+            "start": EPS_START,
+            "target": EPS_TARGET,
+            "reached": reached_eps,
+        }
+
+    def _result(self, limited, bvp_solution, smoothing, success, failure) -> Solution:
+        """The :class:`Solution` of the path: a failure keeps its plan, and says why."""
+        bvp_solution.success = bool(success and bvp_solution.success)
+        if not bvp_solution.success:
+            bvp_solution.status = STATUS_LIMITS
+            bvp_solution.message = failure
+        steps = self.steps
+        stats = SolverStats(
+            method=self.settings.method if isinstance(self.settings.method, str) else "custom",
+            time_s=time.perf_counter() - self.began,
+            nodes=int(np.size(bvp_solution.t)),
+            iterations=int(sum(step.niter for _, step in steps)),
+            max_residual=float(getattr(bvp_solution, "max_residual", np.nan)),
+            continuation_steps=len(steps),
+            steps=[_step_dict(phase, step) for phase, step in steps],
+        )
+        solution = Solution(self.planned(limited), bvp_solution, stats)
+        solution.smoothing = {
+            **smoothing,
+            # the barriers' and penalties' part of the smoothed cost (not in solution.cost)
+            "barrier_cost": barrier_share(limited, bvp_solution),
+        }
+        return solution
+
+
+def _step_dict(phase: str, step) -> dict:
+    """A step of the path as ``SolverStats.steps`` holds it: at the requested R, in ``phase``
+    ("limits": the factor the moved limits are widened by; "eps": the barriers' weight)."""
+    return {
+        "R_scale": 1.0,
+        "phase": phase,
+        "fields": {"limit factor" if phase == "limits" else "eps": float(step.p)},
+        "success": bool(step.success),
+        "nodes": int(step.nodes),
+        "iterations": int(step.niter),
+        "time_s": float(step.time_s),
+        "message": str(step.message),
+        "refused": str(step.refused),
+    }
+
+
+def _beyond(items, solution: Solution) -> dict[LimitItem, float]:
+    """The limits that ``solution`` leaves, with how far: a torque or acceleration limit by
+    more than round-off, a state limit by more than :data:`STATE_TOLERANCE` of its size."""
+    out = {}
+    for item, values in reached(items, solution).items():
+        allowed = (STATE_TOLERANCE if item.row is not None else 1e-12) * item.size
+        excess = item.excess(values)
+        if not excess <= allowed:
+            out[item] = excess
+    return out
+
+
+def reached(items, solution: Solution) -> dict[LimitItem, np.ndarray]:
+    """Each limited quantity of ``solution`` (any plan of the arm), at its mesh nodes and
+    uniform samples: the torque ``tau_j``, the control ``u_i``, or the state row ``c^T x``."""
+    out = {}
+    for points in (solution.evaluate(solution.mesh), solution.samples):
+        x = np.vstack([points[name] for name in ("theta", "theta_dot", "phi", "phi_dot")])
+        for item in items:
+            if item.kind == "torque":
+                values = points["tau"][item.index]
+            elif item.kind == "acceleration":
+                values = points["u"][item.index]
+            else:
+                values = item.row @ x
+            out[item] = np.concatenate([out.get(item, np.empty(0)), values])
+    return out
+
+
+def barrier_share(ocp: LimitedProblem, solution) -> float:
+    """``int eps (barriers + penalties) dt`` on the solution's mesh: what the smoothing adds to
+    the problem's own cost."""
+    total = integrate_on_mesh(
+        solution.t, solution.sol, lambda t, y: ocp.barrier_cost(t, y, 1.0)[None, :]
+    )
+    return float(total[0])
