@@ -140,7 +140,7 @@ def test_derived_values_are_recomputed_at_the_start():
         (
             [{"path": "solver.tol", "from": 1e-3}],
             "solver.homotopy[0].path: solver.tol is not a field a homotopy can continue in (only "
-            "the numbers of robot, task, initial, final, objective)",
+            "the numbers of robot, task, initial, final, objective, limits)",
         ),
         (
             [{"path": "robot.links[0].youngs_modulus", "from": 1e9}],

@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 from ..exceptions import ConfigError
+from .limits import limit_items, parse_limits
 from .motion import parse_final, parse_initial, parse_task
 from .objective import parse_objective
 from .output import check_name, parse_output
@@ -47,6 +48,7 @@ def parse_document(document: Any, source: str, problems: Problems) -> Problem | 
     objective = parse_objective(top.data.get("objective"), n, r, s, problems)
     solver = parse_solver(top.data.get("solver"), problems)
     output = parse_output(top.data.get("output"), problems)
+    limits = parse_limits(top.data.get("limits"), limit_items(robot, task), problems)
     if problems.lines:
         return None
     return Problem(
@@ -58,4 +60,5 @@ def parse_document(document: Any, source: str, problems: Problems) -> Problem | 
         objective=objective,
         solver=solver,
         output=output,
+        limits=limits,
     )

@@ -298,12 +298,30 @@ def _output() -> dict:
 
 
 def _limits() -> dict:
-    """Per item: a number b for [-b, b], a pair [lo, hi] (either null), or null for none."""
+    """Per item: a number b > 0 for [-b, b], a pair [lo, hi] (either side null, not both), or
+    null for none; in place of the list, one number for every item. That lo < hi and the
+    number of items (per joint, redundant joint or flexible link) need the validator."""
     side = {"anyOf": [*_number()["anyOf"], _NULL]}
-    pair = {"type": "array", "items": side, "minItems": 2, "maxItems": 2}
-    bound = {"anyOf": [*_number(0)["anyOf"], pair, _NULL]}
-    items = {"type": "array", "items": bound}
-    return _section(Limits, {kind: items for kind in Limits.KINDS})
+    pair = {
+        "type": "array",
+        "items": side,
+        "minItems": 2,
+        "maxItems": 2,
+        "not": {"items": _NULL},
+        "description": "[lo, hi], lo < hi; null for no bound on that side",
+    }
+    symmetric = _number(0, above=True)
+    bound = {"anyOf": [*symmetric["anyOf"], pair, _NULL]}
+    kind = {"anyOf": [{"type": "array", "items": bound}, *symmetric["anyOf"]]}
+    units = {
+        "torque": "N m, per joint",
+        "joint_velocity": "rad/s, per joint",
+        "joint_angle": "rad, per joint",
+        "acceleration": "rad/s^2, per redundant joint (a box on u)",
+        "tip_deflection": "m, per flexible link",
+    }
+    properties = {name: {**kind, "description": units[name]} for name in Limits.KINDS}
+    return _section(Limits, properties)
 
 
 def problem_schema() -> dict:

@@ -27,7 +27,7 @@ __all__ = [
 ]
 
 #: The sections of a problem whose numeric fields a homotopy may continue in.
-CONTINUABLE_SECTIONS = ("robot", "task", "initial", "final", "objective")
+CONTINUABLE_SECTIONS = ("robot", "task", "initial", "final", "objective", "limits")
 _PATH_PART = re.compile(r"\.([A-Za-z_][A-Za-z0-9_]*)|\[([0-9]+)\]")
 _PATH_HEAD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 # Matrices of the document: a path into one names an entry by row and column, and a homotopy
