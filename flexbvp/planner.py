@@ -22,6 +22,7 @@ from .exceptions import (
     NoFirstGuessError,
     SingularReductionError,
 )
+from .limits.feasibility import check_limits
 from .model.arm import Arm
 from .ocp.final_states import FinalStates, resolve_final_states
 from .ocp.generated_code import ocp_module
@@ -60,6 +61,7 @@ def preflight(problem, progress: Callable[[str], None] | None = None) -> Preflig
     redundant = tuple(j - 1 for j in problem.task.redundant_joints)
     x0, projection = consistent_initial_state(arm, problem.task, problem.initial, redundant)
     final = resolve_final_states(arm, problem.task, problem.final, redundant)
+    check_limits(problem, arm, x0, projection.changed)  # start, final state, path in the limits
     return Preflight(arm, x0, projection, final)
 
 
