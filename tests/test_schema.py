@@ -222,6 +222,16 @@ INVALID = [
     ("an empty output dir", _set("output.dir", ""), "output.dir"),
     ("a name with a space", _set("name", "my problem"), "name"),
     ("a name too long", _set("name", "a" * 300), "name"),
+    ("a negative torque bound", _set("limits", {"torque": [-5, None]}), "limits.torque[0]"),
+    ("a zero velocity bound for all", _set("limits", {"joint_velocity": 0}), "limits"),
+    ("a range of three", _set("limits", {"joint_angle": [[0, 1, 2], None]}), "limits"),
+    ("a range of one", _set("limits", {"joint_angle": [[0], None]}), "limits"),
+    ("a range bounding neither side", _set("limits", {"joint_angle": [[None, None], None]}),
+     "limits.joint_angle[0]"),  # fmt: skip
+    ("a bound as a flag", _set("limits", {"torque": [True, None]}), "limits.torque[0]"),
+    ("a bound as a mapping", _set("limits", {"torque": [{"max": 1}, None]}), "limits"),
+    ("limits by joint name", _set("limits", {"torque": {"joint 1": 1}}), "limits.torque"),
+    ("an unknown kind of limit", _set("limits", {"speed": [1, 1]}), "limits.speed"),
 ]
 
 VALID = [
@@ -244,6 +254,19 @@ VALID = [
     ("one start path as a string", _set("solver.starts", "direct")),
     ("a homotopy as a list", _set("solver.homotopy", [{"path": "objective.R[0][0]", "from": 1}])),
     ("final rates at rest", _set("final.theta_dot", 0.0)),
+    (
+        "every form of limit",
+        _set(
+            "limits",
+            {
+                "torque": [5, [None, 3.5]],
+                "joint_velocity": 2.0,
+                "joint_angle": [None, ["-pi/2", "pi/2"]],
+                "acceleration": [None],
+                "tip_deflection": [[-0.01, 0.05]],
+            },
+        ),
+    ),
     (
         "a custom cost in blocks",
         _both(

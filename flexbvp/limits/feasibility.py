@@ -147,7 +147,8 @@ def _projected_levenberg_marquardt(target, start, lo, hi, lengths, rows):
     """For each row of ``target`` (shape (m, s)) the joint angles in ``[lo, hi]`` whose rigid tip
     is closest to it, from ``start`` (m, n): a Levenberg-Marquardt step on the joints that are
     not held at a bound by the gradient, projected onto the box, taken only when it lowers the
-    miss. Returns the angles and the miss (m,)."""
+    miss. A row stops once on the path or once its miss no longer falls (a minimum of the miss
+    off the path). Returns the angles and the miss (m,)."""
     theta = np.clip(start, lo, hi)
     tip, jacobian = _rigid_tip(theta, lengths, rows)
     residual = tip - target
@@ -156,26 +157,28 @@ def _projected_levenberg_marquardt(target, start, lo, hi, lengths, rows):
     damping = np.full(len(theta), 1e-6 * scale)
     eye = np.eye(len(rows))
     tolerance = (_ON_PATH * float(np.sum(lengths))) ** 2
+    active = np.flatnonzero(cost > tolerance)
     for _ in range(_ITERATIONS):
-        # done: on the path, or no step lowers the miss any more (a minimum of the miss)
-        if not np.any((cost > tolerance) & (damping < 1e10 * scale)):
+        if active.size == 0:
             break
-        gradient = np.einsum("msn,ms->mn", jacobian, residual)
-        held = ((theta <= lo) & (gradient > 0)) | ((theta >= hi) & (gradient < 0))
-        free_jacobian = jacobian * ~held[:, None, :]
-        normal = np.einsum("msn,mtn->mst", free_jacobian, free_jacobian)
-        normal += damping[:, None, None] * eye
-        multiplier = np.linalg.solve(normal, -residual[..., None])[..., 0]
-        trial = np.clip(theta + np.einsum("msn,ms->mn", free_jacobian, multiplier), lo, hi)
+        th, jac, res, mu = theta[active], jacobian[active], residual[active], damping[active]
+        gradient = np.einsum("msn,ms->mn", jac, res)
+        held = ((th <= lo) & (gradient > 0)) | ((th >= hi) & (gradient < 0))
+        free_jacobian = jac * ~held[:, None, :]
+        normal = np.einsum("msn,mtn->mst", free_jacobian, free_jacobian) + mu[:, None, None] * eye
+        multiplier = np.linalg.solve(normal, -res[..., None])[..., 0]
+        trial = np.clip(th + np.einsum("msn,ms->mn", free_jacobian, multiplier), lo, hi)
         trial_tip, trial_jacobian = _rigid_tip(trial, lengths, rows)
-        trial_residual = trial_tip - target
+        trial_residual = trial_tip - target[active]
         trial_cost = np.sum(trial_residual**2, axis=-1)
-        better = trial_cost < cost
-        theta = np.where(better[:, None], trial, theta)
-        jacobian = np.where(better[:, None, None], trial_jacobian, jacobian)
-        residual = np.where(better[:, None], trial_residual, residual)
-        cost = np.where(better, trial_cost, cost)
-        damping = np.clip(np.where(better, damping / 3, damping * 4), 1e-12 * scale, 1e12 * scale)
+        better = trial_cost < cost[active]
+        fell = cost[active] - trial_cost
+        taken = active[better]
+        theta[taken], jacobian[taken] = trial[better], trial_jacobian[better]
+        residual[taken], cost[taken] = trial_residual[better], trial_cost[better]
+        damping[active] = np.clip(np.where(better, mu / 3, mu * 4), 1e-12 * scale, None)
+        stalled = (better & (fell <= 1e-9 * cost[active])) | (damping[active] > 1e10 * scale)
+        active = active[(cost[active] > tolerance) & ~stalled]
     return theta, np.sqrt(cost)
 
 
@@ -209,8 +212,9 @@ def closest_rigid_configurations(targets, lo, hi, lengths, rows, first=None):
     first : ndarray, shape (n,), optional
         A configuration to start every target from before the others (e.g. the start's).
 
-    Every target is searched from ``first`` and the box's centre; one still off the path then
-    from :data:`_RANDOM_STARTS` seeded random points of the box, and last by
+    Every target is searched from ``first`` and the box's centre, one still off the path from
+    the configuration found for the nearest target on it (the targets are times along a path),
+    then from :data:`_RANDOM_STARTS` seeded random points of the box, and last by
     ``scipy.optimize.least_squares`` (bounded, trust-region reflective) from the configurations
     found for the nearest targets and from its own best so far. "Off" is a miss above
     :data:`_ON_PATH` times the reach.
@@ -245,6 +249,19 @@ def closest_rigid_configurations(targets, lo, hi, lengths, rows, first=None):
         best[open_[improved]], miss[open_[improved]] = chosen[improved], closest[improved]
 
     search(np.arange(m), ([first] if first is not None else []) + [centre])
+    # targets along a path: the configuration found for the nearest target on it is a close start
+    for _ in range(4):
+        open_, solved = np.flatnonzero(miss > tolerance), np.flatnonzero(miss <= tolerance)
+        if open_.size == 0 or solved.size == 0:
+            break
+        nearest = solved[np.abs(open_[:, None] - solved[None, :]).argmin(axis=1)]
+        theta, distance = _projected_levenberg_marquardt(
+            targets[open_], best[nearest], lo, hi, lengths, rows
+        )
+        improved = distance < miss[open_]
+        if not np.any(distance[improved] <= tolerance):
+            break
+        best[open_[improved]], miss[open_[improved]] = theta[improved], distance[improved]
     for chunk in np.array_split(np.flatnonzero(miss > tolerance), max(1, m // _CHUNK)):
         search(chunk, random)
         for k in chunk[miss[chunk] > tolerance]:
