@@ -345,3 +345,48 @@ def test_random_valid_limits_round_trip(limits):
             assert bounds == (given_value,) * len(bounds)
     assert parse_problem(problem.to_dict()) == problem
     assert parse_problem(yaml.safe_load(dump_problem(problem))) == problem
+
+
+# =========================================================================== the docs
+
+
+def _limits_section_of_the_docs() -> str:
+    text = (ROOT / "docs" / "problem-file.md").read_text(encoding="utf-8")
+    return " ".join(text.split("### `limits`", 1)[1].split("\n## ", 1)[0].split())
+
+
+@pytest.mark.parametrize(
+    ("extra", "replace", "count"),
+    [
+        (
+            "limits:\n  torque: [5, null, 3]\n  joint_angle: [null, [2.8, 0.1]]\n"
+            "  tip_deflection: [0]\n",
+            [],
+            3,
+        ),
+        ("limits: {joint_angle: [null, [-0.2, 0.2]]}\n", [], 1),
+        (
+            "limits: {joint_angle: [null, [1.6, 2.5]]}\n",
+            [
+                ('tip: {x: "2*cos(t)"}', 'tip: {x: "2 + 1.5*t"}'),
+                ("redundant_joints: [1]", "redundant_joints: [2]"),
+                ('theta: ["pi/3", 0.27]', "theta: [1.0, 1.7]"),
+            ],
+            1,
+        ),
+    ],
+    ids=["section", "start", "path"],
+)
+def test_the_errors_quoted_in_the_limits_section_are_what_check_prints(
+    tmp_path, extra, replace, count
+):
+    from cli_helpers import example_file, run
+
+    problem = example_file(tmp_path, "paper-deflection", extra=extra, replace=replace)
+    code, out, err = run(["check", str(problem)])
+    assert (code, out) == (2, "")
+    errors = [line for line in err.splitlines() if line.startswith("error: ")]
+    assert len(errors) == count
+    quoted = _limits_section_of_the_docs()
+    for line in errors:
+        assert line in quoted
