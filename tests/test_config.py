@@ -839,6 +839,13 @@ def _variants():
     document["robot"]["links"][1].update(discretization="fem", elements=3, modes=2)
     document["robot"]["payload"] = {"mass": 0.5, "inertia": "1e-3"}
     document["task"]["tip_point"] = "elastic"
+    document["limits"] = {
+        "torque": [5, [None, 3.5]],
+        "joint_velocity": 2.0,
+        "joint_angle": [[-1, "pi"], None],
+        "acceleration": [None],
+        "tip_deflection": [0.05],
+    }
     yield "everything", document
 
 

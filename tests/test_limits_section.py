@@ -289,13 +289,19 @@ def test_a_homotopy_may_continue_in_a_limit():
             "no limits.torque[2]",
         ),
         (
+            [{"path": "limits.joint_angle[1][0]", "from": 3.0}],
+            "solver.homotopy[0].from: gives a start problem that is invalid: "
+            "limits.joint_angle[1]: expected [lo, hi] with lo < hi, got [3.0, 2.0]",
+        ),
+        (
             [{"path": "limits.joint_velocity[0]", "from": 3.0}],
             "solver.homotopy[0].path: limits.joint_velocity is not set in this problem",
         ),
     ],
 )
 def test_a_homotopy_in_a_limit_is_checked_like_any_other(homotopy, line):
-    assert problems_of(paper({"torque": [5, None]}, homotopy=homotopy)) == [line]
+    limits = {"torque": [5, None], "joint_angle": [None, [0.1, 2.0]]}
+    assert problems_of(paper(limits, homotopy=homotopy)) == [line]
 
 
 # =========================================================================== round trips

@@ -9,8 +9,9 @@ The format is described in docs/problem-file.md. The package, from the bottom up
 - :mod:`~flexbvp.config.ranges` -- the value ranges of the physical inputs (:data:`RANGES`);
 - the section parsers: :mod:`~flexbvp.config.robot`, :mod:`~flexbvp.config.motion` (task,
   initial and final states; the tip path's checks in :mod:`~flexbvp.config.tip_path`),
-  :mod:`~flexbvp.config.objective`, :mod:`~flexbvp.config.solver` and
-  :mod:`~flexbvp.config.output`, put together by :mod:`~flexbvp.config.document`;
+  :mod:`~flexbvp.config.objective`, :mod:`~flexbvp.config.solver`,
+  :mod:`~flexbvp.config.output` and :mod:`~flexbvp.config.limits`, put together by
+  :mod:`~flexbvp.config.document`;
 - :mod:`~flexbvp.config.fields` -- numeric fields addressed by dotted path
   (``robot.links[1].youngs_modulus``): read one, or change several and validate the result;
 - :mod:`~flexbvp.config.validation` -- :func:`parse_problem`: the whole validation;

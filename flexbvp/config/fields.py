@@ -3,7 +3,8 @@ validate the result.
 
 A path is written as validation messages write fields: keys joined by dots, list indices
 0-based in brackets, e.g. ``robot.links[1].youngs_modulus``, ``robot.payload.mass``,
-``objective.R[0][0]``. An entry of a symmetric matrix has one name for both of its positions
+``objective.R[0][0]``, ``limits.torque[0]`` (a limit's number; ``limits.joint_angle[1][0]``, the
+low side of a range). An entry of a symmetric matrix has one name for both of its positions
 (``objective.C[1][0]`` is ``objective.C[0][1]``), and changing it changes both. Only the real
 numbers of the sections in :data:`CONTINUABLE_SECTIONS` can be addressed: whole numbers
 (``modes``, ``elements``, ``redundant_joints``) set the model's size and layout, not a value in

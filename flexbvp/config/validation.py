@@ -50,8 +50,12 @@ def _line_prefixes(path: str) -> tuple[str, ...]:
     """How a validation line about the field ``path`` begins: with the field's path, or, for an
     entry of a list or matrix checked as a whole (``objective.R must be ... definite``), with
     the list's."""
-    whole = re.sub(r"(\[[0-9]+\])+$", "", path)
-    return tuple(f"{p}{sep}" for p in dict.fromkeys((path, whole)) for sep in (" ", ":"))
+    # every list around the field, innermost first: a side of a range (limits.joint_angle[1][0])
+    # is checked with its pair (limits.joint_angle[1]), an entry of R with R
+    around = [path]
+    while re.search(r"\[[0-9]+\]$", around[-1]):
+        around.append(re.sub(r"\[[0-9]+\]$", "", around[-1]))
+    return tuple(f"{p}{sep}" for p in around for sep in (" ", ":"))
 
 
 def _check_homotopy(problem: Problem, problems: Problems, base: str) -> None:
