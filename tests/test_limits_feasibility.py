@@ -34,7 +34,7 @@ from flexbvp.config import parse_problem
 from flexbvp.config.schema import Limits
 from flexbvp.examples import example_text
 from flexbvp.exceptions import ConfigError
-from flexbvp.limits.feasibility import closest_rigid_configurations, path_problems
+from flexbvp.limits.feasibility import closest_rigid_configurations, path_problems, rigid_tip
 from flexbvp.model.arm import Arm
 from flexbvp.planner import preflight
 
@@ -225,8 +225,6 @@ def test_closest_configurations_lie_in_the_box_and_on_the_reachable_targets():
 
 def test_the_rigid_tip_is_the_arm_models_undeflected_tip():
     # the generated kinematics of the three-link example (SymPy-derived) at Phi = 0
-    from flexbvp.limits.feasibility import _rigid_tip
-
     problem = parse_problem(yaml.safe_load(example_text("three-link")))
     arm = Arm(problem.robot)
     lengths = np.array([link.length for link in problem.robot.links])
@@ -234,7 +232,7 @@ def test_the_rigid_tip_is_the_arm_models_undeflected_tip():
     for theta in rng.uniform(-3, 3, (5, 3)):
         q = np.concatenate([theta, np.zeros(arm.num_elastic)])
         kinematics = arm.kinematics(q)
-        tip, jacobian = _rigid_tip(theta, lengths, [0, 1])
+        tip, jacobian = rigid_tip(theta, lengths, [0, 1])
         np.testing.assert_allclose(tip, kinematics["tip_rigid"], atol=1e-12)
         np.testing.assert_allclose(jacobian, kinematics["jacobian_rigid"][:, :3], atol=1e-12)
 
@@ -250,8 +248,6 @@ def test_the_three_link_circle_with_its_elbow_kept_bent_is_accepted():
 def test_a_path_made_from_configurations_inside_the_box_is_always_found(seed):
     # the oracle: targets are the rigid tips of configurations chosen inside the box (some held
     # at its bounds), so every one of them is on the path; any arm of 2 to 5 links, x, y or both
-    from flexbvp.limits.feasibility import _rigid_tip
-
     rng = np.random.default_rng(seed)
     n = int(rng.integers(2, 6))
     rows = [[0], [1], [0, 1]][seed % 3]
@@ -262,8 +258,8 @@ def test_a_path_made_from_configurations_inside_the_box_is_always_found(seed):
     lo[unbounded], hi[unbounded] = -np.inf, np.inf
     low, high = np.where(unbounded, -3.0, lo), np.where(unbounded, 3.0, hi)
     share = np.clip(1.4 * np.linspace(rng.random(n), rng.random(n), 300) - 0.2, 0.0, 1.0)
-    targets = _rigid_tip(low + (high - low) * share, lengths, rows)[0]
+    targets = rigid_tip(low + (high - low) * share, lengths, rows)[0]
     best, miss = closest_rigid_configurations(targets, lo, hi, lengths, rows)
     assert np.all(miss <= 1e-6 * lengths.sum())
     assert np.all((best >= lo) & (best <= hi))
-    np.testing.assert_allclose(_rigid_tip(best, lengths, rows)[0], targets, atol=1e-5)
+    np.testing.assert_allclose(rigid_tip(best, lengths, rows)[0], targets, atol=1e-5)

@@ -23,7 +23,14 @@ import numpy as np
 
 from ..exceptions import ConfigError
 
-__all__ = ["check_limits", "closest_rigid_configurations"]
+__all__ = [
+    "check_limits",
+    "closest_rigid_configurations",
+    "final_problems",
+    "path_problems",
+    "rigid_tip",
+    "start_problems",
+]
 
 # times of [0, tf] at which the path is checked (as the workspace check samples it)
 _PATH_SAMPLES = 2001
@@ -76,8 +83,8 @@ def _range_text(lo: float, hi: float, unit: str) -> str:
 
 
 def _state_values(limits, arm, theta, theta_dot, phi):
-    """``(kind, index, what, value)`` of every bounded item, for the parts of a state given
-    (None for a part not given)."""
+    """``(kind, index, what, value, lo, hi)`` of every bounded item, for the parts of a state
+    given (None for a part not given)."""
     values = []
     for kind, vector, symbol in (("joint_angle", theta, "theta"),
                                  ("joint_velocity", theta_dot, "theta_dot")):  # fmt: skip
@@ -131,7 +138,7 @@ def final_problems(limits, arm, problem) -> list[str]:
 # ---------------------------------------------------------------- the path inside the joint box
 
 
-def _rigid_tip(theta: np.ndarray, lengths: np.ndarray, rows: list[int]):
+def rigid_tip(theta: np.ndarray, lengths: np.ndarray, rows: list[int]):
     """The rigid tip ``h(theta) = sum_i L_i [cos, sin](theta_1 + ... + theta_i)`` in the
     constrained coordinates, and its Jacobian: shapes (..., s) and (..., s, n)."""
     absolute = np.cumsum(theta, axis=-1)
@@ -150,7 +157,7 @@ def _projected_levenberg_marquardt(target, start, lo, hi, lengths, rows):
     miss. A row stops once on the path or once its miss no longer falls (a minimum of the miss
     off the path). Returns the angles and the miss (m,)."""
     theta = np.clip(start, lo, hi)
-    tip, jacobian = _rigid_tip(theta, lengths, rows)
+    tip, jacobian = rigid_tip(theta, lengths, rows)
     residual = tip - target
     cost = np.sum(residual**2, axis=-1)
     scale = float(np.sum(lengths)) ** 2
@@ -168,7 +175,7 @@ def _projected_levenberg_marquardt(target, start, lo, hi, lengths, rows):
         normal = np.einsum("msn,mtn->mst", free_jacobian, free_jacobian) + mu[:, None, None] * eye
         multiplier = np.linalg.solve(normal, -res[..., None])[..., 0]
         trial = np.clip(th + np.einsum("msn,ms->mn", free_jacobian, multiplier), lo, hi)
-        trial_tip, trial_jacobian = _rigid_tip(trial, lengths, rows)
+        trial_tip, trial_jacobian = rigid_tip(trial, lengths, rows)
         trial_residual = trial_tip - target[active]
         trial_cost = np.sum(trial_residual**2, axis=-1)
         better = trial_cost < cost[active]
@@ -262,7 +269,8 @@ def closest_rigid_configurations(targets, lo, hi, lengths, rows, first=None):
         if not np.any(distance[improved] <= tolerance):
             break
         best[open_[improved]], miss[open_[improved]] = theta[improved], distance[improved]
-    for chunk in np.array_split(np.flatnonzero(miss > tolerance), max(1, m // _CHUNK)):
+    still_open = np.flatnonzero(miss > tolerance)
+    for chunk in np.array_split(still_open, max(1, -(-still_open.size // _CHUNK))):
         search(chunk, random)
         for k in chunk[miss[chunk] > tolerance]:
             _refine(k, targets, best, miss, lo, hi, lengths, rows, tolerance, random[:3])
@@ -281,9 +289,9 @@ def _refine(k, targets, best, miss, lo, hi, lengths, rows, tolerance, extra) -> 
     near = solved[np.argsort(np.abs(solved - k))[:4]]
     for start in [*best[near], best[k], *extra]:
         fit = least_squares(
-            lambda theta: _rigid_tip(theta, lengths, rows)[0] - targets[k],
+            lambda theta: rigid_tip(theta, lengths, rows)[0] - targets[k],
             np.clip(start, lo, hi),
-            jac=lambda theta: _rigid_tip(theta, lengths, rows)[1],
+            jac=lambda theta: rigid_tip(theta, lengths, rows)[1],
             bounds=(lo, hi),
             method="trf",
             xtol=1e-12,
