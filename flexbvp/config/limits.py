@@ -58,9 +58,9 @@ def limit_items(robot: Robot | None, task: Task | None) -> dict[str, LimitItems]
         "task",
         _named("joint", redundant or ()),
     )
-    flexible = None if robot is None else [
-        k for k, link in enumerate(robot.links, start=1) if link.flexible
-    ]  # fmt: skip
+    flexible = None
+    if robot is not None:
+        flexible = [k for k, link in enumerate(robot.links, start=1) if link.flexible]
     deflection = LimitItems(
         None if flexible is None else len(flexible),
         "flexible link",
@@ -97,7 +97,7 @@ def parse_limits(value: Any, items: dict[str, LimitItems], problems: Problems) -
 def _parse_kind(value: Any, path: str, items: LimitItems, problems: Problems):
     """One kind's list of bounds (or one number for every item)."""
     if items.count == 0:
-        problems.add(path, f"the arm has no {items.per}, so there is nothing to limit")
+        problems.add(path, f"the {items.owner} has no {items.per}, so there is nothing to limit")
         return None
     if isinstance(value, (list, tuple)):
         bounds = [_parse_bound(item, f"{path}[{i}]", problems) for i, item in enumerate(value)]

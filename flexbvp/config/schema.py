@@ -318,7 +318,9 @@ class Limits(_Plain):
     ``torque`` (N m), ``joint_velocity`` (rad/s) and ``joint_angle`` (rad); per redundant joint,
     in ``task.redundant_joints``' order, for ``acceleration`` (rad/s^2, a box on u); per
     flexible link, base to tip, for ``tip_deflection`` (m, the deflection w_i(L_i) of the
-    link's tip).
+    link's tip). A kind the file gives as one number for all holds that number once per item;
+    :mod:`flexbvp.config.limits` reads the section and :mod:`flexbvp.limits.feasibility` checks
+    it against the start, the final state and the path before a solve.
     """
 
     torque: tuple[Bound, ...] | None = None
