@@ -26,6 +26,7 @@ from .limits.feasibility import check_limits
 from .model.arm import Arm
 from .ocp.final_states import FinalStates, resolve_final_states
 from .ocp.generated_code import ocp_module
+from .ocp.limits import limited_problem
 from .ocp.objective import control_weight, state_weight
 from .ocp.problem import OptimalControlProblem
 from .ocp.redundancy import minimum_velocity_motion
@@ -209,6 +210,8 @@ def build(problem, progress: Callable[[str], None] | None = None) -> Planning:
         problem.task.t_final,
         checked.final.fixed,
     )
+    if problem.limits.any:  # smoothed by barriers; the search sets their weight (search.limited)
+        ocp = limited_problem(ocp, problem.limits, say)
     return Planning(
         problem=problem,
         arm=arm,

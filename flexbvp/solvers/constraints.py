@@ -40,7 +40,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-__all__ = ["ControlBox", "barrier_root", "box_barrier", "box_control", "inverse_penalty"]
+__all__ = [
+    "ControlBox",
+    "affine_barrier_control",
+    "barrier_root",
+    "box_barrier",
+    "box_control",
+    "extended_inverse_penalty",
+    "inverse_penalty",
+]
 
 # Newton on (2) inside a bracket: a few steps from the start below; the bisection fallback
 # halves the bracket at worst, so this many reach round-off from any start.
@@ -235,3 +243,200 @@ def inverse_penalty(margin: ArrayLike, eps: float) -> tuple[np.ndarray, np.ndarr
     with np.errstate(divide="ignore"):
         inverse = np.where(G > 0, 1.0 / np.where(G > 0, G, 1.0), np.inf)
     return eps * inverse, -eps * inverse**2, 2.0 * eps * inverse**3
+
+
+def affine_barrier_control(
+    weight: ArrayLike,
+    gradient: ArrayLike,
+    slope: ArrayLike,
+    offset: ArrayLike,
+    lower: ArrayLike,
+    upper: ArrayLike,
+    eps: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The scalar control law under affine limits ``lower_k < slope_k u + offset_k < upper_k``.
+
+    At each of ``m`` points, ``u`` minimises the strictly convex
+
+        phi(u) = 1/2 r u^2 + g u + eps sum_k b_k(s_k),   s_k = a_k u + c_k,
+        b_k(s) = -ln(s - lower_k) - ln(upper_k - s)  (the finite sides only),           (3)
+
+    the law of one redundant joint under torque limits (``s_k`` a torque, affine in ``u`` at a
+    given state) and an acceleration box (``a = 1, c = 0``). ``phi'`` runs from ``-inf`` to
+    ``+inf`` across the open interval of feasible ``u``, so the root is unique. Near an active
+    limit it sits at a distance ``~ eps / |phi'|`` from the limit's end, which in ``u`` itself
+    would carry no correct digit of that distance; the root is therefore found as the distance
+    ``delta`` from the nearer end of the interval, by a bracketed Newton iteration on
+    ``delta phi'`` (almost linear in ``delta`` there: ``eps / |a|`` plus ``delta`` times the
+    rest), and every gap ``s_k - lower_k``, ``upper_k - s_k`` is formed from ``delta`` without
+    cancellation.
+
+    Parameters
+    ----------
+    weight : array_like, shape (m,) or ()
+        ``r > 0``.
+    gradient : array_like, shape (m,)
+        ``g``.
+    slope, offset : array_like, shape (m, K)
+        ``a_k``, ``c_k`` per point and limit.
+    lower, upper : array_like, shape (K,)
+        ``-inf`` / ``inf`` where a side is unbounded; ``lower < upper``.
+    eps : float
+        > 0.
+
+    Returns
+    -------
+    u : ndarray, shape (m,)
+        NaN where no ``u`` satisfies every limit.
+    gap_lower, gap_upper : ndarray, shape (m, K)
+        ``s_k - lower_k`` and ``upper_k - s_k`` at the root (``inf`` for an unbounded side):
+        ``b_k'(s_k) = 1 / gap_upper - 1 / gap_lower``.
+    """
+    eps = float(eps)
+    if not eps > 0:
+        raise ValueError(f"`eps` must be > 0, but is {eps}.")
+    g = np.atleast_1d(np.asarray(gradient, dtype=float))
+    law = _AffineLaw(
+        np.broadcast_to(np.asarray(weight, dtype=float), g.shape),
+        g,
+        np.atleast_2d(np.asarray(slope, dtype=float)),
+        np.atleast_2d(np.asarray(offset, dtype=float)),
+        np.asarray(lower, dtype=float)[None, :],
+        np.asarray(upper, dtype=float)[None, :],
+        eps,
+    )
+    end, direction, reach = law.bracket()
+    # from the law without limits where it is inside, else near the end (K is almost linear
+    # there): a few Newton steps either way
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unconstrained = direction * (-law.g / law.r - end)
+    delta = np.clip(np.nan_to_num(unconstrained, nan=0.0), 1e-6 * reach, reach)
+    below, above = np.zeros_like(reach), reach.copy()
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        for _ in range(_MAX_ITERATIONS):
+            K, dK, noise = law.scaled_residual(delta, end, direction)
+            below = np.where(K > 0, delta, below)
+            above = np.where(K <= 0, delta, above)
+            newton = delta - K / dK
+            # converged when Newton's own step, or the residual, is round-off (tested before
+            # the bracket: at the root the step may land on a bracket end, which is no reason
+            # to bisect; and the residual's floor is the round-off of its largest term)
+            converged = (np.abs(newton - delta) <= _ROOT_TOL * delta) | (np.abs(K) <= noise)
+            inside = (newton > below) & (newton < above) & np.isfinite(newton)
+            step = np.where(inside | converged, newton, 0.5 * (below + above))
+            done = converged | ~law.feasible
+            delta = step
+            if np.all(done):
+                break
+    gap_lower, gap_upper = law.gaps(*law.distances(delta, direction > 0))
+    bad = ~law.feasible[:, None]
+    u = np.where(law.feasible, end + direction * delta, np.nan)
+    return u, np.where(bad, np.nan, gap_lower), np.where(bad, np.nan, gap_upper)
+
+
+class _AffineLaw:
+    """The pieces of :func:`affine_barrier_control` at ``m`` points: each limit's interval of
+    ``u`` (ends ``L_k < U_k``), their intersection ``(low, high)``, and ``phi'`` from the
+    distances to the ends."""
+
+    def __init__(self, r, g, a, c, lower, upper, eps):
+        # a limit that does not depend on u (a = 0, not met in practice) constrains nothing
+        a = np.where(a == 0.0, np.finfo(float).tiny, a)
+        self.r, self.g, self.a, self.eps = r, g, a, eps
+        with np.errstate(invalid="ignore", over="ignore"):
+            at_upper, at_lower = (upper - c) / a, (lower - c) / a
+        self.rising = a > 0
+        self.end_high = np.where(self.rising, at_upper, at_lower)  # U_k
+        self.end_low = np.where(self.rising, at_lower, at_upper)  # L_k
+        self.high, self.low = np.min(self.end_high, axis=1), np.max(self.end_low, axis=1)
+        self.feasible = self.low < self.high
+
+    def gaps(self, d_high, d_low):
+        """``s - lower``, ``upper - s`` from the distances (>= 0) to each limit's ends in u."""
+        size = np.abs(self.a)
+        return (
+            np.where(self.rising, d_low, d_high) * size,
+            np.where(self.rising, d_high, d_low) * size,
+        )
+
+    def derivative(self, d_high, d_low):
+        """The barrier's ``phi'`` and ``phi''`` terms from the distances to the ends."""
+        gap_down, gap_up = self.gaps(d_high, d_low)
+        with np.errstate(divide="ignore"):
+            slope = 1.0 / gap_up - 1.0 / gap_down
+            curvature = 1.0 / gap_up**2 + 1.0 / gap_down**2
+        a = self.a
+        return self.eps * np.sum(a * slope, axis=1), self.eps * np.sum(a * a * curvature, axis=1)
+
+    def phi_prime(self, v):
+        with np.errstate(invalid="ignore"):
+            barrier, _ = self.derivative(self.end_high - v[:, None], v[:, None] - self.end_low)
+        return self.r * v + self.g + barrier
+
+    def bracket(self):
+        """``(end, direction, reach)``: the root is ``end + direction * delta``, ``delta`` in
+        ``(0, reach]``, from the end of the interval nearer to it (phi' at a point inside
+        tells which); an unbounded side is stepped away from until phi' brackets."""
+        low, high, feasible = self.low, self.high, self.feasible
+        both = np.isfinite(low) & np.isfinite(high)
+        span = np.where(both, high - low, 1.0 + np.abs(np.where(np.isfinite(low), low, high)))
+        ref = np.where(both, 0.5 * (low + high), np.where(np.isfinite(low), low, high))
+        ref = np.where(feasible, ref, 0.0)
+        away = np.where(np.isfinite(low), 1.0, -1.0)
+        ref = np.where(both, ref, ref + away * span)
+        for _ in range(_MAX_ITERATIONS):
+            wrong = ~both & feasible & (self.phi_prime(ref) * away < 0)
+            if not np.any(wrong):
+                break
+            span = np.where(wrong, 2.0 * span, span)
+            ref = np.where(wrong, ref + away * span, ref)
+        from_low = self.phi_prime(ref) > 0
+        end = np.where(from_low, low, high)
+        return end, np.where(from_low, 1.0, -1.0), np.abs(ref - end)
+
+    def distances(self, delta, from_low):
+        """Each limit's distances to its ends in u at ``end + direction * delta``, formed
+        without cancellation (np.where evaluates both sides: the unused one may be inf - inf)."""
+        low, high = self.low[:, None], self.high[:, None]
+        d, up = delta[:, None], from_low[:, None]
+        with np.errstate(invalid="ignore"):
+            d_high = np.where(up, (self.end_high - low) - d, (self.end_high - high) + d)
+            d_low = np.where(up, (low - self.end_low) + d, (high - self.end_low) - d)
+        return d_high, d_low
+
+    def scaled_residual(self, delta, end, direction):
+        """``K(delta) = delta * sigma phi'`` (> 0 near the end, <= 0 at ``reach``), its
+        derivative in ``delta``, and the round-off of ``K`` (a few units in the last place of
+        its largest term)."""
+        barrier, curvature = self.derivative(*self.distances(delta, direction > 0))
+        v = end + direction * delta
+        value = -direction * (self.r * v + self.g + barrier)  # sigma phi', > 0 near the end
+        largest = np.maximum(np.abs(self.r * v), np.maximum(np.abs(self.g), np.abs(barrier)))
+        noise = 8.0 * np.finfo(float).eps * delta * largest
+        return delta * value, value - delta * (self.r + curvature), noise
+
+
+def extended_inverse_penalty(
+    margin: ArrayLike, eps: float, knee: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`inverse_penalty` for ``G >= knee``, continued below ``knee`` by its quadratic
+    Taylor polynomial there (an extended interior penalty: twice continuously differentiable
+    and convex, finite for every ``G``).
+
+    A continuation step's warm start, and Newton's iterates, may leave the limit; the pure
+    interior penalty is undefined there and the step fails for no fault of the problem. With
+    ``knee`` well below the margin the extremal keeps at ``eps`` (``~ eps^(1/3)`` on a boundary
+    arc, docs/solver.md), the converged extremal never uses the extension: the caller checks
+    that it ends inside the limit.
+    """
+    G = np.asarray(margin, dtype=float)
+    knee = float(knee)
+    if not knee > 0:
+        raise ValueError(f"`knee` must be > 0, but is {knee}.")
+    P, dP, d2P = inverse_penalty(np.maximum(G, knee), eps)
+    below = G < knee
+    d = G - knee
+    P = np.where(below, eps * (1.0 / knee - d / knee**2 + d * d / knee**3), P)
+    dP = np.where(below, eps * (-1.0 / knee**2 + 2.0 * d / knee**3), dP)
+    d2P = np.where(below, 2.0 * eps / knee**3, d2P)
+    return P, dP, d2P
