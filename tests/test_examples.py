@@ -26,6 +26,8 @@ def test_example_names_and_descriptions():
         "four-link",
         "rest-to-rest",
         "elastic-tip",
+        "paper-deflection-torque-limited",
+        "three-link-joint-limits",
     ]
     for description in EXAMPLES.values():
         assert isinstance(description, str) and description and "\n" not in description
@@ -52,7 +54,8 @@ def test_unknown_example_lists_the_names():
         ConfigError,
         match=r"^unknown example 'paper' \(examples: paper-deflection, paper-joint-velocity, "
         r"three-link, three-link-1e-6, four-link, rest-to-rest, elastic-tip, "
-        r"sweep-initial-configuration\)$",
+        r"paper-deflection-torque-limited, three-link-joint-limits, "
+        r"sweep-initial-configuration, sweep-torque-limit\)$",
     ):
         example_text("paper")
     with pytest.raises(ConfigError, match=r"^unknown example '../config'"):

@@ -35,11 +35,20 @@ EXAMPLES: dict[str, str] = {
         "the paper's arm moving its tip from x = 2 to 1.5 m in 4 s and stopping there, at rest"
     ),
     "elastic-tip": "the paper's problem 1 with the deflected tip, not the rigid one, on the path",
+    "paper-deflection-torque-limited": (
+        "the paper's problem 1 with |tau_1| <= 56.13 N m, 0.8 of its unconstrained peak"
+    ),
+    "three-link-joint-limits": (
+        "the three-link circle with the elbow kept bent (theta_3 <= -1.2 rad), off the singularity"
+    ),
 }
 #: Example sweep files (docs/sweep.md): ``flexbvp example NAME`` prints them too.
 SWEEP_EXAMPLES: dict[str, str] = {
     "sweep-initial-configuration": (
         "a sweep: theta1(0) of problem 1 varied (theta2(0) projected), J1 against the start"
+    ),
+    "sweep-torque-limit": (
+        "a sweep: the bound on |tau_1| of problem 1, from loose down to infeasible, cost against it"
     ),
 }
 

@@ -1,0 +1,19 @@
+# A sweep (docs/sweep.md): what a weaker drive on joint 1 costs the paper's problem 1 (minimum
+# elastic deflection, tip on x = 2 cos(t)), from a bound the optimum never reaches down to one
+# no plan can keep.
+#
+# The base is the example paper-deflection-torque-limited (|tau_1| <= 56.13 N m, 0.8 of the
+# unconstrained optimum's peak of 70.16 N m); its bound limits.torque[0] is varied here. At
+# 80 N m the limit is slack and the unconstrained optimum is returned unchanged; below the
+# peak the cost rises as the bound tightens; below the infeasible edge the solve ends with
+# exit 1, a status naming limits.torque, and the least-violating plan written.
+#
+#   flexbvp example sweep-torque-limit > sweep.yaml
+#   flexbvp sweep sweep.yaml -o results/torque-limit --workers 1
+#   python benchmarks/torque_sweep.py results/torque-limit     # the figure and the table
+name: sweep-torque-limit
+base: paper-deflection-torque-limited   # a problem file beside this one, or a built-in example
+vary:
+  limits.torque[0]: [80, 60, 45, 30, 20, 12, 7, 3.5, 2, 1, 0.5]   # N m, loose to infeasible
+mode: grid
+neighbours: true                  # each point starts from its converged neighbour

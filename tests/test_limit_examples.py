@@ -1,0 +1,89 @@
+"""The examples with limits: what they state, and their optima against an independent method.
+
+Oracle: ``tests/data/limits_reference.json``, written by ``benchmarks/bench_limits.py``: the
+same problems solved by a direct method (CasADi + IPOPT, Hermite-Simpson on a graded mesh, each
+limit imposed at every node and midpoint), the cost Richardson-extrapolated over its two finest
+meshes. Each reference case records the command and date that produced it. The tolerances are
+issue 23's: the cost to 1e-5 relative under a torque limit, to 1e-4 under a joint range.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from flexbvp.examples import load_example
+
+REFERENCE = json.loads(
+    (Path(__file__).parent / "data" / "limits_reference.json").read_text(encoding="utf-8")
+)["cases"]
+
+#: example -> (its reference case, the relative tolerance on the cost)
+CASES = {
+    "paper-deflection-torque-limited": ("p1-torque-0.8", 1e-5),
+    "three-link-joint-limits": ("three-link-elbow", 1e-4),
+}
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_example_is_the_reference_case(name):
+    """The example is the reference's problem: its base example with the same limits."""
+    reference = REFERENCE[CASES[name][0]]
+    problem = load_example(name)
+    base = load_example(reference["example"])
+    for field in ("robot", "task", "initial", "final", "objective", "solver"):
+        assert getattr(problem, field) == getattr(base, field), field
+    limits = problem.limits
+    for kind, items in reference["limits"].items():
+        written = getattr(limits, kind)
+        if items is None:
+            assert written is None, kind
+        else:
+            assert written is not None, kind
+            assert json.loads(json.dumps(written)) == items, kind
+
+
+def test_the_torque_bound_is_08_of_the_unconstrained_peak_on_the_joint_of_larger_peak():
+    bound_from = REFERENCE["p1-torque-0.8"]["bound_from"]
+    peaks = bound_from["unconstrained_peak_torque"]
+    joint = max(range(len(peaks)), key=lambda j: peaks[j])
+    assert joint + 1 == bound_from["joint"] == 1
+    torque = load_example("paper-deflection-torque-limited").limits.torque
+    assert torque[1] is None
+    assert math.isclose(torque[0], 0.8 * peaks[joint], rel_tol=1e-15)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", list(CASES))
+def test_the_example_solves_by_default_to_the_direct_methods_optimum(name, tmp_path):
+    from cli_helpers import run
+
+    case, rtol = CASES[name]
+    reference = REFERENCE[case]
+    out = tmp_path / "out"
+    code, _, err = run(["solve", _example_file(tmp_path, name), "-o", str(out), "--no-plots"])
+    assert code == 0, err
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["success"]
+    cost = summary["cost"]["total"]
+    assert abs(cost - reference["cost"]) <= rtol * reference["cost"], (cost, reference["cost"])
+    # the reference's own uncertainty is far inside the tolerance, so the test can tell
+    assert reference["cost_error_estimate"] < 0.01 * rtol * reference["cost"]
+
+    problem = load_example(name)
+    if problem.limits.torque is not None:
+        # a torque limit holds to round-off at every mesh node
+        for peak, bound in zip(
+            summary["metrics"]["max_abs_torque"], problem.limits.torque, strict=True
+        ):
+            if bound is not None:
+                assert peak <= bound * (1 + 1e-9), (peak, bound)
+
+
+def _example_file(folder: Path, name: str) -> str:
+    from cli_helpers import example_file
+
+    return str(example_file(folder, name))
