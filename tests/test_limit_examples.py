@@ -13,6 +13,7 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from flexbvp.examples import load_example
@@ -73,14 +74,24 @@ def test_the_example_solves_by_default_to_the_direct_methods_optimum(name, tmp_p
     # the reference's own uncertainty is far inside the tolerance, so the test can tell
     assert reference["cost_error_estimate"] < 0.01 * rtol * reference["cost"]
 
-    problem = load_example(name)
-    if problem.limits.torque is not None:
-        # a torque limit holds to round-off at every mesh node
-        for peak, bound in zip(
-            summary["metrics"]["max_abs_torque"], problem.limits.torque, strict=True
-        ):
-            if bound is not None:
-                assert peak <= bound * (1 + 1e-9), (peak, bound)
+    # every limit holds on the written trajectory: a torque to round-off, a joint range to 1e-4
+    # of the bound's size (issue 23)
+    limits = load_example(name).limits
+    columns = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
+    for joint, bound in enumerate(limits.torque or ()):
+        if bound is not None:
+            peak = np.abs(columns[f"tau_{joint + 1}"]).max()
+            assert peak <= bound * (1 + 1e-9), (joint, peak, bound)
+            assert summary["metrics"]["max_abs_torque"][joint] <= bound * (1 + 1e-9)
+    for joint, item in enumerate(limits.joint_angle or ()):
+        if item is None:
+            continue
+        low, high = (-item, item) if isinstance(item, float) else item
+        theta = columns[f"theta_{joint + 1}"]
+        if high is not None:
+            assert theta.max() <= high + 1e-4 * abs(high), (joint, theta.max(), high)
+        if low is not None:
+            assert theta.min() >= low - 1e-4 * abs(low), (joint, theta.min(), low)
 
 
 def _example_file(folder: Path, name: str) -> str:

@@ -14,6 +14,9 @@
 name: sweep-torque-limit
 base: paper-deflection-torque-limited   # a problem file beside this one, or a built-in example
 vary:
-  limits.torque[0]: [80, 60, 45, 30, 20, 12, 7, 3.5, 2, 1, 0.5]   # N m, loose to infeasible
+  # N m, loose to infeasible; 56.13 and 42.10 are 0.8 and 0.6 of the unconstrained peak, the
+  # bounds at which an independent direct method gives the optimum (benchmarks/torque_sweep.py)
+  limits.torque[0]: [80, 60, 56.12999843026144, 45, 42.097498822696075, 30, 20, 12, 7, 3.5, 2,
+                     1, 0.5]
 mode: grid
 neighbours: true                  # each point starts from its converged neighbour
