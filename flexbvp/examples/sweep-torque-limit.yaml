@@ -9,7 +9,7 @@
 # exit 1, a status naming limits.torque, and the least-violating plan written.
 #
 #   flexbvp example sweep-torque-limit > sweep.yaml
-#   flexbvp sweep sweep.yaml -o results/torque-limit --workers 1
+#   flexbvp sweep sweep.yaml -o results/torque-limit --workers 2
 #   python benchmarks/torque_sweep.py results/torque-limit     # the figure and the table
 name: sweep-torque-limit
 base: paper-deflection-torque-limited   # a problem file beside this one, or a built-in example
@@ -19,4 +19,7 @@ vary:
   limits.torque[0]: [80, 60, 56.12999843026144, 45, 42.097498822696075, 30, 20, 12, 7, 3.5, 2,
                      1, 0.5]
 mode: grid
-neighbours: true                  # each point starts from its converged neighbour
+# every point from a cold start: a neighbour start is a homotopy in the bound at one fixed
+# smoothing weight of the limits, never driven to its end (docs/solver.md), and its plans stay
+# well inside the bound at a higher cost
+neighbours: false
