@@ -1,11 +1,13 @@
 """Problem 1's cost against the bound on its joint-1 torque, down to the infeasible edge.
 
     python benchmarks/torque_sweep.py [OUT] [--workers 1] [--figure docs/figures/torque_sweep.png]
+                                      [--no-solve]
 
 Runs ``flexbvp sweep`` on the built-in sweep ``sweep-torque-limit`` (problem 1 with
 ``limits.torque[0]`` from a bound its optimum never reaches down to one no plan keeps) into
 ``OUT`` (default ``torque-sweep-results``; a finished folder is not solved again, docs/sweep.md,
-"Resumption"), then reads every point's ``summary.json`` and writes:
+"Resumption"; ``--no-solve``: only read what it holds), then reads every finished point's
+``summary.json`` and writes:
 
 - the figure (``--figure``): the cost against the bound, the unconstrained optimum's cost as a
   line (the loosest point, whose limit must be slack), the direct method's optima at 0.8 and 0.6
@@ -30,6 +32,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.ticker  # noqa: E402
 
 from flexbvp import __version__  # noqa: E402
 from flexbvp.examples import example_text  # noqa: E402
@@ -130,11 +133,14 @@ def draw(points: list[dict], figure_path: Path) -> float:
         )
     axes.set_xscale("log")
     axes.set_yscale("log")
+    ticks = [t for t in (0.5, 1, 2, 5, 10, 20, 50, 100) if t <= 1.5 * points[0]["bound"]]
+    axes.set_xticks(ticks, [f"{t:g}" for t in ticks])
+    axes.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     axes.set_xlabel("bound on |tau_1| (N m)")
     axes.set_ylabel("cost J1 + u^T R u")
     axes.set_title("problem 1: cost against the joint-1 torque bound", fontsize=10)
     axes.grid(True, which="both", alpha=0.3)
-    axes.legend(fontsize=7)
+    axes.legend(fontsize=7, loc="upper right")
     figure.tight_layout()
     figure_path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(figure_path)
@@ -147,12 +153,17 @@ def write_table(points, unconstrained, command, code, wall, figure_path) -> None
     lines = [
         "# Problem 1: cost against the bound on the joint-1 torque",
         "",
-        f"`{command}`, {when}; `flexbvp sweep` exit code {code}, {wall:.0f} s wall for the points "
-        "solved in this run (0 if the folder was complete).",
+        f"`{command}`, {when}; "
+        + (
+            "the points finished in OUT so far, no solve in this run."
+            if code is None
+            else f"`flexbvp sweep` exit code {code}, {wall:.0f} s wall for the points solved in "
+            "this run (0 if the folder was complete)."
+        ),
         "",
         f"flexbvp {__version__}, Python {platform.python_version()}, {os.cpu_count()} CPUs "
         "(shared). The sweep `flexbvp example sweep-torque-limit`: problem 1 with "
-        f"`{FIELD}` varied, each point from its converged neighbour. Figure: "
+        f"`{FIELD}` varied, every point from a cold start (`neighbours: false`). Figure: "
         f"`{figure_path.relative_to(ROOT) if figure_path.is_relative_to(ROOT) else figure_path}`.",
         "",
         f"Unconstrained optimum (the loosest point, its limit slack): cost {unconstrained:.10g}.",
@@ -190,9 +201,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("out", nargs="?", type=Path, default=Path("torque-sweep-results"))
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--figure", type=Path, default=FIGURE)
+    parser.add_argument("--no-solve", action="store_true", help="only read OUT's finished points")
     args = parser.parse_args(argv)
     command = "python benchmarks/torque_sweep.py " + " ".join(argv or sys.argv[1:])
-    code, wall = run_sweep(args.out.resolve(), args.workers)
+    code, wall = (None, 0.0) if args.no_solve else run_sweep(args.out.resolve(), args.workers)
     points = read_points(args.out)
     unconstrained = draw(points, args.figure.resolve())
     write_table(points, unconstrained, command.strip(), code, wall, args.figure.resolve())
