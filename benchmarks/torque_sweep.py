@@ -33,6 +33,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.ticker  # noqa: E402
+import matplotlib.transforms  # noqa: E402
 
 from flexbvp import __version__  # noqa: E402
 from flexbvp.examples import example_text  # noqa: E402
@@ -122,10 +123,14 @@ def draw(points: list[dict], figure_path: Path) -> float:
         label="direct method (CasADi)",
     )
     if failed:
+        # at the bottom, not at their cost: a plan outside its bound has no cost to compare
         axes.plot(
             [p["bound"] for p in failed],
-            [p["cost"] for p in failed],
+            [0.04] * len(failed),
             "x",
+            transform=matplotlib.transforms.blended_transform_factory(
+                axes.transData, axes.transAxes
+            ),
             color="C3",
             ms=8,
             mew=2,

@@ -5,8 +5,10 @@
 # The base is the example paper-deflection-torque-limited (|tau_1| <= 56.13 N m, 0.8 of the
 # unconstrained optimum's peak of 70.16 N m); its bound limits.torque[0] is varied here. At
 # 80 N m the limit is slack and the unconstrained optimum is returned unchanged; below the
-# peak the cost rises as the bound tightens; below the infeasible edge the solve ends with
-# exit 1, a status naming limits.torque, and the least-violating plan written.
+# peak the cost rises as the bound tightens, 480-fold at 1 N m; at 0.5 N m the solve stops
+# (exit 1, the message naming limits.torque.0 and the tightest bound it reached, 3.76 N m,
+# the last plan written): the edge of what the solver reaches, measured in
+# benchmarks/results/torque_sweep.md (a bound of 1 N m asked alone is reached).
 #
 #   flexbvp example sweep-torque-limit > sweep.yaml
 #   flexbvp sweep sweep.yaml -o results/torque-limit --workers 2
@@ -14,7 +16,7 @@
 name: sweep-torque-limit
 base: paper-deflection-torque-limited   # a problem file beside this one, or a built-in example
 vary:
-  # N m, loose to infeasible; 56.13 and 42.10 are 0.8 and 0.6 of the unconstrained peak, the
+  # N m, loose to too tight; 56.13 and 42.10 are 0.8 and 0.6 of the unconstrained peak, the
   # bounds at which an independent direct method gives the optimum (benchmarks/torque_sweep.py)
   limits.torque[0]: [80, 60, 56.12999843026144, 45, 42.097498822696075, 30, 20, 12, 7, 3.5, 2,
                      1, 0.5]
