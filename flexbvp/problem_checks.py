@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .exceptions import ConfigError
+from .limits.feasibility import check_limits
 from .model.arm import Arm
 from .ocp.final_states import FinalStates, resolve_final_states
 from .ocp.objective import control_weight
@@ -45,6 +46,7 @@ def preflight(problem, progress: Callable[[str], None] | None = None) -> Preflig
     redundant = tuple(j - 1 for j in problem.task.redundant_joints)
     x0, projection = consistent_initial_state(arm, problem.task, problem.initial, redundant)
     final = resolve_final_states(arm, problem.task, problem.final, redundant)
+    check_limits(problem, arm, x0, projection.changed)  # start, final state, path in the limits
     return Preflight(arm, x0, projection, final)
 
 
