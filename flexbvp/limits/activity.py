@@ -51,7 +51,6 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import brentq, minimize_scalar
 
 __all__ = [
     "ACTIVE_RTOL",
@@ -306,6 +305,8 @@ class _Side:
             # the grid's margin and this one's differ by round-off right at tol: no change to
             # locate between the two points, the grid's point stands
             return float(inside)
+        from scipy.optimize import brentq  # here: result_files, which check loads, imports us
+
         a, b = sorted((outside, inside))
         return float(brentq(excess, a, b, xtol=xtol))
 
@@ -317,6 +318,8 @@ class _Side:
         m = self(t)
         k = int(np.argmin(m))
         lo, hi = t[max(k - 1, 0)], t[min(k + 1, t.size - 1)]
+        from scipy.optimize import minimize_scalar
+
         found = minimize_scalar(self.at, bounds=(lo, hi), method="bounded",
                                 options={"xatol": xtol})  # fmt: skip
         if found.fun < m[k]:
