@@ -42,6 +42,7 @@ import numpy as np
 from ..config.schema import Homotopy, HomotopyField, Problem
 from ..config.validation import field_value, parse_problem, with_field_values
 from ..events import Event, Sink, Step, fan_out, log_event, note_sink, text_sink
+from ..exceptions import ConfigError
 from ..model.links import link_properties
 from ..model.structure import arm_structure
 from ..options import SolveOptions
@@ -329,7 +330,8 @@ def solve_by_homotopy(
     Raises
     ------
     ConfigError
-        If the fields are not a valid homotopy of ``problem`` (see :class:`HomotopyPath`).
+        If the fields are not a valid homotopy of ``problem`` (see :class:`HomotopyPath`), or
+        ``problem`` has limits (:func:`flexbvp.solve` reaches them from the problem without).
     """
     sink = fan_out(log_event, events, None if progress is None else text_sink(progress))
     return homotopy_solve(
@@ -357,6 +359,13 @@ def homotopy_solve(
 ) -> Solution:
     """:func:`solve_by_homotopy` with its events sent to ``events`` as they are (the search's
     own sink, which logs them already)."""
+    if problem.limits.any:
+        # the barriers would stay at one weight along the path: the limits are reached only
+        # by the search of flexbvp.search.limited (flexbvp.solve), from the problem without them
+        raise ConfigError(
+            "limits: a homotopy to a problem with limits is not supported; flexbvp.solve "
+            "reaches the limits from the problem without them"
+        )
     began = time.perf_counter()
     say = note_sink(events)
     if fields is None:

@@ -55,12 +55,15 @@ def solve_with_limits(
     options: SolveOptions,
     events: Sink | None,
     solve_free: Callable[[object], Solution],
+    planning: Planning | None = None,
 ) -> Solution:
     """The answer to ``problem`` (with ``problem.limits.any``), ``solve_free(problem)`` being
-    the search of a problem without limits."""
+    the search of a problem without limits; ``planning``, when given, is ``build(problem)``
+    already at hand (not rebuilt)."""
     began = time.perf_counter()
     free = solve_free(dataclasses.replace(problem, limits=Limits()))
-    planning = build(problem, note_sink(events))
+    if planning is None:
+        planning = build(problem, note_sink(events))
     free.problem = problem
     free.smoothing = None
     if not free.success:

@@ -6,7 +6,8 @@ to the search (:func:`flexbvp.search.loop.search`) over :data:`PATHS`: the paths
 problem (:data:`~flexbvp.search.loop.SEARCH_ORDER`), then, when they end on no local minimum,
 the start from fewer modes (:mod:`flexbvp.search.modes`) and the homotopy from the unloaded arm
 (:mod:`flexbvp.search.automatic`). A problem with limits is reached from its problem
-without them (:mod:`flexbvp.search.limited`).
+without them (:mod:`flexbvp.search.limited`); its homotopy, guess and planning apply only there:
+the limits are always moved and smoothed by that search.
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from collections.abc import Callable
 import numpy as np
 
 from ..events import Sink, fan_out, log_event, text_sink
+from ..exceptions import ConfigError
+from ..ocp.limits import LimitedProblem
 from ..options import SolveOptions
 from ..planner import Planning
 from ..solution import Solution
@@ -59,13 +62,15 @@ def solve(
     planning : Planning, optional
         A result of :func:`flexbvp.build` to reuse (the model and generated code are then not
         rebuilt). It is not changed by the solve. With it, only the paths on the asked problem
-        run. Not used for a problem with limits (its problem without them is solved first).
+        run. For a problem with limits it is the limited problem's (its problem without them
+        is then searched as without ``planning``).
     guess : (t, y), optional
         A first guess at the requested R: ``t`` shape (m,), ``y = [x; lambda]`` shape
         (2N, m), e.g. ``(solution.mesh, solution.y_mesh)`` of another solve or
         ``flexbvp.load_solution_mesh("solution.npz")``. The solve then starts at the requested
         R (no continuation, unless ``options.continuation`` lists values), by the paths on the
-        asked problem only.
+        asked problem only. For a problem with limits it is a guess at the problem without
+        them; the limits are then reached from that problem's optimum as always.
     guess_R_scale : float, optional
         With ``guess``: start at this multiple of the requested R from it, and continue in R
         from there (``options.continuation`` "auto"); default: at the requested R.
@@ -78,6 +83,8 @@ def solve(
     sink = fan_out(log_event, events, None if progress is None else text_sink(progress))
     options = resolved_options(problem, options, method)
     if problem.limits.any:  # the problem without them first (flexbvp.search.limited)
+        if planning is not None and not isinstance(planning.ocp, LimitedProblem):
+            raise ConfigError("planning: it was built without the problem's limits")
         return solve_with_limits(
             problem,
             options,
@@ -85,6 +92,7 @@ def solve(
             lambda free: solve(
                 free, options=options, events=sink, guess=guess, guess_R_scale=guess_R_scale
             ),
+            planning=planning,
         )
     asks_homotopy = getattr(problem.solver, "homotopy", None) is not None
     if asks_homotopy and guess is None and planning is None:

@@ -1,0 +1,50 @@
+"""A problem with limits is reached only by the limited search (flexbvp.search.limited), whatever
+start it is given: a guess is a guess at the problem without limits, a homotopy to it is refused
+(the barriers would stay at one weight along the path), a planning must be the limited one's."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexbvp import load_example, solve
+from flexbvp.config.schema import Limits
+from flexbvp.exceptions import ConfigError
+from flexbvp.planner import build
+from flexbvp.search.homotopy import solve_by_homotopy
+
+#: The direct method's optimum under |tau_1| <= 56.13 N m (benchmarks/bench_limits.py).
+REFERENCE = Path(__file__).parent / "data" / "limits_reference.json"
+CASE = json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"]["p1-torque-0.8"]
+
+
+@pytest.fixture(scope="module")
+def limited_problem():
+    bound = CASE["limits"]["torque"][0]
+    problem = load_example("paper-deflection")
+    return dataclasses.replace(problem, limits=Limits(torque=(bound, None)))
+
+
+def test_a_homotopy_to_a_problem_with_limits_is_refused(limited_problem):
+    with pytest.raises(ConfigError, match="limits"):
+        solve_by_homotopy(limited_problem, {"robot.payload.mass": 0.0})
+
+
+def test_a_planning_without_the_limits_is_refused(limited_problem):
+    free = dataclasses.replace(limited_problem, limits=Limits())
+    with pytest.raises(ConfigError, match="planning"):
+        solve(limited_problem, planning=build(free))
+
+
+def test_a_guess_still_ends_on_the_constrained_optimum(limited_problem, paper_deflection):
+    # the neighbour-like start: the unconstrained optimum itself as the guess
+    guess = (paper_deflection.mesh, paper_deflection.y_mesh)
+    solution = solve(limited_problem, guess=guess)
+    assert solution.success, solution.message
+    assert solution.smoothing["reached"] == solution.smoothing["target"]
+    assert np.max(np.abs(solution.samples["tau"][0])) <= CASE["limits"]["torque"][0]
+    assert solution.cost["total"] == pytest.approx(CASE["cost"], rel=1e-5)
