@@ -4,6 +4,7 @@ start it is given: a guess is a guess at the problem without limits, a homotopy 
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import json
 from pathlib import Path
@@ -48,3 +49,55 @@ def test_a_guess_still_ends_on_the_constrained_optimum(limited_problem, paper_de
     assert solution.smoothing["reached"] == solution.smoothing["target"]
     assert np.max(np.abs(solution.samples["tau"][0])) <= CASE["limits"]["torque"][0]
     assert solution.cost["total"] == pytest.approx(CASE["cost"], rel=1e-5)
+
+
+# ------------------------------------------------------------------ the smoothing's record
+
+
+def _rebuilt(problem, solution):
+    """``solution`` with the control law built again from its smoothing record only."""
+    record = solution.smoothing
+    eps = record["reached"] if record["reached"] is not None else record["start"]
+    ocp = build(problem).ocp
+    solved = record["solved_limits"]
+    items = tuple(
+        dataclasses.replace(
+            item,
+            lower=-np.inf if solved[item.label][0] is None else solved[item.label][0],
+            upper=np.inf if solved[item.label][1] is None else solved[item.label][1],
+        )
+        for item in ocp.items
+    )
+    again = copy.copy(solution)
+    again.ocp = ocp.at(eps=eps, cost_scale=record["cost_scale"], items=items)
+    return again
+
+
+def test_the_record_rebuilds_the_solved_control_law(limited_problem):
+    solution = solve(limited_problem)
+    assert solution.success, solution.message
+    again = _rebuilt(limited_problem, solution)
+    t = np.linspace(0.0, solution.t_final, 2001)
+    peak = np.max(np.abs(solution.evaluate(t)["tau"][0]))
+    # the limit binds: the peak is the bound (56.13 N m) to a part in 1e4
+    assert peak == pytest.approx(CASE["limits"]["torque"][0], rel=1e-4)
+    np.testing.assert_allclose(again.evaluate(t)["tau"], solution.evaluate(t)["tau"], rtol=1e-12)
+
+
+def test_a_move_stopped_short_records_the_widened_limits(limited_problem, monkeypatch):
+    from flexbvp.search import limited
+
+    real = limited.continuation
+
+    def short(family, start, end, t, y, settings, events=None):
+        stopped = dataclasses.replace(settings, max_work=1)
+        return real(family, start, end, t, y, stopped, events=events)
+
+    monkeypatch.setattr(limited, "continuation", short)
+    solution = solve(limited_problem)
+    assert not solution.success and "could not be moved" in solution.message
+    lower, upper = solution.smoothing["solved_limits"]["limits.torque.0"]
+    assert upper > CASE["limits"]["torque"][0] and lower == -upper  # wider than asked
+    again = _rebuilt(limited_problem, solution)
+    t = np.linspace(0.0, solution.t_final, 2001)
+    np.testing.assert_allclose(again.evaluate(t)["tau"], solution.evaluate(t)["tau"], rtol=1e-12)

@@ -216,10 +216,22 @@ class _LimitedPath:
         solution = Solution(self.planned(limited), bvp_solution, stats)
         solution.smoothing = {
             **smoothing,
+            # what rebuilds the plan's control law: the barriers' weight is eps * cost_scale,
+            # and the limits it solves (wider than asked when the move stopped short)
+            "cost_scale": limited.cost_scale,
+            "solved_limits": solved_limits(limited.items),
             # the barriers' and penalties' part of the smoothed cost (not in solution.cost)
             "barrier_cost": barrier_share(limited, bvp_solution),
         }
         return solution
+
+
+def solved_limits(items) -> dict[str, list[float | None]]:
+    """``{label: [lower, upper]}`` of ``items`` (None for an open side), as JSON keeps them."""
+    return {
+        item.label: [float(side) if np.isfinite(side) else None for side in sides]
+        for item, sides in ((item, (item.lower, item.upper)) for item in items)
+    }
 
 
 def _step_dict(phase: str, step) -> dict:
