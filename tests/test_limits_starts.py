@@ -101,3 +101,22 @@ def test_a_move_stopped_short_records_the_widened_limits(limited_problem, monkey
     again = _rebuilt(limited_problem, solution)
     t = np.linspace(0.0, solution.t_final, 2001)
     np.testing.assert_allclose(again.evaluate(t)["tau"], solution.evaluate(t)["tau"], rtol=1e-12)
+
+
+def test_a_sweep_point_with_limits_does_not_start_from_its_neighbour(
+    limited_problem, paper_deflection
+):
+    # the neighbour's plan would be continued with the barriers at one weight: the point is
+    # solved by the limited search instead, and says why
+    from flexbvp.sweep.point import Neighbour, PointTask, _solve
+
+    bound = CASE["limits"]["torque"][0]
+    neighbour = Neighbour(
+        "p0", {"limits.torque[0]": 1.1 * bound}, paper_deflection.mesh, paper_deflection.y_mesh
+    )
+    task = PointTask("p1", {"limits.torque[0]": bound}, limited_problem.to_dict(), "", neighbour)
+    solution, start, neighbour_id = _solve(limited_problem, task)
+    assert start.startswith("cold (neighbour start: limits:") and neighbour_id == "p0"
+    assert solution.success, solution.message
+    assert solution.smoothing["reached"] == solution.smoothing["target"]
+    assert solution.cost["total"] == pytest.approx(CASE["cost"], rel=1e-5)
