@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -57,8 +58,21 @@ def test_the_torque_bound_is_08_of_the_unconstrained_peak_on_the_joint_of_larger
     assert math.isclose(torque[0], 0.8 * peaks[joint], rel_tol=1e-15)
 
 
+#: the three-link solve took 48 min (4.7 GB) on two shared cores: run it with FLEXBVP_LONG_TESTS=1
+LONG = pytest.mark.skipif(
+    os.environ.get("FLEXBVP_LONG_TESTS") != "1",
+    reason="a solve of about 48 min on two shared cores; FLEXBVP_LONG_TESTS=1 runs it",
+)
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("name", list(CASES))
+@pytest.mark.parametrize(
+    "name",
+    [
+        "paper-deflection-torque-limited",
+        pytest.param("three-link-joint-limits", marks=LONG),
+    ],
+)
 def test_the_example_solves_by_default_to_the_direct_methods_optimum(name, tmp_path):
     from cli_helpers import run
 

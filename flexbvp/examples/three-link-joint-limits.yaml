@@ -11,7 +11,9 @@
 # (the limit touches at the end, not on an arc). An independent direct method
 # (benchmarks/bench_limits.py, CasADi + IPOPT, Hermite-Simpson on 400 and 800 intervals,
 # Richardson extrapolated) gives the cost 0.002047942741 (tests/data/limits_reference.json,
-# case three-link-elbow).
+# case three-link-elbow). flexbvp solve gives 0.0020479431 (1.6e-7 relative), theta_3 at most
+# -1.200004 rad, touching at t_final; measured at 48 min wall and 4.7 GB on two cores shared
+# with other work (the problem without the range, solved first, took 22 min of it).
 #
 # Robot, task, start, objective and solver settings are those of the three-link example.
 name: three-link-joint-limits
