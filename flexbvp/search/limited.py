@@ -55,12 +55,15 @@ def solve_with_limits(
     options: SolveOptions,
     events: Sink | None,
     solve_free: Callable[[object], Solution],
+    planning: Planning | None = None,
 ) -> Solution:
     """The answer to ``problem`` (with ``problem.limits.any``), ``solve_free(problem)`` being
-    the search of a problem without limits."""
+    the search of a problem without limits; ``planning``, when given, is ``build(problem)``
+    already at hand (not rebuilt)."""
     began = time.perf_counter()
     free = solve_free(dataclasses.replace(problem, limits=Limits()))
-    planning = build(problem, note_sink(events))
+    if planning is None:
+        planning = build(problem, note_sink(events))
     free.problem = problem
     free.smoothing = None
     if not free.success:
@@ -213,10 +216,22 @@ class _LimitedPath:
         solution = Solution(self.planned(limited), bvp_solution, stats)
         solution.smoothing = {
             **smoothing,
+            # what rebuilds the plan's control law: the barriers' weight is eps * cost_scale,
+            # and the limits it solves (wider than asked when the move stopped short)
+            "cost_scale": limited.cost_scale,
+            "solved_limits": solved_limits(limited.items),
             # the barriers' and penalties' part of the smoothed cost (not in solution.cost)
             "barrier_cost": barrier_share(limited, bvp_solution),
         }
         return solution
+
+
+def solved_limits(items) -> dict[str, list[float | None]]:
+    """``{label: [lower, upper]}`` of ``items`` (None for an open side), as JSON keeps them."""
+    return {
+        item.label: [float(side) if np.isfinite(side) else None for side in sides]
+        for item, sides in ((item, (item.lower, item.upper)) for item in items)
+    }
 
 
 def _step_dict(phase: str, step) -> dict:
