@@ -21,7 +21,6 @@ vary:
   limits.torque[0]: [80, 60, 56.12999843026144, 45, 42.097498822696075, 30, 20, 12, 7, 3.5, 2,
                      1, 0.5]
 mode: grid
-# every point from a cold start: a neighbour start is a homotopy in the bound at one fixed
-# smoothing weight of the limits, never driven to its end (docs/solver.md), and its plans stay
-# well inside the bound at a higher cost
+# every point from a cold start: a homotopy to a problem with limits is refused (docs/sweep.md),
+# so a neighbour start would only be tried and dropped
 neighbours: false
