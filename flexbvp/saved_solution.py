@@ -189,7 +189,28 @@ def _planning(problem, smoothing: dict | None, progress):
             f"of this folder are evaluated with the barriers at eps = {eps:g} relative to 1, "
             "which may not be the weight the solve used"
         )
-    return replace(planning, ocp=at(eps=eps, cost_scale=scale)), caveat
+    items = _solved_items(planning.ocp.items, smoothing.get("solved_limits"))
+    return replace(planning, ocp=at(eps=eps, cost_scale=scale, items=items)), caveat
+
+
+def _solved_items(items, solved: dict | None):
+    """The limited problem's items at the bounds the plan was solved with: the record's
+    ``solved_limits`` (``{label: [lower, upper]}``, null for an open side), which differ from the
+    asked ones when the move of the limits stopped short; None (the asked ones) when not
+    recorded."""
+    if not isinstance(solved, dict):
+        return None
+    rebuilt = []
+    for item in items:
+        lower, upper = solved.get(item.label, (item.lower, item.upper))
+        rebuilt.append(
+            replace(
+                item,
+                lower=-np.inf if lower is None else float(lower),
+                upper=np.inf if upper is None else float(upper),
+            )
+        )
+    return tuple(rebuilt)
 
 
 def _smoothing(summary: dict) -> dict | None:

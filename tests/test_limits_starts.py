@@ -16,6 +16,8 @@ from flexbvp import load_example, solve
 from flexbvp.config.schema import Limits
 from flexbvp.exceptions import ConfigError
 from flexbvp.planner import build
+from flexbvp.report import write_output
+from flexbvp.saved_solution import load_solution
 from flexbvp.search.homotopy import solve_by_homotopy
 
 #: The direct method's optimum under |tau_1| <= 56.13 N m (benchmarks/bench_limits.py).
@@ -84,7 +86,7 @@ def test_the_record_rebuilds_the_solved_control_law(limited_problem):
     np.testing.assert_allclose(again.evaluate(t)["tau"], solution.evaluate(t)["tau"], rtol=1e-12)
 
 
-def test_a_move_stopped_short_records_the_widened_limits(limited_problem, monkeypatch):
+def test_a_move_stopped_short_records_the_widened_limits(limited_problem, monkeypatch, tmp_path):
     from flexbvp.search import limited
 
     real = limited.continuation
@@ -101,6 +103,12 @@ def test_a_move_stopped_short_records_the_widened_limits(limited_problem, monkey
     again = _rebuilt(limited_problem, solution)
     t = np.linspace(0.0, solution.t_final, 2001)
     np.testing.assert_allclose(again.evaluate(t)["tau"], solution.evaluate(t)["tau"], rtol=1e-12)
+    # the folder says the same: reloaded, the plan is evaluated at the widened limits it solved
+    # (at the asked ones its control law, so its torques, would differ)
+    reloaded = load_solution(write_output(solution, tmp_path / "short"))
+    np.testing.assert_allclose(
+        reloaded.evaluate(t)["tau"], solution.evaluate(t)["tau"], rtol=1e-9, atol=1e-9
+    )
 
 
 def test_a_sweep_point_with_limits_does_not_start_from_its_neighbour(
