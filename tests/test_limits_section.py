@@ -259,10 +259,10 @@ def test_flexbvp_check_refuses_a_deflection_limit_without_a_flexible_link(tmp_pa
 # =========================================================================== the homotopy
 
 
-def test_a_homotopy_may_continue_in_a_limit():
-    homotopy = [{"path": "limits.torque[0]", "from": 20.0}]
-    problem = parse_problem(paper({"torque": [5, None]}, homotopy=homotopy))
-    assert problem.solver.homotopy.fields[0].path == "limits.torque[0]"
+def test_a_limit_is_a_field_by_its_path_but_no_homotopy_continues_in_it():
+    # a sweep varies a limit by its path; a homotopy may not: the solve reaches the limits by
+    # its own continuation, with the barriers driven to their end (flexbvp.search.limited)
+    problem = parse_problem(paper({"torque": [5, None]}))
     assert field_value(problem, "limits.torque[0]") == 5.0
     assert with_field_values(problem, {"limits.torque[0]": 20.0}).limits.torque == (20.0, None)
     # one side of a range is a number of its own
@@ -271,37 +271,15 @@ def test_a_homotopy_may_continue_in_a_limit():
 
 
 @pytest.mark.parametrize(
-    ("homotopy", "line"),
-    [
-        (
-            [{"path": "limits.torque[0]", "from": -1.0}],
-            "solver.homotopy[0].from: gives a start problem that is invalid: limits.torque[0] "
-            "must be > 0 (got -1.0): a number b is the range [-b, b]; write [lo, hi] for a "
-            "range off zero",
-        ),
-        (
-            [{"path": "limits.torque[1]", "from": 3.0}],
-            "solver.homotopy[0].path: limits.torque[1] is not a number (it is null)",
-        ),
-        (
-            [{"path": "limits.torque[2]", "from": 3.0}],
-            "solver.homotopy[0].path: limits.torque has 2 entries (indices 0 to 1), so there is "
-            "no limits.torque[2]",
-        ),
-        (
-            [{"path": "limits.joint_angle[1][0]", "from": 3.0}],
-            "solver.homotopy[0].from: gives a start problem that is invalid: "
-            "limits.joint_angle[1]: expected [lo, hi] with lo < hi, got [3.0, 2.0]",
-        ),
-        (
-            [{"path": "limits.joint_velocity[0]", "from": 3.0}],
-            "solver.homotopy[0].path: limits.joint_velocity is not set in this problem",
-        ),
-    ],
+    "path", ["limits.torque[0]", "limits.torque[1]", "limits.joint_angle[1][0]", "limits.torque"]
 )
-def test_a_homotopy_in_a_limit_is_checked_like_any_other(homotopy, line):
+def test_a_homotopy_in_a_limit_is_refused_naming_it(path):
     limits = {"torque": [5, None], "joint_angle": [None, [0.1, 2.0]]}
-    assert problems_of(paper(limits, homotopy=homotopy)) == [line]
+    homotopy = [{"path": path, "from": 3.0}]
+    assert problems_of(paper(limits, homotopy=homotopy)) == [
+        "solver.homotopy[0].path: a homotopy cannot continue in the limits: the solve reaches "
+        "them by its own continuation from the plan without limits (a sweep may vary them)"
+    ]
 
 
 # =========================================================================== round trips

@@ -75,6 +75,16 @@ def _check_homotopy(problem: Problem, problems: Problems, base: str) -> None:
             )
             continue
         seen[field.path] = k
+        if field.path.split(".", 1)[0].split("[", 1)[0] == "limits":
+            # the limited search moves the limits itself, from the plan without them to the
+            # asked values, with its barriers driven to their end (docs/solver.md); a homotopy
+            # would continue at one barrier weight
+            problems.add(
+                f"{where}.path",
+                "a homotopy cannot continue in the limits: the solve reaches them by its own "
+                "continuation from the plan without limits (a sweep may vary them)",
+            )
+            continue
         try:
             asked = locate(document, field_path(field.path))
         except ValueError as error:
