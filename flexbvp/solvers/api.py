@@ -27,7 +27,7 @@ import numpy as np
 from scipy.optimize import OptimizeResult
 
 from . import collocation, memory, shooting
-from .base import BVP, BVPSolution
+from .base import BVP, BVPSolution, guess_result
 
 __all__ = ["METHOD_OPTIONS", "BVPResult", "check_options", "solve_bvp", "solve_problem"]
 
@@ -126,7 +126,7 @@ def _shoot(bvp, t, y, p, S, time_limit, shared, options) -> BVPSolution:
         # linear algebra dense or sparse by size), but an allocation that fails is a step
         # that failed, for the continuation and the search to handle, not an internal error
         limit = memory.budget().describe(int(bvp.n))
-        return _guess_result(
+        return guess_result(
             t,
             y,
             "shooting",
@@ -134,28 +134,6 @@ def _shoot(bvp, t, y, p, S, time_limit, shared, options) -> BVPSolution:
             f"out of memory: an allocation of multiple shooting failed within the {limit}",
             time.perf_counter() - started,
         )
-
-
-def _guess_result(t, y, method, status, message, elapsed) -> BVPSolution:
-    """A failed result holding the guess, linearly interpolated."""
-    t = np.asarray(t, dtype=float)
-    y = np.asarray(y, dtype=float)
-
-    def sol(x):
-        x = np.atleast_1d(np.asarray(x, dtype=float))
-        return np.vstack([np.interp(x, t, row) for row in y])
-
-    return BVPSolution(
-        success=False,
-        status=status,
-        message=message,
-        t=t,
-        y=y,
-        sol=sol,
-        method=method,
-        nodes=int(t.size),
-        time_s=elapsed,
-    )
 
 
 def _shoot_posed(bvp, t, y, p, S, time_limit, shared, options) -> BVPSolution:

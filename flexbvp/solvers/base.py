@@ -97,3 +97,25 @@ class BVPSolution:
     njev: int = 0
     time_s: float = 0.0
     extra: dict = field(default_factory=dict)
+
+
+def guess_result(t, y, method, status, message, elapsed) -> BVPSolution:
+    """A failed result holding the guess, linearly interpolated."""
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+
+    def sol(x):
+        x = np.atleast_1d(np.asarray(x, dtype=float))
+        return np.vstack([np.interp(x, t, row) for row in y])
+
+    return BVPSolution(
+        success=False,
+        status=status,
+        message=message,
+        t=t,
+        y=y,
+        sol=sol,
+        method=method,
+        nodes=int(t.size),
+        time_s=elapsed,
+    )

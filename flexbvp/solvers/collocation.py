@@ -32,7 +32,7 @@ from scipy.integrate import solve_bvp
 from scipy.interpolate import PPoly
 
 from . import memory
-from .base import BVP, BVPSolution
+from .base import BVP, BVPSolution, guess_result
 
 _EPS = np.finfo(float).eps
 
@@ -142,9 +142,10 @@ def solve(
     most = budget.largest_mesh(n, k)
     memory_nodes = max_nodes if most is None else most
     if t.size > memory_nodes:
-        return _guess_returned(
+        return guess_result(
             t,
             y,
+            "collocation",
             _STATUS_MEMORY_LIMIT,
             _memory_message(budget, memory_nodes, t.size, n, k),
             time.perf_counter() - t_start,
@@ -222,9 +223,10 @@ def solve(
                 raise
             return _out_of_memory(t, y, budget.describe(n, k), time.perf_counter() - t_start)
         except _TimeUp:
-            return _guess_returned(
+            return guess_result(
                 t,
                 y,
+                "collocation",
                 _STATUS_TIME_LIMIT,
                 f"time limit of {float(time_limit):g} s reached; the guess is returned",
                 time.perf_counter() - t_start,
@@ -285,9 +287,10 @@ class _TimeUp(Exception):
 
 def _out_of_memory(t, y, limit, elapsed):
     """A failed result holding the guess, for a solve whose allocation failed all the same."""
-    return _guess_returned(
+    return guess_result(
         t,
         y,
+        "collocation",
         _STATUS_OUT_OF_MEMORY,
         f"out of memory: an allocation of the collocation solve failed within the {limit} (the "
         "machine's other processes use memory too); lower solver.memory_limit or loosen tol",
@@ -306,26 +309,6 @@ def _memory_message(budget, memory_nodes, nodes, n, k):
     return (
         f"{budget.describe(n, k)} reached: it allows Newton solves on at most {memory_nodes} "
         f"nodes of {n + k} components, and {what}; {budget.remedy(n, k)}"
-    )
-
-
-def _guess_returned(t, y, status, message, elapsed):
-    """A failed result holding the guess (linearly interpolated)."""
-
-    def sol(x):
-        x = np.atleast_1d(np.asarray(x, dtype=float))
-        return np.vstack([np.interp(x, t, row) for row in y])
-
-    return BVPSolution(
-        success=False,
-        status=status,
-        message=message,
-        t=t,
-        y=y,
-        sol=sol,
-        method="collocation",
-        nodes=int(t.size),
-        time_s=elapsed,
     )
 
 
