@@ -36,6 +36,9 @@ if TYPE_CHECKING:  # only for annotations: ocp builds on the model, never the ot
 
 #: ``tip_jets(t) -> (X, X', X'')``, each of shape ``(s, len(t))``.
 TipJets = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+#: ``path_jets(s, order=4) -> (X, X', ..., X^(order))``, each of shape ``(s, len(s))``:
+#: a tip path in the path parameter, derivatives in ``s`` (``flexbvp.ocp.timing``).
+PathJets = Callable[..., tuple[np.ndarray, ...]]
 
 # A dependent-joint block whose condition number passes this is treated as singular: the
 # computed accelerations would carry no correct digits.
@@ -80,25 +83,55 @@ class _Optimal(NamedTuple):
     mu: np.ndarray  # the constraint's multipliers, (m, k)
     u: np.ndarray  # the optimal control, (m, nu)
     qdd: np.ndarray  # the accelerations of every joint and mode, (m, nq)
+    jets: tuple | None = None  # X(s), ..., X^(4)(s) at the points, each (dim, m): a path in s
 
 
 @dataclass(frozen=True)
 class Layout:
     """Where everything sits in ``x``, ``q`` and ``y = [x; lambda]``. The index arrays are
-    computed once (every right-hand side uses them) and are read-only."""
+    computed once (every right-hand side uses them) and are read-only.
+
+    With ``timing`` (a tip path in the path parameter ``s``, ``flexbvp.ocp.timing``) the path
+    coordinate is one more controlled coordinate after the arm's: ``q = [theta, Phi, s]``,
+    ``x = [theta, theta_dot, Phi, Phi_dot, s, s_dot]``, ``u = [u_arm, s_ddot]``. The arm's
+    part of every array comes first, so the arm's indices are the same with and without it.
+    """
 
     n: int  # joints
     r: int  # elastic coordinates
     redundant: tuple[int, ...]  # 0-based joints whose accelerations are u
     constraints: int  # K = s + r
+    timing: bool = False  # the path coordinate s is a state (a tip path in s)
+
+    @property
+    def arm_nq(self) -> int:
+        """The arm's coordinates ``[theta, Phi]``: what the generated code takes."""
+        return self.n + self.r
+
+    @property
+    def arm_N(self) -> int:  # noqa: N802 - the paper's name for the state size
+        """The arm's state size ``2 (n + r)``; the path coordinate's ``s, s_dot`` follow it."""
+        return 2 * self.arm_nq
 
     @property
     def nq(self) -> int:
-        return self.n + self.r
+        return self.n + self.r + int(self.timing)
 
     @property
     def N(self) -> int:  # noqa: N802 - the paper's name for the state size
         return 2 * self.nq
+
+    @property
+    def controls(self) -> int:
+        """``nu``: the redundant joints' accelerations, and ``s_ddot`` with a timing law."""
+        return len(self.redundant) + int(self.timing)
+
+    @property
+    def path_index(self) -> int:
+        """Index of ``s`` in ``x`` (``s_dot`` is the next); only with ``timing``."""
+        if not self.timing:
+            raise ValueError("a tip path in t has no path coordinate s")
+        return self.arm_N
 
     @property
     def dependent(self) -> tuple[int, ...]:
@@ -107,37 +140,48 @@ class Layout:
     @functools.cached_property
     def z_columns(self) -> np.ndarray:
         """Columns of ``qdd`` solved for: the dependent joints, then every elastic coordinate."""
-        return _frozen(np.array(self.dependent + tuple(range(self.n, self.nq)), dtype=int))
+        return _frozen(np.array(self.dependent + tuple(range(self.n, self.arm_nq)), dtype=int))
 
     @functools.cached_property
     def u_columns(self) -> np.ndarray:
-        return _frozen(np.array(self.redundant, dtype=int))
+        """Columns of ``qdd`` that are the control: the redundant joints (then ``s``)."""
+        path = (self.arm_nq,) if self.timing else ()
+        return _frozen(np.array(self.redundant + path, dtype=int))
 
     @functools.cached_property
     def position_index(self) -> np.ndarray:
-        """Entries of ``x`` that hold ``q = [theta, Phi]``."""
+        """Entries of ``x`` that hold ``q = [theta, Phi]`` (then ``s``)."""
         n, r = self.n, self.r
-        return _frozen(np.concatenate([np.arange(n), 2 * n + np.arange(r)]).astype(int))
+        path = [self.arm_N] if self.timing else []
+        return _frozen(np.concatenate([np.arange(n), 2 * n + np.arange(r), path]).astype(int))
 
     @functools.cached_property
     def velocity_index(self) -> np.ndarray:
-        """Entries of ``x`` that hold ``qd = [theta_dot, Phi_dot]``."""
+        """Entries of ``x`` that hold ``qd = [theta_dot, Phi_dot]`` (then ``s_dot``)."""
         n, r = self.n, self.r
-        return _frozen(np.concatenate([n + np.arange(n), 2 * n + r + np.arange(r)]).astype(int))
+        path = [self.arm_N + 1] if self.timing else []
+        return _frozen(
+            np.concatenate([n + np.arange(n), 2 * n + r + np.arange(r), path]).astype(int)
+        )
 
     @property
     def state_blocks(self) -> dict[str, slice]:
-        """The four blocks of ``x`` by name: ``theta, theta_dot, phi, phi_dot`` (docs/model.md).
+        """The four blocks of ``x`` by name: ``theta, theta_dot, phi, phi_dot`` (docs/model.md),
+        and ``s, s_dot`` with a timing law.
 
         The same slices select the matching costates in ``lambda = y[N:]``.
         """
         n, r = self.n, self.r
-        return {
+        blocks = {
             "theta": slice(0, n),
             "theta_dot": slice(n, 2 * n),
             "phi": slice(2 * n, 2 * n + r),
             "phi_dot": slice(2 * n + r, 2 * n + 2 * r),
         }
+        if self.timing:
+            blocks["s"] = slice(self.arm_N, self.arm_N + 1)
+            blocks["s_dot"] = slice(self.arm_N + 1, self.arm_N + 2)
+        return blocks
 
     def state_parts(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """``x`` (or ``lambda``) of shape ``(N, ...)`` split into its four named blocks."""
@@ -170,6 +214,12 @@ class OptimalControlProblem:
     final : dict, optional
         ``{index in x: value}`` of state components fixed at ``t_final``; their costates are
         free there instead of zero (eq. 23 of the paper; docs/solver.md).
+    path_jets : callable, optional
+        A tip path in the path parameter ``s`` instead of ``t``: ``path_jets(s, order=4) ->
+        (X, X', ..., X^(4))``. The path coordinate then joins the state and its acceleration
+        the control (``Layout.timing``; ``tip_jets`` is not used and may be None), ``Q``, ``R``
+        and ``x0`` have the augmented sizes, and the problem is autonomous. Built by
+        :func:`flexbvp.ocp.timing.timing_law_problem`.
     """
 
     def __init__(
@@ -183,14 +233,22 @@ class OptimalControlProblem:
         x0: ArrayLike,
         t_final: float,
         final: dict[int, float] | None = None,
+        *,
+        path_jets: PathJets | None = None,
     ) -> None:
         self.arm = arm
         self.module = module
         self.tip_jets = tip_jets
+        self.path_jets = path_jets
         self._tip_accelerations: dict[bytes, np.ndarray] = {}
-        s = np.asarray(tip_jets(np.zeros(1))[0]).shape[0]
+        jets = tip_jets if path_jets is None else path_jets
+        s = np.asarray(jets(np.zeros(1))[0]).shape[0]
         self.layout = Layout(
-            arm.num_joints, arm.num_elastic, tuple(int(j) for j in redundant), s + arm.num_elastic
+            arm.num_joints,
+            arm.num_elastic,
+            tuple(int(j) for j in redundant),
+            s + arm.num_elastic,
+            timing=path_jets is not None,
         )
         self.num_task = s
         self.Q = np.asarray(Q, dtype=float)
@@ -204,7 +262,7 @@ class OptimalControlProblem:
             raise ValueError(
                 f"Q is expected to have shape ({N}, {N}), but actually has {self.Q.shape}."
             )
-        nu = len(self.layout.redundant)
+        nu = self.layout.controls
         if self.R.shape != (nu, nu):
             raise ValueError(
                 f"R is expected to have shape ({nu}, {nu}), but actually has {self.R.shape}."
@@ -216,12 +274,24 @@ class OptimalControlProblem:
 
     # pieces ---------------------------------------------------------------------------------
     def split(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """``q, qd`` from ``x`` of shape (N, m)."""
+        """The arm's ``q, qd`` from ``x`` of shape (N, m) (without ``s, s_dot`` on a path in
+        s: what the arm's functions take)."""
         lay = self.layout
+        if lay.timing:
+            return x[lay.position_index[:-1]], x[lay.velocity_index[:-1]]
         return x[lay.position_index], x[lay.velocity_index]
+
+    def _system_and_jets(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`_system` and the path's jets ``X(s), ..., X^(4)(s)`` at the points (None for
+        a path in t)."""
+        if self.layout.timing:
+            return self._timing_system(x)
+        return (*self._system(t, x), None)
 
     def _system(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...]:
         """``E_z, E_u`` (points first) and the right-hand side offset ``e - [Xdd; 0]``."""
+        if self.layout.timing:
+            return self._timing_system(x)[:4]
         q, qd = self.split(x)
         E, e = _generated(self.module.constraint, q, qd, self.arm.params)
         xdd = self._tip_acceleration(t)
@@ -246,6 +316,72 @@ class OptimalControlProblem:
                 self._tip_accelerations.clear()  # one step, safe when threads share the problem
             self._tip_accelerations[key] = xdd
         return xdd
+
+    def _timing_system(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`_system_and_jets` on a path in s: the task rows read ``J qdd + Jdot qd -
+        X'(s) s_ddot - X''(s) s_dot^2 = 0``, so ``E`` gains the column ``[-X'(s); 0]`` (of the
+        control ``s_ddot``) and ``e`` the term ``-[X''(s) s_dot^2; 0]``; nothing depends on t."""
+        lay = self.layout
+        q, qd = self.split(x)
+        E_arm, e = _generated(self.module.constraint, q, qd, self.arm.params)
+        s, s_dot = x[lay.path_index], x[lay.path_index + 1]
+        jets = tuple(np.asarray(a, dtype=float) for a in self.path_jets(s, order=4))
+        k = self.num_task
+        E = np.zeros((lay.constraints, lay.nq, x.shape[1]))
+        E[:, : lay.arm_nq] = E_arm
+        E[:k, lay.arm_nq] = -jets[1]
+        e = np.array(e, dtype=float)
+        e[:k] -= jets[2] * s_dot**2
+        E = _points_first(E)
+        return E, E[:, :, lay.z_columns], E[:, :, lay.u_columns], _points_first(e), jets
+
+    def _gradient(self, x, qdd, mu, jets) -> np.ndarray:
+        """``G = d/dx [mu^T (E qdd + e)]`` at fixed ``qdd, mu`` (points last); on a path in s
+        with the path's terms, ``d/d(s, s_dot)`` of ``-mu_task^T (X'(s) s_ddot + X''(s)
+        s_dot^2)`` (``X'''`` enters here)."""
+        lay = self.layout
+        if not lay.timing:
+            return _generated(self.module.gradient, x, qdd, mu, self.arm.params)
+        N_arm, k = lay.arm_N, self.num_task
+        G = np.zeros((lay.N, x.shape[1]))
+        G[:N_arm] = _generated(
+            self.module.gradient, x[:N_arm], qdd[: lay.arm_nq], mu, self.arm.params
+        )
+        v, s_dot, mu_task = qdd[lay.arm_nq], x[N_arm + 1], mu[:k]
+        G[N_arm] = -np.sum(mu_task * (jets[2] * v + jets[3] * s_dot**2), axis=0)
+        G[N_arm + 1] = -2.0 * np.sum(mu_task * jets[2], axis=0) * s_dot
+        return G
+
+    def _hessian(self, x, qdd, mu, jets) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The generated ``hessian`` ``(Hmx, Hqx, Hxx)`` (conditions.py), points first; on a
+        path in s with the path's rows and columns (``X'''`` and ``X''''`` enter here)."""
+        lay = self.layout
+        if not lay.timing:
+            return tuple(
+                _points_first(a)
+                for a in _generated(self.module.hessian, x, qdd, mu, self.arm.params)
+            )
+        N_arm, nq_arm, k, m = lay.arm_N, lay.arm_nq, self.num_task, x.shape[1]
+        h_mx_arm, h_qx_arm, h_xx_arm = _generated(
+            self.module.hessian, x[:N_arm], qdd[:nq_arm], mu, self.arm.params
+        )
+        v, s_dot, mu_task = qdd[nq_arm], x[N_arm + 1], mu[:k]
+        X2, X3, X4 = jets[2:5]
+        h_mx = np.zeros((lay.constraints, lay.N, m))
+        h_mx[:, :N_arm] = h_mx_arm
+        h_mx[:k, N_arm] = -(X2 * v + X3 * s_dot**2)
+        h_mx[:k, N_arm + 1] = -2.0 * X2 * s_dot
+        h_qx = np.zeros((lay.nq, lay.N, m))
+        h_qx[:nq_arm, :N_arm] = h_qx_arm
+        # the control s_ddot's row of E^T mu is -X'(s)^T mu_task
+        h_qx[nq_arm, N_arm] = -np.sum(X2 * mu_task, axis=0)
+        h_xx = np.zeros((lay.N, lay.N, m))
+        h_xx[:N_arm, :N_arm] = h_xx_arm
+        h_xx[N_arm, N_arm] = -np.sum(mu_task * (X3 * v + X4 * s_dot**2), axis=0)
+        cross = -2.0 * np.sum(mu_task * X3, axis=0) * s_dot
+        h_xx[N_arm, N_arm + 1] = h_xx[N_arm + 1, N_arm] = cross
+        h_xx[N_arm + 1, N_arm + 1] = -2.0 * np.sum(mu_task * X2, axis=0)
+        return _points_first(h_mx), _points_first(h_qx), _points_first(h_xx)
 
     def _check_regular(self, t: np.ndarray, e_z: np.ndarray) -> None:
         # the cheap test first; the condition number only where the determinant looks bad
@@ -317,7 +453,7 @@ class OptimalControlProblem:
         lay = self.layout
         N = lay.N
         x, lam = y[:N], y[N:]
-        E, e_z, e_u, offset = self._system(t, x)
+        E, e_z, e_u, offset, jets = self._system_and_jets(t, x)
         self._check_regular(t, e_z)
         lam_vel = _points_first(lam[lay.velocity_index])
         lam_z = lam_vel[:, lay.z_columns]
@@ -329,7 +465,7 @@ class OptimalControlProblem:
         qdd = np.empty((x.shape[1], lay.nq))
         qdd[:, lay.u_columns] = u
         qdd[:, lay.z_columns] = z
-        return _Optimal(x, lam, e_z, e_u, mu, u, qdd)
+        return _Optimal(x, lam, e_z, e_u, mu, u, qdd, jets)
 
     def control(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
         """The optimal control of eq. (21) along ``y`` of shape (2N, m) -> (nu, m)."""
@@ -339,8 +475,8 @@ class OptimalControlProblem:
     def rhs(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
         """``y' = [f(t, x, u*); -dH/dx]`` for ``y = [x; lambda]`` of shape (2N, m)."""
         lay = self.layout
-        x, lam, _, _, mu, _, qdd = self._optimal(t, y, R_scale)
-        G = _generated(self.module.gradient, x, qdd.T, mu.T, self.arm.params)
+        x, lam, _, _, mu, _, qdd, jets = self._optimal(t, y, R_scale)
+        G = self._gradient(x, qdd.T, mu.T, jets)
         out = np.empty_like(y)
         N = lay.N
         out[lay.position_index] = x[lay.velocity_index]
@@ -355,11 +491,8 @@ class OptimalControlProblem:
         lay = self.layout
         N, nq = lay.N, lay.nq
         m = y.shape[1]
-        x, lam, e_z, e_u, mu, u, qdd = self._optimal(t, y, R_scale)
-        h_mx, h_qx, h_xx = (
-            _points_first(a)
-            for a in _generated(self.module.hessian, x, qdd.T, mu.T, self.arm.params)
-        )
+        x, lam, e_z, e_u, mu, u, qdd, jets = self._optimal(t, y, R_scale)
+        h_mx, h_qx, h_xx = self._hessian(x, qdd.T, mu.T, jets)
         zc, uc = lay.z_columns, lay.u_columns
         e_z_t = np.swapaxes(e_z, 1, 2)
         r_inv = self.R_inverse / R_scale

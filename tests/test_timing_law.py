@@ -1,0 +1,195 @@
+"""The arm with a timing law (flexbvp.ocp.timing): a tip path in s, checked without solving.
+
+Oracles: the task constraint the reduced dynamics must satisfy, from the arm's own kinematics
+and the path's derivatives written here by hand (``X(s(t))'' = X'(s) s'' + X''(s) s'^2``); the
+analytic Jacobian of the boundary problem against central differences of its right-hand side;
+the costate equation against finite differences of the Hamiltonian written from the forward
+dynamics (eq. 19, the envelope theorem); ``dH/dy`` of the autonomous problem against finite
+differences of its own ``H``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from flexbvp.examples import load_example
+from flexbvp.ocp.timing import autonomous_problem, timing_law_problem
+from flexbvp.planner import build
+
+
+def cosine_path(s, order=4):
+    """``x = 2 cos(2 s)``: the paper's path (eq. 24, ``x = 2 cos t`` on ``[0, 2]``) at
+    ``s = t / 2``, and its derivatives in s."""
+    s = np.atleast_1d(np.asarray(s, dtype=float))
+    jets = [
+        2 * np.cos(2 * s),
+        -4 * np.sin(2 * s),
+        -8 * np.cos(2 * s),
+        16 * np.sin(2 * s),
+        32 * np.cos(2 * s),
+    ]
+    return tuple(j[None, :] for j in jets[: order + 1])
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return build(load_example("paper-deflection"))
+
+
+def on_path(paper, Q=None, R=1.0, R_s=0.7, final=None, t_final=2.0):
+    """The paper's arm and start (theta projected onto x = 2 at rest, eq. 27) on the path in s,
+    from rest (``s_dot(0) = 0``)."""
+    base = paper.ocp
+    x0 = np.concatenate([base.x0, [0.0, 0.0]])
+    return timing_law_problem(
+        paper.arm,
+        base.module,
+        cosine_path,
+        base.layout.redundant,
+        base.Q if Q is None else Q,
+        np.eye(1) * R,
+        R_s,
+        x0,
+        t_final,
+        final,
+    )
+
+
+def random_y(ocp, m, seed):
+    rng = np.random.default_rng(seed)
+    N = ocp.layout.N
+    y = np.zeros((2 * N, m))
+    y[:N] = ocp.x0[:, None] + 0.2 * rng.standard_normal((N, m))
+    y[N:] = 0.3 * rng.standard_normal((N, m))
+    return y
+
+
+def test_the_layout_appends_s_and_s_dot(paper):
+    ocp = on_path(paper)
+    lay = ocp.layout
+    assert (lay.N, lay.nq, lay.controls, lay.path_index) == (10, 5, 2, 8)
+    assert list(lay.position_index) == [0, 1, 4, 5, 8]
+    assert list(lay.velocity_index) == [2, 3, 6, 7, 9]
+    assert list(lay.u_columns) == [0, 4]  # theta_1'' and s''
+    assert lay.state_blocks["s"] == slice(8, 9) and lay.state_blocks["s_dot"] == slice(9, 10)
+    # the arm's blocks where they are on a path in t
+    for name, block in paper.ocp.layout.state_blocks.items():
+        assert lay.state_blocks[name] == block
+
+
+def test_reduced_dynamics_keep_the_tip_on_the_path_in_s(paper):
+    ocp, arm = on_path(paper), paper.arm
+    y = random_y(ocp, 6, seed=1)
+    x = y[: ocp.layout.N]
+    u = np.random.default_rng(2).standard_normal((2, 6))
+    t = np.zeros(6)
+    qdd = ocp.accelerations(t, x, u)
+    q, qd = ocp.split(x)
+    s, s_dot = x[8], x[9]
+    # the path coordinate's acceleration is the second control
+    assert_allclose(qdd[4], u[1])
+    assert_allclose(qdd[0], u[0])
+    kin = arm.kinematics(q, qd)
+    tip_acceleration = (
+        np.einsum("ij...,j...->i...", kin["jacobian_rigid"][[0]], qdd[:4])
+        + kin["jdot_qd_rigid"][[0]]
+    )
+    # d^2/dt^2 of 2 cos(2 s(t)) by hand
+    expected = -4 * np.sin(2 * s) * u[1] - 8 * np.cos(2 * s) * s_dot**2
+    assert_allclose(tip_acceleration[0], expected, atol=1e-9)
+    M, d = arm.dynamics(q, qd)
+    elastic = np.einsum("ij...,j...->i...", M, qdd[:4])[2:] + d[2:]
+    assert_allclose(elastic, 0.0, atol=1e-9 * max(1.0, np.abs(d).max()))
+
+
+@pytest.mark.parametrize("R_scale", [1.0, 1e-3])
+def test_the_bvp_jacobian_is_central_differences(paper, R_scale):
+    ocp = on_path(paper)
+    y = random_y(ocp, 4, seed=3)
+    t = np.zeros(4)
+    exact = ocp.rhs_jacobian(t, y, R_scale)
+    numeric = central_jacobian(ocp, y, R_scale)
+    scale = np.max(np.abs(exact), axis=(1, 2), keepdims=True) + 1e-300
+    assert np.max(np.abs(exact - numeric) / scale) < 1e-7
+
+
+def central_jacobian(ocp, y, R_scale, relative=1e-6):
+    t = np.zeros(y.shape[1])
+    jac = np.zeros((y.shape[0],) + y.shape)
+    typical = np.max(np.abs(y), axis=1)
+    for i in range(y.shape[0]):
+        step = relative * max(float(typical[i]), 1e-3)
+        up, down = y.copy(), y.copy()
+        up[i] += step
+        down[i] -= step
+        jac[:, i] = (ocp.rhs(t, up, R_scale) - ocp.rhs(t, down, R_scale)) / (2 * step)
+    return jac
+
+
+def forward_hamiltonian(ocp, y, u):
+    """``x^T Q x + u^T R u + lambda^T f(x, u)`` from the forward dynamics."""
+    N = ocp.layout.N
+    x, lam = y[:N], y[N:]
+    f = ocp.state_derivative(np.zeros(y.shape[1]), x, u)
+    return (
+        np.einsum("im,ij,jm->m", x, ocp.Q, x)
+        + np.einsum("im,ij,jm->m", u, ocp.R, u)
+        + np.sum(lam * f, axis=0)
+    )
+
+
+def test_the_control_law_makes_the_hamiltonian_stationary_in_u_and_v(paper):
+    ocp = on_path(paper)
+    y = random_y(ocp, 5, seed=4)
+    u = ocp.control(np.zeros(5), y)
+    h = 1e-6
+    for k in range(2):
+        step = np.zeros_like(u)
+        step[k] = h
+        gradient = forward_hamiltonian(ocp, y, u + step) - forward_hamiltonian(ocp, y, u - step)
+        assert_allclose(gradient / (2 * h), 0.0, atol=1e-6)
+
+
+def test_the_costate_equation_is_minus_the_minimised_hamiltonians_gradient(paper):
+    # envelope theorem: with H*(x, lambda) = H(x, lambda, u*(x, lambda)),
+    # lambda' = -dH*/dx and x' = dH*/dlambda
+    ocp = on_path(paper)
+    N = ocp.layout.N
+    y = random_y(ocp, 4, seed=5)
+    t = np.zeros(4)
+    rhs = ocp.rhs(t, y)
+
+    def minimised(yy):
+        return forward_hamiltonian(ocp, yy, ocp.control(t, yy))
+
+    numeric = np.zeros_like(y)
+    for i in range(2 * N):
+        step = 1e-6 * max(float(np.max(np.abs(y[i]))), 1e-3)
+        up, down = y.copy(), y.copy()
+        up[i] += step
+        down[i] -= step
+        numeric[i] = (minimised(up) - minimised(down)) / (2 * step)
+    assert_allclose(rhs[N:], -numeric[:N], rtol=1e-6, atol=1e-6 * np.abs(rhs[N:]).max())
+    assert_allclose(rhs[:N], numeric[N:], rtol=1e-6, atol=1e-8)
+
+
+def test_the_autonomous_hamiltonians_gradient_is_its_finite_differences(paper):
+    problem = autonomous_problem(on_path(paper), R_scale=0.5)
+    y = random_y(on_path(paper), 3, seed=6)
+    H, dH = problem.hamiltonian(y)
+    assert H.shape == (3,) and dH.shape == y.shape
+    numeric = np.zeros_like(y)
+    for i in range(y.shape[0]):
+        step = 1e-6 * max(float(np.max(np.abs(y[i]))), 1e-3)
+        up, down = y.copy(), y.copy()
+        up[i] += step
+        down[i] -= step
+        numeric[i] = (problem.hamiltonian(up)[0] - problem.hamiltonian(down)[0]) / (2 * step)
+    assert_allclose(dH, numeric, rtol=1e-6, atol=1e-7 * np.abs(dH).max())
+
+
+def test_a_path_in_t_has_no_autonomous_problem(paper):
+    with pytest.raises(ValueError, match="tip path in s"):
+        autonomous_problem(paper.ocp)
