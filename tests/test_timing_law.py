@@ -10,11 +10,17 @@ differences of its own ``H``.
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
+from flexbvp.config.schema import Limits
 from flexbvp.examples import load_example
+from flexbvp.exceptions import ConfigError
+from flexbvp.ocp.final_states import resolve_final_states
+from flexbvp.ocp.limits import limited_problem
 from flexbvp.ocp.timing import autonomous_problem, timing_law_problem
 from flexbvp.planner import build
 
@@ -193,3 +199,135 @@ def test_the_autonomous_hamiltonians_gradient_is_its_finite_differences(paper):
 def test_a_path_in_t_has_no_autonomous_problem(paper):
     with pytest.raises(ValueError, match="tip path in s"):
         autonomous_problem(paper.ocp)
+
+
+# ----------------------------------------------------------------------- the ends
+
+
+def path_task(s_dot_end):
+    """A task on the path in s as the problem file gives it (Task.path_jets, Task.s_dot)."""
+    return SimpleNamespace(
+        coordinates=("x",),
+        tip_point="rigid",
+        path_parameter="s",
+        path_jets=cosine_path,
+        s_dot=(0.0, s_dot_end),
+        t_final=2.0,
+    )
+
+
+REST = SimpleNamespace(theta=None, theta_dot=(0.0, 0.0), phi=(0.0, 0.0), phi_dot=(0.0, 0.0))
+
+
+def test_rest_to_rest_fixes_s_and_s_dot_and_drops_the_dependent_rate(paper):
+    # s(tf) = 1, s_dot(tf) = 0, every rate and deflection zero, theta free: the tip's rate
+    # equation J qd = X'(1) s_dot = 0 then implies the dependent joint's (theta_2's) rate
+    final = resolve_final_states(paper.arm, path_task(0.0), REST, (0,))
+    assert final.fixed == {2: 0.0, 4: 0.0, 5: 0.0, 6: 0.0, 7: 0.0, 8: 1.0, 9: 0.0}
+    assert final.dropped == ("final.theta_dot[1]",)
+
+
+def test_a_free_final_path_speed_takes_up_the_tip_rate(paper):
+    # s_dot(tf) free: its column -X'(1) (X'(1) = -4 sin 2, not zero) lets the rate equation hold
+    # with both joint rates fixed, so nothing is dropped and s_dot(tf) follows from them
+    final = resolve_final_states(paper.arm, path_task(None), REST, (0,))
+    assert final.fixed == {2: 0.0, 3: 0.0, 4: 0.0, 5: 0.0, 6: 0.0, 7: 0.0, 8: 1.0}
+    assert final.dropped == ()
+
+
+def test_a_nonzero_final_speed_contradicting_rest_is_refused(paper):
+    # every joint at rest at a configuration on the path's end (2 cos 1 + 4 cos(1 + theta_2)
+    # = 2 cos 2), but the tip asked to move at X'(1) s_dot(tf) != 0
+    theta_2 = np.arccos((2 * np.cos(2.0) - 2 * np.cos(1.0)) / 4) - 1.0
+    at_end = SimpleNamespace(theta=(1.0, theta_2), theta_dot=(0.0, 0.0), phi=None, phi_dot=None)
+    with pytest.raises(ConfigError, match="theta_dot / phi_dot give the rigid tip a velocity"):
+        resolve_final_states(paper.arm, path_task(0.5), at_end, (0,))
+    # at rest there it is consistent: the dependent joint's rate and angle are dropped
+    final = resolve_final_states(paper.arm, path_task(0.0), at_end, (0,))
+    assert final.fixed == {0: 1.0, 2: 0.0, 8: 1.0, 9: 0.0}
+
+
+# ----------------------------------------------------------------------- limits on a path in s
+
+
+def limited_on_path(paper, eps=1e-3, **limits):
+    return limited_problem(on_path(paper), Limits(**limits)).at(eps=eps, cost_scale=0.3)
+
+
+def moving_forward(ocp, m, seed):
+    """Random points with ``s_dot`` and the deflections well inside their limits."""
+    y = random_y(ocp, m, seed)
+    y[ocp.layout.state_blocks["phi"]] *= 0.05
+    y[ocp.layout.path_index + 1] = 0.4 + 0.2 * np.abs(y[ocp.layout.path_index + 1])
+    return y
+
+
+def test_a_path_in_s_never_runs_backwards(paper):
+    ocp = limited_on_path(paper)
+    (item,) = ocp.state_items
+    assert item.label == "limits.path_speed.0"
+    assert (item.lower, item.upper) == (0.0, np.inf)
+    y = moving_forward(ocp, 3, seed=7)
+    assert_allclose(ocp.limit_values(np.zeros(3), y)[item], y[9])
+
+
+LIMITS_ON_PATH = [
+    {},  # s_dot >= 0 alone
+    {"acceleration": (8.0,), "joint_velocity": (None, 3.0)},
+    {"acceleration": ((-3.0, 9.0),), "tip_deflection": (0.05,)},
+]
+
+
+@pytest.mark.parametrize("limits", LIMITS_ON_PATH)
+def test_the_bvp_jacobian_with_limits_is_central_differences(paper, limits):
+    ocp = limited_on_path(paper, **limits)
+    y = moving_forward(ocp, 4, seed=8)
+    exact = ocp.rhs_jacobian(np.zeros(4), y)
+    scale = np.max(np.abs(exact), axis=(1, 2), keepdims=True) + 1e-300
+    assert np.max(np.abs(exact - central_jacobian(ocp, y, 1.0)) / scale) < 1e-6
+
+
+def limited_hamiltonian(ocp, y, u):
+    """:func:`forward_hamiltonian` plus the smoothing's terms, each written here from its
+    definition (flexbvp.ocp.limits): the acceleration box's log barrier and the state limits'
+    inverse penalties ``weight * size / margin`` (inside the knee)."""
+    N = ocp.layout.N
+    x = y[:N]
+    total = forward_hamiltonian(ocp, y, u)
+    for item in ocp.items:
+        value = u[item.index] if item.kind == "acceleration" else item.row @ x
+        for bound, margin in ((item.lower, value - item.lower), (item.upper, item.upper - value)):
+            if not np.isfinite(bound):
+                continue
+            if item.kind == "acceleration":
+                total = total - ocp.weight * np.log(margin / item.size)
+            else:
+                assert np.all(margin / item.size > ocp.knee)
+                total = total + ocp.weight * item.size / margin
+    return total
+
+
+@pytest.mark.parametrize("limits", LIMITS_ON_PATH)
+def test_the_costate_equation_with_limits_is_the_minimised_hamiltonians_gradient(paper, limits):
+    ocp = limited_on_path(paper, **limits)
+    N = ocp.layout.N
+    y = moving_forward(ocp, 3, seed=9)
+    t = np.zeros(3)
+    rhs = ocp.rhs(t, y)
+
+    def minimised(yy):
+        return limited_hamiltonian(ocp, yy, ocp.control(t, yy))
+
+    numeric = np.zeros_like(y)
+    for i in range(2 * N):
+        step = 1e-6 * max(float(np.max(np.abs(y[i]))), 1e-3)
+        up, down = y.copy(), y.copy()
+        up[i] += step
+        down[i] -= step
+        numeric[i] = (minimised(up) - minimised(down)) / (2 * step)
+    assert_allclose(rhs[N:], -numeric[:N], rtol=1e-6, atol=1e-6 * np.abs(rhs[N:]).max())
+    assert_allclose(rhs[:N], numeric[N:], rtol=1e-6, atol=1e-8)
+    # and the autonomous problem's H is that minimised Hamiltonian, its dH/dy the gradient
+    H, dH = autonomous_problem(ocp).hamiltonian(y)
+    assert_allclose(H, minimised(y), rtol=1e-12)
+    assert_allclose(dH, numeric, rtol=1e-6, atol=1e-6 * np.abs(dH).max())

@@ -12,6 +12,13 @@ equations leave the free coordinates to the solve when the Jacobian columns of t
 not fixed have rank ``s``. Where they have less, the fixed ones must satisfy what remains: the
 free coordinates are fitted to the path by Gauss-Newton and the leftover is the contradiction.
 Rates the same way, linearly, at the final configuration when the positions decide it.
+
+On a tip path in s (``flexbvp.ocp.timing``) the path's end is ``X(1)``: ``s(tf) = 1`` is always
+fixed, and ``s_dot(tf)`` when ``task.s_dot`` gives it, the tip's final velocity then being
+``X'(1) s_dot(tf)``. A free ``s_dot(tf)`` is one more rate the task's rate equations can take up
+(its column ``-X'(1)`` joins the Jacobian's), so fixing every joint rate then drops nothing:
+``s_dot(tf)`` follows from them. Rest to rest (``s_dot(tf) = 0``, every rate fixed at zero) drops
+the dependent joint's rate, as on a path in t.
 """
 
 from __future__ import annotations
@@ -96,7 +103,20 @@ def resolve_final_states(arm, task, final, redundant) -> FinalStates:
     names = _names(n, r)
     rows = [_TIP_ROWS[c] for c in task.coordinates]
     label = task.tip_point
-    X, Xd, _ = (a[:, 0] for a in task.tip_jets(np.array([task.t_final])))
+    on_path_in_s = getattr(task, "path_parameter", "t") == "s"
+    path_end: dict[int, float] = {}
+    speed_column = None  # the free s_dot(tf)'s column in the task's rate equations
+    if on_path_in_s:
+        X, X1 = (a[:, 0] for a in task.path_jets(np.array([1.0]), order=1))
+        end_speed = task.s_dot[1]
+        path_end[2 * nq] = 1.0  # s(tf) = 1; s sits after the arm's state (ocp.timing)
+        if end_speed is None:
+            Xd, speed_column = np.zeros_like(X1), -X1
+        else:
+            Xd = X1 * float(end_speed)
+            path_end[2 * nq + 1] = float(end_speed)
+    else:
+        X, Xd, _ = (a[:, 0] for a in task.tip_jets(np.array([task.t_final])))
     position = {}
     for block, offset in (("theta", 0), ("phi", n)):
         values = getattr(final, block)
@@ -142,6 +162,8 @@ def resolve_final_states(arm, task, final, redundant) -> FinalStates:
                 ]
             )
         _, jac = kinematics(final_q)
+    if speed_column is not None:
+        jac = np.hstack([jac, speed_column[:, None]])
     dropped_v = _redundant(jac, set(rate), [k for k in order if k in rate])
     if dropped_v:
         values = np.array([rate.get(k, 0.0) for k in range(nq)])
@@ -156,7 +178,7 @@ def resolve_final_states(arm, task, final, redundant) -> FinalStates:
             )
         # the rates left free fitted to X'(tf): what they cannot make up is the contradiction
         cols = sorted(rate)
-        free_cols = [k for k in range(nq) if k not in rate]
+        free_cols = [k for k in range(jac.shape[1]) if k not in rate]
         residual = Xd - jac[:, cols] @ values[cols]
         if free_cols:
             residual = residual - jac[:, free_cols] @ np.linalg.lstsq(
@@ -179,6 +201,7 @@ def resolve_final_states(arm, task, final, redundant) -> FinalStates:
     for k, v in rate.items():
         if k not in dropped_v:
             fixed[_x_index(k, n, r, rate=True)] = v
+    fixed.update(path_end)
     dropped = tuple(f"final.{names[k]}" for k in dropped_q) + tuple(
         f"final.{_rate_name(names[k])}" for k in dropped_v
     )

@@ -57,6 +57,9 @@ from .problem import OptimalControlProblem, _generated, _points_first
 CONTROL_KINDS = ("torque", "acceleration")
 #: The kinds that are pure state constraints.
 STATE_KINDS = ("joint_angle", "joint_velocity", "tip_deflection")
+#: The state limit every problem on a tip path in s has: ``s_dot >= 0`` (not a field of the
+#: problem file's ``limits:``; flexbvp.ocp.timing).
+PATH_SPEED = "path_speed"
 
 
 @dataclass(frozen=True, eq=False)  # one item is one limit: compared and hashed by identity
@@ -134,8 +137,10 @@ def resolve_limits(limits, arm, layout) -> tuple[LimitItem, ...]:
             items.append(LimitItem(kind, index, float(lower), float(upper), float(size), row))
     if errors:
         raise ConfigError(errors)
+    if layout.timing:
+        items.append(path_speed_limit(layout))
     control = [item for item in items if item.kind in CONTROL_KINDS]
-    nu = len(layout.redundant)
+    nu = layout.controls
     if control and nu > 1 and any(item.kind == "torque" for item in control):
         raise ConfigError(
             [
@@ -144,6 +149,16 @@ def resolve_limits(limits, arm, layout) -> tuple[LimitItem, ...]:
             ]
         )
     return tuple(items)
+
+
+def path_speed_limit(layout, speed: float = 1.0) -> LimitItem:
+    """``s_dot >= 0`` on a tip path in s: the motion never runs backwards along the path. With
+    ``s(0) = 0`` and ``s(tf) = 1`` it also keeps ``s`` in ``[0, 1]``. ``speed`` (1/s) is the
+    limit's size, what makes its penalty dimensionless: ``1 / tf`` is the mean speed, so the
+    default suits final times of the order of a second."""
+    row = np.zeros(layout.N)
+    row[layout.path_index + 1] = 1.0
+    return LimitItem(PATH_SPEED, 0, 0.0, np.inf, float(speed), row)
 
 
 def limited_problem(base: OptimalControlProblem, limits, progress=None) -> LimitedProblem:
@@ -168,6 +183,7 @@ class _Law(NamedTuple):
     curvature: np.ndarray  # (m, K), b''(s) of each control limit (unweighted)
     E: np.ndarray  # (m, k, nq), the task's Jacobian in qdd
     M1: np.ndarray | None  # (m, T, nq), the limited torques' rows of M
+    jets: tuple | None = None  # the path's X(s), ..., X^(4)(s) on a path in s
 
 
 class LimitedProblem(OptimalControlProblem):
@@ -203,7 +219,7 @@ class LimitedProblem(OptimalControlProblem):
         self.cost_scale = float(cost_scale)
         if any(item.kind == "torque" for item in self.items) and torque_module is None:
             raise ValueError("a torque limit needs the generated torque_gradient module")
-        nu = len(self.layout.redundant)
+        nu = self.layout.controls
         if nu > 1 and self.control_items and not self._box_only:
             raise ValueError("torque limits need one redundant joint")
 
@@ -246,7 +262,7 @@ class LimitedProblem(OptimalControlProblem):
 
     @property
     def state_items(self) -> tuple[LimitItem, ...]:
-        return tuple(item for item in self.items if item.kind in STATE_KINDS)
+        return tuple(item for item in self.items if item.kind in (*STATE_KINDS, PATH_SPEED))
 
     @property
     def _box_only(self) -> bool:
@@ -257,7 +273,7 @@ class LimitedProblem(OptimalControlProblem):
         lay = self.layout
         N, n, nq = lay.N, lay.n, lay.nq
         x, lam = y[:N], y[N:]
-        E, e_z, e_u, offset = self._system(t, x)
+        E, e_z, e_u, offset, jets = self._system_and_jets(t, x)
         self._check_regular(t, e_z)
         m = x.shape[1]
         zc, uc = lay.z_columns, lay.u_columns
@@ -280,7 +296,8 @@ class LimitedProblem(OptimalControlProblem):
         if torques:
             q, qd = self.split(x)
             mass, forcing = self.arm.dynamics(q, qd)
-            M1 = _points_first(mass)[:, joints, :]  # (m, T, nq)
+            M1 = np.zeros((m, len(joints), nq))  # (m, T, nq); s_ddot moves no torque itself
+            M1[:, :, : lay.arm_nq] = _points_first(mass)[:, joints, :]
             A = M1 @ P  # (m, T, nu)
             tau0 = np.einsum("mtq,mq->mt", M1, p0) + _points_first(forcing)[:, joints]
         lower = np.array([item.lower for item in items])
@@ -327,7 +344,7 @@ class LimitedProblem(OptimalControlProblem):
             nu[:, joints] = self.weight * slopes[:, : len(torques)]
             adjoint += np.einsum("mtq,mt->mq", M1, nu[:, joints])
         mu = np.linalg.solve(e_z_t, adjoint[:, zc][..., None])[..., 0]
-        return _Law(u, qdd, mu, nu, values, barrier, curvature, E, M1)
+        return _Law(u, qdd, mu, nu, values, barrier, curvature, E, M1, jets)
 
     def control(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
         if not self.control_items:
@@ -362,11 +379,9 @@ class LimitedProblem(OptimalControlProblem):
         else:
             law = self._law(t, y, R_scale)
             x, lam = y[:N], y[N:]
-            G = _generated(self.module.gradient, x, law.qdd.T, law.mu.T, self.arm.params)
+            G = self._gradient(x, law.qdd.T, law.mu.T, law.jets)
             if np.any(law.nu):
-                G = G - _generated(
-                    self.torque_module.torque_gradient, x, law.qdd.T, law.nu.T, self.arm.params
-                )
+                G = G - self._torque_gradient(x, law.qdd.T, law.nu.T)
             out = np.empty_like(y)
             out[lay.position_index] = x[lay.velocity_index]
             out[lay.velocity_index] = law.qdd.T
@@ -405,21 +420,13 @@ class LimitedProblem(OptimalControlProblem):
         law = self._law(t, y, R_scale)
         m = y.shape[1]
         x = y[:N]
-        h_mx, h_qx, h_xx = (
-            _points_first(a)
-            for a in _generated(self.module.hessian, x, law.qdd.T, law.mu.T, self.arm.params)
-        )
+        h_mx, h_qx, h_xx = self._hessian(x, law.qdd.T, law.mu.T, law.jets)
         items = self.control_items
         torques = [i for i, item in enumerate(items) if item.kind == "torque"]
         joints = [items[i].index for i in torques]
         T = len(torques)
         if T:
-            t_mx, t_qx, t_xx = (
-                _points_first(a)
-                for a in _generated(
-                    self.torque_module.torque_hessian, x, law.qdd.T, law.nu.T, self.arm.params
-                )
-            )
+            t_mx, t_qx, t_xx = self._torque_hessian(x, law.qdd.T, law.nu.T)
             t_mx = t_mx[:, joints]
         else:
             t_mx, t_qx, t_xx = np.zeros((m, 0, N)), np.zeros((m, nq, N)), np.zeros((m, N, N))
@@ -459,6 +466,43 @@ class LimitedProblem(OptimalControlProblem):
         )
         jac[:, N + lay.velocity_index, N + lay.position_index] -= 1.0
         return np.moveaxis(jac, 0, -1)
+
+    def _torque_gradient(self, x, qdd, nu) -> np.ndarray:
+        """The generated ``T = d/dx [nu^T tau]`` (points last), zero in ``s, s_dot`` on a path
+        in s (the torques are the arm's)."""
+        lay = self.layout
+        if not lay.timing:
+            return _generated(self.torque_module.torque_gradient, x, qdd, nu, self.arm.params)
+        T = np.zeros((lay.N, x.shape[1]))
+        T[: lay.arm_N] = _generated(
+            self.torque_module.torque_gradient,
+            x[: lay.arm_N],
+            qdd[: lay.arm_nq],
+            nu,
+            self.arm.params,
+        )
+        return T
+
+    def _torque_hessian(self, x, qdd, nu) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The generated ``(Tmx, Tqx, Txx)``, points first, padded with the path's zero rows and
+        columns on a path in s."""
+        lay = self.layout
+        if not lay.timing:
+            return tuple(
+                _points_first(a)
+                for a in _generated(self.torque_module.torque_hessian, x, qdd, nu, self.arm.params)
+            )
+        N_arm, nq_arm, m = lay.arm_N, lay.arm_nq, x.shape[1]
+        t_mx_arm, t_qx_arm, t_xx_arm = _generated(
+            self.torque_module.torque_hessian, x[:N_arm], qdd[:nq_arm], nu, self.arm.params
+        )
+        t_mx = np.zeros((lay.n, lay.N, m))
+        t_mx[:, :N_arm] = t_mx_arm
+        t_qx = np.zeros((lay.nq, lay.N, m))
+        t_qx[:nq_arm, :N_arm] = t_qx_arm
+        t_xx = np.zeros((lay.N, lay.N, m))
+        t_xx[:N_arm, :N_arm] = t_xx_arm
+        return _points_first(t_mx), _points_first(t_qx), _points_first(t_xx)
 
     def finite_difference_jacobian(
         self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0
