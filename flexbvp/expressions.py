@@ -1,17 +1,19 @@
 """Whitelisted arithmetic expressions: the numbers and tip paths of a problem file.
 
 A problem file may write ``"pi/3"``, ``"71e9"`` or ``"sqrt(12*50e-12)"`` wherever a number is
-expected, and the task's tip path as a function of time, ``"2*cos(t)"``. The text is parsed with
-:mod:`ast` and converted node by node into the small tree below; anything outside the whitelist
-is refused before anything is evaluated. Nothing here calls ``eval``, ``exec``, ``compile`` (other
-than the parse itself), ``sympify`` or ``parse_expr`` on the text.
+expected, and the task's tip path as a function of time, ``"2*cos(t)"`` (or of the path parameter
+``s`` in [0, 1], ``"2*cos(2*s)"``). The text is parsed with :mod:`ast` and converted node by node
+into the small tree below; anything outside the whitelist is refused before anything is
+evaluated. Nothing here calls ``eval``, ``exec``, ``compile`` (other than the parse itself),
+``sympify`` or ``parse_expr`` on the text.
 
 The tree is evaluated in three ways:
 
 - :meth:`Expression.value` -- a constant, with :mod:`math` in float precision;
-- :meth:`Expression.jet` -- the value and first two time derivatives, vectorised over an array of
-  times, by forward-mode second-order jet arithmetic (this is how the solver gets ``X(t)``,
-  ``X'(t)`` and ``X''(t)`` without importing SymPy);
+- :meth:`Expression.jet` -- the value and derivatives up to any order (two by default), vectorised
+  over an array of times (or path parameters), by truncated Taylor-series arithmetic (this is how
+  the solver gets ``X(t)``, ``X'(t)`` and ``X''(t)``, or ``X(s)`` and its derivatives up to the
+  fourth, without importing SymPy);
 - :meth:`Expression.to_sympy` -- the same tree as a SymPy expression (SymPy is imported there
   only).
 """
@@ -143,7 +145,9 @@ class Constant:
 
 @dataclass(frozen=True)
 class Time:
-    """The time variable ``t``."""
+    """The variable of a tip path: the time ``t``, or the path parameter ``s`` (``name``)."""
+
+    name: str = "t"
 
 
 @dataclass(frozen=True)
@@ -184,8 +188,15 @@ def _children(node: Node) -> tuple[Node, ...]:
     return ()
 
 
+def _variables(node: Node) -> frozenset[str]:
+    """The names of the variables (``t``, ``s``) that appear in ``node``."""
+    if isinstance(node, Time):
+        return frozenset((node.name,))
+    return frozenset().union(*(_variables(c) for c in _children(node)))
+
+
 def _depends_on_t(node: Node) -> bool:
-    return isinstance(node, Time) or any(_depends_on_t(c) for c in _children(node))
+    return bool(_variables(node))
 
 
 # --------------------------------------------------------------------------- parsing
@@ -202,9 +213,9 @@ class _Refused(Exception):
 class _Converter:
     """ast -> our tree, refusing everything outside the whitelist."""
 
-    def __init__(self, text: str, allow_t: bool):
+    def __init__(self, text: str, allow_t: bool, allow_s: bool):
         self.text = text
-        self.allow_t = allow_t
+        self.allowed = {"t": allow_t, "s": allow_s}
         self.nodes = 0
 
     def _segment(self, node: ast.AST) -> str:
@@ -267,13 +278,14 @@ class _Converter:
     def _name(self, node: ast.Name) -> Node:
         if node.id in _CONSTANTS:
             return Constant(node.id)
-        if node.id == "t":
-            if not self.allow_t:
+        if node.id in self.allowed:
+            if not self.allowed[node.id]:
                 raise _Refused(
-                    "t is not allowed here: t is only allowed in task.tip expressions",
+                    f"{node.id} is not allowed here: {node.id} is only allowed in task.tip "
+                    "expressions",
                     show_allowed=False,
                 )
-            return Time()
+            return Time(node.id)
         if node.id in FUNCTIONS:
             raise _Refused(f"{node.id!r} is a function: call it, e.g. {node.id}(...)")
         raise _Refused(f"{node.id!r} is not allowed in an expression")
@@ -316,7 +328,9 @@ def is_number(value: object) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
 
 
-def parse_expression(text: str | float, *, allow_t: bool, path: str = "") -> Expression:
+def parse_expression(
+    text: str | float, *, allow_t: bool, allow_s: bool = False, path: str = ""
+) -> Expression:
     """Parse a number or an expression string against the whitelist.
 
     Parameters
@@ -326,6 +340,9 @@ def parse_expression(text: str | float, *, allow_t: bool, path: str = "") -> Exp
         ``"sqrt(12*50e-12)"`` or ``"2*cos(t)"``.
     allow_t : bool
         Whether the time variable ``t`` may appear (only task tip paths use it).
+    allow_s : bool, optional
+        Whether the path parameter ``s`` may appear (a tip path in s, docs/problem-file.md);
+        one expression never uses both.
     path : str, optional
         Where the expression sits in the problem document; prefixed to every error message.
 
@@ -336,8 +353,8 @@ def parse_expression(text: str | float, *, allow_t: bool, path: str = "") -> Exp
     Raises
     ------
     ExpressionError
-        If the text does not parse, uses anything outside the whitelist, is too long or too
-        deeply nested, or is a non-finite number.
+        If the text does not parse, uses anything outside the whitelist (or both ``t`` and
+        ``s``), is too long or too deeply nested, or is a non-finite number.
     """
     prefix = f"{path}: " if path else ""
     if not is_number(text) and not isinstance(text, str):
@@ -372,11 +389,15 @@ def parse_expression(text: str | float, *, allow_t: bool, path: str = "") -> Exp
             f"{prefix}{_quote(source)} is not a valid expression ({reason})"
         ) from None
     try:
-        tree = _Converter(source, allow_t).convert(module.body)
+        tree = _Converter(source, allow_t, allow_s).convert(module.body)
     except _Refused as refusal:
         allowed = f" (allowed: {ALLOWED})" if refusal.show_allowed else ""
         raise ExpressionError(f"{prefix}{refusal}{allowed}") from None
-    return Expression(source, tree, _depends_on_t(tree))
+    variables = _variables(tree)
+    if len(variables) > 1:
+        # a path in t fixes the timing, a path in s leaves it to the planner: not both
+        raise ExpressionError(f"{prefix}uses both t and s")
+    return Expression(source, tree, "t" in variables, "s" in variables)
 
 
 def _quote(source: str, limit: int = 60) -> str:
@@ -418,147 +439,231 @@ def _evaluate(node: Node) -> float:
 
 
 class _Jet:
-    """Value and first two derivatives; ``const`` marks subtrees free of t (derivatives 0)."""
+    """A truncated Taylor series in the variable: ``c[k] = f^(k)(x) / k!`` for k = 0..order.
 
-    __slots__ = ("f", "d1", "d2", "const")
+    ``const`` marks subtrees free of the variable (every coefficient but the first is 0).
+    Working with Taylor coefficients rather than derivatives keeps every rule a short
+    recurrence (Griewank and Walther, *Evaluating Derivatives*, 2nd ed., ch. 13), the same for
+    any order.
+    """
 
-    def __init__(self, f, d1=0.0, d2=0.0, const=False):
-        self.f, self.d1, self.d2, self.const = f, d1, d2, const
+    __slots__ = ("c", "const")
+
+    def __init__(self, c, const=False):
+        self.c, self.const = list(c), const
+
+    @property
+    def f(self):
+        return self.c[0]
+
+    @property
+    def order(self) -> int:
+        return len(self.c) - 1
 
 
-def _constant_jet(value) -> _Jet:
-    return _Jet(np.float64(value), np.float64(0.0), np.float64(0.0), True)
+def _constant_jet(value, order: int) -> _Jet:
+    return _Jet([np.float64(value)] + [np.float64(0.0)] * order, True)
 
 
-def _chain(u: _Jet, g, g1, g2) -> _Jet:
-    """Jet of g(u) given g, g', g'' evaluated at u.f (second-order chain rule)."""
-    return _Jet(g, g1 * u.d1, g2 * u.d1**2 + g1 * u.d2)
+def _variable_jet(x: np.ndarray, order: int) -> _Jet:
+    return _Jet(([x, np.float64(1.0)] + [np.float64(0.0)] * order)[: order + 1])
+
+
+def _is_zero(c) -> bool:
+    """Whether a coefficient is a scalar 0 (the higher coefficients of ``t`` and of constants):
+    products with it are skipped, which keeps a second-order jet as cheap as the hand-written
+    second-order rules."""
+    return np.ndim(c) == 0 and c == 0
+
+
+def _dot(a: list, b: list) -> np.ndarray | float:
+    """sum_j a_j b_j, skipping the terms with a scalar 0."""
+    total = None
+    for x, y in zip(a, b, strict=True):
+        if not (_is_zero(x) or _is_zero(y)):
+            total = x * y if total is None else total + x * y
+    return np.float64(0.0) if total is None else total
 
 
 def _mul(u: _Jet, v: _Jet) -> _Jet:
-    return _Jet(u.f * v.f, u.d1 * v.f + u.f * v.d1, u.d2 * v.f + 2 * u.d1 * v.d1 + u.f * v.d2)
+    # the Cauchy product, truncated
+    return _Jet([_dot(u.c[: k + 1], v.c[k::-1]) for k in range(len(u.c))])
 
 
 def _div(u: _Jet, v: _Jet) -> _Jet:
-    # From u = w v differentiated twice: u' = w'v + wv', u'' = w''v + 2w'v' + wv''.
-    f = u.f / v.f
-    d1 = (u.d1 - f * v.d1) / v.f
-    d2 = (u.d2 - 2 * d1 * v.d1 - f * v.d2) / v.f
-    return _Jet(f, d1, d2)
+    # from u = w v: u_k = sum_j w_j v_(k-j), solved for w_k
+    w = []
+    for k in range(len(u.c)):
+        w.append((u.c[k] - _dot(w, v.c[k:0:-1])) / v.c[0])
+    return _Jet(w)
+
+
+def _compose(u: _Jet, derivatives) -> _Jet:
+    """Series of g(u) from g and its derivatives at u_0: sum_k g^(k)(u_0)/k! (u - u_0)^k.
+
+    ``derivatives`` holds g(u_0), g'(u_0), ...; an entry None is a derivative known to be 0
+    (a whole power beyond its degree), skipped so that it cannot turn into ``0 * inf``.
+    """
+    order = u.order
+    shift = _Jet([np.float64(0.0)] + u.c[1:])
+    out = [derivatives[0]] + [np.float64(0.0)] * order
+    power = shift
+    for k in range(1, order + 1):
+        if derivatives[k] is not None:
+            scale = derivatives[k] / math.factorial(k) if k > 1 else derivatives[k]
+            # (u - u_0)^k starts at coefficient k
+            for j in range(k, order + 1):
+                if not _is_zero(power.c[j]):
+                    term = scale * power.c[j]
+                    out[j] = term if _is_zero(out[j]) else out[j] + term
+        if k < order:
+            power = _mul(power, shift)
+    return _Jet(out)
+
+
+def _derivative(u: _Jet) -> _Jet:
+    """Series of du/dx, one order shorter (padded with a 0 to keep the length)."""
+    return _Jet([k * u.c[k] for k in range(1, len(u.c))] + [np.float64(0.0)])
+
+
+def _integral(value, derivative: _Jet) -> _Jet:
+    """The series whose value is ``value`` and whose derivative is ``derivative``."""
+    return _Jet([value] + [derivative.c[k - 1] / k for k in range(1, len(derivative.c))])
 
 
 def _exp(u: _Jet) -> _Jet:
     e = np.exp(u.f)
-    return _chain(u, e, e, e)
+    return _compose(u, [e] * (u.order + 1))
 
 
 def _log(u: _Jet) -> _Jet:
-    return _chain(u, np.log(u.f), 1 / u.f, -1 / u.f**2)
+    # (log u)^(k) = (-1)^(k-1) (k-1)! / u^k
+    derivatives = [np.log(u.f)] + [
+        (-1) ** (k - 1) * math.factorial(k - 1) / u.f**k for k in range(1, u.order + 1)
+    ]
+    return _compose(u, derivatives)
+
+
+def _power_derivatives(base, c: float, order: int) -> list:
+    """d^k/du^k u^c = c (c-1) ... (c-k+1) u^(c-k) at u = base; None past a whole power."""
+    out, falling = [], 1.0
+    whole = c >= 0 and float(c).is_integer()
+    for k in range(order + 1):
+        if whole and k > c:
+            out.append(None)
+            continue
+        # u**(c-k) directly, so whole powers stay exact at u = 0
+        out.append(falling * np.power(base, c - k))
+        falling *= c - k
+    return out
 
 
 def _pow(u: _Jet, v: _Jet) -> _Jet:
+    order = u.order
     if v.const:
         c = float(v.f)
         if c == 0:
-            return _Jet(np.power(u.f, 0.0), 0.0, 0.0)
+            return _Jet([np.power(u.f, 0.0)] + [np.float64(0.0)] * order)
         if c == 1:
             return u
-        # u**(c-1) and u**(c-2) directly, so integer powers stay exact at u = 0.
-        return _chain(
-            u, np.power(u.f, c), c * np.power(u.f, c - 1), c * (c - 1) * np.power(u.f, c - 2)
-        )
+        return _compose(u, _power_derivatives(u.f, c, order))
     if u.const and u.f == 0:
-        # 0**v(t): zero wherever v > 0; log(0) would turn the derivatives into nan.
-        return _Jet(np.power(u.f, v.f), 0.0, 0.0)
+        # 0**v(x): zero wherever v > 0; log(0) would turn the derivatives into nan.
+        return _Jet([np.power(u.f, v.f)] + [np.float64(0.0)] * order)
     # u**v = exp(v log u): defined for u > 0, which is where a real power with a varying
     # exponent is defined anyway.
     return _exp(_mul(v, _log(u)))
 
 
+def _sin_cos(u: _Jet, name: str) -> _Jet:
+    """sin, cos, sinh or cosh of u."""
+    hyperbolic = name.endswith("h")
+    s, c = (np.sinh(u.f), np.cosh(u.f)) if hyperbolic else (np.sin(u.f), np.cos(u.f))
+    # the derivatives of sin run through sin, cos, -sin, -cos (of sinh through sinh, cosh);
+    # those of cos start one step later
+    first = 0 if name.startswith("sin") else 1
+    derivatives = []
+    for k in range(first, first + u.order + 1):
+        value = s if k % 2 == 0 else c
+        derivatives.append(-value if not hyperbolic and k % 4 >= 2 else value)
+    return _compose(u, derivatives)
+
+
 def _atan2(y: _Jet, x: _Jet) -> _Jet:
-    # d atan2(y, x) = (x y' - y x') / (x^2 + y^2); the x'y' terms cancel in the numerator's
-    # derivative, leaving x y'' - y x''.
-    num = x.f * y.d1 - y.f * x.d1
-    den = x.f**2 + y.f**2
-    d_num = x.f * y.d2 - y.f * x.d2
-    d_den = 2 * (x.f * x.d1 + y.f * y.d1)
-    return _Jet(np.arctan2(y.f, x.f), num / den, (d_num * den - num * d_den) / den**2)
+    # d atan2(y, x) = (x y' - y x') / (x^2 + y^2)
+    numerator = _sub(_mul(x, _derivative(y)), _mul(y, _derivative(x)))
+    return _integral(np.arctan2(y.f, x.f), _div(numerator, _add(_mul(x, x), _mul(y, y))))
+
+
+def _add(u: _Jet, v: _Jet) -> _Jet:
+    return _Jet([a + b for a, b in zip(u.c, v.c, strict=True)])
+
+
+def _sub(u: _Jet, v: _Jet) -> _Jet:
+    return _Jet([a - b for a, b in zip(u.c, v.c, strict=True)])
 
 
 def _function_jet(name: str, u: _Jet) -> _Jet:
-    f = u.f
-    if name == "sin":
-        s, c = np.sin(f), np.cos(f)
-        return _chain(u, s, c, -s)
-    if name == "cos":
-        s, c = np.sin(f), np.cos(f)
-        return _chain(u, c, -s, -c)
-    if name == "tan":
-        tn = np.tan(f)
-        sec2 = 1 + tn**2
-        return _chain(u, tn, sec2, 2 * tn * sec2)
+    order, f = u.order, u.f
+    if name in ("sin", "cos", "sinh", "cosh"):
+        return _sin_cos(u, name)
+    if name in ("tan", "tanh"):
+        hyperbolic = "h" if name == "tanh" else ""
+        return _div(_sin_cos(u, "sin" + hyperbolic), _sin_cos(u, "cos" + hyperbolic))
     if name in ("asin", "acos"):
-        root = np.sqrt(1 - f**2)
-        sign = 1.0 if name == "asin" else -1.0
-        g = np.arcsin(f) if name == "asin" else np.arccos(f)
-        return _chain(u, g, sign / root, sign * f / root**3)
+        # asin' = u' (1 - u^2)^(-1/2), acos' = -asin'
+        one = _constant_jet(1.0, order)
+        root = _pow(_sub(one, _mul(u, u)), _constant_jet(-0.5, order))
+        slope = _mul(_derivative(u), root)
+        if name == "acos":
+            return _integral(np.arccos(f), _Jet([-c for c in slope.c]))
+        return _integral(np.arcsin(f), slope)
     if name == "atan":
-        q = 1 + f**2
-        return _chain(u, np.arctan(f), 1 / q, -2 * f / q**2)
-    if name == "sinh":
-        s, c = np.sinh(f), np.cosh(f)
-        return _chain(u, s, c, s)
-    if name == "cosh":
-        s, c = np.sinh(f), np.cosh(f)
-        return _chain(u, c, s, c)
-    if name == "tanh":
-        th = np.tanh(f)
-        sech2 = 1 - th**2
-        return _chain(u, th, sech2, -2 * th * sech2)
+        return _atan2(u, _constant_jet(1.0, order))
     if name == "exp":
         return _exp(u)
     if name == "log":
         return _log(u)
     if name == "sqrt":
-        root = np.sqrt(f)
-        return _chain(u, root, 0.5 / root, -0.25 / (root * f))
+        return _compose(u, _power_derivatives(f, 0.5, order))
     if name == "abs":
-        # |u|'' = sign(u) u'' away from u = 0 (where |u| has no second derivative).
-        return _chain(u, np.abs(f), np.sign(f), 0.0)
+        # |u|^(k) = sign(u) u^(k) away from u = 0 (where |u| has no second derivative).
+        sign = np.sign(f)
+        return _Jet([np.abs(f)] + [sign * c for c in u.c[1:]])
     raise AssertionError(f"no jet rule for {name}")  # FUNCTIONS and this table disagree
 
 
-def _jet(node: Node, t: np.ndarray) -> _Jet:
+def _jet(node: Node, x: np.ndarray, order: int) -> _Jet:
     if isinstance(node, (Number, Constant)):
-        return _constant_jet(node.value)
+        return _constant_jet(node.value, order)
     if isinstance(node, Time):
-        return _Jet(t, np.float64(1.0), np.float64(0.0))
+        return _variable_jet(x, order)
     if isinstance(node, UnaryOp):
-        u = _jet(node.operand, t)
+        u = _jet(node.operand, x, order)
         if node.op == "+":
             return u
-        return _Jet(-u.f, -u.d1, -u.d2, u.const)
+        return _Jet([-c for c in u.c], u.const)
     if isinstance(node, BinaryOp):
-        u, v = _jet(node.left, t), _jet(node.right, t)
+        u, v = _jet(node.left, x, order), _jet(node.right, x, order)
         if u.const and v.const:
             # Constant subtrees only need their value; skipping the derivative rules keeps
             # e.g. sqrt(0) (infinite slope, but multiplied by zero) from producing nan.
-            return _constant_jet(_jet_value(node.op, u.f, v.f))
+            return _constant_jet(_jet_value(node.op, u.f, v.f), order)
         if node.op == "+":
-            return _Jet(u.f + v.f, u.d1 + v.d1, u.d2 + v.d2)
+            return _add(u, v)
         if node.op == "-":
-            return _Jet(u.f - v.f, u.d1 - v.d1, u.d2 - v.d2)
+            return _sub(u, v)
         if node.op == "*":
             return _mul(u, v)
         if node.op == "/":
             return _div(u, v)
         return _pow(u, v)
     if isinstance(node, Call):
-        args = [_jet(arg, t) for arg in node.args]
+        args = [_jet(arg, x, order) for arg in node.args]
         if all(a.const for a in args):
             if node.func == "atan2":
-                return _constant_jet(np.arctan2(args[0].f, args[1].f))
-            return _constant_jet(_function_jet(node.func, args[0]).f)
+                return _constant_jet(np.arctan2(args[0].f, args[1].f), order)
+            return _constant_jet(_function_jet(node.func, _constant_jet(args[0].f, 0)).f, order)
         if node.func == "atan2":
             return _atan2(args[0], args[1])
         return _function_jet(node.func, args[0])
@@ -593,11 +698,19 @@ class Expression:
         :class:`BinaryOp`, :class:`Call`).
     depends_on_t : bool
         Whether ``t`` appears in it.
+    depends_on_s : bool
+        Whether the path parameter ``s`` appears in it (never together with ``t``).
     """
 
     source: str
     tree: Node = field(repr=False)
     depends_on_t: bool
+    depends_on_s: bool = False
+
+    @property
+    def variable(self) -> str | None:
+        """``"t"`` or ``"s"``, the variable it depends on, or None for a constant."""
+        return "t" if self.depends_on_t else "s" if self.depends_on_s else None
 
     def __str__(self) -> str:
         return self.source
@@ -611,33 +724,37 @@ class Expression:
             If the expression depends on ``t`` or does not evaluate to a finite number
             (overflow, division by zero, a domain error such as ``log(0)``).
         """
-        if self.depends_on_t:
+        if self.variable is not None:
             raise ExpressionError(
-                f"{_quote(self.source)} depends on t, so it has no constant value"
+                f"{_quote(self.source)} depends on {self.variable}, so it has no constant value"
             )
         return _constant_value(self.tree, self.source)
 
-    def jet(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Value and first two derivatives with respect to ``t``.
+    def jet(self, t: ArrayLike, order: int = 2) -> tuple[np.ndarray, ...]:
+        """Value and derivatives up to ``order`` with respect to its variable (t or s).
 
         Parameters
         ----------
         t : array_like
-            Times; any shape.
+            Values of the variable (times, or path parameters); any shape.
+        order : int, optional
+            The highest derivative (default 2, what the solver of a path in t needs).
 
         Returns
         -------
-        f, df, d2f : ndarray, each of t's shape
-            ``f(t)``, ``f'(t)`` and ``f''(t)``; a constant broadcasts to t's shape. Outside the
+        f, df, d2f, ... : ndarray, each of t's shape
+            ``f``, ``f'``, ..., ``f^(order)``; a constant broadcasts to t's shape. Outside the
             domain (``log`` of a negative number, a pole) the entries are ``nan`` or ``inf``;
             no warning is raised, so callers check ``np.isfinite``.
         """
+        if not (isinstance(order, int) and order >= 0):
+            raise ValueError(f"order must be a whole number >= 0, got {order!r}")
         t = np.asarray(t, dtype=float)
         with np.errstate(all="ignore"):
-            jet = _jet(self.tree, t)
+            coefficients = _jet(self.tree, t, order).c
             return tuple(
-                np.array(np.broadcast_to(np.asarray(x, dtype=float), t.shape))
-                for x in (jet.f, jet.d1, jet.d2)
+                np.array(np.broadcast_to(np.asarray(c, dtype=float) * math.factorial(k), t.shape))
+                for k, c in enumerate(coefficients)
             )
 
     def to_sympy(self, t_symbol: sympy.Symbol | None = None) -> sympy.Expr:
@@ -646,7 +763,8 @@ class Expression:
         Parameters
         ----------
         t_symbol : sympy.Symbol, optional
-            The symbol to use for ``t`` (default ``Symbol("t")``).
+            The symbol to use for its variable, ``t`` or ``s`` (default ``Symbol("t")`` or
+            ``Symbol("s")``).
 
         Returns
         -------
@@ -663,7 +781,7 @@ class Expression:
         import sympy  # here only: importing SymPy costs more than the whole cached solve path
 
         if t_symbol is None:
-            t_symbol = sympy.Symbol("t")
+            t_symbol = sympy.Symbol(self.variable or "t")
         return _to_sympy(self.tree, t_symbol, sympy, self.source)
 
 

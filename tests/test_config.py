@@ -494,7 +494,7 @@ def _set(document, path, value):
         (
             ("objective", "kind"),
             "energy",
-            r"^objective\.kind: expected one of deflection, joint_velocity, custom, got 'energy'$",
+            r"^objective\.kind: expected one of deflection, joint_velocity, custom, time, got 'energy'$",
         ),
         (
             ("objective", "C"),

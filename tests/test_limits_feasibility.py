@@ -164,6 +164,8 @@ def _limits(joint_angle) -> Limits:
 class _Task:
     """A task as path_problems reads it: coordinates, t_final and the tip path's values."""
 
+    path_parameter = "t"
+
     def __init__(self, t_final, **paths):
         self.t_final = t_final
         self.coordinates = tuple(c for c in ("x", "y") if c in paths)

@@ -45,7 +45,7 @@ def parse_document(document: Any, source: str, problems: Problems) -> Problem | 
     task, s = parse_task(top.data["task"], n, problems) if top.has("task") else (None, None)
     initial = parse_initial(top.data["initial"], n, r, problems) if top.has("initial") else None
     final = parse_final(top.data.get("final"), n, r, problems)
-    objective = parse_objective(top.data.get("objective"), n, r, s, problems)
+    objective = parse_objective(top.data.get("objective"), n, r, s, problems, task)
     solver = parse_solver(top.data.get("solver"), problems)
     output = parse_output(top.data.get("output"), problems)
     limits = parse_limits(top.data.get("limits"), limit_items(robot, task), problems)

@@ -21,8 +21,8 @@ from dataclasses import MISSING, fields
 from pathlib import Path
 from typing import Any
 
-from .motion import CONSISTENCY_RULES, TIP_POINTS
-from .objective import OBJECTIVE_KINDS
+from .motion import CONSISTENCY_RULES, FREE, TASK_KEYS, TIP_POINTS
+from .objective import OBJECTIVE_KEYS, OBJECTIVE_KINDS
 from .output import _NAME_PATTERN, MAX_NAME_LENGTH, MAX_SAMPLES
 from .ranges import RANGES
 from .robot import DISCRETIZATIONS, MAX_ELEMENTS, MAX_MODES
@@ -102,28 +102,36 @@ def _choice(options: tuple[str, ...]) -> dict:
 
 
 def _section(
-    cls: type, properties: dict[str, dict], required: tuple[str, ...] | None = None, **extra: Any
+    cls: type,
+    properties: dict[str, dict],
+    required: tuple[str, ...] | None = None,
+    keys: tuple[str, ...] | None = None,
+    **extra: Any,
 ) -> dict:
-    """The mapping of a dataclass: exactly its fields, ``required`` (by default those without a
-    default) required, the scalar defaults stated, and null allowed for the others (the
-    validator reads a null as absent)."""
+    """The mapping of a dataclass: exactly its fields (or the section's ``keys``, where the
+    file's keys are not the fields: ``task``, ``objective``), ``required`` (by default the
+    fields without a default) required, the scalar defaults stated, and null allowed for the
+    others (the validator reads a null as absent)."""
     if required is None:
         required = tuple(
             field.name
             for field in fields(cls)
             if field.default is MISSING and field.default_factory is MISSING
         )
-    unknown = {field.name for field in fields(cls)} ^ set(properties)
+    defaults = {field.name: field.default for field in fields(cls)}
+    if keys is None:
+        keys = tuple(defaults)
+    unknown = set(keys) ^ set(properties)
     if unknown:  # a field added to (or removed from) the dataclass needs its schema here
         raise KeyError(f"{cls.__name__}: no schema for, or no field, {sorted(unknown)}")
     described = {}
-    for field in fields(cls):
-        schema = properties[field.name]
-        if field.name not in required:
+    for key in keys:
+        schema = properties[key]
+        if key not in required:
             schema = {"anyOf": [schema, _NULL]}
-            if isinstance(field.default, (bool, int, float, str)):
-                schema["default"] = field.default
-        described[field.name] = schema
+            if isinstance(defaults.get(key), (bool, int, float, str)):
+                schema["default"] = defaults[key]
+        described[key] = schema
     section = {"type": "object", "properties": described, "additionalProperties": False}
     if required:
         section["required"] = list(required)
@@ -190,16 +198,47 @@ def _task() -> dict:
         },
         "additionalProperties": False,
         "minProperties": 1,
-        "description": "the tip path: expressions in t for x, y or both",
+        "description": "the tip path: expressions in t, or in the path parameter s in [0, 1], "
+        "for x, y or both",
     }
     joint = _integer(1)
+    low, high, _ = RANGES["t_final"]
+    t_range = {
+        "type": "array",
+        "items": _physical("t_final"),
+        "minItems": 2,
+        "maxItems": 2,
+        "description": f"s, [min, max] with {low:g} <= min < max <= {high:g}",
+    }
+    speed = {"anyOf": [*_number(0)["anyOf"], _NULL]}
     properties = {
-        "t_final": _physical("t_final"),
+        "t_final": {
+            "anyOf": [{"const": FREE}, *_physical("t_final")["anyOf"]],
+            "description": "s, or free (then t_final_range is required)",
+        },
+        "t_final_range": t_range,
+        "t_final_guess": _physical("t_final"),
         "tip": tip,
         "tip_point": _choice(TIP_POINTS),
         "redundant_joints": {"anyOf": [{"type": "array", "items": joint}, *joint["anyOf"]]},
+        "s_dot": {
+            "type": "array",
+            "items": speed,
+            "minItems": 2,
+            "maxItems": 2,
+            "description": "1/s, ds/dt at t = 0 and at t_final, null where free (a path in s)",
+        },
     }
-    return _section(Task, properties)
+    # a free final time needs its range; a fixed one has neither range nor guess
+    free = {"properties": {"t_final": {"const": FREE}}, "required": ["t_final"]}
+    timing = {
+        "if": free,
+        "then": {"required": ["t_final_range"]},
+        "else": {
+            "not": {"anyOf": [{"required": ["t_final_range"]}, {"required": ["t_final_guess"]}]}
+        },
+    }
+    return _section(Task, properties, keys=TASK_KEYS, allOf=[timing])
 
 
 def _initial() -> dict:
@@ -229,6 +268,8 @@ def _objective() -> dict:
         "C": _matrix(),
         "Q": {"anyOf": [_matrix(), blocks]},
         "R": _matrix(),
+        "R_s": {**_number(0, above=True), "description": "weight of s_ddot^2 (a path in s)"},
+        "time": {**_number(0), "description": "weight of tf (a free final time)"},
     }
     custom = {"properties": {"kind": {"const": "custom"}}, "required": ["kind"]}
     weights = {
@@ -236,8 +277,13 @@ def _objective() -> dict:
         "then": {"required": ["Q"], "not": {"required": ["C"]}},
         "else": {"not": {"required": ["Q"]}},
     }
-    # C, Q and R have defaults that depend on the arm (docs/problem-file.md)
-    return _section(Objective, properties, required=(), allOf=[weights])
+    minimum_time = {"properties": {"kind": {"const": "time"}}, "required": ["kind"]}
+    no_state_cost = {"if": minimum_time, "then": {"not": {"required": ["C"]}}}
+    # C, Q, R, R_s and time have defaults that depend on the arm and the task
+    # (docs/problem-file.md)
+    return _section(
+        Objective, properties, required=(), keys=OBJECTIVE_KEYS, allOf=[weights, no_state_cost]
+    )
 
 
 def _homotopy() -> dict:

@@ -1,4 +1,8 @@
-"""The ``objective`` section: the cost's weights (eq. 13-15)."""
+"""The ``objective`` section: the cost's weights (eq. 13-15), and the weight of the final time.
+
+``kind: time`` is the minimum-time problem along a path in s: no state cost, ``tf`` weighted by
+``objective.time`` (1 by default), the small R (and R_s) regularising the control.
+"""
 
 from __future__ import annotations
 
@@ -6,19 +10,24 @@ from typing import Any
 
 import numpy as np
 
-from .reader import Problems, Section, keys_of, to_matrix
-from .schema import Matrix, Objective
+from .reader import POSITIVE, Problems, Section, ge, to_matrix
+from .schema import Matrix, Objective, Task
 
-__all__ = ["OBJECTIVE_KINDS", "parse_objective"]
+__all__ = ["OBJECTIVE_KEYS", "OBJECTIVE_KINDS", "parse_objective"]
 
 #: The values of ``objective.kind``.
-OBJECTIVE_KINDS = ("deflection", "joint_velocity", "custom")
+OBJECTIVE_KINDS = ("deflection", "joint_velocity", "custom", "time")
+#: The keys of the objective section (``time`` is the weight of tf, ``Objective.time_weight``).
+OBJECTIVE_KEYS = ("kind", "C", "Q", "R", "R_s", "time")
 
 
-def parse_objective(value: Any, n, r, s, problems: Problems) -> Objective | None:
-    """The cost's kind and weights, sized by n, r and s (None where not known)."""
+def parse_objective(
+    value: Any, n, r, s, problems: Problems, task: Task | None = None
+) -> Objective | None:
+    """The cost's kind and weights, sized by n, r and s (None where not known); ``task`` (None
+    if unknown or invalid) decides what needs a path in s and a free final time."""
     mark = problems.mark()
-    sec = Section(value, "objective", keys_of(Objective), problems)
+    sec = Section(value, "objective", OBJECTIVE_KEYS, problems)
     kind = sec.choice("kind", OBJECTIVE_KINDS, "deflection")
     C = Q = None
     if kind in ("deflection", "joint_velocity"):
@@ -36,11 +45,39 @@ def parse_objective(value: Any, n, r, s, problems: Problems) -> Objective | None
             Q = _parse_q(sec.data["Q"], n, r, problems)
         else:
             problems.add("objective.Q", "is required for kind: custom")
+    elif kind == "time":
+        for key in ("C", "Q"):
+            if sec.has(key):
+                problems.add(f"objective.{key}", "not for kind: time (its only state cost is tf)")
     redundancy = n - s if n is not None and s is not None and n > s else None
     R = to_matrix(sec.data.get("R", 1e-6), "objective.R", problems, redundancy, True)
+    R_s, time_weight = _timing_weights(sec, kind, R, task, problems)
     if problems.since(mark) or R is None:
         return None
-    return Objective(kind, C, Q, R)
+    return Objective(kind, C, Q, R, R_s, time_weight)
+
+
+def _timing_weights(sec: Section, kind, R, task: Task | None, problems: Problems):
+    """``(R_s, time_weight)``: the weight of s_ddot^2 (for a path in s only, by default R's
+    mean diagonal entry) and that of tf (for a free final time only, 1 by default for
+    ``kind: time``)."""
+    in_s = task is not None and task.path_parameter == "s"
+    R_s = None
+    if sec.has("R_s"):
+        R_s = sec.number("R_s", check=POSITIVE)
+        if task is not None and not in_s:
+            problems.add("objective.R_s", "only for a tip path in s (it weights s_ddot^2)")
+    elif in_s and R:
+        R_s = float(np.mean(np.diag(np.array(R))))
+    time_weight = sec.number(
+        "time", default=1.0 if kind == "time" else 0.0, check=POSITIVE if kind == "time" else ge(0)
+    )
+    if task is not None and not task.t_final_free:
+        if kind == "time":
+            problems.add("objective.kind", "time needs task.t_final: free")
+        elif time_weight:
+            problems.add("objective.time", "a weight of tf needs task.t_final: free")
+    return R_s, time_weight
 
 
 def _parse_q(value: Any, n, r, problems: Problems) -> Matrix | None:

@@ -154,17 +154,41 @@ class Robot(_Plain):
 
 @dataclass(frozen=True)
 class Task(_Plain):
-    """The tip constraint X_e(t) = X(t) on a subset of the coordinates x, y (eq. 4).
+    """The tip constraint X_e(t) = X(t) on a subset of the coordinates x, y (eq. 4), or, for a
+    path in the path parameter s, X_e(t) = X(s(t)) with a timing law s(t) the planner chooses.
 
-    ``tip`` holds ``(coordinate, expression)`` pairs, x before y. ``redundant_joints`` are
-    1-based, in the order given: control ``u_k`` is the acceleration of joint
-    ``redundant_joints[k]``.
+    ``tip`` holds ``(coordinate, expression)`` pairs, x before y, all in ``t`` or all in ``s``
+    (:attr:`path_parameter`). ``redundant_joints`` are 1-based, in the order given: control
+    ``u_k`` is the acceleration of joint ``redundant_joints[k]``.
+
+    Attributes
+    ----------
+    t_final : float
+        s; the final time, or, when ``t_final_free``, its first guess (the file's
+        ``t_final_guess``, by default the upper end of ``t_final_range``).
+    t_final_free : bool
+        Whether the final time is an unknown of the problem (``t_final: free``).
+    t_final_range : (float, float) or None
+        s, ``0 < a < b``: where a free final time is looked for; None when it is fixed.
+    s_dot : (float or None, float or None)
+        1/s, the path speed ds/dt at t = 0 and at t_final, None where it is free; meaningful
+        for a path in s only (a path in t fixes its timing).
     """
 
     t_final: float
     tip: tuple[tuple[str, Expression], ...]
     tip_point: str = "rigid"
     redundant_joints: tuple[int, ...] = ()
+    t_final_free: bool = False
+    t_final_range: tuple[float, float] | None = None
+    s_dot: tuple[float | None, float | None] = (0.0, None)
+
+    @property
+    def path_parameter(self) -> str:
+        """``"s"`` if the tip path is given in the path parameter s in [0, 1], else ``"t"``
+        (a path in t, or a constant one)."""
+        in_s = any(expression.depends_on_s for _, expression in self.tip)
+        return "s" if in_s else "t"
 
     @property
     def coordinates(self) -> tuple[str, ...]:
@@ -189,13 +213,47 @@ class Task(_Plain):
         X, Xd, Xdd : ndarray, shape (s, m)
             X(t), X'(t) and X''(t), one row per constrained coordinate (x before y).
         """
+        if self.path_parameter == "s":
+            # its timing is an unknown of the solve: X(s(t)) needs s(t) (path_jets gives X(s))
+            raise ValueError("the tip path is given in s, not in t: use Task.path_jets(s)")
         t = np.asarray(t, dtype=float)
         jets = [expression.jet(t) for _, expression in self.tip]
         return tuple(np.stack([jet[k] for jet in jets]) for k in range(3))
 
+    def path_jets(self, s: ArrayLike, order: int = 4) -> tuple[np.ndarray, ...]:
+        """The tip path and its derivatives in the path parameter, up to ``order``.
+
+        Parameters
+        ----------
+        s : array_like, shape (m,)
+            Values of the path parameter (in [0, 1] for a path in s; times for a path in t,
+            whose derivatives are then time derivatives).
+        order : int, optional
+            The highest derivative (default 4).
+
+        Returns
+        -------
+        X, X', ..., X^(order) : ndarray, shape (dim, m)
+            One row per constrained coordinate (x before y), derivatives with respect to s.
+        """
+        s = np.asarray(s, dtype=float)
+        jets = [expression.jet(s, order) for _, expression in self.tip]
+        return tuple(np.stack([jet[k] for jet in jets]) for k in range(order + 1))
+
     def to_dict(self) -> dict[str, Any]:
-        out = super().to_dict()
+        # the file's form: t_final "free" with its range and guess; s_dot for a path in s only
+        out: dict[str, Any] = {}
+        if self.t_final_free:
+            out["t_final"] = "free"
+            out["t_final_range"] = list(self.t_final_range)
+            out["t_final_guess"] = self.t_final
+        else:
+            out["t_final"] = self.t_final
         out["tip"] = {coordinate: expression.source for coordinate, expression in self.tip}
+        out["tip_point"] = self.tip_point
+        out["redundant_joints"] = list(self.redundant_joints)
+        if self.path_parameter == "s":
+            out["s_dot"] = list(self.s_dot)
         return out
 
 
@@ -223,21 +281,38 @@ class Final(_Plain):
 
 @dataclass(frozen=True)
 class Objective(_Plain):
-    """The cost x^T Q x + u^T R u (eq. 13).
+    """The cost ``time_weight * tf + int (x^T Q x + u^T R u + R_s s_ddot^2) dt`` (eq. 13).
 
     ``C`` is r x r for ``deflection`` (eq. 14) and n x n for ``joint_velocity`` (eq. 15), and
-    ``None`` for ``custom``; ``Q`` is the full 2(n+r) matrix for ``custom`` only (the presets'
-    Q is built from C by the ocp layer). ``R`` is (n-s) x (n-s), positive definite.
+    ``None`` for ``custom`` and ``time``; ``Q`` is the full 2(n+r) matrix for ``custom`` only
+    (the presets' Q is built from C by the ocp layer; ``time`` has Q = 0). ``R`` is
+    (n-s) x (n-s), positive definite.
+
+    Attributes
+    ----------
+    R_s : float or None
+        The weight of the path acceleration s_ddot^2 for a path in s (by default R's mean
+        diagonal entry); None for a path in t.
+    time_weight : float
+        The weight w of the final time (the file's ``objective.time``): 1 by default for
+        ``kind: time``, else 0; nonzero only with a free final time.
     """
 
     kind: str
     C: Matrix | None
     Q: Matrix | None
     R: Matrix
+    R_s: float | None = None
+    time_weight: float = 0.0
 
     def to_dict(self) -> dict[str, Any]:
-        # C is refused for custom and Q for the presets, so the unused one is left out.
-        return {key: value for key, value in super().to_dict().items() if value is not None}
+        # C is refused for custom and Q for the presets, so the unused one is left out; the
+        # weight of tf is written when it is not the kind's default of 0.
+        out = {key: value for key, value in super().to_dict().items() if value is not None}
+        weight = out.pop("time_weight")
+        if weight != 0.0 or self.kind == "time":
+            out["time"] = weight
+        return out
 
 
 @dataclass(frozen=True)

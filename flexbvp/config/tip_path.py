@@ -25,11 +25,16 @@ They are found in two steps:
 At ``t = 0`` and ``t = t_final`` only the inner side exists: there the value the formula gives at
 the end itself must agree with its limit from inside (``abs(t)`` at ``t = 0`` gives ``X'(0) = 0``,
 not the slope 1 the path has on ``[0, t_final]``).
+
+A path in the path parameter ``s`` is checked the same way on ``s`` in ``[0, 1]`` (its
+derivatives are in s); there the solver also differentiates ``X'(s)`` and ``X''(s)`` in s (the
+timing law makes s a coordinate of the dynamics), so its derivatives up to the fourth must be
+finite too.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -59,8 +64,11 @@ _SETTLED = 0.1
 # A blow-up: the one-sided values grew by more than this factor over the last three decades.
 _GROWTH = 1.5
 
-_WHAT = ("its value", "its first derivative", "its second derivative")
+_WHAT = ("its value", "its first derivative", "its second derivative", "its third derivative",
+         "its fourth derivative")  # fmt: skip
 _UNITS = ("m", "m/s", "m/s^2")
+# the highest derivative that must be finite, by the path's variable
+_FINITE_ORDER = {"t": 2, "s": 4}
 
 
 @dataclass(frozen=True)
@@ -88,17 +96,22 @@ class PathBreak:
     after: float
     unbounded: bool = False
     edge: str | None = None
+    variable: str = "t"
 
     def describe(self) -> str:
         """What breaks, where, in words (without the field's name)."""
-        what, unit = _WHAT[self.order], _UNITS[self.order]
-        at = f"t = {self.time:.10g} s"  # enough digits to tell a break near an end from it
+        what = _WHAT[self.order]
+        # enough digits to tell a break near an end from it; a path in s has metres per unit s
+        if self.variable == "s":
+            unit, at, interval = "m", f"s = {self.time:.10g}", "[0, 1]"
+        else:
+            unit, at, interval = _UNITS[self.order], f"t = {self.time:.10g} s", "[0, t_final]"
         if self.unbounded:
             finite = np.isfinite(self.before) and np.isfinite(self.after)
             return f"{what} is {'unbounded' if finite else 'not finite'} near {at}"
         if self.edge is not None:
             return (
-                f"{what} at {at}, the {self.edge} of [0, t_final], is {self.before:.6g} {unit} "
+                f"{what} at {at}, the {self.edge} of {interval}, is {self.before:.6g} {unit} "
                 f"by the formula but tends to {self.after:.6g} {unit} from inside (the path "
                 "breaks exactly there)"
             )
@@ -111,46 +124,52 @@ class PathBreak:
         return f"its second derivative jumps at {at} ({values})"
 
 
-def tip_path_problem(expression: Expression, t_final: float) -> str | None:
+def tip_path_problem(expression: Expression, t_final: float, variable: str = "t") -> str | None:
     """What makes ``expression`` unusable as a tip path on ``[0, t_final]``, or None.
 
     The solver needs ``X``, ``X'`` and ``X''`` finite everywhere on the interval and continuous;
     the sentence has no field name (validation prefixes it: ``task.tip.x: has a kink at ...``).
     A jump is named as one even where the formula is not finite at the jump itself (``(t -
     1)/abs(t - 1)`` at ``t = 1``); any other failure first as a value that is not finite on a
-    grid, then as one that grows without bound between its points.
+    grid, then as one that grows without bound between its points. With ``variable="s"`` the
+    path is one in the path parameter and ``t_final`` the end of its interval (1): the
+    derivatives up to the fourth must then be finite on the grid.
     """
-    breaks = path_breaks(expression, t_final)
+    breaks = path_breaks(expression, t_final, variable)
     jumps = [point for point in breaks if not point.unbounded]
     if jumps:
-        return _not_smooth(jumps)
-    not_finite = _first_not_finite(expression, t_final)
+        return _not_smooth(jumps, variable)
+    not_finite = _first_not_finite(expression, t_final, variable)
     if not_finite is not None:
         return not_finite
-    return _not_smooth(breaks) if breaks else None
+    return _not_smooth(breaks, variable) if breaks else None
 
 
-def _first_not_finite(expression: Expression, t_final: float) -> str | None:
+def _first_not_finite(expression: Expression, t_final: float, variable: str) -> str | None:
     t = np.linspace(0.0, t_final, _FINITE_CHECK_POINTS)
-    for order, values in enumerate(expression.jet(t)):
+    interval = "[0, 1]" if variable == "s" else "[0, t_final]"
+    for order, values in enumerate(expression.jet(t, _FINITE_ORDER[variable])):
         bad = ~np.isfinite(values)
         if bad.any():
-            return f"{_WHAT[order]} is not finite at t = {t[np.argmax(bad)]:.6g} (on [0, t_final])"
+            at = f"{variable} = {t[np.argmax(bad)]:.6g}"
+            return f"{_WHAT[order]} is not finite at {at} (on {interval})"
     return None
 
 
-def _not_smooth(breaks: list[PathBreak]) -> str:
+def _not_smooth(breaks: list[PathBreak], variable: str) -> str:
     more = len(breaks) - 1
     also = f" (and {more} more such point{'s' * (more > 1)})" if more else ""
+    interval = "[0, 1]" if variable == "s" else "[0, t_final]"
     return (
         f"{breaks[0].describe()}{also}: a tip path must be twice continuously differentiable "
-        "on [0, t_final], since the solver follows it through its second derivative only"
+        f"on {interval}, since the solver follows it through its second derivative only"
     )
 
 
-def path_breaks(expression: Expression, t_final: float) -> list[PathBreak]:
-    """Every point of ``[0, t_final]`` where ``expression`` (of t) is not twice continuously
-    differentiable, in time order, each with the lowest derivative that breaks there.
+def path_breaks(expression: Expression, t_final: float, variable: str = "t") -> list[PathBreak]:
+    """Every point of ``[0, t_final]`` where ``expression`` (of ``variable``, t or s) is not
+    twice continuously differentiable, in order, each with the lowest derivative that breaks
+    there.
 
     Where the formula is not finite next to a candidate, the break is ``unbounded``.
     """
@@ -162,7 +181,8 @@ def path_breaks(expression: Expression, t_final: float) -> list[PathBreak]:
     candidates = _merge_close(candidates, _AT_END * t_final)
     if candidates.size == 0:
         return []
-    return _confirm(expression, candidates, t_final, _scales(expression, t))
+    breaks = _confirm(expression, candidates, t_final, _scales(expression, t))
+    return [replace(point, variable=variable) for point in breaks]
 
 
 # --------------------------------------------------------------------------- candidates

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import ConfigError
+from ..ocp.task import describe_point, path_samples
 
 __all__ = [
     "check_limits",
@@ -318,8 +319,7 @@ def path_problems(limits, task, lengths, start=None) -> list[str]:
     hi = np.array([limits.interval("joint_angle", i)[1] for i in range(n)])
     lengths = np.asarray(lengths, dtype=float)
     rows = [{"x": 0, "y": 1}[c] for c in task.coordinates]
-    t = np.linspace(0.0, task.t_final, _PATH_SAMPLES)
-    X, _, _ = task.tip_jets(t)
+    t, X = path_samples(task, _PATH_SAMPLES)  # over s in [0, 1] for a path in s
     best, miss = closest_rigid_configurations(X.T, lo, hi, lengths, rows, start)
     tolerance = _ON_PATH * float(np.sum(lengths))
     missed = np.flatnonzero(miss > tolerance)
@@ -336,5 +336,6 @@ def path_problems(limits, task, lengths, start=None) -> list[str]:
     closest = f"the closest, with {' and '.join(at_bound)}," if at_bound else "the closest"
     return [
         f"limits.joint_angle: no configuration of the rigid arm inside the joint ranges puts "
-        f"the tip on the path at t = {t[k]:.6g} s ({where}); {closest} is {miss[k]:.3g} m off"
+        f"the tip on the path at {describe_point(task, t[k], 6)} ({where}); {closest} is "
+        f"{miss[k]:.3g} m off"
     ]

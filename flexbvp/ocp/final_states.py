@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..exceptions import ConfigError
+from .task import tip_at
 
 _TIP_ROWS = {"x": 0, "y": 1}
 # A request within this of the path (m, m/s) is consistent with it: far below any tolerance
@@ -96,7 +97,7 @@ def resolve_final_states(arm, task, final, redundant) -> FinalStates:
     names = _names(n, r)
     rows = [_TIP_ROWS[c] for c in task.coordinates]
     label = task.tip_point
-    X, Xd, _ = (a[:, 0] for a in task.tip_jets(np.array([task.t_final])))
+    X, Xd, along = tip_at(task, "end")  # along: a free path speed at the end (a path in s)
     position = {}
     for block, offset in (("theta", 0), ("phi", n)):
         values = getattr(final, block)
@@ -158,10 +159,9 @@ def resolve_final_states(arm, task, final, redundant) -> FinalStates:
         cols = sorted(rate)
         free_cols = [k for k in range(nq) if k not in rate]
         residual = Xd - jac[:, cols] @ values[cols]
-        if free_cols:
-            residual = residual - jac[:, free_cols] @ np.linalg.lstsq(
-                jac[:, free_cols], residual, rcond=None
-            )[0]
+        free = np.hstack([jac[:, free_cols], along])
+        if free.shape[1]:
+            residual = residual - free @ np.linalg.lstsq(free, residual, rcond=None)[0]
         miss = float(np.linalg.norm(residual))
         if miss > _CONSISTENT:
             raise ConfigError(
