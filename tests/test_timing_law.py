@@ -208,6 +208,7 @@ def path_task(s_dot_end):
     """A task on the path in s as the problem file gives it (Task.path_jets, Task.s_dot)."""
     return SimpleNamespace(
         coordinates=("x",),
+        dimension=1,
         tip_point="rigid",
         path_parameter="s",
         path_jets=cosine_path,

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..exceptions import ConfigError
+from .task import tip_at
 
 _TIP_ROWS = {"x": 0, "y": 1}
 # A request within this of the path (m, m/s) is consistent with it: far below any tolerance
@@ -103,20 +104,13 @@ def resolve_final_states(arm, task, final, redundant) -> FinalStates:
     names = _names(n, r)
     rows = [_TIP_ROWS[c] for c in task.coordinates]
     label = task.tip_point
-    on_path_in_s = getattr(task, "path_parameter", "t") == "s"
+    # along: the direction of a free path speed at the end (a path in s), else no column
+    X, Xd, along = tip_at(task, "end")
     path_end: dict[int, float] = {}
-    speed_column = None  # the free s_dot(tf)'s column in the task's rate equations
-    if on_path_in_s:
-        X, X1 = (a[:, 0] for a in task.path_jets(np.array([1.0]), order=1))
-        end_speed = task.s_dot[1]
-        path_end[2 * nq] = 1.0  # s(tf) = 1; s sits after the arm's state (ocp.timing)
-        if end_speed is None:
-            Xd, speed_column = np.zeros_like(X1), -X1
-        else:
-            Xd = X1 * float(end_speed)
-            path_end[2 * nq + 1] = float(end_speed)
-    else:
-        X, Xd, _ = (a[:, 0] for a in task.tip_jets(np.array([task.t_final])))
+    if task.path_parameter == "s":
+        path_end[2 * nq] = 1.0  # s(tf) = 1; s, s_dot sit after the arm's state (ocp.timing)
+        if task.s_dot[1] is not None:
+            path_end[2 * nq + 1] = float(task.s_dot[1])
     position = {}
     for block, offset in (("theta", 0), ("phi", n)):
         values = getattr(final, block)
@@ -162,8 +156,8 @@ def resolve_final_states(arm, task, final, redundant) -> FinalStates:
                 ]
             )
         _, jac = kinematics(final_q)
-    if speed_column is not None:
-        jac = np.hstack([jac, speed_column[:, None]])
+    # a free s_dot(tf) is one more rate in J qd - X'(1) s_dot = 0: its column joins J's
+    jac = np.hstack([jac, -along])
     dropped_v = _redundant(jac, set(rate), [k for k in order if k in rate])
     if dropped_v:
         values = np.array([rate.get(k, 0.0) for k in range(nq)])
