@@ -15,6 +15,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 from numpy.testing import assert_allclose
+from timing_problems import cosine_path
 
 from flexbvp.config.schema import Limits
 from flexbvp.examples import load_example
@@ -23,20 +24,6 @@ from flexbvp.ocp.final_states import resolve_final_states
 from flexbvp.ocp.limits import limited_problem
 from flexbvp.ocp.timing import autonomous_problem, timing_law_problem
 from flexbvp.planner import build
-
-
-def cosine_path(s, order=4):
-    """``x = 2 cos(2 s)``: the paper's path (eq. 24, ``x = 2 cos t`` on ``[0, 2]``) at
-    ``s = t / 2``, and its derivatives in s."""
-    s = np.atleast_1d(np.asarray(s, dtype=float))
-    jets = [
-        2 * np.cos(2 * s),
-        -4 * np.sin(2 * s),
-        -8 * np.cos(2 * s),
-        16 * np.sin(2 * s),
-        32 * np.cos(2 * s),
-    ]
-    return tuple(j[None, :] for j in jets[: order + 1])
 
 
 @pytest.fixture(scope="module")

@@ -1,0 +1,133 @@
+"""The arm with a timing law, solved (flexbvp.ocp.timing with flexbvp.solvers).
+
+The paper's arm (link 2 flexible, two modes) on the paper's path in s, ``x = 2 cos(2 s)``
+(eq. 24 at ``s = t / 2``), from the paper's start (eq. 27) with the path speed ``s_dot(0) =
+1/2``, to ``s(tf) = 1`` with everything else free; cost ``int Phi^T Phi + R (u^2 + s_ddot^2)
+dt`` (eq. 14, ``R = R_s = 1e-3``). Oracles: ``H`` is constant along an extremal of an
+autonomous problem, and the tip stays on the path (the arm's own kinematics at ``s(t)``); the
+free final time of ``w tf + J`` agrees with the minimum over ``tf`` of ``w tf + J(tf)``, ``J(tf)``
+the optimum of fixed-time solves (Brent's method on those alone, no transversality).
+"""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from scipy.optimize import minimize_scalar
+from timing_problems import cosine_path
+
+from flexbvp.examples import load_example
+from flexbvp.ocp.costs import solution_integrals
+from flexbvp.ocp.timing import autonomous_problem, timing_law_problem
+from flexbvp.planner import build
+from flexbvp.solvers import BVP, solve_problem
+from flexbvp.solvers.free_time import free_final_time
+
+R = 1e-3
+TOL = 1e-8
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return build(load_example("paper-deflection"))
+
+
+def problem(paper, t_final):
+    base = paper.ocp
+    x0 = np.concatenate([base.x0, [0.0, 0.5]])  # at rest on the path, s = 0, s_dot = 1/2
+    return timing_law_problem(
+        paper.arm,
+        base.module,
+        cosine_path,
+        base.layout.redundant,
+        base.Q,
+        np.eye(1) * R,
+        R,
+        x0,
+        t_final,
+        {8: 1.0},  # s(tf) = 1, s_dot(tf) free
+    )
+
+
+def fixed_time_bvp(ocp):
+    return BVP(
+        lambda t, y: ocp.rhs(t, y),
+        ocp.bc,
+        0.0,
+        ocp.t_final,
+        2 * ocp.layout.N,
+        fun_jac=lambda t, y: ocp.rhs_jacobian(t, y),
+        bc_jac=ocp.bc_jacobian,
+    )
+
+
+@pytest.fixture(scope="module")
+def fixed_time(paper, paper_deflection):
+    """The extremal for ``tf = 2`` from the guess ``s = t / 2`` with the arm moving as in the
+    paper's problem 1 (the same path at that timing), costates zero."""
+    ocp = problem(paper, 2.0)
+    t = np.linspace(0.0, 2.0, 41)
+    y = np.zeros((2 * ocp.layout.N, t.size))
+    y[:8] = paper_deflection.y(t)[:8]
+    y[8], y[9] = t / 2, 0.5
+    solution = solve_problem(fixed_time_bvp(ocp), t, y, tol=TOL)
+    assert solution.success, solution.message
+    return ocp, solution
+
+
+def test_the_hamiltonian_is_constant_along_the_extremal(fixed_time):
+    ocp, solution = fixed_time
+    t = np.linspace(0.0, 2.0, 401)
+    H, _ = autonomous_problem(ocp).hamiltonian(solution.sol(t))
+    assert np.ptp(H) <= 1e-8 * np.abs(H).max()
+    assert np.abs(H).max() > 1e-3  # not trivially constant: the motion costs something
+
+
+def test_the_tip_follows_the_path_in_s(fixed_time):
+    ocp, solution = fixed_time
+    t = np.linspace(0.0, 2.0, 401)
+    y = solution.sol(t)
+    q, qd = ocp.split(y[: ocp.layout.N])
+    tip = ocp.arm.kinematics(q, qd)["tip_rigid"][0]
+    assert np.max(np.abs(tip - 2 * np.cos(2 * y[8]))) < 1e-8
+    assert y[8, 0] == pytest.approx(0.0, abs=1e-12)
+    assert y[8, -1] == pytest.approx(1.0, abs=1e-12)
+    # s_dot(tf) is free: its costate vanishes there
+    assert abs(y[ocp.layout.N + 9, -1]) < 1e-10
+
+
+@pytest.mark.slow
+def test_the_free_final_time_is_the_minimum_of_fixed_time_solves(paper, fixed_time):
+    # w tf + J(tf): J(tf) from fixed-time solves, each warm-started from the last, minimised by
+    # Brent's method (bounded); then tf free with the transversality H(tf) + w = 0. J(tf) is
+    # accurate to ~1e-13 relative at this tolerance (a solve at 1e-10 changes it by 2e-13), so
+    # Brent's minimiser carries ~sqrt(1e-13) of tf, below the 1e-6 asked.
+    weight = 0.05  # H = -0.0442 at tf = 2, so the optimum is a little shorter
+    ocp, start = fixed_time
+    last = {"solution": start}
+
+    def total(tf):
+        fixed = problem(paper, tf)
+        previous = last["solution"]
+        solution = solve_problem(
+            fixed_time_bvp(fixed), previous.t * tf / previous.t[-1], previous.y, tol=TOL
+        )
+        assert solution.success, (tf, solution.message)
+        last["solution"] = solution
+        return solution_integrals(fixed, solution).total + weight * tf
+
+    brent = minimize_scalar(total, bounds=(1.8, 2.05), method="bounded", options={"xatol": 1e-7})
+    assert brent.success and 1.85 < brent.x < 2.0
+
+    free = free_final_time(autonomous_problem(ocp), weight)
+    solution = solve_problem(free, start.t / 2.0, start.y, p=[2.0], tol=TOL)
+    assert solution.success, solution.message
+    tf = solution.extra["p"][0]
+    assert tf == pytest.approx(brent.x, rel=1e-6)
+    # the cost of the free solve on its own mesh (physical time t = tf tau) is Brent's minimum
+    physical = SimpleNamespace(t=solution.t * tf, sol=lambda t: solution.sol(np.asarray(t) / tf))
+    assert solution_integrals(ocp, physical).total + weight * tf == pytest.approx(
+        brent.fun, rel=1e-9
+    )
