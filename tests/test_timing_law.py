@@ -275,7 +275,7 @@ def test_the_bvp_jacobian_with_limits_is_central_differences(paper, limits):
     assert np.max(np.abs(exact - central_jacobian(ocp, y, 1.0)) / scale) < 1e-6
 
 
-def limited_hamiltonian(ocp, y, u):
+def limited_hamiltonian(ocp, y, u, kinds=None):
     """:func:`forward_hamiltonian` plus the smoothing's terms, each written here from its
     definition (flexbvp.ocp.limits): the acceleration box's log barrier and the state limits'
     inverse penalties ``weight * size / margin`` (inside the knee)."""
@@ -283,6 +283,8 @@ def limited_hamiltonian(ocp, y, u):
     x = y[:N]
     total = forward_hamiltonian(ocp, y, u)
     for item in ocp.items:
+        if item.kind == "torque" or (kinds is not None and item.kind not in (*kinds, "path_speed")):
+            continue
         value = u[item.index] if item.kind == "acceleration" else item.row @ x
         for bound, margin in ((item.lower, value - item.lower), (item.upper, item.upper - value)):
             if not np.isfinite(bound):

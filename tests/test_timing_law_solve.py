@@ -15,6 +15,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 from timing_problems import cosine_path
 
@@ -131,3 +132,63 @@ def test_the_free_final_time_is_the_minimum_of_fixed_time_solves(paper, fixed_ti
     assert solution_integrals(ocp, physical).total + weight * tf == pytest.approx(
         brent.fun, rel=1e-9
     )
+
+
+# ----------------------------------------------------------------------- a closed form
+
+
+def test_with_no_cost_on_the_arm_the_timing_is_the_double_integrators(paper):
+    # Q = 0 and the arm's end free: lambda_arm = 0 solves the arm's costate equations (with
+    # lambda_z = 0 the adjoint mu vanishes, and with it G), so u = 0 (joint 1 stays at rest) and
+    # s is a double integrator of cost R_s int v^2 from rest at 0 to rest at 1, whatever the
+    # flexible arm does: for a fixed tf the cubic s = 3 tau^2 - 2 tau^3 with R_s int v^2 =
+    # 12 R_s / tf^3, so w tf + 12 R_s / tf^3 is least at tf^4 = 36 R_s / w, with H = -w.
+    # w is chosen for tf = 6 s, slower than the flexible link's first period (~4 s): a faster
+    # motion bends it by metres in this linear model
+    expected = 6.0
+    R_s = 1e-2
+    weight = 36 * R_s / expected**4
+    base = paper.ocp
+    ocp = timing_law_problem(
+        paper.arm,
+        base.module,
+        cosine_path,
+        base.layout.redundant,
+        np.zeros((8, 8)),
+        np.eye(1) * 1e-3,
+        R_s,
+        np.concatenate([base.x0, [0.0, 0.0]]),
+        1.0,
+        {8: 1.0, 9: 0.0},
+    )
+    # the guess: the extremal above for a final time 10 % short (joint 1 at rest, s the cubic,
+    # the flexible arm integrated along it; the arm's costates zero, the path's those of the
+    # cubic: v = -lambda_s_dot / (2 R_s), lambda_s' = 0, lambda_s_dot' = -lambda_s)
+    guess_tf = 0.9 * expected
+
+    def motion(t, x):
+        tau = t / guess_tf
+        v = 6 * (1 - 2 * tau) / guess_tf**2
+        return ocp.state_derivative(np.atleast_1d(t), x[:, None], np.array([[0.0], [v]]))[:, 0]
+
+    tau = np.linspace(0.0, 1.0, 41)
+    moved = solve_ivp(
+        motion, (0.0, guess_tf), ocp.x0, t_eval=tau * guess_tf, rtol=1e-10, atol=1e-12
+    )
+    assert moved.success
+    N = ocp.layout.N
+    y = np.zeros((2 * N, tau.size))
+    y[:N] = moved.y
+    y[N + 8] = 24 * R_s / guess_tf**3
+    y[N + 9] = -12 * R_s * (1 - 2 * tau) / guess_tf**2
+    free = free_final_time(autonomous_problem(ocp), weight)
+    solution = solve_problem(free, tau, y, p=[guess_tf], tol=TOL)
+    assert solution.success, solution.message
+    tf = solution.extra["p"][0]
+    assert tf == pytest.approx(expected, rel=1e-8)
+    check = np.linspace(0.0, 1.0, 101)
+    states = solution.sol(check)
+    assert np.max(np.abs(states[8] - (3 * check**2 - 2 * check**3))) < 1e-8
+    assert np.max(np.abs(ocp.control(check, states)[0])) < 1e-8 * np.max(np.abs(states[9]))
+    H, _ = autonomous_problem(ocp).hamiltonian(states)
+    np.testing.assert_allclose(H, -weight, rtol=1e-8)
