@@ -383,7 +383,13 @@ class OptimalControlProblem:
         h_xx[N_arm + 1, N_arm + 1] = -2.0 * np.sum(mu_task * X2, axis=0)
         return _points_first(h_mx), _points_first(h_qx), _points_first(h_xx)
 
-    def _check_regular(self, t: np.ndarray, e_z: np.ndarray) -> None:
+    def _check_regular(self, t: np.ndarray, e_z: np.ndarray, x: np.ndarray | None = None) -> None:
+        """Raise SingularReductionError where ``E_z`` is singular, naming the first time (on a
+        path in s, the path parameter ``s`` of the states ``x``: an autonomous problem's ``t``
+        is not the time)."""
+        where = "t"
+        if self.layout.timing and x is not None:
+            t, where = x[self.layout.path_index], "s"
         # the cheap test first; the condition number only where the determinant looks bad
         # a failed iterate may hold non-finite values: they pass through as NaN (the callers
         # report a trajectory that cannot be evaluated), without a floating-point warning here
@@ -397,8 +403,9 @@ class OptimalControlProblem:
             if np.any(bad) or not np.all(np.isfinite(condition)):
                 times = np.broadcast_to(np.atleast_1d(t), (e_z.shape[0],))[suspicious]
                 first = float(np.min(times[bad | ~np.isfinite(condition)]))
+                at = f"t = {first:.6g} s" if where == "t" else f"s = {first:.6g} of the path"
                 raise SingularReductionError(
-                    f"the dependent joints cannot follow the task at t = {first:.6g} s: the "
+                    f"the dependent joints cannot follow the task at {at}: the "
                     "acceleration system is singular (the path leaves the workspace or the arm "
                     "is at a singular configuration)",
                     time=first,
@@ -429,7 +436,7 @@ class OptimalControlProblem:
         x = np.atleast_2d(np.asarray(x, dtype=float).T).T
         u = np.atleast_2d(np.asarray(u, dtype=float).T).T
         _, e_z, e_u, offset = self._system(t, x)
-        self._check_regular(t, e_z)
+        self._check_regular(t, e_z, x)
         u_pts = _points_first(u)
         z = np.linalg.solve(e_z, -(np.einsum("mku,mu->mk", e_u, u_pts) + offset)[..., None])[..., 0]
         lay = self.layout
@@ -454,7 +461,7 @@ class OptimalControlProblem:
         N = lay.N
         x, lam = y[:N], y[N:]
         E, e_z, e_u, offset, jets = self._system_and_jets(t, x)
-        self._check_regular(t, e_z)
+        self._check_regular(t, e_z, x)
         lam_vel = _points_first(lam[lay.velocity_index])
         lam_z = lam_vel[:, lay.z_columns]
         lam_u = lam_vel[:, lay.u_columns]

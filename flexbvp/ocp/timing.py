@@ -40,20 +40,25 @@ The motion never runs backwards: ``s_dot >= 0`` is a state limit of the interior
 on a path in s. With ``s(0) = 0``, ``s(tf) = 1`` and ``s`` non-decreasing, ``s`` stays in
 ``[0, 1]``: no limit of its own is needed.
 
-From a problem file (``task.tip`` in ``s``; ``config``'s ``Task.path_jets``, ``Task.s_dot``,
-``Objective.R_s``)::
+From a problem file (``task.tip`` in ``s``; ``Task.path_jets``, ``Task.s_dot``,
+``Objective.R_s``, ``Objective.time_weight``)::
 
-    arm, module = ...                                   # as flexbvp.planner.build does
-    final = resolve_final_states(arm, task, problem.final, redundant)   # s(tf) = 1 included
-    ocp = problem_on_path(problem, arm, module, x0_arm, final.fixed)
+    checked = preflight(problem)                        # flexbvp.problem_checks: the arm, the
+    module = ocp_module(arm.structure, task.coordinates, task.tip_point)  # start on the path at
+    ocp = problem_on_path(problem, checked.arm, module, checked.x0, checked.final.fixed)  # s = 0
     ocp = limited_problem(ocp, problem.limits)          # s_dot >= 0 (and the file's limits)
     autonomous = autonomous_problem(ocp.at(eps=..., cost_scale=...), R_scale)
-    bvp = free_final_time(autonomous, problem.objective.time_weight)   # p = [tf]
+    bvp = free_final_time(autonomous, problem.objective.time_weight)   # p = [tf], tau in [0, 1]
 
-``x0_arm`` is the arm's start ``[theta, theta_dot, Phi, Phi_dot]`` on the path at ``s = 0``
-(tip velocity ``X'(0) s_dot(0)``); :func:`problem_on_path` appends ``s = 0, s_dot(0)``. A
-solution in physical time on ``[0, tf]`` has ``s`` and ``s_dot`` as rows
-``path_index, path_index + 1`` of ``y``.
+``checked.x0`` is the arm's start ``[theta, theta_dot, Phi, Phi_dot]`` on the path at ``s = 0``
+(tip velocity ``X'(0) s_dot(0)``); :func:`problem_on_path` appends ``s = 0, s_dot(0)``.
+``checked.final.fixed`` (:func:`~flexbvp.ocp.final_states.resolve_final_states`) holds ``s(tf)
+= 1`` and a given ``s_dot(tf)``. A fixed final time is ``ocp.rhs``, ``ocp.rhs_jacobian`` on
+``[0, tf]`` as for a path in t (``t`` unused). A solution of the ``p`` form lives on ``tau`` in
+``[0, 1]``, the physical time ``t = tf tau``; ``s`` and ``s_dot`` are rows ``path_index,
+path_index + 1`` of ``y`` (``s_dot`` per second, not per unit of ``tau``). Where the dependent
+joints cannot follow the path, ``SingularReductionError.time`` is the path parameter ``s`` there
+(the message says so), not a time.
 """
 
 from __future__ import annotations
