@@ -494,7 +494,8 @@ def _set(document, path, value):
         (
             ("objective", "kind"),
             "energy",
-            r"^objective\.kind: expected one of deflection, joint_velocity, custom, time, got 'energy'$",
+            r"^objective\.kind: expected one of deflection, joint_velocity, custom, time, "
+            r"got 'energy'$",
         ),
         (
             ("objective", "C"),

@@ -30,7 +30,9 @@ and free final time: the design"):
     caller chains ``dP/dG``, ``d2P/dG2`` with ``G``'s own derivatives into ``lambda'`` and its
     Jacobian.
 
-Nothing here solves a BVP; :mod:`flexbvp.solvers.smoothing` drives ``eps`` to its target.
+Nothing here solves a BVP; :mod:`flexbvp.solvers.smoothing` drives ``eps`` to its target. The
+law of :func:`affine_barrier_control` for a control of several components is
+:func:`flexbvp.solvers.affine_barrier.affine_barrier_control_vector`.
 """
 
 from __future__ import annotations
