@@ -1,0 +1,579 @@
+"""The search for a free final time: :func:`solve_free_time` on a family of autonomous problems.
+
+A problem with ``tf`` free in ``[a, b]`` and the cost ``w tf + int L dt`` is a family
+``family(eps) -> AutonomousProblem`` (:mod:`flexbvp.solvers.free_time`), ``eps`` the weight of
+the barriers that smooth its limits (None when it has none). The answer is found in phases,
+all in the scaled time ``tau = t / tf`` in ``[0, 1]``, so that a solution of one phase is the
+next phase's guess whatever its ``tf``:
+
+1. ``fixed``: the problem at the guess ``tf = t_guess`` (at the first ``eps`` of the
+   smoothing), tf held. Its Hamiltonian ``H0`` is constant along the extremal and says how
+   the cost of the fixed-time optimum changes with ``tf``: ``dJ/dtf = H0``, so the total
+   ``F(tf) = w tf + J(tf)`` has ``F'(t_guess) = w + H0``.
+2. ``release``: tf becomes the unknown ``p = [tf]`` with the transversality ``H(tf) + w = 0``.
+   The fixed-time extremal solves it exactly for the weight ``w0 = -H0`` (at which
+   ``t_guess`` is stationary), so the released problem is reached by a continuation in the
+   weight from ``w0`` to ``w``: the transversality's target ``H(tf) = -w(c)``, ``w(c)`` going
+   from ``w0`` to ``w``. Its first step is the whole way (Newton from the fixed-time
+   solution); only when that fails are the steps shortened. The weights move by factors when
+   ``w0`` and ``w`` are both positive (``tf`` follows a power of the weight: the rest-to-rest
+   energy optimum's ``tf ~ w^(-1/4)``, so equal factors are equal steps in ``log tf``), and
+   along ``w0 + c (w - w0)`` otherwise.
+3. ``smoothing`` (with limits): ``eps`` driven from its start to its target
+   (:func:`~flexbvp.solvers.smoothing.smooth_out`), tf free (as a constant state of the
+   continuation's family, :func:`~flexbvp.solvers.free_time.parameters_as_states`) or held at
+   the bound that phase 2 found active. The limits are released at the moderate ``eps`` of the
+   smoothing's start, where the barriers keep every solve smooth, and sharpened with tf free.
+4. ``bound``: ``tf`` is kept inside ``[a, b]``. When the stationary point lies beyond a bound
+   (or the continuation of phase 2 carries tf past it), the answer is the fixed-time problem at
+   that bound, and it is a minimum over the range only if the KKT condition holds there:
+   ``F'(a) = w + H(a) >= 0`` at the lower bound, ``F'(b) = w + H(b) <= 0`` at the upper
+   (its multiplier is ``|w + H|``). A bound whose sign is wrong at the smoothing's end is
+   released again (the optimum moved inside as ``eps`` fell); one that stays wrong is a
+   failure.
+
+Every failure is a status with a message (:data:`STATUS_FIXED_TIME`, :data:`STATUS_RELEASE`,
+:data:`~flexbvp.diagnostics.STATUS_LIMITS`, :data:`STATUS_BOUND`) and the last solution the
+search had; ``success`` only at the end of the whole path.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..diagnostics import STATUS_LIMITS
+from ..events import Note, Sink, emit
+from ..solvers.api import solve_problem
+from ..solvers.base import BVP, BVPSolution
+from ..solvers.continuation import continuation
+from ..solvers.continuation_records import StepRecord
+from ..solvers.free_time import (
+    AutonomousProblem,
+    ParameterMethod,
+    free_final_time,
+    parameters_as_states,
+)
+from ..solvers.settings import ContinuationSettings
+from ..solvers.smoothing import SmoothingSchedule, smooth_out
+
+__all__ = [
+    "STATUS_BOUND",
+    "STATUS_FIXED_TIME",
+    "STATUS_RELEASE",
+    "FreeTimeResult",
+    "Phase",
+    "fixed_final_time",
+    "solve_free_time",
+]
+
+#: The fixed-time problem at the guess did not converge: tf was never released.
+STATUS_FIXED_TIME = 12
+#: The continuation in the weight (phase 2) stopped short of ``w`` inside the range.
+STATUS_RELEASE = 13
+#: tf at a bound of the range, but the fixed-time solve there failed, or the KKT sign is wrong
+#: (the bound is not a minimum over the range).
+STATUS_BOUND = 14
+
+#: ``t_guess`` is at a bound when it is within this (relative) of it.
+_AT_BOUND = 1e-12
+
+Family = Callable[[float | None], AutonomousProblem]
+
+
+def fixed_final_time(problem: AutonomousProblem, t_final: float) -> BVP:
+    """``problem`` with ``tf = t_final`` held, in ``tau = t / tf`` on ``[0, 1]``:
+    ``dy/dtau = tf f(y)`` and the fixed-time boundary conditions."""
+    tf = float(t_final)
+
+    def fun(tau, y):
+        return tf * np.asarray(problem.fun(y), dtype=float)
+
+    def fun_jac(tau, y):
+        return tf * np.asarray(problem.fun_jac(y), dtype=float)
+
+    return BVP(fun, problem.bc, 0.0, 1.0, int(problem.n), fun_jac=fun_jac, bc_jac=problem.bc_jac)
+
+
+@dataclass(frozen=True)
+class Phase:
+    """One phase of the search, for the record.
+
+    Attributes
+    ----------
+    name : str
+        "fixed", "release", "smoothing" or "bound".
+    success : bool
+    message : str
+    t_final : float
+        tf at the phase's end (its last solution).
+    eps : float or None
+        The barriers' weight the phase ended at.
+    steps : list of StepRecord
+        Its solves (a single solve: one record).
+    time_s : float
+    """
+
+    name: str
+    success: bool
+    message: str
+    t_final: float
+    eps: float | None
+    steps: list = field(default_factory=list)
+    time_s: float = 0.0
+
+
+@dataclass
+class FreeTimeResult:
+    """What :func:`solve_free_time` returns, converged or not.
+
+    Attributes
+    ----------
+    success : bool
+        The whole path ran: tf released (or a bound found active with the right KKT sign), the
+        smoothing at its target.
+    status : int
+        0, or :data:`STATUS_FIXED_TIME`, :data:`STATUS_RELEASE`, ``STATUS_LIMITS`` (the
+        smoothing stopped short), :data:`STATUS_BOUND`, or the method's own code.
+    message : str
+    t_final : float
+        The last solution's tf (s).
+    bound : {"lower", "upper"} or None
+        The bound of the range tf is held at, or None (tf interior, the transversality holds).
+    stationarity : float
+        ``w + H(tf)``: zero (to the solve's tolerance) inside the range, ``>= 0`` at the lower
+        bound, ``<= 0`` at the upper.
+    hamiltonian_spread : float
+        ``max |H - H(tf)|`` over the mesh: how constant the Hamiltonian is (it is along an
+        extremal of an autonomous problem).
+    solution : BVPSolution
+        The last solution in ``tau`` on ``[0, 1]`` (``n`` rows: tf is ``t_final``).
+    eps : float or None
+        The barriers' weight of ``solution`` (None without limits).
+    phases : list of Phase
+    weight : float
+    t_range : (float, float)
+    """
+
+    success: bool
+    status: int
+    message: str
+    t_final: float
+    bound: str | None
+    stationarity: float
+    hamiltonian_spread: float
+    solution: BVPSolution
+    eps: float | None
+    phases: list[Phase]
+    weight: float
+    t_range: tuple[float, float]
+
+    @property
+    def steps(self) -> list:
+        """Every solve of every phase, in order."""
+        return [step for phase in self.phases for step in phase.steps]
+
+    @property
+    def mesh(self) -> np.ndarray:
+        """The solution's mesh in physical time, on ``[0, t_final]``."""
+        return self.t_final * np.asarray(self.solution.t, dtype=float)
+
+    def sol(self, t) -> np.ndarray:
+        """The solution at physical times ``t`` (s) in ``[0, t_final]``."""
+        return np.asarray(self.solution.sol(np.asarray(t, dtype=float) / self.t_final))
+
+
+@dataclass
+class _End:
+    """Where a phase left the search: a solution in ``tau``, its tf, and whether tf is free
+    or held at a bound."""
+
+    solution: BVPSolution
+    t_final: float
+    eps: float | None
+    bound: str | None = None
+
+
+class _Failed(Exception):
+    """A phase that ended the search (internal: carried to :func:`solve_free_time`'s result)."""
+
+    def __init__(self, status: int, message: str, end: _End) -> None:
+        super().__init__(message)
+        self.status, self.message, self.end = status, message, end
+
+
+def solve_free_time(
+    family: Family,
+    t_guess: float,
+    t_range: tuple[float, float],
+    weight: float,
+    *,
+    start: tuple[np.ndarray, np.ndarray],
+    options: ContinuationSettings | None = None,
+    smoothing: SmoothingSchedule | None = None,
+    events: Sink | None = None,
+) -> FreeTimeResult:
+    """The free-final-time optimum of ``family`` on ``tf`` in ``t_range`` (module docstring).
+
+    Parameters
+    ----------
+    family : callable
+        ``family(eps) -> AutonomousProblem``; called with None when ``smoothing`` is None.
+    t_guess : float
+        The first tf (s), inside ``t_range``.
+    t_range : (float, float)
+        ``0 < a < b``.
+    weight : float
+        ``w`` of the cost ``w tf + int L dt`` (``>= 0``).
+    start : (t, y)
+        A guess of the fixed-time problem at ``t_guess``: ``t`` shape (m,) from 0 to
+        ``t_guess`` (s), ``y`` shape (n, m); a converged solution of it is solved again in one
+        iteration.
+    options : ContinuationSettings, optional
+        The method (a name of ``flexbvp.solvers.METHODS``), its options, ``tol``, ``max_nodes``,
+        the step ``policy`` and the ``deadline`` of every solve; its schedule, scale and name
+        are set per phase.
+    smoothing : SmoothingSchedule, optional
+        ``eps`` from ``start`` to ``target`` (phase 3); None: ``family(None)``, no smoothing.
+    events : callable, optional
+        Gets every continuation step and a note per phase.
+
+    Returns
+    -------
+    FreeTimeResult
+        Never raises for non-convergence. Raises ``ValueError`` for a malformed range, guess,
+        weight or method.
+    """
+    low, high = (float(v) for v in t_range)
+    if not (0.0 < low < high and math.isfinite(high)):
+        raise ValueError(f"`t_range` must be 0 < a < b, finite, but is {t_range}.")
+    if not low <= float(t_guess) <= high:
+        raise ValueError(f"`t_guess` ({t_guess:g}) must lie in `t_range` [{low:g}, {high:g}].")
+    if not (math.isfinite(weight) and weight >= 0.0):
+        raise ValueError(f"`weight` must be a finite number >= 0, but is {weight}.")
+    options = ContinuationSettings() if options is None else options
+    if not isinstance(options.method, str):
+        raise ValueError(f"`options.method` must be a method's name, got {options.method!r}.")
+    search = _FreeTimeSearch(family, float(weight), (low, high), options, smoothing, events)
+    return search.run(float(t_guess), start)
+
+
+class _FreeTimeSearch:
+    """The phases of the module docstring on one family; :meth:`run` is the driver."""
+
+    def __init__(self, family, weight, t_range, options, smoothing, events) -> None:
+        self.family, self.weight, self.t_range = family, weight, t_range
+        self.options, self.smoothing, self.events = options, smoothing, events
+        self.phases: list[Phase] = []
+        self._problems: dict = {}
+
+    # ----------------------------------------------------------------- the driver
+
+    def run(self, t_guess: float, start) -> FreeTimeResult:
+        t, y = (np.asarray(a, dtype=float) for a in start)
+        if t.ndim != 1 or y.ndim != 2 or y.shape[1] != t.size or t.size < 2:
+            raise ValueError(
+                f"`start` must be (t, y) with t shape (m,) and y shape (n, m), got {t.shape} "
+                f"and {y.shape}."
+            )
+        if not (abs(t[0]) <= 1e-12 * t_guess and abs(t[-1] - t_guess) <= 1e-9 * t_guess):
+            raise ValueError(f"`start`: t must run from 0 to t_guess = {t_guess:g}.")
+        eps = None if self.smoothing is None else self.smoothing.start
+        try:
+            end = self.fixed(eps, t_guess, t / t_guess, y)
+            end = self.release(end)
+            if self.smoothing is not None:
+                end = self.smooth(end)
+            end = self.settle(end)
+        except _Failed as failed:
+            return self.result(failed.end, failed.status, failed.message)
+        return self.result(end, 0, self.described(end))
+
+    # ----------------------------------------------------------------- the phases
+
+    def fixed(self, eps, t_final: float, tau, y, name: str = "fixed") -> _End:
+        """The problem at ``eps`` with tf held at ``t_final``, from ``(tau, y)``."""
+        began = time.perf_counter()
+        solution = solve_problem(
+            fixed_final_time(self.problem(eps), t_final),
+            tau,
+            y,
+            method=self.options.method,
+            tol=self.options.tol,
+            max_nodes=self.options.max_nodes,
+            time_limit=self.time_left(),
+            **dict(self.options.method_options),
+        )
+        end = _End(solution, t_final, eps)
+        self.record(name, solution.success, solution.message, end, [_record(solution)], began)
+        if not solution.success:
+            raise _Failed(
+                STATUS_FIXED_TIME if name == "fixed" else STATUS_BOUND,
+                f"the problem with t_final held at {t_final:.6g} s did not converge "
+                f"({solution.message})",
+                end,
+            )
+        return end
+
+    def release(self, end: _End) -> _End:
+        """Phase 2 from the fixed-time solution ``end``: tf free, or the active bound."""
+        eps, tf = end.eps, end.t_final
+        slope = self.stationarity(end)
+        low, high = self.t_range
+        # at a bound already, with F' pointing out of the range: the bound is a KKT point
+        if (tf <= low * (1 + _AT_BOUND) and slope >= 0) or (
+            tf >= high * (1 - _AT_BOUND) and slope <= 0
+        ):
+            return self.at_bound(end, "lower" if slope >= 0 else "upper")
+        began = time.perf_counter()
+        path = _WeightPath(-self.hamiltonian(end)[0], self.weight)
+        z = np.vstack([end.solution.y, np.full(end.solution.t.size, tf)])
+        result = continuation(
+            lambda q: parameters_as_states(free_final_time(self.problem(eps), path.weight(q)), 1),
+            path.start,
+            path.target,
+            end.solution.t,
+            z,
+            self.parameter_settings(path.settings(self.options)),
+            events=self.events,
+        )
+        released = _End(*_split(result.solution), eps) if result.parameter is not None else end
+        self.record("release", result.success, result.message, released, list(result.steps), began)
+        side = self.outside(released.t_final)
+        if side is not None:  # the stationary point, or the path to it, beyond a bound
+            return self.at_bound(released, side)
+        if not result.success:
+            reached = (
+                ""
+                if result.parameter is None
+                else f" (reached {path.weight(result.parameter):.4g})"
+            )
+            raise _Failed(
+                STATUS_RELEASE,
+                f"t_final could not be released: the continuation in the time weight from "
+                f"{path.weight(path.start):.4g} to {self.weight:g}{reached} stopped "
+                f"({result.message})",
+                released,
+            )
+        return released
+
+    def at_bound(self, end: _End, side: str) -> _End:
+        """The fixed-time problem at the bound ``side`` from ``end``, and its KKT sign."""
+        bound = self.t_range[0 if side == "lower" else 1]
+        held = self.fixed(end.eps, bound, end.solution.t, end.solution.y, name="bound")
+        held.bound = side
+        if not self.kkt_holds(held):
+            raise _Failed(STATUS_BOUND, self.kkt_failure(held), held)
+        return held
+
+    def smooth(self, end: _End) -> _End:
+        """Phase 3: ``eps`` to the smoothing's target, tf free or held at ``end.bound``."""
+        began = time.perf_counter()
+        schedule = self.smoothing
+        w = self.weight
+        if end.bound is None:
+            z = np.vstack([end.solution.y, np.full(end.solution.t.size, end.t_final)])
+            result = smooth_out(
+                lambda eps: parameters_as_states(free_final_time(self.problem(eps), w), 1),
+                schedule,
+                end.solution.t,
+                z,
+                self.parameter_settings(self.options),
+                events=self.events,
+            )
+            solution, tf = _split(result.solution)
+        else:
+            tf = end.t_final
+            result = smooth_out(
+                lambda eps: fixed_final_time(self.problem(eps), tf),
+                schedule,
+                end.solution.t,
+                end.solution.y,
+                self.options,
+                events=self.events,
+            )
+            solution = result.solution
+        reached = result.reached if result.reached is not None else schedule.start
+        smoothed = _End(solution, tf, reached, end.bound)
+        self.record(
+            "smoothing",
+            result.success,
+            result.message,
+            smoothed,
+            list(result.continuation.steps),
+            began,
+        )
+        if not result.success:
+            raise _Failed(
+                STATUS_LIMITS,
+                f"the smoothing of the limits stopped at eps = {reached:.3g} before its target "
+                f"{schedule.target:g} ({result.message})",
+                smoothed if result.reached is not None else end,
+            )
+        return smoothed
+
+    def settle(self, end: _End) -> _End:
+        """Phase 4 at the last ``eps``: a free tf inside the range, a bound with its KKT sign
+        (released once more when the sign turned as ``eps`` fell)."""
+        if end.bound is None:
+            side = self.outside(end.t_final)
+            return end if side is None else self.at_bound(end, side)
+        if self.kkt_holds(end):
+            return end
+        emit(self.events, Note(f"t_final: {self.kkt_failure(end)}; released again"))
+        # free again from the bound: inside the range, or at a bound whose sign holds
+        return self.release(_End(end.solution, end.t_final, end.eps))
+
+    # ----------------------------------------------------------------- what they share
+
+    def problem(self, eps) -> AutonomousProblem:
+        if eps not in self._problems:
+            self._problems = {eps: self.family(eps)}  # the last one only: a family may be large
+        return self._problems[eps]
+
+    def hamiltonian(self, end: _End) -> tuple[float, float]:
+        """``H(tf)`` and ``max |H - H(tf)|`` over the mesh of ``end``."""
+        H, _ = self.problem(end.eps).hamiltonian(np.asarray(end.solution.y, dtype=float))
+        H = np.asarray(H, dtype=float)
+        return float(H[-1]), float(np.max(np.abs(H - H[-1])))
+
+    def stationarity(self, end: _End) -> float:
+        """``F'(tf) = w + H(tf)``."""
+        return self.weight + self.hamiltonian(end)[0]
+
+    def kkt_holds(self, end: _End) -> bool:
+        slope = self.stationarity(end)
+        return slope >= 0.0 if end.bound == "lower" else slope <= 0.0
+
+    def kkt_failure(self, end: _End) -> str:
+        slope = self.stationarity(end)
+        wanted = ">= 0" if end.bound == "lower" else "<= 0"
+        return (
+            f"t_final at the {end.bound} bound {end.t_final:.6g} s of t_final_range is not a "
+            f"minimum over the range: w + H(t_final) = {slope:.4g}, where it must be {wanted}"
+        )
+
+    def outside(self, tf: float) -> str | None:
+        low, high = self.t_range
+        return "lower" if tf < low else "upper" if tf > high else None
+
+    def time_left(self) -> float | None:
+        deadline = self.options.deadline
+        return None if deadline is None else max(deadline - time.perf_counter(), 1e-3)
+
+    def parameter_settings(self, settings: ContinuationSettings) -> ContinuationSettings:
+        """``settings`` for a family in ``z = [y; tf]``: each solve in ``p`` form, unscaled
+        (collocation takes no component scale together with ``p``)."""
+        return settings.replace(
+            method=ParameterMethod(self.options.method, 1), scale=None, fallback_options=None
+        )
+
+    def record(self, name, success, message, end: _End, steps, began) -> None:
+        elapsed = time.perf_counter() - began
+        phase = Phase(name, bool(success), str(message), end.t_final, end.eps, steps, elapsed)
+        self.phases.append(phase)
+        state = "converged" if success else "stopped"
+        emit(self.events, Note(f"t_final, {name}: {state} at t_final = {end.t_final:.6g} s"))
+
+    def described(self, end: _End) -> str:
+        if end.bound is None:
+            return f"t_final = {end.t_final:.6g} s, free inside t_final_range"
+        return (
+            f"t_final = {end.t_final:.6g} s, at the {end.bound} bound of t_final_range "
+            f"(w + H(t_final) = {self.stationarity(end):.4g}: the optimum lies beyond it)"
+        )
+
+    def result(self, end: _End, status: int, message: str) -> FreeTimeResult:
+        solution = end.solution
+        try:
+            H, spread = self.hamiltonian(end)
+        except (ValueError, FloatingPointError, ArithmeticError):
+            H, spread = float("nan"), float("nan")
+        success = status == 0 and bool(solution.success)
+        if not success:
+            solution.success = False
+            if status != 0:
+                solution.status = status
+            solution.message = message
+        return FreeTimeResult(
+            success=success,
+            status=0 if success else (status or solution.status or STATUS_RELEASE),
+            message=message,
+            t_final=float(end.t_final),
+            bound=end.bound,
+            stationarity=self.weight + H,
+            hamiltonian_spread=spread,
+            solution=solution,
+            eps=end.eps,
+            phases=self.phases,
+            weight=self.weight,
+            t_range=self.t_range,
+        )
+
+
+@dataclass(frozen=True)
+class _WeightPath:
+    """Phase 2's continuation parameter ``q`` and the weight ``w(q)`` it stands for: ``q = w``
+    itself from ``w0`` to ``w`` when both are positive (steps by factors), else ``q`` in
+    ``[1, 2]`` with ``w(q) = w0 + (q - 1)(w - w0)`` (the continuation's parameter is positive
+    and moves by factors)."""
+
+    natural: float  # w0 = -H0: the weight at which the fixed-time extremal is the optimum
+    asked: float
+
+    @property
+    def geometric(self) -> bool:
+        return self.natural > 0.0 and self.asked > 0.0
+
+    @property
+    def start(self) -> float:
+        return self.natural if self.geometric else 1.0
+
+    @property
+    def target(self) -> float:
+        return self.asked if self.geometric else 2.0
+
+    def weight(self, q: float) -> float:
+        if self.geometric:
+            return float(q)
+        return self.natural + (float(q) - 1.0) * (self.asked - self.natural)
+
+    def settings(self, settings: ContinuationSettings) -> ContinuationSettings:
+        """The first step the whole way (Newton from the fixed-time solution), shortened only
+        when it fails."""
+        whole = max(self.target / self.start, self.start / self.target)
+        if whole <= 1.0 + 1e-12:
+            return settings.replace(schedule="off")
+        policy = dataclasses.replace(
+            settings.policy,
+            initial_factor=whole,
+            max_factor=max(whole, settings.policy.max_factor),
+        )
+        return settings.replace(schedule="auto", policy=policy, name="time weight")
+
+
+def _split(solution: BVPSolution) -> tuple[BVPSolution, float]:
+    """A solution in ``z = [y; tf]`` as ``(solution in y, tf)``."""
+    tf = float(np.asarray(solution.y)[-1, 0])
+    full = solution.sol
+    n = solution.y.shape[0] - 1
+    solution.y = np.asarray(solution.y)[:n]
+    solution.sol = lambda x: np.asarray(full(x))[:n]
+    return solution, tf
+
+
+def _record(solution: BVPSolution):
+    """A single solve as a continuation's :class:`StepRecord` (p = 1)."""
+    return StepRecord(
+        1.0,
+        bool(solution.success),
+        int(solution.nodes),
+        int(solution.niter),
+        float(solution.time_s),
+        str(solution.message),
+    )
