@@ -17,6 +17,7 @@ from .limits.activity import limits_summary
 __all__ = [
     "json_ready",
     "COLUMN_UNITS",
+    "TIMING_COLUMNS",
     "TIP_COLUMNS",
     "column_units",
     "summary",
@@ -50,7 +51,15 @@ COLUMN_UNITS = {
     "lambda_theta_dot": "[J] s/rad",
     "lambda_phi": "[J]/m",
     "lambda_phi_dot": "[J] s/m",
+    # a tip path in the path parameter s (dimensionless, in [0, 1]) and its timing law
+    "t_final": "s",
+    "s": "1",
+    "s_dot": "1/s",
+    "lambda_s": "[J]",
+    "lambda_s_dot": "[J] s",
 }
+#: The columns of a tip path in s (its timing law), after the elastic rates.
+TIMING_COLUMNS = ("s", "s_dot")
 
 
 def column_units(header: list[str], layout) -> dict[str, str]:
@@ -70,14 +79,22 @@ def column_units(header: list[str], layout) -> dict[str, str]:
     return units
 
 
+def _on_path_in_s(layout) -> bool:
+    return bool(getattr(layout, "timing", False))
+
+
 def trajectory_header(layout) -> list[str]:
-    """The column names of ``trajectory.csv`` for an arm with ``layout``."""
+    """The column names of ``trajectory.csv`` for an arm with ``layout``: on a tip path in s
+    also ``t_final`` (after ``t``) and ``s``, ``s_dot`` (after the elastic rates); ``u_i`` are
+    the redundant joints' accelerations (the path's ``s_ddot`` is not among them)."""
     n, r, nu, N = layout.n, layout.r, len(layout.redundant), layout.N
-    header = ["t"]
+    timing = _on_path_in_s(layout)
+    header = ["t", "t_final"] if timing else ["t"]
     header += [f"theta_{i}" for i in range(1, n + 1)]
     header += [f"theta_dot_{i}" for i in range(1, n + 1)]
     header += [f"theta_ddot_{i}" for i in range(1, n + 1)]
     header += [f"phi_{i}" for i in range(1, r + 1)] + [f"phi_dot_{i}" for i in range(1, r + 1)]
+    header += list(TIMING_COLUMNS) if timing else []
     header += [f"u_{i}" for i in range(1, nu + 1)] + [f"tau_{i}" for i in range(1, n + 1)]
     header += list(TIP_COLUMNS)
     header += [f"lambda_{i}" for i in range(1, N + 1)]
@@ -93,14 +110,18 @@ def trajectory_table(solution, points: int | None = None) -> tuple[list[str], np
     if points is None:
         points = solution.problem.output.samples
     s = solution.evaluate(np.linspace(0.0, solution.t_final, points))
+    layout = solution.layout
+    timing = _on_path_in_s(layout)
     columns = [
         s["t"][None],
+        *([np.full((1, points), solution.t_final)] if timing else []),
         s["theta"],
         s["theta_dot"],
-        s["qdd"][: solution.layout.n],
+        s["qdd"][: layout.n],
         s["phi"],
         s["phi_dot"],
-        s["u"],
+        *([s["s"], s["s_dot"]] if timing else []),
+        s["u"][: len(layout.redundant)],
         s["tau"],
         s["tip_elastic"],
         s["tip_rigid"],

@@ -133,6 +133,8 @@ class Solution:
         self.extra_warnings: list[str] = []
         # a problem with limits: what the smoothing of its barriers did (flexbvp.search.limited)
         self.smoothing: dict | None = None
+        # t_final free: where the search left it (flexbvp.search.timing_law)
+        self.free_time: dict | None = None
         self.diagnostics: Diagnostics = diagnose(self, notes=notes, second_order=second_order)
         if self.success and self.diagnostics.tracking.off_path:
             self.success = False
@@ -161,7 +163,8 @@ class Solution:
         Returns
         -------
         dict of ndarray
-            ``t``; ``theta, theta_dot`` (n, m); ``phi, phi_dot`` (r, m); ``lambda`` (2(n+r), m);
+            ``t``; ``theta, theta_dot`` (n, m); ``phi, phi_dot`` (r, m); on a tip path in s
+            ``s, s_dot`` (1, m) too; ``lambda`` (N, m);
             ``u`` (n - s, m); ``qdd`` (n + r, m); ``tau`` (n, m) from eq. (1); ``tip_rigid`` and
             ``tip_elastic`` (2, m); ``tip_deflection`` (m,) = ``|elastic - rigid|``;
             ``tracking_error`` (m,) over the constrained coordinates, with the tip point the task
@@ -179,7 +182,8 @@ class Solution:
         kin = self.arm.kinematics(q, qd)
         task = self.problem.task
         rows = [{"x": 0, "y": 1}[c] for c in task.coordinates]
-        X, _, _ = task.tip_jets(t)
+        # the path at the point the timing law has reached, X(s(t)), on a tip path in s
+        X = task.path_jets(parts["s"][0])[0] if "s" in parts else task.tip_jets(t)[0]
         tracking = np.linalg.norm(kin[f"tip_{task.tip_point}"][rows] - X, axis=0)
         return {
             "t": t,
@@ -279,6 +283,7 @@ class Solution:
             "flexbvp_version": __version__,
             "objective": self.problem.objective.kind,
             "t_final": self.t_final,
+            **self._timing_summary(),
             "cost": self.cost,
             "metrics": self.metrics,
             "solver": self.stats.to_dict(),
@@ -290,6 +295,22 @@ class Solution:
             "tracking": self.diagnostics.tracking.to_dict(),
             "R_scale": self.R_scale,
             "extremals": self.extremals,
+        }
+
+    def _timing_summary(self) -> dict:
+        """``t_final_free`` on a tip path in s (the timing law is planned: tf may be free) and,
+        when free, ``t_final_range`` and ``t_final_search`` (docs/outputs.md); nothing on a
+        path in t, whose timing the path fixes."""
+        task = self.problem.task
+        if getattr(task, "path_parameter", "t") != "s":
+            return {}
+        free = bool(getattr(task, "t_final_free", False))
+        if not free:
+            return {"t_final_free": False}
+        return {
+            "t_final_free": True,
+            "t_final_range": [float(v) for v in task.t_final_range],
+            "t_final_search": self.free_time,
         }
 
     def _overview(self) -> tuple[str, list[tuple[str, str]]]:
@@ -318,9 +339,18 @@ class Solution:
             ("solver", f"{self.stats.nodes} nodes, max residual {self.stats.max_residual:.3g}, "
                        f"{self.stats.time_s:.3g} s"),
         ]  # fmt: skip
+        if self.free_time is not None:
+            rows.insert(0, ("t_final", self._free_time_text()))
         if not self.success:
             rows.insert(0, ("message", self.message))
         return title, rows
+
+    def _free_time_text(self) -> str:
+        """tf and where it sits in its range: free inside it, or held at a bound."""
+        low, high = self.problem.task.t_final_range
+        bound = (self.free_time or {}).get("bound")
+        where = "inside the range" if bound is None else f"at the {bound} bound"
+        return f"{self.t_final:.6g} s, free in [{low:g}, {high:g}] s, {where}"
 
     def __repr__(self) -> str:
         """A few lines: success and method, the costs, the key metrics, the warnings (each cut

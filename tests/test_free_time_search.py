@@ -266,3 +266,20 @@ def test_an_infeasible_fixed_time_guess_is_a_failure():
     assert result.status == STATUS_FIXED_TIME
     assert "held at 1.2 s did not converge" in result.message
     assert [phase.name for phase in result.phases] == ["fixed"]
+
+
+def test_without_a_range_the_final_time_is_held():
+    result = solve_free_time(
+        lambda eps: rest_to_rest(),
+        3.0,
+        None,
+        1.0,
+        start=coarse_start(3.0),
+        options=ContinuationSettings(tol=1e-8),
+    )
+    assert result.success, result.message
+    assert result.t_final == 3.0 and result.bound is None
+    assert [phase.name for phase in result.phases] == ["fixed"]
+    # the fixed-time energy optimum: u(0) = -6 D / T^2, and H = J'(T) = -18 D^2 / T^4
+    assert_allclose(-result.sol([0.0])[3, 0], -6 * D / 9.0, rtol=1e-6)
+    assert_allclose(result.stationarity, slope(1.0, 3.0), rtol=1e-6)

@@ -32,6 +32,9 @@ next phase's guess whatever its ``tf``:
    released again (the optimum moved inside as ``eps`` fell); one that stays wrong is a
    failure.
 
+With ``t_range`` None the final time is held at ``t_guess`` throughout: phases 1 and 3 only
+(a tip path in s at a given final time still has its limit ``s_dot >= 0`` to smooth).
+
 Every failure is a status with a message (:data:`STATUS_FIXED_TIME`, :data:`STATUS_RELEASE`,
 :data:`~flexbvp.diagnostics.STATUS_LIMITS`, :data:`STATUS_BOUND`) and the last solution the
 search had; ``success`` only at the end of the whole path.
@@ -80,6 +83,8 @@ STATUS_RELEASE = 13
 #: (the bound is not a minimum over the range).
 STATUS_BOUND = 14
 
+#: ``_End.bound`` of a final time that is not free at all.
+_HELD = "held"
 #: ``t_guess`` is at a bound when it is within this (relative) of it.
 _AT_BOUND = 1e-12
 
@@ -144,7 +149,8 @@ class FreeTimeResult:
     t_final : float
         The last solution's tf (s).
     bound : {"lower", "upper"} or None
-        The bound of the range tf is held at, or None (tf interior, the transversality holds).
+        The bound of the range tf is held at, or None (tf interior, the transversality holds;
+        or tf given: ``t_range`` None).
     stationarity : float
         ``w + H(tf)``: zero (to the solve's tolerance) inside the range, ``>= 0`` at the lower
         bound, ``<= 0`` at the upper.
@@ -210,7 +216,7 @@ class _Failed(Exception):
 def solve_free_time(
     family: Family,
     t_guess: float,
-    t_range: tuple[float, float],
+    t_range: tuple[float, float] | None,
     weight: float,
     *,
     start: tuple[np.ndarray, np.ndarray],
@@ -226,8 +232,8 @@ def solve_free_time(
         ``family(eps) -> AutonomousProblem``; called with None when ``smoothing`` is None.
     t_guess : float
         The first tf (s), inside ``t_range``.
-    t_range : (float, float)
-        ``0 < a < b``.
+    t_range : (float, float) or None
+        ``0 < a < b``; None: tf held at ``t_guess`` (no release).
     weight : float
         ``w`` of the cost ``w tf + int L dt`` (``>= 0``).
     start : (t, y)
@@ -249,10 +255,11 @@ def solve_free_time(
         Never raises for non-convergence. Raises ``ValueError`` for a malformed range, guess,
         weight or method.
     """
-    low, high = (float(v) for v in t_range)
-    if not (0.0 < low < high and math.isfinite(high)):
+    held = t_range is None
+    low, high = (float(t_guess),) * 2 if held else (float(v) for v in t_range)
+    if not (held or (0.0 < low < high and math.isfinite(high))):
         raise ValueError(f"`t_range` must be 0 < a < b, finite, but is {t_range}.")
-    if not low <= float(t_guess) <= high:
+    if not (low <= float(t_guess) <= high and float(t_guess) > 0):
         raise ValueError(f"`t_guess` ({t_guess:g}) must lie in `t_range` [{low:g}, {high:g}].")
     if not (math.isfinite(weight) and weight >= 0.0):
         raise ValueError(f"`weight` must be a finite number >= 0, but is {weight}.")
@@ -260,7 +267,7 @@ def solve_free_time(
     if not isinstance(options.method, str):
         raise ValueError(f"`options.method` must be a method's name, got {options.method!r}.")
     search = _FreeTimeSearch(family, float(weight), (low, high), options, smoothing, events)
-    return search.run(float(t_guess), start)
+    return search.run(float(t_guess), start, held)
 
 
 class _FreeTimeSearch:
@@ -274,7 +281,7 @@ class _FreeTimeSearch:
 
     # ----------------------------------------------------------------- the driver
 
-    def run(self, t_guess: float, start) -> FreeTimeResult:
+    def run(self, t_guess: float, start, held: bool) -> FreeTimeResult:
         t, y = (np.asarray(a, dtype=float) for a in start)
         if t.ndim != 1 or y.ndim != 2 or y.shape[1] != t.size or t.size < 2:
             raise ValueError(
@@ -286,6 +293,9 @@ class _FreeTimeSearch:
         eps = None if self.smoothing is None else self.smoothing.start
         try:
             end = self.fixed(eps, t_guess, t / t_guess, y)
+            if held:
+                end.bound = _HELD
+                return self.result(self.smooth(end) if self.smoothing else end, 0, "")
             end = self.release(end)
             if self.smoothing is not None:
                 end = self.smooth(end)
@@ -447,6 +457,8 @@ class _FreeTimeSearch:
         return self.weight + self.hamiltonian(end)[0]
 
     def kkt_holds(self, end: _End) -> bool:
+        if end.bound == _HELD:
+            return True
         slope = self.stationarity(end)
         return slope >= 0.0 if end.bound == "lower" else slope <= 0.0
 
@@ -481,6 +493,8 @@ class _FreeTimeSearch:
         emit(self.events, Note(f"t_final, {name}: {state} at t_final = {end.t_final:.6g} s"))
 
     def described(self, end: _End) -> str:
+        if end.bound == _HELD:
+            return f"t_final = {end.t_final:.6g} s, given"
         if end.bound is None:
             return f"t_final = {end.t_final:.6g} s, free inside t_final_range"
         return (
@@ -503,9 +517,9 @@ class _FreeTimeSearch:
         return FreeTimeResult(
             success=success,
             status=0 if success else (status or solution.status or STATUS_RELEASE),
-            message=message,
+            message=message or self.described(end),
             t_final=float(end.t_final),
-            bound=end.bound,
+            bound=None if end.bound == _HELD else end.bound,
             stationarity=self.weight + H,
             hamiltonian_spread=spread,
             solution=solution,
