@@ -31,6 +31,7 @@ from .ocp.objective import control_weight, state_weight
 from .ocp.problem import OptimalControlProblem
 from .ocp.redundancy import minimum_velocity_motion
 from .ocp.task import Projection
+from .ocp.timing import problem_on_path
 from .options import SolveOptions
 from .problem_checks import Preflight, preflight, start_scaling  # noqa: F401 (their old home)
 from .solution import Solution, SolverStats
@@ -94,13 +95,19 @@ class Planning:
         """
         options = options or SolveOptions()
         ocp = self.ocp
-        nu = len(ocp.layout.redundant)
+        nu = ocp.layout.controls
+        # on a tip path in s the path coordinate follows a cubic timing law (its acceleration
+        # is the last control); the arm's redundant joints coast as on a path in t
+        timing = timing_law(ocp) if ocp.layout.timing else None
 
         def coast(t, x):
             x = np.asarray(x, dtype=float)
             column = x.ndim == 1
             xs = x[:, None] if column else x
-            xdot = ocp.state_derivative(np.atleast_1d(t), xs, np.zeros((nu, xs.shape[1])))
+            u = np.zeros((nu, xs.shape[1]))
+            if timing is not None:
+                u[-1] = timing(np.atleast_1d(t))
+            xdot = ocp.state_derivative(np.atleast_1d(t), xs, u)
             return xdot[:, 0] if column else xdot
 
         nodes = max(2, min(options.guess_nodes, options.max_nodes // 2))
@@ -117,11 +124,18 @@ class Planning:
             )
             return t, y, "coasting"
         except GuessTimeLimitError as error:
+            if timing is not None:
+                raise NoFirstGuessError(f"no first guess could be built: {error}") from None
             # a final time far too long for the arm is refused before (preflight); this is an
             # arm whose elastic modes make the coasting motion slow to integrate
             why = f"the coasting motion is too slow to integrate ({error})"
             coasting = str(error)
         except (SingularReductionError, IntegrationError) as error:
+            if timing is not None:  # the minimum-velocity motion is a path in t's
+                raise NoFirstGuessError(
+                    "no first guess could be built: with s on its cubic timing law, the "
+                    f"coasting arm cannot follow the path ({error})"
+                ) from None
             why = f"coasting cannot follow the task ({error})"
             coasting = str(error)
         (progress or (lambda message: None))(
@@ -148,6 +162,24 @@ class Planning:
         return t, y
 
 
+def timing_law(ocp) -> Callable[[np.ndarray], np.ndarray]:
+    """``s_ddot(t)`` of the first guess on a tip path in s: the cubic ``s(t)`` on ``[0, tf]``
+    from ``s(0) = 0`` at the start's ``s_dot(0)`` to ``s(tf) = 1`` at the fixed final
+    ``s_dot(tf)`` (0 when free: the cubic then comes to rest at the end of the path)."""
+    lay = ocp.layout
+    tf = float(ocp.t_final)
+    start = float(ocp.x0[lay.path_index + 1]) * tf  # ds/dtau at tau = 0
+    end = float(ocp.final.get(lay.path_index + 1, 0.0)) * tf
+
+    def acceleration(t: np.ndarray) -> np.ndarray:
+        tau = np.asarray(t, dtype=float) / tf
+        # the second derivative of the cubic Hermite basis: s(tau) = h01 + start h10 + end h11
+        d2 = (6 - 12 * tau) + start * (6 * tau - 4) + end * (6 * tau - 2)
+        return d2 / tf**2
+
+    return acceleration
+
+
 def _undefined_as_nan(function, shape, on_singular):
     def guarded(t, y):
         try:
@@ -169,21 +201,25 @@ def build(problem, progress: Callable[[str], None] | None = None) -> Planning:
     module = ocp_module(arm.structure, problem.task.coordinates, problem.task.tip_point, say)
     redundant = tuple(j - 1 for j in problem.task.redundant_joints)
     n, r = arm.num_joints, arm.num_elastic
-    Q = state_weight(problem.objective, n, r)
-    R = control_weight(problem.objective)
-    ocp = OptimalControlProblem(
-        arm,
-        module,
-        problem.task.tip_jets,
-        redundant,
-        Q,
-        R,
-        checked.x0,
-        problem.task.t_final,
-        checked.final.fixed,
-    )
-    if problem.limits.any:  # smoothed by barriers; the search sets their weight (search.limited)
+    if problem.task.path_parameter == "s":
+        # the timing law planned too; s_dot >= 0 is a limit of every such problem, smoothed
+        # with the file's (flexbvp.search.timing_law)
+        ocp = problem_on_path(problem, arm, module, checked.x0, _path_ends(problem, checked))
         ocp = limited_problem(ocp, problem.limits, say)
+    else:
+        ocp = OptimalControlProblem(
+            arm,
+            module,
+            problem.task.tip_jets,
+            redundant,
+            state_weight(problem.objective, n, r),
+            control_weight(problem.objective),
+            checked.x0,
+            problem.task.t_final,
+            checked.final.fixed,
+        )
+        if problem.limits.any:  # barriers; the search sets their weight (search.limited)
+            ocp = limited_problem(ocp, problem.limits, say)
     return Planning(
         problem=problem,
         arm=arm,
@@ -191,6 +227,18 @@ def build(problem, progress: Callable[[str], None] | None = None) -> Planning:
         projection=checked.projection,
         final_states=checked.final,
     )
+
+
+def _path_ends(problem, checked) -> dict[int, float]:
+    """The fixed final components of a tip path in s: the arm's, and ``s(tf) = 1`` with
+    ``s_dot(tf)`` when given (the path's end is where the motion ends)."""
+    arm_size = 2 * (checked.arm.num_joints + checked.arm.num_elastic)
+    final = dict(checked.final.fixed)
+    final.setdefault(arm_size, 1.0)
+    speed = problem.task.s_dot[1]
+    if speed is not None:
+        final.setdefault(arm_size + 1, float(speed))
+    return final
 
 
 def _schedule(setting):

@@ -22,6 +22,7 @@ _OBJECTIVES = {
     "deflection": "minimum elastic deflection, Q = diag(0, 0, C, 0) (eq. 14)",
     "joint_velocity": "minimum joint velocity, Q = diag(0, C, 0, 0) (eq. 15)",
     "custom": "custom Q",
+    "time": "minimum time, Q = 0",
 }
 # figure file -> caption, in reading order (plots.FIGURES names them; the captions say what
 # the paper's corresponding figure is)
@@ -117,15 +118,24 @@ def _problem_section(solution) -> list[str]:
     payload = problem.robot.payload
     if payload.mass or payload.inertia:
         lines += [f"Payload at the tip: {_g(payload.mass)} kg, {_g(payload.inertia)} kg·m².", ""]
+    on_path = getattr(task, "path_parameter", "t") == "s"
+    variable = "s" if on_path else "t"
     path = ", ".join(
-        f"{coordinate}(t) = {expression.source}" for coordinate, expression in task.tip
+        f"{coordinate}({variable}) = {expression.source}" for coordinate, expression in task.tip
     )
     redundant = ", ".join(str(j) for j in task.redundant_joints)
     initial = problem.initial
+    span = (
+        f"for 0 ≤ s ≤ 1, the timing law s(t) planned on 0 ≤ t ≤ {_g(solution.t_final)} s"
+        if on_path
+        else f"for 0 ≤ t ≤ {_g(task.t_final)} s"
+    )
     lines += [
-        f"- **Task**: {path} for 0 ≤ t ≤ {_g(task.t_final)} s, on the {task.tip_point} tip"
+        f"- **Task**: {path} {span}, on the {task.tip_point} tip"
         f" ({'eq. 6' if task.tip_point == 'rigid' else 'deflected tip'});"
-        f" control u = acceleration of joint(s) {redundant}.",
+        f" control u = acceleration of joint(s) {redundant}"
+        f"{' and s̈ of the path' if on_path else ''}.",
+        *_final_time_lines(solution),
         f"- **Initial state**: θ(0) = {_vector(initial.theta)} rad,"
         f" θ̇(0) = {_vector(initial.theta_dot)} rad/s, Φ(0) = {_vector(initial.phi)} m,"
         f" Φ̇(0) = {_vector(initial.phi_dot)} m/s (consistency: {initial.consistency}).",
@@ -143,17 +153,52 @@ def _problem_section(solution) -> list[str]:
             + ", ".join(f"{name}(tf) = {_vector(value)}" for name, value in fixed)
             + "."
         )
-    objective = problem.objective
-    R = np.asarray(objective.R, dtype=float) * solution.R_scale
-    weight = (
-        f"C = {_matrix(objective.C)}" if objective.C is not None else f"Q = {_matrix(objective.Q)}"
-    )
-    lines += [
-        f"- **Objective**: {_OBJECTIVES.get(objective.kind, objective.kind)}; {weight},"
-        f" R = {_matrix(R)}; cost J = ∫ (xᵀQx + uᵀRu) dt (eq. 13).",
-        "",
-    ]
+    lines += [_objective_line(solution), ""]
     return lines
+
+
+def _objective_line(solution) -> str:
+    objective = solution.problem.objective
+    R = np.asarray(objective.R, dtype=float) * solution.R_scale
+    w = float(getattr(objective, "time_weight", 0.0))
+    if objective.kind == "time":
+        weight = ""
+    elif objective.C is not None:
+        weight = f"C = {_matrix(objective.C)}, "
+    else:
+        weight = f"Q = {_matrix(objective.Q)}, "
+    kind = _OBJECTIVES.get(objective.kind, objective.kind)
+    line = f"- **Objective**: {kind}; {weight}R = {_matrix(R)}"
+    if getattr(solution.problem.task, "path_parameter", "t") != "s":
+        return line + "; cost J = ∫ (xᵀQx + uᵀRu) dt (eq. 13)."
+    R_s = solution.ocp.R[-1, -1] * solution.R_scale
+    cost = "∫ (xᵀQx + uᵀRu + R_s s̈²) dt"
+    cost = f"w·tf + {cost}, w = {_g(w)}" if w > 0 else cost
+    return line + f", R_s = {_g(R_s, 4)}; cost {cost}."
+
+
+def _final_time_lines(solution) -> list[str]:
+    """tf on a tip path in s: given, or free in its range (inside it, or at a bound)."""
+    task = solution.problem.task
+    if not getattr(task, "t_final_free", False):
+        return []
+    low, high = task.t_final_range
+    record = solution.free_time or {}
+    bound, slope = record.get("bound"), record.get("stationarity")
+    if bound is None:
+        where = (
+            f"inside the range: the transversality H(tf) + w = 0 holds (w + H(tf) = {_g(slope, 3)})"
+        )
+    else:
+        sign = "≥ 0" if bound == "lower" else "≤ 0"
+        where = (
+            f"**at the {bound} bound of the range**: the optimum lies beyond it"
+            f" (w + H(tf) = {_g(slope, 4)}, {sign}: the bound's KKT condition)"
+        )
+    return [
+        f"- **Final time**: free in [{_g(low)}, {_g(high)}] s (first guess {_g(task.t_final)} s);"
+        f" tf = {_g(solution.t_final, 8)} s, {where}."
+    ]
 
 
 def _metrics_section(solution) -> list[str]:

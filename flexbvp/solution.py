@@ -165,7 +165,8 @@ class Solution:
         dict of ndarray
             ``t``; ``theta, theta_dot`` (n, m); ``phi, phi_dot`` (r, m); on a tip path in s
             ``s, s_dot`` (1, m) too; ``lambda`` (N, m);
-            ``u`` (n - s, m); ``qdd`` (n + r, m); ``tau`` (n, m) from eq. (1); ``tip_rigid`` and
+            ``u`` (n - s, m; and ``s_ddot`` last on a path in s); ``qdd`` (n + r, m; and
+            ``s_ddot`` last); ``tau`` (n, m) from eq. (1); ``tip_rigid`` and
             ``tip_elastic`` (2, m); ``tip_deflection`` (m,) = ``|elastic - rigid|``;
             ``tracking_error`` (m,) over the constrained coordinates, with the tip point the task
             uses; ``link_rates`` (n, m) absolute angular rates of the links' rigid frames.
@@ -178,12 +179,11 @@ class Solution:
         u = ocp.control(t, y, self.R_scale)
         qdd = ocp.accelerations(t, x, u)
         q, qd = ocp.split(x)
-        tau = self.arm.torques(q, qd, qdd)
+        tau = self.arm.torques(q, qd, qdd[: lay.arm_nq])  # the arm's (s_ddot is the path's)
         kin = self.arm.kinematics(q, qd)
         task = self.problem.task
         rows = [{"x": 0, "y": 1}[c] for c in task.coordinates]
-        # the path at the point the timing law has reached, X(s(t)), on a tip path in s
-        X = task.path_jets(parts["s"][0])[0] if "s" in parts else task.tip_jets(t)[0]
+        X = self.prescribed_tip({"t": t, **parts})
         tracking = np.linalg.norm(kin[f"tip_{task.tip_point}"][rows] - X, axis=0)
         return {
             "t": t,
@@ -198,6 +198,15 @@ class Solution:
             "tracking_error": tracking,
             "link_rates": np.cumsum(parts["theta_dot"], axis=0),
         }
+
+    def prescribed_tip(self, points: dict) -> np.ndarray:
+        """The path's constrained coordinates, shape (dim, m), at ``points`` (a dict of
+        :meth:`evaluate`): ``X(t)``, or, on a tip path in s, ``X(s(t))`` at the point the
+        timing law has reached."""
+        task = self.problem.task
+        if task.path_parameter == "s":
+            return task.path_jets(np.asarray(points["s"])[0], order=0)[0]
+        return task.tip_jets(points["t"])[0]
 
     @cached_property
     def samples(self) -> dict:

@@ -120,7 +120,7 @@ def prescribed_path(solution: Solution, samples: dict) -> tuple[np.ndarray, str]
     the tip along the path the arm actually chose.
     """
     task = solution.problem.task
-    X, _, _ = task.tip_jets(samples["t"])
+    X = solution.prescribed_tip(samples)
     path = np.array(samples[f"tip_{task.tip_point}"], dtype=float, copy=True)
     for row, coordinate in enumerate(task.coordinates):
         path[{"x": 0, "y": 1}[coordinate]] = X[row]

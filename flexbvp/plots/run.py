@@ -67,7 +67,7 @@ def _tracking_error(solution: Solution, size: tuple[float, float]) -> Figure:
     s = solution.samples
     task = solution.problem.task
     rows = [{"x": 0, "y": 1}[c] for c in task.coordinates]
-    X, _, _ = task.tip_jets(s["t"])
+    X = solution.prescribed_tip(s)
     points = (("rigid", "-"), ("elastic", "--"))
     if solution.arm.num_elastic == 0:
         points = ((task.tip_point, "-"),)  # both tips are one point

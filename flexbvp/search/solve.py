@@ -7,7 +7,9 @@ problem (:data:`~flexbvp.search.loop.SEARCH_ORDER`), then, when they end on no l
 the start from fewer modes (:mod:`flexbvp.search.modes`) and the homotopy from the unloaded arm
 (:mod:`flexbvp.search.automatic`). A problem with limits is reached from its problem
 without them (:mod:`flexbvp.search.limited`); its homotopy, guess and planning apply only there:
-the limits are always moved and smoothed by that search.
+the limits are always moved and smoothed by that search. A problem on a tip path in ``s`` (its
+timing law planned, ``t_final`` free or given) goes to :mod:`flexbvp.search.timing_law`: the
+fixed-time problem at the guess, ``t_final`` released, the limits smoothed.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from .limited import solve_with_limits
 from .loop import SEARCH_ORDER, resolved_options, search
 from .modes import ModesPath
 from .paths import Path
+from .timing_law import solve_on_path
 
 #: Every path of a solve, in the order they run.
 PATHS: tuple[Path, ...] = (*SEARCH_ORDER, ModesPath(), LoadHomotopyPath())
@@ -82,6 +85,9 @@ def solve(
     """
     sink = fan_out(log_event, events, None if progress is None else text_sink(progress))
     options = resolved_options(problem, options, method)
+    if problem.task.path_parameter == "s":  # the timing law planned (flexbvp.search.timing_law)
+        _refuse_on_path(problem, guess)
+        return solve_on_path(problem, options, sink, planning=planning)
     if problem.limits.any:  # the problem without them first (flexbvp.search.limited)
         if planning is not None and not isinstance(planning.ocp, LimitedProblem):
             raise ConfigError("planning: it was built without the problem's limits")
@@ -106,3 +112,17 @@ def solve(
         guess=guess,
         guess_R_scale=guess_R_scale,
     )
+
+
+def _refuse_on_path(problem, guess) -> None:
+    """What the search of a tip path in s does not take, refused rather than ignored."""
+    errors = []
+    if guess is not None:
+        errors.append(
+            "guess: not taken on a tip path in s (the search starts from the timing law's own "
+            "first guess at t_final_guess)"
+        )
+    if getattr(problem.solver, "homotopy", None) is not None:
+        errors.append("solver.homotopy: not taken on a tip path in s")
+    if errors:
+        raise ConfigError(errors)
