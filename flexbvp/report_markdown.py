@@ -118,7 +118,7 @@ def _problem_section(solution) -> list[str]:
     payload = problem.robot.payload
     if payload.mass or payload.inertia:
         lines += [f"Payload at the tip: {_g(payload.mass)} kg, {_g(payload.inertia)} kg·m².", ""]
-    on_path = getattr(task, "path_parameter", "t") == "s"
+    on_path = task.path_parameter == "s"
     variable = "s" if on_path else "t"
     path = ", ".join(
         f"{coordinate}({variable}) = {expression.source}" for coordinate, expression in task.tip
@@ -169,7 +169,7 @@ def _objective_line(solution) -> str:
         weight = f"Q = {_matrix(objective.Q)}, "
     kind = _OBJECTIVES.get(objective.kind, objective.kind)
     line = f"- **Objective**: {kind}; {weight}R = {_matrix(R)}"
-    if getattr(solution.problem.task, "path_parameter", "t") != "s":
+    if solution.problem.task.path_parameter != "s":
         return line + "; cost J = ∫ (xᵀQx + uᵀRu) dt (eq. 13)."
     R_s = solution.ocp.R[-1, -1] * solution.R_scale
     cost = "∫ (xᵀQx + uᵀRu + R_s s̈²) dt"
@@ -180,7 +180,7 @@ def _objective_line(solution) -> str:
 def _final_time_lines(solution) -> list[str]:
     """tf on a tip path in s: given, or free in its range (inside it, or at a bound)."""
     task = solution.problem.task
-    if not getattr(task, "t_final_free", False):
+    if not task.t_final_free:
         return []
     low, high = task.t_final_range
     record = solution.free_time or {}

@@ -79,16 +79,12 @@ def column_units(header: list[str], layout) -> dict[str, str]:
     return units
 
 
-def _on_path_in_s(layout) -> bool:
-    return bool(getattr(layout, "timing", False))
-
-
 def trajectory_header(layout) -> list[str]:
     """The column names of ``trajectory.csv`` for an arm with ``layout``: on a tip path in s
     also ``t_final`` (after ``t``) and ``s``, ``s_dot`` (after the elastic rates); ``u_i`` are
     the redundant joints' accelerations (the path's ``s_ddot`` is not among them)."""
     n, r, nu, N = layout.n, layout.r, len(layout.redundant), layout.N
-    timing = _on_path_in_s(layout)
+    timing = layout.timing
     header = ["t", "t_final"] if timing else ["t"]
     header += [f"theta_{i}" for i in range(1, n + 1)]
     header += [f"theta_dot_{i}" for i in range(1, n + 1)]
@@ -111,7 +107,7 @@ def trajectory_table(solution, points: int | None = None) -> tuple[list[str], np
         points = solution.problem.output.samples
     s = solution.evaluate(np.linspace(0.0, solution.t_final, points))
     layout = solution.layout
-    timing = _on_path_in_s(layout)
+    timing = layout.timing
     columns = [
         s["t"][None],
         *([np.full((1, points), solution.t_final)] if timing else []),
@@ -140,7 +136,8 @@ def summary(solution) -> dict:
         **solution.summary(),
         "columns": column_units(trajectory_header(solution.layout), solution.layout),
     }
-    if solution.problem.limits.any:
+    # a tip path in s always has one: s_dot >= 0 (limits.path_speed.0)
+    if solution.problem.limits.any or solution.problem.task.path_parameter == "s":
         out["limits"] = limits_summary(solution)
     return out
 

@@ -119,6 +119,9 @@ def load_solution(
     problem = load_problem(folder / "config.resolved.yaml")
     smoothing = _smoothing(summary)
     planning, caveat = _planning(problem, smoothing, progress)
+    if problem.task.path_parameter == "s":
+        # the plan's own final time: the one found when it was free (the problem holds the guess)
+        planning = _at_final_time(planning, summary.get("t_final", problem.task.t_final))
     ocp = planning.ocp
     rows = 2 * ocp.layout.N
     if y.shape[0] != rows or not np.isclose(t[-1], ocp.t_final) or t[0] != 0.0:
@@ -155,6 +158,8 @@ def load_solution(
     solution.problem = problem  # with its limits, whichever equations the plan solves
     if smoothing is not None:
         solution.smoothing = smoothing  # as the solve recorded it (not made again)
+    if isinstance(summary.get("t_final_search"), dict):
+        solution.free_time = dict(summary["t_final_search"])
     if caveat:
         solution.extra_warnings.append(caveat)
     return solution
@@ -171,7 +176,8 @@ def _planning(problem, smoothing: dict | None, progress):
     control law, so the controls and torques, depends on that weight."""
     from .planner import build  # the model and generated code: only when a folder is read
 
-    if not problem.limits.any:
+    on_path = problem.task.path_parameter == "s"  # s_dot >= 0: always a limited problem
+    if not (problem.limits.any or on_path):
         return build(problem, progress), ""
     if smoothing is None:
         return build(replace(problem, limits=Limits()), progress), ""
@@ -191,6 +197,13 @@ def _planning(problem, smoothing: dict | None, progress):
         )
     items = _solved_items(planning.ocp.items, smoothing.get("solved_limits"))
     return replace(planning, ocp=at(eps=eps, cost_scale=scale, items=items)), caveat
+
+
+def _at_final_time(planning, t_final):
+    """``planning`` with its (autonomous) problem on ``[0, t_final]``."""
+    ocp = planning.ocp.at()
+    ocp.t_final = float(t_final)
+    return replace(planning, ocp=ocp)
 
 
 def _solved_items(items, solved: dict | None):

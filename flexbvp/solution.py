@@ -311,9 +311,9 @@ class Solution:
         when free, ``t_final_range`` and ``t_final_search`` (docs/outputs.md); nothing on a
         path in t, whose timing the path fixes."""
         task = self.problem.task
-        if getattr(task, "path_parameter", "t") != "s":
+        if task.path_parameter != "s":
             return {}
-        free = bool(getattr(task, "t_final_free", False))
+        free = bool(task.t_final_free)
         if not free:
             return {"t_final_free": False}
         return {

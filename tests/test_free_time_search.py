@@ -108,19 +108,39 @@ def test_the_released_final_time_is_the_closed_form_optimum(method, w, t_guess):
     T = tf_optimal(w)
     assert_allclose(-result.sol([0.0])[3, 0], -6 * D / T**2, rtol=1e-6)
     assert_allclose(result.sol([T])[0, 0], 0.0, atol=1e-8)
-    assert [phase.name for phase in result.phases] == ["fixed", "release"]
+    assert [phase.name for phase in result.phases] == ["fixed", "walk", "release"]
+    # the walk's last two fixed-time solves bracket tf*, and Newton from between them needs
+    # the whole step only: the start, then w itself
+    walk, release = result.phases[1:]
+    solved = [t_guess] + [step.p for step in walk.steps[:-1] if step.success]
+    assert min(solved[-2:]) < T < max(solved[-2:])
+    assert_allclose(walk.steps[-1].p, T, rtol=0.1)  # the secant's estimate
+    assert len(release.steps) == 2 and all(step.success for step in release.steps)
 
 
-def test_a_far_guess_is_released_by_the_continuation_in_the_weight():
+def test_a_far_guess_is_walked_to_the_optimum():
     # from tf = 10 the fixed-time extremal is the optimum for w0 = 18 D^2 / 10^4 = 4e-3: the
-    # weight 1000 is 2.5e5 times further, more than one Newton solve is asked to cover
+    # weight 1000 is 2.5e5 times further, and tf* = 0.449 s is 22 times shorter
+    result = search(10.0, (0.05, 20.0), 1000.0, "collocation")
+    assert result.success, result.message
+    assert_allclose(result.t_final, tf_optimal(1000.0), rtol=1e-7)
+    walk = result.phases[1]
+    assert walk.name == "walk" and len(walk.steps) >= 8  # factors of at most 1.5
+    solved = [step.p for step in walk.steps[:-1] if step.success]
+    assert solved == sorted(solved, reverse=True) and solved[-1] < tf_optimal(1000.0)
+
+
+def test_without_the_walk_the_weight_continuation_releases_a_far_guess(monkeypatch):
+    # the fallback when the walk stalls: the continuation in the weight from the guess's own
+    # w0 = 4e-3 to 1000, the whole step (Newton) failing first, shorter steps reaching w
+    import flexbvp.search.free_time as free_time
+
+    monkeypatch.setattr(free_time._FreeTimeSearch, "walk", lambda self, end: end)
     result = search(10.0, (0.05, 20.0), 1000.0, "collocation")
     assert result.success, result.message
     assert_allclose(result.t_final, tf_optimal(1000.0), rtol=1e-7)
     release = result.phases[-1]
     assert release.name == "release"
-    # the start (the fixed-time extremal, exact at w0), the whole step (Newton) failing, then
-    # shorter steps reaching w
     assert release.steps[0].success and not release.steps[1].success
     assert release.steps[-1].success and release.steps[-1].p == 1000.0
 
@@ -234,7 +254,7 @@ def test_minimum_time_with_a_bounded_control_is_the_bang_bang_time(method, optio
     result = minimum_time(method, target, method_options=options)
     assert result.success, result.message
     assert result.eps == target and result.bound is None
-    assert [phase.name for phase in result.phases] == ["fixed", "release", "smoothing"]
+    assert [phase.name for phase in result.phases] == ["fixed", "walk", "release", "smoothing"]
     # tf approaches the bang-bang time 2 sqrt(x0) at the barrier's first-order rate
     assert_allclose(result.t_final - TF, tf_smoothed(target) - TF, rtol=0.05)
     assert abs(result.t_final - TF) <= 1.1 * target * TF

@@ -51,19 +51,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..diagnostics import STATUS_LIMITS
-from ..events import Note, Sink, emit
+from ..events import Note, Sink, Step, emit
 from ..solvers.api import solve_problem
 from ..solvers.base import BVP, BVPSolution
 from ..solvers.continuation import continuation
-from ..solvers.continuation_records import StepRecord
+from ..solvers.continuation_records import StepRecord, auto_scale
 from ..solvers.free_time import (
     AutonomousProblem,
     ParameterMethod,
     free_final_time,
     parameters_as_states,
 )
+from ..solvers.mesh import coarsen
 from ..solvers.settings import ContinuationSettings
 from ..solvers.smoothing import SmoothingSchedule, smooth_out
+from ..solvers.step_control import StepController, StepPolicy
 
 __all__ = [
     "STATUS_BOUND",
@@ -83,6 +85,9 @@ STATUS_RELEASE = 13
 #: (the bound is not a minimum over the range).
 STATUS_BOUND = 14
 
+#: The walk in tf (phase 2): short steps, so that the zero of ``w + H`` is bracketed closely
+#: and the released problem's Newton starts near it.
+WALK_POLICY = StepPolicy(initial_factor=1.25, max_factor=1.5)
 #: ``_End.bound`` of a final time that is not free at all.
 _HELD = "held"
 #: ``t_guess`` is at a bound when it is within this (relative) of it.
@@ -309,18 +314,11 @@ class _FreeTimeSearch:
     def fixed(self, eps, t_final: float, tau, y, name: str = "fixed") -> _End:
         """The problem at ``eps`` with tf held at ``t_final``, from ``(tau, y)``."""
         began = time.perf_counter()
-        solution = solve_problem(
-            fixed_final_time(self.problem(eps), t_final),
-            tau,
-            y,
-            method=self.options.method,
-            tol=self.options.tol,
-            max_nodes=self.options.max_nodes,
-            time_limit=self.time_left(),
-            **dict(self.options.method_options),
-        )
+        solution = self.solve_fixed(eps, t_final, tau, y, self.options.tol)
         end = _End(solution, t_final, eps)
-        self.record(name, solution.success, solution.message, end, [_record(solution)], began)
+        self.record(
+            name, solution.success, solution.message, end, [_record(solution, t_final)], began
+        )
         if not solution.success:
             raise _Failed(
                 STATUS_FIXED_TIME if name == "fixed" else STATUS_BOUND,
@@ -340,6 +338,9 @@ class _FreeTimeSearch:
             tf >= high * (1 - _AT_BOUND) and slope <= 0
         ):
             return self.at_bound(end, "lower" if slope >= 0 else "upper")
+        end = self.walk(end)
+        if end.bound is not None:
+            return end
         began = time.perf_counter()
         path = _WeightPath(-self.hamiltonian(end)[0], self.weight)
         z = np.vstack([end.solution.y, np.full(end.solution.t.size, tf)])
@@ -371,6 +372,97 @@ class _FreeTimeSearch:
                 released,
             )
         return released
+
+    def walk(self, end: _End) -> _End:
+        """Phase 2a: fixed-time solves from ``end`` towards the bound that ``F' = w + H``
+        points away from, until ``F'`` changes sign; then the fixed-time solution at the
+        secant estimate of its zero. At the bound with ``F'`` of one sign all the way, the
+        bound (its KKT sign holds); stalled before either, the last solution."""
+        slope = self.stationarity(end)
+        side = "lower" if slope > 0 else "upper"
+        target = self.t_range[0 if side == "lower" else 1]
+        if slope == 0.0 or end.t_final == target:
+            return end
+        began = time.perf_counter()
+        loose = self.options.policy.loose_tol(self.options.tol)
+        controller = StepController.begin(WALK_POLICY, end.t_final, target, loose)
+        steps, last, last_slope = [], end, slope
+        while not controller.done:
+            trial = controller.next_trial()
+            tau, y = _warm_start(last.solution, loose, self.options.max_nodes)
+            solution = self.solve_fixed(end.eps, trial.p, tau, y, loose)
+            steps.append(_record(solution, trial.p))
+            self.step_event(steps, trial.factor)
+            if not solution.success:
+                controller = controller.reject(trial)
+                if controller.stalled:
+                    break
+                continue
+            easy = WALK_POLICY.is_easy(solution.niter, solution.nodes, np.size(tau))
+            controller = controller.accept(trial, easy=easy)
+            here = _End(solution, trial.p, end.eps)
+            here_slope = self.stationarity(here)
+            if np.sign(here_slope) != np.sign(slope):
+                return self.bracketed(last, last_slope, here, here_slope, steps, began)
+            last, last_slope = here, here_slope
+        reached = controller.done
+        message = (
+            f"w + H kept its sign to the {side} bound"
+            if reached
+            else f"the fixed-time problem stopped converging at t_final = {last.t_final:.6g} s"
+        )
+        self.record("walk", reached, message, last, steps, began)
+        return self.at_bound(last, side) if reached else last
+
+    def bracketed(self, one: _End, f_one: float, other: _End, f_other: float, steps, began):
+        """The walk's end: ``w + H`` changed sign between ``one`` and ``other``; the
+        fixed-time problem at the secant estimate of its zero, at the asked tolerance."""
+        root = _secant(one.t_final, f_one, other.t_final, f_other)
+        near = other if abs(f_other) < abs(f_one) else one
+        solution = self.solve_fixed(near.eps, root, near.solution.t, near.solution.y, None)
+        steps.append(_record(solution, root))
+        self.step_event(steps, max(root / near.t_final, near.t_final / root))
+        found = _End(solution, root, near.eps) if solution.success else near
+        message = (
+            f"w + H changed sign between t_final = {one.t_final:.6g} and {other.t_final:.6g} s"
+        )
+        self.record("walk", True, message, found, steps, began)
+        return found
+
+    def step_event(self, steps, factor: float) -> None:
+        """The walk's last solve as a :class:`~flexbvp.events.Step` (as a continuation's)."""
+        step = steps[-1]
+        emit(
+            self.events,
+            Step(
+                len(steps),
+                step.p,
+                f"t_final = {step.p:.6g} s",
+                f"factor {factor:.3g}",
+                "converged" if step.success else "failed",
+                "" if step.success else step.message,
+                step.nodes,
+                step.niter,
+                step.time_s,
+                factor,
+                kind="walk",
+            ),
+        )
+
+    def solve_fixed(self, eps, t_final: float, tau, y, tol: float | None) -> BVPSolution:
+        """One solve of the problem at ``eps`` with tf held at ``t_final`` (to ``tol``, default
+        the asked one)."""
+        tol = self.options.tol if tol is None else tol
+        return solve_problem(
+            fixed_final_time(self.problem(eps), t_final),
+            tau,
+            y,
+            method=self.options.method,
+            tol=tol,
+            max_nodes=self.options.max_nodes,
+            time_limit=self.time_left(),
+            **dict(self.options.method_options),
+        )
 
     def at_bound(self, end: _End, side: str) -> _End:
         """The fixed-time problem at the bound ``side`` from ``end``, and its KKT sign."""
@@ -581,10 +673,24 @@ def _split(solution: BVPSolution) -> tuple[BVPSolution, float]:
     return solution, tf
 
 
-def _record(solution: BVPSolution):
-    """A single solve as a continuation's :class:`StepRecord` (p = 1)."""
+def _warm_start(solution: BVPSolution, tol: float, max_nodes: int):
+    """``solution`` on the mesh its residual predicts for ``tol`` (collocation only ever adds
+    nodes: a walk of warm starts would ratchet them up)."""
+    t, y = np.asarray(solution.t), np.asarray(solution.y)
+    if not callable(solution.sol) or t.size < 4:
+        return t, y
+    return coarsen(t, y, solution.sol, scale=auto_scale(y), tol=tol, max_nodes=max_nodes)
+
+
+def _secant(t0: float, f0: float, t1: float, f1: float) -> float:
+    """The zero of the line through ``(t0, f0)`` and ``(t1, f1)`` (``f0 f1 < 0``)."""
+    return float(t0 - f0 * (t1 - t0) / (f1 - f0))
+
+
+def _record(solution: BVPSolution, p: float = 1.0):
+    """A single solve as a continuation's :class:`StepRecord` (at ``p``)."""
     return StepRecord(
-        1.0,
+        float(p),
         bool(solution.success),
         int(solution.nodes),
         int(solution.niter),

@@ -193,4 +193,10 @@ def _step_dict(phase: str, step) -> dict:
 
 
 #: What each phase's step parameter is (flexbvp.search.free_time).
-_FIELD = {"fixed": "solve", "release": "time weight", "smoothing": "eps", "bound": "solve"}
+_FIELD = {
+    "fixed": "t_final",
+    "walk": "t_final",
+    "release": "time weight",
+    "smoothing": "eps",
+    "bound": "t_final",
+}
