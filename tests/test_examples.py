@@ -28,6 +28,7 @@ def test_example_names_and_descriptions():
         "elastic-tip",
         "paper-deflection-torque-limited",
         "three-link-joint-limits",
+        "minimum-time",
     ]
     for description in EXAMPLES.values():
         assert isinstance(description, str) and description and "\n" not in description
@@ -54,7 +55,7 @@ def test_unknown_example_lists_the_names():
         ConfigError,
         match=r"^unknown example 'paper' \(examples: paper-deflection, paper-joint-velocity, "
         r"three-link, three-link-1e-6, four-link, rest-to-rest, elastic-tip, "
-        r"paper-deflection-torque-limited, three-link-joint-limits, "
+        r"paper-deflection-torque-limited, three-link-joint-limits, minimum-time, "
         r"sweep-initial-configuration, sweep-torque-limit\)$",
     ):
         example_text("paper")

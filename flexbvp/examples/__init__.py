@@ -41,6 +41,9 @@ EXAMPLES: dict[str, str] = {
     "three-link-joint-limits": (
         "the three-link circle with the elbow kept bent (theta_3 <= -1.2 rad), off the singularity"
     ),
+    "minimum-time": (
+        "the paper's arm rest to rest along x = 2 cos(2 s) in least time, |tau| <= (80, 5) N m"
+    ),
 }
 #: Example sweep files (docs/sweep.md): ``flexbvp example NAME`` prints them too.
 SWEEP_EXAMPLES: dict[str, str] = {

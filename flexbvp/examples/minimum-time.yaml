@@ -4,17 +4,20 @@
 # path parameter s from 0 to 1 (the paper's x = 2 cos(t) on [0, 2] at s = t / 2), the timing law
 # s(t) and the final time chosen by the planner (docs/minimum-time.md).
 #
-# - objective kind time: cost t_final + R * integral of (u^2 + s_ddot^2) dt (R_s = R by
+# - objective kind time: cost t_final + R * integral of (u^2 + s_ddot^2) dt (R_s = R, also the
 #   default). R = 1e-4 regularises the bang-bang control that the pure minimum-time problem
-#   has; the term is a small part of the cost.
+#   has; at the optimum the term is 0.18 of the cost 0.746, the rest is t_final.
 # - the bounds |tau_1| <= 80 N m, |tau_2| <= 5 N m cut the optimum without them (whose peaks are
 #   115.6 N m and 7.29 N m), so both bind on arcs.
 # - rest to rest: s_dot = 0 at both ends, every joint rate and elastic coordinate zero at
 #   t_final (theta_dot_2 follows from the task); theta_1 is free at the end.
 # - t_final in [0.5, 10] s, solved from the guess 2 s.
 # The independent direct method (benchmarks/bench_min_time.py, CasADi: Hermite-Simpson on 400,
-# 800 and 1600 intervals, Richardson) gives the optimum of tests/data/min_time_reference.json,
-# which tests/test_minimum_time.py compares with this file's solve.
+# 800 and 1600 intervals, Richardson; tests/data/min_time_reference.json) finds t_final =
+# 0.56796 s, tau_2 on +5 over [0.089, 0.129] s and on -5 over [0.187, 0.233] s, tau_1 on -80
+# from 0.517 s to the end; s_dot >= 0 binds only at the ends. tests/test_minimum_time.py
+# compares this file's solve with it. The elastic coordinates reach 0.45 and 0.56 m, beyond the
+# linear model's range: a numerical benchmark, not a motion to run on the arm.
 # The rest of the arm, the start and the model are those of paper-deflection.
 name: minimum-time
 robot:
@@ -54,5 +57,6 @@ final:                            # at rest at t_final
 objective:
   kind: time                      # Q = 0, cost t_final + integral of (u^T R u + R_s s_ddot^2)
   R: 1.0e-4
+  R_s: 1.0e-4                     # the weight of s_ddot^2: R, as the reference
 limits:
   torque: [80.0, 5.0]             # N m: |tau_1| <= 80, |tau_2| <= 5
