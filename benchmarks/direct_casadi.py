@@ -72,6 +72,7 @@ did not converge is not a time.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import platform
 import statistics
@@ -145,11 +146,13 @@ _CASADI_FUNCTIONS = {
 }
 
 
-def casadi_path(ca, source: str, t):
-    """The task's tip path ``source`` (a problem file's expression of ``t``) in CasADi symbolics.
+def casadi_path(ca, source: str, t, parameter: str = "t"):
+    """The task's tip path ``source`` (a problem file's expression of ``parameter``, the time
+    ``t`` or the path parameter ``s``) in CasADi symbolics, with the symbol ``t`` standing for it.
 
     Written from the text with Python's ``ast``, not from flexbvp's parsed expression; the model
-    check compares it and its two time derivatives with ``task.tip_jets``.
+    check compares it and its two time derivatives with ``task.tip_jets``. A name other than
+    ``parameter``, ``pi`` and ``E`` is refused, so a path in ``s`` that uses ``t`` is too.
     """
     import ast
 
@@ -159,7 +162,7 @@ def casadi_path(ca, source: str, t):
         if isinstance(node, ast.Constant) and isinstance(node.value, int | float):
             return float(node.value)
         if isinstance(node, ast.Name):
-            names = {"t": t, "pi": math.pi, "E": math.e}
+            names = {parameter: t, "pi": math.pi, "E": math.e}
             if node.id not in names:
                 raise ValueError(f"unknown name {node.id!r} in the path {source!r}")
             return names[node.id]
@@ -200,6 +203,20 @@ def _solve_affine(ca, expression, unknowns):
     b = ca.substitute(expression, unknowns, ca.SX.zeros(unknowns.shape))
     # one unknown: the division itself (ca.solve would go through a symbolic QR)
     return -b / A if A.shape == (1, 1) else -ca.solve(A, b)
+
+
+@dataclasses.dataclass(frozen=True)
+class PathInS:
+    """The task on a path in ``s`` (``ChainArm.path_in_s``), as CasADi functions:
+    ``path(s) -> X, X', X''`` (derivatives in s), ``constraint(s, s', theta, theta') -> g, g'``,
+    ``on_path(s, theta, theta') -> g, dg/dtheta_d, theta_d'`` (at s' = 0, for Newton),
+    ``accelerations(s, s', v, q, q', u) -> theta'', Phi''`` and ``torques(...) -> tau``."""
+
+    path: object
+    constraint: object
+    on_path: object
+    accelerations: object
+    torques: object
 
 
 _WELL_CONDITIONED = 1e3  # condition number of dg/dtheta_d at the model check's states
@@ -316,18 +333,33 @@ class ChainArm:
         self.dynamics = ca.Function("dynamics", [q, qd], [mass_matrix, forcing])
         self.tip_rows = np.array(tip_rows).reshape(len(tip_rows), r)
 
-        # the task constraint and its derivatives (rigid tip, eqs. 6 and 9)
-        t = ca.SX.sym("t")
-        path = ca.vertcat(*(casadi_path(ca, source, t) for source in self.path_sources))
-        self.path = ca.Function(
-            "path", [t], [path, ca.jacobian(path, t), ca.jacobian(ca.jacobian(path, t), t)]
-        )
+        # the task constraint and its derivatives (rigid tip, eqs. 6 and 9); a path in the path
+        # parameter s has its own (``path_in_s``), the timing law s(t) being unknown
+        self.path_parameter = getattr(task, "path_parameter", "t")
+        if self.path_parameter == "t":
+            self._task_in_t(th, thd, q, qd)
+
+    def rigid_tip(self, th):
+        """The constrained coordinates of the rigid tip (x before y) for joint angles ``th``."""
+        ca = self.ca
         absolute = ca.cumsum(th)
         rigid_tip = {
             "x": sum(L * ca.cos(absolute[i]) for i, L in enumerate(self.lengths)),
             "y": sum(L * ca.sin(absolute[i]) for i, L in enumerate(self.lengths)),
         }
-        g = ca.vertcat(*(rigid_tip[c] for c in self.coordinates)) - path
+        return ca.vertcat(*(rigid_tip[c] for c in self.coordinates))
+
+    def _task_in_t(self, th, thd, q, qd):
+        """The task on the path of ``t``: ``constraint``, ``dependent``, ``accelerations`` and
+        ``torques`` as functions of ``(t, ...)``."""
+        ca, n, r = self.ca, self.n, self.r
+        mass_matrix, forcing = self.dynamics(q, qd)
+        t = ca.SX.sym("t")
+        path = ca.vertcat(*(casadi_path(ca, source, t) for source in self.path_sources))
+        self.path = ca.Function(
+            "path", [t], [path, ca.jacobian(path, t), ca.jacobian(ca.jacobian(path, t), t)]
+        )
+        g = self.rigid_tip(th) - path
         g_dot = ca.jacobian(g, th) @ thd + ca.jacobian(g, t)
         thdd = ca.SX.sym("theta_ddot", n)
         g_ddot = ca.jacobian(g_dot, th) @ thd + ca.jacobian(g_dot, thd) @ thdd
@@ -354,11 +386,66 @@ class ChainArm:
         tau = ca.mtimes(mass_matrix[:n, :], qdd) + forcing[:n]
         self.torques = ca.Function("torques", [t, q, qd, u], [tau])
 
-    def follow(self, times, theta_red, theta_red_dot, dependent_start):
+    def path_in_s(self, sources: list[str]) -> PathInS:
+        """The task on a path in the path parameter ``s`` (one text per constrained coordinate,
+        x before y), with the timing law ``s(t)`` unknown: ``g = X_tip(theta) - X(s)``,
+        ``g' = J theta' - X'(s) s'`` and ``g'' = J theta'' + J' theta' - X'(s) v - X''(s) s'^2``
+        with ``v = s''`` (the chain rule; ``'`` on X is d/ds, elsewhere d/dt)."""
+        ca, n, r = self.ca, self.n, self.r
+        th, thd = ca.SX.sym("theta", n), ca.SX.sym("theta_dot", n)
+        ph, phd = ca.SX.sym("Phi", r), ca.SX.sym("Phi_dot", r)
+        q, qd = ca.vertcat(th, ph), ca.vertcat(thd, phd)
+        s, s_dot, v = ca.SX.sym("s"), ca.SX.sym("s_dot"), ca.SX.sym("v")
+        path = ca.vertcat(*(casadi_path(ca, source, s, "s") for source in sources))
+        slope = ca.jacobian(path, s)
+        curvature = ca.jacobian(slope, s)
+        tip = self.rigid_tip(th)
+        jacobian = ca.jacobian(tip, th)
+        g = tip - path
+        g_dot = jacobian @ thd - slope * s_dot
+        thdd = ca.SX.sym("theta_ddot", n)
+        g_ddot = (
+            jacobian @ thdd
+            + ca.jacobian(jacobian @ thd, th) @ thd
+            - slope * v
+            - curvature * s_dot**2
+        )
+        dep, red = self.dependent_joints, self.redundant
+        rates = _solve_affine(ca, g_dot, thd[dep])
+        u = ca.SX.sym("u", len(red))
+        theta_ddot = ca.SX.zeros(n)
+        theta_ddot[red] = u
+        theta_ddot[dep] = _solve_affine(ca, ca.substitute(g_ddot, thdd[red], u), thdd[dep])
+        mass_matrix, forcing = self.dynamics(q, qd)
+        if r:
+            M21, M22 = mass_matrix[n:, :n], mass_matrix[n:, n:]
+            phi_ddot = -ca.solve(M22, ca.mtimes(M21, theta_ddot) + forcing[n:])
+        else:
+            phi_ddot = ca.SX.zeros(0)
+        tau = ca.mtimes(mass_matrix[:n, :], ca.vertcat(theta_ddot, phi_ddot)) + forcing[:n]
+        timed = [s, s_dot, v, q, qd, u]
+        return PathInS(
+            path=ca.Function("path_s", [s], [path, slope, curvature]),
+            constraint=ca.Function("constraint_s", [s, s_dot, th, thd], [g, g_dot]),
+            # Newton on the dependent angles at a value of s (their rates at s' = 0)
+            on_path=ca.Function(
+                "on_path",
+                [s, th, thd],
+                [g, ca.jacobian(g, th[dep]), ca.substitute(rates, s_dot, 0)],
+            ),
+            accelerations=ca.Function("accelerations_s", timed, [theta_ddot, phi_ddot]),
+            torques=ca.Function("torques_s", timed, [tau]),
+        )
+
+    def follow(self, times, theta_red, theta_red_dot, dependent_start, dependent=None):
         """The dependent angles and rates on the task for given redundant ones (rows of
         ``theta_red``, ``theta_red_dot`` at ``times``), by Newton on the constraint from
-        ``dependent_start`` at ``times[0]``, continued in time (``times`` sorted)."""
+        ``dependent_start`` at ``times[0]``, continued in time (``times`` sorted).
+
+        ``dependent(t, theta, theta_dot) -> (g, dg/dtheta_d, rates)`` is the task's
+        (``self.dependent``) unless given: for a path in s, ``times`` are values of s."""
         dep, red = self.dependent_joints, self.redundant
+        dependent = self.dependent if dependent is None else dependent
         angles = np.empty((len(dep), times.size))
         rates = np.empty_like(angles)
         value = np.array(dependent_start, dtype=float)
@@ -367,14 +454,14 @@ class ChainArm:
             theta[red], theta_dot[red] = theta_red[:, k], theta_red_dot[:, k]
             for _ in range(50):
                 theta[dep] = value
-                g, slope, _ = self.dependent(tk, theta, theta_dot)
+                g, slope, _ = dependent(tk, theta, theta_dot)
                 step = np.linalg.solve(np.atleast_2d(np.array(slope)), np.array(g).ravel())
                 value = value - step
                 if np.max(np.abs(step)) < 1e-14:
                     break
             theta[dep] = value
             angles[:, k] = value
-            rates[:, k] = np.array(self.dependent(tk, theta, theta_dot)[2]).ravel()
+            rates[:, k] = np.array(dependent(tk, theta, theta_dot)[2]).ravel()
         return angles, rates
 
     def initial_dependent(self, problem) -> tuple[np.ndarray, np.ndarray]:
@@ -491,9 +578,9 @@ class ChainArm:
 # ----------------------------------------------------------------------------- transcription
 
 
-def graded_mesh(t_final: float, intervals: int) -> np.ndarray:
+def graded_mesh(t_final: float, intervals: int, grading: float = GRADING) -> np.ndarray:
     s = np.linspace(0.0, 1.0, intervals + 1)
-    return t_final * ((1 - GRADING) * s + GRADING * (1 - np.cos(np.pi * s)) / 2)
+    return t_final * ((1 - grading) * s + grading * (1 - np.cos(np.pi * s)) / 2)
 
 
 def _joint_vector(ca, n: int, redundant, dependent, of_redundant, of_dependent):
@@ -817,6 +904,448 @@ class DirectProblem:
             "u": U,
             "phi": X[2 * nr : 2 * nr + r] if r else None,
         }
+
+
+# ----------------------------------------------------------------------------- free final time
+
+
+class FreeTimeTranscription:
+    """Hermite-Simpson (separated form) with the final time ``tf`` a decision variable.
+
+    Time is scaled onto ``tau`` in ``[0, 1]`` (``t = tf tau``): every dynamics equation is
+    ``dx/dtau = tf f(x, z, u)`` and the cost ``w tf + tf int_0^1 L(x, z, u) dtau`` (Simpson
+    quadrature), ``tf`` within ``t_final_range`` (an equality when both ends are equal). The
+    algebraic equations ``alg(x, z) = 0`` and the path inequalities ``lower <= path(x, z, u) <=
+    upper`` hold at every node and midpoint. Autonomous problems only (no explicit ``t``).
+    Nothing here knows the arm: ``PathTimingProblem`` builds on it, and the tests solve the
+    double integrator's minimum-time problems with it.
+    """
+
+    def __init__(
+        self,
+        ca,
+        f,
+        running,
+        sizes: tuple[int, int, int],
+        intervals: int,
+        t_final_range: tuple[float, float],
+        time_weight: float = 0.0,
+        *,
+        alg=None,
+        path=None,
+        path_lower=(),
+        path_upper=(),
+        grading: float = 0.0,
+        objective_scale: float = 1.0,
+        expand: bool = True,
+        max_seconds: float | None = None,
+    ):
+        nx, nz, nu = sizes
+        self.ca, self.sizes, self.intervals = ca, sizes, intervals
+        self.tau = tau = graded_mesh(1.0, intervals, grading)
+        self.h = h = np.diff(tau)
+        self.tau_mid = tau[:-1] + h / 2
+        opti = ca.Opti()
+        N = intervals
+        T = opti.variable()
+        X, XM = opti.variable(nx, N + 1), opti.variable(nx, N)
+        U, UM = opti.variable(nu, N + 1), opti.variable(nu, N)
+        if nz:
+            Z, ZM = opti.variable(nz, N + 1), opti.variable(nz, N)
+        else:  # no algebraic variables: empty matrices in their place
+            Z, ZM = ca.DM.zeros(0, N + 1), ca.DM.zeros(0, N)
+        F, FM = f.map(N + 1)(X, Z, U), f.map(N)(XM, ZM, UM)
+        H = ca.repmat(ca.DM(h).T, nx, 1)
+        opti.subject_to(XM == (X[:, :-1] + X[:, 1:]) / 2 + T * H / 8 * (F[:, :-1] - F[:, 1:]))
+        opti.subject_to(X[:, 1:] == X[:, :-1] + T * H / 6 * (F[:, :-1] + 4 * FM + F[:, 1:]))
+        if alg is not None:
+            opti.subject_to(alg.map(N + 1)(X, Z) == 0)
+            opti.subject_to(alg.map(N)(XM, ZM) == 0)
+        if path is not None:
+            for Xv, Zv, Uv, m in ((X, Z, U, N + 1), (XM, ZM, UM, N)):
+                values = path.map(m)(Xv, Zv, Uv)
+                for row, (lo, hi) in enumerate(zip(path_lower, path_upper, strict=True)):
+                    if np.isfinite(lo):
+                        opti.subject_to(values[row, :] >= lo)
+                    if np.isfinite(hi):
+                        opti.subject_to(values[row, :] <= hi)
+        lo, hi = (float(v) for v in t_final_range)
+        if lo == hi:
+            opti.subject_to(T == lo)
+        else:
+            opti.subject_to(opti.bounded(lo, T, hi))
+        Ln, Lm = running.map(N + 1)(X, Z, U), running.map(N)(XM, ZM, UM)
+        integral = ca.sum2(ca.DM(h).T / 6 * (Ln[:, :-1] + 4 * Lm + Ln[:, 1:]))
+        self.integral_expr = T * integral
+        self.objective_expr = time_weight * T + T * integral
+        opti.minimize(objective_scale * self.objective_expr)
+        ipopt = {
+            "print_level": 0,
+            "tol": 1e-10,
+            "acceptable_iter": 0,
+            "max_iter": 3000,
+            "sb": "yes",
+        }
+        if max_seconds is not None:
+            ipopt["max_wall_time"] = float(max_seconds)
+        opti.solver("ipopt", {"print_time": False, "expand": expand}, ipopt)
+        self.opti, self.T = opti, T
+        self.vars = (X, Z, U, XM, ZM, UM)
+        self.path, self.t_final_range = path, (lo, hi)
+
+    def fix(self, node: int, row: int, value: float) -> None:
+        """State ``row`` at mesh node ``node`` (0 the start, -1 the end) equal to ``value``."""
+        self.opti.subject_to(self.vars[0][row, node] == value)
+
+    def start(self, t_final: float, trajectory) -> None:
+        """IPOPT's start: ``t_final`` and ``trajectory(tau) -> (x, z, u)`` (arrays of shape
+        ``(size, m)``) at the nodes and midpoints."""
+        X, Z, U, XM, ZM, UM = self.vars
+        self.opti.set_initial(self.T, t_final)
+        for tau, Xv, Zv, Uv in ((self.tau, X, Z, U), (self.tau_mid, XM, ZM, UM)):
+            x, z, u = trajectory(tau)
+            self.opti.set_initial(Xv, x)
+            if self.sizes[1]:
+                self.opti.set_initial(Zv, z)
+            self.opti.set_initial(Uv, u)
+
+    def start_from(self, result: dict) -> None:
+        """IPOPT's start from a solution on another mesh (linear interpolation in tau)."""
+
+        def trajectory(tau):
+            def at(name):
+                values = np.hstack([result[name], result[name + "_mid"]])
+                grid = np.concatenate([result["tau"], result["tau_mid"]])
+                order = np.argsort(grid, kind="stable")
+                return np.vstack([np.interp(tau, grid[order], row[order]) for row in values])
+
+            return at("x"), (at("z") if self.sizes[1] else None), at("u")
+
+        self.start(result["t_final"], trajectory)
+
+    def solve(self) -> dict:
+        started = time.perf_counter()
+        try:
+            sol = self.opti.solve()
+            ok = True
+        except RuntimeError:  # IPOPT did not succeed: its last iterate is in debug
+            sol = self.opti.debug
+            ok = False
+        elapsed = time.perf_counter() - started
+        stats = self.opti.stats()
+        X, Z, U, XM, ZM, UM = self.vars
+        nx, nz, nu = self.sizes
+
+        def value(v, rows, columns):
+            return np.array(sol.value(v)).reshape(rows, columns) if rows else np.zeros((0, columns))
+
+        N = self.intervals
+        t_final = float(sol.value(self.T))
+        result = {
+            "success": ok and bool(stats.get("success", False)),
+            "status": str(stats.get("return_status", "")),
+            "iterations": int(stats.get("iter_count", -1)),
+            "time_s": elapsed,
+            "t_final": t_final,
+            "cost": float(sol.value(self.objective_expr)),
+            "integral": float(sol.value(self.integral_expr)),
+            "tau": self.tau,
+            "tau_mid": self.tau_mid,
+            "x": value(X, nx, N + 1),
+            "x_mid": value(XM, nx, N),
+            "z": value(Z, nz, N + 1) if nz else np.zeros((0, N + 1)),
+            "z_mid": value(ZM, nz, N) if nz else np.zeros((0, N)),
+            "u": value(U, nu, N + 1),
+            "u_mid": value(UM, nu, N),
+        }
+        # every collocation point in time order, with the path quantities there
+        points = np.concatenate([self.tau, self.tau_mid])
+        order = np.argsort(points, kind="stable")
+        result["points_t"] = t_final * points[order]
+        result["order"] = order
+        if self.path is not None:
+            parts = [
+                np.array(self.path.map(m)(result[x], result[z], result[u])).reshape(-1, m)
+                for x, z, u, m in (("x", "z", "u", N + 1), ("x_mid", "z_mid", "u_mid", N))
+            ]
+            result["limited"] = np.hstack(parts)[:, order]
+        return result
+
+
+@dataclasses.dataclass(frozen=True)
+class PathTimingCase:
+    """A planning problem on a path in the path parameter ``s`` in ``[0, 1]`` with free timing.
+
+    ``problem`` gives the arm, the start, the final states, the limits and the objective's
+    ``R`` (and ``Q`` when the objective is not ``time``); the fields here are the ones the
+    problem file is gaining for a path in s (``task.tip`` in s, ``task.s_dot``,
+    ``task.t_final: free`` with ``t_final_range``, ``objective.R_s``, ``objective.time``), so
+    that a case can be stated before the file takes them (``from_problem`` reads them when
+    present).
+    """
+
+    problem: object
+    path: tuple[str, ...]  # X(s), one text per constrained coordinate (x before y)
+    t_final_range: tuple[float, float]
+    t_final_guess: float
+    time_weight: float = 1.0
+    R_s: float | None = None  # weight of v^2 = s''^2; None: R's mean diagonal entry
+    s_dot: tuple[float | None, float | None] = (0.0, None)  # at t = 0 and t = tf; None: free
+    minimum_time: bool = True  # Q = 0 (objective kind time); else the problem's Q
+    limits: object = None  # None: the problem's
+
+    @classmethod
+    def from_problem(cls, problem, **overrides) -> PathTimingCase:
+        """The case a problem file states (fields read where the schema has them), with
+        ``overrides`` replacing any of them."""
+        task, objective = problem.task, problem.objective
+        fields = {
+            "problem": problem,
+            "path": tuple(problem.to_dict()["task"]["tip"].values()),
+            "t_final_range": getattr(task, "t_final_range", None) or (task.t_final, task.t_final),
+            "t_final_guess": float(task.t_final),
+            "time_weight": getattr(
+                objective, "time_weight", 1.0 if objective.kind == "time" else 0
+            ),
+            "R_s": getattr(objective, "R_s", None),
+            "s_dot": tuple(getattr(task, "s_dot", (0.0, None))),
+            "minimum_time": objective.kind == "time",
+        }
+        fields.update(overrides)
+        return cls(**fields)
+
+    @property
+    def weight_s(self) -> float:
+        R = np.atleast_2d(np.asarray(self.problem.objective.R, dtype=float))
+        return float(np.mean(np.diag(R))) if self.R_s is None else float(self.R_s)
+
+
+class PathTimingProblem:
+    """The arm on a path in ``s`` with the timing law and ``tf`` free, by ``FreeTimeTranscription``.
+
+    Differential states ``x = [theta_r, theta_r', Phi, Phi', s, s']``, algebraic
+    ``z = [theta_d, theta_d']`` tied to the task by ``g = 0``, ``g' = 0`` (``ChainArm.path_in_s``)
+    at every node and midpoint, controls ``[u, v]`` with ``u = theta_r''`` and ``v = s''``.
+    Cost ``w tf + int (x^T Q x + u^T R u + R_s v^2) dt``; ``s' >= 0`` at every node and midpoint
+    with the problem's limits (torques of the full dynamics); start ``s = 0`` with the problem's
+    start (the dependent angles projected onto the task at s = 0), end ``s = 1`` with
+    ``final:``'s states. ``s_dot`` gives ``s'`` at either end (None: free).
+
+    ``prescribed_timing=True`` forces ``s = t / tf`` (``s' tf = 1`` at the start and ``v = 0``
+    at every node and midpoint, no end condition on s or s'): with ``tf`` fixed, the problem
+    on the path ``X(s)`` is then the one on the path ``X(t / tf)`` of ``t``, a check of this
+    transcription against ``DirectProblem``.
+    """
+
+    def __init__(
+        self,
+        ca,
+        arm: ChainArm,
+        case: PathTimingCase,
+        intervals: int,
+        *,
+        grading: float = 0.0,
+        prescribed_timing: bool = False,
+        max_seconds: float | None = None,
+    ):
+        problem = case.problem
+        n, r = arm.n, arm.r
+        red, dep = arm.redundant, arm.dependent_joints
+        nr, nd = len(red), len(dep)
+        self.arm, self.case, self.n, self.r, self.nr, self.nd = arm, case, n, r, nr, nd
+        self.limits = problem.limits if case.limits is None else case.limits
+        task = arm.path_in_s(list(case.path))
+        self.task = task
+        nx = 2 * nr + 2 * r + 2
+        self.s_row, self.s_dot_row = nx - 2, nx - 1
+        x, z, w = ca.SX.sym("x", nx), ca.SX.sym("z", 2 * nd), ca.SX.sym("w", nr + 1)
+        u, v = w[:nr], w[nr]
+        th = _joint_vector(ca, n, red, dep, x[:nr], z[:nd])
+        thd = _joint_vector(ca, n, red, dep, x[nr : 2 * nr], z[nd:])
+        ph, phd = x[2 * nr : 2 * nr + r], x[2 * nr + r : 2 * nr + 2 * r]
+        s, s_dot = x[self.s_row], x[self.s_dot_row]
+        q, qd = ca.vertcat(th, ph), ca.vertcat(thd, phd)
+        timed = (s, s_dot, v, q, qd, u)
+        _, phi_ddot = task.accelerations(*timed)
+        f = ca.Function("f", [x, z, w], [ca.vertcat(x[nr : 2 * nr], u, phd, phi_ddot, s_dot, v)])
+        g, g_dot = task.constraint(s, s_dot, th, thd)
+        alg = ca.Function("alg", [x, z], [ca.vertcat(g, g_dot)])
+        R = np.atleast_2d(np.asarray(problem.objective.R, dtype=float))
+        running = ca.bilin(ca.DM(R), u, u) + case.weight_s * v**2
+        weighs_phi = False
+        if not case.minimum_time:
+            Q = state_weight(problem, n, r)
+            weighs_phi = bool(np.any(Q[2 * n :, :]) or np.any(Q[:, 2 * n :]))
+            state = ca.vertcat(th, thd, ph, phd)
+            running += ca.bilin(ca.sparsify(ca.DM(Q)), state, state)
+        self.R = R
+        tau = task.torques(*timed)
+        self.torques = ca.Function("tau", [x, z, w], [tau])
+        names, values, lower, upper = [("s_dot", 0)], [s_dot], [0.0], [np.inf]
+        quantities = {
+            "torque": tau,
+            "joint_velocity": thd,
+            "joint_angle": th,
+            "acceleration": u,
+            "tip_deflection": ca.mtimes(ca.DM(arm.tip_rows), ph),
+        }
+        for kind in self.limits.KINDS:
+            for index, lo, hi in self.limits.intervals(kind):
+                names.append((kind, index))
+                values.append(quantities[kind][index])
+                lower.append(lo)
+                upper.append(hi)
+        self.path_names, self.path_lower, self.path_upper = names, np.array(lower), np.array(upper)
+        path = ca.Function("path", [x, z, w], [ca.vertcat(*values)])
+        # costs of order 1e-3 (deflection) to 1 (time): scaled so IPOPT's tolerance means something
+        scale = 1e3 if weighs_phi and not case.time_weight else 1.0
+        self.transcription = FreeTimeTranscription(
+            ca,
+            f,
+            ca.Function("L", [x, z, w], [running]),
+            (nx, 2 * nd, nr + 1),
+            intervals,
+            case.t_final_range,
+            case.time_weight,
+            alg=alg,
+            path=path,
+            path_lower=lower,
+            path_upper=upper,
+            grading=grading,
+            objective_scale=scale,
+            expand=task.accelerations.n_instructions() <= EXPAND_UP_TO,
+            max_seconds=max_seconds,
+        )
+        x0 = self._start_state(problem)
+        self.x0 = x0
+        free_start_rate = case.s_dot[0] is None or prescribed_timing
+        for row, value in enumerate(x0):
+            if row == self.s_dot_row and free_start_rate:
+                continue
+            self.transcription.fix(0, row, value)
+        for row, value in self._final_conditions(problem, prescribed_timing):
+            self.transcription.fix(-1, row, value)
+        if prescribed_timing:
+            # s' tf = 1 at the start and v = 0 at every node and midpoint: the collocation
+            # equations then give s = tau exactly. (s' tf = 1 at every point instead would leave
+            # v free to alternate between nodes and midpoints unseen by s, but felt by Phi.)
+            X, _, U, _, _, UM = self.transcription.vars
+            opti = self.transcription.opti
+            opti.subject_to(X[self.s_dot_row, 0] * self.transcription.T == 1)
+            opti.subject_to(U[nr, :] == 0)
+            opti.subject_to(UM[nr, :] == 0)
+        self._initial_guess(case.t_final_guess, uniform=prescribed_timing)
+
+    def _start_state(self, problem) -> np.ndarray:
+        """``x(0)``: the problem's start, the dependent angles on the task at s = 0."""
+        nr, r = self.nr, self.r
+        theta0 = np.asarray(problem.initial.theta, dtype=float)
+        theta_dot0 = np.asarray(problem.initial.theta_dot, dtype=float)
+        x0 = np.zeros(2 * nr + 2 * r + 2)
+        x0[:nr], x0[nr : 2 * nr] = theta0[self.arm.redundant], theta_dot0[self.arm.redundant]
+        x0[2 * nr : 2 * nr + r] = np.asarray(problem.initial.phi, dtype=float)
+        x0[2 * nr + r : 2 * nr + 2 * r] = np.asarray(problem.initial.phi_dot, dtype=float)
+        x0[self.s_dot_row] = self.case.s_dot[0] or 0.0
+        self.dependent_0, _ = self.arm.follow(
+            np.zeros(1),
+            theta0[self.arm.redundant, None],
+            theta_dot0[self.arm.redundant, None],
+            theta0[self.arm.dependent_joints],
+            dependent=self.task.on_path,
+        )
+        self.dependent_0 = self.dependent_0[:, 0]
+        return x0
+
+    def _final_conditions(self, problem, prescribed_timing: bool) -> list[tuple[int, float]]:
+        """``(row, value)`` of ``x`` fixed at the last node: ``s = 1`` and the end's ``s'``
+        (unless the timing is prescribed), and ``final:``'s blocks on the redundant joints (the
+        task then fixes the dependent ones, see ``DirectProblem._final_conditions``) and on
+        ``Phi``, ``Phi'``."""
+        final, nr, r = problem.final, self.nr, self.r
+        conditions = []
+        if not prescribed_timing:
+            conditions.append((self.s_row, 1.0))
+            if self.case.s_dot[1] is not None:
+                conditions.append((self.s_dot_row, float(self.case.s_dot[1])))
+        for name, first_row in (("theta", 0), ("theta_dot", nr)):
+            values = getattr(final, name)
+            if values is not None:
+                conditions += [
+                    (first_row + k, float(values[joint]))
+                    for k, joint in enumerate(self.arm.redundant)
+                ]
+        for name, first_row in (("phi", 2 * nr), ("phi_dot", 2 * nr + r)):
+            values = getattr(final, name)
+            if values is not None:
+                conditions += [(first_row + k, float(v)) for k, v in enumerate(values)]
+        return conditions
+
+    def _initial_guess(self, t_final: float, uniform: bool) -> None:
+        """A rest-to-rest timing law ``s = 3 tau^2 - 2 tau^3`` in ``tf = t_final`` (``s = tau``
+        if ``uniform``), the redundant joints at their start, the dependent ones on the task
+        (Newton, continued in s), ``Phi = 0``, the rates of the dependent joints 0 (as
+        ``DirectProblem``'s start, which this one is for a uniform timing law)."""
+        nr, nd = self.nr, self.nd
+        x0 = self.x0
+        arm = self.arm
+
+        def trajectory(tau):
+            order = np.argsort(tau, kind="stable")
+            s = tau if uniform else 3 * tau**2 - 2 * tau**3
+            x = np.zeros((x0.size, tau.size))
+            x[:nr] = x0[:nr, None]
+            x[self.s_row] = s
+            x[self.s_dot_row] = 1 / t_final if uniform else 6 * tau * (1 - tau) / t_final
+            angles = np.repeat(x0[:nr, None], tau.size, axis=1)
+            following, _ = arm.follow(
+                s[order],
+                angles,
+                np.zeros_like(angles),
+                self.dependent_0,
+                dependent=self.task.on_path,
+            )
+            z = np.zeros((2 * nd, tau.size))
+            z[:nd, order] = following
+            w = np.zeros((nr + 1, tau.size))
+            w[nr] = 0.0 if uniform else (6 - 12 * tau) / t_final**2
+            return x, z, w
+
+        self.transcription.start(t_final, trajectory)
+
+    def start_from(self, result: dict) -> None:
+        self.transcription.start_from(result)
+
+    def solve(self) -> dict:
+        """The transcription's solution with the arm's quantities: ``t`` (the nodes' times),
+        ``theta``, ``theta_dot``, ``phi``, ``phi_dot``, ``s``, ``s_dot``, ``u``, ``v`` at the
+        nodes, ``torque`` at every collocation point in time order, the cost's parts."""
+        result = self.transcription.solve()
+        nr, nd, r, n = self.nr, self.nd, self.r, self.n
+        red, dep = self.arm.redundant, self.arm.dependent_joints
+        x, z = result["x"], result["z"]
+        theta, theta_dot = np.empty((n, x.shape[1])), np.empty((n, x.shape[1]))
+        theta[red], theta[dep] = x[:nr], z[:nd]
+        theta_dot[red], theta_dot[dep] = x[nr : 2 * nr], z[nd:]
+        N = self.transcription.intervals
+        torques = [
+            np.array(self.torques.map(m)(result[a], result[b], result[c])).reshape(n, m)
+            for a, b, c, m in (("x", "z", "u", N + 1), ("x_mid", "z_mid", "u_mid", N))
+        ]
+        result.update(
+            {
+                "t": result["t_final"] * result["tau"],
+                "theta": theta,
+                "theta_dot": theta_dot,
+                "phi": x[2 * nr : 2 * nr + r],
+                "phi_dot": x[2 * nr + r : 2 * nr + 2 * r],
+                "s": x[self.s_row],
+                "s_dot": x[self.s_dot_row],
+                "controls": result["u"][:nr],
+                "v": result["u"][nr],
+                "torque": np.hstack(torques)[:, result["order"]],
+            }
+        )
+        return result
 
 
 # ----------------------------------------------------------------------------- comparison

@@ -1,0 +1,506 @@
+"""The minimum-time reference: the paper's arm at rest to rest along the paper's path under
+torque bounds, by the direct method with free final time.
+
+    python benchmarks/bench_min_time.py [--intervals 400,800,1600] [--R 1e-4] [--torque 80,5]
+                                        [--t-final-range 0.5,10] [--t-final-guess 2]
+                                        [--output FILE.md] [--reference FILE.json]
+
+(defaults: the case below, ``benchmarks/results/min_time_direct.md`` and
+``tests/data/min_time_reference.json``). Needs the optional extra ``bench`` (CasADi).
+
+The case (``minimum_time_case``): the arm of ``flexbvp example paper-deflection`` (rigid link 1
+of 2 m, flexible link 2 of 4 m with two modes, no damping, no gravity, rigid tip point), the tip
+on the path ``x = 2 cos(2 s)`` of the path parameter ``s`` in ``[0, 1]`` (y free, joint 1
+redundant), from the paper's start (``theta = (pi/3, 0.27)``, ``theta_2`` projected onto the
+task at ``s = 0``) at rest to ``s = 1`` at rest (``s' = 0``, ``theta' = 0``, ``Phi = 0``,
+``Phi' = 0``; ``theta_1`` free). Cost ``tf + R int (u^2 + v^2) dt`` (``v = s''``, ``R_s = R``),
+``tf`` in ``t_final_range``, ``|tau_i| <= T_i`` and ``s' >= 0`` at every node and midpoint.
+The problem file states it with the fields of a path in s (``task.t_final: free``,
+``objective.kind: time``); until the schema has them, the case is built here from the example
+and these numbers, not read from a file.
+
+``direct_casadi.PathTimingProblem`` transcribes it (Hermite-Simpson on a uniform mesh in
+``tau = t / tf``, ``tf`` a decision variable, IPOPT). First the same problem without the torque
+bounds on the coarsest mesh, whose peak torques say how far the bounds cut (``bound_from``);
+then the bounded problem on each mesh, the coarsest from a smooth rest-to-rest timing law, each
+finer one from the previous solution. Per mesh: ``tf``, the cost, the peak torques, the active
+arcs of each bound (``bench_limits.limit_report``: collocation points within 1e-6 of the bound's
+size, junctions extrapolated between the last point on and the first off the arc) and whether
+``s' >= 0`` binds inside ``(0, tf)``. Over the three finest meshes (ratio 2) ``tf`` and the cost
+are extrapolated by Richardson with the order observed from them
+(``p = log2((J1 - J2) / (J2 - J3))``); the error estimate is the larger of the extrapolation's
+correction and the last refinement's change.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+from bench_limits import largest_step, limit_report  # noqa: E402
+from direct_casadi import (  # noqa: E402  (the benchmarks folder is not a package)
+    ChainArm,
+    PathTimingCase,
+    PathTimingProblem,
+    _require_casadi,
+    command_line,
+    write_report,
+)
+
+RESULTS = HERE / "results" / "min_time_direct.md"
+REFERENCE = HERE.parent / "tests" / "data" / "min_time_reference.json"
+SCHEMA_VERSION = 1
+PATH = "2*cos(2*s)"
+DEFAULT_R = 1e-4
+DEFAULT_TORQUE = (80.0, 5.0)  # N m; the unbounded optimum reaches 115.6 and 7.29
+DEFAULT_RANGE = (0.5, 10.0)
+DEFAULT_GUESS = 2.0
+DEFAULT_INTERVALS = [400, 800, 1600]
+# the bounded problem is solved on this mesh first, from the smooth timing law: IPOPT gets there
+# in seconds, and each reported mesh then starts near its optimum
+START_INTERVALS = 100
+
+
+def minimum_time_case(
+    R: float = DEFAULT_R,
+    torque: tuple[float | None, ...] | None = DEFAULT_TORQUE,
+    t_final_range: tuple[float, float] = DEFAULT_RANGE,
+    t_final_guess: float = DEFAULT_GUESS,
+) -> PathTimingCase:
+    """The case of this script (see the module's docstring); ``torque=None``: no bounds."""
+    from flexbvp import load_example
+    from flexbvp.config.schema import Final, Limits
+
+    base = load_example("paper-deflection")
+    rest = (0.0, 0.0)
+    problem = dataclasses.replace(
+        base,
+        name="minimum-time",
+        objective=dataclasses.replace(base.objective, R=((float(R),),)),
+        final=Final(theta_dot=rest, phi=rest, phi_dot=rest),
+        limits=Limits(torque=None if torque is None else tuple(torque)),
+    )
+    return PathTimingCase(
+        problem=problem,
+        path=(PATH,),
+        t_final_range=tuple(float(v) for v in t_final_range),
+        t_final_guess=float(t_final_guess),
+        time_weight=1.0,
+        R_s=float(R),
+        s_dot=(0.0, 0.0),
+        minimum_time=True,
+    )
+
+
+def problem_text(case: PathTimingCase) -> str:
+    """The case as a problem file, in the fields of a path in s."""
+    torque = case.problem.limits.torque
+    a, b = case.t_final_range
+    R = case.problem.objective.R[0][0]
+    lines = [
+        "name: minimum-time",
+        "robot:                            # the arm of `flexbvp example paper-deflection`",
+        "  gravity: 0.0",
+        "  links:",
+        '    - {length: 2.0, density: 2710.0, area: "sqrt(12*50e-12)", flexible: false}',
+        '    - {length: 4.0, density: 2710.0, area: "sqrt(12*50e-12)", flexible: true,',
+        '       youngs_modulus: "71e9", second_moment: "50e-12", modes: 2, damping_ratio: 0.0}',
+        "  payload: {mass: 0.0, inertia: 0.0}",
+        "task:",
+        "  t_final: free",
+        f"  t_final_range: [{a:g}, {b:g}]",
+        f"  t_final_guess: {case.t_final_guess:g}",
+        f'  tip: {{x: "{case.path[0]}"}}',
+        "  tip_point: rigid",
+        "  redundant_joints: [1]",
+        "  s_dot: [0.0, 0.0]",
+        "initial:",
+        '  theta: ["pi/3", 0.27]',
+        "  theta_dot: [0.0, 0.0]",
+        "  phi: 0.0",
+        "  phi_dot: 0.0",
+        "  consistency: project",
+        "final:",
+        "  theta_dot: [0.0, 0.0]",
+        "  phi: [0.0, 0.0]",
+        "  phi_dot: [0.0, 0.0]",
+        "objective:",
+        "  kind: time",
+        f"  R: {R:g}",
+        f"  R_s: {case.weight_s:g}",
+        f"  time: {case.time_weight:g}",
+    ]
+    if torque is not None:
+        lines += [
+            "limits:",
+            f"  torque: [{', '.join('null' if t is None else f'{t:g}' for t in torque)}]",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+# ----------------------------------------------------------------------------- analysis
+
+
+def richardson_three(values: list[float], ratio: float = 2.0) -> dict:
+    """Richardson over three meshes (coarse to fine, each ``ratio`` finer): the observed order
+    ``log((J1 - J2) / (J2 - J3)) / log(ratio)`` where the two changes have one sign, the
+    extrapolation ``J3 + (J3 - J2) / (ratio^p - 1)`` with it, and the error estimate (the
+    larger of that correction and the last change). Without an order (changes of both signs,
+    or none) the finest value stands, its error the largest change."""
+    j1, j2, j3 = values
+    d1, d2 = j1 - j2, j2 - j3
+    out = {"values": list(values), "ratio": ratio}
+    if d2 != 0 and d1 / d2 > 1:
+        order = math.log(d1 / d2) / math.log(ratio)
+        value = j3 + (j3 - j2) / (ratio**order - 1)
+        out.update(order=order, value=value, error=max(abs(value - j3), abs(d2)))
+    else:
+        out.update(order=None, value=j3, error=max(abs(d1), abs(d2)))
+    return out
+
+
+def s_dot_interior(result: dict, limits: list[dict]) -> dict:
+    """Whether ``s' >= 0`` binds inside ``(0, tf)``: its smallest value there and its arcs that
+    do not reach either end (where ``s' = 0`` is imposed)."""
+    (report,) = [limit for limit in limits if limit["kind"] == "s_dot"]
+    t, tf = result["points_t"], result["t_final"]
+    inside = (t > 0) & (t < tf)
+    values = result["limited"][0][inside]
+    arcs = [a for a in report["arcs"] if a["start"] > 0 and a["end"] < tf]
+    return {"min_inside": float(np.min(values)), "binds_inside": bool(arcs), "arcs_inside": arcs}
+
+
+def end_state(result: dict) -> dict:
+    """The largest residual of the rest conditions at ``tf`` (theta', Phi, Phi', s', s - 1)."""
+    return {
+        "max_abs_theta_dot": float(np.max(np.abs(result["theta_dot"][:, -1]))),
+        "max_abs_phi": float(np.max(np.abs(result["phi"][:, -1]))),
+        "max_abs_phi_dot": float(np.max(np.abs(result["phi_dot"][:, -1]))),
+        "s_dot": float(result["s_dot"][-1]),
+        "s_minus_1": float(result["s"][-1] - 1.0),
+    }
+
+
+def mesh_record(n: int, result: dict, direct: PathTimingProblem) -> dict:
+    limits = limit_report(result, direct.path_names, direct.path_lower, direct.path_upper)
+    step = largest_step(result["tau"]) * result["t_final"]
+    return {
+        "intervals": n,
+        "success": result["success"],
+        "status": result["status"],
+        "iterations": result["iterations"],
+        "time_s": result["time_s"],
+        "t_final": result["t_final"],
+        "cost": result["cost"],
+        "control_integral": result["integral"],
+        "largest_step": step,
+        "max_abs_torque": [float(v) for v in np.max(np.abs(result["torque"]), axis=1)],
+        "max_abs_phi": [float(v) for v in np.max(np.abs(result["phi"]), axis=1)],
+        "theta_final": [float(v) for v in result["theta"][:, -1]],
+        "end_state": end_state(result),
+        "s_dot": s_dot_interior(result, limits),
+        "limits": [limit for limit in limits if limit["kind"] != "s_dot"],
+    }
+
+
+def coarse_start(ca, arm, case: PathTimingCase, progress) -> dict | None:
+    """The case on ``START_INTERVALS`` from the smooth timing law: a start for finer meshes."""
+    result = PathTimingProblem(ca, arm, case, START_INTERVALS).solve()
+    progress(
+        f"{START_INTERVALS} intervals (a start): {result['status']}, tf "
+        f"{result['t_final']:.9g}, {result['time_s']:.1f} s"
+    )
+    return dict(result, intervals=START_INTERVALS) if result["success"] else None
+
+
+def run(ca, case: PathTimingCase, intervals: list[int], progress) -> dict:
+    from flexbvp.config.schema import Limits
+
+    arm = ChainArm(ca, case.problem)
+    # the same problem without torque bounds: how far the bounds cut
+    free_case = dataclasses.replace(case, limits=Limits())
+    free_direct = PathTimingProblem(ca, arm, free_case, intervals[0])
+    start = coarse_start(ca, arm, free_case, progress)
+    if start is not None:
+        free_direct.start_from(start)
+    free = free_direct.solve()
+    progress(
+        f"without torque bounds, {intervals[0]} intervals: {free['status']}, tf "
+        f"{free['t_final']:.9g}, cost {free['cost']:.9g}, peaks "
+        f"{np.max(np.abs(free['torque']), axis=1)}"
+    )
+    unbounded = mesh_record(intervals[0], free, free_direct)
+    unbounded["started_from"] = f"the {START_INTERVALS}-interval solution"
+    previous = coarse_start(ca, arm, case, progress)
+    meshes = []
+    for n in intervals:
+        started = time.perf_counter()
+        direct = PathTimingProblem(ca, arm, case, n)
+        build_s = time.perf_counter() - started
+        if previous is not None:
+            direct.start_from(previous)
+        result = direct.solve()
+        record = mesh_record(n, result, direct)
+        record["build_s"] = build_s
+        record["started_from"] = (
+            f"the {previous['intervals']}-interval solution"
+            if previous is not None
+            else f"a rest-to-rest law s = 3 tau^2 - 2 tau^3 in tf = {case.t_final_guess:g} s"
+        )
+        meshes.append(record)
+        arcs = "; ".join(
+            f"tau_{limit['index'] + 1}: "
+            + ", ".join(f"[{a['start']:.5f}, {a['end']:.5f}]" for a in limit["arcs"])
+            for limit in record["limits"]
+        )
+        progress(
+            f"{n} intervals: {result['status']}, tf {result['t_final']:.10g}, cost "
+            f"{result['cost']:.10g}, {result['iterations']} iterations, "
+            f"{result['time_s']:.1f} s; arcs {arcs}"
+        )
+        previous = dict(result, intervals=n) if result["success"] else None
+    out = {"unbounded": unbounded, "meshes": meshes}
+    ok = all(m["success"] for m in meshes)
+    out["success"] = ok
+    if ok and len(meshes) >= 3:
+        ratio = meshes[-1]["intervals"] / meshes[-2]["intervals"]
+        out["t_final"] = richardson_three([m["t_final"] for m in meshes[-3:]], ratio)
+        out["cost"] = richardson_three([m["cost"] for m in meshes[-3:]], ratio)
+        out["junctions"] = junction_table(meshes)
+    return out
+
+
+def junction_table(meshes: list[dict]) -> list[dict]:
+    """Each arc's junctions on the finest mesh with their brackets and their change from the
+    next coarser mesh (when the arcs pair up)."""
+    fine, coarse = meshes[-1], meshes[-2]
+    rows = []
+    for ours, theirs in zip(fine["limits"], coarse["limits"], strict=True):
+        paired = len(ours["arcs"]) == len(theirs["arcs"])
+        for k, arc in enumerate(ours["arcs"]):
+            change = None
+            if paired:
+                other = theirs["arcs"][k]
+                change = max(abs(arc["start"] - other["start"]), abs(arc["end"] - other["end"]))
+            rows.append(
+                {
+                    "limit": f"{ours['kind']} {ours['index'] + 1}",
+                    "start": arc["start"],
+                    "end": arc["end"],
+                    "start_bracket": arc["start_bracket"],
+                    "end_bracket": arc["end_bracket"],
+                    "change_from_coarser": change,
+                }
+            )
+    return rows
+
+
+# ----------------------------------------------------------------------------- output
+
+
+def reference_document(case: PathTimingCase, outcome: dict, command: str) -> dict:
+    import casadi
+
+    how = (
+        "benchmarks/direct_casadi.py PathTimingProblem (CasADi + IPOPT, Hermite-Simpson on a "
+        "uniform mesh in tau = t/tf, tf a decision variable, s' >= 0 and the torque bounds at "
+        "every node and midpoint), written by benchmarks/bench_min_time.py"
+    )
+    document = {
+        "schema_version": SCHEMA_VERSION,
+        "about": (
+            "Minimum time of the paper's arm at rest to rest along x = 2 cos(2 s) under torque "
+            "bounds, by the independent direct method with free final time. " + how + "."
+        ),
+        "casadi": casadi.__version__,
+        "python": platform.python_version(),
+        "command": command,
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "problem": problem_text(case),
+        "case": {
+            "path": list(case.path),
+            "R": float(case.problem.objective.R[0][0]),
+            "R_s": case.weight_s,
+            "time_weight": case.time_weight,
+            "t_final_range": list(case.t_final_range),
+            "t_final_guess": case.t_final_guess,
+            "torque": list(case.problem.limits.torque),
+            "s_dot": list(case.s_dot),
+        },
+        "bound_from": {
+            "unbounded_peak_torque": outcome["unbounded"]["max_abs_torque"],
+            "unbounded_t_final": outcome["unbounded"]["t_final"],
+            "unbounded_cost": outcome["unbounded"]["cost"],
+            "source": f"the same problem without torque bounds, "
+            f"{outcome['unbounded']['intervals']} intervals, by " + how,
+        },
+        "unbounded": outcome["unbounded"],
+        "meshes": outcome["meshes"],
+        "success": outcome["success"],
+    }
+    if "t_final" in outcome:
+        intervals = [m["intervals"] for m in outcome["meshes"][-3:]]
+        source = (
+            f"Richardson extrapolation over {intervals} intervals with the order observed from "
+            "the three (error: the larger of the correction and the last change), " + how
+        )
+        document["t_final"] = dict(outcome["t_final"], source=source)
+        document["cost"] = dict(outcome["cost"], source=source)
+        finest = outcome["meshes"][-1]
+        document["junctions"] = {
+            "arcs": outcome["junctions"],
+            "step": finest["largest_step"],
+            "source": f"the {finest['intervals']}-interval solution: collocation points within "
+            "1e-6 of the bound's size are on an arc, each junction extrapolated between the last "
+            "point on and the first off it (bracket: those two points' times); "
+            "change_from_coarser: against the next coarser mesh, " + how,
+        }
+        document["peak_torque"] = {
+            "values": finest["max_abs_torque"],
+            "source": f"largest |tau_i| over the collocation points, {finest['intervals']} "
+            "intervals, " + how,
+        }
+        document["s_dot_binds_inside"] = {
+            "value": finest["s_dot"]["binds_inside"],
+            "min_inside": finest["s_dot"]["min_inside"],
+            "source": f"arcs of s' >= 0 inside (0, tf), {finest['intervals']} intervals",
+        }
+    return document
+
+
+def _arcs(limit: dict) -> str:
+    return ", ".join(f"[{a['start']:.5f}, {a['end']:.5f}]" for a in limit["arcs"]) or "none"
+
+
+def markdown(document: dict) -> str:
+    import casadi
+
+    lines = [
+        "# Minimum time along the paper's path under torque bounds (direct method)",
+        "",
+        f"`{document['command']}`, {document['date']}.",
+        "",
+        f"Python {platform.python_version()}, casadi {casadi.__version__} (IPOPT, MUMPS), numpy "
+        f"{np.__version__}. `benchmarks/direct_casadi.py`'s `PathTimingProblem`: Hermite-Simpson "
+        "on a uniform mesh in tau = t / tf with tf a decision variable, s' >= 0 and the torque "
+        "bounds at every node and midpoint, IPOPT tol 1e-10; the coarsest mesh from a "
+        "rest-to-rest timing law, each finer one from the previous solution.",
+        "",
+        "The problem (in the problem file's fields for a path in s):",
+        "",
+        "```yaml",
+        document["problem"].rstrip(),
+        "```",
+        "",
+        "| mesh | torque bounds | status | iterations | IPOPT time | tf (s) | cost | "
+        "R int(u^2 + v^2) | peak abs(tau) (N m) | arcs of tau_1 (s) | arcs of tau_2 (s) | "
+        "s' >= 0 binds inside | end residual |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    rows = [(document["unbounded"], "none")]
+    rows += [(m, "yes") for m in document["meshes"]]
+    for mesh, bounded in rows:
+        arcs = {limit["index"]: _arcs(limit) for limit in mesh["limits"]}
+        residual = max(abs(v) for v in mesh["end_state"].values())
+        lines.append(
+            f"| {mesh['intervals']} | {bounded} | {mesh['status']} | {mesh['iterations']} | "
+            f"{mesh['time_s']:.1f} s | {mesh['t_final']:.10f} | {mesh['cost']:.10f} | "
+            f"{mesh['control_integral']:.8f} | "
+            + ", ".join(f"{v:.6g}" for v in mesh["max_abs_torque"])
+            + f" | {arcs.get(0, '')} | {arcs.get(1, '')} | "
+            f"{'yes' if mesh['s_dot']['binds_inside'] else 'no'} "
+            f"(min {mesh['s_dot']['min_inside']:.3g}) | {residual:.1e} |"
+        )
+    if "t_final" in document:
+        lines += [
+            "",
+            "| quantity | Richardson | error estimate | observed order | meshes |",
+            "|---|---|---|---|---|",
+        ]
+        for key in ("t_final", "cost"):
+            entry = document[key]
+            order = "" if entry["order"] is None else f"{entry['order']:.2f}"
+            lines.append(
+                f"| {key} | {entry['value']:.10f} | {entry['error']:.1e} | {order} | "
+                + ", ".join(f"{v:.10f}" for v in entry["values"])
+                + " |"
+            )
+        lines += [
+            "",
+            f"Junctions on the finest mesh (largest step {document['junctions']['step']:.2e} s), "
+            "with their brackets and the change from the next coarser mesh:",
+            "",
+            "| limit | start (s) | bracket | end (s) | bracket | change from coarser (s) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for arc in document["junctions"]["arcs"]:
+            change = arc["change_from_coarser"]
+            lines.append(
+                f"| {arc['limit']} | {arc['start']:.6f} | [{arc['start_bracket'][0]:.6f}, "
+                f"{arc['start_bracket'][1]:.6f}] | {arc['end']:.6f} | "
+                f"[{arc['end_bracket'][0]:.6f}, {arc['end_bracket'][1]:.6f}] | "
+                f"{'' if change is None else f'{change:.1e}'} |"
+            )
+    lines.append("")
+    return "\n".join(lines)
+
+
+def _numbers(parser, text: str, what: str, count: int | None = None) -> list[float | None]:
+    try:
+        values = [None if v.strip() == "null" else float(v) for v in text.split(",")]
+    except ValueError:
+        parser.error(f"{what} must be comma-separated numbers (got {text!r})")
+    if count is not None and len(values) != count:
+        parser.error(f"{what} needs {count} values (got {text!r})")
+    return values
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--intervals", default=",".join(map(str, DEFAULT_INTERVALS)))
+    parser.add_argument("--R", type=float, default=DEFAULT_R, help="R = R_s")
+    parser.add_argument("--torque", default=",".join(f"{t:g}" for t in DEFAULT_TORQUE))
+    parser.add_argument("--t-final-range", default=",".join(f"{t:g}" for t in DEFAULT_RANGE))
+    parser.add_argument("--t-final-guess", type=float, default=DEFAULT_GUESS)
+    parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")
+    parser.add_argument("--reference", default=str(REFERENCE), help="JSON reference file")
+    args = parser.parse_args(argv)
+    intervals = [int(v) for v in _numbers(parser, args.intervals, "--intervals")]
+    if len(intervals) < 3 or intervals != sorted(intervals) or min(intervals) < 2:
+        parser.error("--intervals needs at least three increasing mesh sizes")
+    torque = _numbers(parser, args.torque, "--torque", 2)
+    t_range = _numbers(parser, args.t_final_range, "--t-final-range", 2)
+    if not 0 < t_range[0] <= t_range[1]:
+        parser.error("--t-final-range needs 0 < a <= b")
+    if not args.R > 0:
+        parser.error("--R must be > 0")
+    ca = _require_casadi("bench_min_time.py")
+
+    def progress(message: str) -> None:
+        print(message, file=sys.stderr, flush=True)
+
+    case = minimum_time_case(args.R, tuple(torque), tuple(t_range), args.t_final_guess)
+    outcome = run(ca, case, intervals, progress)
+    command = command_line("bench_min_time.py", argv)
+    document = reference_document(case, outcome, command)
+    reference = Path(args.reference)
+    reference.parent.mkdir(parents=True, exist_ok=True)
+    reference.write_text(json.dumps(document, indent=1) + "\n", encoding="utf-8")
+    progress(f"reference values written to {reference}")
+    write_report(markdown(document), args.output, progress)
+    return 0 if outcome["success"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
