@@ -226,8 +226,10 @@ def _junction(times, margin, edge: int, side: int) -> tuple[float, list[float]]:
     return min(max(estimate, bracket[0]), bracket[1]), bracket
 
 
-def limit_report(result: dict, names, lower, upper) -> list[dict]:
-    """Per limit of a direct solution: bound, extreme values, violation, active arcs."""
+def limit_report(result: dict, names, lower, upper, margin: float = ACTIVE_MARGIN) -> list[dict]:
+    """Per limit of a direct solution: bound, extreme values, violation, active arcs (points
+    within ``margin`` of the bound's size)."""
+    tolerance = margin
     times = result["points_t"]
     out = []
     for row, ((kind, index), lo, hi) in enumerate(zip(names, lower, upper, strict=True)):
@@ -244,8 +246,8 @@ def limit_report(result: dict, names, lower, upper) -> list[dict]:
                 "max_value": float(np.max(values)),
                 "max_abs_value": float(np.max(np.abs(values))),
                 "max_violation": violation,
-                "active_tolerance": ACTIVE_MARGIN * size,
-                "arcs": active_arcs(times, margin, ACTIVE_MARGIN * size),
+                "active_tolerance": tolerance * size,
+                "arcs": active_arcs(times, margin, tolerance * size),
             }
         )
     return out

@@ -22,9 +22,11 @@ and these numbers, not read from a file.
 ``direct_casadi.PathTimingProblem`` transcribes it (Hermite-Simpson on a uniform mesh in
 ``tau = t / tf``, ``tf`` a decision variable, IPOPT). First the same problem without the torque
 bounds on the coarsest mesh, whose peak torques say how far the bounds cut (``bound_from``);
-then the bounded problem on each mesh, the coarsest from a smooth rest-to-rest timing law, each
-finer one from the previous solution. Per mesh: ``tf``, the cost, the peak torques, the active
-arcs of each bound (``bench_limits.limit_report``: collocation points within 1e-6 of the bound's
+then the bounded problem on each mesh. Each problem is first solved on ``START_INTERVALS``
+from a smooth rest-to-rest timing law (the same optimum from first guesses of tf from 0.6 to
+10 s), the coarsest mesh from that solution, each finer one from the previous mesh's. Per
+mesh: ``tf``, the cost, the peak torques, the active arcs of each bound
+(``bench_limits.limit_report``: collocation points within ``ACTIVE_MARGIN`` of the bound's
 size, junctions extrapolated between the last point on and the first off the arc) and whether
 ``s' >= 0`` binds inside ``(0, tf)``. Over the three finest meshes (ratio 2) ``tf`` and the cost
 are extrapolated by Richardson with the order observed from them
@@ -70,6 +72,13 @@ DEFAULT_INTERVALS = [400, 800, 1600]
 # the bounded problem is solved on this mesh first, from the smooth timing law: IPOPT gets there
 # in seconds, and each reported mesh then starts near its optimum
 START_INTERVALS = 100
+# a collocation point is on an arc within this fraction of the bound's size. On an arc IPOPT
+# keeps a gap of about its barrier parameter over the multiplier, which falls to zero at a
+# junction: near the junctions of tau_2 (bound 5 N m) the gap exceeds bench_limits' 1e-6 on
+# the finer meshes and splits an arc. Off an arc the torques leave their bounds at 130 (tau_2)
+# to 1100 N m/s (tau_1), so 1e-4 of the bound moves a junction by under 4e-6 s; the junction
+# itself is extrapolated from the two points off the arc either way.
+ACTIVE_MARGIN = 1e-4
 
 
 def minimum_time_case(
@@ -193,7 +202,15 @@ def end_state(result: dict) -> dict:
 
 
 def mesh_record(n: int, result: dict, direct: PathTimingProblem) -> dict:
-    limits = limit_report(result, direct.path_names, direct.path_lower, direct.path_upper)
+    limits = limit_report(
+        result, direct.path_names, direct.path_lower, direct.path_upper, ACTIVE_MARGIN
+    )
+    # which side of the bound each arc is on (the sign of the value at its points)
+    for row, limit in enumerate(limits):
+        values, times = result["limited"][row], result["points_t"]
+        for arc in limit["arcs"]:
+            inside = (times >= arc["start"]) & (times <= arc["end"])
+            arc["side"] = "upper" if np.mean(values[inside]) > 0 else "lower"
     step = largest_step(result["tau"]) * result["t_final"]
     return {
         "intervals": n,
@@ -270,7 +287,7 @@ def run(ca, case: PathTimingCase, intervals: list[int], progress) -> dict:
             f"{result['time_s']:.1f} s; arcs {arcs}"
         )
         previous = dict(result, intervals=n) if result["success"] else None
-    out = {"unbounded": unbounded, "meshes": meshes}
+    out = {"unbounded": unbounded, "meshes": meshes, "finest": previous}
     ok = all(m["success"] for m in meshes)
     out["success"] = ok
     if ok and len(meshes) >= 3:
@@ -296,6 +313,7 @@ def junction_table(meshes: list[dict]) -> list[dict]:
             rows.append(
                 {
                     "limit": f"{ours['kind']} {ours['index'] + 1}",
+                    "side": arc["side"],
                     "start": arc["start"],
                     "end": arc["end"],
                     "start_bracket": arc["start_bracket"],
@@ -441,13 +459,14 @@ def markdown(document: dict) -> str:
             f"Junctions on the finest mesh (largest step {document['junctions']['step']:.2e} s), "
             "with their brackets and the change from the next coarser mesh:",
             "",
-            "| limit | start (s) | bracket | end (s) | bracket | change from coarser (s) |",
-            "|---|---|---|---|---|---|",
+            "| limit | side | start (s) | bracket | end (s) | bracket | change from coarser (s) |",
+            "|---|---|---|---|---|---|---|",
         ]
         for arc in document["junctions"]["arcs"]:
             change = arc["change_from_coarser"]
             lines.append(
-                f"| {arc['limit']} | {arc['start']:.6f} | [{arc['start_bracket'][0]:.6f}, "
+                f"| {arc['limit']} | {arc['side']} | {arc['start']:.6f} | "
+                f"[{arc['start_bracket'][0]:.6f}, "
                 f"{arc['start_bracket'][1]:.6f}] | {arc['end']:.6f} | "
                 f"[{arc['end_bracket'][0]:.6f}, {arc['end_bracket'][1]:.6f}] | "
                 f"{'' if change is None else f'{change:.1e}'} |"
@@ -475,6 +494,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--t-final-guess", type=float, default=DEFAULT_GUESS)
     parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")
     parser.add_argument("--reference", default=str(REFERENCE), help="JSON reference file")
+    parser.add_argument("--trajectory", default=None, help="also save the finest solution (.npz)")
     args = parser.parse_args(argv)
     intervals = [int(v) for v in _numbers(parser, args.intervals, "--intervals")]
     if len(intervals) < 3 or intervals != sorted(intervals) or min(intervals) < 2:
@@ -492,6 +512,10 @@ def main(argv: list[str] | None = None) -> int:
 
     case = minimum_time_case(args.R, tuple(torque), tuple(t_range), args.t_final_guess)
     outcome = run(ca, case, intervals, progress)
+    if args.trajectory and outcome["finest"] is not None:
+        finest = outcome["finest"]
+        keys = ("t", "theta", "theta_dot", "phi", "phi_dot", "s", "s_dot", "u", "points_t")
+        np.savez(args.trajectory, torque=finest["torque"], **{k: finest[k] for k in keys})
     command = command_line("bench_min_time.py", argv)
     document = reference_document(case, outcome, command)
     reference = Path(args.reference)
