@@ -226,10 +226,11 @@ def _junction(times, margin, edge: int, side: int) -> tuple[float, list[float]]:
     return min(max(estimate, bracket[0]), bracket[1]), bracket
 
 
-def limit_report(result: dict, names, lower, upper, margin: float = ACTIVE_MARGIN) -> list[dict]:
+def limit_report(
+    result: dict, names, lower, upper, active_margin: float = ACTIVE_MARGIN
+) -> list[dict]:
     """Per limit of a direct solution: bound, extreme values, violation, active arcs (points
-    within ``margin`` of the bound's size)."""
-    tolerance = margin
+    within ``active_margin`` of the bound's size)."""
     times = result["points_t"]
     out = []
     for row, ((kind, index), lo, hi) in enumerate(zip(names, lower, upper, strict=True)):
@@ -246,8 +247,8 @@ def limit_report(result: dict, names, lower, upper, margin: float = ACTIVE_MARGI
                 "max_value": float(np.max(values)),
                 "max_abs_value": float(np.max(np.abs(values))),
                 "max_violation": violation,
-                "active_tolerance": tolerance * size,
-                "arcs": active_arcs(times, margin, tolerance * size),
+                "active_tolerance": active_margin * size,
+                "arcs": active_arcs(times, margin, active_margin * size),
             }
         )
     return out

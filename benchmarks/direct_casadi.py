@@ -50,6 +50,15 @@ flexbvp's normalised modes). A torque or tip-deflection limit keeps the elastic 
 the transcription even when the cost weighs the joints alone. ``benchmarks/bench_limits.py``
 uses them for the reference optima under limits.
 
+A tip path in the path parameter ``s`` in ``[0, 1]`` with the timing law and the final time
+free (``PathTimingProblem``, on ``FreeTimeTranscription``): ``s`` and ``s'`` join the
+differential states and ``v = s''`` the controls, the task ``g = X_tip(theta) - X(s)`` with
+``g'`` and ``g''`` by the chain rule (``ChainArm.path_in_s``; ``casadi_path`` writes the path of
+s), time scaled onto ``tau = t / tf`` in ``[0, 1]`` with ``tf`` a decision variable in its range
+(every dynamics equation times ``tf``), cost ``w tf + int (x^T Q x + u^T R u + R_s v^2) dt``,
+``s' >= 0`` and the limits at every node and midpoint. ``PathTimingCase`` states such a
+problem; ``benchmarks/bench_min_time.py`` uses it for the minimum-time reference.
+
 Before solving, the CasADi model is checked against flexbvp's at random states (``M``, ``d``,
 and the reduced ``xdot = f(t, x, u)`` and the torques on states that satisfy the task, and the
 path with its two time derivatives against ``task.tip_jets``): that is an independent
