@@ -71,13 +71,16 @@ def test_all_is_pinned():
 
 
 def test_registry_names():
-    assert set(METHODS) == {"collocation", "shooting"}
+    assert set(METHODS) == {"collocation", "collocation6", "shooting"}
+    assert METHODS["collocation6"] == "flexbvp.solvers.lobatto"
     assert METHODS["shooting"] == "flexbvp.solvers.shooting"
 
 
 def test_unknown_method_is_an_error():
     with pytest.raises(
         ValueError,
-        match=re.escape("unknown method 'newton'; expected one of collocation, shooting"),
+        match=re.escape(
+            "unknown method 'newton'; expected one of collocation, collocation6, shooting"
+        ),
     ):
         get_method("newton")

@@ -16,6 +16,7 @@ from .base import BVP, BVPSolution
 
 METHODS = {
     "collocation": "flexbvp.solvers.collocation",
+    "collocation6": "flexbvp.solvers.lobatto",
     "shooting": "flexbvp.solvers.shooting",
 }
 

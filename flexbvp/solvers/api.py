@@ -26,7 +26,7 @@ import time
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from . import collocation, memory, shooting
+from . import collocation, lobatto, memory, shooting
 from .base import BVP, BVPSolution, guess_result
 
 __all__ = ["METHOD_OPTIONS", "BVPResult", "check_options", "solve_bvp", "solve_problem"]
@@ -34,6 +34,7 @@ __all__ = ["METHOD_OPTIONS", "BVPResult", "check_options", "solve_bvp", "solve_p
 #: The options each method takes besides the shared arguments (``**options``).
 METHOD_OPTIONS = {
     "collocation": ("memory_limit",),
+    "collocation6": ("memory_limit",),
     "shooting": ("arcs", "ivp_method", "max_iterations", "dense_unknowns", "refinements"),
 }
 METHOD_OPTIONS["auto"] = METHOD_OPTIONS["collocation"] + METHOD_OPTIONS["shooting"]
@@ -91,6 +92,10 @@ def solve_problem(
         raise ValueError(f"`time_limit` must be > 0 seconds or None, but is {time_limit}.")
     started = time.perf_counter()
     shared = {"tol": tol, "max_nodes": max_nodes, "verbose": verbose}
+    if method == "collocation6":
+        return lobatto.solve(
+            bvp, t, y, bc_tol=bc_tol, p=p, S=S, time_limit=time_limit, **shared, **options
+        )
     if method in ("collocation", "auto"):
         memory_limit = options.pop("memory_limit", None)
         result = collocation.solve(
@@ -410,7 +415,7 @@ def solve_bvp(
 def _result(solution: BVPSolution, fun, S, a: float) -> BVPResult:
     extra = solution.extra
     q = extra.get("p")
-    if solution.method == "collocation" and "rms_residuals" in extra:
+    if solution.method in ("collocation", "collocation6") and "rms_residuals" in extra:
         yp, residuals = extra["yp"], extra["rms_residuals"]
         estimate = float(np.max(residuals))
     else:

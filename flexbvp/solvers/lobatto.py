@@ -1,0 +1,823 @@
+"""Sixth-order collocation: four-stage Lobatto IIIA with residual control (``collocation6``).
+
+The method is the next member of the family ``scipy.integrate.solve_bvp`` belongs to. On each
+mesh interval ``[t_i, t_i + h]`` the solution is a polynomial ``u`` of degree 4 that satisfies
+``u' = f(t, u)`` at the four Lobatto points ``c = 0, (5 - sqrt 5)/10, (5 + sqrt 5)/10, 1``;
+``solve_bvp``'s cubic is the three-point member (order 4). The values at the mesh nodes are of
+order 6, the polynomial between them of order 5, and ``u`` is continuously differentiable.
+In Runge-Kutta form, with stage values ``Y_0 = y_i``, ``Y_1``, ``Y_2``, ``Y_3 = y_{i+1}`` and
+``F_k = f(t_i + c_k h, Y_k)``::
+
+    Y_j = y_i + h sum_k A_jk F_k,   j = 1, 2, 3       (A: Lobatto IIIA, row 3 the weights b)
+
+Unknowns are the node values ``y`` (``n`` per node), the two interior stages per interval and
+the parameters ``p``. Newton's linear system is condensed interval by interval: the interior
+stages' ``2n`` equations are solved for their ``2n`` unknowns in terms of the two node values
+(one dense ``2n x 2n`` matrix per interval, inverted all at once by NumPy), which leaves per
+interval one ``n x 2n`` block row in the node values, exactly the almost-block-diagonal system
+of ``solve_bvp`` on the same number of nodes. That system (with the boundary conditions' rows)
+is factorised by SuperLU, as ``solve_bvp`` does. The alternative, the uncondensed system in
+``3n`` unknowns per interval, would hand SuperLU six times the non-zeros for the same mesh;
+condensed, the global factorisation is as large as ``solve_bvp``'s on the same mesh, and the
+mesh is several times coarser.
+
+Newton is damped by the affine-invariant test of ``solve_bvp`` (the step of the frozen
+Jacobian at the trial point must shrink, Armijo-like), and the Jacobian is kept while full
+steps are accepted. The exact Jacobian of the stage equations is the chain rule through
+``fun_jac`` at the nodes and the interior stages (and ``df_dp``).
+
+Residual control, as ``solve_bvp``'s: the residual ``r = u' - f(t, u)`` relative to
+``1 + |f|``, components combined in the 2-norm, its rms over each interval by the six-point
+Lobatto rule (``r`` vanishes at the rule's end points, so four evaluations of ``fun`` per
+interval). ``r`` is ``O(h^4)``; an interval over ``tol`` is split into as many pieces as that
+order predicts for ``tol / 2`` (two to five), and where pairs of neighbouring intervals are
+both far below ``tol`` (predicted below ``tol / 5`` when merged) one node of the pair is removed.
+A warm start's mesh (over :data:`_PRECOARSEN_NODES` nodes, as the continuation hands over
+meshes made for the fourth-order method) is first thinned to what the same residual model
+predicts from the guess's fifth derivative, never below a tenth of its nodes.
+
+Scaling, ``bc_tol``, ``p``, the status codes, the memory limit and the time limit are those of
+:mod:`flexbvp.solvers.collocation` (its docstring); ``S`` (a singular term) is not supported.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+
+import numpy as np
+from numpy.polynomial import polynomial as P
+from scipy.interpolate import CubicHermiteSpline, PPoly
+from scipy.sparse import coo_matrix
+from scipy.sparse.linalg import splu
+
+from . import memory
+from .base import BVP, BVPSolution, guess_result
+from .collocation import (
+    _bc_row_scale,
+    _check_callbacks,
+    _check_guess,
+    _check_options,
+    _check_problem,
+    _check_scale,
+)
+
+__all__ = ["METHOD", "newton_peak_bytes", "solve"]
+
+METHOD = "collocation6"
+
+# ---- the method's coefficients -------------------------------------------------------------
+
+_ROOT5 = np.sqrt(5.0)
+#: The collocation (Lobatto) points on [0, 1].
+C = np.array([0.0, (5.0 - _ROOT5) / 10.0, (5.0 + _ROOT5) / 10.0, 1.0])
+
+
+def _lagrange_basis(points):
+    """Coefficients (low to high) of the Lagrange polynomials of ``points``."""
+    basis = []
+    for k, ck in enumerate(points):
+        others = np.delete(points, k)
+        poly = P.polyfromroots(others)
+        basis.append(poly / P.polyval(ck, poly))
+    return np.array(basis)
+
+
+#: L[k]: the Lagrange polynomial of stage k (coefficients low to high, degree 3).
+_L = _lagrange_basis(C)
+#: Q[k]: its integral from 0 (degree 4, Q[k](0) = 0): u(s) = y_i + h sum_k Q_k(s) F_k.
+_Q = np.array([P.polyint(row) for row in _L])
+#: Lobatto IIIA: A[j, k] = Q_k(c_j); row 3 holds the weights b = (1, 5, 5, 1) / 12.
+A = np.array([[P.polyval(cj, _Q[k]) for k in range(4)] for cj in C])
+
+# The residual's rms over an interval: six-point Lobatto rule on [0, 1], interior points only
+# (the residual is zero at the end points, which are collocation points).
+_S7 = np.sqrt(7.0)
+_INNER = np.sqrt(1.0 / 3.0 - 2.0 * _S7 / 21.0)
+_OUTER = np.sqrt(1.0 / 3.0 + 2.0 * _S7 / 21.0)
+_RULE_POINTS = 0.5 + 0.5 * np.array([-_OUTER, -_INNER, _INNER, _OUTER])
+_RULE_WEIGHTS = 0.5 * np.array([14 - _S7, 14 + _S7, 14 + _S7, 14 - _S7]) / 30.0
+_RULE_L = np.array([[P.polyval(s, _L[k]) for k in range(4)] for s in _RULE_POINTS])
+_RULE_Q = np.array([[P.polyval(s, _Q[k]) for k in range(4)] for s in _RULE_POINTS])
+
+#: The leading term of the residual is ``-h^4 y^(5) w(s) / 4!`` with ``w(s) = prod (s - c_k)``
+#: (the interpolation error of ``y'`` at the four points); its rms over [0, 1] per unit
+#: ``h^4 |y^(5)|`` is this constant (by the same six-point rule, exact for ``w^2``... to degree 9
+#: it is exact: ``w^2`` has degree 8).
+_W = P.polyfromroots(C)
+_RESIDUAL_CONSTANT = float(np.sqrt(np.sum(_RULE_WEIGHTS * P.polyval(_RULE_POINTS, _W) ** 2)) / 24.0)
+
+# ---- the solve's constants -----------------------------------------------------------------
+
+_STATUS_SINGULAR = 2
+_STATUS_BC = 3
+_STATUS_NONFINITE = 4
+_STATUS_OUT_OF_MEMORY = 5
+_STATUS_TIME_LIMIT = 6
+_STATUS_MEMORY_LIMIT = 7
+
+#: Newton iterations per mesh, and the affine-invariant line search's parameters (those of
+#: ``solve_bvp``: sufficient decrease sigma, step factor tau, at most four trials).
+_NEWTON_ITERATIONS = 8
+_SIGMA = 0.2
+_TAU = 0.5
+_TRIALS = 4
+#: Newton stops when every stage defect is below this fraction of ``h tol (1 + |F|)``: the
+#: residual it leaves is then a few per cent of ``tol`` (``solve_bvp`` uses 2/3 * 0.05).
+_NEWTON_FRACTION = 0.03
+#: Meshes solved before giving up on the boundary conditions (``solve_bvp``: 10).
+_BC_ITERATIONS = 10
+#: An interval over ``tol`` is split into pieces predicted at this fraction of ``tol``.
+_SPLIT_AIM = 0.5
+_MOST_PIECES = 5
+#: Neighbouring intervals are merged when the merged one is predicted (``2^4`` times the
+#: larger residual) below this fraction of ``tol``.
+_MERGE_AIM = 0.2
+_MERGE_PASSES = 3
+#: Warm starts with more nodes than this are first thinned (module docstring).
+_PRECOARSEN_NODES = 400
+_PRECOARSEN_FLOOR = 0.1
+_PRECOARSEN_GAIN = 0.7
+#: ... and no interval of the thinned mesh is longer than ``(b - a) / _SMOOTH_INTERVALS``.
+_SMOOTH_INTERVALS = 20
+
+_EPS = np.finfo(float).eps
+
+# Memory of one Newton solve, per n^2 m (module memory's model, for this method's arrays: the
+# Jacobians at three points per interval, the inverted 2n x 2n stage blocks and the condensed
+# blocks, the sparse system and its factors; measured, benchmarks/results/scaling.md), and the
+# address space SuperLU reserves for a system of solve_bvp's structure (memory's constant).
+_RESIDENT_PER_ENTRY = 420
+_RESIDENT_PER_VALUE = 400
+_RESIDENT_FIXED = 128 * 2**20
+_ADDRESS_PER_ENTRY = 3800
+_ADDRESS_FIXED = 48 * 2**20
+
+_SUPERLU_OUT_OF_MEMORY = re.compile(r"malloc fail|not enough memory|out of memory", re.I)
+
+
+class _TimeUp(Exception):
+    """Raised from inside ``fun`` when the time limit has passed."""
+
+
+def newton_peak_bytes(m: int, n: int, k: int = 0) -> int:
+    """Predicted peak resident memory of one Newton solve on ``m`` nodes, in bytes."""
+    w = n + k
+    return int(_RESIDENT_FIXED + (_RESIDENT_PER_ENTRY * w * w + _RESIDENT_PER_VALUE * w) * m)
+
+
+def newton_address_space_bytes(m: int, n: int, k: int = 0) -> int:
+    """Predicted peak address space of the same solve, in bytes."""
+    w = n + k
+    return int(_ADDRESS_FIXED + _ADDRESS_PER_ENTRY * w * w * m)
+
+
+def _largest_mesh(budget: memory.MemoryBudget, n: int, k: int) -> tuple[int | None, str]:
+    """The most nodes whose Newton solve fits the budget, and the binding limit in words."""
+    w = n + k
+    fits = []
+    if budget.resident is not None:
+        per_node = _RESIDENT_PER_ENTRY * w * w + _RESIDENT_PER_VALUE * w
+        most = max(0, int((budget.resident - _RESIDENT_FIXED) // per_node))
+        fits.append(
+            (most, f"memory limit of {memory.format_bytes(budget.resident)} (solver.memory_limit)")
+        )
+    if budget.address_space is not None:
+        most = max(0, int((budget.address_space - _ADDRESS_FIXED) // (_ADDRESS_PER_ENTRY * w * w)))
+        fits.append(
+            (
+                most,
+                f"memory limit of {memory.format_bytes(budget.address_space)} of "
+                "address space (what ulimit -v leaves)",
+            )
+        )
+    if not fits:
+        return None, ""
+    return min(fits)
+
+
+# ---- the discretisation on one mesh --------------------------------------------------------
+
+
+class _Mesh:
+    """The collocation equations on one mesh, in the scaled variables.
+
+    Unknowns: ``Y`` (n, m) at the nodes, ``Z`` (n, m - 1, 2) the interior stages, ``q`` the
+    parameters (shape (k,)).
+    """
+
+    def __init__(self, t, problem):
+        self.t = t
+        self.h = np.diff(t)
+        self.m = t.size
+        self.problem = problem
+        self.tz = (t[:-1, None] + C[None, 1:3] * self.h[:, None]).ravel()
+
+    # -- residuals ---------------------------------------------------------------------------
+
+    def stage_values(self, Y, Z, q):
+        """``F`` (n, m - 1, 4): ``fun`` at the four stages of every interval."""
+        fun, n, m = self.problem.fun, Y.shape[0], self.m
+        Fn = fun(self.t, Y, q)
+        Fz = fun(self.tz, Z.reshape(n, -1), q).reshape(n, m - 1, 2)
+        return np.stack([Fn[:, :-1], Fz[..., 0], Fz[..., 1], Fn[:, 1:]], axis=-1), Fn
+
+    def residuals(self, Y, Z, q):
+        """The stage defects ``R_int`` (n, m - 1, 2), the end defects ``R_end`` (n, m - 1),
+        the boundary residuals ``g`` and the stage derivatives ``F``."""
+        F, Fn = self.stage_values(Y, Z, q)
+        hF = F * self.h[None, :, None]
+        R_int = Z - Y[:, :-1, None] - np.einsum("nik,jk->nij", hF, A[1:3])
+        R_end = Y[:, 1:] - Y[:, :-1] - hF @ A[3]
+        g = self.problem.bc(Y[:, 0], Y[:, -1], q)
+        return R_int, R_end, g, F, Fn
+
+    def converged(self, R_int, R_end, g, F, tol, bc_tol):
+        """Newton's stopping test (``_NEWTON_FRACTION``)."""
+        bound = _NEWTON_FRACTION * tol * self.h[None, :] * (1.0 + np.max(np.abs(F), axis=-1))
+        return bool(
+            np.all(np.abs(R_end) < bound)
+            and np.all(np.abs(R_int) < bound[..., None])
+            and np.all(np.abs(g) < bc_tol)
+        )
+
+    # -- Newton's linear system --------------------------------------------------------------
+
+    def factorise(self, Y, Z, q):
+        """Build and factorise the condensed Jacobian at ``(Y, Z, q)`` (module docstring)."""
+        pr = self.problem
+        n, m, k, h = Y.shape[0], self.m, pr.k, self.h
+        eye = np.eye(n)
+        Jn, Pn = pr.fun_jac(self.t, Y, q)
+        Jz, Pz = pr.fun_jac(self.tz, Z.reshape(n, -1), q)
+        Jn = np.moveaxis(Jn, -1, 0)  # (m, n, n)
+        Jz = np.moveaxis(Jz, -1, 0).reshape(m - 1, 2, n, n)
+        hh = h[:, None, None]
+        # the stage equations' block in the interior stages, and its inverse
+        K = np.empty((m - 1, 2 * n, 2 * n))
+        for j in range(2):
+            for s in range(2):
+                K[:, j * n : (j + 1) * n, s * n : (s + 1) * n] = (eye if j == s else 0.0) - hh * A[
+                    j + 1, s + 1
+                ] * Jz[:, s]
+        Kinv = np.linalg.inv(K)
+        del K
+        # ... in the node values at either end, and in p
+        B = np.concatenate([-eye - hh * A[j + 1, 0] * Jn[:-1] for j in range(2)], axis=1)
+        XB = Kinv @ B
+        del B
+        Cm = np.concatenate([-hh * A[j + 1, 3] * Jn[1:] for j in range(2)], axis=1)
+        XC = Kinv @ Cm
+        del Cm
+        D = np.concatenate([-hh * A[3, s + 1] * Jz[:, s] for s in range(2)], axis=2)
+        G = -eye - hh * A[3, 0] * Jn[:-1] - D @ XB
+        H = eye - hh * A[3, 3] * Jn[1:] - D @ XC
+        XP = Pp = None
+        if k:
+            Pn = np.moveaxis(Pn, -1, 0)  # (m, n, k)
+            Pz = np.moveaxis(Pz, -1, 0).reshape(m - 1, 2, n, k)
+            Fp = [Pn[:-1], Pz[:, 0], Pz[:, 1], Pn[1:]]
+            Pint = np.concatenate(
+                [-hh * sum(A[j + 1, s] * Fp[s] for s in range(4)) for j in range(2)], axis=1
+            )
+            XP = Kinv @ Pint
+            Pp = -hh * sum(A[3, s] * Fp[s] for s in range(4)) - D @ XP
+        dya, dyb, dp = pr.bc_jac(Y[:, 0], Y[:, -1], q)
+        matrix = _global_matrix(G, H, Pp, dya, dyb, dp, n, m, k)
+        del G, H, Pp
+        self.Kinv, self.XB, self.XC, self.XP, self.D = Kinv, XB, XC, XP, D
+        self.lu = splu(matrix)
+        del matrix
+
+    def step(self, R_int, R_end, g):
+        """Newton's correction ``(dY, dZ, dq)`` for the residuals, by the last factorisation."""
+        n, m = R_end.shape[0], self.m
+        r_int = R_int.transpose(1, 2, 0).reshape(m - 1, 2 * n, 1)
+        KR = self.Kinv @ r_int  # (m - 1, 2n, 1)
+        r = R_end.T - (self.D @ KR)[..., 0]
+        rhs = np.concatenate([r.ravel(), g])
+        x = -self.lu.solve(rhs)
+        dY = x[: m * n].reshape(m, n)
+        dq = x[m * n :]
+        dZ = -(
+            KR[..., 0] + (self.XB @ dY[:-1, :, None])[..., 0] + (self.XC @ dY[1:, :, None])[..., 0]
+        )
+        if self.XP is not None:
+            dZ -= self.XP @ dq
+        dZ = dZ.reshape(m - 1, 2, n).transpose(2, 0, 1)
+        return dY.T, dZ, dq
+
+    def release(self):
+        for name in ("Kinv", "XB", "XC", "XP", "D", "lu"):
+            setattr(self, name, None)
+
+    # -- the interpolant and its residual ----------------------------------------------------
+
+    def interpolant(self, Y, F):
+        """The piecewise quartic ``u`` (PPoly, values of shape (n,)), from the node values and
+        ``F``."""
+        h = self.h
+        coef = np.empty((5, self.m - 1, Y.shape[0]))
+        for d in range(1, 5):
+            coef[4 - d] = ((F @ _Q[:, d]) * h[None, :] ** (1 - d)).T
+        coef[4] = Y[:, :-1].T
+        # Newton leaves an end defect (a fraction of tol); the s^4 term takes it up so that
+        # u is continuous and interpolates the node values exactly
+        defect = Y[:, 1:] - Y[:, :-1] - (F @ A[3]) * h[None, :]
+        coef[0] += (defect / h[None, :] ** 4).T
+        return PPoly.construct_fast(coef, self.t, True, 1)
+
+    def rms_residuals(self, Y, F, q):
+        """Each interval's rms relative residual (module docstring)."""
+        n, m, h = Y.shape[0], self.m, self.h
+        ts = (self.t[:-1, None] + _RULE_POINTS[None, :] * h[:, None]).ravel()
+        us = Y[:, :-1, None] + h[None, :, None] * (F @ _RULE_Q.T)
+        dus = F @ _RULE_L.T
+        fs = self.problem.fun(ts, us.reshape(n, -1), q).reshape(n, m - 1, 4)
+        r = (dus - fs) / (1.0 + np.abs(fs))
+        return np.sqrt(np.sum(r**2, axis=0) @ _RULE_WEIGHTS)
+
+
+def _global_matrix(G, H, Pp, dya, dyb, dp, n, m, k):
+    """The condensed almost-block-diagonal matrix: per interval ``[G_i H_i | Pp_i]``, then
+    the boundary conditions' rows."""
+    rows_block = np.arange(n)[:, None] * np.ones((1, n), dtype=int)
+    cols_block = rows_block.T
+    i = np.arange(m - 1)[:, None, None]
+    rows = [np.broadcast_to(i * n + rows_block, G.shape)] * 2
+    cols = [i * n + cols_block, (i + 1) * n + cols_block]
+    data = [G, H]
+    if k:
+        rows.append(np.broadcast_to(i * n + np.arange(n)[:, None], Pp.shape))
+        cols.append(np.broadcast_to(m * n + np.arange(k)[None, :], Pp.shape))
+        data.append(Pp)
+    bc_rows = (m - 1) * n + np.arange(n + k)
+    for block, first in ((dya, 0), (dyb, (m - 1) * n)):
+        rows.append(np.repeat(bc_rows, n))
+        cols.append(np.tile(first + np.arange(n), n + k))
+        data.append(np.asarray(block, dtype=float))
+    if k:
+        rows.append(np.repeat(bc_rows, k))
+        cols.append(np.tile(m * n + np.arange(k), n + k))
+        data.append(np.asarray(dp, dtype=float))
+    size = m * n + k
+    matrix = coo_matrix(
+        (
+            np.concatenate([d.ravel() for d in data]),
+            (
+                np.concatenate([np.ravel(r) for r in rows]),
+                np.concatenate([np.ravel(c) for c in cols]),
+            ),
+        ),
+        shape=(size, size),
+    )
+    return matrix.tocsc()
+
+
+# ---- the problem in the scaled variables ---------------------------------------------------
+
+
+class _Scaled:
+    """``bvp`` in ``yhat = y / s`` (boundary rows divided by ``r``), with ``p`` as an argument
+    that is an empty array when there are none; counts the points evaluated and watches the
+    deadline (module docstring of :mod:`flexbvp.solvers.collocation`)."""
+
+    def __init__(self, bvp, s, r, k, deadline):
+        self.bvp, self.s, self.r, self.k, self.deadline = bvp, s, r, k, deadline
+        self.s_col = s[:, None]
+        self.nfev = self.njev = 0
+
+    def _args(self, q):
+        return (q,) if self.k else ()
+
+    def fun(self, x, yh, q):
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            raise _TimeUp
+        self.nfev += x.size
+        return np.asarray(self.bvp.fun(x, self.s_col * yh, *self._args(q)), float) / self.s_col
+
+    def bc(self, ya, yb, q):
+        return np.asarray(self.bvp.bc(self.s * ya, self.s * yb, *self._args(q)), float) / self.r
+
+    def fun_jac(self, x, yh, q):
+        """``(df_dy, df_dp)``: shapes (n, n, M) and (n, k, M) (None without parameters)."""
+        if self.bvp.fun_jac is None:
+            return self._fun_jac_by_differences(x, yh, q)
+        self.njev += x.size
+        out = self.bvp.fun_jac(x, self.s_col * yh, *self._args(q))
+        df_dy, df_dp = out if self.k else (out, None)
+        factor = (self.s[None, :] / self.s[:, None])[:, :, None]
+        df_dy = np.asarray(df_dy, float) * factor
+        if self.k:
+            df_dp = (
+                np.asarray(df_dp, float).reshape(yh.shape[0], self.k, -1) / self.s_col[:, :, None]
+            )
+        return df_dy, df_dp
+
+    def _fun_jac_by_differences(self, x, yh, q):
+        f0 = self.fun(x, yh, q)
+        n, M = yh.shape
+        df_dy = np.empty((n, n, M))
+        for j in range(n):
+            step = np.sqrt(np.finfo(float).eps) * (1.0 + np.abs(yh[j]))
+            moved = yh.copy()
+            moved[j] += step
+            df_dy[:, j] = (self.fun(x, moved, q) - f0) / step
+        df_dp = None
+        if self.k:
+            df_dp = np.empty((n, self.k, M))
+            for j in range(self.k):
+                step = np.sqrt(np.finfo(float).eps) * (1.0 + abs(q[j]))
+                moved = q.copy()
+                moved[j] += step
+                df_dp[:, j] = (self.fun(x, yh, moved) - f0) / step
+        return df_dy, df_dp
+
+    def bc_jac(self, ya, yb, q):
+        """``(dbc_dya, dbc_dyb, dbc_dp)``, shapes (n + k, n) twice and (n + k, k)."""
+        n, k = ya.size, self.k
+        if self.bvp.bc_jac is None:
+            g0 = self.bc(ya, yb, q)
+            columns = []
+            for which in range(2 * n + k):
+                step = np.sqrt(np.finfo(float).eps)
+                a, b, p = ya.copy(), yb.copy(), q.copy()
+                target = a if which < n else b if which < 2 * n else p
+                index = which % n if which < 2 * n else which - 2 * n
+                step *= 1.0 + abs(target[index])
+                target[index] += step
+                columns.append((self.bc(a, b, p) - g0) / step)
+            J = np.array(columns).T
+            return J[:, :n], J[:, n : 2 * n], J[:, 2 * n :]
+        out = self.bvp.bc_jac(self.s * ya, self.s * yb, *self._args(q))
+        factor = self.s[None, :] / self.r[:, None]
+        dya, dyb = np.asarray(out[0], float) * factor, np.asarray(out[1], float) * factor
+        dp = np.asarray(out[2], float).reshape(n + k, k) if k else np.zeros((n, 0))
+        return dya, dyb, dp
+
+
+# ---- the solve -----------------------------------------------------------------------------
+
+
+def solve(
+    bvp: BVP,
+    t,
+    y,
+    *,
+    tol: float = 1e-6,
+    max_nodes: int = 100000,
+    verbose: int = 0,
+    bc_tol: float | None = None,
+    p=None,
+    S=None,
+    time_limit: float | None = None,
+    memory_limit: int | None = None,
+) -> BVPSolution:
+    """Solve ``bvp`` by sixth-order Lobatto IIIA collocation from the guess ``(t, y)``.
+
+    The arguments, the result's fields and the status codes are those of
+    :func:`flexbvp.solvers.collocation.solve` (1 node budget exceeded, 2 singular Jacobian,
+    3 boundary conditions not met, 4 non-finite iterate, 5 out of memory, 6 time limit,
+    7 memory limit), except: ``S`` is refused (``ValueError``); ``sol`` is the piecewise
+    quartic (a :class:`~scipy.interpolate.PPoly`); a failed solve returns its last iterate
+    (status 5 and 6 included, once one Newton step was taken); ``niter`` counts Newton
+    iterations over all meshes; the memory limit uses this method's own prediction
+    (:func:`newton_peak_bytes`). ``extra`` holds ``yp``, ``rms_residuals``, ``scale``,
+    ``bc_row_scale`` and ``p`` as collocation's, and ``meshes`` (the node count of every mesh
+    solved).
+    """
+    started = time.perf_counter()
+    if S is not None:
+        raise ValueError(f"method {METHOD!r} does not take a singular term `S`.")
+    n = _check_problem(bvp)
+    t, y = _check_guess(bvp, n, t, y)
+    tol, bc_tol, max_nodes = _check_options(tol, bc_tol, max_nodes, verbose, t.size)
+    bc_tol = tol if bc_tol is None else bc_tol
+    if p is not None and bvp.scale is not None:
+        raise ValueError("`p` cannot be combined with `bvp.scale`.")
+    if p is None:
+        _check_callbacks(bvp, n, t, y)
+    q = np.zeros(0) if p is None else np.atleast_1d(np.asarray(p, dtype=float)).copy()
+    k = q.size
+
+    budget = memory.budget(None if memory_limit is None else int(memory_limit))
+    most, limit_words = _largest_mesh(budget, n, k)
+    if most is not None and t.size > most:
+        return guess_result(
+            t,
+            y,
+            METHOD,
+            _STATUS_MEMORY_LIMIT,
+            _memory_message(limit_words, most, n, k, t.size),
+            time.perf_counter() - started,
+        )
+    mesh_cap = max_nodes if most is None else min(max_nodes, most)
+
+    s = np.ones(n) if bvp.scale is None else _check_scale(bvp.scale, n)
+    r = np.ones(n + k) if bvp.scale is None else _bc_row_scale(bvp, s, y[:, 0], y[:, -1])
+    deadline = None if time_limit is None else started + float(time_limit)
+    problem = _Scaled(bvp, s, r, k, deadline)
+    state = _State(problem, t, y / s[:, None], q, tol)
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
+        try:
+            status, message = _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose)
+        except _TimeUp:
+            status = _STATUS_TIME_LIMIT
+            message = f"time limit of {float(time_limit):g} s reached; the last iterate is returned"
+        except MemoryError:
+            status, message = _STATUS_OUT_OF_MEMORY, _out_of_memory(budget, n, k)
+        except RuntimeError as error:
+            if not _SUPERLU_OUT_OF_MEMORY.search(str(error)):
+                raise
+            status, message = _STATUS_OUT_OF_MEMORY, _out_of_memory(budget, n, k)
+    if status == 1 and mesh_cap < max_nodes:
+        status = _STATUS_MEMORY_LIMIT
+        message = _memory_message(limit_words, most, n, k, None)
+    return state.result(status, message, started)
+
+
+def _memory_message(words, most, n, k, nodes):
+    what = (
+        f"the first mesh has {nodes} nodes"
+        if nodes is not None
+        else "the residuals ask for a finer mesh than that"
+    )
+    return (
+        f"{words} reached: it allows {METHOD} Newton solves on at most {most} nodes of "
+        f"{n + k} components, and {what}; raise the limit or loosen tol"
+    )
+
+
+def _out_of_memory(budget, n, k):
+    return (
+        f"out of memory: an allocation of the {METHOD} solve failed within the "
+        f"{budget.describe(n, k)} (the machine's other processes use memory too); lower "
+        "solver.memory_limit or loosen tol"
+    )
+
+
+class _State:
+    """The iterate and its mesh, with what the result needs."""
+
+    def __init__(self, problem, t, Y, q, tol):
+        self.problem, self.q = problem, q
+        self.niter = 0
+        self.meshes = []
+        self.rms = None
+        self.F = None
+        thinned = _thinned(problem, t, Y, q, tol) if t.size > _PRECOARSEN_NODES else None
+        if thinned is None:
+            self.mesh = _Mesh(t, problem)
+            n = Y.shape[0]
+            self.Y = Y
+            self.Z = np.stack(
+                [np.vstack([np.interp(self.mesh.tz[j::2], t, row) for row in Y]) for j in range(2)],
+                axis=-1,
+            ).reshape(n, t.size - 1, 2)
+        else:
+            self.mesh, self.Y, self.Z = thinned
+
+    def move_to(self, t_new):
+        """Interpolate the iterate onto the mesh ``t_new`` (by the current quartic)."""
+        sol = self.mesh.interpolant(self.Y, self.F)
+        mesh = _Mesh(t_new, self.problem)
+        Y = sol(t_new)
+        n = Y.shape[0]
+        Z = sol(mesh.tz).reshape(n, t_new.size - 1, 2)
+        self.mesh, self.Y, self.Z, self.F, self.rms = mesh, Y, Z, None, None
+
+    def result(self, status, message, started):
+        pr, s_col = self.problem, self.problem.s[:, None]
+        mesh = self.mesh
+        success = status == 0
+        if self.F is None:
+            try:
+                with np.errstate(all="ignore"):
+                    self.F, _ = mesh.stage_values(self.Y, self.Z, self.q)
+            except _TimeUp:
+                self.F = None
+        finite = self.F is not None and bool(
+            np.all(np.isfinite(self.Y)) and np.all(np.isfinite(self.F))
+        )
+        if finite:
+            sol_hat = mesh.interpolant(self.Y, self.F)
+            sol = PPoly.construct_fast(sol_hat.c * pr.s, sol_hat.x, True, 1)
+            yp = np.concatenate([self.F[:, :, 0], self.F[:, -1:, 3]], axis=1) * s_col
+        else:
+            success = False
+            if status == 0:
+                status = _STATUS_NONFINITE
+            message = f"{message} The last iterate has non-finite values."
+            Yc = self.Y * s_col
+            tc = mesh.t
+
+            def sol(x):
+                x = np.atleast_1d(np.asarray(x, dtype=float))
+                return np.vstack([np.interp(x, tc, row) for row in Yc])
+
+            yp = np.full_like(Yc, np.nan)
+        rms = self.rms if self.rms is not None else np.full(mesh.m - 1, np.nan)
+        return BVPSolution(
+            success=success,
+            status=int(status),
+            message=message,
+            t=mesh.t,
+            y=self.Y * s_col,
+            sol=sol,
+            method=METHOD,
+            niter=int(self.niter),
+            nodes=int(mesh.m),
+            max_residual=float(np.max(rms)) if np.all(np.isfinite(rms)) else float("nan"),
+            nfev=pr.nfev,
+            njev=pr.njev,
+            time_s=time.perf_counter() - started,
+            extra={
+                "yp": yp,
+                "rms_residuals": rms,
+                "scale": pr.s,
+                "bc_row_scale": pr.r,
+                "p": None if pr.k == 0 else self.q.copy(),
+                "meshes": list(self.meshes),
+            },
+        )
+
+
+def _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose):
+    """Newton on each mesh, then residual control; returns ``(status, message)``."""
+    bc_misses = 0
+    merges = 0
+    refined_after_merge = False
+    while True:
+        mesh = state.mesh
+        state.meshes.append(mesh.m)
+        singular = _newton(state, tol, bc_tol)
+        if singular:
+            return (
+                _STATUS_SINGULAR,
+                "A singular Jacobian encountered when solving the collocation system.",
+            )
+        state.rms = mesh.rms_residuals(state.Y, state.F, state.q)
+        if not np.all(np.isfinite(state.rms)):
+            return _STATUS_NONFINITE, "The iterate has non-finite residuals."
+        g = state.problem.bc(state.Y[:, 0], state.Y[:, -1], state.q)
+        bc_ok = bool(np.all(np.abs(g) < bc_tol))
+        over = state.rms > tol
+        if verbose == 2:
+            print(
+                f"{METHOD}: {mesh.m} nodes, max rms residual {np.max(state.rms):.2e}, "
+                f"{np.count_nonzero(over)} intervals over tol, max bc residual "
+                f"{np.max(np.abs(g)):.2e}"
+            )
+        if np.any(over):
+            t_new = _refined(mesh.t, state.rms, tol)
+            if t_new.size > mesh_cap:
+                return 1, f"The maximum number of mesh nodes is exceeded (a mesh of {t_new.size})."
+            if merges:
+                refined_after_merge = True
+            state.move_to(t_new)
+            continue
+        if not bc_ok:
+            bc_misses += 1
+            if bc_misses >= _BC_ITERATIONS:
+                return _STATUS_BC, (
+                    f"The solver was unable to satisfy boundary conditions tolerance on "
+                    f"iteration {bc_misses}."
+                )
+            continue
+        if merges < _MERGE_PASSES and not refined_after_merge:
+            t_new = _merged(mesh.t, state.rms, tol)
+            if t_new is not None:
+                merges += 1
+                state.move_to(t_new)
+                continue
+        if verbose >= 1:
+            print(
+                f"{METHOD}: solved in {state.niter} iterations, {mesh.m} nodes, max rms "
+                f"residual {np.max(state.rms):.2e}"
+            )
+        return 0, "The algorithm converged to the desired accuracy."
+
+
+def _newton(state, tol, bc_tol) -> bool:
+    """Damped Newton on the current mesh (module docstring); True when the Jacobian is
+    singular."""
+    mesh = state.mesh
+    Y, Z, q = state.Y, state.Z, state.q
+    R_int, R_end, g, F, _ = mesh.residuals(Y, Z, q)
+    recompute = True
+    try:
+        for _ in range(_NEWTON_ITERATIONS):
+            if mesh.converged(R_int, R_end, g, F, tol, bc_tol):
+                break
+            if recompute:
+                mesh.release()
+                try:
+                    mesh.factorise(Y, Z, q)
+                except (np.linalg.LinAlgError, RuntimeError) as error:
+                    if isinstance(error, RuntimeError) and "singular" not in str(error).lower():
+                        raise
+                    return True
+                step = mesh.step(R_int, R_end, g)
+                cost = _norm2(step)
+            state.niter += 1
+            alpha = 1.0
+            for _ in range(_TRIALS):
+                Y_new = Y + alpha * step[0]
+                Z_new = Z + alpha * step[1]
+                q_new = q + alpha * step[2]
+                R_int, R_end, g, F, _ = mesh.residuals(Y_new, Z_new, q_new)
+                step_new = mesh.step(R_int, R_end, g)
+                cost_new = _norm2(step_new)
+                if cost_new < (1.0 - 2.0 * alpha * _SIGMA) * cost:
+                    break
+                alpha *= _TAU
+            Y, Z, q = Y_new, Z_new, q_new
+            if not np.all(np.isfinite(cost_new)):
+                break
+            if alpha == 1.0:
+                step, cost, recompute = step_new, cost_new, False
+            else:
+                recompute = True
+    finally:
+        mesh.release()
+        state.Y, state.Z, state.q, state.F = Y, Z, q, F
+    return False
+
+
+def _norm2(step) -> float:
+    return float(sum(np.sum(part**2) for part in step))
+
+
+def _refined(t, rms, tol):
+    """``t`` with every interval over ``tol`` split in as many equal pieces as the ``h^4``
+    residual predicts for ``_SPLIT_AIM * tol`` (two to ``_MOST_PIECES``)."""
+    over = rms > tol
+    pieces = np.ones(rms.size, dtype=int)
+    wanted = np.ceil((rms[over] / (_SPLIT_AIM * tol)) ** 0.25)
+    pieces[over] = np.clip(wanted, 2, _MOST_PIECES).astype(int)
+    h = np.diff(t)
+    parts = [t[:-1]]
+    for j in range(1, _MOST_PIECES):
+        split = pieces > j
+        parts.append(t[:-1][split] + h[split] * j / pieces[split])
+    return np.unique(np.concatenate(parts + [t[-1:]]))
+
+
+def _merged(t, rms, tol):
+    """``t`` with one node removed from each pair of neighbouring intervals that, merged,
+    are predicted below ``_MERGE_AIM * tol``; None when that removes fewer than 5 % of the
+    nodes."""
+    small = 16.0 * rms < _MERGE_AIM * tol
+    keep = np.ones(t.size, dtype=bool)
+    i = 0
+    while i < rms.size - 1:
+        if small[i] and small[i + 1]:
+            keep[i + 1] = False
+            i += 2
+        else:
+            i += 1
+    removed = t.size - np.count_nonzero(keep)
+    if removed < 0.05 * t.size or t.size - removed < 3:
+        return None
+    return t[keep]
+
+
+def _thinned(problem, t, Y, q, tol):
+    """A warm start's mesh thinned to what the residual model predicts from the guess's fifth
+    derivative (module docstring), with the guess on it as ``(mesh, Y, Z)``; None when that
+    saves less than ``1 - _PRECOARSEN_GAIN`` of the nodes."""
+    m = t.size
+    f = problem.fun(t, Y, q)
+    if not np.all(np.isfinite(f)):
+        return None
+    # fourth divided differences of f: y^(5) / 4! on each window of five nodes, less a bound
+    # on their rounding error (a jump no larger than that is no derivative)
+    d = f
+    for order in range(1, 5):
+        d = (d[:, 1:] - d[:, :-1]) / (t[order:] - t[:-order])
+    span = t[4:] - t[:-4]
+    window = np.lib.stride_tricks.sliding_window_view(np.abs(f), 5, axis=1).max(axis=-1)
+    noise = 10.0 * 16.0 * _EPS * window / (span / 4.0) ** 4
+    y5 = 24.0 * np.maximum(np.abs(d) - noise, 0.0)
+    per_window = np.sqrt(np.sum((y5 / (1.0 + window)) ** 2, axis=0))
+    # interval i lies in windows i - 3 .. i; the largest of them, widened by one interval
+    padded = np.concatenate([np.zeros(3), per_window, np.zeros(3)])
+    density = np.lib.stride_tricks.sliding_window_view(padded, 4).max(axis=-1) ** 0.25
+    density[1:] = np.maximum(density[1:], density[:-1].copy())
+    density[:-1] = np.maximum(density[:-1], density[1:].copy())
+    # rms residual = C h^4 |y5| / (1 + |f|) at _SPLIT_AIM * tol: h * density = length
+    length = (_SPLIT_AIM * tol / _RESIDUAL_CONSTANT) ** 0.25
+    a, b = t[0], t[-1]
+    density = np.maximum(density, length * _SMOOTH_INTERVALS / (b - a))
+    cumulative = np.concatenate([[0.0], np.cumsum(density * np.diff(t))])
+    count = int(np.ceil(cumulative[-1] / length)) + 1
+    count = max(count, int(np.ceil(_PRECOARSEN_FLOOR * m)))
+    if count > _PRECOARSEN_GAIN * m:
+        return None
+    t_new = np.interp(np.linspace(0.0, cumulative[-1], count), cumulative, t)
+    t_new[0], t_new[-1] = a, b
+    t_new = np.unique(t_new)
+    spline = CubicHermiteSpline(t, Y, f, axis=1)
+    mesh = _Mesh(t_new, problem)
+    n = Y.shape[0]
+    return mesh, spline(t_new), spline(mesh.tz).reshape(n, t_new.size - 1, 2)
