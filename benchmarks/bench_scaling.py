@@ -2,7 +2,7 @@
 
     python benchmarks/bench_scaling.py [--arms 2x2,3x2,3x3,4x2,5x4] [--points 1000]
                                        [--solve 2x2,3x2] [--objectives deflection,joint_velocity]
-                                       [--output FILE]
+                                       [--methods collocation,collocation6] [--output FILE]
 
 (default output: benchmarks/results/scaling.md, with the figure ``scaling.png`` beside it;
 ``--plot FILE.md`` draws the figure of a written table again). An arm ``NxM`` has ``N`` links:
@@ -19,9 +19,14 @@ Every measurement runs in a fresh Python process on an empty or a warm code cach
   points (median of 7), per point;
 - *solve* (only the arms in ``--solve``): ``flexbvp.solve`` with the default options at the
   paper's ``R = 1e-6`` and ``tol = 1e-6``, warm cache, once per objective of ``--objectives``
-  (default the deflection objective; ``joint_velocity`` adds a pair of columns), with the final
-  mesh's nodes within ``END_WINDOW`` of either end and its smallest step (where a boundary
-  layer's nodes would be); and every process's peak resident memory.
+  (default the deflection objective; ``joint_velocity`` adds a pair of columns) and per
+  boundary-value method of ``--methods`` (``solver.method``; default the problem file's, i.e.
+  ``auto``, whose collocation is the fourth-order one; ``collocation6`` the sixth-order
+  Lobatto collocation), the processes of one arm run in turn (objective by objective, the
+  methods alternating), with the final mesh's nodes within ``END_WINDOW`` of either end and
+  its smallest step (where a boundary layer's nodes would be), and the processor time of the
+  solve (user + system, forked starts included) beside its wall time; and every process's peak
+  resident memory.
 """
 
 from __future__ import annotations
@@ -128,6 +133,7 @@ def _chain_ik(links: int, x: float, y: float) -> list[float]:
 
 def _worker(mode: str, links: int, modes: int, points: int) -> dict:
     mode, _, objective = mode.partition(":")
+    objective, _, method = objective.partition(":")
     import numpy as np
 
     import flexbvp
@@ -166,9 +172,14 @@ def _worker(mode: str, links: int, modes: int, points: int) -> dict:
                 raise SystemExit(f"{name} returned non-finite values")
             result[f"{name}_per_point_s"] = statistics.median(times) / points
     if mode == "solve":
+        options = flexbvp.SolveOptions.from_problem(problem, method=method or None)
+        cpu0 = _processor_seconds()
         t0 = time.perf_counter()
-        solution = flexbvp.solve(problem, planning=planning)
+        solution = flexbvp.solve(problem, planning=planning, options=options)
         result["solve_s"] = time.perf_counter() - t0
+        result["solve_cpu_s"] = _processor_seconds() - cpu0
+        result["method"] = options.method
+        result["load"] = os.getloadavg()[0]
         result["success"] = bool(solution.success)
         result["cost"] = float(solution.cost["total"])
         result["cost_repr"] = repr(float(solution.cost["total"]))
@@ -180,6 +191,13 @@ def _worker(mode: str, links: int, modes: int, points: int) -> dict:
         result["smallest_step"] = float(np.min(np.diff(mesh)))
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return result
+
+
+def _processor_seconds() -> float:
+    """User + system time of this process and its waited-for children (forked starts)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 # ----------------------------------------------------------------------------- driver side
@@ -227,8 +245,9 @@ def _row(name: str, cold: dict, cached: dict, solves: list[dict | None]) -> str:
         if solved is None:
             return "–"
         return solved.get("error") or (
-            f"{_seconds(solved['solve_s'])}, {'converged' if solved['success'] else 'FAILED'}, "
-            f"{solved['nodes']} nodes{_ends(solved)}, cost {solved['cost']:.10g}"
+            f"{_seconds(solved['solve_s'])}{_processor(solved)}, "
+            f"{'converged' if solved['success'] else 'FAILED'}, "
+            f"{solved['nodes']} nodes{_ends(solved)}, cost {solved['cost_repr']}"
         )
 
     cells = [
@@ -244,6 +263,12 @@ def _row(name: str, cold: dict, cached: dict, solves: list[dict | None]) -> str:
     for solved in solves:
         cells += [solve(solved), memory(solved)]
     return "| " + " | ".join(cells) + " |"
+
+
+def _processor(solved: dict) -> str:
+    if "solve_cpu_s" not in solved:
+        return ""
+    return f" ({_seconds(solved['solve_cpu_s'])} processor, load {solved['load']:.1f})"
 
 
 def _ends(solved: dict) -> str:
@@ -329,6 +354,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--objectives", default="deflection", help="objectives of the solves (comma-separated)"
     )
+    parser.add_argument(
+        "--methods",
+        default="",
+        help="solver.method of the solves (comma-separated; default: the problem file's)",
+    )
     parser.add_argument("--points", type=int, default=1000)
     parser.add_argument("--timeout", type=float, default=1800.0, help="seconds per process")
     parser.add_argument("--output", default=str(RESULTS))
@@ -354,6 +384,8 @@ def main(argv: list[str] | None = None) -> int:
 
     arms, to_solve = parse(args.arms), set(parse(args.solve))
     objectives = [k.strip() for k in args.objectives.split(",") if k.strip()]
+    methods = [k.strip() for k in args.methods.split(",") if k.strip()] or [""]
+    solve_columns = [(k, method) for k in objectives for method in methods]
     command = "python benchmarks/bench_scaling.py " + " ".join(
         argv if argv is not None else sys.argv[1:]
     )
@@ -367,12 +399,12 @@ def main(argv: list[str] | None = None) -> int:
         "| arm (links x modes) | BVP components | cold arm code | cold ocp code | peak memory "
         "(cold) | cached build | rhs per point | Jacobian per point | "
         + " | ".join(
-            f"solve{'' if k == 'deflection' else ', ' + k} (R = 1e-6, tol 1e-6) | peak memory "
-            "(solve)"
-            for k in objectives
+            f"solve{'' if k == 'deflection' else ', ' + k}{', ' + method if method else ''} "
+            "(R = 1e-6, tol 1e-6) | peak memory (solve)"
+            for k, method in solve_columns
         )
         + " |",
-        "|---|---|---|---|---|---|---|---|" + "---|---|" * len(objectives),
+        "|---|---|---|---|---|---|---|---|" + "---|---|" * len(solve_columns),
     ]
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
@@ -383,11 +415,11 @@ def main(argv: list[str] | None = None) -> int:
         try:
             cold = _run("cold", links, modes, cache, args.points, args.timeout)
             cached = _run("cached", links, modes, cache, args.points, args.timeout)
-            solves: list[dict | None] = [None] * len(objectives)
+            solves: list[dict | None] = [None] * len(solve_columns)
             if (links, modes) in to_solve and "error" not in cold:
                 solves = [
-                    _run(f"solve:{k}", links, modes, cache, args.points, args.timeout)
-                    for k in objectives
+                    _run(f"solve:{k}:{method}", links, modes, cache, args.points, args.timeout)
+                    for k, method in solve_columns
                 ]
         finally:
             shutil.rmtree(cache, ignore_errors=True)

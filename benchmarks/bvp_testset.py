@@ -1,6 +1,7 @@
 """The Mazzia-Cash BVP test set, solved by each method of ``flexbvp.solvers.solve_bvp``.
 
-    python benchmarks/bvp_testset.py [--methods scipy,collocation,shooting,auto] [--only T2]
+    python benchmarks/bvp_testset.py [--methods scipy,collocation,collocation6,shooting,auto]
+                                     [--only T2]
                                      [--tol 1e-3] [--max-nodes 5000] [--time-limit 120]
 
 The problems are T1-T33 of F. Mazzia and J. R. Cash, "A Fortran test set for boundary value
@@ -14,13 +15,16 @@ instance marked ``sweep`` is reached the way a user reaches a hard ``eps``: ten 
 same method.
 
 Every instance is solved by plain ``scipy.integrate.solve_bvp`` ("scipy") and by
-``flexbvp.solvers.solve_bvp`` with ``method`` "collocation", "shooting" and "auto", all with
-the exact Jacobians, the same ``tol`` and ``max_nodes``. A solve is **ok** when it reports
-success and its answer is within ``ACCURACY = 1e-3`` of the reference at 401 points, in every
-component relative to that component's size (``|y_i - ref_i| / max(1, max |ref_i|)``). The
-reference is the closed form, or else a tight solve (plain ``solve_bvp`` at ``tol = 1e-8`` with
-up to 10^6 nodes, swept in ``eps`` like the instance; instances whose tight solve fails have no
-reference and count as ok on success alone; the table marks them).
+``flexbvp.solvers.solve_bvp`` with ``method`` "collocation", "collocation6" (the sixth-order
+Lobatto collocation), "shooting" and "auto", all with the exact Jacobians, the same ``tol`` and
+``max_nodes``. A cell gives the time, the error and, for the collocation methods, the final
+mesh's nodes; the totals sum the nodes over the instances every collocation method solved. A
+solve is **ok** when it reports success and its answer is within ``ACCURACY = 1e-3`` of the
+reference at 401 points, in every component relative to that component's size (``|y_i - ref_i| /
+max(1, max |ref_i|)``). The reference is the closed form, or else a tight solve (plain
+``solve_bvp`` at ``tol = 1e-8`` with up to 10^6 nodes, swept in ``eps`` like the instance;
+instances whose tight solve fails have no reference and count as ok on success alone; the table
+marks them).
 
 The table and totals go to ``benchmarks/results/bvp_testset.md`` (``--output``).
 """
@@ -47,7 +51,9 @@ sys.path.insert(0, str(HERE.parent))
 from flexbvp.solvers import solve_bvp  # noqa: E402
 
 ACCURACY = 1e-3
-METHODS = ("scipy", "collocation", "shooting", "auto")
+METHODS = ("scipy", "collocation", "collocation6", "shooting", "auto")
+#: The methods whose final mesh is a collocation mesh (their node counts are compared).
+MESH_METHODS = ("scipy", "collocation", "collocation6")
 PI = np.pi
 
 
@@ -714,13 +720,14 @@ def _solve(method, problem, eps, x, y, tol, max_nodes, time_limit):
 
 
 def run_instance(method, name, eps, sweep, tol, max_nodes, time_limit):
-    """Solve one instance by one method: ``(success, message, sol, seconds, produced_by)``."""
+    """Solve one instance by one method: ``(success, message, sol, seconds, nodes)`` (the
+    last solve's final mesh)."""
     problem = PROBLEMS[name]
     x = np.array([problem.a, problem.b])
     y = problem.guess(eps if sweep is None else sweep * eps)
     path = [eps] if sweep is None else list(np.linspace(sweep * eps, eps, 10))
     started = time.perf_counter()
-    ok, message, sol = False, "", None
+    ok, message, sol, nodes = False, "", None, 0
     for value in path:
         left = None if time_limit is None else time_limit - (time.perf_counter() - started)
         if left is not None and left <= 0:
@@ -732,8 +739,9 @@ def run_instance(method, name, eps, sweep, tol, max_nodes, time_limit):
         if not ok:
             message = f"at eps = {value:.3g}: {message}"
             break
+        nodes = x_new.size
         x, y = _thin(x_new, y_new)
-    return ok, message, sol, time.perf_counter() - started
+    return ok, message, sol, time.perf_counter() - started, nodes
 
 
 def _thin(x, y, most=2000):
@@ -749,7 +757,7 @@ def reference(name, eps, sweep):
     problem = PROBLEMS[name]
     if problem.exact is not None:
         return lambda x: problem.exact(x, eps), "closed form"
-    ok, message, sol, _ = run_instance("scipy", name, eps, sweep or 10.0, 1e-8, 10**6, None)
+    ok, message, sol, _, _ = run_instance("scipy", name, eps, sweep or 10.0, 1e-8, 10**6, None)
     return (sol, "tight solve") if ok else (None, f"none ({message})")
 
 
@@ -776,26 +784,35 @@ def main(argv=None):
     methods = args.methods.split(",")
     only = None if args.only is None else set(args.only.split(","))
     rows, totals, seconds = [], dict.fromkeys(methods, 0), dict.fromkeys(methods, 0.0)
+    meshed = [m for m in methods if m in MESH_METHODS]
+    node_totals = dict.fromkeys(meshed, 0)
     instances = [i for i in INSTANCES if only is None or i[0] in only]
     for name, eps, sweep in instances:
         problem = PROBLEMS[name]
         ref, ref_kind = reference(name, eps, sweep)
-        cells = []
+        cells, goods, nodes_of = [], {}, {}
         for method in methods:
-            ok, message, sol, elapsed = run_instance(
+            ok, message, sol, elapsed, nodes = run_instance(
                 method, name, eps, sweep, args.tol, args.max_nodes, args.time_limit
             )
             err = error_of(sol, ref, problem) if ok and ref is not None else float("nan")
             good = ok and (ref is None or err <= ACCURACY)
+            goods[method], nodes_of[method] = good, nodes
             totals[method] += good
             seconds[method] += elapsed
+            mesh = f", {nodes} nodes" if method in MESH_METHODS else ""
             if good:
-                cells.append(f"ok {elapsed:.2f} s" + ("" if ref is None else f", {err:.0e}"))
+                cells.append(
+                    f"ok {elapsed:.2f} s" + ("" if ref is None else f", {err:.0e}") + mesh
+                )
             elif ok:
                 cells.append(f"**off {err:.1e}**")
             else:
                 cells.append(f"**fail**: {message[:90]}")
             print(f"{name} eps={eps:g} {method}: {cells[-1]}", flush=True)
+        if all(goods[m] for m in meshed):
+            for m in meshed:
+                node_totals[m] += nodes_of[m]
         label = f"{name} eps={eps:g}" + ("" if sweep is None else f" (sweep from {sweep:g} eps)")
         rows.append(f"| {label} | {ref_kind} | " + " | ".join(cells) + " |")
     header = [
@@ -804,12 +821,18 @@ def main(argv=None):
         f"Written by `python benchmarks/bvp_testset.py` (tol {args.tol:g}, max_nodes "
         f"{args.max_nodes}, time limit {args.time_limit:g} s per instance; SciPy "
         f"{scipy.__version__}, Python {platform.python_version()}). A cell is ok (time, error "
-        f"against the reference) when the solve succeeded within {ACCURACY:g} of the reference.",
+        f"against the reference, final nodes) when the solve succeeded within {ACCURACY:g} of "
+        "the reference. Final nodes: the sum over the instances that every collocation method "
+        "solved (for a sweep, the last solve's mesh).",
         "",
-        "| method | ok | of | solving time |",
-        "|---|---|---|---|",
+        "| method | ok | of | solving time | final nodes |",
+        "|---|---|---|---|---|",
     ]
-    header += [f"| {m} | {totals[m]} | {len(instances)} | {seconds[m]:.1f} s |" for m in methods]
+    header += [
+        f"| {m} | {totals[m]} | {len(instances)} | {seconds[m]:.1f} s | "
+        f"{node_totals[m] if m in node_totals else '–'} |"
+        for m in methods
+    ]
     header += [
         "",
         "| instance | reference | " + " | ".join(methods) + " |",

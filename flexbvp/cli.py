@@ -374,7 +374,9 @@ def build_parser() -> argparse.ArgumentParser:
         "-o", "--output", help="output folder (default: output.dir or ./flexbvp-results/<name>)"
     )
     solve.add_argument(
-        "--method", choices=("auto", "collocation", "shooting"), help="override solver.method"
+        "--method",
+        choices=("auto", "collocation", "collocation6", "shooting"),
+        help="override solver.method",
     )
     solve.add_argument("--no-plots", action="store_true", help="skip the figures")
     solve.add_argument("--animate", action="store_true", help="also write animation.gif")
@@ -414,7 +416,9 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--workers", type=int, help="processes of the local pool (default: CPUs)")
     where.add_argument("--scheduler", help="tcp://HOST:PORT of a Dask scheduler to run on instead")
     sweep.add_argument(
-        "--method", choices=("auto", "collocation", "shooting"), help="override solver.method"
+        "--method",
+        choices=("auto", "collocation", "collocation6", "shooting"),
+        help="override solver.method",
     )
     sweep.add_argument("--cold", action="store_true", help="no neighbour starts: every point cold")
     sweep.add_argument("--no-plots", action="store_true", help="skip the figures")

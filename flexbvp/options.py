@@ -16,7 +16,7 @@ from .config.schema import SEARCH_PATHS
 if TYPE_CHECKING:  # imported where used: `flexbvp check` reads the options but runs no solver
     from .solvers.settings import ContinuationSettings
 
-METHODS = ("auto", "collocation", "shooting")
+METHODS = ("auto", "collocation", "collocation6", "shooting")
 STARTS = SEARCH_PATHS
 
 
@@ -26,8 +26,9 @@ class SolveOptions:
 
     Attributes
     ----------
-    method : {"auto", "collocation", "shooting"}
-        ``auto``: collocation, then (if ``fallback``) multiple shooting from its best iterate.
+    method : {"auto", "collocation", "collocation6", "shooting"}
+        ``auto``: collocation, then (if ``fallback``) multiple shooting from its best iterate;
+        ``collocation6``: the sixth-order collocation (:mod:`flexbvp.solvers.lobatto`).
     tol : float
         Tolerance of the boundary-value method at the requested R.
     max_nodes : int
@@ -141,7 +142,7 @@ class SolveOptions:
         shooting: dict = {"arcs": self.arcs} if self.arcs else {}
         if self.dense_unknowns is not None:
             shooting["dense_unknowns"] = self.dense_unknowns
-        method = "shooting" if self.method == "shooting" else "collocation"
+        method = self.method if self.method in ("shooting", "collocation6") else "collocation"
         schedule = self.continuation
         return ContinuationSettings(
             method=method,

@@ -8,9 +8,11 @@ the fourth-order method (``method="collocation"``) run in the same test.
 import bvp_cases
 import numpy as np
 import pytest
+import yaml
 from numpy.testing import assert_allclose
 from test_bvp_api import bratu_bc, bratu_fun, sturm_bc, sturm_bc_jac, sturm_fun, sturm_fun_jac
 
+import flexbvp
 from flexbvp.solvers import get_method, lobatto, solve_bvp, solve_problem
 from flexbvp.solvers.collocation import solve as solve_fourth_order
 
@@ -191,3 +193,31 @@ def test_warm_start_on_a_fourth_order_mesh_is_thinned():
     assert warm.nodes <= 1.5 * cold.nodes, (warm.nodes, cold.nodes)
     t = np.linspace(0.0, 1.0, 401)
     assert_allclose(warm.sol(t), case.exact(t), rtol=0, atol=1e-6 * 1e3)
+
+
+def test_problem_file_selects_the_method():
+    document = yaml.safe_load(flexbvp.dump_problem(flexbvp.load_example("paper-deflection")))
+    document["solver"]["method"] = "collocation6"
+    problem = flexbvp.parse_problem(document, source="test")
+    assert problem.solver.method == "collocation6"
+    settings = flexbvp.SolveOptions.from_problem(problem).continuation_settings()
+    assert settings.method == "collocation6"
+
+
+def test_paper_problem_1_reaches_the_default_optimum():
+    # the README's J1 = 0.00143871 (the state cost of the paper's problem 1), and the default
+    # method's optimum in the same run to 1e-7 relative, on fewer nodes
+    problem = flexbvp.load_example("paper-deflection")
+    planning = flexbvp.build(problem)
+    sixth = flexbvp.solve(
+        problem,
+        planning=planning,
+        options=flexbvp.SolveOptions.from_problem(problem, method="collocation6"),
+    )
+    assert sixth.success and sixth.stats.method == "collocation6"
+    assert sixth.cost["state"] == pytest.approx(0.00143871, rel=5e-6)
+    default = flexbvp.solve(problem, planning=planning)
+    assert default.success
+    for part in ("state", "total"):
+        assert sixth.cost[part] == pytest.approx(default.cost[part], rel=1e-7)
+    assert sixth.stats.nodes < 0.5 * default.stats.nodes

@@ -553,7 +553,8 @@ def _set(document, path, value):
         (
             ("solver",),
             {"method": "newton"},
-            r"^solver\.method: expected one of auto, collocation, shooting, got 'newton'$",
+            r"^solver\.method: expected one of auto, collocation, collocation6, shooting, "
+            r"got 'newton'$",
         ),
         (("solver",), {"tol": 1}, r"^solver\.tol must be > 0 and < 1 \(got 1\.0\)$"),
         (

@@ -38,7 +38,7 @@ __all__ = [
 ]
 
 #: The values of ``solver.method``.
-METHODS = ("auto", "collocation", "shooting")
+METHODS = ("auto", "collocation", "collocation6", "shooting")
 
 #: The most equal steps ``solver.homotopy.steps`` may ask for.
 MAX_HOMOTOPY_STEPS = 1000

@@ -221,7 +221,8 @@ class SearchState:
 
     @property
     def first_method(self) -> str:
-        return "shooting" if self.options.method == "shooting" else "collocation"
+        method = self.options.method
+        return method if method in ("shooting", "collocation6") else "collocation"
 
     def say(self, message: str) -> None:
         emit(self.events, Note(message))
