@@ -35,7 +35,8 @@ def _on_fixed_mesh(case, m):
     n = case.bvp.n
     problem = lobatto._Scaled(case.bvp, np.ones(n), np.ones(n), 0, None)
     state = lobatto._State(problem, t, y, np.zeros(0), 1e-14)
-    assert not lobatto._newton(state, 1e-14, 1e-14)
+    singular, _ = lobatto._newton(state, 1e-14, 1e-14)
+    assert not singular
     return t, state
 
 

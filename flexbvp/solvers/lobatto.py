@@ -51,7 +51,7 @@ from scipy.interpolate import CubicHermiteSpline, PPoly
 from scipy.sparse import coo_matrix
 from scipy.sparse.linalg import splu
 
-from . import memory
+from . import collocation, memory
 from .base import BVP, BVPSolution, guess_result
 from .collocation import (
     _bc_row_scale,
@@ -115,10 +115,18 @@ _STATUS_NONFINITE = 4
 _STATUS_OUT_OF_MEMORY = 5
 _STATUS_TIME_LIMIT = 6
 _STATUS_MEMORY_LIMIT = 7
+#: The failures after which the solve starts again from the fourth-order solution.
+_RESTARTED = (1, _STATUS_SINGULAR, _STATUS_BC, _STATUS_NONFINITE)
 
-#: Newton iterations per mesh, and the affine-invariant line search's parameters (those of
-#: ``solve_bvp``: sufficient decrease sigma, step factor tau, at most four trials).
-_NEWTON_ITERATIONS = 8
+#: Newton iterations per mesh: at most this many, and no more once this many in a row have
+#: not lowered the smallest defects. From a plain guess on a coarse mesh of a stiff nonlinear
+#: problem Newton can need 12 to 27 damped iterations (T26 of the test set at eps = 0.01:
+#: converged on every mesh of 6 to 400 nodes within 27), and a mesh refined from an iterate that
+#: has not converged starts no nearer; warm starts converge in one to three.
+_NEWTON_ITERATIONS = 30
+_NEWTON_STALL = 10
+#: The affine-invariant line search's parameters (those of ``solve_bvp``: sufficient decrease
+#: sigma, step factor tau, at most four trials).
 _SIGMA = 0.2
 _TAU = 0.5
 _TRIALS = 4
@@ -232,14 +240,17 @@ class _Mesh:
         g = self.problem.bc(Y[:, 0], Y[:, -1], q)
         return R_int, R_end, g, F, Fn
 
-    def converged(self, R_int, R_end, g, F, tol, bc_tol):
+    def defects(self, R_int, R_end, g, F):
+        """The largest stage defect relative to ``h (1 + |F|)``, and the largest boundary
+        residual (infinite when not finite)."""
+        unit = self.h[None, :] * (1.0 + np.max(np.abs(F), axis=-1))
+        stages = max(np.max(np.abs(R_end) / unit), np.max(np.abs(R_int) / unit[..., None]))
+        boundary = np.max(np.abs(g)) if g.size else 0.0
+        return tuple(float(v) if np.isfinite(v) else np.inf for v in (stages, boundary))
+
+    def converged(self, defects, tol, bc_tol):
         """Newton's stopping test (``_NEWTON_FRACTION``)."""
-        bound = _NEWTON_FRACTION * tol * self.h[None, :] * (1.0 + np.max(np.abs(F), axis=-1))
-        return bool(
-            np.all(np.abs(R_end) < bound)
-            and np.all(np.abs(R_int) < bound[..., None])
-            and np.all(np.abs(g) < bc_tol)
-        )
+        return defects[0] < _NEWTON_FRACTION * tol and defects[1] < bc_tol
 
     # -- Newton's linear system --------------------------------------------------------------
 
@@ -472,6 +483,7 @@ def solve(
     S=None,
     time_limit: float | None = None,
     memory_limit: int | None = None,
+    restart: bool = True,
 ) -> BVPSolution:
     """Solve ``bvp`` by sixth-order Lobatto IIIA collocation from the guess ``(t, y)``.
 
@@ -485,6 +497,11 @@ def solve(
     (:func:`newton_peak_bytes`). ``extra`` holds ``yp``, ``rms_residuals``, ``scale``,
     ``bc_row_scale`` and ``p`` as collocation's, and ``meshes`` (the node count of every mesh
     solved).
+
+    ``restart``: when the solve fails with status 1 to 4, solve again from the fourth-order
+    collocation's solution (:func:`flexbvp.solvers.collocation.solve` from the same guess, with
+    the same tolerances and limits), if that converges; the result then says so in
+    ``extra["start"]`` and counts the work of all three solves.
     """
     started = time.perf_counter()
     if S is not None:
@@ -533,7 +550,53 @@ def solve(
     if status == 1 and mesh_cap < max_nodes:
         status = _STATUS_MEMORY_LIMIT
         message = _memory_message(limit_words, most, n, k, None)
-    return state.result(status, message, started)
+    result = state.result(status, message, started)
+    if status not in _RESTARTED or not restart:
+        return result
+    # Newton from a plain guess can settle on meshes too coarse for the solution, where the
+    # sixth-order equations have spurious solutions that refinement never leaves (T26 of the
+    # test set, a shock, from its straight line). The fourth-order method's solution from the
+    # same guess is a start near the true one.
+    left = None if deadline is None else deadline - time.perf_counter()
+    if left is not None and left <= 0:
+        return result
+    fourth = collocation.solve(
+        bvp,
+        t,
+        y,
+        tol=tol,
+        max_nodes=max_nodes,
+        bc_tol=bc_tol,
+        p=p,
+        time_limit=left,
+        memory_limit=memory_limit,
+    )
+    if not fourth.success:
+        result.message += (
+            " A start from the fourth-order collocation's solution was not found either: "
+            + fourth.message
+        )
+        return result
+    left = None if deadline is None else deadline - time.perf_counter()
+    again = solve(
+        bvp,
+        fourth.t,
+        fourth.y,
+        tol=tol,
+        max_nodes=max_nodes,
+        bc_tol=bc_tol,
+        p=fourth.extra["p"],
+        time_limit=left,
+        memory_limit=memory_limit,
+        restart=False,
+        verbose=verbose,
+    )
+    again.extra["start"] = "fourth-order collocation"
+    again.niter += result.niter + fourth.niter
+    again.nfev += result.nfev + fourth.nfev
+    again.njev += result.njev + fourth.njev
+    again.time_s = time.perf_counter() - started
+    return again
 
 
 def _memory_message(words, most, n, k, nodes):
@@ -650,7 +713,7 @@ def _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose):
     while True:
         mesh = state.mesh
         state.meshes.append(mesh.m)
-        singular = _newton(state, tol, bc_tol)
+        singular, converged = _newton(state, tol, bc_tol)
         if singular:
             return (
                 _STATUS_SINGULAR,
@@ -669,7 +732,7 @@ def _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose):
                 f"{np.max(np.abs(g)):.2e}"
             )
         if np.any(over):
-            t_new = _refined(mesh.t, state.rms, tol)
+            t_new = _refined(mesh.t, state.rms, tol, converged)
             if t_new.size > mesh_cap:
                 return 1, f"The maximum number of mesh nodes is exceeded (a mesh of {t_new.size})."
             if merges:
@@ -698,16 +761,28 @@ def _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose):
         return 0, "The algorithm converged to the desired accuracy."
 
 
-def _newton(state, tol, bc_tol) -> bool:
-    """Damped Newton on the current mesh (module docstring); True when the Jacobian is
-    singular."""
+def _newton(state, tol, bc_tol) -> tuple[bool, bool]:
+    """Damped Newton on the current mesh (module docstring): ``(singular, converged)``.
+
+    Not converged, the state keeps the iterate of the smallest defects (the start included):
+    on a mesh too coarse for the solution the iterates can run far off, and the refined mesh
+    is better started from where the defects were smallest."""
     mesh = state.mesh
     Y, Z, q = state.Y, state.Z, state.q
     R_int, R_end, g, F, _ = mesh.residuals(Y, Z, q)
+    best, since_best = None, 0
     recompute = True
+    converged = False
     try:
-        for _ in range(_NEWTON_ITERATIONS):
-            if mesh.converged(R_int, R_end, g, F, tol, bc_tol):
+        for iteration in range(_NEWTON_ITERATIONS + 1):
+            defects = mesh.defects(R_int, R_end, g, F)
+            converged = mesh.converged(defects, tol, bc_tol)
+            if best is None or max(defects) < max(best[0]):
+                best = (defects, Y, Z, q, F)
+                since_best = 0
+            else:
+                since_best += 1
+            if converged or iteration == _NEWTON_ITERATIONS or since_best >= _NEWTON_STALL:
                 break
             if recompute:
                 mesh.release()
@@ -716,12 +791,12 @@ def _newton(state, tol, bc_tol) -> bool:
                 except (np.linalg.LinAlgError, RuntimeError) as error:
                     if isinstance(error, RuntimeError) and "singular" not in str(error).lower():
                         raise
-                    return True
+                    return True, False
                 step = mesh.step(R_int, R_end, g)
                 cost = _norm2(step)
             state.niter += 1
             alpha = 1.0
-            for _ in range(_TRIALS):
+            for _trial in range(_TRIALS):
                 Y_new = Y + alpha * step[0]
                 Z_new = Z + alpha * step[1]
                 q_new = q + alpha * step[2]
@@ -740,21 +815,29 @@ def _newton(state, tol, bc_tol) -> bool:
                 recompute = True
     finally:
         mesh.release()
+        if not converged and best is not None:
+            _, Y, Z, q, F = best
         state.Y, state.Z, state.q, state.F = Y, Z, q, F
-    return False
+    return False, converged
 
 
 def _norm2(step) -> float:
     return float(sum(np.sum(part**2) for part in step))
 
 
-def _refined(t, rms, tol):
+def _refined(t, rms, tol, converged):
     """``t`` with every interval over ``tol`` split in as many equal pieces as the ``h^4``
-    residual predicts for ``_SPLIT_AIM * tol`` (two to ``_MOST_PIECES``)."""
+    residual predicts for ``_SPLIT_AIM * tol`` (two to ``_MOST_PIECES``). After a Newton solve
+    that did not converge the residuals are those of an iterate, not of the collocation
+    solution, and say nothing of how the residual falls with ``h``: then as ``solve_bvp``
+    does, two pieces, three where the residual is over ``100 tol``."""
     over = rms > tol
     pieces = np.ones(rms.size, dtype=int)
-    wanted = np.ceil((rms[over] / (_SPLIT_AIM * tol)) ** 0.25)
-    pieces[over] = np.clip(wanted, 2, _MOST_PIECES).astype(int)
+    if converged:
+        wanted = np.ceil((rms[over] / (_SPLIT_AIM * tol)) ** 0.25)
+        pieces[over] = np.clip(wanted, 2, _MOST_PIECES).astype(int)
+    else:
+        pieces[over] = np.where(rms[over] > 100 * tol, 3, 2)
     h = np.diff(t)
     parts = [t[:-1]]
     for j in range(1, _MOST_PIECES):
