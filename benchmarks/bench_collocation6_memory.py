@@ -6,8 +6,9 @@
 For each example and mesh size ``m`` a fresh process builds the example (warm code cache),
 interpolates its first guess onto ``m`` equispaced nodes and runs
 :func:`flexbvp.solvers.lobatto.solve` with ``max_nodes = m`` at the example's R and ``tol``,
-with the thinning of large warm starts and the merging of intervals switched off: Newton's
-iterations on that one mesh and its residual control. The measured peak is the process's
+with the thinning of large warm starts, the merging of intervals and the restart from the
+fourth-order solution switched off: Newton's iterations on that one mesh and its residual
+control (status 1 when the residuals ask for a finer mesh). The measured peak is the process's
 high-water mark of resident memory (``VmHWM``, reset through ``/proc/self/clear_refs`` just
 before the solve) above its resident memory then, and ``VmPeak`` above ``VmSize`` for the
 address space (which cannot be reset: it includes the set-up's peak); the predictions are
@@ -59,7 +60,9 @@ def _worker(example: str, m: int) -> dict:
     with open("/proc/self/clear_refs", "w", encoding="ascii") as reset:
         reset.write("5")
     started = time.perf_counter()
-    solution = lobatto.solve(bvp, t, y, tol=tol, max_nodes=m, memory_limit=10**15)
+    solution = lobatto.solve(
+        bvp, t, y, tol=tol, max_nodes=m, memory_limit=10**15, restart=False
+    )
     elapsed = time.perf_counter() - started
     n = bvp.n
     return {

@@ -58,6 +58,8 @@ STRIP = {
 }
 
 
+# The solves' trajectories are compared between methods at this many uniform points.
+COMPARED = 401
 # The nodes within this many seconds of t = 0 and t = tf are counted apart in a solve's cell
 # (three widths of the boundary layer of R = 1e-6, about 3.4e-4 s).
 END_WINDOW = 1e-3
@@ -189,6 +191,10 @@ def _worker(mode: str, links: int, modes: int, points: int) -> dict:
         ends = (mesh - mesh[0] < END_WINDOW) | (mesh[-1] - mesh < END_WINDOW)
         result["end_nodes"] = int(np.sum(ends))
         result["smallest_step"] = float(np.min(np.diff(mesh)))
+        # the trajectory, for comparing the methods' optima (main, "agreement")
+        sampled = solution.evaluate(np.linspace(0.0, float(problem.task.t_final), COMPARED))
+        for key in ("theta", "theta_dot", "phi", "phi_dot", "u"):
+            result[f"sampled_{key}"] = np.asarray(sampled[key]).tolist()
     result["peak_rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     return result
 
@@ -409,6 +415,7 @@ def main(argv: list[str] | None = None) -> int:
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)
     lines: list[str] = []
+    agreements: list[str] = []
     for links, modes in arms:
         name = f"{links}x{modes}"
         cache = Path(tempfile.mkdtemp(prefix="flexbvp-scaling-"))
@@ -426,11 +433,43 @@ def main(argv: list[str] | None = None) -> int:
         line = _row(name, cold, cached, solves)
         print(line, file=sys.stderr, flush=True)
         lines.append(line)
+        if len(methods) > 1:
+            agreements += _agreement(name, solve_columns, solves)
         # written after every arm, so that a run stopped early keeps the rows it measured
-        output.write_text("\n".join(header + lines) + "\n", encoding="utf-8")
+        output.write_text("\n".join(header + lines + agreements) + "\n", encoding="utf-8")
         plot_table(output)
     print(output.read_text(encoding="utf-8"))
     return 0
+
+
+def _agreement(name: str, columns: list, solves: list) -> list[str]:
+    """Per objective, how far each method's optimum is from the first method's: the costs'
+    relative difference, and the largest difference of each sampled quantity relative to its
+    largest value over the trajectory (components together)."""
+    import numpy as np
+
+    lines = []
+    by_objective: dict[str, list] = {}
+    for (objective, method), solved in zip(columns, solves, strict=True):
+        if solved is not None and "error" not in solved and solved.get("success"):
+            by_objective.setdefault(objective, []).append((method, solved))
+    for objective, solved in by_objective.items():
+        (first, reference), *others = solved
+        for method, other in others:
+            parts = [
+                f"cost {abs(other['cost'] - reference['cost']) / abs(reference['cost']):.1e}"
+            ]
+            for key in ("theta", "theta_dot", "phi", "phi_dot", "u"):
+                a = np.asarray(reference.get(f"sampled_{key}", []), dtype=float)
+                b = np.asarray(other.get(f"sampled_{key}", []), dtype=float)
+                if a.size and a.shape == b.shape:
+                    size = max(float(np.max(np.abs(a))), 1e-300)
+                    parts.append(f"{key} {float(np.max(np.abs(a - b))) / size:.1e}")
+            lines.append(
+                f"\n{name} {objective}: {method or 'default'} against {first or 'default'}, "
+                "relative differences: " + ", ".join(parts)
+            )
+    return lines
 
 
 if __name__ == "__main__":

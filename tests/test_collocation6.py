@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 from numpy.testing import assert_allclose
+from scipy.integrate import solve_bvp as scipy_solve_bvp
 from test_bvp_api import bratu_bc, bratu_fun, sturm_bc, sturm_bc_jac, sturm_fun, sturm_fun_jac
 
 import flexbvp
@@ -222,3 +223,50 @@ def test_paper_problem_1_reaches_the_default_optimum():
     for part in ("state", "total"):
         assert sixth.cost[part] == pytest.approx(default.cost[part], rel=1e-7)
     assert sixth.stats.nodes < 0.5 * default.stats.nodes
+
+
+def test_nodes_far_below_tol_are_removed():
+    # the exact solution on 300 uniform nodes (below the thinning of warm starts): the
+    # intervals' residuals are far below tol, pairs of them are merged, and the result still
+    # meets tol on fewer nodes
+    case = bvp_cases.linear_quadratic()
+    t = np.linspace(case.bvp.a, case.bvp.b, 300)
+    res = lobatto.solve(case.bvp, t, case.exact(t), tol=TOL)
+    assert res.success, res.message
+    assert res.extra["meshes"][0] == 300
+    assert res.nodes < 150
+    assert res.max_residual <= TOL
+    fine = np.linspace(case.bvp.a, case.bvp.b, 401)
+    assert_allclose(res.sol(fine), case.exact(fine), rtol=0, atol=TOL)
+
+
+def test_a_shock_from_a_plain_guess_starts_again_from_the_fourth_order_solution():
+    # the test set's T26 at eps = 0.01 (eps u'' + u u' - u = 0, u(0) = 1, u(1) = -1/3: a
+    # shock near x = 1/6) from the straight line: the sixth-order Newton settles on spurious
+    # coarse-mesh solutions, the fourth-order method converges; the answer is this method's,
+    # checked against an independent tight solve (SciPy's solve_bvp at tol 1e-8)
+    eps = 0.01
+
+    def fun(x, y):
+        return np.vstack([y[1], y[0] * (1.0 - y[1]) / eps])
+
+    def fun_jac(x, y):
+        J = np.zeros((2, 2, x.size))
+        J[0, 1] = 1.0
+        J[1, 0] = (1.0 - y[1]) / eps
+        J[1, 1] = -y[0] / eps
+        return J
+
+    def bc(ya, yb):
+        return np.array([ya[0] - 1.0, yb[0] + 1.0 / 3.0])
+
+    x = np.array([0.0, 1.0])
+    y = np.array([[1.0, -1.0 / 3.0], [0.0, 0.0]])
+    res = solve_bvp(fun, bc, x, y, fun_jac=fun_jac, tol=1e-3, max_nodes=5000, method="collocation6")
+    assert res.success, res.message
+    assert res.solution.extra["start"] == "fourth-order collocation"
+    tight = scipy_solve_bvp(fun, bc, x, y, fun_jac=fun_jac, tol=1e-8, max_nodes=10**5)
+    assert tight.success
+    check = np.linspace(0.0, 1.0, 401)
+    size = np.max(np.abs(tight.sol(check)), axis=1, keepdims=True)
+    assert np.max(np.abs(res.sol(check) - tight.sol(check)) / size) < 1e-3

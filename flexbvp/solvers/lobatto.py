@@ -36,8 +36,18 @@ A warm start's mesh (over :data:`_PRECOARSEN_NODES` nodes, as the continuation h
 meshes made for the fourth-order method) is first thinned to what the same residual model
 predicts from the guess's fifth derivative, never below a tenth of its nodes.
 
+From a plain guess on a coarse mesh Newton may need many damped iterations, and a stiff
+nonlinear problem (a shock) can have spurious discrete solutions on meshes far too coarse for
+it, which refinement does not leave. Newton therefore runs while it makes progress and keeps
+its best iterate, and a solve that fails from its guess (node budget, singular Jacobian,
+boundary conditions, non-finite iterate) starts again from the fourth-order method's
+solution from the same guess, when that one converges (``restart``).
+
 Scaling, ``bc_tol``, ``p``, the status codes, the memory limit and the time limit are those of
 :mod:`flexbvp.solvers.collocation` (its docstring); ``S`` (a singular term) is not supported.
+The memory of a Newton solve is predicted by :func:`newton_peak_bytes` (this method's arrays,
+measured by ``benchmarks/bench_collocation6_memory.py``) against the budget of
+:func:`flexbvp.solvers.memory.budget`.
 """
 
 from __future__ import annotations
@@ -102,8 +112,7 @@ _RULE_Q = np.array([[P.polyval(s, _Q[k]) for k in range(4)] for s in _RULE_POINT
 
 #: The leading term of the residual is ``-h^4 y^(5) w(s) / 4!`` with ``w(s) = prod (s - c_k)``
 #: (the interpolation error of ``y'`` at the four points); its rms over [0, 1] per unit
-#: ``h^4 |y^(5)|`` is this constant (by the same six-point rule, exact for ``w^2``... to degree 9
-#: it is exact: ``w^2`` has degree 8).
+#: ``h^4 |y^(5)|`` is this constant (the six-point rule integrates ``w^2``, of degree 8, exactly).
 _W = P.polyfromroots(C)
 _RESIDUAL_CONSTANT = float(np.sqrt(np.sum(_RULE_WEIGHTS * P.polyval(_RULE_POINTS, _W) ** 2)) / 24.0)
 
