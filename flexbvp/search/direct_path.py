@@ -162,7 +162,9 @@ class DirectPath:
         # bounds it
         def refine(settings, guard) -> Outcome:
             known = [
-                e.solution.nodes for e in state.found if e.minimum and e.method == "collocation"
+                e.solution.nodes
+                for e in state.found
+                if e.minimum and e.method in ("collocation", "collocation6")
             ]
             most = settings.max_nodes if not known else policy.refine_nodes * max(known)
             budget = settings.replace(

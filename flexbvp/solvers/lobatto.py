@@ -58,7 +58,7 @@ import time
 import numpy as np
 from numpy.polynomial import polynomial as P
 from scipy.interpolate import CubicHermiteSpline, PPoly
-from scipy.sparse import coo_matrix
+from scipy.sparse import csr_matrix
 from scipy.sparse.linalg import splu
 
 from . import collocation, memory
@@ -160,14 +160,18 @@ _SMOOTH_INTERVALS = 20
 
 _EPS = np.finfo(float).eps
 
-# Memory of one Newton solve, per n^2 m (module memory's model, for this method's arrays: the
+# Memory of one Newton solve, per entry n^2 m, per component and node, and fixed: the
 # Jacobians at three points per interval, the inverted 2n x 2n stage blocks and the condensed
-# blocks, the sparse system and its factors; measured, benchmarks/results/scaling.md), and the
-# address space SuperLU reserves for a system of solve_bvp's structure (memory's constant).
-_RESIDENT_PER_ENTRY = 420
+# blocks, the sparse system and its factors. Measured by benchmarks/bench_collocation6_memory.py
+# (the three-link arm, 28 components, 1000 to 6000 nodes): 225 to 272 bytes per entry of
+# resident memory above the process's (the larger on the smaller meshes, where the fixed
+# share weighs), and 1600 to 1700 bytes per entry of address space (SuperLU's reservation for
+# the factors, as for solve_bvp's system of the same structure); rounded up, so that the
+# prediction errs towards refusing.
+_RESIDENT_PER_ENTRY = 280
 _RESIDENT_PER_VALUE = 400
 _RESIDENT_FIXED = 128 * 2**20
-_ADDRESS_PER_ENTRY = 3800
+_ADDRESS_PER_ENTRY = 2000
 _ADDRESS_FIXED = 48 * 2**20
 
 _SUPERLU_OUT_OF_MEMORY = re.compile(r"malloc fail|not enough memory|out of memory", re.I)
@@ -360,38 +364,31 @@ class _Mesh:
 
 def _global_matrix(G, H, Pp, dya, dyb, dp, n, m, k):
     """The condensed almost-block-diagonal matrix: per interval ``[G_i H_i | Pp_i]``, then
-    the boundary conditions' rows."""
-    rows_block = np.arange(n)[:, None] * np.ones((1, n), dtype=int)
-    cols_block = rows_block.T
-    i = np.arange(m - 1)[:, None, None]
-    rows = [np.broadcast_to(i * n + rows_block, G.shape)] * 2
-    cols = [i * n + cols_block, (i + 1) * n + cols_block]
-    data = [G, H]
-    if k:
-        rows.append(np.broadcast_to(i * n + np.arange(n)[:, None], Pp.shape))
-        cols.append(np.broadcast_to(m * n + np.arange(k)[None, :], Pp.shape))
-        data.append(Pp)
-    bc_rows = (m - 1) * n + np.arange(n + k)
-    for block, first in ((dya, 0), (dyb, (m - 1) * n)):
-        rows.append(np.repeat(bc_rows, n))
-        cols.append(np.tile(first + np.arange(n), n + k))
-        data.append(np.asarray(block, dtype=float))
-    if k:
-        rows.append(np.repeat(bc_rows, k))
-        cols.append(np.tile(m * n + np.arange(k), n + k))
-        data.append(np.asarray(dp, dtype=float))
+    the boundary conditions' rows, in CSR built row by row (every row of interval ``i`` holds
+    the ``2n`` columns from ``i n`` and the ``k`` parameter columns: no sorting, no duplicates)."""
     size = m * n + k
-    matrix = coo_matrix(
-        (
-            np.concatenate([d.ravel() for d in data]),
-            (
-                np.concatenate([np.ravel(r) for r in rows]),
-                np.concatenate([np.ravel(c) for c in cols]),
-            ),
-        ),
-        shape=(size, size),
+    # the intervals' rows: columns i n .. (i + 2) n - 1, then m n .. m n + k - 1
+    interval_data = np.concatenate([G, H] + ([Pp] if k else []), axis=2).reshape(
+        (m - 1) * n, 2 * n + k
     )
-    return matrix.tocsc()
+    first = np.repeat(np.arange(m - 1) * n, n)[:, None]
+    interval_cols = np.concatenate(
+        [first + np.arange(2 * n)[None, :], np.broadcast_to(m * n + np.arange(k), (first.size, k))],
+        axis=1,
+    )
+    # the boundary conditions' rows: columns 0 .. n - 1, (m - 1) n .. m n - 1, the parameters
+    bc_data = np.concatenate(
+        [np.asarray(dya, float), np.asarray(dyb, float)] + ([np.asarray(dp, float)] if k else []),
+        axis=1,
+    )
+    bc_cols = np.concatenate([np.arange(n), (m - 1) * n + np.arange(n), m * n + np.arange(k)])
+    bc_cols = np.broadcast_to(bc_cols, bc_data.shape)
+    data = np.concatenate([interval_data.ravel(), bc_data.ravel()])
+    indices = np.concatenate([interval_cols.ravel(), bc_cols.ravel()])
+    # every row, the boundary conditions' too, holds 2 n + k entries
+    indptr = np.arange(size + 1) * (2 * n + k)
+    # SuperLU factorises CSC; from CSR that is a transposition in linear time
+    return csr_matrix((data, indices, indptr), shape=(size, size)).tocsc()
 
 
 # ---- the problem in the scaled variables ---------------------------------------------------
