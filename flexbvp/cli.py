@@ -128,13 +128,13 @@ def _command_check(args) -> int:
     from .config import parse_problem
     from .config.yaml_io import parse_yaml_text, read_text_file
     from .problem_checks import preflight
-    from .sweep import check_points, parse_sweep
     from .sweep.spec import is_sweep_document
 
     # read once and parse from the text: a pipe (check <(flexbvp example NAME)) reads only once
     document = parse_yaml_text(read_text_file(args.config), args.config)
     if is_sweep_document(document):
-        from .sweep import SweepProgress
+        # the sweep's workers and pool (sweep.run) only for a sweep file
+        from .sweep import SweepProgress, check_points, parse_sweep
 
         # a large sweep takes a while to check: a line of progress every 10 s
         progress = SweepProgress(quiet=False)

@@ -9,6 +9,7 @@ residual vibration after ``tf`` and the tracking check. The solve calls it once
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -56,17 +57,19 @@ class Tracking:
     max_error: float  # m, on the result's uniform samples
     time: float  # s, where the largest error is
     bound: float  # m
+    #: why the tip is off the path, in words (:func:`off_path_cause`); empty when it is not
+    cause: str = ""
 
     @property
     def off_path(self) -> bool:
         return not (self.max_error <= self.bound)  # NaN is off the path too
 
     def describe(self) -> str:
+        why = f"; {self.cause}" if self.cause else ""
         return (
             f"the tip is off the path: tracking error up to {self.max_error:.3g} m "
             f"(at t = {self.time:.4g} s), above the bound {self.bound:.3g} m (the solver's "
-            "tolerance times the arm's reach): the motion does not do the task; a path that is "
-            "not twice continuously differentiable cannot be followed"
+            f"tolerance times the arm's reach): the motion does not do the task{why}"
         )
 
     def to_dict(self) -> dict:
@@ -321,10 +324,53 @@ def _tracking(solution, s) -> Tracking:
     reach = sum(props.length for props in solution.arm.properties)
     bound = tracking_bound(solution.problem.solver.tol, reach)
     if not np.all(np.isfinite(error)):
-        bad = np.flatnonzero(~np.isfinite(error))[0]
-        return Tracking(float("nan"), float(s["t"][bad]), bound)
-    k = int(np.argmax(error))
-    return Tracking(float(error[k]), float(s["t"][k]), bound)
+        k = int(np.flatnonzero(~np.isfinite(error))[0])
+        tracking = Tracking(float("nan"), float(s["t"][k]), bound)
+    else:
+        k = int(np.argmax(error))
+        tracking = Tracking(float(error[k]), float(s["t"][k]), bound)
+    if not tracking.off_path:
+        return tracking
+    return dataclasses.replace(tracking, cause=off_path_cause(solution))
+
+
+def off_path_cause(solution) -> str:
+    """Why the tip of ``solution`` can be off its path, in words.
+
+    A path that is not twice continuously differentiable (a jump, a kink, a jump of ``X''``:
+    :func:`flexbvp.config.tip_path.path_breaks`) cannot be followed, since the solver sees it
+    through ``X''`` only. A smooth path is left by a result that is not a solution: the
+    least-violating plan of a problem with limits (:data:`STATUS_LIMITS`), an iterate of a solve
+    that did not converge; or, converged, by a drift of the solve's own.
+    """
+    from .config.tip_path import path_breaks
+
+    breaks = [
+        (coordinate, point)
+        for coordinate, expression in solution.problem.task.tip
+        for point in path_breaks(expression, solution.t_final)
+    ]
+    if breaks:
+        coordinate, first = breaks[0]
+        more = len(breaks) - 1
+        also = f" (and {more} more such point{'s' * (more > 1)})" if more else ""
+        return (
+            f"the path is not twice continuously differentiable: {coordinate}(t) "
+            f"{first.describe()}{also}, and a path the solver sees through its second "
+            "derivative only cannot be followed there"
+        )
+    smooth = "the path is twice continuously differentiable"
+    if solution.status == STATUS_LIMITS:
+        return (
+            f"{smooth}: this is the least-violating plan under the limits, not a solution of "
+            "the limited problem, and it does not follow the path"
+        )
+    if not solution.success:
+        return f"{smooth}: the solve did not converge, and its last iterate does not follow it"
+    return (
+        f"{smooth}: the error is the solve's own (the task enters the dynamics through X'' "
+        "only, and the result drifted from it by more than solver.tol allows)"
+    )
 
 
 def _residual(solution) -> FreeVibration | None:

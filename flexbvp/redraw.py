@@ -39,7 +39,7 @@ def redraw(
     """
     if fmt not in PLOT_FORMATS:
         raise ConfigError([f"--format must be one of {', '.join(PLOT_FORMATS)} (got {fmt!r})"])
-    from .plots import DPI, FIGURES, draw_figure
+    from .plots import FIGURES, render_figures
     from .saved_solution import load_solution
 
     folder = Path(folder)
@@ -47,11 +47,7 @@ def redraw(
     (progress or (lambda message: None))(f"drawing {len(FIGURES)} figures ({fmt})")
     staging = Path(tempfile.mkdtemp(prefix=".figures.tmp-", dir=folder))
     try:
-        drawn = []
-        for name in FIGURES:
-            path = staging / f"{name}.{fmt}"
-            draw_figure(solution, name).savefig(path, dpi=DPI)
-            drawn.append(path)
+        drawn = render_figures(solution, staging, fmt=fmt)
         target = folder / "figures"
         target.mkdir(exist_ok=True)
         written = []

@@ -16,17 +16,32 @@ import flexbvp
 from flexbvp.examples import example_text, load_example
 
 ROOT = Path(__file__).resolve().parent.parent
-NOT_FOR_A_CHECK = ("scipy.integrate", "scipy.optimize", "scipy.sparse", "matplotlib", "sympy")
+NOT_FOR_A_CHECK = (
+    "scipy.integrate",
+    "scipy.optimize",
+    "scipy.sparse",
+    "matplotlib",
+    "sympy",
+    # the cache key reads SymPy's version from its release.py, not from the distribution's
+    # metadata (importlib.metadata and the email parser behind it: some 30 ms)
+    "importlib.metadata",
+    # a problem file's check asks only whether the document is a sweep: not the sweep's
+    # workers, their process pool and the result files (flexbvp.sweep loads them on use)
+    "flexbvp.sweep.run",
+    "concurrent.futures",
+    "multiprocessing",
+)
 
 
 def _loaded_by(arguments: list[str]) -> tuple[subprocess.CompletedProcess, list[str]]:
     """Run ``flexbvp ARGUMENTS`` in a fresh interpreter; the modules of NOT_FOR_A_CHECK it
-    loaded."""
+    loaded (beyond those the interpreter's own start-up, its ``site``, had loaded)."""
     script = (
         "import sys\n"
+        "before = set(sys.modules)\n"
         "from flexbvp.cli import main\n"
         f"code = main({arguments!r})\n"
-        f"print(sorted(set({NOT_FOR_A_CHECK!r}) & set(sys.modules)))\n"
+        f"print(sorted((set({NOT_FOR_A_CHECK!r}) & set(sys.modules)) - before))\n"
         "sys.exit(code)\n"
     )
     path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)

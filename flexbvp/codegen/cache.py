@@ -22,14 +22,15 @@ from __future__ import annotations
 import errno
 import functools
 import hashlib
+import importlib.util
 import os
+import re
 import stat
 import sys
 import tempfile
 import types
 import warnings
 from collections.abc import Callable, Sequence
-from importlib import metadata
 from pathlib import Path
 
 from .._version import __version__
@@ -84,6 +85,20 @@ def _fingerprint(sources: Sequence[Path]) -> str:
 
 @functools.cache
 def _sympy_version() -> str:
+    """SymPy's version, read from the ``release.py`` beside its package without importing it:
+    the installed distribution's metadata (importlib.metadata) costs every cache hit, and so
+    every ``flexbvp check``, some 30 ms. The metadata only when that file does not say."""
+    spec = importlib.util.find_spec("sympy")
+    if spec is not None and spec.origin:
+        try:
+            release = (Path(spec.origin).parent / "release.py").read_text(encoding="utf-8")
+        except OSError:
+            release = ""
+        found = re.search(r"""^__version__\s*=\s*["']([^"']+)["']""", release, re.MULTILINE)
+        if found:
+            return found.group(1)
+    from importlib import metadata
+
     try:
         return metadata.version("sympy")
     except metadata.PackageNotFoundError:  # pragma: no cover - sympy is a dependency

@@ -70,9 +70,17 @@ def plain(text: object) -> str:
     return str(text).replace("$", r"\$")
 
 
+#: zlib's fastest level for PNG files: the same pixels (PNG is lossless), a third of the encoding
+#: time of Pillow's default level 6 for files some 6 % larger (benchmarks/bench_figures.py)
+_PNG_COMPRESSION = {"compress_level": 1}
+
+
 def save(figure: Figure, path: Path, dpi: float) -> Path:
     """Write ``figure`` to ``path`` (the format from its suffix) and return the path."""
-    figure.savefig(path, dpi=dpi)
+    if Path(path).suffix.lower() == ".png":
+        figure.savefig(path, dpi=dpi, pil_kwargs=_PNG_COMPRESSION)
+    else:
+        figure.savefig(path, dpi=dpi)
     return path
 
 

@@ -16,6 +16,7 @@ angles and rates, link tip deflections) draw each bound dashed and shade its act
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Callable, Sequence
@@ -355,6 +356,32 @@ def draw_figure(solution: Solution, name: str, *, size: tuple[float, float] = SI
     return _BUILDERS[name](solution, size)
 
 
+#: Relative drawing times of the figures (problem 1: benchmarks/results/figures.md), to share
+#: them between two processes in halves of about equal time.
+_WEIGHTS = {
+    "tracking_error": 1.0,
+    "tip_deflection": 1.0,
+    "configurations": 1.1,
+    "joints": 1.0,
+    "control_torques": 1.0,
+    "costates": 2.8,
+    "residual_vibration": 1.5,
+}
+
+
+def _halves(chosen: Sequence[str]) -> tuple[list[str], list[str]]:
+    """``chosen`` in two lists of about equal drawing time: the heaviest first, each to the
+    lighter list (ties to the first, drawn here)."""
+    here: list[str] = []
+    there: list[str] = []
+    loads = [0.0, 0.0]
+    for name in sorted(chosen, key=lambda name: -_WEIGHTS.get(name, 1.0)):
+        side = 0 if loads[0] <= loads[1] else 1
+        (here, there)[side].append(name)
+        loads[side] += _WEIGHTS.get(name, 1.0)
+    return here, there
+
+
 def render_figures(
     solution: Solution,
     folder: str | os.PathLike[str],
@@ -363,6 +390,8 @@ def render_figures(
     names: Sequence[str] | None = None,
     size: tuple[float, float] = SIZE,
     dpi: float = DPI,
+    fmt: str = "png",
+    parallel: bool = True,
 ) -> list[Path]:
     """Draw the figures of a run into ``folder`` (created if needed).
 
@@ -377,6 +406,13 @@ def render_figures(
     size : (float, float)
         Figure size in inches.
     dpi : float
+    fmt : str
+        The files' format and suffix (``png``, ``svg``, ``pdf``).
+    parallel : bool
+        Draw about half of the figures in a forked process meanwhile, where that is safe
+        (:func:`flexbvp.search.background.can_fork`: Linux, a second core, no other thread);
+        False, or where it is not safe: all in turn. The files are the same. An error in the
+        forked process is raised here; if that process dies, its figures are drawn here.
 
     Returns
     -------
@@ -388,13 +424,31 @@ def render_figures(
     ValueError
         If a name is not one of :data:`FIGURES` (before anything is drawn).
     """
+    from ..search.background import Background
+
     chosen = list(FIGURES) if names is None else list(names)
     _check_names(chosen)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    written = [
-        save(_BUILDERS[name](solution, size), folder / f"{name}.png", dpi) for name in chosen
-    ]
+
+    def draw(names: Sequence[str]) -> dict[str, Path]:
+        return {
+            name: save(_BUILDERS[name](solution, size), folder / f"{name}.{fmt}", dpi)
+            for name in names
+        }
+
+    here, there = _halves(chosen)
+    # matplotlib is loaded by now: a forked process starts drawing at once
+    other = Background(functools.partial(draw, there), fork=parallel and bool(there))
+    if other.forked:
+        try:
+            drawn = draw(here)
+            drawn.update(other.result())
+        finally:
+            other.cancel()  # nothing once its result is in; an error or a stop here ends it
+    else:
+        drawn = draw(chosen)
+    written = [drawn[name] for name in chosen]
     if animate:
         written.append(write_animation(solution, folder / "animation.gif"))
     return written

@@ -3,15 +3,18 @@
 The direct starts of a search (:mod:`flexbvp.search.direct_path`) are independent of each
 other: while the first one is solved and refined here, the next is solved on another core (on
 problem 1 the start at rest is a third of the whole search, benchmarks/results/search_design.md).
+So are the figures of a run (:func:`flexbvp.plots.render_figures`): half of them are drawn in a
+forked process while this one draws the others.
 
-A fork, not a fresh interpreter: the child has the generated code and the arm's model already
-(a fresh interpreter would spend longer importing them than the SQP takes), and sends back only
-its result, pickled through a pipe. Forking is safe only where nothing else runs in the
-process, so a computation is forked only on Linux, with a second core free to this process, and
-when the process runs no other thread but ones marked ``FORK_SAFE`` (the CLI's progress
-heartbeat); a Dask worker or a thread pool runs it in turn instead, as do the workers of a
-sweep, which use every core already. Whatever goes wrong in the child
-(it is killed, its result cannot be pickled) the computation is run again here, in turn.
+A fork, not a fresh interpreter: the child has the generated code, the arm's model and
+matplotlib already (a fresh interpreter would spend longer importing them than the work takes),
+and sends back only its result, pickled through a pipe. Forking is safe only where nothing else
+runs in the process, so a computation is forked only on Linux, with a second core free to this
+process, and when the process runs no other thread but ones marked ``FORK_SAFE`` (the CLI's
+progress heartbeat); a Dask worker or a thread pool runs it in turn instead, as do the workers
+of a sweep (or of any multiprocessing pool), which use every core already. Whatever goes wrong
+in the child (it is killed, its result cannot be pickled) the computation is run again here, in
+turn; an exception it raised is raised here.
 """
 
 from __future__ import annotations
@@ -42,6 +45,13 @@ def free_cores() -> int:
 FORK_SAFE = "flexbvp_fork_safe"
 
 
+def _pool_worker() -> bool:
+    """Whether this process is a worker of a process pool (multiprocessing's, as a sweep's
+    are): its pool keeps the cores busy already."""
+    multiprocessing = sys.modules.get("multiprocessing")  # a worker has it loaded
+    return multiprocessing is not None and multiprocessing.parent_process() is not None
+
+
 def can_fork() -> bool:
     """Whether a computation may be forked here (module docstring)."""
     others = [t for t in threading.enumerate() if t is not threading.current_thread()]
@@ -50,6 +60,7 @@ def can_fork() -> bool:
         and hasattr(os, "fork")
         and free_cores() >= 2
         and all(getattr(t, FORK_SAFE, False) for t in others)
+        and not _pool_worker()
     )
 
 

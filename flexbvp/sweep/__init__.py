@@ -8,9 +8,31 @@
 - :mod:`~flexbvp.sweep.progress` -- the progress bar.
 """
 
-from .progress import SweepProgress
-from .run import SweepRun, check_points, run_sweep
-from .spec import Sweep, SweepPoint, is_sweep_file, load_sweep, parse_sweep, with_neighbours
+import importlib
+
+#: Where each name lives. Loaded on first use: ``flexbvp check`` of a problem file asks only
+#: whether the document is a sweep, and need not import the workers and the pool of ``run``.
+_HOMES = {
+    "SweepProgress": "progress",
+    "SweepRun": "run",
+    "check_points": "run",
+    "run_sweep": "run",
+    "Sweep": "spec",
+    "SweepPoint": "spec",
+    "is_sweep_file": "spec",
+    "load_sweep": "spec",
+    "parse_sweep": "spec",
+    "with_neighbours": "spec",
+}
+
+
+def __getattr__(name: str):
+    if name not in _HOMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
+    globals()[name] = value
+    return value
+
 
 __all__ = [
     "Sweep",
