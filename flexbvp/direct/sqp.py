@@ -9,9 +9,13 @@ solves a KKT system
 
     [[W, A^T], [A, 0]] [p; lambda] = [-H z; -c(z)]
 
-by one sparse LU (``scipy.sparse.linalg.splu``, one step of iterative refinement) and takes a
-step ``z + alpha p`` chosen by backtracking on the l1 merit ``J(z) + rho |c(z)|_1``, with one
-second-order correction of a rejected full step (against the Maratos effect).
+by one LU (one step of iterative refinement) and takes a step ``z + alpha p`` chosen by
+backtracking on the l1 merit ``J(z) + rho |c(z)|_1``, with one second-order correction of a
+rejected full step (against the Maratos effect). The LU is a sparse one
+(``scipy.sparse.linalg.splu``), or, given an ordering of the KKT unknowns under which the matrix
+is a band (a transcription's, node after node: ``kkt_order``), LAPACK's banded LU (``dgbtrf``,
+partial pivoting within the band): the same pivoting as SuperLU's default, without its ordering
+and supernodes, which on the direct meshes of the arms take three times longer.
 
 Two Hessians ``W``. Far from the solution, ``W = H``: a constrained Gauss-Newton, whose every
 direction is one of descent but which converges only linearly, at a rate set by the size of the
@@ -35,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import lapack
 from scipy.sparse.linalg import splu
 
 from ..exceptions import SingularReductionError
@@ -88,17 +93,63 @@ def _safe_values(values: ConstraintValues, z: np.ndarray) -> np.ndarray | None:
     return c if np.all(np.isfinite(c)) else None
 
 
-def _kkt_step(kkt: sp.csc_matrix, g: np.ndarray, c: np.ndarray, nz: int):
-    """``(p, multipliers, lu, failure)`` from one sparse LU of the KKT matrix."""
+class _BandedLU:
+    """The KKT matrix ``[[W, A^T], [A, 0]]`` with its unknowns in ``order`` (a band), factored by
+    LAPACK's banded LU; :meth:`solve` takes and returns vectors in the original order.
+
+    Raises RuntimeError, as ``splu`` does, when the matrix is exactly singular.
+    """
+
+    def __init__(self, W: sp.spmatrix, A: sp.spmatrix, order: np.ndarray) -> None:
+        nz = W.shape[0]
+        w, a = sp.coo_matrix(W), sp.coo_matrix(A)
+        w.sum_duplicates()
+        a.sum_duplicates()
+        position = np.empty(order.size, dtype=np.intp)
+        position[order] = np.arange(order.size)
+        rows = position[np.concatenate([w.row, a.row + nz, a.col])]
+        cols = position[np.concatenate([w.col, a.col, a.row + nz])]
+        data = np.concatenate([w.data, a.data, a.data])
+        self.kl = int(max(np.max(rows - cols), 0))
+        self.ku = int(max(np.max(cols - rows), 0))
+        # dgbtrf's layout: row kl + ku + i - j of column j holds entry (i, j); the first kl rows
+        # are room for the fill of the row interchanges
+        band = np.zeros((2 * self.kl + self.ku + 1, order.size))
+        band[self.kl + self.ku + rows - cols, cols] = data
+        self.factors, self.pivots, info = lapack.dgbtrf(band, self.kl, self.ku)
+        if info > 0:
+            raise RuntimeError(f"Factor is exactly singular (pivot {info})")
+        self.order = order
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        solved, _ = lapack.dgbtrs(self.factors, self.kl, self.ku, rhs[self.order], self.pivots)
+        out = np.empty_like(solved)
+        out[self.order] = solved
+        return out
+
+
+def _kkt_step(
+    W: sp.spmatrix,
+    A: sp.spmatrix,
+    g: np.ndarray,
+    c: np.ndarray,
+    order: np.ndarray | None,
+):
+    """``(p, multipliers, lu, failure)`` from one LU of the KKT matrix (module docstring)."""
+    nz = W.shape[0]
     try:
-        lu = splu(kkt)
+        if order is None:
+            lu = splu(sp.bmat([[W, A.T], [A, None]], format="csc"))
+        else:
+            lu = _BandedLU(W, A, order)
     except RuntimeError as error:  # "Factor is exactly singular"
         return None, None, None, f"singular KKT matrix: {error}"
     rhs = np.concatenate([-g, -c])
     solution = lu.solve(rhs)
     # one step of iterative refinement: small control weights make the KKT matrix badly
     # scaled, and the step is the convergence test
-    solution += lu.solve(rhs - kkt @ solution)
+    p, lam = solution[:nz], solution[nz:]
+    solution += lu.solve(rhs - np.concatenate([W @ p + A.T @ lam, A @ p]))
     if not np.all(np.isfinite(solution)):
         return None, None, None, "the KKT solve is not finite"
     return solution[:nz], solution[nz:], lu, None
@@ -116,6 +167,7 @@ def sqp(
     max_iterations: int = 200,
     regularization: float = 0.0,
     curvature: Callable[[np.ndarray, np.ndarray], sp.spmatrix] | None = None,
+    kkt_order: np.ndarray | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> SQPResult:
     """Solve ``min 1/2 z^T H z  s.t.  c(z) = 0`` from ``z0`` (module docstring).
@@ -143,6 +195,9 @@ def sqp(
         ``curvature(z, multipliers)`` -> sparse (nz, nz): ``sum_i lambda_i c_i''(z)``. Given,
         the Lagrangian Hessian is tried after every full step (module docstring); without
         it, every step is Gauss-Newton.
+    kkt_order : ndarray of int, shape (nz + mc,), optional
+        An ordering of the KKT unknowns ``[p; lambda]`` under which the KKT matrix is a band:
+        then it is factored as one (module docstring). The steps are the same.
     progress : callable, optional
         Receives one line per iteration.
     """
@@ -187,8 +242,7 @@ def sqp(
         delta = 0.0
         while True:
             W_delta = W + delta * diagonal if delta else W
-            kkt = sp.bmat([[W_delta, A.T], [A, None]], format="csc")
-            p, lam, lu, failure = _kkt_step(kkt, g, c, nz)
+            p, lam, lu, failure = _kkt_step(W_delta, A, g, c, kkt_order)
             if failure is not None or W is H_reg or p @ (W_delta @ p) >= 0.0:
                 return p, lam, lu, failure
             delta = max(1e-8 * diagonal_size, 10.0 * delta)

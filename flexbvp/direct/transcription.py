@@ -217,6 +217,23 @@ class Transcription:
         nu = multipliers[N : N * m].reshape(m - 1, N).T
         return 0.5 * (self.t[:-1] + self.t[1:]), -nu
 
+    def kkt_order(self) -> np.ndarray:
+        """The KKT unknowns ``[z; multipliers]`` node after node: the initial constraints, then
+        for each node its unknowns and the defect of the interval after it, then the final
+        constraints. In that order the KKT matrix is a band of half-width ``N + nu + N - 1``
+        (a defect ties the unknowns of its two nodes; the cost and the curvature are blocks of
+        one node), whatever the number of nodes (:func:`flexbvp.direct.sqp.sqp`)."""
+        N, w, m = self.N, self.width, self.m
+        nz = m * w
+        node = np.arange(w)[None, :] + w * np.arange(m)[:, None]  # (m, w)
+        defect = nz + N + np.arange(N)[None, :] + N * np.arange(m)[:, None]  # (m, N); last: none
+        per_node = np.concatenate([node, defect], axis=1)
+        per_node[-1, w:] = -1
+        order = np.concatenate(
+            [nz + np.arange(N), per_node.ravel(), nz + N * m + np.arange(len(self.final))]
+        )
+        return order[order >= 0]
+
     def variable_scale(self, z: np.ndarray) -> np.ndarray:
         """Per-variable magnitudes for the step test: ``max_k |w_k[j]|``, floored."""
         w = np.abs(z.reshape(self.m, self.width))
@@ -365,6 +382,7 @@ def solve_direct(
         max_iterations=max_iterations,
         regularization=regularization,
         curvature=nlp.curvature if hessian == "exact" else None,
+        kkt_order=nlp.kkt_order(),
         progress=progress,
     )
     x_opt, u_opt = nlp.unpack(outcome.z)
