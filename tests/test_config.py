@@ -848,6 +848,13 @@ def _variants():
         "tip_deflection": [0.05],
     }
     yield "everything", document
+    document = paper()
+    document["task"].update(
+        t_final="free", t_final_range=[0.5, 10.0], t_final_guess=3.0, tip={"x": "2*cos(2*s)"}
+    )
+    document["task"]["s_dot"] = [0.0, None]
+    document["objective"] = {"kind": "time", "R": 1e-4, "R_s": 2e-4, "time": 2.0}
+    yield "minimum time along a path in s", document
 
 
 @pytest.mark.parametrize(("label", "document"), list(_variants()))
@@ -951,6 +958,11 @@ _KEYS = [
     "plots",
     "animate",
     "lenght",
+    "t_final_range",
+    "t_final_guess",
+    "s_dot",
+    "R_s",
+    "time",
     "",
 ]
 _WORDS = [
@@ -976,6 +988,10 @@ _WORDS = [
     "log(0)",
     "sqrt(t)",
     "x",
+    "free",
+    "2*cos(2*s)",
+    "s",
+    "s + t",
     "",
 ]
 _SCALARS = st.one_of(

@@ -226,16 +226,45 @@ INVALID = [
     ("a zero velocity bound for all", _set("limits", {"joint_velocity": 0}), "limits"),
     ("a range of three", _set("limits", {"joint_angle": [[0, 1, 2], None]}), "limits"),
     ("a range of one", _set("limits", {"joint_angle": [[0], None]}), "limits"),
-    ("a range bounding neither side", _set("limits", {"joint_angle": [[None, None], None]}),
-     "limits.joint_angle[0]"),  # fmt: skip
+    (
+        "a range bounding neither side",
+        _set("limits", {"joint_angle": [[None, None], None]}),
+        "limits.joint_angle[0]",
+    ),  # fmt: skip
     ("a bound as a flag", _set("limits", {"torque": [True, None]}), "limits.torque[0]"),
     ("a bound as a mapping", _set("limits", {"torque": [{"max": 1}, None]}), "limits"),
     ("limits by joint name", _set("limits", {"torque": {"joint 1": 1}}), "limits.torque"),
     ("an unknown kind of limit", _set("limits", {"speed": [1, 1]}), "limits.speed"),
+    ("a free final time without its range", _set("task.t_final", "free"), "task"),
+    ("a range of a fixed final time", _set("task.t_final_range", [1, 2]), "task.t_final_range"),
+    ("a guess of a fixed final time", _set("task.t_final_guess", 1), "task.t_final_guess"),
+    (
+        "a final-time range of three",
+        _both(_set("task.t_final", "free"), _set("task.t_final_range", [1, 2, 3])),
+        "task.t_final_range",
+    ),
+    (
+        "a negative path speed",
+        _both(_set("task.tip.x", "2*cos(2*s)"), _set("task.s_dot", [-1, 0])),
+        "task.s_dot[0]",
+    ),
+    ("a C with the minimum-time objective", _set("objective.kind", "time"), "objective"),
+    ("a negative weight of tf", _set("objective.time", -1), "objective.time"),
 ]
 
 VALID = [
     ("problem 1 as shipped", lambda document: None),
+    (
+        "the minimum-time problem along a path in s",
+        _both(
+            _set("task.t_final", "free"),
+            _set("task.t_final_range", [0.5, 10.0]),
+            _set("task.t_final_guess", 3.0),
+            _set("task.tip.x", "2*cos(2*s)"),
+            _set("task.s_dot", [0.0, None]),
+            _set("objective", {"kind": "time", "R": 1e-4, "R_s": 1e-4, "time": 1.0}),
+        ),
+    ),
     (
         "mass per length instead of density and area",
         _both(

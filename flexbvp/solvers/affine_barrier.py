@@ -394,6 +394,10 @@ class _Coordinates:
         self.z, self.z_ref, self.u_ref, self.S_ref = z, z.copy(), u, S_ref
         self.M, self.T, self.W, self.g = M, T, W, g
         self.chosen = chosen
+        self.in_basis = np.zeros(S.shape, bool)  # (p, m): which sides are coordinates
+        for j in range(nu):
+            taken = np.flatnonzero(chosen[j] >= 0)
+            self.in_basis[chosen[j, taken], taken] = True
         self.sides = sides
         self.A = _product(np.swapaxes(M, 0, 1), _product(W, M))
 
@@ -437,19 +441,18 @@ class _Coordinates:
         size = np.max(np.abs(self.u(z, points)), axis=0)
         return 4 * _EPS * np.where(self.chosen[:, points] >= 0, np.abs(z), size)
 
-    def switch(self, z, points):
-        """Whether the basis is no longer the tight sides: a side outside it has become
-        tighter (:meth:`_Sides.tightness`) than half the loosest side in it (than half of
-        :data:`_TIGHT` where the basis has coordinates of u), or a side in it looser than
-        twice :data:`_TIGHT`."""
-        sides = _Sides(self.sides.rows[..., points], self.sides.e[:, points], None, None,
-                       self.sides.finite, self.sides.scale)  # fmt: skip
-        relative = sides.tightness(self.u(z, points), self.slack(z, points))
+    def switch(self, z, S, points):
+        """Whether the basis is no longer the tight sides at ``z`` (slacks ``S``): a side
+        outside it has become tighter (:meth:`_Sides.tightness`) than half the loosest side in
+        it (than half of :data:`_TIGHT` where the basis has coordinates of u), or a side in it
+        looser than twice :data:`_TIGHT`."""
+        u = self.u(z, points)
+        terms = np.abs(self.sides.e[:, points]) + _times(
+            np.abs(self.sides.rows[..., points]), np.abs(u)
+        )
+        relative = np.where(self.sides.finite[:, None], S / terms, np.inf)
+        in_basis = self.in_basis[:, points]
         chosen = self.chosen[:, points]
-        in_basis = np.zeros(relative.shape, bool)
-        for j in range(chosen.shape[0]):
-            taken = np.flatnonzero(chosen[j] >= 0)
-            in_basis[chosen[j, taken], taken] = True
         loosest = np.max(np.where(in_basis, relative, -np.inf), axis=0, initial=-np.inf)
         bar = np.where(np.all(chosen >= 0, axis=0), loosest, np.maximum(loosest, _TIGHT))
         outside = np.min(np.where(in_basis, np.inf, relative), axis=0, initial=np.inf)
@@ -537,7 +540,8 @@ def _newton(coords, eps, may_switch):
             )
         moved = alpha * step
         z[:, points] = zp + moved
-        lost = ~(np.all(coords.slack(z[:, points], points) > 0, axis=0) & (alpha > 0))
+        S_new = coords.slack(z[:, points], points)
+        lost = ~(np.all(S_new > 0, axis=0) & (alpha > 0))
         failed[points[lost]] = True
         small = np.all(np.abs(moved) <= coords.tolerance(z[:, points], points), axis=0)
         # after a full step from a decrement lambda^2 the next is about lambda^4: below
@@ -548,7 +552,7 @@ def _newton(coords, eps, may_switch):
         previous[points] = decrement
         done = small | converged | stalled | ~(decrement > 0) | lost
         if may_switch:
-            leave = ~done & coords.switch(z[:, points], points)
+            leave = ~done & coords.switch(z[:, points], S_new, points)
             switched[points[leave]] = True
             done |= leave
         points = points[~done]
