@@ -265,3 +265,16 @@ def test_random_free_time_problems_round_trip(low, span, where, speeds, R_s, wei
     assert problem.objective.time_weight == (weight if weight is not None else kind == "time")
     assert parse_problem(problem.to_dict()) == problem
     assert parse_problem(yaml.safe_load(dump_problem(problem))) == problem
+
+
+def test_a_free_final_time_is_checked_for_the_mesh_at_the_upper_end_of_its_range():
+    from flexbvp.model.arm import Arm
+    from flexbvp.ocp.task import check_resolvable
+
+    document = _minimum_time()
+    document["task"]["t_final_range"] = [0.5, 1e5]
+    document["task"]["t_final_guess"] = 2.0
+    problem = parse_problem(document)
+    # the paper's slowest mode, 1.607 rad/s: 1e5 s are 2.56e4 periods, beyond 1e5 / 10 nodes
+    with pytest.raises(ConfigError, match=r"^task\.t_final_range\[1\] = 100000 s spans 2\.56e\+04"):
+        check_resolvable(problem.task, Arm(problem.robot), problem.solver.max_nodes)
