@@ -21,21 +21,23 @@ whole rows):
    at the unconstrained minimiser, moved a quarter of the way into its interval, or away from
    its one bound): exact when ``K <= nu`` and the rows ``a_k`` are independent. Where it is not
    strictly feasible, a phase 1 (Boyd & Vandenberghe, *Convex Optimization*, 2004, sec. 11.4):
-   the barrier method on ``min z`` subject to ``S_i(u) + z h_i > 0`` (``h_i`` the side's scale),
-   stopped as soon as ``z < 0``; a point whose smallest ``z`` is certified ``>= 0`` (the barrier
+   the barrier method on ``min z`` subject to ``S_i(u) / |r_i| + z > 0`` (each slack as the
+   distance to its side), stopped as soon as ``z < 0`` and brought back toward the law without
+   limits as far as they let it; a point whose smallest ``z`` is certified ``>= 0`` (the barrier
    method's gap bound), or that does not reach ``z < 0`` within :data:`_PHASE1_ROUNDS` rounds
    (a feasible set with no interior), has no feasible control: its ``u`` and gaps are NaN.
 2. **Damped Newton on (1) in the slacks.** Near an active limit the minimiser sits at a
    distance ``~ eps / |nu_k|`` from it, which in ``u`` itself would carry few correct digits of
    that distance, and the Hessian in ``u`` is as ill-conditioned as ``eps / gap^2`` is large.
    Newton's method is affine invariant, so it is run in other coordinates: the slacks of ``nu``
-   independent sides, the tightest first (completed by coordinates of ``u`` where fewer sides
-   are independent). Every slack is affine in them and the basis's own slacks are the
+   independent sides, the tightest first (a slack small beside the terms it is formed from;
+   completed by coordinates of ``u`` where fewer sides are tight and independent), taken from
+   the point reached. Every slack is affine in them and the basis's own slacks are the
    coordinates themselves, so the gaps of the (at most ``nu``) active limits come out without
    cancellation, as the scalar law's do, and their large curvatures sit on the diagonal. A point
    whose tightest sides change on the way starts again in the new ones (at most
    :data:`_BASIS_ROUNDS` times). Each step goes to the minimum of phi along the Newton direction
-   (a bracketed one-dimensional Newton iteration inside the feasible segment), so every iterate
+   (the scalar law of :mod:`flexbvp.solvers.constraints` along it), so every iterate
    is strictly feasible; the full step once the Newton decrement of the self-concordant
    ``phi / eps`` is below 1/2 (then it is feasible and converges quadratically, Nesterov &
    Nemirovskii 1994).
@@ -234,25 +236,20 @@ def _inverse(A):
 
 class _Sides:
     """Every side of every limit as a slack ``S = e + r^T u`` (lower sides first, then upper),
-    e (p, m) and rows (p, nu, m), with which are finite and a scale (the interval's width, or
-    the size of a one-sided bound), shape (p,)."""
+    e (p, m) and rows (p, nu, m), with which are finite, shape (p,)."""
 
-    def __init__(self, a, c, lower, upper, finite=None, scale=None):
+    def __init__(self, a, c, lower, upper, finite=None):
         if finite is None:
             finite = np.concatenate([np.isfinite(lower), np.isfinite(upper)])
-            width = np.concatenate([upper - lower, upper - lower])
-            bound = np.abs(np.concatenate([lower, upper]))
-            scale = np.where(np.isfinite(width), width, np.where(bound > 0, bound, 1.0))
             e = np.concatenate([c - lower[:, None], upper[:, None] - c])
             rows = np.concatenate([a, -a])
             # an unbounded side: the constant slack 1, which adds nothing to phi's derivatives
             a = np.where(finite[:, None, None], rows, 0.0)
             c = np.where(finite[:, None], e, 1.0)
-        self.rows, self.e, self.finite, self.scale = a, c, finite, scale
+        self.rows, self.e, self.finite = a, c, finite
 
     def at(self, points):
-        return _Sides(self.rows[..., points], self.e[:, points], None, None, self.finite,
-                      self.scale)  # fmt: skip
+        return _Sides(self.rows[..., points], self.e[:, points], None, None, self.finite)
 
     def slack(self, u):
         return self.e + _times(self.rows, u)
