@@ -17,13 +17,17 @@ import pytest
 from numpy.testing import assert_allclose
 from timing_problems import cosine_path
 
+from flexbvp.config import parse_problem
 from flexbvp.config.schema import Limits
 from flexbvp.examples import load_example
-from flexbvp.exceptions import ConfigError
+from flexbvp.exceptions import ConfigError, SingularReductionError
 from flexbvp.ocp.final_states import resolve_final_states
+from flexbvp.ocp.generated_code import ocp_module
 from flexbvp.ocp.limits import limited_problem
-from flexbvp.ocp.timing import autonomous_problem, timing_law_problem
+from flexbvp.ocp.problem import OptimalControlProblem
+from flexbvp.ocp.timing import autonomous_problem, problem_on_path, timing_law_problem
 from flexbvp.planner import build
+from flexbvp.problem_checks import preflight
 
 
 @pytest.fixture(scope="module")
@@ -235,6 +239,49 @@ def test_a_nonzero_final_speed_contradicting_rest_is_refused(paper):
     assert final.fixed == {0: 1.0, 2: 0.0, 8: 1.0, 9: 0.0}
 
 
+MINIMUM_TIME = {
+    "name": "minimum-time",
+    "task": {
+        "t_final": "free",
+        "t_final_range": [0.5, 10.0],
+        "tip": {"x": "2*cos(2*s)"},
+        "tip_point": "rigid",
+        "redundant_joints": [1],
+        "s_dot": [0.0, 0.0],
+    },
+    "final": {"theta_dot": [0.0, 0.0], "phi": [0.0, 0.0], "phi_dot": [0.0, 0.0]},
+    "objective": {"kind": "time", "R": 1.0e-4, "R_s": 1.0e-4},
+}
+
+
+def test_the_minimum_time_problem_file_becomes_the_timing_law_problem():
+    # the paper's arm rest to rest along x = 2 cos(2 s), as the problem file states it
+    document = load_example("paper-deflection").to_dict()
+    document.update(MINIMUM_TIME)
+    problem = parse_problem(document)
+    checked = preflight(problem)
+    assert checked.final.fixed == {2: 0.0, 4: 0.0, 5: 0.0, 6: 0.0, 7: 0.0, 8: 1.0, 9: 0.0}
+    assert checked.final.dropped == ("final.theta_dot[1]",)
+    module = ocp_module(checked.arm.structure, ("x",), "rigid")
+    ocp = problem_on_path(problem, checked.arm, module, checked.x0, checked.final.fixed)
+    assert ocp.layout.timing and ocp.layout.N == 10
+    assert_allclose(ocp.x0[8:], [0.0, 0.0])  # s(0) = 0, s_dot(0) = 0
+    assert_allclose(ocp.R, np.diag([1e-4, 1e-4]))
+    assert not np.any(ocp.Q)  # kind time: no state cost
+    # the start is the paper's, theta_2 projected onto x(0) = 2 (as on the path in t)
+    assert_allclose(ocp.x0[:8], build(load_example("paper-deflection")).ocp.x0, atol=1e-12)
+
+
+def test_a_singular_configuration_on_a_path_in_s_is_named_by_s(paper):
+    # the stretched arm (theta_1 + theta_2 = 0): d x_tip / d theta_2 = -4 sin(0) = 0
+    ocp = on_path(paper)
+    y = np.zeros((2 * ocp.layout.N, 1))
+    y[0], y[1], y[8], y[9] = 0.3, -0.3, 0.25, 0.5
+    with pytest.raises(SingularReductionError, match=r"at s = 0\.25 of the path") as raised:
+        ocp.rhs(np.zeros(1), y)
+    assert raised.value.time == 0.25
+
+
 # ----------------------------------------------------------------------- limits on a path in s
 
 
@@ -321,3 +368,130 @@ def test_the_costate_equation_with_limits_is_the_minimised_hamiltonians_gradient
     H, dH = autonomous_problem(ocp).hamiltonian(y)
     assert_allclose(H, minimised(y), rtol=1e-12)
     assert_allclose(dH, numeric, rtol=1e-6, atol=1e-6 * np.abs(dH).max())
+
+
+# ----------------------------------------------------------------------- torque limits, nu >= 2
+
+
+def two_redundant_joints():
+    """The three-link arm of the examples (one mode per strip), its tip constrained in x only:
+    joints 1 and 2 redundant (``u = [theta1'', theta2'']``), a path in t."""
+    document = load_example("three-link").to_dict()
+    for link in document["robot"]["links"][1:]:
+        link["modes"] = 1
+    document["task"]["tip"] = {"x": "2.4 - 0.2*sin(pi*t/4)"}
+    document["task"]["redundant_joints"] = [1, 2]
+    document["objective"]["R"] = [[1.0e-3, 0.0], [0.0, 2.0e-3]]
+    document["objective"]["C"] = "identity"
+    document["initial"]["phi"] = document["initial"]["phi_dot"] = 0.0
+    document["name"] = "two-redundant"
+    return parse_problem(document)
+
+
+def torque_hamiltonian(ocp, y, u):
+    """:func:`limited_hamiltonian` with the torque limits' log barriers, the torques from the
+    arm's equations of motion (eq. 1) at the forward dynamics' accelerations."""
+    N = ocp.layout.N
+    x = y[:N]
+    total = limited_hamiltonian(ocp, y, u, kinds=("acceleration", "joint_velocity"))
+    q, qd = ocp.split(x)
+    qdd = ocp.accelerations(np.zeros(y.shape[1]), x, u)[: ocp.layout.arm_nq]
+    tau = ocp.arm.torques(q, qd, qdd)
+    for item in ocp.items:
+        if item.kind == "torque":
+            s = tau[item.index]
+            total = total - ocp.weight * (
+                np.log((s - item.lower) / item.size) + np.log((item.upper - s) / item.size)
+            )
+    return total
+
+
+@pytest.fixture(scope="module")
+def two_redundant():
+    return build(two_redundant_joints())
+
+
+def torque_cases(paper, two_redundant):
+    return {
+        # the path in s: u = [theta1'', s''], both torques limited, and a box on theta1''
+        "path in s": lambda: limited_on_path(
+            paper, eps=1e-2, torque=(0.1, (-0.008, 0.006)), acceleration=(0.3,)
+        ),
+        # an ordinary arm with two redundant joints: torques on joints 1 and 3
+        "two redundant joints": lambda: limited_problem(
+            two_redundant.ocp, Limits(torque=(2.0, None, 0.5), joint_velocity=(None, 3.0))
+        ).at(eps=1e-2, cost_scale=0.3),
+    }
+
+
+def feasible_points(ocp, m, seed):
+    """Points near the start where the laws without the limits would break them (costates of
+    the size that asks for it: the paper's arm moves lightly on a path in s)."""
+    y = moving_forward(ocp, m, seed) if ocp.layout.timing else random_y(ocp, m, seed)
+    N = ocp.layout.N
+    y[:N] = ocp.x0[:, None] + 0.2 * (y[:N] - ocp.x0[:, None])
+    y[ocp.layout.state_blocks["phi"]] *= 0.1
+    if ocp.layout.timing:
+        y[ocp.layout.path_index + 1] = 0.3 + 0.1 * np.arange(m)
+    y[N:] *= 1.0 if ocp.layout.timing else 0.05
+    return y
+
+
+@pytest.mark.parametrize("case", ["path in s", "two redundant joints"])
+def test_the_torque_limited_law_makes_the_hamiltonian_stationary(paper, two_redundant, case):
+    # H is strictly convex in the control (u^T R u plus convex barriers of affine torques), so
+    # its stationary point is its minimum: dH/du by central differences of H written from the
+    # forward dynamics and the arm's torques, against the size of its terms
+    ocp = torque_cases(paper, two_redundant)[case]()
+    y = feasible_points(ocp, 4, seed=11)
+    t = np.zeros(4)
+    u = ocp.control(t, y)
+    assert np.all(np.isfinite(u))
+    h = 1e-7
+    for k in range(u.shape[0]):
+        step = np.zeros_like(u)
+        step[k] = h
+        up = torque_hamiltonian(ocp, y, u + step)
+        down = torque_hamiltonian(ocp, y, u - step)
+        size = np.abs(2 * (ocp.R @ u)[k]) + np.abs(y[ocp.layout.N + ocp.layout.velocity_index])
+        assert_allclose((up - down) / (2 * h), 0.0, atol=1e-6 * float(np.max(size)))
+    # and some limit shapes the law at these points: it differs from the law without limits
+    free = OptimalControlProblem.control(ocp, t, y)
+    assert np.max(np.abs(u - free)) > 1e-3 * np.max(np.abs(free))
+
+
+@pytest.mark.parametrize("case", ["path in s", "two redundant joints"])
+def test_the_torque_limited_bvp_jacobian_is_central_differences(paper, two_redundant, case):
+    # central differences at a step 1e-5 of each component's size: truncation and the law's
+    # own round-off both below 1e-8 of each row's size (measured: 4e-9 on the path in s, 1e-8
+    # with two redundant joints)
+    ocp = torque_cases(paper, two_redundant)[case]()
+    y = feasible_points(ocp, 4, seed=12)
+    t = np.zeros(4)
+    exact = ocp.rhs_jacobian(t, y)
+    scale = np.max(np.abs(exact), axis=(1, 2), keepdims=True) + 1e-300
+    assert np.max(np.abs(exact - central_jacobian(ocp, y, 1.0, 1e-5)) / scale) < 1e-7
+
+
+@pytest.mark.parametrize("case", ["path in s", "two redundant joints"])
+def test_the_torque_limited_costate_equation_is_the_minimised_hamiltonians_gradient(
+    paper, two_redundant, case
+):
+    ocp = torque_cases(paper, two_redundant)[case]()
+    N = ocp.layout.N
+    y = feasible_points(ocp, 3, seed=13)
+    t = np.zeros(3)
+    rhs = ocp.rhs(t, y)
+
+    def minimised(yy):
+        return torque_hamiltonian(ocp, yy, ocp.control(t, yy))
+
+    numeric = np.zeros_like(y)
+    for i in range(2 * N):
+        step = 1e-6 * max(float(np.max(np.abs(y[i]))), 1e-3)
+        up, down = y.copy(), y.copy()
+        up[i] += step
+        down[i] -= step
+        numeric[i] = (minimised(up) - minimised(down)) / (2 * step)
+    assert_allclose(rhs[N:], -numeric[:N], rtol=1e-5, atol=1e-6 * np.abs(rhs[N:]).max())
+    assert_allclose(rhs[:N], numeric[N:], rtol=1e-5, atol=1e-8)

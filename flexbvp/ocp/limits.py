@@ -13,7 +13,9 @@ docs/solver.md, "Limits and free final time: the design"):
 
       u^T R u + g^T u + eps sum b(A u + tau0) (+ the box's barrier),   g = P_u^T lambda_vel,
 
-  a scalar root for one redundant joint (``affine_barrier_control``). With the torques'
+  a scalar root for one redundant joint (``affine_barrier_control``), a damped Newton
+  iteration for a control of several components, the path's ``s_ddot`` included
+  (``affine_barrier_control_vector``). With the torques'
   multipliers ``nu_j = eps b'(tau_j)`` the adjoint of the task's constraint becomes
   ``E_z^T mu = (lambda_vel + M_1^T nu)_z`` and, by the envelope theorem, the costate equation
   ``lambda' = -2 Q x - P lambda + G(mu) - d/dx [nu^T tau(x, qdd)]`` at fixed ``qdd, nu`` (the
@@ -44,6 +46,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..exceptions import ConfigError
+from ..solvers.affine_barrier import affine_barrier_control_vector
 from ..solvers.constraints import (
     ControlBox,
     affine_barrier_control,
@@ -139,15 +142,6 @@ def resolve_limits(limits, arm, layout) -> tuple[LimitItem, ...]:
         raise ConfigError(errors)
     if layout.timing:
         items.append(path_speed_limit(layout))
-    control = [item for item in items if item.kind in CONTROL_KINDS]
-    nu = layout.controls
-    if control and nu > 1 and any(item.kind == "torque" for item in control):
-        raise ConfigError(
-            [
-                "limits.torque: torque limits need one redundant joint (the control law is then "
-                f"a scalar root); this task has {nu}"
-            ]
-        )
     return tuple(items)
 
 
@@ -219,9 +213,6 @@ class LimitedProblem(OptimalControlProblem):
         self.cost_scale = float(cost_scale)
         if any(item.kind == "torque" for item in self.items) and torque_module is None:
             raise ValueError("a torque limit needs the generated torque_gradient module")
-        nu = self.layout.controls
-        if nu > 1 and self.control_items and not self._box_only:
-            raise ValueError("torque limits need one redundant joint")
 
     # parameters ---------------------------------------------------------------------------
     def at(
@@ -264,17 +255,13 @@ class LimitedProblem(OptimalControlProblem):
     def state_items(self) -> tuple[LimitItem, ...]:
         return tuple(item for item in self.items if item.kind in (*STATE_KINDS, PATH_SPEED))
 
-    @property
-    def _box_only(self) -> bool:
-        return all(item.kind == "acceleration" for item in self.control_items)
-
     # the control law ------------------------------------------------------------------------
     def _law(self, t: np.ndarray, y: np.ndarray, R_scale: float) -> _Law:
         lay = self.layout
         N, n, nq = lay.N, lay.n, lay.nq
         x, lam = y[:N], y[N:]
         E, e_z, e_u, offset, jets = self._system_and_jets(t, x)
-        self._check_regular(t, e_z)
+        self._check_regular(t, e_z, x)
         m = x.shape[1]
         zc, uc = lay.z_columns, lay.u_columns
         lam_vel = _points_first(lam[lay.velocity_index])
@@ -314,6 +301,17 @@ class LimitedProblem(OptimalControlProblem):
             )
             u = u1[:, None]
             values = slope * u + offset_k
+        elif torques:  # a control of several components (or with s_ddot) under torque limits
+            slope = np.zeros((m, len(items), nu_count))
+            offset_k = np.zeros((m, len(items)))
+            slope[:, : len(torques)] = A
+            offset_k[:, : len(torques)] = tau0
+            for i, item in enumerate(items[len(torques) :], start=len(torques)):
+                slope[:, i, item.index] = 1.0  # an acceleration box on its component
+            u, gap_lower, gap_upper = affine_barrier_control_vector(
+                2.0 * R, g, slope, offset_k, lower, upper, self.weight
+            )
+            values = np.einsum("mku,mu->mk", slope, u) + offset_k
         else:  # acceleration boxes alone, each on its own redundant joint (diagonal R)
             box_lower, box_upper = np.full(nu_count, -np.inf), np.full(nu_count, np.inf)
             for item in items:
