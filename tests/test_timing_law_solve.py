@@ -19,8 +19,10 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 from timing_problems import cosine_path
 
+from flexbvp.config.schema import Limits
 from flexbvp.examples import load_example
 from flexbvp.ocp.costs import solution_integrals
+from flexbvp.ocp.limits import limited_problem
 from flexbvp.ocp.timing import autonomous_problem, timing_law_problem
 from flexbvp.planner import build
 from flexbvp.solvers import BVP, solve_problem
@@ -192,3 +194,30 @@ def test_with_no_cost_on_the_arm_the_timing_is_the_double_integrators(paper):
     assert np.max(np.abs(ocp.control(check, states)[0])) < 1e-8 * np.max(np.abs(states[9]))
     H, _ = autonomous_problem(ocp).hamiltonian(states)
     np.testing.assert_allclose(H, -weight, rtol=1e-8)
+
+
+# ----------------------------------------------------------------------- torque limits
+
+
+@pytest.mark.slow
+def test_under_torque_limits_the_hamiltonian_with_its_barriers_is_constant(paper, fixed_time):
+    # both joints' torques limited at 0.8 of the free extremal's peaks (4.865 and 0.592 N m):
+    # the control [theta_1'', s''] of the law under two torque limits, solved at eps = 0.1 from
+    # the free extremal; H with the barriers' terms (autonomous_problem) is constant along it
+    ocp, free = fixed_time
+    x = free.y[: ocp.layout.N]
+    q, qd = ocp.split(x)
+    qdd = ocp.accelerations(free.t, x, ocp.control(free.t, free.y))[: ocp.layout.arm_nq]
+    peaks = np.max(np.abs(ocp.arm.torques(q, qd, qdd)), axis=1)
+    bounds = 0.8 * peaks
+    limited = limited_problem(ocp, Limits(torque=tuple(bounds))).at(eps=0.1, cost_scale=0.05)
+    solution = solve_problem(fixed_time_bvp(limited), free.t, free.y, tol=1e-6)
+    assert solution.success, solution.message
+    H, _ = autonomous_problem(limited).hamiltonian(solution.sol(np.linspace(0.0, 2.0, 401)))
+    assert np.ptp(H) <= 1e-6 * np.abs(H).max()
+    values = limited.limit_values(solution.t, solution.y)
+    for item, value in values.items():
+        if item.kind == "torque":
+            # inside, and pressed against by the barrier's law (without it the peak was 1.25x)
+            assert np.max(np.abs(value)) < bounds[item.index]
+            assert np.max(np.abs(value)) > 0.9 * bounds[item.index]

@@ -43,9 +43,9 @@ on a path in s. With ``s(0) = 0``, ``s(tf) = 1`` and ``s`` non-decreasing, ``s``
 From a problem file (``task.tip`` in ``s``; ``Task.path_jets``, ``Task.s_dot``,
 ``Objective.R_s``, ``Objective.time_weight``)::
 
-    checked = preflight(problem)                        # flexbvp.problem_checks: the arm, the
-    module = ocp_module(arm.structure, task.coordinates, task.tip_point)  # start on the path at
-    ocp = problem_on_path(problem, checked.arm, module, checked.x0, checked.final.fixed)  # s = 0
+    checked = preflight(problem)      # flexbvp.problem_checks: the arm, x0, the final states
+    module = ocp_module(checked.arm.structure, task.coordinates, task.tip_point)
+    ocp = problem_on_path(problem, checked.arm, module, checked.x0, checked.final.fixed)
     ocp = limited_problem(ocp, problem.limits)          # s_dot >= 0 (and the file's limits)
     autonomous = autonomous_problem(ocp.at(eps=..., cost_scale=...), R_scale)
     bvp = free_final_time(autonomous, problem.objective.time_weight)   # p = [tf], tau in [0, 1]
