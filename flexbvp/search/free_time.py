@@ -478,6 +478,10 @@ class _FreeTimeSearch:
         began = time.perf_counter()
         schedule = self.smoothing
         w = self.weight
+        # to the target at the loose tolerance, then one solve at the asked one (polish): the
+        # continuation's last step would otherwise sharpen eps and the tolerance at once, on
+        # a step's node budget, where the limits' layers want many more nodes
+        loose = self.options.loosened()
         if end.bound is None:
             z = np.vstack([end.solution.y, np.full(end.solution.t.size, end.t_final)])
             result = smooth_out(
@@ -485,7 +489,7 @@ class _FreeTimeSearch:
                 schedule,
                 end.solution.t,
                 z,
-                self.parameter_settings(self.options),
+                self.parameter_settings(loose),
                 events=self.events,
             )
             solution, tf = _split(result.solution)
@@ -496,7 +500,7 @@ class _FreeTimeSearch:
                 schedule,
                 end.solution.t,
                 end.solution.y,
-                self.options,
+                loose,
                 events=self.events,
             )
             solution = result.solution
@@ -517,7 +521,33 @@ class _FreeTimeSearch:
                 f"{schedule.target:g} ({result.message})",
                 smoothed if result.reached is not None else end,
             )
-        return smoothed
+        return self.polish(smoothed) if loose.tol > self.options.tol else smoothed
+
+    def polish(self, end: _End) -> _End:
+        """The smoothing's end solved again at the asked tolerance, with the whole node
+        budget: tf free (in ``p`` form) or held."""
+        began = time.perf_counter()
+        options, problem = self.options, self.problem(end.eps)
+        shared = {"tol": options.tol, "max_nodes": options.max_nodes, **options.method_options}
+        t, y = end.solution.t, end.solution.y
+        if end.bound is None:
+            bvp = parameters_as_states(free_final_time(problem, self.weight), 1)
+            z = np.vstack([y, np.full(np.size(t), end.t_final)])
+            solution, tf = _split(ParameterMethod(options.method, 1)(bvp, t, z, **shared))
+        else:
+            solution, tf = self.solve_fixed(end.eps, end.t_final, t, y, None), end.t_final
+        polished = _End(solution, tf, end.eps, end.bound)
+        steps = [_record(solution, end.eps)]
+        self.record("polish", solution.success, solution.message, polished, steps, began)
+        if not solution.success:
+            raise _Failed(
+                STATUS_LIMITS,
+                f"the smoothing of the limits reached eps = {end.eps:g} at the loose tolerance "
+                f"{self.options.loosened().tol:g}, but the solve there at tol = {options.tol:g} "
+                f"did not converge ({solution.message})",
+                end,
+            )
+        return polished
 
     def settle(self, end: _End) -> _End:
         """Phase 4 at the last ``eps``: a free tf inside the range, a bound with its KKT sign

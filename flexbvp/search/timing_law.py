@@ -198,5 +198,6 @@ _FIELD = {
     "walk": "t_final",
     "release": "time weight",
     "smoothing": "eps",
+    "polish": "eps",
     "bound": "t_final",
 }
