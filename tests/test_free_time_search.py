@@ -254,7 +254,13 @@ def test_minimum_time_with_a_bounded_control_is_the_bang_bang_time(method, optio
     result = minimum_time(method, target, method_options=options)
     assert result.success, result.message
     assert result.eps == target and result.bound is None
-    assert [phase.name for phase in result.phases] == ["fixed", "walk", "release", "smoothing", "polish"]
+    assert [phase.name for phase in result.phases] == [
+        "fixed",
+        "walk",
+        "release",
+        "smoothing",
+        "polish",
+    ]
     # tf approaches the bang-bang time 2 sqrt(x0) at the barrier's first-order rate
     assert_allclose(result.t_final - TF, tf_smoothed(target) - TF, rtol=0.05)
     assert abs(result.t_final - TF) <= 1.1 * target * TF

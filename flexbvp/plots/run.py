@@ -267,7 +267,10 @@ def _control_torques(solution: Solution, size: tuple[float, float]) -> Figure:
     redundant = solution.problem.task.redundant_joints
     controls = []
     for k, u in enumerate(s["u"]):
-        joint = redundant[k] if k < len(redundant) else k + 1
+        if k == len(redundant):  # on a tip path in s: the timing law's s_ddot
+            controls.append(Curve(t, u, r"$\ddot s$ (1/s²)"))
+            continue
+        joint = redundant[k]
         controls.append(Curve(t, u, rf"$u_{k + 1} = \ddot\theta_{joint}$"))
     torques = [Curve(t, tau, rf"$\tau_{i}$") for i, tau in enumerate(s["tau"], start=1)]
     figure, axes = new_figure(size, nrows=2)

@@ -10,17 +10,25 @@ next phase's guess whatever its ``tf``:
    smoothing), tf held. Its Hamiltonian ``H0`` is constant along the extremal and says how
    the cost of the fixed-time optimum changes with ``tf``: ``dJ/dtf = H0``, so the total
    ``F(tf) = w tf + J(tf)`` has ``F'(t_guess) = w + H0``.
-2. ``release``: tf becomes the unknown ``p = [tf]`` with the transversality ``H(tf) + w = 0``.
-   The fixed-time extremal solves it exactly for the weight ``w0 = -H0`` (at which
-   ``t_guess`` is stationary), so the released problem is reached by a continuation in the
-   weight from ``w0`` to ``w``: the transversality's target ``H(tf) = -w(c)``, ``w(c)`` going
-   from ``w0`` to ``w``. Its first step is the whole way (Newton from the fixed-time
-   solution); only when that fails are the steps shortened. The weights move by factors when
-   ``w0`` and ``w`` are both positive (``tf`` follows a power of the weight: the rest-to-rest
-   energy optimum's ``tf ~ w^(-1/4)``, so equal factors are equal steps in ``log tf``), and
-   along ``w0 + c (w - w0)`` otherwise.
-3. ``smoothing`` (with limits): ``eps`` driven from its start to its target
-   (:func:`~flexbvp.solvers.smoothing.smooth_out`), tf free (as a constant state of the
+2. ``walk`` and ``release``: fixed-time solves from ``t_guess`` towards the bound that
+   ``F'`` points away from (steps by factors of at most 1.5, :data:`WALK_POLICY`), until
+   ``F' = w + H`` changes sign; the fixed-time problem at the secant estimate of its zero; then
+   tf becomes the unknown ``p = [tf]`` with the transversality ``H(tf) + w = 0``. The
+   fixed-time extremal solves the released problem exactly for the weight ``w0 = -H`` (at
+   which its tf is stationary), so it is reached by a continuation in the weight from ``w0``
+   to ``w``: the transversality's target ``H(tf) = -w(c)``, ``w(c)`` going from ``w0`` to
+   ``w``, its first step the whole way (Newton). After the walk ``w0`` is close to ``w`` and
+   that one step is all it takes; without it (the walk stalled), the steps shorten as the
+   continuation's rule says. The weights move by factors when ``w0`` and ``w`` are both
+   positive (``tf`` follows a power of the weight: the rest-to-rest energy optimum's ``tf ~
+   w^(-1/4)``), along ``w0 + c (w - w0)`` otherwise. Why the walk: where the motion is slow,
+   ``J(tf)`` is flat, ``dtf/dw = -1 / J''(tf)`` is large and Newton's first step in ``p``
+   form throws tf far from the guess (measured on the paper's arm: from 4 s to 3 s for a
+   change of 0.03 in the weight, then no convergence); each fixed-time problem is as well
+   posed as the guess's, and gives ``F'`` for free.
+3. ``smoothing`` and ``polish`` (with limits): ``eps`` driven from its start to its target
+   (:func:`~flexbvp.solvers.smoothing.smooth_out`) at the loose tolerance, then one solve at
+   the asked tolerance with the whole node budget; tf free (as a constant state of the
    continuation's family, :func:`~flexbvp.solvers.free_time.parameters_as_states`) or held at
    the bound that phase 2 found active. The limits are released at the moderate ``eps`` of the
    smoothing's start, where the barriers keep every solve smooth, and sharpened with tf free.
