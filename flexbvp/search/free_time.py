@@ -398,7 +398,10 @@ class _FreeTimeSearch:
         while not controller.done:
             trial = controller.next_trial()
             tau, y = _warm_start(last.solution, loose, self.options.max_nodes)
-            solution = self.solve_fixed(end.eps, trial.p, tau, y, loose)
+            # a step's node budget, as a continuation's: a tf below what the limits allow has
+            # no solution, and its Newton iterates would fill the whole budget first
+            budget = WALK_POLICY.node_budget(np.size(tau), loose, loose, self.options.max_nodes)
+            solution = self.solve_fixed(end.eps, trial.p, tau, y, loose, budget)
             steps.append(_record(solution, trial.p))
             self.step_event(steps, trial.factor)
             if not solution.success:
@@ -457,17 +460,20 @@ class _FreeTimeSearch:
             ),
         )
 
-    def solve_fixed(self, eps, t_final: float, tau, y, tol: float | None) -> BVPSolution:
-        """One solve of the problem at ``eps`` with tf held at ``t_final`` (to ``tol``, default
-        the asked one)."""
+    def solve_fixed(
+        self, eps, t_final: float, tau, y, tol: float | None, max_nodes: int | None = None
+    ) -> BVPSolution:
+        """One solve of the problem at ``eps`` with tf held at ``t_final`` (to ``tol`` on at
+        most ``max_nodes``, default the asked ones)."""
         tol = self.options.tol if tol is None else tol
+        max_nodes = self.options.max_nodes if max_nodes is None else max_nodes
         return solve_problem(
             fixed_final_time(self.problem(eps), t_final),
             tau,
             y,
             method=self.options.method,
             tol=tol,
-            max_nodes=self.options.max_nodes,
+            max_nodes=max_nodes,
             time_limit=self.time_left(),
             **dict(self.options.method_options),
         )
