@@ -95,7 +95,7 @@ STATUS_BOUND = 14
 
 #: The walk in tf (phase 2): short steps, so that the zero of ``w + H`` is bracketed closely
 #: and the released problem's Newton starts near it.
-WALK_POLICY = StepPolicy(initial_factor=1.25, max_factor=1.5)
+WALK_POLICY = StepPolicy(initial_factor=1.25, max_factor=1.5, node_budget_floor=2000)
 #: ``_End.bound`` of a final time that is not free at all.
 _HELD = "held"
 #: ``t_guess`` is at a bound when it is within this (relative) of it.
@@ -400,7 +400,8 @@ class _FreeTimeSearch:
             tau, y = _warm_start(last.solution, loose, self.options.max_nodes)
             # a step's node budget, as a continuation's: a tf below what the limits allow has
             # no solution, and its Newton iterates would fill the whole budget first
-            budget = WALK_POLICY.node_budget(np.size(tau), loose, loose, self.options.max_nodes)
+            solved_on = np.size(last.solution.t)  # the last solve's own mesh, not the coarsened
+            budget = WALK_POLICY.node_budget(solved_on, loose, loose, self.options.max_nodes)
             solution = self.solve_fixed(end.eps, trial.p, tau, y, loose, budget)
             steps.append(_record(solution, trial.p))
             self.step_event(steps, trial.factor)
