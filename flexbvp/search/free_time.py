@@ -10,17 +10,25 @@ next phase's guess whatever its ``tf``:
    smoothing), tf held. Its Hamiltonian ``H0`` is constant along the extremal and says how
    the cost of the fixed-time optimum changes with ``tf``: ``dJ/dtf = H0``, so the total
    ``F(tf) = w tf + J(tf)`` has ``F'(t_guess) = w + H0``.
-2. ``release``: tf becomes the unknown ``p = [tf]`` with the transversality ``H(tf) + w = 0``.
-   The fixed-time extremal solves it exactly for the weight ``w0 = -H0`` (at which
-   ``t_guess`` is stationary), so the released problem is reached by a continuation in the
-   weight from ``w0`` to ``w``: the transversality's target ``H(tf) = -w(c)``, ``w(c)`` going
-   from ``w0`` to ``w``. Its first step is the whole way (Newton from the fixed-time
-   solution); only when that fails are the steps shortened. The weights move by factors when
-   ``w0`` and ``w`` are both positive (``tf`` follows a power of the weight: the rest-to-rest
-   energy optimum's ``tf ~ w^(-1/4)``, so equal factors are equal steps in ``log tf``), and
-   along ``w0 + c (w - w0)`` otherwise.
-3. ``smoothing`` (with limits): ``eps`` driven from its start to its target
-   (:func:`~flexbvp.solvers.smoothing.smooth_out`), tf free (as a constant state of the
+2. ``walk`` and ``release``: fixed-time solves from ``t_guess`` towards the bound that
+   ``F'`` points away from (steps by factors of at most 1.5, :data:`WALK_POLICY`), until
+   ``F' = w + H`` changes sign; the fixed-time problem at the secant estimate of its zero; then
+   tf becomes the unknown ``p = [tf]`` with the transversality ``H(tf) + w = 0``. The
+   fixed-time extremal solves the released problem exactly for the weight ``w0 = -H`` (at
+   which its tf is stationary), so it is reached by a continuation in the weight from ``w0``
+   to ``w``: the transversality's target ``H(tf) = -w(c)``, ``w(c)`` going from ``w0`` to
+   ``w``, its first step the whole way (Newton). After the walk ``w0`` is close to ``w`` and
+   that one step is all it takes; without it (the walk stalled), the steps shorten as the
+   continuation's rule says. The weights move by factors when ``w0`` and ``w`` are both
+   positive (``tf`` follows a power of the weight: the rest-to-rest energy optimum's ``tf ~
+   w^(-1/4)``), along ``w0 + c (w - w0)`` otherwise. Why the walk: where the motion is slow,
+   ``J(tf)`` is flat, ``dtf/dw = -1 / J''(tf)`` is large and Newton's first step in ``p``
+   form throws tf far from the guess (measured on the paper's arm: from 4 s to 3 s for a
+   change of 0.03 in the weight, then no convergence); each fixed-time problem is as well
+   posed as the guess's, and gives ``F'`` for free.
+3. ``smoothing`` and ``polish`` (with limits): ``eps`` driven from its start to its target
+   (:func:`~flexbvp.solvers.smoothing.smooth_out`) at the loose tolerance, then one solve at
+   the asked tolerance with the whole node budget; tf free (as a constant state of the
    continuation's family, :func:`~flexbvp.solvers.free_time.parameters_as_states`) or held at
    the bound that phase 2 found active. The limits are released at the moderate ``eps`` of the
    smoothing's start, where the barriers keep every solve smooth, and sharpened with tf free.
@@ -87,7 +95,7 @@ STATUS_BOUND = 14
 
 #: The walk in tf (phase 2): short steps, so that the zero of ``w + H`` is bracketed closely
 #: and the released problem's Newton starts near it.
-WALK_POLICY = StepPolicy(initial_factor=1.25, max_factor=1.5)
+WALK_POLICY = StepPolicy(initial_factor=1.25, max_factor=1.5, node_budget_floor=2000)
 #: ``_End.bound`` of a final time that is not free at all.
 _HELD = "held"
 #: ``t_guess`` is at a bound when it is within this (relative) of it.
@@ -390,7 +398,11 @@ class _FreeTimeSearch:
         while not controller.done:
             trial = controller.next_trial()
             tau, y = _warm_start(last.solution, loose, self.options.max_nodes)
-            solution = self.solve_fixed(end.eps, trial.p, tau, y, loose)
+            # a step's node budget, as a continuation's: a tf below what the limits allow has
+            # no solution, and its Newton iterates would fill the whole budget first
+            solved_on = np.size(last.solution.t)  # the last solve's own mesh, not the coarsened
+            budget = WALK_POLICY.node_budget(solved_on, loose, loose, self.options.max_nodes)
+            solution = self.solve_fixed(end.eps, trial.p, tau, y, loose, budget)
             steps.append(_record(solution, trial.p))
             self.step_event(steps, trial.factor)
             if not solution.success:
@@ -449,17 +461,20 @@ class _FreeTimeSearch:
             ),
         )
 
-    def solve_fixed(self, eps, t_final: float, tau, y, tol: float | None) -> BVPSolution:
-        """One solve of the problem at ``eps`` with tf held at ``t_final`` (to ``tol``, default
-        the asked one)."""
+    def solve_fixed(
+        self, eps, t_final: float, tau, y, tol: float | None, max_nodes: int | None = None
+    ) -> BVPSolution:
+        """One solve of the problem at ``eps`` with tf held at ``t_final`` (to ``tol`` on at
+        most ``max_nodes``, default the asked ones)."""
         tol = self.options.tol if tol is None else tol
+        max_nodes = self.options.max_nodes if max_nodes is None else max_nodes
         return solve_problem(
             fixed_final_time(self.problem(eps), t_final),
             tau,
             y,
             method=self.options.method,
             tol=tol,
-            max_nodes=self.options.max_nodes,
+            max_nodes=max_nodes,
             time_limit=self.time_left(),
             **dict(self.options.method_options),
         )
@@ -478,6 +493,10 @@ class _FreeTimeSearch:
         began = time.perf_counter()
         schedule = self.smoothing
         w = self.weight
+        # to the target at the loose tolerance, then one solve at the asked one (polish): the
+        # continuation's last step would otherwise sharpen eps and the tolerance at once, on
+        # a step's node budget, where the limits' layers want many more nodes
+        loose = self.options.loosened()
         if end.bound is None:
             z = np.vstack([end.solution.y, np.full(end.solution.t.size, end.t_final)])
             result = smooth_out(
@@ -485,7 +504,7 @@ class _FreeTimeSearch:
                 schedule,
                 end.solution.t,
                 z,
-                self.parameter_settings(self.options),
+                self.parameter_settings(loose),
                 events=self.events,
             )
             solution, tf = _split(result.solution)
@@ -496,7 +515,7 @@ class _FreeTimeSearch:
                 schedule,
                 end.solution.t,
                 end.solution.y,
-                self.options,
+                loose,
                 events=self.events,
             )
             solution = result.solution
@@ -517,7 +536,33 @@ class _FreeTimeSearch:
                 f"{schedule.target:g} ({result.message})",
                 smoothed if result.reached is not None else end,
             )
-        return smoothed
+        return self.polish(smoothed) if loose.tol > self.options.tol else smoothed
+
+    def polish(self, end: _End) -> _End:
+        """The smoothing's end solved again at the asked tolerance, with the whole node
+        budget: tf free (in ``p`` form) or held."""
+        began = time.perf_counter()
+        options, problem = self.options, self.problem(end.eps)
+        shared = {"tol": options.tol, "max_nodes": options.max_nodes, **options.method_options}
+        t, y = end.solution.t, end.solution.y
+        if end.bound is None:
+            bvp = parameters_as_states(free_final_time(problem, self.weight), 1)
+            z = np.vstack([y, np.full(np.size(t), end.t_final)])
+            solution, tf = _split(ParameterMethod(options.method, 1)(bvp, t, z, **shared))
+        else:
+            solution, tf = self.solve_fixed(end.eps, end.t_final, t, y, None), end.t_final
+        polished = _End(solution, tf, end.eps, end.bound)
+        steps = [_record(solution, end.eps)]
+        self.record("polish", solution.success, solution.message, polished, steps, began)
+        if not solution.success:
+            raise _Failed(
+                STATUS_LIMITS,
+                f"the smoothing of the limits reached eps = {end.eps:g} at the loose tolerance "
+                f"{self.options.loosened().tol:g}, but the solve there at tol = {options.tol:g} "
+                f"did not converge ({solution.message})",
+                end,
+            )
+        return polished
 
     def settle(self, end: _End) -> _End:
         """Phase 4 at the last ``eps``: a free tf inside the range, a bound with its KKT sign
