@@ -4,6 +4,7 @@ torque bounds, by the direct method with free final time.
     python benchmarks/bench_min_time.py [--intervals 400,800,1600] [--R 1e-4] [--torque 80,5]
                                         [--t-final-range 0.5,10] [--t-final-guess 2]
                                         [--output FILE.md] [--reference FILE.json]
+                                        [--report-only]
 
 (defaults: the case below, ``benchmarks/results/min_time_direct.md`` and
 ``tests/data/min_time_reference.json``). Needs the optional extra ``bench`` (CasADi).
@@ -412,8 +413,13 @@ def markdown(document: dict) -> str:
         f"Python {platform.python_version()}, casadi {casadi.__version__} (IPOPT, MUMPS), numpy "
         f"{np.__version__}. `benchmarks/direct_casadi.py`'s `PathTimingProblem`: Hermite-Simpson "
         "on a uniform mesh in tau = t / tf with tf a decision variable, s' >= 0 and the torque "
-        "bounds at every node and midpoint, IPOPT tol 1e-10; the coarsest mesh from a "
-        "rest-to-rest timing law, each finer one from the previous solution.",
+        "bounds at every node and midpoint, IPOPT tol 1e-10. Each problem first on "
+        f"{START_INTERVALS} intervals from a rest-to-rest timing law, the coarsest mesh from "
+        "that solution, each finer one from the previous mesh's. Arcs: collocation points within "
+        f"{ACTIVE_MARGIN:g} of the bound's size, junctions extrapolated from the two points off "
+        "the arc. Richardson over the three finest meshes with the order they show; where the "
+        "changes alternate in sign there is no order, the finest value stands and its error is "
+        "the largest change.",
         "",
         "The problem (in the problem file's fields for a path in s):",
         "",
@@ -443,7 +449,8 @@ def markdown(document: dict) -> str:
     if "t_final" in document:
         lines += [
             "",
-            "| quantity | Richardson | error estimate | observed order | meshes |",
+            "| quantity | Richardson (finest if no order) | error estimate | observed order | "
+            "meshes |",
             "|---|---|---|---|---|",
         ]
         for key in ("t_final", "cost"):
@@ -495,7 +502,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")
     parser.add_argument("--reference", default=str(REFERENCE), help="JSON reference file")
     parser.add_argument("--trajectory", default=None, help="also save the finest solution (.npz)")
+    parser.add_argument(
+        "--report-only",
+        action="store_true",
+        help="no solves: write the markdown report of the reference file as it is",
+    )
     args = parser.parse_args(argv)
+    if args.report_only:
+        document = json.loads(Path(args.reference).read_text(encoding="utf-8"))
+        write_report(markdown(document), args.output, lambda m: print(m, file=sys.stderr))
+        return 0
     intervals = [int(v) for v in _numbers(parser, args.intervals, "--intervals")]
     if len(intervals) < 3 or intervals != sorted(intervals) or min(intervals) < 2:
         parser.error("--intervals needs at least three increasing mesh sizes")
