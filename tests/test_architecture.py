@@ -139,6 +139,7 @@ EXCEPTIONS = {
     ("flexbvp/solvers/api.py", "solve_problem"),
     ("flexbvp/solvers/api.py", "_shooting_after"),
     ("flexbvp/solvers/collocation.py", "solve"),
+    ("flexbvp/solvers/lobatto.py", "solve"),
     ("flexbvp/solvers/shooting/__init__.py", "solve"),
     ("flexbvp/solvers/shooting/setup.py", "from_inputs"),
     ("flexbvp/solvers/initial_guess.py", "forward_guess"),

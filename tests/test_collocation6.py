@@ -14,7 +14,7 @@ from scipy.integrate import solve_bvp as scipy_solve_bvp
 from test_bvp_api import bratu_bc, bratu_fun, sturm_bc, sturm_bc_jac, sturm_fun, sturm_fun_jac
 
 import flexbvp
-from flexbvp.solvers import get_method, lobatto, solve_bvp, solve_problem
+from flexbvp.solvers import get_method, lobatto, lobatto_equations, solve_bvp, solve_problem
 from flexbvp.solvers.collocation import solve as solve_fourth_order
 
 TOL = 1e-6
@@ -34,7 +34,7 @@ def _on_fixed_mesh(case, m):
     t = np.linspace(case.bvp.a, case.bvp.b, m)
     y = np.vstack([np.interp(t, case.t_guess, row) for row in case.y_guess])
     n = case.bvp.n
-    problem = lobatto._Scaled(case.bvp, np.ones(n), np.ones(n), 0, None)
+    problem = lobatto_equations.ScaledProblem(case.bvp, np.ones(n), np.ones(n), 0, None)
     state = lobatto._State(problem, t, y, np.zeros(0), 1e-14)
     singular, _ = lobatto._newton(state, 1e-14, 1e-14)
     assert not singular

@@ -43,6 +43,10 @@ its best iterate, and a solve that fails from its guess (node budget, singular J
 boundary conditions, non-finite iterate) starts again from the fourth-order method's
 solution from the same guess, when that one converges (``restart``).
 
+The equations on one mesh (coefficients, residuals, the condensed system, the interpolant) are
+:mod:`flexbvp.solvers.lobatto_equations`; splitting, merging and thinning the mesh,
+:mod:`flexbvp.solvers.lobatto_mesh`; this module runs Newton and the residual control.
+
 Scaling, ``bc_tol``, ``p``, the status codes, the memory limit and the time limit are those of
 :mod:`flexbvp.solvers.collocation` (its docstring); ``S`` (a singular term) is not supported.
 The memory of a Newton solve is predicted by :func:`newton_peak_bytes` (this method's arrays,
@@ -56,10 +60,7 @@ import re
 import time
 
 import numpy as np
-from numpy.polynomial import polynomial as P
-from scipy.interpolate import CubicHermiteSpline, PPoly
-from scipy.sparse import csr_matrix
-from scipy.sparse.linalg import splu
+from scipy.interpolate import PPoly
 
 from . import collocation, memory
 from .base import BVP, BVPSolution, guess_result
@@ -71,50 +72,12 @@ from .collocation import (
     _check_problem,
     _check_scale,
 )
+from .lobatto_equations import A, C, Mesh, ScaledProblem, TimeUp
+from .lobatto_mesh import merged, refined, thinned
 
-__all__ = ["METHOD", "newton_peak_bytes", "solve"]
+__all__ = ["A", "C", "METHOD", "newton_address_space_bytes", "newton_peak_bytes", "solve"]
 
 METHOD = "collocation6"
-
-# ---- the method's coefficients -------------------------------------------------------------
-
-_ROOT5 = np.sqrt(5.0)
-#: The collocation (Lobatto) points on [0, 1].
-C = np.array([0.0, (5.0 - _ROOT5) / 10.0, (5.0 + _ROOT5) / 10.0, 1.0])
-
-
-def _lagrange_basis(points):
-    """Coefficients (low to high) of the Lagrange polynomials of ``points``."""
-    basis = []
-    for k, ck in enumerate(points):
-        others = np.delete(points, k)
-        poly = P.polyfromroots(others)
-        basis.append(poly / P.polyval(ck, poly))
-    return np.array(basis)
-
-
-#: L[k]: the Lagrange polynomial of stage k (coefficients low to high, degree 3).
-_L = _lagrange_basis(C)
-#: Q[k]: its integral from 0 (degree 4, Q[k](0) = 0): u(s) = y_i + h sum_k Q_k(s) F_k.
-_Q = np.array([P.polyint(row) for row in _L])
-#: Lobatto IIIA: A[j, k] = Q_k(c_j); row 3 holds the weights b = (1, 5, 5, 1) / 12.
-A = np.array([[P.polyval(cj, _Q[k]) for k in range(4)] for cj in C])
-
-# The residual's rms over an interval: six-point Lobatto rule on [0, 1], interior points only
-# (the residual is zero at the end points, which are collocation points).
-_S7 = np.sqrt(7.0)
-_INNER = np.sqrt(1.0 / 3.0 - 2.0 * _S7 / 21.0)
-_OUTER = np.sqrt(1.0 / 3.0 + 2.0 * _S7 / 21.0)
-_RULE_POINTS = 0.5 + 0.5 * np.array([-_OUTER, -_INNER, _INNER, _OUTER])
-_RULE_WEIGHTS = 0.5 * np.array([14 - _S7, 14 + _S7, 14 + _S7, 14 - _S7]) / 30.0
-_RULE_L = np.array([[P.polyval(s, _L[k]) for k in range(4)] for s in _RULE_POINTS])
-_RULE_Q = np.array([[P.polyval(s, _Q[k]) for k in range(4)] for s in _RULE_POINTS])
-
-#: The leading term of the residual is ``-h^4 y^(5) w(s) / 4!`` with ``w(s) = prod (s - c_k)``
-#: (the interpolation error of ``y'`` at the four points); its rms over [0, 1] per unit
-#: ``h^4 |y^(5)|`` is this constant (the six-point rule integrates ``w^2``, of degree 8, exactly).
-_W = P.polyfromroots(C)
-_RESIDUAL_CONSTANT = float(np.sqrt(np.sum(_RULE_WEIGHTS * P.polyval(_RULE_POINTS, _W) ** 2)) / 24.0)
 
 # ---- the solve's constants -----------------------------------------------------------------
 
@@ -144,21 +107,10 @@ _TRIALS = 4
 _NEWTON_FRACTION = 0.03
 #: Meshes solved before giving up on the boundary conditions (``solve_bvp``: 10).
 _BC_ITERATIONS = 10
-#: An interval over ``tol`` is split into pieces predicted at this fraction of ``tol``.
-_SPLIT_AIM = 0.5
-_MOST_PIECES = 5
-#: Neighbouring intervals are merged when the merged one is predicted (``2^4`` times the
-#: larger residual) below this fraction of ``tol``.
-_MERGE_AIM = 0.2
+#: Passes of merging after a converged mesh (flexbvp.solvers.lobatto_mesh.merged).
 _MERGE_PASSES = 3
 #: Warm starts with more nodes than this are first thinned (module docstring).
 _PRECOARSEN_NODES = 400
-_PRECOARSEN_FLOOR = 0.1
-_PRECOARSEN_GAIN = 0.7
-#: ... and no interval of the thinned mesh is longer than ``(b - a) / _SMOOTH_INTERVALS``.
-_SMOOTH_INTERVALS = 20
-
-_EPS = np.finfo(float).eps
 
 # Memory of one Newton solve, per entry n^2 m, per component and node, and fixed: the
 # Jacobians at three points per interval, the inverted 2n x 2n stage blocks and the condensed
@@ -175,10 +127,6 @@ _ADDRESS_PER_ENTRY = 2000
 _ADDRESS_FIXED = 48 * 2**20
 
 _SUPERLU_OUT_OF_MEMORY = re.compile(r"malloc fail|not enough memory|out of memory", re.I)
-
-
-class _TimeUp(Exception):
-    """Raised from inside ``fun`` when the time limit has passed."""
 
 
 def newton_peak_bytes(m: int, n: int, k: int = 0) -> int:
@@ -215,262 +163,6 @@ def _largest_mesh(budget: memory.MemoryBudget, n: int, k: int) -> tuple[int | No
     if not fits:
         return None, ""
     return min(fits)
-
-
-# ---- the discretisation on one mesh --------------------------------------------------------
-
-
-class _Mesh:
-    """The collocation equations on one mesh, in the scaled variables.
-
-    Unknowns: ``Y`` (n, m) at the nodes, ``Z`` (n, m - 1, 2) the interior stages, ``q`` the
-    parameters (shape (k,)).
-    """
-
-    def __init__(self, t, problem):
-        self.t = t
-        self.h = np.diff(t)
-        self.m = t.size
-        self.problem = problem
-        self.tz = (t[:-1, None] + C[None, 1:3] * self.h[:, None]).ravel()
-
-    # -- residuals ---------------------------------------------------------------------------
-
-    def stage_values(self, Y, Z, q):
-        """``F`` (n, m - 1, 4): ``fun`` at the four stages of every interval."""
-        fun, n, m = self.problem.fun, Y.shape[0], self.m
-        Fn = fun(self.t, Y, q)
-        Fz = fun(self.tz, Z.reshape(n, -1), q).reshape(n, m - 1, 2)
-        return np.stack([Fn[:, :-1], Fz[..., 0], Fz[..., 1], Fn[:, 1:]], axis=-1), Fn
-
-    def residuals(self, Y, Z, q):
-        """The stage defects ``R_int`` (n, m - 1, 2), the end defects ``R_end`` (n, m - 1),
-        the boundary residuals ``g`` and the stage derivatives ``F``."""
-        F, Fn = self.stage_values(Y, Z, q)
-        hF = F * self.h[None, :, None]
-        R_int = Z - Y[:, :-1, None] - np.einsum("nik,jk->nij", hF, A[1:3])
-        R_end = Y[:, 1:] - Y[:, :-1] - hF @ A[3]
-        g = self.problem.bc(Y[:, 0], Y[:, -1], q)
-        return R_int, R_end, g, F, Fn
-
-    def defects(self, R_int, R_end, g, F):
-        """The largest stage defect relative to ``h (1 + |F|)``, and the largest boundary
-        residual (infinite when not finite)."""
-        unit = self.h[None, :] * (1.0 + np.max(np.abs(F), axis=-1))
-        stages = max(np.max(np.abs(R_end) / unit), np.max(np.abs(R_int) / unit[..., None]))
-        boundary = np.max(np.abs(g)) if g.size else 0.0
-        return tuple(float(v) if np.isfinite(v) else np.inf for v in (stages, boundary))
-
-    def converged(self, defects, tol, bc_tol):
-        """Newton's stopping test (``_NEWTON_FRACTION``)."""
-        return defects[0] < _NEWTON_FRACTION * tol and defects[1] < bc_tol
-
-    # -- Newton's linear system --------------------------------------------------------------
-
-    def factorise(self, Y, Z, q):
-        """Build and factorise the condensed Jacobian at ``(Y, Z, q)`` (module docstring)."""
-        pr = self.problem
-        n, m, k, h = Y.shape[0], self.m, pr.k, self.h
-        eye = np.eye(n)
-        Jn, Pn = pr.fun_jac(self.t, Y, q)
-        Jz, Pz = pr.fun_jac(self.tz, Z.reshape(n, -1), q)
-        Jn = np.moveaxis(Jn, -1, 0)  # (m, n, n)
-        Jz = np.moveaxis(Jz, -1, 0).reshape(m - 1, 2, n, n)
-        hh = h[:, None, None]
-        # the stage equations' block in the interior stages, and its inverse
-        K = np.empty((m - 1, 2 * n, 2 * n))
-        for j in range(2):
-            for s in range(2):
-                K[:, j * n : (j + 1) * n, s * n : (s + 1) * n] = (eye if j == s else 0.0) - hh * A[
-                    j + 1, s + 1
-                ] * Jz[:, s]
-        Kinv = np.linalg.inv(K)
-        del K
-        # ... in the node values at either end, and in p
-        B = np.concatenate([-eye - hh * A[j + 1, 0] * Jn[:-1] for j in range(2)], axis=1)
-        XB = Kinv @ B
-        del B
-        Cm = np.concatenate([-hh * A[j + 1, 3] * Jn[1:] for j in range(2)], axis=1)
-        XC = Kinv @ Cm
-        del Cm
-        D = np.concatenate([-hh * A[3, s + 1] * Jz[:, s] for s in range(2)], axis=2)
-        G = -eye - hh * A[3, 0] * Jn[:-1] - D @ XB
-        H = eye - hh * A[3, 3] * Jn[1:] - D @ XC
-        XP = Pp = None
-        if k:
-            Pn = np.moveaxis(Pn, -1, 0)  # (m, n, k)
-            Pz = np.moveaxis(Pz, -1, 0).reshape(m - 1, 2, n, k)
-            Fp = [Pn[:-1], Pz[:, 0], Pz[:, 1], Pn[1:]]
-            Pint = np.concatenate(
-                [-hh * sum(A[j + 1, s] * Fp[s] for s in range(4)) for j in range(2)], axis=1
-            )
-            XP = Kinv @ Pint
-            Pp = -hh * sum(A[3, s] * Fp[s] for s in range(4)) - D @ XP
-        dya, dyb, dp = pr.bc_jac(Y[:, 0], Y[:, -1], q)
-        matrix = _global_matrix(G, H, Pp, dya, dyb, dp, n, m, k)
-        del G, H, Pp
-        self.Kinv, self.XB, self.XC, self.XP, self.D = Kinv, XB, XC, XP, D
-        self.lu = splu(matrix)
-        del matrix
-
-    def step(self, R_int, R_end, g):
-        """Newton's correction ``(dY, dZ, dq)`` for the residuals, by the last factorisation."""
-        n, m = R_end.shape[0], self.m
-        r_int = R_int.transpose(1, 2, 0).reshape(m - 1, 2 * n, 1)
-        KR = self.Kinv @ r_int  # (m - 1, 2n, 1)
-        r = R_end.T - (self.D @ KR)[..., 0]
-        rhs = np.concatenate([r.ravel(), g])
-        x = -self.lu.solve(rhs)
-        dY = x[: m * n].reshape(m, n)
-        dq = x[m * n :]
-        dZ = -(
-            KR[..., 0] + (self.XB @ dY[:-1, :, None])[..., 0] + (self.XC @ dY[1:, :, None])[..., 0]
-        )
-        if self.XP is not None:
-            dZ -= self.XP @ dq
-        dZ = dZ.reshape(m - 1, 2, n).transpose(2, 0, 1)
-        return dY.T, dZ, dq
-
-    def release(self):
-        for name in ("Kinv", "XB", "XC", "XP", "D", "lu"):
-            setattr(self, name, None)
-
-    # -- the interpolant and its residual ----------------------------------------------------
-
-    def interpolant(self, Y, F):
-        """The piecewise quartic ``u`` (PPoly, values of shape (n,)), from the node values and
-        ``F``."""
-        h = self.h
-        coef = np.empty((5, self.m - 1, Y.shape[0]))
-        for d in range(1, 5):
-            coef[4 - d] = ((F @ _Q[:, d]) * h[None, :] ** (1 - d)).T
-        coef[4] = Y[:, :-1].T
-        # Newton leaves an end defect (a fraction of tol); the s^4 term takes it up so that
-        # u is continuous and interpolates the node values exactly
-        defect = Y[:, 1:] - Y[:, :-1] - (F @ A[3]) * h[None, :]
-        coef[0] += (defect / h[None, :] ** 4).T
-        return PPoly.construct_fast(coef, self.t, True, 1)
-
-    def rms_residuals(self, Y, F, q):
-        """Each interval's rms relative residual (module docstring)."""
-        n, m, h = Y.shape[0], self.m, self.h
-        ts = (self.t[:-1, None] + _RULE_POINTS[None, :] * h[:, None]).ravel()
-        us = Y[:, :-1, None] + h[None, :, None] * (F @ _RULE_Q.T)
-        dus = F @ _RULE_L.T
-        fs = self.problem.fun(ts, us.reshape(n, -1), q).reshape(n, m - 1, 4)
-        r = (dus - fs) / (1.0 + np.abs(fs))
-        return np.sqrt(np.sum(r**2, axis=0) @ _RULE_WEIGHTS)
-
-
-def _global_matrix(G, H, Pp, dya, dyb, dp, n, m, k):
-    """The condensed almost-block-diagonal matrix: per interval ``[G_i H_i | Pp_i]``, then
-    the boundary conditions' rows, in CSR built row by row (every row of interval ``i`` holds
-    the ``2n`` columns from ``i n`` and the ``k`` parameter columns: no sorting, no duplicates)."""
-    size = m * n + k
-    # the intervals' rows: columns i n .. (i + 2) n - 1, then m n .. m n + k - 1
-    interval_data = np.concatenate([G, H] + ([Pp] if k else []), axis=2).reshape(
-        (m - 1) * n, 2 * n + k
-    )
-    first = np.repeat(np.arange(m - 1) * n, n)[:, None]
-    interval_cols = np.concatenate(
-        [first + np.arange(2 * n)[None, :], np.broadcast_to(m * n + np.arange(k), (first.size, k))],
-        axis=1,
-    )
-    # the boundary conditions' rows: columns 0 .. n - 1, (m - 1) n .. m n - 1, the parameters
-    bc_data = np.concatenate(
-        [np.asarray(dya, float), np.asarray(dyb, float)] + ([np.asarray(dp, float)] if k else []),
-        axis=1,
-    )
-    bc_cols = np.concatenate([np.arange(n), (m - 1) * n + np.arange(n), m * n + np.arange(k)])
-    bc_cols = np.broadcast_to(bc_cols, bc_data.shape)
-    data = np.concatenate([interval_data.ravel(), bc_data.ravel()])
-    indices = np.concatenate([interval_cols.ravel(), bc_cols.ravel()])
-    # every row, the boundary conditions' too, holds 2 n + k entries
-    indptr = np.arange(size + 1) * (2 * n + k)
-    # SuperLU factorises CSC; from CSR that is a transposition in linear time
-    return csr_matrix((data, indices, indptr), shape=(size, size)).tocsc()
-
-
-# ---- the problem in the scaled variables ---------------------------------------------------
-
-
-class _Scaled:
-    """``bvp`` in ``yhat = y / s`` (boundary rows divided by ``r``), with ``p`` as an argument
-    that is an empty array when there are none; counts the points evaluated and watches the
-    deadline (module docstring of :mod:`flexbvp.solvers.collocation`)."""
-
-    def __init__(self, bvp, s, r, k, deadline):
-        self.bvp, self.s, self.r, self.k, self.deadline = bvp, s, r, k, deadline
-        self.s_col = s[:, None]
-        self.nfev = self.njev = 0
-
-    def _args(self, q):
-        return (q,) if self.k else ()
-
-    def fun(self, x, yh, q):
-        if self.deadline is not None and time.perf_counter() > self.deadline:
-            raise _TimeUp
-        self.nfev += x.size
-        return np.asarray(self.bvp.fun(x, self.s_col * yh, *self._args(q)), float) / self.s_col
-
-    def bc(self, ya, yb, q):
-        return np.asarray(self.bvp.bc(self.s * ya, self.s * yb, *self._args(q)), float) / self.r
-
-    def fun_jac(self, x, yh, q):
-        """``(df_dy, df_dp)``: shapes (n, n, M) and (n, k, M) (None without parameters)."""
-        if self.bvp.fun_jac is None:
-            return self._fun_jac_by_differences(x, yh, q)
-        self.njev += x.size
-        out = self.bvp.fun_jac(x, self.s_col * yh, *self._args(q))
-        df_dy, df_dp = out if self.k else (out, None)
-        factor = (self.s[None, :] / self.s[:, None])[:, :, None]
-        df_dy = np.asarray(df_dy, float) * factor
-        if self.k:
-            df_dp = (
-                np.asarray(df_dp, float).reshape(yh.shape[0], self.k, -1) / self.s_col[:, :, None]
-            )
-        return df_dy, df_dp
-
-    def _fun_jac_by_differences(self, x, yh, q):
-        f0 = self.fun(x, yh, q)
-        n, M = yh.shape
-        df_dy = np.empty((n, n, M))
-        for j in range(n):
-            step = np.sqrt(np.finfo(float).eps) * (1.0 + np.abs(yh[j]))
-            moved = yh.copy()
-            moved[j] += step
-            df_dy[:, j] = (self.fun(x, moved, q) - f0) / step
-        df_dp = None
-        if self.k:
-            df_dp = np.empty((n, self.k, M))
-            for j in range(self.k):
-                step = np.sqrt(np.finfo(float).eps) * (1.0 + abs(q[j]))
-                moved = q.copy()
-                moved[j] += step
-                df_dp[:, j] = (self.fun(x, yh, moved) - f0) / step
-        return df_dy, df_dp
-
-    def bc_jac(self, ya, yb, q):
-        """``(dbc_dya, dbc_dyb, dbc_dp)``, shapes (n + k, n) twice and (n + k, k)."""
-        n, k = ya.size, self.k
-        if self.bvp.bc_jac is None:
-            g0 = self.bc(ya, yb, q)
-            columns = []
-            for which in range(2 * n + k):
-                step = np.sqrt(np.finfo(float).eps)
-                a, b, p = ya.copy(), yb.copy(), q.copy()
-                target = a if which < n else b if which < 2 * n else p
-                index = which % n if which < 2 * n else which - 2 * n
-                step *= 1.0 + abs(target[index])
-                target[index] += step
-                columns.append((self.bc(a, b, p) - g0) / step)
-            J = np.array(columns).T
-            return J[:, :n], J[:, n : 2 * n], J[:, 2 * n :]
-        out = self.bvp.bc_jac(self.s * ya, self.s * yb, *self._args(q))
-        factor = self.s[None, :] / self.r[:, None]
-        dya, dyb = np.asarray(out[0], float) * factor, np.asarray(out[1], float) * factor
-        dp = np.asarray(out[2], float).reshape(n + k, k) if k else np.zeros((n, 0))
-        return dya, dyb, dp
 
 
 # ---- the solve -----------------------------------------------------------------------------
@@ -539,12 +231,12 @@ def solve(
     s = np.ones(n) if bvp.scale is None else _check_scale(bvp.scale, n)
     r = np.ones(n + k) if bvp.scale is None else _bc_row_scale(bvp, s, y[:, 0], y[:, -1])
     deadline = None if time_limit is None else started + float(time_limit)
-    problem = _Scaled(bvp, s, r, k, deadline)
+    problem = ScaledProblem(bvp, s, r, k, deadline)
     state = _State(problem, t, y / s[:, None], q, tol)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         try:
             status, message = _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose)
-        except _TimeUp:
+        except TimeUp:
             status = _STATUS_TIME_LIMIT
             message = f"time limit of {float(time_limit):g} s reached; the last iterate is returned"
         except MemoryError:
@@ -634,9 +326,9 @@ class _State:
         self.meshes = []
         self.rms = None
         self.F = None
-        thinned = _thinned(problem, t, Y, q, tol) if t.size > _PRECOARSEN_NODES else None
-        if thinned is None:
-            self.mesh = _Mesh(t, problem)
+        start = thinned(problem, t, Y, q, tol) if t.size > _PRECOARSEN_NODES else None
+        if start is None:
+            self.mesh = Mesh(t, problem)
             n = Y.shape[0]
             self.Y = Y
             self.Z = np.stack(
@@ -644,12 +336,12 @@ class _State:
                 axis=-1,
             ).reshape(n, t.size - 1, 2)
         else:
-            self.mesh, self.Y, self.Z = thinned
+            self.mesh, self.Y, self.Z = start
 
     def move_to(self, t_new):
         """Interpolate the iterate onto the mesh ``t_new`` (by the current quartic)."""
         sol = self.mesh.interpolant(self.Y, self.F)
-        mesh = _Mesh(t_new, self.problem)
+        mesh = Mesh(t_new, self.problem)
         Y = sol(t_new)
         n = Y.shape[0]
         Z = sol(mesh.tz).reshape(n, t_new.size - 1, 2)
@@ -663,7 +355,7 @@ class _State:
             try:
                 with np.errstate(all="ignore"):
                     self.F, _ = mesh.stage_values(self.Y, self.Z, self.q)
-            except _TimeUp:
+            except TimeUp:
                 self.F = None
         finite = self.F is not None and bool(
             np.all(np.isfinite(self.Y)) and np.all(np.isfinite(self.F))
@@ -738,7 +430,7 @@ def _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose):
                 f"{np.max(np.abs(g)):.2e}"
             )
         if np.any(over):
-            t_new = _refined(mesh.t, state.rms, tol, converged)
+            t_new = refined(mesh.t, state.rms, tol, converged)
             if t_new.size > mesh_cap:
                 return 1, f"The maximum number of mesh nodes is exceeded (a mesh of {t_new.size})."
             if merges:
@@ -754,7 +446,7 @@ def _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose):
                 )
             continue
         if merges < _MERGE_PASSES and not refined_after_merge:
-            t_new = _merged(mesh.t, state.rms, tol)
+            t_new = merged(mesh.t, state.rms, tol)
             if t_new is not None:
                 merges += 1
                 state.move_to(t_new)
@@ -782,7 +474,7 @@ def _newton(state, tol, bc_tol) -> tuple[bool, bool]:
     try:
         for iteration in range(_NEWTON_ITERATIONS + 1):
             defects = mesh.defects(R_int, R_end, g, F)
-            converged = mesh.converged(defects, tol, bc_tol)
+            converged = defects[0] < _NEWTON_FRACTION * tol and defects[1] < bc_tol
             if best is None or max(defects) < max(best[0]):
                 best = (defects, Y, Z, q, F)
                 since_best = 0
@@ -829,84 +521,3 @@ def _newton(state, tol, bc_tol) -> tuple[bool, bool]:
 
 def _norm2(step) -> float:
     return float(sum(np.sum(part**2) for part in step))
-
-
-def _refined(t, rms, tol, converged):
-    """``t`` with every interval over ``tol`` split in as many equal pieces as the ``h^4``
-    residual predicts for ``_SPLIT_AIM * tol`` (two to ``_MOST_PIECES``). After a Newton solve
-    that did not converge the residuals are those of an iterate, not of the collocation
-    solution, and say nothing of how the residual falls with ``h``: then as ``solve_bvp``
-    does, two pieces, three where the residual is over ``100 tol``."""
-    over = rms > tol
-    pieces = np.ones(rms.size, dtype=int)
-    if converged:
-        wanted = np.ceil((rms[over] / (_SPLIT_AIM * tol)) ** 0.25)
-        pieces[over] = np.clip(wanted, 2, _MOST_PIECES).astype(int)
-    else:
-        pieces[over] = np.where(rms[over] > 100 * tol, 3, 2)
-    h = np.diff(t)
-    parts = [t[:-1]]
-    for j in range(1, _MOST_PIECES):
-        split = pieces > j
-        parts.append(t[:-1][split] + h[split] * j / pieces[split])
-    return np.unique(np.concatenate(parts + [t[-1:]]))
-
-
-def _merged(t, rms, tol):
-    """``t`` with one node removed from each pair of neighbouring intervals that, merged,
-    are predicted below ``_MERGE_AIM * tol``; None when that removes fewer than 5 % of the
-    nodes."""
-    small = 16.0 * rms < _MERGE_AIM * tol
-    keep = np.ones(t.size, dtype=bool)
-    i = 0
-    while i < rms.size - 1:
-        if small[i] and small[i + 1]:
-            keep[i + 1] = False
-            i += 2
-        else:
-            i += 1
-    removed = t.size - np.count_nonzero(keep)
-    if removed < 0.05 * t.size or t.size - removed < 3:
-        return None
-    return t[keep]
-
-
-def _thinned(problem, t, Y, q, tol):
-    """A warm start's mesh thinned to what the residual model predicts from the guess's fifth
-    derivative (module docstring), with the guess on it as ``(mesh, Y, Z)``; None when that
-    saves less than ``1 - _PRECOARSEN_GAIN`` of the nodes."""
-    m = t.size
-    f = problem.fun(t, Y, q)
-    if not np.all(np.isfinite(f)):
-        return None
-    # fourth divided differences of f: y^(5) / 4! on each window of five nodes, less a bound
-    # on their rounding error (a jump no larger than that is no derivative)
-    d = f
-    for order in range(1, 5):
-        d = (d[:, 1:] - d[:, :-1]) / (t[order:] - t[:-order])
-    span = t[4:] - t[:-4]
-    window = np.lib.stride_tricks.sliding_window_view(np.abs(f), 5, axis=1).max(axis=-1)
-    noise = 10.0 * 16.0 * _EPS * window / (span / 4.0) ** 4
-    y5 = 24.0 * np.maximum(np.abs(d) - noise, 0.0)
-    per_window = np.sqrt(np.sum((y5 / (1.0 + window)) ** 2, axis=0))
-    # interval i lies in windows i - 3 .. i; the largest of them, widened by one interval
-    padded = np.concatenate([np.zeros(3), per_window, np.zeros(3)])
-    density = np.lib.stride_tricks.sliding_window_view(padded, 4).max(axis=-1) ** 0.25
-    density[1:] = np.maximum(density[1:], density[:-1].copy())
-    density[:-1] = np.maximum(density[:-1], density[1:].copy())
-    # rms residual = C h^4 |y5| / (1 + |f|) at _SPLIT_AIM * tol: h * density = length
-    length = (_SPLIT_AIM * tol / _RESIDUAL_CONSTANT) ** 0.25
-    a, b = t[0], t[-1]
-    density = np.maximum(density, length * _SMOOTH_INTERVALS / (b - a))
-    cumulative = np.concatenate([[0.0], np.cumsum(density * np.diff(t))])
-    count = int(np.ceil(cumulative[-1] / length)) + 1
-    count = max(count, int(np.ceil(_PRECOARSEN_FLOOR * m)))
-    if count > _PRECOARSEN_GAIN * m:
-        return None
-    t_new = np.interp(np.linspace(0.0, cumulative[-1], count), cumulative, t)
-    t_new[0], t_new[-1] = a, b
-    t_new = np.unique(t_new)
-    spline = CubicHermiteSpline(t, Y, f, axis=1)
-    mesh = _Mesh(t_new, problem)
-    n = Y.shape[0]
-    return mesh, spline(t_new), spline(mesh.tz).reshape(n, t_new.size - 1, 2)
