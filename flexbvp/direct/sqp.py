@@ -93,33 +93,56 @@ def _safe_values(values: ConstraintValues, z: np.ndarray) -> np.ndarray | None:
     return c if np.all(np.isfinite(c)) else None
 
 
-class _BandedLU:
-    """The KKT matrix ``[[W, A^T], [A, 0]]`` with its unknowns in ``order`` (a band), factored by
-    LAPACK's banded LU; :meth:`solve` takes and returns vectors in the original order.
+class _Band:
+    """Where the entries of the KKT matrix ``[[W, A^T], [A, 0]]`` go in LAPACK's band storage
+    when its unknowns are taken in ``order``; the map is kept while the sparsity of ``W`` and
+    ``A`` stays the same (an SQP's iterations keep it), so that each factorization only places
+    the values."""
 
-    Raises RuntimeError, as ``splu`` does, when the matrix is exactly singular.
-    """
+    def __init__(self, order: np.ndarray) -> None:
+        self.order = order
+        self.position = np.empty(order.size, dtype=np.intp)
+        self.position[order] = np.arange(order.size)
+        self._pattern: tuple[np.ndarray, ...] | None = None
 
-    def __init__(self, W: sp.spmatrix, A: sp.spmatrix, order: np.ndarray) -> None:
+    def _place(self, W: sp.csr_matrix, A: sp.csr_matrix) -> None:
         nz = W.shape[0]
-        w, a = sp.coo_matrix(W), sp.coo_matrix(A)
-        w.sum_duplicates()
-        a.sum_duplicates()
-        position = np.empty(order.size, dtype=np.intp)
-        position[order] = np.arange(order.size)
-        rows = position[np.concatenate([w.row, a.row + nz, a.col])]
-        cols = position[np.concatenate([w.col, a.col, a.row + nz])]
-        data = np.concatenate([w.data, a.data, a.data])
+        w_rows = np.repeat(np.arange(nz), np.diff(W.indptr))
+        a_rows = np.repeat(np.arange(A.shape[0]) + nz, np.diff(A.indptr))
+        rows = self.position[np.concatenate([w_rows, a_rows, A.indices])]
+        cols = self.position[np.concatenate([W.indices, A.indices, a_rows])]
         self.kl = int(max(np.max(rows - cols), 0))
         self.ku = int(max(np.max(cols - rows), 0))
         # dgbtrf's layout: row kl + ku + i - j of column j holds entry (i, j); the first kl rows
         # are room for the fill of the row interchanges
-        band = np.zeros((2 * self.kl + self.ku + 1, order.size))
-        band[self.kl + self.ku + rows - cols, cols] = data
-        self.factors, self.pivots, info = lapack.dgbtrf(band, self.kl, self.ku)
+        self.shape = (2 * self.kl + self.ku + 1, self.order.size)
+        self.flat = (self.kl + self.ku + rows - cols) * self.order.size + cols
+        self._pattern = tuple(a.copy() for a in (W.indptr, W.indices, A.indptr, A.indices))
+
+    def factor(self, W: sp.spmatrix, A: sp.spmatrix) -> _BandedLU:
+        """The LU of the KKT matrix; RuntimeError, as ``splu``'s, when it is exactly singular."""
+        W, A = sp.csr_matrix(W), sp.csr_matrix(A)  # no copy when they are CSR already
+        W.sum_duplicates()  # no-ops on canonical matrices: each entry is then placed once
+        A.sum_duplicates()
+        pattern = (W.indptr, W.indices, A.indptr, A.indices)
+        if self._pattern is None or not all(
+            np.array_equal(a, b) for a, b in zip(pattern, self._pattern, strict=True)
+        ):
+            self._place(W, A)
+        band = np.zeros(self.shape)
+        band.flat[self.flat] = np.concatenate([W.data, A.data, A.data])
+        factors, pivots, info = lapack.dgbtrf(band, self.kl, self.ku, overwrite_ab=1)
         if info > 0:
             raise RuntimeError(f"Factor is exactly singular (pivot {info})")
-        self.order = order
+        return _BandedLU(factors, pivots, self.kl, self.ku, self.order)
+
+
+class _BandedLU:
+    """A factored band KKT matrix (:class:`_Band`): :meth:`solve` takes and returns vectors in
+    the KKT's own order."""
+
+    def __init__(self, factors, pivots, kl: int, ku: int, order: np.ndarray) -> None:
+        self.factors, self.pivots, self.kl, self.ku, self.order = factors, pivots, kl, ku, order
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         solved, _ = lapack.dgbtrs(self.factors, self.kl, self.ku, rhs[self.order], self.pivots)
@@ -133,15 +156,15 @@ def _kkt_step(
     A: sp.spmatrix,
     g: np.ndarray,
     c: np.ndarray,
-    order: np.ndarray | None,
+    band: _Band | None,
 ):
     """``(p, multipliers, lu, failure)`` from one LU of the KKT matrix (module docstring)."""
     nz = W.shape[0]
     try:
-        if order is None:
+        if band is None:
             lu = splu(sp.bmat([[W, A.T], [A, None]], format="csc"))
         else:
-            lu = _BandedLU(W, A, order)
+            lu = band.factor(W, A)
     except RuntimeError as error:  # "Factor is exactly singular"
         return None, None, None, f"singular KKT matrix: {error}"
     rhs = np.concatenate([-g, -c])
@@ -210,6 +233,7 @@ def sqp(
     evaluations = 0
     diagonal = sp.identity(nz, format="csc")
     diagonal_size = max(float(np.max(np.abs(H.diagonal()))), 1e-300)
+    band = _Band(np.asarray(kkt_order)) if kkt_order is not None else None
 
     def result(status: int, message: str, multipliers, iterations, violation) -> SQPResult:
         return SQPResult(
@@ -242,7 +266,7 @@ def sqp(
         delta = 0.0
         while True:
             W_delta = W + delta * diagonal if delta else W
-            p, lam, lu, failure = _kkt_step(W_delta, A, g, c, kkt_order)
+            p, lam, lu, failure = _kkt_step(W_delta, A, g, c, band)
             if failure is not None or W is H_reg or p @ (W_delta @ p) >= 0.0:
                 return p, lam, lu, failure
             delta = max(1e-8 * diagonal_size, 10.0 * delta)
