@@ -1,11 +1,9 @@
 """The paper's problem 1 three ways in one run: flexbvp, a CasADi-built indirect reference, direct.
 
     python benchmarks/bench_indirect_reference.py [--repeats 3] [--intervals 200,400,800,1600]
-                                                  [--problem paper-joint-velocity] [--output FILE]
+                                                  [--output FILE]
 
-(default output: benchmarks/results/indirect_reference.md; for ``--problem
-paper-joint-velocity``, the paper's problem 2 with the same three solvers and the same rows,
-indirect_reference_joint_velocity.md). Needs the optional extra ``bench``
+(default output: benchmarks/results/indirect_reference.md). Needs the optional extra ``bench``
 (CasADi): ``pip install -e ".[bench]"``; without it the script says so and exits 2.
 
 Three solvers of ``paper-deflection`` (the cost ``F = x^T Q x + u^T R u`` with ``Q`` on the
@@ -82,11 +80,6 @@ from direct_casadi import (  # noqa: E402
 
 RESULTS = HERE / "results" / "indirect_reference.md"
 PROBLEM = "paper-deflection"
-#: ``--problem``: the paper's two problems, each with its default results file
-PROBLEMS = {
-    "paper-deflection": RESULTS,
-    "paper-joint-velocity": HERE / "results" / "indirect_reference_joint_velocity.md",
-}
 # the control weight's largest eigenvalue at each step: decades while they converge easily, then
 # shorter steps, where the boundary layers of the optimum sharpen fastest
 SCHEDULE = (1.0, 1e-1, 1e-2, 1e-3, 1e-4, 10**-4.5, 1e-5, 10**-5.25, 10**-5.5, 10**-5.75, 1e-6)
@@ -368,7 +361,7 @@ def run(args, progress) -> dict:
 
     ca = _require_casadi("bench_indirect_reference.py")
     load_start = os.getloadavg()
-    problem = load_example(args.problem)
+    problem = load_example(PROBLEM)
     started = time.perf_counter()
     planning = build(problem)  # cache warm-up / load: set-up, not timed
     flexbvp_build_s = time.perf_counter() - started
@@ -456,10 +449,8 @@ def report(result: dict, args, command: str) -> str:
         v = s[name]
         return f"{v['median']:.2f} s | {v['min']:.2f} to {v['max']:.2f} s"
 
-    which = {"paper-deflection": "problem 1", "paper-joint-velocity": "problem 2"}[args.problem]
     lines = [
-        f"# The paper's {which} (`{args.problem}`): flexbvp, a CasADi-built indirect reference, "
-        "the direct method",
+        "# The paper's problem 1: flexbvp, a CasADi-built indirect reference, the direct method",
         "",
         f"`{command}`, {time.strftime('%Y-%m-%d %H:%M')}; all three in one process, alternating "
         f"(flexbvp, reference, direct) in each of {args.repeats} timed rounds after an untimed "
@@ -506,12 +497,9 @@ def report(result: dict, args, command: str) -> str:
         f"{'met' if ratio <= TARGET_RATIO_FORKED else 'missed'}); flexbvp / direct = "
         f"{ratio_direct:.2f}; **with the forked start disabled flexbvp / reference = "
         f"{ratio_in_turn:.2f}** (target <= {TARGET_RATIO:.2f}: "
-        f"{'met' if ratio_in_turn <= TARGET_RATIO else 'missed'})."
-        + (
-            " The paper's J1 for problem 1 is reported in the README (\"The paper's example\")."
-            if args.problem == PROBLEM
-            else ""
-        ),
+        f"{'met' if ratio_in_turn <= TARGET_RATIO else 'missed'}). "
+        "The paper's J1 for problem 1 is reported in the README "
+        '("The paper\'s example").',
         "",
         "The reference's continuation (its last timed run; refinements: `solve_bvp`'s mesh "
         "iterations):",
@@ -570,11 +558,8 @@ def main(argv: list[str] | None = None) -> int:
         default="200,400,800,1600",
         help="comma-separated direct meshes, tried in order until one reaches 1e-6 in cost",
     )
-    parser.add_argument("--problem", choices=tuple(PROBLEMS), default=PROBLEM)
-    parser.add_argument("--output", help="markdown file to write (default: by --problem)")
+    parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")
     args = parser.parse_args(argv)
-    if args.output is None:
-        args.output = str(PROBLEMS[args.problem])
     _require_casadi("bench_indirect_reference.py")
     if args.repeats < 1:
         parser.error("--repeats must be >= 1")
