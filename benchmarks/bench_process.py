@@ -19,9 +19,10 @@ commands (A, B, C, ..., A, B, C, ...) so that a drift in the machine's speed tou
 alike; medians, and the ratios of medians.
 
 ``--cores one`` runs every process under ``taskset -c 0``: one core, so flexbvp's second direct
-start, which is otherwise forked onto a free core (flexbvp.search.background), runs in turn (the
-serial path: a busy laptop, a sweep's worker, a cluster job of one thread). ``both`` (default)
-runs the whole table twice, on all cores and on one.
+start and half of its figures, which are otherwise forked onto a free core
+(flexbvp.search.background), are done in turn (the serial path: a busy laptop, a sweep's worker,
+a cluster job of one thread). ``both`` (default) runs the whole table twice, on all cores and on
+one.
 """
 
 from __future__ import annotations
@@ -165,8 +166,9 @@ def report(tables: dict, args, command: str, load_start, load_end) -> str:
         lines += ["", "; ".join(verdicts) + "."]
     lines += [
         "",
-        "One core: every process under `taskset -c 0`, so flexbvp's second direct start runs in "
-        "turn instead of in a forked process (the forked start disabled).",
+        "One core: every process under `taskset -c 0`, so flexbvp's second direct start and half "
+        "of its figures are done in turn instead of in a forked process (the forked start "
+        "disabled).",
     ]
     return "\n".join(lines) + "\n"
 
