@@ -11,7 +11,12 @@
 #   115.6 N m and 7.29 N m), so both bind on arcs.
 # - rest to rest: s_dot = 0 at both ends, every joint rate and elastic coordinate zero at
 #   t_final (theta_dot_2 follows from the task); theta_1 is free at the end.
-# - t_final in [0.5, 10] s, solved from the guess 2 s.
+# - t_final in [0.5, 10] s, solved from the guess 1 s (the direct method starts at 2 s; from
+#   there the first fixed-time problem of this search is much slower to solve).
+# - solver.tol 1e-4: at the smoothing's end (eps = 1e-7) the penalty of s_dot >= 0, met at
+#   both ends of a rest-to-rest motion, leaves layers at t = 0 and t_final that collocation
+#   does not resolve to 1e-6 within 100000 nodes; t_final at 1e-4 agrees with the direct
+#   method to 2e-5.
 # The independent direct method (benchmarks/bench_min_time.py, CasADi: Hermite-Simpson on 400,
 # 800 and 1600 intervals, Richardson; tests/data/min_time_reference.json) finds t_final =
 # 0.56796 s, tau_2 on +5 over [0.089, 0.129] s and on -5 over [0.187, 0.233] s, tau_1 on -80
@@ -39,7 +44,7 @@ robot:
 task:
   t_final: free                   # chosen by the planner ...
   t_final_range: [0.5, 10.0]      # s, ... in this range
-  t_final_guess: 2.0              # s, where the search starts
+  t_final_guess: 1.0              # s, where the search starts
   tip: {x: "2*cos(2*s)"}          # the paper's path in s in [0, 1]; y is free
   s_dot: [0.0, 0.0]               # 1/s: at rest on the path at both ends
   tip_point: rigid                # the rigid tip, eq. (6), as in the paper
@@ -60,3 +65,5 @@ objective:
   R_s: 1.0e-4                     # the weight of s_ddot^2: R, as the reference
 limits:
   torque: [80.0, 5.0]             # N m: |tau_1| <= 80, |tau_2| <= 5
+solver:
+  tol: 1.0e-4                     # see above
