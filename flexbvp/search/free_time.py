@@ -50,30 +50,37 @@ search had; ``success`` only at the end of the whole path.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from ..diagnostics import STATUS_LIMITS
 from ..events import Note, Sink, Step, emit
 from ..solvers.api import solve_problem
-from ..solvers.base import BVP, BVPSolution
+from ..solvers.base import BVPSolution
 from ..solvers.continuation import continuation
-from ..solvers.continuation_records import StepRecord, auto_scale
 from ..solvers.free_time import (
     AutonomousProblem,
     ParameterMethod,
     free_final_time,
     parameters_as_states,
 )
-from ..solvers.mesh import coarsen
 from ..solvers.settings import ContinuationSettings
 from ..solvers.smoothing import SmoothingSchedule, smooth_out
 from ..solvers.step_control import StepController, StepPolicy
+from .free_time_parts import (
+    FreeTimeResult,
+    Phase,
+    WeightPath,
+    fixed_final_time,
+    secant_zero,
+    split_final_time,
+    step_record,
+    warm_start,
+)
 
 __all__ = [
     "STATUS_BOUND",
@@ -102,109 +109,6 @@ _HELD = "held"
 _AT_BOUND = 1e-12
 
 Family = Callable[[float | None], AutonomousProblem]
-
-
-def fixed_final_time(problem: AutonomousProblem, t_final: float) -> BVP:
-    """``problem`` with ``tf = t_final`` held, in ``tau = t / tf`` on ``[0, 1]``:
-    ``dy/dtau = tf f(y)`` and the fixed-time boundary conditions."""
-    tf = float(t_final)
-
-    def fun(tau, y):
-        return tf * np.asarray(problem.fun(y), dtype=float)
-
-    def fun_jac(tau, y):
-        return tf * np.asarray(problem.fun_jac(y), dtype=float)
-
-    return BVP(fun, problem.bc, 0.0, 1.0, int(problem.n), fun_jac=fun_jac, bc_jac=problem.bc_jac)
-
-
-@dataclass(frozen=True)
-class Phase:
-    """One phase of the search, for the record.
-
-    Attributes
-    ----------
-    name : str
-        "fixed", "release", "smoothing" or "bound".
-    success : bool
-    message : str
-    t_final : float
-        tf at the phase's end (its last solution).
-    eps : float or None
-        The barriers' weight the phase ended at.
-    steps : list of StepRecord
-        Its solves (a single solve: one record).
-    time_s : float
-    """
-
-    name: str
-    success: bool
-    message: str
-    t_final: float
-    eps: float | None
-    steps: list = field(default_factory=list)
-    time_s: float = 0.0
-
-
-@dataclass
-class FreeTimeResult:
-    """What :func:`solve_free_time` returns, converged or not.
-
-    Attributes
-    ----------
-    success : bool
-        The whole path ran: tf released (or a bound found active with the right KKT sign), the
-        smoothing at its target.
-    status : int
-        0, or :data:`STATUS_FIXED_TIME`, :data:`STATUS_RELEASE`, ``STATUS_LIMITS`` (the
-        smoothing stopped short), :data:`STATUS_BOUND`, or the method's own code.
-    message : str
-    t_final : float
-        The last solution's tf (s).
-    bound : {"lower", "upper"} or None
-        The bound of the range tf is held at, or None (tf interior, the transversality holds;
-        or tf given: ``t_range`` None).
-    stationarity : float
-        ``w + H(tf)``: zero (to the solve's tolerance) inside the range, ``>= 0`` at the lower
-        bound, ``<= 0`` at the upper.
-    hamiltonian_spread : float
-        ``max |H - H(tf)|`` over the mesh: how constant the Hamiltonian is (it is along an
-        extremal of an autonomous problem).
-    solution : BVPSolution
-        The last solution in ``tau`` on ``[0, 1]`` (``n`` rows: tf is ``t_final``).
-    eps : float or None
-        The barriers' weight of ``solution`` (None without limits).
-    phases : list of Phase
-    weight : float
-    t_range : (float, float)
-    """
-
-    success: bool
-    status: int
-    message: str
-    t_final: float
-    bound: str | None
-    stationarity: float
-    hamiltonian_spread: float
-    solution: BVPSolution
-    eps: float | None
-    phases: list[Phase]
-    weight: float
-    t_range: tuple[float, float]
-
-    @property
-    def steps(self) -> list:
-        """Every solve of every phase, in order."""
-        return [step for phase in self.phases for step in phase.steps]
-
-    @property
-    def mesh(self) -> np.ndarray:
-        """The solution's mesh in physical time, on ``[0, t_final]``."""
-        return self.t_final * np.asarray(self.solution.t, dtype=float)
-
-    def sol(self, t) -> np.ndarray:
-        """The solution at physical times ``t`` (s) in ``[0, t_final]``."""
-        return np.asarray(self.solution.sol(np.asarray(t, dtype=float) / self.t_final))
 
 
 @dataclass
@@ -325,7 +229,7 @@ class _FreeTimeSearch:
         solution = self.solve_fixed(eps, t_final, tau, y, self.options.tol)
         end = _End(solution, t_final, eps)
         self.record(
-            name, solution.success, solution.message, end, [_record(solution, t_final)], began
+            name, solution.success, solution.message, end, [step_record(solution, t_final)], began
         )
         if not solution.success:
             raise _Failed(
@@ -350,7 +254,7 @@ class _FreeTimeSearch:
         if end.bound is not None:
             return end
         began = time.perf_counter()
-        path = _WeightPath(-self.hamiltonian(end)[0], self.weight)
+        path = WeightPath(-self.hamiltonian(end)[0], self.weight)
         z = np.vstack([end.solution.y, np.full(end.solution.t.size, tf)])
         result = continuation(
             lambda q: parameters_as_states(free_final_time(self.problem(eps), path.weight(q)), 1),
@@ -361,7 +265,9 @@ class _FreeTimeSearch:
             self.parameter_settings(path.settings(self.options)),
             events=self.events,
         )
-        released = _End(*_split(result.solution), eps) if result.parameter is not None else end
+        released = (
+            _End(*split_final_time(result.solution), eps) if result.parameter is not None else end
+        )
         self.record("release", result.success, result.message, released, list(result.steps), began)
         side = self.outside(released.t_final)
         if side is not None:  # the stationary point, or the path to it, beyond a bound
@@ -397,13 +303,13 @@ class _FreeTimeSearch:
         steps, last, last_slope = [], end, slope
         while not controller.done:
             trial = controller.next_trial()
-            tau, y = _warm_start(last.solution, loose, self.options.max_nodes)
+            tau, y = warm_start(last.solution, loose, self.options.max_nodes)
             # a step's node budget, as a continuation's: a tf below what the limits allow has
             # no solution, and its Newton iterates would fill the whole budget first
             solved_on = np.size(last.solution.t)  # the last solve's own mesh, not the coarsened
             budget = WALK_POLICY.node_budget(solved_on, loose, loose, self.options.max_nodes)
             solution = self.solve_fixed(end.eps, trial.p, tau, y, loose, budget)
-            steps.append(_record(solution, trial.p))
+            steps.append(step_record(solution, trial.p))
             self.step_event(steps, trial.factor)
             if not solution.success:
                 controller = controller.reject(trial)
@@ -429,10 +335,10 @@ class _FreeTimeSearch:
     def bracketed(self, one: _End, f_one: float, other: _End, f_other: float, steps, began):
         """The walk's end: ``w + H`` changed sign between ``one`` and ``other``; the
         fixed-time problem at the secant estimate of its zero, at the asked tolerance."""
-        root = _secant(one.t_final, f_one, other.t_final, f_other)
+        root = secant_zero(one.t_final, f_one, other.t_final, f_other)
         near = other if abs(f_other) < abs(f_one) else one
         solution = self.solve_fixed(near.eps, root, near.solution.t, near.solution.y, None)
-        steps.append(_record(solution, root))
+        steps.append(step_record(solution, root))
         self.step_event(steps, max(root / near.t_final, near.t_final / root))
         found = _End(solution, root, near.eps) if solution.success else near
         message = (
@@ -507,7 +413,7 @@ class _FreeTimeSearch:
                 self.parameter_settings(loose),
                 events=self.events,
             )
-            solution, tf = _split(result.solution)
+            solution, tf = split_final_time(result.solution)
         else:
             tf = end.t_final
             result = smooth_out(
@@ -548,11 +454,11 @@ class _FreeTimeSearch:
         if end.bound is None:
             bvp = parameters_as_states(free_final_time(problem, self.weight), 1)
             z = np.vstack([y, np.full(np.size(t), end.t_final)])
-            solution, tf = _split(ParameterMethod(options.method, 1)(bvp, t, z, **shared))
+            solution, tf = split_final_time(ParameterMethod(options.method, 1)(bvp, t, z, **shared))
         else:
             solution, tf = self.solve_fixed(end.eps, end.t_final, t, y, None), end.t_final
         polished = _End(solution, tf, end.eps, end.bound)
-        steps = [_record(solution, end.eps)]
+        steps = [step_record(solution, end.eps)]
         self.record("polish", solution.success, solution.message, polished, steps, began)
         if not solution.success:
             raise _Failed(
@@ -665,80 +571,3 @@ class _FreeTimeSearch:
             weight=self.weight,
             t_range=self.t_range,
         )
-
-
-@dataclass(frozen=True)
-class _WeightPath:
-    """Phase 2's continuation parameter ``q`` and the weight ``w(q)`` it stands for: ``q = w``
-    itself from ``w0`` to ``w`` when both are positive (steps by factors), else ``q`` in
-    ``[1, 2]`` with ``w(q) = w0 + (q - 1)(w - w0)`` (the continuation's parameter is positive
-    and moves by factors)."""
-
-    natural: float  # w0 = -H0: the weight at which the fixed-time extremal is the optimum
-    asked: float
-
-    @property
-    def geometric(self) -> bool:
-        return self.natural > 0.0 and self.asked > 0.0
-
-    @property
-    def start(self) -> float:
-        return self.natural if self.geometric else 1.0
-
-    @property
-    def target(self) -> float:
-        return self.asked if self.geometric else 2.0
-
-    def weight(self, q: float) -> float:
-        if self.geometric:
-            return float(q)
-        return self.natural + (float(q) - 1.0) * (self.asked - self.natural)
-
-    def settings(self, settings: ContinuationSettings) -> ContinuationSettings:
-        """The first step the whole way (Newton from the fixed-time solution), shortened only
-        when it fails."""
-        whole = max(self.target / self.start, self.start / self.target)
-        if whole <= 1.0 + 1e-12:
-            return settings.replace(schedule="off")
-        policy = dataclasses.replace(
-            settings.policy,
-            initial_factor=whole,
-            max_factor=max(whole, settings.policy.max_factor),
-        )
-        return settings.replace(schedule="auto", policy=policy, name="time weight")
-
-
-def _split(solution: BVPSolution) -> tuple[BVPSolution, float]:
-    """A solution in ``z = [y; tf]`` as ``(solution in y, tf)``."""
-    tf = float(np.asarray(solution.y)[-1, 0])
-    full = solution.sol
-    n = solution.y.shape[0] - 1
-    solution.y = np.asarray(solution.y)[:n]
-    solution.sol = lambda x: np.asarray(full(x))[:n]
-    return solution, tf
-
-
-def _warm_start(solution: BVPSolution, tol: float, max_nodes: int):
-    """``solution`` on the mesh its residual predicts for ``tol`` (collocation only ever adds
-    nodes: a walk of warm starts would ratchet them up)."""
-    t, y = np.asarray(solution.t), np.asarray(solution.y)
-    if not callable(solution.sol) or t.size < 4:
-        return t, y
-    return coarsen(t, y, solution.sol, scale=auto_scale(y), tol=tol, max_nodes=max_nodes)
-
-
-def _secant(t0: float, f0: float, t1: float, f1: float) -> float:
-    """The zero of the line through ``(t0, f0)`` and ``(t1, f1)`` (``f0 f1 < 0``)."""
-    return float(t0 - f0 * (t1 - t0) / (f1 - f0))
-
-
-def _record(solution: BVPSolution, p: float = 1.0):
-    """A single solve as a continuation's :class:`StepRecord` (at ``p``)."""
-    return StepRecord(
-        float(p),
-        bool(solution.success),
-        int(solution.nodes),
-        int(solution.niter),
-        float(solution.time_s),
-        str(solution.message),
-    )
