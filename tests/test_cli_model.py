@@ -67,7 +67,7 @@ def test_unknown_example_is_exit_2_with_the_names(capsys):
     names = (
         "paper-deflection, paper-joint-velocity, three-link, three-link-1e-6, four-link, "
         "rest-to-rest, elastic-tip, paper-deflection-torque-limited, three-link-joint-limits, "
-        "sweep-initial-configuration, sweep-torque-limit"
+        "minimum-time, sweep-initial-configuration, sweep-torque-limit"
     )
     assert err == f"error: unknown example 'nope' (examples: {names})\n"
 
