@@ -51,7 +51,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
-from bench_limits import largest_step, limit_report  # noqa: E402
+from bench_limits import active_arcs, largest_step, limit_report  # noqa: E402
 from direct_casadi import (  # noqa: E402  (the benchmarks folder is not a package)
     ChainArm,
     PathTimingCase,
@@ -80,6 +80,9 @@ START_INTERVALS = 100
 # to 1100 N m/s (tau_1), so 1e-4 of the bound moves a junction by under 4e-6 s; the junction
 # itself is extrapolated from the two points off the arc either way.
 ACTIVE_MARGIN = 1e-4
+# s' >= 0 has the bound 0, so its tolerance is absolute (1/s): IPOPT holds it at about 1e-8 on
+# an arc, and s' (up to 2.9) leaves 0 tangentially, so a looser one would move a junction far
+S_DOT_MARGIN = 1e-6
 
 
 def minimum_time_case(
@@ -180,15 +183,25 @@ def richardson_three(values: list[float], ratio: float = 2.0) -> dict:
     return out
 
 
-def s_dot_interior(result: dict, limits: list[dict]) -> dict:
-    """Whether ``s' >= 0`` binds inside ``(0, tf)``: its smallest value there and its arcs that
-    do not reach either end (where ``s' = 0`` is imposed)."""
-    (report,) = [limit for limit in limits if limit["kind"] == "s_dot"]
+def s_dot_interior(result: dict) -> dict:
+    """Whether ``s' >= 0`` binds inside ``(0, tf)``: its smallest value there and its arcs
+    (points within ``S_DOT_MARGIN`` of 0) other than the single points t = 0 and t = tf,
+    where ``s' = 0`` is imposed."""
     t, tf = result["points_t"], result["t_final"]
+    values = result["limited"][0]
     inside = (t > 0) & (t < tf)
-    values = result["limited"][0][inside]
-    arcs = [a for a in report["arcs"] if a["start"] > 0 and a["end"] < tf]
-    return {"min_inside": float(np.min(values)), "binds_inside": bool(arcs), "arcs_inside": arcs}
+    arcs = [
+        arc
+        for arc in active_arcs(t, values, S_DOT_MARGIN)
+        # a single point's own time is its brackets' inner end
+        if arc["points"] > 1 or 0 < arc["start_bracket"][1] < tf
+    ]
+    return {
+        "min_inside": float(np.min(values[inside])),
+        "binds_inside": bool(np.any(values[inside] <= S_DOT_MARGIN)),
+        "tolerance": S_DOT_MARGIN,
+        "arcs": arcs,
+    }
 
 
 def end_state(result: dict) -> dict:
@@ -227,7 +240,7 @@ def mesh_record(n: int, result: dict, direct: PathTimingProblem) -> dict:
         "max_abs_phi": [float(v) for v in np.max(np.abs(result["phi"]), axis=1)],
         "theta_final": [float(v) for v in result["theta"][:, -1]],
         "end_state": end_state(result),
-        "s_dot": s_dot_interior(result, limits),
+        "s_dot": s_dot_interior(result),
         "limits": [limit for limit in limits if limit["kind"] != "s_dot"],
     }
 
@@ -393,9 +406,17 @@ def reference_document(case: PathTimingCase, outcome: dict, command: str) -> dic
         document["s_dot_binds_inside"] = {
             "value": finest["s_dot"]["binds_inside"],
             "min_inside": finest["s_dot"]["min_inside"],
-            "source": f"arcs of s' >= 0 inside (0, tf), {finest['intervals']} intervals",
+            "arcs": finest["s_dot"]["arcs"],
+            "source": f"collocation points inside (0, tf) with s' within {S_DOT_MARGIN:g} 1/s "
+            f"of 0, {finest['intervals']} intervals, junctions extrapolated as the torques'",
         }
     return document
+
+
+def _s_dot_text(s_dot: dict) -> str:
+    if not s_dot["binds_inside"]:
+        return f"no (min {s_dot['min_inside']:.3g})"
+    return "yes: " + _arcs(s_dot)
 
 
 def _arcs(limit: dict) -> str:
@@ -443,8 +464,7 @@ def markdown(document: dict) -> str:
             f"{mesh['control_integral']:.8f} | "
             + ", ".join(f"{v:.6g}" for v in mesh["max_abs_torque"])
             + f" | {arcs.get(0, '')} | {arcs.get(1, '')} | "
-            f"{'yes' if mesh['s_dot']['binds_inside'] else 'no'} "
-            f"(min {mesh['s_dot']['min_inside']:.3g}) | {residual:.1e} |"
+            f"{_s_dot_text(mesh['s_dot'])} | {residual:.1e} |"
         )
     if "t_final" in document:
         lines += [

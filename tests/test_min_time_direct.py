@@ -60,6 +60,7 @@ def test_reference_file_has_the_layout_bench_min_time_writes(reference):
     assert intervals == sorted(intervals) and len(intervals) >= 3
     for mesh in reference["meshes"]:
         assert mesh["status"] == "Solve_Succeeded"
+    assert {"value", "min_inside", "arcs"} <= set(reference["s_dot_binds_inside"])
     case = reference["case"]
     assert case["path"] == ["2*cos(2*s)"] and case["R"] == case["R_s"]
     assert case["t_final_range"] == [0.5, 10.0] and case["s_dot"] == [0.0, 0.0]
