@@ -39,9 +39,9 @@ predicts from the guess's fifth derivative, never below a tenth of its nodes.
 From a plain guess on a coarse mesh Newton may need many damped iterations, and a stiff
 nonlinear problem (a shock) can have spurious discrete solutions on meshes far too coarse for
 it, which refinement does not leave. Newton therefore runs while it makes progress and keeps
-its best iterate, and a solve that fails from its guess (node budget, singular Jacobian,
-boundary conditions, non-finite iterate) starts again from the fourth-order method's
-solution from the same guess, when that one converges (``restart``).
+its best iterate, and a solve that fails from a cold guess (at most 200 nodes; node budget,
+singular Jacobian, boundary conditions, non-finite iterate) starts again from the
+fourth-order method's solution from the same guess, when that one converges (``restart``).
 
 The equations on one mesh (coefficients, residuals, the condensed system, the interpolant) are
 :mod:`flexbvp.solvers.lobatto_equations`; splitting, merging and thinning the mesh,
@@ -87,8 +87,12 @@ _STATUS_NONFINITE = 4
 _STATUS_OUT_OF_MEMORY = 5
 _STATUS_TIME_LIMIT = 6
 _STATUS_MEMORY_LIMIT = 7
-#: The failures after which the solve starts again from the fourth-order solution.
+#: The failures after which the solve starts again from the fourth-order solution, from a
+#: guess of at most this many nodes (a cold start). A warm start on a larger mesh is not
+#: restarted: a continuation answers its failure with a shorter step, and the fourth-order
+#: solve on such a mesh would cost the time and memory this method saves.
 _RESTARTED = (1, _STATUS_SINGULAR, _STATUS_BC, _STATUS_NONFINITE)
+_RESTART_MOST_NODES = 200
 
 #: Newton iterations per mesh: at most this many, and no more once this many in a row have
 #: not lowered the smallest defects. From a plain guess on a coarse mesh of a stiff nonlinear
@@ -196,9 +200,10 @@ def solve(
     ``bc_row_scale`` and ``p`` as collocation's, and ``meshes`` (the node count of every mesh
     solved).
 
-    ``restart``: when the solve fails with status 1 to 4, solve again from the fourth-order
-    collocation's solution (:func:`flexbvp.solvers.collocation.solve` from the same guess, with
-    the same tolerances and limits), if that converges; the result then says so in
+    ``restart``: when the solve from a guess of at most 200 nodes fails with status 1 to 4,
+    solve again from the fourth-order collocation's solution
+    (:func:`flexbvp.solvers.collocation.solve` from the same guess, with the same tolerances
+    and limits), if that converges; the result then says so in
     ``extra["start"]`` and counts the work of all three solves.
     """
     started = time.perf_counter()
@@ -249,7 +254,7 @@ def solve(
         status = _STATUS_MEMORY_LIMIT
         message = _memory_message(limit_words, most, n, k, None)
     result = state.result(status, message, started)
-    if status not in _RESTARTED or not restart:
+    if status not in _RESTARTED or not restart or t.size > _RESTART_MOST_NODES:
         return result
     # Newton from a plain guess can settle on meshes too coarse for the solution, where the
     # sixth-order equations have spurious solutions that refinement never leaves (T26 of the
