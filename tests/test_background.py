@@ -221,3 +221,43 @@ def test_the_paper_problem_solved_with_its_starts_at_once_is_the_one_solved_in_t
     forked, in_turn = (line.split() for line in out.strip().splitlines())
     assert forked[1:] == in_turn[1:]
     assert float(forked[0]) == pytest.approx(float(in_turn[0]), rel=1e-12)
+
+
+def test_a_stop_signal_right_after_the_fork_leaves_no_child_running():
+    # the handler of a stop signal raises at the first call after the fork (here: the first
+    # os.close of the parent, made to raise as that handler would); the child must be stopped
+    out = _run(
+        """
+        import os, signal
+        from flexbvp.search import background
+
+        real_fork, real_close = os.fork, os.close
+        parent, started = os.getpid(), []
+
+        def fork():
+            pid = real_fork()
+            if pid:
+                started.append(pid)
+            return pid
+
+        def close(fd):
+            if started and os.getpid() == parent and len(started) == 1:
+                started.append("raised")
+                raise KeyboardInterrupt
+            return real_close(fd)
+
+        os.fork, os.close = fork, close
+        try:
+            background.Background(lambda: __import__("time").sleep(60))
+        except KeyboardInterrupt:
+            pass
+        try:
+            left = os.waitpid(started[0], os.WNOHANG) == (0, 0)  # still running
+        except ChildProcessError:  # reaped: stopped
+            left = False
+        if left:
+            os.kill(started[0], signal.SIGKILL)
+        print("left running" if left else "stopped")
+        """
+    )
+    assert out.strip() == "stopped"

@@ -438,16 +438,18 @@ def render_figures(
         }
 
     here, there = _halves(chosen)
-    # matplotlib is loaded by now: a forked process starts drawing at once
-    other = Background(functools.partial(draw, there), fork=parallel and bool(there))
-    if other.forked:
-        try:
+    other = None
+    try:
+        # matplotlib is loaded by now: a forked process starts drawing at once
+        other = Background(functools.partial(draw, there), fork=parallel and bool(there))
+        if other.forked:
             drawn = draw(here)
             drawn.update(other.result())
-        finally:
-            other.cancel()  # nothing once its result is in; an error or a stop here ends it
-    else:
-        drawn = draw(chosen)
+        else:
+            drawn = draw(chosen)
+    finally:
+        if other is not None:  # nothing once its result is in; an error or a stop here ends it
+            other.cancel()
     written = [drawn[name] for name in chosen]
     if animate:
         written.append(write_animation(solution, folder / "animation.gif"))

@@ -77,7 +77,11 @@ class Background(Generic[T]):
         self._pid: int | None = None
         self._pipe: int | None = None
         if fork and can_fork():
-            self._start()
+            try:
+                self._start()
+            except BaseException:  # a stop signal during the start: no child is left running
+                self.cancel()
+                raise
 
     @property
     def forked(self) -> bool:
@@ -86,10 +90,15 @@ class Background(Generic[T]):
 
     def _start(self) -> None:
         read, write = os.pipe()
+        self._pipe = read
         with warnings.catch_warnings():
             # Python 3.12 warns of fork in a process with threads: only FORK_SAFE ones run
             warnings.simplefilter("ignore", DeprecationWarning)
             pid = os.fork()
+            if pid:
+                # the child is known before the next call, where a stop signal's handler may
+                # raise: cancel() can then stop it
+                self._pid = pid
         if pid == 0:  # the child: compute, send, and leave without the parent's clean-up
             try:
                 os.close(read)
@@ -110,7 +119,6 @@ class Background(Generic[T]):
             finally:
                 os._exit(0)
         os.close(write)
-        self._pid, self._pipe = pid, read
 
     def result(self) -> T:
         """The function's value (waiting for the child); its exception is raised here. An
@@ -136,6 +144,9 @@ class Background(Generic[T]):
     def cancel(self) -> None:
         """Stop the child, if one still runs; its result is not wanted."""
         if self._pid is None:
+            if self._pipe is not None:  # stopped between the pipe and the fork
+                os.close(self._pipe)
+                self._pipe = None
             return
         try:
             os.kill(self._pid, signal.SIGKILL)
