@@ -229,10 +229,18 @@ class Solution:
 
     @property
     def cost(self) -> dict:
-        """``total = int F dt``, ``state = int x^T Q x dt``, ``control = int u^T R u dt``, on
-        the solution's own mesh (:func:`flexbvp.ocp.costs.solution_integrals`)."""
+        """``total = w tf + int F dt``, ``state = int x^T Q x dt``, ``control = int u^T R u dt``
+        (the timing law's ``R_s s_ddot^2`` included), on the solution's own mesh
+        (:func:`flexbvp.ocp.costs.solution_integrals`); ``time = w tf`` only when the objective
+        weighs the final time (``objective.time``, 1 for ``kind: time``): the cost the search
+        minimised, so that a minimum-time plan's cost is not reported without its main term."""
         integrals = self._integrals
-        return {"total": integrals.total, "state": integrals.state, "control": integrals.control}
+        cost = {"total": integrals.total, "state": integrals.state, "control": integrals.control}
+        weight = float(getattr(self.problem.objective, "time_weight", 0.0) or 0.0)
+        if weight > 0.0:
+            cost["time"] = weight * self.t_final
+            cost["total"] = integrals.total + cost["time"]
+        return cost
 
     @property
     def metrics(self) -> dict:
@@ -337,8 +345,9 @@ class Solution:
         residual = metrics["residual_vibration"]
         torques = ", ".join(f"{v:.3g}" for v in metrics["max_abs_torque"])
         rows = [
-            ("cost", f"{cost['total']:.6g} = state {cost['state']:.6g} + control "
-                     f"{cost['control']:.6g}"),
+            ("cost", f"{cost['total']:.6g} = "
+                     + (f"time {cost['time']:.6g} + " if "time" in cost else "")
+                     + f"state {cost['state']:.6g} + control {cost['control']:.6g}"),
             ("J_deflection", f"{metrics['J_deflection']:.6g} m^2 s"),
             ("J_joint_velocity", f"{metrics['J_joint_velocity']:.6g} rad^2/s"),
             ("max tip deflection", f"{metrics['max_tip_deflection']:.3g} m"),

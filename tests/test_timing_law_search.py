@@ -113,6 +113,9 @@ def test_the_free_final_time_is_brents_minimum_of_fixed_time_solves(free):
     brent = minimize_scalar(total, bounds=(1.7, 2.1), method="bounded", options={"xatol": 1e-7})
     assert brent.success
     assert_allclose(free.t_final, brent.x, rtol=1e-5)
+    # the cost reported is the one minimised, w tf included: Brent's minimum value
+    assert_allclose(free.cost["time"], WEIGHT * free.t_final, rtol=1e-15)
+    assert_allclose(free.cost["total"], brent.fun, rtol=1e-6)
     assert free.free_time["bound"] is None
     assert abs(free.free_time["stationarity"]) <= 1e-6 * WEIGHT
     # the plan is in physical time on [0, tf], on the path, ending at s = 1
