@@ -5,9 +5,13 @@ torque bounds, by the direct method with free final time.
                                         [--t-final-range 0.5,10] [--t-final-guess 2]
                                         [--output FILE.md] [--reference FILE.json]
                                         [--report-only]
+    python benchmarks/bench_min_time.py --indirect [--output FILE.md] [--reference FILE.json]
 
 (defaults: the case below, ``benchmarks/results/min_time_direct.md`` and
 ``tests/data/min_time_reference.json``). Needs the optional extra ``bench`` (CasADi).
+``--indirect`` solves ``flexbvp example minimum-time`` by flexbvp instead and compares it with
+that reference (``min_time_indirect.py``; default output ``benchmarks/results/min_time.md``;
+no CasADi needed).
 
 The case (``minimum_time_case``): the arm of ``flexbvp example paper-deflection`` (rigid link 1
 of 2 m, flexible link 2 of 4 m with two modes, no damping, no gravity, rigid tip point), the tip
@@ -519,7 +523,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--torque", default=",".join(f"{t:g}" for t in DEFAULT_TORQUE))
     parser.add_argument("--t-final-range", default=",".join(f"{t:g}" for t in DEFAULT_RANGE))
     parser.add_argument("--t-final-guess", type=float, default=DEFAULT_GUESS)
-    parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")
+    parser.add_argument(
+        "--output", default=None, help=f"markdown file to write (default {RESULTS.name})"
+    )
     parser.add_argument("--reference", default=str(REFERENCE), help="JSON reference file")
     parser.add_argument("--trajectory", default=None, help="also save the finest solution (.npz)")
     parser.add_argument(
@@ -527,7 +533,18 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="no solves: write the markdown report of the reference file as it is",
     )
+    parser.add_argument(
+        "--indirect",
+        action="store_true",
+        help="solve the example by flexbvp and compare it with the reference file "
+        "(default output min_time.md)",
+    )
     args = parser.parse_args(argv)
+    if args.indirect:
+        import min_time_indirect
+
+        return min_time_indirect.main(args.output or min_time_indirect.RESULTS, args.reference)
+    args.output = args.output or str(RESULTS)
     if args.report_only:
         document = json.loads(Path(args.reference).read_text(encoding="utf-8"))
         write_report(markdown(document), args.output, lambda m: print(m, file=sys.stderr))

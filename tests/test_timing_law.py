@@ -325,7 +325,8 @@ def test_the_bvp_jacobian_with_limits_is_central_differences(paper, limits):
 def limited_hamiltonian(ocp, y, u, kinds=None):
     """:func:`forward_hamiltonian` plus the smoothing's terms, each written here from its
     definition (flexbvp.ocp.limits): the acceleration box's log barrier and the state limits'
-    inverse penalties ``weight * size / margin`` (inside the knee)."""
+    inverse penalties ``weight * size / margin`` (inside the knee), the margin of ``s_dot >= 0``
+    measured from ``-min(eps^(2/3), 5e-5)`` of its size (its slack)."""
     N = ocp.layout.N
     x = y[:N]
     total = forward_hamiltonian(ocp, y, u)
@@ -333,7 +334,9 @@ def limited_hamiltonian(ocp, y, u, kinds=None):
         if item.kind == "torque" or (kinds is not None and item.kind not in (*kinds, "path_speed")):
             continue
         value = u[item.index] if item.kind == "acceleration" else item.row @ x
-        for bound, margin in ((item.lower, value - item.lower), (item.upper, item.upper - value)):
+        slack = min(ocp.eps ** (2 / 3), 5e-5) * item.size if item.kind == "path_speed" else 0
+        lower = item.lower - slack
+        for bound, margin in ((lower, value - lower), (item.upper, item.upper - value)):
             if not np.isfinite(bound):
                 continue
             if item.kind == "acceleration":

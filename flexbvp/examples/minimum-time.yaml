@@ -13,16 +13,15 @@
 #   t_final (theta_dot_2 follows from the task); theta_1 is free at the end.
 # - t_final in [0.5, 10] s, solved from the guess 1 s (the direct method starts at 2 s; from
 #   there the first fixed-time problem of this search is much slower to solve).
-# - solver.tol 1e-4: at the smoothing's end (eps = 1e-7) the penalty of s_dot >= 0, met at
-#   both ends of a rest-to-rest motion, leaves layers at t = 0 and t_final that collocation
-#   does not resolve to 1e-6 within 100000 nodes; t_final at 1e-4 agrees with the direct
-#   method to 2e-5.
-# The independent direct method (benchmarks/bench_min_time.py, CasADi: Hermite-Simpson on 400,
-# 800 and 1600 intervals, Richardson; tests/data/min_time_reference.json) finds t_final =
-# 0.56796 s, tau_2 on +5 over [0.089, 0.129] s and on -5 over [0.187, 0.233] s, tau_1 on -80
-# from 0.517 s to the end; s_dot >= 0 binds only at the ends. tests/test_minimum_time.py
-# compares this file's solve with it. The elastic coordinates reach 0.45 and 0.56 m, beyond the
-# linear model's range: a numerical benchmark, not a motion to run on the arm.
+# - s_dot >= 0 (the motion never runs backwards): without it the fastest motion overshoots
+#   s = 1 just before its end, so the search solves it again with the limit (docs/minimum-time.md).
+# The independent direct method (benchmarks/bench_min_time.py, CasADi: Hermite-Simpson with
+# free final time, Richardson over three meshes; tests/data/min_time_reference.json) finds
+# tau_2 on +5 and on -5 on two arcs, tau_1 on -80 on a final arc, and s_dot = 0 on a short
+# final arc; tests/test_minimum_time.py compares this file's solve with it, and
+# benchmarks/results/min_time.md (python benchmarks/bench_min_time.py --indirect) lists both.
+# The elastic coordinates reach 0.45 and 0.56 m, beyond the linear model's range: a numerical
+# benchmark, not a motion to run on the arm.
 # The rest of the arm, the start and the model are those of paper-deflection.
 name: minimum-time
 robot:
@@ -65,5 +64,3 @@ objective:
   R_s: 1.0e-4                     # the weight of s_ddot^2: R, as the reference
 limits:
   torque: [80.0, 5.0]             # N m: |tau_1| <= 80, |tau_2| <= 5
-solver:
-  tol: 1.0e-4                     # see above

@@ -63,6 +63,9 @@ STATE_KINDS = ("joint_angle", "joint_velocity", "tip_deflection")
 #: The state limit every problem on a tip path in s has: ``s_dot >= 0`` (not a field of the
 #: problem file's ``limits:``; flexbvp.ocp.timing).
 PATH_SPEED = "path_speed"
+#: The most the pole of the path speed's penalty sits below 0, in parts of its size: half the
+#: tolerance a plan may leave a state limit by (flexbvp.search.limited.STATE_TOLERANCE).
+PATH_SPEED_SLACK_MAX = 5e-5
 
 
 @dataclass(frozen=True, eq=False)  # one item is one limit: compared and hashed by identity
@@ -248,6 +251,20 @@ class LimitedProblem(OptimalControlProblem):
         return self.eps
 
     @property
+    def path_speed_slack(self) -> float:
+        """How far below 0 the penalty of ``s_dot >= 0`` puts its pole (in parts of the
+        limit's size): ``eps^(2/3)``, at most :data:`PATH_SPEED_SLACK_MAX`.
+
+        A rest end fixes ``s_dot = 0``, on the limit itself. With the pole there the costate
+        ``lambda_s_dot`` jumps by ``O(cost_scale / s_ddot)`` within ``~ eps / s_ddot`` of that
+        end, whatever ``eps``: a layer no mesh resolves at a tight tolerance when ``eps`` is
+        small. At a margin ``eps^(2/3)`` the jump is ``O(eps^(1/3))`` and its layer
+        ``eps^(1/3)`` times wider. The cap keeps every plan of the smoothing within half the
+        tolerance a state limit may be left by; at a large ``eps`` (the slack below the knee)
+        the ends run on the penalty's continuation, as with the pole at 0."""
+        return min(self.eps ** (2.0 / 3.0), PATH_SPEED_SLACK_MAX)
+
+    @property
     def control_items(self) -> tuple[LimitItem, ...]:
         return tuple(item for item in self.items if item.kind in CONTROL_KINDS)
 
@@ -357,7 +374,9 @@ class LimitedProblem(OptimalControlProblem):
         value, grad, hess = np.zeros(m), np.zeros((N, m)), np.zeros((N, N, m))
         for item in items:
             s = item.row @ x
-            for side, bound in ((-1.0, item.lower), (1.0, item.upper)):
+            # s_dot >= 0 penalised from just below 0 (path_speed_slack)
+            slack = self.path_speed_slack * item.size if item.kind == PATH_SPEED else 0.0
+            for side, bound in ((-1.0, item.lower - slack), (1.0, item.upper)):
                 if not np.isfinite(bound):
                     continue  # an open side
                 gap = side * (bound - s)

@@ -23,9 +23,8 @@ next phase's guess whatever its ``tf``:
    positive (``tf`` follows a power of the weight: the rest-to-rest energy optimum's ``tf ~
    w^(-1/4)``), along ``w0 + c (w - w0)`` otherwise. Why the walk: where the motion is slow,
    ``J(tf)`` is flat, ``dtf/dw = -1 / J''(tf)`` is large and Newton's first step in ``p``
-   form throws tf far from the guess (measured on the paper's arm: from 4 s to 3 s for a
-   change of 0.03 in the weight, then no convergence); each fixed-time problem is as well
-   posed as the guess's, and gives ``F'`` for free.
+   form throws tf far from the guess, where it may not converge at all; each fixed-time
+   problem is as well posed as the guess's, and gives ``F'`` for free.
 3. ``smoothing`` and ``polish`` (with limits): ``eps`` driven from its start to its target
    (:func:`~flexbvp.solvers.smoothing.smooth_out`) at the loose tolerance, then one solve at
    the asked tolerance with the whole node budget; tf free (as a constant state of the
@@ -41,7 +40,7 @@ next phase's guess whatever its ``tf``:
    failure.
 
 With ``t_range`` None the final time is held at ``t_guess`` throughout: phases 1 and 3 only
-(a tip path in s at a given final time still has its limit ``s_dot >= 0`` to smooth).
+(with limits to smooth; without them, phase 1 alone).
 
 Every failure is a status with a message (:data:`STATUS_FIXED_TIME`, :data:`STATUS_RELEASE`,
 :data:`~flexbvp.diagnostics.STATUS_LIMITS`, :data:`STATUS_BOUND`) and the last solution the

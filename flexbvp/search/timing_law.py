@@ -1,11 +1,10 @@
 """The search of a problem on a tip path in ``s``: the timing law planned, ``t_final`` free or
 given (docs/minimum-time.md).
 
-On a path in s the problem is autonomous and always has a limit, ``s_dot >= 0`` (the motion
-never runs backwards), so it is solved as a family of autonomous problems in the barriers'
-weight ``eps`` (:func:`flexbvp.search.free_time.solve_free_time`), in this order:
+On a path in s the problem is autonomous, so it is solved as a family of autonomous problems in
+the barriers' weight ``eps`` (:func:`flexbvp.search.free_time.solve_free_time`), in this order:
 
-1. the problem built with every limit (``s_dot >= 0`` and the file's ``limits``), the barriers
+1. the problem built with the file's ``limits`` (none: no smoothing at all), the barriers
    weighted by ``eps * cost_scale``, ``cost_scale = w`` (the time weight: along the free-time
    optimum ``H = -w``, so ``w`` is the problem's own cost per second; 1 when ``w = 0``);
 2. the fixed-time problem at ``t_final_guess`` and :data:`~flexbvp.search.limited.EPS_START`,
@@ -20,9 +19,20 @@ weight ``eps`` (:func:`flexbvp.search.free_time.solve_free_time`), in this order
 4. ``eps`` driven to :data:`~flexbvp.search.limited.EPS_TARGET` with ``t_final`` free (or at
    its bound, or given).
 
+The motion must never run backwards along the path, ``s_dot >= 0`` (``limits.path_speed.0``),
+and that limit follows the rule of every limit (:mod:`flexbvp.search.limited`): solved without
+it, added only when the plan breaks it. A rest-to-rest motion meets ``s_dot = 0`` at both ends
+by its boundary conditions; a penalty of the bound there would leave layers at ``t = 0`` and
+``t_final`` of a width that falls with ``eps``, which collocation cannot resolve at tight
+tolerances, and would bias the plan where nothing needs it. When the plan runs backwards
+(``s_dot`` below ``-STATE_TOLERANCE`` of the limit's size somewhere), the whole path above is
+taken again with ``s_dot >= 0`` among the limits, smoothed with them.
+
 The result is a :class:`~flexbvp.solution.Solution` in physical time on ``[0, tf]``;
-``solution.free_time`` records where ``t_final`` ended (a bound, ``w + H``) and each phase,
-``solution.smoothing`` the smoothing as for any problem with limits.
+``solution.free_time`` records where ``t_final`` ended (a bound, ``w + H``), each phase and
+the path speed (``path_speed``: its bound, the least value, whether it was limited);
+``solution.smoothing`` the smoothing as for any problem with limits (None when there was
+nothing to smooth).
 """
 
 from __future__ import annotations
@@ -32,7 +42,9 @@ import time
 
 import numpy as np
 
-from ..events import Sink, note_sink
+from ..diagnostics import STATUS_LIMITS
+from ..events import Note, Sink, emit, note_sink
+from ..ocp.limits import PATH_SPEED
 from ..ocp.timing import autonomous_problem
 from ..options import SolveOptions
 from ..planner import Planning, build, start_of
@@ -41,9 +53,9 @@ from ..solvers.auto import continue_with_fallback
 from ..solvers.base import BVPSolution
 from ..solvers.smoothing import SmoothingSchedule
 from .free_time import STATUS_FIXED_TIME, FreeTimeResult, solve_free_time
-from .limited import EPS_START, EPS_TARGET, barrier_share, solved_limits
+from .limited import EPS_START, EPS_TARGET, STATE_TOLERANCE, barrier_share, solved_limits
 
-__all__ = ["solve_on_path"]
+__all__ = ["least_path_speed", "solve_on_path"]
 
 
 def solve_on_path(
@@ -52,12 +64,67 @@ def solve_on_path(
     """The answer to ``problem`` (a tip path in s), by the order of the module docstring."""
     began = time.perf_counter()
     planning = planning or build(problem, note_sink(events))
-    task = problem.task
+    items = planning.ocp.items
+    (speed,) = (item for item in items if item.kind == PATH_SPEED)
+    forward = tuple(item for item in items if item is not speed)
+    solution = _search(planning, forward, options, events, began)
+    least = least_path_speed(solution)
+    allowed = STATE_TOLERANCE * speed.size
+    if not least < -allowed:  # forwards all the way (or not measurable: a failure says so)
+        _record_path_speed(solution, speed, least, limited=False)
+        return solution
+    emit(
+        events,
+        Note(
+            f"limits: the plan runs backwards along the path (s_dot down to {least:.4g} 1/s); "
+            f"solved again with {speed.label} (s_dot >= 0)"
+        ),
+    )
+    # the whole path again, the R-continuation included: the penalty's layers at the rest ends
+    # are built along it (a start without them, solved at once, needs a mesh far finer)
+    solution = _search(planning, items, options, events, began)
+    least = least_path_speed(solution)
+    if solution.success and least < -allowed:
+        solution.success = False
+        solution.status = STATUS_LIMITS
+        solution.message = (
+            f"the plan leaves {speed.label} by {-least:.3g} 1/s ({-least / speed.size:.2g} of "
+            "its size): it runs backwards along the path"
+        )
+    _record_path_speed(solution, speed, least, limited=True)
+    return solution
+
+
+def least_path_speed(solution: Solution) -> float:
+    """The least ``s_dot`` (1/s) of ``solution`` at its mesh nodes and uniform samples (the
+    interpolant between nodes, where a state limit can be crossed)."""
+    at_nodes = solution.evaluate(solution.mesh)["s_dot"]
+    return float(min(np.min(at_nodes), np.min(solution.samples["s_dot"])))
+
+
+def _record_path_speed(solution: Solution, speed, least: float, *, limited: bool) -> None:
+    """``solution.free_time["path_speed"]``: the bound ``s_dot >= 0``, the least value reached
+    and whether the plan was solved with the limit (only when it ran backwards without)."""
+    record = {
+        "limit": speed.label,
+        "bound": [speed.lower, None],
+        "size": speed.size,
+        "min": least,
+        "limited": limited,
+    }
+    if solution.free_time is not None:  # None: the search stopped before t_final's phases
+        solution.free_time["path_speed"] = record
+
+
+def _search(planning, items, options: SolveOptions, events, began) -> Solution:
+    """Steps 1 to 4 of the module docstring with the limits ``items`` (no smoothing without
+    any)."""
+    task, problem = planning.problem.task, planning.problem
     weight = float(problem.objective.time_weight)
-    base = planning.ocp.at(eps=EPS_START, cost_scale=weight if weight > 0 else 1.0)
+    base = planning.ocp.at(eps=EPS_START, cost_scale=weight if weight > 0 else 1.0, items=items)
     at_start = dataclasses.replace(planning, ocp=base)
     start = start_of(at_start, options, progress=note_sink(events))
-    deadline = None if options.time_limit is None else time.perf_counter() + options.time_limit
+    deadline = None if options.time_limit is None else began + options.time_limit
     settings = options.continuation_settings(start.R_max, deadline).replace(schedule=start.schedule)
     fixed = continue_with_fallback(
         lambda p: at_start.bvp(p), start.start, start.t, start.y, settings, events=events
@@ -70,14 +137,15 @@ def solve_on_path(
         )
         return _fixed_failure(at_start, fixed, began)
     schedule = settings.replace(schedule="auto", display_scale=1.0, fallback_options=None)
+    smoothing = SmoothingSchedule(EPS_START, EPS_TARGET, name="eps") if items else None
     result = solve_free_time(
-        lambda eps: autonomous_problem(base.at(eps=eps), 1.0),
+        lambda eps: autonomous_problem(base if eps is None else base.at(eps=eps), 1.0),
         task.t_final,
         task.t_final_range if task.t_final_free else None,
         weight,
         start=(fixed.solution.t, fixed.solution.y),
         options=schedule,
-        smoothing=SmoothingSchedule(EPS_START, EPS_TARGET, name="eps"),
+        smoothing=smoothing,
         events=events,
     )
     return _solution(planning, base, result, list(fixed.steps), began)
@@ -128,17 +196,8 @@ def _solution(planning, base, result: FreeTimeResult, r_steps, began) -> Solutio
         steps=steps,
     )
     solution = Solution(planned, physical, stats)
-    smoothing = [phase for phase in result.phases if phase.name == "smoothing"]
-    solution.smoothing = {
-        "parameter": "eps",
-        "start": EPS_START,
-        "target": EPS_TARGET,
-        "reached": result.eps,
-        "steps": len(smoothing[-1].steps) if smoothing else 0,
-        "cost_scale": limited.cost_scale,
-        "solved_limits": solved_limits(limited.items),
-        "barrier_cost": barrier_share(limited, physical),
-    }
+    # nothing smoothed without limits: the plan is the problem's own extremal
+    solution.smoothing = _smoothing_record(limited, result, physical) if limited.items else None
     solution.free_time = {
         "bound": result.bound,
         "stationarity": result.stationarity,
@@ -158,6 +217,21 @@ def _solution(planning, base, result: FreeTimeResult, r_steps, began) -> Solutio
         ],
     }
     return solution
+
+
+def _smoothing_record(limited, result: FreeTimeResult, physical) -> dict:
+    """``solution.smoothing`` of a path with limits (as :mod:`flexbvp.search.limited` has it)."""
+    smoothing = [phase for phase in result.phases if phase.name == "smoothing"]
+    return {
+        "parameter": "eps",
+        "start": EPS_START,
+        "target": EPS_TARGET,
+        "reached": result.eps,
+        "steps": len(smoothing[-1].steps) if smoothing else 0,
+        "cost_scale": limited.cost_scale,
+        "solved_limits": solved_limits(limited.items),
+        "barrier_cost": barrier_share(limited, physical),
+    }
 
 
 def _fixed_failure(planning, fixed, began) -> Solution:

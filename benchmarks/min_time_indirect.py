@@ -1,0 +1,244 @@
+"""The minimum-time example by flexbvp, against the direct method's reference:
+``python benchmarks/bench_min_time.py --indirect [--output FILE.md] [--reference FILE.json]``.
+
+``flexbvp example minimum-time`` (the paper's arm at rest to rest along ``x = 2 cos(2 s)``
+under ``|tau| <= (80, 5)`` N m, ``R = R_s = 1e-4``) solved by ``flexbvp.solve`` as the problem
+file asks; the model is built first, outside the timed region (a warm code cache loads it). The
+report (default ``benchmarks/results/min_time.md``): ``t_final``, the cost and its parts, the
+nodes, the solves of each phase of the search, the path speed's record, the end state, the
+peak torques and the active arcs, each beside the reference
+(``tests/data/min_time_reference.json``, written by ``bench_min_time.py`` from the direct
+method) with the difference relative to ``t_final``; the wall time and the processor time of
+the solve (this process's and its children's).
+
+Two junctions per arc end: flexbvp's own (``flexbvp.limits.activity``: where the margin to the
+bound reaches ``ACTIVE_RTOL`` = 1e-3 of its size) and the reference's rule (where the torque
+reaches its bound: the margin extrapolated to zero from outside the arc), taken on flexbvp's
+interpolant as the time where the margin is :data:`JUNCTION_MARGIN` of the bound's size (the
+barrier keeps a standoff on the arc, so the margin never reaches zero). The torques leave
+their bounds at up to about 1100 N m/s (``bench_min_time.py``), so the two rules differ by up
+to ``0.08 N m / 1100 N m/s = 7e-5 s`` on ``tau_1``, more than 1e-4 of ``t_final``.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import resource
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results" / "min_time.md"
+REFERENCE = HERE.parent / "tests" / "data" / "min_time_reference.json"
+#: the margin (in parts of the bound's size) at which a junction is taken by the reference's
+#: rule: above the barrier's standoff on an arc at eps = 1e-7 (below 1e-6 of the size), and
+#: small enough that the junction moves by under 1e-5 s from where the bound is reached
+JUNCTION_MARGIN = 1e-5
+
+
+def _processor_time() -> float:
+    """This process's and its finished children's user and system time (s)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def junction_at(solution, joint: int, bound: float, near: float, margin: float) -> float:
+    """The time next to ``near`` where ``|tau_joint|`` is ``margin`` below ``|bound|``: the
+    root of the margin between the two points of a 1e-4 s grid around ``near`` that bracket it
+    (``near`` itself when none does)."""
+    from scipy.optimize import brentq
+
+    def excess(t):
+        tau = solution.evaluate(np.atleast_1d(t))["tau"][joint - 1]
+        return float(abs(bound) - np.sign(bound) * tau[0]) - margin
+
+    tf = solution.t_final
+    grid = np.clip(near + np.linspace(-2e-4, 2e-4, 41), 0.0, tf)
+    values = np.array([excess(t) for t in grid])
+    crossings = np.flatnonzero(np.sign(values[:-1]) != np.sign(values[1:]))
+    if crossings.size == 0:
+        return float(near)
+    k = crossings[np.argmin(np.abs(grid[crossings] - near))]
+    return float(brentq(excess, grid[k], grid[k + 1], xtol=1e-12))
+
+
+def measure(progress) -> dict:
+    """Solve the example and gather the report's figures."""
+    from flexbvp import solve
+    from flexbvp.examples import load_example
+    from flexbvp.limits.activity import ACTIVE_RTOL, limit_activity
+    from flexbvp.planner import build
+
+    problem = load_example("minimum-time")
+    planning = build(problem)  # the model and its code: set-up, not timed
+    wall, processor = time.perf_counter(), _processor_time()
+    solution = solve(problem, planning=planning, progress=progress)
+    wall, processor = time.perf_counter() - wall, _processor_time() - processor
+    end = solution.evaluate(np.array([solution.t_final]))
+    arcs = []
+    for entry in limit_activity(solution):
+        if entry.kind != "torque":
+            continue
+        for interval in entry.intervals:
+            bound = entry.lo if interval.side == "lower" else entry.hi
+            margin = JUNCTION_MARGIN * entry.size
+            start = (
+                interval.start
+                if interval.start <= 0.0
+                else junction_at(solution, entry.number, bound, interval.start, margin)
+            )
+            finish = (
+                interval.end
+                if interval.end >= solution.t_final
+                else junction_at(solution, entry.number, bound, interval.end, margin)
+            )
+            arcs.append(
+                {
+                    "limit": f"torque {entry.number}",
+                    "side": interval.side,
+                    "kind": "touch" if interval.touch else "arc",
+                    "start": interval.start,
+                    "end": interval.end,
+                    "start_at_bound": start,
+                    "end_at_bound": finish,
+                }
+            )
+    return {
+        "command": "python benchmarks/bench_min_time.py --indirect",
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "success": bool(solution.success),
+        "status": int(solution.status),
+        "message": solution.message,
+        "t_final": solution.t_final,
+        "cost": dict(solution.cost),
+        "nodes": int(solution.stats.nodes),
+        "solves": int(solution.stats.continuation_steps),
+        "iterations": int(solution.stats.iterations),
+        "phases": (solution.free_time or {}).get("phases", []),
+        "path_speed": (solution.free_time or {}).get("path_speed"),
+        "smoothing": solution.smoothing,
+        "end_state": {
+            name: float(np.max(np.abs(end[name]))) for name in ("theta_dot", "phi", "phi_dot")
+        }
+        | {"s_dot": float(end["s_dot"][0, 0]), "s_minus_1": float(end["s"][0, 0] - 1.0)},
+        "peak_torque": [float(v) for v in np.max(np.abs(solution.samples["tau"]), axis=1)],
+        "active_rtol": ACTIVE_RTOL,
+        "junction_margin": JUNCTION_MARGIN,
+        "arcs": arcs,
+        "wall_s": wall,
+        "processor_s": processor,
+    }
+
+
+def _relative(value: float, reference: float, scale: float) -> str:
+    return f"{(value - reference) / scale:+.2e}"
+
+
+def markdown(found: dict, reference: dict) -> str:
+    tf_ref = reference["t_final"]["value"]
+    cost_ref = reference["cost"]["value"]
+    tf = found["t_final"]
+    lines = [
+        "# Minimum time along the paper's path under torque bounds (flexbvp)",
+        "",
+        f"`{found['command']}`, {found['date']}. Python {found['python']}, numpy "
+        f"{found['numpy']}. `flexbvp example minimum-time` solved by `flexbvp.solve` as the "
+        "problem file asks (the model built first, not timed), against the direct method's "
+        "reference (`tests/data/min_time_reference.json`, `bench_min_time.py`: CasADi, "
+        "Hermite-Simpson, Richardson over 200, 400 and 800 intervals; "
+        "[min_time_direct.md](min_time_direct.md)).",
+        "",
+        f"Solve: {'converged' if found['success'] else 'FAILED'} (status {found['status']}): "
+        f"{found['message']}",
+        "",
+        f"Wall time {found['wall_s']:.1f} s, processor time {found['processor_s']:.1f} s "
+        "(this process and its children; the wall time depends on the machine's load, the "
+        f"processor time much less); {found['solves']} solves, {found['iterations']} Newton "
+        f"iterations, {found['nodes']} nodes at the end.",
+        "",
+        "| quantity | flexbvp | direct method | difference | relative |",
+        "|---|---|---|---|---|",
+        f"| t_final (s) | {tf:.8f} | {tf_ref:.8f} "
+        f"(error estimate {reference['t_final']['error']:.1e}) | {tf - tf_ref:+.2e} | "
+        f"{_relative(tf, tf_ref, tf_ref)} |",
+        f"| cost (tf + R int(u^2 + v^2)) | {found['cost']['total']:.8f} | {cost_ref:.8f} | "
+        f"{found['cost']['total'] - cost_ref:+.2e} | "
+        f"{_relative(found['cost']['total'], cost_ref, cost_ref)} |",
+        "| peak abs(tau) (N m) | "
+        + ", ".join(f"{v:.7g}" for v in found["peak_torque"])
+        + " | "
+        + ", ".join(f"{v:.7g}" for v in reference["peak_torque"]["values"])
+        + " | | |",
+        "",
+        "Active arcs: flexbvp's junctions by its own rule (margin 1e-3 of the bound's size, "
+        f"`flexbvp.limits.activity`) and by the reference's (where the torque reaches its "
+        f"bound: here at {found['junction_margin']:g} of its size), against the direct "
+        "method's (the torque reaching its bound, extrapolated from the points off the arc, "
+        "800 intervals); differences relative to the reference's t_final.",
+        "",
+        "| limit | side | end | flexbvp (1e-3 rule) | flexbvp (at the bound) | direct | "
+        "difference / tf (1e-3 rule) | difference / tf (at the bound) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    expected = reference["junctions"]["arcs"]
+    for mine, theirs in zip(found["arcs"], expected, strict=False):
+        for end in ("start", "end"):
+            lines.append(
+                f"| {mine['limit']} | {mine['side']} | {end} | {mine[end]:.7f} | "
+                f"{mine[end + '_at_bound']:.7f} | {theirs[end]:.7f} | "
+                f"{_relative(mine[end], theirs[end], tf_ref)} | "
+                f"{_relative(mine[end + '_at_bound'], theirs[end], tf_ref)} |"
+            )
+    if len(found["arcs"]) != len(expected):
+        lines += ["", f"flexbvp finds {len(found['arcs'])} arcs, the direct method "
+                  f"{len(expected)}: " + json.dumps(found["arcs"])]  # fmt: skip
+    speed = found["path_speed"] or {}
+    lines += [
+        "",
+        "End state at t_final (largest magnitude): "
+        + ", ".join(f"{k} {v:.1e}" for k, v in found["end_state"].items())
+        + ".",
+        "",
+        f"Path speed `s_dot >= 0`: least value {speed.get('min', float('nan')):.3g} 1/s; "
+        + (
+            "solved with the limit (the plan without it runs backwards)"
+            if speed.get("limited")
+            else "held without the limit"
+        )
+        + ".",
+        "",
+        "Phases of the search:",
+        "",
+        "| phase | converged | t_final (s) | eps | solves | time (s) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for phase in found["phases"]:
+        eps = "" if phase["eps"] is None else f"{phase['eps']:.0e}"
+        lines.append(
+            f"| {phase['name']} | {'yes' if phase['success'] else 'no'} | "
+            f"{phase['t_final']:.7f} | {eps} | {phase['steps']} | {phase['time_s']:.1f} |"
+        )
+    lines.append("")
+    return "\n".join(lines)
+
+
+def main(output: str | Path = RESULTS, reference: str | Path = REFERENCE) -> int:
+    def progress(message: str) -> None:
+        print(message, file=sys.stderr, flush=True)
+
+    document = json.loads(Path(reference).read_text(encoding="utf-8"))
+    found = measure(progress)
+    text = markdown(found, document)
+    output = Path(output)
+    output.parent.mkdir(parents=True, exist_ok=True)
+    output.write_text(text, encoding="utf-8")
+    print(text)
+    progress(f"written to {output}")
+    return 0 if found["success"] else 1
