@@ -2,7 +2,7 @@
 time under torque bounds, against the independent direct method with free final time.
 
 The reference (tests/data/min_time_reference.json) is the direct method's (CasADi + IPOPT,
-Hermite-Simpson on 400, 800 and 1600 intervals, tf and the cost by Richardson, the junctions of
+Hermite-Simpson on 200, 400 and 800 intervals, tf and the cost by Richardson, the junctions of
 the active arcs on the finest mesh; written by benchmarks/bench_min_time.py). The example's
 problem must be the reference's own (its R, torque bounds, range, path and ends): checked
 first, without solving.

@@ -6,9 +6,9 @@ start with the path speed ``s_dot(0) = 1/2``, to ``s(tf) = 1`` with everything e
 ``0.05 tf + int Phi^T Phi + R (u^2 + s_ddot^2) dt`` (``R = R_s = 1e-3``). The oracle is
 independent of the search: ``w tf + J(tf)`` minimised over ``tf`` by Brent's method, ``J(tf)``
 the optimum of fixed-time solves of the reduced dynamics (``flexbvp.ocp.timing`` with
-``flexbvp.solvers.solve_problem``, no transversality, no smoothing). The planner's problem also
-has ``s_dot >= 0`` smoothed to ``eps = 1e-7`` (weight ``eps w``); with ``s_dot`` above 0.2 its
-penalty costs about ``1e-8`` and moves ``tf`` by less than ``1e-6`` relative.
+``flexbvp.solvers.solve_problem``, no transversality, no smoothing). The motion runs forwards
+all the way (``s_dot`` above 0.2), so the planner solves it without the limit ``s_dot >= 0``
+(flexbvp.search.timing_law) and nothing is smoothed.
 """
 
 from __future__ import annotations
@@ -153,7 +153,11 @@ def test_the_output_folder_reports_the_free_final_time(free, tmp_path):
     assert summary["t_final_search"]["bound"] is None
     assert [p["name"] for p in summary["t_final_search"]["phases"]][0] == "fixed"
     assert summary["columns"]["t_final"] == "s" and summary["columns"]["s_dot"] == "1/s"
-    assert summary["limits"]["smoothing"]["reached"] == 1e-7
+    # nothing smoothed: s_dot >= 0 held without its limit, as the record says
+    assert summary["limits"]["smoothing"] is None
+    speed = summary["t_final_search"]["path_speed"]
+    assert speed["limited"] is False and speed["bound"] == [0.0, None]
+    assert 0.2 < speed["min"] <= np.min(free.samples["s_dot"])
     with open(folder / "trajectory.csv", encoding="utf-8") as stream:
         rows = list(csv.reader(stream))
     header, values = rows[0], np.array(rows[1:], dtype=float)
