@@ -15,9 +15,8 @@ Two junctions per arc end: flexbvp's own (``flexbvp.limits.activity``: where the
 bound reaches ``ACTIVE_RTOL`` = 1e-3 of its size) and the reference's rule (where the torque
 reaches its bound: the margin extrapolated to zero from outside the arc), taken on flexbvp's
 interpolant as the time where the margin is :data:`JUNCTION_MARGIN` of the bound's size (the
-barrier keeps a standoff on the arc, so the margin never reaches zero). The torques leave
-their bounds at up to about 1100 N m/s (``bench_min_time.py``), so the two rules differ by up
-to ``0.08 N m / 1100 N m/s = 7e-5 s`` on ``tau_1``, more than 1e-4 of ``t_final``.
+barrier keeps a standoff on the arc, so the margin never reaches zero). Where the torque runs
+onto its bound steeply the two coincide; the table shows how far apart they are.
 """
 
 from __future__ import annotations

@@ -8,16 +8,12 @@ time, cost ``int Phi^T Phi + R (u^2 + s_ddot^2) dt`` (``R = R_s = 1e-3``).
   plan is the extremal of the problem without the limit. The oracle is a fixed-time solve of
   the reduced dynamics on the path (``flexbvp.ocp.timing`` with ``flexbvp.solvers.solve_problem``,
   no limit, no smoothing), warm-started from the plan.
-- From ``s_dot(0) = 3`` to ``s(3 s) = 1``, ``s_dot`` free at the end: the path's own energy
-  optimum overshoots (for ``s'' `` alone the cubic ``s = 3 t - 4/3 t^2 + 4/27 t^3`` with
-  ``s''(3) = 0``, whose rate ``3 - 8/3 t + 4/9 t^2`` is -1 at ``t = 3``), so the extremal
-  without the limit runs backwards (the oracle above shows it does), and the plan must be
-  solved with the limit and keep it.
+The case that needs the limit is the minimum-time example (tests/test_minimum_time.py): without
+it the fastest motion overshoots ``s = 1`` before its end.
 """
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
@@ -27,7 +23,6 @@ from flexbvp.ocp.costs import solution_integrals
 from flexbvp.ocp.timing import problem_on_path
 from flexbvp.planner import build
 from flexbvp.search.limited import STATE_TOLERANCE
-from flexbvp.search.timing_law import least_path_speed
 from flexbvp.solvers import BVP, solve_problem
 
 PROBLEM = """
@@ -95,23 +90,3 @@ def test_a_motion_that_runs_forwards_is_the_extremal_without_the_limit():
     assert_allclose(plan.cost["total"], solution_integrals(ocp, oracle).total, rtol=1e-7)
     # at rest at both ends, exactly as the boundary conditions ask (no penalty's layer)
     assert_allclose(plan.samples["s_dot"][0, [0, -1]], 0.0, atol=1e-12)
-
-
-@pytest.mark.slow
-def test_a_motion_that_would_run_backwards_is_solved_with_the_limit():
-    overshoot = problem(3.0, (3.0, None))
-    planning = build(overshoot)
-    plan = flexbvp.solve(overshoot)
-    assert plan.success, plan.message
-    record = plan.free_time["path_speed"]
-    assert record["limited"] is True
-    least = least_path_speed(plan)
-    assert least >= -STATE_TOLERANCE * record["size"]
-    assert record["min"] == least
-    # the limit was needed: the extremal without it, from the plan, runs backwards
-    ocp, free = unlimited_solve(planning, (plan.mesh, plan.y_mesh))
-    assert np.min(free.y[ocp.layout.path_index + 1]) < -0.1
-    # ... and costs less (a larger set of motions)
-    assert solution_integrals(ocp, free).total < plan.cost["total"]
-    assert_allclose(plan.samples["s"][0, [0, -1]], [0.0, 1.0], atol=1e-9)
-    assert np.max(plan.samples["s"]) <= 1.0 + 1e-6
