@@ -60,6 +60,10 @@ def test_minimum_time_agrees_with_the_direct_method(reference):
     tf = reference["t_final"]["value"]
     assert abs(solution.t_final - tf) <= 1e-4 * tf
     assert solution.free_time["bound"] is None
+    # the fastest motion without s_dot >= 0 overshoots s = 1 (the direct method has s_dot = 0
+    # on a final arc): solved with the limit, and keeping it
+    speed = solution.free_time["path_speed"]
+    assert speed["limited"] is True and speed["min"] >= -1e-4 * speed["size"]
     # the active arcs: each junction of the direct method's within 1e-4 of tf
     arcs = [
         (f"{entry.kind} {entry.number}", interval)

@@ -8,6 +8,7 @@ time, cost ``int Phi^T Phi + R (u^2 + s_ddot^2) dt`` (``R = R_s = 1e-3``).
   plan is the extremal of the problem without the limit. The oracle is a fixed-time solve of
   the reduced dynamics on the path (``flexbvp.ocp.timing`` with ``flexbvp.solvers.solve_problem``,
   no limit, no smoothing), warm-started from the plan.
+
 The case that needs the limit is the minimum-time example (tests/test_minimum_time.py): without
 it the fastest motion overshoots ``s = 1`` before its end.
 """
