@@ -114,3 +114,42 @@ def test_overlay_names_are_checked_before_anything_is_drawn(tmp_path):
     assert [text.get_text() for text in legend.get_texts()] == ["a", "a #2"]  # made distinct
     assert [run.name for run in runs] == ["a", "a"]  # on copies: the caller's runs are as given
     assert set(COMPARE_FIGURES) >= {"compare_tip_paths", "compare_joints"}
+
+
+def _panelled_figure():
+    """A figure with the pieces the run's figures have: two panels, mathtext, a suptitle and
+    a legend outside the axes (all of them placed by the constrained layout)."""
+    figure, axes = new_figure(nrows=2)
+    draw_panel(axes[0, 0], [Curve(T, np.sin(T), r"$\theta_1$")], ylabel="angle (rad)")
+    draw_panel(axes[1, 0], [Curve(T, 1e3 * T, r"$\dot\theta_1$")], ylabel="rate", xlabel="t (s)")
+    figure.legend(["a", "b"], loc="outside lower center", ncols=2)
+    figure.suptitle("a figure")
+    return figure
+
+
+def test_save_writes_savefigs_pixels_in_one_draw(tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+    from PIL import Image
+
+    from flexbvp.plots.panels import save
+
+    # the reference: matplotlib's own savefig of an identical figure, at the same dpi
+    reference = tmp_path / "savefig.png"
+    _panelled_figure().savefig(reference, dpi=120)
+    draws = []
+    original_draw = Figure.draw
+
+    def counted_draw(self, renderer):
+        draws.append(renderer)
+        return original_draw(self, renderer)
+
+    monkeypatch.setattr(Figure, "draw", counted_draw)
+    figure = _panelled_figure()
+    shown_at = figure.dpi
+    written = save(figure, tmp_path / "save.png", 120)
+    assert len(draws) == 1  # savefig draws a figure with a layout engine twice
+    assert figure.dpi == shown_at  # the figure is left as it was
+    ours = np.asarray(Image.open(written))
+    theirs = np.asarray(Image.open(reference))
+    assert ours.shape == theirs.shape == (480, 768, 4)
+    np.testing.assert_array_equal(ours, theirs)

@@ -76,9 +76,19 @@ _PNG_COMPRESSION = {"compress_level": 1}
 
 
 def save(figure: Figure, path: Path, dpi: float) -> Path:
-    """Write ``figure`` to ``path`` (the format from its suffix) and return the path."""
+    """Write ``figure`` to ``path`` (the format from its suffix) and return the path.
+
+    A PNG is printed by the figure's own Agg canvas at ``dpi``: one draw, which runs the
+    constrained layout and renders. ``savefig`` draws a figure with a layout engine twice (a
+    draw without rendering for the layout, then the rendering one) for the same pixels.
+    """
     if Path(path).suffix.lower() == ".png":
-        figure.savefig(path, dpi=dpi, pil_kwargs=_PNG_COMPRESSION)
+        shown_at = figure.dpi
+        figure.set_dpi(dpi)
+        try:
+            figure.canvas.print_png(path, pil_kwargs=_PNG_COMPRESSION)
+        finally:
+            figure.set_dpi(shown_at)
     else:
         figure.savefig(path, dpi=dpi)
     return path
