@@ -11,10 +11,13 @@ folder written without figures; the figures are then drawn from that folder
 - **each figure**: one interpreter draws one figure first (matplotlib's fonts, its mathtext
   parser and the like are loaded once per process, timed as "first figure of a process"), then
   every figure ``--repeats`` times; medians of the wall and the processor time of its build
-  (the artists) and of its ``savefig`` (layout, drawing, PNG);
+  (the artists) and of its saving (layout, drawing, PNG: ``panels.save``);
 - **all figures**: :func:`flexbvp.plots.render_figures` as a whole, each round a new
   interpreter, ``parallel=True`` (the default: half of the figures in a forked process when a
-  second core is free) against ``parallel=False`` (in turn), the two alternating; medians.
+  second core is free) against ``parallel=False`` (in turn), and in turn with every figure
+  written through ``savefig`` (which draws a figure with a layout engine twice, once for the
+  layout and once to render; :func:`flexbvp.plots.panels.save` prints it in one draw, the same
+  pixels), the three alternating; medians.
 
 Processor time is the process's own (``time.process_time``) for the figures one by one, and the
 children's (``os.times``) for the whole: on a loaded machine the wall times vary with the load,
@@ -70,16 +73,34 @@ from pathlib import Path
 from flexbvp.plots import render_figures
 from flexbvp.saved_solution import load_solution
 
-folder, out, parallel = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3] == "1"
+folder, out, mode = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3]
 solution = load_solution(folder)
 solution.residual
 import inspect, time
+if mode == "savefig":
+    # each figure written as before flexbvp.plots.panels.save printed it in one draw: through
+    # savefig, which draws a figure with a layout engine twice (layout, then rendering)
+    from flexbvp.plots import panels, run
+
+    def save(figure, path, dpi):
+        figure.savefig(path, dpi=dpi, pil_kwargs=panels._PNG_COMPRESSION)
+        return path
+
+    run.save = save
 # a version before the parallel drawing (to compare against) has no such argument
+parallel = mode == "parallel"
 asked = {"parallel": parallel} if "parallel" in inspect.signature(render_figures).parameters else {}
-started = time.perf_counter()
+started, clock = time.perf_counter(), time.process_time()
 render_figures(solution, out, **asked)
-print(time.perf_counter() - started)
+print(time.perf_counter() - started, time.process_time() - clock)
 """
+
+#: The rows of the second table: render_figures's mode -> its label
+MODES = {
+    "parallel": "parallel=True (default)",
+    "turn": "parallel=False, in turn",
+    "savefig": "in turn, each figure through savefig (two draws each, as before)",
+}
 
 
 def _python(script: str, *arguments: str) -> tuple[str, float]:
@@ -117,12 +138,14 @@ def main(argv: list[str] | None = None) -> int:
         work = Path(work)
         folder = write_output(solve(load_example(args.problem)), work / "run", plots=False)
         each = json.loads(_python(EACH_FIGURE, str(folder), str(work), str(args.repeats))[0])
-        whole = {"1": ([], []), "0": ([], [])}
+        whole = {mode: ([], [], []) for mode in MODES}
         for k in range(args.repeats):
-            for parallel in ("1", "0"):
-                wall, cpu = _python(ALL_FIGURES, str(folder), str(work / f"all-{k}"), parallel)
-                whole[parallel][0].append(float(wall))
-                whole[parallel][1].append(cpu)
+            for mode in MODES:  # alternating, so that a drift in the load touches each alike
+                times, cpu = _python(ALL_FIGURES, str(folder), str(work / f"{mode}-{k}"), mode)
+                wall, own = (float(v) for v in times.split())
+                whole[mode][0].append(wall)
+                whole[mode][1].append(own)
+                whole[mode][2].append(cpu)
     shown = ["python", "benchmarks/bench_figures.py", *(argv if argv is not None else sys.argv[1:])]
     lines = [
         f"# The figures of a run ({args.problem})",
@@ -136,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"## Each figure (one process, after a first figure; medians of {args.repeats} drawings)",
         "",
-        "| figure | build: wall | build: processor | savefig: wall | savefig: processor |",
+        "| figure | build: wall | build: processor | save: wall | save: processor |",
         "|---|---|---|---|---|",
     ]
     first = each["first"]
@@ -154,15 +177,22 @@ def main(argv: list[str] | None = None) -> int:
         "",
         f"## All figures, render_figures in a new interpreter ({args.repeats} rounds, medians)",
         "",
-        "| drawn | render_figures: wall | whole interpreter: processor time |",
-        "|---|---|---|",
+        "| drawn | render_figures: wall | render_figures: processor time (this process) | "
+        "whole interpreter: processor time |",
+        "|---|---|---|---|",
     ]
-    for parallel, label in (("1", "parallel=True (default)"), ("0", "parallel=False, in turn")):
-        walls, cpus = whole[parallel]
+    for mode, label in MODES.items():
+        walls, owns, cpus = whole[mode]
         lines.append(
             f"| {label} | {statistics.median(walls):.3f} s ({min(walls):.3f} to "
-            f"{max(walls):.3f}) | {statistics.median(cpus):.3f} s |"
+            f"{max(walls):.3f}) | {statistics.median(owns):.3f} s | "
+            f"{statistics.median(cpus):.3f} s |"
         )
+    lines += [
+        "",
+        "The processor time of render_figures is its own process's: with parallel=True the "
+        "forked process's share is in the whole interpreter's.",
+    ]
     text = "\n".join(lines) + "\n"
     Path(args.output).write_text(text, encoding="utf-8")
     print(text)

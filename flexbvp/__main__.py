@@ -3,8 +3,8 @@
 import sys
 
 try:
-    from .cli import main
+    from .cli import command
 except KeyboardInterrupt:  # Ctrl-C before the command could start: nothing was done
     sys.exit(130)
 
-sys.exit(main())
+command()

@@ -14,6 +14,7 @@ Exit codes (docs/outputs.md):
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import signal
 import sys
@@ -504,6 +505,23 @@ def _warnings_as_lines():
         yield
 
 
+def command() -> None:
+    """The ``flexbvp`` command and ``python -m flexbvp``: :func:`main` as a process's whole
+    life, then the process's exit with its exit code.
+
+    Before the interpreter exits, what it holds (the loaded libraries: on the order of a hundred
+    thousand objects once the figures are drawn) is frozen out of the cyclic garbage
+    collector's reach: the interpreter's last collections would otherwise traverse all of it
+    just before the process gives its memory back anyway (benchmarks/bench_process.py). Only a
+    process that ends here may do that, so :func:`main`, which tests and programs call, does not.
+    """
+    try:
+        code = main()
+    finally:
+        gc.freeze()
+    sys.exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = None
     received: list[int] = []
@@ -583,4 +601,4 @@ def _write_failure(args, error: OSError) -> str:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    command()
