@@ -2,7 +2,7 @@
 indirect reference's process, side by side in one run.
 
     python benchmarks/bench_process.py [--repeats 5] [--cores both|all|one] [--no-reference]
-                                       [--output FILE]
+                                       [--against COMMIT] [--output FILE]
 
 (default output: benchmarks/results/process.md). Each command is started as a new interpreter
 (``python -m flexbvp ...``), exactly as from a shell, and timed from start to exit: imports,
@@ -23,6 +23,11 @@ start and half of its figures, which are otherwise forked onto a free core
 (flexbvp.search.background), are done in turn (the serial path: a busy laptop, a sweep's worker,
 a cluster job of one thread). ``both`` (default) runs the whole table twice, on all cores and on
 one.
+
+``--against COMMIT`` adds the same flexbvp commands run by an earlier commit's tree (checked
+out into a temporary git worktree, removed afterwards), alternating with this tree's in every
+round: what a change did to the processes, on this machine in one sitting. Each tree's
+commands import that tree (it is first on ``PYTHONPATH``); the generated-code cache is shared.
 """
 
 from __future__ import annotations
@@ -39,10 +44,14 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
 RESULTS = HERE / "results" / "process.md"
 PROBLEM = "paper-deflection"
 TARGET_SOLVE_RATIO = 1 / 3  # the whole solve's process over the reference's (issue's bar)
 TARGET_QUICK_S = 0.3  # flexbvp --version and flexbvp check
+REFERENCE = "indirect reference (CasADi + solve_bvp)"
+#: the rows compared with an earlier commit's (--against)
+CHANGED = ("flexbvp check", "flexbvp solve (figures included)", "flexbvp solve --no-plots")
 
 #: The reference as its own process: what a user of it would run.
 REFERENCE_SCRIPT = """
@@ -58,38 +67,57 @@ print(f"{{solved['cost']:.12g}}")
 """
 
 
-def _commands(problem_file: Path, folder: Path, with_reference: bool) -> dict[str, list[str]]:
-    python = sys.executable
-    solve = [python, "-m", "flexbvp", "solve", str(problem_file), "--force", "--quiet"]
-    commands = {
-        "flexbvp --version": [python, "-m", "flexbvp", "--version"],
-        "flexbvp check": [python, "-m", "flexbvp", "check", str(problem_file)],
-        "flexbvp solve (figures included)": [*solve, "-o", str(folder / "with-figures")],
-        "flexbvp solve --no-plots": [*solve, "-o", str(folder / "no-plots"), "--no-plots"],
-    }
-    if with_reference:
-        commands["indirect reference (CasADi + solve_bvp)"] = [
-            python,
-            "-c",
-            REFERENCE_SCRIPT.format(here=str(HERE)),
-        ]
-    return commands
-
-
 #: The children's environment: byte code cached as for any installed package (a user's
 #: PYTHONDONTWRITEBYTECODE would have every run compile the package's sources again).
 CHILD_ENVIRONMENT = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
 
 
-def _timed(command: list[str], pinned: bool) -> tuple[float, float, int]:
+def _importing(tree: Path) -> dict[str, str]:
+    """The children's environment with ``tree`` first on ``PYTHONPATH`` (its flexbvp imported)."""
+    path = os.pathsep.join(p for p in (str(tree), CHILD_ENVIRONMENT.get("PYTHONPATH", "")) if p)
+    return {**CHILD_ENVIRONMENT, "PYTHONPATH": path}
+
+
+def _flexbvp_commands(
+    problem_file: Path, folder: Path, tree: Path, prefix: str = ""
+) -> dict[str, tuple[list[str], dict[str, str]]]:
+    """flexbvp's rows, each ``name -> (command, environment)``, run by the tree ``tree``."""
+    python, env = sys.executable, _importing(tree)
+    out = folder / (prefix.strip(": ") or "this")
+    solve = [python, "-m", "flexbvp", "solve", str(problem_file), "--force", "--quiet"]
+    return {
+        f"{prefix}flexbvp --version": ([python, "-m", "flexbvp", "--version"], env),
+        f"{prefix}flexbvp check": ([python, "-m", "flexbvp", "check", str(problem_file)], env),
+        f"{prefix}flexbvp solve (figures included)": ([*solve, "-o", str(out / "figures")], env),
+        f"{prefix}flexbvp solve --no-plots": (
+            [*solve, "-o", str(out / "no-plots"), "--no-plots"],
+            env,
+        ),
+    }
+
+
+def _commands(
+    problem_file: Path, folder: Path, with_reference: bool, earlier: tuple[str, Path] | None
+) -> dict[str, tuple[list[str], dict[str, str]]]:
+    commands = _flexbvp_commands(problem_file, folder, ROOT)
+    if earlier is not None:
+        commit, tree = earlier
+        commands.update(_flexbvp_commands(problem_file, folder, tree, f"{commit}: "))
+    if with_reference:
+        commands[REFERENCE] = (
+            [sys.executable, "-c", REFERENCE_SCRIPT.format(here=str(HERE))],
+            CHILD_ENVIRONMENT,
+        )
+    return commands
+
+
+def _timed(command: list[str], env: dict[str, str], pinned: bool) -> tuple[float, float, int]:
     """``(wall seconds, processor seconds, exit code)`` of one run of ``command``."""
     if pinned:
         command = ["taskset", "-c", "0", *command]
     before = os.times()
     started = time.perf_counter()
-    done = subprocess.run(
-        command, capture_output=True, text=True, check=False, env=CHILD_ENVIRONMENT
-    )
+    done = subprocess.run(command, capture_output=True, text=True, check=False, env=env)
     wall = time.perf_counter() - started
     after = os.times()
     cpu = (after.children_user - before.children_user) + (
@@ -100,14 +128,14 @@ def _timed(command: list[str], pinned: bool) -> tuple[float, float, int]:
     return wall, cpu, done.returncode
 
 
-def run_table(commands: dict[str, list[str]], repeats: int, pinned: bool, progress) -> dict:
-    for command in commands.values():  # warm-up: the code cache, the file system's caches
-        _timed(command, pinned)
+def run_table(commands: dict, repeats: int, pinned: bool, progress) -> dict:
+    for command, env in commands.values():  # warm-up: the code cache, the file system's caches
+        _timed(command, env, pinned)
     walls = {name: [] for name in commands}
     cpus = {name: [] for name in commands}
     for k in range(repeats):
-        for name, command in commands.items():
-            wall, cpu, _ = _timed(command, pinned)
+        for name, (command, env) in commands.items():
+            wall, cpu, _ = _timed(command, env, pinned)
             walls[name].append(wall)
             cpus[name].append(cpu)
         progress(
@@ -139,7 +167,7 @@ def report(tables: dict, args, command: str, load_start, load_end) -> str:
         f"{platform.python_version()}. Byte code cached (the children run without "
         "PYTHONDONTWRITEBYTECODE).",
     ]
-    reference_name = "indirect reference (CasADi + solve_bvp)"
+    reference_name = REFERENCE
     for mode, table in tables.items():
         walls, cpus = table["walls"], table["cpus"]
         reference = statistics.median(walls[reference_name]) if reference_name in walls else None
@@ -164,6 +192,14 @@ def report(tables: dict, args, command: str, load_start, load_end) -> str:
                     f"{name} / reference = {ratio:.2f} (target <= {TARGET_SOLVE_RATIO:.2f}: {met})"
                 )
         lines += ["", "; ".join(verdicts) + "."]
+        if args.against:
+            changes = []
+            for name in CHANGED:
+                earlier = f"{args.against}: {name}"
+                wall = statistics.median(walls[name]) / statistics.median(walls[earlier])
+                cpu = statistics.median(cpus[name]) / statistics.median(cpus[earlier])
+                changes.append(f"{name} {wall:.2f} (wall), {cpu:.2f} (processor)")
+            lines += ["", f"This tree / {args.against}: " + "; ".join(changes) + "."]
     lines += [
         "",
         "One core: every process under `taskset -c 0`, so flexbvp's second direct start and half "
@@ -178,6 +214,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="timed rounds (median)")
     parser.add_argument("--cores", choices=("both", "all", "one"), default="both")
     parser.add_argument("--no-reference", action="store_true", help="flexbvp's rows only")
+    parser.add_argument(
+        "--against", metavar="COMMIT", help="also an earlier commit's flexbvp, alternating"
+    )
     parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")
     args = parser.parse_args(argv)
     if args.repeats < 1:
@@ -201,12 +240,30 @@ def main(argv: list[str] | None = None) -> int:
         folder = Path(work)
         problem_file = folder / f"{PROBLEM}.yaml"
         problem_file.write_text(example_text(PROBLEM), encoding="utf-8")
-        commands = _commands(problem_file, folder, with_reference)
-        modes = {"both": (False, True), "all": (False,), "one": (True,)}[args.cores]
-        tables = {}
-        for pinned in modes:
-            title = "One core (`taskset -c 0`: forked start disabled)" if pinned else "All cores"
-            tables[title] = run_table(commands, args.repeats, pinned, progress)
+        earlier = None
+        if args.against:
+            tree = folder / "earlier"
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(tree)]
+                + [args.against],
+                check=True,
+            )
+            earlier = (args.against, tree)
+        try:
+            commands = _commands(problem_file, folder, with_reference, earlier)
+            modes = {"both": (False, True), "all": (False,), "one": (True,)}[args.cores]
+            tables = {}
+            for pinned in modes:
+                title = (
+                    "One core (`taskset -c 0`: forked start disabled)" if pinned else "All cores"
+                )
+                tables[title] = run_table(commands, args.repeats, pinned, progress)
+        finally:
+            if earlier is not None:
+                subprocess.run(
+                    ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(earlier[1])],
+                    check=False,
+                )
     shown = ["python", "benchmarks/bench_process.py", *(argv if argv is not None else sys.argv[1:])]
     text = report(tables, args, " ".join(shown), load_start, os.getloadavg())
     Path(args.output).write_text(text, encoding="utf-8")
