@@ -270,3 +270,30 @@ def test_a_shock_from_a_plain_guess_starts_again_from_the_fourth_order_solution(
     check = np.linspace(0.0, 1.0, 401)
     size = np.max(np.abs(tight.sol(check)), axis=1, keepdims=True)
     assert np.max(np.abs(res.sol(check) - tight.sol(check)) / size) < 1e-3
+
+
+def test_newton_failing_on_two_meshes_in_a_row_ends_the_solve():
+    # Bratu's problem y'' + lam e^y = 0, y(0) = y(1) = 0 has no solution for lam above about
+    # 3.51 (the fold of its solution branch): at lam = 10 Newton cannot converge on any mesh,
+    # and refining its iterates would triple the mesh up to the node budget.
+    lam = 10.0
+
+    def fun(t, y):
+        return np.vstack([y[1], -lam * np.exp(y[0])])
+
+    def fun_jac(t, y):
+        J = np.zeros((2, 2, y.shape[1]))
+        J[0, 1] = 1.0
+        J[1, 0] = -lam * np.exp(y[0])
+        return J
+
+    def bc_jac(ya, yb):
+        return np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([[0.0, 0.0], [1.0, 0.0]])
+
+    bvp = lobatto.BVP(fun, bratu_bc, 0.0, 1.0, 2, fun_jac=fun_jac, bc_jac=bc_jac)
+    t = np.linspace(0.0, 1.0, 11)
+    solution = lobatto.solve(bvp, t, np.zeros((2, 11)), tol=TOL, max_nodes=100000, restart=False)
+    assert not solution.success
+    assert solution.status == 8
+    assert "did not converge on 2 meshes" in solution.message
+    assert solution.extra["meshes"] == [11, 31]

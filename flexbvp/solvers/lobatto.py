@@ -39,9 +39,11 @@ predicts from the guess's fifth derivative, never below a tenth of its nodes.
 From a plain guess on a coarse mesh Newton may need many damped iterations, and a stiff
 nonlinear problem (a shock) can have spurious discrete solutions on meshes far too coarse for
 it, which refinement does not leave. Newton therefore runs while it makes progress and keeps
-its best iterate, and a solve that fails from a cold guess (at most 200 nodes; node budget,
-singular Jacobian, boundary conditions, non-finite iterate) starts again from the
-fourth-order method's solution from the same guess, when that one converges (``restart``).
+its best iterate; when it has not converged on two meshes in a row the solve ends (status 8)
+rather than refining iterates that are no solution up to the node budget; and a solve that
+fails from a cold guess (at most 200 nodes; node budget, singular Jacobian, boundary
+conditions, non-finite iterate, no convergence) starts again from the fourth-order method's
+solution from the same guess, when that one converges (``restart``).
 
 The equations on one mesh (coefficients, residuals, the condensed system, the interpolant) are
 :mod:`flexbvp.solvers.lobatto_equations`; splitting, merging and thinning the mesh,
@@ -87,11 +89,12 @@ _STATUS_NONFINITE = 4
 _STATUS_OUT_OF_MEMORY = 5
 _STATUS_TIME_LIMIT = 6
 _STATUS_MEMORY_LIMIT = 7
+_STATUS_NO_CONVERGENCE = 8
 #: The failures after which the solve starts again from the fourth-order solution, from a
 #: guess of at most this many nodes (a cold start). A warm start on a larger mesh is not
 #: restarted: a continuation answers its failure with a shorter step, and the fourth-order
 #: solve on such a mesh would cost the time and memory this method saves.
-_RESTARTED = (1, _STATUS_SINGULAR, _STATUS_BC, _STATUS_NONFINITE)
+_RESTARTED = (1, _STATUS_SINGULAR, _STATUS_BC, _STATUS_NONFINITE, _STATUS_NO_CONVERGENCE)
 _RESTART_MOST_NODES = 200
 
 #: Newton iterations per mesh: at most this many, and no more once this many in a row have
@@ -101,6 +104,12 @@ _RESTART_MOST_NODES = 200
 #: has not converged starts no nearer; warm starts converge in one to three.
 _NEWTON_ITERATIONS = 30
 _NEWTON_STALL = 10
+#: The solve ends once Newton has not converged on this many meshes in a row. Refining an
+#: iterate Newton could not converge triples the mesh (``refined``) without bringing Newton
+#: nearer: from a guess far from any solution (the four-link arm's coasting motion at R = 1,
+#: whose residuals stay at 1e2 to 1e3 on 101, 301 and 901 nodes) the meshes would grow to
+#: the node budget, each with its full count of Newton iterations.
+_UNCONVERGED_MESHES = 2
 #: The affine-invariant line search's parameters (those of ``solve_bvp``: sufficient decrease
 #: sigma, step factor tau, at most four trials).
 _SIGMA = 0.2
@@ -192,15 +201,16 @@ def solve(
     The arguments, the result's fields and the status codes are those of
     :func:`flexbvp.solvers.collocation.solve` (1 node budget exceeded, 2 singular Jacobian,
     3 boundary conditions not met, 4 non-finite iterate, 5 out of memory, 6 time limit,
-    7 memory limit), except: ``S`` is refused (``ValueError``); ``sol`` is the piecewise
-    quartic (a :class:`~scipy.interpolate.PPoly`); a failed solve returns its last iterate
+    7 memory limit), and 8: Newton did not converge on two meshes in a row
+    (:data:`_UNCONVERGED_MESHES`); except: ``S`` is refused (``ValueError``); ``sol`` is the
+    piecewise quartic (a :class:`~scipy.interpolate.PPoly`); a failed solve returns its last iterate
     (status 5 and 6 included, once one Newton step was taken); ``niter`` counts Newton
     iterations over all meshes; the memory limit uses this method's own prediction
     (:func:`newton_peak_bytes`). ``extra`` holds ``yp``, ``rms_residuals``, ``scale``,
     ``bc_row_scale`` and ``p`` as collocation's, and ``meshes`` (the node count of every mesh
     solved).
 
-    ``restart``: when the solve from a guess of at most 200 nodes fails with status 1 to 4,
+    ``restart``: when the solve from a guess of at most 200 nodes fails with status 1 to 4 or 8,
     solve again from the fourth-order collocation's solution
     (:func:`flexbvp.solvers.collocation.solve` from the same guess, with the same tolerances
     and limits), if that converges; the result then says so in
@@ -413,15 +423,19 @@ def _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose):
     bc_misses = 0
     merges = 0
     refined_after_merge = False
+    unconverged = 0
+    started = time.perf_counter()
     while True:
         mesh = state.mesh
         state.meshes.append(mesh.m)
+        iterations = state.niter
         singular, converged = _newton(state, tol, bc_tol)
         if singular:
             return (
                 _STATUS_SINGULAR,
                 "A singular Jacobian encountered when solving the collocation system.",
             )
+        unconverged = 0 if converged else unconverged + 1
         state.rms = mesh.rms_residuals(state.Y, state.F, state.q)
         if not np.all(np.isfinite(state.rms)):
             return _STATUS_NONFINITE, "The iterate has non-finite residuals."
@@ -430,11 +444,17 @@ def _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose):
         over = state.rms > tol
         if verbose == 2:
             print(
-                f"{METHOD}: {mesh.m} nodes, max rms residual {np.max(state.rms):.2e}, "
-                f"{np.count_nonzero(over)} intervals over tol, max bc residual "
-                f"{np.max(np.abs(g)):.2e}"
+                f"{METHOD}: {mesh.m} nodes, {state.niter - iterations} Newton iterations"
+                f"{'' if converged else ' (not converged)'}, max rms residual "
+                f"{np.max(state.rms):.2e}, {np.count_nonzero(over)} intervals over tol, max bc "
+                f"residual {np.max(np.abs(g)):.2e}, {time.perf_counter() - started:.2f} s"
             )
         if np.any(over):
+            if unconverged >= _UNCONVERGED_MESHES:
+                return _STATUS_NO_CONVERGENCE, (
+                    f"Newton did not converge on {unconverged} meshes in a row (the last of "
+                    f"{mesh.m} nodes, max rms residual {np.max(state.rms):.2e})."
+                )
             t_new = refined(mesh.t, state.rms, tol, converged)
             if t_new.size > mesh_cap:
                 return 1, f"The maximum number of mesh nodes is exceeded (a mesh of {t_new.size})."
