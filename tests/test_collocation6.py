@@ -297,3 +297,37 @@ def test_newton_failing_on_two_meshes_in_a_row_ends_the_solve():
     assert solution.status == 8
     assert "did not converge on 2 meshes" in solution.message
     assert solution.extra["meshes"] == [11, 31]
+
+
+def test_the_banded_factorisation_solves_the_condensed_system_as_superlu_does():
+    # an almost-block-diagonal system with separated boundary conditions (two at a, three at
+    # b, one of them coupling two components), solved by SuperLU on the same CSC matrix
+    from scipy.sparse.linalg import splu
+
+    rng = np.random.default_rng(7)
+    m, n = 9, 5
+    G, H = rng.normal(size=(m - 1, n, n)), rng.normal(size=(m - 1, n, n))
+    dya, dyb = np.zeros((n, n)), np.zeros((n, n))
+    dya[0, 0], dya[3, 1] = 1.0, 2.0
+    dyb[1, 2], dyb[2, 3], dyb[4, 4], dyb[4, 0] = 1.0, -1.5, 3.0, 0.5
+    ends = lobatto_equations.separated_ends(dya, dyb)
+    assert [list(rows) for rows in ends] == [[0, 3], [1, 2, 4]]
+    matrix = lobatto_equations._global_matrix(G, H, None, (dya, dyb, np.zeros((n, 0))))
+    rhs = rng.normal(size=m * n)
+    banded = lobatto_equations.BandedLU(G, H, dya, dyb, ends).solve(rhs)
+    assert_allclose(banded, splu(matrix).solve(rhs), rtol=1e-10, atol=1e-12)
+
+
+def test_boundary_conditions_coupling_both_ends_are_not_banded():
+    periodic_a, periodic_b = np.eye(2), -np.eye(2)  # y(a) = y(b)
+    assert lobatto_equations.separated_ends(periodic_a, periodic_b) is None
+    empty_row = np.array([[1.0, 0.0], [0.0, 0.0]]), np.zeros((2, 2))
+    assert lobatto_equations.separated_ends(*empty_row) is None
+
+
+def test_a_singular_banded_system_is_a_singular_jacobian():
+    G = np.zeros((3, 2, 2))
+    H = np.zeros((3, 2, 2))
+    dya, dyb = np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([[0.0, 0.0], [1.0, 0.0]])
+    with pytest.raises(np.linalg.LinAlgError):
+        lobatto_equations.BandedLU(G, H, dya, dyb, lobatto_equations.separated_ends(dya, dyb))

@@ -15,11 +15,16 @@ the parameters ``p``. Newton's linear system is condensed interval by interval: 
 stages' ``2n`` equations are solved for their ``2n`` unknowns in terms of the two node values
 (one dense ``2n x 2n`` matrix per interval, inverted all at once by NumPy), which leaves per
 interval one ``n x 2n`` block row in the node values, exactly the almost-block-diagonal system
-of ``solve_bvp`` on the same number of nodes. That system (with the boundary conditions' rows)
-is factorised by SuperLU, as ``solve_bvp`` does. The alternative, the uncondensed system in
-``3n`` unknowns per interval, would hand SuperLU six times the non-zeros for the same mesh;
-condensed, the global factorisation is as large as ``solve_bvp``'s on the same mesh, and the
-mesh is several times coarser.
+of ``solve_bvp`` on the same number of nodes. With separated boundary conditions and no
+parameters (the arms' fixed-time problems) that system, ordered as the conditions at ``a``, the
+intervals, the conditions at ``b``, is a band matrix of ``n_a + n - 1`` sub- and
+``2 n - 1 - n_a`` superdiagonals, factorised by LAPACK's banded LU
+(:class:`~flexbvp.solvers.lobatto_equations.BandedLU`), whose memory is the band's and known in
+advance; otherwise (with the boundary conditions' rows) by SuperLU, as ``solve_bvp`` does,
+which first reserves address space for its factors by an estimate about ten times what it
+uses. The alternative, the uncondensed system in ``3n`` unknowns per interval, would hand the
+factorisation six times the non-zeros for the same mesh; condensed, it is as large as
+``solve_bvp``'s on the same mesh, and the mesh is several times coarser.
 
 Newton is damped by the affine-invariant test of ``solve_bvp`` (the step of the frozen
 Jacobian at the trial point must shrink, Armijo-like), and the Jacobian is kept while full
@@ -74,7 +79,7 @@ from .collocation import (
     _check_problem,
     _check_scale,
 )
-from .lobatto_equations import A, C, Mesh, ScaledProblem, TimeUp
+from .lobatto_equations import A, C, Mesh, ScaledProblem, TimeUp, separated_ends
 from .lobatto_mesh import merged, refined, thinned
 
 __all__ = ["A", "C", "METHOD", "newton_address_space_bytes", "newton_peak_bytes", "solve"]
@@ -127,12 +132,13 @@ _PRECOARSEN_NODES = 400
 
 # Memory of one Newton solve, per entry n^2 m, per component and node, and fixed: the
 # Jacobians at three points per interval, the inverted 2n x 2n stage blocks and the condensed
-# blocks, the sparse system and its factors. Measured by benchmarks/bench_collocation6_memory.py
-# (the three-link arm, 28 components, 1000 to 6000 nodes): 225 to 272 bytes per entry of
-# resident memory above the process's (the larger on the smaller meshes, where the fixed
-# share weighs), and 1600 to 1700 bytes per entry of address space (SuperLU's reservation for
-# the factors, as for solve_bvp's system of the same structure); rounded up, so that the
-# prediction errs towards refusing.
+# blocks, the condensed system and its factors. Measured by ``benchmarks/bench_memory.py
+# --method collocation6`` (results/memory.md): resident memory above the process's, 225 to 272
+# bytes per entry with SuperLU on the three-link arm at 1000 to 6000 nodes, and less with the
+# banded factorisation; rounded up, so that the prediction errs towards refusing. Address
+# space: with SuperLU 1600 to 1700 bytes per entry (its reservation for the factors, as for
+# solve_bvp's system of the same structure); the banded factorisation reserves nothing beyond
+# what it touches (about 185 bytes per entry measured), so there the resident model bounds it.
 _RESIDENT_PER_ENTRY = 280
 _RESIDENT_PER_VALUE = 400
 _RESIDENT_FIXED = 128 * 2**20
@@ -148,24 +154,34 @@ def newton_peak_bytes(m: int, n: int, k: int = 0) -> int:
     return int(_RESIDENT_FIXED + (_RESIDENT_PER_ENTRY * w * w + _RESIDENT_PER_VALUE * w) * m)
 
 
-def newton_address_space_bytes(m: int, n: int, k: int = 0) -> int:
-    """Predicted peak address space of the same solve, in bytes."""
+def newton_address_space_bytes(m: int, n: int, k: int = 0, banded: bool = False) -> int:
+    """Predicted peak address space of the same solve, in bytes: SuperLU's reservation, or,
+    ``banded`` (separated boundary conditions, no parameters), the resident prediction."""
+    if banded:
+        return newton_peak_bytes(m, n, k)
     w = n + k
     return int(_ADDRESS_FIXED + _ADDRESS_PER_ENTRY * w * w * m)
 
 
-def _largest_mesh(budget: memory.MemoryBudget, n: int, k: int) -> tuple[int | None, str]:
+def _largest_mesh(
+    budget: memory.MemoryBudget, n: int, k: int, banded: bool
+) -> tuple[int | None, str]:
     """The most nodes whose Newton solve fits the budget, and the binding limit in words."""
     w = n + k
     fits = []
+    per_node = _RESIDENT_PER_ENTRY * w * w + _RESIDENT_PER_VALUE * w
     if budget.resident is not None:
-        per_node = _RESIDENT_PER_ENTRY * w * w + _RESIDENT_PER_VALUE * w
         most = max(0, int((budget.resident - _RESIDENT_FIXED) // per_node))
         fits.append(
             (most, f"memory limit of {memory.format_bytes(budget.resident)} (solver.memory_limit)")
         )
     if budget.address_space is not None:
-        most = max(0, int((budget.address_space - _ADDRESS_FIXED) // (_ADDRESS_PER_ENTRY * w * w)))
+        if banded:
+            most = max(0, int((budget.address_space - _RESIDENT_FIXED) // per_node))
+        else:
+            most = max(
+                0, int((budget.address_space - _ADDRESS_FIXED) // (_ADDRESS_PER_ENTRY * w * w))
+            )
         fits.append(
             (
                 most,
@@ -230,8 +246,16 @@ def solve(
     q = np.zeros(0) if p is None else np.atleast_1d(np.asarray(p, dtype=float)).copy()
     k = q.size
 
+    s = np.ones(n) if bvp.scale is None else _check_scale(bvp.scale, n)
+    r = np.ones(n + k) if bvp.scale is None else _bc_row_scale(bvp, s, y[:, 0], y[:, -1])
+    deadline = None if time_limit is None else started + float(time_limit)
+    problem = ScaledProblem(bvp, s, r, k, deadline)
+    # which factorisation the Newton solves will use decides what they reserve
+    dya, dyb, _ = problem.bc_jac(y[:, 0] / s, y[:, -1] / s, q)
+    banded = k == 0 and separated_ends(dya, dyb) is not None
+
     budget = memory.budget(None if memory_limit is None else int(memory_limit))
-    most, limit_words = _largest_mesh(budget, n, k)
+    most, limit_words = _largest_mesh(budget, n, k, banded)
     if most is not None and t.size > most:
         return guess_result(
             t,
@@ -242,12 +266,17 @@ def solve(
             time.perf_counter() - started,
         )
     mesh_cap = max_nodes if most is None else min(max_nodes, most)
-
-    s = np.ones(n) if bvp.scale is None else _check_scale(bvp.scale, n)
-    r = np.ones(n + k) if bvp.scale is None else _bc_row_scale(bvp, s, y[:, 0], y[:, -1])
-    deadline = None if time_limit is None else started + float(time_limit)
-    problem = ScaledProblem(bvp, s, r, k, deadline)
-    state = _State(problem, t, y / s[:, None], q, tol)
+    try:
+        state = _State(problem, t, y / s[:, None], q, tol)
+    except MemoryError:
+        return guess_result(
+            t,
+            y,
+            METHOD,
+            _STATUS_OUT_OF_MEMORY,
+            _out_of_memory(budget, n, k),
+            time.perf_counter() - started,
+        )
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         try:
             status, message = _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose)

@@ -13,6 +13,7 @@ import time
 import numpy as np
 from numpy.polynomial import polynomial as P
 from scipy.interpolate import PPoly
+from scipy.linalg import lapack
 from scipy.sparse import csr_matrix
 from scipy.sparse.linalg import splu
 
@@ -149,11 +150,14 @@ class Mesh:
             XP = Kinv @ Pint
             Pp = -hh * sum(A[3, s] * Fp[s] for s in range(4)) - D @ XP
         dya, dyb, dp = pr.bc_jac(Y[:, 0], Y[:, -1], q)
-        matrix = _global_matrix(G, H, Pp, (dya, dyb, dp))
-        del G, H, Pp
         self.Kinv, self.XB, self.XC, self.XP, self.D = Kinv, XB, XC, XP, D
-        self.lu = splu(matrix)
-        del matrix
+        ends = None if k else separated_ends(dya, dyb)
+        if ends is None:
+            matrix = _global_matrix(G, H, Pp, (dya, dyb, dp))
+            del G, H, Pp
+            self.lu = splu(matrix)
+        else:
+            self.lu = BandedLU(G, H, dya, dyb, ends)
 
     def step(self, R_int, R_end, g):
         """Newton's correction ``(dY, dZ, dq)`` for the residuals, by the last factorisation."""
@@ -202,6 +206,67 @@ class Mesh:
         fs = self.problem.fun(ts, us.reshape(n, -1), q).reshape(n, m - 1, 4)
         r = (dus - fs) / (1.0 + np.abs(fs))
         return np.sqrt(np.sum(r**2, axis=0) @ _RULE_WEIGHTS)
+
+
+def separated_ends(dya, dyb):
+    """The boundary rows at ``a`` and at ``b`` (index arrays) when every boundary condition
+    involves one end only and there are no parameters; None otherwise."""
+    at_a = ~np.any(dyb != 0.0, axis=1)
+    at_b = ~np.any(dya != 0.0, axis=1)
+    if np.any(at_a & at_b) or not np.all(at_a | at_b):
+        return None
+    return np.flatnonzero(at_a), np.flatnonzero(at_b)
+
+
+class BandedLU:
+    """The condensed system with separated boundary conditions as a band matrix, factorised
+    by LAPACK's banded LU with partial pivoting (``dgbtrf``).
+
+    With the equations ordered as the conditions at ``a``, the intervals' block rows
+    ``[G_i H_i]`` in turn, then the conditions at ``b``, and the unknowns node by node, every
+    entry lies within ``n_a + n - 1`` below and ``2 n - 1 - n_a`` above the diagonal
+    (``n_a`` conditions at ``a``). The band holds ``(3 n + n_a - 1) m n`` values and the factors
+    fill nothing outside it: the memory is known before it is taken, where SuperLU reserves
+    room for its factors by an estimate twenty times their size (docs/solver.md, "Memory").
+    ``solve`` takes the right-hand side in :func:`_global_matrix`'s row order (intervals, then
+    every boundary condition in ``bc``'s order), as ``splu``'s does.
+    """
+
+    def __init__(self, G, H, dya, dyb, ends):
+        rows_a, rows_b = ends
+        m, n = G.shape[0] + 1, G.shape[1]
+        na = rows_a.size
+        kl, ku = na + n - 1, 2 * n - 1 - na
+        size = m * n
+        band = np.zeros((2 * kl + ku + 1, size))
+        # entry (row, col) of the matrix is band[kl + ku + row - col, col]
+        i = np.arange(m - 1)[:, None, None]
+        a = np.arange(n)[None, :, None]
+        c = np.arange(2 * n)[None, None, :]
+        rows = na + i * n + a
+        cols = i * n + c
+        band[kl + ku + rows - cols, cols] = np.concatenate([G, H], axis=2)
+        del rows, cols
+        a_rows = np.arange(na)[:, None]
+        a_cols = np.arange(n)[None, :]
+        band[kl + ku + a_rows - a_cols, a_cols] = dya[rows_a]
+        b_rows = na + (m - 1) * n + np.arange(rows_b.size)[:, None]
+        b_cols = (m - 1) * n + np.arange(n)[None, :]
+        band[kl + ku + b_rows - b_cols, b_cols] = dyb[rows_b]
+        self.lu, self.pivots, info = lapack.dgbtrf(band, kl, ku, overwrite_ab=True)
+        if info > 0:
+            raise np.linalg.LinAlgError("singular matrix in the banded factorisation")
+        self.kl, self.ku, self.rows_a, self.rows_b, self.intervals = kl, ku, rows_a, rows_b, m - 1
+        self.n = n
+
+    def solve(self, rhs):
+        split = self.intervals * self.n
+        interval, g = rhs[:split], rhs[split:]
+        ordered = np.concatenate([g[self.rows_a], interval, g[self.rows_b]])
+        x, info = lapack.dgbtrs(self.lu, self.kl, self.ku, ordered, self.pivots)
+        if info != 0:
+            raise np.linalg.LinAlgError(f"dgbtrs: argument {-info} is not valid")
+        return x
 
 
 def _global_matrix(G, H, Pp, bc_blocks):
