@@ -2,6 +2,7 @@
 
     python benchmarks/bench_memory.py calibrate [--examples three-link-1e-6,paper-deflection]
                                                 [--meshes 500,1000,2000,4000,8000,16000]
+                                                [--method collocation|collocation6]
     python benchmarks/bench_memory.py ulimit [--limit-kb 4000000] [--objective joint_velocity]
                                              [--method collocation]
 
@@ -13,6 +14,14 @@ refinements. The measured peak is the process's high-water mark of resident memo
 reset through ``/proc/self/clear_refs`` just before the solve) above its resident memory then;
 the prediction is :func:`flexbvp.solvers.memory.newton_peak_bytes`. Also printed: the sparse
 LU's non-zeros (``L.nnz + U.nnz`` of the last factorisation) per entry ``n^2 m``.
+
+``calibrate --method collocation6`` measures the sixth-order method the same way:
+:func:`flexbvp.solvers.lobatto.solve` with ``max_nodes = m``, the thinning of large warm
+starts, the merging of intervals and the restart from the fourth-order solution switched off
+(Newton's iterations on that one mesh and its residual control), against
+:func:`flexbvp.solvers.lobatto.newton_peak_bytes` and ``newton_address_space_bytes`` (of the
+factorisation the problem gets: banded with separated boundary conditions, as the examples
+have, else SuperLU). ``VmPeak`` cannot be reset: the address space includes the set-up's peak.
 
 ``ulimit``: ``flexbvp solve`` of the ``three-link-1e-6`` example (with ``--objective``, default
 the joint-velocity objective) in a process whose address space is limited to ``--limit-kb``
@@ -48,24 +57,65 @@ def _status_kb(key: str) -> int:
     raise RuntimeError(f"no {key} in /proc/self/status")
 
 
-def _worker(example: str, m: int) -> dict:
+def _problem_on(example: str, m: int):
+    """The example's boundary problem at its R, its first guess on ``m`` equispaced nodes and
+    its ``tol`` (or the two-component layer)."""
     import numpy as np
-    import scipy.integrate._bvp as scipy_bvp
 
     import flexbvp
     from flexbvp.examples import load_example
-    from flexbvp.solvers import collocation, memory
 
     if example == "layer":
-        bvp, t, y, tol = _layer(m)
-    else:
-        problem = load_example(example)
-        planning = flexbvp.build(problem)
-        options = flexbvp.SolveOptions.from_problem(problem)
-        bvp, tol = planning.bvp(1.0), problem.solver.tol
-        guess_t, guess_y = planning.first_guess(options)
-        t = np.linspace(guess_t[0], guess_t[-1], m)
-        y = np.array([np.interp(t, guess_t, row) for row in guess_y])
+        return _layer(m)
+    problem = load_example(example)
+    planning = flexbvp.build(problem)
+    options = flexbvp.SolveOptions.from_problem(problem)
+    bvp, tol = planning.bvp(1.0), problem.solver.tol
+    guess_t, guess_y = planning.first_guess(options)
+    t = np.linspace(guess_t[0], guess_t[-1], m)
+    y = np.array([np.interp(t, guess_t, row) for row in guess_y])
+    return bvp, t, y, tol
+
+
+def _worker_collocation6(example: str, m: int) -> dict:
+    from flexbvp.solvers import lobatto
+    from flexbvp.solvers.lobatto_equations import separated_ends
+
+    bvp, t, y, tol = _problem_on(example, m)
+    # one mesh: no thinning of the guess's mesh, no merging after convergence
+    lobatto._PRECOARSEN_NODES = 10**12
+    lobatto._MERGE_PASSES = 0
+    banded = separated_ends(*bvp.bc_jac(y[:, 0], y[:, -1])) is not None
+    before, size_before = _status_kb("VmRSS"), _status_kb("VmSize")
+    with open("/proc/self/clear_refs", "w", encoding="ascii") as reset:
+        reset.write("5")
+    started = time.perf_counter()
+    solution = lobatto.solve(bvp, t, y, tol=tol, max_nodes=m, memory_limit=10**15, restart=False)
+    elapsed = time.perf_counter() - started
+    peak = (_status_kb("VmHWM") - before) * 1024
+    n = bvp.n
+    return {
+        "example": example,
+        "m": m,
+        "n": n,
+        "status": solution.status,
+        "niter": solution.niter,
+        "time_s": elapsed,
+        "peak_bytes": peak,
+        "virtual_peak_bytes": (_status_kb("VmPeak") - size_before) * 1024,
+        "predicted_bytes": lobatto.newton_peak_bytes(m, n),
+        "predicted_virtual_bytes": lobatto.newton_address_space_bytes(m, n, banded=banded),
+        "bytes_per_entry": peak / (n * n * m),
+        "factorisation": "banded" if banded else "SuperLU",
+    }
+
+
+def _worker(example: str, m: int) -> dict:
+    import scipy.integrate._bvp as scipy_bvp
+
+    from flexbvp.solvers import collocation, memory
+
+    bvp, t, y, tol = _problem_on(example, m)
 
     factors = []
     original = scipy_bvp.splu
@@ -138,17 +188,20 @@ def _environment() -> dict:
     return env
 
 
-def calibrate(examples: list[str], meshes: list[int]) -> list[str]:
+def calibrate(examples: list[str], meshes: list[int], method: str = "collocation") -> list[str]:
+    last_column = "factorisation" if method == "collocation6" else "LU non-zeros per n^2 m"
     rows = [
+        f"`{method}`:",
+        "",
         "| example | n | nodes m | Newton iterations | measured peak (resident) | predicted | "
-        "bytes per n^2 m | peak address space | predicted | LU non-zeros per n^2 m | time |",
+        f"bytes per n^2 m | peak address space | predicted | {last_column} | time |",
         "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     from flexbvp.solvers.memory import format_bytes
 
     for example in examples:
         for m in meshes:
-            command = [sys.executable, __file__, "worker", example, str(m)]
+            command = [sys.executable, __file__, "worker", example, str(m), "--method", method]
             done = subprocess.run(
                 command, env=_environment(), capture_output=True, text=True, check=False
             )
@@ -163,12 +216,18 @@ def calibrate(examples: list[str], meshes: list[int]) -> list[str]:
             virtual_under = (
                 "" if r["predicted_virtual_bytes"] >= r["virtual_peak_bytes"] else " (UNDER)"
             )
+            iterations = (
+                f"{r['niter']}"
+                if method == "collocation6"
+                else f"{r['niter']} ({r['factorisations']} LU)"
+            )
+            last = r["factorisation"] if method == "collocation6" else f"{r['lu_nnz'] / nn:.2f}"
             rows.append(
-                f"| {example} | {r['n']} | {m} | {r['niter']} ({r['factorisations']} LU) | "
+                f"| {example} | {r['n']} | {m} | {iterations} | "
                 f"{format_bytes(r['peak_bytes'])} | {format_bytes(r['predicted_bytes'])}{under} | "
                 f"{r['bytes_per_entry']:.0f} | {format_bytes(r['virtual_peak_bytes'])} | "
                 f"{format_bytes(r['predicted_virtual_bytes'])}{virtual_under} | "
-                f"{r['lu_nnz'] / nn:.2f} | {r['time_s']:.1f} s |"
+                f"{last} | {r['time_s']:.1f} s |"
             )
             print(rows[-1], file=sys.stderr, flush=True)
     return rows
@@ -225,6 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     cal = sub.add_parser("calibrate")
     cal.add_argument("--examples", default="three-link-1e-6,paper-deflection,layer")
     cal.add_argument("--meshes", default="500,1000,2000,4000,8000,16000")
+    cal.add_argument("--method", default="collocation", choices=("collocation", "collocation6"))
     lim = sub.add_parser("ulimit")
     lim.add_argument("--limit-kb", type=int, default=4000000)
     lim.add_argument("--objective", default="joint_velocity")
@@ -232,12 +292,15 @@ def main(argv: list[str] | None = None) -> int:
     work = sub.add_parser("worker")
     work.add_argument("example")
     work.add_argument("m", type=int)
+    work.add_argument("--method", default="collocation")
     args = parser.parse_args(argv)
     if args.command == "worker":
-        print(json.dumps(_worker(args.example, args.m)))
+        worker = _worker_collocation6 if args.method == "collocation6" else _worker
+        print(json.dumps(worker(args.example, args.m)))
         return 0
     if args.command == "calibrate":
-        rows = calibrate(args.examples.split(","), [int(m) for m in args.meshes.split(",")])
+        meshes = [int(m) for m in args.meshes.split(",")]
+        rows = calibrate(args.examples.split(","), meshes, args.method)
     else:
         rows = under_ulimit(args.limit_kb, args.objective, args.method)
     print("\n".join(rows))

@@ -618,7 +618,9 @@ class DirectProblem:
     elastic coordinates; only ``theta_r, theta_r'`` when the cost involves the joints alone, as
     p2's, whose optimum the flexible model does not enter), algebraic ``z = [theta_d, theta_d']``
     (the dependent joints, tied to the task by ``g = 0`` and ``g' = 0`` at every node and
-    midpoint), control ``u = theta_r''``.
+    midpoint), control ``u = theta_r''``. ``full_model`` keeps the elastic coordinates (and
+    the full dynamics) whatever the cost weighs: the same arm as flexbvp's boundary problem,
+    which always has them.
     """
 
     def __init__(
@@ -629,6 +631,7 @@ class DirectProblem:
         intervals: int,
         max_seconds: float | None = None,
         limits=None,
+        full_model: bool = False,
     ):
         self.ca = ca
         self.kind = problem.objective.kind
@@ -644,7 +647,8 @@ class DirectProblem:
         weighs_phi = bool(np.any(Q[2 * n :, :]) or np.any(Q[:, 2 * n :]))
         # a torque or tip-deflection limit needs the elastic coordinates whatever the cost weighs
         flexible = bool(r) and (
-            weighs_phi
+            full_model
+            or weighs_phi
             or bool(self.limits.intervals("torque"))
             or bool(self.limits.intervals("tip_deflection"))
         )

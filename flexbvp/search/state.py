@@ -22,7 +22,7 @@ from ..ocp.costs import solution_integrals as costs
 from ..options import SolveOptions
 from ..planner import Planning, Start, build, schedule_of, solution_of, start_of
 from ..solution import Solution
-from ..solvers.auto import Outcome, continue_with_fallback
+from ..solvers.auto import Outcome, collocation_of, continue_with_fallback
 from ..solvers.base import BVPSolution
 from ..solvers.continuation import ContinuationResult, auto_scale
 from ..solvers.mesh import coarsen
@@ -190,7 +190,7 @@ class SearchState:
     def settings(self) -> ContinuationSettings:
         """The R-continuation's settings at the asked tolerance, schedule and deadline."""
         return self.options.continuation_settings(self.start.R_max, self.deadline).replace(
-            schedule=self.start.schedule
+            schedule=self.start.schedule, method=self.first_method
         )
 
     @functools.cached_property
@@ -221,8 +221,8 @@ class SearchState:
 
     @property
     def first_method(self) -> str:
-        method = self.options.method
-        return method if method in ("shooting", "collocation6") else "collocation"
+        method = self.options.method  # auto's collocation by the boundary problem's size
+        return collocation_of(method, self.planning.bvp(1.0).n if method == "auto" else 0)
 
     def say(self, message: str) -> None:
         emit(self.events, Note(message))

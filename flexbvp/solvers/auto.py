@@ -1,5 +1,9 @@
 """``method: auto``: the continuation by collocation, and multiple shooting when it fails.
 
+Its collocation is the fourth-order method (``solve_bvp``'s) for boundary problems of fewer
+than :data:`COLLOCATION6_FROM` components, and the sixth-order ``collocation6`` from there
+(:func:`collocation_of`; docs/solver.md, "Which collocation method: auto").
+
 Shooting starts from collocation's best iterate (its last converged continuation step) when
 that iterate is usable, and continues from that step's parameter; when that fails, or the
 iterate is not usable, it starts from the first guess where collocation began: a failed
@@ -19,6 +23,23 @@ from ..events import Caution, Note, Sink, emit
 from .base import BVP
 from .continuation import ContinuationResult, StepGuard, continuation
 from .settings import ContinuationSettings
+
+#: ``method: auto`` solves boundary problems of at least this many components by
+#: ``collocation6``. The arms at or above it (three links of two modes and more: 28 and 40
+#: components) meet tol 1e-6 at R = 1e-6 on a quarter of the fourth-order method's nodes and
+#: about half its processor time and peak memory (benchmarks/results/scaling.md); below it
+#: (the paper's two-link arm, 16) the meshes are small, the fourth-order solve takes a fraction
+#: of a second, and its optima are the ones the rest of the documentation quotes.
+COLLOCATION6_FROM = 24
+
+
+def collocation_of(method: str, components: int) -> str:
+    """The boundary-value method that ``method`` (``solver.method``) solves a problem of
+    ``components`` components by: ``auto``'s collocation by size, any other as it is (a
+    name other than shooting and collocation6: the fourth-order collocation)."""
+    if method == "auto":
+        return "collocation6" if components >= COLLOCATION6_FROM else "collocation"
+    return method if method in ("shooting", "collocation6") else "collocation"
 
 
 @dataclass

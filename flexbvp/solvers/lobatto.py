@@ -57,7 +57,7 @@ The equations on one mesh (coefficients, residuals, the condensed system, the in
 Scaling, ``bc_tol``, ``p``, the status codes, the memory limit and the time limit are those of
 :mod:`flexbvp.solvers.collocation` (its docstring); ``S`` (a singular term) is not supported.
 The memory of a Newton solve is predicted by :func:`newton_peak_bytes` (this method's arrays,
-measured by ``benchmarks/bench_collocation6_memory.py``) against the budget of
+measured by ``benchmarks/bench_memory.py calibrate --method collocation6``) against the budget of
 :func:`flexbvp.solvers.memory.budget`.
 """
 
