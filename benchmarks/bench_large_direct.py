@@ -182,7 +182,8 @@ def report(rounds: list[list[dict]], intervals: list[int], models: list[str], co
                 f"{_fmt(wall)} | {record.get('peak_rss_mb', 0):.0f} MB |"
             )
     for model in models:
-        lines += ["", f"**Against the direct transcription of the {model}**", ""]
+        shown = "full model" if model == "full" else "kinematics"
+        lines += ["", f"**Against the direct transcription of the {shown}**", ""]
         lines += comparison(rounds, intervals, model)
     return "\n".join(lines) + "\n"
 

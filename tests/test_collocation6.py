@@ -331,3 +331,18 @@ def test_a_singular_banded_system_is_a_singular_jacobian():
     dya, dyb = np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([[0.0, 0.0], [1.0, 0.0]])
     with pytest.raises(np.linalg.LinAlgError):
         lobatto_equations.BandedLU(G, H, dya, dyb, lobatto_equations.separated_ends(dya, dyb))
+
+
+def test_the_memory_limit_applies_to_the_thinned_warm_start():
+    # a warm start on the fourth-order method's mesh (over a thousand nodes) under a limit that
+    # admits only the meshes this method needs: it is thinned first, then solved
+    case = bvp_cases.boundary_layer(1e-6)
+    fourth = solve_fourth_order(case.bvp, case.t_guess, case.y_guess, tol=1e-8)
+    cold = lobatto.solve(case.bvp, case.t_guess, case.y_guess, tol=1e-8)
+    assert fourth.success and cold.success and fourth.nodes > 4 * cold.nodes
+    most = 2 * max(cold.extra["meshes"])
+    assert most < fourth.nodes  # the warm start's own mesh would be refused
+    limit = lobatto.newton_peak_bytes(most, case.bvp.n)
+    warm = lobatto.solve(case.bvp, fourth.t, fourth.y, tol=1e-8, memory_limit=limit)
+    assert warm.success, warm.message
+    assert max(warm.extra["meshes"]) <= most

@@ -21,6 +21,8 @@ import time
 import pytest
 from cli_helpers import example_file
 
+from flexbvp.solvers import memory
+
 #: The direct transcription's extrapolated optimum (module docstring).
 DIRECT_COST = 0.3472437593270012 + (0.3472437593270012 - 0.347243761151825) / 15
 ADDRESS_SPACE = 4_000_000 * 1024  # ulimit -v 4000000 (kilobytes)
@@ -58,7 +60,15 @@ def test_three_link_joint_velocity_under_4_gb_of_address_space_solves_or_names_t
     assert "internal error" not in done.stderr
     if done.returncode == 1:
         assert "memory limit" in done.stderr, done.stderr[-3000:]
-        return
+    # The default (auto) solves this 28-component problem by collocation6, whose banded
+    # factorisation reserves no more address space than it uses: its optimum's Newton solves
+    # (about 6000 nodes, about 1 GB resident) fit 4 GB, where solve_bvp's (about 25 000 nodes,
+    # SuperLU reserving ten times its resident memory) did not. With the machine's own memory
+    # ample for that, the solve must succeed.
+    total = memory.machine_memory()
+    if done.returncode == 1 and total is not None and total < 2 * ADDRESS_SPACE:
+        return  # the resident limit (a fraction of a small machine's memory) may bind first
+    assert done.returncode == 0, done.stderr[-3000:]
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["success"] is True
     assert summary["objective"] == "joint_velocity"

@@ -256,17 +256,9 @@ def solve(
 
     budget = memory.budget(None if memory_limit is None else int(memory_limit))
     most, limit_words = _largest_mesh(budget, n, k, banded)
-    if most is not None and t.size > most:
-        return guess_result(
-            t,
-            y,
-            METHOD,
-            _STATUS_MEMORY_LIMIT,
-            _memory_message(limit_words, most, n, k, t.size),
-            time.perf_counter() - started,
-        )
-    mesh_cap = max_nodes if most is None else min(max_nodes, most)
     try:
+        # a warm start's mesh is thinned first (the continuation hands over meshes made for
+        # the fourth-order method, several times finer): the limit applies to the thinned one
         state = _State(problem, t, y / s[:, None], q, tol)
     except MemoryError:
         return guess_result(
@@ -277,6 +269,16 @@ def solve(
             _out_of_memory(budget, n, k),
             time.perf_counter() - started,
         )
+    if most is not None and state.mesh.m > most:
+        return guess_result(
+            t,
+            y,
+            METHOD,
+            _STATUS_MEMORY_LIMIT,
+            _memory_message(limit_words, most, n, k, state.mesh.m),
+            time.perf_counter() - started,
+        )
+    mesh_cap = max_nodes if most is None else min(max_nodes, most)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         try:
             status, message = _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose)
