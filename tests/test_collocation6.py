@@ -270,3 +270,79 @@ def test_a_shock_from_a_plain_guess_starts_again_from_the_fourth_order_solution(
     check = np.linspace(0.0, 1.0, 401)
     size = np.max(np.abs(tight.sol(check)), axis=1, keepdims=True)
     assert np.max(np.abs(res.sol(check) - tight.sol(check)) / size) < 1e-3
+
+
+def test_newton_failing_on_two_meshes_in_a_row_ends_the_solve():
+    # Bratu's problem y'' + lam e^y = 0, y(0) = y(1) = 0 has no solution for lam above about
+    # 3.51 (the fold of its solution branch): at lam = 10 Newton cannot converge on any mesh,
+    # and refining its iterates would triple the mesh up to the node budget.
+    lam = 10.0
+
+    def fun(t, y):
+        return np.vstack([y[1], -lam * np.exp(y[0])])
+
+    def fun_jac(t, y):
+        J = np.zeros((2, 2, y.shape[1]))
+        J[0, 1] = 1.0
+        J[1, 0] = -lam * np.exp(y[0])
+        return J
+
+    def bc_jac(ya, yb):
+        return np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([[0.0, 0.0], [1.0, 0.0]])
+
+    bvp = lobatto.BVP(fun, bratu_bc, 0.0, 1.0, 2, fun_jac=fun_jac, bc_jac=bc_jac)
+    t = np.linspace(0.0, 1.0, 11)
+    solution = lobatto.solve(bvp, t, np.zeros((2, 11)), tol=TOL, max_nodes=100000, restart=False)
+    assert not solution.success
+    assert solution.status == 8
+    assert "did not converge on 2 meshes" in solution.message
+    assert solution.extra["meshes"] == [11, 31]
+
+
+def test_the_banded_factorisation_solves_the_condensed_system_as_superlu_does():
+    # an almost-block-diagonal system with separated boundary conditions (two at a, three at
+    # b, one of them coupling two components), solved by SuperLU on the same CSC matrix
+    from scipy.sparse.linalg import splu
+
+    rng = np.random.default_rng(7)
+    m, n = 9, 5
+    G, H = rng.normal(size=(m - 1, n, n)), rng.normal(size=(m - 1, n, n))
+    dya, dyb = np.zeros((n, n)), np.zeros((n, n))
+    dya[0, 0], dya[3, 1] = 1.0, 2.0
+    dyb[1, 2], dyb[2, 3], dyb[4, 4], dyb[4, 0] = 1.0, -1.5, 3.0, 0.5
+    ends = lobatto_equations.separated_ends(dya, dyb)
+    assert [list(rows) for rows in ends] == [[0, 3], [1, 2, 4]]
+    matrix = lobatto_equations._global_matrix(G, H, None, (dya, dyb, np.zeros((n, 0))))
+    rhs = rng.normal(size=m * n)
+    banded = lobatto_equations.BandedLU(G, H, dya, dyb, ends).solve(rhs)
+    assert_allclose(banded, splu(matrix).solve(rhs), rtol=1e-10, atol=1e-12)
+
+
+def test_boundary_conditions_coupling_both_ends_are_not_banded():
+    periodic_a, periodic_b = np.eye(2), -np.eye(2)  # y(a) = y(b)
+    assert lobatto_equations.separated_ends(periodic_a, periodic_b) is None
+    empty_row = np.array([[1.0, 0.0], [0.0, 0.0]]), np.zeros((2, 2))
+    assert lobatto_equations.separated_ends(*empty_row) is None
+
+
+def test_a_singular_banded_system_is_a_singular_jacobian():
+    G = np.zeros((3, 2, 2))
+    H = np.zeros((3, 2, 2))
+    dya, dyb = np.array([[1.0, 0.0], [0.0, 0.0]]), np.array([[0.0, 0.0], [1.0, 0.0]])
+    with pytest.raises(np.linalg.LinAlgError):
+        lobatto_equations.BandedLU(G, H, dya, dyb, lobatto_equations.separated_ends(dya, dyb))
+
+
+def test_the_memory_limit_applies_to_the_thinned_warm_start():
+    # a warm start on the fourth-order method's mesh (over a thousand nodes) under a limit that
+    # admits only the meshes this method needs: it is thinned first, then solved
+    case = bvp_cases.boundary_layer(1e-6)
+    fourth = solve_fourth_order(case.bvp, case.t_guess, case.y_guess, tol=1e-8)
+    cold = lobatto.solve(case.bvp, case.t_guess, case.y_guess, tol=1e-8)
+    assert fourth.success and cold.success and fourth.nodes > 4 * cold.nodes
+    most = 2 * max(cold.extra["meshes"])
+    assert most < fourth.nodes  # the warm start's own mesh would be refused
+    limit = lobatto.newton_peak_bytes(most, case.bvp.n)
+    warm = lobatto.solve(case.bvp, fourth.t, fourth.y, tol=1e-8, memory_limit=limit)
+    assert warm.success, warm.message
+    assert max(warm.extra["meshes"]) <= most

@@ -15,11 +15,16 @@ the parameters ``p``. Newton's linear system is condensed interval by interval: 
 stages' ``2n`` equations are solved for their ``2n`` unknowns in terms of the two node values
 (one dense ``2n x 2n`` matrix per interval, inverted all at once by NumPy), which leaves per
 interval one ``n x 2n`` block row in the node values, exactly the almost-block-diagonal system
-of ``solve_bvp`` on the same number of nodes. That system (with the boundary conditions' rows)
-is factorised by SuperLU, as ``solve_bvp`` does. The alternative, the uncondensed system in
-``3n`` unknowns per interval, would hand SuperLU six times the non-zeros for the same mesh;
-condensed, the global factorisation is as large as ``solve_bvp``'s on the same mesh, and the
-mesh is several times coarser.
+of ``solve_bvp`` on the same number of nodes. With separated boundary conditions and no
+parameters (the arms' fixed-time problems) that system, ordered as the conditions at ``a``, the
+intervals, the conditions at ``b``, is a band matrix of ``n_a + n - 1`` sub- and
+``2 n - 1 - n_a`` superdiagonals, factorised by LAPACK's banded LU
+(:class:`~flexbvp.solvers.lobatto_equations.BandedLU`), whose memory is the band's and known in
+advance; otherwise (with the boundary conditions' rows) by SuperLU, as ``solve_bvp`` does,
+which first reserves address space for its factors by an estimate about ten times what it
+uses. The alternative, the uncondensed system in ``3n`` unknowns per interval, would hand the
+factorisation six times the non-zeros for the same mesh; condensed, it is as large as
+``solve_bvp``'s on the same mesh, and the mesh is several times coarser.
 
 Newton is damped by the affine-invariant test of ``solve_bvp`` (the step of the frozen
 Jacobian at the trial point must shrink, Armijo-like), and the Jacobian is kept while full
@@ -39,9 +44,11 @@ predicts from the guess's fifth derivative, never below a tenth of its nodes.
 From a plain guess on a coarse mesh Newton may need many damped iterations, and a stiff
 nonlinear problem (a shock) can have spurious discrete solutions on meshes far too coarse for
 it, which refinement does not leave. Newton therefore runs while it makes progress and keeps
-its best iterate, and a solve that fails from a cold guess (at most 200 nodes; node budget,
-singular Jacobian, boundary conditions, non-finite iterate) starts again from the
-fourth-order method's solution from the same guess, when that one converges (``restart``).
+its best iterate; when it has not converged on two meshes in a row the solve ends (status 8)
+rather than refining iterates that are no solution up to the node budget; and a solve that
+fails from a cold guess (at most 200 nodes; node budget, singular Jacobian, boundary
+conditions, non-finite iterate, no convergence) starts again from the fourth-order method's
+solution from the same guess, when that one converges (``restart``).
 
 The equations on one mesh (coefficients, residuals, the condensed system, the interpolant) are
 :mod:`flexbvp.solvers.lobatto_equations`; splitting, merging and thinning the mesh,
@@ -50,7 +57,7 @@ The equations on one mesh (coefficients, residuals, the condensed system, the in
 Scaling, ``bc_tol``, ``p``, the status codes, the memory limit and the time limit are those of
 :mod:`flexbvp.solvers.collocation` (its docstring); ``S`` (a singular term) is not supported.
 The memory of a Newton solve is predicted by :func:`newton_peak_bytes` (this method's arrays,
-measured by ``benchmarks/bench_collocation6_memory.py``) against the budget of
+measured by ``benchmarks/bench_memory.py calibrate --method collocation6``) against the budget of
 :func:`flexbvp.solvers.memory.budget`.
 """
 
@@ -72,7 +79,7 @@ from .collocation import (
     _check_problem,
     _check_scale,
 )
-from .lobatto_equations import A, C, Mesh, ScaledProblem, TimeUp
+from .lobatto_equations import A, C, Mesh, ScaledProblem, TimeUp, separated_ends
 from .lobatto_mesh import merged, refined, thinned
 
 __all__ = ["A", "C", "METHOD", "newton_address_space_bytes", "newton_peak_bytes", "solve"]
@@ -87,11 +94,12 @@ _STATUS_NONFINITE = 4
 _STATUS_OUT_OF_MEMORY = 5
 _STATUS_TIME_LIMIT = 6
 _STATUS_MEMORY_LIMIT = 7
+_STATUS_NO_CONVERGENCE = 8
 #: The failures after which the solve starts again from the fourth-order solution, from a
 #: guess of at most this many nodes (a cold start). A warm start on a larger mesh is not
 #: restarted: a continuation answers its failure with a shorter step, and the fourth-order
 #: solve on such a mesh would cost the time and memory this method saves.
-_RESTARTED = (1, _STATUS_SINGULAR, _STATUS_BC, _STATUS_NONFINITE)
+_RESTARTED = (1, _STATUS_SINGULAR, _STATUS_BC, _STATUS_NONFINITE, _STATUS_NO_CONVERGENCE)
 _RESTART_MOST_NODES = 200
 
 #: Newton iterations per mesh: at most this many, and no more once this many in a row have
@@ -101,6 +109,12 @@ _RESTART_MOST_NODES = 200
 #: has not converged starts no nearer; warm starts converge in one to three.
 _NEWTON_ITERATIONS = 30
 _NEWTON_STALL = 10
+#: The solve ends once Newton has not converged on this many meshes in a row. Refining an
+#: iterate Newton could not converge triples the mesh (``refined``) without bringing Newton
+#: nearer: from a guess far from any solution (the four-link arm's coasting motion at R = 1,
+#: whose residuals stay at 1e2 to 1e3 on 101, 301 and 901 nodes) the meshes would grow to
+#: the node budget, each with its full count of Newton iterations.
+_UNCONVERGED_MESHES = 2
 #: The affine-invariant line search's parameters (those of ``solve_bvp``: sufficient decrease
 #: sigma, step factor tau, at most four trials).
 _SIGMA = 0.2
@@ -118,12 +132,13 @@ _PRECOARSEN_NODES = 400
 
 # Memory of one Newton solve, per entry n^2 m, per component and node, and fixed: the
 # Jacobians at three points per interval, the inverted 2n x 2n stage blocks and the condensed
-# blocks, the sparse system and its factors. Measured by benchmarks/bench_collocation6_memory.py
-# (the three-link arm, 28 components, 1000 to 6000 nodes): 225 to 272 bytes per entry of
-# resident memory above the process's (the larger on the smaller meshes, where the fixed
-# share weighs), and 1600 to 1700 bytes per entry of address space (SuperLU's reservation for
-# the factors, as for solve_bvp's system of the same structure); rounded up, so that the
-# prediction errs towards refusing.
+# blocks, the condensed system and its factors. Measured by ``benchmarks/bench_memory.py
+# --method collocation6`` (results/memory.md): resident memory above the process's, 225 to 272
+# bytes per entry with SuperLU on the three-link arm at 1000 to 6000 nodes, and less with the
+# banded factorisation; rounded up, so that the prediction errs towards refusing. Address
+# space: with SuperLU 1600 to 1700 bytes per entry (its reservation for the factors, as for
+# solve_bvp's system of the same structure); the banded factorisation reserves nothing beyond
+# what it touches (about 185 bytes per entry measured), so there the resident model bounds it.
 _RESIDENT_PER_ENTRY = 280
 _RESIDENT_PER_VALUE = 400
 _RESIDENT_FIXED = 128 * 2**20
@@ -139,24 +154,34 @@ def newton_peak_bytes(m: int, n: int, k: int = 0) -> int:
     return int(_RESIDENT_FIXED + (_RESIDENT_PER_ENTRY * w * w + _RESIDENT_PER_VALUE * w) * m)
 
 
-def newton_address_space_bytes(m: int, n: int, k: int = 0) -> int:
-    """Predicted peak address space of the same solve, in bytes."""
+def newton_address_space_bytes(m: int, n: int, k: int = 0, banded: bool = False) -> int:
+    """Predicted peak address space of the same solve, in bytes: SuperLU's reservation, or,
+    ``banded`` (separated boundary conditions, no parameters), the resident prediction."""
+    if banded:
+        return newton_peak_bytes(m, n, k)
     w = n + k
     return int(_ADDRESS_FIXED + _ADDRESS_PER_ENTRY * w * w * m)
 
 
-def _largest_mesh(budget: memory.MemoryBudget, n: int, k: int) -> tuple[int | None, str]:
+def _largest_mesh(
+    budget: memory.MemoryBudget, n: int, k: int, banded: bool
+) -> tuple[int | None, str]:
     """The most nodes whose Newton solve fits the budget, and the binding limit in words."""
     w = n + k
     fits = []
+    per_node = _RESIDENT_PER_ENTRY * w * w + _RESIDENT_PER_VALUE * w
     if budget.resident is not None:
-        per_node = _RESIDENT_PER_ENTRY * w * w + _RESIDENT_PER_VALUE * w
         most = max(0, int((budget.resident - _RESIDENT_FIXED) // per_node))
         fits.append(
             (most, f"memory limit of {memory.format_bytes(budget.resident)} (solver.memory_limit)")
         )
     if budget.address_space is not None:
-        most = max(0, int((budget.address_space - _ADDRESS_FIXED) // (_ADDRESS_PER_ENTRY * w * w)))
+        if banded:
+            most = max(0, int((budget.address_space - _RESIDENT_FIXED) // per_node))
+        else:
+            most = max(
+                0, int((budget.address_space - _ADDRESS_FIXED) // (_ADDRESS_PER_ENTRY * w * w))
+            )
         fits.append(
             (
                 most,
@@ -192,15 +217,16 @@ def solve(
     The arguments, the result's fields and the status codes are those of
     :func:`flexbvp.solvers.collocation.solve` (1 node budget exceeded, 2 singular Jacobian,
     3 boundary conditions not met, 4 non-finite iterate, 5 out of memory, 6 time limit,
-    7 memory limit), except: ``S`` is refused (``ValueError``); ``sol`` is the piecewise
-    quartic (a :class:`~scipy.interpolate.PPoly`); a failed solve returns its last iterate
+    7 memory limit), and 8: Newton did not converge on two meshes in a row
+    (:data:`_UNCONVERGED_MESHES`); except: ``S`` is refused (``ValueError``); ``sol`` is the
+    piecewise quartic (a :class:`~scipy.interpolate.PPoly`); a failed solve returns its last iterate
     (status 5 and 6 included, once one Newton step was taken); ``niter`` counts Newton
     iterations over all meshes; the memory limit uses this method's own prediction
     (:func:`newton_peak_bytes`). ``extra`` holds ``yp``, ``rms_residuals``, ``scale``,
     ``bc_row_scale`` and ``p`` as collocation's, and ``meshes`` (the node count of every mesh
     solved).
 
-    ``restart``: when the solve from a guess of at most 200 nodes fails with status 1 to 4,
+    ``restart``: when the solve from a guess of at most 200 nodes fails with status 1 to 4 or 8,
     solve again from the fourth-order collocation's solution
     (:func:`flexbvp.solvers.collocation.solve` from the same guess, with the same tolerances
     and limits), if that converges; the result then says so in
@@ -220,24 +246,39 @@ def solve(
     q = np.zeros(0) if p is None else np.atleast_1d(np.asarray(p, dtype=float)).copy()
     k = q.size
 
+    s = np.ones(n) if bvp.scale is None else _check_scale(bvp.scale, n)
+    r = np.ones(n + k) if bvp.scale is None else _bc_row_scale(bvp, s, y[:, 0], y[:, -1])
+    deadline = None if time_limit is None else started + float(time_limit)
+    problem = ScaledProblem(bvp, s, r, k, deadline)
+    # which factorisation the Newton solves will use decides what they reserve
+    dya, dyb, _ = problem.bc_jac(y[:, 0] / s, y[:, -1] / s, q)
+    banded = k == 0 and separated_ends(dya, dyb) is not None
+
     budget = memory.budget(None if memory_limit is None else int(memory_limit))
-    most, limit_words = _largest_mesh(budget, n, k)
-    if most is not None and t.size > most:
+    most, limit_words = _largest_mesh(budget, n, k, banded)
+    try:
+        # a warm start's mesh is thinned first (the continuation hands over meshes made for
+        # the fourth-order method, several times finer): the limit applies to the thinned one
+        state = _State(problem, t, y / s[:, None], q, tol)
+    except MemoryError:
+        return guess_result(
+            t,
+            y,
+            METHOD,
+            _STATUS_OUT_OF_MEMORY,
+            _out_of_memory(budget, n, k),
+            time.perf_counter() - started,
+        )
+    if most is not None and state.mesh.m > most:
         return guess_result(
             t,
             y,
             METHOD,
             _STATUS_MEMORY_LIMIT,
-            _memory_message(limit_words, most, n, k, t.size),
+            _memory_message(limit_words, most, n, k, state.mesh.m),
             time.perf_counter() - started,
         )
     mesh_cap = max_nodes if most is None else min(max_nodes, most)
-
-    s = np.ones(n) if bvp.scale is None else _check_scale(bvp.scale, n)
-    r = np.ones(n + k) if bvp.scale is None else _bc_row_scale(bvp, s, y[:, 0], y[:, -1])
-    deadline = None if time_limit is None else started + float(time_limit)
-    problem = ScaledProblem(bvp, s, r, k, deadline)
-    state = _State(problem, t, y / s[:, None], q, tol)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         try:
             status, message = _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose)
@@ -413,15 +454,19 @@ def _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose):
     bc_misses = 0
     merges = 0
     refined_after_merge = False
+    unconverged = 0
+    started = time.perf_counter()
     while True:
         mesh = state.mesh
         state.meshes.append(mesh.m)
+        iterations = state.niter
         singular, converged = _newton(state, tol, bc_tol)
         if singular:
             return (
                 _STATUS_SINGULAR,
                 "A singular Jacobian encountered when solving the collocation system.",
             )
+        unconverged = 0 if converged else unconverged + 1
         state.rms = mesh.rms_residuals(state.Y, state.F, state.q)
         if not np.all(np.isfinite(state.rms)):
             return _STATUS_NONFINITE, "The iterate has non-finite residuals."
@@ -430,11 +475,17 @@ def _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose):
         over = state.rms > tol
         if verbose == 2:
             print(
-                f"{METHOD}: {mesh.m} nodes, max rms residual {np.max(state.rms):.2e}, "
-                f"{np.count_nonzero(over)} intervals over tol, max bc residual "
-                f"{np.max(np.abs(g)):.2e}"
+                f"{METHOD}: {mesh.m} nodes, {state.niter - iterations} Newton iterations"
+                f"{'' if converged else ' (not converged)'}, max rms residual "
+                f"{np.max(state.rms):.2e}, {np.count_nonzero(over)} intervals over tol, max bc "
+                f"residual {np.max(np.abs(g)):.2e}, {time.perf_counter() - started:.2f} s"
             )
         if np.any(over):
+            if unconverged >= _UNCONVERGED_MESHES:
+                return _STATUS_NO_CONVERGENCE, (
+                    f"Newton did not converge on {unconverged} meshes in a row (the last of "
+                    f"{mesh.m} nodes, max rms residual {np.max(state.rms):.2e})."
+                )
             t_new = refined(mesh.t, state.rms, tol, converged)
             if t_new.size > mesh_cap:
                 return 1, f"The maximum number of mesh nodes is exceeded (a mesh of {t_new.size})."
