@@ -259,11 +259,12 @@ def test_flexbvp_check_refuses_a_deflection_limit_without_a_flexible_link(tmp_pa
 # =========================================================================== the homotopy
 
 
-def test_a_limit_is_a_field_by_its_path_but_no_homotopy_continues_in_it():
-    # a sweep varies a limit by its path; a homotopy may not: the solve reaches the limits by
-    # its own continuation, with the barriers driven to their end (flexbvp.search.limited)
+def test_a_limit_is_a_field_by_its_path():
+    # a sweep varies a limit by its path, and solver.homotopy continues in it
     problem = parse_problem(paper({"torque": [5, None]}))
     assert field_value(problem, "limits.torque[0]") == 5.0
+    # the limits' own labels (limits.torque.0) name the same field
+    assert field_value(problem, "limits.torque.0") == 5.0
     assert with_field_values(problem, {"limits.torque[0]": 20.0}).limits.torque == (20.0, None)
     # one side of a range is a number of its own
     ranged = parse_problem(paper({"joint_angle": [None, [0.1, 2.0]]}))
@@ -271,15 +272,47 @@ def test_a_limit_is_a_field_by_its_path_but_no_homotopy_continues_in_it():
 
 
 @pytest.mark.parametrize(
-    "path", ["limits.torque[0]", "limits.torque[1]", "limits.joint_angle[1][0]", "limits.torque"]
+    ("path", "start"),
+    [("limits.torque[0]", 3.0), ("limits.torque.0", None), ("limits.joint_angle[1][0]", 0.0)],
 )
-def test_a_homotopy_in_a_limit_is_refused_naming_it(path):
+def test_a_homotopy_in_a_limit_is_taken_with_or_without_from(path, start):
     limits = {"torque": [5, None], "joint_angle": [None, [0.1, 2.0]]}
-    homotopy = [{"path": path, "from": 3.0}]
-    assert problems_of(paper(limits, homotopy=homotopy)) == [
-        "solver.homotopy[0].path: a homotopy cannot continue in the limits: the solve reaches "
-        "them by its own continuation from the plan without limits (a sweep may vary them)"
-    ]
+    field = {"path": path} if start is None else {"path": path, "from": start}
+    problem = parse_problem(paper(limits, homotopy=[field]))
+    (taken,) = problem.solver.homotopy.fields
+    assert (taken.start, field_value(problem, taken.path)) == (start, field_value(problem, path))
+    # the document round-trips, ``from`` left out where it was
+    assert parse_problem(problem.to_dict()) == problem
+
+
+@pytest.mark.parametrize(
+    ("homotopy", "line"),
+    [
+        (
+            [{"path": "limits.torque[1]", "from": 3.0}],
+            "solver.homotopy[0].path: limits.torque[1] is not set in this problem",
+        ),
+        (
+            [{"path": "limits.torque", "from": 3.0}],
+            "solver.homotopy[0].path: limits.torque is a list: name one entry, e.g. "
+            "limits.torque[0]",
+        ),
+        (
+            [{"path": "limits.torque[0]"}, {"path": "robot.payload.mass", "from": 0.1}],
+            "solver.homotopy[1].path: a homotopy in the limits cannot be combined with one in "
+            "other fields (limits.torque[0] is listed first)",
+        ),
+        (
+            [{"path": "limits.torque[0]", "from": -3.0}],
+            "solver.homotopy[0].from: gives a start problem that is invalid: limits.torque[0]",
+        ),
+        ([{"path": "robot.payload.mass"}], "solver.homotopy[0].from is required"),
+    ],
+)
+def test_what_a_homotopy_in_a_limit_cannot_do_is_refused_naming_it(homotopy, line):
+    limits = {"torque": [5, None], "joint_angle": [None, [0.1, 2.0]]}
+    (found,) = problems_of(paper(limits, homotopy=homotopy))
+    assert found.startswith(line), found
 
 
 # =========================================================================== round trips

@@ -290,7 +290,11 @@ def _homotopy() -> dict:
     field = {
         "type": "object",
         "properties": {"path": {"type": "string"}, "from": _number()},
-        "required": ["path", "from"],
+        "required": ["path"],
+        # a limit's field may leave out from (its continuation starts beyond the optimum
+        # without limits); any other field needs it
+        "if": {"properties": {"path": {"pattern": "^limits[.]"}}},
+        "else": {"required": ["from"]},
         "additionalProperties": False,
     }
     field_list = {"type": "array", "items": field, "minItems": 1}

@@ -1,7 +1,8 @@
 """Dotted paths into a problem document: their syntax, and the number a path names.
 
 A path is written as validation messages write fields: keys joined by dots, 0-based list
-indices in brackets (``robot.links[1].youngs_modulus``, ``objective.R[0][0]``). The public
+indices in brackets (``robot.links[1].youngs_modulus``, ``objective.R[0][0]``) or after a dot,
+as the limits' labels write them (``limits.torque.0`` is ``limits.torque[0]``). The public
 interface is :mod:`flexbvp.config.fields`; this module is what the section parsers share with
 it.
 """
@@ -28,7 +29,8 @@ __all__ = [
 
 #: The sections of a problem whose numeric fields a homotopy may continue in.
 CONTINUABLE_SECTIONS = ("robot", "task", "initial", "final", "objective", "limits")
-_PATH_PART = re.compile(r"\.([A-Za-z_][A-Za-z0-9_]*)|\[([0-9]+)\]")
+# an index may also be written after a dot, as the limits' labels are (limits.torque.0)
+_PATH_PART = re.compile(r"\.([A-Za-z_][A-Za-z0-9_]*)|\[([0-9]+)\]|\.([0-9]+)(?![A-Za-z_])")
 _PATH_HEAD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 # Matrices of the document: a path into one names an entry by row and column, and a homotopy
 # moves the entry and its mirror image together, so that the matrix stays symmetric.
@@ -55,8 +57,8 @@ def field_path(path: str) -> tuple[str | int, ...]:
                 f"cannot read {path!r} from {text[position:]!r} on (expected .key or [index], "
                 "e.g. robot.links[1].youngs_modulus)"
             )
-        key, index = part.groups()
-        parts.append(key if key is not None else int(index))
+        key, index, dotted_index = part.groups()
+        parts.append(key if key is not None else int(index or dotted_index))
         position = part.end()
     # A symmetric matrix's entry [i][j] is also [j][i]: one name for both, row <= column.
     if (
@@ -104,6 +106,8 @@ def locate(document: dict[str, Any], parts: tuple[str | int, ...]) -> float:
                 )
         value = value[part]
     path = format_path(parts)
+    if value is None:  # an entry of a list left open (limits.torque[1]: null)
+        raise ValueError(f"{path} is not set in this problem")
     if isinstance(value, dict):
         raise ValueError(f"{path} is a section, not a number")
     if isinstance(value, list):

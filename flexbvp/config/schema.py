@@ -319,12 +319,15 @@ class Objective(_Plain):
 class HomotopyField(_Plain):
     """One field of a homotopy: its dotted ``path`` in the problem document (indices 0-based,
     as in validation messages: ``robot.links[1].youngs_modulus``, ``objective.R[0][0]``) and the
-    value ``start`` it takes in the start problem (the key ``from`` of the file)."""
+    value ``start`` it takes in the start problem (the key ``from`` of the file; None for a
+    limit's field without ``from``: its continuation starts beyond the unconstrained optimum)."""
 
     path: str
-    start: float
+    start: float | None
 
     def to_dict(self) -> dict[str, Any]:
+        if self.start is None:
+            return {"path": self.path}
         return {"path": self.path, "from": self.start}
 
 

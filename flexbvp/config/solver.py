@@ -253,7 +253,12 @@ def _parse_homotopy_field(value: Any, path: str, problems: Problems) -> Homotopy
             field = format_path(field_path(field))
         except ValueError as error:
             problems.add(sec.path_of("path"), str(error))
-    start = sec.number("from")
+    # a limit's field may leave out ``from``: its continuation then starts just beyond what the
+    # optimum without limits reached (flexbvp.search.limited); any other field needs it
+    start = sec.number("from", None)
+    if start is None and "from" not in sec.data and sec.is_mapping:
+        if field is not None and not str(field).startswith("limits."):
+            sec.require("from")
     if problems.since(mark):
         return None
     return HomotopyField(field, start)

@@ -58,6 +58,10 @@ def _line_prefixes(path: str) -> tuple[str, ...]:
     return tuple(f"{p}{sep}" for p in around for sep in (" ", ":"))
 
 
+def _is_limit(path: str) -> bool:
+    return path.split(".", 1)[0].split("[", 1)[0] == "limits"
+
+
 def _check_homotopy(problem: Problem, problems: Problems, base: str) -> None:
     """What the paths of ``solver.homotopy`` name, and the start problem: each problem one line,
     naming the field of the homotopy it comes from."""
@@ -75,20 +79,21 @@ def _check_homotopy(problem: Problem, problems: Problems, base: str) -> None:
             )
             continue
         seen[field.path] = k
-        if field.path.split(".", 1)[0].split("[", 1)[0] == "limits":
-            # the limited search moves the limits itself, from the plan without them to the
-            # asked values, with its barriers driven to their end (docs/solver.md); a homotopy
-            # would continue at one barrier weight
+        if _is_limit(field.path) != _is_limit(homotopy.fields[0].path):
+            # the limits are moved by the limited search from the plan without them, other
+            # fields by a homotopy of their own (docs/problem-file.md, solver.homotopy)
             problems.add(
                 f"{where}.path",
-                "a homotopy cannot continue in the limits: the solve reaches them by its own "
-                "continuation from the plan without limits (a sweep may vary them)",
+                "a homotopy in the limits cannot be combined with one in other fields "
+                f"({homotopy.fields[0].path} is listed first)",
             )
             continue
         try:
             asked = locate(document, field_path(field.path))
         except ValueError as error:
             problems.add(f"{where}.path", str(error))
+            continue
+        if field.start is None:  # a limit's continuation from beyond the unconstrained optimum
             continue
         if field.start == asked:
             problems.add(

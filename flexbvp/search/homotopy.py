@@ -364,7 +364,8 @@ def homotopy_solve(
         # by the search of flexbvp.search.limited (flexbvp.solve), from the problem without them
         raise ConfigError(
             "limits: a homotopy to a problem with limits is not supported; flexbvp.solve "
-            "reaches the limits from the problem without them"
+            "reaches the limits from the problem without them (a solver.homotopy on limits.* "
+            "chooses how)"
         )
     began = time.perf_counter()
     say = note_sink(events)

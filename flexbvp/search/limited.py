@@ -8,7 +8,10 @@ the design"). The path:
 2. when its optimum keeps every limit, it is the limited problem's optimum too (it is feasible
    and optimal for a larger set of motions), returned unchanged;
 3. otherwise, at a moderate ``eps``, a continuation in the limits themselves, from just beyond
-   what the unconstrained optimum reached down to the asked values, warm-started from it;
+   what the unconstrained optimum reached down to the asked values, warm-started from it; with
+   ``solver.homotopy`` on limits (``limits.torque[0]``), the listed limits start at their
+   ``from`` values instead (:class:`LimitHomotopy`) and move linearly to the asked ones, reached
+   first, like the asked values, from beyond the unconstrained optimum when it goes past them;
 4. then :func:`~flexbvp.solvers.smoothing.smooth_out` in ``eps`` down to :data:`EPS_TARGET`.
 
 A continuation that stopped short (the limits not reached, or ``eps`` not driven to its
@@ -25,6 +28,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..config.paths import field_path
 from ..config.schema import Limits
 from ..diagnostics import STATUS_LIMITS
 from ..events import Note, Sink, emit, note_sink
@@ -35,6 +39,7 @@ from ..planner import Planning, build
 from ..solution import Solution, SolverStats
 from ..solvers.continuation import continuation
 from ..solvers.smoothing import SmoothingSchedule, smooth_out
+from .homotopy import HOMOTOPY_POLICY
 
 #: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
 #: optimum's cost per second), and where the smoothing ends. Measured on problem 1
@@ -61,7 +66,15 @@ def solve_with_limits(
     the search of a problem without limits; ``planning``, when given, is ``build(problem)``
     already at hand (not rebuilt)."""
     began = time.perf_counter()
-    free = solve_free(dataclasses.replace(problem, limits=Limits()))
+    homotopy = problem.solver.homotopy
+    if homotopy is not None and not all(is_limit(f.path) for f in homotopy.fields):
+        homotopy = None  # a homotopy in other fields: the problem without limits takes it
+    free_problem = dataclasses.replace(problem, limits=Limits())
+    if homotopy is not None:
+        free_problem = dataclasses.replace(
+            free_problem, solver=dataclasses.replace(problem.solver, homotopy=None)
+        )
+    free = solve_free(free_problem)
     if planning is None:
         planning = build(problem, note_sink(events))
     free.problem = problem
@@ -77,6 +90,8 @@ def solve_with_limits(
     over = {item: value for item, value in excess.items() if value >= 0}
     if not over:
         kept = "every limit holds on the optimum without limits: it is the optimum with them"
+        if homotopy is not None:
+            kept += " (the homotopy in the limits was not needed)"
         emit(events, Note(f"limits: {kept}"))
         free.diagnostics = dataclasses.replace(
             free.diagnostics, notes=(*free.diagnostics.notes, kept)
@@ -85,8 +100,13 @@ def solve_with_limits(
     named = ", ".join(f"{item.label} (by {value:.4g})" for item, value in over.items())
     emit(events, Note(f"limits: the optimum without limits goes beyond {named}"))
     path = _LimitedPath(planning, options, events, began, free.cost["total"] / ocp.t_final)
-    moved = path.move(free, over)
-    if not (moved.success and moved.parameter == 1.0):
+    if homotopy is None:
+        moved = path.move(free, over)
+        done = 1.0
+    else:
+        moved = path.move_by_homotopy(free, over, LimitHomotopy(ocp.items, homotopy, over))
+        done = 2.0
+    if not (moved.success and moved.parameter == done):
         return path.stopped_moving(moved)
     solution = path.smooth(moved.solution)
     beyond = _beyond(ocp.items, solution) if solution.success else {}
@@ -113,41 +133,73 @@ class _LimitedPath:
         )
         self.widening: dict[LimitItem, float] = {}
         self.steps: list = []
+        # the limits at the continuation's parameter, of the leg that runs (or ran last)
+        self.leg_items: Callable[[float], tuple[LimitItem, ...]] = self.items_at
+        self.leg_start = 1.0
 
     def planned(self, limited: LimitedProblem) -> Planning:
         return dataclasses.replace(self.planning, ocp=limited)
 
     def items_at(self, p: float) -> tuple[LimitItem, ...]:
         """The limits at continuation parameter ``p``: each one the free optimum went beyond
-        widened by ``min(p, its start)``, the others as asked."""
+        widened by ``min(p, its start)``, the others at the move's target."""
         return tuple(
             item.widened(min(p, self.widening[item])) if item in self.widening else item
-            for item in self.items
+            for item in self.target
         )
 
-    def move(self, free: Solution, over: dict[LimitItem, float]):
+    def move(self, free: Solution, over: dict[LimitItem, float], target=None):
         """The continuation in the limits at ``EPS_START``, from beyond what ``free`` reached
-        (by ``_START_MARGIN`` of the excess) down to the asked values (``p = 1``)."""
+        (by ``_START_MARGIN`` of the excess) down to ``target`` (default: the asked limits),
+        at ``p = 1``."""
+        self.target = self.items if target is None else target
         self.widening = {
             item: 1.0 + (1.0 + _START_MARGIN) * value / item.size for item, value in over.items()
         }
-        self.start = max(self.widening.values())
+        self.leg_items, self.leg_start = self.items_at, max(self.widening.values())
+        return self._continue(free.mesh, free.y_mesh, 1.0, "limits")
+
+    def move_by_homotopy(self, free: Solution, over, homotopy: LimitHomotopy):
+        """``solver.homotopy`` on limits: to its start limits (by :meth:`move`, when ``free``
+        goes beyond them), then linearly in ``s`` to the asked ones, at ``p = 1 + s``."""
+        start = homotopy.items_at(0.0)
+        beyond = {
+            item: value
+            for item, value in (
+                (item, item.excess(values)) for item, values in reached(start, free).items()
+            )
+            if value >= 0
+        }
+        t, y = free.mesh, free.y_mesh
+        if beyond:
+            emit(self.events, Note(f"limits: to the homotopy's start, {homotopy.describe(0.0)}"))
+            first = self.move(free, beyond, target=start)
+            if not (first.success and first.parameter == 1.0):
+                return first
+            t, y = first.solution.t, first.solution.y
+        self.leg_items, self.leg_start = (lambda p: homotopy.items_at(p - 1.0)), 1.0
+        steps = homotopy.steps
+        schedule = "auto" if steps == "auto" else tuple(1.0 + k / steps for k in range(1, steps))
+        emit(self.events, Note(f"limits: homotopy from {homotopy.describe(0.0)}"))
+        return self._continue(t, y, 2.0, "homotopy", schedule=schedule, policy=HOMOTOPY_POLICY)
+
+    def _continue(self, t, y, end: float, phase: str, **settings):
         moved = continuation(
-            lambda p: self.planned(self.base.at(items=self.items_at(p))).bvp(1.0),
-            self.start,
-            1.0,
-            free.mesh,
-            free.y_mesh,
+            lambda p: self.planned(self.base.at(items=self.leg_items(p))).bvp(1.0),
+            self.leg_start,
+            end,
+            t,
+            y,
             # only a way to the smoothing's start: solved to the loose tolerance
-            self.settings.loosened(),
+            self.settings.loosened().replace(**settings),
             events=self.events,
         )
-        self.steps += [("limits", step) for step in moved.steps]
+        self.steps += [(phase, step) for step in moved.steps]
         return moved
 
     def stopped_moving(self, moved) -> Solution:
         p = moved.parameter
-        at = self.items_at(p if p is not None else self.start)
+        at = self.leg_items(p if p is not None else self.leg_start)
         where = ", ".join(
             f"{item.label} [{m.lower:.6g}, {m.upper:.6g}]"
             for item, m in zip(self.items, at, strict=True)
@@ -226,6 +278,68 @@ class _LimitedPath:
         return solution
 
 
+def is_limit(path: str) -> bool:
+    """Whether a homotopy's field ``path`` names a limit (``limits.torque[0]``)."""
+    return field_path(path)[0] == "limits"
+
+
+class LimitHomotopy:
+    """``solver.homotopy`` on limits: the limits at ``s`` in [0, 1] of the continuation.
+
+    A field names one limit's number: ``limits.torque[0]`` a symmetric bound ``[-v, v]``,
+    ``limits.joint_angle[1][0]`` one side of a range. At ``s = 0`` a listed limit is at its
+    ``from`` (without ``from``: where the search starts it, just beyond what the optimum without
+    limits reached); every other limit that optimum goes beyond starts there too, and the rest
+    are as asked throughout. Each bound moves linearly in ``s`` to the asked one.
+    """
+
+    def __init__(self, items: tuple[LimitItem, ...], homotopy, over: dict[LimitItem, float]):
+        self.asked, self.steps = items, homotopy.steps
+        self.paths = tuple(field.path for field in homotopy.fields)
+        default = {
+            item: item.widened(1.0 + (1.0 + _START_MARGIN) * value / item.size)
+            for item, value in over.items()
+        }
+        start = [default.get(item, item) for item in items]
+        for field in homotopy.fields:
+            _, kind, index, *side = field_path(field.path)
+            k = next(k for k, item in enumerate(items) if item.kind == kind and item.index == index)
+            if field.start is None:
+                continue
+            value = float(field.start)
+            lower, upper = (-value, value) if not side else (start[k].lower, start[k].upper)
+            if side == [0]:
+                lower = value
+            elif side == [1]:
+                upper = value
+            start[k] = dataclasses.replace(start[k], lower=lower, upper=upper)
+        self.start = tuple(start)
+
+    def items_at(self, s: float) -> tuple[LimitItem, ...]:
+        s = min(1.0, max(0.0, s))
+        return tuple(
+            dataclasses.replace(
+                item,
+                lower=_between(first.lower, item.lower, s),
+                upper=_between(first.upper, item.upper, s),
+            )
+            for first, item in zip(self.start, self.asked, strict=True)
+        )
+
+    def describe(self, s: float) -> str:
+        """The limits that move, at ``s``: ``limits.torque.0 [-63.2, 63.2]``."""
+        return ", ".join(
+            f"{item.label} [{item.lower:.6g}, {item.upper:.6g}]"
+            for item, first, end in zip(self.items_at(s), self.start, self.asked, strict=True)
+            if (first.lower, first.upper) != (end.lower, end.upper)
+        )
+
+
+def _between(start: float, end: float, s: float) -> float:
+    """Linear from ``start`` (s = 0) to ``end`` (s = 1); an open side stays open."""
+    return end if start == end or s >= 1.0 else start + s * (end - start)
+
+
 def solved_limits(items) -> dict[str, list[float | None]]:
     """``{label: [lower, upper]}`` of ``items`` (None for an open side), as JSON keeps them."""
     return {
@@ -234,13 +348,18 @@ def solved_limits(items) -> dict[str, list[float | None]]:
     }
 
 
+_STEP_FIELD = {"limits": "limit factor", "homotopy": "s", "eps": "eps"}
+
+
 def _step_dict(phase: str, step) -> dict:
     """A step of the path as ``SolverStats.steps`` holds it: at the requested R, in ``phase``
-    ("limits": the factor the moved limits are widened by; "eps": the barriers' weight)."""
+    ("limits": the factor the moved limits are widened by; "homotopy": ``s`` of
+    ``solver.homotopy`` on limits; "eps": the barriers' weight)."""
+    value = float(step.p) - 1.0 if phase == "homotopy" else float(step.p)
     return {
         "R_scale": 1.0,
         "phase": phase,
-        "fields": {"limit factor" if phase == "limits" else "eps": float(step.p)},
+        "fields": {_STEP_FIELD[phase]: value},
         "success": bool(step.success),
         "nodes": int(step.nodes),
         "iterations": int(step.niter),
