@@ -21,6 +21,6 @@ vary:
   limits.torque[0]: [80, 60, 56.12999843026144, 45, 42.097498822696075, 30, 20, 12, 7, 3.5, 2,
                      1, 0.5]
 mode: grid
-# every point from a cold start: a homotopy to a problem with limits is refused (docs/sweep.md),
-# so a neighbour start would only be tried and dropped
+# every point from a cold start, as benchmarks/results/torque_sweep.md was measured; a start
+# from the neighbour's limited plan (docs/sweep.md) is measured in benchmarks/results/sweep_limits.md
 neighbours: false

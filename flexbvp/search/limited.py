@@ -120,6 +120,48 @@ def solve_with_limits(
     return solution
 
 
+def solve_limits_from_plan(
+    problem, options: SolveOptions, events: Sink | None, plan, smoothing: dict
+) -> Solution:
+    """``problem`` (with limits) from a plan of the same problem at other limits: a sweep's
+    neighbour, whose problem differs from this one only in the limits' values.
+
+    ``plan`` is the neighbour's ``(t, y)`` and ``smoothing`` its record (``Solution.smoothing``,
+    ``summary.json["limits"]["smoothing"]``), the smoothing driven to its end. The problem without
+    limits is then the neighbour's too, and so is the barriers' ``cost_scale``: the limits move
+    linearly from the neighbour's ``solved_limits`` to the asked ones at ``eps`` =
+    :data:`EPS_TARGET`, each step warm-started, with no problem without limits solved and no
+    smoothing. The result is checked as :func:`solve_with_limits` checks its own.
+    """
+    began = time.perf_counter()
+    planning = build(problem, note_sink(events))
+    ocp: LimitedProblem = planning.ocp
+    path = _LimitedPath(planning, options, events, began, float(smoothing["cost_scale"]))
+    solved = smoothing.get("solved_limits") or {}
+    start = tuple(
+        dataclasses.replace(item, lower=_side(lower, item.lower), upper=_side(upper, item.upper))
+        for item, (lower, upper) in (
+            (item, solved.get(item.label, (item.lower, item.upper))) for item in ocp.items
+        )
+    )
+    solution = path.move_at_target(plan, start)
+    beyond = _beyond(ocp.items, solution) if solution.success else {}
+    if beyond:
+        solution.success = False
+        solution.status = STATUS_LIMITS
+        solution.message = "the plan leaves " + ", ".join(
+            f"{item.label} by {value:.3g}" for item, value in beyond.items()
+        )
+    return solution
+
+
+def _side(recorded, asked: float) -> float:
+    """A side of a recorded bound (None: open), as the limit's item holds it."""
+    if recorded is None:
+        return -np.inf if asked < 0 else np.inf
+    return float(recorded)
+
+
 class _LimitedPath:
     """Steps 3 and 4 of the module docstring on one planning of the limited problem."""
 
@@ -213,6 +255,47 @@ class _LimitedPath:
             f"the limits could not be moved to the asked values (the last reached: {where}); "
             "they may be too tight to be met",
         )
+
+    def move_at_target(self, plan, start: tuple[LimitItem, ...]) -> Solution:
+        """The limits moved linearly from ``start`` to the asked ones at ``eps`` =
+        ``EPS_TARGET``, from ``plan`` (``(t, y)``, the solution at ``start``), to the solve's
+        own tolerance (:func:`solve_limits_from_plan`)."""
+        target = self.planning.ocp.at(eps=EPS_TARGET, cost_scale=self.base.cost_scale)
+
+        def items_at(p: float) -> tuple[LimitItem, ...]:
+            s = min(1.0, max(0.0, p - 1.0))
+            return tuple(
+                dataclasses.replace(
+                    item,
+                    lower=_between(first.lower, item.lower, s),
+                    upper=_between(first.upper, item.upper, s),
+                )
+                for first, item in zip(start, self.items, strict=True)
+            )
+
+        moved = continuation(
+            lambda p: self.planned(target.at(items=items_at(p))).bvp(1.0),
+            1.0,
+            2.0,
+            *plan,
+            # small steps in s (measured: a first step straight to the point's limits costs
+            # more than it saves, benchmarks/results/sweep_limits.md)
+            self.settings.replace(policy=HOMOTOPY_POLICY),
+            events=self.events,
+        )
+        self.steps += [("homotopy", step) for step in moved.steps]
+        p = moved.parameter if moved.parameter is not None else 1.0
+        return self._result(
+            target.at(items=items_at(p)),
+            moved.solution,
+            {**self._record(EPS_TARGET), "start": EPS_TARGET, "steps": 0},
+            moved.success and p == 2.0,
+            "the limits could not be moved from the neighbour's plan to the asked ones (the "
+            f"last reached: {self._where(items_at(p))})",
+        )
+
+    def _where(self, items) -> str:
+        return ", ".join(f"{item.label} [{item.lower:.6g}, {item.upper:.6g}]" for item in items)
 
     def smooth(self, guess) -> Solution:
         """``smooth_out`` in ``eps`` from ``EPS_START`` to ``EPS_TARGET`` at the asked limits."""

@@ -28,12 +28,15 @@ POINT_FILE = "sweep-point.json"
 
 @dataclass(frozen=True)
 class Neighbour:
-    """A converged neighbour: its id, its values of the swept fields and its solution mesh."""
+    """A converged neighbour: its id, its values of the swept fields and its solution mesh,
+    and, for a problem with limits, its smoothing record (``summary.json["limits"]
+    ["smoothing"]``; None when its plan is the optimum without limits)."""
 
     id: str
     values: dict[str, float]
     t: np.ndarray
     y: np.ndarray
+    smoothing: dict | None = None
 
 
 @dataclass(frozen=True)
@@ -54,7 +57,8 @@ class PointOutcome:
     """What a worker sends back: the point's summary and record, or the error that stopped it.
 
     ``t`` and ``y`` are the solution's mesh when it is a converged local minimum (a start for
-    the point's neighbours), else None.
+    the point's neighbours), else None; ``smoothing`` the limits' smoothing record of the
+    summary (None without one).
     """
 
     id: str
@@ -64,6 +68,7 @@ class PointOutcome:
     t: np.ndarray | None = None
     y: np.ndarray | None = None
     lines: list[str] = field(default_factory=list)
+    smoothing: dict | None = None
 
     @property
     def usable(self) -> bool:
@@ -115,7 +120,15 @@ def solve_point(task: PointTask) -> PointOutcome:
         record,
         t=solution.mesh if usable else None,
         y=solution.y_mesh if usable else None,
+        smoothing=limits_smoothing(summary),
     )
+
+
+def limits_smoothing(summary: dict) -> dict | None:
+    """The limits' smoothing record of a point's ``summary.json`` (None without one)."""
+    limits = summary.get("limits")
+    smoothing = limits.get("smoothing") if isinstance(limits, dict) else None
+    return smoothing if isinstance(smoothing, dict) else None
 
 
 def _solve(problem, task: PointTask):
@@ -133,7 +146,11 @@ def _solve(problem, task: PointTask):
             path: value for path, value in neighbour.values.items() if value != task.values[path]
         }
         why = "no field differs"
-        if changed:
+        if changed and problem.limits.any:
+            solution, why, _ = from_limited_neighbour(problem, options, neighbour, changed)
+            if solution is not None:
+                return solution, "neighbour", neighbour.id
+        elif changed:
             try:
                 solution = solve_by_homotopy(
                     problem, changed, options=options, start_mesh=(neighbour.t, neighbour.y)
@@ -146,6 +163,56 @@ def _solve(problem, task: PointTask):
                 why = "not a minimum" if solution.success else "did not converge"
         return solve(problem, options=options), f"cold (neighbour start: {why})", neighbour.id
     return solve(problem, options=options), "cold", None
+
+
+def from_limited_neighbour(problem, options, neighbour: Neighbour, changed):
+    """``(solution, None, route)`` of a point with limits reached from its neighbour, or
+    ``(None, why not, route)``; ``route`` is "moved" or "without limits first" (below).
+
+    Only limits may differ: the problem without them is then the neighbour's. When the
+    neighbour's plan is that problem's optimum (no smoothing record), or the point's limits
+    are all at least as wide as the neighbour's, the problem without limits is solved from the
+    neighbour's plan and the limits reached from its optimum as always; otherwise the limits
+    move from the neighbour's to the point's
+    (:func:`flexbvp.search.limited.solve_limits_from_plan`)."""
+    from ..exceptions import FlexbvpError
+    from ..search.limited import EPS_TARGET, is_limit, solve_limits_from_plan
+    from ..search.solve import solve
+
+    if not all(is_limit(path) for path in changed):
+        why = "fields other than the limits differ (a homotopy to a problem with limits)"
+        return None, why, ""
+    smoothing = neighbour.smoothing
+    plan = (neighbour.t, neighbour.y)
+    route = "without limits first"
+    try:
+        if smoothing is None or _all_wider(problem, smoothing):
+            solution = solve(problem, options=options, guess=plan)
+        elif smoothing.get("reached") != EPS_TARGET or "cost_scale" not in smoothing:
+            return None, "the neighbour's smoothing did not reach its target", "moved"
+        else:
+            route = "moved"
+            solution = solve_limits_from_plan(problem, options, None, plan, smoothing)
+    except FlexbvpError as error:
+        return None, _one_line(error), route
+    if solution.success and solution.second_order.minimum:
+        return solution, None, route
+    return None, "not a minimum" if solution.success else "did not converge", route
+
+
+def _all_wider(problem, smoothing: dict) -> bool:
+    """Whether each of the point's limits contains the neighbour's solved one."""
+    solved = smoothing.get("solved_limits") or {}
+    for kind in ("torque", "joint_velocity", "joint_angle", "acceleration", "tip_deflection"):
+        for index, lower, upper in problem.limits.intervals(kind):
+            theirs = solved.get(f"limits.{kind}.{index}")
+            if theirs is None:
+                continue
+            low = -np.inf if theirs[0] is None else theirs[0]
+            high = np.inf if theirs[1] is None else theirs[1]
+            if lower > low or upper < high:
+                return False
+    return True
 
 
 def _one_line(error: Exception) -> str:

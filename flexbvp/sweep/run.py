@@ -38,7 +38,14 @@ from ..exceptions import ConfigError, FlexbvpError, OutputLocationError
 from ..output_folder import MARKER, hold_lock
 from ..rundata import read_solution_mesh
 from .order import neighbour_plan
-from .point import Neighbour, PointOutcome, PointTask, read_point, solve_point
+from .point import (
+    Neighbour,
+    PointOutcome,
+    PointTask,
+    limits_smoothing,
+    read_point,
+    solve_point,
+)
 from .progress import StageCounter, SweepProgress
 from .results import RESULTS_FILE, point_row, write_csv_atomically, write_figures, write_report
 from .spec import Sweep
@@ -547,7 +554,8 @@ class _Run:
             say,
         )
         self.rows: dict[str, dict] = {}
-        self.meshes: dict[int, tuple | None] = {}  # converged minima's (t, y), None: unusable
+        # converged minima's (t, y, limits' smoothing record), None: unusable
+        self.meshes: dict[int, tuple | None] = {}
         self.result = SweepRun(folder.directory, len(sweep.points))
 
     def go(self, pool) -> SweepRun:
@@ -608,9 +616,11 @@ class _Run:
             if read is not None and read[0]["success"]:
                 if read[0]["second_order"].get("local_minimum"):
                     try:
-                        mesh = read_solution_mesh(folder / "solution.npz")
+                        t, y = read_solution_mesh(folder / "solution.npz")
                     except ConfigError:
                         mesh = None
+                    else:
+                        mesh = (t, y, limits_smoothing(read[0]))
             self.meshes[k] = mesh
         return self.meshes[k]
 
@@ -678,7 +688,7 @@ class _Run:
         point = self.sweep.points[k]
         row = point_row(point.values, outcome.summary, outcome.record, outcome.error)
         self.rows[point.id] = row
-        self.meshes[k] = (outcome.t, outcome.y) if outcome.usable else None
+        self.meshes[k] = (outcome.t, outcome.y, outcome.smoothing) if outcome.usable else None
         self.result.solved += 1
         self._write_results()
         if outcome.error:
