@@ -1,6 +1,7 @@
 """A problem with limits is reached only by the limited search (flexbvp.search.limited), whatever
-start it is given: a guess is a guess at the problem without limits, a homotopy to it is refused
-(the barriers would stay at one weight along the path), a planning must be the limited one's."""
+start it is given: a guess is a guess at the problem without limits, solve_by_homotopy to it is
+refused (solver.homotopy on limits.* is the limited search's own), a planning must be the limited
+one's; a sweep's neighbour start goes through the same search."""
 
 from __future__ import annotations
 
@@ -111,20 +112,40 @@ def test_a_move_stopped_short_records_the_widened_limits(limited_problem, monkey
     )
 
 
-def test_a_sweep_point_with_limits_does_not_start_from_its_neighbour(
-    limited_problem, paper_deflection
-):
-    # the neighbour's plan would be continued with the barriers at one weight: the point is
-    # solved by the limited search instead, and says why
+def test_a_sweep_point_with_limits_starts_from_its_neighbour(limited_problem, paper_deflection):
+    # only the limit differs, and the neighbour's plan is the optimum without limits: the
+    # point's problem without limits is solved from it, then the limit reached as always
     from flexbvp.sweep.point import Neighbour, PointTask, _solve
 
     bound = CASE["limits"]["torque"][0]
     neighbour = Neighbour(
-        "p0", {"limits.torque[0]": 1.1 * bound}, paper_deflection.mesh, paper_deflection.y_mesh
+        "p0", {"limits.torque[0]": 1.3 * bound}, paper_deflection.mesh, paper_deflection.y_mesh
     )
     task = PointTask("p1", {"limits.torque[0]": bound}, limited_problem.to_dict(), "", neighbour)
     solution, start, neighbour_id = _solve(limited_problem, task)
-    assert start.startswith("cold (neighbour start: limits:") and neighbour_id == "p0"
+    assert (start, neighbour_id) == ("neighbour", "p0")
     assert solution.success, solution.message
     assert solution.smoothing["reached"] == solution.smoothing["target"]
     assert solution.cost["total"] == pytest.approx(CASE["cost"], rel=1e-5)
+
+
+def test_a_sweep_point_whose_other_fields_differ_too_is_solved_cold(
+    limited_problem, paper_deflection
+):
+    from flexbvp.sweep.point import Neighbour, PointTask, _solve
+
+    bound = CASE["limits"]["torque"][0]
+    values = {"limits.torque[0]": 1.3 * bound, "robot.payload.mass": 0.0}
+    neighbour = Neighbour("p0", values, paper_deflection.mesh, paper_deflection.y_mesh)
+    asked = {"limits.torque[0]": bound, "robot.payload.mass": 0.01}
+    problem = dataclasses.replace(
+        limited_problem,
+        robot=dataclasses.replace(
+            limited_problem.robot,
+            payload=dataclasses.replace(limited_problem.robot.payload, mass=0.01),
+        ),
+    )
+    task = PointTask("p1", asked, problem.to_dict(), "", neighbour)
+    solution, start, neighbour_id = _solve(problem, task)
+    assert start == "cold (neighbour start: fields other than the limits differ)"
+    assert neighbour_id == "p0" and solution.success, solution.message

@@ -246,7 +246,7 @@ class _LimitedPath:
             f"{item.label} [{m.lower:.6g}, {m.upper:.6g}]"
             for item, m in zip(self.items, at, strict=True)
         )
-        return self._result(
+        solution = self._result(
             self.base.at(items=at),
             moved.solution,
             # the smoothing never started: the limits were not reached
@@ -255,6 +255,19 @@ class _LimitedPath:
             f"the limits could not be moved to the asked values (the last reached: {where}); "
             "they may be too tight to be met",
         )
+        # the plan kept is the one at the tightest limits reached: say how far it is from the
+        # asked ones, limit by limit
+        excess = {
+            item: item.excess(values) for item, values in reached(self.items, solution).items()
+        }
+        beyond = ", ".join(
+            f"{item.label} by {value:.4g} ({value / item.size:.3g} of its size)"
+            for item, value in excess.items()
+            if value > 0
+        )
+        if beyond:
+            solution.message += f"; the plan kept, at the tightest limits reached, leaves {beyond}"
+        return solution
 
     def move_at_target(self, plan, start: tuple[LimitItem, ...]) -> Solution:
         """The limits moved linearly from ``start`` to the asked ones at ``eps`` =

@@ -180,7 +180,7 @@ def from_limited_neighbour(problem, options, neighbour: Neighbour, changed):
     from ..search.solve import solve
 
     if not all(is_limit(path) for path in changed):
-        why = "fields other than the limits differ (a homotopy to a problem with limits)"
+        why = "fields other than the limits differ"
         return None, why, ""
     smoothing = neighbour.smoothing
     plan = (neighbour.t, neighbour.y)

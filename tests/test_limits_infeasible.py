@@ -1,0 +1,59 @@
+"""A limit no plan can keep, through the command line: exit 1, a message naming the limit, and
+the plan at the tightest limits reached written with its violation in summary.json.
+
+Problem 1's tip follows x = 2 cos t, so at t = 1 s it moves at |x'| = 2 sin 1 = 1.68 m/s. The
+rigid tip (the paper's task point) is x = L1 cos th1 + L2 cos(th1 + th2), so |x'| <= (L1 + L2)
+|th1'| + L2 |th2'| = 6 |th1'| + 4 |th2'| m: with both joint rates at most 0.01 rad/s the tip moves
+at most 0.1 m/s, and no motion follows the path.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+from flexbvp.examples import example_text
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_joint_rates_too_low_for_the_path_end_in_exit_1_with_the_plan_written(tmp_path):
+    document = yaml.safe_load(example_text("paper-deflection"))
+    document["limits"] = {"joint_velocity": [0.01, 0.01]}
+    path = tmp_path / "problem.yaml"
+    path.write_text(yaml.safe_dump(document), encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    run = subprocess.run(
+        [sys.executable, "-m", "flexbvp", "solve", str(path), "-o", "out", "--no-plots"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        check=False,
+        timeout=1200,
+    )
+    assert run.returncode == 1, run.stderr
+    assert "Traceback" not in run.stderr
+    out = tmp_path / "out"
+    assert {"summary.json", "trajectory.csv", "solution.npz", "report.md"} <= {
+        p.name for p in out.iterdir()
+    }
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    assert summary["success"] is False
+    message = summary["message"]
+    assert message.startswith("the limits could not be moved to the asked values")
+    for label in ("limits.joint_velocity.0", "limits.joint_velocity.1"):
+        assert label in message and label in run.stderr
+    # the plan kept says how far it leaves each limit, and summary.json has the same figures
+    assert "the plan kept, at the tightest limits reached, leaves limits.joint_velocity.0 by" in (
+        message
+    )
+    items = summary["limits"]["items"]
+    assert [item["kind"] for item in items] == ["joint_velocity", "joint_velocity"]
+    # by the bound above, some joint rate must exceed 1.68 / 10 m = 0.168 rad/s somewhere
+    assert max(item["violation"] for item in items) >= 0.168 - 0.01
