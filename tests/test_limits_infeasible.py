@@ -49,6 +49,8 @@ def test_joint_rates_too_low_for_the_path_end_in_exit_1_with_the_plan_written(tm
     assert message.startswith("the limits could not be moved to the asked values")
     for label in ("limits.joint_velocity.0", "limits.joint_velocity.1"):
         assert label in message and label in run.stderr
+    # the warning on the terminal is the whole message, the plan's violation included
+    assert f"warning: the solver did not converge: {message}" in run.stderr
     # the plan kept says how far it leaves each limit, and summary.json has the same figures
     assert "the plan kept, at the tightest limits reached, leaves limits.joint_velocity.0 by" in (
         message

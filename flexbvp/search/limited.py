@@ -111,13 +111,25 @@ def solve_with_limits(
     solution = path.smooth(moved.solution)
     beyond = _beyond(ocp.items, solution) if solution.success else {}
     if beyond:
-        solution.success = False
-        solution.status = STATUS_LIMITS
-        solution.message = "the plan leaves " + ", ".join(
-            f"{item.label} by {value:.3g} ({value / item.size:.2g} of its size)"
-            for item, value in beyond.items()
+        failed(
+            solution,
+            "the plan leaves "
+            + ", ".join(
+                f"{item.label} by {value:.3g} ({value / item.size:.2g} of its size)"
+                for item, value in beyond.items()
+            ),
         )
     return solution
+
+
+def failed(solution: Solution, message: str) -> None:
+    """``solution`` marked as a failure of the limits (:data:`STATUS_LIMITS`) with ``message``,
+    its diagnostics' warning restated (they were drawn up with the solve's own message)."""
+    said = f"the solver did not converge: {solution.message}"
+    solution.success, solution.status, solution.message = False, STATUS_LIMITS, message
+    warnings = [w for w in solution.diagnostics.warnings if w != said]
+    warnings.append(f"the solver did not converge: {message}")
+    solution.diagnostics = dataclasses.replace(solution.diagnostics, warnings=tuple(warnings))
 
 
 def solve_limits_from_plan(
@@ -147,10 +159,9 @@ def solve_limits_from_plan(
     solution = path.move_at_target(plan, start)
     beyond = _beyond(ocp.items, solution) if solution.success else {}
     if beyond:
-        solution.success = False
-        solution.status = STATUS_LIMITS
-        solution.message = "the plan leaves " + ", ".join(
-            f"{item.label} by {value:.3g}" for item, value in beyond.items()
+        failed(
+            solution,
+            "the plan leaves " + ", ".join(f"{i.label} by {v:.3g}" for i, v in beyond.items()),
         )
     return solution
 
@@ -266,7 +277,11 @@ class _LimitedPath:
             if value > 0
         )
         if beyond:
-            solution.message += f"; the plan kept, at the tightest limits reached, leaves {beyond}"
+            failed(
+                solution,
+                f"{solution.message}; the plan kept, at the tightest limits reached, leaves "
+                f"{beyond}",
+            )
         return solution
 
     def move_at_target(self, plan, start: tuple[LimitItem, ...]) -> Solution:
