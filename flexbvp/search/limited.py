@@ -108,8 +108,12 @@ def solve_with_limits(
         done = 2.0
     if not (moved.success and moved.parameter == done):
         return path.stopped_moving(moved)
-    solution = path.smooth(moved.solution)
-    beyond = _beyond(ocp.items, solution) if solution.success else {}
+    return _checked(ocp.items, path.smooth(moved.solution))
+
+
+def _checked(items, solution: Solution) -> Solution:
+    """``solution``, a failure if it leaves a limit (:func:`_beyond`)."""
+    beyond = _beyond(items, solution) if solution.success else {}
     if beyond:
         failed(
             solution,
@@ -140,10 +144,11 @@ def solve_limits_from_plan(
 
     ``plan`` is the neighbour's ``(t, y)`` and ``smoothing`` its record (``Solution.smoothing``,
     ``summary.json["limits"]["smoothing"]``), the smoothing driven to its end. The problem without
-    limits is then the neighbour's too, and so is the barriers' ``cost_scale``: the limits move
-    linearly from the neighbour's ``solved_limits`` to the asked ones at ``eps`` =
-    :data:`EPS_TARGET`, each step warm-started, with no problem without limits solved and no
-    smoothing. The result is checked as :func:`solve_with_limits` checks its own.
+    limits is then the neighbour's too, and so is the barriers' ``cost_scale``: with no problem
+    without limits solved, the limits move linearly from the neighbour's ``solved_limits`` to
+    the asked ones at ``eps`` = :data:`EPS_START`, each step warm-started (the first from the
+    neighbour's plan at the end of its smoothing), then ``eps`` is driven to its target as in
+    :func:`solve_with_limits`, and the result checked as there.
     """
     began = time.perf_counter()
     planning = build(problem, note_sink(events))
@@ -156,14 +161,10 @@ def solve_limits_from_plan(
             (item, solved.get(item.label, (item.lower, item.upper))) for item in ocp.items
         )
     )
-    solution = path.move_at_target(plan, start)
-    beyond = _beyond(ocp.items, solution) if solution.success else {}
-    if beyond:
-        failed(
-            solution,
-            "the plan leaves " + ", ".join(f"{i.label} by {v:.3g}" for i, v in beyond.items()),
-        )
-    return solution
+    moved = path.move_from(plan, start)
+    if not (moved.success and moved.parameter == 2.0):
+        return path.stopped_moving(moved)
+    return _checked(ocp.items, path.smooth(moved.solution))
 
 
 def _side(recorded, asked: float) -> float:
@@ -284,46 +285,12 @@ class _LimitedPath:
             )
         return solution
 
-    def move_at_target(self, plan, start: tuple[LimitItem, ...]) -> Solution:
-        """The limits moved linearly from ``start`` to the asked ones at ``eps`` =
-        ``EPS_TARGET``, from ``plan`` (``(t, y)``, the solution at ``start``), to the solve's
-        own tolerance (:func:`solve_limits_from_plan`)."""
-        target = self.planning.ocp.at(eps=EPS_TARGET, cost_scale=self.base.cost_scale)
-
-        def items_at(p: float) -> tuple[LimitItem, ...]:
-            s = min(1.0, max(0.0, p - 1.0))
-            return tuple(
-                dataclasses.replace(
-                    item,
-                    lower=_between(first.lower, item.lower, s),
-                    upper=_between(first.upper, item.upper, s),
-                )
-                for first, item in zip(start, self.items, strict=True)
-            )
-
-        moved = continuation(
-            lambda p: self.planned(target.at(items=items_at(p))).bvp(1.0),
-            1.0,
-            2.0,
-            *plan,
-            # small steps in s (measured: a first step straight to the point's limits costs
-            # more than it saves, benchmarks/results/sweep_limits.md)
-            self.settings.replace(policy=HOMOTOPY_POLICY),
-            events=self.events,
-        )
-        self.steps += [("homotopy", step) for step in moved.steps]
-        p = moved.parameter if moved.parameter is not None else 1.0
-        return self._result(
-            target.at(items=items_at(p)),
-            moved.solution,
-            {**self._record(EPS_TARGET), "start": EPS_TARGET, "steps": 0},
-            moved.success and p == 2.0,
-            "the limits could not be moved from the neighbour's plan to the asked ones (the "
-            f"last reached: {self._where(items_at(p))})",
-        )
-
-    def _where(self, items) -> str:
-        return ", ".join(f"{item.label} [{item.lower:.6g}, {item.upper:.6g}]" for item in items)
+    def move_from(self, plan, start: tuple[LimitItem, ...]):
+        """The continuation in the limits at ``EPS_START`` from ``start`` to the asked ones,
+        linearly in ``s`` (``p = 1 + s``), from ``plan`` (``(t, y)``): a plan of the same
+        problem at the limits ``start`` (:func:`solve_limits_from_plan`)."""
+        self.leg_items, self.leg_start = (lambda p: between_items(start, self.items, p - 1.0)), 1.0
+        return self._continue(*plan, 2.0, "homotopy", policy=HOMOTOPY_POLICY)
 
     def smooth(self, guess) -> Solution:
         """``smooth_out`` in ``eps`` from ``EPS_START`` to ``EPS_TARGET`` at the asked limits."""
@@ -427,15 +394,7 @@ class LimitHomotopy:
         self.start = tuple(start)
 
     def items_at(self, s: float) -> tuple[LimitItem, ...]:
-        s = min(1.0, max(0.0, s))
-        return tuple(
-            dataclasses.replace(
-                item,
-                lower=_between(first.lower, item.lower, s),
-                upper=_between(first.upper, item.upper, s),
-            )
-            for first, item in zip(self.start, self.asked, strict=True)
-        )
+        return between_items(self.start, self.asked, s)
 
     def describe(self, s: float) -> str:
         """The limits that move, at ``s``: ``limits.torque.0 [-63.2, 63.2]``."""
@@ -444,6 +403,20 @@ class LimitHomotopy:
             for item, first, end in zip(self.items_at(s), self.start, self.asked, strict=True)
             if (first.lower, first.upper) != (end.lower, end.upper)
         )
+
+
+def between_items(start, end, s: float) -> tuple[LimitItem, ...]:
+    """The limits ``end`` with each bound moved linearly from ``start``'s (s = 0) to their own
+    (s = 1)."""
+    s = min(1.0, max(0.0, s))
+    return tuple(
+        dataclasses.replace(
+            item,
+            lower=_between(first.lower, item.lower, s),
+            upper=_between(first.upper, item.upper, s),
+        )
+        for first, item in zip(start, end, strict=True)
+    )
 
 
 def _between(start: float, end: float, s: float) -> float:
