@@ -407,3 +407,16 @@ def test_the_errors_quoted_in_the_limits_section_are_what_check_prints(
     quoted = _limits_section_of_the_docs()
     for line in errors:
         assert line in quoted
+
+
+def test_the_schema_lets_only_a_limits_field_leave_out_from():
+    import jsonschema
+
+    from flexbvp.config.json_schema import problem_schema
+
+    validator = jsonschema.Draft202012Validator(problem_schema())
+    limits = {"torque": [5, None]}
+    assert validator.is_valid(paper(limits, homotopy=[{"path": "limits.torque[0]"}]))
+    assert not validator.is_valid(paper(limits, homotopy=[{"path": "robot.payload.mass"}]))
+    both = [{"path": "robot.payload.mass", "from": 0.1}]
+    assert validator.is_valid(paper(limits, homotopy=both))
