@@ -373,7 +373,6 @@ class LimitHomotopy:
 
     def __init__(self, items: tuple[LimitItem, ...], homotopy, over: dict[LimitItem, float]):
         self.asked, self.steps = items, homotopy.steps
-        self.paths = tuple(field.path for field in homotopy.fields)
         default = {
             item: item.widened(1.0 + (1.0 + _START_MARGIN) * value / item.size)
             for item, value in over.items()
