@@ -8,7 +8,10 @@ the design"). The path:
 2. when its optimum keeps every limit, it is the limited problem's optimum too (it is feasible
    and optimal for a larger set of motions), returned unchanged;
 3. otherwise, at a moderate ``eps``, a continuation in the limits themselves, from just beyond
-   what the unconstrained optimum reached down to the asked values, warm-started from it;
+   what the unconstrained optimum reached down to the asked values, warm-started from it; with
+   ``solver.homotopy`` on limits (``limits.torque[0]``), the listed limits start at their
+   ``from`` values instead (:class:`LimitHomotopy`) and move linearly to the asked ones, reached
+   first, like the asked values, from beyond the unconstrained optimum when it goes past them;
 4. then :func:`~flexbvp.solvers.smoothing.smooth_out` in ``eps`` down to :data:`EPS_TARGET`.
 
 A continuation that stopped short (the limits not reached, or ``eps`` not driven to its
@@ -25,6 +28,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from ..config.paths import field_path
 from ..config.schema import Limits
 from ..diagnostics import STATUS_LIMITS
 from ..events import Note, Sink, emit, note_sink
@@ -35,6 +39,7 @@ from ..planner import Planning, build
 from ..solution import Solution, SolverStats
 from ..solvers.continuation import continuation
 from ..solvers.smoothing import SmoothingSchedule, smooth_out
+from .homotopy import HOMOTOPY_POLICY
 
 #: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
 #: optimum's cost per second), and where the smoothing ends. Measured on problem 1
@@ -61,7 +66,15 @@ def solve_with_limits(
     the search of a problem without limits; ``planning``, when given, is ``build(problem)``
     already at hand (not rebuilt)."""
     began = time.perf_counter()
-    free = solve_free(dataclasses.replace(problem, limits=Limits()))
+    homotopy = problem.solver.homotopy
+    if homotopy is not None and not all(is_limit(f.path) for f in homotopy.fields):
+        homotopy = None  # a homotopy in other fields: the problem without limits takes it
+    free_problem = dataclasses.replace(problem, limits=Limits())
+    if homotopy is not None:
+        free_problem = dataclasses.replace(
+            free_problem, solver=dataclasses.replace(problem.solver, homotopy=None)
+        )
+    free = solve_free(free_problem)
     if planning is None:
         planning = build(problem, note_sink(events))
     free.problem = problem
@@ -77,6 +90,8 @@ def solve_with_limits(
     over = {item: value for item, value in excess.items() if value >= 0}
     if not over:
         kept = "every limit holds on the optimum without limits: it is the optimum with them"
+        if homotopy is not None:
+            kept += " (the homotopy in the limits was not needed)"
         emit(events, Note(f"limits: {kept}"))
         free.diagnostics = dataclasses.replace(
             free.diagnostics, notes=(*free.diagnostics.notes, kept)
@@ -85,19 +100,78 @@ def solve_with_limits(
     named = ", ".join(f"{item.label} (by {value:.4g})" for item, value in over.items())
     emit(events, Note(f"limits: the optimum without limits goes beyond {named}"))
     path = _LimitedPath(planning, options, events, began, free.cost["total"] / ocp.t_final)
-    moved = path.move(free, over)
-    if not (moved.success and moved.parameter == 1.0):
+    if homotopy is None:
+        moved = path.move(free, over)
+        done = 1.0
+    else:
+        moved = path.move_by_homotopy(free, over, LimitHomotopy(ocp.items, homotopy, over))
+        done = 2.0
+    if not (moved.success and moved.parameter == done):
         return path.stopped_moving(moved)
-    solution = path.smooth(moved.solution)
-    beyond = _beyond(ocp.items, solution) if solution.success else {}
+    return _checked(ocp.items, path.smooth(moved.solution))
+
+
+def _checked(items, solution: Solution) -> Solution:
+    """``solution``, a failure if it leaves a limit (:func:`_beyond`)."""
+    beyond = _beyond(items, solution) if solution.success else {}
     if beyond:
-        solution.success = False
-        solution.status = STATUS_LIMITS
-        solution.message = "the plan leaves " + ", ".join(
-            f"{item.label} by {value:.3g} ({value / item.size:.2g} of its size)"
-            for item, value in beyond.items()
+        failed(
+            solution,
+            "the plan leaves "
+            + ", ".join(
+                f"{item.label} by {value:.3g} ({value / item.size:.2g} of its size)"
+                for item, value in beyond.items()
+            ),
         )
     return solution
+
+
+def failed(solution: Solution, message: str) -> None:
+    """``solution`` marked as a failure of the limits (:data:`STATUS_LIMITS`) with ``message``,
+    its diagnostics' warning restated (they were drawn up with the solve's own message)."""
+    said = f"the solver did not converge: {solution.message}"
+    solution.success, solution.status, solution.message = False, STATUS_LIMITS, message
+    warnings = [w for w in solution.diagnostics.warnings if w != said]
+    warnings.append(f"the solver did not converge: {message}")
+    solution.diagnostics = dataclasses.replace(solution.diagnostics, warnings=tuple(warnings))
+
+
+def solve_limits_from_plan(
+    problem, options: SolveOptions, events: Sink | None, plan, smoothing: dict
+) -> Solution:
+    """``problem`` (with limits) from a plan of the same problem at other limits: a sweep's
+    neighbour, whose problem differs from this one only in the limits' values.
+
+    ``plan`` is the neighbour's ``(t, y)`` and ``smoothing`` its record (``Solution.smoothing``,
+    ``summary.json["limits"]["smoothing"]``), the smoothing driven to its end. The problem without
+    limits is then the neighbour's too, and so is the barriers' ``cost_scale``: with no problem
+    without limits solved, the limits move linearly from the neighbour's ``solved_limits`` to
+    the asked ones at ``eps`` = :data:`EPS_START`, each step warm-started (the first from the
+    neighbour's plan at the end of its smoothing), then ``eps`` is driven to its target as in
+    :func:`solve_with_limits`, and the result checked as there.
+    """
+    began = time.perf_counter()
+    planning = build(problem, note_sink(events))
+    ocp: LimitedProblem = planning.ocp
+    path = _LimitedPath(planning, options, events, began, float(smoothing["cost_scale"]))
+    solved = smoothing.get("solved_limits") or {}
+    start = tuple(
+        dataclasses.replace(item, lower=_side(lower, item.lower), upper=_side(upper, item.upper))
+        for item, (lower, upper) in (
+            (item, solved.get(item.label, (item.lower, item.upper))) for item in ocp.items
+        )
+    )
+    moved = path.move_from(plan, start)
+    if not (moved.success and moved.parameter == 2.0):
+        return path.stopped_moving(moved)
+    return _checked(ocp.items, path.smooth(moved.solution))
+
+
+def _side(recorded, asked: float) -> float:
+    """A side of a recorded bound (None: open), as the limit's item holds it."""
+    if recorded is None:
+        return -np.inf if asked < 0 else np.inf
+    return float(recorded)
 
 
 class _LimitedPath:
@@ -113,46 +187,78 @@ class _LimitedPath:
         )
         self.widening: dict[LimitItem, float] = {}
         self.steps: list = []
+        # the limits at the continuation's parameter, of the leg that runs (or ran last)
+        self.leg_items: Callable[[float], tuple[LimitItem, ...]] = self.items_at
+        self.leg_start = 1.0
 
     def planned(self, limited: LimitedProblem) -> Planning:
         return dataclasses.replace(self.planning, ocp=limited)
 
     def items_at(self, p: float) -> tuple[LimitItem, ...]:
         """The limits at continuation parameter ``p``: each one the free optimum went beyond
-        widened by ``min(p, its start)``, the others as asked."""
+        widened by ``min(p, its start)``, the others at the move's target."""
         return tuple(
             item.widened(min(p, self.widening[item])) if item in self.widening else item
-            for item in self.items
+            for item in self.target
         )
 
-    def move(self, free: Solution, over: dict[LimitItem, float]):
+    def move(self, free: Solution, over: dict[LimitItem, float], target=None):
         """The continuation in the limits at ``EPS_START``, from beyond what ``free`` reached
-        (by ``_START_MARGIN`` of the excess) down to the asked values (``p = 1``)."""
+        (by ``_START_MARGIN`` of the excess) down to ``target`` (default: the asked limits),
+        at ``p = 1``."""
+        self.target = self.items if target is None else target
         self.widening = {
             item: 1.0 + (1.0 + _START_MARGIN) * value / item.size for item, value in over.items()
         }
-        self.start = max(self.widening.values())
+        self.leg_items, self.leg_start = self.items_at, max(self.widening.values())
+        return self._continue(free.mesh, free.y_mesh, 1.0, "limits")
+
+    def move_by_homotopy(self, free: Solution, over, homotopy: LimitHomotopy):
+        """``solver.homotopy`` on limits: to its start limits (by :meth:`move`, when ``free``
+        goes beyond them), then linearly in ``s`` to the asked ones, at ``p = 1 + s``."""
+        start = homotopy.items_at(0.0)
+        beyond = {
+            item: value
+            for item, value in (
+                (item, item.excess(values)) for item, values in reached(start, free).items()
+            )
+            if value >= 0
+        }
+        t, y = free.mesh, free.y_mesh
+        if beyond:
+            emit(self.events, Note(f"limits: to the homotopy's start, {homotopy.describe(0.0)}"))
+            first = self.move(free, beyond, target=start)
+            if not (first.success and first.parameter == 1.0):
+                return first
+            t, y = first.solution.t, first.solution.y
+        self.leg_items, self.leg_start = (lambda p: homotopy.items_at(p - 1.0)), 1.0
+        steps = homotopy.steps
+        schedule = "auto" if steps == "auto" else tuple(1.0 + k / steps for k in range(1, steps))
+        emit(self.events, Note(f"limits: homotopy from {homotopy.describe(0.0)}"))
+        return self._continue(t, y, 2.0, "homotopy", schedule=schedule, policy=HOMOTOPY_POLICY)
+
+    def _continue(self, t, y, end: float, phase: str, **settings):
         moved = continuation(
-            lambda p: self.planned(self.base.at(items=self.items_at(p))).bvp(1.0),
-            self.start,
-            1.0,
-            free.mesh,
-            free.y_mesh,
+            lambda p: self.planned(self.base.at(items=self.leg_items(p))).bvp(1.0),
+            self.leg_start,
+            end,
+            t,
+            y,
             # only a way to the smoothing's start: solved to the loose tolerance
-            self.settings.loosened(),
+            self.settings.loosened().replace(**settings),
             events=self.events,
         )
-        self.steps += [("limits", step) for step in moved.steps]
+        self.steps += [(phase, step) for step in moved.steps]
         return moved
 
     def stopped_moving(self, moved) -> Solution:
         p = moved.parameter
-        at = self.items_at(p if p is not None else self.start)
+        at = self.leg_items(p if p is not None else self.leg_start)
         where = ", ".join(
             f"{item.label} [{m.lower:.6g}, {m.upper:.6g}]"
             for item, m in zip(self.items, at, strict=True)
         )
-        return self._result(
+        solution = self._result(
             self.base.at(items=at),
             moved.solution,
             # the smoothing never started: the limits were not reached
@@ -161,6 +267,30 @@ class _LimitedPath:
             f"the limits could not be moved to the asked values (the last reached: {where}); "
             "they may be too tight to be met",
         )
+        # the plan kept is the one at the tightest limits reached: say how far it is from the
+        # asked ones, limit by limit
+        excess = {
+            item: item.excess(values) for item, values in reached(self.items, solution).items()
+        }
+        beyond = ", ".join(
+            f"{item.label} by {value:.4g} ({value / item.size:.3g} of its size)"
+            for item, value in excess.items()
+            if value > 0
+        )
+        if beyond:
+            failed(
+                solution,
+                f"{solution.message}; the plan kept, at the tightest limits reached, leaves "
+                f"{beyond}",
+            )
+        return solution
+
+    def move_from(self, plan, start: tuple[LimitItem, ...]):
+        """The continuation in the limits at ``EPS_START`` from ``start`` to the asked ones,
+        linearly in ``s`` (``p = 1 + s``), from ``plan`` (``(t, y)``): a plan of the same
+        problem at the limits ``start`` (:func:`solve_limits_from_plan`)."""
+        self.leg_items, self.leg_start = (lambda p: between_items(start, self.items, p - 1.0)), 1.0
+        return self._continue(*plan, 2.0, "homotopy", policy=HOMOTOPY_POLICY)
 
     def smooth(self, guess) -> Solution:
         """``smooth_out`` in ``eps`` from ``EPS_START`` to ``EPS_TARGET`` at the asked limits."""
@@ -226,6 +356,73 @@ class _LimitedPath:
         return solution
 
 
+def is_limit(path: str) -> bool:
+    """Whether a homotopy's field ``path`` names a limit (``limits.torque[0]``)."""
+    return field_path(path)[0] == "limits"
+
+
+class LimitHomotopy:
+    """``solver.homotopy`` on limits: the limits at ``s`` in [0, 1] of the continuation.
+
+    A field names one limit's number: ``limits.torque[0]`` a symmetric bound ``[-v, v]``,
+    ``limits.joint_angle[1][0]`` one side of a range. At ``s = 0`` a listed limit is at its
+    ``from`` (without ``from``: where the search starts it, just beyond what the optimum without
+    limits reached); every other limit that optimum goes beyond starts there too, and the rest
+    are as asked throughout. Each bound moves linearly in ``s`` to the asked one.
+    """
+
+    def __init__(self, items: tuple[LimitItem, ...], homotopy, over: dict[LimitItem, float]):
+        self.asked, self.steps = items, homotopy.steps
+        default = {
+            item: item.widened(1.0 + (1.0 + _START_MARGIN) * value / item.size)
+            for item, value in over.items()
+        }
+        start = [default.get(item, item) for item in items]
+        for field in homotopy.fields:
+            _, kind, index, *side = field_path(field.path)
+            k = next(k for k, item in enumerate(items) if item.kind == kind and item.index == index)
+            if field.start is None:
+                continue
+            value = float(field.start)
+            lower, upper = (-value, value) if not side else (start[k].lower, start[k].upper)
+            if side == [0]:
+                lower = value
+            elif side == [1]:
+                upper = value
+            start[k] = dataclasses.replace(start[k], lower=lower, upper=upper)
+        self.start = tuple(start)
+
+    def items_at(self, s: float) -> tuple[LimitItem, ...]:
+        return between_items(self.start, self.asked, s)
+
+    def describe(self, s: float) -> str:
+        """The limits that move, at ``s``: ``limits.torque.0 [-63.2, 63.2]``."""
+        return ", ".join(
+            f"{item.label} [{item.lower:.6g}, {item.upper:.6g}]"
+            for item, first, end in zip(self.items_at(s), self.start, self.asked, strict=True)
+            if (first.lower, first.upper) != (end.lower, end.upper)
+        )
+
+
+def between_items(start, end, s: float) -> tuple[LimitItem, ...]:
+    """The limits ``end`` with each bound moved linearly from ``start``'s (s = 0) to their own
+    (s = 1)."""
+    s = min(1.0, max(0.0, s))
+    return tuple(
+        dataclasses.replace(
+            item,
+            lower=_between(first.lower, item.lower, s),
+            upper=_between(first.upper, item.upper, s),
+        )
+        for first, item in zip(start, end, strict=True)
+    )
+
+
+def _between(start: float, end: float, s: float) -> float:
+    """Linear from ``start`` (s = 0) to ``end`` (s = 1); an open side stays open."""
+    return end if start == end or s >= 1.0 else start + s * (end - start)
+
+
 def solved_limits(items) -> dict[str, list[float | None]]:
     """``{label: [lower, upper]}`` of ``items`` (None for an open side), as JSON keeps them."""
     return {
@@ -234,13 +431,18 @@ def solved_limits(items) -> dict[str, list[float | None]]:
     }
 
 
+_STEP_FIELD = {"limits": "limit factor", "homotopy": "s", "eps": "eps"}
+
+
 def _step_dict(phase: str, step) -> dict:
     """A step of the path as ``SolverStats.steps`` holds it: at the requested R, in ``phase``
-    ("limits": the factor the moved limits are widened by; "eps": the barriers' weight)."""
+    ("limits": the factor the moved limits are widened by; "homotopy": ``s`` of
+    ``solver.homotopy`` on limits; "eps": the barriers' weight)."""
+    value = float(step.p) - 1.0 if phase == "homotopy" else float(step.p)
     return {
         "R_scale": 1.0,
         "phase": phase,
-        "fields": {"limit factor" if phase == "limits" else "eps": float(step.p)},
+        "fields": {_STEP_FIELD[phase]: value},
         "success": bool(step.success),
         "nodes": int(step.nodes),
         "iterations": int(step.niter),
