@@ -52,6 +52,7 @@ from ..solvers.constraints import (
     affine_barrier_control,
     box_control,
     extended_inverse_penalty,
+    log_barrier,
 )
 from .generated_code import limits_module
 from .problem import OptimalControlProblem, _generated, _points_first
@@ -328,12 +329,7 @@ class LimitedProblem(OptimalControlProblem):
             u[:, boxed] = law.T
             values = u[:, boxed]
             gap_lower, gap_upper = values - lower, upper - values
-        with np.errstate(divide="ignore", invalid="ignore"):
-            log_terms = np.where(np.isfinite(lower), -np.log(gap_lower / sizes), 0.0) + np.where(
-                np.isfinite(upper), -np.log(gap_upper / sizes), 0.0
-            )
-            slopes = 1.0 / gap_upper - 1.0 / gap_lower
-            curvature = 1.0 / gap_upper**2 + 1.0 / gap_lower**2
+        log_terms, slopes, curvature = log_barrier(gap_lower, gap_upper, sizes)
         barrier = self.weight * np.sum(log_terms, axis=1)
         qdd = np.einsum("mqu,mu->mq", P, u) + p0
         nu = np.zeros((m, n))

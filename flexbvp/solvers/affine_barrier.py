@@ -12,10 +12,10 @@ constant to ``phi``: the minimiser, and so this law, does not depend on it, and 
 the two laws are the same function.
 
 Every finite side ``i`` of every limit is a slack ``S_i(u) = e_i + r_i^T u > 0`` (``s_k -
-lower_k`` or ``upper_k - s_k``); an unbounded side is the constant slack 1 (``r_i = 0``), which
-adds nothing to ``phi``'s derivatives. Two stages, each vectorised over the points (arrays are
-held with the points last, so that the sums over a handful of sides and components are sums of
-whole rows):
+lower_k`` or ``upper_k - s_k``); an unbounded side is the constant slack ``inf`` (``r_i = 0``),
+which adds nothing to ``phi``'s derivatives (:func:`flexbvp.solvers.constraints.log_barrier`).
+Two stages, each vectorised over the points (arrays are held with the points last, so that the
+sums over a handful of sides and components are sums of whole rows):
 
 1. **A strictly feasible start.** The least-squares point of the limits' targets (each ``s_k``
    at the unconstrained minimiser, moved a quarter of the way into its interval, or away from
@@ -48,7 +48,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .constraints import affine_barrier_control
+from .constraints import affine_barrier_control, log_barrier_derivatives
 
 __all__ = ["affine_barrier_control_vector"]
 
@@ -236,16 +236,17 @@ def _inverse(A):
 
 class _Sides:
     """Every side of every limit as a slack ``S = e + r^T u`` (lower sides first, then upper),
-    e (p, m) and rows (p, nu, m), with which are finite, shape (p,)."""
+    e (p, m) and rows (p, nu, m), with which are finite, shape (p,). An open side is the
+    constant slack ``inf`` (``r = 0``), the gap :func:`log_barrier_derivatives` takes for a
+    side that adds nothing."""
 
     def __init__(self, a, c, lower, upper, finite=None):
         if finite is None:
             finite = np.concatenate([np.isfinite(lower), np.isfinite(upper)])
             e = np.concatenate([c - lower[:, None], upper[:, None] - c])
             rows = np.concatenate([a, -a])
-            # an unbounded side: the constant slack 1, which adds nothing to phi's derivatives
             a = np.where(finite[:, None, None], rows, 0.0)
-            c = np.where(finite[:, None], e, 1.0)
+            c = np.where(finite[:, None], e, np.inf)
         self.rows, self.e, self.finite = a, c, finite
 
     def at(self, points):
@@ -367,8 +368,9 @@ class _Coordinates:
     independent. Taken from a point ``u_ref`` (coordinates ``z_ref``, slacks ``S_ref``), so
     that nothing is formed from a far vertex of the basis: ``u = u_ref + M (z - z_ref)``,
     every slack ``S = S_ref + T (z - z_ref)`` (a basis side's is its coordinate), and phi's
-    gradient ``M^T (W u + g) - eps T^T (1 / S)``, its Hessian ``M^T W M + eps T^T diag(1 /
-    S^2) T``."""
+    gradient ``M^T (W u + g) + eps sum_k t_k b_k'``, its Hessian ``M^T W M + eps sum_k t_k t_k^T
+    b_k''`` (``t_k`` the limit's row in z, the rows of T its sides' up to sign; ``b_k'``,
+    ``b_k''`` of its gaps by :func:`flexbvp.solvers.constraints.log_barrier_derivatives`)."""
 
     def __init__(self, W, g, u, sides, order_by, S):
         """At ``u`` with slacks ``S``, the basis chosen by the tightness ``order_by``."""
@@ -397,6 +399,13 @@ class _Coordinates:
             self.in_basis[chosen[j, taken], taken] = True
         self.sides = sides
         self.A = _product(np.swapaxes(M, 0, 1), _product(W, M))
+        # each limit's row in z (a_k M: the lower side's, the negative of the upper's), exact
+        # where a side of it is a coordinate
+        K = S.shape[0] // 2
+        self.limit_rows = np.where(sides.finite[:K, None, None], T[:K], -T[K:])
+        for j in range(nu):
+            taken = np.flatnonzero(chosen[j] >= K)
+            self.limit_rows[chosen[j, taken] - K, :, taken] = -T[chosen[j, taken], :, taken]
 
     def u(self, z, points=slice(None)):
         return self.u_ref[:, points] + _times(self.M[..., points], z - self.z_ref[:, points])
@@ -512,11 +521,13 @@ def _newton(coords, eps, may_switch):
     switched = np.zeros(m, bool)
     for _ in range(_MAX_NEWTON):
         zp, T, A = z[:, points], coords.T[..., points], coords.A[..., points]
+        rows = coords.limit_rows[..., points]
         S = coords.slack(zp, points)
-        weighted = T / S[:, None, :]  # the rows of T over their slacks
+        K = rows.shape[0]
+        slope, curvature = log_barrier_derivatives(S[:K], S[K:])
         quadratic = coords.quadratic_gradient(zp, points)
-        gradient = quadratic - eps * np.sum(weighted, axis=0)
-        hessian = A + eps * np.sum(weighted[:, :, None] * weighted[:, None, :], axis=0)
+        gradient = quadratic + eps * _times_transposed(rows, slope)
+        hessian = A + eps * np.sum(curvature[:, None, None] * rows[:, :, None] * rows[:, None], 0)
         step = -_solve(hessian, gradient)
         decrement = -np.sum(gradient * step, axis=0) / eps  # of the self-concordant phi / eps
         rate = _times(T, step)
@@ -534,6 +545,7 @@ def _newton(coords, eps, may_switch):
                 rate[:, damped],
                 eps,
                 limit[damped],
+                coords.sides.finite,
             )
         moved = alpha * step
         z[:, points] = zp + moved
@@ -558,13 +570,14 @@ def _newton(coords, eps, may_switch):
     return z, switched, failed
 
 
-def _line_search(curvature, slope, S, rate, eps, limit):
+def _line_search(curvature, slope, S, rate, eps, limit, finite):
     """The step ``alpha`` in ``(0, limit)`` that minimises phi along the Newton direction,
     ``psi(alpha) = 1/2 alpha^2 curvature + alpha slope - eps sum ln(S_i + alpha rate_i)``
     (``curvature = d^T A d``, ``slope`` the quadratic part's along d): the scalar law of one
     control under
     the limits ``S_i + alpha rate_i > 0``, which finds a minimum next to the boundary at its
     distance from it."""
+    S, rate = S[finite], rate[finite]  # the open sides constrain nothing
     count = S.shape[0]
     alpha, _, _ = affine_barrier_control(
         curvature, slope, rate.T, S.T, np.zeros(count), np.full(count, np.inf), eps

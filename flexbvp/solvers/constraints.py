@@ -50,6 +50,8 @@ __all__ = [
     "box_control",
     "extended_inverse_penalty",
     "inverse_penalty",
+    "log_barrier",
+    "log_barrier_derivatives",
 ]
 
 # Newton on (2) inside a bracket: a few steps from the start below; the bisection fallback
@@ -247,6 +249,51 @@ def inverse_penalty(margin: ArrayLike, eps: float) -> tuple[np.ndarray, np.ndarr
     return eps * inverse, -eps * inverse**2, 2.0 * eps * inverse**3
 
 
+def log_barrier(
+    gap_lower: ArrayLike, gap_upper: ArrayLike, size: ArrayLike = 1.0
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The logarithmic barrier of limits ``lower <= s <= upper`` from their gaps.
+
+    ``b(s) = -ln((s - lower) / size) - ln((upper - s) / size)``, the finite sides only: the
+    barrier of (3) and of :func:`flexbvp.solvers.affine_barrier.affine_barrier_control_vector`,
+    made dimensionless by the limit's ``size`` (which moves no minimiser: it only adds a
+    constant).
+
+    Parameters
+    ----------
+    gap_lower, gap_upper : array_like
+        ``s - lower`` and ``upper - s`` (broadcast together), ``inf`` for an open side, which
+        adds nothing; NaN gives NaN.
+    size : array_like, optional
+        The limit's scale, > 0 (broadcast against the gaps).
+
+    Returns
+    -------
+    value, slope, curvature : ndarray
+        ``b``, ``b'(s) = 1 / gap_upper - 1 / gap_lower`` and ``b''(s) = 1 / gap_upper^2 + 1 /
+        gap_lower^2`` (:func:`log_barrier_derivatives`), elementwise.
+    """
+    low = np.asarray(gap_lower, dtype=float)
+    high = np.asarray(gap_upper, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        value = np.where(low == np.inf, 0.0, -np.log(low / size)) + np.where(
+            high == np.inf, 0.0, -np.log(high / size)
+        )
+    return (value, *log_barrier_derivatives(low, high))
+
+
+def log_barrier_derivatives(
+    gap_lower: ArrayLike, gap_upper: ArrayLike
+) -> tuple[np.ndarray, np.ndarray]:
+    """``b'(s)`` and ``b''(s)`` of :func:`log_barrier` (which do not depend on the size): the
+    part a Newton iteration on the control law needs at every step, without the logarithms."""
+    with np.errstate(divide="ignore"):
+        return (
+            1.0 / gap_upper - 1.0 / gap_lower,
+            1.0 / np.square(gap_upper) + 1.0 / np.square(gap_lower),
+        )
+
+
 def affine_barrier_control(
     weight: ArrayLike,
     gradient: ArrayLike,
@@ -363,10 +410,7 @@ class _AffineLaw:
 
     def derivative(self, d_high, d_low):
         """The barrier's ``phi'`` and ``phi''`` terms from the distances to the ends."""
-        gap_down, gap_up = self.gaps(d_high, d_low)
-        with np.errstate(divide="ignore"):
-            slope = 1.0 / gap_up - 1.0 / gap_down
-            curvature = 1.0 / gap_up**2 + 1.0 / gap_down**2
+        slope, curvature = log_barrier_derivatives(*self.gaps(d_high, d_low))
         a = self.a
         return self.eps * np.sum(a * slope, axis=1), self.eps * np.sum(a * a * curvature, axis=1)
 
