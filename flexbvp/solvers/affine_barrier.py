@@ -45,6 +45,8 @@ sums over a handful of sides and components are sums of whole rows):
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -64,6 +66,9 @@ _PHASE1_ROUNDS = 60
 # a row adds to a basis when its part outside the span of those before is this large (the
 # coordinates' condition stays moderate: phi's gradient in them is formed without growth)
 _INDEPENDENT = 1e-2
+# Newton steps in u itself for the points where no side is tight (a few from the law without
+# limits; a point not done by then goes the general way)
+_MAX_NEWTON_IN_U = 8
 # rounds of a new basis (the tightest sides at the point reached) for a point
 _BASIS_ROUNDS = 6
 # a side is a coordinate when its slack is below this fraction of the terms it is the sum of
@@ -117,42 +122,85 @@ def affine_barrier_control_vector(
     slack = np.full((2 * K, m), np.nan)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         sides = _Sides(a, c, lower, upper)
-        u0, feasible, unconstrained = _start(W, g, a, c, lower, upper, sides)
-        points = np.flatnonzero(feasible)
-        # the first basis: the sides the law without limits violates most (the likely active
-        # ones); then the tightest at the point reached, whose slacks (formed without
-        # cancellation) carry over
-        slack_at_start = sides.slack(u0)
-        tightest = sides.tightness(unconstrained, sides.slack(unconstrained))
-        for last in [False] * (_BASIS_ROUNDS - 1) + [True]:
-            coords = _Coordinates(
-                W[..., points],
-                g[:, points],
-                u0[:, points],
-                sides.at(points),
-                tightest[:, points],
-                slack_at_start[:, points],
+        unconstrained = -_solve(W, g)
+        tight_there = sides.tightness(unconstrained, sides.slack(unconstrained))
+        feasible = np.zeros(m, bool)
+        # the points where no side is tight: Newton in u itself, most of them done at once
+        loose = np.flatnonzero(np.all(tight_there >= _TIGHT, axis=0))
+        if loose.size:
+            u_loose, S_loose, settled = _newton_in_u(
+                W[..., loose], g[:, loose], unconstrained[:, loose], sides.at(loose), eps
             )
-            z, switched, failed = _newton(coords, eps, may_switch=not last)
-            u[:, points] = coords.u(z)
-            slack[:, points] = coords.final_slack(z)
-            feasible[points[failed]] = False
-            # the points whose tightest sides changed start again from where they are, and so
-            # do those that came a long way: u_ref + M (z - z_ref) resolves u only to the
-            # round-off of the larger of the two terms, a new start at u to that of u
-            far = coords.travelled(z)
-            u0[:, points] = u[:, points]
-            slack_at_start[:, points] = slack[:, points]
-            tightest[:, points] = sides.at(points).tightness(u[:, points], slack[:, points])
-            points = points[(switched | far) & ~failed]
-            if points.size == 0:
-                break
+            done = loose[settled]
+            u[:, done], slack[:, done] = u_loose[:, settled], S_loose[:, settled]
+            feasible[done] = True
+        rest = np.flatnonzero(~feasible)
+        if rest.size:
+            feasible[rest] = _solve_in_slacks(
+                W[..., rest],
+                g[:, rest],
+                a[..., rest],
+                c[:, rest],
+                lower,
+                upper,
+                sides.at(rest),
+                unconstrained[:, rest],
+                tight_there[:, rest],
+                eps,
+                u,
+                slack,
+                rest,
+            )
         u[:, ~feasible] = np.nan
     gap_lower = np.where(np.isfinite(lower)[:, None], slack[:K], np.inf)
     gap_upper = np.where(np.isfinite(upper)[:, None], slack[K:], np.inf)
     bad = ~feasible
     gap_lower[:, bad], gap_upper[:, bad] = np.nan, np.nan
     return u.T.copy(), gap_lower.T.copy(), gap_upper.T.copy()
+
+
+def _solve_in_slacks(
+    W, g, a, c, lower, upper, sides, unconstrained, tight_there, eps, u, slack, into
+):
+    """Stages 1 and 2 at the points where a side is tight: writes ``u`` and the slacks into
+    columns ``into`` of ``u`` and ``slack``; returns which points have a feasible control."""
+    u0, slack_at_start, feasible, guessed = _start(
+        W, g, a, c, lower, upper, sides, unconstrained, eps
+    )
+    points = np.flatnonzero(feasible)
+    # the first basis: the tightest sides at a start from the active sides' multipliers, else
+    # the sides the law without limits violates most (the likely active ones); then the
+    # tightest at the point reached, whose slacks (formed without cancellation) carry over
+    tightest = np.where(guessed, sides.tightness(u0, slack_at_start), tight_there)
+    for last in [False] * (_BASIS_ROUNDS - 1) + [True]:
+        if points.size == 0:
+            break
+        coords = _Coordinates(
+            W[..., points],
+            g[:, points],
+            u0[:, points],
+            sides.at(points),
+            tightest[:, points],
+            slack_at_start[:, points],
+        )
+        may_switch = np.full(points.size, not last)
+        z, switched, failed = _newton(coords, eps, may_switch)
+        # those that came a long way start again from where they are, in the same basis:
+        # u_ref + M (z - z_ref) resolves u only to the round-off of the larger of the two
+        # terms, a new start at u to that of u
+        far = np.flatnonzero(coords.travelled(z) & ~switched & ~failed)
+        u_reached, S_reached = coords.u(z), coords.final_slack(z)
+        if far.size:
+            again = coords.moved_to(z, far)
+            z_far, switched[far], failed[far] = _newton(again, eps, may_switch[far])
+            u_reached[:, far], S_reached[:, far] = again.u(z_far), again.final_slack(z_far)
+        u[:, into[points]], slack[:, into[points]] = u_reached, S_reached
+        feasible[points[failed]] = False
+        # the points whose tightest sides changed start again from where they are
+        u0[:, points], slack_at_start[:, points] = u_reached, S_reached
+        tightest[:, points] = sides.at(points).tightness(u_reached, S_reached)
+        points = points[switched & ~failed]
+    return feasible
 
 
 def _checked(weight, gradient, slope, offset, lower, upper):
@@ -263,10 +311,9 @@ class _Sides:
         return np.where(self.finite[:, None], S / terms, np.inf)
 
 
-def _start(W, g, a, c, lower, upper, sides):
-    """A strictly feasible ``u`` (nu, m) per point (stage 1), which points have one, and the
-    law without limits."""
-    unconstrained = -_solve(W, g)
+def _start(W, g, a, c, lower, upper, sides, unconstrained, eps):
+    """A strictly feasible ``u`` (nu, m) per point (stage 1), its slacks, which points have
+    one, and which start from the active sides' multipliers (:func:`_active_set_start`)."""
     s = _times(a, unconstrained) + c
     low, high = lower[:, None], upper[:, None]
     finite_low, finite_high = np.isfinite(low), np.isfinite(high)
@@ -289,7 +336,13 @@ def _start(W, g, a, c, lower, upper, sides):
         ridge = 1e-13 * np.max(np.abs(normal), axis=(0, 1)) + np.finfo(float).tiny
         normal = normal + ridge * np.eye(a.shape[1])[..., None]
         u0 += _solve(normal, _times(at, np.nan_to_num(target - s)))
-    inside = np.all(sides.slack(u0) > 0, axis=0)
+    S0 = sides.slack(u0)
+    guess = _active_set_start(W, unconstrained, sides, eps)
+    guessed = np.zeros(u0.shape[1], bool)
+    if guess is not None:
+        taken, u0[:, taken], S0[:, taken] = guess
+        guessed[taken] = True
+    inside = np.all(S0 > 0, axis=0)
     feasible = inside.copy()
     if not np.all(inside):
         todo = np.flatnonzero(~inside)
@@ -301,7 +354,115 @@ def _start(W, g, a, c, lower, upper, sides):
         S, rate = at.slack(found), _times(at.rows, towards)
         room = np.min(np.where(rate < 0, -S / rate, np.inf), axis=0, initial=np.inf)
         u0[:, todo] = found + np.minimum(1.0, 0.9 * room) * towards
-    return np.where(feasible, u0, 0.0), feasible, unconstrained
+        S0[:, todo] = at.slack(u0[:, todo])
+    return np.where(feasible, u0, 0.0), S0, feasible, guessed
+
+
+def _loose(sides, u):
+    """Whether every side at ``u`` is strictly kept and not tight (:meth:`_Sides.tightness`
+    at least :data:`_TIGHT`): no side need be a coordinate there."""
+    return np.all(sides.tightness(u, sides.slack(u)) >= _TIGHT, axis=0)
+
+
+def _newton_in_u(W, g, u, sides, eps):
+    """Newton on (1) in ``u`` itself from the strictly feasible ``u`` (nu, m) of points where
+    no side is tight: the law without limits, which the barrier moves by little, so that a few
+    full steps converge (the first basis of such a point is the unit vectors, with which the
+    Newton iteration in the slacks is this one). Returns ``u``, its slacks and which points
+    settled: converged with no side tight at the end (:func:`_loose`) and not far from the
+    start (the rest go through the iteration in the slacks, from where they are)."""
+    start = u
+    K = sides.rows.shape[0] // 2
+    rows = np.where(sides.finite[:K, None, None], sides.rows[:K], -sides.rows[K:])  # a_k
+    converged = np.zeros(u.shape[1], bool)
+    stuck = np.zeros(u.shape[1], bool)  # needs a damped step: not loose
+    for _ in range(_MAX_NEWTON_IN_U):
+        S = sides.slack(u)
+        slope, curvature = log_barrier_derivatives(S[:K], S[K:])
+        gradient = _times(W, u) + g + eps * _times_transposed(rows, slope)
+        hessian = W + eps * np.sum(curvature[:, None, None] * rows[:, :, None] * rows[:, None], 0)
+        step = -_solve(hessian, gradient)
+        decrement = -np.sum(gradient * step, axis=0) / eps
+        rate = _times(sides.rows, step)
+        limit = np.min(np.where(rate < 0, -S / rate, np.inf), axis=0, initial=np.inf)
+        # the full step only (inside the Dikin ellipsoid): a point that needs a damped one is
+        # not loose and goes the general way
+        stuck |= ~converged & ~((decrement < 0.25) & (limit > 1.0))
+        alpha = np.where(converged | stuck, 0.0, 1.0)
+        moved = alpha * step
+        u = u + moved
+        size = np.max(np.abs(u), axis=0)
+        small = np.all(np.abs(step) <= 4 * _EPS * size, axis=0)
+        converged |= ~stuck & (small | (decrement < 1e-16))
+        if np.all(converged | stuck):
+            break
+    S = sides.slack(u)
+    terms = np.maximum(np.max(np.abs(start), axis=0), np.max(np.abs(u - start), axis=0))
+    settled = converged & ~stuck & _loose(sides, u) & ~(terms > 4 * np.max(np.abs(u), axis=0))
+    return u, S, settled
+
+
+def _active_set_start(W, unconstrained, sides, eps):
+    """Where the law without limits ``u*`` violates sides or comes close to them, a start
+    near the minimiser, from the gaps a one-side model predicts; None where there is none.
+
+    Along ``u = u* + t W^-1 r_i`` (the quadratic's steepest way to move side i's slack
+    ``S_i``, by ``t G_ii``, ``G = R W^-1 R^T``) phi is minimal where the gap ``z`` solves
+    ``z^2 - S_i(u*) z - eps G_ii = 0``:
+
+        z_i = (S_i(u*) + sqrt(S_i(u*)^2 + 4 eps G_ii)) / 2,
+
+    ``eps / nu_i`` for a violated side (``nu_i = -S_i(u*) / G_ii`` its multiplier in the
+    quadratic program), ``S_i(u*)`` for a loose one. The start is ``u* + W^-1 R_V^T nu'``
+    with the tight sides ``V`` (at most nu of them) at those gaps; where the violated sides'
+    multipliers ``nu_V = (R_V W^-1 R_V^T)^-1 (-S_V(u*))`` are all > 0 and the start keeps
+    every other side, the guess of the active sides is right (the KKT conditions), and
+    Newton takes a few steps instead of walking to the boundary in steps of the distance
+    left. Returns ``(points, u, S)`` for the points where that holds."""
+    S = sides.slack(unconstrained)
+    violated = sides.finite[:, None] & ~(S > 0)  # (p, m)
+    tight = sides.finite[:, None] & (sides.tightness(unconstrained, S) < _TIGHT)
+    count = np.sum(tight, axis=0)
+    nu = unconstrained.shape[0]
+    points = np.flatnonzero((count > 0) & (count <= nu))
+    if points.size == 0:
+        return None
+    at = sides.at(points)
+    V, S, u_star = tight[:, points], S[:, points], unconstrained[:, points]
+    violated = violated[:, points]
+    W = W[..., points]
+    p = V.shape[0]
+    X = np.stack([_solve(W, at.rows[i]) for i in range(p)])  # W^-1 r_i, (p, nu, m)
+    G = np.stack([_times(X, at.rows[i]) for i in range(p)])  # r_i^T W^-1 r_j, (p, p, m)
+    along = np.abs(np.einsum("iim->im", G))  # G_ii
+    root = np.sqrt(S * S + 4.0 * eps * along)
+    gap = np.where(S < 0, 2.0 * eps * along / (root - S), 0.5 * (S + root))
+    # a start nearer the boundary than u resolves with digits to spare (here 1e8 units of
+    # the round-off of the terms a slack is formed from) can come out on the wrong side or
+    # cost the iteration its footing: it stays that far in, Newton comes the rest of the way
+    # in the slacks
+    terms = np.abs(at.e) + _times(np.abs(at.rows), np.abs(u_star))
+    gap = np.maximum(gap, 1e8 * _EPS * np.where(np.isfinite(terms), terms, 0.0))
+    pair = V[:, None] & V[None, :]
+    eye = np.eye(p)[..., None]
+    # the tight sides' block, the identity elsewhere (a ridge of round-off size keeps a
+    # point with dependent rows solvable: its multipliers come out wild and fail the tests)
+    G = np.where(pair, G, eye)
+    G = G + 1e-14 * np.max(np.abs(G), axis=(0, 1)) * eye
+    batched = np.moveaxis(G, -1, 0)
+
+    def move(target):
+        """The multipliers that bring the tight sides' slacks from ``S`` to ``target``."""
+        rhs = np.where(V, target - S, 0.0)
+        return np.linalg.solve(batched, rhs.T[..., None])[..., 0].T
+
+    multiplier = move(np.where(violated, 0.0, S))
+    holds = np.all(np.where(violated, multiplier > 0, True), axis=0)
+    u = u_star + _times_transposed(X, move(gap))
+    S_new = at.slack(u)  # not the gaps predicted: a slack must be u's, the basis fixes it
+    holds &= np.all(S_new > 0, axis=0) & np.all(np.isfinite(u), axis=0)
+    taken = np.flatnonzero(holds)
+    return points[taken], u[:, taken], S_new[:, taken]
 
 
 def _phase1(u, sides):
@@ -378,25 +539,20 @@ class _Coordinates:
         rows, e, chosen = _basis(sides, order_by)
         M = _inverse(rows)  # the basis rows' inverse: dz = rows du
         T = _product(sides.rows, M)
-        S_ref = S.copy()
-        naive = e + _times(rows, u)
-        z = naive.copy()
         for j in range(nu):
             points = np.flatnonzero(chosen[j] >= 0)
             side = chosen[j, points]
-            z[j, points] = S[side, points]  # a basis side's coordinate is its slack
             T[side, :, points] = 0.0
             T[side, j, points] = 1.0
-        # u made consistent with the slacks it comes with, which are formed without
-        # cancellation (u itself may carry the round-off of a long way travelled)
-        u = u + _times(M, z - naive)
-        self.z, self.z_ref, self.u_ref, self.S_ref = z, z.copy(), u, S_ref
-        self.M, self.T, self.W, self.g = M, T, W, g
+        self.rows, self.e, self.M, self.T, self.W, self.g = rows, e, M, T, W, g
         self.chosen = chosen
-        self.in_basis = np.zeros(S.shape, bool)  # (p, m): which sides are coordinates
+        # which sides are coordinates, (p, m), and which coordinate each is: (p, nu, m), 1 at
+        # (side, j) where side is coordinate j
+        self.selector = np.zeros(T.shape)
         for j in range(nu):
             taken = np.flatnonzero(chosen[j] >= 0)
-            self.in_basis[chosen[j, taken], taken] = True
+            self.selector[chosen[j, taken], j, taken] = 1.0
+        self.in_basis = np.any(self.selector > 0, axis=1)
         self.sides = sides
         self.A = _product(np.swapaxes(M, 0, 1), _product(W, M))
         # each limit's row in z (a_k M: the lower side's, the negative of the upper's), exact
@@ -406,28 +562,51 @@ class _Coordinates:
         for j in range(nu):
             taken = np.flatnonzero(chosen[j] >= K)
             self.limit_rows[chosen[j, taken] - K, :, taken] = -T[chosen[j, taken], :, taken]
+        self._anchor(u, S)
 
-    def u(self, z, points=slice(None)):
-        return self.u_ref[:, points] + _times(self.M[..., points], z - self.z_ref[:, points])
+    def _anchor(self, u, S):
+        """Take the reference point at ``u`` with slacks ``S``: a basis side's coordinate is
+        its slack, and u is made consistent with those slacks, which are formed without
+        cancellation (u itself may carry the round-off of a long way travelled)."""
+        naive = self.e + _times(self.rows, u)
+        # (the open sides' slacks are inf: out before the selector's zeros meet them)
+        picked = _times_transposed(self.selector, np.where(self.in_basis, S, 0.0))
+        z = np.where(self.chosen >= 0, picked, naive)
+        self.u_ref = u + _times(self.M, z - naive)
+        self.z, self.z_ref, self.S_ref = z, z.copy(), S.copy()
 
-    def slack(self, z, points=slice(None)):
-        S = self.S_ref[:, points] + _times(self.T[..., points], z - self.z_ref[:, points])
+    def at(self, points):
+        """These coordinates at some of the points only (a view for the iteration)."""
+        new = copy.copy(self)
+        for name in _Coordinates._PER_POINT:
+            setattr(new, name, getattr(self, name)[..., points])
+        new.sides = self.sides.at(points)
+        return new
+
+    _PER_POINT = ("rows", "e", "M", "T", "W", "g", "chosen", "in_basis", "selector", "A")
+    _PER_POINT += ("limit_rows", "u_ref", "z_ref", "S_ref", "z")
+
+    def moved_to(self, z, points):
+        """These coordinates at ``points`` with the reference point moved to ``z`` there (the
+        same basis): a point that came a long way starts again from where it is, which
+        resolves u to its own round-off, without choosing its basis again."""
+        new = self.at(points)
+        new._anchor(self.u(z)[:, points], self.final_slack(z)[:, points])
+        return new
+
+    def u(self, z):
+        return self.u_ref + _times(self.M, z - self.z_ref)
+
+    def slack(self, z):
         # a basis side's slack is its coordinate itself, not the reference plus a change
-        chosen = self.chosen[:, points]
-        for j in range(chosen.shape[0]):
-            taken = np.flatnonzero(chosen[j] >= 0)
-            S[chosen[j, taken], taken] = z[j, taken]
-        return S
+        # (the selector's ones and zeros pick it out exactly)
+        S = self.S_ref + _times(self.T, z - self.z_ref)
+        return np.where(self.in_basis, _times(self.selector, z), S)
 
     def final_slack(self, z):
         """The slacks at ``z`` as they are reported: a basis side's its coordinate, every
         other formed from u (which carries less round-off than a long sum of changes)."""
-        S = self.sides.slack(self.u(z))
-        chosen = self.chosen
-        for j in range(chosen.shape[0]):
-            taken = np.flatnonzero(chosen[j] >= 0)
-            S[chosen[j, taken], taken] = z[j, taken]
-        return S
+        return np.where(self.in_basis, _times(self.selector, z), self.sides.slack(self.u(z)))
 
     def travelled(self, z):
         """Whether ``u(z)`` is much smaller than the terms it is formed from."""
@@ -436,31 +615,25 @@ class _Coordinates:
         terms = np.maximum(np.max(np.abs(self.u_ref), axis=0), np.max(np.abs(u - self.u_ref), 0))
         return terms > 4 * size
 
-    def quadratic_gradient(self, z, points):
+    def quadratic_gradient(self, u):
         """``M^T (W u + g)``: the gradient of phi's quadratic part in z."""
-        M, W = self.M[..., points], self.W[..., points]
-        return _times_transposed(M, _times(W, self.u(z, points)) + self.g[:, points])
+        return _times_transposed(self.M, _times(self.W, u) + self.g)
 
-    def tolerance(self, z, points):
+    def tolerance(self, z, u):
         """A step below this (per coordinate) is round-off: relative to a slack coordinate
         itself, relative to the size of ``u`` for a coordinate of ``u``."""
-        size = np.max(np.abs(self.u(z, points)), axis=0)
-        return 4 * _EPS * np.where(self.chosen[:, points] >= 0, np.abs(z), size)
+        size = np.max(np.abs(u), axis=0)
+        return 4 * _EPS * np.where(self.chosen >= 0, np.abs(z), size)
 
-    def switch(self, z, S, points):
+    def switch(self, z, S):
         """Whether the basis is no longer the tight sides at ``z`` (slacks ``S``): a side
         outside it has become tighter (:meth:`_Sides.tightness`) than half the loosest side in
         it (than half of :data:`_TIGHT` where the basis has coordinates of u), or a side in it
         looser than twice :data:`_TIGHT`."""
-        u = self.u(z, points)
-        terms = np.abs(self.sides.e[:, points]) + _times(
-            np.abs(self.sides.rows[..., points]), np.abs(u)
-        )
-        relative = np.where(self.sides.finite[:, None], S / terms, np.inf)
-        in_basis = self.in_basis[:, points]
-        chosen = self.chosen[:, points]
+        relative = self.sides.tightness(self.u(z), S)
+        in_basis = self.in_basis
         loosest = np.max(np.where(in_basis, relative, -np.inf), axis=0, initial=-np.inf)
-        bar = np.where(np.all(chosen >= 0, axis=0), loosest, np.maximum(loosest, _TIGHT))
+        bar = np.where(np.all(self.chosen >= 0, axis=0), loosest, np.maximum(loosest, _TIGHT))
         outside = np.min(np.where(in_basis, np.inf, relative), axis=0, initial=np.inf)
         tighter = outside < 0.5 * bar
         return tighter | (loosest > 2 * _TIGHT)
@@ -509,23 +682,27 @@ def _basis(sides, relative):
 
 def _newton(coords, eps, may_switch):
     """Minimise phi over ``z`` from the strictly feasible ``coords.z``, each point until its
-    step is round-off (or its decrement stops falling at round-off), or, ``may_switch``, until
-    its basis is no longer its tightest sides. Returns ``z``, which points stopped so, and
-    which failed (a start or an iterate not strictly feasible, which round-off can make of a
-    point at the edge of a feasible set without room: such a point gets NaN)."""
+    step is round-off (or its decrement stops falling at round-off), or, where ``may_switch``
+    (per point), until its basis is no longer its tightest sides. Returns ``z``, which points
+    stopped so, and which failed (a start or an iterate not strictly feasible, which round-off
+    can make of a point at the edge of a feasible set without room: such a point gets NaN)."""
     z = coords.z.copy()
     m = z.shape[1]
-    failed = ~(np.all(coords.slack(z) > 0, axis=0) & np.all(np.isfinite(z), axis=0))
-    points = np.flatnonzero(~failed)
-    previous = np.full(m, np.inf)
+    S = coords.slack(z)
+    failed = ~(np.all(S > 0, axis=0) & np.all(np.isfinite(z), axis=0))
     switched = np.zeros(m, bool)
+    points = np.flatnonzero(~failed)
+    view, zp, S = coords.at(points), z[:, points], S[:, points]
+    may_switch = may_switch[points]
+    previous = np.full(points.size, np.inf)
+    if points.size == 0:
+        return z, switched, failed
+    K = coords.limit_rows.shape[0]
     for _ in range(_MAX_NEWTON):
-        zp, T, A = z[:, points], coords.T[..., points], coords.A[..., points]
-        rows = coords.limit_rows[..., points]
-        S = coords.slack(zp, points)
-        K = rows.shape[0]
+        rows, T, A = view.limit_rows, view.T, view.A
         slope, curvature = log_barrier_derivatives(S[:K], S[K:])
-        quadratic = coords.quadratic_gradient(zp, points)
+        u = view.u(zp)
+        quadratic = view.quadratic_gradient(u)
         gradient = quadratic + eps * _times_transposed(rows, slope)
         hessian = A + eps * np.sum(curvature[:, None, None] * rows[:, :, None] * rows[:, None], 0)
         step = -_solve(hessian, gradient)
@@ -548,25 +725,33 @@ def _newton(coords, eps, may_switch):
                 coords.sides.finite,
             )
         moved = alpha * step
-        z[:, points] = zp + moved
-        S_new = coords.slack(z[:, points], points)
-        lost = ~(np.all(S_new > 0, axis=0) & (alpha > 0))
-        failed[points[lost]] = True
-        small = np.all(np.abs(moved) <= coords.tolerance(z[:, points], points), axis=0)
+        zp = zp + moved
+        S = view.slack(zp)
+        lost = ~(np.all(S > 0, axis=0) & (alpha > 0))
+        small = np.all(np.abs(moved) <= view.tolerance(zp, u), axis=0)
         # after a full step from a decrement lambda^2 the next is about lambda^4: below
         # 1e-16, the step just taken left round-off; a decrement that stopped falling near
         # round-off has nothing left to gain either
         converged = (alpha == 1.0) & (decrement < 1e-16)
-        stalled = (decrement < 1e-8) & (decrement > 0.1 * previous[points])
-        previous[points] = decrement
+        stalled = (decrement < 1e-8) & (decrement > 0.1 * previous)
+        previous = decrement
         done = small | converged | stalled | ~(decrement > 0) | lost
-        if may_switch:
-            leave = ~done & coords.switch(z[:, points], S_new, points)
+        if np.any(may_switch):
+            leave = ~done & may_switch & view.switch(zp, S)
             switched[points[leave]] = True
             done |= leave
-        points = points[~done]
-        if points.size == 0:
+        if not np.any(done):
+            continue
+        finished = np.flatnonzero(done)
+        z[:, points[finished]] = zp[:, finished]
+        failed[points[lost]] = True
+        left = np.flatnonzero(~done)
+        if left.size == 0:
             break
+        points, view, zp, S = points[left], view.at(left), zp[:, left], S[:, left]
+        previous, may_switch = previous[left], may_switch[left]
+    else:
+        z[:, points] = zp
     return z, switched, failed
 
 
