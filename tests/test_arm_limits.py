@@ -17,6 +17,7 @@ from pathlib import Path
 import mpmath
 import numpy as np
 import pytest
+from finite_differences import central_differences
 from scipy.optimize import minimize_scalar
 
 from flexbvp import load_example, solve
@@ -128,13 +129,7 @@ def test_torque_gradient_against_finite_differences(problem_1, paper_deflection,
         q, qd = ocp.split(states)
         return np.sum(weights * ocp.arm.torques(q, qd, qdd), axis=0)
 
-    numeric = np.zeros_like(x)
-    for i in range(N):
-        step = 1e-6 * max(1.0, float(np.max(np.abs(x[i]))))
-        up, down = x.copy(), x.copy()
-        up[i] += step
-        down[i] -= step
-        numeric[i] = (weighted_torques(up) - weighted_torques(down)) / (2 * step)
+    numeric = central_differences(weighted_torques, x, floor=1.0)
     assert np.max(np.abs(generated - numeric)) <= 1e-7 * np.max(np.abs(numeric))
 
 
@@ -200,29 +195,10 @@ def test_costate_equation_is_the_minimised_hamiltonians_gradient(
         return _hamiltonian(ocp, t, yy, ocp.control(t, yy))
 
     rhs = ocp.rhs(t, y)
-    numeric = np.zeros_like(y)
-    for i in range(2 * N):
-        step = 1e-6 * max(float(np.max(np.abs(y[i]))), 1e-3)
-        up, down = y.copy(), y.copy()
-        up[i] += step
-        down[i] -= step
-        numeric[i] = (minimised(up) - minimised(down)) / (2 * step)
+    numeric = central_differences(minimised, y, floor=1e-3)
     scale_costates = np.max(np.abs(rhs[N:]), axis=1, keepdims=True)
     np.testing.assert_allclose(rhs[N:], -numeric[:N], rtol=0, atol=1e-5 * np.max(scale_costates))
     np.testing.assert_allclose(rhs[:N], numeric[N:], rtol=1e-6, atol=1e-9)
-
-
-def _central_jacobian(ocp, t, y, relative=1e-6):
-    """``d y' / d y`` by central differences (error ``~ relative^2``)."""
-    jac = np.zeros((y.shape[0],) + y.shape)
-    typical = np.max(np.abs(y), axis=1)
-    for i in range(y.shape[0]):
-        step = relative * max(float(typical[i]), 1e-12)
-        up, down = y.copy(), y.copy()
-        up[i] += step
-        down[i] -= step
-        jac[:, i] = (ocp.rhs(t, up) - ocp.rhs(t, down)) / (2 * step)
-    return jac
 
 
 @pytest.mark.parametrize(
@@ -241,7 +217,8 @@ def test_the_bvp_jacobian_is_exact(problem_1, paper_deflection, limits):
     t, y = paper_deflection.mesh[::20], paper_deflection.y_mesh[:, ::20]
     exact = ocp.rhs_jacobian(t, y)
     scale = np.max(np.abs(exact), axis=(1, 2), keepdims=True) + 1e-300
-    assert np.max(np.abs(exact - _central_jacobian(ocp, t, y)) / scale) < 1e-5
+    numeric = central_differences(lambda yy: ocp.rhs(t, yy), y)
+    assert np.max(np.abs(exact - numeric) / scale) < 1e-5
     # and the forward-difference Jacobian (kept for checks) agrees to its own error
     assert np.max(np.abs(exact - ocp.finite_difference_jacobian(t, y)) / scale) < 1e-3
 

@@ -5,7 +5,8 @@ Each check uses an independent route: for one component the scalar law
 (flexbvp.solvers.constraints.affine_barrier_control, itself checked against a 40-digit bisection
 in tests/test_arm_limits.py); for two the stationarity conditions solved in 40 digits by mpmath
 and SciPy's constrained minimisation of the same function; at eps -> 0 the quadratic program's
-minimiser in closed form (its KKT conditions on every set of active sides).
+minimiser in closed form (its KKT conditions on every set of active sides); its derivative in
+the gradient by central differences of the law against the implicit function theorem.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import itertools
 import mpmath
 import numpy as np
 import pytest
+from finite_differences import central_differences
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
@@ -259,6 +261,30 @@ def test_the_minimiser_is_strictly_feasible_and_stationary(seed, K, eps_exponent
         + eps * np.einsum("mkn,mk->mn", np.abs(a), np.abs(slope))
     )
     assert np.all(np.abs(residual) <= 1e-11 * np.max(size, axis=1, keepdims=True))
+
+
+@pytest.mark.parametrize("eps", [1e-2, 1e-6])
+def test_the_law_moves_with_the_gradient_as_the_implicit_function_theorem_says(eps):
+    # W u + g + eps sum_k a_k b_k'(s_k) = 0 at the minimiser, so du/dg = -H^-1 (H: phi's
+    # Hessian there): the derivative the BVP Jacobian's implicit differentiation relies on,
+    # against central differences of the law itself
+    W, g, a, c, lower, upper = _random_problem(5, 40, 2, 3)
+    u, _, _ = affine_barrier_control_vector(W, g, a, c, lower, upper, eps)
+    solved = np.flatnonzero(~np.isnan(u[:, 0]))
+    W, g, a, c, u = W[solved], g[solved], a[solved], c[solved], u[solved]
+
+    def law(gradient):  # (nu, m) -> (nu, m), the points as columns
+        return affine_barrier_control_vector(W, gradient.T, a, c, lower, upper, eps)[0].T
+
+    # next to a limit du/dg ~ eps and phi's third derivative ~ eps / gap^3: at eps = 1e-6 the
+    # truncation (~ step^2) and the round-off of u over the step (1e-16 |u| / step) balance
+    # near a step of 1e-5 of g, at about 1.5e-5 of du/dg (measured over steps 1e-3 to 1e-7);
+    # -W^-1, the law without limits', is off by its whole size there
+    numeric = central_differences(law, g.T, relative=1e-5)  # [i, j, point] = du_i / dg_j
+    for k in range(len(solved)):
+        hessian = _phi_parts(W[k], g[k], a[k], c[k], lower, upper, eps)[2](u[k])
+        exact = -np.linalg.inv(hessian)
+        assert_allclose(numeric[..., k], exact, rtol=0, atol=1e-4 * np.max(np.abs(exact)))
 
 
 def _quadratic_program_minimiser(W, g, a, c, lower, upper):
