@@ -442,25 +442,50 @@ def _active_set_start(W, unconstrained, sides, eps):
     # cost the iteration its footing: it stays that far in, Newton comes the rest of the way
     # in the slacks
     terms = np.abs(at.e) + _times(np.abs(at.rows), np.abs(u_star))
-    gap = np.maximum(gap, 1e8 * _EPS * np.where(np.isfinite(terms), terms, 0.0))
-    pair = V[:, None] & V[None, :]
+    floor = 1e8 * _EPS * np.where(np.isfinite(terms), terms, 0.0)
+    gap = np.maximum(gap, floor)
     eye = np.eye(p)[..., None]
-    # the tight sides' block, the identity elsewhere (a ridge of round-off size keeps a
-    # point with dependent rows solvable: its multipliers come out wild and fail the tests)
-    G = np.where(pair, G, eye)
-    G = G + 1e-14 * np.max(np.abs(G), axis=(0, 1)) * eye
-    batched = np.moveaxis(G, -1, 0)
 
-    def move(target):
-        """The multipliers that bring the tight sides' slacks from ``S`` to ``target``."""
-        rhs = np.where(V, target - S, 0.0)
-        return np.linalg.solve(batched, rhs.T[..., None])[..., 0].T
+    def attempt(V, active):
+        """The start with the sides ``V`` at their gaps (the ``active`` ones at ``eps / nu``
+        from their multipliers in the quadratic program), where it holds, and the active
+        sides' multipliers."""
+        # the sides' block of G, the identity elsewhere (a ridge of round-off size keeps a
+        # point with dependent rows solvable: its multipliers come out wild and fail the tests)
+        block = np.where(V[:, None] & V[None, :], G, eye)
+        block = np.moveaxis(block + 1e-14 * np.max(np.abs(block), axis=(0, 1)) * eye, -1, 0)
 
-    multiplier = move(np.where(violated, 0.0, S))
-    holds = np.all(np.where(violated, multiplier > 0, True), axis=0)
-    u = u_star + _times_transposed(X, move(gap))
-    S_new = at.slack(u)  # not the gaps predicted: a slack must be u's, the basis fixes it
-    holds &= np.all(S_new > 0, axis=0) & np.all(np.isfinite(u), axis=0)
+        def move(target):
+            """The multipliers that bring the sides' slacks from ``S`` to ``target``."""
+            rhs = np.where(V, target - S, 0.0)
+            return np.linalg.solve(block, rhs.T[..., None])[..., 0].T
+
+        multiplier = move(np.where(active, 0.0, S))
+        positive = active & V & (multiplier > 0)
+        holds = np.all(np.where(active & V, positive, True), axis=0)
+        target = np.where(
+            positive, np.maximum(eps / np.where(positive, multiplier, 1.0), floor), gap
+        )
+        u = u_star + _times_transposed(X, move(target))
+        S_new = at.slack(u)  # not the gaps predicted: a slack must be u's, the basis fixes it
+        holds &= np.all(S_new > 0, axis=0) & np.all(np.isfinite(u), axis=0)
+        return holds, u, S_new, np.where(V, multiplier, np.inf)
+
+    holds, u, S_new, multiplier = attempt(V, violated)
+    # a second step of an active-set method: a violated side whose multiplier is not > 0 is
+    # not active, once more without it; a side the start leaves violated is, once more with it
+    inactive = violated & ~(multiplier > 0)
+    added = sides.finite[:, None] & ~(S_new > 0) & ~V
+    for retry, again in (
+        (np.any(inactive, axis=0), (V & ~inactive, violated & ~inactive)),
+        (np.any(added, axis=0) & (np.sum(V | added, axis=0) <= nu), (V | added, violated | added)),
+    ):
+        retry &= ~holds
+        if np.any(retry):
+            holds_again, u_again, S_again, _ = attempt(*again)
+            better = retry & holds_again
+            u[:, better], S_new[:, better] = u_again[:, better], S_again[:, better]
+            holds |= better
     taken = np.flatnonzero(holds)
     return points[taken], u[:, taken], S_new[:, taken]
 
