@@ -11,7 +11,7 @@ shape (``flexbvp example minimum-time``): ``nu = 2``, the two torque limits ``|t
 (drawn about those met in its solve: ``tau_1`` moves with ``u_arm``, ``tau_2`` mostly with
 ``s_ddot``; the torques' offsets some N m; the rows' condition about 100), the law without
 limits placed so that its torques fall inside the limits (``loose``) or out to twice the bound
-(``tight``, about half of the points beyond a bound, some beyond both). Each case is timed in
+(``tight``: three points in four beyond a bound, one in four beyond both). Each case is timed in
 one call of 10^4 points and in 40 calls of 250 (the size of a call inside a collocation
 solve: the cost of a call is then mostly its fixed part), by process time, the earlier
 commit's law (``git show COMMIT:flexbvp/solvers/...``, imported from a temporary folder) and

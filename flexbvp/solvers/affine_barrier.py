@@ -14,18 +14,21 @@ the two laws are the same function.
 Every finite side ``i`` of every limit is a slack ``S_i(u) = e_i + r_i^T u > 0`` (``s_k -
 lower_k`` or ``upper_k - s_k``); an unbounded side is the constant slack ``inf`` (``r_i = 0``),
 which adds nothing to ``phi``'s derivatives (:func:`flexbvp.solvers.constraints.log_barrier`).
-Two stages, each vectorised over the points (arrays are held with the points last, so that the
-sums over a handful of sides and components are sums of whole rows):
+Where no side is tight at the law without limits, a few full Newton steps in ``u`` itself from
+there settle the point (no side need be a coordinate, below). Elsewhere two stages, each
+vectorised over the points (arrays are held with the points last, so that the sums over a
+handful of sides and components are sums of whole rows):
 
-1. **A strictly feasible start.** The least-squares point of the limits' targets (each ``s_k``
-   at the unconstrained minimiser, moved a quarter of the way into its interval, or away from
-   its one bound): exact when ``K <= nu`` and the rows ``a_k`` are independent. Where it is not
-   strictly feasible, a phase 1 (Boyd & Vandenberghe, *Convex Optimization*, 2004, sec. 11.4):
-   the barrier method on ``min z`` subject to ``S_i(u) / |r_i| + z > 0`` (each slack as the
-   distance to its side), stopped as soon as ``z < 0`` and brought back toward the law without
-   limits as far as they let it; a point whose smallest ``z`` is certified ``>= 0`` (the barrier
-   method's gap bound), or that does not reach ``z < 0`` within :data:`_PHASE1_ROUNDS` rounds
-   (a feasible set with no interior), has no feasible control: its ``u`` and gaps are NaN.
+1. **A strictly feasible start** (:mod:`flexbvp.solvers.affine_barrier_start`): where the
+   active sides can be told (two steps of an active-set method on the quadratic program), the
+   point where they have the gaps ``eps / nu_k`` their multipliers predict; elsewhere the
+   least-squares point of the limits' targets (each ``s_k`` at the unconstrained minimiser,
+   moved a quarter of the way into its interval, or away from its one bound). Where that is
+   not strictly feasible, a phase 1 (Boyd & Vandenberghe, *Convex Optimization*, 2004, sec.
+   11.4): the barrier method on ``min z`` subject to ``S_i(u) / |r_i| + z > 0``, stopped as soon
+   as ``z < 0``; a point whose smallest ``z`` is certified ``>= 0`` (the barrier method's gap
+   bound), or that does not reach ``z < 0`` within its rounds (a feasible set with no
+   interior), has no feasible control: its ``u`` and gaps are NaN.
 2. **Damped Newton on (1) in the slacks.** Near an active limit the minimiser sits at a
    distance ``~ eps / |nu_k|`` from it, which in ``u`` itself would carry few correct digits of
    that distance, and the Hessian in ``u`` is as ill-conditioned as ``eps / gap^2`` is large.
@@ -36,11 +39,11 @@ sums over a handful of sides and components are sums of whole rows):
    coordinates themselves, so the gaps of the (at most ``nu``) active limits come out without
    cancellation, as the scalar law's do, and their large curvatures sit on the diagonal. A point
    whose tightest sides change on the way starts again in the new ones (at most
-   :data:`_BASIS_ROUNDS` times). Each step goes to the minimum of phi along the Newton direction
-   (the scalar law of :mod:`flexbvp.solvers.constraints` along it), so every iterate
-   is strictly feasible; the full step once the Newton decrement of the self-concordant
-   ``phi / eps`` is below 1/2 (then it is feasible and converges quadratically, Nesterov &
-   Nemirovskii 1994).
+   :data:`_BASIS_ROUNDS` times), one that came a long way from where it is in the same ones.
+   Each step goes to the minimum of phi along the Newton direction (the scalar law of
+   :mod:`flexbvp.solvers.constraints` along it), so every iterate is strictly feasible; the
+   full step once the Newton decrement of the self-concordant ``phi / eps`` is below 1/4 (then
+   it is feasible and converges quadratically, Nesterov & Nemirovskii 1994).
 """
 
 from __future__ import annotations
@@ -50,19 +53,26 @@ import copy
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .affine_barrier_start import start
+from .affine_sides import (
+    _EPS,
+    _TIGHT,
+    _TO_BOUNDARY,
+    AffineLimits,
+    _inverse,
+    _loose,
+    _product,
+    _Sides,
+    _solve,
+    _times,
+    _times_transposed,
+)
 from .constraints import affine_barrier_control, log_barrier_derivatives
 
 __all__ = ["affine_barrier_control_vector"]
 
-_EPS = np.finfo(float).eps
 # Newton steps per basis: a few from a strictly feasible start
 _MAX_NEWTON = 100
-# the first trial step of a line search stops this fraction of the way to the boundary
-_TO_BOUNDARY = 0.99
-# phase 1: Newton steps per centring, barrier weight growth per round, rounds
-_PHASE1_NEWTON = 50
-_PHASE1_GROWTH = 8.0
-_PHASE1_ROUNDS = 60
 # a row adds to a basis when its part outside the span of those before is this large (the
 # coordinates' condition stays moderate: phi's gradient in them is formed without growth)
 _INDEPENDENT = 1e-2
@@ -71,10 +81,6 @@ _INDEPENDENT = 1e-2
 _MAX_NEWTON_IN_U = 8
 # rounds of a new basis (the tightest sides at the point reached) for a point
 _BASIS_ROUNDS = 6
-# a side is a coordinate when its slack is below this fraction of the terms it is the sum of
-# (``tightness``): formed from u, such a slack loses digits to cancellation; the slack of any
-# other side as a coordinate would cost u its digits instead (u = M (z - e), z close to e)
-_TIGHT = 0.1
 
 
 def affine_barrier_control_vector(
@@ -129,27 +135,25 @@ def affine_barrier_control_vector(
         loose = np.flatnonzero(np.all(tight_there >= _TIGHT, axis=0))
         if loose.size:
             u_loose, S_loose, settled = _newton_in_u(
-                W[..., loose], g[:, loose], unconstrained[:, loose], sides.at(loose), eps
+                W[..., loose],
+                g[:, loose],
+                unconstrained[:, loose],
+                sides.at(loose),
+                eps,
             )
             done = loose[settled]
             u[:, done], slack[:, done] = u_loose[:, settled], S_loose[:, settled]
             feasible[done] = True
         rest = np.flatnonzero(~feasible)
         if rest.size:
-            feasible[rest] = _solve_in_slacks(
+            u[:, rest], slack[:, rest], feasible[rest] = _solve_in_slacks(
                 W[..., rest],
                 g[:, rest],
-                a[..., rest],
-                c[:, rest],
-                lower,
-                upper,
+                AffineLimits(a, c, lower, upper).at(rest),
                 sides.at(rest),
                 unconstrained[:, rest],
                 tight_there[:, rest],
                 eps,
-                u,
-                slack,
-                rest,
             )
         u[:, ~feasible] = np.nan
     gap_lower = np.where(np.isfinite(lower)[:, None], slack[:K], np.inf)
@@ -159,14 +163,11 @@ def affine_barrier_control_vector(
     return u.T.copy(), gap_lower.T.copy(), gap_upper.T.copy()
 
 
-def _solve_in_slacks(
-    W, g, a, c, lower, upper, sides, unconstrained, tight_there, eps, u, slack, into
-):
-    """Stages 1 and 2 at the points where a side is tight: writes ``u`` and the slacks into
-    columns ``into`` of ``u`` and ``slack``; returns which points have a feasible control."""
-    u0, slack_at_start, feasible, guessed = _start(
-        W, g, a, c, lower, upper, sides, unconstrained, eps
-    )
+def _solve_in_slacks(W, g, limits, sides, unconstrained, tight_there, eps):
+    """Stages 1 and 2 at the points where a side is tight: ``u`` (nu, m), the slacks (p, m)
+    and which points have a feasible control."""
+    u0, slack_at_start, feasible, guessed = start(W, limits, sides, unconstrained, eps)
+    u, slack = np.full_like(u0, np.nan), np.full_like(slack_at_start, np.nan)
     points = np.flatnonzero(feasible)
     # the first basis: the tightest sides at a start from the active sides' multipliers, else
     # the sides the law without limits violates most (the likely active ones); then the
@@ -193,14 +194,17 @@ def _solve_in_slacks(
         if far.size:
             again = coords.moved_to(z, far)
             z_far, switched[far], failed[far] = _newton(again, eps, may_switch[far])
-            u_reached[:, far], S_reached[:, far] = again.u(z_far), again.final_slack(z_far)
-        u[:, into[points]], slack[:, into[points]] = u_reached, S_reached
+            u_reached[:, far], S_reached[:, far] = (
+                again.u(z_far),
+                again.final_slack(z_far),
+            )
+        u[:, points], slack[:, points] = u_reached, S_reached
         feasible[points[failed]] = False
         # the points whose tightest sides changed start again from where they are
         u0[:, points], slack_at_start[:, points] = u_reached, S_reached
         tightest[:, points] = sides.at(points).tightness(u_reached, S_reached)
         points = points[switched & ~failed]
-    return feasible
+    return u, slack, feasible
 
 
 def _checked(weight, gradient, slope, offset, lower, upper):
@@ -234,134 +238,6 @@ def _checked(weight, gradient, slope, offset, lower, upper):
         )
     last = np.moveaxis
     return last(W, 0, -1), g.T, last(a, 0, -1), c.T, lower, upper
-
-
-# --------------------------------------------------------------------------- small algebra
-# Stacks of small matrices with the points last: (i, j, m) times (j, m), unrolled over the
-# small axis (numpy's reductions over a short axis, and stacked matmul, cost several times more).
-
-
-def _times(A, x):
-    """``A x``: (i, j, m) times (j, m) -> (i, m)."""
-    return sum(A[:, j] * x[j] for j in range(x.shape[0]))
-
-
-def _times_transposed(A, x):
-    """``A^T x``: (i, j, m) times (i, m) -> (j, m)."""
-    return sum(A[i] * x[i] for i in range(x.shape[0]))
-
-
-def _product(A, B):
-    """``A B``: (i, j, m) times (j, k, m) -> (i, k, m)."""
-    return sum(A[:, j, None, :] * B[None, j] for j in range(B.shape[0]))
-
-
-def _solve(A, b):
-    """``A^-1 b`` for a stack of small symmetric positive definite ``A`` (nu, nu, m); 1x1 and
-    2x2 in closed form (batched LAPACK costs more than the arithmetic at these sizes)."""
-    nu = b.shape[0]
-    if nu == 1:
-        return b / A[0]
-    if nu == 2:
-        p, q, r = A[0, 0], A[0, 1], A[1, 1]
-        det = p * r - q * q
-        return np.stack([r * b[0] - q * b[1], p * b[1] - q * b[0]]) / det
-    return np.linalg.solve(np.moveaxis(A, -1, 0), b.T[..., None])[..., 0].T
-
-
-def _inverse(A):
-    """``A^-1`` for a stack (nu, nu, m) of well-conditioned matrices."""
-    if A.shape[0] == 1:
-        return 1.0 / A
-    if A.shape[0] == 2:
-        p, q, r, s = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
-        return np.array([[s, -q], [-r, p]]) / (p * s - q * r)
-    return np.moveaxis(np.linalg.inv(np.moveaxis(A, -1, 0)), 0, -1)
-
-
-# --------------------------------------------------------------------------- the limits
-
-
-class _Sides:
-    """Every side of every limit as a slack ``S = e + r^T u`` (lower sides first, then upper),
-    e (p, m) and rows (p, nu, m), with which are finite, shape (p,). An open side is the
-    constant slack ``inf`` (``r = 0``), the gap :func:`log_barrier_derivatives` takes for a
-    side that adds nothing."""
-
-    def __init__(self, a, c, lower, upper, finite=None):
-        if finite is None:
-            finite = np.concatenate([np.isfinite(lower), np.isfinite(upper)])
-            e = np.concatenate([c - lower[:, None], upper[:, None] - c])
-            rows = np.concatenate([a, -a])
-            a = np.where(finite[:, None, None], rows, 0.0)
-            c = np.where(finite[:, None], e, np.inf)
-        self.rows, self.e, self.finite = a, c, finite
-
-    def at(self, points):
-        return _Sides(self.rows[..., points], self.e[:, points], None, None, self.finite)
-
-    def slack(self, u):
-        return self.e + _times(self.rows, u)
-
-    def tightness(self, u, S):
-        """``S / (|e| + |r|^T |u|)`` (inf for an unbounded side): how much of its terms a
-        slack ``S`` at ``u`` is, small where forming it from u cancels digits (negative where
-        the side is violated)."""
-        terms = np.abs(self.e) + _times(np.abs(self.rows), np.abs(u))
-        return np.where(self.finite[:, None], S / terms, np.inf)
-
-
-def _start(W, g, a, c, lower, upper, sides, unconstrained, eps):
-    """A strictly feasible ``u`` (nu, m) per point (stage 1), its slacks, which points have
-    one, and which start from the active sides' multipliers (:func:`_active_set_start`)."""
-    s = _times(a, unconstrained) + c
-    low, high = lower[:, None], upper[:, None]
-    finite_low, finite_high = np.isfinite(low), np.isfinite(high)
-    both = finite_low & finite_high
-    # one bound only: half the larger of the bound's size and the distance to it inside
-    bound = np.where(finite_low, low, np.where(finite_high, high, 0.0))
-    away = np.maximum(np.abs(bound), np.abs(s - bound))
-    away = 0.5 * np.where(away > 0, away, 1.0)
-    inner_low = np.where(both, low + 0.25 * (high - low), np.where(finite_low, low + away, -np.inf))
-    inner_high = np.where(
-        both, high - 0.25 * (high - low), np.where(finite_high, high - away, np.inf)
-    )
-    target = np.clip(s, inner_low, inner_high)
-    u0 = unconstrained.copy()
-    if a.shape[0]:
-        # the least-squares move to the targets, by the normal equations with a ridge of
-        # round-off size (the minimum-norm move where the rows do not span u)
-        at = np.swapaxes(a, 0, 1)
-        normal = _product(at, a)
-        ridge = 1e-13 * np.max(np.abs(normal), axis=(0, 1)) + np.finfo(float).tiny
-        normal = normal + ridge * np.eye(a.shape[1])[..., None]
-        u0 += _solve(normal, _times(at, np.nan_to_num(target - s)))
-    S0 = sides.slack(u0)
-    guess = _active_set_start(W, unconstrained, sides, eps)
-    guessed = np.zeros(u0.shape[1], bool)
-    if guess is not None:
-        taken, u0[:, taken], S0[:, taken] = guess
-        guessed[taken] = True
-    inside = np.all(S0 > 0, axis=0)
-    feasible = inside.copy()
-    if not np.all(inside):
-        todo = np.flatnonzero(~inside)
-        found, feasible[todo] = _phase1(u0[:, todo], sides.at(todo))
-        # the phase 1 may end far out along an unbounded direction: back toward the law
-        # without limits, as far as the limits let (nine tenths of the way to the first)
-        towards = unconstrained[:, todo] - found
-        at = sides.at(todo)
-        S, rate = at.slack(found), _times(at.rows, towards)
-        room = np.min(np.where(rate < 0, -S / rate, np.inf), axis=0, initial=np.inf)
-        u0[:, todo] = found + np.minimum(1.0, 0.9 * room) * towards
-        S0[:, todo] = at.slack(u0[:, todo])
-    return np.where(feasible, u0, 0.0), S0, feasible, guessed
-
-
-def _loose(sides, u):
-    """Whether every side at ``u`` is strictly kept and not tight (:meth:`_Sides.tightness`
-    at least :data:`_TIGHT`): no side need be a coordinate there."""
-    return np.all(sides.tightness(u, sides.slack(u)) >= _TIGHT, axis=0)
 
 
 def _newton_in_u(W, g, u, sides, eps):
@@ -400,149 +276,6 @@ def _newton_in_u(W, g, u, sides, eps):
     terms = np.maximum(np.max(np.abs(start), axis=0), np.max(np.abs(u - start), axis=0))
     settled = converged & ~stuck & _loose(sides, u) & ~(terms > 4 * np.max(np.abs(u), axis=0))
     return u, S, settled
-
-
-def _active_set_start(W, unconstrained, sides, eps):
-    """Where the law without limits ``u*`` violates sides or comes close to them, a start
-    near the minimiser, from the gaps a one-side model predicts; None where there is none.
-
-    Along ``u = u* + t W^-1 r_i`` (the quadratic's steepest way to move side i's slack
-    ``S_i``, by ``t G_ii``, ``G = R W^-1 R^T``) phi is minimal where the gap ``z`` solves
-    ``z^2 - S_i(u*) z - eps G_ii = 0``:
-
-        z_i = (S_i(u*) + sqrt(S_i(u*)^2 + 4 eps G_ii)) / 2,
-
-    ``eps / nu_i`` for a violated side (``nu_i = -S_i(u*) / G_ii`` its multiplier in the
-    quadratic program), ``S_i(u*)`` for a loose one. The start is ``u* + W^-1 R_V^T nu'``
-    with the tight sides ``V`` (at most nu of them) at those gaps; where the violated sides'
-    multipliers ``nu_V = (R_V W^-1 R_V^T)^-1 (-S_V(u*))`` are all > 0 and the start keeps
-    every other side, the guess of the active sides is right (the KKT conditions), and
-    Newton takes a few steps instead of walking to the boundary in steps of the distance
-    left. Returns ``(points, u, S)`` for the points where that holds."""
-    S = sides.slack(unconstrained)
-    violated = sides.finite[:, None] & ~(S > 0)  # (p, m)
-    tight = sides.finite[:, None] & (sides.tightness(unconstrained, S) < _TIGHT)
-    count = np.sum(tight, axis=0)
-    nu = unconstrained.shape[0]
-    points = np.flatnonzero((count > 0) & (count <= nu))
-    if points.size == 0:
-        return None
-    at = sides.at(points)
-    V, S, u_star = tight[:, points], S[:, points], unconstrained[:, points]
-    violated = violated[:, points]
-    W = W[..., points]
-    p = V.shape[0]
-    X = np.stack([_solve(W, at.rows[i]) for i in range(p)])  # W^-1 r_i, (p, nu, m)
-    G = np.stack([_times(X, at.rows[i]) for i in range(p)])  # r_i^T W^-1 r_j, (p, p, m)
-    along = np.abs(np.einsum("iim->im", G))  # G_ii
-    root = np.sqrt(S * S + 4.0 * eps * along)
-    gap = np.where(S < 0, 2.0 * eps * along / (root - S), 0.5 * (S + root))
-    # a start nearer the boundary than u resolves with digits to spare (here 1e8 units of
-    # the round-off of the terms a slack is formed from) can come out on the wrong side or
-    # cost the iteration its footing: it stays that far in, Newton comes the rest of the way
-    # in the slacks
-    terms = np.abs(at.e) + _times(np.abs(at.rows), np.abs(u_star))
-    floor = 1e8 * _EPS * np.where(np.isfinite(terms), terms, 0.0)
-    gap = np.maximum(gap, floor)
-    eye = np.eye(p)[..., None]
-
-    def attempt(V, active):
-        """The start with the sides ``V`` at their gaps (the ``active`` ones at ``eps / nu``
-        from their multipliers in the quadratic program), where it holds, and the active
-        sides' multipliers."""
-        # the sides' block of G, the identity elsewhere (a ridge of round-off size keeps a
-        # point with dependent rows solvable: its multipliers come out wild and fail the tests)
-        block = np.where(V[:, None] & V[None, :], G, eye)
-        block = np.moveaxis(block + 1e-14 * np.max(np.abs(block), axis=(0, 1)) * eye, -1, 0)
-
-        def move(target):
-            """The multipliers that bring the sides' slacks from ``S`` to ``target``."""
-            rhs = np.where(V, target - S, 0.0)
-            return np.linalg.solve(block, rhs.T[..., None])[..., 0].T
-
-        multiplier = move(np.where(active, 0.0, S))
-        positive = active & V & (multiplier > 0)
-        holds = np.all(np.where(active & V, positive, True), axis=0)
-        target = np.where(
-            positive, np.maximum(eps / np.where(positive, multiplier, 1.0), floor), gap
-        )
-        u = u_star + _times_transposed(X, move(target))
-        S_new = at.slack(u)  # not the gaps predicted: a slack must be u's, the basis fixes it
-        holds &= np.all(S_new > 0, axis=0) & np.all(np.isfinite(u), axis=0)
-        return holds, u, S_new, np.where(V, multiplier, np.inf)
-
-    holds, u, S_new, multiplier = attempt(V, violated)
-    # a second step of an active-set method: a violated side whose multiplier is not > 0 is
-    # not active, once more without it; a side the start leaves violated is, once more with it
-    inactive = violated & ~(multiplier > 0)
-    added = sides.finite[:, None] & ~(S_new > 0) & ~V
-    for retry, again in (
-        (np.any(inactive, axis=0), (V & ~inactive, violated & ~inactive)),
-        (np.any(added, axis=0) & (np.sum(V | added, axis=0) <= nu), (V | added, violated | added)),
-    ):
-        retry &= ~holds
-        if np.any(retry):
-            holds_again, u_again, S_again, _ = attempt(*again)
-            better = retry & holds_again
-            u[:, better], S_new[:, better] = u_again[:, better], S_again[:, better]
-            holds |= better
-    taken = np.flatnonzero(holds)
-    return points[taken], u[:, taken], S_new[:, taken]
-
-
-def _phase1(u, sides):
-    """Stage 1's phase 1: the barrier method on ``min z`` subject to ``S_i(u) / |r_i| + z > 0``
-    (each slack as the distance to its side, so ``-z`` is the radius of a ball inside), stopped
-    at ``z < 0``. Returns ``(u, found)``."""
-    nu, m = u.shape
-    norm = np.sqrt(np.sum(sides.rows**2, axis=1))  # (p, m)
-    # sides that do not depend on u (the unbounded ones) only need their constant slack > 0
-    moving = norm > 0
-    scale = np.where(moving, norm, 1.0)
-    rows, e = sides.rows / scale[:, None], np.where(moving, sides.e / scale, 1.0)
-    h = moving.astype(float)
-    count = np.sum(moving, axis=0)
-    distance = e + _times(rows, u)
-    worst = np.max(np.where(moving, -distance, -np.inf), axis=0)
-    # from z above the largest violation, every augmented slack is >= 1 + |worst| > 0
-    z = worst + 1.0 + np.abs(worst)
-    extended = np.concatenate([rows, h[:, None]], axis=1)
-    x = np.concatenate([u, z[None]])
-    found, infeasible = np.zeros(m, bool), np.zeros(m, bool)
-    t = np.ones(m)
-    for _ in range(_PHASE1_ROUNDS):
-        active = ~(found | infeasible)
-        if not np.any(active):
-            break
-        for _ in range(_PHASE1_NEWTON):
-            S = e + _times(extended, x)
-            weighted = extended / S[:, None, :]
-            gradient = -np.sum(weighted, axis=0)
-            gradient[nu] += t
-            hessian = np.sum(weighted[:, :, None] * weighted[:, None, :], axis=0)
-            # u may have directions no side constrains: regularised at round-off
-            hessian += 1e-12 * np.max(np.abs(hessian), axis=(0, 1)) * np.eye(nu + 1)[..., None]
-            step = -_solve(hessian, gradient)
-            decrement = -np.sum(gradient * step, axis=0)
-            rate = _times(extended, step)
-            limit = np.min(np.where(rate < 0, -S / rate, np.inf), axis=0)
-            # a direction no side bounds would take u far away for nothing: u moves at most
-            # about the distance it still has to go
-            length = np.sqrt(np.sum(step[:nu] ** 2, axis=0))
-            reach = (1.0 + np.abs(x[nu])) / np.where(length > 0, length, 1.0)
-            alpha = np.where(active, np.minimum(np.minimum(1.0, _TO_BOUNDARY * limit), reach), 0)
-            x = x + alpha * step
-            found |= active & (x[nu] < 0)
-            active &= ~found
-            if not np.any(active & (decrement > 1e-6)):
-                break
-        # centred (to a decrement of 1e-6): z - z* <= count / t, so z > count / t certifies
-        # that no u is feasible
-        infeasible |= active & (decrement <= 1e-6) & (x[nu] > count / t)
-        t = np.where(active, _PHASE1_GROWTH * t, t)
-    u = x[:nu]
-    found &= np.all(sides.slack(u) > 0, axis=0)
-    return u, found
 
 
 # --------------------------------------------------------------------------- Newton
@@ -608,7 +341,18 @@ class _Coordinates:
         new.sides = self.sides.at(points)
         return new
 
-    _PER_POINT = ("rows", "e", "M", "T", "W", "g", "chosen", "in_basis", "selector", "A")
+    _PER_POINT = (
+        "rows",
+        "e",
+        "M",
+        "T",
+        "W",
+        "g",
+        "chosen",
+        "in_basis",
+        "selector",
+        "A",
+    )
     _PER_POINT += ("limit_rows", "u_ref", "z_ref", "S_ref", "z")
 
     def moved_to(self, z, points):
@@ -690,7 +434,14 @@ def _basis(sides, relative):
         size, left = np.linalg.norm(row, axis=0), np.linalg.norm(rest, axis=0)
         tight = np.take_along_axis(relative, side[None], axis=0)[0] < _TIGHT
         take = np.flatnonzero((count < nu) & tight & (left > _INDEPENDENT * size) & (size > 0))
-        add(take, row, rest, left, np.take_along_axis(sides.e, side[None], axis=0)[0], side)
+        add(
+            take,
+            row,
+            rest,
+            left,
+            np.take_along_axis(sides.e, side[None], axis=0)[0],
+            side,
+        )
     # the rest of the slots: each time the unit vector that is farthest from the span so far
     eye = np.eye(nu)[..., None]
     for _ in range(nu):
