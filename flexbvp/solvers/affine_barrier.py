@@ -12,20 +12,23 @@ constant to ``phi``: the minimiser, and so this law, does not depend on it, and 
 the two laws are the same function.
 
 Every finite side ``i`` of every limit is a slack ``S_i(u) = e_i + r_i^T u > 0`` (``s_k -
-lower_k`` or ``upper_k - s_k``); an unbounded side is the constant slack 1 (``r_i = 0``), which
-adds nothing to ``phi``'s derivatives. Two stages, each vectorised over the points (arrays are
-held with the points last, so that the sums over a handful of sides and components are sums of
-whole rows):
+lower_k`` or ``upper_k - s_k``); an unbounded side is the constant slack ``inf`` (``r_i = 0``),
+which adds nothing to ``phi``'s derivatives (:func:`flexbvp.solvers.constraints.log_barrier`).
+Where no side is tight at the law without limits, a few full Newton steps in ``u`` itself from
+there settle the point (no side need be a coordinate, below). Elsewhere two stages, each
+vectorised over the points (arrays are held with the points last, so that the sums over a
+handful of sides and components are sums of whole rows):
 
-1. **A strictly feasible start.** The least-squares point of the limits' targets (each ``s_k``
-   at the unconstrained minimiser, moved a quarter of the way into its interval, or away from
-   its one bound): exact when ``K <= nu`` and the rows ``a_k`` are independent. Where it is not
-   strictly feasible, a phase 1 (Boyd & Vandenberghe, *Convex Optimization*, 2004, sec. 11.4):
-   the barrier method on ``min z`` subject to ``S_i(u) / |r_i| + z > 0`` (each slack as the
-   distance to its side), stopped as soon as ``z < 0`` and brought back toward the law without
-   limits as far as they let it; a point whose smallest ``z`` is certified ``>= 0`` (the barrier
-   method's gap bound), or that does not reach ``z < 0`` within :data:`_PHASE1_ROUNDS` rounds
-   (a feasible set with no interior), has no feasible control: its ``u`` and gaps are NaN.
+1. **A strictly feasible start** (:mod:`flexbvp.solvers.affine_barrier_start`): where the
+   active sides can be told (two steps of an active-set method on the quadratic program), the
+   point where they have the gaps ``eps / nu_k`` their multipliers predict; elsewhere the
+   least-squares point of the limits' targets (each ``s_k`` at the unconstrained minimiser,
+   moved a quarter of the way into its interval, or away from its one bound). Where that is
+   not strictly feasible, a phase 1 (Boyd & Vandenberghe, *Convex Optimization*, 2004, sec.
+   11.4): the barrier method on ``min z`` subject to ``S_i(u) / |r_i| + z > 0``, stopped as soon
+   as ``z < 0``; a point whose smallest ``z`` is certified ``>= 0`` (the barrier method's gap
+   bound), or that does not reach ``z < 0`` within its rounds (a feasible set with no
+   interior), has no feasible control: its ``u`` and gaps are NaN.
 2. **Damped Newton on (1) in the slacks.** Near an active limit the minimiser sits at a
    distance ``~ eps / |nu_k|`` from it, which in ``u`` itself would carry few correct digits of
    that distance, and the Hessian in ``u`` is as ill-conditioned as ``eps / gap^2`` is large.
@@ -36,40 +39,48 @@ whole rows):
    coordinates themselves, so the gaps of the (at most ``nu``) active limits come out without
    cancellation, as the scalar law's do, and their large curvatures sit on the diagonal. A point
    whose tightest sides change on the way starts again in the new ones (at most
-   :data:`_BASIS_ROUNDS` times). Each step goes to the minimum of phi along the Newton direction
-   (the scalar law of :mod:`flexbvp.solvers.constraints` along it), so every iterate
-   is strictly feasible; the full step once the Newton decrement of the self-concordant
-   ``phi / eps`` is below 1/2 (then it is feasible and converges quadratically, Nesterov &
-   Nemirovskii 1994).
+   :data:`_BASIS_ROUNDS` times), one that came a long way from where it is in the same ones.
+   Each step goes to the minimum of phi along the Newton direction (the scalar law of
+   :mod:`flexbvp.solvers.constraints` along it), so every iterate is strictly feasible; the
+   full step once the Newton decrement of the self-concordant ``phi / eps`` is below 1/4 (then
+   it is feasible and converges quadratically, Nesterov & Nemirovskii 1994).
 """
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .constraints import affine_barrier_control
+from .affine_barrier_start import start
+from .affine_sides import (
+    _EPS,
+    _TIGHT,
+    _TO_BOUNDARY,
+    AffineLimits,
+    _inverse,
+    _loose,
+    _product,
+    _Sides,
+    _solve,
+    _times,
+    _times_transposed,
+)
+from .constraints import affine_barrier_control, log_barrier_derivatives
 
 __all__ = ["affine_barrier_control_vector"]
 
-_EPS = np.finfo(float).eps
 # Newton steps per basis: a few from a strictly feasible start
 _MAX_NEWTON = 100
-# the first trial step of a line search stops this fraction of the way to the boundary
-_TO_BOUNDARY = 0.99
-# phase 1: Newton steps per centring, barrier weight growth per round, rounds
-_PHASE1_NEWTON = 50
-_PHASE1_GROWTH = 8.0
-_PHASE1_ROUNDS = 60
 # a row adds to a basis when its part outside the span of those before is this large (the
 # coordinates' condition stays moderate: phi's gradient in them is formed without growth)
 _INDEPENDENT = 1e-2
+# Newton steps in u itself for the points where no side is tight (a few from the law without
+# limits; a point not done by then goes the general way)
+_MAX_NEWTON_IN_U = 8
 # rounds of a new basis (the tightest sides at the point reached) for a point
 _BASIS_ROUNDS = 6
-# a side is a coordinate when its slack is below this fraction of the terms it is the sum of
-# (``tightness``): formed from u, such a slack loses digits to cancellation; the slack of any
-# other side as a coordinate would cost u its digits instead (u = M (z - e), z close to e)
-_TIGHT = 0.1
 
 
 def affine_barrier_control_vector(
@@ -117,42 +128,83 @@ def affine_barrier_control_vector(
     slack = np.full((2 * K, m), np.nan)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         sides = _Sides(a, c, lower, upper)
-        u0, feasible, unconstrained = _start(W, g, a, c, lower, upper, sides)
-        points = np.flatnonzero(feasible)
-        # the first basis: the sides the law without limits violates most (the likely active
-        # ones); then the tightest at the point reached, whose slacks (formed without
-        # cancellation) carry over
-        slack_at_start = sides.slack(u0)
-        tightest = sides.tightness(unconstrained, sides.slack(unconstrained))
-        for last in [False] * (_BASIS_ROUNDS - 1) + [True]:
-            coords = _Coordinates(
-                W[..., points],
-                g[:, points],
-                u0[:, points],
-                sides.at(points),
-                tightest[:, points],
-                slack_at_start[:, points],
+        unconstrained = -_solve(W, g)
+        tight_there = sides.tightness(unconstrained, sides.slack(unconstrained))
+        feasible = np.zeros(m, bool)
+        # the points where no side is tight: Newton in u itself, most of them done at once
+        loose = np.flatnonzero(np.all(tight_there >= _TIGHT, axis=0))
+        if loose.size:
+            u_loose, S_loose, settled = _newton_in_u(
+                W[..., loose],
+                g[:, loose],
+                unconstrained[:, loose],
+                sides.at(loose),
+                eps,
             )
-            z, switched, failed = _newton(coords, eps, may_switch=not last)
-            u[:, points] = coords.u(z)
-            slack[:, points] = coords.final_slack(z)
-            feasible[points[failed]] = False
-            # the points whose tightest sides changed start again from where they are, and so
-            # do those that came a long way: u_ref + M (z - z_ref) resolves u only to the
-            # round-off of the larger of the two terms, a new start at u to that of u
-            far = coords.travelled(z)
-            u0[:, points] = u[:, points]
-            slack_at_start[:, points] = slack[:, points]
-            tightest[:, points] = sides.at(points).tightness(u[:, points], slack[:, points])
-            points = points[(switched | far) & ~failed]
-            if points.size == 0:
-                break
+            done = loose[settled]
+            u[:, done], slack[:, done] = u_loose[:, settled], S_loose[:, settled]
+            feasible[done] = True
+        rest = np.flatnonzero(~feasible)
+        if rest.size:
+            u[:, rest], slack[:, rest], feasible[rest] = _solve_in_slacks(
+                W[..., rest],
+                g[:, rest],
+                AffineLimits(a, c, lower, upper).at(rest),
+                sides.at(rest),
+                unconstrained[:, rest],
+                tight_there[:, rest],
+                eps,
+            )
         u[:, ~feasible] = np.nan
     gap_lower = np.where(np.isfinite(lower)[:, None], slack[:K], np.inf)
     gap_upper = np.where(np.isfinite(upper)[:, None], slack[K:], np.inf)
     bad = ~feasible
     gap_lower[:, bad], gap_upper[:, bad] = np.nan, np.nan
     return u.T.copy(), gap_lower.T.copy(), gap_upper.T.copy()
+
+
+def _solve_in_slacks(W, g, limits, sides, unconstrained, tight_there, eps):
+    """Stages 1 and 2 at the points where a side is tight: ``u`` (nu, m), the slacks (p, m)
+    and which points have a feasible control."""
+    u0, slack_at_start, feasible, guessed = start(W, limits, sides, unconstrained, eps)
+    u, slack = np.full_like(u0, np.nan), np.full_like(slack_at_start, np.nan)
+    points = np.flatnonzero(feasible)
+    # the first basis: the tightest sides at a start from the active sides' multipliers, else
+    # the sides the law without limits violates most (the likely active ones); then the
+    # tightest at the point reached, whose slacks (formed without cancellation) carry over
+    tightest = np.where(guessed, sides.tightness(u0, slack_at_start), tight_there)
+    for last in [False] * (_BASIS_ROUNDS - 1) + [True]:
+        if points.size == 0:
+            break
+        coords = _Coordinates(
+            W[..., points],
+            g[:, points],
+            u0[:, points],
+            sides.at(points),
+            tightest[:, points],
+            slack_at_start[:, points],
+        )
+        may_switch = np.full(points.size, not last)
+        z, switched, failed = _newton(coords, eps, may_switch)
+        # those that came a long way start again from where they are, in the same basis:
+        # u_ref + M (z - z_ref) resolves u only to the round-off of the larger of the two
+        # terms, a new start at u to that of u
+        far = np.flatnonzero(coords.travelled(z) & ~switched & ~failed)
+        u_reached, S_reached = coords.u(z), coords.final_slack(z)
+        if far.size:
+            again = coords.moved_to(z, far)
+            z_far, switched[far], failed[far] = _newton(again, eps, may_switch[far])
+            u_reached[:, far], S_reached[:, far] = (
+                again.u(z_far),
+                again.final_slack(z_far),
+            )
+        u[:, points], slack[:, points] = u_reached, S_reached
+        feasible[points[failed]] = False
+        # the points whose tightest sides changed start again from where they are
+        u0[:, points], slack_at_start[:, points] = u_reached, S_reached
+        tightest[:, points] = sides.at(points).tightness(u_reached, S_reached)
+        points = points[switched & ~failed]
+    return u, slack, feasible
 
 
 def _checked(weight, gradient, slope, offset, lower, upper):
@@ -188,174 +240,42 @@ def _checked(weight, gradient, slope, offset, lower, upper):
     return last(W, 0, -1), g.T, last(a, 0, -1), c.T, lower, upper
 
 
-# --------------------------------------------------------------------------- small algebra
-# Stacks of small matrices with the points last: (i, j, m) times (j, m), unrolled over the
-# small axis (numpy's reductions over a short axis, and stacked matmul, cost several times more).
-
-
-def _times(A, x):
-    """``A x``: (i, j, m) times (j, m) -> (i, m)."""
-    return sum(A[:, j] * x[j] for j in range(x.shape[0]))
-
-
-def _times_transposed(A, x):
-    """``A^T x``: (i, j, m) times (i, m) -> (j, m)."""
-    return sum(A[i] * x[i] for i in range(x.shape[0]))
-
-
-def _product(A, B):
-    """``A B``: (i, j, m) times (j, k, m) -> (i, k, m)."""
-    return sum(A[:, j, None, :] * B[None, j] for j in range(B.shape[0]))
-
-
-def _solve(A, b):
-    """``A^-1 b`` for a stack of small symmetric positive definite ``A`` (nu, nu, m); 1x1 and
-    2x2 in closed form (batched LAPACK costs more than the arithmetic at these sizes)."""
-    nu = b.shape[0]
-    if nu == 1:
-        return b / A[0]
-    if nu == 2:
-        p, q, r = A[0, 0], A[0, 1], A[1, 1]
-        det = p * r - q * q
-        return np.stack([r * b[0] - q * b[1], p * b[1] - q * b[0]]) / det
-    return np.linalg.solve(np.moveaxis(A, -1, 0), b.T[..., None])[..., 0].T
-
-
-def _inverse(A):
-    """``A^-1`` for a stack (nu, nu, m) of well-conditioned matrices."""
-    if A.shape[0] == 1:
-        return 1.0 / A
-    if A.shape[0] == 2:
-        p, q, r, s = A[0, 0], A[0, 1], A[1, 0], A[1, 1]
-        return np.array([[s, -q], [-r, p]]) / (p * s - q * r)
-    return np.moveaxis(np.linalg.inv(np.moveaxis(A, -1, 0)), 0, -1)
-
-
-# --------------------------------------------------------------------------- the limits
-
-
-class _Sides:
-    """Every side of every limit as a slack ``S = e + r^T u`` (lower sides first, then upper),
-    e (p, m) and rows (p, nu, m), with which are finite, shape (p,)."""
-
-    def __init__(self, a, c, lower, upper, finite=None):
-        if finite is None:
-            finite = np.concatenate([np.isfinite(lower), np.isfinite(upper)])
-            e = np.concatenate([c - lower[:, None], upper[:, None] - c])
-            rows = np.concatenate([a, -a])
-            # an unbounded side: the constant slack 1, which adds nothing to phi's derivatives
-            a = np.where(finite[:, None, None], rows, 0.0)
-            c = np.where(finite[:, None], e, 1.0)
-        self.rows, self.e, self.finite = a, c, finite
-
-    def at(self, points):
-        return _Sides(self.rows[..., points], self.e[:, points], None, None, self.finite)
-
-    def slack(self, u):
-        return self.e + _times(self.rows, u)
-
-    def tightness(self, u, S):
-        """``S / (|e| + |r|^T |u|)`` (inf for an unbounded side): how much of its terms a
-        slack ``S`` at ``u`` is, small where forming it from u cancels digits (negative where
-        the side is violated)."""
-        terms = np.abs(self.e) + _times(np.abs(self.rows), np.abs(u))
-        return np.where(self.finite[:, None], S / terms, np.inf)
-
-
-def _start(W, g, a, c, lower, upper, sides):
-    """A strictly feasible ``u`` (nu, m) per point (stage 1), which points have one, and the
-    law without limits."""
-    unconstrained = -_solve(W, g)
-    s = _times(a, unconstrained) + c
-    low, high = lower[:, None], upper[:, None]
-    finite_low, finite_high = np.isfinite(low), np.isfinite(high)
-    both = finite_low & finite_high
-    # one bound only: half the larger of the bound's size and the distance to it inside
-    bound = np.where(finite_low, low, np.where(finite_high, high, 0.0))
-    away = np.maximum(np.abs(bound), np.abs(s - bound))
-    away = 0.5 * np.where(away > 0, away, 1.0)
-    inner_low = np.where(both, low + 0.25 * (high - low), np.where(finite_low, low + away, -np.inf))
-    inner_high = np.where(
-        both, high - 0.25 * (high - low), np.where(finite_high, high - away, np.inf)
-    )
-    target = np.clip(s, inner_low, inner_high)
-    u0 = unconstrained.copy()
-    if a.shape[0]:
-        # the least-squares move to the targets, by the normal equations with a ridge of
-        # round-off size (the minimum-norm move where the rows do not span u)
-        at = np.swapaxes(a, 0, 1)
-        normal = _product(at, a)
-        ridge = 1e-13 * np.max(np.abs(normal), axis=(0, 1)) + np.finfo(float).tiny
-        normal = normal + ridge * np.eye(a.shape[1])[..., None]
-        u0 += _solve(normal, _times(at, np.nan_to_num(target - s)))
-    inside = np.all(sides.slack(u0) > 0, axis=0)
-    feasible = inside.copy()
-    if not np.all(inside):
-        todo = np.flatnonzero(~inside)
-        found, feasible[todo] = _phase1(u0[:, todo], sides.at(todo))
-        # the phase 1 may end far out along an unbounded direction: back toward the law
-        # without limits, as far as the limits let (nine tenths of the way to the first)
-        towards = unconstrained[:, todo] - found
-        at = sides.at(todo)
-        S, rate = at.slack(found), _times(at.rows, towards)
-        room = np.min(np.where(rate < 0, -S / rate, np.inf), axis=0, initial=np.inf)
-        u0[:, todo] = found + np.minimum(1.0, 0.9 * room) * towards
-    return np.where(feasible, u0, 0.0), feasible, unconstrained
-
-
-def _phase1(u, sides):
-    """Stage 1's phase 1: the barrier method on ``min z`` subject to ``S_i(u) / |r_i| + z > 0``
-    (each slack as the distance to its side, so ``-z`` is the radius of a ball inside), stopped
-    at ``z < 0``. Returns ``(u, found)``."""
-    nu, m = u.shape
-    norm = np.sqrt(np.sum(sides.rows**2, axis=1))  # (p, m)
-    # sides that do not depend on u (the unbounded ones) only need their constant slack > 0
-    moving = norm > 0
-    scale = np.where(moving, norm, 1.0)
-    rows, e = sides.rows / scale[:, None], np.where(moving, sides.e / scale, 1.0)
-    h = moving.astype(float)
-    count = np.sum(moving, axis=0)
-    distance = e + _times(rows, u)
-    worst = np.max(np.where(moving, -distance, -np.inf), axis=0)
-    # from z above the largest violation, every augmented slack is >= 1 + |worst| > 0
-    z = worst + 1.0 + np.abs(worst)
-    extended = np.concatenate([rows, h[:, None]], axis=1)
-    x = np.concatenate([u, z[None]])
-    found, infeasible = np.zeros(m, bool), np.zeros(m, bool)
-    t = np.ones(m)
-    for _ in range(_PHASE1_ROUNDS):
-        active = ~(found | infeasible)
-        if not np.any(active):
+def _newton_in_u(W, g, u, sides, eps):
+    """Newton on (1) in ``u`` itself from the strictly feasible ``u`` (nu, m) of points where
+    no side is tight: the law without limits, which the barrier moves by little, so that a few
+    full steps converge (the first basis of such a point is the unit vectors, with which the
+    Newton iteration in the slacks is this one). Returns ``u``, its slacks and which points
+    settled: converged with no side tight at the end (:func:`_loose`) and not far from the
+    start (the rest go through the iteration in the slacks, from where they are)."""
+    start = u
+    K = sides.rows.shape[0] // 2
+    rows = np.where(sides.finite[:K, None, None], sides.rows[:K], -sides.rows[K:])  # a_k
+    converged = np.zeros(u.shape[1], bool)
+    stuck = np.zeros(u.shape[1], bool)  # needs a damped step: not loose
+    for _ in range(_MAX_NEWTON_IN_U):
+        S = sides.slack(u)
+        slope, curvature = log_barrier_derivatives(S[:K], S[K:])
+        gradient = _times(W, u) + g + eps * _times_transposed(rows, slope)
+        hessian = W + eps * np.sum(curvature[:, None, None] * rows[:, :, None] * rows[:, None], 0)
+        step = -_solve(hessian, gradient)
+        decrement = -np.sum(gradient * step, axis=0) / eps
+        rate = _times(sides.rows, step)
+        limit = np.min(np.where(rate < 0, -S / rate, np.inf), axis=0, initial=np.inf)
+        # the full step only (inside the Dikin ellipsoid): a point that needs a damped one is
+        # not loose and goes the general way
+        stuck |= ~converged & ~((decrement < 0.25) & (limit > 1.0))
+        alpha = np.where(converged | stuck, 0.0, 1.0)
+        moved = alpha * step
+        u = u + moved
+        size = np.max(np.abs(u), axis=0)
+        small = np.all(np.abs(step) <= 4 * _EPS * size, axis=0)
+        converged |= ~stuck & (small | (decrement < 1e-16))
+        if np.all(converged | stuck):
             break
-        for _ in range(_PHASE1_NEWTON):
-            S = e + _times(extended, x)
-            weighted = extended / S[:, None, :]
-            gradient = -np.sum(weighted, axis=0)
-            gradient[nu] += t
-            hessian = np.sum(weighted[:, :, None] * weighted[:, None, :], axis=0)
-            # u may have directions no side constrains: regularised at round-off
-            hessian += 1e-12 * np.max(np.abs(hessian), axis=(0, 1)) * np.eye(nu + 1)[..., None]
-            step = -_solve(hessian, gradient)
-            decrement = -np.sum(gradient * step, axis=0)
-            rate = _times(extended, step)
-            limit = np.min(np.where(rate < 0, -S / rate, np.inf), axis=0)
-            # a direction no side bounds would take u far away for nothing: u moves at most
-            # about the distance it still has to go
-            length = np.sqrt(np.sum(step[:nu] ** 2, axis=0))
-            reach = (1.0 + np.abs(x[nu])) / np.where(length > 0, length, 1.0)
-            alpha = np.where(active, np.minimum(np.minimum(1.0, _TO_BOUNDARY * limit), reach), 0)
-            x = x + alpha * step
-            found |= active & (x[nu] < 0)
-            active &= ~found
-            if not np.any(active & (decrement > 1e-6)):
-                break
-        # centred (to a decrement of 1e-6): z - z* <= count / t, so z > count / t certifies
-        # that no u is feasible
-        infeasible |= active & (decrement <= 1e-6) & (x[nu] > count / t)
-        t = np.where(active, _PHASE1_GROWTH * t, t)
-    u = x[:nu]
-    found &= np.all(sides.slack(u) > 0, axis=0)
-    return u, found
+    S = sides.slack(u)
+    terms = np.maximum(np.max(np.abs(start), axis=0), np.max(np.abs(u - start), axis=0))
+    settled = converged & ~stuck & _loose(sides, u) & ~(terms > 4 * np.max(np.abs(u), axis=0))
+    return u, S, settled
 
 
 # --------------------------------------------------------------------------- Newton
@@ -367,8 +287,9 @@ class _Coordinates:
     independent. Taken from a point ``u_ref`` (coordinates ``z_ref``, slacks ``S_ref``), so
     that nothing is formed from a far vertex of the basis: ``u = u_ref + M (z - z_ref)``,
     every slack ``S = S_ref + T (z - z_ref)`` (a basis side's is its coordinate), and phi's
-    gradient ``M^T (W u + g) - eps T^T (1 / S)``, its Hessian ``M^T W M + eps T^T diag(1 /
-    S^2) T``."""
+    gradient ``M^T (W u + g) + eps sum_k t_k b_k'``, its Hessian ``M^T W M + eps sum_k t_k t_k^T
+    b_k''`` (``t_k`` the limit's row in z, the rows of T its sides' up to sign; ``b_k'``,
+    ``b_k''`` of its gaps by :func:`flexbvp.solvers.constraints.log_barrier_derivatives`)."""
 
     def __init__(self, W, g, u, sides, order_by, S):
         """At ``u`` with slacks ``S``, the basis chosen by the tightness ``order_by``."""
@@ -376,49 +297,85 @@ class _Coordinates:
         rows, e, chosen = _basis(sides, order_by)
         M = _inverse(rows)  # the basis rows' inverse: dz = rows du
         T = _product(sides.rows, M)
-        S_ref = S.copy()
-        naive = e + _times(rows, u)
-        z = naive.copy()
         for j in range(nu):
             points = np.flatnonzero(chosen[j] >= 0)
             side = chosen[j, points]
-            z[j, points] = S[side, points]  # a basis side's coordinate is its slack
             T[side, :, points] = 0.0
             T[side, j, points] = 1.0
-        # u made consistent with the slacks it comes with, which are formed without
-        # cancellation (u itself may carry the round-off of a long way travelled)
-        u = u + _times(M, z - naive)
-        self.z, self.z_ref, self.u_ref, self.S_ref = z, z.copy(), u, S_ref
-        self.M, self.T, self.W, self.g = M, T, W, g
+        self.rows, self.e, self.M, self.T, self.W, self.g = rows, e, M, T, W, g
         self.chosen = chosen
-        self.in_basis = np.zeros(S.shape, bool)  # (p, m): which sides are coordinates
+        # which sides are coordinates, (p, m), and which coordinate each is: (p, nu, m), 1 at
+        # (side, j) where side is coordinate j
+        self.selector = np.zeros(T.shape)
         for j in range(nu):
             taken = np.flatnonzero(chosen[j] >= 0)
-            self.in_basis[chosen[j, taken], taken] = True
+            self.selector[chosen[j, taken], j, taken] = 1.0
+        self.in_basis = np.any(self.selector > 0, axis=1)
         self.sides = sides
         self.A = _product(np.swapaxes(M, 0, 1), _product(W, M))
+        # each limit's row in z (a_k M: the lower side's, the negative of the upper's), exact
+        # where a side of it is a coordinate
+        K = S.shape[0] // 2
+        self.limit_rows = np.where(sides.finite[:K, None, None], T[:K], -T[K:])
+        for j in range(nu):
+            taken = np.flatnonzero(chosen[j] >= K)
+            self.limit_rows[chosen[j, taken] - K, :, taken] = -T[chosen[j, taken], :, taken]
+        self._anchor(u, S)
 
-    def u(self, z, points=slice(None)):
-        return self.u_ref[:, points] + _times(self.M[..., points], z - self.z_ref[:, points])
+    def _anchor(self, u, S):
+        """Take the reference point at ``u`` with slacks ``S``: a basis side's coordinate is
+        its slack, and u is made consistent with those slacks, which are formed without
+        cancellation (u itself may carry the round-off of a long way travelled)."""
+        naive = self.e + _times(self.rows, u)
+        # (the open sides' slacks are inf: out before the selector's zeros meet them)
+        picked = _times_transposed(self.selector, np.where(self.in_basis, S, 0.0))
+        z = np.where(self.chosen >= 0, picked, naive)
+        self.u_ref = u + _times(self.M, z - naive)
+        self.z, self.z_ref, self.S_ref = z, z.copy(), S.copy()
 
-    def slack(self, z, points=slice(None)):
-        S = self.S_ref[:, points] + _times(self.T[..., points], z - self.z_ref[:, points])
+    def at(self, points):
+        """These coordinates at some of the points only (a view for the iteration)."""
+        new = copy.copy(self)
+        for name in _Coordinates._PER_POINT:
+            setattr(new, name, getattr(self, name)[..., points])
+        new.sides = self.sides.at(points)
+        return new
+
+    _PER_POINT = (
+        "rows",
+        "e",
+        "M",
+        "T",
+        "W",
+        "g",
+        "chosen",
+        "in_basis",
+        "selector",
+        "A",
+    )
+    _PER_POINT += ("limit_rows", "u_ref", "z_ref", "S_ref", "z")
+
+    def moved_to(self, z, points):
+        """These coordinates at ``points`` with the reference point moved to ``z`` there (the
+        same basis): a point that came a long way starts again from where it is, which
+        resolves u to its own round-off, without choosing its basis again."""
+        new = self.at(points)
+        new._anchor(self.u(z)[:, points], self.final_slack(z)[:, points])
+        return new
+
+    def u(self, z):
+        return self.u_ref + _times(self.M, z - self.z_ref)
+
+    def slack(self, z):
         # a basis side's slack is its coordinate itself, not the reference plus a change
-        chosen = self.chosen[:, points]
-        for j in range(chosen.shape[0]):
-            taken = np.flatnonzero(chosen[j] >= 0)
-            S[chosen[j, taken], taken] = z[j, taken]
-        return S
+        # (the selector's ones and zeros pick it out exactly)
+        S = self.S_ref + _times(self.T, z - self.z_ref)
+        return np.where(self.in_basis, _times(self.selector, z), S)
 
     def final_slack(self, z):
         """The slacks at ``z`` as they are reported: a basis side's its coordinate, every
         other formed from u (which carries less round-off than a long sum of changes)."""
-        S = self.sides.slack(self.u(z))
-        chosen = self.chosen
-        for j in range(chosen.shape[0]):
-            taken = np.flatnonzero(chosen[j] >= 0)
-            S[chosen[j, taken], taken] = z[j, taken]
-        return S
+        return np.where(self.in_basis, _times(self.selector, z), self.sides.slack(self.u(z)))
 
     def travelled(self, z):
         """Whether ``u(z)`` is much smaller than the terms it is formed from."""
@@ -427,31 +384,25 @@ class _Coordinates:
         terms = np.maximum(np.max(np.abs(self.u_ref), axis=0), np.max(np.abs(u - self.u_ref), 0))
         return terms > 4 * size
 
-    def quadratic_gradient(self, z, points):
+    def quadratic_gradient(self, u):
         """``M^T (W u + g)``: the gradient of phi's quadratic part in z."""
-        M, W = self.M[..., points], self.W[..., points]
-        return _times_transposed(M, _times(W, self.u(z, points)) + self.g[:, points])
+        return _times_transposed(self.M, _times(self.W, u) + self.g)
 
-    def tolerance(self, z, points):
+    def tolerance(self, z, u):
         """A step below this (per coordinate) is round-off: relative to a slack coordinate
         itself, relative to the size of ``u`` for a coordinate of ``u``."""
-        size = np.max(np.abs(self.u(z, points)), axis=0)
-        return 4 * _EPS * np.where(self.chosen[:, points] >= 0, np.abs(z), size)
+        size = np.max(np.abs(u), axis=0)
+        return 4 * _EPS * np.where(self.chosen >= 0, np.abs(z), size)
 
-    def switch(self, z, S, points):
+    def switch(self, z, S):
         """Whether the basis is no longer the tight sides at ``z`` (slacks ``S``): a side
         outside it has become tighter (:meth:`_Sides.tightness`) than half the loosest side in
         it (than half of :data:`_TIGHT` where the basis has coordinates of u), or a side in it
         looser than twice :data:`_TIGHT`."""
-        u = self.u(z, points)
-        terms = np.abs(self.sides.e[:, points]) + _times(
-            np.abs(self.sides.rows[..., points]), np.abs(u)
-        )
-        relative = np.where(self.sides.finite[:, None], S / terms, np.inf)
-        in_basis = self.in_basis[:, points]
-        chosen = self.chosen[:, points]
+        relative = self.sides.tightness(self.u(z), S)
+        in_basis = self.in_basis
         loosest = np.max(np.where(in_basis, relative, -np.inf), axis=0, initial=-np.inf)
-        bar = np.where(np.all(chosen >= 0, axis=0), loosest, np.maximum(loosest, _TIGHT))
+        bar = np.where(np.all(self.chosen >= 0, axis=0), loosest, np.maximum(loosest, _TIGHT))
         outside = np.min(np.where(in_basis, np.inf, relative), axis=0, initial=np.inf)
         tighter = outside < 0.5 * bar
         return tighter | (loosest > 2 * _TIGHT)
@@ -483,7 +434,14 @@ def _basis(sides, relative):
         size, left = np.linalg.norm(row, axis=0), np.linalg.norm(rest, axis=0)
         tight = np.take_along_axis(relative, side[None], axis=0)[0] < _TIGHT
         take = np.flatnonzero((count < nu) & tight & (left > _INDEPENDENT * size) & (size > 0))
-        add(take, row, rest, left, np.take_along_axis(sides.e, side[None], axis=0)[0], side)
+        add(
+            take,
+            row,
+            rest,
+            left,
+            np.take_along_axis(sides.e, side[None], axis=0)[0],
+            side,
+        )
     # the rest of the slots: each time the unit vector that is farthest from the span so far
     eye = np.eye(nu)[..., None]
     for _ in range(nu):
@@ -500,23 +458,29 @@ def _basis(sides, relative):
 
 def _newton(coords, eps, may_switch):
     """Minimise phi over ``z`` from the strictly feasible ``coords.z``, each point until its
-    step is round-off (or its decrement stops falling at round-off), or, ``may_switch``, until
-    its basis is no longer its tightest sides. Returns ``z``, which points stopped so, and
-    which failed (a start or an iterate not strictly feasible, which round-off can make of a
-    point at the edge of a feasible set without room: such a point gets NaN)."""
+    step is round-off (or its decrement stops falling at round-off), or, where ``may_switch``
+    (per point), until its basis is no longer its tightest sides. Returns ``z``, which points
+    stopped so, and which failed (a start or an iterate not strictly feasible, which round-off
+    can make of a point at the edge of a feasible set without room: such a point gets NaN)."""
     z = coords.z.copy()
     m = z.shape[1]
-    failed = ~(np.all(coords.slack(z) > 0, axis=0) & np.all(np.isfinite(z), axis=0))
-    points = np.flatnonzero(~failed)
-    previous = np.full(m, np.inf)
+    S = coords.slack(z)
+    failed = ~(np.all(S > 0, axis=0) & np.all(np.isfinite(z), axis=0))
     switched = np.zeros(m, bool)
+    points = np.flatnonzero(~failed)
+    view, zp, S = coords.at(points), z[:, points], S[:, points]
+    may_switch = may_switch[points]
+    previous = np.full(points.size, np.inf)
+    if points.size == 0:
+        return z, switched, failed
+    K = coords.limit_rows.shape[0]
     for _ in range(_MAX_NEWTON):
-        zp, T, A = z[:, points], coords.T[..., points], coords.A[..., points]
-        S = coords.slack(zp, points)
-        weighted = T / S[:, None, :]  # the rows of T over their slacks
-        quadratic = coords.quadratic_gradient(zp, points)
-        gradient = quadratic - eps * np.sum(weighted, axis=0)
-        hessian = A + eps * np.sum(weighted[:, :, None] * weighted[:, None, :], axis=0)
+        rows, T, A = view.limit_rows, view.T, view.A
+        slope, curvature = log_barrier_derivatives(S[:K], S[K:])
+        u = view.u(zp)
+        quadratic = view.quadratic_gradient(u)
+        gradient = quadratic + eps * _times_transposed(rows, slope)
+        hessian = A + eps * np.sum(curvature[:, None, None] * rows[:, :, None] * rows[:, None], 0)
         step = -_solve(hessian, gradient)
         decrement = -np.sum(gradient * step, axis=0) / eps  # of the self-concordant phi / eps
         rate = _times(T, step)
@@ -534,37 +498,47 @@ def _newton(coords, eps, may_switch):
                 rate[:, damped],
                 eps,
                 limit[damped],
+                coords.sides.finite,
             )
         moved = alpha * step
-        z[:, points] = zp + moved
-        S_new = coords.slack(z[:, points], points)
-        lost = ~(np.all(S_new > 0, axis=0) & (alpha > 0))
-        failed[points[lost]] = True
-        small = np.all(np.abs(moved) <= coords.tolerance(z[:, points], points), axis=0)
+        zp = zp + moved
+        S = view.slack(zp)
+        lost = ~(np.all(S > 0, axis=0) & (alpha > 0))
+        small = np.all(np.abs(moved) <= view.tolerance(zp, u), axis=0)
         # after a full step from a decrement lambda^2 the next is about lambda^4: below
         # 1e-16, the step just taken left round-off; a decrement that stopped falling near
         # round-off has nothing left to gain either
         converged = (alpha == 1.0) & (decrement < 1e-16)
-        stalled = (decrement < 1e-8) & (decrement > 0.1 * previous[points])
-        previous[points] = decrement
+        stalled = (decrement < 1e-8) & (decrement > 0.1 * previous)
+        previous = decrement
         done = small | converged | stalled | ~(decrement > 0) | lost
-        if may_switch:
-            leave = ~done & coords.switch(z[:, points], S_new, points)
+        if np.any(may_switch):
+            leave = ~done & may_switch & view.switch(zp, S)
             switched[points[leave]] = True
             done |= leave
-        points = points[~done]
-        if points.size == 0:
+        if not np.any(done):
+            continue
+        finished = np.flatnonzero(done)
+        z[:, points[finished]] = zp[:, finished]
+        failed[points[lost]] = True
+        left = np.flatnonzero(~done)
+        if left.size == 0:
             break
+        points, view, zp, S = points[left], view.at(left), zp[:, left], S[:, left]
+        previous, may_switch = previous[left], may_switch[left]
+    else:
+        z[:, points] = zp
     return z, switched, failed
 
 
-def _line_search(curvature, slope, S, rate, eps, limit):
+def _line_search(curvature, slope, S, rate, eps, limit, finite):
     """The step ``alpha`` in ``(0, limit)`` that minimises phi along the Newton direction,
     ``psi(alpha) = 1/2 alpha^2 curvature + alpha slope - eps sum ln(S_i + alpha rate_i)``
     (``curvature = d^T A d``, ``slope`` the quadratic part's along d): the scalar law of one
     control under
     the limits ``S_i + alpha rate_i > 0``, which finds a minimum next to the boundary at its
     distance from it."""
+    S, rate = S[finite], rate[finite]  # the open sides constrain nothing
     count = S.shape[0]
     alpha, _, _ = affine_barrier_control(
         curvature, slope, rate.T, S.T, np.zeros(count), np.full(count, np.inf), eps
