@@ -167,7 +167,7 @@ def test_flexbvp_sweep_on_a_cluster_started_from_the_shell(tmp_path, cluster):
         check=False,
     )
     assert done.returncode == 0, done.stderr
-    assert f"on the Dask cluster at {cluster} (1 worker threads)" in done.stderr
+    assert f"on the Dask cluster at {cluster} (1 worker thread)" in done.stderr
     assert "2 of 2 points converged" in done.stderr
     with open(out / "results.csv", newline="", encoding="utf-8") as stream:
         rows = list(csv.DictReader(stream))

@@ -377,7 +377,8 @@ class _DaskCluster:
         self._submitted: list = []
         # set by every future as it finishes (from the client's thread): wait() sleeps on it
         self._some_done = threading.Event()
-        self.where = f"the Dask cluster at {address} ({self.slots} worker threads)"
+        threads = "worker thread" if self.slots == 1 else "worker threads"
+        self.where = f"the Dask cluster at {address} ({self.slots} {threads})"
 
     def submit(self, task: PointTask):
         key = f"flexbvp-point-{task.id}-{uuid.uuid4().hex[:8]}"
