@@ -138,7 +138,8 @@ _PRECOARSEN_NODES = 400
 # banded factorisation; rounded up, so that the prediction errs towards refusing. Address
 # space: with SuperLU 1600 to 1700 bytes per entry (its reservation for the factors, as for
 # solve_bvp's system of the same structure); the banded factorisation reserves nothing beyond
-# what it touches (about 185 bytes per entry measured), so there the resident model bounds it.
+# what it touches (200 to 220 bytes per entry in results/memory.md), so there the resident
+# model bounds it.
 _RESIDENT_PER_ENTRY = 280
 _RESIDENT_PER_VALUE = 400
 _RESIDENT_FIXED = 128 * 2**20
