@@ -313,18 +313,23 @@ def die_with_the_driver() -> None:
 
 #: Set in a pool worker whose driver has ended.
 _driver_gone = threading.Event()
+#: Set in a pool worker while it solves a point (whose staging folder a stop must remove).
+_point_in_hand = threading.Event()
 
 
 def _solve_in_pool(task: PointTask) -> PointOutcome:
     """:func:`solve_point` in a pool worker, unless the driver is gone (then the worker stops)."""
     if _driver_gone.is_set():
         os._exit(128 + signal.SIGTERM)
+    _point_in_hand.set()
     try:
         return solve_point(task)
     except SystemExit as stop:
         # a stop signal (die_with_the_driver): the point has removed its staging folder on the
         # way here; the process ends now instead of waiting for more work
         os._exit(stop.code)
+    finally:
+        _point_in_hand.clear()
 
 
 @contextmanager
@@ -341,6 +346,10 @@ def _ctrl_c_blocked():
 
 
 def _exit_quietly(signum, frame):
+    # without a point in hand there is nothing to clean up, and a SystemExit raised in the
+    # pool's own code (a worker still in its initializer) would print the pool's traceback
+    if not _point_in_hand.is_set():
+        os._exit(128 + signum)
     # SystemExit: the point's clean-up runs, and the process ends without a traceback
     raise SystemExit(128 + signum)
 
