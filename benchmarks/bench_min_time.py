@@ -87,6 +87,10 @@ ACTIVE_MARGIN = 1e-4
 # s' >= 0 has the bound 0, so its tolerance is absolute (1/s): IPOPT holds it at about 1e-8 on
 # an arc, and s' (up to 2.9) leaves 0 tangentially, so a looser one would move a junction far
 S_DOT_MARGIN = 1e-6
+# a refined mesh splits every interval of the finest uniform mesh that lies within this many of
+# its intervals of an interior junction found there (the junction moves by a small part of one
+# interval from mesh to mesh, so it stays well inside the refined window)
+REFINE_WINDOW = 4
 
 
 def minimum_time_case(
@@ -259,7 +263,122 @@ def coarse_start(ca, arm, case: PathTimingCase, progress) -> dict | None:
     return dict(result, intervals=START_INTERVALS) if result["success"] else None
 
 
-def run(ca, case: PathTimingCase, intervals: list[int], progress) -> dict:
+def interior_junctions(record: dict) -> list[float]:
+    """The junction times of a mesh's torque arcs strictly inside ``(0, tf)`` (an arc that runs
+    to an end of the horizon has there no junction to locate)."""
+    times = []
+    for limit in record["limits"]:
+        for arc in limit["arcs"]:
+            for key in ("start", "end"):
+                low, high = arc[key + "_bracket"]
+                if low < high:
+                    times.append(arc[key])
+    return sorted(times)
+
+
+def refined_mesh(
+    intervals: int, junctions_tau: list[float], factor: int, window: int = REFINE_WINDOW
+) -> np.ndarray:
+    """Nodes in ``tau``: the uniform mesh of ``intervals``, each of its intervals that comes
+    within ``window`` intervals of a junction (in ``tau``) split into ``factor`` equal ones."""
+    base = np.linspace(0.0, 1.0, intervals + 1)
+    reach = window / intervals
+    pieces = [base[:1]]
+    for a, b in zip(base[:-1], base[1:], strict=True):
+        near = any(a < tj + reach and b > tj - reach for tj in junctions_tau)
+        pieces.append(np.linspace(a, b, (factor if near else 1) + 1)[1:])
+    mesh = np.concatenate(pieces)
+    mesh[-1] = 1.0
+    return mesh
+
+
+def refine(ca, arm, case: PathTimingCase, finest: dict, record: dict, factors, progress):
+    """The case on meshes refined ``factors`` times around the interior junctions of the finest
+    uniform mesh (``refined_mesh``), each started from the previous solution (the first from
+    the uniform one): the junctions' convergence with the local step."""
+    n = record["intervals"]
+    junctions_tau = [tj / record["t_final"] for tj in interior_junctions(record)]
+    previous, out = finest, []
+    for factor in factors:
+        mesh = refined_mesh(n, junctions_tau, factor)
+        direct = PathTimingProblem(ca, arm, case, mesh.size - 1, mesh=mesh)
+        direct.start_from(previous)
+        result = direct.solve()
+        refined = mesh_record(mesh.size - 1, result, direct)
+        refined.update(
+            factor=factor,
+            base_intervals=n,
+            window=REFINE_WINDOW,
+            local_step=result["t_final"] / (n * factor),
+            started_from=f"the {previous['intervals']}-interval solution",
+        )
+        # each junction must lie inside its refined window: its local step is then the fine one
+        found = interior_junctions(refined)
+        refined["junctions_in_windows"] = len(found) == len(junctions_tau) and all(
+            abs(tj / result["t_final"] - tau_j) < REFINE_WINDOW / n
+            for tj, tau_j in zip(found, junctions_tau, strict=True)
+        )
+        out.append(refined)
+        progress(
+            f"refined x{factor} ({mesh.size - 1} intervals): {result['status']}, tf "
+            f"{result['t_final']:.10g}, {result['iterations']} iterations, "
+            f"{result['time_s']:.1f} s; junctions " + ", ".join(f"{tj:.7f}" for tj in found)
+        )
+        if not result["success"]:
+            break
+        previous = dict(result, intervals=mesh.size - 1)
+    return out
+
+
+def junction_convergence(uniform: list[dict], refined: list[dict]) -> list[dict]:
+    """Per junction (in ``junction_table``'s order): its time on each uniform mesh and each
+    refined one with that mesh's step at the junction, and the change from the previous."""
+    sequence = [(m["intervals"], "uniform", m["largest_step"], m) for m in uniform]
+    sequence += [
+        (m["intervals"], f"x{m['factor']} near the junctions", m["local_step"], m)
+        for m in refined
+        if m["success"]
+    ]
+    rows = []
+    names = [
+        (limit_index, arc_index, key)
+        for limit_index, limit in enumerate(uniform[-1]["limits"])
+        for arc_index, _ in enumerate(limit["arcs"])
+        for key in ("start", "end")
+    ]
+    for limit_index, arc_index, key in names:
+        limit = uniform[-1]["limits"][limit_index]
+        arc = limit["arcs"][arc_index]
+        low, high = arc[key + "_bracket"]
+        if not low < high:
+            continue  # at an end of the horizon: tf's own convergence
+        values = []
+        for intervals, mesh_kind, step, record in sequence:
+            arcs = record["limits"][limit_index]["arcs"]
+            if len(arcs) != len(limit["arcs"]):
+                continue
+            values.append(
+                {
+                    "intervals": intervals,
+                    "mesh": mesh_kind,
+                    "step": step,
+                    "time": arcs[arc_index][key],
+                }
+            )
+        for before, after in zip(values[:-1], values[1:], strict=True):
+            after["change"] = after["time"] - before["time"]
+        rows.append(
+            {
+                "limit": f"{limit['kind']} {limit['index'] + 1}",
+                "side": arc["side"],
+                "end_of_arc": key,
+                "values": values,
+            }
+        )
+    return rows
+
+
+def run(ca, case: PathTimingCase, intervals: list[int], progress, refine_factors=()) -> dict:
     from flexbvp.config.schema import Limits
 
     arm = ChainArm(ca, case.problem)
@@ -313,6 +432,13 @@ def run(ca, case: PathTimingCase, intervals: list[int], progress) -> dict:
         out["t_final"] = richardson_three([m["t_final"] for m in meshes[-3:]], ratio)
         out["cost"] = richardson_three([m["cost"] for m in meshes[-3:]], ratio)
         out["junctions"] = junction_table(meshes)
+    if ok and refine_factors:
+        out["refined"] = refine(ca, arm, case, out["finest"], meshes[-1], refine_factors, progress)
+        out["junction_convergence"] = junction_convergence(meshes, out["refined"])
+        good = [m for m in out["refined"] if m["success"]]
+        if good:
+            out["junctions_uniform"] = out["junctions"]
+            out["junctions"] = junction_table(meshes + good)
     return out
 
 
@@ -394,14 +520,37 @@ def reference_document(case: PathTimingCase, outcome: dict, command: str) -> dic
         document["t_final"] = dict(outcome["t_final"], source=source)
         document["cost"] = dict(outcome["cost"], source=source)
         finest = outcome["meshes"][-1]
-        document["junctions"] = {
-            "arcs": outcome["junctions"],
+        rule = (
+            f"collocation points within {ACTIVE_MARGIN:g} of the bound's size are on an arc, "
+            "each junction extrapolated linearly to the bound from the two points off it "
+            "(bracket: the last point on and the first off); "
+        )
+        uniform_junctions = {
+            "arcs": outcome.get("junctions_uniform", outcome["junctions"]),
             "step": finest["largest_step"],
-            "source": f"the {finest['intervals']}-interval solution: collocation points within "
-            "1e-6 of the bound's size are on an arc, each junction extrapolated between the last "
-            "point on and the first off it (bracket: those two points' times); "
-            "change_from_coarser: against the next coarser mesh, " + how,
+            "source": f"the {finest['intervals']}-interval solution: "
+            + rule
+            + "change_from_coarser: against the next coarser mesh, "
+            + how,
         }
+        refined = [m for m in outcome.get("refined", []) if m["success"]]
+        if refined:
+            last = refined[-1]
+            document["refined_meshes"] = outcome["refined"]
+            document["junction_convergence"] = outcome["junction_convergence"]
+            document["junctions_uniform"] = uniform_junctions
+            document["junctions"] = {
+                "arcs": outcome["junctions"],
+                "step": last["local_step"],
+                "source": f"the {finest['intervals']}-interval uniform mesh with each of its "
+                f"intervals within {REFINE_WINDOW} intervals of an interior junction split into "
+                f"{last['factor']} ({last['intervals']} intervals, step "
+                f"{last['local_step']:.2e} s at the junctions), started from the coarser "
+                "refinements in turn: " + rule + "change_from_coarser: against the previous "
+                "refinement; junction_convergence: every mesh's value, " + how,
+            }
+        else:
+            document["junctions"] = uniform_junctions
         document["peak_torque"] = {
             "values": finest["max_abs_torque"],
             "source": f"largest |tau_i| over the collocation points, {finest['intervals']} "
@@ -459,11 +608,15 @@ def markdown(document: dict) -> str:
     ]
     rows = [(document["unbounded"], "none")]
     rows += [(m, "yes") for m in document["meshes"]]
+    rows += [(m, "yes") for m in document.get("refined_meshes", [])]
     for mesh, bounded in rows:
         arcs = {limit["index"]: _arcs(limit) for limit in mesh["limits"]}
         residual = max(abs(v) for v in mesh["end_state"].values())
+        name = str(mesh["intervals"])
+        if "factor" in mesh:
+            name += f" ({mesh['base_intervals']} x{mesh['factor']} near the junctions)"
         lines.append(
-            f"| {mesh['intervals']} | {bounded} | {mesh['status']} | {mesh['iterations']} | "
+            f"| {name} | {bounded} | {mesh['status']} | {mesh['iterations']} | "
             f"{mesh['time_s']:.1f} s | {mesh['t_final']:.10f} | {mesh['cost']:.10f} | "
             f"{mesh['control_integral']:.8f} | "
             + ", ".join(f"{v:.6g}" for v in mesh["max_abs_torque"])
@@ -485,10 +638,12 @@ def markdown(document: dict) -> str:
                 + ", ".join(f"{v:.10f}" for v in entry["values"])
                 + " |"
             )
+        if "junction_convergence" in document:
+            lines += junction_convergence_lines(document)
         lines += [
             "",
-            f"Junctions on the finest mesh (largest step {document['junctions']['step']:.2e} s), "
-            "with their brackets and the change from the next coarser mesh:",
+            f"Junctions on the finest mesh (step {document['junctions']['step']:.2e} s at the "
+            "junctions), with their brackets and the change from the next coarser mesh:",
             "",
             "| limit | side | start (s) | bracket | end (s) | bracket | change from coarser (s) |",
             "|---|---|---|---|---|---|---|",
@@ -506,6 +661,35 @@ def markdown(document: dict) -> str:
     return "\n".join(lines)
 
 
+def junction_convergence_lines(document: dict) -> list[str]:
+    """The convergence table of the interior junctions over the uniform and refined meshes."""
+    rows = document["junction_convergence"]
+    meshes = rows[0]["values"]
+    refined = document["refined_meshes"][0]
+    lines = [
+        "",
+        f"Junctions inside (0, tf) on every mesh (s): the uniform ones, then the finest uniform "
+        f"mesh with each of its intervals within {refined['window']} intervals of a junction "
+        "split into 2, 4, ... (each started from the previous); the step is the mesh's at the "
+        "junctions, the change (in parentheses) the one from the previous column. A junction "
+        "estimate's error shrinks with the step there:",
+        "",
+        "| limit | side | end of arc | "
+        + " | ".join(f"{m['intervals']} ({m['mesh']}, step {m['step']:.2e})" for m in meshes)
+        + " |",
+        "|---|---|---|" + "---|" * len(meshes),
+    ]
+    for row in rows:
+        cells = [
+            f"{v['time']:.7f}" + (f" ({v['change']:+.1e})" if "change" in v else "")
+            for v in row["values"]
+        ]
+        lines.append(
+            f"| {row['limit']} | {row['side']} | {row['end_of_arc']} | " + " | ".join(cells) + " |"
+        )
+    return lines
+
+
 def _numbers(parser, text: str, what: str, count: int | None = None) -> list[float | None]:
     try:
         values = [None if v.strip() == "null" else float(v) for v in text.split(",")]
@@ -519,6 +703,13 @@ def _numbers(parser, text: str, what: str, count: int | None = None) -> list[flo
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--intervals", default=",".join(map(str, DEFAULT_INTERVALS)))
+    parser.add_argument(
+        "--refine",
+        default="",
+        help="factors (e.g. 2,4,8,16): after the uniform meshes, the finest one with its "
+        f"intervals within {REFINE_WINDOW} of an interior junction split that many times, "
+        "for the junctions' convergence",
+    )
     parser.add_argument("--R", type=float, default=DEFAULT_R, help="R = R_s")
     parser.add_argument("--torque", default=",".join(f"{t:g}" for t in DEFAULT_TORQUE))
     parser.add_argument("--t-final-range", default=",".join(f"{t:g}" for t in DEFAULT_RANGE))
@@ -552,6 +743,9 @@ def main(argv: list[str] | None = None) -> int:
     intervals = [int(v) for v in _numbers(parser, args.intervals, "--intervals")]
     if len(intervals) < 3 or intervals != sorted(intervals) or min(intervals) < 2:
         parser.error("--intervals needs at least three increasing mesh sizes")
+    factors = [int(v) for v in _numbers(parser, args.refine, "--refine")] if args.refine else []
+    if factors != sorted(set(factors)) or any(f < 2 for f in factors):
+        parser.error("--refine needs increasing factors of at least 2")
     torque = _numbers(parser, args.torque, "--torque", 2)
     t_range = _numbers(parser, args.t_final_range, "--t-final-range", 2)
     if not 0 < t_range[0] <= t_range[1]:
@@ -564,7 +758,7 @@ def main(argv: list[str] | None = None) -> int:
         print(message, file=sys.stderr, flush=True)
 
     case = minimum_time_case(args.R, tuple(torque), tuple(t_range), args.t_final_guess)
-    outcome = run(ca, case, intervals, progress)
+    outcome = run(ca, case, intervals, progress, factors)
     if args.trajectory and outcome["finest"] is not None:
         finest = outcome["finest"]
         keys = ("t", "theta", "theta_dot", "phi", "phi_dot", "s", "s_dot", "u", "points_t")

@@ -952,10 +952,18 @@ class FreeTimeTranscription:
         objective_scale: float = 1.0,
         expand: bool = True,
         max_seconds: float | None = None,
+        mesh: np.ndarray | None = None,
     ):
         nx, nz, nu = sizes
+        if mesh is not None:
+            # an explicit mesh in tau (for one refined around known junctions)
+            mesh = np.asarray(mesh, dtype=float)
+            if mesh.size != intervals + 1 or mesh[0] != 0.0 or mesh[-1] != 1.0:
+                raise ValueError("mesh: intervals + 1 increasing nodes from 0 to 1")
+            if np.any(np.diff(mesh) <= 0):
+                raise ValueError("mesh: the nodes must increase")
         self.ca, self.sizes, self.intervals = ca, sizes, intervals
-        self.tau = tau = graded_mesh(1.0, intervals, grading)
+        self.tau = tau = graded_mesh(1.0, intervals, grading) if mesh is None else mesh
         self.h = h = np.diff(tau)
         self.tau_mid = tau[:-1] + h / 2
         opti = ca.Opti()
@@ -1160,6 +1168,7 @@ class PathTimingProblem:
         grading: float = 0.0,
         prescribed_timing: bool = False,
         max_seconds: float | None = None,
+        mesh: np.ndarray | None = None,
     ):
         problem = case.problem
         n, r = arm.n, arm.r
@@ -1228,6 +1237,7 @@ class PathTimingProblem:
             objective_scale=scale,
             expand=task.accelerations.n_instructions() <= EXPAND_UP_TO,
             max_seconds=max_seconds,
+            mesh=mesh,
         )
         x0 = self._start_state(problem)
         self.x0 = x0

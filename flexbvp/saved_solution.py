@@ -207,15 +207,19 @@ def _at_final_time(planning, t_final):
 
 
 def _solved_items(items, solved: dict | None):
-    """The limited problem's items at the bounds the plan was solved with: the record's
-    ``solved_limits`` (``{label: [lower, upper]}``, null for an open side), which differ from the
-    asked ones when the move of the limits stopped short; None (the asked ones) when not
-    recorded."""
+    """The limited problem's items the plan was solved with, at the bounds it was solved with:
+    the record's ``solved_limits`` (``{label: [lower, upper]}``, null for an open side), which
+    differ from the asked ones when the move of the limits stopped short; None (the asked ones)
+    when not recorded. An item the record does not name was not in the solve (on a path,
+    ``s_dot >= 0`` is only added when the plan runs backwards without it), and its barrier must
+    not be in the rebuilt control law either."""
     if not isinstance(solved, dict):
         return None
     rebuilt = []
     for item in items:
-        lower, upper = solved.get(item.label, (item.lower, item.upper))
+        if item.label not in solved:
+            continue
+        lower, upper = solved[item.label]
         rebuilt.append(
             replace(
                 item,

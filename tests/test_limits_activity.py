@@ -156,6 +156,54 @@ def test_a_flat_arc_at_a_standoff_below_the_tolerance_is_an_arc():
     assert entry.violation == 0.0 and not entry.violated
 
 
+def test_an_arc_left_linearly_has_its_junction_where_the_bound_is_reached():
+    # a barrier solution's arc of a mixed constraint: the margin is the hyperbola
+    # m (m - x) = delta^2 around the kink max(0, x), x = sigma (a - t) (the value leaves its
+    # bound at the rate sigma at t = a). The tolerance rule puts the junction tol / sigma
+    # early; extrapolated from the margins 1, 2 and 4 tol it lands on a to 2.25 delta^2 /
+    # (tol sigma) (the hyperbola's offsets at those margins)
+    a, sigma, bound = 0.7, 1000.0, 80.0
+    tol = ACTIVE_RTOL * bound
+    delta = tol / 100
+
+    def tau(t):
+        x = sigma * (a - t)
+        return np.vstack([-bound + (x + np.sqrt(x * x + 4 * delta**2)) / 2, 0 * t])
+
+    limits = Limits(torque=((-bound, None), None))  # the lower end only: its size is 80
+    (entry,) = limit_activity(Trajectory({"tau": tau}, limits, np.linspace(0, 1, 201)))
+    (arc,) = entry.intervals
+    assert not arc.touch and arc.side == "lower" and arc.end == 1.0
+    # by the rule, where m = tol: x = tol - delta^2 / tol
+    assert_allclose(arc.start, a - (tol - delta**2 / tol) / sigma, atol=1e-12)
+    assert abs(arc.start_at_bound - a) <= 3 * delta**2 / (tol * sigma)
+    assert abs(arc.start - a) > 300 * abs(arc.start_at_bound - a)
+    assert arc.end_at_bound == 1.0  # the arc runs to the end of the horizon
+
+
+def test_a_tangential_approach_has_its_junction_where_the_bound_is_reached():
+    # the margin k (a - t)^2 before a, 0 after (a state constraint entered tangentially):
+    # by the rule the junction is sqrt(tol / k) early, extrapolated it is a (p = 2 fitted)
+    a, b, k = 0.6, 1.2, 1.0
+    tol = ACTIVE_RTOL * 0.8
+
+    def tau(t):
+        outside = np.maximum(a - t, 0) ** 2 + np.maximum(t - b, 0) ** 2
+        return np.vstack([0.8 - k * outside, 0 * t])
+
+    trajectory = Trajectory({"tau": tau}, Limits(torque=(0.8, None)), np.linspace(0, T, 41))
+    (entry,) = limit_activity(trajectory)
+    (arc,) = entry.intervals
+    assert_allclose([arc.start, arc.end], [a - np.sqrt(tol / k), b + np.sqrt(tol / k)], atol=1e-9)
+    assert_allclose([arc.start_at_bound, arc.end_at_bound], [a, b], atol=1e-9)
+
+
+def test_a_touch_reaches_its_bound_at_its_time():
+    (entry,) = limit_activity(sine_trajectory(0.8, 0.8))
+    for touch in entry.intervals:
+        assert touch.start_at_bound == touch.end_at_bound == touch.time
+
+
 def test_an_item_far_inside_its_bound_is_never_active():
     (entry,) = limit_activity(sine_trajectory(0.5, 0.8))
     assert entry.intervals == ()

@@ -42,6 +42,24 @@ well below any margin a user would call slack. Each side (lower, upper) is treat
   the bound by more than ``tol`` is always an arc: the value crossed the bound and came back.
 - Each interval gives ``time``, where its margin is smallest (bounded Brent minimisation
   around the best of 129 uniform points), and ``margin``, that smallest margin relative to ``s``.
+
+Where the bound is reached
+--------------------------
+The junction times by the tolerance rule lie outside the true ones by about ``tol`` over the
+rate at which the value leaves its bound (for a torque of 80 N m leaving its bound at 1000 N m/s
+and ``rtol = 1e-3``, 8e-5 s), and driving the smoothing further does not shrink that: the
+value never reaches the bound, so no rule can find the junction as a crossing of it. Each arc's
+``start_at_bound`` and ``end_at_bound`` are the junctions extrapolated to the bound from the
+margin outside the arc, where the smoothing has no visible effect (its standoff is far below
+``tol``): the crossings ``t1``, ``t2``, ``t4`` of ``m = tol, 2 tol, 4 tol``, walking away from the
+arc, fit the margin ``c |t - tj|^p`` of a junction at ``tj`` with ``p`` unknown (the gaps
+``g1 = |t2 - t1|``, ``g2 = |t4 - t2|`` have the ratio ``q = 2^(1/p)``), which puts the junction
+``g1 / (q - 1)`` inside ``t1``: for a value leaving its bound linearly (``p = 1``, as a mixed
+constraint does with a regularised control) ``2 t1 - t2``, for a tangential approach
+(``p = 2``) further in. The estimate stays between ``t1`` and the arc's deepest point; where
+the margin turns back before ``4 tol`` or the gaps do not widen (``q <= 1``), or at ``0`` and
+``tf``, the junction by the tolerance rule stands. A touch reaches the bound, if at all, at its
+``time``: both are that.
 """
 
 from __future__ import annotations
@@ -81,6 +99,7 @@ _TOUCH_CORE = 0.5  # an interval whose core is a smaller share of it is a touch
 _CANDIDATE = 10.0  # grid minima of the margin below this many tolerances are refined
 _REFINE_POINTS = 129  # uniform points on which an interval's closest margin is first sought
 _TIME_TOL = 1e-12  # junction and closest times, relative to tf
+_LEVELS = (2.0, 4.0)  # the margins, in tolerances, whose crossings extrapolate to the bound
 
 
 @dataclass(frozen=True)
@@ -99,6 +118,9 @@ class ActiveInterval:
         That margin relative to the bound's size (negative: beyond the bound).
     touch : bool
         A contact at ``time`` rather than an arc.
+    start_at_bound, end_at_bound : float
+        The junctions extrapolated to where the value reaches its bound (module docstring);
+        ``start`` and ``end`` where that cannot be done, ``time`` for a touch.
     """
 
     side: str
@@ -107,6 +129,8 @@ class ActiveInterval:
     time: float
     margin: float
     touch: bool
+    start_at_bound: float
+    end_at_bound: float
 
     def to_dict(self) -> dict:
         return {
@@ -114,6 +138,8 @@ class ActiveInterval:
             "kind": "touch" if self.touch else "arc",
             "start": self.start,
             "end": self.end,
+            "start_at_bound": self.start_at_bound,
+            "end_at_bound": self.end_at_bound,
             "time": self.time,
             "margin": self.margin,
         }
@@ -310,6 +336,48 @@ class _Side:
         a, b = sorted((outside, inside))
         return float(brentq(excess, a, b, xtol=xtol))
 
+    def crossing(self, level: float, after: float, t, m, k: int, step: int, xtol: float):
+        """Walking from ``after`` (margin below ``level``) over the grid from index ``k`` by
+        ``step``: the first time where the margin reaches ``level``, or None where it turns back
+        or the grid ends first."""
+        inner = after
+        while m[k] < level:
+            following = k + step
+            if not 0 <= following < t.size or m[following] < m[k]:
+                return None
+            inner, k = t[k], following
+        from scipy.optimize import brentq
+
+        def excess(time):
+            return self.at(time) - level
+
+        if not excess(inner) < 0 <= excess(t[k]):
+            return float(t[k])  # round-off at the level: the grid's point stands
+        a, b = sorted((inner, t[k]))
+        return float(brentq(excess, a, b, xtol=xtol))
+
+    def at_bound(self, junction: float, deepest: float, t, m, k: int, step: int, xtol: float):
+        """The junction ``junction`` (``m = tol``, grid index ``k`` the first point beyond it,
+        away from the arc in the direction ``step``) extrapolated to ``m = 0`` (module
+        docstring); ``junction`` itself where that cannot be done."""
+        crossings = [junction]
+        for level in _LEVELS:
+            found = self.crossing(level * self.tolerance, crossings[-1], t, m, k, step, xtol)
+            if found is None:
+                return junction
+            crossings.append(found)
+            while 0 <= k < t.size and (t[k] - found) * step <= 0:
+                k += step  # the next grid point beyond this crossing
+            if not 0 <= k < t.size:
+                return junction
+        gap_1, gap_2 = abs(crossings[1] - crossings[0]), abs(crossings[2] - crossings[1])
+        if not gap_1 > 0 or not gap_2 > gap_1:
+            return junction
+        inside = gap_1 * gap_1 / (gap_2 - gap_1)  # g1 / (q - 1) with q = g2 / g1
+        estimate = junction - step * inside
+        low, high = sorted((junction, deepest))
+        return float(min(max(estimate, low), high))
+
     def closest(self, start: float, end: float, xtol: float) -> tuple[float, float]:
         """``(time, margin)`` of the smallest margin on ``[start, end]``."""
         if end <= start:
@@ -362,9 +430,16 @@ def _intervals(side: _Side, t: np.ndarray, m: np.ndarray) -> list[ActiveInterval
     tol, size = side.tolerance, side.item.size
     xtol = _TIME_TOL * max(t[-1], 1.0)
     spans = []
+    # per junction the grid index of the first point beyond it, away from its interval (None
+    # at the ends of the horizon and for a dip between grid points)
+    beyond: dict[tuple[float, int], int] = {}
     for first, last in _runs(m <= tol):
         start = t[0] if first == 0 else side.junction(t[first - 1], t[first], xtol)
         end = t[-1] if last == t.size - 1 else side.junction(t[last + 1], t[last], xtol)
+        if first > 0:
+            beyond[(start, -1)] = first - 1
+        if last < t.size - 1:
+            beyond[(end, +1)] = last + 1
         spans.append((start, end))
     # a dip within tol between two grid points: refine the grid's local minima near tol
     inner = np.arange(1, t.size - 1)
@@ -377,7 +452,18 @@ def _intervals(side: _Side, t: np.ndarray, m: np.ndarray) -> list[ActiveInterval
     for start, end in _merged(spans):
         time, closest = side.closest(start, end, xtol)
         touch = side.is_touch(start, end, closest)
-        out.append(ActiveInterval(side.side, float(start), float(end), time, closest / size, touch))
+        reached = [time, time]
+        if not touch:
+            for slot, (junction, step) in enumerate(((start, -1), (end, +1))):
+                k = beyond.get((junction, step))
+                reached[slot] = (
+                    junction if k is None else side.at_bound(junction, time, t, m, k, step, xtol)
+                )
+        out.append(
+            ActiveInterval(
+                side.side, float(start), float(end), time, closest / size, touch, *reached
+            )
+        )
     return out
 
 
