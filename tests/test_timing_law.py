@@ -14,6 +14,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from finite_differences import central_differences
 from numpy.testing import assert_allclose
 from timing_problems import cosine_path
 
@@ -112,17 +113,14 @@ def test_the_bvp_jacobian_is_central_differences(paper, R_scale):
     assert np.max(np.abs(exact - numeric) / scale) < 1e-7
 
 
+#: the smallest scale of a component's difference step (costates and rates near 0 included)
+STEP_FLOOR = 1e-3
+
+
 def central_jacobian(ocp, y, R_scale, relative=1e-6):
+    """``d rhs / d y`` at every column of ``y``, shape ``(2N, 2N, m)``."""
     t = np.zeros(y.shape[1])
-    jac = np.zeros((y.shape[0],) + y.shape)
-    typical = np.max(np.abs(y), axis=1)
-    for i in range(y.shape[0]):
-        step = relative * max(float(typical[i]), 1e-3)
-        up, down = y.copy(), y.copy()
-        up[i] += step
-        down[i] -= step
-        jac[:, i] = (ocp.rhs(t, up, R_scale) - ocp.rhs(t, down, R_scale)) / (2 * step)
-    return jac
+    return central_differences(lambda yy: ocp.rhs(t, yy, R_scale), y, relative, STEP_FLOOR)
 
 
 def forward_hamiltonian(ocp, y, u):
@@ -161,13 +159,7 @@ def test_the_costate_equation_is_minus_the_minimised_hamiltonians_gradient(paper
     def minimised(yy):
         return forward_hamiltonian(ocp, yy, ocp.control(t, yy))
 
-    numeric = np.zeros_like(y)
-    for i in range(2 * N):
-        step = 1e-6 * max(float(np.max(np.abs(y[i]))), 1e-3)
-        up, down = y.copy(), y.copy()
-        up[i] += step
-        down[i] -= step
-        numeric[i] = (minimised(up) - minimised(down)) / (2 * step)
+    numeric = central_differences(minimised, y, floor=STEP_FLOOR)
     assert_allclose(rhs[N:], -numeric[:N], rtol=1e-6, atol=1e-6 * np.abs(rhs[N:]).max())
     assert_allclose(rhs[:N], numeric[N:], rtol=1e-6, atol=1e-8)
 
@@ -177,13 +169,7 @@ def test_the_autonomous_hamiltonians_gradient_is_its_finite_differences(paper):
     y = random_y(on_path(paper), 3, seed=6)
     H, dH = problem.hamiltonian(y)
     assert H.shape == (3,) and dH.shape == y.shape
-    numeric = np.zeros_like(y)
-    for i in range(y.shape[0]):
-        step = 1e-6 * max(float(np.max(np.abs(y[i]))), 1e-3)
-        up, down = y.copy(), y.copy()
-        up[i] += step
-        down[i] -= step
-        numeric[i] = (problem.hamiltonian(up)[0] - problem.hamiltonian(down)[0]) / (2 * step)
+    numeric = central_differences(lambda yy: problem.hamiltonian(yy)[0], y, floor=STEP_FLOOR)
     assert_allclose(dH, numeric, rtol=1e-6, atol=1e-7 * np.abs(dH).max())
 
 
@@ -358,13 +344,7 @@ def test_the_costate_equation_with_limits_is_the_minimised_hamiltonians_gradient
     def minimised(yy):
         return limited_hamiltonian(ocp, yy, ocp.control(t, yy))
 
-    numeric = np.zeros_like(y)
-    for i in range(2 * N):
-        step = 1e-6 * max(float(np.max(np.abs(y[i]))), 1e-3)
-        up, down = y.copy(), y.copy()
-        up[i] += step
-        down[i] -= step
-        numeric[i] = (minimised(up) - minimised(down)) / (2 * step)
+    numeric = central_differences(minimised, y, floor=STEP_FLOOR)
     assert_allclose(rhs[N:], -numeric[:N], rtol=1e-6, atol=1e-6 * np.abs(rhs[N:]).max())
     assert_allclose(rhs[:N], numeric[N:], rtol=1e-6, atol=1e-8)
     # and the autonomous problem's H is that minimised Hamiltonian, its dH/dy the gradient
@@ -489,12 +469,6 @@ def test_the_torque_limited_costate_equation_is_the_minimised_hamiltonians_gradi
     def minimised(yy):
         return torque_hamiltonian(ocp, yy, ocp.control(t, yy))
 
-    numeric = np.zeros_like(y)
-    for i in range(2 * N):
-        step = 1e-6 * max(float(np.max(np.abs(y[i]))), 1e-3)
-        up, down = y.copy(), y.copy()
-        up[i] += step
-        down[i] -= step
-        numeric[i] = (minimised(up) - minimised(down)) / (2 * step)
+    numeric = central_differences(minimised, y, floor=STEP_FLOOR)
     assert_allclose(rhs[N:], -numeric[:N], rtol=1e-5, atol=1e-6 * np.abs(rhs[N:]).max())
     assert_allclose(rhs[:N], numeric[N:], rtol=1e-5, atol=1e-8)
