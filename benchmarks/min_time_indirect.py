@@ -11,12 +11,12 @@ peak torques and the active arcs, each beside the reference
 method) with the difference relative to ``t_final``; the wall time and the processor time of
 the solve (this process's and its children's).
 
-Two junctions per arc end: flexbvp's own (``flexbvp.limits.activity``: where the margin to the
-bound reaches ``ACTIVE_RTOL`` = 1e-3 of its size) and the reference's rule (where the torque
-reaches its bound: the margin extrapolated to zero from outside the arc), taken on flexbvp's
-interpolant as the time where the margin is :data:`JUNCTION_MARGIN` of the bound's size (the
-barrier keeps a standoff on the arc, so the margin never reaches zero). Where the torque runs
-onto its bound steeply the two coincide; the table shows how far apart they are.
+Two junctions per arc end, both by ``flexbvp.limits.activity``: where the margin to the bound
+reaches ``ACTIVE_RTOL`` = 1e-3 of its size (the ends of the active interval, ``start``,
+``end``), and where the torque reaches its bound (``start_at_bound``, ``end_at_bound``: the
+margin outside the arc extrapolated to zero, the reference's own rule; the barrier keeps a
+standoff on the arc, so the margin never reaches zero). The first lies outside the second by
+about 1e-3 of the bound over the rate at which the torque leaves it; the table shows both.
 """
 
 from __future__ import annotations
@@ -33,10 +33,6 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE / "results" / "min_time.md"
 REFERENCE = HERE.parent / "tests" / "data" / "min_time_reference.json"
-#: the margin (in parts of the bound's size) at which a junction is taken by the reference's
-#: rule: above the barrier's standoff on an arc at eps = 1e-7 (below 1e-6 of the size), and
-#: small enough that the junction moves by under 1e-5 s from where the bound is reached
-JUNCTION_MARGIN = 1e-5
 
 
 def _processor_time() -> float:
@@ -44,26 +40,6 @@ def _processor_time() -> float:
     own = resource.getrusage(resource.RUSAGE_SELF)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
-
-
-def junction_at(solution, joint: int, bound: float, near: float, margin: float) -> float:
-    """The time next to ``near`` where ``|tau_joint|`` is ``margin`` below ``|bound|``: the
-    root of the margin between the two points of a 1e-4 s grid around ``near`` that bracket it
-    (``near`` itself when none does)."""
-    from scipy.optimize import brentq
-
-    def excess(t):
-        tau = solution.evaluate(np.atleast_1d(t))["tau"][joint - 1]
-        return float(abs(bound) - np.sign(bound) * tau[0]) - margin
-
-    tf = solution.t_final
-    grid = np.clip(near + np.linspace(-2e-4, 2e-4, 41), 0.0, tf)
-    values = np.array([excess(t) for t in grid])
-    crossings = np.flatnonzero(np.sign(values[:-1]) != np.sign(values[1:]))
-    if crossings.size == 0:
-        return float(near)
-    k = crossings[np.argmin(np.abs(grid[crossings] - near))]
-    return float(brentq(excess, grid[k], grid[k + 1], xtol=1e-12))
 
 
 def measure(progress) -> dict:
@@ -84,18 +60,6 @@ def measure(progress) -> dict:
         if entry.kind != "torque":
             continue
         for interval in entry.intervals:
-            bound = entry.lo if interval.side == "lower" else entry.hi
-            margin = JUNCTION_MARGIN * entry.size
-            start = (
-                interval.start
-                if interval.start <= 0.0
-                else junction_at(solution, entry.number, bound, interval.start, margin)
-            )
-            finish = (
-                interval.end
-                if interval.end >= solution.t_final
-                else junction_at(solution, entry.number, bound, interval.end, margin)
-            )
             arcs.append(
                 {
                     "limit": f"torque {entry.number}",
@@ -103,8 +67,8 @@ def measure(progress) -> dict:
                     "kind": "touch" if interval.touch else "arc",
                     "start": interval.start,
                     "end": interval.end,
-                    "start_at_bound": start,
-                    "end_at_bound": finish,
+                    "start_at_bound": interval.start_at_bound,
+                    "end_at_bound": interval.end_at_bound,
                 }
             )
     return {
@@ -129,7 +93,6 @@ def measure(progress) -> dict:
         | {"s_dot": float(end["s_dot"][0, 0]), "s_minus_1": float(end["s"][0, 0] - 1.0)},
         "peak_torque": [float(v) for v in np.max(np.abs(solution.samples["tau"]), axis=1)],
         "active_rtol": ACTIVE_RTOL,
-        "junction_margin": JUNCTION_MARGIN,
         "arcs": arcs,
         "wall_s": wall,
         "processor_s": processor,
@@ -144,6 +107,15 @@ def markdown(found: dict, reference: dict) -> str:
     tf_ref = reference["t_final"]["value"]
     cost_ref = reference["cost"]["value"]
     tf = found["t_final"]
+    meshes = ", ".join(str(m["intervals"]) for m in reference["meshes"][-3:])
+    junctions = reference["junctions"]
+    refined = reference.get("refined_meshes")
+    junction_mesh = (
+        f"{refined[-1]['intervals']} intervals refined around the junctions, step "
+        f"{junctions['step']:.2e} s there"
+        if refined
+        else f"{reference['meshes'][-1]['intervals']} intervals"
+    )
     lines = [
         "# Minimum time along the paper's path under torque bounds (flexbvp)",
         "",
@@ -151,7 +123,7 @@ def markdown(found: dict, reference: dict) -> str:
         f"{found['numpy']}. `flexbvp example minimum-time` solved by `flexbvp.solve` as the "
         "problem file asks (the model built first, not timed), against the direct method's "
         "reference (`tests/data/min_time_reference.json`, `bench_min_time.py`: CasADi, "
-        "Hermite-Simpson, Richardson over 200, 400 and 800 intervals; "
+        f"Hermite-Simpson, tf and the cost by Richardson over {meshes} intervals; "
         "[min_time_direct.md](min_time_direct.md)).",
         "",
         f"Solve: {'converged' if found['success'] else 'FAILED'} (status {found['status']}): "
@@ -176,11 +148,11 @@ def markdown(found: dict, reference: dict) -> str:
         + ", ".join(f"{v:.7g}" for v in reference["peak_torque"]["values"])
         + " | | |",
         "",
-        "Active arcs: flexbvp's junctions by its own rule (margin 1e-3 of the bound's size, "
-        f"`flexbvp.limits.activity`) and by the reference's (where the torque reaches its "
-        f"bound: here at {found['junction_margin']:g} of its size), against the direct "
-        "method's (the torque reaching its bound, extrapolated from the points off the arc, "
-        "800 intervals); differences relative to the reference's t_final.",
+        "Active arcs (`flexbvp.limits.activity`): flexbvp's ends of each active interval "
+        "(margin 1e-3 of the bound's size) and its junctions where the torque reaches its "
+        "bound (the margin outside the arc extrapolated to zero), against the direct method's "
+        "(the torque reaching its bound, extrapolated from the points off the arc, "
+        f"{junction_mesh}); differences relative to the reference's t_final.",
         "",
         "| limit | side | end | flexbvp (1e-3 rule) | flexbvp (at the bound) | direct | "
         "difference / tf (1e-3 rule) | difference / tf (at the bound) |",

@@ -160,8 +160,8 @@ def test_an_arc_left_linearly_has_its_junction_where_the_bound_is_reached():
     # a barrier solution's arc of a mixed constraint: the margin is the hyperbola
     # m (m - x) = delta^2 around the kink max(0, x), x = sigma (a - t) (the value leaves its
     # bound at the rate sigma at t = a). The tolerance rule puts the junction tol / sigma
-    # early; extrapolated from the margins 1, 2 and 4 tol it lands on a to 2.25 delta^2 /
-    # (tol sigma) (the hyperbola's offsets at those margins)
+    # early; extrapolated from the margins 2, 4 and 8 tol it lands on a to 9/8 delta^2 /
+    # (tol sigma) (the hyperbola's offsets delta^2 / m at those margins)
     a, sigma, bound = 0.7, 1000.0, 80.0
     tol = ACTIVE_RTOL * bound
     delta = tol / 100
@@ -176,7 +176,7 @@ def test_an_arc_left_linearly_has_its_junction_where_the_bound_is_reached():
     assert not arc.touch and arc.side == "lower" and arc.end == 1.0
     # by the rule, where m = tol: x = tol - delta^2 / tol
     assert_allclose(arc.start, a - (tol - delta**2 / tol) / sigma, atol=1e-12)
-    assert abs(arc.start_at_bound - a) <= 3 * delta**2 / (tol * sigma)
+    assert abs(arc.start_at_bound - a) <= 1.2 * delta**2 / (tol * sigma)
     assert abs(arc.start - a) > 300 * abs(arc.start_at_bound - a)
     assert arc.end_at_bound == 1.0  # the arc runs to the end of the horizon
 

@@ -2,10 +2,14 @@
 time under torque bounds, against the independent direct method with free final time.
 
 The reference (tests/data/min_time_reference.json) is the direct method's (CasADi + IPOPT,
-Hermite-Simpson on 200, 400 and 800 intervals, tf and the cost by Richardson, the junctions of
-the active arcs on the finest mesh; written by benchmarks/bench_min_time.py). The example's
-problem must be the reference's own (its R, torque bounds, range, path and ends): checked
-first, without solving.
+Hermite-Simpson on 200, 400 and 800 intervals, tf and the cost by Richardson; the junctions of
+the active arcs, where the torque reaches its bound, on the 800-interval mesh refined around
+them, with their convergence over the refinements; written by benchmarks/bench_min_time.py).
+flexbvp's junctions compared with them are the ones where the torque reaches its bound too
+(``start_at_bound``, ``end_at_bound`` of flexbvp.limits.activity), not the ends of its active
+intervals (a margin of 1e-3 of the bound, which lies outside them by that margin over the rate
+at which the torque leaves its bound). The example's problem must be the reference's own (its
+R, torque bounds, range, path and ends): checked first, without solving.
 """
 
 from __future__ import annotations
@@ -64,7 +68,8 @@ def test_minimum_time_agrees_with_the_direct_method(reference):
     # on a final arc): solved with the limit, and keeping it
     speed = solution.free_time["path_speed"]
     assert speed["limited"] is True and speed["min"] >= -1e-4 * speed["size"]
-    # the active arcs: each junction of the direct method's within 1e-4 of tf
+    # the active arcs: each junction of the direct method's within 1e-4 of tf, both taken
+    # where the torque reaches its bound
     arcs = [
         (f"{entry.kind} {entry.number}", interval)
         for entry in limit_activity(solution)
@@ -74,8 +79,8 @@ def test_minimum_time_agrees_with_the_direct_method(reference):
     expected = reference["junctions"]["arcs"]
     assert [name for name, _ in arcs] == [arc["limit"] for arc in expected]
     for (_, interval), arc in zip(arcs, expected, strict=True):
-        assert abs(interval.start - arc["start"]) <= 1e-4 * tf
-        assert abs(interval.end - arc["end"]) <= 1e-4 * tf
+        assert abs(interval.start_at_bound - arc["start"]) <= 1e-4 * tf
+        assert abs(interval.end_at_bound - arc["end"]) <= 1e-4 * tf
     # at rest at the end: every velocity and elastic coordinate below 1e-6
     end = solution.evaluate(np.array([solution.t_final]))
     for name in ("theta_dot", "phi", "phi_dot", "s_dot"):

@@ -50,16 +50,18 @@ rate at which the value leaves its bound (for a torque of 80 N m leaving its bou
 and ``rtol = 1e-3``, 8e-5 s), and driving the smoothing further does not shrink that: the
 value never reaches the bound, so no rule can find the junction as a crossing of it. Each arc's
 ``start_at_bound`` and ``end_at_bound`` are the junctions extrapolated to the bound from the
-margin outside the arc, where the smoothing has no visible effect (its standoff is far below
-``tol``): the crossings ``t1``, ``t2``, ``t4`` of ``m = tol, 2 tol, 4 tol``, walking away from the
-arc, fit the margin ``c |t - tj|^p`` of a junction at ``tj`` with ``p`` unknown (the gaps
-``g1 = |t2 - t1|``, ``g2 = |t4 - t2|`` have the ratio ``q = 2^(1/p)``), which puts the junction
-``g1 / (q - 1)`` inside ``t1``: for a value leaving its bound linearly (``p = 1``, as a mixed
-constraint does with a regularised control) ``2 t1 - t2``, for a tangential approach
-(``p = 2``) further in. The estimate stays between ``t1`` and the arc's deepest point; where
-the margin turns back before ``4 tol`` or the gaps do not widen (``q <= 1``), or at ``0`` and
-``tf``, the junction by the tolerance rule stands. A touch reaches the bound, if at all, at its
-``time``: both are that.
+margin outside the arc: the crossings ``t2``, ``t4``, ``t8`` of ``m = 2 tol, 4 tol, 8 tol``,
+walking away from the arc, fit the margin ``c |t - tj|^p`` of a junction at ``tj`` with ``p``
+unknown (the gaps ``g1 = |t4 - t2|``, ``g2 = |t8 - t4|`` have the ratio ``q = 2^(1/p)``), which
+puts the junction ``g1 / (q - 1)`` inside ``t2``: for a value leaving its bound linearly
+(``p = 1``, as a mixed constraint does with a regularised control) ``2 t2 - t4``, for a
+tangential approach (``p = 2``) further in. The fit starts at ``2 tol``, not ``tol``: near a
+junction the barrier's multiplier is small and its standoff far larger than on the arc (a few
+tenths of ``tol`` at the junctions of a torque limit smoothed to ``eps = 1e-7``, against 1e-4
+of ``tol`` on the arc), so the margin at ``tol`` still shows the smoothing. The estimate stays
+between the junction at ``tol`` and the arc's deepest point; where the margin turns back
+before ``8 tol`` or the gaps do not widen (``q <= 1``), or at ``0`` and ``tf``, the junction by
+the tolerance rule stands. A touch reaches the bound, if at all, at its ``time``: both are that.
 """
 
 from __future__ import annotations
@@ -99,7 +101,7 @@ _TOUCH_CORE = 0.5  # an interval whose core is a smaller share of it is a touch
 _CANDIDATE = 10.0  # grid minima of the margin below this many tolerances are refined
 _REFINE_POINTS = 129  # uniform points on which an interval's closest margin is first sought
 _TIME_TOL = 1e-12  # junction and closest times, relative to tf
-_LEVELS = (2.0, 4.0)  # the margins, in tolerances, whose crossings extrapolate to the bound
+_LEVELS = (2.0, 4.0, 8.0)  # the margins, in tolerances, whose crossings extrapolate to the bound
 
 
 @dataclass(frozen=True)
@@ -362,19 +364,20 @@ class _Side:
         docstring); ``junction`` itself where that cannot be done."""
         crossings = [junction]
         for level in _LEVELS:
+            if not 0 <= k < t.size:
+                return junction  # the horizon ends first
             found = self.crossing(level * self.tolerance, crossings[-1], t, m, k, step, xtol)
             if found is None:
                 return junction
             crossings.append(found)
             while 0 <= k < t.size and (t[k] - found) * step <= 0:
                 k += step  # the next grid point beyond this crossing
-            if not 0 <= k < t.size:
-                return junction
-        gap_1, gap_2 = abs(crossings[1] - crossings[0]), abs(crossings[2] - crossings[1])
+        nearest, middle, farthest = crossings[1:]
+        gap_1, gap_2 = abs(middle - nearest), abs(farthest - middle)
         if not gap_1 > 0 or not gap_2 > gap_1:
             return junction
         inside = gap_1 * gap_1 / (gap_2 - gap_1)  # g1 / (q - 1) with q = g2 / g1
-        estimate = junction - step * inside
+        estimate = nearest - step * inside
         low, high = sorted((junction, deepest))
         return float(min(max(estimate, low), high))
 
