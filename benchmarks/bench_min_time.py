@@ -78,12 +78,25 @@ DEFAULT_INTERVALS = [400, 800, 1600]
 # in seconds, and each reported mesh then starts near its optimum
 START_INTERVALS = 100
 # a collocation point is on an arc within this fraction of the bound's size. On an arc IPOPT
-# keeps a gap of about its barrier parameter over the multiplier, which falls to zero at a
-# junction: near the junctions of tau_2 (bound 5 N m) the gap exceeds bench_limits' 1e-6 on
-# the finer meshes and splits an arc. Off an arc the torques leave their bounds at 130 (tau_2)
-# to 1100 N m/s (tau_1), so 1e-4 of the bound moves a junction by under 4e-6 s; the junction
-# itself is extrapolated from the two points off the arc either way.
-ACTIVE_MARGIN = 1e-4
+# keeps a gap of its barrier parameter over the point's multiplier, which scales with the
+# local step and falls to zero at a junction: on the meshes refined around the junctions the
+# gap reaches 1.3e-4 of the bound at the points next to a junction (alternating between nodes
+# and midpoints, whose Simpson weights differ), and a tighter margin splits an arc there. Off
+# an arc the torques leave their bounds at 130 (tau_2) to 1100 N m/s (tau_1), so 1e-3 of the
+# bound is 4e-5 to 7e-5 s out; the junction itself is extrapolated from points beyond it
+# (JUNCTION_FIT_RANGE).
+ACTIVE_MARGIN = 1e-3
+# A junction is where the torque reaches its bound: a straight line fitted (least squares) to
+# the margins of the collocation points off the arc within this range of the bound's size, at
+# least two (the first two beyond its lower end where fewer lie inside), extrapolated to zero
+# (not clipped to the points around the junction: the true one may lie among the arc's last
+# points, kept off the bound by IPOPT's gap). Not the first points off the arc: the kink of the
+# torque at the junction lies inside one interval, and the points of that interval and of its
+# neighbours (margins below about 2e-3 of the bound on the refined meshes) are off the line by
+# the discretisation's local error; beyond 1e-2 of the bound the line's curvature shows.
+# Measured on the refined meshes (x8 and x16 of 200 intervals): the fits agree to 4e-6 s, the
+# first two points off the arc differ by up to 3e-5 s.
+JUNCTION_FIT_RANGE = (2e-3, 1e-2)
 # s' >= 0 has the bound 0, so its tolerance is absolute (1/s): IPOPT holds it at about 1e-8 on
 # an arc, and s' (up to 2.9) leaves 0 tangentially, so a looser one would move a junction far
 S_DOT_MARGIN = 1e-6
@@ -223,6 +236,42 @@ def end_state(result: dict) -> dict:
     }
 
 
+def fitted_junction(times, margin, edge: int, side: int, size: float):
+    """The junction next to the arc's point ``edge`` on ``side`` (-1 before, +1 after): the
+    line fitted to the margins of the points beyond ``edge`` within ``JUNCTION_FIT_RANGE`` of
+    ``size`` extrapolated to zero (the module's constants), and the fitted points' times; None
+    where the horizon ends first or the line does not rise away from the arc."""
+    low, high = (fraction * size for fraction in JUNCTION_FIT_RANGE)
+    k, chosen = edge + side, []
+    while 0 <= k < times.size and margin[k] < high:
+        if margin[k] >= low:
+            chosen.append(k)
+        k += side
+    while len(chosen) < 2 and 0 <= k < times.size:
+        chosen.append(k)  # too few inside the range: the next points beyond it
+        k += side
+    if len(chosen) < 2:
+        return None
+    slope, intercept = np.polyfit(times[chosen], margin[chosen], 1)
+    if not slope * side > 0:
+        return None
+    return float(-intercept / slope), [float(times[j]) for j in chosen]
+
+
+def refit_junctions(arc: dict, times, margin, size: float) -> None:
+    """``arc``'s junctions inside ``(0, tf)`` by ``fitted_junction``; the estimates from the
+    first points off the arc kept as ``start_first_off``, ``end_first_off``."""
+    for key, side in (("start", -1), ("end", +1)):
+        low, high = arc[key + "_bracket"]
+        if not low < high:
+            continue  # at an end of the horizon
+        edge = int(np.searchsorted(times, high if side < 0 else low))
+        found = fitted_junction(times, margin, edge, side, size)
+        arc[key + "_first_off"] = arc[key]
+        if found is not None:
+            arc[key], arc[key + "_fit_points"] = found
+
+
 def mesh_record(n: int, result: dict, direct: PathTimingProblem) -> dict:
     limits = limit_report(
         result, direct.path_names, direct.path_lower, direct.path_upper, ACTIVE_MARGIN
@@ -233,6 +282,12 @@ def mesh_record(n: int, result: dict, direct: PathTimingProblem) -> dict:
         for arc in limit["arcs"]:
             inside = (times >= arc["start"]) & (times <= arc["end"])
             arc["side"] = "upper" if np.mean(values[inside]) > 0 else "lower"
+            if limit["kind"] != "s_dot":
+                size = max(abs(b) for b in limit["bound"] if b is not None)
+                margin = np.minimum(
+                    direct.path_upper[row] - values, values - direct.path_lower[row]
+                )
+                refit_junctions(arc, times, margin, size)
     step = largest_step(result["tau"]) * result["t_final"]
     return {
         "intervals": n,
@@ -292,7 +347,9 @@ def refined_mesh(
     return mesh
 
 
-def refine(ca, arm, case: PathTimingCase, finest: dict, record: dict, factors, progress):
+def refine(
+    ca, arm, case: PathTimingCase, finest: dict, record: dict, factors, progress, points=None
+):
     """The case on meshes refined ``factors`` times around the interior junctions of the finest
     uniform mesh (``refined_mesh``), each started from the previous solution (the first from
     the uniform one): the junctions' convergence with the local step."""
@@ -319,6 +376,8 @@ def refine(ca, arm, case: PathTimingCase, finest: dict, record: dict, factors, p
             for tj, tau_j in zip(found, junctions_tau, strict=True)
         )
         out.append(refined)
+        if points is not None:
+            points[f"x{factor}"] = (result["points_t"], result["limited"])
         progress(
             f"refined x{factor} ({mesh.size - 1} intervals): {result['status']}, tf "
             f"{result['t_final']:.10g}, {result['iterations']} iterations, "
@@ -398,6 +457,7 @@ def run(ca, case: PathTimingCase, intervals: list[int], progress, refine_factors
     unbounded["started_from"] = f"the {START_INTERVALS}-interval solution"
     previous = coarse_start(ca, arm, case, progress)
     meshes = []
+    points = {}  # per mesh the collocation points' times and the limited quantities there
     for n in intervals:
         started = time.perf_counter()
         direct = PathTimingProblem(ca, arm, case, n)
@@ -413,6 +473,7 @@ def run(ca, case: PathTimingCase, intervals: list[int], progress, refine_factors
             else f"a rest-to-rest law s = 3 tau^2 - 2 tau^3 in tf = {case.t_final_guess:g} s"
         )
         meshes.append(record)
+        points[str(n)] = (result["points_t"], result["limited"])
         arcs = "; ".join(
             f"tau_{limit['index'] + 1}: "
             + ", ".join(f"[{a['start']:.5f}, {a['end']:.5f}]" for a in limit["arcs"])
@@ -424,7 +485,7 @@ def run(ca, case: PathTimingCase, intervals: list[int], progress, refine_factors
             f"{result['time_s']:.1f} s; arcs {arcs}"
         )
         previous = dict(result, intervals=n) if result["success"] else None
-    out = {"unbounded": unbounded, "meshes": meshes, "finest": previous}
+    out = {"unbounded": unbounded, "meshes": meshes, "finest": previous, "points": points}
     ok = all(m["success"] for m in meshes)
     out["success"] = ok
     if ok and len(meshes) >= 3:
@@ -433,7 +494,9 @@ def run(ca, case: PathTimingCase, intervals: list[int], progress, refine_factors
         out["cost"] = richardson_three([m["cost"] for m in meshes[-3:]], ratio)
         out["junctions"] = junction_table(meshes)
     if ok and refine_factors:
-        out["refined"] = refine(ca, arm, case, out["finest"], meshes[-1], refine_factors, progress)
+        out["refined"] = refine(
+            ca, arm, case, out["finest"], meshes[-1], refine_factors, progress, points
+        )
         out["junction_convergence"] = junction_convergence(meshes, out["refined"])
         good = [m for m in out["refined"] if m["success"]]
         if good:
@@ -720,6 +783,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reference", default=str(REFERENCE), help="JSON reference file")
     parser.add_argument("--trajectory", default=None, help="also save the finest solution (.npz)")
     parser.add_argument(
+        "--points",
+        default=None,
+        help="also save every mesh's collocation times and limited quantities (.npz)",
+    )
+    parser.add_argument(
         "--report-only",
         action="store_true",
         help="no solves: write the markdown report of the reference file as it is",
@@ -763,6 +831,11 @@ def main(argv: list[str] | None = None) -> int:
         finest = outcome["finest"]
         keys = ("t", "theta", "theta_dot", "phi", "phi_dot", "s", "s_dot", "u", "points_t")
         np.savez(args.trajectory, torque=finest["torque"], **{k: finest[k] for k in keys})
+    if args.points:
+        arrays = {}
+        for label, (times, limited) in outcome["points"].items():
+            arrays[f"t_{label}"], arrays[f"limited_{label}"] = times, limited
+        np.savez(args.points, **arrays)
     command = command_line("bench_min_time.py", argv)
     document = reference_document(case, outcome, command)
     reference = Path(args.reference)
