@@ -32,9 +32,14 @@ from a smooth rest-to-rest timing law (the same optimum from first guesses of tf
 10 s), the coarsest mesh from that solution, each finer one from the previous mesh's. Per
 mesh: ``tf``, the cost, the peak torques, the active arcs of each bound
 (``bench_limits.limit_report``: collocation points within ``ACTIVE_MARGIN`` of the bound's
-size, junctions extrapolated between the last point on and the first off the arc) and whether
-``s' >= 0`` binds inside ``(0, tf)``. Over the three finest meshes (ratio 2) ``tf`` and the cost
-are extrapolated by Richardson with the order observed from them
+size; each junction where the torque reaches its bound, a line fitted to the points off the
+arc within ``JUNCTION_FIT_RANGE`` of the bound extrapolated to zero) and whether ``s' >= 0``
+binds inside ``(0, tf)``. With ``--refine`` the finest uniform mesh is solved again with each
+of its intervals within ``REFINE_WINDOW`` intervals of an interior junction split 2, 4, ...
+times (each refinement from the previous one's solution): the junctions' convergence with the
+step there, and the reference's junctions from the finest refinement. Over the three finest
+uniform meshes (ratio 2) ``tf`` and the cost are extrapolated by Richardson with the order
+observed from them
 (``p = log2((J1 - J2) / (J2 - J3))``); the error estimate is the larger of the extrapolation's
 correction and the last refinement's change.
 """
@@ -585,8 +590,10 @@ def reference_document(case: PathTimingCase, outcome: dict, command: str) -> dic
         finest = outcome["meshes"][-1]
         rule = (
             f"collocation points within {ACTIVE_MARGIN:g} of the bound's size are on an arc, "
-            "each junction extrapolated linearly to the bound from the two points off it "
-            "(bracket: the last point on and the first off); "
+            "each junction where the torque reaches its bound: a least-squares line through "
+            f"the margins of the points off the arc between {JUNCTION_FIT_RANGE[0]:g} and "
+            f"{JUNCTION_FIT_RANGE[1]:g} of the bound's size (at least two) extrapolated to "
+            "zero (bracket: the last point on and the first off); "
         )
         uniform_junctions = {
             "arcs": outcome.get("junctions_uniform", outcome["junctions"]),
@@ -624,7 +631,8 @@ def reference_document(case: PathTimingCase, outcome: dict, command: str) -> dic
             "min_inside": finest["s_dot"]["min_inside"],
             "arcs": finest["s_dot"]["arcs"],
             "source": f"collocation points inside (0, tf) with s' within {S_DOT_MARGIN:g} 1/s "
-            f"of 0, {finest['intervals']} intervals, junctions extrapolated as the torques'",
+            f"of 0, {finest['intervals']} intervals, each junction extrapolated from the two "
+            "points off the arc, within their bracket",
         }
     return document
 
@@ -653,10 +661,12 @@ def markdown(document: dict) -> str:
         "bounds at every node and midpoint, IPOPT tol 1e-10. Each problem first on "
         f"{START_INTERVALS} intervals from a rest-to-rest timing law, the coarsest mesh from "
         "that solution, each finer one from the previous mesh's. Arcs: collocation points within "
-        f"{ACTIVE_MARGIN:g} of the bound's size, junctions extrapolated from the two points off "
-        "the arc. Richardson over the three finest meshes with the order they show; where the "
-        "changes alternate in sign there is no order, the finest value stands and its error is "
-        "the largest change.",
+        f"{ACTIVE_MARGIN:g} of the bound's size; junctions where the torque reaches its bound, "
+        "a line through the points off the arc between "
+        f"{JUNCTION_FIT_RANGE[0]:g} and {JUNCTION_FIT_RANGE[1]:g} of the bound's size "
+        "extrapolated to zero. Richardson over the three finest uniform meshes with the order "
+        "they show; where the changes alternate in sign there is no order, the finest value "
+        "stands and its error is the largest change.",
         "",
         "The problem (in the problem file's fields for a path in s):",
         "",

@@ -103,14 +103,42 @@ def test_reference_bounds_cut_the_unbounded_optimum_and_bind_on_arcs(reference):
     assert max(abs(v) for v in residuals) < 1e-8
 
 
-def test_reference_junctions_lie_in_brackets_no_wider_than_the_finest_step(reference):
+def test_reference_junctions_lie_within_a_step_of_their_brackets(reference):
+    # the bracket: the last collocation point on the arc and the first off it. The junction is
+    # fitted to points further off, and may lie among the arc's last points (kept off the bound
+    # by IPOPT's gap), but not a step beyond them
     step = reference["junctions"]["step"]
     for arc in reference["junctions"]["arcs"]:
         assert arc["start"] <= arc["end"]
         for key in ("start", "end"):
             lo, hi = arc[f"{key}_bracket"]
-            assert lo <= arc[key] <= hi and hi - lo <= step * (1 + 1e-12)
+            assert hi - lo <= step * (1 + 1e-12)
+            assert lo - step <= arc[key] <= hi + step
         assert arc["change_from_coarser"] is not None and arc["change_from_coarser"] < 2 * step
+
+
+def test_reference_junctions_converge_as_the_mesh_is_refined_around_them(reference):
+    # each interior junction on the uniform meshes and the refinements around the junctions:
+    # the step there halves from column to column, and the last change must be well below the
+    # 1e-4 of tf to which the indirect solver is to agree (as tf's error estimate is)
+    tf = reference["t_final"]["value"]
+    rows = reference["junction_convergence"]
+    assert len(rows) == 5  # tau_1's arc runs to tf: its start; tau_2's two arcs: both ends
+    finest = reference["refined_meshes"][-1]
+    assert finest["success"] and finest["junctions_in_windows"]
+    for row in rows:
+        values = row["values"]
+        steps = [v["step"] for v in values]
+        assert steps == sorted(steps, reverse=True)
+        assert values[-1]["intervals"] == finest["intervals"]
+        assert abs(values[-1]["change"]) < 1e-4 / 4 * tf, row
+        # the reference's junction is the finest refinement's
+        arc = next(
+            a
+            for a in reference["junctions"]["arcs"]
+            if a["limit"] == row["limit"] and a["side"] == row["side"]
+        )
+        assert arc[row["end_of_arc"]] == values[-1]["time"]
 
 
 # ----------------------------------------------------------------------------- with CasADi
