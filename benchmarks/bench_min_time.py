@@ -431,12 +431,15 @@ def junction_convergence(uniform: list[dict], refined: list[dict]) -> list[dict]
             )
         for before, after in zip(values[:-1], values[1:], strict=True):
             after["change"] = after["time"] - before["time"]
+        # from the finest uniform mesh on: how far the estimates spread as the step shrinks
+        times = [v["time"] for v in values[len(uniform) - 1 :]]
         rows.append(
             {
                 "limit": f"{limit['kind']} {limit['index'] + 1}",
                 "side": arc["side"],
                 "end_of_arc": key,
                 "values": values,
+                "spread": max(times) - min(times),
             }
         )
     return rows
@@ -502,12 +505,21 @@ def run(ca, case: PathTimingCase, intervals: list[int], progress, refine_factors
         out["refined"] = refine(
             ca, arm, case, out["finest"], meshes[-1], refine_factors, progress, points
         )
-        out["junction_convergence"] = junction_convergence(meshes, out["refined"])
-        good = [m for m in out["refined"] if m["success"]]
-        if good:
-            out["junctions_uniform"] = out["junctions"]
-            out["junctions"] = junction_table(meshes + good)
     return out
+
+
+def pairs_with(record: dict, uniform: dict) -> bool:
+    """Whether a refined mesh's solution has the uniform mesh's arcs (as many per limit): on
+    the finest refinements IPOPT's gap next to a junction can exceed ``ACTIVE_MARGIN`` and
+    split an arc, and that mesh's junctions are then not the same junctions."""
+    return [len(limit["arcs"]) for limit in record["limits"]] == [
+        len(limit["arcs"]) for limit in uniform["limits"]
+    ]
+
+
+def usable_refinements(meshes: list[dict], refined: list[dict]) -> list[dict]:
+    """The refinements the junctions are taken from: solved, with the uniform mesh's arcs."""
+    return [m for m in refined if m["success"] and pairs_with(m, meshes[-1])]
 
 
 def junction_table(meshes: list[dict]) -> list[dict]:
@@ -588,39 +600,7 @@ def reference_document(case: PathTimingCase, outcome: dict, command: str) -> dic
         document["t_final"] = dict(outcome["t_final"], source=source)
         document["cost"] = dict(outcome["cost"], source=source)
         finest = outcome["meshes"][-1]
-        rule = (
-            f"collocation points within {ACTIVE_MARGIN:g} of the bound's size are on an arc, "
-            "each junction where the torque reaches its bound: a least-squares line through "
-            f"the margins of the points off the arc between {JUNCTION_FIT_RANGE[0]:g} and "
-            f"{JUNCTION_FIT_RANGE[1]:g} of the bound's size (at least two) extrapolated to "
-            "zero (bracket: the last point on and the first off); "
-        )
-        uniform_junctions = {
-            "arcs": outcome.get("junctions_uniform", outcome["junctions"]),
-            "step": finest["largest_step"],
-            "source": f"the {finest['intervals']}-interval solution: "
-            + rule
-            + "change_from_coarser: against the next coarser mesh, "
-            + how,
-        }
-        refined = [m for m in outcome.get("refined", []) if m["success"]]
-        if refined:
-            last = refined[-1]
-            document["refined_meshes"] = outcome["refined"]
-            document["junction_convergence"] = outcome["junction_convergence"]
-            document["junctions_uniform"] = uniform_junctions
-            document["junctions"] = {
-                "arcs": outcome["junctions"],
-                "step": last["local_step"],
-                "source": f"the {finest['intervals']}-interval uniform mesh with each of its "
-                f"intervals within {REFINE_WINDOW} intervals of an interior junction split into "
-                f"{last['factor']} ({last['intervals']} intervals, step "
-                f"{last['local_step']:.2e} s at the junctions), started from the coarser "
-                "refinements in turn: " + rule + "change_from_coarser: against the previous "
-                "refinement; junction_convergence: every mesh's value, " + how,
-            }
-        else:
-            document["junctions"] = uniform_junctions
+        document.update(junction_fields(outcome["meshes"], outcome.get("refined", [])))
         document["peak_torque"] = {
             "values": finest["max_abs_torque"],
             "source": f"largest |tau_i| over the collocation points, {finest['intervals']} "
@@ -634,6 +614,81 @@ def reference_document(case: PathTimingCase, outcome: dict, command: str) -> dic
             f"of 0, {finest['intervals']} intervals, each junction extrapolated from the two "
             "points off the arc, within their bracket",
         }
+    return document
+
+
+def junction_fields(meshes: list[dict], refined: list[dict]) -> dict:
+    """The reference's junction entries from the mesh records: ``junctions`` (from the finest
+    usable refinement, else the finest uniform mesh), and with refinements
+    ``junctions_uniform``, ``refined_meshes`` (each marked whether it is used) and
+    ``junction_convergence``."""
+    how = "benchmarks/direct_casadi.py PathTimingProblem (CasADi + IPOPT, Hermite-Simpson)"
+    finest = meshes[-1]
+    rule = (
+        f"collocation points within {ACTIVE_MARGIN:g} of the bound's size are on an arc, "
+        "each junction where the torque reaches its bound: a least-squares line through "
+        f"the margins of the points off the arc between {JUNCTION_FIT_RANGE[0]:g} and "
+        f"{JUNCTION_FIT_RANGE[1]:g} of the bound's size (at least two) extrapolated to "
+        "zero (bracket: the last point on and the first off); "
+    )
+    uniform = {
+        "arcs": junction_table(meshes),
+        "step": finest["largest_step"],
+        "source": f"the {finest['intervals']}-interval solution: "
+        + rule
+        + "change_from_coarser: against the next coarser mesh, "
+        + how,
+    }
+    usable = usable_refinements(meshes, refined)
+    if not usable:
+        return {"junctions": uniform}
+    for record in refined:
+        record["used"] = any(record is m for m in usable)
+    last = usable[-1]
+    left_out = [m for m in refined if not m["used"]]
+    return {
+        "junctions_uniform": uniform,
+        "refined_meshes": refined,
+        "junction_convergence": junction_convergence(meshes, usable),
+        "junctions": {
+            "arcs": junction_table(meshes + usable),
+            "step": last["local_step"],
+            "source": f"the {finest['intervals']}-interval uniform mesh with each of its "
+            f"intervals within {REFINE_WINDOW} intervals of an interior junction split into "
+            f"{last['factor']} ({last['intervals']} intervals, step "
+            f"{last['local_step']:.2e} s at the junctions), started from the coarser "
+            "refinements in turn: "
+            + rule
+            + "change_from_coarser: against the previous refinement; "
+            "junction_convergence: every mesh's value, its spread from the finest uniform mesh "
+            "on; "
+            + (
+                "left out: "
+                + ", ".join(
+                    f"x{m['factor']} ({'arcs split' if m['success'] else m['status']})"
+                    for m in left_out
+                )
+                + " (on an arc next to a junction IPOPT's gap, its barrier parameter over the "
+                "point's multiplier, grows as the step shrinks); "
+                if left_out
+                else ""
+            )
+            + how,
+        },
+    }
+
+
+def refresh_junctions(document: dict, command: str) -> dict:
+    """``document`` with its junction entries made again from its own mesh records (no solve),
+    and a note of the command that did it."""
+    if "refined_meshes" not in document:
+        return document
+    document.update(junction_fields(document["meshes"], document["refined_meshes"]))
+    document["junctions_refreshed"] = {
+        "command": command,
+        "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+        "what": "the junction entries made again from the mesh records above, no solve",
+    }
     return document
 
 
@@ -653,7 +708,14 @@ def markdown(document: dict) -> str:
     lines = [
         "# Minimum time along the paper's path under torque bounds (direct method)",
         "",
-        f"`{document['command']}`, {document['date']}.",
+        f"`{document['command']}`, {document['date']}."
+        + (
+            f" Junction entries made again from the mesh records (no solve): "
+            f"`{document['junctions_refreshed']['command']}`, "
+            f"{document['junctions_refreshed']['date']}."
+            if "junctions_refreshed" in document
+            else ""
+        ),
         "",
         f"Python {platform.python_version()}, casadi {casadi.__version__} (IPOPT, MUMPS), numpy "
         f"{np.__version__}. `benchmarks/direct_casadi.py`'s `PathTimingProblem`: Hermite-Simpson "
@@ -687,7 +749,8 @@ def markdown(document: dict) -> str:
         residual = max(abs(v) for v in mesh["end_state"].values())
         name = str(mesh["intervals"])
         if "factor" in mesh:
-            name += f" ({mesh['base_intervals']} x{mesh['factor']} near the junctions)"
+            name += f" ({mesh['base_intervals']} x{mesh['factor']} near the junctions"
+            name += ")" if mesh.get("used", True) else "; left out: its arcs split)"
         lines.append(
             f"| {name} | {bounded} | {mesh['status']} | {mesh['iterations']} | "
             f"{mesh['time_s']:.1f} s | {mesh['t_final']:.10f} | {mesh['cost']:.10f} | "
@@ -743,14 +806,18 @@ def junction_convergence_lines(document: dict) -> list[str]:
         "",
         f"Junctions inside (0, tf) on every mesh (s): the uniform ones, then the finest uniform "
         f"mesh with each of its intervals within {refined['window']} intervals of a junction "
-        "split into 2, 4, ... (each started from the previous); the step is the mesh's at the "
-        "junctions, the change (in parentheses) the one from the previous column. A junction "
-        "estimate's error shrinks with the step there:",
+        "split into 2, 4, ... (each started from the previous; a refinement whose arcs split "
+        "is left out); the step is the mesh's at the junctions, the change (in parentheses) "
+        "the one from the previous column. The discretisation's error at a junction falls with "
+        "the step there, but IPOPT's gap on an arc next to a junction (its barrier parameter "
+        "over the point's multiplier, which scales with the step) grows, and on the finest "
+        "refinements it reaches the points the line is fitted to: the spread of the estimates "
+        "from the finest uniform mesh on is the junction's uncertainty.",
         "",
         "| limit | side | end of arc | "
         + " | ".join(f"{m['intervals']} ({m['mesh']}, step {m['step']:.2e})" for m in meshes)
-        + " |",
-        "|---|---|---|" + "---|" * len(meshes),
+        + " | spread from the finest uniform mesh on |",
+        "|---|---|---|" + "---|" * (len(meshes) + 1),
     ]
     for row in rows:
         cells = [
@@ -758,7 +825,9 @@ def junction_convergence_lines(document: dict) -> list[str]:
             for v in row["values"]
         ]
         lines.append(
-            f"| {row['limit']} | {row['side']} | {row['end_of_arc']} | " + " | ".join(cells) + " |"
+            f"| {row['limit']} | {row['side']} | {row['end_of_arc']} | "
+            + " | ".join(cells)
+            + f" | {row['spread']:.1e} |"
         )
     return lines
 
@@ -798,6 +867,12 @@ def main(argv: list[str] | None = None) -> int:
         help="also save every mesh's collocation times and limited quantities (.npz)",
     )
     parser.add_argument(
+        "--refresh-junctions",
+        action="store_true",
+        help="no solves: make the reference file's junction entries again from its mesh "
+        "records, then write the markdown report",
+    )
+    parser.add_argument(
         "--report-only",
         action="store_true",
         help="no solves: write the markdown report of the reference file as it is",
@@ -814,6 +889,12 @@ def main(argv: list[str] | None = None) -> int:
 
         return min_time_indirect.main(args.output or min_time_indirect.RESULTS, args.reference)
     args.output = args.output or str(RESULTS)
+    if args.refresh_junctions:
+        document = json.loads(Path(args.reference).read_text(encoding="utf-8"))
+        document = refresh_junctions(document, command_line("bench_min_time.py", argv))
+        Path(args.reference).write_text(json.dumps(document, indent=1) + "\n", encoding="utf-8")
+        write_report(markdown(document), args.output, lambda m: print(m, file=sys.stderr))
+        return 0
     if args.report_only:
         document = json.loads(Path(args.reference).read_text(encoding="utf-8"))
         write_report(markdown(document), args.output, lambda m: print(m, file=sys.stderr))

@@ -204,8 +204,9 @@ def main(output: str | Path = RESULTS, reference: str | Path = REFERENCE) -> int
     def progress(message: str) -> None:
         print(message, file=sys.stderr, flush=True)
 
-    document = json.loads(Path(reference).read_text(encoding="utf-8"))
     found = measure(progress)
+    # read after the solve: the reference as it stands when the comparison is made
+    document = json.loads(Path(reference).read_text(encoding="utf-8"))
     text = markdown(found, document)
     output = Path(output)
     output.parent.mkdir(parents=True, exist_ok=True)

@@ -124,8 +124,14 @@ def test_reference_junctions_converge_as_the_mesh_is_refined_around_them(referen
     tf = reference["t_final"]["value"]
     rows = reference["junction_convergence"]
     assert len(rows) == 5  # tau_1's arc runs to tf: its start; tau_2's two arcs: both ends
-    finest = reference["refined_meshes"][-1]
+    # the junctions come from the finest refinement that has the uniform mesh's arcs
+    used = [mesh for mesh in reference["refined_meshes"] if mesh["used"]]
+    finest = used[-1]
     assert finest["success"] and finest["junctions_in_windows"]
+    assert reference["junctions"]["step"] == finest["local_step"]
+    for mesh in reference["refined_meshes"]:
+        if not mesh["used"]:
+            assert mesh["factor"] > finest["factor"]  # only the finest may split an arc
     for row in rows:
         values = row["values"]
         steps = [v["step"] for v in values]
