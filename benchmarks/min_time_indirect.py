@@ -109,10 +109,11 @@ def markdown(found: dict, reference: dict) -> str:
     tf = found["t_final"]
     meshes = ", ".join(str(m["intervals"]) for m in reference["meshes"][-3:])
     junctions = reference["junctions"]
-    refined = reference.get("refined_meshes")
+    refined = [mesh for mesh in reference.get("refined_meshes", []) if mesh.get("used")]
     junction_mesh = (
-        f"{refined[-1]['intervals']} intervals refined around the junctions, step "
-        f"{junctions['step']:.2e} s there"
+        f"{refined[-1]['intervals']} intervals, the {refined[-1]['base_intervals']}-interval "
+        f"mesh refined x{refined[-1]['factor']} around the junctions, step "
+        f"{junctions['step']:.2e} s there; their convergence and spread in min_time_direct.md"
         if refined
         else f"{reference['meshes'][-1]['intervals']} intervals"
     )
