@@ -931,7 +931,9 @@ class FreeTimeTranscription:
     algebraic equations ``alg(x, z) = 0`` and the path inequalities ``lower <= path(x, z, u) <=
     upper`` hold at every node and midpoint. Autonomous problems only (no explicit ``t``).
     Nothing here knows the arm: ``PathTimingProblem`` builds on it, and the tests solve the
-    double integrator's minimum-time problems with it.
+    double integrator's minimum-time problems with it. ``mesh`` gives the nodes in ``tau``
+    (``intervals + 1`` of them, from 0 to 1) instead of ``graded_mesh``'s: a mesh refined
+    around known junctions (``bench_min_time.refined_mesh``).
     """
 
     def __init__(
