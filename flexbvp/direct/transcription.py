@@ -49,6 +49,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from .dynamics import DirectProblem, dynamics_and_jacobians, weighted_curvature
+from .inequalities import TranscribedLimits
+from .interior_point import interior_point
 from .sqp import sqp
 
 
@@ -265,6 +267,11 @@ class DirectSolution:
     R_scale : float
     start : str
         How the start was made (``coasting``, ``rest``, ``random-<seed>``, ``given``).
+    limits : TranscribedLimits or None
+        The inequalities solved with (:func:`solve_direct`'s ``limits``), None without.
+    limit_multipliers : ndarray, shape (limits.num_inequalities,)
+        Their multipliers ``y >= 0`` (empty without limits): the Lagrangian is
+        ``J + multipliers^T c + y^T g``.
     """
 
     t: np.ndarray
@@ -281,6 +288,8 @@ class DirectSolution:
     R_scale: float
     transcription: Transcription = field(repr=False)
     start: str = "given"
+    limits: TranscribedLimits | None = field(default=None, repr=False)
+    limit_multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     @property
     def time(self) -> float:
@@ -334,6 +343,8 @@ def solve_direct(
     regularization: float = 0.0,
     hessian: str = "exact",
     start: str = "given",
+    limits=None,
+    barrier_target: float = 1e-10,
     progress: Callable[[str], None] | None = None,
 ) -> DirectSolution:
     """Solve the trapezoidal transcription on the mesh ``t`` from the start ``x, u``.
@@ -358,6 +369,14 @@ def solve_direct(
         magnitude along the start.
     start : str
         A label kept in the result.
+    limits : sequence of LimitItem, optional
+        Limits imposed at every node (:class:`flexbvp.direct.inequalities.TranscribedLimits`),
+        e.g. ``planning.ocp.items`` of a problem with ``limits:``: then the NLP is solved by
+        :func:`flexbvp.direct.interior_point.interior_point` (the same Hessians, the barrier
+        scaled by the start's cost and driven down to ``barrier_target``), from a start that
+        need not keep them. A torque limit needs ``problem`` to be the arm's limited problem.
+    barrier_target : float
+        With ``limits``: the last barrier parameter, relative to the start's cost.
     progress : callable, optional
     """
     if hessian not in ("exact", "gauss-newton"):
@@ -371,11 +390,8 @@ def solve_direct(
             f"but actually have {x.shape} and {u.shape}"
         )
     z0 = nlp.pack(x, u)
-    outcome = sqp(
-        nlp.hessian,
-        nlp.constraints,
-        nlp.constraint_values,
-        z0,
+    transcribed = TranscribedLimits(nlp, limits) if limits else None
+    common = dict(
         scale=nlp.variable_scale,
         tol=tol,
         constraint_tol=constraint_tol,
@@ -385,6 +401,23 @@ def solve_direct(
         kkt_order=nlp.kkt_order(),
         progress=progress,
     )
+    if transcribed is not None:
+        outcome = interior_point(
+            nlp.hessian,
+            nlp.constraints,
+            nlp.constraint_values,
+            transcribed.jacobian,
+            transcribed.values,
+            z0,
+            weights=transcribed.node_weights(),
+            inequality_curvature=transcribed.curvature if hessian == "exact" else None,
+            barrier_target=barrier_target,
+            **common,
+        )
+        limit_multipliers = outcome.inequality_multipliers
+    else:
+        outcome = sqp(nlp.hessian, nlp.constraints, nlp.constraint_values, z0, **common)
+        limit_multipliers = np.zeros(0)
     x_opt, u_opt = nlp.unpack(outcome.z)
     split = nlp.cost_split(outcome.z)
     multipliers = outcome.multipliers
@@ -405,4 +438,6 @@ def solve_direct(
         R_scale=nlp.R_scale,
         transcription=nlp,
         start=start,
+        limits=transcribed,
+        limit_multipliers=limit_multipliers,
     )

@@ -1,0 +1,367 @@
+"""A primal-dual interior-point method for NLPs with a quadratic cost, equalities and
+inequalities:
+
+    minimise  J(z) = 1/2 z^T H z      subject to  c(z) = 0,   g(z) <= 0.
+
+**Why an interior point, not an active set.** The inequalities of a transcribed limit are one
+per node and side: hundreds on problem 1, of which tens are active on arcs whose ends are not
+known beforehand. An active-set SQP changes its working set by a few rows per iteration (a
+QP subproblem each time, the KKT matrix's structure changing with it); the interior point keeps
+every row in the system at once, through slacks ``s > 0`` with ``g(z) + s = 0`` and their
+multipliers ``y > 0``, and eliminates both node by node. Its KKT matrix is then the SQP's
+(:mod:`flexbvp.direct.sqp`) with a block-diagonal term added to ``W``, so the same band
+factorisation solves it, and the number of iterations barely depends on how many rows are
+active. A start that violates the limits (the unconstrained optimum, typically) is an iterate:
+only the slacks must be positive, not ``-g(z)``.
+
+**The barrier problem.** At the barrier parameter ``mu`` the iterates approach the solution of
+
+    minimise  J(z) - mu sum_i w_i ln s_i   subject to  c(z) = 0,  g(z) + s = 0,
+
+with weights ``w_i > 0`` (for a transcription, each node's share of the time, so that the
+barrier is the trapezoid rule of an integral and ``mu`` means the same on every mesh). Newton's
+method on its conditions ``H z + A^T lambda + G^T y = 0``, ``S y = mu w`` gives, after the
+elimination of ``ds = -(g + s) - G p`` and ``y+ = (mu w - Y ds) / s``, the condensed system
+
+    [[W + G^T S^-1 Y G, A^T], [A, 0]] [p; lambda] = [-H z - G^T (mu w / s + S^-1 Y (g + s)); -c].
+
+``W`` is ``H`` (Gauss-Newton) or, after a full step, the Lagrangian Hessian ``H + sum lambda_i
+c_i'' + sum y_i g_i''`` with a Levenberg term when its step has negative curvature, as in the
+SQP. The steps keep ``s`` and ``y`` positive by the fraction-to-boundary rule (at most a part
+``tau = max(0.99, 1 - mu)`` of the way to zero), ``z`` and ``s`` are taken by backtracking on
+the l1 merit ``J - mu sum w ln s + rho (|c|_1 + |g + s|_1)`` (with one second-order correction
+of a rejected full step), ``y`` by its own fraction-to-boundary step, then kept within a factor
+``1e10`` of ``mu w / s``. A slack below ``-g`` after a step is raised to it (both the
+barrier and the residual fall).
+
+**The barrier parameter** ``mu = mu_rel * barrier_scale`` (``barrier_scale`` a typical cost:
+``mu_rel`` is dimensionless, as are the rows of :mod:`flexbvp.direct.inequalities`). It starts
+at ``barrier_start`` and falls (Fiacco-McCormick's monotone rule, as IPOPT takes it:
+``mu_rel <- min(0.2 mu_rel, mu_rel^1.5)``) each time the barrier problem is solved to within
+``10 mu_rel`` (the step, relative to the unknowns' magnitudes, and the largest residual),
+down to ``barrier_target``. Converged: at the target, the relative step below ``tol`` and every
+residual below ``constraint_tol``; then ``g <= constraint_tol`` everywhere, and the active rows
+sit at ``s ~ mu w / y`` inside their bound.
+
+Non-convergence is a result (``success = False``), never an exception; a trial point where the
+constraints cannot be evaluated counts as an infinite merit.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..exceptions import SingularReductionError
+from .sqp import Constraints, ConstraintValues, _Band, _kkt_step, _safe_values
+
+#: The factor by which the duals may stray from ``mu w / s`` (IPOPT's ``kappa_sigma``).
+DUAL_SPREAD = 1e10
+#: A barrier problem is solved, and ``mu`` lowered, once its error is below this times ``mu``.
+BARRIER_TOLERANCE = 10.0
+#: The least slack of a row the start violates (in the rows' own units).
+SLACK_FLOOR = 1e-2
+
+
+@dataclass
+class InteriorPointResult:
+    """Outcome of :func:`interior_point`.
+
+    Attributes
+    ----------
+    z : ndarray, shape (nz,)
+    multipliers : ndarray, shape (mc,)
+        ``lambda`` of the equalities.
+    inequality_multipliers : ndarray, shape (mi,)
+        ``y >= 0``, with ``H z + A^T lambda + G^T y = 0`` at a solution.
+    slacks : ndarray, shape (mi,)
+    success : bool
+    status : int
+        0 converged, 1 iteration limit, 2 line search failed, 3 the start cannot be evaluated,
+        4 singular KKT matrix.
+    message : str
+    iterations : int
+    evaluations : int
+    max_violation : float
+        ``max |c(z)|``.
+    max_inequality : float
+        ``max g(z)``: at most ``constraint_tol`` at a solution.
+    barrier : float
+        The last ``mu_rel``.
+    time_s : float
+    """
+
+    z: np.ndarray
+    multipliers: np.ndarray
+    inequality_multipliers: np.ndarray
+    slacks: np.ndarray
+    success: bool
+    status: int
+    message: str
+    iterations: int
+    evaluations: int
+    max_violation: float
+    max_inequality: float
+    barrier: float
+    time_s: float
+
+
+def fraction_to_boundary(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
+    """The largest ``alpha`` in (0, 1] with ``v + alpha dv >= (1 - tau) v`` (``v > 0``)."""
+    falling = dv < 0
+    if not np.any(falling):
+        return 1.0
+    return float(min(1.0, np.min(-tau * v[falling] / dv[falling])))
+
+
+def interior_point(
+    H: sp.spmatrix,
+    constraints: Constraints,
+    values: ConstraintValues,
+    inequalities: Callable[[np.ndarray], tuple[np.ndarray, sp.spmatrix]],
+    inequality_values: ConstraintValues,
+    z0: np.ndarray,
+    *,
+    weights: np.ndarray | None = None,
+    curvature: Callable[[np.ndarray, np.ndarray], sp.spmatrix] | None = None,
+    inequality_curvature: Callable[[np.ndarray, np.ndarray], sp.spmatrix] | None = None,
+    scale: Callable[[np.ndarray], np.ndarray] | None = None,
+    tol: float = 1e-8,
+    constraint_tol: float = 1e-10,
+    barrier_start: float = 0.1,
+    barrier_target: float = 1e-10,
+    barrier_scale: float | None = None,
+    max_iterations: int = 300,
+    regularization: float = 0.0,
+    kkt_order: np.ndarray | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> InteriorPointResult:
+    """Solve ``min 1/2 z^T H z  s.t.  c(z) = 0, g(z) <= 0`` from ``z0`` (module docstring).
+
+    Parameters
+    ----------
+    H : sparse matrix, shape (nz, nz)
+    constraints, values : callable
+        ``constraints(z) -> (c, A)`` and ``values(z) -> c``, as for
+        :func:`flexbvp.direct.sqp.sqp`.
+    inequalities : callable
+        ``inequalities(z) -> (g, G)``: values shape (mi,) and the sparse Jacobian (mi, nz).
+    inequality_values : callable
+        ``inequality_values(z) -> g``.
+    z0 : ndarray, shape (nz,)
+        Need not satisfy either kind of constraint.
+    weights : ndarray, shape (mi,), optional
+        The barrier's weight of each row (default 1).
+    curvature, inequality_curvature : callable, optional
+        ``(z, multipliers) -> sum_i lambda_i c_i''`` and ``sum_i y_i g_i''`` (sparse, nz x nz).
+        With ``curvature``, the Lagrangian Hessian is tried after every full step (a missing
+        ``inequality_curvature`` counts as zero: exact for bounds linear in ``z``).
+    scale : callable, optional
+        ``scale(z)`` -> shape (nz,): magnitudes for the step test (default 1).
+    tol, constraint_tol : float
+        The convergence test (module docstring).
+    barrier_start, barrier_target : float
+        ``mu_rel`` at the start and at the end.
+    barrier_scale : float, optional
+        A typical cost: ``mu = mu_rel * barrier_scale`` (default ``J(z0)``, 1 where that is 0).
+    max_iterations : int
+    regularization : float
+        ``delta`` added to the diagonal of ``H``.
+    kkt_order : ndarray of int, shape (nz + mc,), optional
+        An ordering of the KKT unknowns under which the matrix is a band (as for the SQP; the
+        inequalities' term must keep it, e.g. be block diagonal per node).
+    progress : callable, optional
+        Receives one line per iteration.
+    """
+    started = time.perf_counter()
+    say = progress or (lambda message: None)
+    z = np.array(z0, dtype=float)
+    nz = z.size
+    H = sp.csc_matrix(H)
+    H_reg = H + regularization * sp.identity(nz, format="csc") if regularization else H
+    diagonal = sp.identity(nz, format="csc")
+    diagonal_size = max(float(np.max(np.abs(H.diagonal()))), 1e-300)
+    band = _Band(np.asarray(kkt_order)) if kkt_order is not None else None
+    evaluations = 0
+
+    def cost(point) -> float:
+        return float(0.5 * point @ (H @ point))
+
+    def result(status, message, lam, y, s, iterations, c, g, mu_rel) -> InteriorPointResult:
+        return InteriorPointResult(
+            z=z,
+            multipliers=lam,
+            inequality_multipliers=y,
+            slacks=s,
+            success=status == 0,
+            status=status,
+            message=message,
+            iterations=iterations,
+            evaluations=evaluations,
+            max_violation=float(np.max(np.abs(c), initial=0.0)) if c is not None else np.inf,
+            max_inequality=float(np.max(g, initial=-np.inf)) if g is not None else np.inf,
+            barrier=mu_rel,
+            time_s=time.perf_counter() - started,
+        )
+
+    try:
+        c, A = constraints(z)
+        g, G = inequalities(z)
+        evaluations += 1
+    except SingularReductionError as error:
+        empty = np.zeros(0)
+        message = f"the start cannot be evaluated: {error}"
+        return result(3, message, empty, empty, empty, 0, None, None, barrier_start)
+    mi = g.size
+    w = np.ones(mi) if weights is None else np.asarray(weights, dtype=float)
+    if w.shape != (mi,) or np.any(w <= 0):
+        raise ValueError(f"weights are expected to be {mi} positive numbers")
+    lam = np.zeros(c.size)
+    if not (np.all(np.isfinite(c)) and np.all(np.isfinite(g))):
+        message = "the constraints are not finite at the start"
+        return result(3, message, lam, np.zeros(mi), np.ones(mi), 0, c, g, barrier_start)
+    unit = float(barrier_scale) if barrier_scale is not None else cost(z)
+    unit = unit if unit > 0 else 1.0
+    mu_rel = max(float(barrier_start), float(barrier_target))
+    s = np.maximum(-g, SLACK_FLOOR)
+    y = mu_rel * unit * w / s
+    rho = 0.0
+    last_alpha = 1.0
+
+    def newton_step(W, rhs_grad, exact: bool):
+        delta = 0.0
+        while True:
+            W_delta = W + delta * diagonal if delta else W
+            p, lam_new, lu, failure = _kkt_step(W_delta, A, rhs_grad, c, band)
+            if failure is not None or not exact or p @ (W_delta @ p) >= 0.0:
+                return p, lam_new, lu, failure
+            delta = max(1e-8 * diagonal_size, 10.0 * delta)
+            if delta > 1e8 * diagonal_size:
+                return None, None, None, "no positive curvature"
+
+    iteration = 0
+    while iteration < max_iterations:
+        mu = mu_rel * unit
+        tau = max(0.99, 1.0 - mu_rel)
+        r = g + s
+        sigma = y / s
+        grad = H @ z
+        condensed = H_reg + (G.T @ sp.diags(sigma) @ G).tocsc()
+        rhs_grad = grad + G.T @ (mu * w / s + sigma * r)
+        magnitudes = scale(z) if scale is not None else np.ones(nz)
+        violation = max(float(np.max(np.abs(c), initial=0.0)), float(np.max(np.abs(r))))
+        exact = curvature is not None and iteration > 0 and last_alpha == 1.0
+        candidates = []
+        if exact:
+            W_exact = condensed + curvature(z, lam)
+            if inequality_curvature is not None:
+                W_exact = W_exact + inequality_curvature(z, y)
+            candidates.append((W_exact.tocsc(), True))
+        candidates.append((condensed, False))
+        trial = None
+        lowered = False
+        for k, (W, is_exact) in enumerate(candidates):
+            p, lam_new, lu, failure = newton_step(W, rhs_grad, is_exact)
+            if failure is not None:
+                if not is_exact:
+                    return result(4, failure, lam, y, s, iteration, c, g, mu_rel)
+                continue
+            ds = -r - G @ p
+            y_full = (mu * w - y * ds) / s
+            step = float(np.max(np.abs(p) / magnitudes))
+            if k == 0:
+                say(
+                    f"interior point {iteration:3d}: J = {cost(z):.10g}, mu {mu_rel:.2g}, "
+                    f"max residual {violation:.3g}, max g {float(np.max(g)):.3g}, "
+                    f"step {step:.3g}, last alpha {last_alpha:.3g}"
+                    + (", Lagrangian Hessian" if exact else "")
+                )
+                error = max(step, violation)
+                if mu_rel > barrier_target and error <= BARRIER_TOLERANCE * mu_rel:
+                    mu_rel = max(float(barrier_target), min(0.2 * mu_rel, mu_rel**1.5))
+                    lowered = True
+                    break
+                if mu_rel <= barrier_target and step <= tol and violation <= constraint_tol:
+                    return result(0, "converged", lam_new, y_full, s, iteration, c, g, mu_rel)
+            alpha_max = fraction_to_boundary(s, ds, tau)
+            trial_rho = max(
+                0.5 * rho,
+                1.1 * max(float(np.max(np.abs(lam_new), initial=0.0)), float(np.max(y_full))),
+            )
+            trial_rho = trial_rho + 1e-300
+
+            def merit(point, slack, c_point, g_point, rho_=trial_rho, mu_=mu) -> float:
+                return (
+                    cost(point)
+                    - mu_ * float(w @ np.log(slack))
+                    + rho_ * (np.sum(np.abs(c_point)) + np.sum(np.abs(g_point + slack)))
+                )
+
+            merit_here = merit(z, s, c, g)
+            slope = (
+                grad @ p
+                - mu * float(w @ (ds / s))
+                - trial_rho * (np.sum(np.abs(c)) + np.sum(np.abs(r)))
+            )
+            alpha = alpha_max
+            while alpha >= 1e-10 * alpha_max:
+                z_trial, s_trial = z + alpha * p, s + alpha * ds
+                c_trial = _safe_values(values, z_trial)
+                g_trial = _safe_values(inequality_values, z_trial)
+                evaluations += 1
+                if c_trial is not None and g_trial is not None:
+                    bound = merit_here + 1e-4 * alpha * min(slope, 0.0)
+                    if merit(z_trial, s_trial, c_trial, g_trial) <= bound:
+                        trial = (z_trial, s_trial, alpha)
+                        break
+                    if alpha == alpha_max:
+                        # second-order correction of the full step (against the Maratos
+                        # effect): the residuals at the trial point removed by one more solve
+                        r_trial = g_trial + s_trial
+                        rhs = np.concatenate([-(G.T @ (sigma * r_trial)), -c_trial])
+                        q = lu.solve(rhs)[:nz]
+                        s_corrected = s_trial - r_trial - G @ q
+                        if np.all(s_corrected >= (1.0 - tau) * s):
+                            z_corrected = z_trial + q
+                            c_corr = _safe_values(values, z_corrected)
+                            g_corr = _safe_values(inequality_values, z_corrected)
+                            evaluations += 1
+                            if (
+                                c_corr is not None
+                                and g_corr is not None
+                                and merit(z_corrected, s_corrected, c_corr, g_corr) <= bound
+                            ):
+                                trial = (z_corrected, s_corrected, alpha)
+                                break
+                if is_exact:
+                    break  # the Lagrangian Hessian's step is taken in full, or not at all
+                alpha *= 0.5
+            if trial is not None:
+                lam, rho = lam_new, trial_rho
+                break
+        if lowered:
+            continue
+        iteration += 1
+        if trial is None:
+            if step <= 10 * tol and violation <= 10 * constraint_tol and mu_rel <= barrier_target:
+                message = "converged (no further decrease)"
+                return result(0, message, lam_new, y_full, s, iteration, c, g, mu_rel)
+            return result(2, "the line search failed", lam, y, s, iteration, c, g, mu_rel)
+        z, s, alpha = trial
+        last_alpha = alpha / alpha_max if alpha_max > 0 else 0.0
+        # the duals: their own fraction-to-boundary step, then kept near mu w / s
+        alpha_y = fraction_to_boundary(y, y_full - y, tau)
+        y = y + alpha_y * (y_full - y)
+        c, A = constraints(z)
+        g, G = inequalities(z)
+        evaluations += 1
+        s = np.maximum(s, -g)  # a slack below the margin: raised to it
+        target = mu * w / s
+        y = np.clip(y, target / DUAL_SPREAD, target * DUAL_SPREAD)
+    return result(
+        1, f"no convergence in {max_iterations} iterations", lam, y, s, iteration, c, g, mu_rel
+    )
