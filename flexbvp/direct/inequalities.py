@@ -79,8 +79,7 @@ class TranscribedLimits:
                 )
             if item.kind == "acceleration" and not 0 <= item.index < transcription.nu:
                 raise ValueError(
-                    f"limits.acceleration.{item.index}: the problem has {transcription.nu} "
-                    "controls"
+                    f"limits.acceleration.{item.index}: the problem has {transcription.nu} controls"
                 )
             for side, bound in ((1.0, item.upper), (-1.0, item.lower)):
                 if np.isfinite(bound):
