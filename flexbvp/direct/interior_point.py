@@ -29,13 +29,19 @@ elimination of ``ds = -(g + s) - G p`` and ``y+ = (mu w - Y ds) / s``, the conde
 c_i'' + sum y_i g_i''`` with a Levenberg term when its step has negative curvature, as in the
 SQP. The steps keep ``s`` and ``y`` positive by the fraction-to-boundary rule (at most a part
 ``tau = max(0.99, 1 - mu)`` of the way to zero), ``z`` and ``s`` are taken by backtracking on
-the l1 merit ``J - mu sum w ln s + rho (|c|_1 + |g + s|_1)`` (with one second-order correction
-of a rejected full step), ``y`` by its own fraction-to-boundary step, then kept within a factor
-``1e10`` of ``mu w / s``. A slack below ``-g`` after a step is raised to it (both the
-barrier and the residual fall).
+the l1 merit ``J - mu sum w ln s + rho (|c|_1 + |g + s|_1)`` (with a second-order correction
+of each rejected trial: against the Maratos effect, which the merit suffers at every step length
+under the large multipliers of a tight limit), ``y`` by its own fraction-to-boundary step,
+then kept within a factor ``1e10`` of ``mu w / s``. A slack below ``-g`` after a step is raised
+to it (both the barrier and the residual fall). ``W`` is the Lagrangian Hessian only after a
+step taken in full (not one the fraction-to-boundary rule cut): from a start far beyond a limit,
+its steps with the start's multipliers run wild, where the Gauss-Newton steps make way.
 
 **The barrier parameter** ``mu = mu_rel * barrier_scale`` (``barrier_scale`` a typical cost:
-``mu_rel`` is dimensionless, as are the rows of :mod:`flexbvp.direct.inequalities`). It starts
+``mu_rel`` is dimensionless, as are the rows of :mod:`flexbvp.direct.inequalities`; by default
+the start's cost, raised to the current one each time ``mu_rel`` falls, since a tight limit may
+multiply the cost by hundreds and a barrier left at the start's scale then pins the slacks to
+the boundary). It starts
 at ``barrier_start`` and falls (Fiacco-McCormick's monotone rule, as IPOPT takes it:
 ``mu_rel <- min(0.2 mu_rel, mu_rel^1.5)``) each time the barrier problem is solved to within
 ``10 mu_rel`` (the step, relative to the unknowns' magnitudes, and the largest residual),
@@ -118,6 +124,33 @@ def fraction_to_boundary(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
     return float(min(1.0, np.min(-tau * v[falling] / dv[falling])))
 
 
+def _merit(cost: float, s, c, g, w, mu: float, rho: float) -> float:
+    """The l1 merit of the barrier problem (module docstring) at cost ``cost``."""
+    return cost - mu * float(w @ np.log(s)) + rho * (np.sum(np.abs(c)) + np.sum(np.abs(g + s)))
+
+
+def _second_order_correction(lu, G, sigma, least_slack, trial):
+    """``(z, s)`` of the trial point ``(z, s, c, g)`` with its residuals removed by one more
+    solve with the factors ``lu`` of the step, or None when a slack falls below
+    ``least_slack``."""
+    z_trial, s_trial, c_trial, g_trial = trial
+    r_trial = g_trial + s_trial
+    q = lu.solve(np.concatenate([-(G.T @ (sigma * r_trial)), -c_trial]))[: z_trial.size]
+    s_corrected = s_trial - r_trial - G @ q
+    if not np.all(s_corrected >= least_slack):
+        return None
+    return z_trial + q, s_corrected
+
+
+def _evaluated(point, values, inequality_values):
+    """``(z, s, c, g)`` at ``point = (z, s)``, or None where the constraints cannot be
+    evaluated."""
+    z, s = point
+    c = _safe_values(values, z)
+    g = _safe_values(inequality_values, z)
+    return None if c is None or g is None else (z, s, c, g)
+
+
 def interior_point(
     H: sp.spmatrix,
     constraints: Constraints,
@@ -135,7 +168,7 @@ def interior_point(
     barrier_start: float = 0.1,
     barrier_target: float = 1e-10,
     barrier_scale: float | None = None,
-    max_iterations: int = 300,
+    max_iterations: int = 500,
     regularization: float = 0.0,
     kkt_order: np.ndarray | None = None,
     progress: Callable[[str], None] | None = None,
@@ -167,7 +200,8 @@ def interior_point(
     barrier_start, barrier_target : float
         ``mu_rel`` at the start and at the end.
     barrier_scale : float, optional
-        A typical cost: ``mu = mu_rel * barrier_scale`` (default ``J(z0)``, 1 where that is 0).
+        A typical cost: ``mu = mu_rel * barrier_scale`` (default ``J(z0)``, 1 where that is 0,
+        raised to ``J(z)`` each time ``mu_rel`` falls).
     max_iterations : int
     regularization : float
         ``delta`` added to the diagonal of ``H``.
@@ -283,6 +317,8 @@ def interior_point(
                 error = max(step, violation)
                 if mu_rel > barrier_target and error <= BARRIER_TOLERANCE * mu_rel:
                     mu_rel = max(float(barrier_target), min(0.2 * mu_rel, mu_rel**1.5))
+                    if barrier_scale is None:  # the cost may have risen far above the start's
+                        unit = max(unit, cost(z))
                     lowered = True
                     break
                 if mu_rel <= barrier_target and step <= tol and violation <= constraint_tol:
@@ -292,16 +328,7 @@ def interior_point(
                 0.5 * rho,
                 1.1 * max(float(np.max(np.abs(lam_new), initial=0.0)), float(np.max(y_full))),
             )
-            trial_rho = trial_rho + 1e-300
-
-            def merit(point, slack, c_point, g_point, rho_=trial_rho, mu_=mu) -> float:
-                return (
-                    cost(point)
-                    - mu_ * float(w @ np.log(slack))
-                    + rho_ * (np.sum(np.abs(c_point)) + np.sum(np.abs(g_point + slack)))
-                )
-
-            merit_here = merit(z, s, c, g)
+            merit_here = _merit(cost(z), s, c, g, w, mu, trial_rho)
             slope = (
                 grad @ p
                 - mu * float(w @ (ds / s))
@@ -315,28 +342,23 @@ def interior_point(
                 evaluations += 1
                 if c_trial is not None and g_trial is not None:
                     bound = merit_here + 1e-4 * alpha * min(slope, 0.0)
-                    if merit(z_trial, s_trial, c_trial, g_trial) <= bound:
+                    if _merit(cost(z_trial), s_trial, c_trial, g_trial, w, mu, trial_rho) <= bound:
                         trial = (z_trial, s_trial, alpha)
                         break
-                    if alpha == alpha_max:
-                        # second-order correction of the full step (against the Maratos
-                        # effect): the residuals at the trial point removed by one more solve
-                        r_trial = g_trial + s_trial
-                        rhs = np.concatenate([-(G.T @ (sigma * r_trial)), -c_trial])
-                        q = lu.solve(rhs)[:nz]
-                        s_corrected = s_trial - r_trial - G @ q
-                        if np.all(s_corrected >= (1.0 - tau) * s):
-                            z_corrected = z_trial + q
-                            c_corr = _safe_values(values, z_corrected)
-                            g_corr = _safe_values(inequality_values, z_corrected)
-                            evaluations += 1
-                            if (
-                                c_corr is not None
-                                and g_corr is not None
-                                and merit(z_corrected, s_corrected, c_corr, g_corr) <= bound
-                            ):
-                                trial = (z_corrected, s_corrected, alpha)
-                                break
+                    # a second-order correction of every rejected trial (against the
+                    # Maratos effect, which the l1 merit with the large multipliers of a tight
+                    # limit suffers at every step length)
+                    corrected = _second_order_correction(
+                        lu, G, sigma, (1.0 - tau) * s, (z_trial, s_trial, c_trial, g_trial)
+                    )
+                    corrected = corrected and _evaluated(corrected, values, inequality_values)
+                    evaluations += 1
+                    if (
+                        corrected is not None
+                        and _merit(cost(corrected[0]), *corrected[1:], w, mu, trial_rho) <= bound
+                    ):
+                        trial = (corrected[0], corrected[1], alpha)
+                        break
                 if is_exact:
                     break  # the Lagrangian Hessian's step is taken in full, or not at all
                 alpha *= 0.5
@@ -352,7 +374,7 @@ def interior_point(
                 return result(0, message, lam_new, y_full, s, iteration, c, g, mu_rel)
             return result(2, "the line search failed", lam, y, s, iteration, c, g, mu_rel)
         z, s, alpha = trial
-        last_alpha = alpha / alpha_max if alpha_max > 0 else 0.0
+        last_alpha = alpha  # a step cut by the fraction-to-boundary rule is not a full one
         # the duals: their own fraction-to-boundary step, then kept near mu w / s
         alpha_y = fraction_to_boundary(y, y_full - y, tau)
         y = y + alpha_y * (y_full - y)

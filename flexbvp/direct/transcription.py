@@ -339,7 +339,7 @@ def solve_direct(
     R_scale: float = 1.0,
     tol: float = 1e-8,
     constraint_tol: float = 1e-10,
-    max_iterations: int = 200,
+    max_iterations: int | None = None,
     regularization: float = 0.0,
     hessian: str = "exact",
     start: str = "given",
@@ -365,8 +365,9 @@ def solve_direct(
         curvature of :meth:`Transcription.curvature`) after full steps;
         ``gauss-newton``: the cost's Hessian alone (converges linearly, slowly on problem 1).
     tol, constraint_tol, max_iterations, regularization
-        Passed to :func:`flexbvp.direct.sqp.sqp`; ``tol`` is relative to each unknown's
-        magnitude along the start.
+        Passed to :func:`flexbvp.direct.sqp.sqp` (or the interior point); ``tol`` is relative to
+        each unknown's magnitude along the start. ``max_iterations`` defaults to 200, 500 with
+        ``limits`` (a tight limit's start, far beyond it, takes a few hundred).
     start : str
         A label kept in the result.
     limits : sequence of LimitItem, optional
@@ -391,6 +392,8 @@ def solve_direct(
         )
     z0 = nlp.pack(x, u)
     transcribed = TranscribedLimits(nlp, limits) if limits else None
+    if max_iterations is None:
+        max_iterations = 200 if transcribed is None else 500
     common = dict(
         scale=nlp.variable_scale,
         tol=tol,
