@@ -305,15 +305,31 @@ class DirectSolution:
         the costate estimates made consistent with the control (module docstring, "The
         indirect method's guess")."""
         lam = self.costates()
-        lam[:, :-1] = consistent_costates(
+        nodes = np.arange(self.t.size - 1)
+        if self.limits is not None:
+            # where a limit binds, the law is the limited one: the estimates already give the
+            # direct control there (the discrete stationarity in u_k holds with the limits'
+            # multipliers), and the unconstrained law's change would undo that
+            nodes = nodes[~self.binding_nodes()[:-1]]
+        lam[:, nodes] = consistent_costates(
             self.transcription.problem,
-            self.t[:-1],
-            self.x[:, :-1],
-            self.u[:, :-1],
-            lam[:, :-1],
+            self.t[nodes],
+            self.x[:, nodes],
+            self.u[:, nodes],
+            lam[:, nodes],
             self.transcription.R,
         )
         return self.t.copy(), np.vstack([self.x, lam])
+
+    def binding_nodes(self, threshold: float = 1e-4) -> np.ndarray:
+        """Whether some limit binds at each node, shape (m,): a multiplier above ``threshold``
+        times the cost and the node's share of the time (the last barrier parameter leaves the
+        inactive rows' multipliers orders of magnitude below). All False without limits."""
+        if self.limits is None:
+            return np.zeros(self.t.size, dtype=bool)
+        weights = self.limits.node_weights()
+        y = self.limit_multipliers > threshold * abs(self.cost) * weights
+        return y.reshape(self.t.size, self.limits.count).any(axis=1)
 
 
 def consistent_costates(problem, t, x, u, lam, R) -> np.ndarray:

@@ -7,9 +7,18 @@ the design"). The path:
 1. the problem without limits, solved as every problem is (:func:`flexbvp.solve`'s search);
 2. when its optimum keeps every limit, it is the limited problem's optimum too (it is feasible
    and optimal for a larger set of motions), returned unchanged;
-3. otherwise, at a moderate ``eps``, a continuation in the limits themselves, from just beyond
-   what the unconstrained optimum reached down to the asked values, warm-started from it; with
-   ``solver.homotopy`` on limits (``limits.torque[0]``), the listed limits start at their
+3. otherwise, the limited problem at a moderate ``eps`` (:data:`EPS_START`), by one of two
+   ways (:data:`START`):
+
+   - ``"direct"``: the direct transcription with the limits as inequalities
+     (:func:`flexbvp.direct.solve_direct` with ``limits``, an interior point) on a uniform
+     mesh (:data:`DIRECT_INTERVALS`), from the unconstrained optimum; its plan keeps every
+     limit at every node, and it and its costate estimates warm-start one solve of the limited
+     problem at the asked limits. Where the direct method or that solve fails, the continuation below follows;
+   - ``"walk"``: a continuation in the limits themselves, from just beyond what the
+     unconstrained optimum reached down to the asked values, warm-started from it.
+
+   With ``solver.homotopy`` on limits (``limits.torque[0]``), the listed limits start at their
    ``from`` values instead (:class:`LimitHomotopy`) and move linearly to the asked ones, reached
    first, like the asked values, from beyond the unconstrained optimum when it goes past them;
 4. then :func:`~flexbvp.solvers.smoothing.smooth_out` in ``eps`` down to :data:`EPS_TARGET`.
@@ -31,6 +40,7 @@ import numpy as np
 from ..config.paths import field_path
 from ..config.schema import Limits
 from ..diagnostics import STATUS_LIMITS
+from ..direct import solve_direct, uniform_mesh
 from ..events import Note, Sink, emit, note_sink
 from ..ocp.costs import integrate_on_mesh
 from ..ocp.limits import LimitedProblem, LimitItem
@@ -50,6 +60,13 @@ EPS_TARGET = 1e-7
 #: The limits start this much further out than what the unconstrained optimum reached (in
 #: parts of the excess), so the first limited solve has every limit inactive.
 _START_MARGIN = 0.1
+#: How step 3 of the module docstring starts: ``"direct"`` (the limited direct optimum, the walk
+#: in the limits where it fails) or ``"walk"`` (the walk alone); measured by
+#: ``benchmarks/bench_limited_start.py`` (benchmarks/results/limited_start.md).
+START = "direct"
+#: The direct start's mesh: uniform, of this many intervals (a start, refined by the indirect
+#: solves: the unconstrained optimum's own mesh, a thousand nodes fine, costs ten times more).
+DIRECT_INTERVALS = 200
 #: How far a state limit may be left, in parts of its size (the interpolant between the
 #: nodes, the penalty's last digits): a plan beyond it is a failure.
 STATE_TOLERANCE = 1e-4
@@ -101,7 +118,11 @@ def solve_with_limits(
     emit(events, Note(f"limits: the optimum without limits goes beyond {named}"))
     path = _LimitedPath(planning, options, events, began, free.cost["total"] / ocp.t_final)
     if homotopy is None:
-        moved = path.move(free, over)
+        moved = None
+        if START == "direct" and not problem.task.t_final_free:
+            moved = path.start_from_direct(free)
+        if moved is None or not (moved.success and moved.parameter == 1.0):
+            moved = path.move(free, over)
         done = 1.0
     else:
         moved = path.move_by_homotopy(free, over, LimitHomotopy(ocp.items, homotopy, over))
@@ -212,6 +233,26 @@ class _LimitedPath:
         }
         self.leg_items, self.leg_start = self.items_at, max(self.widening.values())
         return self._continue(free.mesh, free.y_mesh, 1.0, "limits")
+
+    def start_from_direct(self, free: Solution):
+        """The limited problem at ``EPS_START`` and the asked limits (``p = 1``), in one solve
+        from the direct method's optimum within them (started from ``free``); None when the
+        direct method does not converge."""
+        ocp = self.planning.ocp
+        t = uniform_mesh(ocp.t_final, DIRECT_INTERVALS)
+        x = free.y(t)[: ocp.layout.N]
+        direct = solve_direct(ocp, t, x, free.evaluate(t)["u"], limits=self.items)
+        emit(
+            self.events,
+            Note(
+                f"limits: the direct method within the limits on {t.size} nodes: "
+                f"{direct.message}, cost {direct.cost:.8g}, {direct.iterations} iterations"
+            ),
+        )
+        if not direct.success:
+            return None
+        self.leg_items, self.leg_start = (lambda p: self.items), 1.0
+        return self._continue(*direct.bvp_guess(), 1.0, "direct", schedule="off")
 
     def move_by_homotopy(self, free: Solution, over, homotopy: LimitHomotopy):
         """``solver.homotopy`` on limits: to its start limits (by :meth:`move`, when ``free``
@@ -431,12 +472,13 @@ def solved_limits(items) -> dict[str, list[float | None]]:
     }
 
 
-_STEP_FIELD = {"limits": "limit factor", "homotopy": "s", "eps": "eps"}
+_STEP_FIELD = {"limits": "limit factor", "direct": "limit factor", "homotopy": "s", "eps": "eps"}
 
 
 def _step_dict(phase: str, step) -> dict:
     """A step of the path as ``SolverStats.steps`` holds it: at the requested R, in ``phase``
-    ("limits": the factor the moved limits are widened by; "homotopy": ``s`` of
+    ("limits": the factor the moved limits are widened by, "direct": the solve from the direct
+    method's plan at the asked limits, factor 1; "homotopy": ``s`` of
     ``solver.homotopy`` on limits; "eps": the barriers' weight)."""
     value = float(step.p) - 1.0 if phase == "homotopy" else float(step.p)
     return {
