@@ -278,3 +278,19 @@ def test_random_boxes_on_a_double_integrator_end_at_a_kkt_point(u_lower, u_upper
         assert np.max(y) > 0.0
     else:
         assert solution.cost == pytest.approx(free.cost, rel=1e-8)
+
+
+def test_problem_1_under_2_newton_metres_from_35_times_beyond_converges_to_the_indirect_optimum():
+    # |tau_1| <= 2 N m where the unconstrained optimum peaks at 70.16: the cost rises 250-fold.
+    # Reference: flexbvp's indirect optimum at this bound, 0.4726079285
+    # (benchmarks/results/sweep_limits.md); the trapezoid's own error at 200 intervals is
+    # O(h^2), measured 1.3e-4 relative, below the 3e-4 asked here.
+    from flexbvp.config.schema import Limits
+
+    planning = _limited_planning(Limits(torque=(2.0, None)))
+    (item,) = planning.ocp.items
+    free, limited = _direct_under_torque(planning, 200)
+    assert limited.success, limited.message
+    torque = limited.limits.limit_values(limited.transcription.pack(limited.x, limited.u))[item]
+    assert np.max(np.abs(torque)) <= 2.0 * (1 + 1e-12)
+    assert limited.cost == pytest.approx(0.4726079285, rel=3e-4)

@@ -91,6 +91,7 @@ def test_a_move_stopped_short_records_the_widened_limits(limited_problem, monkey
     from flexbvp.search import limited
 
     real = limited.continuation
+    monkeypatch.setattr(limited, "START", "walk")  # the walk in the limits is what stops short
 
     def short(family, start, end, t, y, settings, events=None):
         stopped = dataclasses.replace(settings, max_work=1)
