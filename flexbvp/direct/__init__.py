@@ -3,10 +3,14 @@
 The trapezoidal NLP (:mod:`flexbvp.direct.transcription`) solved by a sparse SQP
 (:mod:`flexbvp.direct.sqp`) from naive starts (:mod:`flexbvp.direct.starts`); the multipliers of
 its defects estimate the costates, so that the indirect refinement can start at the requested
-R (the hybrid approach of von Stryk and Bulirsch; docs/solver.md).
+R (the hybrid approach of von Stryk and Bulirsch; docs/solver.md). With limits, the same NLP with
+the limits as inequalities at every node (:mod:`flexbvp.direct.inequalities`), solved by a
+primal-dual interior point (:mod:`flexbvp.direct.interior_point`).
 """
 
 from .dynamics import DirectProblem, dynamics_and_jacobians, weighted_curvature
+from .inequalities import TranscribedLimits
+from .interior_point import InteriorPointResult, interior_point
 from .sqp import SQPResult, sqp
 from .starts import DEFAULT_STARTS, direct_starts, start_point, uniform_mesh
 from .transcription import DirectSolution, Transcription, solve_direct, trapezoid_weights
@@ -15,10 +19,13 @@ __all__ = [
     "DEFAULT_STARTS",
     "DirectProblem",
     "DirectSolution",
+    "InteriorPointResult",
     "SQPResult",
     "Transcription",
+    "TranscribedLimits",
     "direct_starts",
     "dynamics_and_jacobians",
+    "interior_point",
     "solve_direct",
     "sqp",
     "start_point",
