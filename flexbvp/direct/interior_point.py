@@ -40,7 +40,7 @@ its steps with the start's multipliers run wild, where the Gauss-Newton steps ma
 **The barrier parameter** ``mu = mu_rel * barrier_scale`` (``barrier_scale`` a typical cost:
 ``mu_rel`` is dimensionless, as are the rows of :mod:`flexbvp.direct.inequalities`; by default
 the start's cost, raised to the current one each time ``mu_rel`` falls, since a tight limit may
-multiply the cost by hundreds and a barrier left at the start's scale then pins the slacks to
+multiply the cost many times over and a barrier left at the start's scale then pins the slacks to
 the boundary). It starts
 at ``barrier_start`` and falls (Fiacco-McCormick's monotone rule, as IPOPT takes it:
 ``mu_rel <- min(0.2 mu_rel, mu_rel^1.5)``) each time the barrier problem is solved to within
@@ -287,7 +287,9 @@ def interior_point(
         condensed = H_reg + (G.T @ sp.diags(sigma) @ G).tocsc()
         rhs_grad = grad + G.T @ (mu * w / s + sigma * r)
         magnitudes = scale(z) if scale is not None else np.ones(nz)
-        violation = max(float(np.max(np.abs(c), initial=0.0)), float(np.max(np.abs(r))))
+        violation = max(
+            float(np.max(np.abs(c), initial=0.0)), float(np.max(np.abs(r), initial=0.0))
+        )
         exact = curvature is not None and iteration > 0 and last_alpha == 1.0
         candidates = []
         if exact:
@@ -310,7 +312,7 @@ def interior_point(
             if k == 0:
                 say(
                     f"interior point {iteration:3d}: J = {cost(z):.10g}, mu {mu_rel:.2g}, "
-                    f"max residual {violation:.3g}, max g {float(np.max(g)):.3g}, "
+                    f"max residual {violation:.3g}, max g {float(np.max(g, initial=-np.inf)):.3g}, "
                     f"step {step:.3g}, last alpha {last_alpha:.3g}"
                     + (", Lagrangian Hessian" if exact else "")
                 )
@@ -326,7 +328,10 @@ def interior_point(
             alpha_max = fraction_to_boundary(s, ds, tau)
             trial_rho = max(
                 0.5 * rho,
-                1.1 * max(float(np.max(np.abs(lam_new), initial=0.0)), float(np.max(y_full))),
+                1.1
+                * max(
+                    float(np.max(np.abs(lam_new), initial=0.0)), float(np.max(y_full, initial=0.0))
+                ),
             )
             merit_here = _merit(cost(z), s, c, g, w, mu, trial_rho)
             slope = (

@@ -66,7 +66,8 @@ _START_MARGIN = 0.1
 #: ``benchmarks/bench_limited_start.py`` (benchmarks/results/limited_start.md).
 START = "direct"
 #: The direct start's mesh: uniform, of this many intervals (a start, refined by the indirect
-#: solves: the unconstrained optimum's own mesh, a thousand nodes fine, costs ten times more).
+#: solves: the unconstrained optimum's own mesh, refined to the tolerance, is far finer and
+#: dearer).
 DIRECT_INTERVALS = 200
 #: How far a state limit may be left, in parts of its size (the interpolant between the
 #: nodes, the penalty's last digits): a plan beyond it is a failure.
