@@ -49,6 +49,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from .dynamics import DirectProblem, dynamics_and_jacobians, weighted_curvature
+from .inequalities import TranscribedLimits
+from .interior_point import interior_point
 from .sqp import sqp
 
 
@@ -265,6 +267,11 @@ class DirectSolution:
     R_scale : float
     start : str
         How the start was made (``coasting``, ``rest``, ``random-<seed>``, ``given``).
+    limits : TranscribedLimits or None
+        The inequalities solved with (:func:`solve_direct`'s ``limits``), None without.
+    limit_multipliers : ndarray, shape (limits.num_inequalities,)
+        Their multipliers ``y >= 0`` (empty without limits): the Lagrangian is
+        ``J + multipliers^T c + y^T g``.
     """
 
     t: np.ndarray
@@ -281,6 +288,8 @@ class DirectSolution:
     R_scale: float
     transcription: Transcription = field(repr=False)
     start: str = "given"
+    limits: TranscribedLimits | None = field(default=None, repr=False)
+    limit_multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     @property
     def time(self) -> float:
@@ -296,15 +305,31 @@ class DirectSolution:
         the costate estimates made consistent with the control (module docstring, "The
         indirect method's guess")."""
         lam = self.costates()
-        lam[:, :-1] = consistent_costates(
+        nodes = np.arange(self.t.size - 1)
+        if self.limits is not None:
+            # where a limit binds, the law is the limited one: the estimates already give the
+            # direct control there (the discrete stationarity in u_k holds with the limits'
+            # multipliers), and the unconstrained law's change would undo that
+            nodes = nodes[~self.binding_nodes()[:-1]]
+        lam[:, nodes] = consistent_costates(
             self.transcription.problem,
-            self.t[:-1],
-            self.x[:, :-1],
-            self.u[:, :-1],
-            lam[:, :-1],
+            self.t[nodes],
+            self.x[:, nodes],
+            self.u[:, nodes],
+            lam[:, nodes],
             self.transcription.R,
         )
         return self.t.copy(), np.vstack([self.x, lam])
+
+    def binding_nodes(self, threshold: float = 1e-4) -> np.ndarray:
+        """Whether some limit binds at each node, shape (m,): a multiplier above ``threshold``
+        times the cost and the node's share of the time (the last barrier parameter leaves the
+        inactive rows' multipliers orders of magnitude below). All False without limits."""
+        if self.limits is None:
+            return np.zeros(self.t.size, dtype=bool)
+        weights = self.limits.node_weights()
+        y = self.limit_multipliers > threshold * abs(self.cost) * weights
+        return y.reshape(self.t.size, self.limits.count).any(axis=1)
 
 
 def consistent_costates(problem, t, x, u, lam, R) -> np.ndarray:
@@ -330,10 +355,12 @@ def solve_direct(
     R_scale: float = 1.0,
     tol: float = 1e-8,
     constraint_tol: float = 1e-10,
-    max_iterations: int = 200,
+    max_iterations: int | None = None,
     regularization: float = 0.0,
     hessian: str = "exact",
     start: str = "given",
+    limits=None,
+    barrier_target: float = 1e-10,
     progress: Callable[[str], None] | None = None,
 ) -> DirectSolution:
     """Solve the trapezoidal transcription on the mesh ``t`` from the start ``x, u``.
@@ -354,10 +381,19 @@ def solve_direct(
         curvature of :meth:`Transcription.curvature`) after full steps;
         ``gauss-newton``: the cost's Hessian alone (converges linearly, slowly on problem 1).
     tol, constraint_tol, max_iterations, regularization
-        Passed to :func:`flexbvp.direct.sqp.sqp`; ``tol`` is relative to each unknown's
-        magnitude along the start.
+        Passed to :func:`flexbvp.direct.sqp.sqp` (or the interior point); ``tol`` is relative to
+        each unknown's magnitude along the start. ``max_iterations`` defaults to 200, 500 with
+        ``limits`` (a tight limit's start, far beyond it, takes a few hundred).
     start : str
         A label kept in the result.
+    limits : sequence of LimitItem, optional
+        Limits imposed at every node (:class:`flexbvp.direct.inequalities.TranscribedLimits`),
+        e.g. ``planning.ocp.items`` of a problem with ``limits:``: then the NLP is solved by
+        :func:`flexbvp.direct.interior_point.interior_point` (the same Hessians, the barrier
+        scaled by the start's cost and driven down to ``barrier_target``), from a start that
+        need not keep them. A torque limit needs ``problem`` to be the arm's limited problem.
+    barrier_target : float
+        With ``limits``: the last barrier parameter, relative to the start's cost.
     progress : callable, optional
     """
     if hessian not in ("exact", "gauss-newton"):
@@ -371,11 +407,10 @@ def solve_direct(
             f"but actually have {x.shape} and {u.shape}"
         )
     z0 = nlp.pack(x, u)
-    outcome = sqp(
-        nlp.hessian,
-        nlp.constraints,
-        nlp.constraint_values,
-        z0,
+    transcribed = TranscribedLimits(nlp, limits) if limits else None
+    if max_iterations is None:
+        max_iterations = 200 if transcribed is None else 500
+    common = dict(
         scale=nlp.variable_scale,
         tol=tol,
         constraint_tol=constraint_tol,
@@ -385,6 +420,23 @@ def solve_direct(
         kkt_order=nlp.kkt_order(),
         progress=progress,
     )
+    if transcribed is not None:
+        outcome = interior_point(
+            nlp.hessian,
+            nlp.constraints,
+            nlp.constraint_values,
+            transcribed.jacobian,
+            transcribed.values,
+            z0,
+            weights=transcribed.node_weights(),
+            inequality_curvature=transcribed.curvature if hessian == "exact" else None,
+            barrier_target=barrier_target,
+            **common,
+        )
+        limit_multipliers = outcome.inequality_multipliers
+    else:
+        outcome = sqp(nlp.hessian, nlp.constraints, nlp.constraint_values, z0, **common)
+        limit_multipliers = np.zeros(0)
     x_opt, u_opt = nlp.unpack(outcome.z)
     split = nlp.cost_split(outcome.z)
     multipliers = outcome.multipliers
@@ -405,4 +457,6 @@ def solve_direct(
         R_scale=nlp.R_scale,
         transcription=nlp,
         start=start,
+        limits=transcribed,
+        limit_multipliers=limit_multipliers,
     )
