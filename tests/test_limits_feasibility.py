@@ -265,3 +265,32 @@ def test_a_path_made_from_configurations_inside_the_box_is_always_found(seed):
     assert np.all(miss <= 1e-6 * lengths.sum())
     assert np.all((best >= lo) & (best <= hi))
     np.testing.assert_allclose(rigid_tip(best, lengths, rows)[0], targets, atol=1e-5)
+
+
+@pytest.mark.parametrize(
+    ("limits", "field", "words"),
+    [
+        # problem 1 has one flexible link (link 2): a second entry limits a link that is not
+        (Limits(tip_deflection=(None, 0.03)), "limits.tip_deflection", "link 2"),
+        # two joints, three torques
+        (Limits(torque=(50.0, 5.0, 1.0)), "limits.torque", "joint 1, joint 2"),
+        # one redundant joint (joint 1), two boxes
+        (Limits(acceleration=(10.0, 10.0)), "limits.acceleration", "joint 1"),
+    ],
+)
+def test_limits_built_in_code_with_the_wrong_count_are_refused_naming_the_field(
+    limits, field, words
+):
+    """A Limits made in a script skips the reader's count check: the preflight refuses it
+    with the reader's message (one line, the field first), never an IndexError."""
+    import dataclasses
+
+    problem = dataclasses.replace(
+        parse_problem(yaml.safe_load(example_text("paper-deflection"))), limits=limits
+    )
+    with pytest.raises(ConfigError) as caught:
+        preflight(problem)
+    lines = caught.value.problems
+    assert len(lines) == 1
+    assert lines[0].startswith(field + ": ")
+    assert words in lines[0]

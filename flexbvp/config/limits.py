@@ -119,6 +119,25 @@ def _expected(items: LimitItems) -> str:
     return f"a list with one item per {items.per} ({items.order}), or one number for all"
 
 
+def count_problems(limits: Limits, robot: Robot, task: Task) -> list[str]:
+    """One line per kind of ``limits`` whose number of items is not the arm's (or the task's),
+    each beginning with the kind's path: the reader checks this for a file, this for limits
+    built in code."""
+    lines = []
+    for kind, items in limit_items(robot, task).items():
+        bounds = getattr(limits, kind)
+        if bounds is None or items.count is None:
+            continue
+        path = f"limits.{kind}"
+        if items.count == 0:
+            lines.append(
+                f"{path}: the {items.owner} has no {items.per}, so there is nothing to limit"
+            )
+        elif len(bounds) != items.count:
+            lines.append(f"{path}: {_count_message(path, len(bounds), items)}")
+    return lines
+
+
 def _count_message(path: str, given: int, items: LimitItems) -> str:
     """Wrong number of items: how many there are, and which item limits nothing."""
     has = f"the {items.owner} has {plural(items.count, items.per)}"

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..config.limits import count_problems
 from ..exceptions import ConfigError
 from ..ocp.task import describe_point, path_samples
 
@@ -66,6 +67,10 @@ def check_limits(problem, arm, x0: np.ndarray, projected: bool = False) -> None:
     limits = problem.limits
     if not limits.any:
         return
+    # a Limits built in code has not been through the reader's count check
+    counts = count_problems(limits, problem.robot, problem.task)
+    if counts:
+        raise ConfigError(counts)
     lines = start_problems(limits, arm, x0, projected) + final_problems(limits, arm, problem)
     lengths = [link.length for link in problem.robot.links]
     lines += path_problems(limits, problem.task, lengths, x0[: arm.num_joints])
