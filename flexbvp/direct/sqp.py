@@ -11,11 +11,12 @@ solves a KKT system
 
 by one LU (one step of iterative refinement) and takes a step ``z + alpha p`` chosen by
 backtracking on the l1 merit ``J(z) + rho |c(z)|_1``, with one second-order correction of a
-rejected full step (against the Maratos effect). The LU is a sparse one
-(``scipy.sparse.linalg.splu``), or, given an ordering of the KKT unknowns under which the matrix
-is a band (a transcription's, node after node: ``kkt_order``), LAPACK's banded LU (``dgbtrf``,
-partial pivoting within the band): the same pivoting as SuperLU's default, without its ordering
-and supernodes, which on the direct meshes of the arms take three times longer.
+rejected full step (against the Maratos effect); a refused full step is followed by the trial
+at twice the last accepted length (at most 1/2), not by all the halvings above it. The LU is a
+sparse one (``scipy.sparse.linalg.splu``), or, given an ordering of the KKT unknowns under which
+the matrix is a band (a transcription's, node after node: ``kkt_order``), LAPACK's banded LU
+(``dgbtrf``, partial pivoting within the band): the same pivoting as SuperLU's default, without
+its ordering and supernodes, which on the direct meshes of the arms take three times longer.
 
 Two Hessians ``W``. Far from the solution, ``W = H``: a constrained Gauss-Newton, whose every
 direction is one of descent but which converges only linearly, at a rate set by the size of the
@@ -274,7 +275,13 @@ def sqp(
                 return None, None, None, "no positive curvature"
 
     def line_search(p, lu, merit, slope, rho, full_only: bool):
-        """``(point, alpha)`` accepted by Armijo on the l1 merit, or ``(None, alpha)``."""
+        """``(point, alpha)`` accepted by Armijo on the l1 merit, or ``(None, alpha)``.
+
+        The full step (and its correction) first; when it is refused, the backtracking starts
+        at twice the last accepted step length (at most 1/2): along a damped phase the
+        acceptable length changes by small factors from one iteration to the next, and the
+        trial points above it, each one evaluation of the constraints, would all be refused.
+        """
 
         def acceptable(point, c_point, alpha) -> bool:
             merit_point = 0.5 * point @ (H @ point) + rho * np.sum(np.abs(c_point))
@@ -300,7 +307,7 @@ def sqp(
                         return corrected, 1.0
             if full_only:
                 return None, alpha
-            alpha *= 0.5
+            alpha = min(0.5, 2.0 * last_alpha) if alpha == 1.0 else 0.5 * alpha
         return None, alpha
 
     for iteration in range(1, max_iterations + 1):
