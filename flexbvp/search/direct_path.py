@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -96,9 +97,13 @@ class DirectPath:
         the starts after the first solved meanwhile on the other cores."""
         planning, ocp = state.planning, state.ocp
 
+        here = os.getpid()
+
         def solve_start(name: str):
             x, u = start_point(planning, mesh, name, coasting=coasting)
             direct = solve_direct(ocp, mesh, x, u, R_scale=1.0, start=name)
+            if os.getpid() == here:
+                return direct
             # what goes back from a forked process: the transcription holds the generated code
             return dataclasses.replace(direct, transcription=None)
 
@@ -115,7 +120,8 @@ class DirectPath:
                 if state.out_of_time():
                     return
                 direct = later[name].result() if name in later else solve_start(name)
-                direct.transcription = Transcription(ocp, direct.t, direct.R_scale)
+                if direct.transcription is None:  # it came from a forked process
+                    direct.transcription = Transcription(ocp, direct.t, direct.R_scale)
                 state.say(
                     f"direct start {name}: {direct.message}, cost {direct.cost:.8g}, "
                     f"{direct.iterations} iterations, {direct.time_s:.2f} s"
