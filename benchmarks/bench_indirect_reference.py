@@ -49,14 +49,20 @@ Timing: a first, untimed round gives flexbvp's cost (the yardstick of accuracy) 
 mesh; then ``--repeats`` rounds, each timing flexbvp, the reference and the direct method one
 after the other in the same process; medians. Set-up is outside the timing for all three
 (flexbvp: ``planner.build``, the cache load; the reference: its CasADi graphs and Functions; the
-direct method: the NLP) and reported apart. A run that did not converge is not a time.
+direct method: the NLP) and reported apart. A run that did not converge is not a time. Beside
+each wall time, the processor time (user + system of the process and of the forked start it
+waited for): on a shared machine the load adds to the first, hardly to the second, so that the
+ratio of processor times says what the ratio of wall times would be on an idle one (for the
+runs on one core; a forked start adds its processor time where the wall time runs in parallel).
 """
 
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 import platform
+import resource
 import statistics
 import sys
 import time
@@ -338,12 +344,29 @@ def _direct_mesh(ca, arm, problem, ladder, yardstick: float, progress) -> tuple[
     return chosen, rungs
 
 
+def _processor_time() -> float:
+    """User + system seconds of this process and of its waited-for children (forked starts)."""
+    own = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def _with_processor_time(solve) -> dict:
+    """``solve()``'s result with ``processor_s``: what the load on a shared machine changes
+    least (it adds to the wall time, hardly to the processor time of a computation)."""
+    started = _processor_time()
+    result = solve()
+    result["processor_s"] = _processor_time() - started
+    return result
+
+
 def _summary(runs: list[dict]) -> dict:
     times = [run["time_s"] for run in runs]
     return {
         "median": statistics.median(times),
         "min": min(times),
         "max": max(times),
+        "processor": statistics.median(run["processor_s"] for run in runs),
         "last": runs[-1],
     }
 
@@ -392,10 +415,12 @@ def run(args, progress) -> dict:
 
     runs = {"flexbvp": [], **{name: [] for name in VARIANTS}, "reference": [], "direct": []}
     for k in range(args.repeats):
-        outcome = {"flexbvp": _flexbvp(problem, planning)}
-        outcome.update({name: _flexbvp(problem, planning, **v) for name, v in VARIANTS.items()})
-        outcome["reference"] = reference.solve()
-        outcome["direct"] = chosen["direct"].solve()
+        outcome = {"flexbvp": _with_processor_time(lambda: _flexbvp(problem, planning))}
+        for name, changes in VARIANTS.items():
+            solve = functools.partial(_flexbvp, problem, planning, **changes)
+            outcome[name] = _with_processor_time(solve)
+        outcome["reference"] = _with_processor_time(reference.solve)
+        outcome["direct"] = _with_processor_time(chosen["direct"].solve)
         for name, result in outcome.items():
             if not result["success"]:
                 raise SystemExit(
@@ -447,7 +472,10 @@ def report(result: dict, args, command: str) -> str:
 
     def wall(name):
         v = s[name]
-        return f"{v['median']:.2f} s | {v['min']:.2f} to {v['max']:.2f} s"
+        return f"{v['median']:.2f} s | {v['min']:.2f} to {v['max']:.2f} s | {v['processor']:.2f} s"
+
+    processor_ratio = s["flexbvp"]["processor"] / s["reference"]["processor"]
+    processor_ratio_in_turn = s["flexbvp-in-turn"]["processor"] / s["reference"]["processor"]
 
     lines = [
         "# The paper's problem 1: flexbvp, a CasADi-built indirect reference, the direct method",
@@ -462,9 +490,9 @@ def report(result: dict, args, command: str) -> str:
         f"the end. Python {platform.python_version()}, flexbvp {metadata.version('flexbvp')}, "
         f"casadi {casadi.__version__}, numpy {np.__version__}, scipy {scipy.__version__}.",
         "",
-        "| method | wall (median) | min to max | cost ∫F dt | J1 = ∫Φ'Φ dt | rel. diff. to "
-        "flexbvp: cost, J1 | mesh | set-up (not timed) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| method | wall (median) | min to max | processor (median) | cost ∫F dt "
+        "| J1 = ∫Φ'Φ dt | rel. diff. to flexbvp: cost, J1 | mesh | set-up (not timed) |",
+        "|---|---|---|---|---|---|---|---|---|",
         f"| flexbvp (`flexbvp.solve`, warm cache) | {wall('flexbvp')} | {fb['cost']:.9g} "
         f"| {fb['J_deflection']:.9g} | | {fb['nodes']} nodes, {fb['steps']} continuation steps "
         f"({fb['failed_steps']} failed) | {result['build']['flexbvp']:.2f} s (`planner.build`) |",
@@ -498,6 +526,8 @@ def report(result: dict, args, command: str) -> str:
         f"{ratio_direct:.2f}; **with the forked start disabled flexbvp / reference = "
         f"{ratio_in_turn:.2f}** (target <= {TARGET_RATIO:.2f}: "
         f"{'met' if ratio_in_turn <= TARGET_RATIO else 'missed'}). "
+        f"Processor time (user + system, forked start included): flexbvp / reference = "
+        f"{processor_ratio:.2f}, with the forked start disabled {processor_ratio_in_turn:.2f}. "
         "The paper's J1 for problem 1 is reported in the README "
         '("The paper\'s example").',
         "",

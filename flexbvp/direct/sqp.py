@@ -11,12 +11,16 @@ solves a KKT system
 
 by one LU (one step of iterative refinement) and takes a step ``z + alpha p`` chosen by
 backtracking on the l1 merit ``J(z) + rho |c(z)|_1``, with one second-order correction of a
-rejected full step (against the Maratos effect); a refused full step is followed by the trial
-at twice the last accepted length (at most 1/2), not by all the halvings above it. The LU is a
-sparse one (``scipy.sparse.linalg.splu``), or, given an ordering of the KKT unknowns under which
-the matrix is a band (a transcription's, node after node: ``kkt_order``), LAPACK's banded LU
-(``dgbtrf``, partial pivoting within the band): the same pivoting as SuperLU's default, without
-its ordering and supernodes, which on the direct meshes of the arms take three times longer.
+rejected full step (against the Maratos effect). A refused full step is followed by the trial
+at twice the last accepted length (at most 1/2), then by halvings when it is refused and by
+doublings while they are accepted: when the lengths Armijo accepts form an interval, this finds
+the same length as halvings from 1 (the largest accepted power of 1/2), without evaluating the
+constraints at every refused length above it in a damped phase, where the accepted length
+changes little from one iteration to the next. The LU is a sparse one
+(``scipy.sparse.linalg.splu``), or, given an ordering of the KKT unknowns under which the matrix
+is a band (a transcription's, node after node: ``kkt_order``), LAPACK's banded LU (``dgbtrf``,
+partial pivoting within the band): the same pivoting as SuperLU's default, without its ordering
+and supernodes, which on the direct meshes of the arms take three times longer.
 
 Two Hessians ``W``. Far from the solution, ``W = H``: a constrained Gauss-Newton, whose every
 direction is one of descent but which converges only linearly, at a rate set by the size of the
@@ -193,6 +197,7 @@ def sqp(
     curvature: Callable[[np.ndarray, np.ndarray], sp.spmatrix] | None = None,
     kkt_order: np.ndarray | None = None,
     progress: Callable[[str], None] | None = None,
+    backtrack_from_last: bool = True,
 ) -> SQPResult:
     """Solve ``min 1/2 z^T H z  s.t.  c(z) = 0`` from ``z0`` (module docstring).
 
@@ -224,6 +229,9 @@ def sqp(
         then it is factored as one (module docstring). The steps are the same.
     progress : callable, optional
         Receives one line per iteration.
+    backtrack_from_last : bool
+        After a refused full step, start from twice the last accepted length (module
+        docstring); False: halvings from 1 only.
     """
     started = time.perf_counter()
     say = progress or (lambda message: None)
@@ -275,39 +283,51 @@ def sqp(
                 return None, None, None, "no positive curvature"
 
     def line_search(p, lu, merit, slope, rho, full_only: bool):
-        """``(point, alpha)`` accepted by Armijo on the l1 merit, or ``(None, alpha)``.
+        """``(point, alpha)`` accepted by Armijo on the l1 merit, or ``(None, alpha)``: the
+        largest of ``1, 1/2, 1/4, ...`` accepted when the accepted lengths form an interval
+        (module docstring), found from twice the last accepted length."""
 
-        The full step (and its correction) first; when it is refused, the backtracking starts
-        at twice the last accepted step length (at most 1/2): along a damped phase the
-        acceptable length changes by small factors from one iteration to the next, and the
-        trial points above it, each one evaluation of the constraints, would all be refused.
-        """
-
-        def acceptable(point, c_point, alpha) -> bool:
-            merit_point = 0.5 * point @ (H @ point) + rho * np.sum(np.abs(c_point))
-            return bool(merit_point <= merit + 1e-4 * alpha * min(slope, 0.0))
-
-        nonlocal evaluations
-        alpha = 1.0
-        while alpha >= 1e-10:
+        def accepted(alpha):
+            """The trial point at ``alpha`` when Armijo accepts it, else None."""
+            nonlocal evaluations
             trial = z + alpha * p
             c_trial = _safe_values(values, trial)
             evaluations += 1
-            if c_trial is not None:
-                if acceptable(trial, c_trial, alpha):
-                    return trial, alpha
-                if alpha == 1.0:
-                    # second-order correction: the full step's curvature error in c, removed
-                    # by one more solve with the same factors (against the Maratos effect)
-                    correction = lu.solve(np.concatenate([np.zeros(nz), -c_trial]))[:nz]
-                    corrected = trial + correction
-                    c_corrected = _safe_values(values, corrected)
-                    evaluations += 1
-                    if c_corrected is not None and acceptable(corrected, c_corrected, 1.0):
-                        return corrected, 1.0
-            if full_only:
-                return None, alpha
-            alpha = min(0.5, 2.0 * last_alpha) if alpha == 1.0 else 0.5 * alpha
+            if c_trial is None:
+                return None
+            merit_trial = 0.5 * trial @ (H @ trial) + rho * np.sum(np.abs(c_trial))
+            if merit_trial <= merit + 1e-4 * alpha * min(slope, 0.0):
+                return trial
+            if alpha < 1.0:
+                return None
+            # second-order correction: the full step's curvature error in c, removed by one
+            # more solve with the same factors (against the Maratos effect)
+            corrected = trial + lu.solve(np.concatenate([np.zeros(nz), -c_trial]))[:nz]
+            c_corrected = _safe_values(values, corrected)
+            evaluations += 1
+            if c_corrected is None:
+                return None
+            merit_corrected = 0.5 * corrected @ (H @ corrected) + rho * np.sum(np.abs(c_corrected))
+            return corrected if merit_corrected <= merit + 1e-4 * min(slope, 0.0) else None
+
+        point = accepted(1.0)
+        if point is not None or full_only:
+            return point, 1.0
+        alpha = min(0.5, 2.0 * last_alpha) if backtrack_from_last else 0.5
+        point = accepted(alpha)
+        if point is not None:
+            # the accepted length may have grown more than twofold since the last iteration
+            while alpha < 0.5:
+                longer = accepted(2.0 * alpha)
+                if longer is None:
+                    break
+                point, alpha = longer, 2.0 * alpha
+            return point, alpha
+        while 0.5 * alpha >= 1e-10:
+            alpha *= 0.5
+            point = accepted(alpha)
+            if point is not None:
+                return point, alpha
         return None, alpha
 
     for iteration in range(1, max_iterations + 1):
