@@ -24,7 +24,7 @@ from flexbvp.report import write_output
 from flexbvp.report_markdown import write_report_markdown
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-# 6.4 x 4 in at 120 dpi is 768 x 480 px; constrained layout never changes the canvas size
+# 6.4 x 4 in at 120 dpi is 768 x 480 px; the layout never changes the canvas size
 WIDTH, HEIGHT = 768, 480
 
 

@@ -18,6 +18,7 @@ from .arm import (
     prescribed_path,
     scaled_coordinates,
 )
+from .layout import MarginLayout
 from .panels import plain
 
 if TYPE_CHECKING:
@@ -84,7 +85,7 @@ def animate(
         aspect = (np.ptp(ys) + 2 * pad) / (np.ptp(xs) + 2 * pad)
         height = 4.8
         size = (float(np.clip((height - 1.5) / aspect + 0.9, 4.4, 6.4)), height)
-    figure = Figure(figsize=size, dpi=dpi, layout="constrained")
+    figure = Figure(figsize=size, dpi=dpi, layout=MarginLayout())
     canvas = FigureCanvasAgg(figure)
     ax = figure.subplots()
     # fixed limits that hold every frame

@@ -21,6 +21,8 @@ from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from .layout import MarginLayout
+
 __all__ = ["DPI", "LINESTYLES", "SIZE", "Curve", "draw_panel", "new_figure", "plain", "save"]
 
 SIZE = (6.4, 4.0)  # inches
@@ -58,8 +60,9 @@ class Curve:
 def new_figure(
     size: tuple[float, float] = SIZE, nrows: int = 1, ncols: int = 1, sharex: bool = True
 ) -> tuple[Figure, np.ndarray]:
-    """A new figure on its own Agg canvas, with constrained layout, and its axes (2-D array)."""
-    figure = Figure(figsize=size, layout="constrained")
+    """A new figure on its own Agg canvas, laid out by :class:`~flexbvp.plots.layout.MarginLayout`,
+    and its axes (2-D array)."""
+    figure = Figure(figsize=size, layout=MarginLayout())
     FigureCanvasAgg(figure)
     axes = figure.subplots(nrows, ncols, sharex=sharex, squeeze=False)
     return figure, axes
@@ -79,7 +82,7 @@ def save(figure: Figure, path: Path, dpi: float) -> Path:
     """Write ``figure`` to ``path`` (the format from its suffix) and return the path.
 
     A PNG is printed by the figure's own Agg canvas at ``dpi``: one draw, which runs the
-    constrained layout and renders. ``savefig`` draws a figure with a layout engine twice (a
+    layout and renders. ``savefig`` draws a figure with a layout engine twice (a
     draw without rendering for the layout, then the rendering one) for the same pixels.
     """
     if Path(path).suffix.lower() == ".png":
