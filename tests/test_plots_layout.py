@@ -24,7 +24,8 @@ def texts_shown(figure):
     """Every text a drawing shows (tick labels, labels, titles, legends): visible, not empty,
     and for a tick label, of a tick inside the view (the others are not drawn)."""
     ticks, drawn_ticks = set(), set()
-    for ax in [*figure.axes, *(child for ax in figure.axes for child in ax.child_axes)]:
+    every_axes = [*figure.axes, *(child for parent in figure.axes for child in parent.child_axes)]
+    for ax in every_axes:
         for axis in ax._axis_map.values():
             for tick in axis.get_major_ticks() + axis.get_minor_ticks():
                 ticks.update((tick.label1, tick.label2))
@@ -54,7 +55,8 @@ def tick_labels_drawn(ax):
         low, high = sorted(axis.get_view_interval())
         for tick in axis.get_major_ticks() + axis.get_minor_ticks():
             if low <= tick.get_loc() <= high:
-                labels += [t for t in (tick.label1, tick.label2) if t.get_visible() and t.get_text()]
+                shown = (tick.label1, tick.label2)
+                labels += [text for text in shown if text.get_visible() and text.get_text()]
     return labels
 
 
@@ -97,9 +99,13 @@ def assert_laid_out(figure):
 
 
 def _is_colourbar_of(candidate, ax):
-    return getattr(candidate, "_colorbar", None) is not None and candidate.get_subplotspec() and (
-        candidate.get_subplotspec().get_topmost_subplotspec()
-        == ax.get_subplotspec().get_topmost_subplotspec()
+    return (
+        getattr(candidate, "_colorbar", None) is not None
+        and candidate.get_subplotspec()
+        and (
+            candidate.get_subplotspec().get_topmost_subplotspec()
+            == ax.get_subplotspec().get_topmost_subplotspec()
+        )
     )
 
 
