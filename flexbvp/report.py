@@ -34,11 +34,19 @@ def write_files(solution, folder: Path) -> None:
     )
     header, rows = trajectory_table(solution)
     with open(folder / "trajectory.csv", "w", newline="", encoding="utf-8") as stream:
-        writer = csv.writer(stream)
-        writer.writerow(header)
-        writer.writerows([[f"{v:.12g}" for v in row] for row in rows])
+        csv.writer(stream).writerow(header)
+        stream.write(csv_rows(rows))
     save_solution(solution, folder / "solution.npz")
     (folder / "config.resolved.yaml").write_text(dump_problem(solution.problem), encoding="utf-8")
+
+
+def csv_rows(rows: np.ndarray) -> str:
+    """The rows of numbers as ``csv.writer`` writes them (``%.12g``, ``\\r\\n`` line ends).
+
+    One ``%`` for a row instead of a format for every value, and one write for the whole file.
+    """
+    line = ",".join(["%.12g"] * rows.shape[1]) + "\r\n"
+    return "".join([line % tuple(row) for row in rows.tolist()])
 
 
 def save_solution(solution, path: Path) -> None:

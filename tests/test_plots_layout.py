@@ -129,9 +129,9 @@ def test_wide_tick_labels_get_the_room_they_need():
     figure.suptitle("two\nlines")
     assert_laid_out(figure)
     params, width = figure.subplotpars, figure.get_figwidth()
-    assert params.left * width > _TYPICAL.left
+    assert params.left * width > _TYPICAL[2].left
     panel_width = (params.right - params.left) * width / (2 + params.wspace)
-    assert params.wspace * panel_width > _TYPICAL.column_gap
+    assert params.wspace * panel_width > _TYPICAL[2].column_gap
 
 
 def test_a_figure_that_fits_the_kept_margins_is_measured_once_per_drawing(monkeypatch):

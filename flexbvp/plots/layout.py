@@ -49,8 +49,13 @@ class _Margins:
         )
 
 
-#: where the panels of a figure of this package typically end up: the first measurement there
-_TYPICAL = _Margins(left=0.75, right=0.22, bottom=0.5, top=0.46, column_gap=0.8, row_gap=0.2)
+#: where the panels of the figures of this package typically end up, by the grid's number of
+#: columns (one: a panel or a column of panels over a shared time axis; two: the costates,
+#: titled panels with a y label on each): the first measurement is made there
+_TYPICAL = {
+    1: _Margins(left=0.75, right=0.22, bottom=0.5, top=0.46, column_gap=0.0, row_gap=0.15),
+    2: _Margins(left=0.72, right=0.2, bottom=0.45, top=0.68, column_gap=0.85, row_gap=0.35),
+}
 
 
 @dataclass
@@ -95,7 +100,8 @@ class MarginLayout(LayoutEngine):
         if grid is None:
             return
         if not self._placed:
-            fig.subplots_adjust(**_grid_params(fig, grid, _TYPICAL))
+            typical = _TYPICAL.get(grid.get_geometry()[1], _TYPICAL[2])
+            fig.subplots_adjust(**_grid_params(fig, grid, typical))
             self._placed = True
         renderer = fig._get_renderer()
         for _ in range(_PASSES):

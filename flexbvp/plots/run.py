@@ -385,6 +385,17 @@ def _halves(chosen: Sequence[str]) -> tuple[list[str], list[str]]:
     return here, there
 
 
+def _build_mathtext_parser() -> None:
+    """Have matplotlib build its parser of formulas (``$...$``) now, before a fork.
+
+    It is built on the first formula of a process and kept for the next; built before the fork,
+    it serves both processes, where the forked one would otherwise build it again.
+    """
+    from matplotlib.mathtext import MathTextParser
+
+    MathTextParser("agg").parse("$x$", dpi=72)
+
+
 def render_figures(
     solution: Solution,
     folder: str | os.PathLike[str],
@@ -427,7 +438,7 @@ def render_figures(
     ValueError
         If a name is not one of :data:`FIGURES` (before anything is drawn).
     """
-    from ..search.background import Background
+    from ..search.background import Background, can_fork
 
     chosen = list(FIGURES) if names is None else list(names)
     _check_names(chosen)
@@ -441,6 +452,8 @@ def render_figures(
         }
 
     here, there = _halves(chosen)
+    if parallel and there and can_fork():
+        _build_mathtext_parser()
     other = None
     try:
         # matplotlib is loaded by now: a forked process starts drawing at once
