@@ -14,10 +14,13 @@ folder written without figures; the figures are then drawn from that folder
   (the artists) and of its saving (layout, drawing, PNG: ``panels.save``);
 - **all figures**: :func:`flexbvp.plots.render_figures` as a whole, each round a new
   interpreter, ``parallel=True`` (the default: half of the figures in a forked process when a
-  second core is free) against ``parallel=False`` (in turn), and in turn with every figure
-  written through ``savefig`` (which draws a figure with a layout engine twice, once for the
-  layout and once to render; :func:`flexbvp.plots.panels.save` prints it in one draw, the same
-  pixels), the three alternating; medians.
+  second core is free) against ``parallel=False`` (in turn), in turn with every figure laid out
+  by matplotlib's constrained layout (which measures every panel twice per drawing, where
+  :class:`flexbvp.plots.layout.MarginLayout` keeps typical margins after one measurement when
+  the text fits them), and in turn with every figure written through ``savefig`` (which draws
+  a figure with a layout engine twice, once for the layout and once to render;
+  :func:`flexbvp.plots.panels.save` prints it in one draw, the same pixels), the four
+  alternating; medians.
 
 Processor time is the process's own (``time.process_time``) for the figures one by one, and the
 children's (``os.times``) for the whole: on a loaded machine the wall times vary with the load,
@@ -77,6 +80,10 @@ folder, out, mode = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3]
 solution = load_solution(folder)
 solution.residual
 import inspect, time
+from flexbvp.plots import panels as panels_module
+if mode == "constrained" and hasattr(panels_module, "MarginLayout"):
+    # each figure laid out as before flexbvp.plots.layout: by matplotlib's constrained layout
+    panels_module.MarginLayout = lambda: "constrained"
 if mode == "savefig":
     # each figure written as before flexbvp.plots.panels.save printed it in one draw: through
     # savefig, which draws a figure with a layout engine twice (layout, then rendering)
@@ -99,6 +106,7 @@ print(time.perf_counter() - started, time.process_time() - clock)
 MODES = {
     "parallel": "parallel=True (default)",
     "turn": "parallel=False, in turn",
+    "constrained": "in turn, each figure on matplotlib's constrained layout (as before)",
     "savefig": "in turn, each figure through savefig (two draws each, as before)",
 }
 

@@ -11,8 +11,9 @@ global state are never touched, so drawing works headless and inside other progr
 
 The package's modules: :mod:`~flexbvp.plots.run` (figures of one run),
 :mod:`~flexbvp.plots.animation`, :mod:`~flexbvp.plots.comparison` (overlays),
-:mod:`~flexbvp.plots.arm` (the arm as its drawings show it) and :mod:`~flexbvp.plots.panels`
-(figures, and the one helper that draws a panel of curves).
+:mod:`~flexbvp.plots.arm` (the arm as its drawings show it), :mod:`~flexbvp.plots.panels`
+(figures, and the one helper that draws a panel of curves) and :mod:`~flexbvp.plots.layout`
+(where a figure's panels go).
 """
 
 from .animation import animate
