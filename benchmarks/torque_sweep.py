@@ -1,10 +1,11 @@
-"""Problem 1's cost against the bound on its joint-1 torque, down to the infeasible edge.
+"""Problem 1's cost against the bound on its joint-1 torque, down to where the search stops.
 
     python benchmarks/torque_sweep.py [OUT] [--workers 1] [--figure docs/figures/torque_sweep.png]
                                       [--no-solve]
 
 Runs ``flexbvp sweep`` on the built-in sweep ``sweep-torque-limit`` (problem 1 with
-``limits.torque[0]`` from a bound its optimum never reaches down to one no plan keeps) into
+``limits.torque[0]`` from a bound its optimum never reaches down to one the search cannot
+reach) into
 ``OUT`` (default ``torque-sweep-results``; a finished folder is not solved again, docs/sweep.md,
 "Resumption"; ``--no-solve``: only read what it holds), then reads every finished point's
 ``summary.json`` and writes:

@@ -1,14 +1,14 @@
 # A sweep (docs/sweep.md): what a weaker drive on joint 1 costs the paper's problem 1 (minimum
 # elastic deflection, tip on x = 2 cos(t)), from a bound the optimum never reaches down to one
-# no plan can keep.
+# the search cannot reach.
 #
 # The base is the example paper-deflection-torque-limited (|tau_1| <= 56.13 N m, 0.8 of the
 # unconstrained optimum's peak of 70.16 N m); its bound limits.torque[0] is varied here. At
 # 80 N m the limit is slack and the unconstrained optimum is returned unchanged; below the
-# peak the cost rises as the bound tightens, 480-fold at 1 N m; at 0.5 N m the solve stops
-# (exit 1, the message naming limits.torque.0 and the tightest bound it reached, 3.76 N m,
-# the last plan written): the edge of what the solver reaches, measured in
-# benchmarks/results/torque_sweep.md (a bound of 1 N m asked alone is reached).
+# peak the cost rises as the bound tightens, 480-fold at 1 N m, 650-fold at 0.25 N m; at
+# 0.1 N m the solve stops (exit 1, the message naming limits.torque.0 and the tightest bound
+# it reached, 0.34 N m, the last plan written): the edge of what the solver reaches, measured
+# in benchmarks/results/torque_sweep.md.
 #
 #   flexbvp example sweep-torque-limit > sweep.yaml
 #   flexbvp sweep sweep.yaml -o results/torque-limit --workers 2
@@ -19,7 +19,7 @@ vary:
   # N m, loose to too tight; 56.13 and 42.10 are 0.8 and 0.6 of the unconstrained peak, the
   # bounds at which an independent direct method gives the optimum (benchmarks/torque_sweep.py)
   limits.torque[0]: [80, 60, 56.12999843026144, 45, 42.097498822696075, 30, 20, 12, 7, 3.5, 2,
-                     1, 0.5]
+                     1, 0.5, 0.25, 0.1]
 mode: grid
 # every point from a cold start, as benchmarks/results/torque_sweep.md was measured; a start
 # from the neighbour's limited plan (docs/sweep.md) is measured in benchmarks/results/sweep_limits.md
