@@ -57,7 +57,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -99,6 +99,10 @@ class InteriorPointResult:
     barrier : float
         The last ``mu_rel``.
     time_s : float
+    elastic : ndarray, shape (mi,)
+        The elastic variables ``v >= 0`` of the elastic mode (empty without it): at a solution
+        ``g(z) <= v`` row by row, ``v`` at round-off (``~ mu w / zeta``) where the row is met
+        and ``g(z)`` where it is not (module docstring, "The elastic mode").
     """
 
     z: np.ndarray
@@ -114,6 +118,7 @@ class InteriorPointResult:
     max_inequality: float
     barrier: float
     time_s: float
+    elastic: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 def fraction_to_boundary(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
@@ -124,31 +129,73 @@ def fraction_to_boundary(v: np.ndarray, dv: np.ndarray, tau: float) -> float:
     return float(min(1.0, np.min(-tau * v[falling] / dv[falling])))
 
 
-def _merit(cost: float, s, c, g, w, mu: float, rho: float) -> float:
+class _Elastic:
+    """The elastic mode's terms (module docstring, "The elastic mode"): rows ``g - v + s = 0``,
+    the penalty ``penalty . v`` (``penalty = rho w``) and the barrier ``-mu w ln v`` in the cost.
+
+    Without the mode (``penalty`` None) ``v`` is held at 0 and every term below is the plain
+    interior point's.
+    """
+
+    def __init__(self, penalty: np.ndarray | None) -> None:
+        self.penalty = penalty
+
+    @property
+    def on(self) -> bool:
+        return self.penalty is not None
+
+    def merit_terms(self, v, w, mu: float) -> float:
+        """The cost's elastic part, ``rho w . v - mu w . ln v``."""
+        return float(self.penalty @ v - mu * (w @ np.log(v))) if self.on else 0.0
+
+    def condensed(self, sigma, zeta, v, r, s, w, mu: float):
+        """``(sigma_eff, b)``: the rows' weight in the condensed matrix ``G^T diag(sigma_eff)
+        G`` and the vector with ``y+ = sigma_eff G p + b``."""
+        base = sigma * r + mu * w / s
+        if not self.on:
+            return sigma, base
+        kappa = zeta / v
+        share = kappa / (kappa + sigma)
+        return sigma * share, share * base + (1.0 - share) * (self.penalty - mu * w / v)
+
+    def step(self, sigma, zeta, v, r, s, w, mu: float, Gp):
+        """``dv`` of the Newton step (0 without the mode)."""
+        if not self.on:
+            return np.zeros_like(v)
+        kappa = zeta / v
+        return (sigma * (r + Gp) + mu * w / s + mu * w / v - self.penalty) / (kappa + sigma)
+
+
+def _merit(cost: float, s, v, c, g, w, mu: float, rho: float, elastic: _Elastic) -> float:
     """The l1 merit of the barrier problem (module docstring) at cost ``cost``."""
-    return cost - mu * float(w @ np.log(s)) + rho * (np.sum(np.abs(c)) + np.sum(np.abs(g + s)))
+    return (
+        cost
+        - mu * float(w @ np.log(s))
+        + elastic.merit_terms(v, w, mu)
+        + rho * (np.sum(np.abs(c)) + np.sum(np.abs(g + s - v)))
+    )
 
 
 def _second_order_correction(lu, G, sigma, least_slack, trial):
-    """``(z, s)`` of the trial point ``(z, s, c, g)`` with its residuals removed by one more
-    solve with the factors ``lu`` of the step, or None when a slack falls below
-    ``least_slack``."""
-    z_trial, s_trial, c_trial, g_trial = trial
-    r_trial = g_trial + s_trial
+    """``(z, s, v)`` of the trial point ``(z, s, v, c, g)`` with its residuals removed by one
+    more solve with the factors ``lu`` of the step (the slacks taking up the rows' part), or
+    None when a slack falls below ``least_slack``."""
+    z_trial, s_trial, v_trial, c_trial, g_trial = trial
+    r_trial = g_trial + s_trial - v_trial
     q = lu.solve(np.concatenate([-(G.T @ (sigma * r_trial)), -c_trial]))[: z_trial.size]
     s_corrected = s_trial - r_trial - G @ q
     if not np.all(s_corrected >= least_slack):
         return None
-    return z_trial + q, s_corrected
+    return z_trial + q, s_corrected, v_trial
 
 
 def _evaluated(point, values, inequality_values):
-    """``(z, s, c, g)`` at ``point = (z, s)``, or None where the constraints cannot be
+    """``(z, s, v, c, g)`` at ``point = (z, s, v)``, or None where the constraints cannot be
     evaluated."""
-    z, s = point
+    z = point[0]
     c = _safe_values(values, z)
     g = _safe_values(inequality_values, z)
-    return None if c is None or g is None else (z, s, c, g)
+    return None if c is None or g is None else (*point, c, g)
 
 
 def interior_point(
@@ -171,6 +218,7 @@ def interior_point(
     max_iterations: int = 500,
     regularization: float = 0.0,
     kkt_order: np.ndarray | None = None,
+    elastic: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> InteriorPointResult:
     """Solve ``min 1/2 z^T H z  s.t.  c(z) = 0, g(z) <= 0`` from ``z0`` (module docstring).
@@ -208,6 +256,10 @@ def interior_point(
     kkt_order : ndarray of int, shape (nz + mc,), optional
         An ordering of the KKT unknowns under which the matrix is a band (as for the SQP; the
         inequalities' term must keep it, e.g. be block diagonal per node).
+    elastic : float, optional
+        The elastic mode (module docstring) with ``rho = elastic`` times the start's
+        ``barrier_scale`` (``J(z0)`` by default): each row may be left by ``v_i >= 0`` at the
+        cost ``rho w_i v_i``. Without it, the rows are kept.
     progress : callable, optional
         Receives one line per iteration.
     """
@@ -225,7 +277,7 @@ def interior_point(
     def cost(point) -> float:
         return float(0.5 * point @ (H @ point))
 
-    def result(status, message, lam, y, s, iterations, c, g, mu_rel) -> InteriorPointResult:
+    def result(status, message, lam, y, s, iterations, c, g, mu_rel, v=None) -> InteriorPointResult:
         return InteriorPointResult(
             z=z,
             multipliers=lam,
@@ -240,8 +292,10 @@ def interior_point(
             max_inequality=float(np.max(g, initial=-np.inf)) if g is not None else np.inf,
             barrier=mu_rel,
             time_s=time.perf_counter() - started,
+            elastic=v.copy() if v is not None and mode.on else np.zeros(0),
         )
 
+    mode = _Elastic(None)
     try:
         c, A = constraints(z)
         g, G = inequalities(z)
@@ -263,6 +317,18 @@ def interior_point(
     mu_rel = max(float(barrier_start), float(barrier_target))
     s = np.maximum(-g, SLACK_FLOOR)
     y = mu_rel * unit * w / s
+    if elastic is not None:
+        if not elastic > 0:
+            raise ValueError(f"elastic is expected to be a positive penalty, got {elastic!r}")
+        mode = _Elastic(float(elastic) * unit * w)
+        # every row met with room to spare: v takes up what the slack cannot
+        v = np.maximum(g + s, SLACK_FLOOR)
+        # the duals consistent with the penalty (y + zeta = rho w at a solution)
+        y = np.minimum(y, 0.5 * mode.penalty)
+        zeta = mode.penalty - y
+    else:
+        v = np.zeros(mi)
+        zeta = np.zeros(mi)
     rho = 0.0
     last_alpha = 1.0
 
@@ -281,11 +347,12 @@ def interior_point(
     while iteration < max_iterations:
         mu = mu_rel * unit
         tau = max(0.99, 1.0 - mu_rel)
-        r = g + s
+        r = g + s - v
         sigma = y / s
+        sigma_eff, b = mode.condensed(sigma, zeta, v, r, s, w, mu)
         grad = H @ z
-        condensed = H_reg + (G.T @ sp.diags(sigma) @ G).tocsc()
-        rhs_grad = grad + G.T @ (mu * w / s + sigma * r)
+        condensed = H_reg + (G.T @ sp.diags(sigma_eff) @ G).tocsc()
+        rhs_grad = grad + G.T @ b
         magnitudes = scale(z) if scale is not None else np.ones(nz)
         violation = max(
             float(np.max(np.abs(c), initial=0.0)), float(np.max(np.abs(r), initial=0.0))
@@ -304,16 +371,22 @@ def interior_point(
             p, lam_new, lu, failure = newton_step(W, rhs_grad, is_exact)
             if failure is not None:
                 if not is_exact:
-                    return result(4, failure, lam, y, s, iteration, c, g, mu_rel)
+                    return result(4, failure, lam, y, s, iteration, c, g, mu_rel, v)
                 continue
-            ds = -r - G @ p
+            Gp = G @ p
+            dv = mode.step(sigma, zeta, v, r, s, w, mu, Gp)
+            ds = -r - Gp + dv
             y_full = (mu * w - y * ds) / s
+            zeta_full = (mu * w - zeta * dv) / v if mode.on else zeta
             step = float(np.max(np.abs(p) / magnitudes))
+            if mode.on:  # v may still move where z does not (rows in parts of their size)
+                step = max(step, float(np.max(np.abs(dv), initial=0.0)))
             if k == 0:
                 say(
                     f"interior point {iteration:3d}: J = {cost(z):.10g}, mu {mu_rel:.2g}, "
                     f"max residual {violation:.3g}, max g {float(np.max(g, initial=-np.inf)):.3g}, "
                     f"step {step:.3g}, last alpha {last_alpha:.3g}"
+                    + (f", max v {float(np.max(v, initial=0.0)):.3g}" if mode.on else "")
                     + (", Lagrangian Hessian" if exact else "")
                 )
                 error = max(step, violation)
@@ -324,8 +397,10 @@ def interior_point(
                     lowered = True
                     break
                 if mu_rel <= barrier_target and step <= tol and violation <= constraint_tol:
-                    return result(0, "converged", lam_new, y_full, s, iteration, c, g, mu_rel)
+                    return result(0, "converged", lam_new, y_full, s, iteration, c, g, mu_rel, v)
             alpha_max = fraction_to_boundary(s, ds, tau)
+            if mode.on:
+                alpha_max = min(alpha_max, fraction_to_boundary(v, dv, tau))
             trial_rho = max(
                 0.5 * rho,
                 1.1
@@ -333,36 +408,46 @@ def interior_point(
                     float(np.max(np.abs(lam_new), initial=0.0)), float(np.max(y_full, initial=0.0))
                 ),
             )
-            merit_here = _merit(cost(z), s, c, g, w, mu, trial_rho)
+            merit_here = _merit(cost(z), s, v, c, g, w, mu, trial_rho, mode)
             slope = (
                 grad @ p
                 - mu * float(w @ (ds / s))
                 - trial_rho * (np.sum(np.abs(c)) + np.sum(np.abs(r)))
             )
+            if mode.on:
+                slope += float(mode.penalty @ dv) - mu * float(w @ (dv / v))
             alpha = alpha_max
             while alpha >= 1e-10 * alpha_max:
-                z_trial, s_trial = z + alpha * p, s + alpha * ds
+                z_trial, s_trial, v_trial = z + alpha * p, s + alpha * ds, v + alpha * dv
                 c_trial = _safe_values(values, z_trial)
                 g_trial = _safe_values(inequality_values, z_trial)
                 evaluations += 1
                 if c_trial is not None and g_trial is not None:
                     bound = merit_here + 1e-4 * alpha * min(slope, 0.0)
-                    if _merit(cost(z_trial), s_trial, c_trial, g_trial, w, mu, trial_rho) <= bound:
-                        trial = (z_trial, s_trial, alpha)
+                    merit_trial = _merit(
+                        cost(z_trial), s_trial, v_trial, c_trial, g_trial, w, mu, trial_rho, mode
+                    )
+                    if merit_trial <= bound:
+                        trial = (z_trial, s_trial, v_trial, alpha)
                         break
                     # a second-order correction of every rejected trial (against the
                     # Maratos effect, which the l1 merit with the large multipliers of a tight
                     # limit suffers at every step length)
                     corrected = _second_order_correction(
-                        lu, G, sigma, (1.0 - tau) * s, (z_trial, s_trial, c_trial, g_trial)
+                        lu,
+                        G,
+                        sigma_eff,
+                        (1.0 - tau) * s,
+                        (z_trial, s_trial, v_trial, c_trial, g_trial),
                     )
                     corrected = corrected and _evaluated(corrected, values, inequality_values)
                     evaluations += 1
                     if (
                         corrected is not None
-                        and _merit(cost(corrected[0]), *corrected[1:], w, mu, trial_rho) <= bound
+                        and _merit(cost(corrected[0]), *corrected[1:], w, mu, trial_rho, mode)
+                        <= bound
                     ):
-                        trial = (corrected[0], corrected[1], alpha)
+                        trial = (*corrected[:3], alpha)
                         break
                 if is_exact:
                     break  # the Lagrangian Hessian's step is taken in full, or not at all
@@ -376,19 +461,33 @@ def interior_point(
         if trial is None:
             if step <= 10 * tol and violation <= 10 * constraint_tol and mu_rel <= barrier_target:
                 message = "converged (no further decrease)"
-                return result(0, message, lam_new, y_full, s, iteration, c, g, mu_rel)
-            return result(2, "the line search failed", lam, y, s, iteration, c, g, mu_rel)
-        z, s, alpha = trial
+                return result(0, message, lam_new, y_full, s, iteration, c, g, mu_rel, v)
+            if mu_rel > barrier_target and violation <= BARRIER_TOLERANCE * mu_rel:
+                # feasible to the barrier problem's tolerance and no decrease the merit can
+                # tell from round-off (its terms, at the cost's scale, hide steps this small):
+                # the barrier problem is solved as far as it can be
+                mu_rel = max(float(barrier_target), min(0.2 * mu_rel, mu_rel**1.5))
+                if barrier_scale is None:
+                    unit = max(unit, cost(z))
+                continue
+            return result(2, "the line search failed", lam, y, s, iteration, c, g, mu_rel, v)
+        z, s, v, alpha = trial
         last_alpha = alpha  # a step cut by the fraction-to-boundary rule is not a full one
         # the duals: their own fraction-to-boundary step, then kept near mu w / s
         alpha_y = fraction_to_boundary(y, y_full - y, tau)
+        if mode.on:
+            alpha_y = min(alpha_y, fraction_to_boundary(zeta, zeta_full - zeta, tau))
+            zeta = zeta + alpha_y * (zeta_full - zeta)
         y = y + alpha_y * (y_full - y)
         c, A = constraints(z)
         g, G = inequalities(z)
         evaluations += 1
-        s = np.maximum(s, -g)  # a slack below the margin: raised to it
+        s = np.maximum(s, v - g)  # a slack below the margin: raised to it
         target = mu * w / s
         y = np.clip(y, target / DUAL_SPREAD, target * DUAL_SPREAD)
+        if mode.on:
+            target = mu * w / v
+            zeta = np.clip(zeta, target / DUAL_SPREAD, target * DUAL_SPREAD)
     return result(
-        1, f"no convergence in {max_iterations} iterations", lam, y, s, iteration, c, g, mu_rel
+        1, f"no convergence in {max_iterations} iterations", lam, y, s, iteration, c, g, mu_rel, v
     )

@@ -361,6 +361,7 @@ def solve_direct(
     start: str = "given",
     limits=None,
     barrier_target: float = 1e-10,
+    elastic: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> DirectSolution:
     """Solve the trapezoidal transcription on the mesh ``t`` from the start ``x, u``.
@@ -394,6 +395,10 @@ def solve_direct(
         need not keep them. A torque limit needs ``problem`` to be the arm's limited problem.
     barrier_target : float
         With ``limits``: the last barrier parameter, relative to the start's cost.
+    elastic : float, optional
+        With ``limits``: the interior point's elastic mode at this penalty, relative to the
+        start's cost (:func:`flexbvp.direct.interior_point.interior_point`): the limits may be
+        left, at a cost, and the plan is the least-violating one where they cannot be kept.
     progress : callable, optional
     """
     if hessian not in ("exact", "gauss-newton"):
@@ -431,6 +436,7 @@ def solve_direct(
             weights=transcribed.node_weights(),
             inequality_curvature=transcribed.curvature if hessian == "exact" else None,
             barrier_target=barrier_target,
+            elastic=elastic,
             **common,
         )
         limit_multipliers = outcome.inequality_multipliers

@@ -568,8 +568,12 @@ def limits_summary(solution, activity: list[LimitActivity] | None = None) -> dic
     if activity is None:
         activity = limit_activity(solution)
     smoothing = getattr(solution, "smoothing", None)
+    smoothing = None if smoothing is None else dict(smoothing)
+    # which plan a solve that could not meet its limits wrote (flexbvp.search.least_violation)
+    plan = None if smoothing is None else smoothing.pop("plan", None)
     return {
         "active_relative_tolerance": ACTIVE_RTOL,
         "items": [entry.to_dict() for entry in activity],
-        "smoothing": None if smoothing is None else dict(smoothing),
+        "smoothing": smoothing,
+        **({"plan": plan} if plan is not None else {}),
     }

@@ -43,6 +43,7 @@ from ..config.schema import Limits
 from ..diagnostics import STATUS_LIMITS
 from ..direct import solve_direct, uniform_mesh
 from ..events import Note, Sink, emit, note_sink
+from ..limits.activity import KIND_UNITS
 from ..ocp.costs import integrate_on_mesh
 from ..ocp.limits import LimitedProblem, LimitItem
 from ..options import SolveOptions
@@ -51,6 +52,7 @@ from ..solution import Solution, SolverStats
 from ..solvers.continuation import continuation
 from ..solvers.smoothing import SmoothingSchedule, smooth_out
 from .homotopy import HOMOTOPY_POLICY
+from .least_violation import elastic_plan
 
 #: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
 #: optimum's cost per second), and where the smoothing ends. Measured on problem 1
@@ -253,6 +255,11 @@ class _LimitedPath:
         )
         if not direct.success:
             return None
+        return self.from_direct(direct)
+
+    def from_direct(self, direct):
+        """The limited problem at ``EPS_START`` and this path's limits (``p = 1``), in one solve
+        from the direct plan ``direct`` within them."""
         self.leg_items, self.leg_start = (lambda p: self.items), 1.0
         return self._continue(*direct.bvp_guess(), 1.0, "direct", schedule="off")
 
@@ -295,6 +302,60 @@ class _LimitedPath:
         return moved
 
     def stopped_moving(self, moved) -> Solution:
+        """The answer when the limits could not be moved to the asked values: the plan at the
+        least-violating limits (:meth:`least_violating`), or where that cannot be found, the
+        plan at the tightest limits reached."""
+        tightest = self._tightest_reached(moved)
+        found, failure = self.least_violating(tightest)
+        if found is not None:
+            return found
+        failed(
+            tightest,
+            f"{tightest.message}; no least-violating plan was found ({failure}), so the plan "
+            "written is the one at the tightest limits reached",
+        )
+        tightest.smoothing["plan"] = {"kind": "tightest-reached", "failure": failure}
+        return tightest
+
+    def least_violating(self, tightest: Solution) -> tuple[Solution | None, str | None]:
+        """The limited problem at the least-violating limits (:mod:`.least_violation`), from
+        the plan ``tightest`` at the tightest limits reached: ``(solution, None)``, or ``(None,
+        why not)``."""
+        outcome = elastic_plan(self.planning.ocp, self.items, tightest, DIRECT_INTERVALS)
+        if outcome.failure is not None:
+            return None, outcome.failure
+        relaxation = outcome.relaxation
+        emit(
+            self.events,
+            Note(
+                "limits: the least-violating direct plan "
+                + (relaxation.describe(KIND_UNITS) if relaxation.any else "keeps every limit")
+                + f", cost {outcome.direct.cost:.8g}"
+            ),
+        )
+        relaxed = dataclasses.replace(
+            self.planning, ocp=self.planning.ocp.at(items=relaxation.relaxed)
+        )
+        path = _LimitedPath(relaxed, self.options, self.events, self.began, self.base.cost_scale)
+        path.steps = list(self.steps)
+        moved = path.from_direct(outcome.direct)
+        if not (moved.success and moved.parameter == 1.0):
+            return None, "the limited problem at the relaxed limits did not converge"
+        solution = _checked(relaxation.relaxed, path.smooth(moved.solution))
+        if not solution.success:
+            return None, f"at the relaxed limits, {solution.message}"
+        solution.smoothing["plan"] = relaxation.record()
+        if relaxation.any:
+            failed(
+                solution,
+                f"the limits cannot be met: {relaxation.describe(KIND_UNITS)}; the plan written "
+                "is the optimum at those least-violating limits",
+            )
+        return solution, None
+
+    def _tightest_reached(self, moved) -> Solution:
+        """The plan the move stopped at, a failure that says how far it is from the asked
+        limits."""
         p = moved.parameter
         at = self.leg_items(p if p is not None else self.leg_start)
         where = ", ".join(
