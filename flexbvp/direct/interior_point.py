@@ -49,6 +49,32 @@ down to ``barrier_target``. Converged: at the target, the relative step below ``
 residual below ``constraint_tol``; then ``g <= constraint_tol`` everywhere, and the active rows
 sit at ``s ~ mu w / y`` inside their bound.
 
+A line search that fails at a point feasible to the barrier problem's tolerance (every residual
+below ``10 mu_rel``) lowers ``mu`` instead of ending the solve: near a barrier problem's
+solution the merit's terms, at the cost's scale, hide the last steps in round-off (problem 1's
+direct start under a torque bound far below its peak stopped there, next to the answer).
+
+**The elastic mode** (``elastic = rho_rel``; Gill, Murray and Saunders, SNOPT, SIAM Review 47,
+2005, sec. 4.2, for an SQP; Fletcher, Practical Methods of Optimization, 1987, ch. 14, for the
+l1 exact penalty). Each row may be left: ``g_i(z) - v_i <= 0`` with ``v_i >= 0`` and the cost
+``J + rho sum_i w_i v_i``, ``rho = rho_rel`` times the start's cost. The problem then always has a
+strictly feasible interior (``v`` takes up any excess), so the interior point starts anywhere,
+and its solution keeps every row that some plan near it keeps as long as ``rho w_i`` exceeds the
+row's multiplier (the penalty is exact; below, a row is given up where keeping it costs more
+than ``rho``): a row left at the solution has ``v_i = g_i(z) > 0`` and ``y_i = rho w_i``, the
+others ``v_i`` at the barrier's floor. ``v`` gets its own barrier ``-mu sum w_i ln v_i`` and
+dual ``zeta = mu w / v``; the Newton equations ``y + zeta = rho w`` and ``dv = ds + r + G p``
+(``r = g + s - v``) eliminate ``dv`` node by node like ``ds``: the rows enter the condensed
+matrix with the series weight ``sigma_eff = sigma kappa / (sigma + kappa)`` (``sigma = y / s``,
+``kappa = zeta / v``) and ``y+ = sigma_eff G p + b``, ``b = kappa / (sigma + kappa) (sigma r +
+mu w / s) + sigma / (sigma + kappa) (rho w - mu w / v)``, so the band is the same. The start
+takes ``v = max(g + s, floor)`` and the duals ``y + zeta = rho w``; the barrier's scale is the
+penalty's (``rho``), not the start's cost: at the cost's scale the central path lies next to
+the penalty's vertex and the fraction-to-boundary rule cuts every step to almost nothing (from
+problem 1's unconstrained optimum under joint-rate limits too low for its path, the iterations
+fall ninefold). The step test includes ``dv`` (in the rows' units), which may still move
+where ``z`` does not.
+
 Non-convergence is a result (``success = False``), never an exception; a trial point where the
 constraints cannot be evaluated counts as an infinite merit.
 """
@@ -249,7 +275,7 @@ def interior_point(
         ``mu_rel`` at the start and at the end.
     barrier_scale : float, optional
         A typical cost: ``mu = mu_rel * barrier_scale`` (default ``J(z0)``, 1 where that is 0,
-        raised to ``J(z)`` each time ``mu_rel`` falls).
+        times ``elastic`` in the elastic mode, raised to ``J(z)`` each time ``mu_rel`` falls).
     max_iterations : int
     regularization : float
         ``delta`` added to the diagonal of ``H``.
@@ -321,6 +347,11 @@ def interior_point(
         if not elastic > 0:
             raise ValueError(f"elastic is expected to be a positive penalty, got {elastic!r}")
         mode = _Elastic(float(elastic) * unit * w)
+        if barrier_scale is None:
+            # the penalty, not the start's cost, is the elastic problem's scale: a barrier at
+            # the start's cost leaves the central path next to the penalty's vertex, and the
+            # steps there are cut to nothing by the fraction-to-boundary rule
+            unit *= float(elastic)
         # every row met with room to spare: v takes up what the slack cannot
         v = np.maximum(g + s, SLACK_FLOOR)
         # the duals consistent with the penalty (y + zeta = rho w at a solution)

@@ -1,0 +1,92 @@
+"""Limits too tight for the search, end to end (flexbvp.search.limited, .least_violation).
+
+- Problem 1 under ``|tau_1| <= 0.1`` N m (the example sweep's last point, 0.14 % of the
+  unconstrained peak): the direct start's interior point used to stop in its line search and the
+  walk in the limit values at 0.337 N m. Now the direct method converges, and so does the
+  limited problem from it: exit 0 through the command line, the torque within the bound at every
+  node, the cost the trapezoidal direct method's Richardson value over 400 and 800 intervals
+  (an independent method: the transcription, not the indirect boundary problem).
+- A bound the unconstrained optimum leaves but the search meets (0.8 of the peak) never calls
+  the least-violating machinery: the result is the one of tests/data/limits_reference.json.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+import flexbvp.search.limited as limited
+from flexbvp import load_example, solve
+from flexbvp.config.schema import Limits
+from flexbvp.direct import solve_direct, start_point, uniform_mesh
+from flexbvp.examples import example_text
+from flexbvp.planner import build
+
+ROOT = Path(__file__).resolve().parents[1]
+REFERENCE = Path(__file__).resolve().parent / "data" / "limits_reference.json"
+BOUND = 0.1  # N m
+
+
+def _direct_cost(intervals: int) -> float:
+    """The trapezoidal optimum under ``|tau_1| <= BOUND`` from the unconstrained one."""
+    problem = dataclasses.replace(load_example("paper-deflection"), limits=Limits(torque=(BOUND, None)))
+    planning = build(problem)
+    ocp = planning.ocp
+    t = uniform_mesh(ocp.t_final, intervals)
+    free = solve_direct(ocp, t, *start_point(planning, t, "coasting"))
+    assert free.success, free.message
+    limited_plan = solve_direct(ocp, t, free.x, free.u, limits=ocp.items)
+    assert limited_plan.success, limited_plan.message
+    z = limited_plan.transcription.pack(limited_plan.x, limited_plan.u)
+    (torque,) = limited_plan.limits.limit_values(z).values()
+    assert np.max(np.abs(torque)) <= BOUND * (1 + 1e-9)
+    return limited_plan.cost
+
+
+def test_a_torque_bound_far_below_the_peak_converges_through_the_command_line(tmp_path):
+    document = yaml.safe_load(example_text("paper-deflection-torque-limited"))
+    document["limits"] = {"torque": [BOUND, None]}
+    path = tmp_path / "problem.yaml"
+    path.write_text(yaml.safe_dump(document), encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    run = subprocess.run(
+        [sys.executable, "-m", "flexbvp", "solve", str(path), "-o", "out", "--no-plots"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        check=False,
+        timeout=1200,
+    )
+    assert run.returncode == 0, run.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text(encoding="utf-8"))
+    assert summary["success"] is True
+    (item,) = summary["limits"]["items"]
+    assert item["bound"] == [-BOUND, BOUND]
+    assert item["violation_at_nodes"] <= 1e-12 * BOUND
+    assert summary["limits"]["smoothing"]["reached"] == limited.EPS_TARGET
+    # the direct method's Richardson value (order 2, mesh ratio 2)
+    coarse, fine = _direct_cost(400), _direct_cost(800)
+    extrapolated = fine + (fine - coarse) / 3.0
+    assert summary["cost"]["total"] == pytest.approx(extrapolated, rel=1e-5)
+
+
+def test_a_bound_the_search_meets_never_asks_for_the_least_violating_plan(monkeypatch):
+    def refused(*args, **kwargs):
+        raise AssertionError("the least-violating plan was asked for")
+
+    monkeypatch.setattr(limited, "elastic_plan", refused)
+    case = json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"]["p1-torque-0.8"]
+    limits = Limits(torque=tuple(case["limits"]["torque"]))
+    solution = solve(dataclasses.replace(load_example("paper-deflection"), limits=limits))
+    assert solution.success, solution.message
+    assert solution.cost["total"] == pytest.approx(case["cost"], rel=1e-5)
+    assert "plan" not in solution.smoothing
