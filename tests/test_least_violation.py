@@ -37,7 +37,9 @@ BOUND = 0.1  # N m
 
 def _direct_cost(intervals: int) -> float:
     """The trapezoidal optimum under ``|tau_1| <= BOUND`` from the unconstrained one."""
-    problem = dataclasses.replace(load_example("paper-deflection"), limits=Limits(torque=(BOUND, None)))
+    problem = dataclasses.replace(
+        load_example("paper-deflection"), limits=Limits(torque=(BOUND, None))
+    )
     planning = build(problem)
     ocp = planning.ocp
     t = uniform_mesh(ocp.t_final, intervals)
