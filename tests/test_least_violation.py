@@ -35,22 +35,29 @@ REFERENCE = Path(__file__).resolve().parent / "data" / "limits_reference.json"
 BOUND = 0.1  # N m
 
 
-def _direct_cost(intervals: int) -> float:
-    """The trapezoidal optimum under ``|tau_1| <= BOUND`` from the unconstrained one."""
+def _direct_costs(meshes=(200, 400, 800)) -> list[float]:
+    """The trapezoidal optimum under ``|tau_1| <= BOUND`` on each uniform mesh, the first from
+    the unconstrained one, each next from the last interpolated."""
     problem = dataclasses.replace(
         load_example("paper-deflection"), limits=Limits(torque=(BOUND, None))
     )
     planning = build(problem)
     ocp = planning.ocp
-    t = uniform_mesh(ocp.t_final, intervals)
+    t = uniform_mesh(ocp.t_final, meshes[0])
     free = solve_direct(ocp, t, *start_point(planning, t, "coasting"))
     assert free.success, free.message
-    limited_plan = solve_direct(ocp, t, free.x, free.u, limits=ocp.items)
-    assert limited_plan.success, limited_plan.message
-    z = limited_plan.transcription.pack(limited_plan.x, limited_plan.u)
-    (torque,) = limited_plan.limits.limit_values(z).values()
-    assert np.max(np.abs(torque)) <= BOUND * (1 + 1e-9)
-    return limited_plan.cost
+    start, costs = (t, free.x, free.u), []
+    for intervals in meshes:
+        t = uniform_mesh(ocp.t_final, intervals)
+        x, u = (np.array([np.interp(t, start[0], row) for row in values]) for values in start[1:])
+        plan = solve_direct(ocp, t, x, u, limits=ocp.items)
+        assert plan.success, (intervals, plan.message)
+        z = plan.transcription.pack(plan.x, plan.u)
+        (torque,) = plan.limits.limit_values(z).values()
+        assert np.max(np.abs(torque)) <= BOUND * (1 + 1e-9)
+        start = (t, plan.x, plan.u)
+        costs.append(plan.cost)
+    return costs
 
 
 def test_a_torque_bound_far_below_the_peak_converges_through_the_command_line(tmp_path):
@@ -76,7 +83,7 @@ def test_a_torque_bound_far_below_the_peak_converges_through_the_command_line(tm
     assert item["violation_at_nodes"] <= 1e-12 * BOUND
     assert summary["limits"]["smoothing"]["reached"] == limited.EPS_TARGET
     # the direct method's Richardson value (order 2, mesh ratio 2)
-    coarse, fine = _direct_cost(400), _direct_cost(800)
+    _, coarse, fine = _direct_costs()
     extrapolated = fine + (fine - coarse) / 3.0
     assert summary["cost"]["total"] == pytest.approx(extrapolated, rel=1e-5)
 
