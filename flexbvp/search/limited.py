@@ -325,14 +325,10 @@ class _LimitedPath:
         if outcome.failure is not None:
             return None, outcome.failure
         relaxation = outcome.relaxation
-        emit(
-            self.events,
-            Note(
-                "limits: the least-violating direct plan "
-                + (relaxation.describe(KIND_UNITS) if relaxation.any else "keeps every limit")
-                + f", cost {outcome.direct.cost:.8g}"
-            ),
+        found = "the direct method in its elastic mode" + (
+            f": {relaxation.describe(KIND_UNITS)}" if relaxation.any else " keeps every limit"
         )
+        emit(self.events, Note(f"limits: {found}, cost {outcome.direct.cost:.8g}"))
         relaxed = dataclasses.replace(
             self.planning, ocp=self.planning.ocp.at(items=relaxation.relaxed)
         )
@@ -340,10 +336,10 @@ class _LimitedPath:
         path.steps = list(self.steps)
         moved = path.from_direct(outcome.direct)
         if not (moved.success and moved.parameter == 1.0):
-            return None, "the limited problem at the relaxed limits did not converge"
+            return None, f"the limited problem at the relaxed limits did not converge; {found}"
         solution = _checked(relaxation.relaxed, path.smooth(moved.solution))
         if not solution.success:
-            return None, f"at the relaxed limits, {solution.message}"
+            return None, f"at the relaxed limits, {solution.message}; {found}"
         solution.smoothing["plan"] = relaxation.record()
         if relaxation.any:
             failed(
