@@ -99,3 +99,30 @@ def test_a_bound_the_search_meets_never_asks_for_the_least_violating_plan(monkey
     assert solution.success, solution.message
     assert solution.cost["total"] == pytest.approx(case["cost"], rel=1e-5)
     assert "plan" not in solution.smoothing
+
+
+def test_a_walk_stopped_short_of_limits_that_can_be_met_is_finished_from_the_elastic_plan(
+    monkeypatch,
+):
+    # the walk in the limits made to stop at its first step (one unit of work): the elastic
+    # direct plan at the asked limits keeps them all, so nothing is relaxed and the asked
+    # problem is solved from it, to the reference's cost
+    real = limited.continuation
+    monkeypatch.setattr(limited, "START", "walk")
+
+    def short(family, start, end, t, y, settings, events=None):
+        if settings.name == "limits" and getattr(settings, "schedule", None) == "auto":
+            settings = dataclasses.replace(settings, max_work=1)
+        return real(family, start, end, t, y, settings, events=events)
+
+    monkeypatch.setattr(limited, "continuation", short)
+    case = json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"]["p1-torque-0.8"]
+    limits = Limits(torque=tuple(case["limits"]["torque"]))
+    solution = solve(dataclasses.replace(load_example("paper-deflection"), limits=limits))
+    assert solution.success, solution.message
+    plan = solution.smoothing["plan"]
+    assert plan["kind"] == "asked" and plan["left"] == []
+    assert plan["relaxed_limits"] == plan["asked_limits"]
+    assert solution.cost["total"] == pytest.approx(case["cost"], rel=1e-5)
+    phases = [step["phase"] for step in solution.stats.steps]
+    assert "limits" in phases and "direct" in phases

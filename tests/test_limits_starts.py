@@ -20,6 +20,7 @@ from flexbvp.planner import build
 from flexbvp.report import write_output
 from flexbvp.saved_solution import load_solution
 from flexbvp.search.homotopy import solve_by_homotopy
+from flexbvp.search.least_violation import ElasticOutcome
 
 #: The direct method's optimum under |tau_1| <= 56.13 N m (benchmarks/bench_limits.py).
 REFERENCE = Path(__file__).parent / "data" / "limits_reference.json"
@@ -98,6 +99,10 @@ def test_a_move_stopped_short_records_the_widened_limits(limited_problem, monkey
         return real(family, start, end, t, y, stopped, events=events)
 
     monkeypatch.setattr(limited, "continuation", short)
+    # and no least-violating plan to take its place (tests/test_least_violation.py)
+    monkeypatch.setattr(
+        limited, "elastic_plan", lambda *args: ElasticOutcome(None, None, "not sought")
+    )
     solution = solve(limited_problem)
     assert not solution.success and "could not be moved" in solution.message
     lower, upper = solution.smoothing["solved_limits"]["limits.torque.0"]

@@ -575,5 +575,5 @@ def limits_summary(solution, activity: list[LimitActivity] | None = None) -> dic
         "active_relative_tolerance": ACTIVE_RTOL,
         "items": [entry.to_dict() for entry in activity],
         "smoothing": smoothing,
-        **({"plan": plan} if plan is not None else {}),
+        "plan": plan,
     }
