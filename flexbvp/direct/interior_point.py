@@ -97,6 +97,8 @@ DUAL_SPREAD = 1e10
 BARRIER_TOLERANCE = 10.0
 #: The least slack of a row the start violates (in the rows' own units).
 SLACK_FLOOR = 1e-2
+#: A step this short (its length alpha) no longer moves the elastic mode's iterate.
+STALLED = 1e-8
 
 
 @dataclass
@@ -410,8 +412,10 @@ def interior_point(
             y_full = (mu * w - y * ds) / s
             zeta_full = (mu * w - zeta * dv) / v if mode.on else zeta
             step = float(np.max(np.abs(p) / magnitudes))
-            if mode.on:  # v may still move where z does not (rows in parts of their size)
-                step = max(step, float(np.max(np.abs(dv), initial=0.0)))
+            if mode.on:  # v may still move where z does not (rows in parts of their size),
+                # by at most its way down to 0 (a v the step would take below it is at round-off)
+                moved_v = np.abs(np.maximum(v + dv, 0.0) - v)
+                step = max(step, float(np.max(moved_v, initial=0.0)))
             if k == 0:
                 say(
                     f"interior point {iteration:3d}: J = {cost(z):.10g}, mu {mu_rel:.2g}, "
@@ -429,6 +433,17 @@ def interior_point(
                     break
                 if mu_rel <= barrier_target and step <= tol and violation <= constraint_tol:
                     return result(0, "converged", lam_new, y_full, s, iteration, c, g, mu_rel, v)
+                if (
+                    mode.on
+                    and mu_rel <= barrier_target
+                    and step <= 10 * tol
+                    and violation <= constraint_tol
+                    and last_alpha < STALLED
+                ):
+                    # the elastic variables of rows met at the barrier's floor stop the steps
+                    # at the boundary, within ten times the tolerance of the answer
+                    message = "converged (no further progress)"
+                    return result(0, message, lam_new, y_full, s, iteration, c, g, mu_rel, v)
             alpha_max = fraction_to_boundary(s, ds, tau)
             if mode.on:
                 alpha_max = min(alpha_max, fraction_to_boundary(v, dv, tau))
