@@ -73,7 +73,9 @@ penalty's (``rho``), not the start's cost: at the cost's scale the central path 
 the penalty's vertex and the fraction-to-boundary rule cuts every step to almost nothing (from
 problem 1's unconstrained optimum under joint-rate limits too low for its path, the iterations
 fall ninefold). The step test includes ``dv`` (in the rows' units), which may still move
-where ``z`` does not.
+where ``z`` does not, by at most its way down to 0; at the barrier's target a step stalled
+(``alpha`` below :data:`STALLED`) within ten times ``tol`` is converged: the elastic variables of
+the rows met sit at the barrier's floor, and the fraction-to-boundary rule stops their steps.
 
 Non-convergence is a result (``success = False``), never an exception; a trial point where the
 constraints cannot be evaluated counts as an infinite merit.
