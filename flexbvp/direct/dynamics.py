@@ -7,7 +7,9 @@ accelerations ``z`` solve ``E_z z = -(E_u u + e - [Xdd; 0])`` (eqs. 2 and 9 of t
     dz/dx = -E_z^{-1} Hmx,      dz/du = -E_z^{-1} E_u,
 
 with ``Hmx = d(E qdd + e)/dx`` at fixed ``qdd`` from the generated ``hessian`` function
-(``flexbvp.ocp.conditions``; docs/solver.md, "Exact Jacobians"). Any other problem object needs
+(``flexbvp.ocp.conditions``; docs/solver.md, "Exact Jacobians"); on a tip path in ``s`` with
+the path's rows and columns (``OptimalControlProblem._hessian``), ``s`` and ``s_dot`` being
+states and ``s_ddot`` the last control. Any other problem object needs
 only ``state_derivative`` (see :class:`DirectProblem`); it may offer
 ``state_derivative_jacobians(t, x, u) -> (f_x, f_u)``, else central finite differences are used,
 vectorised over all points (``2 (N + nu)`` calls of ``state_derivative`` on the whole mesh).
@@ -89,20 +91,19 @@ def _arm_jacobians(problem, t, x, u):
     lay = problem.layout
     N, nq = lay.N, lay.nq
     m = x.shape[1]
+    nu = lay.controls
     qdd = problem.accelerations(t, x, u)  # raises SingularReductionError where it must
-    _, e_z, e_u, _ = problem._system(t, x)
-    h_mx = _points_first(
-        problem.module.hessian(x, qdd, np.zeros((lay.constraints, m)), problem.arm.params)[0]
-    )
+    _, e_z, e_u, _, jets = problem._system_and_jets(t, x)
+    h_mx = problem._hessian(x, qdd, np.zeros((lay.constraints, m)), jets)[0]
     # one factorisation-free batched solve for both right-hand sides
     dz = -np.linalg.solve(e_z, np.concatenate([h_mx, e_u], axis=2))
     f = np.empty_like(x)
     f[lay.position_index] = x[lay.velocity_index]
     f[lay.velocity_index] = qdd
-    dqdd = np.zeros((m, nq, N + len(lay.redundant)))
+    dqdd = np.zeros((m, nq, N + nu))
     dqdd[:, lay.z_columns] = dz
-    dqdd[:, lay.u_columns, N + np.arange(len(lay.redundant))] = 1.0
-    jac = np.zeros((m, N, N + len(lay.redundant)))
+    dqdd[:, lay.u_columns, N + np.arange(nu)] = 1.0
+    jac = np.zeros((m, N, N + nu))
     jac[:, lay.position_index, lay.velocity_index] = 1.0
     jac[:, lay.velocity_index] = dqdd
     return f, jac[:, :, :N], jac[:, :, N:]
@@ -158,15 +159,13 @@ def weighted_curvature(
     if not _is_arm_problem(problem):
         return _finite_difference_curvature(problem, t, x, u, omega)
     lay = problem.layout
-    N, nq, nu = lay.N, lay.nq, len(lay.redundant)
+    N, nq, nu = lay.N, lay.nq, lay.controls
     m = x.shape[1]
     qdd = problem.accelerations(t, x, u)
-    _, e_z, e_u, _ = problem._system(t, x)
+    _, e_z, e_u, _, jets = problem._system_and_jets(t, x)
     omega_z = _points_first(omega[lay.velocity_index][lay.z_columns])
     mu = np.linalg.solve(np.swapaxes(e_z, 1, 2), omega_z[..., None])[..., 0]
-    h_mx, h_qx, h_xx = (
-        _points_first(a) for a in problem.module.hessian(x, qdd, mu.T, problem.arm.params)
-    )
+    h_mx, h_qx, h_xx = problem._hessian(x, qdd, mu.T, jets)
     dz = -np.linalg.solve(e_z, np.concatenate([h_mx, e_u], axis=2))
     D = np.zeros((m, nq, N + nu))
     D[:, lay.z_columns] = dz
