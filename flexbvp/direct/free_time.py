@@ -47,8 +47,8 @@ and the second derivatives by the chain rule once more (:func:`_chain_hessian`),
 dynamics' exact ``f_x, f_u`` and curvature (:mod:`flexbvp.direct.dynamics`) and the limits'
 (:class:`flexbvp.direct.inequalities.TranscribedLimits`, evaluated on the physical unknowns).
 
-**The range** ``a <= tf <= b``: two inequalities on ``sigma_0``, ``(a - tf) / a <= 0`` and
-``(tf - b) / b <= 0``, after the limits' rows. The NLP is solved by the interior point (with or
+**The range** ``a <= tf <= b``: ``(a - sigma_k^2) / a <= 0`` and ``(sigma_k^2 - b) / b <= 0``
+at every node, weighted by its share ``c_k``, after the limits' rows. The NLP is solved by the interior point (with or
 without limits) from a start in physical units at a guess of ``tf``.
 """
 
@@ -350,7 +350,9 @@ class FreeTimeInequalities:
         self.t_range = None if t_range is None else tuple(float(v) for v in t_range)
         self.kept = self._varying_rows()
         self.count = int(np.count_nonzero(self.kept))
-        self.range_rows = 0 if self.t_range is None else 2
+        # a bound on every copy of tf, weighted by its node's share: one copy alone would
+        # carry the whole barrier curvature of an active bound, and its steps be noise
+        self.range_rows = 0 if self.t_range is None else 2 * nlp.m
 
     def _varying_rows(self) -> np.ndarray:
         """Which of the limits' rows are kept: all but a state limit's at an end where the
@@ -383,23 +385,25 @@ class FreeTimeInequalities:
 
     def weights(self) -> np.ndarray:
         limits = np.zeros(0) if self.limits is None else self.limits.node_weights()[self.kept]
-        return np.concatenate([limits, np.ones(self.range_rows)])
+        shares = np.repeat(self.nlp.weights, 2) if self.t_range is not None else np.zeros(0)
+        return np.concatenate([limits, shares])
 
     def _physical_z(self, z):
         w, sigma = self.nlp.nodes(z)
         return w, sigma, w.ravel()
 
-    def _range_values(self, sigma0: float) -> np.ndarray:
+    def _range_values(self, sigma: np.ndarray) -> np.ndarray:
+        """``(a - sigma_k^2) / a`` and ``(sigma_k^2 - b) / b``, node after node."""
         if self.t_range is None:
             return np.zeros(0)
         low, high = self.t_range
-        tf = sigma0**2
-        return np.array([(low - tf) / low, (tf - high) / high])
+        tf = sigma**2
+        return np.column_stack([(low - tf) / low, (tf - high) / high]).ravel()
 
     def values(self, z: np.ndarray) -> np.ndarray:
         w, sigma, flat = self._physical_z(z)
         limits = np.zeros(0) if self.limits is None else self.limits.values(flat)[self.kept]
-        return np.concatenate([limits, self._range_values(sigma[0])])
+        return np.concatenate([limits, self._range_values(sigma)])
 
     def jacobian(self, z: np.ndarray) -> tuple[np.ndarray, sp.csr_matrix]:
         nlp = self.nlp
@@ -421,9 +425,10 @@ class FreeTimeInequalities:
             parts_values.append(g)
         if self.t_range is not None:
             low, high = self.t_range
-            d = 2.0 * sigma[0] * np.array([-1.0 / low, 1.0 / high])
-            parts.append(sp.csr_matrix((d, ([0, 1], [W, W])), shape=(2, m * width)))
-            parts_values.append(self._range_values(sigma[0]))
+            d = 2.0 * np.outer(sigma, [-1.0 / low, 1.0 / high]).ravel()
+            columns = np.repeat(np.arange(m) * width + W, 2)
+            parts.append(sp.csr_matrix((d, (np.arange(2 * m), columns)), shape=(2 * m, m * width)))
+            parts_values.append(self._range_values(sigma))
         return np.concatenate(parts_values), sp.vstack(parts, format="csr")
 
     def curvature(self, z: np.ndarray, multipliers: np.ndarray) -> sp.csc_matrix:
@@ -445,8 +450,8 @@ class FreeTimeInequalities:
             blocks += _chain_hessian(psi_w, zeros, psi_ww, np.zeros((m, W)), zeros, w, sigma)
         if self.t_range is not None:
             low, high = self.t_range
-            y_low, y_high = y[self.count], y[self.count + 1]
-            blocks[0, W, W] += 2.0 * (y_high / high - y_low / low)
+            y_range = y[self.count :].reshape(m, 2)
+            blocks[:, W, W] += 2.0 * (y_range[:, 1] / high - y_range[:, 0] / low)
         return sp.block_diag(list(blocks), format="csc")
 
 
@@ -592,6 +597,6 @@ def _solution(nlp, inequalities, outcome, start) -> FreeTimeDirectSolution:
         t_final=tf,
         weight=nlp.weight,
         t_range=inequalities.t_range,
-        range_multipliers=y[count:] if y.size else np.zeros(inequalities.range_rows),
+        range_multipliers=y[count:].reshape(-1, 2).sum(axis=0) if y.size else np.zeros(2),
         spread=float(np.max(np.abs(sigma**2 - tf))),
     )
