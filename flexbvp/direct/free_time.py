@@ -48,8 +48,8 @@ dynamics' exact ``f_x, f_u`` and curvature (:mod:`flexbvp.direct.dynamics`) and 
 (:class:`flexbvp.direct.inequalities.TranscribedLimits`, evaluated on the physical unknowns).
 
 **The range** ``a <= tf <= b``: ``(a - sigma_k^2) / a <= 0`` and ``(sigma_k^2 - b) / b <= 0``
-at every node, weighted by its share ``c_k``, after the limits' rows. The NLP is solved by the interior point (with or
-without limits) from a start in physical units at a guess of ``tf``.
+at every node, weighted by its share ``c_k``, after the limits' rows. The NLP is solved by the
+interior point (with or without limits) from a start in physical units at a guess of ``tf``.
 """
 
 from __future__ import annotations
