@@ -36,14 +36,15 @@ REFERENCE = Path(__file__).resolve().parent / "data" / "min_time_reference.json"
 
 
 class DoubleIntegrator:
-    """``x = [p, v]``, ``u``: ``p' = v``, ``v' = u``; rest at 0 to rest at ``D``."""
+    """``x = [p, v]``, ``u``: ``p' = v``, ``v' = u``; rest at ``start`` to rest at ``start +
+    distance``."""
 
-    def __init__(self, distance: float, R: float) -> None:
+    def __init__(self, distance: float, R: float, start: float = 0.0) -> None:
         self.Q = np.zeros((2, 2))
         self.R = np.array([[R]])
-        self.x0 = np.zeros(2)
+        self.x0 = np.array([start, 0.0])
         self.t_final = 1.0
-        self.final = {0: distance, 1: 0.0}
+        self.final = {0: start + distance, 1: 0.0}
 
     def state_derivative(self, t, x, u):
         return np.vstack([x[1], u[0]])
@@ -148,6 +149,55 @@ def test_a_range_that_cuts_the_optimum_holds_tf_at_its_bound():
     assert solution.success, solution.message
     assert abs(solution.t_final - 2.5) <= 1e-8
     assert solution.range_multipliers[0] > 1e-3 and solution.range_multipliers[1] < 1e-8
+
+
+def test_the_free_time_search_starts_from_the_direct_plan():
+    # the search of flexbvp.search.free_time from the direct plan at the barrier of the
+    # smoothing's first eps: one solve with tf free replaces the fixed-time phases, and the
+    # smoothing ends at the bang-bang time as from the guess (tests/test_free_time_search.py:
+    # tf(eps) = 2 sqrt(x0) / sqrt(1 - 2 eps) to first order)
+    from limit_problems import minimum_time_double_integrator
+
+    from flexbvp.search.free_time import solve_free_time
+    from flexbvp.solvers.settings import ContinuationSettings
+    from flexbvp.solvers.smoothing import SmoothingSchedule
+
+    start_eps, target = 1.0, 1e-4
+    # that family's cost tf + int (R/2 u^2 + eps B(u)) dt with R = eps: the direct problem's
+    # R u^2 at R = eps / 2, the interior point's barrier left at eps tf (its target times its
+    # unit)
+    problem = DoubleIntegrator(-1.0, start_eps / 2, start=1.0)
+    tau = np.linspace(0.0, 1.0, 201)
+    box = LimitItem("acceleration", 0, -1.0, 1.0, 1.0)
+    plan = solve_direct_free_time(
+        problem,
+        tau,
+        np.vstack([1.0 - tau, np.zeros_like(tau)]),
+        np.zeros((1, tau.size)),
+        3.0,
+        weight=1.0,
+        t_range=(0.5, 10.0),
+        limits=[box],
+        barrier_target=start_eps,
+        barrier_scale=2.0,  # tf near 2
+    )
+    assert plan.success, plan.message
+    t, y = plan.bvp_guess()
+    result = solve_free_time(
+        lambda eps: minimum_time_double_integrator(1.0, eps, eps),
+        3.0,
+        (0.5, 10.0),
+        1.0,
+        start=None,
+        options=ContinuationSettings(method="collocation", tol=1e-8),
+        smoothing=SmoothingSchedule(start_eps, target),
+        plan=(t / plan.t_final, y, plan.t_final),
+    )
+    assert result.success, result.message
+    assert [phase.name for phase in result.phases] == ["direct", "smoothing", "polish"]
+    expected = 2.0 / np.sqrt(1.0 - 2.0 * target)
+    assert abs(result.t_final - expected) <= 0.05 * (expected - 2.0)
+    assert abs(result.stationarity) <= 1e-6
 
 
 def _numerical_jacobian(fun, z, step=1e-6):

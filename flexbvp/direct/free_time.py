@@ -495,6 +495,7 @@ def solve_direct_free_time(
     max_iterations: int = 500,
     hessian: str = "exact",
     barrier_target: float = 1e-10,
+    barrier_scale: float | None = None,
     start: str = "given",
     progress: Callable[[str], None] | None = None,
 ) -> FreeTimeDirectSolution:
@@ -519,6 +520,13 @@ def solve_direct_free_time(
         As for :func:`flexbvp.direct.transcription.solve_direct`.
     R_scale, tol, constraint_tol, max_iterations, hessian, barrier_target, start, progress
         As for :func:`~flexbvp.direct.transcription.solve_direct`.
+    barrier_scale : float, optional
+        The barrier's unit (:func:`~flexbvp.direct.interior_point.interior_point`; default the
+        cost). Given, the plan at ``barrier_target`` is the optimum of the cost plus
+        ``barrier_target * barrier_scale * sum_k c_k b_k``, ``b_k`` the logarithmic barrier of
+        the limits' rows at node ``k``: the trapezoid rule of ``eps cost_scale int b dt`` for
+        ``barrier_target * barrier_scale = eps cost_scale tf``, the smoothed limits of
+        :mod:`flexbvp.ocp.limits` (the torque and control limits' own barrier).
     """
     if hessian not in ("exact", "gauss-newton"):
         raise ValueError(f"hessian is expected to be 'exact' or 'gauss-newton', got {hessian!r}")
@@ -552,6 +560,7 @@ def solve_direct_free_time(
         constraint_tol=constraint_tol,
         max_iterations=max_iterations,
         barrier_target=barrier_target,
+        barrier_scale=barrier_scale,
         kkt_order=nlp.kkt_order(),
         progress=progress,
     )

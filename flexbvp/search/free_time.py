@@ -42,6 +42,14 @@ next phase's guess whatever its ``tf``:
 With ``t_range`` None the final time is held at ``t_guess`` throughout: phases 1 and 3 only
 (with limits to smooth; without them, phase 1 alone).
 
+**From a plan with tf free** (``plan``: the direct method's within the limits,
+:func:`flexbvp.direct.free_time.solve_direct_free_time`, its states and costate estimates):
+phases 1 and 2 are replaced by one solve with tf free (the ``p`` form) at the smoothing's
+first ``eps`` from it (phase ``direct``; tf held at a bound when the plan's tf is at one). The
+plan is an optimum of the sharp problem, so its tf and arcs are near the smoothed problem's;
+where that solve fails, the phases above follow from ``start`` (without ``start``, the
+search stops there with :data:`STATUS_RELEASE`).
+
 Every failure is a status with a message (:data:`STATUS_FIXED_TIME`, :data:`STATUS_RELEASE`,
 :data:`~flexbvp.diagnostics.STATUS_LIMITS`, :data:`STATUS_BOUND`) and the last solution the
 search had; ``success`` only at the end of the whole path.
@@ -135,10 +143,11 @@ def solve_free_time(
     t_range: tuple[float, float] | None,
     weight: float,
     *,
-    start: tuple[np.ndarray, np.ndarray],
+    start: tuple[np.ndarray, np.ndarray] | None,
     options: ContinuationSettings | None = None,
     smoothing: SmoothingSchedule | None = None,
     events: Sink | None = None,
+    plan: tuple[np.ndarray, np.ndarray, float] | None = None,
 ) -> FreeTimeResult:
     """The free-final-time optimum of ``family`` on ``tf`` in ``t_range`` (module docstring).
 
@@ -152,10 +161,10 @@ def solve_free_time(
         ``0 < a < b``; None: tf held at ``t_guess`` (no release).
     weight : float
         ``w`` of the cost ``w tf + int L dt`` (``>= 0``).
-    start : (t, y)
+    start : (t, y) or None
         A guess of the fixed-time problem at ``t_guess``: ``t`` shape (m,) from 0 to
         ``t_guess`` (s), ``y`` shape (n, m); a converged solution of it is solved again in one
-        iteration.
+        iteration. None only with ``plan``.
     options : ContinuationSettings, optional
         The method (a name of ``flexbvp.solvers.METHODS``), its options, ``tol``, ``max_nodes``,
         the step ``policy`` and the ``deadline`` of every solve; its schedule, scale and name
@@ -164,6 +173,9 @@ def solve_free_time(
         ``eps`` from ``start`` to ``target`` (phase 3); None: ``family(None)``, no smoothing.
     events : callable, optional
         Gets every continuation step and a note per phase.
+    plan : (tau, y, tf), optional
+        A plan with tf free (module docstring, "From a plan"): ``tau`` shape (m,) from 0 to 1,
+        ``y`` shape (n, m), ``tf`` in ``t_range``.
 
     Returns
     -------
@@ -182,7 +194,13 @@ def solve_free_time(
     options = ContinuationSettings() if options is None else options
     if not isinstance(options.method, str):
         raise ValueError(f"`options.method` must be a method's name, got {options.method!r}.")
+    if start is None and plan is None:
+        raise ValueError("`start` or `plan` must be given.")
     search = _FreeTimeSearch(family, float(weight), (low, high), options, smoothing, events)
+    if plan is not None and not held:
+        found = search.run_from_plan(*plan, fallback=start is not None)
+        if found is not None:
+            return found
     return search.run(float(t_guess), start, held)
 
 
@@ -219,6 +237,65 @@ class _FreeTimeSearch:
         except _Failed as failed:
             return self.result(failed.end, failed.status, failed.message)
         return self.result(end, 0, self.described(end))
+
+    def run_from_plan(self, tau, y, t_final: float, fallback: bool) -> FreeTimeResult | None:
+        """The search from a plan with tf free (module docstring): its result, or None when
+        the first solve failed and ``fallback`` asks for the phases from the start instead."""
+        eps = None if self.smoothing is None else self.smoothing.start
+        try:
+            end = self.from_plan(eps, np.asarray(tau, dtype=float), np.asarray(y), t_final)
+            if end is None:
+                if fallback:
+                    return None
+                raise _Failed(
+                    STATUS_RELEASE,
+                    f"the problem with t_final free did not converge from the plan with t_final "
+                    f"free ({self.phases[-1].message})",
+                    self._last_plan_end,
+                )
+            if self.smoothing is not None:
+                end = self.smooth(end)
+            end = self.settle(end)
+        except _Failed as failed:
+            return self.result(failed.end, failed.status, failed.message)
+        return self.result(end, 0, self.described(end))
+
+    def from_plan(self, eps, tau, y, t_final: float) -> _End | None:
+        """One solve at ``eps`` from the plan: tf free, or held at the bound the plan's tf
+        is at; None when it does not converge."""
+        began = time.perf_counter()
+        low, high = self.t_range
+        side = (
+            "lower"
+            if t_final <= low * (1 + 1e-9)
+            else "upper"
+            if t_final >= high * (1 - 1e-9)
+            else None
+        )
+        if side is not None:
+            bound = low if side == "lower" else high
+            solution = self.solve_fixed(eps, bound, tau, y, None)
+            found = _End(solution, bound, eps, side)
+        else:
+            options = self.options
+            bvp = parameters_as_states(free_final_time(self.problem(eps), self.weight), 1)
+            z = np.vstack([y, np.full(tau.size, float(t_final))])
+            solved = ParameterMethod(options.method, 1)(
+                bvp,
+                tau,
+                z,
+                tol=options.tol,
+                max_nodes=options.max_nodes,
+                time_limit=self.time_left(),
+                **dict(options.method_options),
+            )
+            solution, tf = split_final_time(solved)
+            found = _End(solution, tf, eps)
+        steps = [step_record(solution, found.t_final)]
+        self.record("direct", solution.success, solution.message, found, steps, began)
+        self._last_plan_end = found
+        # at a bound, its KKT sign is checked at the smoothing's end (settle), where it counts
+        return found if solution.success else None
 
     # ----------------------------------------------------------------- the phases
 

@@ -28,6 +28,17 @@ tolerances, and would bias the plan where nothing needs it. When the plan runs b
 (``s_dot`` below ``-STATE_TOLERANCE`` of the limit's size somewhere), the whole path above is
 taken again with ``s_dot >= 0`` among the limits, smoothed with them.
 
+**The direct start** (:data:`START`): with ``t_final`` free and limits in the file, steps 2 and
+3 are replaced, where it converges, by the direct transcription with ``tf`` free within every
+limit, ``s_dot >= 0`` included (:func:`flexbvp.direct.free_time.solve_direct_free_time`, an
+interior point on :data:`~flexbvp.search.limited.DIRECT_INTERVALS` intervals from the timing
+law's first guess at ``t_final_guess``), and one solve with ``t_final`` free from its plan
+and costate estimates at ``EPS_START`` (:func:`~flexbvp.search.free_time.solve_free_time`'s
+``plan``); step 4 follows. The plan also says whether ``s_dot >= 0`` binds inside
+``(0, tf)``: then the search takes it among its limits from the start, instead of finding the
+motion running backwards first. Where the direct method or that solve fails, steps 2 and 3
+follow as above.
+
 The result is a :class:`~flexbvp.solution.Solution` in physical time on ``[0, tf]``;
 ``solution.free_time`` records where ``t_final`` ended (a bound, ``w + H``), each phase and
 the path speed (``path_speed``: its bound, the least value, whether it was limited);
@@ -43,19 +54,36 @@ import time
 import numpy as np
 
 from ..diagnostics import STATUS_LIMITS
+from ..direct.free_time import FreeTimeDirectSolution, solve_direct_free_time
 from ..events import Note, Sink, emit, note_sink
 from ..ocp.limits import PATH_SPEED
 from ..ocp.timing import autonomous_problem
 from ..options import SolveOptions
-from ..planner import Planning, build, start_of
+from ..planner import Planning, build, start_of, timing_law
 from ..solution import Solution, SolverStats
 from ..solvers.auto import continue_with_fallback
 from ..solvers.base import BVPSolution
 from ..solvers.smoothing import SmoothingSchedule
 from .free_time import STATUS_FIXED_TIME, FreeTimeResult, solve_free_time
-from .limited import EPS_START, EPS_TARGET, STATE_TOLERANCE, barrier_share, solved_limits
+from .limited import (
+    DIRECT_INTERVALS,
+    EPS_START,
+    EPS_TARGET,
+    STATE_TOLERANCE,
+    barrier_share,
+    solved_limits,
+)
 
 __all__ = ["least_path_speed", "solve_on_path"]
+
+#: How a search with ``t_final`` free and limits starts (module docstring): ``"direct"`` (the
+#: direct plan with tf free within the limits, the phases from the guess where it fails) or
+#: ``"guess"`` (the phases from the guess alone); measured by ``benchmarks/bench_min_time.py
+#: --indirect`` (benchmarks/results/min_time.md).
+START = "direct"
+#: A limit binds at a node of the direct plan when its multiplier is above this times the
+#: plan's cost and the node's share of the time (as ``DirectSolution.binding_nodes``).
+BINDING = 1e-4
 
 
 def solve_on_path(
@@ -67,9 +95,19 @@ def solve_on_path(
     items = planning.ocp.items
     (speed,) = (item for item in items if item.kind == PATH_SPEED)
     forward = tuple(item for item in items if item is not speed)
-    solution = _search(planning, forward, options, events, began)
-    least = least_path_speed(solution)
+    found = None
+    if START == "direct" and forward and planning.problem.task.t_final_free:
+        found = _direct_plan(planning, items, speed, options, events)
+    direct = None if found is None else found[0]
     allowed = STATE_TOLERANCE * speed.size
+    if found is not None and found[1]:
+        emit(
+            events,
+            Note(f"limits: {speed.label} (s_dot >= 0) binds in the direct plan: solved with it"),
+        )
+        return _with_path_speed(planning, items, speed, options, events, began, direct)
+    solution = _search(planning, forward, options, events, began, direct)
+    least = least_path_speed(solution)
     if not least < -allowed:  # forwards all the way (or not measurable: a failure says so)
         _record_path_speed(solution, speed, least, limited=False)
         return solution
@@ -82,7 +120,13 @@ def solve_on_path(
     )
     # the whole path again, the R-continuation included: the penalty's layers at the rest ends
     # are built along it (a start without them, solved at once, needs a mesh far finer)
-    solution = _search(planning, items, options, events, began)
+    return _with_path_speed(planning, items, speed, options, events, began, direct)
+
+
+def _with_path_speed(planning, items, speed, options, events, began, direct) -> Solution:
+    """The search with ``s_dot >= 0`` among the limits ``items``, checked."""
+    allowed = STATE_TOLERANCE * speed.size
+    solution = _search(planning, items, options, events, began, direct)
     least = least_path_speed(solution)
     if solution.success and least < -allowed:
         solution.success = False
@@ -116,9 +160,74 @@ def _record_path_speed(solution: Solution, speed, least: float, *, limited: bool
         solution.free_time["path_speed"] = record
 
 
-def _search(planning, items, options: SolveOptions, events, began) -> Solution:
+def _direct_plan(planning, items, speed, options, events):
+    """The direct start (module docstring): ``(plan, binds)``, the plan at the barrier of
+    ``EPS_START`` within the limits the search will take and whether ``s_dot >= 0`` binds, or
+    None when the direct method does not converge.
+
+    First the sharp optimum within every limit (the barrier driven to its end), whose
+    multipliers say whether ``s_dot >= 0`` binds (a multiplier of a barrier left at ``EPS_START``
+    cannot: a rest end brings ``s_dot`` near 0 whether or not the limit is needed); then, from
+    it, the optimum at the barrier ``eps cost_scale int b dt`` of ``EPS_START``
+    (``solve_direct_free_time``'s ``barrier_scale``), the direct counterpart of the smoothed
+    problem the indirect solve starts at: from the sharp plan, that solve ran into the node
+    limit."""
+    task, ocp = planning.problem.task, planning.ocp
+    weight = float(planning.problem.objective.time_weight)
+    tau = np.linspace(0.0, 1.0, DIRECT_INTERVALS + 1)
+    t_guess = float(task.t_final)
+    t, y = planning.first_guess(options)
+    x = np.array([np.interp(tau * t_guess, t, row) for row in y[: ocp.layout.N]])
+    u = np.zeros((ocp.layout.controls, tau.size))
+    u[-1] = timing_law(ocp)(tau * t_guess)  # the redundant joints coast, s on the cubic
+    common = dict(weight=weight, t_range=task.t_final_range)
+    sharp = solve_direct_free_time(ocp, tau, x, u, t_guess, limits=items, **common)
+    emit(
+        events,
+        Note(
+            f"limits: the direct method with t_final free within the limits on {tau.size} "
+            f"nodes: {sharp.message}, t_final {sharp.t_final:.8g} s, cost {sharp.cost:.8g}, "
+            f"{sharp.iterations} iterations"
+        ),
+    )
+    if not sharp.success:
+        return None
+    binds = _binds(sharp, speed)
+    kept = items if binds else tuple(item for item in items if item is not speed)
+    cost_scale = weight if weight > 0 else 1.0
+    plan = solve_direct_free_time(
+        ocp,
+        tau,
+        sharp.x,
+        sharp.u,
+        sharp.t_final,
+        limits=kept,
+        barrier_target=EPS_START,
+        barrier_scale=cost_scale * sharp.t_final,
+        **common,
+    )
+    emit(
+        events,
+        Note(
+            f"limits: the direct plan at the barrier of eps = {EPS_START:g}: {plan.message}, "
+            f"t_final {plan.t_final:.8g} s, {plan.iterations} iterations"
+        ),
+    )
+    return (plan, binds) if plan.success else None
+
+
+def _binds(direct: FreeTimeDirectSolution, item) -> bool:
+    """Whether ``item`` binds at some node of the direct plan (:data:`BINDING`)."""
+    limits = direct.limits
+    columns = [j for j, row in enumerate(limits.rows) if row.item is item]
+    y = direct.limit_multipliers.reshape(direct.t.size, limits.count)[:, columns]
+    weights = limits.node_weights().reshape(direct.t.size, limits.count)[:, columns]
+    return bool(np.any(y > BINDING * abs(direct.cost) * weights))
+
+
+def _search(planning, items, options: SolveOptions, events, began, direct=None) -> Solution:
     """Steps 1 to 4 of the module docstring with the limits ``items`` (no smoothing without
-    any)."""
+    any); from the direct plan ``direct`` when given and its solve converges."""
     task, problem = planning.problem.task, planning.problem
     weight = float(problem.objective.time_weight)
     base = planning.ocp.at(eps=EPS_START, cost_scale=weight if weight > 0 else 1.0, items=items)
@@ -126,6 +235,34 @@ def _search(planning, items, options: SolveOptions, events, began) -> Solution:
     start = start_of(at_start, options, progress=note_sink(events))
     deadline = None if options.time_limit is None else began + options.time_limit
     settings = options.continuation_settings(start.R_max, deadline).replace(schedule=start.schedule)
+    schedule = settings.replace(schedule="auto", display_scale=1.0, fallback_options=None)
+    smoothing = SmoothingSchedule(EPS_START, EPS_TARGET, name="eps") if items else None
+
+    def family(eps):
+        return autonomous_problem(base if eps is None else base.at(eps=eps), 1.0)
+
+    if direct is not None:
+        t, y = direct.bvp_guess()
+        result = solve_free_time(
+            family,
+            task.t_final,
+            task.t_final_range,
+            weight,
+            start=None,
+            options=schedule,
+            smoothing=smoothing,
+            events=events,
+            plan=(t / direct.t_final, y, direct.t_final),
+        )
+        if result.phases[0].success:
+            return _solution(planning, base, result, [], began)
+        emit(
+            events,
+            Note(
+                "t_final: the solve from the direct plan did not converge "
+                f"({result.phases[0].message}); from the guess"
+            ),
+        )
     fixed = continue_with_fallback(
         lambda p: at_start.bvp(p), start.start, start.t, start.y, settings, events=events
     ).result
@@ -136,10 +273,8 @@ def _search(planning, items, options: SolveOptions, events, began) -> Solution:
             f"({fixed.message}), so t_final was never released"
         )
         return _fixed_failure(at_start, fixed, began)
-    schedule = settings.replace(schedule="auto", display_scale=1.0, fallback_options=None)
-    smoothing = SmoothingSchedule(EPS_START, EPS_TARGET, name="eps") if items else None
     result = solve_free_time(
-        lambda eps: autonomous_problem(base if eps is None else base.at(eps=eps), 1.0),
+        family,
         task.t_final,
         task.t_final_range if task.t_final_free else None,
         weight,
@@ -268,6 +403,7 @@ def _step_dict(phase: str, step) -> dict:
 
 #: What each phase's step parameter is (flexbvp.search.free_time).
 _FIELD = {
+    "direct": "t_final",
     "fixed": "t_final",
     "walk": "t_final",
     "release": "time weight",
