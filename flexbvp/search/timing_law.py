@@ -28,16 +28,19 @@ tolerances, and would bias the plan where nothing needs it. When the plan runs b
 (``s_dot`` below ``-STATE_TOLERANCE`` of the limit's size somewhere), the whole path above is
 taken again with ``s_dot >= 0`` among the limits, smoothed with them.
 
-**The direct start** (:data:`START`): with ``t_final`` free and limits in the file, steps 2 and
-3 are replaced, where it converges, by the direct transcription with ``tf`` free within every
-limit, ``s_dot >= 0`` included (:func:`flexbvp.direct.free_time.solve_direct_free_time`, an
-interior point on :data:`~flexbvp.search.limited.DIRECT_INTERVALS` intervals from the timing
-law's first guess at ``t_final_guess``), and one solve with ``t_final`` free from its plan
-and costate estimates at ``EPS_START`` (:func:`~flexbvp.search.free_time.solve_free_time`'s
-``plan``); step 4 follows. The plan also says whether ``s_dot >= 0`` binds inside
-``(0, tf)``: then the search takes it among its limits from the start, instead of finding the
-motion running backwards first. Where the direct method or that solve fails, steps 2 and 3
-follow as above.
+**The direct start** (:data:`START`): with ``t_final`` free and limits in the file, first the
+direct transcription with ``tf`` free within every limit, ``s_dot >= 0`` included
+(:func:`flexbvp.direct.free_time.solve_direct_free_time`, an interior point on
+:data:`~flexbvp.search.limited.DIRECT_INTERVALS` intervals from the timing law's first guess at
+``t_final_guess``). Its multipliers say whether ``s_dot >= 0`` binds inside ``(0, tf)``:
+
+- where it binds, the search takes it among its limits from the start (steps 2 to 4 from the
+  guess, whose R-continuation builds the penalty's layers at the rest ends), instead of
+  solving the whole path without it first and finding the motion running backwards;
+- where it does not, steps 2 and 3 are replaced by the direct plan within the other limits at
+  the barrier of ``EPS_START`` and one solve with ``t_final`` free from it and its costate
+  estimates (:func:`~flexbvp.search.free_time.solve_free_time`'s ``plan``); step 4 follows.
+  Where that solve fails, steps 2 and 3 follow as above.
 
 The result is a :class:`~flexbvp.solution.Solution` in physical time on ``[0, tf]``;
 ``solution.free_time`` records where ``t_final`` ended (a bound, ``w + H``), each phase and
@@ -98,14 +101,17 @@ def solve_on_path(
     found = None
     if START == "direct" and forward and planning.problem.task.t_final_free:
         found = _direct_plan(planning, items, speed, options, events)
-    direct = None if found is None else found[0]
-    allowed = STATE_TOLERANCE * speed.size
     if found is not None and found[1]:
         emit(
             events,
-            Note(f"limits: {speed.label} (s_dot >= 0) binds in the direct plan: solved with it"),
+            Note(
+                f"limits: {speed.label} (s_dot >= 0) binds in the direct plan: solved with it "
+                "from the guess"
+            ),
         )
-        return _with_path_speed(planning, items, speed, options, events, began, direct)
+        return _with_path_speed(planning, items, speed, options, events, began)
+    direct = None if found is None else found[0]
+    allowed = STATE_TOLERANCE * speed.size
     solution = _search(planning, forward, options, events, began, direct)
     least = least_path_speed(solution)
     if not least < -allowed:  # forwards all the way (or not measurable: a failure says so)
@@ -120,13 +126,14 @@ def solve_on_path(
     )
     # the whole path again, the R-continuation included: the penalty's layers at the rest ends
     # are built along it (a start without them, solved at once, needs a mesh far finer)
-    return _with_path_speed(planning, items, speed, options, events, began, direct)
+    return _with_path_speed(planning, items, speed, options, events, began)
 
 
-def _with_path_speed(planning, items, speed, options, events, began, direct) -> Solution:
-    """The search with ``s_dot >= 0`` among the limits ``items``, checked."""
+def _with_path_speed(planning, items, speed, options, events, began) -> Solution:
+    """The search with ``s_dot >= 0`` among the limits ``items``, from the guess (the
+    R-continuation builds the penalty's layers at the rest ends), checked."""
     allowed = STATE_TOLERANCE * speed.size
-    solution = _search(planning, items, options, events, began, direct)
+    solution = _search(planning, items, options, events, began)
     least = least_path_speed(solution)
     if solution.success and least < -allowed:
         solution.success = False
@@ -161,17 +168,20 @@ def _record_path_speed(solution: Solution, speed, least: float, *, limited: bool
 
 
 def _direct_plan(planning, items, speed, options, events):
-    """The direct start (module docstring): ``(plan, binds)``, the plan at the barrier of
-    ``EPS_START`` within the limits the search will take and whether ``s_dot >= 0`` binds, or
-    None when the direct method does not converge.
+    """The direct start (module docstring): ``(plan, binds)``, or None when the direct method
+    does not converge.
 
     First the sharp optimum within every limit (the barrier driven to its end), whose
     multipliers say whether ``s_dot >= 0`` binds (a multiplier of a barrier left at ``EPS_START``
-    cannot: a rest end brings ``s_dot`` near 0 whether or not the limit is needed); then, from
-    it, the optimum at the barrier ``eps cost_scale int b dt`` of ``EPS_START``
-    (``solve_direct_free_time``'s ``barrier_scale``), the direct counterpart of the smoothed
-    problem the indirect solve starts at: from the sharp plan, that solve ran into the node
-    limit."""
+    cannot: a rest end brings ``s_dot`` near 0 whether or not the limit is needed). Where it
+    binds, ``(None, True)``: the search with the limit starts from the guess, whose
+    R-continuation builds the penalty's layers at the rest ends (from a plan without them, the
+    solve with tf free on the minimum-time example ran into the node limit). Otherwise, from
+    the sharp optimum, the optimum within the other limits at the barrier ``eps cost_scale int
+    b dt`` of ``EPS_START`` (``solve_direct_free_time``'s ``barrier_scale``): the direct
+    counterpart of the smoothed problem the indirect solve starts at (from that plan without
+    ``s_dot >= 0``, the example's solve with tf free converges in one Newton iteration on the
+    plan's mesh; from the sharp plan it ran into the node limit)."""
     task, ocp = planning.problem.task, planning.ocp
     weight = float(planning.problem.objective.time_weight)
     tau = np.linspace(0.0, 1.0, DIRECT_INTERVALS + 1)
@@ -193,7 +203,9 @@ def _direct_plan(planning, items, speed, options, events):
     if not sharp.success:
         return None
     binds = _binds(sharp, speed)
-    kept = items if binds else tuple(item for item in items if item is not speed)
+    if binds:
+        return None, True
+    kept = tuple(item for item in items if item is not speed)
     cost_scale = weight if weight > 0 else 1.0
     plan = solve_direct_free_time(
         ocp,
@@ -213,7 +225,7 @@ def _direct_plan(planning, items, speed, options, events):
             f"t_final {plan.t_final:.8g} s, {plan.iterations} iterations"
         ),
     )
-    return (plan, binds) if plan.success else None
+    return (plan, False) if plan.success else None
 
 
 def _binds(direct: FreeTimeDirectSolution, item) -> bool:
