@@ -466,8 +466,9 @@ class FreeTimeDirectSolution(DirectSolution):
     t_final : float
     weight : float
     t_range : (float, float) or None
-    range_multipliers : ndarray, shape (2,) or (0,)
-        The multipliers of ``tf >= a`` and ``tf <= b``.
+    range_multipliers : ndarray, shape (2,)
+        The multipliers of ``tf >= a`` and ``tf <= b`` (summed over the copies of ``tf``; zero
+        without a range).
     spread : float
         ``max_k |sigma_k^2 - tf|``: how well the copies of ``tf`` agree.
     """
@@ -583,7 +584,11 @@ def _solution(nlp, inequalities, outcome, start) -> FreeTimeDirectSolution:
         multipliers = np.zeros(physical.num_constraints)
     y = outcome.inequality_multipliers
     count = inequalities.count
-    limits = TranscribedLimits(physical, inequalities.limits.items) if count else None
+    limits = (
+        None
+        if inequalities.limits is None
+        else TranscribedLimits(physical, inequalities.limits.items)
+    )
     return FreeTimeDirectSolution(
         t=physical.t,
         x=x,
