@@ -194,8 +194,8 @@ def solve_free_time(
     options = ContinuationSettings() if options is None else options
     if not isinstance(options.method, str):
         raise ValueError(f"`options.method` must be a method's name, got {options.method!r}.")
-    if start is None and plan is None:
-        raise ValueError("`start` or `plan` must be given.")
+    if start is None and (plan is None or held):
+        raise ValueError("`start` must be given (a `plan` alone needs a `t_range`).")
     search = _FreeTimeSearch(family, float(weight), (low, high), options, smoothing, events)
     if plan is not None and not held:
         found = search.run_from_plan(*plan, fallback=start is not None)
