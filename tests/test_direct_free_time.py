@@ -158,7 +158,7 @@ def test_the_free_time_search_starts_from_the_direct_plan():
     # tf(eps) = 2 sqrt(x0) / sqrt(1 - 2 eps) to first order)
     from limit_problems import minimum_time_double_integrator
 
-    from flexbvp.search.free_time import solve_free_time
+    from flexbvp.search.free_time import Plan, solve_free_time
     from flexbvp.solvers.settings import ContinuationSettings
     from flexbvp.solvers.smoothing import SmoothingSchedule
 
@@ -188,10 +188,9 @@ def test_the_free_time_search_starts_from_the_direct_plan():
         3.0,
         (0.5, 10.0),
         1.0,
-        start=None,
+        start=Plan(t / plan.t_final, y, plan.t_final),
         options=ContinuationSettings(method="collocation", tol=1e-8),
         smoothing=SmoothingSchedule(start_eps, target),
-        plan=(t / plan.t_final, y, plan.t_final),
     )
     assert result.success, result.message
     assert [phase.name for phase in result.phases] == ["direct", "smoothing", "polish"]

@@ -42,13 +42,10 @@ next phase's guess whatever its ``tf``:
 With ``t_range`` None the final time is held at ``t_guess`` throughout: phases 1 and 3 only
 (with limits to smooth; without them, phase 1 alone).
 
-**From a plan with tf free** (``plan``: the direct method's within the limits,
-:func:`flexbvp.direct.free_time.solve_direct_free_time`, its states and costate estimates):
-phases 1 and 2 are replaced by one solve with tf free (the ``p`` form) at the smoothing's
-first ``eps`` from it (phase ``direct``; tf held at a bound when the plan's tf is at one). The
-plan is an optimum of the sharp problem, so its tf and arcs are near the smoothed problem's;
-where that solve fails, the phases above follow from ``start`` (without ``start``, the
-search stops there with :data:`STATUS_RELEASE`).
+**From a plan with tf free** (``start`` a :class:`Plan`: the direct method's within the
+limits, :func:`flexbvp.direct.free_time.solve_direct_free_time`): phases 1 and 2 are one solve
+with tf free (phase ``direct``; tf held when the plan's is at a bound) at the smoothing's first
+``eps`` from its states and costate estimates; a failure there is :data:`STATUS_RELEASE`.
 
 Every failure is a status with a message (:data:`STATUS_FIXED_TIME`, :data:`STATUS_RELEASE`,
 :data:`~flexbvp.diagnostics.STATUS_LIMITS`, :data:`STATUS_BOUND`) and the last solution the
@@ -65,7 +62,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..diagnostics import STATUS_LIMITS
-from ..events import Note, Sink, Step, emit
+from ..events import Note, Sink, emit
 from ..solvers.api import solve_problem
 from ..solvers.base import BVPSolution
 from ..solvers.continuation import continuation
@@ -81,11 +78,13 @@ from ..solvers.step_control import StepController, StepPolicy
 from .free_time_parts import (
     FreeTimeResult,
     Phase,
+    Plan,
     WeightPath,
     fixed_final_time,
     secant_zero,
     split_final_time,
     step_record,
+    walk_step_event,
     warm_start,
 )
 
@@ -95,6 +94,7 @@ __all__ = [
     "STATUS_RELEASE",
     "FreeTimeResult",
     "Phase",
+    "Plan",
     "fixed_final_time",
     "solve_free_time",
 ]
@@ -143,11 +143,10 @@ def solve_free_time(
     t_range: tuple[float, float] | None,
     weight: float,
     *,
-    start: tuple[np.ndarray, np.ndarray] | None,
+    start: tuple[np.ndarray, np.ndarray] | Plan,
     options: ContinuationSettings | None = None,
     smoothing: SmoothingSchedule | None = None,
     events: Sink | None = None,
-    plan: tuple[np.ndarray, np.ndarray, float] | None = None,
 ) -> FreeTimeResult:
     """The free-final-time optimum of ``family`` on ``tf`` in ``t_range`` (module docstring).
 
@@ -161,10 +160,10 @@ def solve_free_time(
         ``0 < a < b``; None: tf held at ``t_guess`` (no release).
     weight : float
         ``w`` of the cost ``w tf + int L dt`` (``>= 0``).
-    start : (t, y) or None
+    start : (t, y) or Plan
         A guess of the fixed-time problem at ``t_guess``: ``t`` shape (m,) from 0 to
         ``t_guess`` (s), ``y`` shape (n, m); a converged solution of it is solved again in one
-        iteration. None only with ``plan``.
+        iteration. Or a plan with tf free (module docstring, "From a plan"; needs ``t_range``).
     options : ContinuationSettings, optional
         The method (a name of ``flexbvp.solvers.METHODS``), its options, ``tol``, ``max_nodes``,
         the step ``policy`` and the ``deadline`` of every solve; its schedule, scale and name
@@ -173,10 +172,6 @@ def solve_free_time(
         ``eps`` from ``start`` to ``target`` (phase 3); None: ``family(None)``, no smoothing.
     events : callable, optional
         Gets every continuation step and a note per phase.
-    plan : (tau, y, tf), optional
-        A plan with tf free (module docstring, "From a plan"): ``tau`` shape (m,) from 0 to 1,
-        ``y`` shape (n, m), ``tf`` in ``t_range``.
-
     Returns
     -------
     FreeTimeResult
@@ -194,13 +189,9 @@ def solve_free_time(
     options = ContinuationSettings() if options is None else options
     if not isinstance(options.method, str):
         raise ValueError(f"`options.method` must be a method's name, got {options.method!r}.")
-    if start is None and (plan is None or held):
-        raise ValueError("`start` must be given (a `plan` alone needs a `t_range`).")
     search = _FreeTimeSearch(family, float(weight), (low, high), options, smoothing, events)
-    if plan is not None and not held:
-        found = search.run_from_plan(*plan, fallback=start is not None)
-        if found is not None:
-            return found
+    if isinstance(start, Plan) and held:
+        raise ValueError("A `Plan` start needs a `t_range`.")
     return search.run(float(t_guess), start, held)
 
 
@@ -216,43 +207,26 @@ class _FreeTimeSearch:
     # ----------------------------------------------------------------- the driver
 
     def run(self, t_guess: float, start, held: bool) -> FreeTimeResult:
-        t, y = (np.asarray(a, dtype=float) for a in start)
-        if t.ndim != 1 or y.ndim != 2 or y.shape[1] != t.size or t.size < 2:
-            raise ValueError(
-                f"`start` must be (t, y) with t shape (m,) and y shape (n, m), got {t.shape} "
-                f"and {y.shape}."
-            )
-        if not (abs(t[0]) <= 1e-12 * t_guess and abs(t[-1] - t_guess) <= 1e-9 * t_guess):
-            raise ValueError(f"`start`: t must run from 0 to t_guess = {t_guess:g}.")
-        eps = None if self.smoothing is None else self.smoothing.start
-        try:
-            end = self.fixed(eps, t_guess, t / t_guess, y)
-            if held:
-                end.bound = _HELD
-                return self.result(self.smooth(end) if self.smoothing else end, 0, "")
-            end = self.release(end)
-            if self.smoothing is not None:
-                end = self.smooth(end)
-            end = self.settle(end)
-        except _Failed as failed:
-            return self.result(failed.end, failed.status, failed.message)
-        return self.result(end, 0, self.described(end))
-
-    def run_from_plan(self, tau, y, t_final: float, fallback: bool) -> FreeTimeResult | None:
-        """The search from a plan with tf free (module docstring): its result, or None when
-        the first solve failed and ``fallback`` asks for the phases from the start instead."""
-        eps = None if self.smoothing is None else self.smoothing.start
-        try:
-            end = self.from_plan(eps, np.asarray(tau, dtype=float), np.asarray(y), t_final)
-            if end is None:
-                if fallback:
-                    return None
-                raise _Failed(
-                    STATUS_RELEASE,
-                    f"the problem with t_final free did not converge from the plan with t_final "
-                    f"free ({self.phases[-1].message})",
-                    self._last_plan_end,
+        plan = start if isinstance(start, Plan) else None
+        if plan is None:
+            t, y = (np.asarray(a, dtype=float) for a in start)
+            if t.ndim != 1 or y.ndim != 2 or y.shape[1] != t.size or t.size < 2:
+                raise ValueError(
+                    f"`start` must be (t, y) with t shape (m,) and y shape (n, m), got "
+                    f"{t.shape} and {y.shape}."
                 )
+            if not (abs(t[0]) <= 1e-12 * t_guess and abs(t[-1] - t_guess) <= 1e-9 * t_guess):
+                raise ValueError(f"`start`: t must run from 0 to t_guess = {t_guess:g}.")
+        eps = None if self.smoothing is None else self.smoothing.start
+        try:
+            if plan is not None:  # phases 1 and 2 in one solve (module docstring)
+                end = self.from_plan(eps, plan)
+            else:
+                end = self.fixed(eps, t_guess, t / t_guess, y)
+                if held:
+                    end.bound = _HELD
+                    return self.result(self.smooth(end) if self.smoothing else end, 0, "")
+                end = self.release(end)
             if self.smoothing is not None:
                 end = self.smooth(end)
             end = self.settle(end)
@@ -260,42 +234,33 @@ class _FreeTimeSearch:
             return self.result(failed.end, failed.status, failed.message)
         return self.result(end, 0, self.described(end))
 
-    def from_plan(self, eps, tau, y, t_final: float) -> _End | None:
-        """One solve at ``eps`` from the plan: tf free, or held at the bound the plan's tf
-        is at; None when it does not converge."""
+    def from_plan(self, eps, plan: Plan) -> _End:
+        """One solve at ``eps`` from ``plan``: tf free, or held at the bound its tf is at."""
         began = time.perf_counter()
-        low, high = self.t_range
-        side = (
-            "lower"
-            if t_final <= low * (1 + 1e-9)
-            else "upper"
-            if t_final >= high * (1 - 1e-9)
-            else None
-        )
+        tau, y, side = np.asarray(plan.tau, float), np.asarray(plan.y), plan.side(self.t_range)
         if side is not None:
-            bound = low if side == "lower" else high
-            solution = self.solve_fixed(eps, bound, tau, y, None)
-            found = _End(solution, bound, eps, side)
+            bound = self.t_range[0 if side == "lower" else 1]
+            found = _End(self.solve_fixed(eps, bound, tau, y, None), bound, eps, side)
         else:
             options = self.options
             bvp = parameters_as_states(free_final_time(self.problem(eps), self.weight), 1)
-            z = np.vstack([y, np.full(tau.size, float(t_final))])
+            z = np.vstack([y, np.full(tau.size, float(plan.t_final))])
+            shared = {"tol": options.tol, "max_nodes": options.max_nodes, **options.method_options}
             solved = ParameterMethod(options.method, 1)(
-                bvp,
-                tau,
-                z,
-                tol=options.tol,
-                max_nodes=options.max_nodes,
-                time_limit=self.time_left(),
-                **dict(options.method_options),
+                bvp, tau, z, time_limit=self.time_left(), **shared
             )
-            solution, tf = split_final_time(solved)
-            found = _End(solution, tf, eps)
+            found = _End(*split_final_time(solved), eps)
+        solution = found.solution
         steps = [step_record(solution, found.t_final)]
         self.record("direct", solution.success, solution.message, found, steps, began)
-        self._last_plan_end = found
-        # at a bound, its KKT sign is checked at the smoothing's end (settle), where it counts
-        return found if solution.success else None
+        if not solution.success:
+            raise _Failed(
+                STATUS_RELEASE,
+                "the problem with t_final free did not converge from the plan "
+                f"({solution.message})",
+                found,
+            )
+        return found  # at a bound, its KKT sign is checked at the smoothing's end (settle)
 
     # ----------------------------------------------------------------- the phases
 
@@ -386,7 +351,7 @@ class _FreeTimeSearch:
             budget = WALK_POLICY.node_budget(solved_on, loose, loose, self.options.max_nodes)
             solution = self.solve_fixed(end.eps, trial.p, tau, y, loose, budget)
             steps.append(step_record(solution, trial.p))
-            self.step_event(steps, trial.factor)
+            walk_step_event(self.events, steps, trial.factor)
             if not solution.success:
                 controller = controller.reject(trial)
                 if controller.stalled:
@@ -415,33 +380,13 @@ class _FreeTimeSearch:
         near = other if abs(f_other) < abs(f_one) else one
         solution = self.solve_fixed(near.eps, root, near.solution.t, near.solution.y, None)
         steps.append(step_record(solution, root))
-        self.step_event(steps, max(root / near.t_final, near.t_final / root))
+        walk_step_event(self.events, steps, max(root / near.t_final, near.t_final / root))
         found = _End(solution, root, near.eps) if solution.success else near
         message = (
             f"w + H changed sign between t_final = {one.t_final:.6g} and {other.t_final:.6g} s"
         )
         self.record("walk", True, message, found, steps, began)
         return found
-
-    def step_event(self, steps, factor: float) -> None:
-        """The walk's last solve as a :class:`~flexbvp.events.Step` (as a continuation's)."""
-        step = steps[-1]
-        emit(
-            self.events,
-            Step(
-                len(steps),
-                step.p,
-                f"t_final = {step.p:.6g} s",
-                f"factor {factor:.3g}",
-                "converged" if step.success else "failed",
-                "" if step.success else step.message,
-                step.nodes,
-                step.niter,
-                step.time_s,
-                factor,
-                kind="walk",
-            ),
-        )
 
     def solve_fixed(
         self, eps, t_final: float, tau, y, tol: float | None, max_nodes: int | None = None

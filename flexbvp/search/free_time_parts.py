@@ -9,13 +9,14 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..events import Step, emit
 from ..solvers.base import BVP, BVPSolution
 from ..solvers.continuation_records import StepRecord, auto_scale
 from ..solvers.free_time import AutonomousProblem
 from ..solvers.mesh import coarsen
 from ..solvers.settings import ContinuationSettings
 
-__all__ = ["FreeTimeResult", "Phase", "WeightPath", "fixed_final_time"]
+__all__ = ["FreeTimeResult", "Phase", "Plan", "WeightPath", "fixed_final_time"]
 
 
 def fixed_final_time(problem: AutonomousProblem, t_final: float) -> BVP:
@@ -30,6 +31,32 @@ def fixed_final_time(problem: AutonomousProblem, t_final: float) -> BVP:
         return tf * np.asarray(problem.fun_jac(y), dtype=float)
 
     return BVP(fun, problem.bc, 0.0, 1.0, int(problem.n), fun_jac=fun_jac, bc_jac=problem.bc_jac)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A plan of the problem with tf free, the start of :func:`solve_free_time` in place of the
+    fixed-time phases (the direct method's within the limits).
+
+    Attributes
+    ----------
+    tau : ndarray, shape (m,)
+        From 0 to 1.
+    y : ndarray, shape (n, m)
+        The states and costate estimates (physical time).
+    t_final : float
+    """
+
+    tau: np.ndarray
+    y: np.ndarray
+    t_final: float
+
+    def side(self, t_range: tuple[float, float]) -> str | None:
+        """The bound of ``t_range`` the plan's tf is at (to ``1e-9`` relative), or None."""
+        low, high = t_range
+        if self.t_final <= low * (1.0 + 1e-9):
+            return "lower"
+        return "upper" if self.t_final >= high * (1.0 - 1e-9) else None
 
 
 @dataclass(frozen=True)
@@ -195,4 +222,26 @@ def step_record(solution: BVPSolution, p: float = 1.0):
         int(solution.niter),
         float(solution.time_s),
         str(solution.message),
+    )
+
+
+def walk_step_event(events, steps, factor: float) -> None:
+    """The walk's last solve (``steps[-1]``) as a :class:`~flexbvp.events.Step`, as a
+    continuation's step is reported."""
+    step = steps[-1]
+    emit(
+        events,
+        Step(
+            len(steps),
+            step.p,
+            f"t_final = {step.p:.6g} s",
+            f"factor {factor:.3g}",
+            "converged" if step.success else "failed",
+            "" if step.success else step.message,
+            step.nodes,
+            step.niter,
+            step.time_s,
+            factor,
+            kind="walk",
+        ),
     )

@@ -67,7 +67,7 @@ from ..solution import Solution, SolverStats
 from ..solvers.auto import continue_with_fallback
 from ..solvers.base import BVPSolution
 from ..solvers.smoothing import SmoothingSchedule
-from .free_time import STATUS_FIXED_TIME, FreeTimeResult, solve_free_time
+from .free_time import STATUS_FIXED_TIME, FreeTimeResult, Plan, solve_free_time
 from .limited import (
     DIRECT_INTERVALS,
     EPS_START,
@@ -260,11 +260,10 @@ def _search(planning, items, options: SolveOptions, events, began, direct=None) 
             task.t_final,
             task.t_final_range,
             weight,
-            start=None,
+            start=Plan(t / direct.t_final, y, direct.t_final),
             options=schedule,
             smoothing=smoothing,
             events=events,
-            plan=(t / direct.t_final, y, direct.t_final),
         )
         if result.phases[0].success:
             return _solution(planning, base, result, [], began)
