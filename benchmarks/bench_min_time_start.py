@@ -88,7 +88,11 @@ def write(rows: list[dict], output: Path) -> None:
         "`flexbvp solve` of `flexbvp example minimum-time` (`--no-plots`), each run a process "
         "of its own, the two starts in turn; processor time of the process (user + system), "
         "its wall time and the 1-minute load average when it began (the machine is shared: "
-        "the processor time is the figure to compare).",
+        "the processor time is the figure to compare). From the guess the search solves the "
+        "whole path twice: without `s_dot >= 0`, then, the motion running backwards, with it; "
+        "from the direct start the sharp direct plan (tf free, every limit) shows `s_dot >= 0` "
+        "binding and the search takes it from its start. The phases listed are those of the "
+        "last solve of the path.",
         "",
         "| start | processor time (s) | wall (s) | load | t_final (s) | cost | "
         "largest end velocity or elastic coordinate | s_dot >= 0 solved with | phases (solves) |",
