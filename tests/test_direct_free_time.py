@@ -320,3 +320,18 @@ def test_the_minimum_time_example_starts_at_the_direct_reference(minimum_time_pl
     assert abs(found[1].t_final - tf) <= 3e-4 * tf  # the plain trapezoid rule on 200
     assert abs(extrapolated - tf) <= 3e-5 * tf
     assert abs(found[1].cost - reference["cost"]["value"]) <= 1e-4 * reference["cost"]["value"]
+    # s_dot >= 0 binds on a final arc, as in the reference (its start within 3 steps): what
+    # the search reads off the plan to take the limit from its start
+    from flexbvp.search.timing_law import _binds
+
+    plan = found[1]
+    (speed,) = (item for item in ocp.items if item.kind == "path_speed")
+    assert _binds(plan, speed)
+    (arc,) = reference["s_dot_binds_inside"]["arcs"]
+    column = [j for j, row in enumerate(plan.limits.rows) if row.item is speed]
+    y = plan.limit_multipliers.reshape(plan.t.size, plan.limits.count)[:, column[0]]
+    weights = plan.limits.node_weights().reshape(plan.t.size, plan.limits.count)[:, column[0]]
+    binding = plan.t[y > 1e-4 * plan.cost * weights]
+    step = plan.t[1] - plan.t[0]
+    assert abs(binding[0] - arc["start"]) <= 3 * step
+    assert np.all(binding >= arc["start"] - 3 * step)
