@@ -39,7 +39,7 @@ direct transcription with ``tf`` free within every limit, ``s_dot >= 0`` include
   solving the whole path without it first and finding the motion running backwards;
 - where it does not, steps 2 and 3 are replaced by the direct plan within the other limits at
   the barrier of ``EPS_START`` and one solve with ``t_final`` free from it and its costate
-  estimates (:func:`~flexbvp.search.free_time.solve_free_time`'s ``plan``); step 4 follows.
+  estimates (:func:`~flexbvp.search.free_time.solve_free_time` from a ``Plan``); step 4 follows.
   Where that solve fails, steps 2 and 3 follow as above.
 
 The result is a :class:`~flexbvp.solution.Solution` in physical time on ``[0, tf]``;
