@@ -257,15 +257,18 @@ timed(flexbvp.report, "write_files", "files")
 timed(flexbvp.report_markdown, "write_report_markdown", "files")
 if plots:
     timed(flexbvp.plots, "render_figures", "figures")
-command = ["solve", {problem!r}, "-o", {output!r}, "--force", "--quiet"]
+sys.argv = ["flexbvp", "solve", {problem!r}, "-o", {output!r}, "--force", "--quiet"]
 if not plots:
-    command.append("--no-plots")
-code = flexbvp.cli.main(command)
-ended = time.perf_counter()
-imports = {{b[0]: b[1] - a[1] for a, b in zip(marks, marks[1:])}}
-summary = json.load(open({output!r} + "/summary.json", encoding="utf-8"))
-print(json.dumps({{"code": code, "imports": imports, "spent": spent,
-                   "command": ended - marks[-1][1], "time_s": summary["solver"]["time_s"]}}))
+    sys.argv.append("--no-plots")
+try:
+    flexbvp.cli.command()  # as the flexbvp command: main, then the process's exit
+except SystemExit as exit:
+    ended = time.perf_counter()
+    imports = {{b[0]: b[1] - a[1] for a, b in zip(marks, marks[1:])}}
+    summary = json.load(open({output!r} + "/summary.json", encoding="utf-8"))
+    print(json.dumps({{"code": exit.code, "imports": imports, "spent": spent,
+                       "command": ended - marks[-1][1], "time_s": summary["solver"]["time_s"]}}))
+    raise
 """
 
 #: The breakdown's rows: ``(label, how to get its seconds from one child's record)``.
