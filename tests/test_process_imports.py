@@ -79,14 +79,13 @@ def test_check_still_refuses_what_solve_refuses_without_a_solver(tmp_path):
 
 
 def test_solve_without_figures_loads_no_plotting_and_no_sympy(tmp_path):
-    # --no-plots: matplotlib (some 0.4 s of import) is the figures' alone; SymPy a cold cache's
-    flexbvp.preflight(load_example("paper-deflection"))  # the generated code in the cache
+    # --no-plots: matplotlib (some 0.4 s of import) is the figures' alone, SymPy a cold cache's
+    # (the first run derives the problem's generated code; the second finds it in the cache)
     path = tmp_path / "p1.yaml"
     path.write_text(example_text("paper-deflection"), encoding="utf-8")
-    done, loaded = _loaded_by(
-        ["solve", str(path), "-o", str(tmp_path / "out"), "--quiet", "--no-plots"]
-    )
-    assert done.returncode == 0, done.stderr
-    assert (tmp_path / "out" / "summary.json").is_file()
-    assert not (tmp_path / "out" / "figures").exists()
+    for run in ("first", "second"):
+        out = tmp_path / run
+        done, loaded = _loaded_by(["solve", str(path), "-o", str(out), "--quiet", "--no-plots"])
+        assert done.returncode == 0, done.stderr
+    assert (out / "summary.json").is_file() and not (out / "figures").exists()
     assert "matplotlib" not in loaded[0] and "sympy" not in loaded[0], loaded
