@@ -153,37 +153,3 @@ def test_save_writes_savefigs_pixels_in_one_draw(tmp_path, monkeypatch):
     theirs = np.asarray(Image.open(reference))
     assert ours.shape == theirs.shape == (480, 768, 4)
     np.testing.assert_array_equal(ours, theirs)
-
-
-def test_decades_of_a_log_axis_are_labelled_in_plain_text():
-    # 10 to the power n written with Unicode superscripts; a value between decades as %g
-    from flexbvp.plots.panels import PowerOfTenFormatter
-
-    label = PowerOfTenFormatter()
-    assert label(1e-6) == "10⁻⁶"
-    assert label(1.0) == "10⁰"
-    assert label(1e12) == "10¹²"
-    assert label(3e-3) == "0.003"
-    assert label(0.0) == "" and label(-1.0) == ""
-
-
-def test_a_log_panel_draws_without_parsing_a_formula(monkeypatch):
-    # every formula ($...$) is parsed at the layout's measurement and at the drawing; a log
-    # axis's decades in mathtext were a formula per tick label
-    import matplotlib._mathtext as mathtext
-
-    parsed = []
-    parse = mathtext.Parser.parse
-    monkeypatch.setattr(
-        mathtext.Parser,
-        "parse",
-        lambda self, s, *a, **k: parsed.append(s) or parse(self, s, *a, **k),
-    )
-    figure, axes = new_figure()
-    ax = axes[0, 0]
-    draw_panel(ax, [Curve(T, 10.0 ** (-8 * T))], ylabel="error (m)", log_if_helpful=True)
-    figure.canvas.draw()
-    assert ax.get_yscale() == "log"
-    shown = [t.get_text() for t in ax.get_yticklabels() if t.get_text()]
-    assert "10⁻⁸" in shown and "10⁰" in shown
-    assert parsed == []

@@ -20,22 +20,10 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from matplotlib.ticker import Formatter
 
 from .layout import MarginLayout
 
-__all__ = [
-    "DPI",
-    "LINESTYLES",
-    "SIZE",
-    "Curve",
-    "PowerOfTenFormatter",
-    "draw_panel",
-    "new_figure",
-    "plain",
-    "save",
-    "subscript",
-]
+__all__ = ["DPI", "LINESTYLES", "SIZE", "Curve", "draw_panel", "new_figure", "plain", "save"]
 
 SIZE = (6.4, 4.0)  # inches
 DPI = 120
@@ -83,32 +71,6 @@ def new_figure(
 def plain(text: object) -> str:
     """User text (a run or problem name) shown literally: a ``$`` would start mathtext."""
     return str(text).replace("$", r"\$")
-
-
-# Symbols without accents are plain Unicode text (τ₁, w₁(L₁), the decades 10⁻⁶ of a log axis),
-# not mathtext (``$\tau_1$``): they read the same, and each formula costs a parse at the
-# layout's measurement and at the drawing. A time derivative keeps mathtext (``$\dot\theta_1$``):
-# Unicode's combining dot above is all but invisible at the legends' sizes.
-_SUBSCRIPTS = str.maketrans("0123456789-", "₀₁₂₃₄₅₆₇₈₉₋")
-_SUPERSCRIPTS = str.maketrans("0123456789-", "⁰¹²³⁴⁵⁶⁷⁸⁹⁻")
-
-
-def subscript(index: int) -> str:
-    """``index`` in subscript digits: ``subscript(12) == "₁₂"``."""
-    return str(index).translate(_SUBSCRIPTS)
-
-
-class PowerOfTenFormatter(Formatter):
-    """Labels of a log axis's decades as plain text, ``10⁻⁶``, where matplotlib's default writes
-    the same as a formula; a tick between decades keeps its ``%g`` value."""
-
-    def __call__(self, x, pos=None) -> str:
-        if not (np.isfinite(x) and x > 0):
-            return ""
-        exponent = round(float(np.log10(x)))
-        if not np.isclose(x, 10.0**exponent, rtol=1e-9, atol=0.0):
-            return f"{x:g}"
-        return "10" + str(exponent).translate(_SUPERSCRIPTS)
 
 
 #: zlib's fastest level for PNG files: the same pixels (PNG is lossless), a third of the encoding
@@ -185,7 +147,6 @@ def draw_panel(
         ax.plot(curve.x, curve.y, curve.style, color=curve.color, lw=curve.lw, label=curve.label)
     if log_if_helpful and _positive_span([curve.y for curve in curves]) > _LOG_SPAN:
         ax.set_yscale("log", nonpositive="mask")
-        ax.yaxis.set_major_formatter(PowerOfTenFormatter())
     ax.set_ylabel(ylabel, fontsize=fontsize)
     if xlabel is not None:
         ax.set_xlabel(xlabel, fontsize=fontsize)

@@ -41,7 +41,7 @@ from .arm import (
     set_run_title,
 )
 from .limits import draw_limits, limits_of
-from .panels import DPI, LINESTYLES, SIZE, Curve, draw_panel, new_figure, save, subscript
+from .panels import DPI, LINESTYLES, SIZE, Curve, draw_panel, new_figure, save
 
 if TYPE_CHECKING:
     from ..solution import Solution
@@ -81,7 +81,7 @@ def _tracking_error(solution: Solution, size: tuple[float, float]) -> Figure:
     draw_panel(
         axes[0, 0],
         curves,
-        ylabel=f"|Xₑ − X| over {', '.join(task.coordinates)} (m)",
+        ylabel=rf"$|X_e - X|$ over {', '.join(task.coordinates)} (m)",
         xlabel=_TIME,
         log_if_helpful=True,
     )
@@ -94,7 +94,7 @@ def _tip_deflection(solution: Solution, size: tuple[float, float]) -> Figure:
     links = link_tip_deflections(solution, s)
     curves = [Curve(s["t"], s["tip_deflection"], "arm tip |elastic − rigid|", color="k", lw=1.6)]
     for (index, _, w), style in zip(links, LINESTYLES[1:] * len(links), strict=False):
-        label = f"link {index} end w{subscript(index)}(L{subscript(index)}) (link frame)"
+        label = rf"link {index} end $w_{index}(L_{index})$ (link frame)"
         curves.append(Curve(s["t"], w, label, style, lw=1.2))
     figure, axes = new_figure(size)
     ax = axes[0, 0]
@@ -273,7 +273,7 @@ def _control_torques(solution: Solution, size: tuple[float, float]) -> Figure:
             continue
         joint = redundant[k]
         controls.append(Curve(t, u, rf"$u_{k + 1} = \ddot\theta_{joint}$"))
-    torques = [Curve(t, tau, f"τ{subscript(i)}") for i, tau in enumerate(s["tau"], start=1)]
+    torques = [Curve(t, tau, rf"$\tau_{i}$") for i, tau in enumerate(s["tau"], start=1)]
     figure, axes = new_figure(size, nrows=2)
     draw_panel(axes[0, 0], controls, ylabel="control u (rad/s²)", legend_columns=4)
     draw_panel(axes[1, 0], torques, ylabel="joint torque (N·m)", xlabel=_TIME, legend_columns=4)
