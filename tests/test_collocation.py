@@ -208,9 +208,9 @@ def test_evaluations_counted_in_points():
 
     res = solve(replace(case.bvp, fun=fun, fun_jac=fun_jac), case.t_guess, case.y_guess)
     assert res.success
-    m = case.t_guess.size  # the up-front shape check is not counted
-    assert res.nfev == points["fun"] - m > 0
-    assert res.njev == points["jac"] - m > 0
+    # every evaluation counted: fun and fun_jac are checked at their first calls, no extra one
+    assert res.nfev == points["fun"] > 0
+    assert res.njev == points["jac"] > 0
 
     res_fd = solve(replace(case.bvp, fun_jac=None), case.t_guess, case.y_guess)
     assert res_fd.success

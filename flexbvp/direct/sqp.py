@@ -100,46 +100,64 @@ def _safe_values(values: ConstraintValues, z: np.ndarray) -> np.ndarray | None:
 
 class _Band:
     """Where the entries of the KKT matrix ``[[W, A^T], [A, 0]]`` go in LAPACK's band storage
-    when its unknowns are taken in ``order``; the map is kept while the sparsity of ``W`` and
-    ``A`` stays the same (an SQP's iterations keep it), so that each factorization only places
-    the values."""
+    when its unknowns are taken in ``order``. The map of each sparsity pattern of ``W`` and
+    ``A`` is kept: an SQP's iterations alternate between a few (the cost's Hessian, with the
+    constraint curvature, with a Levenberg term), so that a factorization only places the
+    values."""
+
+    #: the patterns whose maps are kept (the least recently used forgotten first)
+    REMEMBERED = 4
 
     def __init__(self, order: np.ndarray) -> None:
         self.order = order
         self.position = np.empty(order.size, dtype=np.intp)
         self.position[order] = np.arange(order.size)
-        self._pattern: tuple[np.ndarray, ...] | None = None
+        self._maps: list[tuple[tuple[np.ndarray, ...], _BandMap]] = []
 
-    def _place(self, W: sp.csr_matrix, A: sp.csr_matrix) -> None:
-        nz = W.shape[0]
-        w_rows = np.repeat(np.arange(nz), np.diff(W.indptr))
-        a_rows = np.repeat(np.arange(A.shape[0]) + nz, np.diff(A.indptr))
-        rows = self.position[np.concatenate([w_rows, a_rows, A.indices])]
-        cols = self.position[np.concatenate([W.indices, A.indices, a_rows])]
-        self.kl = int(max(np.max(rows - cols), 0))
-        self.ku = int(max(np.max(cols - rows), 0))
-        # dgbtrf's layout: row kl + ku + i - j of column j holds entry (i, j); the first kl rows
-        # are room for the fill of the row interchanges
-        self.shape = (2 * self.kl + self.ku + 1, self.order.size)
-        self.flat = (self.kl + self.ku + rows - cols) * self.order.size + cols
-        self._pattern = tuple(a.copy() for a in (W.indptr, W.indices, A.indptr, A.indices))
+    def _map(self, pattern: tuple[np.ndarray, ...]) -> _BandMap:
+        for k, (known, band_map) in enumerate(self._maps):
+            if all(np.array_equal(a, b) for a, b in zip(pattern, known, strict=True)):
+                if k:  # the most recently used first: the next factorization's likely one
+                    self._maps.insert(0, self._maps.pop(k))
+                return band_map
+        band_map = _BandMap(self.position, *pattern)
+        self._maps.insert(0, (tuple(a.copy() for a in pattern), band_map))
+        del self._maps[self.REMEMBERED :]
+        return band_map
 
     def factor(self, W: sp.spmatrix, A: sp.spmatrix) -> _BandedLU:
         """The LU of the KKT matrix; RuntimeError, as ``splu``'s, when it is exactly singular."""
         W, A = sp.csr_matrix(W), sp.csr_matrix(A)  # no copy when they are CSR already
         W.sum_duplicates()  # no-ops on canonical matrices: each entry is then placed once
         A.sum_duplicates()
-        pattern = (W.indptr, W.indices, A.indptr, A.indices)
-        if self._pattern is None or not all(
-            np.array_equal(a, b) for a, b in zip(pattern, self._pattern, strict=True)
-        ):
-            self._place(W, A)
-        band = np.zeros(self.shape)
-        band.flat[self.flat] = np.concatenate([W.data, A.data, A.data])
-        factors, pivots, info = lapack.dgbtrf(band, self.kl, self.ku, overwrite_ab=1)
+        band_map = self._map((W.indptr, W.indices, A.indptr, A.indices))
+        kl, ku = band_map.kl, band_map.ku
+        band = np.zeros(band_map.shape)
+        # through a flat view of the array, not ``band.flat``: the same entries, a quarter of
+        # the time
+        band.reshape(-1)[band_map.flat] = np.concatenate([W.data, A.data, A.data])
+        factors, pivots, info = lapack.dgbtrf(band, kl, ku, overwrite_ab=1)
         if info > 0:
             raise RuntimeError(f"Factor is exactly singular (pivot {info})")
-        return _BandedLU(factors, pivots, self.kl, self.ku, self.order)
+        return _BandedLU(factors, pivots, kl, ku, self.order)
+
+
+class _BandMap:
+    """The band storage of one sparsity pattern (:class:`_Band`): its half-widths, its shape,
+    and the flat index of each of ``W``'s, ``A``'s and ``A^T``'s entries, in CSR order."""
+
+    def __init__(self, position, w_indptr, w_indices, a_indptr, a_indices) -> None:
+        nz = w_indptr.size - 1
+        w_rows = np.repeat(np.arange(nz), np.diff(w_indptr))
+        a_rows = np.repeat(np.arange(a_indptr.size - 1) + nz, np.diff(a_indptr))
+        rows = position[np.concatenate([w_rows, a_rows, a_indices])]
+        cols = position[np.concatenate([w_indices, a_indices, a_rows])]
+        self.kl = int(max(np.max(rows - cols), 0))
+        self.ku = int(max(np.max(cols - rows), 0))
+        # dgbtrf's layout: row kl + ku + i - j of column j holds entry (i, j); the first kl rows
+        # are room for the fill of the row interchanges
+        self.shape = (2 * self.kl + self.ku + 1, position.size)
+        self.flat = (self.kl + self.ku + rows - cols) * position.size + cols
 
 
 class _BandedLU:

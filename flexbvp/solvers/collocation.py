@@ -110,8 +110,8 @@ def solve(
         the iterate is not finite).
         ``sol`` is ``solve_bvp``'s cubic :class:`~scipy.interpolate.PPoly` in the original
         variables (scale applied to its coefficients). ``nfev`` and ``njev`` count the points
-        at which ``solve_bvp`` evaluated ``fun`` (its finite differences included) and
-        ``fun_jac``; the one up-front check call is not counted. ``extra`` holds ``yp`` (shape
+        at which ``fun`` (its finite differences included) and ``fun_jac`` were evaluated; a
+        repeated call that :class:`_Repeats` answers is not. ``extra`` holds ``yp`` (shape
         ``(n, m)``,
         ``fun`` at the nodes), ``rms_residuals`` (shape ``(m - 1,)``), ``scale`` and
         ``bc_row_scale`` (both shape ``(n,)``, ones when unscaled), and ``p`` (the found
@@ -131,9 +131,11 @@ def solve(
     special = p is not None or S is not None
     if special and bvp.scale is not None:
         raise ValueError("`p` and `S` cannot be combined with `bvp.scale`.")
-    if not special:
-        # solve_bvp checks the shapes itself when p or S is given, with its own messages
-        _check_callbacks(bvp, n, t, y)
+    # solve_bvp checks the shapes itself when p or S is given, with its own messages;
+    # otherwise fun and fun_jac are checked at their first calls, which are at the guess
+    check = not special
+    if check:
+        _check_boundary_callbacks(bvp, n, y)
     params = () if p is None else (np.asarray(p, dtype=float),)
     deadline = None if time_limit is None else t_start + float(time_limit)
 
@@ -157,14 +159,21 @@ def solve(
 
     counts = {"nfev": 0, "njev": 0}
     s_col = s[:, None]
+    unchecked = {"fun": check, "fun_jac": check}
 
     # With p the callbacks take it as a third argument; without, as SciPy calls them. The
     # scale is 1 whenever p is given, so only the unscaled path has to carry p through.
-    def fun_hat(x, yh, *q):
+    def evaluate_fun(x, yh, *q):
         if deadline is not None and time.perf_counter() > deadline:
             raise _TimeUp
         counts["nfev"] += x.size
-        return bvp.fun(x, s_col * yh, *q) / s_col
+        f = bvp.fun(x, s_col * yh, *q)
+        if unchecked["fun"]:
+            _check_fun(np.asarray(f), n, x)
+            unchecked["fun"] = False
+        return f / s_col
+
+    fun_hat = _Repeats(evaluate_fun)
 
     def bc_hat(ya, yb, *q):
         return bvp.bc(s * ya, s * yb, *q) / (1.0 if q else r)
@@ -178,7 +187,11 @@ def solve(
             counts["njev"] += x.size
             if q:
                 return bvp.fun_jac(x, yh, *q)
-            return bvp.fun_jac(x, s_col * yh) * jac_factor
+            jac = bvp.fun_jac(x, s_col * yh)
+            if unchecked["fun_jac"]:
+                _check_fun_jac(np.asarray(jac), n, x)
+                unchecked["fun_jac"] = False
+            return jac * jac_factor
 
     bc_jac_hat = None
     if bvp.bc_jac is not None:
@@ -192,8 +205,8 @@ def solve(
 
     # Newton iterates of a problem that does not converge from this guess can grow until they
     # overflow; that is non-convergence, reported through `success`, not a stream of
-    # RuntimeWarnings (and not an exception where warnings are errors). The callbacks were
-    # checked at the guess above, outside this block.
+    # RuntimeWarnings (and not an exception where warnings are errors). The boundary
+    # conditions were checked at the guess above, fun and fun_jac are at their first calls.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         try:
             res = solve_bvp(
@@ -393,22 +406,57 @@ def _first_nonfinite(values, t):
     return f"entry [{where}] at t = {t[bad[-1]]:.6g}"
 
 
-def _check_callbacks(bvp, n, t, y):
-    """Call every callback once on the guess and check shapes and finiteness."""
-    m = t.size
-    f = np.asarray(bvp.fun(t, y))
-    if f.shape != (n, m):
-        raise ValueError(f"fun returned shape {f.shape}, expected {(n, m)}")
+class _Repeats:
+    """``fun(x, y)``, answered from its last two calls when called again with the same
+    arguments (equal values): ``solve_bvp`` evaluates ``fun`` at the guess's nodes before its
+    Newton iteration does so again, and at the solution's nodes and midpoints after the
+    iteration's last trial point was evaluated there; each repeat is as dear as a Newton
+    iteration's residual. The values are the same: ``fun`` is a function of its arguments."""
+
+    def __init__(self, fun) -> None:
+        self._fun = fun
+        self._last: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+
+    def __call__(self, x, y, *q):
+        if q:  # with parameters: not remembered (p changes with every iterate)
+            return self._fun(x, y, *q)
+        for known_x, known_y, value in self._last:
+            if np.array_equal(x, known_x) and np.array_equal(y, known_y):
+                return value.copy()
+        value = self._fun(x, y)
+        # copies: solve_bvp may change its arrays in place afterwards
+        self._last = [(np.array(x), np.array(y), np.array(value)), *self._last[:1]]
+        return value
+
+
+def _check_fun(f, n, t):
+    """``fun``'s value ``f`` at its first call, on the guess's nodes ``t``."""
+    if f.shape != (n, t.size):
+        raise ValueError(f"fun returned shape {f.shape}, expected {(n, t.size)}")
     if not np.all(np.isfinite(f)):
         raise ValueError(f"fun returned non-finite values at the guess: {_first_nonfinite(f, t)}")
+
+
+def _check_fun_jac(jac, n, t):
+    """``fun_jac``'s value at its first call, on the guess's nodes ``t``."""
+    if jac.shape != (n, n, t.size):
+        raise ValueError(f"fun_jac returned shape {jac.shape}, expected {(n, n, t.size)}")
+    if not np.all(np.isfinite(jac)):
+        raise ValueError(
+            f"fun_jac returned non-finite values at the guess: {_first_nonfinite(jac, t)}"
+        )
+
+
+def _check_callbacks(bvp, n, t, y):
+    """Call every callback once on the guess and check shapes and finiteness."""
+    _check_fun(np.asarray(bvp.fun(t, y)), n, t)
     if bvp.fun_jac is not None:
-        jac = np.asarray(bvp.fun_jac(t, y))
-        if jac.shape != (n, n, m):
-            raise ValueError(f"fun_jac returned shape {jac.shape}, expected {(n, n, m)}")
-        if not np.all(np.isfinite(jac)):
-            raise ValueError(
-                f"fun_jac returned non-finite values at the guess: {_first_nonfinite(jac, t)}"
-            )
+        _check_fun_jac(np.asarray(bvp.fun_jac(t, y)), n, t)
+    _check_boundary_callbacks(bvp, n, y)
+
+
+def _check_boundary_callbacks(bvp, n, y):
+    """Call ``bc`` and ``bc_jac`` once on the guess and check shapes and finiteness."""
     g = np.asarray(bvp.bc(y[:, 0], y[:, -1]))
     if g.shape != (n,):
         raise ValueError(f"bc returned shape {g.shape}, expected {(n,)}")
