@@ -72,6 +72,46 @@ def _frozen(index: np.ndarray) -> np.ndarray:
     return index
 
 
+class _Recent:
+    """A function's values at its last two arguments, found again by the arguments' values.
+
+    The solvers evaluate the same points twice: a collocation Newton iteration asks for the
+    right-hand side and then its Jacobian at the same nodes and midpoints, and a direct
+    transcription the accelerations and then the system they solve at the same nodes. A value
+    found here is the one computed before (made read-only, so that no caller can change what
+    another gets); the arguments are kept as copies, so a caller's later change of its arrays
+    does not make a stale value match. One point (an integrator's calls) is never remembered:
+    those points do not repeat. Safe when threads share it: each update replaces the list.
+    """
+
+    SIZE = 2
+
+    def __init__(self) -> None:
+        self._entries: list[tuple[tuple, object]] = []
+
+    @staticmethod
+    def _same(key: tuple, other: tuple) -> bool:
+        return all(
+            np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b
+            for a, b in zip(key, other, strict=True)
+        )
+
+    def get(self, key: tuple):
+        """The value remembered for ``key`` (arrays and numbers), or None."""
+        for known, value in self._entries:
+            if self._same(key, known):
+                return value
+        return None
+
+    def put(self, key: tuple, value) -> None:
+        """Remember ``value`` (its arrays made read-only) for ``key`` (copied)."""
+        for item in value if isinstance(value, tuple) else (value,):
+            if isinstance(item, np.ndarray):
+                item.setflags(write=False)
+        kept = tuple(np.array(a) if isinstance(a, np.ndarray) else a for a in key)
+        self._entries = [(kept, value), *self._entries[: self.SIZE - 1]]
+
+
 class _Optimal(NamedTuple):
     """What :meth:`OptimalControlProblem._optimal` computes at m points (points first where
     the shape says m first)."""
@@ -241,6 +281,8 @@ class OptimalControlProblem:
         self.tip_jets = tip_jets
         self.path_jets = path_jets
         self._tip_accelerations: dict[bytes, np.ndarray] = {}
+        self._recent_systems = _Recent()
+        self._recent_optimal = _Recent()
         jets = tip_jets if path_jets is None else path_jets
         s = np.asarray(jets(np.zeros(1))[0]).shape[0]
         self.layout = Layout(
@@ -289,9 +331,20 @@ class OptimalControlProblem:
         return (*self._system(t, x), None)
 
     def _system(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...]:
-        """``E_z, E_u`` (points first) and the right-hand side offset ``e - [Xdd; 0]``."""
+        """``E, E_z, E_u`` (points first) and the right-hand side offset ``e - [Xdd; 0]``,
+        read-only when they were computed for more than one point (:class:`_Recent`)."""
         if self.layout.timing:
             return self._timing_system(x)[:4]
+        if x.shape[1] == 1:
+            return self._computed_system(t, x)
+        key = (np.asarray(t, dtype=float), x)
+        system = self._recent_systems.get(key)
+        if system is None:
+            system = self._computed_system(t, x)
+            self._recent_systems.put(key, system)
+        return system
+
+    def _computed_system(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...]:
         q, qd = self.split(x)
         E, e = _generated(self.module.constraint, q, qd, self.arm.params)
         xdd = self._tip_acceleration(t)
@@ -479,10 +532,25 @@ class OptimalControlProblem:
         return self._optimal(t, y, R_scale).u.T
 
     # the boundary-value problem ---------------------------------------------------------------
+    def _remembered_optimal(self, t: np.ndarray, y: np.ndarray, R_scale: float) -> _Optimal:
+        """:meth:`_optimal`, remembered for the last two meshes (:class:`_Recent`): a Newton
+        iteration of collocation asks for :meth:`rhs_jacobian` where it asked for :meth:`rhs`."""
+        if y.shape[1] == 1:
+            return self._optimal(t, y, R_scale)
+        key = (np.asarray(t, dtype=float), y, float(R_scale))
+        optimal = self._recent_optimal.get(key)
+        if optimal is None:
+            optimal = self._optimal(t, y, R_scale)
+            # x and lambda are views of the caller's y, which it may change: copies kept
+            optimal = optimal._replace(x=optimal.x.copy(), lam=optimal.lam.copy())
+            self._recent_optimal.put(key, tuple(optimal))
+            return optimal
+        return _Optimal(*optimal)
+
     def rhs(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
         """``y' = [f(t, x, u*); -dH/dx]`` for ``y = [x; lambda]`` of shape (2N, m)."""
         lay = self.layout
-        x, lam, _, _, mu, _, qdd, jets = self._optimal(t, y, R_scale)
+        x, lam, _, _, mu, _, qdd, jets = self._remembered_optimal(t, y, R_scale)
         G = self._gradient(x, qdd.T, mu.T, jets)
         out = np.empty_like(y)
         N = lay.N
@@ -498,7 +566,7 @@ class OptimalControlProblem:
         lay = self.layout
         N, nq = lay.N, lay.nq
         m = y.shape[1]
-        x, lam, e_z, e_u, mu, u, qdd, jets = self._optimal(t, y, R_scale)
+        x, lam, e_z, e_u, mu, u, qdd, jets = self._remembered_optimal(t, y, R_scale)
         h_mx, h_qx, h_xx = self._hessian(x, qdd.T, mu.T, jets)
         zc, uc = lay.z_columns, lay.u_columns
         e_z_t = np.swapaxes(e_z, 1, 2)
