@@ -42,6 +42,7 @@ makes the law give the direct control; in the interior that change is at round-o
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -174,15 +175,25 @@ class Transcription:
         eye[:, :N] = np.eye(N)
         left = -eye[None] - half_h * df[:-1]
         right = eye[None] - half_h * df[1:]
-        row_index, col_index, initial = self._structure
-        final_rows = self.N * self.m + np.arange(len(self.final))
-        final_cols = (self.m - 1) * w + np.array(list(self.final), dtype=int)
         data = np.concatenate([left.ravel(), right.ravel(), np.ones(N), np.ones(len(self.final))])
-        rows = np.concatenate([row_index, initial, final_rows])
-        cols = np.concatenate([col_index, initial, final_cols])
-        A = sp.csr_matrix((data, (rows, cols)), shape=(self.num_constraints, self.m * w))
+        order, indices, indptr = self._csr_structure
+        A = sp.csr_matrix((data[order], indices, indptr), shape=(self.num_constraints, self.m * w))
         del K
         return self._values_from(x, f), A
+
+    @functools.cached_property
+    def _csr_structure(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The Jacobian's entries as :meth:`constraints` lists them put in CSR order (each
+        position once), their column indices and the row pointers: the mesh's pattern, sorted
+        once rather than at every evaluation."""
+        row_index, col_index, initial = self._structure
+        final_rows = self.N * self.m + np.arange(len(self.final))
+        final_cols = (self.m - 1) * self.width + np.array(list(self.final), dtype=int)
+        rows = np.concatenate([row_index, initial, final_rows])
+        cols = np.concatenate([col_index, initial, final_cols])
+        order = np.lexsort((cols, rows))
+        indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=self.num_constraints))])
+        return order, cols[order], indptr
 
     def curvature(self, z: np.ndarray, multipliers: np.ndarray) -> sp.csc_matrix:
         """``sum_k nu_k^T d^2 defect_k / dz^2``: the constraint part of the Lagrangian Hessian.
@@ -195,7 +206,14 @@ class Transcription:
         omega[:, :-1] -= 0.5 * self.h * nu
         omega[:, 1:] -= 0.5 * self.h * nu
         blocks = weighted_curvature(self.problem, self.t, x, u, omega)
-        return sp.block_diag(list(blocks), format="csc")
+        # block-diagonal CSC from the dense (m, w, w) blocks: column j of block k holds rows
+        # k w .. k w + w - 1 (a tenth of the time of sp.block_diag, which goes through COO)
+        m, w = blocks.shape[0], blocks.shape[1]
+        rows = np.arange(m * w).reshape(m, 1, w)
+        indices = np.broadcast_to(rows, (m, w, w)).ravel()
+        indptr = np.arange(0, m * w * w + 1, w)
+        data = np.swapaxes(blocks, 1, 2).ravel()
+        return sp.csc_matrix((data, indices, indptr), shape=(m * w, m * w))
 
     # costates -------------------------------------------------------------------------------
     def costates(self, multipliers: np.ndarray) -> np.ndarray:
