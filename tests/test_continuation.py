@@ -980,3 +980,42 @@ def test_the_fallback_shoots_from_the_first_guess_when_collocations_iterate_fail
     assert outcome.fallback.endswith("that failed, and shooting from the first guess was tried")
     # the steps of all three runs, collocation's first
     assert outcome.result.steps[0].message == "ok" and not outcome.result.steps[1].success
+
+
+def _domain_family(p):
+    """``y' = sqrt(2 - (p - y)) - sqrt(2)``, ``y(0) = p``: the solution is ``y = p``, and the
+    right-hand side is real only where ``y > p - 2`` — like a limit's barrier, which is finite
+    only inside its bound. A step of more than 2 from a converged ``y = p0`` starts from a guess
+    outside that domain."""
+
+    def fun(t, y):
+        with np.errstate(invalid="ignore"):
+            return np.sqrt(2.0 - (p - y)) - math.sqrt(2.0)
+
+    def fun_jac(t, y):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return (0.5 / np.sqrt(2.0 - (p - y)))[None, :, :]
+
+    return BVP(
+        fun=fun,
+        bc=lambda ya, yb: np.array([ya[0] - p]),
+        fun_jac=fun_jac,
+        bc_jac=lambda ya, yb: (np.array([[1.0]]), np.array([[0.0]])),
+        n=1,
+        a=0.0,
+        b=1.0,
+    )
+
+
+def test_a_guess_outside_the_problems_domain_is_a_failed_step():
+    # the first step (factor 10, cut to the target 8) starts from y = 1, where the right-hand side
+    # is not real: a failed step that the step control shortens, not a ValueError
+    t = np.linspace(0.0, 1.0, 11)
+    events = []
+    res = _continue(_domain_family, 1.0, 8.0, t, np.ones((1, t.size)), events=events.append)
+    assert res.success, res.message
+    assert_allclose(res.solution.sol(t)[0], 8.0, rtol=1e-10)
+    failed = [s for s in res.steps if not s.success]
+    assert failed and all("non-finite values at the guess" in s.message for s in failed)
+    assert res.steps[1].p == 8.0 and not res.steps[1].success
+    assert any(e.outcome == "failed" for e in events)

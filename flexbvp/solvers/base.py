@@ -25,6 +25,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 
+class NonFiniteGuess(ValueError):
+    """A callback (``fun``, ``fun_jac``, ``bc``, ``bc_jac``) returned non-finite values at the
+    guess. A :class:`ValueError` for a caller who passed that guess; for a continuation, whose
+    predicted guesses may leave the problem's domain (a barrier's argument below zero), a step
+    that failed."""
+
+
 @dataclass(frozen=True)
 class BVP:
     """A two-point boundary value problem ``y' = fun(t, y)``, ``bc(y(a), y(b)) = 0``.

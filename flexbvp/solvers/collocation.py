@@ -32,7 +32,7 @@ from scipy.integrate import solve_bvp
 from scipy.interpolate import PPoly
 
 from . import memory
-from .base import BVP, BVPSolution, guess_result
+from .base import BVP, BVPSolution, NonFiniteGuess, guess_result
 
 _EPS = np.finfo(float).eps
 
@@ -121,8 +121,8 @@ def solve(
     ------
     ValueError
         For inconsistent input, or callbacks that return the wrong shape or non-finite values at
-        the first guess. Never for non-convergence: that is ``success = False``, with the last
-        iterate.
+        the first guess (then :class:`~flexbvp.solvers.base.NonFiniteGuess`). Never for
+        non-convergence: that is ``success = False``, with the last iterate.
     """
     t_start = time.perf_counter()
     n = _check_problem(bvp)
@@ -434,7 +434,9 @@ def _check_fun(f, n, t):
     if f.shape != (n, t.size):
         raise ValueError(f"fun returned shape {f.shape}, expected {(n, t.size)}")
     if not np.all(np.isfinite(f)):
-        raise ValueError(f"fun returned non-finite values at the guess: {_first_nonfinite(f, t)}")
+        raise NonFiniteGuess(
+            f"fun returned non-finite values at the guess: {_first_nonfinite(f, t)}"
+        )
 
 
 def _check_fun_jac(jac, n, t):
@@ -442,7 +444,7 @@ def _check_fun_jac(jac, n, t):
     if jac.shape != (n, n, t.size):
         raise ValueError(f"fun_jac returned shape {jac.shape}, expected {(n, n, t.size)}")
     if not np.all(np.isfinite(jac)):
-        raise ValueError(
+        raise NonFiniteGuess(
             f"fun_jac returned non-finite values at the guess: {_first_nonfinite(jac, t)}"
         )
 
@@ -461,7 +463,7 @@ def _check_boundary_callbacks(bvp, n, y):
     if g.shape != (n,):
         raise ValueError(f"bc returned shape {g.shape}, expected {(n,)}")
     if not np.all(np.isfinite(g)):
-        raise ValueError(f"bc returned non-finite values at the guess: {g}")
+        raise NonFiniteGuess(f"bc returned non-finite values at the guess: {g}")
     if bvp.bc_jac is not None:
         pair = bvp.bc_jac(y[:, 0], y[:, -1])
         if not (isinstance(pair, tuple | list) and len(pair) == 2):
@@ -471,7 +473,7 @@ def _check_boundary_callbacks(bvp, n, y):
             if d.shape != (n, n):
                 raise ValueError(f"bc_jac returned {name} of shape {d.shape}, expected {(n, n)}")
             if not np.all(np.isfinite(d)):
-                raise ValueError(f"bc_jac returned non-finite {name} at the guess")
+                raise NonFiniteGuess(f"bc_jac returned non-finite {name} at the guess")
 
 
 def _bc_row_scale(bvp, s, ya, yb):

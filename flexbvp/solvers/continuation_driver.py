@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike
 
 from ..events import Sink, Step
 from . import get_method
-from .base import BVP, BVPSolution
+from .base import BVP, BVPSolution, NonFiniteGuess, guess_result
 from .continuation_records import (
     ContinuationResult,
     StepCandidate,
@@ -395,6 +395,11 @@ class _Solved:
         return self.solution.nodes
 
 
+#: The status of a solve whose guess the problem's callbacks returned non-finite values at
+#: (collocation's status for a non-finite iterate).
+_STATUS_NONFINITE_GUESS = 4
+
+
 class _Run:
     """The record of one continuation: its solves, in order, and its clock."""
 
@@ -432,7 +437,19 @@ class _Run:
         previous = None if step is None else step.previous
         if trial is not None:
             tol = trial.tol
-        sol = driver._solve(bvp, t, y, tol=tol, max_nodes=max_nodes, **driver.method_options)
+        try:
+            sol = driver._solve(bvp, t, y, tol=tol, max_nodes=max_nodes, **driver.method_options)
+        except NonFiniteGuess as error:
+            # a predicted guess may leave the problem's domain (a limit's barrier beyond its
+            # pole): the step failed, and the step control shortens it
+            sol = guess_result(
+                t,
+                y,
+                _method_name(driver.settings.method),
+                _STATUS_NONFINITE_GUESS,
+                str(error),
+                time.perf_counter() - began,
+            )
         refused = ""
         if sol.success and trial is not None and driver.accept_step is not None:
             candidate = StepCandidate(p, trial.factor, bvp, sol, previous.p, previous.solution)
@@ -575,3 +592,8 @@ def _resolve_method(method: str | Method) -> Method:
     if callable(method):
         return method
     raise TypeError(f"`method` must be a method name or a callable, got {type(method)!r}")
+
+
+def _method_name(method) -> str:
+    """A method's name for a result: its own, or the function's."""
+    return method if isinstance(method, str) else getattr(method, "__name__", "method")

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..base import BVP
+from ..base import BVP, NonFiniteGuess
 from . import arcs as arc_rules
 from .tolerances import IVP_METHODS, ivp_tolerances
 
@@ -289,7 +289,7 @@ def _check_return(value: object, shape: tuple[int, ...], name: str) -> np.ndarra
             f"`{name}` return is expected to have shape {shape}, but actually has {value.shape}."
         )
     if not np.all(np.isfinite(value)):
-        raise ValueError(f"`{name}` returned non-finite values on the initial guess.")
+        raise NonFiniteGuess(f"`{name}` returned non-finite values on the initial guess.")
     return value
 
 
