@@ -51,7 +51,7 @@ SWEEP_EXAMPLES: dict[str, str] = {
         "a sweep: theta1(0) of problem 1 varied (theta2(0) projected), J1 against the start"
     ),
     "sweep-torque-limit": (
-        "a sweep: the bound on |tau_1| of problem 1, from slack down to too tight, cost against it"
+        "a sweep: the bound on |tau_1| of problem 1, from slack down to 0.1 N m, cost against it"
     ),
 }
 

@@ -1,14 +1,14 @@
 # A sweep (docs/sweep.md): what a weaker drive on joint 1 costs the paper's problem 1 (minimum
-# elastic deflection, tip on x = 2 cos(t)), from a bound the optimum never reaches down to one
-# the search cannot reach.
+# elastic deflection, tip on x = 2 cos(t)), from a bound the optimum never reaches down to
+# 0.1 N m, 0.14 % of the unconstrained peak.
 #
 # The base is the example paper-deflection-torque-limited (|tau_1| <= 56.13 N m, 0.8 of the
 # unconstrained optimum's peak of 70.16 N m); its bound limits.torque[0] is varied here. At
 # 80 N m the limit is slack and the unconstrained optimum is returned unchanged; below the
-# peak the cost rises as the bound tightens, 480-fold at 1 N m, 650-fold at 0.25 N m; at
-# 0.1 N m the solve stops (exit 1, the message naming limits.torque.0 and the tightest bound
-# it reached, 0.34 N m, the last plan written): the edge of what the solver reaches, measured
-# in benchmarks/results/torque_sweep.md.
+# peak the cost rises as the bound tightens, 480-fold at 1 N m, and levels off toward about
+# 690-fold at 0.1 N m: joint 1 nearly unactuated, the redundant joint still carries the tip
+# along the path, so no bound of the sweep is too tight to be met (one that is ends with exit 1
+# and the least-violating plan, docs/solver.md). Measured in benchmarks/results/torque_sweep.md.
 #
 #   flexbvp example sweep-torque-limit > sweep.yaml
 #   flexbvp sweep sweep.yaml -o results/torque-limit --workers 2
