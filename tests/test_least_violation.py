@@ -14,14 +14,12 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 import yaml
+from cli_helpers import solve_in_process
 
 import flexbvp.search.limited as limited
 from flexbvp import load_example, solve
@@ -30,7 +28,6 @@ from flexbvp.direct import solve_direct, start_point, uniform_mesh
 from flexbvp.examples import example_text
 from flexbvp.planner import build
 
-ROOT = Path(__file__).resolve().parents[1]
 REFERENCE = Path(__file__).resolve().parent / "data" / "limits_reference.json"
 BOUND = 0.1  # N m
 
@@ -63,18 +60,7 @@ def _direct_costs(meshes=(200, 400, 800)) -> list[float]:
 def test_a_torque_bound_far_below_the_peak_converges_through_the_command_line(tmp_path):
     document = yaml.safe_load(example_text("paper-deflection-torque-limited"))
     document["limits"] = {"torque": [BOUND, None]}
-    path = tmp_path / "problem.yaml"
-    path.write_text(yaml.safe_dump(document), encoding="utf-8")
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
-    run = subprocess.run(
-        [sys.executable, "-m", "flexbvp", "solve", str(path), "-o", "out", "--no-plots"],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        env=env,
-        check=False,
-        timeout=1200,
-    )
+    run = solve_in_process(tmp_path, document)
     assert run.returncode == 0, run.stderr
     summary = json.loads((tmp_path / "out" / "summary.json").read_text(encoding="utf-8"))
     assert summary["success"] is True

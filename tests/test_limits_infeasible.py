@@ -13,34 +13,18 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
-import subprocess
-import sys
-from pathlib import Path
 
 import yaml
+from cli_helpers import solve_in_process
 
 from flexbvp.examples import example_text
-
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_joint_rates_too_low_for_the_path_end_in_exit_1_with_the_plan_written(tmp_path):
     document = yaml.safe_load(example_text("paper-deflection"))
     document["limits"] = {"joint_velocity": [0.01, 0.01]}
-    path = tmp_path / "problem.yaml"
-    path.write_text(yaml.safe_dump(document), encoding="utf-8")
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
-    run = subprocess.run(
-        [sys.executable, "-m", "flexbvp", "solve", str(path), "-o", "out", "--no-plots"],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        env=env,
-        check=False,
-        timeout=1200,
-    )
+    run = solve_in_process(tmp_path, document)
     assert run.returncode == 1, run.stderr
     assert "Traceback" not in run.stderr
     out = tmp_path / "out"
