@@ -81,8 +81,8 @@ __all__ = ["least_path_speed", "solve_on_path"]
 
 #: How a search with ``t_final`` free and limits starts (module docstring): ``"direct"`` (the
 #: direct plan with tf free within the limits, the phases from the guess where it fails) or
-#: ``"guess"`` (the phases from the guess alone); measured by ``benchmarks/bench_min_time.py
-#: --indirect`` (benchmarks/results/min_time.md).
+#: ``"guess"`` (the phases from the guess alone); the two measured against each other by
+#: ``benchmarks/bench_min_time_start.py`` (benchmarks/results/min_time_start.md).
 START = "direct"
 #: A limit binds at a node of the direct plan when its multiplier is above this times the
 #: plan's cost and the node's share of the time (as ``DirectSolution.binding_nodes``).
