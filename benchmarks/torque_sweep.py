@@ -1,11 +1,10 @@
-"""Problem 1's cost against the bound on its joint-1 torque, down to where the search stops.
+"""Problem 1's cost against the bound on its joint-1 torque, down toward the edge at zero.
 
     python benchmarks/torque_sweep.py [OUT] [--workers 1] [--figure docs/figures/torque_sweep.png]
                                       [--no-solve]
 
 Runs ``flexbvp sweep`` on the built-in sweep ``sweep-torque-limit`` (problem 1 with
-``limits.torque[0]`` from a bound its optimum never reaches down to one the search cannot
-reach) into
+``limits.torque[0]`` from a bound its optimum never reaches down to 0.14 % of its peak) into
 ``OUT`` (default ``torque-sweep-results``; a finished folder is not solved again, docs/sweep.md,
 "Resumption"; ``--no-solve``: only read what it holds), then reads every finished point's
 ``summary.json`` and writes:
@@ -13,7 +12,9 @@ reach) into
 - the figure (``--figure``): the cost against the bound, the unconstrained optimum's cost as a
   line (the loosest point, whose limit must be slack), the direct method's optima at 0.8 and 0.6
   of the unconstrained peak (``tests/data/limits_reference.json``) as an independent check, the
-  points that ended without a plan inside the bound marked apart;
+  points that ended without a plan inside the bound marked apart, and the cost of the motion with
+  ``tau_1`` held at zero (``benchmarks/unactuated_motion.py``): the edge of the feasible bounds
+  is at zero (that motion keeps every bound), and the cost no bounded optimum can exceed;
 - ``benchmarks/results/torque_sweep.md``: the table of every point.
 """
 
@@ -35,8 +36,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import matplotlib.ticker  # noqa: E402
 import matplotlib.transforms  # noqa: E402
+from unactuated_motion import unactuated_motion  # noqa: E402
 
-from flexbvp import __version__  # noqa: E402
+from flexbvp import __version__, build, load_example  # noqa: E402
 from flexbvp.examples import example_text  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -94,8 +96,9 @@ def direct_references() -> list[tuple[float, float, str]]:
     return found
 
 
-def draw(points: list[dict], figure_path: Path) -> float:
-    """The figure; returns the unconstrained cost it draws (the loosest point's)."""
+def draw(points: list[dict], figure_path: Path, unactuated) -> float:
+    """The figure; returns the unconstrained cost it draws (the loosest point's).
+    ``unactuated``: the :class:`unactuated_motion.UnactuatedMotion` of joint 1."""
     loosest = points[0]
     if not (loosest["success"] and loosest["peak"] < loosest["bound"]):
         raise SystemExit(f"the loosest point ({loosest['bound']} N m) is not a slack limit")
@@ -105,6 +108,9 @@ def draw(points: list[dict], figure_path: Path) -> float:
     figure, axes = plt.subplots(figsize=(5.6, 3.6), dpi=100)
     axes.axhline(unconstrained, color="0.5", lw=1, ls="--", label="without the limit")
     axes.axvline(loosest["peak"], color="0.8", lw=1, ls=":", label="its peak |tau_1|")
+    axes.axhline(
+        unactuated.cost, color="C1", lw=1, ls="-.", label="tau_1 = 0 throughout (keeps every bound)"
+    )
     axes.plot(
         [p["bound"] for p in solved],
         [p["cost"] for p in solved],
@@ -139,14 +145,14 @@ def draw(points: list[dict], figure_path: Path) -> float:
         )
     axes.set_xscale("log")
     axes.set_yscale("log")
-    ticks = [t for t in (0.5, 1, 2, 5, 10, 20, 50, 100) if t <= 1.5 * points[0]["bound"]]
+    ticks = [t for t in (0.1, 0.2, 0.5, 1, 2, 5, 10, 20, 50, 100) if t <= 1.5 * points[0]["bound"]]
     axes.set_xticks(ticks, [f"{t:g}" for t in ticks])
     axes.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
     axes.set_xlabel("bound on |tau_1| (N m)")
     axes.set_ylabel("cost J1 + u^T R u")
     axes.set_title("problem 1: cost against the joint-1 torque bound", fontsize=10)
     axes.grid(True, which="both", alpha=0.3)
-    axes.legend(fontsize=7, loc="upper right")
+    axes.legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 0.1))
     figure.tight_layout()
     figure_path.parent.mkdir(parents=True, exist_ok=True)
     figure.savefig(figure_path)
@@ -154,7 +160,7 @@ def draw(points: list[dict], figure_path: Path) -> float:
     return unconstrained
 
 
-def write_table(points, unconstrained, command, code, wall, figure_path) -> None:
+def write_table(points, unconstrained, unactuated, command, code, wall, figure_path) -> None:
     when = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     lines = [
         "# Problem 1: cost against the bound on the joint-1 torque",
@@ -173,6 +179,13 @@ def write_table(points, unconstrained, command, code, wall, figure_path) -> None
         f"`{figure_path.relative_to(ROOT) if figure_path.is_relative_to(ROOT) else figure_path}`.",
         "",
         f"Unconstrained optimum (the loosest point, its limit slack): cost {unconstrained:.10g}.",
+        "",
+        "The motion along the path with tau_1 held at zero (`python "
+        "benchmarks/unactuated_motion.py`: the reduced dynamics with the control that makes "
+        "tau_1 vanish, no optimisation) reaches tf, so it keeps every bound: no positive bound "
+        "on joint 1 is too tight, the edge of the feasible bounds is at zero. Its cost, "
+        f"{unactuated.cost:.10g} ({unactuated.cost / unconstrained:.1f} times the unconstrained "
+        "optimum's), is one that no bounded optimum may exceed.",
         "",
         "| point | bound (N m) | converged | cost | cost / unconstrained | peak abs(tau_1) (N m) "
         "| solve (s) | point wall (s) | start | message |",
@@ -212,8 +225,13 @@ def main(argv: list[str] | None = None) -> int:
     command = "python benchmarks/torque_sweep.py " + " ".join(argv or sys.argv[1:])
     code, wall = (None, 0.0) if args.no_solve else run_sweep(args.out.resolve(), args.workers)
     points = read_points(args.out)
-    unconstrained = draw(points, args.figure.resolve())
-    write_table(points, unconstrained, command.strip(), code, wall, args.figure.resolve())
+    unactuated = unactuated_motion(build(load_example("paper-deflection")), joint=0)
+    if not unactuated.exists:
+        raise SystemExit(f"the motion with tau_1 = 0 ends at {unactuated.reached:g} s")
+    unconstrained = draw(points, args.figure.resolve(), unactuated)
+    write_table(
+        points, unconstrained, unactuated, command.strip(), code, wall, args.figure.resolve()
+    )
     print(f"wrote {args.figure} and {RESULTS}")
     return 0
 
