@@ -50,7 +50,10 @@ def csv_rows(rows: np.ndarray) -> str:
 
 
 def save_solution(solution, path: Path) -> None:
-    """The solver's mesh and values: enough to reload the trajectory or warm-start a solve."""
+    """The solver's mesh and values: enough to reload the trajectory or warm-start a solve;
+    and ``u``, the controls at the nodes, of a plan whose controls are its own (a direct plan,
+    :mod:`flexbvp.direct_plan`)."""
+    given = {} if solution.control_nodes is None else {"u": solution.control_nodes}
     np.savez_compressed(
         path,
         t=solution.mesh,
@@ -59,6 +62,7 @@ def save_solution(solution, path: Path) -> None:
         R_scale=solution.R_scale,
         method=solution.stats.method,
         state_size=solution.layout.N,
+        **given,
     )
 
 

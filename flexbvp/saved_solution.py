@@ -8,6 +8,11 @@ spline through ``y`` and ``f(t, y)`` at the nodes (Kierzenka and Shampine's Loba
 SciPy's ``solve_bvp``), so :func:`collocation_interpolant` rebuilds it to round-off, and every
 quantity of :meth:`Solution.evaluate` follows from it as it did in the solve.
 
+A direct method's plan (``summary.json["limits"]["plan"]["kind"]`` ending in ``-direct``: the
+least-violating plan where the indirect solve failed) has its own controls, saved as ``u`` in
+``solution.npz``: it is rebuilt by :func:`flexbvp.direct_plan.direct_plan_solution` from the
+saved states, costate estimates and controls, not through a control law.
+
 ``flexbvp export`` and ``flexbvp plot`` read folders through :func:`load_solution`.
 """
 
@@ -23,6 +28,7 @@ from scipy.interpolate import CubicHermiteSpline
 
 from .config import load_problem
 from .config.schema import Limits
+from .diagnostics import STATUS_LIMITS
 from .exceptions import ConfigError
 from .rundata import read_solution_mesh, read_summary
 from .solution import Solution, SolverStats
@@ -52,6 +58,28 @@ def _checked_folder(folder: Path) -> None:
 def _saved_R_scale(path: Path) -> float:
     with open(path, "rb") as stream, np.load(stream, allow_pickle=False) as data:
         return float(data["R_scale"]) if "R_scale" in data.files else 1.0
+
+
+def _saved_controls(path: Path, shape: tuple[int, int]) -> np.ndarray:
+    """The controls ``u`` at the nodes that a direct plan's ``solution.npz`` holds."""
+    with open(path, "rb") as stream, np.load(stream, allow_pickle=False) as data:
+        u = np.array(data["u"], dtype=float) if "u" in data.files else None
+    if u is None or u.shape != shape:
+        found = "no u" if u is None else f"u of shape {u.shape}"
+        raise ConfigError(
+            [f"{path}: a direct plan's solution.npz needs its controls u of shape {shape} "
+             f"(found {found})"]
+        )  # fmt: skip
+    return u
+
+
+def _direct_plan(summary: dict) -> dict | None:
+    """``summary.json["limits"]["plan"]`` when the plan written is a direct method's."""
+    limits = summary.get("limits")
+    plan = limits.get("plan") if isinstance(limits, dict) else None
+    if isinstance(plan, dict) and str(plan.get("kind", "")).endswith("-direct"):
+        return plan
+    return None
 
 
 def _second_order(saved: dict | None) -> JacobiCheck | None:
@@ -117,6 +145,9 @@ def load_solution(
     summary = read_summary(folder / "summary.json")
     t, y = read_solution_mesh(folder / "solution.npz")
     problem = load_problem(folder / "config.resolved.yaml")
+    plan = _direct_plan(summary)
+    if plan is not None:
+        return _direct_plan_solution(folder, summary, problem, plan, t, y, progress)
     smoothing = _smoothing(summary)
     planning, caveat = _planning(problem, smoothing, progress)
     if problem.task.path_parameter == "s":
@@ -162,6 +193,35 @@ def load_solution(
         solution.free_time = dict(summary["t_final_search"])
     if caveat:
         solution.extra_warnings.append(caveat)
+    return solution
+
+
+def _direct_plan_solution(folder: Path, summary, problem, plan, t, y, progress) -> Solution:
+    """A direct plan's :class:`Solution` (module docstring), from its saved nodes."""
+    from .direct_plan import direct_plan_solution
+    from .planner import build
+
+    planning = build(problem, progress)
+    N = planning.ocp.layout.N
+    if y.shape[0] != 2 * N or not np.isclose(t[-1], planning.ocp.t_final) or t[0] != 0.0:
+        raise ConfigError(
+            [f"{folder / 'solution.npz'}: does not fit config.resolved.yaml (y has "
+             f"{y.shape[0]} rows on [{t[0]:g}, {t[-1]:g}] s; the problem has {2 * N} on "
+             f"[0, {planning.ocp.t_final:g}] s)"]
+        )  # fmt: skip
+    u = _saved_controls(folder / "solution.npz", (planning.ocp.layout.controls, t.size))
+    solution = direct_plan_solution(
+        planning,
+        t,
+        y[:N],
+        u,
+        y[N:],
+        stats=_stats(summary),
+        success=bool(summary.get("success", False)),
+        status=STATUS_LIMITS,
+        message=str(summary.get("message", "")),
+    )
+    solution.smoothing = {"plan": dict(plan)}  # as the solve recorded it
     return solution
 
 

@@ -77,6 +77,10 @@ class Solution:
         Jacobi's check already made on this trajectory (not made again).
     notes : sequence of str
         What the search has to say about the result (listed first among the warnings).
+    control_nodes : ndarray, shape (nu, m), optional
+        The controls at the mesh nodes when they are the plan's own (a direct method's plan,
+        :mod:`flexbvp.direct_plan`, whose ``ocp`` gives them), not the control law's along the
+        costates; an output folder saves them to rebuild the plan.
 
     The constructor diagnoses the result (:func:`flexbvp.diagnostics.diagnose`). A result whose
     tip is off the path by more than the tracking bound is not a success, whatever the solver
@@ -114,6 +118,7 @@ class Solution:
         extremals: list[dict] | None = None,
         second_order: JacobiCheck | None = None,
         notes=(),
+        control_nodes: np.ndarray | None = None,
     ):
         self.problem = planning.problem
         self.ocp = planning.ocp
@@ -129,6 +134,7 @@ class Solution:
         self.mesh = np.asarray(bvp_solution.t)
         self.y_mesh = np.asarray(bvp_solution.y)
         self._sol = bvp_solution.sol
+        self.control_nodes = None if control_nodes is None else np.asarray(control_nodes)
         self.t_final = float(planning.ocp.t_final)
         self.extra_warnings: list[str] = []
         # a problem with limits: what the smoothing of its barriers did (flexbvp.search.limited)

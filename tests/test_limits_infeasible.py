@@ -1,6 +1,6 @@
-"""A limit no plan can keep, through the command line: exit 1, a message naming the limit, the
-least-violating plan sought, and, where it cannot be found, the plan at the tightest limits
-reached written with its violation in summary.json.
+"""A limit no plan can keep, through the command line: exit 1, a message naming the limit, and
+the least-violating plan written: here, where the indirect solve from it fails, the direct
+method's plan itself, with its own controls.
 
 Problem 1's tip follows x = 2 cos t, so at t = 1 s it moves at |x'| = 2 sin 1 = 1.68 m/s, and at
 t = pi/2 at 2 m/s. The rigid tip (the paper's task point) is x = L1 cos th1 + L2 cos(th1 + th2),
@@ -15,18 +15,24 @@ import json
 import math
 import re
 
+import numpy as np
+import pytest
 import yaml
-from cli_helpers import solve_in_process
+from cli_helpers import run, solve_in_process
 
 from flexbvp.examples import example_text
+from flexbvp.saved_solution import load_solution
+
+#: The least joint-1 rate of a plan that keeps |th2'| <= 0.01 (module docstring).
+JOINT_1_LEAST = (2.0 - 4 * 0.01) / 6.0
 
 
 def test_joint_rates_too_low_for_the_path_end_in_exit_1_with_the_plan_written(tmp_path):
     document = yaml.safe_load(example_text("paper-deflection"))
     document["limits"] = {"joint_velocity": [0.01, 0.01]}
-    run = solve_in_process(tmp_path, document)
-    assert run.returncode == 1, run.stderr
-    assert "Traceback" not in run.stderr
+    process = solve_in_process(tmp_path, document)
+    assert process.returncode == 1, process.stderr
+    assert "Traceback" not in process.stderr
     out = tmp_path / "out"
     assert {"summary.json", "trajectory.csv", "solution.npz", "report.md"} <= {
         p.name for p in out.iterdir()
@@ -34,30 +40,54 @@ def test_joint_rates_too_low_for_the_path_end_in_exit_1_with_the_plan_written(tm
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
     assert summary["success"] is False
     message = summary["message"]
-    assert message.startswith("the limits could not be moved to the asked values")
-    for label in ("limits.joint_velocity.0", "limits.joint_velocity.1"):
-        assert label in message and label in run.stderr
-    # the warning on the terminal is the whole message, the plan's violation included
-    assert f"warning: the solver did not converge: {message}" in run.stderr
-    # the plan kept says how far it leaves each limit, and summary.json has the same figures
-    assert "the plan kept, at the tightest limits reached, leaves limits.joint_velocity.0 by" in (
-        message
-    )
+    # the warning on the terminal is the whole message
+    assert f"warning: the solver did not converge: {message}" in process.stderr
     items = summary["limits"]["items"]
     assert [item["kind"] for item in items] == ["joint_velocity", "joint_velocity"]
     # by the bound above, some joint rate must exceed 1.68 / 10 m = 0.168 rad/s somewhere
     assert max(item["violation"] for item in items) >= 0.168 - 0.01
-    # the least-violating plan was sought: its direct plan keeps the joint-2 rate and needs at
-    # least the closed-form joint-1 rate; the indirect solve at those limits, whose plan rides
-    # the joint-2 bound from start to end, does not converge, and the message says so
+    # the least-violating plan: the direct plan keeps the joint-2 rate and needs at least the
+    # closed-form joint-1 rate; the indirect solve at those limits, whose plan rides the joint-2
+    # bound from start to end, does not converge, so the plan written is the direct one itself
     found = re.search(
         r"limits\.joint_velocity\.0: asked at most 0\.01 rad/s, the least-violating plan "
         r"reaches ([0-9.e+-]+) rad/s",
-        run.stderr,
+        message,
     )
-    assert found is not None, run.stderr
-    assert "limits.joint_velocity.1: asked" not in run.stderr
-    assert float(found.group(1)) >= (2.0 * math.sin(1.57) - 4 * 0.01) / 6.0
-    assert "no least-violating plan was found (" in message
-    assert message.endswith("so the plan written is the one at the tightest limits reached")
-    assert summary["limits"]["plan"]["kind"] == "tightest-reached"
+    assert found is not None, message
+    assert "limits.joint_velocity.1: asked" not in process.stderr
+    reached = float(found.group(1))
+    assert JOINT_1_LEAST <= reached <= 1.02 * JOINT_1_LEAST
+    assert message.startswith("the limits cannot be met: limits.joint_velocity.0: asked")
+    assert "the plan written is the direct method's least-violating plan on 201 nodes" in message
+    plan = summary["limits"]["plan"]
+    assert plan["kind"] == "least-violating-direct" and plan["nodes"] == 201
+    assert [(s["limit"], s["side"]) for s in plan["left"]] == [("limits.joint_velocity.0", "upper")]
+    assert plan["left"][0]["reached"] == pytest.approx(reached, rel=1e-5)
+    # Jacobi's check claims nothing about a plan that is not an extremal
+    assert summary["second_order"]["checked"] is False
+    assert "not applicable" in summary["second_order"]["unavailable"]
+    # the plan written keeps the joint-2 rate at every node of solution.npz (between them the
+    # trapezoidal plan is interpolated, and summary.json says how far it goes) and needs about
+    # the closed-form joint-1 rate
+    with np.load(out / "solution.npz") as saved:
+        t, nodes = saved["t"], saved["y"]
+    assert t.size == 201
+    rates = nodes[[2, 3]]  # x = [theta_1, theta_2, theta_dot_1, theta_dot_2, phi, phi_dot]
+    assert np.max(np.abs(rates[1])) <= 0.01 * (1 + 1e-4)
+    assert JOINT_1_LEAST <= np.max(np.abs(rates[0])) <= 1.02 * JOINT_1_LEAST
+    (rate_2,) = [item for item in items if item["name"] == "theta_dot_2"]
+    assert rate_2["violation_at_nodes"] <= 1e-4 * 0.01
+    table = np.genfromtxt(out / "trajectory.csv", delimiter=",", names=True)
+    assert summary["tracking"]["off_path"] is False
+    assert summary["tracking"]["max_error"] <= summary["tracking"]["bound"]
+    assert all(math.isfinite(summary["cost"][key]) for key in ("total", "state", "control"))
+    # the folder reloads to the same controls and torques, and draws
+    solution = load_solution(out)
+    np.testing.assert_allclose(solution.evaluate(t)["theta_dot"], rates, rtol=0, atol=1e-12)
+    again = solution.evaluate(table["t"])
+    np.testing.assert_allclose(again["u"][0], table["u_1"], rtol=1e-9, atol=1e-9)
+    for i in (1, 2):
+        np.testing.assert_allclose(again["tau"][i - 1], table[f"tau_{i}"], rtol=1e-9, atol=1e-9)
+    code, _, err = run(["plot", str(out)])
+    assert code == 0, err

@@ -19,15 +19,21 @@ start of three more solves, the first two here:
    penalty ``rho w_i`` instead);
 3. (in :mod:`flexbvp.search.limited`) the limited indirect problem at the relaxed limits from
    that plan, its smoothing driven to the end: a converged constrained extremal at the
-   least-violating limits.
+   least-violating limits. Where it fails, the plan written is step 2's direct plan itself,
+   with its own controls (:mod:`flexbvp.direct_plan`).
 
 Where the elastic plan keeps every asked limit, nothing is relaxed: the search had failed, not
 the limits, and step 3 solves the asked problem.
+
+The two direct solves keep to the search's deadline (``solver.time_limit``): a solve still
+running when it passes is stopped at its next iteration (:class:`PastDeadline`), and the search
+answers with the plan it has.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,21 +96,33 @@ class Relaxation:
     def any(self) -> bool:
         return bool(self.left)
 
-    def describe(self, units: dict[str, str]) -> str:
+    def reached(self, values: dict[LimitItem, np.ndarray]) -> dict[LimitItem, float]:
+        """What a plan whose limited quantities are ``values`` (keyed by the asked items, as
+        :meth:`of_plan` takes them) reaches on each side left: its peak beyond the bound."""
+        out = {}
+        for left in self.left:
+            extreme = np.max if left.side == "upper" else np.min
+            out[(left.item, left.side)] = float(extreme(values[left.item]))
+        return out
+
+    def describe(self, units: dict[str, str], reached: dict | None = None) -> str:
         """``limits.torque.0: asked at most 0.1 N m, the least-violating plan reaches 0.29 N
-        m`` for every side left, ``; ``-separated (``units``: a kind's unit)."""
+        m`` for every side left, ``; ``-separated (``units``: a kind's unit); what the plan
+        reaches is the relaxed bound, or ``reached[(item, side)]`` (:meth:`reached`)."""
         parts = []
         for left in self.left:
             unit = units.get(left.item.kind, "")
             word = "at most" if left.side == "upper" else "at least"
+            value = left.relaxed if reached is None else reached[(left.item, left.side)]
             parts.append(
                 f"{left.item.label}: asked {word} {left.asked:.6g} {unit}, the least-violating "
-                f"plan reaches {left.relaxed:.6g} {unit}".replace("  ", " ")
+                f"plan reaches {value:.6g} {unit}".replace("  ", " ")
             )
         return "; ".join(parts)
 
-    def record(self, sense: str = "l1") -> dict:
-        """``summary.json["limits"]["plan"]`` of a plan at these limits (docs/outputs.md)."""
+    def record(self, sense: str = "l1", reached: dict | None = None) -> dict:
+        """``summary.json["limits"]["plan"]`` of a plan at these limits (docs/outputs.md);
+        ``reached`` as for :meth:`describe`."""
 
         def sides(items):
             return {
@@ -118,7 +136,12 @@ class Relaxation:
             "asked_limits": sides(self.asked),
             "relaxed_limits": sides(self.relaxed),
             "left": [
-                {"limit": s.item.label, "side": s.side, "asked": s.asked, "reached": s.relaxed}
+                {
+                    "limit": s.item.label,
+                    "side": s.side,
+                    "asked": s.asked,
+                    "reached": s.relaxed if reached is None else reached[(s.item, s.side)],
+                }
                 for s in self.left
             ],
         }
@@ -134,26 +157,61 @@ class ElasticOutcome:
     cost: float = np.nan  # the elastic plan's cost (without the penalty)
 
 
-def elastic_plan(ocp, items, start, intervals: int) -> ElasticOutcome:
+class PastDeadline(RuntimeError):
+    """A direct solve of the least-violating path was stopped: the search's deadline passed."""
+
+
+def deadline_watch(deadline: float | None):
+    """A ``progress`` callback for :func:`flexbvp.direct.solve_direct` that stops the solve
+    (raises :class:`PastDeadline`) at the first iteration past ``deadline`` (a
+    :func:`time.perf_counter` time; None: never). The solver's own loop has no deadline; its
+    progress report, made every iteration, is where it can be stopped."""
+
+    def watch(message: str) -> None:
+        if deadline is not None and time.perf_counter() > deadline:
+            raise PastDeadline("solver.time_limit was reached")
+
+    return watch
+
+
+def elastic_plan(
+    ocp, items, start, intervals: int, deadline: float | None = None
+) -> ElasticOutcome:
     """Steps 1 and 2 of the module docstring on the limited problem ``ocp``, from the plan
     ``start`` (a :class:`flexbvp.solution.Solution` of the arm), on a uniform mesh of
-    ``intervals``."""
+    ``intervals``; each solve stopped where it runs past ``deadline`` (a
+    :func:`time.perf_counter` time), the outcome's ``failure`` then saying so."""
     t = uniform_mesh(ocp.t_final, intervals)
     x = start.y(t)[: ocp.layout.N]
-    elastic = solve_direct(
-        ocp,
-        t,
-        x,
-        start.evaluate(t)["u"],
-        limits=items,
-        elastic=ELASTIC_PENALTY,
-        max_iterations=ELASTIC_ITERATIONS,
-    )
+    watch = deadline_watch(deadline)
+    try:
+        elastic = solve_direct(
+            ocp,
+            t,
+            x,
+            start.evaluate(t)["u"],
+            limits=items,
+            elastic=ELASTIC_PENALTY,
+            max_iterations=ELASTIC_ITERATIONS,
+            progress=watch,
+        )
+    except PastDeadline as stop:
+        return ElasticOutcome(None, None, f"the elastic direct method was stopped: {stop}")
     if not elastic.success:
         return ElasticOutcome(None, None, f"the elastic direct method: {elastic.message}")
     z = elastic.transcription.pack(elastic.x, elastic.u)
     relaxation = Relaxation.of_plan(items, elastic.limits.limit_values(z))
-    direct = solve_direct(ocp, t, elastic.x, elastic.u, limits=relaxation.relaxed)
+    try:
+        direct = solve_direct(
+            ocp, t, elastic.x, elastic.u, limits=relaxation.relaxed, progress=watch
+        )
+    except PastDeadline as stop:
+        return ElasticOutcome(
+            relaxation,
+            None,
+            f"the direct method at the relaxed limits was stopped: {stop}",
+            elastic.cost,
+        )
     if not direct.success:
         return ElasticOutcome(
             relaxation,

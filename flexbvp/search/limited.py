@@ -42,6 +42,7 @@ from ..config.paths import field_path
 from ..config.schema import Limits
 from ..diagnostics import STATUS_LIMITS
 from ..direct import solve_direct, uniform_mesh
+from ..direct_plan import direct_plan_solution
 from ..events import Note, Sink, emit, note_sink
 from ..limits.activity import KIND_UNITS
 from ..ocp.costs import integrate_on_mesh
@@ -321,7 +322,9 @@ class _LimitedPath:
         """The limited problem at the least-violating limits (:mod:`.least_violation`), from
         the plan ``tightest`` at the tightest limits reached: ``(solution, None)``, or ``(None,
         why not)``."""
-        outcome = elastic_plan(self.planning.ocp, self.items, tightest, DIRECT_INTERVALS)
+        outcome = elastic_plan(
+            self.planning.ocp, self.items, tightest, DIRECT_INTERVALS, self.settings.deadline
+        )
         if outcome.failure is not None:
             return None, outcome.failure
         relaxation = outcome.relaxation
@@ -336,10 +339,11 @@ class _LimitedPath:
         path.steps = list(self.steps)
         moved = path.from_direct(outcome.direct)
         if not (moved.success and moved.parameter == 1.0):
-            return None, f"the limited problem at the relaxed limits did not converge; {found}"
+            why = f"the limited problem at the relaxed limits did not converge: {moved.message}"
+            return self._direct_plan(outcome, path.steps, why), None
         solution = _checked(relaxation.relaxed, path.smooth(moved.solution))
         if not solution.success:
-            return None, f"at the relaxed limits, {solution.message}; {found}"
+            return self._direct_plan(outcome, path.steps, solution.message), None
         solution.smoothing["plan"] = relaxation.record()
         if relaxation.any:
             failed(
@@ -348,6 +352,70 @@ class _LimitedPath:
                 "is the optimum at those least-violating limits",
             )
         return solution, None
+
+    def _direct_plan(self, outcome, steps, why: str) -> Solution:
+        """The direct plan of the least-violating path (step 2 of :mod:`.least_violation`) as
+        the answer, with its own controls (:mod:`flexbvp.direct_plan`), when the indirect solve
+        from it (step 3) failed for the reason ``why``: a failure (:data:`STATUS_LIMITS`) whose
+        message names each side left, the asked bound and what the plan reaches, or, where the
+        plan keeps every asked limit, the direct optimum within them (a failure too: not a
+        constrained extremal, and on the direct method's mesh)."""
+        direct, relaxation = outcome.direct, outcome.relaxation
+        z = direct.transcription.pack(direct.x, direct.u)
+        values = {  # the relaxed items' values, keyed by the asked ones
+            asked: value
+            for asked, value in zip(
+                relaxation.asked, direct.limits.limit_values(z).values(), strict=True
+            )
+        }
+        reached = relaxation.reached(values)
+        stats = SolverStats(
+            method="direct",
+            time_s=time.perf_counter() - self.began,
+            nodes=int(direct.t.size),
+            iterations=int(direct.iterations),
+            max_residual=float("nan"),
+            continuation_steps=len(steps),
+            steps=[_step_dict(phase, step) for phase, step in steps],
+        )
+        where = (
+            f"the direct method's least-violating plan on {direct.t.size} nodes, with its own "
+            f"controls ({why} from it)"
+        )
+        if relaxation.any:
+            message = (
+                f"the limits cannot be met: {relaxation.describe(KIND_UNITS, reached)}; the plan "
+                f"written is {where}"
+            )
+        else:
+            message = (
+                "the limited indirect search did not converge; the plan written is the direct "
+                f"method's optimum within the limits on {direct.t.size} nodes, with its own "
+                f"controls ({why} from it)"
+            )
+        solution = direct_plan_solution(
+            self.planning,
+            direct.t,
+            direct.x,
+            direct.u,
+            direct.costates(),
+            stats=stats,
+            success=False,
+            status=STATUS_LIMITS,
+            message=message,
+        )
+        kind = "least-violating" if relaxation.any else "asked"
+        # no smoothing made this plan: the record holds only which plan it is
+        solution.smoothing = {
+            "plan": {
+                **relaxation.record(reached=reached),
+                "kind": f"{kind}-direct",
+                "nodes": int(direct.t.size),
+                "direct_cost": float(direct.cost),
+                "indirect_failure": why,
+            }
+        }
+        return solution
 
     def _tightest_reached(self, moved) -> Solution:
         """The plan the move stopped at, a failure that says how far it is from the asked
