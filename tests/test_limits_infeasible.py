@@ -59,9 +59,12 @@ def test_joint_rates_too_low_for_the_path_end_in_exit_1_with_the_plan_written(tm
     reached = float(found.group(1))
     assert JOINT_1_LEAST <= reached <= 1.02 * JOINT_1_LEAST
     assert message.startswith("the limits cannot be met: limits.joint_velocity.0: asked")
-    assert "the plan written is the direct method's least-violating plan on 201 nodes" in message
     plan = summary["limits"]["plan"]
-    assert plan["kind"] == "least-violating-direct" and plan["nodes"] == 201
+    assert plan["kind"] == "least-violating-direct"
+    assert (
+        f"the plan written is the direct method's least-violating plan on {plan['nodes']} nodes, "
+        "with its own controls" in message
+    )
     assert [(s["limit"], s["side"]) for s in plan["left"]] == [("limits.joint_velocity.0", "upper")]
     assert plan["left"][0]["reached"] == pytest.approx(reached, rel=1e-5)
     # Jacobi's check claims nothing about a plan that is not an extremal
@@ -72,7 +75,7 @@ def test_joint_rates_too_low_for_the_path_end_in_exit_1_with_the_plan_written(tm
     # the closed-form joint-1 rate
     with np.load(out / "solution.npz") as saved:
         t, nodes = saved["t"], saved["y"]
-    assert t.size == 201
+    assert t.size == plan["nodes"]
     rates = nodes[[2, 3]]  # x = [theta_1, theta_2, theta_dot_1, theta_dot_2, phi, phi_dot]
     assert np.max(np.abs(rates[1])) <= 0.01 * (1 + 1e-4)
     assert JOINT_1_LEAST <= np.max(np.abs(rates[0])) <= 1.02 * JOINT_1_LEAST

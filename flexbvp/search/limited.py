@@ -53,7 +53,7 @@ from ..solution import Solution, SolverStats
 from ..solvers.continuation import continuation
 from ..solvers.smoothing import SmoothingSchedule, smooth_out
 from .homotopy import HOMOTOPY_POLICY
-from .least_violation import elastic_plan
+from .least_violation import PastDeadline, deadline_watch, elastic_plan
 
 #: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
 #: optimum's cost per second), and where the smoothing ends. Measured on problem 1
@@ -72,6 +72,11 @@ START = "direct"
 #: solves: the unconstrained optimum's own mesh, refined to the tolerance, is far finer and
 #: dearer).
 DIRECT_INTERVALS = 200
+#: The direct plan written where the indirect solve from it fails (:meth:`_LimitedPath.
+#: _direct_plan`) is solved again on meshes of twice as many intervals, up to this many, until
+#: its tip is within the tracking bound: the trapezoidal plan leaves the path by ``O(h^2)`` (the
+#: task enters through the accelerations only), a quarter at each doubling.
+DIRECT_PLAN_MAX_INTERVALS = 3200
 #: How far a state limit may be left, in parts of its size (the interpolant between the
 #: nodes, the penalty's last digits): a plan beyond it is a failure.
 STATE_TOLERANCE = 1e-4
@@ -359,8 +364,48 @@ class _LimitedPath:
         from it (step 3) failed for the reason ``why``: a failure (:data:`STATUS_LIMITS`) whose
         message names each side left, the asked bound and what the plan reaches, or, where the
         plan keeps every asked limit, the direct optimum within them (a failure too: not a
-        constrained extremal, and on the direct method's mesh)."""
+        constrained extremal). The plan is refined (:data:`DIRECT_PLAN_MAX_INTERVALS`) until its
+        tip follows the path within the tracking bound, each solve kept to the deadline."""
         direct, relaxation = outcome.direct, outcome.relaxation
+        solution = self._direct_solution(direct, relaxation, steps, why)
+        refined = ""
+        while solution.diagnostics.tracking.off_path:
+            intervals = 2 * (direct.t.size - 1)
+            if intervals > DIRECT_PLAN_MAX_INTERVALS:
+                refined = f"; not refined beyond {direct.t.size - 1} intervals"
+                break
+            t = uniform_mesh(direct.t[-1], intervals)
+            x, u = (
+                np.array([np.interp(t, direct.t, row) for row in v]) for v in (direct.x, direct.u)
+            )
+            try:
+                finer = solve_direct(
+                    self.planning.ocp,
+                    t,
+                    x,
+                    u,
+                    limits=relaxation.relaxed,
+                    progress=deadline_watch(self.settings.deadline),
+                )
+            except PastDeadline as stop:
+                refined = f"; its refinement was stopped ({stop})"
+                break
+            if not finer.success:
+                refined = f"; its refinement on {t.size} nodes failed ({finer.message})"
+                break
+            emit(
+                self.events,
+                Note(f"limits: the direct plan on {t.size} nodes, cost {finer.cost:.8g}"),
+            )
+            direct = finer
+            solution = self._direct_solution(direct, relaxation, steps, why)
+        if refined:
+            failed(solution, solution.message + refined)
+        return solution
+
+    def _direct_solution(self, direct, relaxation, steps, why: str) -> Solution:
+        """The :class:`Solution` of the direct plan ``direct`` at the ``relaxation``'s limits
+        (:meth:`_direct_plan`)."""
         z = direct.transcription.pack(direct.x, direct.u)
         values = {  # the relaxed items' values, keyed by the asked ones
             asked: value
@@ -378,20 +423,16 @@ class _LimitedPath:
             continuation_steps=len(steps),
             steps=[_step_dict(phase, step) for phase, step in steps],
         )
-        where = (
-            f"the direct method's least-violating plan on {direct.t.size} nodes, with its own "
-            f"controls ({why} from it)"
-        )
+        where = f"on {direct.t.size} nodes, with its own controls ({why} from it)"
         if relaxation.any:
             message = (
                 f"the limits cannot be met: {relaxation.describe(KIND_UNITS, reached)}; the plan "
-                f"written is {where}"
+                f"written is the direct method's least-violating plan {where}"
             )
         else:
             message = (
                 "the limited indirect search did not converge; the plan written is the direct "
-                f"method's optimum within the limits on {direct.t.size} nodes, with its own "
-                f"controls ({why} from it)"
+                f"method's optimum within the limits {where}"
             )
         solution = direct_plan_solution(
             self.planning,
