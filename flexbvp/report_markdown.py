@@ -285,13 +285,38 @@ def _limits_section(solution) -> list[str]:
         "solution's interpolant between mesh nodes (summary.json, `limits`).",
         "",
     ]
-    lines += _smoothing_lines(getattr(solution, "smoothing", None))
+    smoothing = getattr(solution, "smoothing", None)
+    lines += _smoothing_lines(smoothing)
+    lines += _plan_lines((smoothing or {}).get("plan"))
     return lines
 
 
+#: What the plan written is, by ``summary.json["limits"]["plan"]["kind"]`` (docs/outputs.md).
+_PLAN_KINDS = {
+    "least-violating": "the optimum at the least-violating limits (a constrained extremal)",
+    "asked": "the optimum at the asked limits, found from the direct method's plan within them",
+    "tightest-reached": "the plan at the tightest limits the continuation reached",
+    "least-violating-direct": "the direct method's least-violating plan, with its own controls "
+    "(not a constrained extremal: the indirect solve from it did not converge)",
+    "asked-direct": "the direct method's plan within the asked limits, with its own controls "
+    "(not a constrained extremal: the indirect solve from it did not converge)",
+}
+
+
+def _plan_lines(plan) -> list[str]:
+    """Which plan a solve that could not reach the asked limits by its continuation wrote."""
+    if not isinstance(plan, dict):
+        return []
+    kind = str(plan.get("kind"))
+    text = f"Plan written: {_PLAN_KINDS.get(kind, kind)}"
+    if plan.get("nodes"):
+        text += f", on {plan['nodes']} nodes of the trapezoidal transcription"
+    return [text + ".", ""]
+
+
 def _smoothing_lines(smoothing) -> list[str]:
-    """The smoothing of the limits by the solve, when it had one."""
-    if not smoothing:
+    """The smoothing of the limits by the solve, when it had one (a direct plan had none)."""
+    if not smoothing or "parameter" not in smoothing:
         return []
     reached, target = smoothing.get("reached"), smoothing.get("target")
     text = (

@@ -344,11 +344,12 @@ class _LimitedPath:
         path.steps = list(self.steps)
         moved = path.from_direct(outcome.direct)
         if not (moved.success and moved.parameter == 1.0):
-            why = f"the limited problem at the relaxed limits did not converge: {moved.message}"
+            why = f"the limited indirect problem at those limits did not converge: {moved.message}"
             return self._direct_plan(outcome, path.steps, why), None
         solution = _checked(relaxation.relaxed, path.smooth(moved.solution))
         if not solution.success:
-            return self._direct_plan(outcome, path.steps, solution.message), None
+            why = f"the limited indirect problem at those limits: {solution.message}"
+            return self._direct_plan(outcome, path.steps, why), None
         solution.smoothing["plan"] = relaxation.record()
         if relaxation.any:
             failed(
@@ -423,7 +424,7 @@ class _LimitedPath:
             continuation_steps=len(steps),
             steps=[_step_dict(phase, step) for phase, step in steps],
         )
-        where = f"on {direct.t.size} nodes, with its own controls ({why} from it)"
+        where = f"on {direct.t.size} nodes, with its own controls ({why})"
         if relaxation.any:
             message = (
                 f"the limits cannot be met: {relaxation.describe(KIND_UNITS, reached)}; the plan "
