@@ -106,6 +106,9 @@ class Solution:
     diagnostics : flexbvp.diagnostics.Diagnostics
     extra_warnings : list of str
         Warnings a later stage of the search adds to a finished result (listed last).
+    control_nodes : ndarray, shape (nu, m), or None
+        A direct plan's own controls at the mesh nodes (the parameter above); None for an
+        extremal, whose controls come from the costates.
     """
 
     def __init__(

@@ -408,12 +408,9 @@ class _LimitedPath:
         """The :class:`Solution` of the direct plan ``direct`` at the ``relaxation``'s limits
         (:meth:`_direct_plan`)."""
         z = direct.transcription.pack(direct.x, direct.u)
-        values = {  # the relaxed items' values, keyed by the asked ones
-            asked: value
-            for asked, value in zip(
-                relaxation.asked, direct.limits.limit_values(z).values(), strict=True
-            )
-        }
+        by_label = {item.label: v for item, v in direct.limits.limit_values(z).items()}
+        # the relaxed items' values, keyed by the asked ones
+        values = {asked: by_label[asked.label] for asked in relaxation.asked}
         reached = relaxation.reached(values)
         stats = SolverStats(
             method="direct",
