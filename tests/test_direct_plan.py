@@ -125,3 +125,22 @@ def test_the_least_violating_direct_solves_stop_at_the_deadline(plan):
     assert outcome.failure == (
         "the elastic direct method was stopped: solver.time_limit was reached"
     )
+
+
+def test_a_saved_direct_plan_reloads_from_its_own_controls(plan, tmp_path):
+    from flexbvp.report import write_files
+    from flexbvp.saved_solution import load_solution
+
+    _, direct, solution = plan
+    solution.smoothing = {"plan": {"kind": "asked-direct", "nodes": int(direct.t.size)}}
+    write_files(solution, tmp_path)
+    with np.load(tmp_path / "solution.npz") as saved:
+        np.testing.assert_array_equal(saved["u"], direct.u)
+    again = load_solution(tmp_path)
+    times = np.linspace(0.0, direct.t[-1], 997)  # between the nodes too
+    first, second = solution.evaluate(times), again.evaluate(times)
+    for name in ("u", "theta", "theta_dot", "phi", "tau", "tracking_error"):
+        np.testing.assert_allclose(second[name], first[name], rtol=1e-12, atol=1e-12)
+    assert again.smoothing["plan"]["kind"] == "asked-direct"
+    assert not again.second_order.checked
+    assert again.cost["total"] == pytest.approx(solution.cost["total"], rel=1e-12)

@@ -27,7 +27,10 @@ the design"). The path:
 A continuation that stopped short (the limits not reached, or ``eps`` not driven to its
 target), or a plan that leaves a limit, is a failure: the result is the last plan solved (at
 the tightest limits, or the smallest ``eps``, reached), with
-:data:`~flexbvp.diagnostics.STATUS_LIMITS` and a message naming the limits.
+:data:`~flexbvp.diagnostics.STATUS_LIMITS` and a message naming the limits. Where the limits
+were not reached, the least-violating plan (:mod:`.least_violation`) takes its place when it
+is found: the constrained extremal at the least-violating limits, or, where the indirect solve
+from it fails, the direct method's plan itself (:mod:`flexbvp.direct_plan`).
 """
 
 from __future__ import annotations
@@ -325,8 +328,9 @@ class _LimitedPath:
 
     def least_violating(self, tightest: Solution) -> tuple[Solution | None, str | None]:
         """The limited problem at the least-violating limits (:mod:`.least_violation`), from
-        the plan ``tightest`` at the tightest limits reached: ``(solution, None)``, or ``(None,
-        why not)``."""
+        the plan ``tightest`` at the tightest limits reached: ``(solution, None)``, the solution
+        being the direct plan itself (:meth:`_direct_plan`) where the indirect solve from it
+        fails; or ``(None, why not)`` where no direct plan was found."""
         outcome = elastic_plan(
             self.planning.ocp, self.items, tightest, DIRECT_INTERVALS, self.settings.deadline
         )
