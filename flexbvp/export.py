@@ -211,6 +211,9 @@ def accuracy(solution, times: np.ndarray) -> dict:
         "interpolant": (
             "the cubic Hermite spline through y = [x; lambda] and f(t, y) at the solver's "
             f"{mesh.size} mesh nodes (collocation's own interpolant)"
+            if solution.control_nodes is None  # a direct plan's (flexbvp.direct_plan)
+            else "the cubic Hermite spline through x and f(t, x, u) at the direct plan's "
+            f"{mesh.size} nodes, u linear between them (the trapezoidal transcription's)"
         ),
         "solver_method": stats.method,
         "solver_tol": float(solution.problem.solver.tol),

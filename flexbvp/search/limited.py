@@ -27,10 +27,8 @@ the design"). The path:
 A continuation that stopped short (the limits not reached, or ``eps`` not driven to its
 target), or a plan that leaves a limit, is a failure: the result is the last plan solved (at
 the tightest limits, or the smallest ``eps``, reached), with
-:data:`~flexbvp.diagnostics.STATUS_LIMITS` and a message naming the limits. Where the limits
-were not reached, the least-violating plan (:mod:`.least_violation`) takes its place when it
-is found: the constrained extremal at the least-violating limits, or, where the indirect solve
-from it fails, the direct method's plan itself (:mod:`flexbvp.direct_plan`).
+:data:`~flexbvp.diagnostics.STATUS_LIMITS` and a message naming the limits. The least-violating
+plan takes the place of one at the tightest limits where it is found (:mod:`.least_violation`).
 """
 
 from __future__ import annotations
@@ -45,7 +43,6 @@ from ..config.paths import field_path
 from ..config.schema import Limits
 from ..diagnostics import STATUS_LIMITS
 from ..direct import solve_direct, uniform_mesh
-from ..direct_plan import direct_plan_solution
 from ..events import Note, Sink, emit, note_sink
 from ..limits.activity import KIND_UNITS
 from ..ocp.costs import integrate_on_mesh
@@ -55,8 +52,9 @@ from ..planner import Planning, build
 from ..solution import Solution, SolverStats
 from ..solvers.continuation import continuation
 from ..solvers.smoothing import SmoothingSchedule, smooth_out
+from .direct_answer import direct_plan_answer
 from .homotopy import HOMOTOPY_POLICY
-from .least_violation import PastDeadline, deadline_watch, elastic_plan
+from .least_violation import elastic_plan
 
 #: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
 #: optimum's cost per second), and where the smoothing ends. Measured on problem 1
@@ -75,11 +73,6 @@ START = "direct"
 #: solves: the unconstrained optimum's own mesh, refined to the tolerance, is far finer and
 #: dearer).
 DIRECT_INTERVALS = 200
-#: The direct plan written where the indirect solve from it fails (:meth:`_LimitedPath.
-#: _direct_plan`) is solved again on meshes of twice as many intervals, up to this many, until
-#: its tip is within the tracking bound: the trapezoidal plan leaves the path by ``O(h^2)`` (the
-#: task enters through the accelerations only), a quarter at each doubling.
-DIRECT_PLAN_MAX_INTERVALS = 3200
 #: How far a state limit may be left, in parts of its size (the interpolant between the
 #: nodes, the penalty's last digits): a plan beyond it is a failure.
 STATE_TOLERANCE = 1e-4
@@ -328,9 +321,8 @@ class _LimitedPath:
 
     def least_violating(self, tightest: Solution) -> tuple[Solution | None, str | None]:
         """The limited problem at the least-violating limits (:mod:`.least_violation`), from
-        the plan ``tightest`` at the tightest limits reached: ``(solution, None)``, the solution
-        being the direct plan itself (:meth:`_direct_plan`) where the indirect solve from it
-        fails; or ``(None, why not)`` where no direct plan was found."""
+        the plan ``tightest`` at the tightest limits reached: ``(solution, None)`` (the direct
+        plan where the indirect solve fails), or ``(None, why not)``."""
         outcome = elastic_plan(
             self.planning.ocp, self.items, tightest, DIRECT_INTERVALS, self.settings.deadline
         )
@@ -346,14 +338,17 @@ class _LimitedPath:
         )
         path = _LimitedPath(relaxed, self.options, self.events, self.began, self.base.cost_scale)
         path.steps = list(self.steps)
+
+        def direct_plan(why: str) -> Solution:  # step 3 failed: step 2's plan itself
+            steps = [_step_dict(phase, step) for phase, step in path.steps]
+            return direct_plan_answer(self, outcome, steps, f"the indirect solve from it {why}")
+
         moved = path.from_direct(outcome.direct)
         if not (moved.success and moved.parameter == 1.0):
-            why = f"the limited indirect problem at those limits did not converge: {moved.message}"
-            return self._direct_plan(outcome, path.steps, why), None
+            return direct_plan(f"did not converge: {moved.message}"), None
         solution = _checked(relaxation.relaxed, path.smooth(moved.solution))
         if not solution.success:
-            why = f"the limited indirect problem at those limits: {solution.message}"
-            return self._direct_plan(outcome, path.steps, why), None
+            return direct_plan(f"failed: {solution.message}"), None
         solution.smoothing["plan"] = relaxation.record()
         if relaxation.any:
             failed(
@@ -362,103 +357,6 @@ class _LimitedPath:
                 "is the optimum at those least-violating limits",
             )
         return solution, None
-
-    def _direct_plan(self, outcome, steps, why: str) -> Solution:
-        """The direct plan of the least-violating path (step 2 of :mod:`.least_violation`) as
-        the answer, with its own controls (:mod:`flexbvp.direct_plan`), when the indirect solve
-        from it (step 3) failed for the reason ``why``: a failure (:data:`STATUS_LIMITS`) whose
-        message names each side left, the asked bound and what the plan reaches, or, where the
-        plan keeps every asked limit, the direct optimum within them (a failure too: not a
-        constrained extremal). The plan is refined (:data:`DIRECT_PLAN_MAX_INTERVALS`) until its
-        tip follows the path within the tracking bound, each solve kept to the deadline."""
-        direct, relaxation = outcome.direct, outcome.relaxation
-        solution = self._direct_solution(direct, relaxation, steps, why)
-        refined = ""
-        while solution.diagnostics.tracking.off_path:
-            intervals = 2 * (direct.t.size - 1)
-            if intervals > DIRECT_PLAN_MAX_INTERVALS:
-                refined = f"; not refined beyond {direct.t.size - 1} intervals"
-                break
-            t = uniform_mesh(direct.t[-1], intervals)
-            x, u = (
-                np.array([np.interp(t, direct.t, row) for row in v]) for v in (direct.x, direct.u)
-            )
-            try:
-                finer = solve_direct(
-                    self.planning.ocp,
-                    t,
-                    x,
-                    u,
-                    limits=relaxation.relaxed,
-                    progress=deadline_watch(self.settings.deadline),
-                )
-            except PastDeadline as stop:
-                refined = f"; its refinement was stopped ({stop})"
-                break
-            if not finer.success:
-                refined = f"; its refinement on {t.size} nodes failed ({finer.message})"
-                break
-            emit(
-                self.events,
-                Note(f"limits: the direct plan on {t.size} nodes, cost {finer.cost:.8g}"),
-            )
-            direct = finer
-            solution = self._direct_solution(direct, relaxation, steps, why)
-        if refined:
-            failed(solution, solution.message + refined)
-        return solution
-
-    def _direct_solution(self, direct, relaxation, steps, why: str) -> Solution:
-        """The :class:`Solution` of the direct plan ``direct`` at the ``relaxation``'s limits
-        (:meth:`_direct_plan`)."""
-        z = direct.transcription.pack(direct.x, direct.u)
-        by_label = {item.label: v for item, v in direct.limits.limit_values(z).items()}
-        # the relaxed items' values, keyed by the asked ones
-        values = {asked: by_label[asked.label] for asked in relaxation.asked}
-        reached = relaxation.reached(values)
-        stats = SolverStats(
-            method="direct",
-            time_s=time.perf_counter() - self.began,
-            nodes=int(direct.t.size),
-            iterations=int(direct.iterations),
-            max_residual=float("nan"),
-            continuation_steps=len(steps),
-            steps=[_step_dict(phase, step) for phase, step in steps],
-        )
-        where = f"on {direct.t.size} nodes, with its own controls ({why})"
-        if relaxation.any:
-            message = (
-                f"the limits cannot be met: {relaxation.describe(KIND_UNITS, reached)}; the plan "
-                f"written is the direct method's least-violating plan {where}"
-            )
-        else:
-            message = (
-                "the limited indirect search did not converge; the plan written is the direct "
-                f"method's optimum within the limits {where}"
-            )
-        solution = direct_plan_solution(
-            self.planning,
-            direct.t,
-            direct.x,
-            direct.u,
-            direct.costates(),
-            stats=stats,
-            success=False,
-            status=STATUS_LIMITS,
-            message=message,
-        )
-        kind = "least-violating" if relaxation.any else "asked"
-        # no smoothing made this plan: the record holds only which plan it is
-        solution.smoothing = {
-            "plan": {
-                **relaxation.record(reached=reached),
-                "kind": f"{kind}-direct",
-                "nodes": int(direct.t.size),
-                "direct_cost": float(direct.cost),
-                "indirect_failure": why,
-            }
-        }
-        return solution
 
     def _tightest_reached(self, moved) -> Solution:
         """The plan the move stopped at, a failure that says how far it is from the asked

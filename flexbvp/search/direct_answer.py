@@ -1,0 +1,130 @@
+"""The direct plan of the least-violating path as the answer, where the indirect solve from it
+fails (docs/solver.md, "The least-violating plan").
+
+Step 2 of :mod:`.least_violation` gives a converged plan of the direct method at the relaxed
+limits (or, where nothing was relaxed, at the asked ones). When the limited indirect problem
+from it does not converge (step 3), that plan is written as it is, with its own controls
+(:mod:`flexbvp.direct_plan`): a failure (:data:`~flexbvp.diagnostics.STATUS_LIMITS`) whose
+message names each side left, the asked bound and what the plan reaches at its nodes.
+
+The trapezoidal plan leaves the path by ``O(h^2)`` (the task enters the reduced dynamics
+through the accelerations only): it is solved again on meshes of twice as many intervals, each
+from the last, until its tip is within the tracking bound, up to
+:data:`DIRECT_PLAN_MAX_INTERVALS`, each solve kept to the search's deadline.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..diagnostics import STATUS_LIMITS
+from ..direct import solve_direct, uniform_mesh
+from ..direct_plan import direct_plan_solution
+from ..events import Note, emit
+from ..limits.activity import KIND_UNITS
+from ..solution import Solution, SolverStats
+from .least_violation import PastDeadline, deadline_watch
+
+#: The finest mesh (intervals) the written direct plan is refined to: the tip's drift falls by
+#: a quarter at each doubling, and problem 1 under joint-rate limits needs 800 (docs/solver.md).
+DIRECT_PLAN_MAX_INTERVALS = 3200
+
+
+def direct_plan_answer(path, outcome, steps: list[dict], why: str) -> Solution:
+    """The answer of the module docstring on the limited search's ``path``
+    (:class:`flexbvp.search.limited._LimitedPath`: its ``planning``, ``began``, ``events`` and
+    ``settings.deadline``, :func:`time.perf_counter` times); ``outcome`` is step 2's
+    :class:`~.least_violation.ElasticOutcome` (its ``direct`` converged), ``steps`` the search's
+    continuation steps so far (as ``SolverStats.steps`` holds them), ``why`` why the indirect
+    solve failed."""
+    planning, began, deadline, events = (
+        path.planning,
+        path.began,
+        path.settings.deadline,
+        path.events,
+    )
+    direct, relaxation = outcome.direct, outcome.relaxation
+    solution = _solution(planning, direct, relaxation, steps, why, began)
+    stopped = ""
+    while solution.diagnostics.tracking.off_path:
+        intervals = 2 * (direct.t.size - 1)
+        if intervals > DIRECT_PLAN_MAX_INTERVALS:
+            stopped = f"; not refined beyond {direct.t.size - 1} intervals"
+            break
+        t = uniform_mesh(direct.t[-1], intervals)
+        x, u = (np.array([np.interp(t, direct.t, row) for row in v]) for v in (direct.x, direct.u))
+        try:
+            finer = solve_direct(
+                planning.ocp,
+                t,
+                x,
+                u,
+                limits=relaxation.relaxed,
+                progress=deadline_watch(deadline),
+            )
+        except PastDeadline as stop:
+            stopped = f"; its refinement was stopped ({stop})"
+            break
+        if not finer.success:
+            stopped = f"; its refinement on {t.size} nodes failed ({finer.message})"
+            break
+        emit(events, Note(f"limits: the direct plan on {t.size} nodes, cost {finer.cost:.8g}"))
+        direct = finer
+        solution = _solution(planning, direct, relaxation, steps, why, began)
+    if stopped:  # said in the message, and so in the warnings drawn up with it
+        solution = _solution(planning, direct, relaxation, steps, why, began, stopped)
+    return solution
+
+
+def _solution(planning, direct, relaxation, steps, why, began, stopped: str = "") -> Solution:
+    """The :class:`Solution` of the direct plan ``direct`` at ``relaxation``'s limits, its
+    message ending in ``stopped`` (why the plan was not refined further)."""
+    z = direct.transcription.pack(direct.x, direct.u)
+    by_label = {item.label: v for item, v in direct.limits.limit_values(z).items()}
+    # the relaxed items' values, keyed by the asked ones
+    reached = relaxation.reached({asked: by_label[asked.label] for asked in relaxation.asked})
+    stats = SolverStats(
+        method="direct",
+        time_s=time.perf_counter() - began,
+        nodes=int(direct.t.size),
+        iterations=int(direct.iterations),
+        max_residual=float("nan"),
+        continuation_steps=len(steps),
+        steps=list(steps),
+    )
+    where = f"on {direct.t.size} nodes, with its own controls ({why}){stopped}"
+    if relaxation.any:
+        message = (
+            f"the limits cannot be met: {relaxation.describe(KIND_UNITS, reached)}; the plan "
+            f"written is the direct method's least-violating plan {where}"
+        )
+    else:
+        message = (
+            "the limited indirect search did not converge; the plan written is the direct "
+            f"method's optimum within the limits {where}"
+        )
+    solution = direct_plan_solution(
+        planning,
+        direct.t,
+        direct.x,
+        direct.u,
+        direct.costates(),
+        stats=stats,
+        success=False,
+        status=STATUS_LIMITS,
+        message=message,
+    )
+    kind = "least-violating" if relaxation.any else "asked"
+    # no smoothing made this plan: the record holds only which plan it is
+    solution.smoothing = {
+        "plan": {
+            **relaxation.record(reached=reached),
+            "kind": f"{kind}-direct",
+            "nodes": int(direct.t.size),
+            "direct_cost": float(direct.cost),
+            "indirect_failure": why,
+        }
+    }
+    return solution
