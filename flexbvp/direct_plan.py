@@ -73,7 +73,10 @@ class GivenControl:
         self.base, self.t_nodes, self.u_nodes = ocp, t, u
 
     def __getattr__(self, name):
-        # only reached for what this class does not define: the problem's own
+        # only reached for what this class does not define: the problem's own (not "base"
+        # itself, which a copy or unpickling asks for before it is set)
+        if name == "base":
+            raise AttributeError(name)
         return getattr(self.base, name)
 
     def control(self, t, y=None, R_scale: float = 1.0) -> np.ndarray:
@@ -147,7 +150,6 @@ def direct_plan_solution(
     success: bool,
     status: int,
     message: str,
-    notes=(),
 ) -> Solution:
     """The :class:`Solution` of the direct plan ``(t, x, u)`` (``lam``: its costate estimates,
     shape (N, m)) of ``planning``'s problem, evaluated with its own controls (module docstring).
@@ -175,6 +177,5 @@ def direct_plan_solution(
         result,
         stats,
         second_order=JacobiCheck.not_available(NOT_AN_EXTREMAL),
-        notes=notes,
         control_nodes=given.u_nodes,
     )
