@@ -27,7 +27,8 @@ the design"). The path:
 A continuation that stopped short (the limits not reached, or ``eps`` not driven to its
 target), or a plan that leaves a limit, is a failure: the result is the last plan solved (at
 the tightest limits, or the smallest ``eps``, reached), with
-:data:`~flexbvp.diagnostics.STATUS_LIMITS` and a message naming the limits.
+:data:`~flexbvp.diagnostics.STATUS_LIMITS` and a message naming the limits. The least-violating
+plan takes the place of one at the tightest limits where it is found (:mod:`.least_violation`).
 """
 
 from __future__ import annotations
@@ -51,6 +52,7 @@ from ..planner import Planning, build
 from ..solution import Solution, SolverStats
 from ..solvers.continuation import continuation
 from ..solvers.smoothing import SmoothingSchedule, smooth_out
+from .direct_answer import direct_plan_answer
 from .homotopy import HOMOTOPY_POLICY
 from .least_violation import elastic_plan
 
@@ -319,9 +321,11 @@ class _LimitedPath:
 
     def least_violating(self, tightest: Solution) -> tuple[Solution | None, str | None]:
         """The limited problem at the least-violating limits (:mod:`.least_violation`), from
-        the plan ``tightest`` at the tightest limits reached: ``(solution, None)``, or ``(None,
-        why not)``."""
-        outcome = elastic_plan(self.planning.ocp, self.items, tightest, DIRECT_INTERVALS)
+        the plan ``tightest`` at the tightest limits reached: ``(solution, None)`` (the direct
+        plan where the indirect solve fails), or ``(None, why not)``."""
+        outcome = elastic_plan(
+            self.planning.ocp, self.items, tightest, DIRECT_INTERVALS, self.settings.deadline
+        )
         if outcome.failure is not None:
             return None, outcome.failure
         relaxation = outcome.relaxation
@@ -334,12 +338,17 @@ class _LimitedPath:
         )
         path = _LimitedPath(relaxed, self.options, self.events, self.began, self.base.cost_scale)
         path.steps = list(self.steps)
+
+        def direct_plan(why: str) -> Solution:  # step 3 failed: step 2's plan itself
+            steps = [_step_dict(phase, step) for phase, step in path.steps]
+            return direct_plan_answer(self, outcome, steps, f"the indirect solve from it {why}")
+
         moved = path.from_direct(outcome.direct)
         if not (moved.success and moved.parameter == 1.0):
-            return None, f"the limited problem at the relaxed limits did not converge; {found}"
+            return direct_plan(f"did not converge: {moved.message}"), None
         solution = _checked(relaxation.relaxed, path.smooth(moved.solution))
         if not solution.success:
-            return None, f"at the relaxed limits, {solution.message}; {found}"
+            return direct_plan(f"failed: {solution.message}"), None
         solution.smoothing["plan"] = relaxation.record()
         if relaxation.any:
             failed(
