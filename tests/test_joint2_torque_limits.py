@@ -1,0 +1,100 @@
+"""Where a bound on problem 1's joint-2 torque (the flexible link's joint) stops being feasible.
+
+Oracles, each independent of flexbvp's planners:
+
+- the torque-free elbow, integrated: with ``tau_2`` affine in the control at a given state,
+  ``tau_2(x, u) = a(x) + b(x) u``, the motion along the task with ``tau_2 = 0`` is the reduced
+  dynamics ``x' = f(t, x, u)`` with ``u = -a(x) / b(x)``, integrated by SciPy's DOP853 from the
+  problem's start. ``b = d tau_2 / du`` is small along it (0.03 to 0.26 N m per rad/s^2:
+  the shoulder's acceleration barely moves the elbow's torque), so ``u = -a / b`` is a law of
+  high gain, and the motion runs away in finite time: ``|u|`` passes 1e3 rad/s^2 at about
+  t = 1.508 s and 1e6 a few hundredths of a second later, before tf = 2 s (which is why
+  integrating it takes minutes without a stop: the step size falls without end). So
+  ``|tau_2| <= 0`` admits no plan, unlike ``tau_1 = 0`` (the same integration reaches tf, so
+  every positive joint-1 bound is feasible);
+- CasADi + IPOPT (the ``bench`` extra, benchmarks/direct_casadi.py), Hermite-Simpson on 200
+  graded intervals from the unconstrained optimum: a plan keeps ``|tau_2| <= 0.19`` N m
+  (docs: the feasible edge of the joint-2 bound lies near 0.18 N m, about a fifth of the
+  unconstrained optimum's 0.926 N m).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from flexbvp import load_example
+from flexbvp.planner import build
+
+T_FINAL = 2.0
+#: |u| beyond these (rad/s^2) count as the torque-free motion's breakdown: the unconstrained
+#: optimum's control is of order 10 rad/s^2 at most (its boundary layer at t = 0).
+RUNAWAY = (1e3, 1e6)
+
+
+@pytest.fixture(scope="module")
+def ocp():
+    return build(load_example("paper-deflection")).ocp
+
+
+def _torque_affine(ocp, t, x):
+    """``(a, b)`` of ``tau(x, u) = a + b u`` at one state (each shape (n,)): exact, as the
+    reduced dynamics' accelerations are affine in ``u``."""
+    column = x.reshape(-1, 1)
+
+    def torques(u):
+        qdd = ocp.accelerations(np.atleast_1d(t), column, np.array([[u]]))
+        q, qd = ocp.split(column)
+        return ocp.arm.torques(q, qd, qdd)[:, 0]
+
+    a = torques(0.0)
+    return a, torques(1.0) - a
+
+
+def _torque_free_motion(ocp, joint):
+    """The motion along the task with ``tau_joint = 0``, integrated until ``|u|`` exceeds
+    :data:`RUNAWAY` or ``tf``."""
+
+    def control(t, x):
+        a, b = _torque_affine(ocp, t, x)
+        return -a[joint] / b[joint]
+
+    def rhs(t, x):
+        u = np.array([[control(t, x)]])
+        return ocp.state_derivative(np.atleast_1d(t), x.reshape(-1, 1), u)[:, 0]
+
+    def first(t, x):
+        return RUNAWAY[0] - abs(control(t, x))
+
+    def second(t, x):
+        return RUNAWAY[1] - abs(control(t, x))
+
+    second.terminal = True
+    return solve_ivp(
+        rhs,
+        (0.0, T_FINAL),
+        ocp.x0,
+        method="DOP853",
+        rtol=1e-9,
+        atol=1e-12,
+        events=(first, second),
+    )
+
+
+def test_the_torque_free_elbow_meets_an_impasse_point_before_the_final_time(ocp):
+    motion = _torque_free_motion(ocp, joint=1)
+    assert motion.status == 1, motion.message  # the runaway ended it, not tf
+    (t_thousand,), (t_million,) = motion.t_events
+    # a blow-up in finite time: the control grows a thousandfold in a few hundredths of a second
+    assert 1.50 < t_thousand < t_million < 1.53
+    (x_end,) = motion.y_events[1]
+    assert np.all(np.isfinite(x_end))
+
+
+def test_the_torque_free_shoulder_moves_the_arm_to_the_final_time(ocp):
+    # the contrast: with tau_1 = 0 the same integration reaches tf without a runaway
+    motion = _torque_free_motion(ocp, joint=0)
+    assert motion.status == 0, motion.message
+    assert motion.t[-1] == pytest.approx(T_FINAL)
+    assert motion.t_events[0].size == 0
