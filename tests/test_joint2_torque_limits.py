@@ -13,9 +13,10 @@ Oracles, each independent of flexbvp's planners:
   ``|tau_2| <= 0`` admits no plan, unlike ``tau_1 = 0`` (the same integration reaches tf, so
   every positive joint-1 bound is feasible);
 - CasADi + IPOPT (the ``bench`` extra, benchmarks/direct_casadi.py), Hermite-Simpson on 200
-  graded intervals from the unconstrained optimum: a plan keeps ``|tau_2| <= 0.19`` N m
-  (docs: the feasible edge of the joint-2 bound lies near 0.18 N m, about a fifth of the
-  unconstrained optimum's 0.926 N m).
+  graded intervals from the unconstrained optimum: a plan keeps ``|tau_2| <= 0.19`` N m, while
+  IPOPT finds the problem locally infeasible at 0.18 N m and below: the feasible edge of the
+  joint-2 bound lies near 0.18 N m, about a fifth of the unconstrained optimum's 0.926 N m
+  (benchmarks/results/joint2_edge.md, ``python benchmarks/bench_joint2_edge.py``).
 """
 
 from __future__ import annotations
@@ -98,3 +99,38 @@ def test_the_torque_free_shoulder_moves_the_arm_to_the_final_time(ocp):
     assert motion.status == 0, motion.message
     assert motion.t[-1] == pytest.approx(T_FINAL)
     assert motion.t_events[0].size == 0
+
+
+# ------------------------------------------------------------------ a bound above the edge
+FEASIBLE = 0.19  # N m: above the edge (about 0.18 N m, benchmarks/results/joint2_edge.md)
+CASADI_INTERVALS = 200
+
+
+def test_casadi_finds_a_plan_within_a_bound_just_above_the_edge():
+    # the independent method: Hermite-Simpson in CasADi + IPOPT (the bench extra), started
+    # from its own unconstrained optimum
+    ca = pytest.importorskip("casadi")
+    import dataclasses
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+    from direct_casadi import ChainArm, DirectProblem
+
+    from flexbvp.config.schema import Limits
+
+    problem = load_example("paper-deflection")
+    arm = ChainArm(ca, problem)
+    free = DirectProblem(ca, arm, problem, CASADI_INTERVALS, full_model=True)
+    assert free.solve()["success"]
+    start = [free.opti.debug.value(v) for v in free.vars]
+    limited = dataclasses.replace(problem, limits=Limits(torque=(None, FEASIBLE)))
+    direct = DirectProblem(ca, arm, limited, CASADI_INTERVALS)
+    for variable, value in zip(direct.vars, start, strict=True):
+        direct.opti.set_initial(variable, value)
+    result = direct.solve()
+    assert result["success"], result["status"]
+    torque = result["torque"][1]  # every node and midpoint
+    assert np.max(np.abs(torque)) <= FEASIBLE * (1 + 1e-7)
+    # the bound binds: the plan rides it (the unconstrained one peaks at 0.926 N m)
+    assert np.max(np.abs(torque)) == pytest.approx(FEASIBLE, rel=1e-6)

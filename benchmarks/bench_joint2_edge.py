@@ -1,0 +1,242 @@
+"""Where a bound on problem 1's joint-2 torque stops being feasible, by three methods.
+
+    python benchmarks/bench_joint2_edge.py [--bounds 0.25,0.2,...] [--intervals 200] [--out FILE]
+
+Problem 1 (``paper-deflection``) with ``|tau_2| <= T`` (joint 2 drives the flexible link; the
+unconstrained optimum peaks at 0.926 N m there):
+
+1. the torque-free motions (``tau_j = 0`` along the task, ``u`` solving the affine
+   ``tau_j(x, u) = 0``, integrated by DOP853 until ``|u|`` passes 1e6 rad/s^2 or tf): how far
+   each gets (tests/test_joint2_torque_limits.py);
+2. CasADi + IPOPT (the ``bench`` extra, benchmarks/direct_casadi.py; Hermite-Simpson on a
+   graded mesh of ``--intervals``) at each bound, from the unconstrained optimum: IPOPT's
+   status, the cost and the peak;
+3. flexbvp's own direct method (trapezoid on a uniform mesh of half as many intervals, the
+   plain interior point) at each bound from its unconstrained optimum;
+4. the interior point's elastic mode at the smallest bound, at the search's penalty
+   (``flexbvp.search.least_violation.ELASTIC_PENALTY``) and at a tenth of a thousandth of it:
+   whether it converges, and the peak of its plan (the l1-least-violating plan's).
+
+Processor times are of this process (``time.process_time``), on whatever the machine runs.
+Written to ``benchmarks/results/joint2_edge.md`` by default (``--out``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+from flexbvp import load_example  # noqa: E402
+from flexbvp.config.schema import Limits  # noqa: E402
+from flexbvp.direct import solve_direct, start_point, uniform_mesh  # noqa: E402
+from flexbvp.planner import build  # noqa: E402
+from flexbvp.search.least_violation import ELASTIC_PENALTY  # noqa: E402
+
+RESULTS = ROOT / "benchmarks" / "results" / "joint2_edge.md"
+RUNAWAY = 1e6  # rad/s^2
+
+
+def torque_free(ocp, joint: int) -> dict:
+    """How far the motion with ``tau_joint = 0`` along the task gets (module docstring, 1)."""
+
+    def control(t, x):
+        column = x.reshape(-1, 1)
+        q, qd = ocp.split(column)
+
+        def torque(u):
+            qdd = ocp.accelerations(np.atleast_1d(t), column, np.array([[u]]))
+            return ocp.arm.torques(q, qd, qdd)[joint, 0]
+
+        a = torque(0.0)
+        return -a / (torque(1.0) - a)
+
+    def rhs(t, x):
+        u = np.array([[control(t, x)]])
+        return ocp.state_derivative(np.atleast_1d(t), x.reshape(-1, 1), u)[:, 0]
+
+    def runaway(t, x):
+        return RUNAWAY - abs(control(t, x))
+
+    runaway.terminal = True
+    started = time.process_time()
+    motion = solve_ivp(
+        rhs, (0.0, ocp.t_final), ocp.x0, method="DOP853", rtol=1e-9, atol=1e-12, events=runaway
+    )
+    return {
+        "end": float(motion.t[-1]),
+        "ran_away": motion.status == 1,
+        "cpu": time.process_time() - started,
+    }
+
+
+def casadi_solves(bounds, intervals: int) -> list[dict]:
+    """Module docstring, 2."""
+    import casadi as ca
+    from direct_casadi import ChainArm, DirectProblem
+
+    problem = load_example("paper-deflection")
+    arm = ChainArm(ca, problem)
+    free = DirectProblem(ca, arm, problem, intervals, full_model=True)
+    free.solve()
+    start = [free.opti.debug.value(v) for v in free.vars]
+    rows = []
+    for bound in bounds:
+        limited = dataclasses.replace(problem, limits=Limits(torque=(None, bound)))
+        direct = DirectProblem(ca, arm, limited, intervals)
+        for variable, value in zip(direct.vars, start, strict=True):
+            direct.opti.set_initial(variable, value)
+        started = time.process_time()
+        result = direct.solve()
+        rows.append(
+            {
+                "bound": bound,
+                "status": result["status"],
+                "iterations": result["iterations"],
+                "cost": result["cost"],
+                "peak": float(np.max(np.abs(result["torque"][1]))),
+                "cpu": time.process_time() - started,
+            }
+        )
+    return rows
+
+
+def limited_problem(bound: float):
+    problem = dataclasses.replace(
+        load_example("paper-deflection"), limits=Limits(torque=(None, bound))
+    )
+    return build(problem)
+
+
+def flexbvp_solves(bounds, intervals: int) -> list[dict]:
+    """Module docstring, 3."""
+    rows = []
+    for bound in bounds:
+        planning = limited_problem(bound)
+        ocp = planning.ocp
+        t = uniform_mesh(ocp.t_final, intervals)
+        free = solve_direct(ocp, t, *start_point(planning, t, "coasting"))
+        started = time.process_time()
+        plan = solve_direct(ocp, t, free.x, free.u, limits=ocp.items)
+        (torque,) = plan.limits.limit_values(plan.transcription.pack(plan.x, plan.u)).values()
+        rows.append(
+            {
+                "bound": bound,
+                "status": plan.message,
+                "iterations": plan.iterations,
+                "cost": plan.cost,
+                "peak": float(np.max(np.abs(torque))),
+                "cpu": time.process_time() - started,
+            }
+        )
+    return rows
+
+
+def elastic_solves(bound: float, intervals: int) -> list[dict]:
+    """Module docstring, 4."""
+    planning = limited_problem(bound)
+    ocp = planning.ocp
+    t = uniform_mesh(ocp.t_final, intervals)
+    free = solve_direct(ocp, t, *start_point(planning, t, "coasting"))
+    rows = []
+    for penalty in (ELASTIC_PENALTY, 1e-3 * ELASTIC_PENALTY):
+        started = time.process_time()
+        plan = solve_direct(
+            ocp, t, free.x, free.u, limits=ocp.items, elastic=penalty, max_iterations=1000
+        )
+        (torque,) = plan.limits.limit_values(plan.transcription.pack(plan.x, plan.u)).values()
+        rows.append(
+            {
+                "bound": bound,
+                "penalty": penalty,
+                "status": plan.message,
+                "iterations": plan.iterations,
+                "cost": plan.cost,
+                "peak": float(np.max(np.abs(torque))),
+                "cpu": time.process_time() - started,
+            }
+        )
+    return rows
+
+
+def report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows) -> str:
+    lines = [
+        "# Problem 1 under a bound on the joint-2 torque: where plans stop existing",
+        "",
+        f"`python benchmarks/bench_joint2_edge.py --bounds {args.bounds} --intervals "
+        f"{args.intervals}`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Python "
+        f"{platform.python_version()}. The unconstrained optimum's joint-2 peak: 0.926 N m.",
+        "",
+        "## The torque-free motions (u solving tau_j = 0, DOP853, until |u| > 1e6 rad/s^2)",
+        "",
+        "| joint held torque-free | reaches t (s) | ran away | processor time (s) |",
+        "|---|---|---|---|",
+    ]
+    for joint, row in free_motions.items():
+        lines.append(f"| {joint + 1} | {row['end']:.4f} | {row['ran_away']} | {row['cpu']:.1f} |")
+    for title, rows in (
+        (f"CasADi + IPOPT, Hermite-Simpson, {args.intervals} graded intervals", casadi_rows),
+        (
+            f"flexbvp's direct method, trapezoid, {args.intervals // 2} uniform intervals",
+            flexbvp_rows,
+        ),
+    ):
+        lines += [
+            "",
+            f"## {title}",
+            "",
+            "| bound (N m) | status | iterations | cost | peak abs(tau_2) (N m) | "
+            "processor time (s) |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in rows:
+            lines.append(
+                f"| {row['bound']:g} | {row['status']} | {row['iterations']} | "
+                f"{row['cost']:.6g} | {row['peak']:.6g} | {row['cpu']:.1f} |"
+            )
+    lines += [
+        "",
+        f"## The elastic mode at {elastic_rows[0]['bound']:g} N m, "
+        f"{args.intervals} uniform intervals, from the unconstrained optimum",
+        "",
+        "| penalty (relative to the start's cost) | status | iterations | cost | "
+        "peak abs(tau_2) (N m) | processor time (s) |",
+        "|---|---|---|---|---|---|",
+    ]
+    for row in elastic_rows:
+        lines.append(
+            f"| {row['penalty']:g} | {row['status']} | {row['iterations']} | "
+            f"{row['cost']:.6g} | {row['peak']:.6g} | {row['cpu']:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--bounds", default="0.25,0.2,0.19,0.18,0.15,0.1,0.05")
+    parser.add_argument("--intervals", type=int, default=200)
+    parser.add_argument("--out", type=Path, default=RESULTS)
+    args = parser.parse_args(argv)
+    bounds = [float(b) for b in args.bounds.split(",")]
+    ocp = limited_problem(bounds[0]).ocp
+    free_motions = {joint: torque_free(ocp, joint) for joint in (0, 1)}
+    casadi_rows = casadi_solves(bounds, args.intervals)
+    flexbvp_rows = flexbvp_solves(bounds, args.intervals // 2)
+    elastic_rows = elastic_solves(min(bounds), args.intervals)
+    text = report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows)
+    args.out.write_text(text, encoding="utf-8")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
