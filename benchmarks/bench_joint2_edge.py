@@ -1,6 +1,7 @@
 """Where a bound on problem 1's joint-2 torque stops being feasible, by three methods.
 
-    python benchmarks/bench_joint2_edge.py [--bounds 0.25,0.2,...] [--intervals 200] [--out FILE]
+    python benchmarks/bench_joint2_edge.py [--bounds 0.25,0.2,...] [--elastic-bound 0.05]
+                                           [--intervals 200] [--out FILE]
 
 Problem 1 (``paper-deflection``) with ``|tau_2| <= T`` (joint 2 drives the flexible link; the
 unconstrained optimum peaks at 0.926 N m there):
@@ -13,7 +14,7 @@ unconstrained optimum peaks at 0.926 N m there):
    status, the cost and the peak;
 3. flexbvp's own direct method (trapezoid on a uniform mesh of half as many intervals, the
    plain interior point) at each bound from its unconstrained optimum;
-4. the interior point's elastic mode at the smallest bound, at the search's penalty
+4. the interior point's elastic mode at ``--elastic-bound``, at the search's penalty
    (``flexbvp.search.least_violation.ELASTIC_PENALTY``) and at a tenth of a thousandth of it:
    whether it converges, and the peak of its plan (the l1-least-violating plan's).
 
@@ -173,8 +174,9 @@ def report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows) -> str:
     lines = [
         "# Problem 1 under a bound on the joint-2 torque: where plans stop existing",
         "",
-        f"`python benchmarks/bench_joint2_edge.py --bounds {args.bounds} --intervals "
-        f"{args.intervals}`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Python "
+        f"`python benchmarks/bench_joint2_edge.py --bounds {args.bounds} --elastic-bound "
+        f"{args.elastic_bound:g} --intervals {args.intervals}`, "
+        f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Python "
         f"{platform.python_version()}. The unconstrained optimum's joint-2 peak: 0.926 N m.",
         "",
         "## The torque-free motions (u solving tau_j = 0, DOP853, until |u| > 1e6 rad/s^2)",
@@ -224,6 +226,7 @@ def report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows) -> str:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--bounds", default="0.25,0.2,0.19,0.18,0.15,0.1,0.05")
+    parser.add_argument("--elastic-bound", type=float, default=0.05)
     parser.add_argument("--intervals", type=int, default=200)
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
@@ -232,7 +235,7 @@ def main(argv=None) -> None:
     free_motions = {joint: torque_free(ocp, joint) for joint in (0, 1)}
     casadi_rows = casadi_solves(bounds, args.intervals)
     flexbvp_rows = flexbvp_solves(bounds, args.intervals // 2)
-    elastic_rows = elastic_solves(min(bounds), args.intervals)
+    elastic_rows = elastic_solves(args.elastic_bound, args.intervals)
     text = report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows)
     args.out.write_text(text, encoding="utf-8")
     print(text)
