@@ -8,7 +8,7 @@ Oracles, each independent of flexbvp's planners:
   problem's start. ``b = d tau_2 / du`` is small along it (0.03 to 0.26 N m per rad/s^2:
   the shoulder's acceleration barely moves the elbow's torque), so ``u = -a / b`` is a law of
   high gain, and the motion runs away in finite time: ``|u|`` passes 1e3 rad/s^2 at about
-  t = 1.508 s and 1e6 a few hundredths of a second later, before tf = 2 s (which is why
+  t = 1.51 s and 1e6 about a hundredth of a second later, before tf = 2 s (which is why
   integrating it takes minutes without a stop: the step size falls without end). So
   ``|tau_2| <= 0`` admits no plan, unlike ``tau_1 = 0`` (the same integration reaches tf, so
   every positive joint-1 bound is feasible);
