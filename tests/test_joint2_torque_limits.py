@@ -11,7 +11,7 @@ Oracles, each independent of flexbvp's planners:
   t = 1.51 s and 1e6 about a hundredth of a second later, before tf = 2 s (which is why
   integrating it takes minutes without a stop: the step size falls without end). So
   ``|tau_2| <= 0`` admits no plan, unlike ``tau_1 = 0`` (the same integration reaches tf, so
-  every positive joint-1 bound is feasible);
+  every positive joint-1 bound is feasible: tests/test_torque_edge.py);
 - CasADi + IPOPT (the ``bench`` extra, benchmarks/direct_casadi.py), Hermite-Simpson on 200
   graded intervals from the unconstrained optimum: a plan keeps ``|tau_2| <= 0.19`` N m, while
   IPOPT finds the problem locally infeasible at 0.18 N m and below: the feasible edge of the
@@ -21,12 +21,18 @@ Oracles, each independent of flexbvp's planners:
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
 from flexbvp import load_example
 from flexbvp.planner import build
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
+from unactuated_motion import zero_torque_control  # noqa: E402
 
 T_FINAL = 2.0
 #: |u| beyond these (rad/s^2) count as the torque-free motion's breakdown: the unconstrained
@@ -35,31 +41,18 @@ RUNAWAY = (1e3, 1e6)
 
 
 @pytest.fixture(scope="module")
-def ocp():
-    return build(load_example("paper-deflection")).ocp
+def planning():
+    return build(load_example("paper-deflection"))
 
 
-def _torque_affine(ocp, t, x):
-    """``(a, b)`` of ``tau(x, u) = a + b u`` at one state (each shape (n,)): exact, as the
-    reduced dynamics' accelerations are affine in ``u``."""
-    column = x.reshape(-1, 1)
-
-    def torques(u):
-        qdd = ocp.accelerations(np.atleast_1d(t), column, np.array([[u]]))
-        q, qd = ocp.split(column)
-        return ocp.arm.torques(q, qd, qdd)[:, 0]
-
-    a = torques(0.0)
-    return a, torques(1.0) - a
-
-
-def _torque_free_motion(ocp, joint):
-    """The motion along the task with ``tau_joint = 0``, integrated until ``|u|`` exceeds
-    :data:`RUNAWAY` or ``tf``."""
+def _torque_free_motion(planning, joint):
+    """The motion along the task with ``tau_joint = 0`` (the control of
+    ``benchmarks/unactuated_motion.py``), integrated until ``|u|`` exceeds :data:`RUNAWAY` or
+    ``tf``."""
+    ocp = planning.ocp
 
     def control(t, x):
-        a, b = _torque_affine(ocp, t, x)
-        return -a[joint] / b[joint]
+        return zero_torque_control(planning, joint, t, x)
 
     def rhs(t, x):
         u = np.array([[control(t, x)]])
@@ -83,22 +76,14 @@ def _torque_free_motion(ocp, joint):
     )
 
 
-def test_the_torque_free_elbow_meets_an_impasse_point_before_the_final_time(ocp):
-    motion = _torque_free_motion(ocp, joint=1)
+def test_the_torque_free_elbow_meets_an_impasse_point_before_the_final_time(planning):
+    motion = _torque_free_motion(planning, joint=1)
     assert motion.status == 1, motion.message  # the runaway ended it, not tf
     (t_thousand,), (t_million,) = motion.t_events
     # a blow-up in finite time: the control grows a thousandfold in a few hundredths of a second
     assert 1.50 < t_thousand < t_million < 1.53
     (x_end,) = motion.y_events[1]
     assert np.all(np.isfinite(x_end))
-
-
-def test_the_torque_free_shoulder_moves_the_arm_to_the_final_time(ocp):
-    # the contrast: with tau_1 = 0 the same integration reaches tf without a runaway
-    motion = _torque_free_motion(ocp, joint=0)
-    assert motion.status == 0, motion.message
-    assert motion.t[-1] == pytest.approx(T_FINAL)
-    assert motion.t_events[0].size == 0
 
 
 # ------------------------------------------------------------------ a bound above the edge
@@ -111,10 +96,7 @@ def test_casadi_finds_a_plan_within_a_bound_just_above_the_edge():
     # from its own unconstrained optimum
     ca = pytest.importorskip("casadi")
     import dataclasses
-    import sys
-    from pathlib import Path
 
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
     from direct_casadi import ChainArm, DirectProblem
 
     from flexbvp.config.schema import Limits
