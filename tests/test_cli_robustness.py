@@ -245,22 +245,43 @@ RUN_WHEN_READY = (
 )
 
 
+def _interrupted_after(delay: float, config, folder):
+    """``flexbvp solve`` started by :data:`RUN_WHEN_READY`, SIGINT ``delay`` s after "ready"."""
+    process = subprocess.Popen(
+        [sys.executable, "-c", RUN_WHEN_READY, "solve", str(config), "-o", "out", "--no-plots"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env=environment(),
+        cwd=folder,
+    )
+    assert process.stdout.readline() == b"ready\n"
+    time.sleep(delay)
+    process.send_signal(signal.SIGINT)
+    return process, process.communicate(timeout=120)[1].decode()
+
+
+def _before_the_command_line(err: str) -> bool:
+    """Whether the signal landed in the start-up script itself, between its "ready" and the
+    call of ``main`` (a few byte codes a busy machine may stretch): a traceback of that script
+    alone, no frame of flexbvp's. That moment is Python's to report, not the command line's,
+    so the try is made again."""
+    frames = [line for line in err.splitlines() if line.lstrip().startswith("File ")]
+    return (
+        "Traceback" in err
+        and err.rstrip().endswith("KeyboardInterrupt")
+        and bool(frames)
+        and all('"<string>"' in line for line in frames)
+    )
+
+
 @pytest.mark.slow
 def test_ctrl_c_at_any_moment_of_the_start_up_prints_no_traceback(tmp_path):
     config = example_file(tmp_path)
     for delay in (0.0, 0.01, 0.03, 0.06, 0.1, 0.2, 0.4, 0.8):
-        process = subprocess.Popen(
-            [sys.executable, "-c", RUN_WHEN_READY, "solve", str(config), "-o", "out"]
-            + ["--no-plots"],
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            env=environment(),
-            cwd=tmp_path,
-        )
-        assert process.stdout.readline() == b"ready\n"
-        time.sleep(delay)
-        process.send_signal(signal.SIGINT)
-        err = process.communicate(timeout=120)[1].decode()
+        for _ in range(5):
+            process, err = _interrupted_after(delay, config, tmp_path)
+            if not _before_the_command_line(err):
+                break
         assert process.returncode in (130, 0), (delay, err)
         assert "Traceback" not in err and "KeyboardInterrupt" not in err, (delay, err)
         if process.returncode == 130 and err:
