@@ -22,6 +22,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from .layout import MarginLayout
+from .ticks import mark_minor_ticks
 
 __all__ = ["DPI", "LINESTYLES", "SIZE", "Curve", "draw_panel", "new_figure", "plain", "save"]
 
@@ -134,6 +135,7 @@ def draw_panel(
         A log y axis when the curves' positive values span more than three decades (errors from
         1e-12 to 1e-2, say). Zero samples (an exact start on the path) are masked on that axis;
         curves without any positive value keep the linear axis, where log scaling would warn.
+        Its minor ticks are drawn as one artist (:func:`flexbvp.plots.ticks.mark_minor_ticks`).
     legend_size : float
         Font size of the legend, drawn only when some curve has a label.
     legend_columns : int
@@ -147,6 +149,7 @@ def draw_panel(
         ax.plot(curve.x, curve.y, curve.style, color=curve.color, lw=curve.lw, label=curve.label)
     if log_if_helpful and _positive_span([curve.y for curve in curves]) > _LOG_SPAN:
         ax.set_yscale("log", nonpositive="mask")
+        mark_minor_ticks(ax)  # over more than three decades the minor ticks are unlabelled marks
     ax.set_ylabel(ylabel, fontsize=fontsize)
     if xlabel is not None:
         ax.set_xlabel(xlabel, fontsize=fontsize)
