@@ -4,7 +4,7 @@
     python benchmarks/bench_figures.py [--problem paper-deflection] [--repeats 5]
                                        [--output FILE]
 
-(default output: benchmarks/results/figures.md). The problem is solved once and its output
+(default output: benchmarks/results/figures_each.md). The problem is solved once and its output
 folder written without figures; the figures are then drawn from that folder
 (:func:`flexbvp.saved_solution.load_solution`) in fresh interpreters:
 
@@ -41,7 +41,7 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-RESULTS = HERE / "results" / "figures.md"
+RESULTS = HERE / "results" / "figures_each.md"
 
 EACH_FIGURE = """
 import json, statistics, sys, time

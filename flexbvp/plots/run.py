@@ -359,8 +359,8 @@ def draw_figure(solution: Solution, name: str, *, size: tuple[float, float] = SI
     return _BUILDERS[name](solution, size)
 
 
-#: Relative drawing times of the figures (problem 1: benchmarks/results/figures.md), to share
-#: them between two processes in halves of about equal time.
+#: Relative drawing times of the figures (problem 1: benchmarks/results/figures_each.md), to
+#: share them between two processes in halves of about equal time.
 _WEIGHTS = {
     "tracking_error": 1.0,
     "tip_deflection": 1.0,
