@@ -67,6 +67,14 @@ def test_the_marks_follow_the_view_at_drawing_time():
     np.testing.assert_allclose(marks.get_ydata(), expected, rtol=1e-12)
 
 
+def test_an_axis_made_linear_afterwards_draws_no_marks():
+    figure, ax = _log_panel()
+    ax.set_yscale("linear")
+    _pixels(figure)
+    (marks,) = _marks(ax)
+    assert len(marks.get_ydata()) == 0
+
+
 @pytest.mark.parametrize("values", [np.linspace(1.0, 2.0, T.size), np.sin(T)])
 def test_a_linear_panel_keeps_matplotlibs_ticks(values):
     figure, axes = new_figure()

@@ -52,16 +52,17 @@ class MinorTickMarks(Line2D):
 
     def positions(self) -> np.ndarray:
         """The minor tick positions within the axis's view now."""
-        low, high = sorted(self._yaxis.get_view_interval())
         values = np.asarray(self._locator(), dtype=float)
-        # the axis's own tolerance at the ends: a tick on a limit is drawn
-        slack = 1e-10 * (np.log10(high) - np.log10(low)) if low > 0 else 0.0
-        inside = (np.log10(values) >= np.log10(low) - slack) & (
-            np.log10(values) <= np.log10(high) + slack
-        )
-        return values[(values > 0) & inside] if low > 0 else values[values > 0]
+        values = values[values > 0]
+        low, high = (np.log10(v) for v in sorted(self._yaxis.get_view_interval()))
+        exponents = np.log10(values)
+        # the axis's own tolerance at the ends (a relative 1e-10): a tick on a limit is drawn
+        slack = 1e-10 * (high - low)
+        return values[(exponents >= low - slack) & (exponents <= high + slack)]
 
     def draw(self, renderer) -> None:
+        if self._yaxis.get_scale() != "log":  # set linear since: its ticks are the axis's own
+            return
         marks = self.positions()
         self.set_data(np.zeros(marks.size), marks)
         super().draw(renderer)
