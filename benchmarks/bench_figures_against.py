@@ -77,6 +77,7 @@ def _draw(tree: Path, folder: Path, out: Path, mode: str) -> tuple[float, float,
         capture_output=True,
         text=True,
         env=_environment(tree),
+        cwd=tree,  # `python -c` puts the working folder first on the path: the tree's own
         check=False,
     )
     if done.returncode != 0:
@@ -100,6 +101,7 @@ def _instructions(trees: dict[str, Path], folder: Path, work: Path) -> dict[str,
             stderr=subprocess.PIPE,
             text=True,
             env=_environment(tree),
+            cwd=tree,
         )
         running[label] = (out, process)
     counts = {}
