@@ -473,7 +473,9 @@ def _is_zero(c) -> bool:
     """Whether a coefficient is a scalar 0 (the higher coefficients of ``t`` and of constants):
     products with it are skipped, which keeps a second-order jet as cheap as the hand-written
     second-order rules."""
-    return np.ndim(c) == 0 and c == 0
+    if isinstance(c, np.ndarray):
+        return c.ndim == 0 and c == 0
+    return c == 0  # a NumPy or Python scalar (np.ndim is slow on them, and they are the most)
 
 
 def _dot(a: list, b: list) -> np.ndarray | float:
@@ -752,10 +754,12 @@ class Expression:
         t = np.asarray(t, dtype=float)
         with np.errstate(all="ignore"):
             coefficients = _jet(self.tree, t, order).c
-            return tuple(
-                np.array(np.broadcast_to(np.asarray(c, dtype=float) * math.factorial(k), t.shape))
-                for k, c in enumerate(coefficients)
-            )
+            jets = []
+            for k, c in enumerate(coefficients):
+                jet = np.empty(t.shape)  # filled by broadcasting: a constant's single value too
+                jet[...] = np.asarray(c, dtype=float) * math.factorial(k)
+                jets.append(jet)
+            return tuple(jets)
 
     def to_sympy(self, t_symbol: sympy.Symbol | None = None) -> sympy.Expr:
         """The same expression as a SymPy expression.

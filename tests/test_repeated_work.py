@@ -8,6 +8,7 @@ factorisation through NumPy's dense solve), and counts of the calls a solve make
 from __future__ import annotations
 
 import importlib
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -16,7 +17,7 @@ import scipy.sparse as sp
 from bvp_cases import bratu
 
 from flexbvp import load_example
-from flexbvp.direct import start_point, uniform_mesh
+from flexbvp.direct import solve_direct, start_point, uniform_mesh
 from flexbvp.direct.transcription import Transcription
 from flexbvp.ocp.problem import OptimalControlProblem
 from flexbvp.planner import build
@@ -124,3 +125,113 @@ def test_a_band_keeps_the_map_of_each_pattern_it_alternates_between(planning, mo
         solved = band.factor(hessian, A).solve(rhs)
         np.testing.assert_allclose(solved, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
     assert len(built) == 2  # the cost's Hessian's pattern and the Lagrangian Hessian's
+
+
+def test_the_rhs_jacobian_solves_each_reduction_once_for_all_its_derivatives(planning, monkeypatch):
+    """One batched solve with ``E_z^T`` (the multipliers' derivatives in x and in lambda) and
+    one with ``E_z`` (the accelerations'), not one per derivative. The reference: central
+    differences of ``rhs``."""
+    ocp = planning.ocp
+    t, y = _y(planning, 12, 5)
+    R_scale = 1e-3
+    ocp.rhs(t, y, R_scale)  # the control and multipliers, remembered for the Jacobian
+    solves = []
+    solve = np.linalg.solve
+
+    def counted(a, b):
+        solves.append(a.shape)
+        return solve(a, b)
+
+    monkeypatch.setattr(np.linalg, "solve", counted)
+    jac = ocp.rhs_jacobian(t, y, R_scale)
+    monkeypatch.undo()
+    assert len(solves) == 2
+    # the rhs is large (its costate coupling is of order 1 / R): rounding, not truncation,
+    # limits the differences below this step
+    step = 1e-5 * np.maximum(1.0, np.abs(y))
+    for j in range(y.shape[0]):
+        plus, minus = y.copy(), y.copy()
+        plus[j] += step[j]
+        minus[j] -= step[j]
+        column = (ocp.rhs(t, plus, R_scale) - ocp.rhs(t, minus, R_scale)) / (2 * step[j])
+        scale = np.abs(jac[:, j]).max() + np.abs(column).max() + 1.0
+        np.testing.assert_allclose(jac[:, j], column, atol=1e-4 * scale)
+
+
+def test_an_sqp_computes_the_accelerations_once_at_each_point(planning, monkeypatch):
+    """A line search's trial point, accepted, is where the constraint Jacobian and then the
+    curvature are asked for: the accelerations there are computed once, and what a caller gets
+    is its own array (the remembered one unchanged by it)."""
+    ocp = planning.ocp
+    mesh = uniform_mesh(ocp.t_final, 30)
+    x, u = start_point(planning, mesh, "coasting")
+    checked = []  # every computation of the accelerations checks the reduction first
+    original = OptimalControlProblem._check_regular
+
+    def counted(self, t, e_z, x=None):
+        checked.append(x.copy())
+        return original(self, t, e_z, x)
+
+    fresh = build(load_example("paper-deflection")).ocp
+    monkeypatch.setattr(OptimalControlProblem, "_check_regular", counted)
+    direct = solve_direct(fresh, mesh, x, u, R_scale=1.0, start="coasting")
+    assert direct.success
+    distinct = []
+    for point in checked:
+        if not any(np.array_equal(point, known) for known in distinct):
+            distinct.append(point)
+    assert len(checked) == len(distinct)
+    monkeypatch.undo()
+    # the values: those of a problem that never saw these points
+    fresh = build(load_example("paper-deflection")).ocp
+    ocp.accelerations(mesh, direct.x, direct.u)
+    qdd = ocp.accelerations(mesh, direct.x, direct.u)
+    np.testing.assert_array_equal(qdd, fresh.accelerations(mesh, direct.x, direct.u))
+    qdd[:] = 0.0
+    np.testing.assert_array_equal(
+        ocp.accelerations(mesh, direct.x, direct.u), fresh.accelerations(mesh, direct.x, direct.u)
+    )
+
+
+def test_jacobis_check_evaluates_only_the_new_gauss_points_of_split_intervals():
+    """The stiff linear-quadratic problem of tests/test_conjugate_points.py on a mesh whose
+    first half needs split steps (a fast rate there) and whose second half does not: after the
+    split, the Jacobian is evaluated at the Gauss points of the split intervals only. The
+    reference: the check on the split mesh itself, where every point is evaluated afresh (the
+    split mesh needs no further split)."""
+    from flexbvp.solvers.conjugate_points import MAX_STEP_GROWTH, jacobi_check
+
+    def rate(t):
+        return np.where(t < 0.5, 1000.0, 1.0)
+
+    evaluated = []
+
+    def jacobian(t):
+        evaluated.append(np.size(t))
+        J = np.zeros((2, 2, np.size(t)))
+        J[0, 1] = -0.5
+        J[1, 0] = -2.0 * rate(t) ** 2
+        return J
+
+    mesh = np.linspace(0.0, 1.0, 11)
+    result = jacobi_check(mesh, jacobian)
+    pieces = math.ceil(1000.0 * 0.1 / MAX_STEP_GROWTH)
+    assert result.steps == 5 * pieces + 5
+    # the 10 intervals' two Gauss points; then the 5 split intervals' pieces' only
+    assert evaluated == [10, 10, 2 * 5 * pieces]
+    evaluated.clear()
+    again = jacobi_check(_the_split_mesh(mesh, pieces), jacobian)
+    assert evaluated == [result.steps, result.steps]
+    assert again == result
+
+
+def _the_split_mesh(mesh, pieces):
+    """``mesh`` with each of its first five intervals cut in ``pieces``, as the check cuts them
+    (each piece's end ``start + h i / pieces``)."""
+    parts = [mesh[:1]]
+    for k, (start, length) in enumerate(zip(mesh[:-1], np.diff(mesh), strict=True)):
+        count = pieces if k < 5 else 1
+        parts.append(start + length * np.arange(1, count + 1) / count)
+    refined = np.concatenate(parts)
+    refined[-1] = mesh[-1]
+    return refined

@@ -283,6 +283,7 @@ class OptimalControlProblem:
         self._tip_accelerations: dict[bytes, np.ndarray] = {}
         self._recent_systems = _Recent()
         self._recent_optimal = _Recent()
+        self._recent_accelerations = _Recent()
         jets = tip_jets if path_jets is None else path_jets
         s = np.asarray(jets(np.zeros(1))[0]).shape[0]
         self.layout = Layout(
@@ -485,9 +486,23 @@ class OptimalControlProblem:
         return float(t[k] + (t[k + 1] - t[k]) * before / (before - after))
 
     def accelerations(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """``qdd`` for given ``u``: the forward reduced dynamics, shape (nq, m)."""
+        """``qdd`` for given ``u``: the forward reduced dynamics, shape (nq, m).
+
+        Remembered for the last two meshes of points (:class:`_Recent`): a direct
+        transcription's SQP asks for them at a trial point of its line search, then for the
+        constraint Jacobian at the point it accepted, then for the curvature there."""
         x = np.atleast_2d(np.asarray(x, dtype=float).T).T
         u = np.atleast_2d(np.asarray(u, dtype=float).T).T
+        if x.shape[1] == 1:
+            return self._computed_accelerations(t, x, u)
+        key = (np.asarray(t, dtype=float), x, u)
+        qdd = self._recent_accelerations.get(key)
+        if qdd is None:
+            qdd = self._computed_accelerations(t, x, u)
+            self._recent_accelerations.put(key, qdd)
+        return qdd.copy()  # the caller's own array: callers place it into theirs or change it
+
+    def _computed_accelerations(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         _, e_z, e_u, offset = self._system(t, x)
         self._check_regular(t, e_z, x)
         u_pts = _points_first(u)
@@ -572,34 +587,46 @@ class OptimalControlProblem:
         e_z_t = np.swapaxes(e_z, 1, 2)
         r_inv = self.R_inverse / R_scale
 
-        # d mu: E_z^T mu = lambda_z
-        dmu_dx = -np.linalg.solve(e_z_t, h_qx[:, zc, :])
+        # d mu: E_z^T mu = lambda_z; in x and in lambda by one batched solve (one factorization
+        # of each E_z^T for both right-hand sides)
         select_z = np.zeros((zc.size, N))
         select_z[np.arange(zc.size), lay.velocity_index[zc]] = 1.0
-        dmu_dl = np.linalg.solve(e_z_t, np.broadcast_to(select_z, (m,) + select_z.shape))
+        sides = np.empty((m, zc.size, 2 * N))
+        sides[:, :, :N] = -h_qx[:, zc, :]
+        sides[:, :, N:] = select_z
+        dmu = np.linalg.solve(e_z_t, sides)
+        dmu_dx, dmu_dl = dmu[:, :, :N], dmu[:, :, N:]
         # d u from (21)
         select_u = np.zeros((uc.size, N))
         select_u[np.arange(uc.size), lay.velocity_index[uc]] = 1.0
         e_u_t = np.swapaxes(e_u, 1, 2)
         du_dx = 0.5 * np.einsum("uv,mvn->mun", r_inv, h_qx[:, uc, :] + e_u_t @ dmu_dx)
         du_dl = -0.5 * np.einsum("uv,mvn->mun", r_inv, select_u[None] - e_u_t @ dmu_dl)
-        # d z from E_z z + E_u u + e = 0
-        dz_dx = -np.linalg.solve(e_z, h_mx + e_u @ du_dx)
-        dz_dl = -np.linalg.solve(e_z, e_u @ du_dl)
+        # d z from E_z z + E_u u + e = 0, both derivatives by one batched solve
+        sides = np.empty((m, zc.size, 2 * N))
+        sides[:, :, :N] = -(h_mx + e_u @ du_dx)
+        sides[:, :, N:] = -(e_u @ du_dl)
+        dz = np.linalg.solve(e_z, sides)
         dqdd_dx = np.empty((m, nq, N))
         dqdd_dl = np.empty((m, nq, N))
-        dqdd_dx[:, uc], dqdd_dx[:, zc] = du_dx, dz_dx
-        dqdd_dl[:, uc], dqdd_dl[:, zc] = du_dl, dz_dl
+        dqdd_dx[:, uc], dqdd_dx[:, zc] = du_dx, dz[:, :, :N]
+        dqdd_dl[:, uc], dqdd_dl[:, zc] = du_dl, dz[:, :, N:]
 
         jac = np.zeros((m, 2 * N, 2 * N))
-        jac[:, lay.position_index, lay.velocity_index] = 1.0
-        jac[:, lay.velocity_index[:, None], np.arange(N)[None, :]] = dqdd_dx
-        jac[:, lay.velocity_index[:, None], N + np.arange(N)[None, :]] = dqdd_dl
+        # row by row (basic slices): a fancy-indexed assignment over every point takes as long
+        # as one of the solves above
+        for row, (position, velocity) in enumerate(
+            zip(lay.position_index, lay.velocity_index, strict=True)
+        ):
+            jac[:, position, velocity] = 1.0
+            jac[:, velocity, :N] = dqdd_dx[:, row]
+            jac[:, velocity, N:] = dqdd_dl[:, row]
         h_qx_t = np.swapaxes(h_qx, 1, 2)
         h_mx_t = np.swapaxes(h_mx, 1, 2)
         jac[:, N:, :N] = -2.0 * self.Q + h_xx + h_qx_t @ dqdd_dx + h_mx_t @ dmu_dx
         jac[:, N:, N:] = h_qx_t @ dqdd_dl + h_mx_t @ dmu_dl
-        jac[:, N + lay.velocity_index, N + lay.position_index] -= 1.0
+        for position, velocity in zip(lay.position_index, lay.velocity_index, strict=True):
+            jac[:, N + velocity, N + position] -= 1.0
         return np.moveaxis(jac, 0, -1)
 
     def bc(self, ya: np.ndarray, yb: np.ndarray) -> np.ndarray:

@@ -173,11 +173,15 @@ def jacobi_check(
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
         raise ValueError("`t` must be a strictly increasing 1-d mesh of at least 2 points.")
-    balance, (a1, a2) = _balanced_gauss_jacobians(t, jacobian)
+    points, raw = _gauss_jacobians(t, jacobian)
+    balance, (a1, a2) = _balanced(raw)
     refined = _split_long_steps(t, (a1, a2))
     if refined.size > t.size:
         t = refined
-        balance, (a1, a2) = _balanced_gauss_jacobians(t, jacobian)
+        # the intervals the split left whole have the same Gauss points: their Jacobians are
+        # not evaluated again
+        points, raw = _gauss_jacobians(t, jacobian, known=(points, raw))
+        balance, (a1, a2) = _balanced(raw)
     h = np.diff(t)
     N = a1.shape[1] // 2
     # Fourth-order Magnus step over [t_k, t_k+1]; its inverse propagates backward.
@@ -315,19 +319,42 @@ def _stacked(jacobian, t):
     return np.moveaxis(jac, -1, 0)
 
 
-def _balanced_gauss_jacobians(t, jacobian):
-    """``(balance, [a1, a2])``: ``jacobian`` at the two Gauss points of every interval of ``t``
-    (each (m-1, 2N, 2N)), balanced by one constant diagonal similarity ``D^-1 J D``,
-    ``balance = diag(D)``.
+def _gauss_jacobians(t, jacobian, known=None):
+    """``(points, [j1, j2])``: the two Gauss points of every interval of ``t`` (each shape
+    (m-1,)) and ``jacobian`` there, points first (each (m-1, 2N, 2N)).
+
+    ``known``: an earlier ``(points, jacobians)`` of this function; a point found in it (the
+    same time, to the bit) takes its value from there instead of a new evaluation of
+    ``jacobian``, which is called once, on the other points.
+    """
+    h = np.diff(t)
+    offset = math.sqrt(3.0) / 6.0
+    points = [t[:-1] + (0.5 + side * offset) * h for side in (-1.0, 1.0)]
+    if known is None:
+        return points, [_stacked(jacobian, at) for at in points]
+    everywhere = np.concatenate(points)
+    old_points = np.concatenate(known[0])
+    old_values = np.concatenate(known[1])
+    order = np.argsort(old_points, kind="stable")
+    where = np.minimum(np.searchsorted(old_points, everywhere, sorter=order), order.size - 1)
+    source = order[where]
+    found = old_points[source] == everywhere
+    values = np.empty((everywhere.size,) + old_values.shape[1:])
+    values[found] = old_values[source[found]]
+    if not np.all(found):
+        values[~found] = _stacked(jacobian, everywhere[~found])
+    return points, np.split(values, 2)
+
+
+def _balanced(gauss):
+    """``(balance, [a1, a2])``: the Jacobians at the Gauss points (:func:`_gauss_jacobians`)
+    balanced by one constant diagonal similarity ``D^-1 J D``, ``balance = diag(D)``.
 
     The similarity balances the blocks (the costate coupling is of order 1 / R, the rest of
     order 1): expm then needs a few squarings instead of twenty, and a norm bounds the
     eigenvalues tightly (:func:`_split_long_steps`). Scaling the rows of W by positive
     constants changes neither where X is singular nor the sign of det X.
     """
-    h = np.diff(t)
-    offset = math.sqrt(3.0) / 6.0
-    gauss = [_stacked(jacobian, t[:-1] + (0.5 + side * offset) * h) for side in (-1.0, 1.0)]
     _, (balance, _) = matrix_balance(
         np.mean(np.abs(gauss[0]), axis=0), permute=False, separate=True
     )
@@ -336,7 +363,7 @@ def _balanced_gauss_jacobians(t, jacobian):
 
 def _split_long_steps(t, balanced):
     """``t`` refined so that no step grows by more than about ``e^MAX_STEP_GROWTH``;
-    ``balanced`` the balanced Jacobians at its Gauss points (:func:`_balanced_gauss_jacobians`).
+    ``balanced`` the balanced Jacobians at its Gauss points (:func:`_balanced`).
 
     The growth of a step is bounded with the spectral abscissa ``max |Re eig J| h``, not with a
     norm of ``J``: the coupling block of the costates is of order ``1 / R`` (1e6 on the paper's
