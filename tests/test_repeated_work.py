@@ -235,3 +235,28 @@ def _the_split_mesh(mesh, pieces):
     refined = np.concatenate(parts)
     refined[-1] = mesh[-1]
     return refined
+
+
+def test_the_state_derivative_at_one_point_skips_numpys_checked_helpers(planning, monkeypatch):
+    """An integrator's call (the coasting first guess: one point at a time, hundreds of calls)
+    goes without ``np.broadcast_to`` (the path's jets, the offset) and ``np.linalg.norm`` (the
+    regularity test), whose argument checks cost more than their arithmetic on one point. The
+    reference: the same derivative on a mesh of three points, of which this is the middle."""
+    ocp = planning.ocp
+    x = np.array(ocp.x0)[:, None] + np.linspace(-0.01, 0.01, 3)[None, :]
+    u = np.full((ocp.layout.controls, 3), 0.2)
+    t = np.array([0.3, 0.7, 1.1])
+    on_mesh = ocp.state_derivative(t, x, u)
+    called = []
+    for module, name in ((np, "broadcast_to"), (np.linalg, "norm")):
+        original = getattr(module, name)
+
+        def counted(*args, _original=original, _name=name, **kwargs):
+            called.append(_name)
+            return _original(*args, **kwargs)
+
+        monkeypatch.setattr(module, name, counted)
+    at_point = ocp.state_derivative(t[1:2], x[:, 1:2], u[:, 1:2])
+    monkeypatch.undo()
+    assert called == []
+    np.testing.assert_allclose(at_point[:, 0], on_mesh[:, 1], rtol=1e-13, atol=1e-15)

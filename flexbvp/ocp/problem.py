@@ -350,7 +350,7 @@ class OptimalControlProblem:
         E, e = _generated(self.module.constraint, q, qd, self.arm.params)
         xdd = self._tip_acceleration(t)
         e = e.copy()
-        e[: self.num_task] -= np.broadcast_to(xdd, e[: self.num_task].shape)
+        e[: self.num_task] -= xdd  # broadcast over the points (one time for many states)
         E = _points_first(E)
         lay = self.layout
         return E, E[:, :, lay.z_columns], E[:, :, lay.u_columns], _points_first(e)
@@ -449,7 +449,8 @@ class OptimalControlProblem:
         # report a trajectory that cannot be evaluated), without a floating-point warning here
         with np.errstate(invalid="ignore", over="ignore"):
             determinant = np.abs(np.linalg.det(e_z))
-            scale = np.prod(np.linalg.norm(e_z, axis=2), axis=1)
+            # the rows' norms as np.linalg.norm(e_z, axis=2) computes them, without its checks
+            scale = np.prod(np.sqrt(np.add.reduce(e_z * e_z, axis=2)), axis=1)
         suspicious = determinant <= 1e-10 * scale
         if np.any(suspicious):
             condition = np.linalg.cond(e_z[suspicious])
