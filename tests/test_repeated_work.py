@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 import math
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -260,3 +261,36 @@ def test_the_state_derivative_at_one_point_skips_numpys_checked_helpers(planning
     monkeypatch.undo()
     assert called == []
     np.testing.assert_allclose(at_point[:, 0], on_mesh[:, 1], rtol=1e-13, atol=1e-15)
+
+
+def test_a_solutions_integrals_are_taken_once_and_again_after_a_change(planning, monkeypatch):
+    """The search takes an extremal's costs, the result its own from the same interpolant on
+    the same mesh: one integration. An interpolant changed in place, or another control
+    weight, is integrated afresh. The reference: the integrals of a copy of the interpolant,
+    which was never integrated before."""
+    from scipy.interpolate import CubicSpline
+
+    from flexbvp.ocp import costs
+
+    t, y = _y(planning, 40, 6)
+    solution = SimpleNamespace(t=t, sol=CubicSpline(t, y, axis=1))  # what is read of a result
+    integrated = []
+    original = costs.integrate_on_mesh
+
+    def counted(*args, **kwargs):
+        integrated.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(costs, "integrate_on_mesh", counted)
+    first = costs.solution_integrals(planning.ocp, solution, 1e-3)
+    again = costs.solution_integrals(planning.ocp, solution, 1e-3)
+    assert len(integrated) == 1
+    assert again == first
+    copy = SimpleNamespace(t=t.copy(), sol=CubicSpline(t, y, axis=1))
+    assert costs.solution_integrals(planning.ocp, copy, 1e-3) == first
+    assert len(integrated) == 2
+    other = costs.solution_integrals(planning.ocp, solution, 2e-3)
+    assert other != first and len(integrated) == 3
+    solution.sol.c[0] *= 1.01  # in place
+    changed = costs.solution_integrals(planning.ocp, solution, 1e-3)
+    assert len(integrated) == 4 and changed != first

@@ -19,6 +19,7 @@ is the same number.
 
 from __future__ import annotations
 
+import weakref
 from typing import NamedTuple
 
 import numpy as np
@@ -116,5 +117,56 @@ def solution_integrals(ocp, solution, R_scale: float = 1.0) -> Integrals:
             ]
         )
 
+    known = _RECENT.get(ocp, solution, R_scale)
+    if known is not None:
+        return known
     state, control, j1, j2 = integrate_on_mesh(solution.t, solution.sol, integrand)
-    return Integrals(float(state + control), float(state), float(j1), float(j2))
+    integrals = Integrals(float(state + control), float(state), float(j1), float(j2))
+    _RECENT.put(ocp, solution, R_scale, integrals)
+    return integrals
+
+
+class _RecentIntegrals:
+    """The integrals of the solutions whose interpolant is still alive, found again by the
+    problem, the mesh and the interpolant's coefficients: the search takes an extremal's
+    costs, and the result then its own from the same interpolant on the same mesh. Only a
+    piecewise polynomial (collocation's ``PPoly``) is remembered: its arrays are compared with
+    copies, so that one changed in place is integrated afresh."""
+
+    def __init__(self) -> None:
+        self._by_interpolant: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+    @staticmethod
+    def _arrays(solution) -> tuple[np.ndarray, ...] | None:
+        sol = solution.sol
+        c, x = getattr(sol, "c", None), getattr(sol, "x", None)
+        if not (isinstance(c, np.ndarray) and isinstance(x, np.ndarray)):
+            return None
+        return np.asarray(solution.t), c, x
+
+    def get(self, ocp, solution, R_scale: float) -> Integrals | None:
+        arrays = self._arrays(solution)
+        try:
+            entry = self._by_interpolant.get(solution.sol) if arrays is not None else None
+        except TypeError:  # an interpolant without weak references
+            return None
+        if entry is None:
+            return None
+        known_ocp, known_scale, known_arrays, integrals = entry
+        same = known_ocp is ocp and known_scale == R_scale
+        if same and all(np.array_equal(a, b) for a, b in zip(arrays, known_arrays, strict=True)):
+            return integrals
+        return None
+
+    def put(self, ocp, solution, R_scale: float, integrals: Integrals) -> None:
+        arrays = self._arrays(solution)
+        if arrays is None:
+            return
+        kept = tuple(np.array(a) for a in arrays)
+        try:
+            self._by_interpolant[solution.sol] = (ocp, R_scale, kept, integrals)
+        except TypeError:
+            pass
+
+
+_RECENT = _RecentIntegrals()
