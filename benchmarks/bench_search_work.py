@@ -3,7 +3,7 @@ time (alternating the two trees in every round) and, with ``--instructions``, ma
 instructions (valgrind's callgrind), which the load of a shared machine does not change.
 
     python benchmarks/bench_search_work.py --against COMMIT [--rounds 5] [--solves 3]
-                                           [--instructions] [--output FILE.md]
+                                           [--instructions] [--tree DIR] [--output FILE.md]
 
 Each round runs, for each tree in turn (the order alternating from round to round) and each
 path (the forked second direct start, and the starts in turn: ``SolveOptions(parallel=False)``),
@@ -141,6 +141,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--solves", type=int, default=3, help="timed solves per process")
     parser.add_argument("--instructions", action="store_true", help="also count instructions")
+    parser.add_argument(
+        "--tree", type=Path, default=ROOT, help="the tree measured as this one (default: its own)"
+    )
     parser.add_argument("--output", help="markdown file to write (default: print only)")
     args = parser.parse_args(argv)
     command = "python benchmarks/bench_search_work.py " + shlex.join(
@@ -158,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
             check=True,
         )
         subprocess.run(["tar", "-x", "-C", str(earlier)], input=archive.stdout, check=True)
-        trees = {"this tree": ROOT, args.against: earlier}
+        trees = {"this tree": args.tree.resolve(), args.against: earlier}
         paths = ("forked", "in-turn")
         seconds = {(label, path): [] for label in trees for path in paths}
         answers: dict[tuple[str, str], dict] = {}
