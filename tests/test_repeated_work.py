@@ -294,3 +294,29 @@ def test_a_solutions_integrals_are_taken_once_and_again_after_a_change(planning,
     solution.sol.c[0] *= 1.01  # in place
     changed = costs.solution_integrals(planning.ocp, solution, 1e-3)
     assert len(integrated) == 4 and changed != first
+
+
+def test_a_transcriptions_sparse_matrices_take_their_index_arrays_as_built(planning):
+    """The constraint Jacobian's and the curvature's patterns are the mesh's, built once in the
+    index type SciPy keeps (int32): a new matrix takes them as they are, without the search
+    for their largest value and the conversion that int64 arrays cost at every construction.
+    The reference for the values: the dense Jacobian by central differences of the
+    constraints."""
+    mesh = uniform_mesh(planning.ocp.t_final, 12)
+    nlp = Transcription(planning.ocp, mesh, 1.0)
+    x, u = start_point(planning, mesh, "coasting")
+    z = nlp.pack(x, u)
+    c, A = nlp.constraints(z)
+    curvature = nlp.curvature(z, np.ones(c.size))
+    # taken as built: views of the same memory, not converted copies
+    for matrix, built in ((A, nlp._csr_structure[1:]), (curvature, nlp._curvature_structure)):
+        assert np.shares_memory(matrix.indices, built[0])
+        assert np.shares_memory(matrix.indptr, built[1])
+    dense = np.empty((c.size, z.size))
+    for j in range(z.size):
+        step = 1e-6 * max(1.0, abs(z[j]))
+        plus, minus = z.copy(), z.copy()
+        plus[j] += step
+        minus[j] -= step
+        dense[:, j] = (nlp.constraint_values(plus) - nlp.constraint_values(minus)) / (2 * step)
+    np.testing.assert_allclose(A.toarray(), dense, atol=1e-6 * np.abs(dense).max())

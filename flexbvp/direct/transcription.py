@@ -64,6 +64,13 @@ def trapezoid_weights(t: np.ndarray) -> np.ndarray:
     return weights
 
 
+def _sparse_index_type(entries: int, size: int) -> type:
+    """The index type SciPy gives a sparse matrix of ``entries`` stored entries and ``size``
+    rows or columns: int32 while they fit. Index arrays made of it are taken as they are; others
+    are searched for their largest value and converted at every construction."""
+    return np.int32 if max(entries, size) <= np.iinfo(np.int32).max else np.int64
+
+
 class Transcription:
     """The NLP of the module docstring on the mesh ``t`` for ``problem`` at weight ``R_scale R``.
 
@@ -193,7 +200,19 @@ class Transcription:
         cols = np.concatenate([col_index, initial, final_cols])
         order = np.lexsort((cols, rows))
         indptr = np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=self.num_constraints))])
-        return order, cols[order], indptr
+        index = _sparse_index_type(indptr[-1], self.m * self.width)
+        return order, cols[order].astype(index), indptr.astype(index)
+
+    @functools.cached_property
+    def _curvature_structure(self) -> tuple[np.ndarray, np.ndarray]:
+        """The row indices and column pointers of the block-diagonal curvature (CSC), one
+        dense ``w x w`` block per node: the mesh's pattern, built once."""
+        m, w = self.m, self.width
+        index = _sparse_index_type(m * w * w, m * w)
+        rows = np.arange(m * w, dtype=index).reshape(m, 1, w)
+        indices = np.broadcast_to(rows, (m, w, w)).ravel()
+        indptr = np.arange(0, m * w * w + 1, w, dtype=index)
+        return indices, indptr
 
     def curvature(self, z: np.ndarray, multipliers: np.ndarray) -> sp.csc_matrix:
         """``sum_k nu_k^T d^2 defect_k / dz^2``: the constraint part of the Lagrangian Hessian.
@@ -209,9 +228,7 @@ class Transcription:
         # block-diagonal CSC from the dense (m, w, w) blocks: column j of block k holds rows
         # k w .. k w + w - 1 (a tenth of the time of sp.block_diag, which goes through COO)
         m, w = blocks.shape[0], blocks.shape[1]
-        rows = np.arange(m * w).reshape(m, 1, w)
-        indices = np.broadcast_to(rows, (m, w, w)).ravel()
-        indptr = np.arange(0, m * w * w + 1, w)
+        indices, indptr = self._curvature_structure
         data = np.swapaxes(blocks, 1, 2).ravel()
         return sp.csc_matrix((data, indices, indptr), shape=(m * w, m * w))
 
