@@ -85,6 +85,7 @@ def _run(tree: Path, path: str, solves: int) -> dict:
     done = subprocess.run(
         [sys.executable, "-c", WORKER, path, str(solves), PROBLEM],
         env=_environment(tree),
+        cwd=tree,  # `python -c` puts the working folder first on the path
         capture_output=True,
         text=True,
         check=False,
@@ -111,6 +112,7 @@ def _instructions(trees: dict[str, Path], work: Path) -> dict[str, int]:
             process = subprocess.Popen(
                 command,
                 env=_environment(tree),
+                cwd=tree,
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.PIPE,
                 text=True,
