@@ -15,8 +15,9 @@ solves, the ratio of the two trees, and whether the two trees' answers are the s
 the mesh, and the solution's values on it (to the bit).
 
 ``--instructions`` also counts, under ``taskset -c 0`` (one core: the starts in turn) and
-callgrind, a process that makes the untimed solve and one more, and one that makes only the
-untimed solve: their difference is one solve's instructions. Under callgrind a run is some 50
+callgrind, one solve after the untimed one in a process of each tree: the instructions between
+two marks the worker makes around it (calls of ``os.getppid``, before which callgrind dumps its
+counts). Under callgrind a run is some 50
 times slower than natively (minutes); the runs go two at a time. COMMIT's tree is extracted
 with ``git archive`` into a temporary folder, removed afterwards.
 """
@@ -67,11 +68,13 @@ def answer(solution):
 
 first = answer(flexbvp.solve(problem, options=options))
 seconds = []
+os.getppid()  # a mark: callgrind (--dump-before=os_getppid) dumps its counts here
 for _ in range(solves):
     started = cpu()
     solution = flexbvp.solve(problem, options=options)
     seconds.append(cpu() - started)
     assert answer(solution) == first, "a solve gave another answer than the first"
+os.getppid()
 print(json.dumps({"seconds": seconds, **first}))
 """
 
@@ -96,19 +99,20 @@ def _run(tree: Path, path: str, solves: int) -> dict:
 
 
 def _instructions(trees: dict[str, Path], work: Path) -> dict[str, int]:
-    """One serial solve's instructions per tree: callgrind's count of a process making the
-    untimed solve and one more, less that of one making the untimed solve only."""
+    """One serial solve's instructions per tree: callgrind's count between the worker's two
+    marks (``--dump-before=os_getppid``: the counts are dumped before each call of
+    ``os.getppid``), the untimed solve before them."""
     python = os.path.realpath(sys.executable)  # not a shim: callgrind follows no exec
-    runs = [(label, solves, tree) for label, tree in trees.items() for solves in (1, 0)]
-    totals: dict[tuple[str, int], int] = {}
-    running: list[tuple[tuple[str, int], subprocess.Popen]] = []
-    while runs or running:
-        while runs and len(running) < 2:
-            label, solves, tree = runs.pop(0)
-            out = work / f"callgrind-{len(totals) + len(running)}-{time.monotonic_ns()}.out"
+    pending = list(trees.items())
+    counts: dict[str, int] = {}
+    running: list[tuple[str, Path, subprocess.Popen]] = []
+    while pending or running:
+        while pending and len(running) < 2:
+            label, tree = pending.pop(0)
+            out = work / f"callgrind-{len(counts) + len(running)}.out"
             command = ["taskset", "-c", "0", "valgrind", "--tool=callgrind"]
-            command += [f"--callgrind-out-file={out}", python, "-c", WORKER]
-            command += ["in-turn", str(solves), PROBLEM]
+            command += ["--dump-before=os_getppid", f"--callgrind-out-file={out}"]
+            command += [python, "-c", WORKER, "in-turn", "1", PROBLEM]
             process = subprocess.Popen(
                 command,
                 env=_environment(tree),
@@ -117,15 +121,25 @@ def _instructions(trees: dict[str, Path], work: Path) -> dict[str, int]:
                 stderr=subprocess.PIPE,
                 text=True,
             )
-            running.append(((label, solves), process))
-        key, process = running.pop(0)
+            running.append((label, out, process))
+        label, out, process = running.pop(0)
         _, err = process.communicate()
-        found = re.search(r"Collected : (\d+)", err)
-        if process.returncode != 0 or found is None:
-            raise SystemExit(f"{key}: callgrind failed\n{err[-2000:]}")
-        totals[key] = int(found.group(1))
-        print(f"callgrind {key}: {totals[key] / 1e9:.3f} G", file=sys.stderr, flush=True)
-    return {label: totals[(label, 1)] - totals[(label, 0)] for label in trees}
+        if process.returncode != 0:
+            raise SystemExit(f"{label}: callgrind failed\n{err[-2000:]}")
+        counts[label] = _second_part(out)
+        print(f"callgrind {label}: {counts[label] / 1e9:.3f} G", file=sys.stderr, flush=True)
+    return counts
+
+
+def _second_part(out: Path) -> int:
+    """The instructions of a callgrind run's second part (between its first two dumps)."""
+    for path in out.parent.glob(out.name + "*"):
+        text = path.read_text(encoding="utf-8", errors="replace")
+        part = re.search(r"^part: *(\d+)", text, re.MULTILINE)
+        total = re.search(r"^(?:summary|totals): *(\d+)", text, re.MULTILINE)
+        if part and total and int(part.group(1)) == 2:
+            return int(total.group(1))
+    raise SystemExit(f"{out}: no second part among callgrind's dumps")
 
 
 def _machine() -> str:
