@@ -8,7 +8,9 @@ factorisation through NumPy's dense solve), and counts of the calls a solve make
 from __future__ import annotations
 
 import importlib
+import math
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -16,7 +18,7 @@ import scipy.sparse as sp
 from bvp_cases import bratu
 
 from flexbvp import load_example
-from flexbvp.direct import start_point, uniform_mesh
+from flexbvp.direct import solve_direct, start_point, uniform_mesh
 from flexbvp.direct.transcription import Transcription
 from flexbvp.ocp.problem import OptimalControlProblem
 from flexbvp.planner import build
@@ -124,3 +126,197 @@ def test_a_band_keeps_the_map_of_each_pattern_it_alternates_between(planning, mo
         solved = band.factor(hessian, A).solve(rhs)
         np.testing.assert_allclose(solved, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
     assert len(built) == 2  # the cost's Hessian's pattern and the Lagrangian Hessian's
+
+
+def test_the_rhs_jacobian_solves_each_reduction_once_for_all_its_derivatives(planning, monkeypatch):
+    """One batched solve with ``E_z^T`` (the multipliers' derivatives in x and in lambda) and
+    one with ``E_z`` (the accelerations'), not one per derivative. The reference: central
+    differences of ``rhs``."""
+    ocp = planning.ocp
+    t, y = _y(planning, 12, 5)
+    R_scale = 1e-3
+    ocp.rhs(t, y, R_scale)  # the control and multipliers, remembered for the Jacobian
+    solves = []
+    solve = np.linalg.solve
+
+    def counted(a, b):
+        solves.append(a.shape)
+        return solve(a, b)
+
+    monkeypatch.setattr(np.linalg, "solve", counted)
+    jac = ocp.rhs_jacobian(t, y, R_scale)
+    monkeypatch.undo()
+    assert len(solves) == 2
+    # the rhs is large (its costate coupling is of order 1 / R): rounding, not truncation,
+    # limits the differences below this step
+    step = 1e-5 * np.maximum(1.0, np.abs(y))
+    for j in range(y.shape[0]):
+        plus, minus = y.copy(), y.copy()
+        plus[j] += step[j]
+        minus[j] -= step[j]
+        column = (ocp.rhs(t, plus, R_scale) - ocp.rhs(t, minus, R_scale)) / (2 * step[j])
+        scale = np.abs(jac[:, j]).max() + np.abs(column).max() + 1.0
+        np.testing.assert_allclose(jac[:, j], column, atol=1e-4 * scale)
+
+
+def test_an_sqp_computes_the_accelerations_once_at_each_point(planning, monkeypatch):
+    """A line search's trial point, accepted, is where the constraint Jacobian and then the
+    curvature are asked for: the accelerations there are computed once, and what a caller gets
+    is its own array (the remembered one unchanged by it)."""
+    ocp = planning.ocp
+    mesh = uniform_mesh(ocp.t_final, 30)
+    x, u = start_point(planning, mesh, "coasting")
+    checked = []  # every computation of the accelerations checks the reduction first
+    original = OptimalControlProblem._check_regular
+
+    def counted(self, t, e_z, x=None):
+        checked.append(x.copy())
+        return original(self, t, e_z, x)
+
+    fresh = build(load_example("paper-deflection")).ocp
+    monkeypatch.setattr(OptimalControlProblem, "_check_regular", counted)
+    direct = solve_direct(fresh, mesh, x, u, R_scale=1.0, start="coasting")
+    assert direct.success
+    distinct = []
+    for point in checked:
+        if not any(np.array_equal(point, known) for known in distinct):
+            distinct.append(point)
+    assert len(checked) == len(distinct)
+    monkeypatch.undo()
+    # the values: those of a problem that never saw these points
+    fresh = build(load_example("paper-deflection")).ocp
+    ocp.accelerations(mesh, direct.x, direct.u)
+    qdd = ocp.accelerations(mesh, direct.x, direct.u)
+    np.testing.assert_array_equal(qdd, fresh.accelerations(mesh, direct.x, direct.u))
+    qdd[:] = 0.0
+    np.testing.assert_array_equal(
+        ocp.accelerations(mesh, direct.x, direct.u), fresh.accelerations(mesh, direct.x, direct.u)
+    )
+
+
+def test_jacobis_check_evaluates_only_the_new_gauss_points_of_split_intervals():
+    """The stiff linear-quadratic problem of tests/test_conjugate_points.py on a mesh whose
+    first half needs split steps (a fast rate there) and whose second half does not: after the
+    split, the Jacobian is evaluated at the Gauss points of the split intervals only. The
+    reference: the check on the split mesh itself, where every point is evaluated afresh (the
+    split mesh needs no further split)."""
+    from flexbvp.solvers.conjugate_points import MAX_STEP_GROWTH, jacobi_check
+
+    def rate(t):
+        return np.where(t < 0.5, 1000.0, 1.0)
+
+    evaluated = []
+
+    def jacobian(t):
+        evaluated.append(np.size(t))
+        J = np.zeros((2, 2, np.size(t)))
+        J[0, 1] = -0.5
+        J[1, 0] = -2.0 * rate(t) ** 2
+        return J
+
+    mesh = np.linspace(0.0, 1.0, 11)
+    result = jacobi_check(mesh, jacobian)
+    pieces = math.ceil(1000.0 * 0.1 / MAX_STEP_GROWTH)
+    assert result.steps == 5 * pieces + 5
+    # the 10 intervals' two Gauss points; then the 5 split intervals' pieces' only
+    assert evaluated == [10, 10, 2 * 5 * pieces]
+    evaluated.clear()
+    again = jacobi_check(_the_split_mesh(mesh, pieces), jacobian)
+    assert evaluated == [result.steps, result.steps]
+    assert again == result
+
+
+def _the_split_mesh(mesh, pieces):
+    """``mesh`` with each of its first five intervals cut in ``pieces``, as the check cuts them
+    (each piece's end ``start + h i / pieces``)."""
+    parts = [mesh[:1]]
+    for k, (start, length) in enumerate(zip(mesh[:-1], np.diff(mesh), strict=True)):
+        count = pieces if k < 5 else 1
+        parts.append(start + length * np.arange(1, count + 1) / count)
+    refined = np.concatenate(parts)
+    refined[-1] = mesh[-1]
+    return refined
+
+
+def test_the_state_derivative_at_one_point_skips_numpys_checked_helpers(planning, monkeypatch):
+    """An integrator's call (the coasting first guess: one point at a time, hundreds of calls)
+    goes without ``np.broadcast_to`` (the path's jets, the offset) and ``np.linalg.norm`` (the
+    regularity test), whose argument checks cost more than their arithmetic on one point. The
+    reference: the same derivative on a mesh of three points, of which this is the middle."""
+    ocp = planning.ocp
+    x = np.array(ocp.x0)[:, None] + np.linspace(-0.01, 0.01, 3)[None, :]
+    u = np.full((ocp.layout.controls, 3), 0.2)
+    t = np.array([0.3, 0.7, 1.1])
+    on_mesh = ocp.state_derivative(t, x, u)
+    called = []
+    for module, name in ((np, "broadcast_to"), (np.linalg, "norm")):
+        original = getattr(module, name)
+
+        def counted(*args, _original=original, _name=name, **kwargs):
+            called.append(_name)
+            return _original(*args, **kwargs)
+
+        monkeypatch.setattr(module, name, counted)
+    at_point = ocp.state_derivative(t[1:2], x[:, 1:2], u[:, 1:2])
+    monkeypatch.undo()
+    assert called == []
+    np.testing.assert_allclose(at_point[:, 0], on_mesh[:, 1], rtol=1e-13, atol=1e-15)
+
+
+def test_a_solutions_integrals_are_taken_once_and_again_after_a_change(planning, monkeypatch):
+    """The search takes an extremal's costs, the result its own from the same interpolant on
+    the same mesh: one integration. An interpolant changed in place, or another control
+    weight, is integrated afresh. The reference: the integrals of a copy of the interpolant,
+    which was never integrated before."""
+    from scipy.interpolate import CubicSpline
+
+    from flexbvp.ocp import costs
+
+    t, y = _y(planning, 40, 6)
+    solution = SimpleNamespace(t=t, sol=CubicSpline(t, y, axis=1))  # what is read of a result
+    integrated = []
+    original = costs.integrate_on_mesh
+
+    def counted(*args, **kwargs):
+        integrated.append(1)
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(costs, "integrate_on_mesh", counted)
+    first = costs.solution_integrals(planning.ocp, solution, 1e-3)
+    again = costs.solution_integrals(planning.ocp, solution, 1e-3)
+    assert len(integrated) == 1
+    assert again == first
+    copy = SimpleNamespace(t=t.copy(), sol=CubicSpline(t, y, axis=1))
+    assert costs.solution_integrals(planning.ocp, copy, 1e-3) == first
+    assert len(integrated) == 2
+    other = costs.solution_integrals(planning.ocp, solution, 2e-3)
+    assert other != first and len(integrated) == 3
+    solution.sol.c[0] *= 1.01  # in place
+    changed = costs.solution_integrals(planning.ocp, solution, 1e-3)
+    assert len(integrated) == 4 and changed != first
+
+
+def test_a_transcriptions_sparse_matrices_take_their_index_arrays_as_built(planning):
+    """The constraint Jacobian's and the curvature's patterns are the mesh's, built once in the
+    index type SciPy keeps (int32): a new matrix takes them as they are, without the search
+    for their largest value and the conversion that int64 arrays cost at every construction.
+    The reference for the values: the dense Jacobian by central differences of the
+    constraints."""
+    mesh = uniform_mesh(planning.ocp.t_final, 12)
+    nlp = Transcription(planning.ocp, mesh, 1.0)
+    x, u = start_point(planning, mesh, "coasting")
+    z = nlp.pack(x, u)
+    c, A = nlp.constraints(z)
+    curvature = nlp.curvature(z, np.ones(c.size))
+    # taken as built: views of the same memory, not converted copies
+    for matrix, built in ((A, nlp._csr_structure[1:]), (curvature, nlp._curvature_structure)):
+        assert np.shares_memory(matrix.indices, built[0])
+        assert np.shares_memory(matrix.indptr, built[1])
+    dense = np.empty((c.size, z.size))
+    for j in range(z.size):
+        step = 1e-6 * max(1.0, abs(z[j]))
+        plus, minus = z.copy(), z.copy()
+        plus[j] += step
+        minus[j] -= step
+        dense[:, j] = (nlp.constraint_values(plus) - nlp.constraint_values(minus)) / (2 * step)
+    np.testing.assert_allclose(A.toarray(), dense, atol=1e-6 * np.abs(dense).max())
