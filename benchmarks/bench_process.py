@@ -95,12 +95,17 @@ def _flexbvp_commands(
     problem_file: Path, folder: Path, tree: Path, prefix: str = ""
 ) -> dict[str, tuple[list[str], dict[str, str]]]:
     """flexbvp's rows, each ``name -> (command, environment)``, run by the tree ``tree``."""
+    # -P: `python -m` would put the working folder first on the path, and run from the
+    # repository's root every tree's rows would import this tree's flexbvp, not `tree`'s
     python, env = sys.executable, _importing(tree)
     out = folder / (prefix.strip(": ") or "this")
-    solve = [python, "-m", "flexbvp", "solve", str(problem_file), "--force", "--quiet"]
+    solve = [python, "-P", "-m", "flexbvp", "solve", str(problem_file), "--force", "--quiet"]
     return {
-        f"{prefix}flexbvp --version": ([python, "-m", "flexbvp", "--version"], env),
-        f"{prefix}flexbvp check": ([python, "-m", "flexbvp", "check", str(problem_file)], env),
+        f"{prefix}flexbvp --version": ([python, "-P", "-m", "flexbvp", "--version"], env),
+        f"{prefix}flexbvp check": (
+            [python, "-P", "-m", "flexbvp", "check", str(problem_file)],
+            env,
+        ),
         f"{prefix}flexbvp solve (figures included)": ([*solve, "-o", str(out / "figures")], env),
         f"{prefix}flexbvp solve --no-plots": (
             [*solve, "-o", str(out / "no-plots"), "--no-plots"],

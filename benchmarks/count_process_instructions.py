@@ -47,7 +47,8 @@ def _runs(problem: Path, work: Path, trees: dict[str, Path]) -> dict[str, tuple[
         ),
     }
     for label, tree in trees.items():
-        solve = [python, "-m", "flexbvp", "solve", str(problem), "--force", "--quiet"]
+        # -P: the tree on PYTHONPATH is imported, not the working folder's flexbvp
+        solve = [python, "-P", "-m", "flexbvp", "solve", str(problem), "--force", "--quiet"]
         runs[f"{label}: flexbvp solve --no-plots"] = (
             [*solve, "-o", str(work / f"{label}-no-plots"), "--no-plots"],
             _environment(tree),
@@ -109,7 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             for tree in trees.values():  # the code cache, and each tree's byte code
                 subprocess.run(
-                    [sys.executable, "-m", "flexbvp", "solve", str(problem), "--force"]
+                    [sys.executable, "-P", "-m", "flexbvp", "solve", str(problem), "--force"]
                     + ["--quiet", "-o", str(work / "warm")],
                     env=_environment(tree),
                     capture_output=True,
