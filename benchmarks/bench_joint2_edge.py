@@ -38,6 +38,8 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from unactuated_motion import zero_torque_control  # noqa: E402
+
 from flexbvp import load_example  # noqa: E402
 from flexbvp.config.schema import Limits  # noqa: E402
 from flexbvp.direct import solve_direct, start_point, uniform_mesh  # noqa: E402
@@ -48,19 +50,12 @@ RESULTS = ROOT / "benchmarks" / "results" / "joint2_edge.md"
 RUNAWAY = 1e6  # rad/s^2
 
 
-def torque_free(ocp, joint: int) -> dict:
+def torque_free(planning, joint: int) -> dict:
     """How far the motion with ``tau_joint = 0`` along the task gets (module docstring, 1)."""
+    ocp = planning.ocp
 
     def control(t, x):
-        column = x.reshape(-1, 1)
-        q, qd = ocp.split(column)
-
-        def torque(u):
-            qdd = ocp.accelerations(np.atleast_1d(t), column, np.array([[u]]))
-            return ocp.arm.torques(q, qd, qdd)[joint, 0]
-
-        a = torque(0.0)
-        return -a / (torque(1.0) - a)
+        return zero_torque_control(planning, joint, t, x)
 
     def rhs(t, x):
         u = np.array([[control(t, x)]])
@@ -129,18 +124,21 @@ def flexbvp_solves(bounds, intervals: int) -> list[dict]:
         free = solve_direct(ocp, t, *start_point(planning, t, "coasting"))
         started = time.process_time()
         plan = solve_direct(ocp, t, free.x, free.u, limits=ocp.items)
-        (torque,) = plan.limits.limit_values(plan.transcription.pack(plan.x, plan.u)).values()
-        rows.append(
-            {
-                "bound": bound,
-                "status": plan.message,
-                "iterations": plan.iterations,
-                "cost": plan.cost,
-                "peak": float(np.max(np.abs(torque))),
-                "cpu": time.process_time() - started,
-            }
-        )
+        rows.append(_row(plan, started, bound=bound))
     return rows
+
+
+def _row(plan, started: float, **labels) -> dict:
+    """One table row of a direct solve begun at processor time ``started``."""
+    (torque,) = plan.limits.limit_values(plan.transcription.pack(plan.x, plan.u)).values()
+    return {
+        **labels,
+        "status": plan.message,
+        "iterations": plan.iterations,
+        "cost": plan.cost,
+        "peak": float(np.max(np.abs(torque))),
+        "cpu": time.process_time() - started,
+    }
 
 
 def elastic_solves(bound: float, intervals: int) -> list[dict]:
@@ -155,18 +153,7 @@ def elastic_solves(bound: float, intervals: int) -> list[dict]:
         plan = solve_direct(
             ocp, t, free.x, free.u, limits=ocp.items, elastic=penalty, max_iterations=1000
         )
-        (torque,) = plan.limits.limit_values(plan.transcription.pack(plan.x, plan.u)).values()
-        rows.append(
-            {
-                "bound": bound,
-                "penalty": penalty,
-                "status": plan.message,
-                "iterations": plan.iterations,
-                "cost": plan.cost,
-                "peak": float(np.max(np.abs(torque))),
-                "cpu": time.process_time() - started,
-            }
-        )
+        rows.append(_row(plan, started, bound=bound, penalty=penalty))
     return rows
 
 
@@ -231,8 +218,8 @@ def main(argv=None) -> None:
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     bounds = [float(b) for b in args.bounds.split(",")]
-    ocp = limited_problem(bounds[0]).ocp
-    free_motions = {joint: torque_free(ocp, joint) for joint in (0, 1)}
+    planning = limited_problem(bounds[0])
+    free_motions = {joint: torque_free(planning, joint) for joint in (0, 1)}
     casadi_rows = casadi_solves(bounds, args.intervals)
     flexbvp_rows = flexbvp_solves(bounds, args.intervals // 2)
     elastic_rows = elastic_solves(args.elastic_bound, args.intervals)

@@ -94,9 +94,10 @@ class GivenControl:
             np.einsum("im,ij,jm->m", u, R_scale * self.base.R, u),
         )
 
-    def state_derivative(self, t, x) -> np.ndarray:
-        """``f(t, x, u(t))``, shape (N, m)."""
-        return self.base.state_derivative(t, x, self.control(t))
+    def state_derivative(self, t, x, u=None) -> np.ndarray:
+        """``f(t, x, u)``, shape (N, m); ``u`` left out: the given control ``u(t)`` (the
+        problem's own signature, so that a caller of either problem reads the same)."""
+        return self.base.state_derivative(t, x, self.control(t) if u is None else u)
 
     def rhs(self, t, y, R_scale: float = 1.0) -> np.ndarray:
         """``[f(t, x, u(t)); NaN]``: the states' derivative under the given control; the
