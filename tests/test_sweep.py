@@ -377,3 +377,21 @@ def test_the_starting_configuration_sweep_reaches_the_independent_optima(tmp_pat
     costs = [r["cost.total"] for r in done.rows]
     # to the digits the table gives (0.00188316: six, so 3e-6 of rounding)
     assert costs == pytest.approx([0.002317001, 0.00188316, 0.002653539], rel=4e-6)
+
+
+def test_an_interrupted_local_pool_kills_a_worker_deaf_to_sigterm_and_says_all_are_gone():
+    """A worker in a long call into compiled code does not see SIGTERM (here: SIGTERM blocked,
+    as such a call defers its handler); the driver kills it after the grace and may then remove
+    the staging folders itself, because no worker of its own is left to write one."""
+    import time
+
+    from flexbvp.sweep.run import ORPHAN_GRACE_S, _LocalPool
+
+    pool = _LocalPool(1)
+    pool.executor.submit(signal.pthread_sigmask, signal.SIG_BLOCK, {signal.SIGTERM}).result(60)
+    pool.executor.submit(time.sleep, 60)
+    processes = list(pool.executor._processes.values())
+    began = time.monotonic()
+    assert pool.close(interrupted=True) is True
+    assert time.monotonic() - began < 3 * ORPHAN_GRACE_S
+    assert processes and not any(process.is_alive() for process in processes)

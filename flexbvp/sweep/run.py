@@ -180,7 +180,11 @@ class SweepFolder:
             (self.directory / SWEEP_FILE).write_text(text, "utf-8")
             marker = {"flexbvp_version": __version__, "kind": _KIND}
             (self.directory / MARKER).write_text(json.dumps(marker) + "\n", "utf-8")
-        # what a run that died while writing a point left: its staging folder (we hold the lock)
+        self.remove_leftovers()  # what a run that died while writing a point left
+
+    def remove_leftovers(self) -> None:
+        """Remove the points' staging folders: only while no worker of ours is writing one
+        (we hold the lock, so no other run is)."""
         for leftover in self.directory.joinpath(POINTS).glob(".*.tmp-*"):
             shutil.rmtree(leftover, ignore_errors=True)
 
@@ -260,23 +264,27 @@ class _LocalPool:
         self.executor.shutdown(wait=False, cancel_futures=True)
         self._make()
 
-    def close(self, interrupted: bool = False) -> None:
-        if interrupted:
-            # a stop signal or an error of the driver: the points in flight are given up now,
-            # not waited for. SIGTERM lets each worker remove its staging folder; one that is
-            # not gone in a few seconds (stuck writing to a queue nobody reads any more) is
-            # killed, or the interpreter's exit would wait for it (the next run removes what
-            # it leaves)
-            processes = list(getattr(self.executor, "_processes", {}).values())
-            for process in processes:
-                process.terminate()
-            deadline = time.monotonic() + ORPHAN_GRACE_S
-            for process in processes:
-                process.join(max(0.0, deadline - time.monotonic()))
-                if process.is_alive():
-                    process.kill()
-                    process.join(ORPHAN_GRACE_S)
-        self.executor.shutdown(wait=not interrupted, cancel_futures=True)
+    def close(self, interrupted: bool = False) -> bool:
+        """Shut the pool down; True if every worker is known to have ended (only then may the
+        driver remove what they were writing)."""
+        if not interrupted:
+            self.executor.shutdown(wait=True, cancel_futures=True)
+            return True
+        # a stop signal or an error of the driver: the points in flight are given up now, not
+        # waited for. SIGTERM lets each worker remove its staging folder; one that is not gone
+        # in a few seconds (in a long call into compiled code, or stuck writing to a queue
+        # nobody reads any more) is killed, or the interpreter's exit would wait for it
+        processes = list(getattr(self.executor, "_processes", {}).values())
+        for process in processes:
+            process.terminate()
+        deadline = time.monotonic() + ORPHAN_GRACE_S
+        for process in processes:
+            process.join(max(0.0, deadline - time.monotonic()))
+            if process.is_alive():
+                process.kill()
+                process.join(ORPHAN_GRACE_S)
+        self.executor.shutdown(wait=False, cancel_futures=True)
+        return not any(process.is_alive() for process in processes)
 
 
 #: Seconds a pool worker whose driver died gives the point in hand to clean up before it exits.
@@ -416,10 +424,12 @@ class _DaskCluster:
     def recover(self) -> None:
         """Nothing to do: the scheduler moves the work of a lost worker itself."""
 
-    def close(self, interrupted: bool = False) -> None:
+    def close(self, interrupted: bool = False) -> bool:
+        """Close the client; False: a cancelled point may still be running on its worker."""
         if interrupted:
             self.client.cancel(self._submitted)
         self.client.close()
+        return not interrupted
 
 
 #: Seconds to reach a scheduler: an address where none answers is refused this quickly.
@@ -583,7 +593,10 @@ class _Run:
             self._write_results()
             self._loop(pool, plan, todo, finished)
         except BaseException:
-            pool.close(interrupted=True)
+            if pool.close(interrupted=True):
+                # a worker killed after its grace (in a long call into compiled code) could
+                # not remove its point's staging folder; every worker is gone now
+                self.folder.remove_leftovers()
             raise
         pool.close()
         say.close()
