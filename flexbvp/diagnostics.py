@@ -361,16 +361,30 @@ def off_path_cause(solution) -> str:
         )
     smooth = "the path is twice continuously differentiable"
     if solution.status == STATUS_LIMITS:
-        return (
-            f"{smooth}: this is the least-violating plan under the limits, not a solution of "
-            "the limited problem, and it does not follow the path"
-        )
+        return f"{smooth}: {_limited_plan(solution.smoothing or {})}, and it does not follow it"
     if not solution.success:
         return f"{smooth}: the solve did not converge, and its last iterate does not follow it"
     return (
         f"{smooth}: the error is the solve's own (the task enters the dynamics through X'' "
         "only, and the result drifted from it by more than solver.tol allows)"
     )
+
+
+def _limited_plan(smoothing: dict) -> str:
+    """What a limited search that ended short wrote (:mod:`flexbvp.search.limited`), in words."""
+    kind = str((smoothing.get("plan") or {}).get("kind", ""))
+    if kind.startswith("least-violating"):
+        return "this is the least-violating plan, not a solution of the limited problem"
+    if kind == "tightest-reached":
+        return "this is the plan at the tightest limits reached, not a solution of the asked ones"
+    reached, target = smoothing.get("reached"), smoothing.get("target")
+    if reached is not None and target is not None and reached != target:
+        name = smoothing.get("parameter", "eps")
+        return (
+            f"this is the plan at the smallest smoothing reached ({name} = {reached:.3g}, "
+            f"target {target:.3g}), not a solution of the limited problem"
+        )
+    return "this plan is not a solution of the limited problem"
 
 
 def _residual(solution) -> FreeVibration | None:

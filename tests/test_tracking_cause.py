@@ -20,7 +20,9 @@ SMOOTH = "0.7 + 0.3*sin(pi*t/2)"
 KINKED = "0.7 + 0.3*abs(t - 1)"  # its first derivative jumps at t = 1 s
 
 
-def _result(path: str, *, status: int = 0, success: bool = True, error: float = 1e-3):
+def _result(
+    path: str, *, status: int = 0, success: bool = True, error: float = 1e-3, smoothing=None
+):
     """A stand-in result whose tip is ``error`` m off the path ``x = path`` at t = 1 s."""
     t = np.linspace(0.0, T_FINAL, 201)
     samples = {"t": t, "tracking_error": error * np.exp(-((t - 1.0) ** 2) / 0.01)}
@@ -33,17 +35,36 @@ def _result(path: str, *, status: int = 0, success: bool = True, error: float = 
         t_final=T_FINAL,
         status=status,
         success=success,
+        smoothing=smoothing,
     )
     return solution, samples
 
 
-def test_a_smooth_path_left_by_the_least_violating_plan_under_limits_is_not_called_unsmooth():
-    tracking = _tracking(*_result(SMOOTH, status=STATUS_LIMITS, success=False))
+#: ``summary.json["limits"]`` of the three ways a limited search ends short
+#: (flexbvp.search.limited, docs/outputs.md), and what the cause says of each
+LIMITED_ENDS = [
+    ({"plan": {"kind": "least-violating"}}, "this is the least-violating plan"),
+    ({"plan": {"kind": "least-violating-direct"}}, "this is the least-violating plan"),
+    ({"plan": {"kind": "tightest-reached"}}, "the plan at the tightest limits reached"),
+    (
+        {"parameter": "eps", "reached": 1.04e-7, "target": 1e-7},
+        "the plan at the smallest smoothing reached (eps = 1.04e-07, target 1e-07)",
+    ),
+]
+
+
+@pytest.mark.parametrize(("smoothing", "expected"), LIMITED_ENDS)
+def test_a_smooth_path_left_by_a_limited_search_ended_short_says_which_plan_it_is(
+    smoothing, expected
+):
+    tracking = _tracking(*_result(SMOOTH, status=STATUS_LIMITS, success=False, smoothing=smoothing))
     assert tracking.off_path
     text = tracking.describe()
     assert "not twice continuously differentiable" not in text
     assert "the path is twice continuously differentiable" in text
-    assert "least-violating plan under the limits" in text
+    assert expected in text
+    if "least-violating" not in expected:
+        assert "least-violating" not in text  # a smoothing stopped short is no such plan
 
 
 def test_a_path_with_a_kink_is_named_as_the_cause_with_where_it_breaks():
