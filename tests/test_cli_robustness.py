@@ -62,7 +62,9 @@ def test_a_stopped_sweep_driver_leaves_no_pool_worker_running(tmp_path, signum):
     """KILL and TERM go to the driver alone; Ctrl-C, as a terminal sends it, to the driver and
     every worker (its process group)."""
     psutil = pytest.importorskip("psutil")
-    sweep = sweep_file(tmp_path)
+    # points enough that both workers are at work before the sweep can end, however slowly
+    # the second one starts on a busy machine (four points: one worker did them all once)
+    sweep = sweep_file(tmp_path, "[" + ", ".join(f"{1.5 + 0.25 * k:g}" for k in range(12)) + "]")
     out = tmp_path / "out"
     with open(tmp_path / "driver.err", "wb") as err:
         driver = subprocess.Popen(
