@@ -235,11 +235,22 @@ def _bound_text(entry) -> str:
     return f"[{ends[0]}, {ends[1]}]"
 
 
-def _interval_text(interval) -> str:
+def _interval_text(interval, *, at_bound: bool) -> str:
+    """An active interval: an arc between its junctions where the value reaches its bound
+    (``at_bound``) or where its margin is the active tolerance, or a touch at its time."""
     side = "lower" if interval.side == "lower" else "upper"
     if interval.touch:
         return f"touch at {_g(interval.time, 6)} s ({side})"
-    return f"{_g(interval.start, 6)}–{_g(interval.end, 6)} s ({side})"
+    start, end = (
+        (interval.start_at_bound, interval.end_at_bound)
+        if at_bound
+        else (interval.start, interval.end)
+    )
+    return f"{_g(start, 6)}–{_g(end, 6)} s ({side})"
+
+
+def _intervals_text(entry, *, at_bound: bool) -> str:
+    return "; ".join(_interval_text(i, at_bound=at_bound) for i in entry.intervals) or "never"
 
 
 def _limits_section(solution) -> list[str]:
@@ -261,7 +272,8 @@ def _limits_section(solution) -> list[str]:
                 f"{_g(entry.smallest, 4)} … {_g(entry.largest, 4)}",
                 violation,
                 _g(entry.violation_at_nodes, 3),
-                "; ".join(_interval_text(i) for i in entry.intervals) or "never",
+                _intervals_text(entry, at_bound=True),
+                _intervals_text(entry, at_bound=False),
             ]
         )
     lines = ["## Limits", ""]
@@ -274,15 +286,18 @@ def _limits_section(solution) -> list[str]:
                   f"{names}.", ""]  # fmt: skip
     else:
         lines += [f"The plan keeps all {len(activity)} limit(s).", ""]
-    lines += _table(
-        ["limit", "bound", "reached (min … max)", "largest violation", "at mesh nodes", "active"],
-        rows,
-        "llrrrl",
-    )
+    header = ["limit", "bound", "reached (min … max)", "largest violation", "at mesh nodes",
+              "active: junctions at the bound", "active: within tolerance"]  # fmt: skip
+    lines += _table(header, rows, "llrrrll")
+    tolerance = _g(100 * ACTIVE_RTOL)
     lines += [
-        f"Active: where the value comes within {_g(100 * ACTIVE_RTOL)} % of the bound's size of "
-        "the bound (an arc, or a touch at one instant); the junction times are located on the "
-        "solution's interpolant between mesh nodes (summary.json, `limits`).",
+        "Active: an arc, or a touch at one instant (summary.json, `limits`). *Junctions at the "
+        "bound*: where the value reaches its bound, extrapolated from its margin outside the "
+        "arc (`start_at_bound`, `end_at_bound`), the estimate of the junction times. *Within "
+        f"tolerance*: where the value is within {tolerance} % of the bound's size of the bound "
+        "(`start`, `end`), located on the solution's interpolant between mesh nodes; an arc's "
+        "ends there lie outside its junctions by about that tolerance over the rate at which "
+        "the value leaves its bound.",
         "",
     ]
     smoothing = getattr(solution, "smoothing", None)

@@ -24,6 +24,7 @@ from flexbvp import load_example, solve
 from flexbvp.config.schema import Limits
 from flexbvp.diagnostics import STATUS_LIMITS
 from flexbvp.exceptions import ConfigError
+from flexbvp.limits.activity import limit_activity
 from flexbvp.ocp.problem import OptimalControlProblem
 from flexbvp.planner import build
 from flexbvp.search.limited import reached
@@ -328,15 +329,34 @@ def _arcs(solution, bound):
 
 @pytest.mark.parametrize("fraction", [0.8, 0.6])
 def test_torque_limited_optimum_agrees_with_the_direct_method(torque_limited, fraction):
+    # The references, all of the independent direct method (CasADi + IPOPT, Hermite-Simpson,
+    # benchmarks/bench_limits.py; the case's "command" and "date" say which run wrote them):
+    # - the bound: 0.8 or 0.6 of the unconstrained optimum's peak |tau_1|, a number of the case;
+    # - the cost: Richardson extrapolation over its two finest meshes (800, 1600 intervals);
+    # - the junction times: its solution on the finest mesh, where each lies between the last
+    #   collocation point on the arc and the first off it, estimated by extrapolating the
+    #   margin of the two points off the arc linearly to zero; the issue asks for agreement to
+    #   that mesh's largest step.
     case = json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"][f"p1-torque-{fraction}"]
     solution = torque_limited[fraction]
     bound = case["limits"]["torque"][0]
     assert bound == pytest.approx(solution.problem.limits.torque[0], rel=1e-12)  # the same
     assert solution.cost["total"] == pytest.approx(case["cost"], rel=1e-5)
-    finest = case["meshes"][-1]
+    step = case["meshes"][-1]["largest_step"]
     (limit,) = case["limits_finest"]
+    # what summary.json, report.md and the figures give as the junctions: where the value
+    # reaches its bound (flexbvp.limits.activity), every active interval an arc
+    (torque,) = limit_activity(solution)
+    assert [interval.touch for interval in torque.intervals] == [False] * len(limit["arcs"])
+    for interval, direct in zip(torque.intervals, limit["arcs"], strict=True):
+        assert abs(interval.start_at_bound - direct["start"]) <= step
+        assert abs(interval.end_at_bound - direct["end"]) <= step
+        # inside the tolerance rule's interval, whose ends lie outside the junctions
+        assert interval.start < interval.start_at_bound < interval.end_at_bound < interval.end
+    # and the arcs of the plan's own pointwise multiplier (where the law without the limit
+    # would exceed it) agree with the direct method's as well
     arcs = _arcs(solution, bound)
     assert len(arcs) == len(limit["arcs"])
     for (start, end), direct in zip(arcs, limit["arcs"], strict=True):
-        assert abs(start - direct["start"]) <= finest["largest_step"]
-        assert abs(end - direct["end"]) <= finest["largest_step"]
+        assert abs(start - direct["start"]) <= step
+        assert abs(end - direct["end"]) <= step

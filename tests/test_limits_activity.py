@@ -198,6 +198,32 @@ def test_a_tangential_approach_has_its_junction_where_the_bound_is_reached():
     assert_allclose([arc.start_at_bound, arc.end_at_bound], [a, b], atol=1e-9)
 
 
+def test_the_figures_shade_an_arc_between_its_junctions_at_the_bound():
+    # the tangential approach above: the bound is reached at a and b (closed form), the
+    # margin is the tolerance sqrt(tol / k) outside them; the shading is [a, b]
+    from matplotlib.figure import Figure
+
+    from flexbvp.plots.limits import draw_limits
+
+    a, b, k = 0.6, 1.2, 1.0
+
+    def tau(t):
+        outside = np.maximum(a - t, 0) ** 2 + np.maximum(t - b, 0) ** 2
+        return np.vstack([0.8 - k * outside, 0 * t])
+
+    trajectory = Trajectory({"tau": tau}, Limits(torque=(0.8, None)), np.linspace(0, T, 41))
+    entries = limit_activity(trajectory)
+    ax = Figure().subplots()
+    t = np.linspace(0, T, 401)
+    ax.plot(t, tau(t)[0], label="tau_1")
+    draw_limits(ax, entries, [0])
+    (shade,) = [p for p in ax.patches if p.get_gid() == "active:torque:1:upper"]
+    left, right = shade.get_x(), shade.get_x() + shade.get_width()
+    assert_allclose([left, right], [a, b], atol=1e-9)
+    labels = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert "active (junctions at the bound)" in labels
+
+
 def test_a_touch_reaches_its_bound_at_its_time():
     (entry,) = limit_activity(sine_trajectory(0.8, 0.8))
     for touch in entry.intervals:
@@ -350,12 +376,23 @@ def test_report_md_says_the_plan_violates_its_limits(folder):
     assert "**The plan violates 3 of its 3 limit(s)**" in section
     assert "`tau_1`" in section and "`theta_dot_2`" in section and "`w_2(L_2)`" in section
     assert f"[-{BOUND_TAU_1:.4g}, {BOUND_TAU_1:.4g}] N m" in section
-    # the torque's row lists its arcs with their junction times, as summary.json has them
+    # the torque's row lists its arcs as summary.json has them: in one column between the
+    # junctions at the bound, in the next between the times where the margin is the tolerance
     written = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
     torque = written["limits"]["items"][0]
-    row = next(line for line in section.splitlines() if "`tau_1`" in line and "|" in line)
+    lines = [line for line in section.splitlines() if line.startswith("|")]
+    header = [cell.strip() for cell in lines[0].strip("|").split("|")]
+    row = next(line for line in lines if "`tau_1`" in line)
+    cells = dict(zip(header, (cell.strip() for cell in row.strip("|").split("|")), strict=True))
+    at_bound = cells["active: junctions at the bound"]
+    within = cells["active: within tolerance"]
     for arc in torque["active"]:
-        assert f"{arc['start']:.6g}–{arc['end']:.6g} s ({arc['side']})" in row
+        side = arc["side"]
+        assert f"{arc['start_at_bound']:.6g}–{arc['end_at_bound']:.6g} s ({side})" in at_bound
+        assert f"{arc['start']:.6g}–{arc['end']:.6g} s ({side})" in within
+        # the two differ: the tolerance rule's ends lie outside the junctions at the bound
+        assert arc["start"] < arc["start_at_bound"] and arc["end_at_bound"] < arc["end"]
+    assert "*Junctions at the bound*" in section and "*Within tolerance*" in section
 
 
 def test_report_md_says_when_the_smoothing_stopped_short(judged, tmp_path, monkeypatch):

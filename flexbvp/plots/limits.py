@@ -2,9 +2,12 @@
 each active arc shaded and each touch a dotted vertical line (docs/outputs.md, ``figures/``).
 
 What is active, and where, is :func:`flexbvp.limits.activity.limit_activity`'s finding, the
-same as ``summary.json["limits"]`` and ``report.md`` list. The artists carry a ``gid``
-(``limit:<kind>:<item>:<side>``, ``active:...``, ``touch:...``) so that a drawing can be read
-back by what it shows.
+same as ``summary.json["limits"]`` and ``report.md`` list. An arc is shaded between its
+junctions at the bound (``start_at_bound``, ``end_at_bound``: where the value reaches its
+bound), the estimate of the junction times, not between the times where its margin is the
+active tolerance, which lie outside them by that tolerance over the value's rate. The artists
+carry a ``gid`` (``limit:<kind>:<item>:<side>``, ``active:...``, ``touch:...``) so that a
+drawing can be read back by what it shows.
 """
 
 from __future__ import annotations
@@ -67,8 +70,8 @@ def draw_limits(
             if interval.touch:
                 ax.axvline(interval.time, color=colour, ls=":", lw=0.9, gid=gid)
             else:
-                ax.axvspan(interval.start, interval.end, color=colour, alpha=_SHADE_ALPHA,
-                           lw=0, gid=gid)  # fmt: skip
+                ax.axvspan(interval.start_at_bound, interval.end_at_bound, color=colour,
+                           alpha=_SHADE_ALPHA, lw=0, gid=gid)  # fmt: skip
     # room above and below the bounds, so that the legend can sit clear of them
     ax.set_ymargin(_ROOM)
     ax.autoscale_view(scalex=False)
@@ -78,7 +81,7 @@ def draw_limits(
     intervals = [interval for entry in entries for interval in entry.intervals]
     if any(not interval.touch for interval in intervals):
         handles.append(Patch(color="0.3", alpha=_SHADE_ALPHA))
-        labels.append("active")
+        labels.append("active (junctions at the bound)")
     if any(interval.touch for interval in intervals):
         handles.append(Line2D([], [], color="0.3", ls=":", lw=0.9))
         labels.append("touch")

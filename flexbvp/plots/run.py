@@ -316,7 +316,10 @@ def _costates(solution: Solution, size: tuple[float, float]) -> Figure:
         )
     for ax in list(axes.flat)[len(blocks) :]:
         ax.set_visible(False)
-    set_run_title(figure, f"Costates λ = ∂J/∂x ([J] = {unit})", solution)
+    what = f"Costates λ = ∂J/∂x ([J] = {unit})"
+    if solution.control_nodes is not None:  # a direct plan (flexbvp.direct_plan): not its law's
+        what += "\n(the direct method's estimates, for information)"
+    set_run_title(figure, what, solution)
     return figure
 
 
