@@ -88,6 +88,17 @@ def test_the_example_solves_by_default_to_the_direct_methods_optimum(name, tmp_p
     # the reference's own uncertainty is far inside the tolerance, so the test can tell
     assert reference["cost_error_estimate"] < 0.01 * rtol * reference["cost"]
 
+    # each limit active where the direct method's is (an arc, or a touch at tf), its junctions
+    # where the value reaches its bound within the finest direct mesh's step of the direct
+    # method's (issue 23; the reference's junctions: its finest mesh, bench_limits.py)
+    items = {(item["kind"], item["item"]): item for item in summary["limits"]["items"]}
+    for direct in reference["limits_finest"]:
+        active = items[(direct["kind"], direct["index"] + 1)]["active"]
+        assert len(active) == len(direct["arcs"]), (direct["kind"], active)
+        for interval, arc in zip(active, direct["arcs"], strict=True):
+            assert abs(interval["start_at_bound"] - arc["start"]) <= reference["junction_step"]
+            assert abs(interval["end_at_bound"] - arc["end"]) <= reference["junction_step"]
+
     # every limit holds on the written trajectory: a torque to round-off, a joint range to 1e-4
     # of the bound's size (issue 23)
     limits = load_example(name).limits

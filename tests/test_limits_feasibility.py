@@ -294,3 +294,53 @@ def test_limits_built_in_code_with_the_wrong_count_are_refused_naming_the_field(
     assert len(lines) == 1
     assert lines[0].startswith(field + ": ")
     assert words in lines[0]
+
+
+# =========================================================================== `flexbvp check`
+
+_PROJECTED = math.acos(0.25) - math.pi / 3  # theta_2 once on x(0) = 2 (see the module doc)
+
+#: issue 23's refusals by `flexbvp check`, each its one line (the forms docs/problem-file.md
+#: states; the start's value in closed form, see the module doc)
+CHECK_REFUSALS = {
+    "start outside a limit": (
+        paper({"joint_angle": [None, [-0.2, 0.2]]}),
+        f"limits.joint_angle[1]: the start projected onto the path has theta_2 = "
+        f"{_PROJECTED:.6g} rad at t = 0 s, outside [-0.2, 0.2] rad",
+    ),
+    "negative bound": (
+        paper({"torque": [-5, None]}),
+        "limits.torque[0] must be > 0 (got -5.0): a number b is the range [-b, b]; write "
+        "[lo, hi] for a range off zero",
+    ),
+    "reversed bound": (
+        paper({"joint_angle": [None, [2, 1]]}),
+        "limits.joint_angle[1]: expected [lo, hi] with lo < hi, got [2.0, 1.0]",
+    ),
+    "a joint that does not exist": (
+        paper({"joint_velocity": [1, 1, 1]}),
+        "limits.joint_velocity: 3 items but the arm has 2 joints (joint 1, joint 2): "
+        "limits.joint_velocity[2] would limit a joint that does not exist (give one item per "
+        "joint, base to tip, null for one without a limit)",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", list(CHECK_REFUSALS))
+def test_flexbvp_check_refuses_each_with_one_line_and_writes_nothing(tmp_path, case):
+    document, line = CHECK_REFUSALS[case]
+    path = tmp_path / "problem.yaml"
+    path.write_text(yaml.safe_dump(document), encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
+    run = subprocess.run(
+        [sys.executable, "-m", "flexbvp", "check", str(path)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        env=env,
+        check=False,
+        timeout=600,
+    )
+    assert (run.returncode, run.stdout) == (2, "")
+    assert run.stderr == f"error: {line}\n"  # one message, no traceback
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["problem.yaml"]
