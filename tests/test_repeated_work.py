@@ -320,3 +320,36 @@ def test_a_transcriptions_sparse_matrices_take_their_index_arrays_as_built(plann
         minus[j] -= step
         dense[:, j] = (nlp.constraint_values(plus) - nlp.constraint_values(minus)) / (2 * step)
     np.testing.assert_allclose(A.toarray(), dense, atol=1e-6 * np.abs(dense).max())
+
+
+@pytest.mark.parametrize("example", ["paper-deflection", "four-link"])
+def test_one_point_accelerations_skip_the_batched_layers_and_equal_them_to_the_bit(
+    example, monkeypatch
+):
+    # an integrator's call (the coasting first guess: several hundred a solve) goes straight
+    # to the arithmetic; the reference is the batched path on the same one point
+    ocp = build(load_example(example)).ocp
+    rng = np.random.default_rng(5)
+    N, nu = ocp.layout.N, ocp.layout.controls
+    points = [
+        (
+            np.array([rng.uniform(0.0, ocp.t_final)]),
+            ocp.x0 + 0.3 * rng.standard_normal(N),
+            rng.standard_normal(nu),
+        )
+        for _ in range(200)
+    ]
+    batched = [
+        OptimalControlProblem._computed_accelerations(ocp, t, x[:, None], u[:, None])
+        for t, x, u in points
+    ]
+
+    def batched_layer(*args):
+        raise AssertionError("a one-point call went through the batched path")
+
+    monkeypatch.setattr(ocp, "_computed_accelerations", batched_layer)
+    monkeypatch.setattr(ocp, "_system", batched_layer)
+    for (t, x, u), expected in zip(points, batched, strict=True):
+        np.testing.assert_array_equal(ocp.accelerations(t, x[:, None], u[:, None]), expected)
+        xdot = ocp.state_derivative(t, x[:, None], u[:, None])
+        np.testing.assert_array_equal(xdot[ocp.layout.velocity_index], expected)

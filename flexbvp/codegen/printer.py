@@ -15,6 +15,8 @@ from dataclasses import dataclass
 import sympy as sp
 from sympy.printing.numpy import NumPyPrinter
 
+from .statements import simplified
+
 
 @dataclass(frozen=True)
 class Argument:
@@ -142,8 +144,9 @@ def _flat(array: sp.Array):
     return [array[index] for index in itertools.product(*(range(size) for size in array.shape))]
 
 
-def generate_function(spec: FunctionSpec, *, cse: bool = True) -> str:
-    """Python source of one vectorised function."""
+def generate_function(spec: FunctionSpec, *, cse: bool = True, simplify: bool = True) -> str:
+    """Python source of one vectorised function; ``simplify``: with the work done twice taken
+    out of its statements (:mod:`flexbvp.codegen.statements`: the same values to the bit)."""
     _check_bound(spec)
     printer = _Printer()
     arrays = [_as_array(o.values) for o in spec.outputs]
@@ -167,13 +170,16 @@ def generate_function(spec: FunctionSpec, *, cse: bool = True) -> str:
             lines.append(f"    {', '.join(names)}, = {argument.name}")
     shape = f"numpy.broadcast_shapes({', '.join(point_shapes)})" if point_shapes else "()"
     lines.append(f"    _shape = {shape}")
-    for symbol, value in tuple(spec.assignments) + tuple(replacements):
-        lines.append(f"    {symbol} = {_code(sp.sympify(value), printer)}")
+    statements = [
+        (str(symbol), _code(sp.sympify(value), printer))
+        for symbol, value in tuple(spec.assignments) + tuple(replacements)
+    ]
+    entries: list[list[tuple[str, str]]] = []  # each output's non-zero entries
     position = 0
     for output, array in zip(spec.outputs, arrays, strict=True):
         dims = tuple(array.shape)
-        lines.append(f"    {output.name} = numpy.zeros({dims!r} + _shape)")
         count = len(_flat(array))
+        entries.append([])
         for flat_index in range(count):
             value = reduced[position + flat_index]
             if value == 0:
@@ -182,8 +188,17 @@ def generate_function(spec: FunctionSpec, *, cse: bool = True) -> str:
             target = (
                 f"{output.name}[{', '.join(map(str, index))}]" if dims else f"{output.name}[...]"
             )
-            lines.append(f"    {target} = {_code(value, printer)}")
+            entries[-1].append((target, _code(value, printer)))
         position += count
+    flat_entries = [e for each in entries for e in each]
+    if simplify:
+        statements, flat_entries = simplified(statements, flat_entries)
+    lines.extend(f"    {target} = {value}" for target, value in statements)
+    simplified_entries = iter(flat_entries)
+    for output, array, each in zip(spec.outputs, arrays, entries, strict=True):
+        lines.append(f"    {output.name} = numpy.zeros({tuple(array.shape)!r} + _shape)")
+        for target, value in itertools.islice(simplified_entries, len(each)):
+            lines.append(f"    {target} = {value}")
     lines.append(f"    return {', '.join(o.name for o in spec.outputs)}")
     return "\n".join(lines) + "\n"
 
@@ -196,11 +211,13 @@ def _unravel(flat_index: int, dims: tuple) -> tuple:
     return tuple(reversed(index))
 
 
-def generate_module(specs: list[FunctionSpec], *, header: str = "", cse: bool = True) -> str:
+def generate_module(
+    specs: list[FunctionSpec], *, header: str = "", cse: bool = True, simplify: bool = True
+) -> str:
     """Source of a module holding ``specs``; ``header`` goes first as comment lines."""
     parts = [header.rstrip() + "\n" if header else "", "import numpy\n\n"]
     for spec in specs:
-        parts.append("\n" + generate_function(spec, cse=cse))
+        parts.append("\n" + generate_function(spec, cse=cse, simplify=simplify))
     return "".join(parts)
 
 

@@ -18,6 +18,7 @@ ARM_CODE_SOURCES = (
     _HERE / "structure.py",
     _HERE / "generated_code.py",
     _CODEGEN / "printer.py",
+    _CODEGEN / "statements.py",
     _CODEGEN / "differentiate.py",
     _CODEGEN / "cache.py",
 )
@@ -34,7 +35,7 @@ def arm_module(structure, progress: Callable[[str], None] | None = None):
     )
 
 
-def arm_module_source(structure, *, cse: bool = True) -> str:
+def arm_module_source(structure, *, cse: bool = True, simplify: bool = True) -> str:
     """Source of the arm's generated module.
 
     Functions (``q, qd`` of shape ``(nq, ...)``, ``p`` the parameter vector):
@@ -87,4 +88,4 @@ def arm_module_source(structure, *, cse: bool = True) -> str:
             "Kinetic and potential energy.",
         ),
     ]
-    return generate_module(specs, cse=cse)
+    return generate_module(specs, cse=cse, simplify=simplify)

@@ -66,9 +66,12 @@ def _expected_time(structure) -> str:
     return "one to a few minutes (it is cached afterwards)"
 
 
-def ocp_module_source(structure, coordinates, tip_point, *, cse: bool = True) -> str:
+def ocp_module_source(
+    structure, coordinates, tip_point, *, cse: bool = True, simplify: bool = True
+) -> str:
     """Source of the optimal-control module (see ``flexbvp.ocp.conditions``)."""
     from ..codegen.printer import generate_module
     from .conditions import ocp_function_specs
 
-    return generate_module(ocp_function_specs(structure, coordinates, tip_point), cse=cse)
+    specs = ocp_function_specs(structure, coordinates, tip_point)
+    return generate_module(specs, cse=cse, simplify=simplify)

@@ -495,7 +495,9 @@ class OptimalControlProblem:
         x = np.atleast_2d(np.asarray(x, dtype=float).T).T
         u = np.atleast_2d(np.asarray(u, dtype=float).T).T
         if x.shape[1] == 1:
-            return self._computed_accelerations(t, x, u)
+            if self.layout.timing:
+                return self._computed_accelerations(t, x, u)
+            return self._point_accelerations(t, x, u)
         key = (np.asarray(t, dtype=float), x, u)
         qdd = self._recent_accelerations.get(key)
         if qdd is None:
@@ -513,6 +515,30 @@ class OptimalControlProblem:
         qdd[:, lay.u_columns] = u_pts
         qdd[:, lay.z_columns] = z
         return qdd.T
+
+    def _point_accelerations(self, t, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """:meth:`_computed_accelerations` at one point (``x`` (N, 1), ``u`` (nu, 1)) of a path
+        in t: the same arithmetic on the point's own vectors and matrices, without the batched
+        path's layers (the recent meshes, the point axis put first and taken off again, the
+        tip acceleration's cache), which cost five times the arithmetic here. An integrator
+        calls it point by point: the coasting first guess, several hundred times a solve."""
+        lay = self.layout
+        q, qd = x[lay.position_index, 0], x[lay.velocity_index, 0]
+        E, e = self.module.constraint(q, qd, self.arm.params)
+        E = np.asarray(E)
+        offset = np.array(e, dtype=float)
+        offset[: self.num_task] -= self.tip_jets(np.atleast_1d(np.asarray(t, dtype=float)))[2][:, 0]
+        e_z, e_u = E[:, lay.z_columns], E[:, lay.u_columns]
+        with np.errstate(invalid="ignore", over="ignore"):
+            determinant = abs(np.linalg.det(e_z))
+            scale = np.prod(np.sqrt(np.add.reduce(e_z * e_z, axis=1)))
+        if not determinant > 1e-10 * scale:  # suspicious, or not finite: the batched test
+            self._check_regular(t, e_z[None], x)
+        z = np.linalg.solve(e_z, -(np.einsum("ku,u->k", e_u, u[:, 0]) + offset))
+        qdd = np.empty((lay.nq, 1))
+        qdd[lay.u_columns, 0] = u[:, 0]
+        qdd[lay.z_columns, 0] = z
+        return qdd
 
     def state_derivative(self, t: np.ndarray, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """``f(t, x, u)`` of eq. (8), shape (N, m)."""
