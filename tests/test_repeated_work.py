@@ -353,3 +353,26 @@ def test_one_point_accelerations_skip_the_batched_layers_and_equal_them_to_the_b
         np.testing.assert_array_equal(ocp.accelerations(t, x[:, None], u[:, None]), expected)
         xdot = ocp.state_derivative(t, x[:, None], u[:, None])
         np.testing.assert_array_equal(xdot[ocp.layout.velocity_index], expected)
+
+
+def test_a_band_is_handed_to_lapack_in_its_own_column_major_order(planning, monkeypatch):
+    # given a row-major band, dgbtrf first copies it into column-major order, which took
+    # longer than the factorization; the reference solve is NumPy's dense one
+    mesh = uniform_mesh(planning.ocp.t_final, 30)
+    nlp = Transcription(planning.ocp, mesh, 1.0)
+    x, u = start_point(planning, mesh, "coasting")
+    c, A = nlp.constraints(nlp.pack(x, u))
+    H = sp.csc_matrix(nlp.hessian)
+    handed = []
+    original = sqp_module.lapack.dgbtrf
+
+    def recorded(ab, *args, **kwargs):
+        handed.append(ab.flags.f_contiguous)
+        return original(ab, *args, **kwargs)
+
+    monkeypatch.setattr(sqp_module.lapack, "dgbtrf", recorded)
+    rhs = np.random.default_rng(6).standard_normal(H.shape[0] + A.shape[0])
+    solved = sqp_module._Band(nlp.kkt_order()).factor(H, A).solve(rhs)
+    expected = np.linalg.solve(sp.bmat([[H, A.T], [A, None]]).toarray(), rhs)
+    np.testing.assert_allclose(solved, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
+    assert handed == [True]

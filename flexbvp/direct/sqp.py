@@ -132,11 +132,13 @@ class _Band:
         A.sum_duplicates()
         band_map = self._map((W.indptr, W.indices, A.indptr, A.indices))
         kl, ku = band_map.kl, band_map.ku
-        band = np.zeros(band_map.shape)
-        # through a flat view of the array, not ``band.flat``: the same entries, a quarter of
-        # the time
-        band.reshape(-1)[band_map.flat] = np.concatenate([W.data, A.data, A.data])
-        factors, pivots, info = lapack.dgbtrf(band, kl, ku, overwrite_ab=1)
+        # LAPACK's band is column-major: built as its transpose in C order, it is handed to
+        # dgbtrf as it is, which otherwise copies it into Fortran order first (that copy took
+        # longer than the factorization); filled through a flat view, not ``band.flat``: the
+        # same entries, a quarter of the time
+        columns = np.zeros(band_map.shape[::-1])
+        columns.reshape(-1)[band_map.flat] = np.concatenate([W.data, A.data, A.data])
+        factors, pivots, info = lapack.dgbtrf(columns.T, kl, ku, overwrite_ab=1)
         if info > 0:
             raise RuntimeError(f"Factor is exactly singular (pivot {info})")
         return _BandedLU(factors, pivots, kl, ku, self.order)
@@ -155,9 +157,10 @@ class _BandMap:
         self.kl = int(max(np.max(rows - cols), 0))
         self.ku = int(max(np.max(cols - rows), 0))
         # dgbtrf's layout: row kl + ku + i - j of column j holds entry (i, j); the first kl rows
-        # are room for the fill of the row interchanges
+        # are room for the fill of the row interchanges. ``flat`` indexes the band's columns
+        # one after the other (column-major, LAPACK's order)
         self.shape = (2 * self.kl + self.ku + 1, position.size)
-        self.flat = (self.kl + self.ku + rows - cols) * position.size + cols
+        self.flat = cols * self.shape[0] + (self.kl + self.ku + rows - cols)
 
 
 class _BandedLU:

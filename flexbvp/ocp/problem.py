@@ -67,6 +67,18 @@ def _generated(function, *arrays_and_params):
     return np.asarray(outputs)[..., None]
 
 
+def _equal_arrays(a: np.ndarray, b: np.ndarray) -> bool:
+    """``np.array_equal(a, b)`` for two arrays of one shape or not: a line search's trial
+    points differ from the point before them in almost every entry, their last entry says
+    so at once, without comparing and reducing the whole arrays (a fifth of the lookups'
+    time on a transcription's meshes)."""
+    if a.shape != b.shape:
+        return False
+    if a.size and not a.flat[-1] == b.flat[-1]:
+        return False
+    return bool((a == b).all())
+
+
 def _frozen(index: np.ndarray) -> np.ndarray:
     index.setflags(write=False)
     return index
@@ -91,10 +103,13 @@ class _Recent:
 
     @staticmethod
     def _same(key: tuple, other: tuple) -> bool:
-        return all(
-            np.array_equal(a, b) if isinstance(a, np.ndarray) else a == b
-            for a, b in zip(key, other, strict=True)
-        )
+        for a, b in zip(key, other, strict=True):
+            if isinstance(a, np.ndarray):
+                if not _equal_arrays(a, b):
+                    return False
+            elif a != b:
+                return False
+        return True
 
     def get(self, key: tuple):
         """The value remembered for ``key`` (arrays and numbers), or None."""
