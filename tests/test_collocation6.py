@@ -346,3 +346,21 @@ def test_the_memory_limit_applies_to_the_thinned_warm_start():
     warm = lobatto.solve(case.bvp, fourth.t, fourth.y, tol=1e-8, memory_limit=limit)
     assert warm.success, warm.message
     assert max(warm.extra["meshes"]) <= most
+
+
+def test_the_band_is_built_in_lapacks_column_major_order(monkeypatch):
+    # dgbtrf copies a row-major band into column-major order before factoring it: a second
+    # band's memory and a copy longer than the factorization; the reference is Bratu's
+    # closed-form problem solved as in test_scipy_interface_fields
+    handed = []
+    original = lobatto_equations.lapack.dgbtrf
+
+    def recorded(ab, *args, **kwargs):
+        handed.append(ab.flags.f_contiguous)
+        return original(ab, *args, **kwargs)
+
+    monkeypatch.setattr(lobatto_equations.lapack, "dgbtrf", recorded)
+    x = np.linspace(0, 1, 5)
+    res = solve_bvp(bratu_fun, bratu_bc, x, np.zeros((2, 5)), method="collocation6", tol=1e-8)
+    assert res.success
+    assert handed and all(handed)

@@ -238,7 +238,8 @@ class BandedLU:
         na = rows_a.size
         kl, ku = na + n - 1, 2 * n - 1 - na
         size = m * n
-        band = np.zeros((2 * kl + ku + 1, size))
+        # column-major, LAPACK's order: dgbtrf would otherwise copy it into that order first
+        band = np.zeros((2 * kl + ku + 1, size), order="F")
         # entry (row, col) of the matrix is band[kl + ku + row - col, col]
         i = np.arange(m - 1)[:, None, None]
         a = np.arange(n)[None, :, None]
