@@ -363,12 +363,12 @@ def draw_figure(solution: Solution, name: str, *, size: tuple[float, float] = SI
 #: share them between two processes in halves of about equal time.
 _WEIGHTS = {
     "tracking_error": 1.0,
-    "tip_deflection": 1.0,
-    "configurations": 1.1,
+    "tip_deflection": 0.9,
+    "configurations": 1.2,
     "joints": 1.0,
-    "control_torques": 1.0,
-    "costates": 2.8,
-    "residual_vibration": 1.5,
+    "control_torques": 0.9,
+    "costates": 2.3,
+    "residual_vibration": 1.0,
 }
 
 
