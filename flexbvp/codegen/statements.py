@@ -17,7 +17,7 @@ on the printed source of the statements:
 A right-hand side is never rearranged: only names are replaced by names of equal values, and a
 call by the name of its value. Every output is therefore computed by the same operations on
 the same operands in the same order as before, and the functions return the same numbers to
-the bit, in fewer operations (a third fewer in the three-link arm's ``hessian``).
+the bit, in fewer operations (benchmarks/results/search_work.md).
 """
 
 from __future__ import annotations
