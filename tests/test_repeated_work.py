@@ -320,3 +320,59 @@ def test_a_transcriptions_sparse_matrices_take_their_index_arrays_as_built(plann
         minus[j] -= step
         dense[:, j] = (nlp.constraint_values(plus) - nlp.constraint_values(minus)) / (2 * step)
     np.testing.assert_allclose(A.toarray(), dense, atol=1e-6 * np.abs(dense).max())
+
+
+@pytest.mark.parametrize("example", ["paper-deflection", "four-link"])
+def test_one_point_accelerations_skip_the_batched_layers_and_equal_them_to_the_bit(
+    example, monkeypatch
+):
+    # an integrator's call (the coasting first guess: several hundred a solve) goes straight
+    # to the arithmetic; the reference is the batched path on the same one point
+    ocp = build(load_example(example)).ocp
+    rng = np.random.default_rng(5)
+    N, nu = ocp.layout.N, ocp.layout.controls
+    points = [
+        (
+            np.array([rng.uniform(0.0, ocp.t_final)]),
+            ocp.x0 + 0.3 * rng.standard_normal(N),
+            rng.standard_normal(nu),
+        )
+        for _ in range(200)
+    ]
+    batched = [
+        OptimalControlProblem._computed_accelerations(ocp, t, x[:, None], u[:, None])
+        for t, x, u in points
+    ]
+
+    def batched_layer(*args):
+        raise AssertionError("a one-point call went through the batched path")
+
+    monkeypatch.setattr(ocp, "_computed_accelerations", batched_layer)
+    monkeypatch.setattr(ocp, "_system", batched_layer)
+    for (t, x, u), expected in zip(points, batched, strict=True):
+        np.testing.assert_array_equal(ocp.accelerations(t, x[:, None], u[:, None]), expected)
+        xdot = ocp.state_derivative(t, x[:, None], u[:, None])
+        np.testing.assert_array_equal(xdot[ocp.layout.velocity_index], expected)
+
+
+def test_a_band_is_handed_to_lapack_in_its_own_column_major_order(planning, monkeypatch):
+    # given a row-major band, dgbtrf first copies it into column-major order, which took
+    # longer than the factorization; the reference solve is NumPy's dense one
+    mesh = uniform_mesh(planning.ocp.t_final, 30)
+    nlp = Transcription(planning.ocp, mesh, 1.0)
+    x, u = start_point(planning, mesh, "coasting")
+    c, A = nlp.constraints(nlp.pack(x, u))
+    H = sp.csc_matrix(nlp.hessian)
+    handed = []
+    original = sqp_module.lapack.dgbtrf
+
+    def recorded(ab, *args, **kwargs):
+        handed.append(ab.flags.f_contiguous)
+        return original(ab, *args, **kwargs)
+
+    monkeypatch.setattr(sqp_module.lapack, "dgbtrf", recorded)
+    rhs = np.random.default_rng(6).standard_normal(H.shape[0] + A.shape[0])
+    solved = sqp_module._Band(nlp.kkt_order()).factor(H, A).solve(rhs)
+    expected = np.linalg.solve(sp.bmat([[H, A.T], [A, None]]).toarray(), rhs)
+    np.testing.assert_allclose(solved, expected, rtol=1e-8, atol=1e-10 * np.abs(expected).max())
+    assert handed == [True]
