@@ -127,6 +127,28 @@ def _torque_case(fraction: float):
     return build
 
 
+def _joint_torque_case(joint: int, bound: float):
+    """Problem 1 with ``|tau_joint| <= bound`` N m (joint 1-based): the elbow's bounds, where
+    the torque's control coefficient is small and the cost rises steeply toward the feasible
+    edge near 0.18 N m (benchmarks/results/joint2_edge.md)."""
+
+    def build(context: dict) -> dict:
+        from flexbvp import load_example
+        from flexbvp.config.schema import Limits
+
+        torque = [None] * joint
+        torque[joint - 1] = bound
+        limits = Limits(torque=tuple(torque))
+        return {
+            "example": "paper-deflection",
+            "problem": dataclasses.replace(load_example("paper-deflection"), limits=limits),
+            "limits": limits,
+            "description": f"abs(tau_{joint}) <= {bound:g} N m (unconstrained peak 0.926 N m)",
+        }
+
+    return build
+
+
 def _tip_deflection_case(bound: float):
     def build(context: dict) -> dict:
         from flexbvp import load_example
@@ -168,6 +190,10 @@ def _elbow_case(upper: float):
 CASES = {
     "p1-torque-0.8": _torque_case(0.8),
     "p1-torque-0.6": _torque_case(0.6),
+    "p1-torque2-0.5": _joint_torque_case(2, 0.5),
+    "p1-torque2-0.3": _joint_torque_case(2, 0.3),
+    "p1-torque2-0.25": _joint_torque_case(2, 0.25),
+    "p1-torque2-0.2": _joint_torque_case(2, 0.2),
     "three-link-elbow": _elbow_case(-1.2),
     "three-link-elbow-1.4": _elbow_case(-1.4),
     "p1-tip-deflection-0.04": _tip_deflection_case(0.04),

@@ -261,9 +261,32 @@ class _LimitedPath:
 
     def from_direct(self, direct):
         """The limited problem at ``EPS_START`` and this path's limits (``p = 1``), in one solve
-        from the direct plan ``direct`` within them."""
+        from the direct plan ``direct`` within them, within the node budget of a continuation
+        step from that plan (:meth:`direct_start_nodes`)."""
         self.leg_items, self.leg_start = (lambda p: self.items), 1.0
-        return self._continue(*direct.bvp_guess(), 1.0, "direct", schedule="off")
+        t, y = direct.bvp_guess()
+        budget = self.direct_start_nodes(t.size)
+        emit(
+            self.events,
+            Note(
+                f"limits: the indirect solve from the direct plan at eps = {EPS_START:g} "
+                f"(at most {budget} nodes)"
+            ),
+        )
+        moved = self._continue(t, y, 1.0, "direct", schedule="off", start_nodes=budget)
+        if not moved.success:
+            emit(self.events, Note(f"limits: it did not converge: {moved.message}"))
+        return moved
+
+    def direct_start_nodes(self, nodes: int) -> int:
+        """The node budget of the solve from a direct plan on ``nodes`` nodes: a continuation
+        step's (:meth:`~flexbvp.solvers.step_control.StepPolicy.node_budget`) at the loose
+        tolerance it is solved to. Without one, a plan whose junctions the indirect problem
+        does not find from it refines the mesh until the node limit (88 000 nodes and two
+        minutes on problem 1 under ``|tau_2| <= 0.25`` N m) before the walk in the limits,
+        which would have reached them in seconds, is tried."""
+        loose = self.settings.loosened()
+        return loose.policy.node_budget(nodes, loose.tol, loose.tol, loose.max_nodes)
 
     def move_by_homotopy(self, free: Solution, over, homotopy: LimitHomotopy):
         """``solver.homotopy`` on limits: to its start limits (by :meth:`move`, when ``free``

@@ -202,7 +202,7 @@ class ContinuationDriver:
             bvp,
             (t_again, y_again),
             began,
-            max_nodes=self.max_nodes,
+            max_nodes=self._start_again_nodes(len(t_again), first_tol, tol),
             tol=tol,
             note="start again, to tol",
         )
@@ -242,7 +242,7 @@ class ContinuationDriver:
                 bvp,
                 (t_scaled, y_scaled),
                 began,
-                max_nodes=self.max_nodes,
+                max_nodes=self._start_again_nodes(len(t_scaled), first_tol, scaled_tol),
                 tol=scaled_tol,
                 note=f"{stage}, smallest scale {smallest}",
             )
@@ -263,6 +263,15 @@ class ContinuationDriver:
                 p,
             )
         return _Accepted(p, polished.solution, solved[1])
+
+    def _start_again_nodes(self, nodes: int, tol_from: float, tol: float) -> int:
+        """The node budget of a start's second solve from ``nodes`` nodes: all of
+        ``max_nodes``, unless the start has a budget of its own (``start_nodes``), when it is a
+        step's (:meth:`~flexbvp.solvers.step_control.StepPolicy.node_budget`)."""
+        if self.start_nodes is None:
+            return self.max_nodes
+        policy = self.settings.policy
+        return max(nodes, policy.node_budget(nodes, tol_from, tol, self.max_nodes))
 
     def _solve_step(
         self,
