@@ -439,15 +439,19 @@ class _LimitedPath:
         reached_eps = smoothing.reached
         record = {**self._record(reached_eps), "steps": len(smoothing.continuation.steps)}
         stopped = reached_eps if reached_eps is not None else EPS_START
+        named = ", ".join(item.label for item in self.items)
+        if reached_eps == EPS_TARGET and not smoothing.polished:
+            failure = (
+                f"the smoothing of the limits {named} reached its target eps = "
+                f"{EPS_TARGET:g}, but not to the tolerance: {smoothing.message}"
+            )
+        else:
+            failure = (
+                f"the smoothing of the limits {named} stopped at eps = {stopped:.3g} before its "
+                f"target {EPS_TARGET:g}: the plan does not meet the limits' optimality conditions"
+            )
         return self._result(
-            limited.at(eps=stopped),
-            smoothing.solution,
-            record,
-            smoothing.success,
-            "the smoothing of the limits "
-            + ", ".join(item.label for item in self.items)
-            + f" stopped at eps = {stopped:.3g} before its target {EPS_TARGET:g}: the plan "
-            "does not meet the limits' optimality conditions",
+            limited.at(eps=stopped), smoothing.solution, record, smoothing.success, failure
         )
 
     @staticmethod

@@ -6,6 +6,21 @@ family is walked from a well-conditioned ``start`` down to ``target`` by the con
 :mod:`flexbvp.solvers.continuation` (its step rule, warm starts and secant predictor), and the
 result says which ``eps`` was reached: a continuation that stopped short is a failure, whatever
 its last solution looks like.
+
+The walk and the polish are two phases (docs/solver.md, "Driving eps to its end"):
+
+1. **the walk**, every step to the loose tolerance, the one at ``target`` included: each step
+   is only a first guess of the next, and a step that failed is a step in ``eps`` to shorten;
+2. **the polish** at ``target``, from the loose tolerance to ``tol``, each solve within a
+   step's node budget: first unscaled, then with the scale of :func:`round_off_scale` (the
+   auto scale, raised for a component whose right-hand side carries more round-off than
+   ``tol`` allows at its magnitude). A polish that fails is a failure of the smoothing: no
+   shorter step in ``eps`` can help a tolerance that cannot be met at ``target`` itself.
+
+Tightening the tolerance on the last step in ``eps``, as the continuation does by itself, mixes
+the two: a step that fails for want of nodes at ``tol`` is shortened in ``eps``, and the
+continuation then crawls towards the target in ever shorter steps, each refining to a larger
+node budget (problem 1 under ``|tau_2| <= 0.25`` N m: more than 15 minutes).
 """
 
 from __future__ import annotations
@@ -14,15 +29,16 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from ..events import Sink
 from .base import BVP, BVPSolution
 from .continuation import continuation
-from .continuation_records import ContinuationResult
+from .continuation_records import ContinuationResult, auto_scale
 from .settings import ContinuationSettings
 
-__all__ = ["SmoothingResult", "SmoothingSchedule", "smooth_out"]
+__all__ = ["SmoothingResult", "SmoothingSchedule", "round_off_scale", "smooth_out"]
 
 
 @dataclass(frozen=True)
@@ -63,14 +79,17 @@ class SmoothingResult:
     Attributes
     ----------
     success : bool
-        True if and only if ``reached == target`` and the solve there converged.
+        True if and only if ``reached == target`` and the solve there converged to ``tol``.
     reached : float or None
         The smallest ``eps`` with a converged solution (None: not even the start).
     target : float
     solution : BVPSolution
         The solution at ``reached`` (or the failed start solve).
     continuation : ContinuationResult
-        Every solve, for the record.
+        Every solve, for the record (the walk's, then the polish's).
+    polished : bool
+        Whether the solve at ``reached`` met ``tol`` (False: the loose tolerance only, when
+        the walk stopped short or the polish failed).
     """
 
     success: bool
@@ -78,6 +97,7 @@ class SmoothingResult:
     target: float
     solution: BVPSolution
     continuation: ContinuationResult
+    polished: bool = True
 
     @property
     def message(self) -> str:
@@ -114,7 +134,98 @@ def smooth_out(
     """
     settings = ContinuationSettings() if settings is None else settings
     settings = settings.replace(name=schedule.name)
-    result = continuation(family, schedule.start, schedule.target, t, y, settings, events=events)
-    reached = result.parameter
-    success = bool(result.success) and reached is not None and reached == schedule.target
-    return SmoothingResult(success, reached, schedule.target, result.solution, result)
+    loose = settings.loosened()
+    target = schedule.target
+    walk = continuation(family, schedule.start, target, t, y, loose, events=events)
+    reached = walk.parameter
+    if not (walk.success and reached == target):
+        return SmoothingResult(False, reached, target, walk.solution, walk, loose is settings)
+    if loose is settings:  # the loose tolerance is tol itself: nothing to polish
+        return SmoothingResult(True, reached, target, walk.solution, walk)
+    solved = walk.solution
+    steps = list(walk.steps)
+    polish = None
+    # unscaled first: the test is then absolute for the small components, and the mesh it
+    # ends on resolves the layers; on it each component's round-off is measured
+    for scale in (None, "round-off"):
+        if scale == "round-off":
+            scale = round_off_scale(family(target), solved.t, solved.y, settings.tol)
+        budget = settings.policy.node_budget(
+            len(solved.t),
+            loose.tol if polish is None else settings.tol,
+            settings.tol,
+            settings.max_nodes,
+        )
+        polish = continuation(
+            family,
+            target,
+            target,
+            solved.t,
+            solved.y,
+            settings.replace(schedule="off", scale=scale, start_nodes=budget),
+            events=events,
+        )
+        steps += polish.steps
+        if not polish.success:
+            break
+        solved = polish.solution
+    polished = bool(polish.success)
+    message = (
+        f"reached the target {schedule.name} = {target:g} and polished it to tol = {settings.tol:g}"
+        if polished
+        else f"reached the target {schedule.name} = {target:g} at the loose tolerance "
+        f"{loose.tol:g}, but the solve there could not be brought to tol = {settings.tol:g}: "
+        f"{polish.message}"
+    )
+    record = ContinuationResult(
+        solution=solved,
+        success=polished,
+        message=message,
+        parameter=target,
+        steps=steps,
+        total_time_s=sum(step.time_s for step in steps),
+    )
+    return SmoothingResult(polished, target, target, record.solution, record, polished)
+
+
+#: The share of ``tol`` that a component's round-off may take of its residual test
+#: (:func:`round_off_scale`).
+ROUND_OFF_SHARE = 0.1
+
+
+def round_off_scale(bvp: BVP, t: np.ndarray, y: np.ndarray, tol: float) -> np.ndarray:
+    """:func:`~flexbvp.solvers.continuation_records.auto_scale` of ``y``, each component
+    raised (never above 1) to where the round-off of its right-hand side along ``(t, y)`` is
+    :data:`ROUND_OFF_SHARE` of ``tol``.
+
+    Collocation tests the residual of ``y_i / scale_i``: a component whose ``fun`` carries
+    round-off ``eta_i`` cannot pass it below ``eta_i / scale_i``, and there every refinement
+    of the mesh only adds nodes that fail it again, until the node limit. A smoothed limit
+    makes such round-off where its barrier turns a state function into the control law with a
+    large gain (docs/solver.md, "Driving eps to its end": the torque limit whose control
+    coefficient crosses zero on an active arc, where the barrier's gap, of size ``eps``, is
+    the difference of torque terms a hundred times larger). The scale so raised asks of the
+    component what its right-hand side can give; elsewhere it is the auto scale.
+
+    The round-off is measured as the part of ``fun(t, y + d) - fun(t, y)`` that the
+    Jacobian does not explain, for a relative perturbation ``d`` of ``2^-36`` with random
+    signs (the second-order part is far below it), at the nodes and the midpoints.
+    """
+    scale = auto_scale(y)
+    if bvp.fun_jac is None:
+        return scale
+    t = np.asarray(t, dtype=float)
+    y = np.asarray(y, dtype=float)
+    middle = 0.5 * (t[1:] + t[:-1])
+    points = np.concatenate([t, middle])
+    values = np.hstack([y, 0.5 * (y[:, 1:] + y[:, :-1])])
+    signs = np.random.default_rng(0).choice([-1.0, 1.0], size=values.shape)
+    step = signs * np.maximum(np.abs(values), scale[:, None]) * 2.0**-36
+    with np.errstate(all="ignore"):
+        base = np.asarray(bvp.fun(points, values), dtype=float)
+        moved = np.asarray(bvp.fun(points, values + step), dtype=float)
+        jac = np.asarray(bvp.fun_jac(points, values), dtype=float)
+        unexplained = np.abs(moved - base - np.einsum("ijm,jm->im", jac, step))
+    unexplained = np.where(np.isfinite(unexplained), unexplained, 0.0)
+    needed = np.max(unexplained, axis=1) / (ROUND_OFF_SHARE * float(tol))
+    return np.minimum(np.maximum(scale, needed), np.maximum(scale, 1.0))
