@@ -127,10 +127,11 @@ def _torque_case(fraction: float):
     return build
 
 
-def _joint_torque_case(joint: int, bound: float):
+def _joint_torque_case(joint: int, bound: float, start_from: str | None = None):
     """Problem 1 with ``|tau_joint| <= bound`` N m (joint 1-based): the elbow's bounds, where
     the torque's control coefficient is small and the cost rises steeply toward the feasible
-    edge near 0.18 N m (benchmarks/results/joint2_edge.md)."""
+    edge near 0.18 N m (benchmarks/results/joint2_edge.md). ``start_from``: the case whose
+    finest plan starts the coarsest mesh (when it was run before, in the same command)."""
 
     def build(context: dict) -> dict:
         from flexbvp import load_example
@@ -144,6 +145,12 @@ def _joint_torque_case(joint: int, bound: float):
             "problem": dataclasses.replace(load_example("paper-deflection"), limits=limits),
             "limits": limits,
             "description": f"abs(tau_{joint}) <= {bound:g} N m (unconstrained peak 0.926 N m)",
+            "bound_from": {
+                "joint": joint,
+                "how": "the bound in N m, as asked; the unconstrained optimum's joint-2 peak "
+                "is 0.926 N m (flexbvp.solve of paper-deflection, metrics['max_abs_torque'])",
+            },
+            "start_from": start_from,
         }
 
     return build
@@ -193,7 +200,7 @@ CASES = {
     "p1-torque2-0.5": _joint_torque_case(2, 0.5),
     "p1-torque2-0.3": _joint_torque_case(2, 0.3),
     "p1-torque2-0.25": _joint_torque_case(2, 0.25),
-    "p1-torque2-0.2": _joint_torque_case(2, 0.2),
+    "p1-torque2-0.2": _joint_torque_case(2, 0.2, start_from="p1-torque2-0.25"),
     "three-link-elbow": _elbow_case(-1.2),
     "three-link-elbow-1.4": _elbow_case(-1.4),
     "p1-tip-deflection-0.04": _tip_deflection_case(0.04),
@@ -315,7 +322,10 @@ def run_case(ca, name: str, intervals: list[int] | None, context: dict, progress
     problem = case["problem"]
     intervals = intervals or case.get("intervals") or DEFAULT_INTERVALS
     arm = ChainArm(ca, problem)
-    meshes, previous, last = [], None, None
+    # a case may start from another's finest plan (run before it): a bound near the feasible
+    # edge, where IPOPT from the motion u = 0 finds the problem locally infeasible
+    finest = context.setdefault("finest", {})
+    meshes, previous, last = [], finest.get(case.get("start_from")), None
     for n in intervals:
         direct = DirectProblem(ca, arm, problem, n)
         if previous is not None:
@@ -346,12 +356,15 @@ def run_case(ca, name: str, intervals: list[int] | None, context: dict, progress
             previous, last = result, result
         else:
             previous = None
+    if last is not None:
+        finest[name] = last
     converged = [m for m in meshes if m["success"]]
     out = {
         "example": case["example"],
         "description": case["description"],
         "limits": dataclasses.asdict(case["limits"]),
         "bound_from": case.get("bound_from"),
+        "start_from": case.get("start_from"),
         "meshes": meshes,
         "success": len(converged) >= 2 and meshes[-1]["success"] and meshes[-2]["success"],
     }

@@ -21,6 +21,9 @@ Oracles, each independent of flexbvp's planners:
 
 from __future__ import annotations
 
+import dataclasses
+import json
+import os
 import sys
 from pathlib import Path
 
@@ -28,7 +31,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from flexbvp import load_example
+from flexbvp import load_example, solve
+from flexbvp.config.schema import Limits
 from flexbvp.planner import build
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "benchmarks"))
@@ -95,11 +99,7 @@ def test_casadi_finds_a_plan_within_a_bound_just_above_the_edge():
     # the independent method: Hermite-Simpson in CasADi + IPOPT (the bench extra), started
     # from its own unconstrained optimum
     ca = pytest.importorskip("casadi")
-    import dataclasses
-
     from direct_casadi import ChainArm, DirectProblem
-
-    from flexbvp.config.schema import Limits
 
     problem = load_example("paper-deflection")
     arm = ChainArm(ca, problem)
@@ -116,3 +116,124 @@ def test_casadi_finds_a_plan_within_a_bound_just_above_the_edge():
     assert np.max(np.abs(torque)) <= FEASIBLE * (1 + 1e-7)
     # the bound binds: the plan rides it (the unconstrained one peaks at 0.926 N m)
     assert np.max(np.abs(torque)) == pytest.approx(FEASIBLE, rel=1e-6)
+
+
+# ------------------------------------------------- the limited search on the elbow's bounds
+# References: the direct method of benchmarks/direct_casadi.py (CasADi + IPOPT, Hermite-Simpson
+# on 800 and 1600 graded intervals, Richardson extrapolated), cases p1-torque2-B of
+# tests/data/limits_reference.json, written by benchmarks/bench_limits.py.
+REFERENCE = Path(__file__).resolve().parent / "data" / "limits_reference.json"
+LONG = os.environ.get("FLEXBVP_LONG_TESTS") == "1"
+
+
+#: Arcs (by their place in time) whose junctions are not checked to the direct mesh's step,
+#: only for overlap: arcs on which the bound's multiplier stays near zero, so the torque keeps
+#: a margin of 1e-7 to 3e-6 of the bound's size at eps = 1e-7 and the smoothed junctions move
+#: slowly with eps (0.3 N m: the first arc's junctions 8e-3 s and 5e-3 s outside the direct
+#: method's, whose Hermite-Simpson nodes sit on the bound there and its midpoints off it; the
+#: second's 2.0e-3 s against a largest step of 1.9e-3 s).
+WEAKLY_ACTIVE = {0.3: (0, 1)}
+
+
+def _reference(bound):
+    return json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"][f"p1-torque2-{bound:g}"]
+
+
+def _direct_arcs(case):
+    """The finest direct mesh's active arcs of ``tau_2``, those that share an end merged (next
+    to some arcs the Hermite-Simpson plan has its nodes on the bound and its midpoints just off
+    it, which the reference lists as arcs of one point each)."""
+    (limit,) = case["limits_finest"]
+    merged = []
+    for arc in limit["arcs"]:
+        if merged and arc["start"] == merged[-1]["end"]:
+            merged[-1] = {**merged[-1], "end": arc["end"], "end_bracket": arc["end_bracket"]}
+        else:
+            merged.append(dict(arc))
+    return merged
+
+
+def _solved(bound):
+    problem = dataclasses.replace(
+        load_example("paper-deflection"), limits=Limits(torque=(None, bound))
+    )
+    return solve(problem)
+
+
+def _check_against_the_direct_method(solution, bound):
+    from flexbvp.limits.activity import limit_activity
+    from flexbvp.search.limited import EPS_TARGET
+
+    case = _reference(bound)
+    assert solution.success, solution.message
+    # the smoothing driven to its end
+    assert solution.smoothing["reached"] == EPS_TARGET
+    # within the bound to round-off at every node and on the uniform samples
+    for points in (solution.evaluate(solution.mesh), solution.samples):
+        assert np.max(np.abs(points["tau"][1])) <= bound * (1 + 1e-12)
+    assert solution.cost["total"] == pytest.approx(case["cost"], rel=1e-5)
+    # the arcs: each junction (where tau_2 reaches its bound) within the finest direct mesh's
+    # largest step of the direct method's
+    (activity,) = [entry for entry in limit_activity(solution) if entry.kind == "torque"]
+    arcs = [interval for interval in activity.intervals if not interval.touch]
+    direct = _direct_arcs(case)
+    step = case["meshes"][-1]["largest_step"]
+    assert len(arcs) == len(direct)
+    weak = WEAKLY_ACTIVE.get(bound, ())
+    for k, (interval, arc) in enumerate(zip(arcs, direct, strict=True)):
+        if k in weak:  # the same arc, overlapping the direct method's
+            assert interval.start_at_bound < arc["end"] and arc["start"] < interval.end_at_bound
+            continue
+        assert abs(interval.start_at_bound - arc["start"]) <= step
+        assert abs(interval.end_at_bound - arc["end"]) <= step
+
+
+@pytest.mark.parametrize("bound", [0.5, 0.3])
+def test_an_elbow_bound_converges_on_the_direct_methods_optimum(bound):
+    # 0.3 N m: the elbow's torque stops depending on the control (its coefficient crosses
+    # zero) inside an active arc, where the barrier's round-off put a floor under the polish
+    _check_against_the_direct_method(_solved(bound), bound)
+
+
+@pytest.mark.skipif(not LONG, reason="about a minute of processor time (FLEXBVP_LONG_TESTS=1)")
+@pytest.mark.parametrize("bound", [0.25, 0.2])
+def test_a_tight_elbow_bound_converges_on_the_direct_methods_optimum(bound):
+    _check_against_the_direct_method(_solved(bound), bound)
+
+
+def test_the_cli_solves_the_example_at_a_quarter_newton_metre(tmp_path):
+    # as a user would: the example, its limit changed to |tau_2| <= 0.25 N m, flexbvp solve
+    if not LONG:
+        pytest.skip("about a minute of processor time (FLEXBVP_LONG_TESTS=1)")
+    import subprocess
+
+    import yaml
+
+    text = subprocess.run(
+        [sys.executable, "-m", "flexbvp", "example", "paper-deflection-torque-limited"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    document = yaml.safe_load(text)
+    document["limits"] = {"torque": [None, 0.25]}
+    path = tmp_path / "p.yaml"
+    path.write_text(yaml.safe_dump(document), encoding="utf-8")
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "flexbvp",
+            "solve",
+            str(path),
+            "-o",
+            str(tmp_path / "out"),
+            "--no-plots",
+        ],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text(encoding="utf-8"))
+    case = _reference(0.25)
+    assert summary["cost"]["total"] == pytest.approx(case["cost"], rel=1e-5)
