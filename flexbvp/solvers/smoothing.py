@@ -145,17 +145,15 @@ def smooth_out(
     solved = walk.solution
     steps = list(walk.steps)
     polish = None
+    # both solves within the budget of the step that tightens the tolerance from the loose
+    # one (what the last step in eps had when it tightened it)
+    budget = settings.policy.node_budget(len(solved.t), loose.tol, settings.tol, settings.max_nodes)
     # unscaled first: the test is then absolute for the small components, and the mesh it
     # ends on resolves the layers; on it each component's round-off is measured
     for scale in (None, "round-off"):
         if scale == "round-off":
             scale = round_off_scale(family(target), solved.t, solved.y, settings.tol)
-        budget = settings.policy.node_budget(
-            len(solved.t),
-            loose.tol if polish is None else settings.tol,
-            settings.tol,
-            settings.max_nodes,
-        )
+            budget = max(budget, len(solved.t))
         polish = continuation(
             family,
             target,
