@@ -282,9 +282,9 @@ class _LimitedPath:
         """The node budget of the solve from a direct plan on ``nodes`` nodes: a continuation
         step's (:meth:`~flexbvp.solvers.step_control.StepPolicy.node_budget`) at the loose
         tolerance it is solved to. Without one, a plan whose junctions the indirect problem
-        does not find from it refines the mesh until the node limit (88 000 nodes and two
-        minutes on problem 1 under ``|tau_2| <= 0.25`` N m) before the walk in the limits,
-        which would have reached them in seconds, is tried."""
+        does not find from it refines the mesh until the node limit before the walk in the
+        limits, which reaches them far sooner, is tried (docs/solver.md, "The direct start of
+        the limited search")."""
         loose = self.settings.loosened()
         return loose.policy.node_budget(nodes, loose.tol, loose.tol, loose.max_nodes)
 

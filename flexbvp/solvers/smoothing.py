@@ -20,7 +20,7 @@ The walk and the polish are two phases (docs/solver.md, "Driving eps to its end"
 Tightening the tolerance on the last step in ``eps``, as the continuation does by itself, mixes
 the two: a step that fails for want of nodes at ``tol`` is shortened in ``eps``, and the
 continuation then crawls towards the target in ever shorter steps, each refining to a larger
-node budget (problem 1 under ``|tau_2| <= 0.25`` N m: more than 15 minutes).
+node budget (docs/solver.md, "The elbow's torque").
 """
 
 from __future__ import annotations
