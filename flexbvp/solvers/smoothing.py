@@ -11,11 +11,12 @@ The walk and the polish are two phases (docs/solver.md, "Driving eps to its end"
 
 1. **the walk**, every step to the loose tolerance, the one at ``target`` included: each step
    is only a first guess of the next, and a step that failed is a step in ``eps`` to shorten;
-2. **the polish** at ``target``, from the loose tolerance to ``tol``, each solve within a
-   step's node budget: first unscaled, then with the scale of :func:`round_off_scale` (the
-   auto scale, raised for a component whose right-hand side carries more round-off than
-   ``tol`` allows at its magnitude). A polish that fails is a failure of the smoothing: no
-   shorter step in ``eps`` can help a tolerance that cannot be met at ``target`` itself.
+2. **the polish** at ``target``, from the loose tolerance to ``tol``: one solve within the
+   node budget of a step that tightens the tolerance, with the scale of
+   :func:`round_off_scale` (the auto scale, raised for a component whose right-hand side
+   carries more round-off than ``tol`` allows at its magnitude). A polish that fails is a
+   failure of the smoothing: no shorter step in ``eps`` can help a tolerance that cannot be
+   met at ``target`` itself.
 
 Tightening the tolerance on the last step in ``eps``, as the continuation does by itself, mixes
 the two: a step that fails for want of nodes at ``tol`` is shortened in ``eps``, and the
@@ -143,29 +144,22 @@ def smooth_out(
     if loose is settings:  # the loose tolerance is tol itself: nothing to polish
         return SmoothingResult(True, reached, target, walk.solution, walk)
     solved = walk.solution
-    steps = list(walk.steps)
-    polish = None
-    # both solves within the budget of the step that tightens the tolerance from the loose
-    # one (what the last step in eps had when it tightened it)
+    # one solve, within the budget of the step that tightens the tolerance from the loose
+    # one (what the last step in eps had when it tightened it itself), with the auto scale
+    # raised where the right-hand side's round-off would keep a component from the test
     budget = settings.policy.node_budget(len(solved.t), loose.tol, settings.tol, settings.max_nodes)
-    # unscaled first: the test is then absolute for the small components, and the mesh it
-    # ends on resolves the layers; on it each component's round-off is measured
-    for scale in (None, "round-off"):
-        if scale == "round-off":
-            scale = round_off_scale(family(target), solved.t, solved.y, settings.tol)
-            budget = max(budget, len(solved.t))
-        polish = continuation(
-            family,
-            target,
-            target,
-            solved.t,
-            solved.y,
-            settings.replace(schedule="off", scale=scale, start_nodes=budget),
-            events=events,
-        )
-        steps += polish.steps
-        if not polish.success:
-            break
+    scale = round_off_scale(family(target), solved.t, solved.y, settings.tol)
+    polish = continuation(
+        family,
+        target,
+        target,
+        solved.t,
+        solved.y,
+        settings.replace(schedule="off", scale=scale, start_nodes=budget),
+        events=events,
+    )
+    steps = [*walk.steps, *polish.steps]
+    if polish.success:
         solved = polish.solution
     polished = bool(polish.success)
     message = (
