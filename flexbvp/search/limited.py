@@ -55,6 +55,7 @@ from ..solvers.smoothing import SmoothingSchedule, smooth_out
 from .direct_answer import direct_plan_answer
 from .homotopy import HOMOTOPY_POLICY
 from .least_violation import elastic_plan
+from .limit_homotopy import START_MARGIN, LimitHomotopy, between_items
 
 #: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
 #: optimum's cost per second), and where the smoothing ends. Measured on problem 1
@@ -62,9 +63,6 @@ from .least_violation import elastic_plan
 #: target, the solve's own floor) and falls like eps^(2/3) under a tip-deflection limit (3e-6).
 EPS_START = 1e-2
 EPS_TARGET = 1e-7
-#: The limits start this much further out than what the unconstrained optimum reached (in
-#: parts of the excess), so the first limited solve has every limit inactive.
-_START_MARGIN = 0.1
 #: How step 3 of the module docstring starts: ``"direct"`` (the limited direct optimum, the walk
 #: in the limits where it fails) or ``"walk"`` (the walk alone); measured by
 #: ``benchmarks/bench_limited_start.py`` (benchmarks/results/limited_start.md).
@@ -231,11 +229,11 @@ class _LimitedPath:
 
     def move(self, free: Solution, over: dict[LimitItem, float], target=None):
         """The continuation in the limits at ``EPS_START``, from beyond what ``free`` reached
-        (by ``_START_MARGIN`` of the excess) down to ``target`` (default: the asked limits),
+        (by ``START_MARGIN`` of the excess) down to ``target`` (default: the asked limits),
         at ``p = 1``."""
         self.target = self.items if target is None else target
         self.widening = {
-            item: 1.0 + (1.0 + _START_MARGIN) * value / item.size for item, value in over.items()
+            item: 1.0 + (1.0 + START_MARGIN) * value / item.size for item, value in over.items()
         }
         self.leg_items, self.leg_start = self.items_at, max(self.widening.values())
         return self._continue(free.mesh, free.y_mesh, 1.0, "limits")
@@ -261,32 +259,19 @@ class _LimitedPath:
 
     def from_direct(self, direct):
         """The limited problem at ``EPS_START`` and this path's limits (``p = 1``), in one solve
-        from the direct plan ``direct`` within them, within the node budget of a continuation
-        step from that plan (:meth:`direct_start_nodes`)."""
+        from the direct plan ``direct`` within them, on a continuation step's node budget at
+        the loose tolerance (without one, a plan from which the junctions are not found
+        refines to the node limit: docs/solver.md, "The direct start of the limited search")."""
         self.leg_items, self.leg_start = (lambda p: self.items), 1.0
         t, y = direct.bvp_guess()
-        budget = self.direct_start_nodes(t.size)
-        emit(
-            self.events,
-            Note(
-                f"limits: the indirect solve from the direct plan at eps = {EPS_START:g} "
-                f"(at most {budget} nodes)"
-            ),
-        )
+        loose = self.settings.loosened()
+        budget = loose.policy.node_budget(t.size, loose.tol, loose.tol, loose.max_nodes)
+        solving = f"the indirect solve from the direct plan at eps = {EPS_START:g}"
+        emit(self.events, Note(f"limits: {solving} (at most {budget} nodes)"))
         moved = self._continue(t, y, 1.0, "direct", schedule="off", start_nodes=budget)
         if not moved.success:
-            emit(self.events, Note(f"limits: it did not converge: {moved.message}"))
+            emit(self.events, Note(f"limits: {solving} did not converge: {moved.message}"))
         return moved
-
-    def direct_start_nodes(self, nodes: int) -> int:
-        """The node budget of the solve from a direct plan on ``nodes`` nodes: a continuation
-        step's (:meth:`~flexbvp.solvers.step_control.StepPolicy.node_budget`) at the loose
-        tolerance it is solved to. Without one, a plan whose junctions the indirect problem
-        does not find from it refines the mesh until the node limit before the walk in the
-        limits, which reaches them far sooner, is tried (docs/solver.md, "The direct start of
-        the limited search")."""
-        loose = self.settings.loosened()
-        return loose.policy.node_budget(nodes, loose.tol, loose.tol, loose.max_nodes)
 
     def move_by_homotopy(self, free: Solution, over, homotopy: LimitHomotopy):
         """``solver.homotopy`` on limits: to its start limits (by :meth:`move`, when ``free``
@@ -439,17 +424,13 @@ class _LimitedPath:
         reached_eps = smoothing.reached
         record = {**self._record(reached_eps), "steps": len(smoothing.continuation.steps)}
         stopped = reached_eps if reached_eps is not None else EPS_START
-        named = ", ".join(item.label for item in self.items)
-        if reached_eps == EPS_TARGET and not smoothing.polished:
-            failure = (
-                f"the smoothing of the limits {named} reached its target eps = "
-                f"{EPS_TARGET:g}, but not to the tolerance: {smoothing.message}"
-            )
-        else:
-            failure = (
-                f"the smoothing of the limits {named} stopped at eps = {stopped:.3g} before its "
-                f"target {EPS_TARGET:g}: the plan does not meet the limits' optimality conditions"
-            )
+        failure = f"the smoothing of the limits {', '.join(i.label for i in self.items)} " + (
+            f"reached its target eps = {EPS_TARGET:g}, but not to the tolerance: "
+            f"{smoothing.message}"
+            if reached_eps == EPS_TARGET and not smoothing.polished
+            else f"stopped at eps = {stopped:.3g} before its target {EPS_TARGET:g}: the plan "
+            "does not meet the limits' optimality conditions"
+        )
         return self._result(
             limited.at(eps=stopped), smoothing.solution, record, smoothing.success, failure
         )
@@ -495,68 +476,6 @@ class _LimitedPath:
 def is_limit(path: str) -> bool:
     """Whether a homotopy's field ``path`` names a limit (``limits.torque[0]``)."""
     return field_path(path)[0] == "limits"
-
-
-class LimitHomotopy:
-    """``solver.homotopy`` on limits: the limits at ``s`` in [0, 1] of the continuation.
-
-    A field names one limit's number: ``limits.torque[0]`` a symmetric bound ``[-v, v]``,
-    ``limits.joint_angle[1][0]`` one side of a range. At ``s = 0`` a listed limit is at its
-    ``from`` (without ``from``: where the search starts it, just beyond what the optimum without
-    limits reached); every other limit that optimum goes beyond starts there too, and the rest
-    are as asked throughout. Each bound moves linearly in ``s`` to the asked one.
-    """
-
-    def __init__(self, items: tuple[LimitItem, ...], homotopy, over: dict[LimitItem, float]):
-        self.asked, self.steps = items, homotopy.steps
-        default = {
-            item: item.widened(1.0 + (1.0 + _START_MARGIN) * value / item.size)
-            for item, value in over.items()
-        }
-        start = [default.get(item, item) for item in items]
-        for field in homotopy.fields:
-            _, kind, index, *side = field_path(field.path)
-            k = next(k for k, item in enumerate(items) if item.kind == kind and item.index == index)
-            if field.start is None:
-                continue
-            value = float(field.start)
-            lower, upper = (-value, value) if not side else (start[k].lower, start[k].upper)
-            if side == [0]:
-                lower = value
-            elif side == [1]:
-                upper = value
-            start[k] = dataclasses.replace(start[k], lower=lower, upper=upper)
-        self.start = tuple(start)
-
-    def items_at(self, s: float) -> tuple[LimitItem, ...]:
-        return between_items(self.start, self.asked, s)
-
-    def describe(self, s: float) -> str:
-        """The limits that move, at ``s``: ``limits.torque.0 [-63.2, 63.2]``."""
-        return ", ".join(
-            f"{item.label} [{item.lower:.6g}, {item.upper:.6g}]"
-            for item, first, end in zip(self.items_at(s), self.start, self.asked, strict=True)
-            if (first.lower, first.upper) != (end.lower, end.upper)
-        )
-
-
-def between_items(start, end, s: float) -> tuple[LimitItem, ...]:
-    """The limits ``end`` with each bound moved linearly from ``start``'s (s = 0) to their own
-    (s = 1)."""
-    s = min(1.0, max(0.0, s))
-    return tuple(
-        dataclasses.replace(
-            item,
-            lower=_between(first.lower, item.lower, s),
-            upper=_between(first.upper, item.upper, s),
-        )
-        for first, item in zip(start, end, strict=True)
-    )
-
-
-def _between(start: float, end: float, s: float) -> float:
-    """Linear from ``start`` (s = 0) to ``end`` (s = 1); an open side stays open."""
-    return end if start == end or s >= 1.0 else start + s * (end - start)
 
 
 def solved_limits(items) -> dict[str, list[float | None]]:

@@ -265,13 +265,10 @@ class ContinuationDriver:
         return _Accepted(p, polished.solution, solved[1])
 
     def _start_again_nodes(self, nodes: int, tol_from: float, tol: float) -> int:
-        """The node budget of a start's second solve from ``nodes`` nodes: all of
-        ``max_nodes``, unless the start has a budget of its own (``start_nodes``), when it is a
-        step's (:meth:`~flexbvp.solvers.step_control.StepPolicy.node_budget`)."""
+        """A start's second solve's budget: ``max_nodes``, or with ``start_nodes`` a step's."""
         if self.start_nodes is None:
             return self.max_nodes
-        policy = self.settings.policy
-        return max(nodes, policy.node_budget(nodes, tol_from, tol, self.max_nodes))
+        return max(nodes, self.settings.policy.node_budget(nodes, tol_from, tol, self.max_nodes))
 
     def _solve_step(
         self,
@@ -516,14 +513,8 @@ class _Run:
     def result(
         self, solution: BVPSolution, success: bool, message: str, parameter: float | None
     ) -> ContinuationResult:
-        return ContinuationResult(
-            solution=solution,
-            success=success,
-            message=message,
-            parameter=parameter,
-            steps=self.steps,
-            total_time_s=time.perf_counter() - self.clock,
-        )
+        elapsed = time.perf_counter() - self.clock
+        return ContinuationResult(solution, success, message, parameter, self.steps, elapsed)
 
 
 def _smallest_scale(y: ArrayLike) -> float:
