@@ -202,7 +202,7 @@ class ContinuationDriver:
             bvp,
             (t_again, y_again),
             began,
-            max_nodes=self.max_nodes,
+            max_nodes=self._start_again_nodes(len(t_again), first_tol, tol),
             tol=tol,
             note="start again, to tol",
         )
@@ -242,7 +242,7 @@ class ContinuationDriver:
                 bvp,
                 (t_scaled, y_scaled),
                 began,
-                max_nodes=self.max_nodes,
+                max_nodes=self._start_again_nodes(len(t_scaled), first_tol, scaled_tol),
                 tol=scaled_tol,
                 note=f"{stage}, smallest scale {smallest}",
             )
@@ -263,6 +263,12 @@ class ContinuationDriver:
                 p,
             )
         return _Accepted(p, polished.solution, solved[1])
+
+    def _start_again_nodes(self, nodes: int, tol_from: float, tol: float) -> int:
+        """A start's second solve's budget: ``max_nodes``, or with ``start_nodes`` a step's."""
+        if self.start_nodes is None:
+            return self.max_nodes
+        return max(nodes, self.settings.policy.node_budget(nodes, tol_from, tol, self.max_nodes))
 
     def _solve_step(
         self,
@@ -507,14 +513,8 @@ class _Run:
     def result(
         self, solution: BVPSolution, success: bool, message: str, parameter: float | None
     ) -> ContinuationResult:
-        return ContinuationResult(
-            solution=solution,
-            success=success,
-            message=message,
-            parameter=parameter,
-            steps=self.steps,
-            total_time_s=time.perf_counter() - self.clock,
-        )
+        elapsed = time.perf_counter() - self.clock
+        return ContinuationResult(solution, success, message, parameter, self.steps, elapsed)
 
 
 def _smallest_scale(y: ArrayLike) -> float:
