@@ -48,7 +48,11 @@ midpoint (``DirectProblem._limited``): the joint torques of the full dynamics (t
 flexible link's tip deflection ``w_i(L_i) = e_i . Phi_i`` (the modes' tip values, 1 for
 flexbvp's normalised modes). A torque or tip-deflection limit keeps the elastic coordinates in
 the transcription even when the cost weighs the joints alone. ``benchmarks/bench_limits.py``
-uses them for the reference optima under limits.
+uses them for the reference optima under limits. With ``least_peak = delta`` the problem is
+instead the least-peak one of limits too tight to be met: each limit may be left by its peak
+``b_i >= 0`` (in parts of its size, at every node and midpoint), and the objective is ``sum b_i +
+delta J / 1e-3`` (``J`` the cost, scaled as the objective is): the smallest excess a motion
+needs, against ``flexbvp.direct.least_peak`` (``tests/test_least_peak.py``).
 
 A tip path in the path parameter ``s`` in ``[0, 1]`` with the timing law and the final time
 free (``PathTimingProblem``, on ``FreeTimeTranscription``): ``s`` and ``s'`` join the
@@ -632,6 +636,7 @@ class DirectProblem:
         max_seconds: float | None = None,
         limits=None,
         full_model: bool = False,
+        least_peak: float | None = None,
     ):
         self.ca = ca
         self.kind = problem.objective.kind
@@ -706,15 +711,28 @@ class DirectProblem:
         opti.subject_to(X[:, 1:] == X[:, :-1] + H / 6 * (F[:, :-1] + 4 * FM + F[:, 1:]))
         opti.subject_to(alg.map(intervals + 1)(ca.DM(mesh).T, X, Z) == 0)
         opti.subject_to(alg.map(intervals)(ca.DM(mid).T, XM, ZM) == 0)
-        # the limits at every node and midpoint (the collocation points of Hermite-Simpson)
+        # the limits at every node and midpoint (the collocation points of Hermite-Simpson);
+        # with least_peak each limit may be left by its peak b (in parts of its size, b >= 0)
+        self.peaks = None
+        if least_peak is not None:
+            if not self.path_names:
+                raise ValueError("least_peak needs limits")
+            self.peaks = opti.variable(len(self.path_names))
+            opti.subject_to(self.peaks >= 0)
+            opti.set_initial(self.peaks, 1e3)
         if self.path_names:
             for times, Xv, Zv, Uv in ((mesh, X, Z, U), (mid, XM, ZM, UM)):
                 values = path.map(times.size)(ca.DM(times).T, Xv, Zv, Uv)
                 for row, (lo, hi) in enumerate(zip(lower, upper, strict=True)):
+                    room = 0.0
+                    if self.peaks is not None:
+                        finite = [abs(v) for v in (lo, hi) if np.isfinite(v)]
+                        size = 0.5 * (hi - lo) if len(finite) == 2 else (finite[0] or 1.0)
+                        room = self.peaks[row] * size
                     if np.isfinite(lo):
-                        opti.subject_to(values[row, :] >= lo)
+                        opti.subject_to(values[row, :] >= lo - room)
                     if np.isfinite(hi):
-                        opti.subject_to(values[row, :] <= hi)
+                        opti.subject_to(values[row, :] <= hi + room)
         self.path, self.path_lower, self.path_upper = path, np.array(lower), np.array(upper)
         theta0 = np.asarray(problem.initial.theta, dtype=float)
         theta_dot0 = np.asarray(problem.initial.theta_dot, dtype=float)
@@ -731,7 +749,12 @@ class DirectProblem:
         objective = ca.sum2(ca.DM(h).T / 6 * (Ln[:, :-1] + 4 * Lm + Ln[:, 1:]))
         # the costs are of order 1e-3 (p1) to 1e-1 (p2): scale so IPOPT's tolerance means something
         self.objective_scale = 1.0 / (1e-3 if weighs_phi else 1e-1)
-        opti.minimize(self.objective_scale * objective)
+        if self.peaks is None:
+            opti.minimize(self.objective_scale * objective)
+        else:
+            # the least-peak problem: the sum of the limits' peaks (in parts of their sizes),
+            # the scaled cost a small second term that chooses among the plans of least peak
+            opti.minimize(ca.sum1(self.peaks) + least_peak * self.objective_scale * objective)
         ipopt = {
             "print_level": 0,
             "tol": 1e-10,
@@ -916,6 +939,7 @@ class DirectProblem:
             "dependent_0_offset": float(np.max(np.abs(Z[:nd, 0] - self.dependent_0))),
             "u": U,
             "phi": X[2 * nr : 2 * nr + r] if r else None,
+            "peaks": None if self.peaks is None else np.atleast_1d(sol.value(self.peaks)),
         }
 
 

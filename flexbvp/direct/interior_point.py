@@ -1,7 +1,10 @@
 """A primal-dual interior-point method for NLPs with a quadratic cost, equalities and
 inequalities:
 
-    minimise  J(z) = 1/2 z^T H z      subject to  c(z) = 0,   g(z) <= 0.
+    minimise  J(z) = 1/2 z^T H z + q^T z      subject to  c(z) = 0,   g(z) <= 0
+
+(``q`` zero but for a least-peak problem, :mod:`flexbvp.direct.least_peak`, whose cost is
+linear in its peaks).
 
 **Why an interior point, not an active set.** The inequalities of a transcribed limit are one
 per node and side: hundreds on problem 1, of which tens are active on arcs whose ends are not
@@ -249,9 +252,12 @@ def interior_point(
     regularization: float = 0.0,
     kkt_order: np.ndarray | None = None,
     elastic: float | None = None,
+    linear: np.ndarray | None = None,
+    exact_every_step: bool = False,
     progress: Callable[[str], None] | None = None,
 ) -> InteriorPointResult:
-    """Solve ``min 1/2 z^T H z  s.t.  c(z) = 0, g(z) <= 0`` from ``z0`` (module docstring).
+    """Solve ``min 1/2 z^T H z + q^T z  s.t.  c(z) = 0, g(z) <= 0`` from ``z0`` (module
+    docstring).
 
     Parameters
     ----------
@@ -290,6 +296,12 @@ def interior_point(
         The elastic mode (module docstring) with ``rho = elastic`` times the start's
         ``barrier_scale`` (``J(z0)`` by default): each row may be left by ``v_i >= 0`` at the
         cost ``rho w_i v_i``. Without it, the rows are kept.
+    linear : ndarray, shape (nz,), optional
+        ``q`` of the cost (default 0).
+    exact_every_step : bool
+        Try the Lagrangian Hessian's step at every iteration, not only after a full step (the
+        Gauss-Newton step still where it fails): where the cost has almost no curvature of its
+        own (a least-peak problem), the Gauss-Newton steps alone do not see the constraints'.
     progress : callable, optional
         Receives one line per iteration.
     """
@@ -304,8 +316,12 @@ def interior_point(
     band = _Band(np.asarray(kkt_order)) if kkt_order is not None else None
     evaluations = 0
 
+    q = np.zeros(nz) if linear is None else np.asarray(linear, dtype=float)
+    if q.shape != (nz,):
+        raise ValueError(f"linear is expected to have shape {(nz,)}, got {q.shape}")
+
     def cost(point) -> float:
-        return float(0.5 * point @ (H @ point))
+        return float(0.5 * point @ (H @ point) + q @ point)
 
     def result(status, message, lam, y, s, iterations, c, g, mu_rel, v=None) -> InteriorPointResult:
         return InteriorPointResult(
@@ -385,14 +401,16 @@ def interior_point(
         r = g + s - v
         sigma = y / s
         sigma_eff, b = mode.condensed(sigma, zeta, v, r, s, w, mu)
-        grad = H @ z
+        grad = H @ z + q
         condensed = H_reg + (G.T @ sp.diags(sigma_eff) @ G).tocsc()
         rhs_grad = grad + G.T @ b
         magnitudes = scale(z) if scale is not None else np.ones(nz)
         violation = max(
             float(np.max(np.abs(c), initial=0.0)), float(np.max(np.abs(r), initial=0.0))
         )
-        exact = curvature is not None and iteration > 0 and last_alpha == 1.0
+        exact = (
+            curvature is not None and iteration > 0 and (last_alpha == 1.0 or exact_every_step)
+        )
         candidates = []
         if exact:
             W_exact = condensed + curvature(z, lam)

@@ -1,6 +1,10 @@
 """The direct plan of the least-violating path as the answer, where the indirect solve from it
 fails (docs/solver.md, "The least-violating plan").
 
+In the least-peak sense (the relaxation's ``sense``, :mod:`.least_violation`) the plan is the
+direct method's optimum at the least bounds found, and the message names, per limit left, the
+asked bound and the least bound a plan keeps.
+
 Step 2 of :mod:`.least_violation` gives a converged plan of the direct method at the relaxed
 limits (or, where nothing was relaxed, at the asked ones). When the limited indirect problem
 from it does not converge (step 3), that plan is written as it is, with its own controls
@@ -96,9 +100,14 @@ def _solution(planning, direct, relaxation, steps, why, began, stopped: str = ""
     )
     where = f"on {direct.t.size} nodes, with its own controls ({why}){stopped}"
     if relaxation.any:
+        plan = (
+            "optimum at those least bounds"
+            if relaxation.sense == "least-peak"
+            else "least-violating plan"
+        )
         message = (
             f"the limits cannot be met: {relaxation.describe(KIND_UNITS, reached)}; the plan "
-            f"written is the direct method's least-violating plan {where}"
+            f"written is the direct method's {plan} {where}"
         )
     else:
         message = (

@@ -1,31 +1,32 @@
 """The least-violating plan of limits too tight to be met (docs/solver.md, "The least-violating
-plan").
+plan" and "The least-peak plan").
 
 When the limited search cannot move the limits to the asked values
 (:meth:`flexbvp.search.limited._LimitedPath.stopped_moving`), the plan it stopped at is the
 start of three more solves, the first two here:
 
-1. the direct transcription at the **asked** limits in the interior point's elastic mode
-   (:func:`flexbvp.direct.interior_point.interior_point`, ``elastic``): each limit row may be
-   left by ``v_i >= 0`` at the cost ``rho w_i v_i``; with ``rho`` above every multiplier the
-   limits allow (:data:`ELASTIC_PENALTY`) its plan keeps every limit that can be kept and leaves
-   the others by the least time integral of the excess (an l1 exact penalty, Gill, Murray and
+1. the **least-peak plan** (:func:`flexbvp.direct.least_peak.solve_least_peak`): the direct
+   transcription at the asked limits with one peak per limit the start leaves, the sum of the
+   peaks (each limit's largest excess, in parts of its size) minimised; its plan keeps every
+   limit that can be kept and needs the least excess of the others. Where it does not converge
+   at its first cost share, the **l1 plan** instead: the interior point's elastic mode at the
+   asked limits (:func:`flexbvp.direct.interior_point.interior_point`, ``elastic``), each row
+   left by ``v_i >= 0`` at the cost ``rho w_i v_i`` (an l1 exact penalty, Gill, Murray and
    Saunders, SNOPT, SIAM Review 47 (2005), sec. 4.2; Fletcher, Practical Methods of
-   Optimization, ch. 14);
-2. the **relaxed limits** (:class:`Relaxation`): each side the elastic plan leaves moved out to
-   the plan's peak beyond it, the others as asked; the elastic plan keeps them by construction,
-   and the direct method at the relaxed limits, started from it, gives their optimum and the
-   multipliers of their own problem (the elastic plan's rows that leave a bound carry the
-   penalty ``rho w_i`` instead);
+   Optimization, ch. 14): the least time integral of the excess;
+2. the **relaxed limits** (:class:`Relaxation`): each side that plan leaves moved out to the
+   plan's peak beyond it, the others as asked; the plan keeps them by construction, and the
+   direct method at the relaxed limits, started from it, gives their optimum and the
+   multipliers of their own problem;
 3. (in :mod:`flexbvp.search.limited`) the limited indirect problem at the relaxed limits from
    that plan, its smoothing driven to the end: a converged constrained extremal at the
    least-violating limits. Where it fails, the plan written is step 2's direct plan itself,
    with its own controls (:mod:`flexbvp.direct_plan`).
 
-Where the elastic plan keeps every asked limit, nothing is relaxed: the search had failed, not
-the limits, and step 3 solves the asked problem.
+Where the plan of step 1 keeps every asked limit, nothing is relaxed: the search had failed,
+not the limits, and step 3 solves the asked problem.
 
-The two direct solves keep to the search's deadline (``solver.time_limit``): a solve still
+The direct solves keep to the search's deadline (``solver.time_limit``): a solve still
 running when it passes is stopped at its next iteration (:class:`PastDeadline`), and the search
 answers with the plan it has.
 """
@@ -39,6 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..direct import solve_direct, uniform_mesh
+from ..direct.least_peak import solve_least_peak
 from ..ocp.limits import LimitItem
 
 #: ``rho`` of the elastic mode, relative to the start's cost: the multipliers of a limit row, in
@@ -65,6 +67,7 @@ class LeftSide:
     side: str  # "lower" or "upper"
     asked: float
     relaxed: float
+    found: float = np.nan  # what the plan of step 1 reaches on this side
 
 
 @dataclass(frozen=True)
@@ -74,23 +77,26 @@ class Relaxation:
     asked: tuple[LimitItem, ...]
     relaxed: tuple[LimitItem, ...]
     left: tuple[LeftSide, ...]
+    sense: str = "l1"  # of the plan it was made from: "least-peak" or "l1"
 
     @classmethod
-    def of_plan(cls, asked, values: dict[LimitItem, np.ndarray]) -> Relaxation:
+    def of_plan(
+        cls, asked, values: dict[LimitItem, np.ndarray], sense: str = "l1"
+    ) -> Relaxation:
         """The relaxation that ``values`` (each item's limited quantity at the plan's nodes)
-        call for."""
+        call for; ``sense`` the plan's (module docstring, step 1)."""
         relaxed, left = [], []
         for item in asked:
             lower, upper = item.lower, item.upper
             peak, least = float(np.max(values[item])), float(np.min(values[item]))
             if np.isfinite(upper) and peak - upper > LEFT_TOLERANCE * item.size:
                 upper = peak + RELAXATION_MARGIN * (peak - item.upper)
-                left.append(LeftSide(item, "upper", item.upper, upper))
+                left.append(LeftSide(item, "upper", item.upper, upper, peak))
             if np.isfinite(lower) and lower - least > LEFT_TOLERANCE * item.size:
                 lower = least - RELAXATION_MARGIN * (item.lower - least)
-                left.append(LeftSide(item, "lower", item.lower, lower))
+                left.append(LeftSide(item, "lower", item.lower, lower, least))
             relaxed.append(dataclasses.replace(item, lower=lower, upper=upper))
-        return cls(tuple(asked), tuple(relaxed), tuple(left))
+        return cls(tuple(asked), tuple(relaxed), tuple(left), sense)
 
     @property
     def any(self) -> bool:
@@ -106,21 +112,27 @@ class Relaxation:
         return out
 
     def describe(self, units: dict[str, str], reached: dict | None = None) -> str:
-        """``limits.torque.0: asked at most 0.1 N m, the least-violating plan reaches 0.29 N
-        m`` for every side left, ``; ``-separated (``units``: a kind's unit); what the plan
-        reaches is the relaxed bound, or ``reached[(item, side)]`` (:meth:`reached`)."""
+        """For every side left, ``; ``-separated (``units``: a kind's unit): in the least-peak
+        sense ``limits.torque.1: asked at most 0.05 N m, the least bound a plan keeps is 0.18 N
+        m`` (the least-peak plan's peak on that side); in the l1 sense ``limits.torque.0: asked
+        at most 0.1 N m, the least-violating plan reaches 0.29 N m``, what the plan reaches
+        being the relaxed bound, or ``reached[(item, side)]`` (:meth:`reached`)."""
         parts = []
         for left in self.left:
             unit = units.get(left.item.kind, "")
             word = "at most" if left.side == "upper" else "at least"
-            value = left.relaxed if reached is None else reached[(left.item, left.side)]
+            if self.sense == "least-peak":
+                what, value = "the least bound a plan keeps is", left.found
+            else:
+                what = "the least-violating plan reaches"
+                value = left.relaxed if reached is None else reached[(left.item, left.side)]
             parts.append(
-                f"{left.item.label}: asked {word} {left.asked:.6g} {unit}, the least-violating "
-                f"plan reaches {value:.6g} {unit}".replace("  ", " ")
+                f"{left.item.label}: asked {word} {left.asked:.6g} {unit}, {what} {value:.6g} "
+                f"{unit}".replace("  ", " ").rstrip()
             )
         return "; ".join(parts)
 
-    def record(self, sense: str = "l1", reached: dict | None = None) -> dict:
+    def record(self, reached: dict | None = None) -> dict:
         """``summary.json["limits"]["plan"]`` of a plan at these limits (docs/outputs.md);
         ``reached`` as for :meth:`describe`."""
 
@@ -132,7 +144,7 @@ class Relaxation:
 
         return {
             "kind": "least-violating" if self.any else "asked",
-            "sense": sense,
+            "sense": self.sense,
             "asked_limits": sides(self.asked),
             "relaxed_limits": sides(self.relaxed),
             "left": [
@@ -141,6 +153,7 @@ class Relaxation:
                     "side": s.side,
                     "asked": s.asked,
                     "reached": s.relaxed if reached is None else reached[(s.item, s.side)],
+                    **({"least": s.found} if self.sense == "least-peak" else {}),
                 }
                 for s in self.left
             ],
@@ -154,7 +167,8 @@ class ElasticOutcome:
     relaxation: Relaxation | None
     direct: object | None  # flexbvp.direct.DirectSolution at the relaxed limits
     failure: str | None
-    cost: float = np.nan  # the elastic plan's cost (without the penalty)
+    cost: float = np.nan  # step 1's plan's cost (without its peaks or penalty)
+    peak_failure: str | None = None  # why the least-peak plan was not the one taken
 
 
 class PastDeadline(RuntimeError):
@@ -174,6 +188,46 @@ def deadline_watch(deadline: float | None):
     return watch
 
 
+def least_peak_plan(ocp, items, t, x, u, watch):
+    """Step 1's least-peak plan on the mesh ``t`` from ``x, u``: ``(plan, None)`` with the plan's
+    ``(x, u, cost, relaxation)``, or ``(None, why not)``. It is taken where its first cost
+    share converged (docs/solver.md, "The least-peak plan"): a later one that fails leaves the
+    plan of the last that converged, whose peaks a plan keeps."""
+    try:
+        peak = solve_least_peak(ocp, t, x, u, items, progress=watch)
+    except PastDeadline as stop:
+        return None, f"the least-peak direct method was stopped: {stop}"
+    except ValueError as error:  # the start keeps every limit: nothing to give a peak
+        return None, f"the least-peak direct method: {error}"
+    if peak.cost_share is None:
+        return None, f"the least-peak direct method: {peak.message}"
+    relaxation = Relaxation.of_plan(items, peak.limit_values(), sense="least-peak")
+    return (peak.x, peak.u, peak.cost, relaxation), None
+
+
+def l1_plan(ocp, items, t, x, u, watch):
+    """Step 1's l1 plan (the elastic mode) on the mesh ``t`` from ``x, u``, as
+    :func:`least_peak_plan` returns its plan."""
+    try:
+        elastic = solve_direct(
+            ocp,
+            t,
+            x,
+            u,
+            limits=items,
+            elastic=ELASTIC_PENALTY,
+            max_iterations=ELASTIC_ITERATIONS,
+            progress=watch,
+        )
+    except PastDeadline as stop:
+        return None, f"the elastic direct method was stopped: {stop}"
+    if not elastic.success:
+        return None, f"the elastic direct method: {elastic.message}"
+    z = elastic.transcription.pack(elastic.x, elastic.u)
+    relaxation = Relaxation.of_plan(items, elastic.limits.limit_values(z))
+    return (elastic.x, elastic.u, elastic.cost, relaxation), None
+
+
 def elastic_plan(
     ocp, items, start, intervals: int, deadline: float | None = None
 ) -> ElasticOutcome:
@@ -183,40 +237,32 @@ def elastic_plan(
     :func:`time.perf_counter` time), the outcome's ``failure`` then saying so."""
     t = uniform_mesh(ocp.t_final, intervals)
     x = start.y(t)[: ocp.layout.N]
+    u = start.evaluate(t)["u"]
     watch = deadline_watch(deadline)
+    plan, peak_failure = least_peak_plan(ocp, items, t, x, u, watch)
+    if plan is None and "was stopped" in peak_failure:
+        return ElasticOutcome(None, None, peak_failure)
+    if plan is None:
+        plan, failure = l1_plan(ocp, items, t, x, u, watch)
+        if plan is None:
+            return ElasticOutcome(None, None, f"{peak_failure}; {failure}", np.nan, peak_failure)
+    x_plan, u_plan, cost, relaxation = plan
     try:
-        elastic = solve_direct(
-            ocp,
-            t,
-            x,
-            start.evaluate(t)["u"],
-            limits=items,
-            elastic=ELASTIC_PENALTY,
-            max_iterations=ELASTIC_ITERATIONS,
-            progress=watch,
-        )
-    except PastDeadline as stop:
-        return ElasticOutcome(None, None, f"the elastic direct method was stopped: {stop}")
-    if not elastic.success:
-        return ElasticOutcome(None, None, f"the elastic direct method: {elastic.message}")
-    z = elastic.transcription.pack(elastic.x, elastic.u)
-    relaxation = Relaxation.of_plan(items, elastic.limits.limit_values(z))
-    try:
-        direct = solve_direct(
-            ocp, t, elastic.x, elastic.u, limits=relaxation.relaxed, progress=watch
-        )
+        direct = solve_direct(ocp, t, x_plan, u_plan, limits=relaxation.relaxed, progress=watch)
     except PastDeadline as stop:
         return ElasticOutcome(
             relaxation,
             None,
             f"the direct method at the relaxed limits was stopped: {stop}",
-            elastic.cost,
+            cost,
+            peak_failure,
         )
     if not direct.success:
         return ElasticOutcome(
             relaxation,
             None,
             f"the direct method at the relaxed limits: {direct.message}",
-            elastic.cost,
+            cost,
+            peak_failure,
         )
-    return ElasticOutcome(relaxation, direct, None, elastic.cost)
+    return ElasticOutcome(relaxation, direct, None, cost, peak_failure)
