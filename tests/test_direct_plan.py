@@ -122,8 +122,19 @@ def test_the_least_violating_direct_solves_stop_at_the_deadline(plan):
         planning.ocp, planning.ocp.items, solution, INTERVALS, deadline=time.perf_counter() - 1.0
     )
     assert outcome.direct is None
-    assert outcome.failure == (
+    # the plan keeps its limit: no least-peak plan, and the l1 one is stopped
+    assert outcome.failure.endswith(
         "the elastic direct method was stopped: solver.time_limit was reached"
+    )
+    # at half the bound the plan leaves it: the least-peak solve, the first, is stopped
+    (item,) = planning.ocp.items
+    tighter = dataclasses.replace(item, lower=item.lower / 2, upper=item.upper / 2)
+    outcome = elastic_plan(
+        planning.ocp, (tighter,), solution, INTERVALS, deadline=time.perf_counter() - 1.0
+    )
+    assert outcome.direct is None
+    assert outcome.failure == (
+        "the least-peak direct method was stopped: solver.time_limit was reached"
     )
 
 

@@ -1,5 +1,6 @@
-"""A limit no plan can keep, through the command line: exit 1, a message naming the limit, and
-the least-violating plan written: here, where the indirect solve from it fails, the direct
+"""A limit no plan can keep, through the command line: exit 1, a message naming the limit, the
+asked bound and the least bound a plan keeps (the least-peak plan, flexbvp.direct.least_peak),
+and the optimum at that bound written: here, where the indirect solve from it fails, the direct
 method's plan itself, with its own controls.
 
 Problem 1's tip follows x = 2 cos t, so at t = 1 s it moves at |x'| = 2 sin 1 = 1.68 m/s, and at
@@ -46,27 +47,32 @@ def test_joint_rates_too_low_for_the_path_end_in_exit_1_with_the_plan_written(tm
     assert [item["kind"] for item in items] == ["joint_velocity", "joint_velocity"]
     # by the bound above, some joint rate must exceed 1.68 / 10 m = 0.168 rad/s somewhere
     assert max(item["violation"] for item in items) >= 0.168 - 0.01
-    # the least-violating plan: the direct plan keeps the joint-2 rate and needs at least the
-    # closed-form joint-1 rate; the indirect solve at those limits, whose plan rides the joint-2
-    # bound from start to end, does not converge, so the plan written is the direct one itself
+    # the least-peak plan keeps the joint-2 rate and needs at least the closed-form joint-1
+    # rate; the indirect solve at those limits, whose plan rides the joint-2 bound from start to
+    # end, does not converge, so the plan written is the direct optimum at them itself
     found = re.search(
-        r"limits\.joint_velocity\.0: asked at most 0\.01 rad/s, the least-violating plan "
-        r"reaches ([0-9.e+-]+) rad/s",
+        r"limits\.joint_velocity\.0: asked at most 0\.01 rad/s, the least bound a plan keeps "
+        r"is ([0-9.e+-]+) rad/s",
         message,
     )
     assert found is not None, message
     assert "limits.joint_velocity.1: asked" not in process.stderr
-    reached = float(found.group(1))
-    assert JOINT_1_LEAST <= reached <= 1.02 * JOINT_1_LEAST
+    least = float(found.group(1))
+    assert JOINT_1_LEAST <= least <= 1.01 * JOINT_1_LEAST
     assert message.startswith("the limits cannot be met: limits.joint_velocity.0: asked")
     plan = summary["limits"]["plan"]
-    assert plan["kind"] == "least-violating-direct"
+    assert plan["kind"] == "least-violating-direct" and plan["sense"] == "least-peak"
     assert (
-        f"the plan written is the direct method's least-violating plan on {plan['nodes']} nodes, "
-        "with its own controls" in message
+        "the plan written is the direct method's optimum at those least bounds on "
+        f"{plan['nodes']} nodes, with its own controls" in message
     )
     assert [(s["limit"], s["side"]) for s in plan["left"]] == [("limits.joint_velocity.0", "upper")]
-    assert plan["left"][0]["reached"] == pytest.approx(reached, rel=1e-5)
+    (left,) = plan["left"]
+    assert left["least"] == pytest.approx(least, rel=1e-5)
+    # the plan written keeps the relaxed bound, just beyond the least one
+    relaxed = plan["relaxed_limits"]["limits.joint_velocity.0"][1]
+    assert least <= relaxed <= least + 1e-3 * (least - 0.01) * (1 + 1e-6)
+    assert left["reached"] <= relaxed * (1 + 1e-9)
     # Jacobi's check claims nothing about a plan that is not an extremal
     assert summary["second_order"]["checked"] is False
     assert "not applicable" in summary["second_order"]["unavailable"]

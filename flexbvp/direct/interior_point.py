@@ -408,9 +408,7 @@ def interior_point(
         violation = max(
             float(np.max(np.abs(c), initial=0.0)), float(np.max(np.abs(r), initial=0.0))
         )
-        exact = (
-            curvature is not None and iteration > 0 and (last_alpha == 1.0 or exact_every_step)
-        )
+        exact = curvature is not None and iteration > 0 and (last_alpha == 1.0 or exact_every_step)
         candidates = []
         if exact:
             W_exact = condensed + curvature(z, lam)

@@ -55,9 +55,8 @@ __all__ = ["COST_SHARES", "LeastPeakSolution", "PeakTranscription", "solve_least
 #: limit toward the least peak (the bound's multiplier is its slope), and the peak found lies
 #: where that slope reaches ``J_0 / delta`` per size of excess.
 COST_SHARES = (1e-2, 1e-4, 1e-6)
-#: The step test of each solve (relative to the unknowns' magnitudes; the peaks in sizes): the
-#: peak found is the bound reported, not the plan written, which the direct method at the
-#: bounds found solves again to its own tolerance.
+#: The step test of each solve, on the peaks alone (in sizes): the peak found is the bound
+#: reported, not the plan written, which the direct method at the bounds found solves again.
 PEAK_TOLERANCE = 1e-6
 #: The start's peaks lie this far (in sizes) beyond the start's largest excess.
 START_ROOM = 1e-2
@@ -193,9 +192,11 @@ class PeakTranscription:
 
     # the solver's helpers -------------------------------------------------------------------
     def variable_scale(self, z_peak: np.ndarray) -> np.ndarray:
-        """The transcription's magnitudes for ``w``, one size of excess for the peaks."""
-        out = np.ones(self.m * self.width)
-        out[self.select.indices] = self.nlp.variable_scale(self.physical(z_peak))
+        """The magnitudes of the step test: one size of excess for the peaks, infinite for
+        ``w`` (the test counts the peaks only: the plan among those of least peak is left to
+        the second term, whose curvature is tiny, and is solved again at the peaks found)."""
+        out = np.full(self.m * self.width, np.inf)
+        out[self.peak_columns] = 1.0
         return out
 
     def kkt_order(self) -> np.ndarray:
@@ -267,6 +268,7 @@ def solve_least_peak(
     tol: float = PEAK_TOLERANCE,
     constraint_tol: float = 1e-10,
     max_iterations: int = 500,
+    cost_unit: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> LeastPeakSolution:
     """The least-peak plan (module docstring) of ``problem`` under ``limits`` (LimitItems) on
@@ -274,7 +276,8 @@ def solve_least_peak(
     default every limit the start leaves), the others kept as asked.
 
     Solved at each ``delta`` of ``cost_shares`` in turn, each from the last plan (the first
-    from the start), until one fails; ``max_iterations`` is each solve's. The result is the
+    from the start), until one fails; ``max_iterations`` is each solve's; ``J_0`` is
+    ``cost_unit`` (default the start's cost). The result is the
     plan of the last converged solve (``cost_share`` says which; ``success`` whether it is the
     last of ``cost_shares``), or, where the first fails, its last iterate (``cost_share`` None).
     """
@@ -287,7 +290,8 @@ def solve_least_peak(
     peaked = tuple(peaked)
     if not peaked:
         raise ValueError("no limit to give a peak: the start keeps every limit")
-    unit = nlp.cost(z) if nlp.cost(z) > 0 else 1.0  # J_0 (1 for a start of no cost)
+    unit = cost_unit if cost_unit is not None else nlp.cost(z)
+    unit = unit if unit > 0 else 1.0  # J_0 (1 for a start of no cost)
     peaks = np.array([max(start_excess[item], 0.0) + START_ROOM for item in peaked])
     iterations, reached, message = 0, None, ""
     for share in cost_shares:

@@ -80,9 +80,7 @@ class Relaxation:
     sense: str = "l1"  # of the plan it was made from: "least-peak" or "l1"
 
     @classmethod
-    def of_plan(
-        cls, asked, values: dict[LimitItem, np.ndarray], sense: str = "l1"
-    ) -> Relaxation:
+    def of_plan(cls, asked, values: dict[LimitItem, np.ndarray], sense: str = "l1") -> Relaxation:
         """The relaxation that ``values`` (each item's limited quantity at the plan's nodes)
         call for; ``sense`` the plan's (module docstring, step 1)."""
         relaxed, left = [], []
