@@ -23,6 +23,7 @@ from cli_helpers import run, solve_in_process
 
 from flexbvp.examples import example_text
 from flexbvp.saved_solution import load_solution
+from flexbvp.search.least_violation import LEAST_PEAK_MARGIN
 
 #: The least joint-1 rate of a plan that keeps |th2'| <= 0.01 (module docstring).
 JOINT_1_LEAST = (2.0 - 4 * 0.01) / 6.0
@@ -71,7 +72,8 @@ def test_joint_rates_too_low_for_the_path_end_in_exit_1_with_the_plan_written(tm
     assert left["least"] == pytest.approx(least, rel=1e-5)
     # the plan written keeps the relaxed bound, just beyond the least one
     relaxed = plan["relaxed_limits"]["limits.joint_velocity.0"][1]
-    assert least <= relaxed <= least + 1e-3 * (least - 0.01) * (1 + 1e-6)
+    exact = left["least"]
+    assert relaxed == pytest.approx(exact + LEAST_PEAK_MARGIN * (exact - 0.01), rel=1e-9)
     assert left["reached"] <= relaxed * (1 + 1e-9)
     # Jacobi's check claims nothing about a plan that is not an extremal
     assert summary["second_order"]["checked"] is False

@@ -5,12 +5,14 @@ The trapezoidal NLP (:mod:`flexbvp.direct.transcription`) solved by a sparse SQP
 its defects estimate the costates, so that the indirect refinement can start at the requested
 R (the hybrid approach of von Stryk and Bulirsch; docs/solver.md). With limits, the same NLP with
 the limits as inequalities at every node (:mod:`flexbvp.direct.inequalities`), solved by a
-primal-dual interior point (:mod:`flexbvp.direct.interior_point`).
+primal-dual interior point (:mod:`flexbvp.direct.interior_point`); with limits too tight to be
+met, the least excess a motion needs (:mod:`flexbvp.direct.least_peak`).
 """
 
 from .dynamics import DirectProblem, dynamics_and_jacobians, weighted_curvature
 from .inequalities import TranscribedLimits
 from .interior_point import InteriorPointResult, interior_point
+from .least_peak import LeastPeakSolution, solve_least_peak
 from .sqp import SQPResult, sqp
 from .starts import DEFAULT_STARTS, direct_starts, start_point, uniform_mesh
 from .transcription import DirectSolution, Transcription, solve_direct, trapezoid_weights
@@ -20,6 +22,7 @@ __all__ = [
     "DirectProblem",
     "DirectSolution",
     "InteriorPointResult",
+    "LeastPeakSolution",
     "SQPResult",
     "Transcription",
     "TranscribedLimits",
@@ -27,6 +30,7 @@ __all__ = [
     "dynamics_and_jacobians",
     "interior_point",
     "solve_direct",
+    "solve_least_peak",
     "sqp",
     "start_point",
     "trapezoid_weights",

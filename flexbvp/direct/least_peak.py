@@ -268,6 +268,7 @@ def solve_least_peak(
     tol: float = PEAK_TOLERANCE,
     constraint_tol: float = 1e-10,
     max_iterations: int = 500,
+    warm_iterations: int | None = None,
     cost_unit: float | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> LeastPeakSolution:
@@ -276,8 +277,9 @@ def solve_least_peak(
     default every limit the start leaves), the others kept as asked.
 
     Solved at each ``delta`` of ``cost_shares`` in turn, each from the last plan (the first
-    from the start), until one fails; ``max_iterations`` is each solve's; ``J_0`` is
-    ``cost_unit`` (default the start's cost). The result is the
+    from the start), until one fails; ``max_iterations`` is the first solve's iteration limit,
+    ``warm_iterations`` each later one's (default the same); ``J_0`` is ``cost_unit`` (default
+    the start's cost). The result is the
     plan of the last converged solve (``cost_share`` says which; ``success`` whether it is the
     last of ``cost_shares``), or, where the first fails, its last iterate (``cost_share`` None).
     """
@@ -294,6 +296,7 @@ def solve_least_peak(
     unit = unit if unit > 0 else 1.0  # J_0 (1 for a start of no cost)
     peaks = np.array([max(start_excess[item], 0.0) + START_ROOM for item in peaked])
     iterations, reached, message = 0, None, ""
+    limit = max_iterations
     for share in cost_shares:
         peak_nlp = PeakTranscription(nlp, transcribed, peaked, share / unit)
         outcome = interior_point(
@@ -310,7 +313,7 @@ def solve_least_peak(
             tol=tol,
             constraint_tol=constraint_tol,
             barrier_scale=1.0,
-            max_iterations=max_iterations,
+            max_iterations=limit,
             kkt_order=peak_nlp.kkt_order(),
             linear=peak_nlp.linear,
             exact_every_step=True,
@@ -324,6 +327,7 @@ def solve_least_peak(
             break
         z, reached = peak_nlp.physical(outcome.z), share
         peaks = np.maximum(peak_nlp.peaks(outcome.z), 0.0) + START_ROOM
+        limit = max_iterations if warm_iterations is None else warm_iterations
     else:
         message = "converged"
     x_opt, u_opt = nlp.unpack(z)

@@ -57,6 +57,16 @@ LEFT_TOLERANCE = 1e-6
 #: Each relaxed side lies beyond the elastic plan's peak by this part of the excess, so that the
 #: plan starts the barriers of the indirect solve strictly inside.
 RELAXATION_MARGIN = 1e-3
+#: The same after a least-peak plan, whose peak is the edge of the plans that exist: at 1e-3 of
+#: the excess the direct method at the relaxed limits crawled (problem 1 under joint rates of
+#: 0.01 rad/s: 485 iterations on 200 intervals, its refinement on 400 failing in its line
+#: search); at 1e-2 it converges in 25, and 22 and 25 on 400 and 800 (docs/solver.md).
+LEAST_PEAK_MARGIN = 1e-2
+#: The least-peak solve's iteration limits: its first cost share from the search's plan (problem
+#: 1 under |tau_2| <= 0.05 N m: about 1100 iterations on 200 intervals), each next one from the
+#: last plan.
+PEAK_ITERATIONS = 1500
+PEAK_WARM_ITERATIONS = 300
 
 
 @dataclass(frozen=True)
@@ -83,15 +93,16 @@ class Relaxation:
     def of_plan(cls, asked, values: dict[LimitItem, np.ndarray], sense: str = "l1") -> Relaxation:
         """The relaxation that ``values`` (each item's limited quantity at the plan's nodes)
         call for; ``sense`` the plan's (module docstring, step 1)."""
+        margin = LEAST_PEAK_MARGIN if sense == "least-peak" else RELAXATION_MARGIN
         relaxed, left = [], []
         for item in asked:
             lower, upper = item.lower, item.upper
             peak, least = float(np.max(values[item])), float(np.min(values[item]))
             if np.isfinite(upper) and peak - upper > LEFT_TOLERANCE * item.size:
-                upper = peak + RELAXATION_MARGIN * (peak - item.upper)
+                upper = peak + margin * (peak - item.upper)
                 left.append(LeftSide(item, "upper", item.upper, upper, peak))
             if np.isfinite(lower) and lower - least > LEFT_TOLERANCE * item.size:
-                lower = least - RELAXATION_MARGIN * (item.lower - least)
+                lower = least - margin * (item.lower - least)
                 left.append(LeftSide(item, "lower", item.lower, lower, least))
             relaxed.append(dataclasses.replace(item, lower=lower, upper=upper))
         return cls(tuple(asked), tuple(relaxed), tuple(left), sense)
@@ -192,7 +203,16 @@ def least_peak_plan(ocp, items, t, x, u, watch):
     share converged (docs/solver.md, "The least-peak plan"): a later one that fails leaves the
     plan of the last that converged, whose peaks a plan keeps."""
     try:
-        peak = solve_least_peak(ocp, t, x, u, items, progress=watch)
+        peak = solve_least_peak(
+            ocp,
+            t,
+            x,
+            u,
+            items,
+            max_iterations=PEAK_ITERATIONS,
+            warm_iterations=PEAK_WARM_ITERATIONS,
+            progress=watch,
+        )
     except PastDeadline as stop:
         return None, f"the least-peak direct method was stopped: {stop}"
     except ValueError as error:  # the start keeps every limit: nothing to give a peak
