@@ -10,8 +10,10 @@ the exit code, the processor time of the process (user + system, ``resource.getr
 child), the cost, each limit's largest value at the mesh nodes against its bound, and which plan
 ``summary.json["limits"]["plan"]`` says was written.
 
-Cases: ``|tau_1| <= 0.1`` N m (the example sweep's last point) and ``|theta_dot_i| <= 0.01``
-rad/s (no motion follows the path: tests/test_limits_infeasible.py).
+Cases: ``|tau_1| <= 0.1`` N m (the example sweep's last point), ``|theta_dot_i| <= 0.01``
+rad/s (no motion follows the path: tests/test_limits_infeasible.py) and ``|tau_2| <= 0.05`` N m
+(below the elbow torque's feasible edge near 0.18 N m: benchmarks/results/joint2_edge.md).
+``--case NAME`` (repeated) runs only those.
 
 Written to ``benchmarks/results/least_violation.md`` by default (``--out``).
 """
@@ -36,6 +38,7 @@ RESULTS = ROOT / "benchmarks" / "results" / "least_violation.md"
 CASES = {
     "torque 0.1 N m": {"torque": [0.1, None]},
     "joint rates 0.01 rad/s": {"joint_velocity": [0.01, 0.01]},
+    "torque 2 0.05 N m": {"torque": [None, 0.05]},
 }
 
 
@@ -89,10 +92,13 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--tree", action="append", type=Path, help="a flexbvp source tree")
     parser.add_argument("--out", type=Path, default=RESULTS)
+    parser.add_argument("--case", action="append", choices=sorted(CASES), help="only this case")
     args = parser.parse_args(argv)
     trees = args.tree or [ROOT]
     rows = []
     for name, limits in CASES.items():
+        if args.case and name not in args.case:
+            continue
         for tree in trees:
             with tempfile.TemporaryDirectory() as folder:
                 result = solve_once(tree, problem_text(tree, limits), Path(folder))
@@ -103,6 +109,7 @@ def main(argv=None) -> int:
         "",
         "`python benchmarks/bench_least_violation.py "
         + " ".join(f"--tree {tree}" for tree in args.tree or [])
+        + "".join(f" --case '{name}'" for name in args.case or [])
         + f"`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Python "
         f"{platform.python_version()}, {os.cpu_count()} CPUs.",
         "",
