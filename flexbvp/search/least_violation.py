@@ -41,6 +41,7 @@ import numpy as np
 
 from ..direct import solve_direct, uniform_mesh
 from ..direct.least_peak import solve_least_peak
+from ..limits.activity import KIND_UNITS
 from ..ocp.limits import LimitItem
 
 #: ``rho`` of the elastic mode, relative to the start's cost: the multipliers of a limit row, in
@@ -276,10 +277,12 @@ def elastic_plan(
             peak_failure,
         )
     if not direct.success:
+        # what step 1 found is still worth saying: a plan keeps those bounds
+        found = f" (from a plan where {relaxation.describe(KIND_UNITS)})" if relaxation.any else ""
         return ElasticOutcome(
             relaxation,
             None,
-            f"the direct method at the relaxed limits: {direct.message}",
+            f"the direct method at the relaxed limits: {direct.message}{found}",
             cost,
             peak_failure,
         )
