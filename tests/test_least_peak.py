@@ -149,3 +149,22 @@ def test_joint_rates_least_peak_agrees_with_casadi_on_two_meshes(joint_rates):
     # 1.6e-5), far inside the two methods' difference of discretisation
     assert ours == pytest.approx(fine_1, rel=5e-5)
     assert mesh_accuracy <= 5e-5 * fine_1
+
+
+def test_a_least_peak_relaxation_names_the_least_bound_and_keeps_its_margin():
+    from flexbvp.ocp.limits import LimitItem
+    from flexbvp.search.least_violation import LEAST_PEAK_MARGIN, Relaxation
+
+    item = LimitItem("torque", 1, -0.05, 0.05, 0.05)
+    relaxation = Relaxation.of_plan(
+        (item,), {item: np.array([-0.18, 0.0, 0.04])}, sense="least-peak"
+    )
+    (left,) = relaxation.left  # the lower side alone: the plan keeps the upper one
+    assert left.side == "lower" and left.found == -0.18
+    assert left.relaxed == pytest.approx(-0.18 - LEAST_PEAK_MARGIN * 0.13, rel=1e-12)
+    assert relaxation.describe({"torque": "N m"}) == (
+        "limits.torque.1: asked at least -0.05 N m, the least bound a plan keeps is -0.18 N m"
+    )
+    record = relaxation.record()
+    assert record["sense"] == "least-peak"
+    assert record["left"][0]["least"] == -0.18
