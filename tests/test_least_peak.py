@@ -146,7 +146,7 @@ def test_joint_rates_least_peak_agrees_with_casadi_on_two_meshes(joint_rates):
     mesh_accuracy = max(abs(fine_1 - coarse_1), 1e-6 * fine_1)
     ours = RATE * (1.0 + plan.peaks[plan.limits.items[0]])
     # the trapezoid on 200 intervals against Hermite-Simpson: within 5e-5 relative (measured
-    # 1.6e-5), far inside the two methods' difference of discretisation
+    # 1.6e-5; 9e-7 on 400 intervals, benchmarks/results/least_peak.md)
     assert ours == pytest.approx(fine_1, rel=5e-5)
     assert mesh_accuracy <= 5e-5 * fine_1
 
