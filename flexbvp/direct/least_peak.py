@@ -1,22 +1,23 @@
 """The least-peak plan of limits too tight to be met: the smallest excess a motion needs.
 
-For the sides ``j`` of the limits that cannot be kept (each side one row per node of
-:class:`flexbvp.direct.inequalities.TranscribedLimits`, ``g_j(w_k) <= 0`` in parts of the limit's
-size), the NLP of the trapezoidal transcription (:mod:`flexbvp.direct.transcription`) with
-one more unknown per side, its **peak** ``p_j`` (in parts of the limit's size):
+For the limits ``j`` that cannot be kept (each side of a limit one row per node of
+:class:`flexbvp.direct.inequalities.TranscribedLimits`, ``g(w_k) <= 0`` in parts of the limit's
+size), the NLP of the trapezoidal transcription (:mod:`flexbvp.direct.transcription`) with one
+more unknown per limit, its **peak** ``p_j`` (in parts of the limit's size, shared by its
+sides):
 
     minimise    sum_j p_j + delta J(z) / J_0
     subject to  the transcription's constraints (the dynamics, the ends),
-                g_j(w_k) - p_j <= 0,   -p_j <= 0        at every node, for each peaked side,
-                g_i(w_k) <= 0                           at every node, for every other side.
+                g(w_k) - p_j <= 0,   -p_j <= 0      at every node, for each side of limit j,
+                g(w_k) <= 0                         at every node, for every other limit.
 
-At a solution ``p_j`` is the side's largest excess over the motion (zero where the side is
-kept), and the cost the sum over the sides of those peaks: with one side, its least peak, the
-smallest bound a motion along the task can keep (``min b s.t. |tau_2| <= b``). With several,
-a side is given up only where that lowers the others' peaks by more, each in parts of its size
-(the linear cost is an exact penalty across the sides: a side that can be kept at a price
-below one size of another's peak is kept). The problem's own cost ``J``, weighted by
-``delta`` (:data:`COST_SHARE`) relative to the start's ``J_0``, only chooses among the plans
+At a solution ``p_j`` is the limit's largest excess over the motion (zero where it is kept),
+and the cost the sum of those peaks: with one limit, its least peak, the smallest bound a motion
+along the task can keep (``min b s.t. |tau_2| <= b``). With several, a limit is given up only
+where that lowers the others' peaks by more, each in parts of its size (the linear cost is an
+exact penalty across the limits: a limit that can be kept at a price below one size of
+another's peak is kept). The problem's own cost ``J``, weighted by ``delta``
+(:data:`COST_SHARES`, driven down) relative to the start's ``J_0``, only chooses among the plans
 of least peak; the optimum at the peaks found is the next solve's
 (:func:`flexbvp.search.least_violation.least_peak_plan`).
 
@@ -25,7 +26,7 @@ every row would fill the band of the KKT matrix. As :mod:`flexbvp.direct.free_ti
 ``sigma = sqrt(tf)``, each node holds its own copy ``p_(j,k)``, and the equalities ``p_(j,k+1) -
 p_(j,k) = 0`` join them: every row then touches one node's unknowns, its curvature is block
 diagonal, and the band LU of :func:`flexbvp.direct.sqp.sqp` solves the system (one more
-row and column per node and side: the elimination of a bordered solve, done within the band).
+row and column per node and peak: the elimination of a bordered solve, done within the band).
 The cost's peak term is ``sum_k (c_k / tf) p_(j,k)``, the trapezoid mean of the copies (equal
 to ``p_j`` when they agree): every copy then has the same share of the cost, whatever the mesh.
 
@@ -202,7 +203,7 @@ class PeakTranscription:
     def kkt_order(self) -> np.ndarray:
         """As :meth:`flexbvp.direct.transcription.Transcription.kkt_order`, each node's peaks
         after its ``w_k`` and each interval's links after its defect: a band of half-width
-        ``width + N + n - 1``."""
+        at most ``width + N + n - 1`` (``width = N + nu + n``)."""
         N, m, n, W = self.nlp.N, self.m, self.n, self.width
         nz = m * W
         mc = self.nlp.num_constraints
