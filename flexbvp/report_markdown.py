@@ -318,12 +318,22 @@ _PLAN_KINDS = {
 }
 
 
+#: How the least-violating limits were found, by ``summary.json["limits"]["plan"]["sense"]``.
+_PLAN_SENSES = {
+    "least-peak": "least-peak sense: each limit left relaxed to the least bound a plan keeps",
+    "l1": "l1 sense: the least total excess over the limits",
+}
+
+
 def _plan_lines(plan) -> list[str]:
     """Which plan a solve that could not reach the asked limits by its continuation wrote."""
     if not isinstance(plan, dict):
         return []
     kind = str(plan.get("kind"))
     text = f"Plan written: {_PLAN_KINDS.get(kind, kind)}"
+    sense = _PLAN_SENSES.get(str(plan.get("sense")))
+    if sense and kind.startswith("least-violating"):
+        text += f" ({sense})"
     if plan.get("nodes"):
         text += f", on {plan['nodes']} nodes of the trapezoidal transcription"
     return [text + ".", ""]

@@ -337,7 +337,8 @@ class _LimitedPath:
         if outcome.failure is not None:
             return None, outcome.failure
         relaxation = outcome.relaxation
-        found = "the direct method in its elastic mode" + (
+        method = {"least-peak": "its least-peak plan", "l1": "its elastic mode"}[relaxation.sense]
+        found = f"the direct method, {method}" + (
             f": {relaxation.describe(KIND_UNITS)}" if relaxation.any else " keeps every limit"
         )
         emit(self.events, Note(f"limits: {found}, cost {outcome.direct.cost:.8g}"))
