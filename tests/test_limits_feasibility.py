@@ -138,19 +138,24 @@ def test_a_path_inside_the_elbow_range_is_accepted():
     preflight(parse_problem(_outward([1.0, 2.5])))
 
 
-def test_flexbvp_check_refuses_the_path_and_writes_nothing(tmp_path):
-    path = tmp_path / "problem.yaml"
-    path.write_text(yaml.safe_dump(_outward([1.6, 2.5])), encoding="utf-8")
+def _flexbvp_check(folder: Path, document: dict) -> subprocess.CompletedProcess:
+    """``flexbvp check problem.yaml`` as a user runs it, in ``folder``, on ``document``."""
+    path = folder / "problem.yaml"
+    path.write_text(yaml.safe_dump(document), encoding="utf-8")
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
-    run = subprocess.run(
+    return subprocess.run(
         [sys.executable, "-m", "flexbvp", "check", str(path)],
         capture_output=True,
         text=True,
-        cwd=tmp_path,
+        cwd=folder,
         env=env,
         check=False,
         timeout=600,
     )
+
+
+def test_flexbvp_check_refuses_the_path_and_writes_nothing(tmp_path):
+    run = _flexbvp_check(tmp_path, _outward([1.6, 2.5]))
     assert (run.returncode, run.stdout) == (2, "")
     lines = [line for line in run.stderr.splitlines() if line.startswith("error: ")]
     assert len(lines) == 1 and lines[0].startswith("error: limits.joint_angle: no configuration")
@@ -329,18 +334,7 @@ CHECK_REFUSALS = {
 @pytest.mark.parametrize("case", list(CHECK_REFUSALS))
 def test_flexbvp_check_refuses_each_with_one_line_and_writes_nothing(tmp_path, case):
     document, line = CHECK_REFUSALS[case]
-    path = tmp_path / "problem.yaml"
-    path.write_text(yaml.safe_dump(document), encoding="utf-8")
-    env = {**os.environ, "PYTHONPATH": str(ROOT), "MPLBACKEND": "Agg"}
-    run = subprocess.run(
-        [sys.executable, "-m", "flexbvp", "check", str(path)],
-        capture_output=True,
-        text=True,
-        cwd=tmp_path,
-        env=env,
-        check=False,
-        timeout=600,
-    )
+    run = _flexbvp_check(tmp_path, document)
     assert (run.returncode, run.stdout) == (2, "")
     assert run.stderr == f"error: {line}\n"  # one message, no traceback
     assert sorted(p.name for p in tmp_path.iterdir()) == ["problem.yaml"]
