@@ -113,7 +113,13 @@ class _Progress:
                     elapsed = time.perf_counter() - self._since
                     # the time since the last line, not that line again: the step it reported
                     # may be over, and the next one has not said what it is yet
-                    self._print(f"... still working ({elapsed:.0f} s since the last line)")
+                    # and what the running solve says it is on (a large arm's mesh refining);
+                    # looked up, not imported: an import here would load the solvers from
+                    # this thread while the main one may be importing them
+                    status = sys.modules.get("flexbvp.solvers.work_status")
+                    now = status.current() if status is not None else ""
+                    doing = f"; now {now}" if now else ""
+                    self._print(f"... still working ({elapsed:.0f} s since the last line{doing})")
 
 
 def _load(config: str | None):

@@ -404,3 +404,18 @@ def test_progress_names_R_in_the_users_units_and_states_each_step_once(tmp_path)
     assert any("continuation step 1: R = 1 (start) converged" in line for line in steps)
     assert "R = 1e-06 (factor" in steps[-1]
     assert not any("p = " in line or "(factor 1)" in line for line in steps)
+
+
+def test_the_heartbeat_says_which_mesh_a_long_solve_is_on(capsys):
+    from flexbvp.solvers import work_status
+
+    with _Progress(quiet=False, heartbeat=0.2) as progress:
+        progress("solving")
+        with work_status.noting():
+            work_status.note("collocation6 on a mesh of 4840 nodes")
+            time.sleep(0.6)
+        time.sleep(0.5)
+    beats = capsys.readouterr().err.splitlines()[1:]
+    assert any(line.endswith("; now collocation6 on a mesh of 4840 nodes)") for line in beats)
+    # once the solve has ended its note is gone: the last beats say only the time
+    assert beats[-1].endswith(" s since the last line)")

@@ -31,7 +31,7 @@ import numpy as np
 from scipy.integrate import solve_bvp
 from scipy.interpolate import PPoly
 
-from . import memory
+from . import memory, work_status
 from .base import BVP, BVPSolution, NonFiniteGuess, guess_result
 
 _EPS = np.finfo(float).eps
@@ -157,7 +157,7 @@ def solve(
     s = np.ones(n) if bvp.scale is None else _check_scale(bvp.scale, n)
     r = np.ones(n) if bvp.scale is None else _bc_row_scale(bvp, s, y[:, 0], y[:, -1])
 
-    counts = {"nfev": 0, "njev": 0}
+    counts = {"nfev": 0, "njev": 0, "mesh": 0}
     s_col = s[:, None]
     unchecked = {"fun": check, "fun_jac": check}
 
@@ -185,6 +185,11 @@ def solve(
 
         def fun_jac_hat(x, yh, *q):
             counts["njev"] += x.size
+            # solve_bvp takes the Jacobian at the mesh's nodes and at its midpoints, and only
+            # adds nodes: the largest count so far is the mesh it is on
+            if x.size > counts["mesh"]:
+                counts["mesh"] = x.size
+                work_status.note(f"collocation on a mesh of {x.size} nodes")
             if q:
                 return bvp.fun_jac(x, yh, *q)
             jac = bvp.fun_jac(x, s_col * yh)
@@ -209,20 +214,21 @@ def solve(
     # conditions were checked at the guess above, fun and fun_jac are at their first calls.
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         try:
-            res = solve_bvp(
-                fun_hat,
-                bc_hat,
-                t,
-                y / s_col,
-                p=params[0] if params else None,
-                S=S,
-                fun_jac=fun_jac_hat,
-                bc_jac=bc_jac_hat,
-                tol=tol,
-                max_nodes=mesh_cap,
-                verbose=verbose,
-                bc_tol=bc_tol,
-            )
+            with work_status.noting():
+                res = solve_bvp(
+                    fun_hat,
+                    bc_hat,
+                    t,
+                    y / s_col,
+                    p=params[0] if params else None,
+                    S=S,
+                    fun_jac=fun_jac_hat,
+                    bc_jac=bc_jac_hat,
+                    tol=tol,
+                    max_nodes=mesh_cap,
+                    verbose=verbose,
+                    bc_tol=bc_tol,
+                )
         except MemoryError:
             # the prediction is conservative, but the machine's other processes take memory
             # too: an allocation that fails all the same is non-convergence with this memory,

@@ -69,7 +69,7 @@ import time
 import numpy as np
 from scipy.interpolate import PPoly
 
-from . import collocation, memory
+from . import collocation, memory, work_status
 from .base import BVP, BVPSolution, guess_result
 from .collocation import (
     _bc_row_scale,
@@ -282,7 +282,8 @@ def solve(
     mesh_cap = max_nodes if most is None else min(max_nodes, most)
     with np.errstate(over="ignore", invalid="ignore", divide="ignore", under="ignore"):
         try:
-            status, message = _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose)
+            with work_status.noting():
+                status, message = _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose)
         except TimeUp:
             status = _STATUS_TIME_LIMIT
             message = f"time limit of {float(time_limit):g} s reached; the last iterate is returned"
@@ -474,6 +475,10 @@ def _run(state, tol, bc_tol, max_nodes, mesh_cap, verbose):
         g = state.problem.bc(state.Y[:, 0], state.Y[:, -1], state.q)
         bc_ok = bool(np.all(np.abs(g) < bc_tol))
         over = state.rms > tol
+        work_status.note(
+            f"{METHOD} on a mesh of {mesh.m} nodes, largest rms residual "
+            f"{np.max(state.rms):.1e} (tol {tol:.3g})"
+        )
         if verbose == 2:
             print(
                 f"{METHOD}: {mesh.m} nodes, {state.niter - iterations} Newton iterations"
