@@ -14,7 +14,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
+import subprocess
 
 import numpy as np
 import pytest
@@ -102,3 +104,113 @@ def test_joint_rates_too_low_for_the_path_end_in_exit_1_with_the_plan_written(tm
         np.testing.assert_allclose(again["tau"][i - 1], table[f"tau_{i}"], rtol=1e-9, atol=1e-9)
     code, _, err = run(["plot", str(out)])
     assert code == 0, err
+
+
+def _least_peak_plan_written(tmp_path, document, run_solve):
+    """The outputs of ``document`` solved by ``run_solve(folder, document)``, which must end in
+    exit 1 with the least-peak plan itself written: its summary, its message's least bound
+    (what the message names), the saved plan's nodes and the reloaded solution."""
+    process = run_solve(tmp_path, document)
+    assert process.returncode == 1, process.stderr
+    assert "Traceback" not in process.stderr
+    out = tmp_path / "out"
+    summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
+    message = summary["message"]
+    assert f"warning: the solver did not converge: {message}" in process.stderr
+    assert "the plan written is the least-peak plan itself, which keeps those least bounds" in (
+        message
+    )
+    assert "no optimum at them was found: the direct method at the relaxed limits" in message
+    plan = summary["limits"]["plan"]
+    assert plan["kind"] == "least-violating-direct" and plan["sense"] == "least-peak"
+    assert plan["direct_plan"] == "least-peak"
+    with np.load(out / "solution.npz") as saved:
+        t = saved["t"]
+    assert t.size == plan["nodes"]
+    return summary, message, plan, t, load_solution(out)
+
+
+def _named_least(message: str, label: str, unit: str) -> float:
+    """The least bound the message names for ``label``'s upper side."""
+    found = re.search(
+        rf"{re.escape(label)}: asked at most [0-9.e+-]+ {unit}, the least bound a plan keeps "
+        r"is ([0-9.e+-]+) " + unit,
+        message,
+    )
+    assert found is not None, message
+    return float(found.group(1))
+
+
+class _OneIteration:
+    """``solve_direct`` stopped after one iteration where it solves within limits (not in the
+    elastic mode): the direct solve at the relaxed limits then fails, as it does below the
+    elbow torque's edge (test below), and the least-peak plan is what is written."""
+
+    def __init__(self, solve_direct):
+        self.solve_direct = solve_direct
+
+    def __call__(self, *args, **kwargs):
+        if kwargs.get("limits") and kwargs.get("elastic") is None:
+            kwargs["max_iterations"] = 1
+        return self.solve_direct(*args, **kwargs)
+
+
+def test_where_the_direct_solve_at_the_least_bounds_fails_the_least_peak_plan_is_written(
+    tmp_path, monkeypatch
+):
+    # the joint-rate case above, with the direct solve at the relaxed limits made to fail
+    import flexbvp.search.least_violation as least_violation
+
+    monkeypatch.setattr(
+        least_violation, "solve_direct", _OneIteration(least_violation.solve_direct)
+    )
+
+    def in_this_process(folder, document):
+        path = folder / "problem.yaml"
+        path.write_text(yaml.safe_dump(document), encoding="utf-8")
+        code, _, err = run(["solve", str(path), "-o", str(folder / "out"), "--no-plots"])
+        return subprocess.CompletedProcess(["flexbvp", "solve"], code, "", err)
+
+    document = yaml.safe_load(example_text("paper-deflection"))
+    document["limits"] = {"joint_velocity": [0.01, 0.01]}
+    summary, message, plan, t, solution = _least_peak_plan_written(
+        tmp_path, document, in_this_process
+    )
+    assert "no convergence in 1 iterations" in plan["direct_failure"]
+    least = _named_least(message, "limits.joint_velocity.0", "rad/s")
+    (left,) = plan["left"]
+    assert left["least"] == pytest.approx(least, rel=1e-5)
+    # the least-peak plan's own peak is the least bound: it keeps it, not a relaxed one
+    assert left["reached"] == pytest.approx(left["least"], rel=1e-12)
+    assert JOINT_1_LEAST <= least <= 1.01 * JOINT_1_LEAST
+    # at every node of the saved plan, from its states: joint 1 within the least bound named,
+    # joint 2 within its asked one
+    rates = solution.evaluate(t)["theta_dot"]
+    assert np.max(np.abs(rates[0])) <= left["least"] * (1 + 1e-9)
+    assert np.max(np.abs(rates[0])) == pytest.approx(left["least"], rel=1e-9)
+    assert np.max(np.abs(rates[1])) <= 0.01 * (1 + 1e-6)
+
+
+@pytest.mark.skipif(
+    os.environ.get("FLEXBVP_LONG_TESTS") != "1",
+    reason="about two minutes of processor time; FLEXBVP_LONG_TESTS=1 runs it",
+)
+def test_an_elbow_torque_bound_below_its_edge_writes_the_least_peak_plan(tmp_path):
+    # problem 1 under |tau_2| <= 0.05 N m: no plan keeps it (the edge lies near 0.18 N m,
+    # docs/solver.md); the direct solve at the least bound found fails in its line search, and
+    # the least-peak plan itself, which keeps that bound, is written
+    document = yaml.safe_load(example_text("paper-deflection"))
+    document["limits"] = {"torque": [None, 0.05]}
+    summary, message, plan, t, solution = _least_peak_plan_written(
+        tmp_path, document, solve_in_process
+    )
+    least = _named_least(message, "limits.torque.1", "N m")
+    upper = next(s for s in plan["left"] if s["side"] == "upper")
+    assert upper["least"] == pytest.approx(least, rel=1e-5)
+    assert upper["reached"] == pytest.approx(upper["least"], rel=1e-12)
+    # the plan's own elbow torque at every node, from its saved states and controls
+    torque = solution.evaluate(t)["tau"][1]
+    assert np.max(np.abs(torque)) <= upper["least"] * (1 + 1e-9)
+    assert np.max(np.abs(torque)) == pytest.approx(upper["least"], rel=1e-6)
+    # well below the unconstrained optimum's peak of 0.926 N m, above the edge's 0.17 N m
+    assert 0.17 <= least <= 0.25

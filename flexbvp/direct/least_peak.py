@@ -39,6 +39,7 @@ linearly.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -47,7 +48,7 @@ import scipy.sparse as sp
 
 from .inequalities import TranscribedLimits
 from .interior_point import interior_point
-from .transcription import Transcription
+from .transcription import DirectSolution, Transcription
 
 __all__ = ["COST_SHARES", "LeastPeakSolution", "PeakTranscription", "solve_least_peak"]
 
@@ -238,6 +239,12 @@ class LeastPeakSolution:
     iterations : int
     limits : TranscribedLimits
         The asked limits on the mesh.
+    multipliers : ndarray, shape (mc,)
+        The transcription's constraints' multipliers in the units of the problem's cost (the
+        solve's, divided by ``delta / J_0``; zero where nothing converged): with them the plan
+        is a KKT point of the direct problem at its own peaks (:meth:`as_direct`).
+    limit_multipliers : ndarray, shape (limits.num_inequalities,)
+        The limit rows' multipliers, in the same units.
     """
 
     t: np.ndarray
@@ -251,10 +258,43 @@ class LeastPeakSolution:
     iterations: int
     limits: TranscribedLimits = field(repr=False)
     transcription: Transcription = field(repr=False)
+    multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    limit_multipliers: np.ndarray = field(default_factory=lambda: np.zeros(0), repr=False)
+    time_s: float = 0.0
 
     def limit_values(self) -> dict:
         """``{item: the limited quantity at the nodes}`` of the plan."""
         return self.limits.limit_values(self.transcription.pack(self.x, self.u))
+
+    def as_direct(self) -> DirectSolution:
+        """The plan as a plan of the direct method at its own peaks (each peaked limit widened
+        to the bound the plan keeps).
+
+        In ``w`` the least-peak NLP's Lagrangian is ``(delta / J_0)`` times the direct
+        problem's at fixed bounds (the peaks enter only the peak rows, linearly), so a
+        converged least-peak plan meets the direct problem's KKT conditions at the bounds of
+        its peaks, with the multipliers above: its optimum there, as far as a local method
+        tells (``success`` says whether a cost share converged)."""
+        z = self.transcription.pack(self.x, self.u)
+        split = self.transcription.cost_split(z)
+        return DirectSolution(
+            t=self.t,
+            x=self.x,
+            u=self.u,
+            cost=split["total"],
+            cost_split=split,
+            success=self.cost_share is not None,
+            status=0 if self.cost_share is not None else 1,
+            message=f"the least-peak plan ({self.message})",
+            iterations=self.iterations,
+            time_s=self.time_s,
+            multipliers=self.multipliers,
+            R_scale=self.transcription.R_scale,
+            transcription=self.transcription,
+            start="least-peak",
+            limits=self.limits,
+            limit_multipliers=self.limit_multipliers,
+        )
 
 
 def solve_least_peak(
@@ -297,6 +337,9 @@ def solve_least_peak(
     unit = unit if unit > 0 else 1.0  # J_0 (1 for a start of no cost)
     peaks = np.array([max(start_excess[item], 0.0) + START_ROOM for item in peaked])
     iterations, reached, message = 0, None, ""
+    multipliers = np.zeros(nlp.num_constraints)
+    limit_multipliers = np.zeros(transcribed.num_inequalities)
+    began = time.perf_counter()
     limit = max_iterations
     for share in cost_shares:
         peak_nlp = PeakTranscription(nlp, transcribed, peaked, share / unit)
@@ -327,6 +370,11 @@ def solve_least_peak(
                 z = peak_nlp.physical(outcome.z)
             break
         z, reached = peak_nlp.physical(outcome.z), share
+        # the Lagrangian's scale is delta / J_0 times the problem's cost (as_direct)
+        multipliers = outcome.multipliers[: nlp.num_constraints] * (unit / share)
+        limit_multipliers = outcome.inequality_multipliers[: transcribed.num_inequalities] * (
+            unit / share
+        )
         peaks = np.maximum(peak_nlp.peaks(outcome.z), 0.0) + START_ROOM
         limit = max_iterations if warm_iterations is None else warm_iterations
     else:
@@ -345,6 +393,9 @@ def solve_least_peak(
         iterations=iterations,
         limits=transcribed,
         transcription=nlp,
+        multipliers=multipliers,
+        limit_multipliers=limit_multipliers,
+        time_s=time.perf_counter() - began,
     )
 
 

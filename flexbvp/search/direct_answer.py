@@ -11,10 +11,17 @@ from it does not converge (step 3), that plan is written as it is, with its own 
 (:mod:`flexbvp.direct_plan`): a failure (:data:`~flexbvp.diagnostics.STATUS_LIMITS`) whose
 message names each side left, the asked bound and what the plan reaches at its nodes.
 
+Where the direct method at the relaxed limits failed after a least-peak plan, the plan is the
+least-peak plan itself (``outcome.is_least_peak_plan``): it keeps the least bounds the message
+names, and is written as it is; the message says so, and why the optimum at those bounds is
+not the one written. No indirect solve is tried from it (its costate estimates are those of
+the direct problem at its own peaks, whose solve from it has just failed).
+
 The trapezoidal plan leaves the path by ``O(h^2)`` (the task enters the reduced dynamics
 through the accelerations only): it is solved again on meshes of twice as many intervals, each
 from the last, until its tip is within the tracking bound, up to
-:data:`DIRECT_PLAN_MAX_INTERVALS`, each solve kept to the search's deadline.
+:data:`DIRECT_PLAN_MAX_INTERVALS`, each solve kept to the search's deadline. The least-peak
+plan is not: the direct method at its bounds, which would refine it, failed from it.
 """
 
 from __future__ import annotations
@@ -50,9 +57,11 @@ def direct_plan_answer(path, outcome, steps: list[dict], why: str) -> Solution:
         path.events,
     )
     direct, relaxation = outcome.direct, outcome.relaxation
-    solution = _solution(planning, direct, relaxation, steps, why, began)
+    solution = _solution(planning, outcome, direct, steps, why, began)
     stopped = ""
-    while solution.diagnostics.tracking.off_path:
+    if outcome.is_least_peak_plan and solution.diagnostics.tracking.off_path:
+        stopped = "; not refined to the tracking bound"
+    while solution.diagnostics.tracking.off_path and not outcome.is_least_peak_plan:
         intervals = 2 * (direct.t.size - 1)
         if intervals > DIRECT_PLAN_MAX_INTERVALS:
             stopped = f"; not refined beyond {direct.t.size - 1} intervals"
@@ -76,15 +85,17 @@ def direct_plan_answer(path, outcome, steps: list[dict], why: str) -> Solution:
             break
         emit(events, Note(f"limits: the direct plan on {t.size} nodes, cost {finer.cost:.8g}"))
         direct = finer
-        solution = _solution(planning, direct, relaxation, steps, why, began)
+        solution = _solution(planning, outcome, direct, steps, why, began)
     if stopped:  # said in the message, and so in the warnings drawn up with it
-        solution = _solution(planning, direct, relaxation, steps, why, began, stopped)
+        solution = _solution(planning, outcome, direct, steps, why, began, stopped)
     return solution
 
 
-def _solution(planning, direct, relaxation, steps, why, began, stopped: str = "") -> Solution:
-    """The :class:`Solution` of the direct plan ``direct`` at ``relaxation``'s limits, its
-    message ending in ``stopped`` (why the plan was not refined further)."""
+def _solution(planning, outcome, direct, steps, why, began, stopped: str = "") -> Solution:
+    """The :class:`Solution` of the direct plan ``direct`` (``outcome``'s, or its refinement)
+    at ``outcome.relaxation``'s limits, its message ending in ``stopped`` (why the plan was not
+    refined further)."""
+    relaxation = outcome.relaxation
     z = direct.transcription.pack(direct.x, direct.u)
     by_label = {item.label: v for item, v in direct.limits.limit_values(z).items()}
     # the relaxed items' values, keyed by the asked ones
@@ -99,7 +110,14 @@ def _solution(planning, direct, relaxation, steps, why, began, stopped: str = ""
         steps=list(steps),
     )
     where = f"on {direct.t.size} nodes, with its own controls ({why}){stopped}"
-    if relaxation.any:
+    if outcome.is_least_peak_plan:
+        message = (
+            f"the limits cannot be met: {relaxation.describe(KIND_UNITS, reached)}; the plan "
+            f"written is the least-peak plan itself, which keeps those least bounds, on "
+            f"{direct.t.size} nodes, with its own controls (no optimum at them was found: "
+            f"{why}){stopped}"
+        )
+    elif relaxation.any:
         plan = (
             "optimum at those least bounds"
             if relaxation.sense == "least-peak"
@@ -131,9 +149,14 @@ def _solution(planning, direct, relaxation, steps, why, began, stopped: str = ""
         "plan": {
             **relaxation.record(reached=reached),
             "kind": f"{kind}-direct",
+            # which direct plan: the optimum at the relaxed limits, or the least-peak plan
+            # itself (keeping the least bounds, each side's "least") where that failed
+            "direct_plan": "least-peak" if outcome.is_least_peak_plan else "optimum",
             "nodes": int(direct.t.size),
             "direct_cost": float(direct.cost),
-            "indirect_failure": why,
+            **(
+                {"direct_failure": why} if outcome.is_least_peak_plan else {"indirect_failure": why}
+            ),
         }
     }
     return solution

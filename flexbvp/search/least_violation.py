@@ -18,6 +18,9 @@ start of three more solves, the first two here:
    plan's peak beyond it, the others as asked; the plan keeps them by construction, and the
    direct method at the relaxed limits, started from it, gives their optimum and the
    multipliers of their own problem;
+   Where that solve fails after a least-peak plan, the least-peak plan itself takes its place
+   (:meth:`flexbvp.direct.least_peak.LeastPeakSolution.as_direct`): a direct plan that keeps
+   the least bounds, a KKT point of the direct problem at them;
 3. (in :mod:`flexbvp.search.limited`) the limited indirect problem at the relaxed limits from
    that plan, its smoothing driven to the end: a converged constrained extremal at the
    least-violating limits. Where it fails, the plan written is step 2's direct plan itself,
@@ -179,6 +182,14 @@ class ElasticOutcome:
     failure: str | None
     cost: float = np.nan  # step 1's plan's cost (without its peaks or penalty)
     peak_failure: str | None = None  # why the least-peak plan was not the one taken
+    # why the direct method at the relaxed limits gave no plan, where ``direct`` is the
+    # least-peak plan itself instead (module docstring, step 2)
+    direct_failure: str | None = None
+
+    @property
+    def is_least_peak_plan(self) -> bool:
+        """``direct`` is the least-peak plan, not the optimum at the relaxed limits."""
+        return self.direct_failure is not None
 
 
 class PastDeadline(RuntimeError):
@@ -221,7 +232,7 @@ def least_peak_plan(ocp, items, t, x, u, watch):
     if peak.cost_share is None:
         return None, f"the least-peak direct method: {peak.message}"
     relaxation = Relaxation.of_plan(items, peak.limit_values(), sense="least-peak")
-    return (peak.x, peak.u, peak.cost, relaxation), None
+    return (peak.x, peak.u, peak.cost, relaxation, peak), None
 
 
 def l1_plan(ocp, items, t, x, u, watch):
@@ -244,7 +255,7 @@ def l1_plan(ocp, items, t, x, u, watch):
         return None, f"the elastic direct method: {elastic.message}"
     z = elastic.transcription.pack(elastic.x, elastic.u)
     relaxation = Relaxation.of_plan(items, elastic.limits.limit_values(z))
-    return (elastic.x, elastic.u, elastic.cost, relaxation), None
+    return (elastic.x, elastic.u, elastic.cost, relaxation, None), None
 
 
 def elastic_plan(
@@ -265,25 +276,18 @@ def elastic_plan(
         plan, failure = l1_plan(ocp, items, t, x, u, watch)
         if plan is None:
             return ElasticOutcome(None, None, f"{peak_failure}; {failure}", np.nan, peak_failure)
-    x_plan, u_plan, cost, relaxation = plan
+    x_plan, u_plan, cost, relaxation, peak = plan
     try:
         direct = solve_direct(ocp, t, x_plan, u_plan, limits=relaxation.relaxed, progress=watch)
     except PastDeadline as stop:
-        return ElasticOutcome(
-            relaxation,
-            None,
-            f"the direct method at the relaxed limits was stopped: {stop}",
-            cost,
-            peak_failure,
-        )
-    if not direct.success:
-        # what step 1 found is still worth saying: a plan keeps those bounds
-        found = f" (from a plan where {relaxation.describe(KIND_UNITS)})" if relaxation.any else ""
-        return ElasticOutcome(
-            relaxation,
-            None,
-            f"the direct method at the relaxed limits: {direct.message}{found}",
-            cost,
-            peak_failure,
-        )
-    return ElasticOutcome(relaxation, direct, None, cost, peak_failure)
+        why = f"the direct method at the relaxed limits was stopped: {stop}"
+    else:
+        if direct.success:
+            return ElasticOutcome(relaxation, direct, None, cost, peak_failure)
+        why = f"the direct method at the relaxed limits: {direct.message}"
+    if peak is not None and relaxation.any:
+        # the least-peak plan keeps the least bounds: it is the plan at them (step 2)
+        return ElasticOutcome(relaxation, peak.as_direct(), None, cost, peak_failure, why)
+    # what step 1 found is still worth saying: a plan keeps those bounds
+    found = f" (from a plan where {relaxation.describe(KIND_UNITS)})" if relaxation.any else ""
+    return ElasticOutcome(relaxation, None, f"{why}{found}", cost, peak_failure)

@@ -342,6 +342,9 @@ class _LimitedPath:
             f": {relaxation.describe(KIND_UNITS)}" if relaxation.any else " keeps every limit"
         )
         emit(self.events, Note(f"limits: {found}, cost {outcome.direct.cost:.8g}"))
+        if outcome.is_least_peak_plan:  # no optimum at the relaxed limits: that plan, written
+            steps = [_step_dict(phase, step) for phase, step in self.steps]
+            return direct_plan_answer(self, outcome, steps, outcome.direct_failure), None
         relaxed = dataclasses.replace(
             self.planning, ocp=self.planning.ocp.at(items=relaxation.relaxed)
         )
