@@ -69,6 +69,14 @@ def test_joint_rates_too_low_for_the_path_end_in_exit_1_with_the_plan_written(tm
         "the plan written is the direct method's optimum at those least bounds on "
         f"{plan['nodes']} nodes, with its own controls" in message
     )
+    # the indirect solve from the 200-interval direct plan keeps a continuation step's node
+    # budget, 5 times the plan's 201 nodes (at least 600; docs/solver.md), and the message
+    # says that budget, not the solver's node limit, is what it ran out of
+    assert (
+        "(the indirect solve from it did not converge: the solve at the start value limits = 1 "
+        "failed: this step's node budget (1005) exceeded;" in message
+    )
+    assert "The maximum number of mesh nodes is exceeded" not in message
     assert [(s["limit"], s["side"]) for s in plan["left"]] == [("limits.joint_velocity.0", "upper")]
     (left,) = plan["left"]
     assert left["least"] == pytest.approx(least, rel=1e-5)

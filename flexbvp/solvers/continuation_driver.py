@@ -173,7 +173,7 @@ class ContinuationDriver:
             return run.result(
                 first.solution,
                 False,
-                f"the solve at the start value {self._at(p)} failed: {first.record.message}; "
+                f"the solve at the start value {self._at(p)} failed: {self._why(first.record)}; "
                 "start from a better-conditioned value or a better guess",
                 None,
             )
