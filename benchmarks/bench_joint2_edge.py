@@ -1,7 +1,8 @@
 """Where a bound on problem 1's joint-2 torque stops being feasible, by three methods.
 
     python benchmarks/bench_joint2_edge.py [--bounds 0.25,0.2,...] [--elastic-bound 0.05]
-                                           [--intervals 200] [--out FILE]
+                                           [--intervals 200] [--peak-intervals 200]
+                                           [--only-peaks] [--out FILE]
 
 Problem 1 (``paper-deflection``) with ``|tau_2| <= T`` (joint 2 drives the flexible link; the
 unconstrained optimum peaks at 0.926 N m there):
@@ -16,7 +17,16 @@ unconstrained optimum peaks at 0.926 N m there):
    plain interior point) at each bound from its unconstrained optimum;
 4. the interior point's elastic mode at ``--elastic-bound``, at the search's penalty
    (``flexbvp.search.least_violation.ELASTIC_PENALTY``) and at a tenth of a thousandth of it:
-   whether it converges, and the peak of its plan (the l1-least-violating plan's).
+   whether it converges, and the peak of its plan (the l1-least-violating plan's);
+5. the least peak at ``--elastic-bound`` (``min p s.t. |tau_2| <= B + p B``, plus ``delta J /
+   J_0``) on one uniform mesh of ``--peak-intervals``, from several starts (the unconstrained
+   trapezoidal optimum, the coasting motion, the direct optimum at 0.25 N m): flexbvp's
+   least-peak direct method (``flexbvp.direct.least_peak.solve_least_peak``, the search's
+   iteration limits) against CasADi + IPOPT on the same NLP, written out here: flexbvp's
+   trapezoidal transcription of the reduced dynamics (the same states, the same rule, the same
+   nodes, the torque at the nodes), the model CasADi's own (``benchmarks/direct_casadi.py``'s
+   ``ChainArm``, checked there against flexbvp's), at ``delta = 1e-2`` (flexbvp's first cost
+   share) and ``1e-6`` (its last).
 
 Processor times are of this process (``time.process_time``), on whatever the machine runs.
 Written to ``benchmarks/results/joint2_edge.md`` by default (``--out``).
@@ -42,9 +52,19 @@ from unactuated_motion import zero_torque_control  # noqa: E402
 
 from flexbvp import load_example  # noqa: E402
 from flexbvp.config.schema import Limits  # noqa: E402
-from flexbvp.direct import solve_direct, start_point, uniform_mesh  # noqa: E402
+from flexbvp.direct import (  # noqa: E402
+    solve_direct,
+    start_point,
+    trapezoid_weights,
+    uniform_mesh,
+)
+from flexbvp.direct.least_peak import solve_least_peak  # noqa: E402
 from flexbvp.planner import build  # noqa: E402
-from flexbvp.search.least_violation import ELASTIC_PENALTY  # noqa: E402
+from flexbvp.search.least_violation import (  # noqa: E402
+    ELASTIC_PENALTY,
+    PEAK_ITERATIONS,
+    PEAK_WARM_ITERATIONS,
+)
 
 RESULTS = ROOT / "benchmarks" / "results" / "joint2_edge.md"
 RUNAWAY = 1e6  # rad/s^2
@@ -157,12 +177,138 @@ def elastic_solves(bound: float, intervals: int) -> list[dict]:
     return rows
 
 
-def report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows) -> str:
+#: The bound the least-peak starts are solved at (module docstring, 5): feasible, binding.
+PEAK_START_BOUND = 0.25
+#: CasADi's second-term weights (module docstring, 5).
+CASADI_SHARES = (1e-2, 1e-6)
+
+
+def peak_starts(bound: float, intervals: int):
+    """The planning at ``bound``, its mesh, the unconstrained optimum's cost ``J_0`` and the
+    least-peak starts of the module docstring (5), ``{name: (x, u)}``."""
+    planning = limited_problem(bound)
+    ocp = planning.ocp
+    t = uniform_mesh(ocp.t_final, intervals)
+    coasting = start_point(planning, t, "coasting")
+    free = solve_direct(ocp, t, *coasting)
+    within = limited_problem(PEAK_START_BOUND).ocp
+    feasible = solve_direct(within, t, free.x, free.u, limits=within.items)
+    assert free.success and feasible.success, (free.message, feasible.message)
+    starts = {
+        "unconstrained optimum": (free.x, free.u),
+        "coasting": coasting,
+        f"direct optimum at {PEAK_START_BOUND:g} N m": (feasible.x, feasible.u),
+    }
+    return planning, t, free.cost, starts
+
+
+def flexbvp_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict]:
+    """Module docstring, 5: flexbvp's least-peak method from each start."""
+    ocp = planning.ocp
+    (item,) = ocp.items
+    rows = []
+    for name, (x, u) in starts.items():
+        started = time.process_time()
+        plan = solve_least_peak(
+            ocp,
+            t,
+            x,
+            u,
+            ocp.items,
+            max_iterations=PEAK_ITERATIONS,
+            warm_iterations=PEAK_WARM_ITERATIONS,
+            cost_unit=cost_unit,
+        )
+        (torque,) = plan.limit_values().values()
+        rows.append(
+            {
+                "start": name,
+                "method": "flexbvp",
+                "share": plan.cost_share,
+                "status": plan.message,
+                "iterations": plan.iterations,
+                "least": float(np.max(np.abs(torque))),
+                "cost": plan.cost,
+                "cpu": time.process_time() - started,
+            }
+        )
+    return rows
+
+
+def casadi_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict]:
+    """Module docstring, 5: CasADi + IPOPT on flexbvp's least-peak NLP from each start, at
+    each of ``CASADI_SHARES``."""
+    import casadi as ca
+    from direct_casadi import ChainArm
+
+    ocp = planning.ocp
+    (item,) = ocp.items
+    arm = ChainArm(ca, planning.problem)
+    n, r, N, nu, m = arm.n, arm.r, ocp.layout.N, ocp.layout.controls, t.size
+    # flexbvp's state order: x = [theta, theta', Phi, Phi']
+    time_, x, u = ca.SX.sym("t"), ca.SX.sym("x", N), ca.SX.sym("u", nu)
+    q = ca.vertcat(x[:n], x[2 * n : 2 * n + r])
+    qd = ca.vertcat(x[n : 2 * n], x[2 * n + r :])
+    theta_ddot, phi_ddot = arm.accelerations(time_, q, qd, u)
+    f = ca.Function("f", [time_, x, u], [ca.vertcat(qd[:n], theta_ddot, qd[n:], phi_ddot)])
+    torque = ca.Function("tau", [time_, x, u], [arm.torques(time_, q, qd, u)[item.index]])
+    running = ca.Function(
+        "L", [x, u], [ca.bilin(ca.DM(ocp.Q), x, x) + ca.bilin(ca.DM(ocp.R), u, u)]
+    )
+    half_steps = ca.repmat(ca.DM(np.diff(t)).T / 2, N, 1)
+    times = ca.DM(t).T
+    rows = []
+    for share in CASADI_SHARES:
+        for name, (x_start, u_start) in starts.items():
+            opti = ca.Opti()
+            X, U, peak = opti.variable(N, m), opti.variable(nu, m), opti.variable()
+            F = f.map(m)(times, X, U)
+            opti.subject_to(X[:, 1:] == X[:, :-1] + half_steps * (F[:, :-1] + F[:, 1:]))
+            opti.subject_to(X[:, 0] == ca.DM(ocp.x0))
+            tau = torque.map(m)(times, X, U)
+            opti.subject_to(tau <= item.upper + peak * item.size)
+            opti.subject_to(tau >= item.lower - peak * item.size)
+            opti.subject_to(peak >= 0)
+            cost = ca.dot(ca.DM(trapezoid_weights(t)), running.map(m)(X, U).T)
+            opti.minimize(peak + share / cost_unit * cost)
+            opti.set_initial(X, x_start)
+            opti.set_initial(U, u_start)
+            at_start = np.array(torque.map(m)(times, x_start, u_start)).ravel()
+            excess = max(float(np.max(np.abs(at_start))) - item.upper, 0.0) / item.size
+            opti.set_initial(peak, excess)
+            options = {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 3000}
+            opti.solver("ipopt", {"print_time": False, "expand": True}, options)
+            started = time.process_time()
+            try:
+                solution = opti.solve()
+            except RuntimeError:  # IPOPT did not succeed: its last iterate
+                solution = opti.debug
+            cpu = time.process_time() - started
+            stats = opti.stats()
+            U_plan = np.atleast_2d(solution.value(U))
+            plan_torque = np.array(torque.map(m)(times, solution.value(X), U_plan)).ravel()
+            rows.append(
+                {
+                    "start": name,
+                    "method": "CasADi",
+                    "share": share,
+                    "status": str(stats.get("return_status", "")),
+                    "iterations": int(stats.get("iter_count", -1)),
+                    "least": float(np.max(np.abs(plan_torque))),
+                    "cost": float(solution.value(cost)),
+                    "cpu": cpu,
+                }
+            )
+    return rows
+
+
+def report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows, peak_rows) -> str:
     lines = [
         "# Problem 1 under a bound on the joint-2 torque: where plans stop existing",
         "",
         f"`python benchmarks/bench_joint2_edge.py --bounds {args.bounds} --elastic-bound "
-        f"{args.elastic_bound:g} --intervals {args.intervals}`, "
+        f"{args.elastic_bound:g} --intervals {args.intervals} --peak-intervals "
+        f"{args.peak_intervals}`, "
         f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Python "
         f"{platform.python_version()}. The unconstrained optimum's joint-2 peak: 0.926 N m.",
         "",
@@ -207,6 +353,29 @@ def report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows) -> str:
             f"| {row['penalty']:g} | {row['status']} | {row['iterations']} | "
             f"{row['cost']:.6g} | {row['peak']:.6g} | {row['cpu']:.1f} |"
         )
+    return "\n".join(lines) + "\n" + peak_report(args, peak_rows)
+
+
+def peak_report(args, peak_rows) -> str:
+    """The table of the module docstring's item 5."""
+    lines = [
+        "",
+        f"## The least peak at {args.elastic_bound:g} N m, one trapezoidal NLP on "
+        f"{args.peak_intervals} uniform intervals, from several starts",
+        "",
+        "flexbvp: the least-peak method with the search's iteration limits, its cost shares "
+        "1e-2, 1e-4, 1e-6 in turn (the share reached is the last that converged); CasADi + "
+        "IPOPT: the same NLP at one share each.",
+        "",
+        "| start | method | cost share (reached) | status | iterations | least peak abs(tau_2) "
+        "(N m) | cost | processor time (s) |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for row in peak_rows:
+        lines.append(
+            f"| {row['start']} | {row['method']} | {row['share']} | {row['status']} | "
+            f"{row['iterations']} | {row['least']:.6g} | {row['cost']:.6g} | {row['cpu']:.1f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -215,15 +384,30 @@ def main(argv=None) -> None:
     parser.add_argument("--bounds", default="0.25,0.2,0.19,0.18,0.15,0.1,0.05")
     parser.add_argument("--elastic-bound", type=float, default=0.05)
     parser.add_argument("--intervals", type=int, default=200)
+    parser.add_argument("--peak-intervals", type=int, default=200)
+    parser.add_argument(
+        "--only-peaks", action="store_true", help="only the least peaks (module docstring, 5)"
+    )
     parser.add_argument("--out", type=Path, default=RESULTS)
     args = parser.parse_args(argv)
     bounds = [float(b) for b in args.bounds.split(",")]
     planning = limited_problem(bounds[0])
-    free_motions = {joint: torque_free(planning, joint) for joint in (0, 1)}
-    casadi_rows = casadi_solves(bounds, args.intervals)
-    flexbvp_rows = flexbvp_solves(bounds, args.intervals // 2)
-    elastic_rows = elastic_solves(args.elastic_bound, args.intervals)
-    text = report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows)
+    peak_setup = peak_starts(args.elastic_bound, args.peak_intervals)
+    peak_rows = flexbvp_least_peaks(*peak_setup) + casadi_least_peaks(*peak_setup)
+    if args.only_peaks:
+        text = (
+            "# Problem 1 under a bound on the joint-2 torque: the least peak\n\n"
+            f"`python benchmarks/bench_joint2_edge.py --only-peaks --elastic-bound "
+            f"{args.elastic_bound:g} --peak-intervals {args.peak_intervals}`, "
+            f"{time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; Python "
+            f"{platform.python_version()}.\n" + peak_report(args, peak_rows)
+        )
+    else:
+        free_motions = {joint: torque_free(planning, joint) for joint in (0, 1)}
+        casadi_rows = casadi_solves(bounds, args.intervals)
+        flexbvp_rows = flexbvp_solves(bounds, args.intervals // 2)
+        elastic_rows = elastic_solves(args.elastic_bound, args.intervals)
+        text = report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows, peak_rows)
     args.out.write_text(text, encoding="utf-8")
     print(text)
 
