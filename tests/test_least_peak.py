@@ -168,3 +168,37 @@ def test_a_least_peak_relaxation_names_the_least_bound_and_keeps_its_margin():
     record = relaxation.record()
     assert record["sense"] == "least-peak"
     assert record["left"][0]["least"] == -0.18
+
+
+def test_the_least_peak_plan_is_a_kkt_point_of_the_direct_problem_at_its_own_peaks():
+    # in the unknowns w the least-peak NLP's Lagrangian is delta / J_0 times the direct
+    # problem's at fixed bounds (the peaks enter the peak rows alone, linearly): with its
+    # multipliers divided by delta / J_0 the plan meets the direct problem's stationarity,
+    # grad J + A^T lambda + G^T y = 0, at the bounds of its peaks (the rows' Jacobian does not
+    # depend on the bound), as the search writes it where the direct solve at them fails
+    t = uniform_mesh(1.0, 40)
+    items = (
+        _box("acceleration", -3.0, 3.0),
+        _box("joint_velocity", -1.4, 1.4, np.array([0.0, 1.0])),
+    )
+    plan = _rest_to_rest(t, items)
+    assert plan.success, plan.message
+    direct = plan.as_direct()
+    assert direct.success and direct.start == "least-peak"
+    nlp = direct.transcription
+    z = nlp.pack(direct.x, direct.u)
+    _, A = nlp.constraints(z)
+    _, G = direct.limits.jacobian(z)
+    gradient = nlp.hessian @ z
+    residual = gradient + A.T @ direct.multipliers + G.T @ direct.limit_multipliers
+    # the multipliers are of the cost's scale divided by delta = 1e-6: a wrong factor would
+    # leave a residual of the gradient's size, or of theirs
+    assert np.max(np.abs(A.T @ direct.multipliers)) >= 1e3 * np.max(np.abs(gradient))
+    assert np.max(np.abs(residual)) <= 1e-6 * np.max(np.abs(gradient))
+    assert np.min(direct.limit_multipliers) >= 0.0
+    # the plan keeps the bounds of its peaks, both left (the test above)
+    for item in items:
+        assert plan.peaks[item] > 0.0
+        values = direct.limits.limit_values(z)[item]
+        assert np.max(np.abs(values)) <= item.upper * (1 + plan.peaks[item]) * (1 + 1e-12)
+    assert direct.cost == pytest.approx(plan.cost, rel=1e-14)
