@@ -83,7 +83,8 @@ def solve_once(tree: Path, text: str, folder: Path) -> dict:
         "cpu": cpu,
         "cost": summary["cost"]["total"],
         "peaks": "; ".join(peaks),
-        "plan": plan.get("kind", "asked limits met" if summary["success"] else "-"),
+        "plan": plan.get("kind", "asked limits met" if summary["success"] else "-")
+        + (f" ({plan['direct_plan']})" if "direct_plan" in plan else ""),
         "message": summary["message"],
     }
 
