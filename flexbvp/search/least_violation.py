@@ -17,8 +17,8 @@ start of three more solves, the first two here:
 2. the **relaxed limits** (:class:`Relaxation`): each side that plan leaves moved out to the
    plan's peak beyond it, the others as asked; the plan keeps them by construction, and the
    direct method at the relaxed limits, started from it, gives their optimum and the
-   multipliers of their own problem;
-   Where that solve fails after a least-peak plan, the least-peak plan itself takes its place
+   multipliers of their own problem. Where that solve fails after a least-peak plan, the
+   least-peak plan itself takes its place
    (:meth:`flexbvp.direct.least_peak.LeastPeakSolution.as_direct`): a direct plan that keeps
    the least bounds, a KKT point of the direct problem at them;
 3. (in :mod:`flexbvp.search.limited`) the limited indirect problem at the relaxed limits from
