@@ -41,6 +41,13 @@ class FunctionSpec:
     ``assignments`` are ``(symbol, expression)`` pairs computed in order before the outputs
     (e.g. the intermediate quantities of a derivative taken over a shared expression graph,
     ``flexbvp.codegen.differentiate``); outputs may use their symbols.
+
+    ``extended``: the function computes in ``numpy.longdouble`` (its arguments are converted,
+    its outputs are long-double arrays, its rationals long-double quotients), for a quantity
+    formed by cancellation whose round-off matters; NumPy's elementwise functions keep that
+    precision (on x86-64 a 64-bit mantissa, three more digits than a double). Float literals
+    stay double constants: they make the function a slightly different smooth function, not a
+    noisy one.
     """
 
     name: str
@@ -48,6 +55,7 @@ class FunctionSpec:
     outputs: tuple[Output, ...]
     doc: str = ""
     assignments: tuple = ()
+    extended: bool = False
 
 
 class _Printer(NumPyPrinter):
@@ -69,40 +77,47 @@ class _Printer(NumPyPrinter):
         )
 
 
-def _code(node, fallback: _Printer) -> str:
+def _code(node, fallback: _Printer, extended: bool = False) -> str:
     """Python source of ``node``: sums, products, powers, numbers, sin and cos written here
-    (each term once, in SymPy's order, fully parenthesised), anything else by ``fallback``.
+    (each term once, in SymPy's order, fully parenthesised), anything else by ``fallback``;
+    ``extended``: a rational as a long-double quotient (:class:`FunctionSpec`).
 
     The generated modules hold tens of thousands of small expressions; SymPy's printer spends
     most of their generation on each node's precedence and term order.
     """
+
+    def code(arg):
+        return _code(arg, fallback, extended)
+
     if node.is_Symbol:
         return node.name
     if node.is_Integer:
         return f"({int(node)})" if node < 0 else str(int(node))
     if node.is_Rational:
+        if extended:
+            return f"(numpy.longdouble({int(node.p)})/{int(node.q)})"
         return f"({int(node.p)}/{int(node.q)})"
     if node.is_Float:
         value = float(node)
         return f"({value!r})" if value < 0 else repr(value)
     if node.is_Add:
-        return "(" + " + ".join(_code(arg, fallback) for arg in node.args) + ")"
+        return "(" + " + ".join(code(arg) for arg in node.args) + ")"
     if node.is_Mul:
         args = list(node.args)
         if args[0] == -1:
-            return "(-" + "*".join(_code(arg, fallback) for arg in args[1:]) + ")"
-        return "(" + "*".join(_code(arg, fallback) for arg in args) + ")"
+            return "(-" + "*".join(code(arg) for arg in args[1:]) + ")"
+        return "(" + "*".join(code(arg) for arg in args) + ")"
     if node.is_Pow:
         base, exponent = node.args
-        code = _code(base, fallback)
+        printed = code(base)
         if exponent == sp.Rational(1, 2):
-            return f"numpy.sqrt({code})"
+            return f"numpy.sqrt({printed})"
         if exponent == -sp.Rational(1, 2):
-            return f"(1/numpy.sqrt({code}))"
-        return f"({code}**{_code(exponent, fallback)})"
+            return f"(1/numpy.sqrt({printed}))"
+        return f"({printed}**{code(exponent)})"
     if isinstance(node, sp.sin | sp.cos) and len(node.args) == 1:
         name = "numpy.sin" if isinstance(node, sp.sin) else "numpy.cos"
-        return f"{name}({_code(node.args[0], fallback)})"
+        return f"{name}({code(node.args[0])})"
     return f"({fallback.doprint(node)})"
 
 
@@ -159,10 +174,11 @@ def generate_function(spec: FunctionSpec, *, cse: bool = True, simplify: bool = 
     lines = [f"def {spec.name}({', '.join(a.name for a in spec.arguments)}):"]
     if spec.doc:
         lines.append(f'    """{spec.doc}"""')
+    real = "numpy.longdouble" if spec.extended else "float"
     point_shapes = []
     for argument in spec.arguments:
         names = [str(s) for s in argument.symbols]
-        lines.append(f"    {argument.name} = numpy.asarray({argument.name}, dtype=float)")
+        lines.append(f"    {argument.name} = numpy.asarray({argument.name}, dtype={real})")
         if argument.name != "p":
             point_shapes.append(f"{argument.name}.shape[1:]")
         if names:
@@ -171,7 +187,7 @@ def generate_function(spec: FunctionSpec, *, cse: bool = True, simplify: bool = 
     shape = f"numpy.broadcast_shapes({', '.join(point_shapes)})" if point_shapes else "()"
     lines.append(f"    _shape = {shape}")
     statements = [
-        (str(symbol), _code(sp.sympify(value), printer))
+        (str(symbol), _code(sp.sympify(value), printer, spec.extended))
         for symbol, value in tuple(spec.assignments) + tuple(replacements)
     ]
     entries: list[list[tuple[str, str]]] = []  # each output's non-zero entries
@@ -188,7 +204,7 @@ def generate_function(spec: FunctionSpec, *, cse: bool = True, simplify: bool = 
             target = (
                 f"{output.name}[{', '.join(map(str, index))}]" if dims else f"{output.name}[...]"
             )
-            entries[-1].append((target, _code(value, printer)))
+            entries[-1].append((target, _code(value, printer, spec.extended)))
         position += count
     flat_entries = [e for each in entries for e in each]
     if simplify:
@@ -196,7 +212,9 @@ def generate_function(spec: FunctionSpec, *, cse: bool = True, simplify: bool = 
     lines.extend(f"    {target} = {value}" for target, value in statements)
     simplified_entries = iter(flat_entries)
     for output, array, each in zip(spec.outputs, arrays, entries, strict=True):
-        lines.append(f"    {output.name} = numpy.zeros({tuple(array.shape)!r} + _shape)")
+        zeros = f"numpy.zeros({tuple(array.shape)!r} + _shape"
+        zeros += ", dtype=numpy.longdouble)" if spec.extended else ")"
+        lines.append(f"    {output.name} = {zeros}")
         for target, value in itertools.islice(simplified_entries, len(each)):
             lines.append(f"    {target} = {value}")
     lines.append(f"    return {', '.join(o.name for o in spec.outputs)}")

@@ -39,19 +39,57 @@ def ocp_module(
 
 def limits_module(structure, progress: Callable[[str], None] | None = None):
     """The generated module of the torque limits' costate terms for an arm
-    (``flexbvp.ocp.conditions.torque_function_specs``); its own cache entry, so that a problem
-    without limits never derives it and the optimal-control module stays what it was."""
+    (``flexbvp.ocp.conditions.torque_function_specs``) and of the arm's terms the limited
+    torques are formed from, in long double (:func:`extended_terms_spec`); its own cache
+    entry, so that a problem without limits never derives it and the optimal-control module
+    stays what it was."""
 
     def generate() -> str:
         from ..codegen.printer import generate_module
         from .conditions import torque_function_specs
 
-        return generate_module(torque_function_specs(structure))
+        return generate_module([*torque_function_specs(structure), extended_terms_spec(structure)])
 
     module, _ = load_or_generate(
         "limits", structure.to_json(), generate, progress, sources=OCP_CODE_SOURCES
     )
     return module
+
+
+def extended_terms_spec(structure):
+    """``extended_terms(q, qd, p) -> M (nq, nq), d (nq), jacobian_rigid (2, nq), jdot_qd_rigid
+    (2), jacobian_elastic (2, nq), jdot_qd_elastic (2)``, computed in long double
+    (:class:`flexbvp.codegen.printer.FunctionSpec`, ``extended``): the dynamics of eqs.
+    (1)-(2) and both tips' kinematics, from which the reduced system ``E qdd + e`` of any task
+    (``flexbvp.ocp.conditions``) and the joint torques ``M_1 qdd + d_1`` are assembled.
+
+    A torque limit's barrier takes the gap between the bound and the torque at ``u = 0``, a
+    difference of terms much larger than the torque where the limit binds (docs/solver.md,
+    "The elbow's torque"); in double precision their rounding sets a floor on the multiplier's
+    accuracy that grows like ``1 / eps``. Only that gap is formed from these terms
+    (``flexbvp.ocp.limits``); the Jacobians stay double."""
+    import sympy as sp
+
+    from ..codegen.printer import Argument, FunctionSpec, Output
+    from ..model.lagrangian import derive_arm
+
+    arm = derive_arm(structure)
+    q, qd = sp.Matrix(arm.q), sp.Matrix(arm.qd)
+    outputs = [Output("M", arm.mass_matrix), Output("d", list(arm.forcing))]
+    for label, tip in (("rigid", arm.tip_rigid), ("elastic", arm.tip_elastic)):
+        jacobian = tip.jacobian(q)
+        jdot_qd = (jacobian * qd).jacobian(q) * qd
+        outputs += [
+            Output(f"jacobian_{label}", jacobian),
+            Output(f"jdot_qd_{label}", list(jdot_qd)),
+        ]
+    return FunctionSpec(
+        "extended_terms",
+        (Argument("q", arm.q), Argument("qd", arm.qd), Argument("p", arm.params)),
+        tuple(outputs),
+        "M, d and both tips' Jacobians and Jdot qd, in long double.",
+        extended=True,
+    )
 
 
 def _expected_time(structure) -> str:
@@ -74,4 +112,7 @@ def ocp_module_source(
     from .conditions import ocp_function_specs
 
     specs = ocp_function_specs(structure, coordinates, tip_point)
-    return generate_module(specs, cse=cse, simplify=simplify)
+    source = generate_module(specs, cse=cse, simplify=simplify)
+    # the task's shape, for code that assembles the same system from the arm's terms (the
+    # torque limits' long-double gap, flexbvp.ocp.limits)
+    return source + (f"\n\nTASK_COORDINATES = {tuple(coordinates)!r}\nTIP_POINT = {tip_point!r}\n")

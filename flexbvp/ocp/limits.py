@@ -69,6 +69,27 @@ PATH_SPEED = "path_speed"
 PATH_SPEED_SLACK_MAX = 5e-5
 
 
+#: The rows of a tip's position that each task coordinate is (flexbvp.ocp.conditions).
+_TIP_ROWS = {"x": 0, "y": 1}
+#: Refinement steps of a long-double solve: each gains the digits of a double solve
+#: (``1 / (cond eps)``), so two reach long double's round-off on any system a solve accepts.
+_REFINEMENTS = 2
+
+
+def _refined_solve(a: np.ndarray, b: np.ndarray, guess: np.ndarray) -> np.ndarray:
+    """``a^-1 b`` in long double (``a`` (m, k, k), ``b`` (m, k, j)) from the double ``guess``:
+    iterative refinement, the residual formed in long double and each correction solved in
+    double (LAPACK has no long-double solve; the correction need carry only the residual's
+    few leading digits, Higham, *Accuracy and Stability of Numerical Algorithms*, 2002, ch.
+    12)."""
+    a_double = a.astype(float)
+    x = guess.astype(np.longdouble)
+    for _ in range(_REFINEMENTS):
+        residual = b - a @ x
+        x = x + np.linalg.solve(a_double, residual.astype(float))
+    return x
+
+
 @dataclass(frozen=True, eq=False)  # one item is one limit: compared and hashed by identity
 class LimitItem:
     """One bounded item: ``lower <= value <= upper`` (``-inf``/``inf`` for an open side).
@@ -299,12 +320,7 @@ class LimitedProblem(OptimalControlProblem):
         joints = [item.index for item in torques]
         M1 = None
         if torques:
-            q, qd = self.split(x)
-            mass, forcing = self.arm.dynamics(q, qd)
-            M1 = np.zeros((m, len(joints), nq))  # (m, T, nq); s_ddot moves no torque itself
-            M1[:, :, : lay.arm_nq] = _points_first(mass)[:, joints, :]
-            A = M1 @ P  # (m, T, nu)
-            tau0 = np.einsum("mtq,mq->mt", M1, p0) + _points_first(forcing)[:, joints]
+            M1, A, tau0 = self._limited_torques(t, x, joints, jets, P, p0)
         lower = np.array([item.lower for item in items])
         upper = np.array([item.upper for item in items])
         sizes = np.array([item.size for item in items])
@@ -356,6 +372,56 @@ class LimitedProblem(OptimalControlProblem):
             adjoint += np.einsum("mtq,mt->mq", M1, nu[:, joints])
         mu = np.linalg.solve(e_z_t, adjoint[:, zc][..., None])[..., 0]
         return _Law(u, qdd, mu, nu, values, barrier, curvature, E, M1, jets)
+
+    def _limited_torques(self, t, x, joints, jets, P, p0):
+        """The limited torques' rows ``M_1`` (m, T, nq) of ``M`` and their affine form in the
+        control at the states ``x``, ``tau = A u + c`` (``A`` (m, T, nu), ``c`` (m, T)), with
+        ``qdd(u) = P u + p0`` (the double ``P``, ``p0`` of the law a first guess).
+
+        Where a torque limit binds, ``c`` is a small difference of large terms (on problem 1's
+        elbow 15 N m and more against a bound of 0.25 N m) and the barrier's gap ``bound - A u
+        - c`` is smaller still (``~ eps``): the multiplier ``nu = w / gap`` carries ``c``'s
+        round-off amplified by ``nu^2 / w``, which grows like ``1 / eps`` (docs/solver.md,
+        "The elbow's torque"). So ``A`` and ``c`` are formed in long double: the arm's terms by
+        the generated ``extended_terms``, the reduced system assembled from them as
+        ``flexbvp.ocp.conditions`` does, and its solves refined in long double
+        (:func:`_refined_solve`). Rounded to double, ``c`` keeps only its own representation
+        error, and every gap is formed from it without further cancellation (by the laws)."""
+        lay = self.layout
+        n, arm_nq, m = lay.n, lay.arm_nq, x.shape[1]
+        q, qd = self.split(x)
+        mass, forcing, *kinematics = _generated(
+            self.torque_module.extended_terms, q, qd, self.arm.params
+        )
+        tips = {"rigid": kinematics[0:2], "elastic": kinematics[2:4]}
+        jacobian, jdot_qd = tips[self.module.TIP_POINT]
+        rows = [_TIP_ROWS[c] for c in self.module.TASK_COORDINATES]
+        k = len(rows)
+        # E qdd + e = [Xdd; 0] (flexbvp.ocp.conditions), the points first
+        E = np.zeros((m, lay.constraints, lay.nq), dtype=np.longdouble)
+        E[:, :k, :arm_nq] = _points_first(jacobian[rows])
+        E[:, k:, :arm_nq] = _points_first(mass[n:])
+        offset = np.empty((m, lay.constraints), dtype=np.longdouble)
+        offset[:, :k] = _points_first(jdot_qd[rows])
+        offset[:, k:] = _points_first(forcing[n:])
+        if lay.timing:  # the path's terms as in OptimalControlProblem._timing_system
+            s_dot = x[lay.path_index + 1]
+            E[:, :k, arm_nq] = -_points_first(jets[1])
+            offset[:, :k] -= _points_first(jets[2] * s_dot**2)
+        else:
+            offset[:, :k] -= _points_first(self._tip_acceleration(t))
+        zc, uc = lay.z_columns, lay.u_columns
+        P_ld = np.zeros(P.shape, dtype=np.longdouble)
+        P_ld[:, uc, np.arange(uc.size)] = 1.0
+        E_z = E[:, :, zc]
+        P_ld[:, zc] = -_refined_solve(E_z, E[:, :, uc], -P[:, zc])
+        p0_ld = np.zeros(p0.shape, dtype=np.longdouble)
+        p0_ld[:, zc] = -_refined_solve(E_z, offset[..., None], -p0[:, zc, None])[..., 0]
+        M1 = np.zeros((m, len(joints), lay.nq), dtype=np.longdouble)  # s_ddot moves no torque
+        M1[:, :, :arm_nq] = _points_first(mass)[:, joints, :]
+        A = M1 @ P_ld
+        tau0 = np.einsum("mtq,mq->mt", M1, p0_ld) + _points_first(forcing)[:, joints]
+        return M1.astype(float), A.astype(float), tau0.astype(float)
 
     def control(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
         if not self.control_items:
