@@ -120,7 +120,8 @@ def test_casadi_finds_a_plan_within_a_bound_just_above_the_edge():
 
 # ------------------------------------------------- the limited search on the elbow's bounds
 # References: the direct method of benchmarks/direct_casadi.py (CasADi + IPOPT, Hermite-Simpson
-# on 800 and 1600 graded intervals, Richardson extrapolated), cases p1-torque2-B of
+# on 800 and 1600 graded intervals, Richardson extrapolated; 1600 and 3200 at 0.25 N m, whose
+# cost changed by 3e-6 between 800 and 1600), cases p1-torque2-B of
 # tests/data/limits_reference.json, written by benchmarks/bench_limits.py.
 REFERENCE = Path(__file__).resolve().parent / "data" / "limits_reference.json"
 LONG = os.environ.get("FLEXBVP_LONG_TESTS") == "1"
@@ -131,8 +132,11 @@ LONG = os.environ.get("FLEXBVP_LONG_TESTS") == "1"
 #: a margin of 1e-7 to 3e-6 of the bound's size at eps = 1e-7 and the smoothed junctions move
 #: slowly with eps (0.3 N m: the first arc's junctions 8e-3 s and 5e-3 s outside the direct
 #: method's, whose Hermite-Simpson nodes sit on the bound there and its midpoints off it; the
-#: second's 2.0e-3 s against a largest step of 1.9e-3 s).
-WEAKLY_ACTIVE = {0.3: (0, 1)}
+#: second's 2.0e-3 s against a largest step of 1.9e-3 s). 0.25 N m: the first arc, whose start
+#: the direct method does not settle: 0.1137 s on 400 and 800 intervals, 0.1154 s on 1600,
+#: 0.1167 s on 3200, where its plan grazes the bound in a string of one-point arcs (flexbvp's
+#: 0.1136 s; the arc's end and the other four arcs' junctions agree to the finest step).
+WEAKLY_ACTIVE = {0.3: (0, 1), 0.25: (0,)}
 
 
 def _reference(bound):
@@ -188,18 +192,19 @@ def _check_against_the_direct_method(solution, bound):
         assert abs(interval.end_at_bound - arc["end"]) <= step
 
 
-@pytest.mark.parametrize("bound", [0.5, 0.3])
+@pytest.mark.parametrize("bound", [0.5, 0.3, 0.25])
 def test_an_elbow_bound_converges_on_the_direct_methods_optimum(bound):
-    # 0.3 N m: the elbow's torque stops depending on the control (its coefficient crosses
-    # zero) inside an active arc, where the barrier's round-off put a floor under the polish
+    # 0.3 and 0.25 N m: the elbow's torque stops depending on the control (its coefficient
+    # crosses zero) inside an active arc, where the barrier's gap is a small difference of
+    # large torque terms; formed in double, its round-off put a floor under the polish that
+    # 0.25 N m did not pass (docs/solver.md, "The elbow's torque")
     _check_against_the_direct_method(_solved(bound), bound)
 
 
-def test_the_cli_at_a_quarter_newton_metre_ends_with_the_smoothing_at_its_target(tmp_path):
+def test_the_cli_at_a_quarter_newton_metre_converges(tmp_path):
     # as a user would: the example, its limit changed to |tau_2| <= 0.25 N m, flexbvp solve.
-    # The search reaches eps's target at the loose tolerance and says that the polish to tol
-    # failed (docs/solver.md, "The elbow's torque"): exit 1, the plan written, within the
-    # bound; before, the same command ran for more than 15 minutes
+    # Before the limited torque was formed in long double, the search reached eps's target at
+    # the loose tolerance and the polish to tol failed on the barrier's round-off: exit 1
     if not LONG:
         pytest.skip("about a minute of processor time (FLEXBVP_LONG_TESTS=1)")
     import csv
@@ -220,10 +225,9 @@ def test_the_cli_at_a_quarter_newton_metre_ends_with_the_smoothing_at_its_target
     out = tmp_path / "out"
     command = [sys.executable, "-m", "flexbvp", "solve", str(path), "-o", str(out), "--no-plots"]
     done = subprocess.run(command, capture_output=True, text=True, timeout=900)
-    assert done.returncode == 1, done.stderr[-2000:]
+    assert done.returncode == 0, done.stderr[-2000:]
     summary = json.loads((out / "summary.json").read_text(encoding="utf-8"))
-    assert summary["success"] is False
-    assert "reached its target eps = 1e-07, but not to the tolerance" in summary["message"]
+    assert summary["success"] is True
     with (out / "trajectory.csv").open(encoding="utf-8") as handle:
         torque = [float(row["tau_2"]) for row in csv.DictReader(handle)]
     assert max(abs(value) for value in torque) <= 0.25 * (1 + 1e-12)
