@@ -11,7 +11,7 @@ the final mesh), the right-hand side is evaluated with the limited torque's affi
   LAPACK, ``a = M_1 P`` and ``c = M_1 p0 + d_1`` in double (how flexbvp formed them before
   the long-double form);
 - **long double**: ``flexbvp.ocp.limits.LimitedProblem._limited_torques`` (the generated
-  ``extended_terms`` and a refined solve in long double).
+  ``extended_dynamics`` and ``extended_kinematics_<tip>``, a refined solve in long double).
 
 Per way: the largest difference of ``c`` from the long-double one at the nodes and midpoints
 (N m); the largest difference of the costates' right-hand side from the long-double form's,
@@ -44,20 +44,20 @@ ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "torque_gap_roundoff.md"
 
 
-def double_torques(ocp, t, x, joints, jets, P, p0):
-    """``M_1``, ``a``, ``c`` formed in double from the double generated code (the replaced
-    way, kept here to measure against)."""
+def double_torques(ocp, t, x, joints, jets, P, p0, points):
+    """``a``, ``c`` at ``x[:, points]`` formed in double from the double generated code (the
+    replaced way, kept here to measure against)."""
     from flexbvp.ocp.problem import _points_first
 
     lay = ocp.layout
-    m = x.shape[1]
+    x, P, p0 = x[:, points], P[points], p0[points]
     q, qd = ocp.split(x)
     mass, forcing = ocp.arm.dynamics(q, qd)
-    M1 = np.zeros((m, len(joints), lay.nq))
+    M1 = np.zeros((points.size, len(joints), lay.nq))
     M1[:, :, : lay.arm_nq] = _points_first(mass)[:, joints, :]
     A = M1 @ P
     tau0 = np.einsum("mtq,mq->mt", M1, p0) + _points_first(forcing)[:, joints]
-    return M1, A, tau0
+    return A, tau0
 
 
 def round_off(ocp, t, y, scale):
@@ -104,7 +104,7 @@ def measure(bound: float) -> list[str]:
             P[:, lay.z_columns] = -np.linalg.solve(e_z, e_u)
             p0 = np.zeros((m, lay.nq))
             p0[:, lay.z_columns] = -np.linalg.solve(e_z, offset[..., None])[..., 0]
-            _, A, c = form(ocp, t, y[:N], [1], jets, P, p0)
+            A, c = form(ocp, t, y[:N], [1], jets, P, p0, np.arange(m))
             offsets[name] = c[:, 0]
             right_hand_sides[name] = ocp.rhs(t, y)[N:]
             noise = round_off(ocp, t, y, scale)[N:] / scale[N:, None]

@@ -130,7 +130,7 @@ def test_the_limited_torque_is_formed_to_its_own_rounding_where_the_bound_binds(
     bound = 0.25
     t, x = _states_on_the_bound(limited, bound, 40)
     P, p0, jets, a_double, c_double = _double_form(limited, t, x, [1])
-    _, a, c = limited._limited_torques(t, x, [1], jets, P, p0)
+    a, c = limited._limited_torques(t, x, [1], jets, P, p0, np.arange(t.size))
     worst_double, worst, large = 0.0, 0.0, 0
     for i in range(t.size):
         a_exact, c_exact, terms = _exact_torque_form(limited, exact, t[i], x[:, i], 1)
@@ -155,7 +155,12 @@ def test_the_long_double_terms_are_the_double_codes_to_its_round_off(limited, se
     arm = limited.arm
     nq = limited.layout.arm_nq
     q, qd = rng.uniform(-3.0, 3.0, (nq, 7)), rng.uniform(-5.0, 5.0, (nq, 7))
-    extended = limited.torque_module.extended_terms(q, qd, arm.params)
+    module = limited.torque_module
+    extended = (
+        *module.extended_dynamics(q, qd, arm.params),
+        *module.extended_kinematics_rigid(q, qd, arm.params),
+        *module.extended_kinematics_elastic(q, qd, arm.params),
+    )
     assert all(term.dtype == np.longdouble for term in extended)
     mass, forcing = arm.dynamics(q, qd)
     kinematics = arm.kinematics(q, qd)
@@ -181,6 +186,7 @@ def test_the_refined_solve_reaches_long_double_round_off():
     b = a @ x_exact  # in long double: x_exact solves it to long double's round-off
     guess = np.linalg.solve(a.astype(float), b.astype(float))
     x = _refined_solve(a, b, guess)
+    assert np.array_equal(x, _refined_solve(a, b, guess, np.linalg.inv(a.astype(float))))
     assert x.dtype == np.longdouble
     condition = np.linalg.cond(a.astype(float))[:, None, None]
     error = np.abs(x - x_exact) / np.max(np.abs(x_exact), axis=(1, 2), keepdims=True)

@@ -40,7 +40,7 @@ def ocp_module(
 def limits_module(structure, progress: Callable[[str], None] | None = None):
     """The generated module of the torque limits' costate terms for an arm
     (``flexbvp.ocp.conditions.torque_function_specs``) and of the arm's terms the limited
-    torques are formed from, in long double (:func:`extended_terms_spec`); its own cache
+    torques are formed from, in long double (:func:`extended_terms_specs`); its own cache
     entry, so that a problem without limits never derives it and the optimal-control module
     stays what it was."""
 
@@ -48,7 +48,9 @@ def limits_module(structure, progress: Callable[[str], None] | None = None):
         from ..codegen.printer import generate_module
         from .conditions import torque_function_specs
 
-        return generate_module([*torque_function_specs(structure), extended_terms_spec(structure)])
+        return generate_module(
+            [*torque_function_specs(structure), *extended_terms_specs(structure)]
+        )
 
     module, _ = load_or_generate(
         "limits", structure.to_json(), generate, progress, sources=OCP_CODE_SOURCES
@@ -56,12 +58,12 @@ def limits_module(structure, progress: Callable[[str], None] | None = None):
     return module
 
 
-def extended_terms_spec(structure):
-    """``extended_terms(q, qd, p) -> M (nq, nq), d (nq), jacobian_rigid (2, nq), jdot_qd_rigid
-    (2), jacobian_elastic (2, nq), jdot_qd_elastic (2)``, computed in long double
-    (:class:`flexbvp.codegen.printer.FunctionSpec`, ``extended``): the dynamics of eqs.
-    (1)-(2) and both tips' kinematics, from which the reduced system ``E qdd + e`` of any task
-    (``flexbvp.ocp.conditions``) and the joint torques ``M_1 qdd + d_1`` are assembled.
+def extended_terms_specs(structure) -> list:
+    """Two functions computed in long double (:class:`flexbvp.codegen.printer.FunctionSpec`,
+    ``extended``): ``extended_dynamics(q, qd, p) -> M (nq, nq), d (nq)`` (eqs. (1)-(2)) and,
+    per tip point, ``extended_kinematics_<tip>(q, qd, p) -> jacobian (2, nq), jdot_qd (2)``,
+    from which the reduced system ``E qdd + e`` of any task (``flexbvp.ocp.conditions``) and
+    the joint torques ``M_1 qdd + d_1`` are assembled.
 
     A torque limit's barrier takes the gap between the bound and the torque at ``u = 0``, a
     difference of terms much larger than the torque where the limit binds (docs/solver.md,
@@ -75,21 +77,29 @@ def extended_terms_spec(structure):
 
     arm = derive_arm(structure)
     q, qd = sp.Matrix(arm.q), sp.Matrix(arm.qd)
-    outputs = [Output("M", arm.mass_matrix), Output("d", list(arm.forcing))]
+    arguments = (Argument("q", arm.q), Argument("qd", arm.qd), Argument("p", arm.params))
+    specs = [
+        FunctionSpec(
+            "extended_dynamics",
+            arguments,
+            (Output("M", arm.mass_matrix), Output("d", list(arm.forcing))),
+            "M(q) and d(q, qd) of eqs. (1)-(2), in long double.",
+            extended=True,
+        )
+    ]
     for label, tip in (("rigid", arm.tip_rigid), ("elastic", arm.tip_elastic)):
         jacobian = tip.jacobian(q)
         jdot_qd = (jacobian * qd).jacobian(q) * qd
-        outputs += [
-            Output(f"jacobian_{label}", jacobian),
-            Output(f"jdot_qd_{label}", list(jdot_qd)),
-        ]
-    return FunctionSpec(
-        "extended_terms",
-        (Argument("q", arm.q), Argument("qd", arm.qd), Argument("p", arm.params)),
-        tuple(outputs),
-        "M, d and both tips' Jacobians and Jdot qd, in long double.",
-        extended=True,
-    )
+        specs.append(
+            FunctionSpec(
+                f"extended_kinematics_{label}",
+                arguments,
+                (Output("jacobian", jacobian), Output("jdot_qd", list(jdot_qd))),
+                f"The {label} tip's Jacobian and Jdot qd, in long double.",
+                extended=True,
+            )
+        )
+    return specs
 
 
 def _expected_time(structure) -> str:

@@ -71,22 +71,30 @@ PATH_SPEED_SLACK_MAX = 5e-5
 
 #: The rows of a tip's position that each task coordinate is (flexbvp.ocp.conditions).
 _TIP_ROWS = {"x": 0, "y": 1}
+#: A torque's gap below this part of its limit's size is formed in long double: there the
+#: double form's round-off (``~ 1e-16`` of the torque's terms) would be a relative error of
+#: the multiplier ``nu = w / gap`` above ``1e-12`` (flexbvp.ocp.limits.LimitedProblem._law).
+_EXTENDED_GAP = 1e-2
 #: Refinement steps of a long-double solve: each gains the digits of a double solve
 #: (``1 / (cond eps)``), so two reach long double's round-off on any system a solve accepts.
 _REFINEMENTS = 2
 
 
-def _refined_solve(a: np.ndarray, b: np.ndarray, guess: np.ndarray) -> np.ndarray:
+def _refined_solve(
+    a: np.ndarray, b: np.ndarray, guess: np.ndarray, inverse: np.ndarray | None = None
+) -> np.ndarray:
     """``a^-1 b`` in long double (``a`` (m, k, k), ``b`` (m, k, j)) from the double ``guess``:
-    iterative refinement, the residual formed in long double and each correction solved in
-    double (LAPACK has no long-double solve; the correction need carry only the residual's
-    few leading digits, Higham, *Accuracy and Stability of Numerical Algorithms*, 2002, ch.
-    12)."""
-    a_double = a.astype(float)
+    iterative refinement, the residual formed in long double and each correction in double
+    by ``inverse``, the double ``a^-1`` (computed here when not given). LAPACK has no
+    long-double solve, and the correction need carry only the residual's few leading digits
+    (Higham, *Accuracy and Stability of Numerical Algorithms*, 2002, ch. 12: with a computed
+    inverse each step still gains the digits of a double solve, ``1 / (cond eps)``)."""
+    if inverse is None:
+        inverse = np.linalg.inv(a.astype(float))
     x = guess.astype(np.longdouble)
     for _ in range(_REFINEMENTS):
-        residual = b - a @ x
-        x = x + np.linalg.solve(a_double, residual.astype(float))
+        residual = (b - a @ x).astype(float)
+        x = x + inverse @ residual
     return x
 
 
@@ -320,32 +328,44 @@ class LimitedProblem(OptimalControlProblem):
         joints = [item.index for item in torques]
         M1 = None
         if torques:
-            M1, A, tau0 = self._limited_torques(t, x, joints, jets, P, p0)
+            q, qd = self.split(x)
+            mass, forcing = self.arm.dynamics(q, qd)
+            M1 = np.zeros((m, len(joints), nq))  # (m, T, nq); s_ddot moves no torque itself
+            M1[:, :, : lay.arm_nq] = _points_first(mass)[:, joints, :]
+            A = M1 @ P  # (m, T, nu)
+            tau0 = np.einsum("mtq,mq->mt", M1, p0) + _points_first(forcing)[:, joints]
         lower = np.array([item.lower for item in items])
         upper = np.array([item.upper for item in items])
         sizes = np.array([item.size for item in items])
-        if nu_count == 1:
-            slope = np.ones((m, len(items)))
+        if torques:  # with an acceleration box on a component besides, or alone (nu = 1)
+            T = len(torques)
+            slope = np.zeros((m, len(items), nu_count))
             offset_k = np.zeros((m, len(items)))
-            if torques:
-                slope[:, : len(torques)] = A[:, :, 0]
-                offset_k[:, : len(torques)] = tau0
+            slope[:, :T] = A
+            offset_k[:, :T] = tau0
+            for i, item in enumerate(items[T:], start=T):
+                slope[:, i, item.index] = 1.0  # an acceleration box on its component
+            u, gap_lower, gap_upper = self._affine_law(R, g, slope, offset_k, lower, upper)
+            # where a torque's gap is small, again with its affine form in long double
+            # (_limited_torques): elsewhere the double form's round-off moves the multiplier
+            # by less than the double law resolves it
+            gaps = np.minimum(gap_lower[:, :T], gap_upper[:, :T]) / sizes[:T]
+            tight = np.flatnonzero(~np.all(gaps >= _EXTENDED_GAP, axis=1))
+            if tight.size:
+                slope[tight, :T], offset_k[tight, :T] = self._limited_torques(
+                    t, x, joints, jets, P, p0, tight
+                )
+                u[tight], gap_lower[tight], gap_upper[tight] = self._affine_law(
+                    R, g[tight], slope[tight], offset_k[tight], lower, upper
+                )
+            values = np.einsum("mku,mu->mk", slope, u) + offset_k
+        elif nu_count == 1:  # an acceleration box alone
+            slope, offset_k = np.ones((m, len(items))), np.zeros((m, len(items)))
             u1, gap_lower, gap_upper = affine_barrier_control(
                 2.0 * R[0, 0], g[:, 0], slope, offset_k, lower, upper, self.weight
             )
             u = u1[:, None]
             values = slope * u + offset_k
-        elif torques:  # a control of several components (or with s_ddot) under torque limits
-            slope = np.zeros((m, len(items), nu_count))
-            offset_k = np.zeros((m, len(items)))
-            slope[:, : len(torques)] = A
-            offset_k[:, : len(torques)] = tau0
-            for i, item in enumerate(items[len(torques) :], start=len(torques)):
-                slope[:, i, item.index] = 1.0  # an acceleration box on its component
-            u, gap_lower, gap_upper = affine_barrier_control_vector(
-                2.0 * R, g, slope, offset_k, lower, upper, self.weight
-            )
-            values = np.einsum("mku,mu->mk", slope, u) + offset_k
         else:  # acceleration boxes alone, each on its own redundant joint (diagonal R)
             box_lower, box_upper = np.full(nu_count, -np.inf), np.full(nu_count, np.inf)
             for item in items:
@@ -373,28 +393,41 @@ class LimitedProblem(OptimalControlProblem):
         mu = np.linalg.solve(e_z_t, adjoint[:, zc][..., None])[..., 0]
         return _Law(u, qdd, mu, nu, values, barrier, curvature, E, M1, jets)
 
-    def _limited_torques(self, t, x, joints, jets, P, p0):
-        """The limited torques' rows ``M_1`` (m, T, nq) of ``M`` and their affine form in the
-        control at the states ``x``, ``tau = A u + c`` (``A`` (m, T, nu), ``c`` (m, T)), with
-        ``qdd(u) = P u + p0`` (the double ``P``, ``p0`` of the law a first guess).
+    def _affine_law(self, R, g, slope, offset, lower, upper):
+        """The control law under the affine limits ``lower < slope u + offset < upper`` (the
+        points first): ``u`` (m, nu) and the gaps (m, K), by the scalar law for one control."""
+        if slope.shape[2] == 1:
+            u1, gap_lower, gap_upper = affine_barrier_control(
+                2.0 * R[0, 0], g[:, 0], slope[..., 0], offset, lower, upper, self.weight
+            )
+            return u1[:, None], gap_lower, gap_upper
+        return affine_barrier_control_vector(2.0 * R, g, slope, offset, lower, upper, self.weight)
+
+    def _limited_torques(self, t, x, joints, jets, P, p0, points):
+        """The limited torques' affine form in the control at the states ``x[:, points]``,
+        ``tau = A u + c`` (``A`` (p, T, nu), ``c`` (p, T)), with ``qdd(u) = P u + p0`` at every
+        point of ``x`` (the double ``P``, ``p0`` of the law, a first guess), ``t`` the times
+        and ``jets`` the path's (on a path in s) of all points.
 
         Where a torque limit binds, ``c`` is a small difference of large terms (on problem 1's
         elbow 15 N m and more against a bound of 0.25 N m) and the barrier's gap ``bound - A u
         - c`` is smaller still (``~ eps``): the multiplier ``nu = w / gap`` carries ``c``'s
         round-off amplified by ``nu^2 / w``, which grows like ``1 / eps`` (docs/solver.md,
-        "The elbow's torque"). So ``A`` and ``c`` are formed in long double: the arm's terms by
-        the generated ``extended_terms``, the reduced system assembled from them as
-        ``flexbvp.ocp.conditions`` does, and its solves refined in long double
-        (:func:`_refined_solve`). Rounded to double, ``c`` keeps only its own representation
-        error, and every gap is formed from it without further cancellation (by the laws)."""
+        "The elbow's torque"). So ``A`` and ``c`` are formed in long double: the arm's terms
+        by the generated ``extended_dynamics`` and ``extended_kinematics_<tip>``, the reduced
+        system assembled from them as ``flexbvp.ocp.conditions`` does, and its solves refined
+        in long double (:func:`_refined_solve`). Rounded to double, ``c`` keeps only its own
+        representation error, and every gap is formed from it without further cancellation
+        (by the laws)."""
         lay = self.layout
-        n, arm_nq, m = lay.n, lay.arm_nq, x.shape[1]
+        n, arm_nq, m = lay.n, lay.arm_nq, points.size
+        every = x.shape[1]
+        x, P, p0 = x[:, points], P[points], p0[points]
         q, qd = self.split(x)
-        mass, forcing, *kinematics = _generated(
-            self.torque_module.extended_terms, q, qd, self.arm.params
-        )
-        tips = {"rigid": kinematics[0:2], "elastic": kinematics[2:4]}
-        jacobian, jdot_qd = tips[self.module.TIP_POINT]
+        module, params = self.torque_module, self.arm.params
+        mass, forcing = _generated(module.extended_dynamics, q, qd, params)
+        kinematics = getattr(module, f"extended_kinematics_{self.module.TIP_POINT}")
+        jacobian, jdot_qd = _generated(kinematics, q, qd, params)
         rows = [_TIP_ROWS[c] for c in self.module.TASK_COORDINATES]
         k = len(rows)
         # E qdd + e = [Xdd; 0] (flexbvp.ocp.conditions), the points first
@@ -406,22 +439,24 @@ class LimitedProblem(OptimalControlProblem):
         offset[:, k:] = _points_first(forcing[n:])
         if lay.timing:  # the path's terms as in OptimalControlProblem._timing_system
             s_dot = x[lay.path_index + 1]
-            E[:, :k, arm_nq] = -_points_first(jets[1])
-            offset[:, :k] -= _points_first(jets[2] * s_dot**2)
-        else:
-            offset[:, :k] -= _points_first(self._tip_acceleration(t))
+            E[:, :k, arm_nq] = -_points_first(jets[1][:, points])
+            offset[:, :k] -= _points_first(jets[2][:, points] * s_dot**2)
+        else:  # X''(t) of every point (remembered per mesh), then the points'
+            xdd = self._tip_acceleration(t)
+            offset[:, :k] -= _points_first(np.broadcast_to(xdd, (k, every))[:, points])
         zc, uc = lay.z_columns, lay.u_columns
         P_ld = np.zeros(P.shape, dtype=np.longdouble)
         P_ld[:, uc, np.arange(uc.size)] = 1.0
         E_z = E[:, :, zc]
-        P_ld[:, zc] = -_refined_solve(E_z, E[:, :, uc], -P[:, zc])
+        inverse = np.linalg.inv(E_z.astype(float))
+        P_ld[:, zc] = -_refined_solve(E_z, E[:, :, uc], -P[:, zc], inverse)
         p0_ld = np.zeros(p0.shape, dtype=np.longdouble)
-        p0_ld[:, zc] = -_refined_solve(E_z, offset[..., None], -p0[:, zc, None])[..., 0]
+        p0_ld[:, zc] = -_refined_solve(E_z, offset[..., None], -p0[:, zc, None], inverse)[..., 0]
         M1 = np.zeros((m, len(joints), lay.nq), dtype=np.longdouble)  # s_ddot moves no torque
         M1[:, :, :arm_nq] = _points_first(mass)[:, joints, :]
         A = M1 @ P_ld
         tau0 = np.einsum("mtq,mq->mt", M1, p0_ld) + _points_first(forcing)[:, joints]
-        return M1.astype(float), A.astype(float), tau0.astype(float)
+        return A.astype(float), tau0.astype(float)
 
     def control(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
         if not self.control_items:
