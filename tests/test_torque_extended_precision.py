@@ -99,8 +99,9 @@ def _double_form(limited, t, x, joints):
     p0 = np.zeros((m, lay.nq))
     p0[:, lay.z_columns] = -np.linalg.solve(e_z, offset[..., None])[..., 0]
     mass, forcing = limited.arm.dynamics(*limited.split(x))
-    M1 = _points_first(mass)[:, joints, :]
-    a = (M1 @ P)[:, :, 0]
+    M1 = np.zeros((m, len(joints), lay.nq))  # s_ddot (on a path in s) moves no torque
+    M1[:, :, : lay.arm_nq] = _points_first(mass)[:, joints, :]
+    a = M1 @ P
     c = np.einsum("mtq,mq->mt", M1, p0) + _points_first(forcing)[:, joints]
     return P, p0, jets, a, c
 
@@ -192,3 +193,25 @@ def test_the_refined_solve_reaches_long_double_round_off():
     error = np.abs(x - x_exact) / np.max(np.abs(x_exact), axis=(1, 2), keepdims=True)
     assert np.all(error <= 16 * condition * LONG_EPS)
     assert np.max(np.abs(guess - x_exact.astype(float))) > 100 * np.max(np.abs(x - x_exact))
+
+
+def test_on_a_path_in_s_the_long_double_form_is_the_double_ones_to_its_round_off():
+    # the minimum-time example (a tip path in s, torque bounds on both joints): the reduced
+    # system gains the path's column and term (OptimalControlProblem._timing_system), which
+    # the long-double assembly repeats
+    ocp = build(load_example("minimum-time")).ocp
+    lay = ocp.layout
+    assert lay.timing
+    rng = np.random.default_rng(5)
+    m = 40
+    x = ocp.x0[:, None] + 0.1 * rng.standard_normal((lay.N, m))
+    x[lay.path_index] = rng.uniform(0.05, 0.95, m)
+    x[lay.path_index + 1] = rng.uniform(0.1, 2.0, m)
+    t = np.zeros(m)
+    joints = [0, 1]
+    P, p0, jets, a_double, c_double = _double_form(ocp, t, x, joints)
+    a, c = ocp._limited_torques(t, x, joints, jets, P, p0, np.arange(m))
+    assert a.shape == (m, 2, lay.controls)
+    terms = np.max(np.abs(c_double)) + np.max(np.abs(p0)) * np.max(np.abs(a_double))
+    assert np.max(np.abs(c - c_double)) <= 1e-14 * terms
+    assert np.max(np.abs(a - a_double)) <= 1e-14 * np.max(np.abs(a_double))
