@@ -2,6 +2,7 @@
 
     python benchmarks/bench_joint2_limits.py [--bounds 0.5,0.3,0.25,0.2] [--against COMMIT]
                                              [--timeout 600] [--out FILE]
+                                             [--polish-scale round-off|auto]
 
 Problem 1 (``paper-deflection``) with ``limits.torque: [null, B]`` (``|tau_2| <= B`` N m; the
 unconstrained optimum peaks at 0.926 N m on joint 2, the feasible edge lies near 0.18 N m,
@@ -17,6 +18,9 @@ method's Richardson value in ``tests/data/limits_reference.json`` (cases ``p1-to
 ``benchmarks/bench_limits.py``), the largest ``|tau_2| - B`` on the mesh and 4001 samples, the
 final mesh's nodes, the nodes summed over every solve of the search (``stats.steps``) and the
 solves per phase.
+
+``--polish-scale auto``: the smoothing's polish tests the residual with the auto scale alone,
+not raised by ``flexbvp.solvers.smoothing.round_off_scale`` (whether a case needs it).
 
 Written to ``benchmarks/results/joint2_limits.md`` by default (``--out``).
 """
@@ -42,6 +46,10 @@ REFERENCE = ROOT / "tests" / "data" / "limits_reference.json"
 WORKER = """
 import dataclasses, json, sys
 import numpy as np
+if sys.argv[2:] == ["auto"]:  # the polish with the auto scale alone (--polish-scale auto)
+    import flexbvp.solvers.smoothing as smoothing
+    from flexbvp.solvers.continuation_records import auto_scale
+    smoothing.round_off_scale = lambda bvp, t, y, tol: auto_scale(y)
 from flexbvp import load_example, solve
 from flexbvp.config.schema import Limits
 bound = float(sys.argv[1])
@@ -134,6 +142,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--against", default=None, help="an earlier commit to compare with")
     parser.add_argument("--timeout", type=float, default=600.0, help="wall seconds per solve")
     parser.add_argument("--out", default=str(RESULTS))
+    parser.add_argument(
+        "--polish-scale",
+        choices=("round-off", "auto"),
+        default="round-off",
+        help="the smoothing polish's scale: round_off_scale (the default) or the auto scale",
+    )
     args = parser.parse_args(argv)
     bounds = [float(b) for b in args.bounds.split(",") if b.strip()]
     references = reference_costs()
@@ -155,7 +169,8 @@ def main(argv: list[str] | None = None) -> int:
         rows = []
         for bound in bounds:
             for name, tree in trees:
-                answer, seconds = run(tree, WORKER, [str(bound)], args.timeout)
+                extra = ["auto"] if args.polish_scale == "auto" else []
+                answer, seconds = run(tree, WORKER, [str(bound), *extra], args.timeout)
                 rows.append(row(name, bound, answer, seconds, args.timeout, references.get(bound)))
                 print(rows[-1], flush=True)
     command = "python benchmarks/bench_joint2_limits.py " + " ".join(argv or sys.argv[1:])

@@ -18,9 +18,9 @@ Per way: the largest difference of ``c`` from the long-double one at the nodes a
 unscaled and in parts of the auto scale, with the time where it is largest (the double
 form's round-off, to within the long double's); and the round-off of the form's own
 right-hand side, the part of ``fun(y + d) - fun(y)`` that the Jacobian does not explain for
-relative perturbations ``d`` of ``2^-50`` with random signs (at the ``2^-36`` of
-``flexbvp.solvers.smoothing.round_off_scale`` the right-hand side's curvature next to the
-crossing below is larger than its round-off), in parts of the scale; and ``t_cross``, where
+relative perturbations ``d`` of ``2^-50`` with random signs, in parts of the scale, and for
+``2^-36``, what ``flexbvp.solvers.smoothing.round_off_scale`` measures (next to the crossing
+below the right-hand side's curvature is larger there than its round-off); and ``t_cross``, where
 ``a`` changes sign on an active arc (the margin below 1e-3 of the bound), the instant the
 round-off was traced to (docs/solver.md, "The elbow's torque"). Collocation's residual test
 cannot pass below a component's round-off: that round-off is the floor a polish to
@@ -60,10 +60,11 @@ def double_torques(ocp, t, x, joints, jets, P, p0, points):
     return A, tau0
 
 
-def round_off(ocp, t, y, scale):
-    """The unexplained part of a perturbed right-hand side per component and point."""
+def round_off(ocp, t, y, scale, power=50):
+    """The unexplained part of a right-hand side perturbed by ``2^-power`` per component and
+    point."""
     signs = np.random.default_rng(0).choice([-1.0, 1.0], size=y.shape)
-    step = signs * np.maximum(np.abs(y), scale[:, None]) * 2.0**-50
+    step = signs * np.maximum(np.abs(y), scale[:, None]) * 2.0**-power
     with np.errstate(all="ignore"):
         base = ocp.rhs(t, y)
         moved = ocp.rhs(t, y + step)
@@ -108,6 +109,7 @@ def measure(bound: float) -> list[str]:
             offsets[name] = c[:, 0]
             right_hand_sides[name] = ocp.rhs(t, y)[N:]
             noise = round_off(ocp, t, y, scale)[N:] / scale[N:, None]
+            coarse = round_off(ocp, t, y, scale, 36)[N:] / scale[N:, None]
         finally:
             LimitedProblem._limited_torques = extended
         apart = np.abs(right_hand_sides[name] - right_hand_sides["long double"])
@@ -123,7 +125,7 @@ def measure(bound: float) -> list[str]:
             f"| {bound:g} | {name} | {difference:.1e} | {float(np.max(apart)):.1e} | "
             f"{float(relative[worst]):.1e} | {float(t[worst[1]]):.4f} | "
             f"{float(np.max(noise)):.1e} | {float(t[np.argmax(np.max(noise, 0))]):.4f} | "
-            f"{t_cross} |"
+            f"{float(np.max(coarse)):.1e} | {t_cross} |"
         )
     eps = (solution.smoothing or {}).get("reached")
     print(f"{bound:g} N m: converged {solution.success}, eps {eps}, {t.size} points")
@@ -152,12 +154,13 @@ def main(argv: list[str] | None = None) -> int:
         "`c` (N m). Costates' right-hand side vs long double: the largest difference, unscaled "
         "and in parts of the auto scale (collocation's residual test at `tol` cannot pass "
         "below it). Own round-off: the unexplained part of the right-hand side perturbed by "
-        "2^-50, in parts of the scale.",
+        "2^-50, in parts of the scale; at 2^-36 (what `round_off_scale` measures), where the "
+        "right-hand side's curvature next to the crossing dominates it.",
         "",
         "| bound (N m) | form of a, c | c vs long double (N m) | costates' rhs vs long double "
         "| in parts of the scale | at t (s) | own round-off (parts of the scale) | at t (s) "
-        "| a changes sign on the arc at t (s) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| at 2^-36 | a changes sign on the arc at t (s) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for bound in bounds:
         lines += measure(bound)

@@ -71,9 +71,10 @@ PATH_SPEED_SLACK_MAX = 5e-5
 
 #: The rows of a tip's position that each task coordinate is (flexbvp.ocp.conditions).
 _TIP_ROWS = {"x": 0, "y": 1}
-#: A torque's gap below this part of its limit's size is formed in long double: there the
-#: double form's round-off (``~ 1e-16`` of the torque's terms) would be a relative error of
-#: the multiplier ``nu = w / gap`` above ``1e-12`` (flexbvp.ocp.limits.LimitedProblem._law).
+#: A torque's gap below this part of its limit's size is formed in long double
+#: (LimitedProblem._law): the double form's round-off ``dc`` (``~ 1e-16`` of the torque's
+#: terms) is a relative error ``dc / gap`` of the multiplier ``nu = w / gap``, which above this
+#: gap is far below the law's own resolution of a multiplier that is small anyway.
 _EXTENDED_GAP = 1e-2
 #: Refinement steps of a long-double solve: each gains the digits of a double solve
 #: (``1 / (cond eps)``), so two reach long double's round-off on any system a solve accepts.
