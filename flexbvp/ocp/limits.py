@@ -73,8 +73,9 @@ PATH_SPEED_SLACK_MAX = 5e-5
 _TIP_ROWS = {"x": 0, "y": 1}
 #: A torque's gap below this part of its limit's size is formed in long double
 #: (LimitedProblem._law): the double form's round-off ``dc`` (``~ 1e-16`` of the torque's
-#: terms) is a relative error ``dc / gap`` of the multiplier ``nu = w / gap``, which above this
-#: gap is far below the law's own resolution of a multiplier that is small anyway.
+#: terms) is a relative error ``dc / gap`` of the multiplier ``nu = w / gap``: above this gap
+#: ``~1e-11`` at most on problem 1's elbow, of a multiplier that is itself small there, so its
+#: share of the costates' right-hand side is far below any residual test.
 _EXTENDED_GAP = 1e-2
 #: Refinement steps of a long-double solve: each gains the digits of a double solve
 #: (``1 / (cond eps)``), so two reach long double's round-off on any system a solve accepts.
