@@ -196,8 +196,9 @@ def round_off_scale(bvp: BVP, t: np.ndarray, y: np.ndarray, tol: float) -> np.nd
     makes such round-off where its barrier turns a state function into the control law with a
     large gain (docs/solver.md, "Driving eps to its end": the torque limit whose control
     coefficient crosses zero on an active arc, where the barrier's gap, of size ``eps``, is
-    the difference of torque terms a hundred times larger). The scale so raised asks of the
-    component what its right-hand side can give; elsewhere it is the auto scale.
+    the difference of torque terms a hundred times larger; formed in long double since, see
+    "The elbow's torque", it no longer needs the raised scale). The scale so raised asks of
+    the component what its right-hand side can give; elsewhere it is the auto scale.
 
     The round-off is measured as the part of ``fun(t, y + d) - fun(t, y)`` that the
     Jacobian does not explain, for a relative perturbation ``d`` of ``2^-36`` with random
