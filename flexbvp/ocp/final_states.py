@@ -175,10 +175,9 @@ def resolve_final_states(arm, task, final, redundant) -> FinalStates:
         free_cols = [k for k in range(jac.shape[1]) if k not in rate]
         residual = Xd - jac[:, cols] @ values[cols]
         if free_cols:
-            residual = (
-                residual
-                - jac[:, free_cols] @ np.linalg.lstsq(jac[:, free_cols], residual, rcond=None)[0]
-            )
+            residual = residual - jac[:, free_cols] @ np.linalg.lstsq(
+                jac[:, free_cols], residual, rcond=None
+            )[0]
         miss = float(np.linalg.norm(residual))
         if miss > _CONSISTENT:
             raise ConfigError(
