@@ -349,8 +349,8 @@ class LimitedProblem(OptimalControlProblem):
                 slope[:, i, item.index] = 1.0  # an acceleration box on its component
             u, gap_lower, gap_upper = self._affine_law(R, g, slope, offset_k, lower, upper)
             # where a torque's gap is small, again with its affine form in long double
-            # (_limited_torques): elsewhere the double form's round-off moves the multiplier
-            # by less than the double law resolves it
+            # (_limited_torques); elsewhere the double form's round-off is harmless
+            # (_EXTENDED_GAP)
             gaps = np.minimum(gap_lower[:, :T], gap_upper[:, :T]) / sizes[:T]
             tight = np.flatnonzero(~np.all(gaps >= _EXTENDED_GAP, axis=1))
             if tight.size:
