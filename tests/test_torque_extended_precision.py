@@ -215,3 +215,44 @@ def test_on_a_path_in_s_the_long_double_form_is_the_double_ones_to_its_round_off
     terms = np.max(np.abs(c_double)) + np.max(np.abs(p0)) * np.max(np.abs(a_double))
     assert np.max(np.abs(c - c_double)) <= 1e-14 * terms
     assert np.max(np.abs(a - a_double)) <= 1e-14 * np.max(np.abs(a_double))
+
+
+def test_an_extended_function_computes_in_long_double_throughout():
+    # the printer's long-double mode: arguments, intermediates, rationals and outputs, against
+    # mpmath at 40 digits; the same function printed in double is off by a double's round-off
+    from flexbvp.codegen.printer import (
+        Argument,
+        FunctionSpec,
+        Output,
+        compile_source,
+        generate_module,
+    )
+
+    x, p = sp.symbols("x p_1", real=True)
+    value = sp.sin(x) ** 2 * sp.Rational(1, 3) + sp.cos(x + p) * x - sp.sqrt(x) / 7
+    functions = {}
+    for extended in (False, True):
+        spec = FunctionSpec(
+            "f",
+            (Argument("q", (x,)), Argument("p", (p,))),
+            (Output("out", [value]),),
+            extended=extended,
+        )
+        functions[extended] = compile_source(generate_module([spec]))["f"]
+    points = np.linspace(0.1, 3.0, 50)
+    long_out = functions[True](points[None, :], [0.75])[0]
+    double_out = functions[False](points[None, :], [0.75])[0]
+    assert long_out.dtype == np.longdouble and double_out.dtype == float
+    exact = sp.lambdify((x, p), value, "mpmath")
+
+    def error(v, t):
+        # a long double is exactly the sum of two doubles: its head and the rest
+        head = float(v)
+        rest = float(np.longdouble(v) - np.longdouble(head))
+        return abs(mpmath.mpf(head) + mpmath.mpf(rest) - exact(mpmath.mpf(t), mpmath.mpf(0.75)))
+
+    with mpmath.workdps(40):
+        long_error = max(float(error(v, t)) for v, t in zip(long_out, points, strict=True))
+        double_error = max(float(error(v, t)) for v, t in zip(double_out, points, strict=True))
+    assert long_error <= 16 * LONG_EPS
+    assert double_error > 8 * long_error
