@@ -14,8 +14,10 @@ Exit codes (docs/outputs.md):
 from __future__ import annotations
 
 import argparse
+import atexit
 import gc
 import json
+import os
 import signal
 import sys
 import threading
@@ -514,12 +516,37 @@ def command() -> None:
     collector's reach: the interpreter's last collections would otherwise traverse all of it
     just before the process gives its memory back anyway (benchmarks/bench_process.py). Only a
     process that ends here may do that, so :func:`main`, which tests and programs call, does not.
+
+    Then the process ends as :func:`_end` says: its exit handlers run and its streams flushed,
+    without the interpreter's teardown.
     """
     try:
         code = main()
     finally:
         gc.freeze()
-    sys.exit(code)
+    _end(code)
+
+
+def _end(code: int) -> None:
+    """End the process with ``code`` once its exit handlers (``atexit``: the logging's flush,
+    temporary folders' removal, a pool's workers) have run and its standard streams are
+    flushed, by ``os._exit``: the interpreter's own teardown would then free, one by one, every
+    object of the loaded libraries (SciPy, matplotlib), which the system takes back at once
+    (benchmarks/results/process.md). Where that is not known to be safe, the interpreter ends
+    the process as usual: another thread still runs (it is waited for), or a stream cannot be
+    flushed (its reader has gone: the interpreter reports it and exits 120, as before).
+    """
+    others = [t for t in threading.enumerate() if t is not threading.main_thread()]
+    if any(not thread.daemon for thread in others):
+        sys.exit(code)
+    atexit._run_exitfuncs()  # what the interpreter's exit would run first
+    try:
+        for stream in (sys.stdout, sys.stderr):
+            if stream is not None:
+                stream.flush()
+    except (OSError, ValueError):
+        sys.exit(code)
+    os._exit(code)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -237,11 +237,12 @@ def test_shooting_out_of_memory_is_a_failed_solve_naming_the_limit(monkeypatch):
     # multiple shooting's memory is not predicted; an allocation that fails in it (the
     # three-link arm's shooting fallback under ulimit -v 4000000 did) is a failed solve
     import flexbvp.solvers.api as api
+    import flexbvp.solvers.shooting as shooting  # api imports it when shooting is asked for
 
     def exhausted(*args, **kwargs):
         raise MemoryError
 
-    monkeypatch.setattr(api.shooting, "solve", exhausted)
+    monkeypatch.setattr(shooting, "solve", exhausted)
     case = boundary_layer(1e-2)
     result = solve_problem(case.bvp, case.t_guess, case.y_guess, method="shooting")
     assert not result.success and result.status == api.SHOOTING_OUT_OF_MEMORY

@@ -69,3 +69,64 @@ def test_main_called_in_a_program_leaves_the_collector_alone(tmp_path):
     before = gc.get_freeze_count()
     assert main(["check", str(valid)]) == 0
     assert gc.get_freeze_count() == before
+
+
+def test_the_command_ends_without_the_interpreters_teardown(tmp_path):
+    # the exit handlers run and the streams are flushed, and the interpreter's teardown is not
+    # run: its last collection would find the garbage an exit handler leaves (a cycle holding an
+    # object whose __del__ speaks)
+    valid = tmp_path / "p1.yaml"
+    valid.write_text(example_text("paper-deflection"), encoding="utf-8")
+    script = (
+        "import atexit, os, sys\n"
+        "class Speaks:\n"
+        "    def __del__(self):\n"
+        "        os.write(1, b'torn down')\n"
+        "def leave_garbage():\n"
+        "    cycle = [Speaks()]\n"
+        "    cycle.append(cycle)\n"
+        "    print('exit handler ran')\n"
+        "atexit.register(leave_garbage)\n"
+        f"sys.argv = ['flexbvp', 'check', {str(valid)!r}]\n"
+        "from flexbvp.cli import command\n"
+        "command()\n"
+    )
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=path),
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "valid (paper-deflection" in done.stdout
+    assert "exit handler ran" in done.stdout
+    assert "torn down" not in done.stdout
+
+
+def test_the_command_waits_for_a_thread_still_running(tmp_path):
+    # a thread that is not a daemon is the interpreter's to wait for (the ordinary exit), not
+    # to be cut short
+    script = (
+        "import sys, threading, time\n"
+        "def late():\n"
+        "    time.sleep(0.3)\n"
+        "    print('thread finished', flush=True)\n"
+        "threading.Thread(target=late).start()\n"
+        "sys.argv = ['flexbvp', 'schema']\n"
+        "from flexbvp.cli import command\n"
+        "command()\n"
+    )
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=path),
+        timeout=120,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "thread finished" in done.stdout

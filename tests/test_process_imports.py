@@ -3,6 +3,9 @@
 A check reads the file, builds the arm from its generated code (cached) and projects the start:
 NumPy only. SciPy's integrators, optimisers and sparse solvers, matplotlib and SymPy are the
 solve's, the figures' and a cold cache's (docs/problem-file.md, "What flexbvp check checks").
+``import flexbvp`` and ``flexbvp --version`` load not even NumPy. A solve of a problem without
+limits, on a path in t, by collocation loads no multiple shooting, no search with limits and no
+timing-law planning: those modules are imported where such a problem asks for them.
 """
 
 from __future__ import annotations
@@ -33,16 +36,39 @@ NOT_FOR_A_CHECK = (
 )
 
 
-def _loaded_by(arguments: list[str]) -> tuple[subprocess.CompletedProcess, list[str]]:
-    """Run ``flexbvp ARGUMENTS`` in a fresh interpreter; the modules of NOT_FOR_A_CHECK it
-    loaded (beyond those the interpreter's own start-up, its ``site``, had loaded)."""
+#: what ``import flexbvp`` and ``flexbvp --version`` need none of
+NOT_FOR_THE_VERSION = ("numpy", "yaml", *NOT_FOR_A_CHECK)
+#: what a solve of problem 1 (no limits, a path in t, collocation) needs none of
+NOT_FOR_PROBLEM_1 = (
+    "flexbvp.solvers.shooting",
+    "flexbvp.search.limited",
+    "flexbvp.search.least_violation",
+    "flexbvp.search.limit_homotopy",
+    "flexbvp.search.direct_answer",
+    "flexbvp.direct_plan",
+    "flexbvp.search.timing_law",
+    "flexbvp.search.free_time",
+    "flexbvp.direct.free_time",
+    "flexbvp.solvers.smoothing",
+)
+
+
+def _loaded_by(
+    arguments: list[str] | None, watched: tuple[str, ...] = NOT_FOR_A_CHECK
+) -> tuple[subprocess.CompletedProcess, list[str]]:
+    """Run ``flexbvp ARGUMENTS`` (``None``: only ``import flexbvp``) in a fresh interpreter;
+    the modules of ``watched`` it loaded (beyond those the interpreter's own start-up, its
+    ``site``, had loaded)."""
+    # --version ends the process from inside main (argparse): the modules are listed at exit
+    run = "code = 0\n" if arguments is None else f"code = main({arguments!r})\n"
     script = (
-        "import sys\n"
+        "import atexit, sys\n"
         "before = set(sys.modules)\n"
-        "from flexbvp.cli import main\n"
-        f"code = main({arguments!r})\n"
-        f"print(sorted((set({NOT_FOR_A_CHECK!r}) & set(sys.modules)) - before))\n"
-        "sys.exit(code)\n"
+        "atexit.register(lambda: print(sorted((set(WATCHED) & set(sys.modules)) - before)))\n"
+        f"WATCHED = {watched!r}\n"
+        + ("import flexbvp\n" if arguments is None else "from flexbvp.cli import main\n")
+        + run
+        + "sys.exit(code)\n"
     )
     path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
     done = subprocess.run(
@@ -83,9 +109,22 @@ def test_solve_without_figures_loads_no_plotting_and_no_sympy(tmp_path):
     # (the first run derives the problem's generated code; the second finds it in the cache)
     path = tmp_path / "p1.yaml"
     path.write_text(example_text("paper-deflection"), encoding="utf-8")
+    watched = (*NOT_FOR_A_CHECK, *NOT_FOR_PROBLEM_1)
     for run in ("first", "second"):
         out = tmp_path / run
-        done, loaded = _loaded_by(["solve", str(path), "-o", str(out), "--quiet", "--no-plots"])
+        arguments = ["solve", str(path), "-o", str(out), "--quiet", "--no-plots"]
+        done, loaded = _loaded_by(arguments, watched)
         assert done.returncode == 0, done.stderr
     assert (out / "summary.json").is_file() and not (out / "figures").exists()
     assert "matplotlib" not in loaded[0] and "sympy" not in loaded[0], loaded
+    assert not [name for name in NOT_FOR_PROBLEM_1 if repr(name) in loaded[0]], loaded
+
+
+def test_import_and_version_load_nothing_numerical():
+    done, loaded = _loaded_by(None, NOT_FOR_THE_VERSION)
+    assert done.returncode == 0, done.stderr
+    assert loaded == ["[]"], loaded
+    done, loaded = _loaded_by(["--version"], NOT_FOR_THE_VERSION)
+    assert done.returncode == 0, done.stderr
+    assert flexbvp.__version__ in done.stdout
+    assert loaded == ["[]"], loaded

@@ -26,7 +26,7 @@ import time
 import numpy as np
 from scipy.optimize import OptimizeResult
 
-from . import collocation, lobatto, memory, shooting
+from . import collocation, lobatto, memory
 from .base import BVP, BVPSolution, guess_result
 
 __all__ = ["METHOD_OPTIONS", "BVPResult", "check_options", "solve_bvp", "solve_problem"]
@@ -143,6 +143,8 @@ def _shoot(bvp, t, y, p, S, time_limit, shared, options) -> BVPSolution:
 
 def _shoot_posed(bvp, t, y, p, S, time_limit, shared, options) -> BVPSolution:
     """Shooting, with ``p`` and ``S`` posed as the module docstring says."""
+    from . import shooting  # here: collocation's solves, the default, never load it
+
     if p is None and S is None:
         return shooting.solve(bvp, t, y, time_limit=time_limit, **shared, **options)
     t = np.asarray(t, dtype=float)
