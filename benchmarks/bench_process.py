@@ -231,7 +231,7 @@ def report(tables: dict, args, command: str, load_start, load_end) -> str:
 #: command (``flexbvp.cli.main``) with the functions that begin its parts wrapped and timed.
 #: Prints one JSON line: ``{part: wall seconds}`` and the search's own ``solver.time_s``.
 BREAKDOWN_SCRIPT = """
-import json, sys, time
+import atexit, json, sys, time
 marks = [("start", time.perf_counter())]
 import numpy
 marks.append(("numpy", time.perf_counter()))
@@ -265,15 +265,21 @@ if plots:
 sys.argv = ["flexbvp", "solve", {problem!r}, "-o", {output!r}, "--force", "--quiet"]
 if not plots:
     sys.argv.append("--no-plots")
-try:
-    flexbvp.cli.command()  # as the flexbvp command: main, then the process's exit
-except SystemExit as exit:
+codes = []
+main = flexbvp.cli.main
+flexbvp.cli.main = lambda: codes.append(main()) or codes[-1]
+
+def record():  # an exit handler: the command ends the process after running them
     ended = time.perf_counter()
     imports = {{b[0]: b[1] - a[1] for a, b in zip(marks, marks[1:])}}
-    summary = json.load(open({output!r} + "/summary.json", encoding="utf-8"))
-    print(json.dumps({{"code": exit.code, "imports": imports, "spent": spent,
-                       "command": ended - marks[-1][1], "time_s": summary["solver"]["time_s"]}}))
-    raise
+    with open({output!r} + "/summary.json", encoding="utf-8") as stream:
+        summary = json.load(stream)
+    print(json.dumps({{"code": codes[-1] if codes else None, "imports": imports, "spent": spent,
+                       "command": ended - marks[-1][1], "time_s": summary["solver"]["time_s"]}}),
+          flush=True)
+
+atexit.register(record)
+flexbvp.cli.command()  # as the flexbvp command: main, then the process's exit
 """
 
 #: The breakdown's rows: ``(label, how to get its seconds from one child's record)``.

@@ -533,11 +533,14 @@ def _end(code: int) -> None:
     flushed, by ``os._exit``: the interpreter's own teardown would then free, one by one, every
     object of the loaded libraries (SciPy, matplotlib), which the system takes back at once
     (benchmarks/results/process.md). Where that is not known to be safe, the interpreter ends
-    the process as usual: another thread still runs (it is waited for), or a stream cannot be
-    flushed (its reader has gone: the interpreter reports it and exits 120, as before).
+    the process as usual: another thread still runs (it is waited for), a profiler or tracer
+    watches (``python -m cProfile``, coverage: they write their findings after the command
+    returns), or a stream cannot be flushed (its reader has gone: the interpreter reports it
+    and exits 120, as before).
     """
     others = [t for t in threading.enumerate() if t is not threading.main_thread()]
-    if any(not thread.daemon for thread in others):
+    watched = sys.getprofile() is not None or sys.gettrace() is not None
+    if watched or any(not thread.daemon for thread in others):
         sys.exit(code)
     atexit._run_exitfuncs()  # what the interpreter's exit would run first
     try:
