@@ -3,9 +3,8 @@
 A check reads the file, builds the arm from its generated code (cached) and projects the start:
 NumPy only. SciPy's integrators, optimisers and sparse solvers, matplotlib and SymPy are the
 solve's, the figures' and a cold cache's (docs/problem-file.md, "What flexbvp check checks").
-``import flexbvp`` and ``flexbvp --version`` load not even NumPy. A solve of a problem without
-limits, on a path in t, by collocation loads no multiple shooting, no search with limits and no
-timing-law planning: those modules are imported where such a problem asks for them.
+``import flexbvp`` and ``flexbvp --version`` load not even NumPy. A solve by collocation loads
+no multiple shooting (imported where shooting is asked for).
 """
 
 from __future__ import annotations
@@ -38,19 +37,9 @@ NOT_FOR_A_CHECK = (
 
 #: what ``import flexbvp`` and ``flexbvp --version`` need none of
 NOT_FOR_THE_VERSION = ("numpy", "yaml", *NOT_FOR_A_CHECK)
-#: what a solve of problem 1 (no limits, a path in t, collocation) needs none of
-NOT_FOR_PROBLEM_1 = (
-    "flexbvp.solvers.shooting",
-    "flexbvp.search.limited",
-    "flexbvp.search.least_violation",
-    "flexbvp.search.limit_homotopy",
-    "flexbvp.search.direct_answer",
-    "flexbvp.direct_plan",
-    "flexbvp.search.timing_law",
-    "flexbvp.search.free_time",
-    "flexbvp.direct.free_time",
-    "flexbvp.solvers.smoothing",
-)
+#: what a solve of problem 1 by collocation (the default) needs none of: multiple shooting,
+#: the figures' modules with --no-plots
+NOT_FOR_PROBLEM_1 = ("flexbvp.solvers.shooting", "flexbvp.plots", "PIL")
 
 
 def _loaded_by(

@@ -26,9 +26,11 @@ from ..planner import Planning
 from ..solution import Solution
 from .automatic import LoadHomotopyPath
 from .homotopy import homotopy_solve
+from .limited import solve_with_limits
 from .loop import SEARCH_ORDER, resolved_options, search
 from .modes import ModesPath
 from .paths import Path
+from .timing_law import solve_on_path
 
 #: Every path of a solve, in the order they run.
 PATHS: tuple[Path, ...] = (*SEARCH_ORDER, ModesPath(), LoadHomotopyPath())
@@ -85,14 +87,10 @@ def solve(
     options = resolved_options(problem, options, method)
     if problem.task.path_parameter == "s":  # the timing law planned (flexbvp.search.timing_law)
         _refuse_on_path(problem, guess)
-        from .timing_law import solve_on_path  # here: only a path in s plans its timing law
-
         return solve_on_path(problem, options, sink, planning=planning)
     if problem.limits.any:  # the problem without them first (flexbvp.search.limited)
         if planning is not None and not isinstance(planning.ocp, LimitedProblem):
             raise ConfigError("planning: it was built without the problem's limits")
-        from .limited import solve_with_limits  # here: a problem without limits needs none of it
-
         return solve_with_limits(
             problem,
             options,
