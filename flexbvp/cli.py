@@ -541,12 +541,15 @@ def _end(code: int) -> None:
     (benchmarks/results/process.md). Where that is not known to be safe, the interpreter ends
     the process as usual: another thread still runs (it is waited for), a profiler or tracer
     watches (``python -m cProfile``, coverage: they write their findings after the command
-    returns), or a stream cannot be flushed (its reader has gone: the interpreter reports it
+    returns), a process pool was used (``multiprocessing`` loaded, as by a sweep: its
+    semaphores are unlinked, and its resource tracker told, only by their finalizers in that
+    teardown), or a stream cannot be flushed (its reader has gone: the interpreter reports it
     and exits 120, as before).
     """
     others = [t for t in threading.enumerate() if t is not threading.main_thread()]
     watched = sys.getprofile() is not None or sys.gettrace() is not None
-    if watched or any(not thread.daemon for thread in others):
+    pooled = "multiprocessing" in sys.modules
+    if watched or pooled or any(not thread.daemon for thread in others):
         sys.exit(code)
     atexit._run_exitfuncs()  # what the interpreter's exit would run first
     try:

@@ -130,3 +130,43 @@ def test_the_command_waits_for_a_thread_still_running(tmp_path):
     )
     assert done.returncode == 0, done.stderr
     assert "thread finished" in done.stdout
+
+
+
+
+def test_a_process_that_loaded_multiprocessing_is_ended_by_the_interpreters_teardown():
+    # multiprocessing's objects (a sweep's pool, its queues' semaphores) are wound up in the
+    # interpreter's teardown, after the exit handlers: a sweep driver stopped by Ctrl-C and
+    # ended by os._exit left its resource tracker reporting a leaked semaphore. Whether the
+    # teardown ran shows in a module global's finalizer, which only the teardown calls.
+    script = (
+        "import multiprocessing, sys\n"
+        "from flexbvp.cli import _end\n"
+        "class Seen:\n"
+        "    def __del__(self):\n"
+        "        sys.__stdout__.write('torn down\\n')\n"
+        "seen = Seen()\n"
+        "_end(3)\n"
+    )
+    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
+    done = subprocess.run(
+        [sys.executable, "-c", script],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=path),
+        timeout=60,
+        check=False,
+    )
+    assert done.returncode == 3, done.stderr
+    assert "torn down" in done.stdout, done.stderr
+    # and without multiprocessing the fast exit is taken (the teardown skipped)
+    done = subprocess.run(
+        [sys.executable, "-c", script.replace("import multiprocessing, sys", "import sys")],
+        capture_output=True,
+        text=True,
+        env=dict(os.environ, PYTHONPATH=path),
+        timeout=60,
+        check=False,
+    )
+    assert done.returncode == 3, done.stderr
+    assert "torn down" not in done.stdout
