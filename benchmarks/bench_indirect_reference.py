@@ -456,10 +456,10 @@ def _fmt_load(load) -> str:
 
 
 def report(result: dict, args, command: str) -> str:
-    from importlib import metadata
-
     import casadi
     import scipy
+
+    import flexbvp  # the version run: this tree's, whatever pip's metadata says
 
     s = result["summary"]
     yardstick = s["flexbvp"]["last"]["cost"]
@@ -487,7 +487,7 @@ def report(result: dict, args, command: str) -> str:
         "",
         f"Machine: {platform.platform()}, {os.cpu_count()} CPUs, shared; load average (1, 5, 15 "
         f"min) {_fmt_load(result['load_start'])} at the start, {_fmt_load(result['load_end'])} at "
-        f"the end. Python {platform.python_version()}, flexbvp {metadata.version('flexbvp')}, "
+        f"the end. Python {platform.python_version()}, flexbvp {flexbvp.__version__}, "
         f"casadi {casadi.__version__}, numpy {np.__version__}, scipy {scipy.__version__}.",
         "",
         "| method | wall (median) | min to max | processor (median) | cost ∫F dt "
