@@ -26,6 +26,11 @@ def _run_module(arguments: list[str]) -> subprocess.CompletedProcess:
         f"sys.argv = ['flexbvp', *{arguments!r}]\n"
         "runpy.run_module('flexbvp', run_name='__main__', alter_sys=True)\n"
     )
+    return _run_script(script)
+
+
+def _run_script(script: str) -> subprocess.CompletedProcess:
+    """``python -c SCRIPT`` with this tree's flexbvp first on the path."""
     path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
     return subprocess.run(
         [sys.executable, "-c", script],
@@ -91,15 +96,7 @@ def test_the_command_ends_without_the_interpreters_teardown(tmp_path):
         "from flexbvp.cli import command\n"
         "command()\n"
     )
-    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
-    done = subprocess.run(
-        [sys.executable, "-c", script],
-        capture_output=True,
-        text=True,
-        env=dict(os.environ, PYTHONPATH=path),
-        timeout=120,
-        check=False,
-    )
+    done = _run_script(script)
     assert done.returncode == 0, done.stderr
     assert "valid (paper-deflection" in done.stdout
     assert "exit handler ran" in done.stdout
@@ -119,19 +116,9 @@ def test_the_command_waits_for_a_thread_still_running(tmp_path):
         "from flexbvp.cli import command\n"
         "command()\n"
     )
-    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
-    done = subprocess.run(
-        [sys.executable, "-c", script],
-        capture_output=True,
-        text=True,
-        env=dict(os.environ, PYTHONPATH=path),
-        timeout=120,
-        check=False,
-    )
+    done = _run_script(script)
     assert done.returncode == 0, done.stderr
     assert "thread finished" in done.stdout
-
-
 
 
 def test_a_process_that_loaded_multiprocessing_is_ended_by_the_interpreters_teardown():
@@ -148,25 +135,10 @@ def test_a_process_that_loaded_multiprocessing_is_ended_by_the_interpreters_tear
         "seen = Seen()\n"
         "_end(3)\n"
     )
-    path = os.pathsep.join(p for p in (str(ROOT), os.environ.get("PYTHONPATH", "")) if p)
-    done = subprocess.run(
-        [sys.executable, "-c", script],
-        capture_output=True,
-        text=True,
-        env=dict(os.environ, PYTHONPATH=path),
-        timeout=60,
-        check=False,
-    )
+    done = _run_script(script)
     assert done.returncode == 3, done.stderr
     assert "torn down" in done.stdout, done.stderr
     # and without multiprocessing the fast exit is taken (the teardown skipped)
-    done = subprocess.run(
-        [sys.executable, "-c", script.replace("import multiprocessing, sys", "import sys")],
-        capture_output=True,
-        text=True,
-        env=dict(os.environ, PYTHONPATH=path),
-        timeout=60,
-        check=False,
-    )
+    done = _run_script(script.replace("import multiprocessing, sys", "import sys"))
     assert done.returncode == 3, done.stderr
     assert "torn down" not in done.stdout
