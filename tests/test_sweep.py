@@ -8,6 +8,7 @@ runs further the longer it lasts, and the joints must move further with it.
 from __future__ import annotations
 
 import csv
+import multiprocessing.connection
 import os
 import signal
 from pathlib import Path
@@ -379,19 +380,46 @@ def test_the_starting_configuration_sweep_reaches_the_independent_optima(tmp_pat
     assert costs == pytest.approx([0.002317001, 0.00188316, 0.002653539], rel=4e-6)
 
 
-def test_an_interrupted_local_pool_kills_a_worker_deaf_to_sigterm_and_says_all_are_gone():
+def test_an_interrupted_local_pool_kills_a_worker_deaf_to_sigterm_and_says_all_are_gone(tmp_path):
     """A worker in a long call into compiled code does not see SIGTERM (here: SIGTERM blocked,
     as such a call defers its handler); the driver kills it after the grace and may then remove
     the staging folders itself, because no worker of its own is left to write one."""
     import time
 
+    from worker_tasks import sleep_deaf_to_sigterm
+
     from flexbvp.sweep.run import ORPHAN_GRACE_S, _LocalPool
 
     pool = _LocalPool(1)
-    pool.executor.submit(signal.pthread_sigmask, signal.SIG_BLOCK, {signal.SIGTERM}).result(60)
-    pool.executor.submit(time.sleep, 60)
+    ready = tmp_path / "sleeping"
+    pool.executor.submit(sleep_deaf_to_sigterm, str(ready), 60)
+    started = time.monotonic()
+    while not ready.exists():  # the worker is in its deaf call from here on
+        assert time.monotonic() - started < 60, "the pool worker never began its call"
+        time.sleep(0.01)
     processes = list(pool.executor._processes.values())
     began = time.monotonic()
     assert pool.close(interrupted=True) is True
-    assert time.monotonic() - began < 3 * ORPHAN_GRACE_S
-    assert processes and not any(process.is_alive() for process in processes)
+    # the grace was waited (SIGTERM did not end it), then the kill did
+    assert ORPHAN_GRACE_S <= time.monotonic() - began < 3 * ORPHAN_GRACE_S
+    # by their sentinels, readable once each has exited (is_alive() can race the pool's own thread
+    # reaping the same processes)
+    ended = multiprocessing.connection.wait([process.sentinel for process in processes], 0)
+    assert processes and len(ended) == len(processes)
+
+
+def test_an_interrupted_local_pool_says_its_workers_ended_though_the_pool_reaps_them_too():
+    """Workers that end at SIGTERM at once: the pool's own thread reaps them too (it sees a
+    broken pool), and close() must still know every one has ended. Judged by is_alive() it said
+    "not all ended" in 12 of 40 tries (the other thread's wait took the exit status first)."""
+    import time
+
+    from flexbvp.sweep.run import _LocalPool
+
+    for _ in range(30):
+        pool = _LocalPool(2)
+        futures = [pool.executor.submit(time.sleep, 30) for _ in range(2)]
+        while not all(future.running() for future in futures):
+            time.sleep(0.01)
+        assert len(pool.executor._processes) == 2
+        assert pool.close(interrupted=True) is True

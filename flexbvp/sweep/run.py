@@ -279,12 +279,26 @@ class _LocalPool:
             process.terminate()
         deadline = time.monotonic() + ORPHAN_GRACE_S
         for process in processes:
-            process.join(max(0.0, deadline - time.monotonic()))
-            if process.is_alive():
+            if not _has_ended(process, max(0.0, deadline - time.monotonic())):
                 process.kill()
-                process.join(ORPHAN_GRACE_S)
+                _has_ended(process, ORPHAN_GRACE_S)
         self.executor.shutdown(wait=False, cancel_futures=True)
-        return not any(process.is_alive() for process in processes)
+        return all(_has_ended(process) for process in processes)
+
+
+def _has_ended(process: multiprocessing.Process, timeout: float = 0.0) -> bool:
+    """Whether ``process`` has exited, waiting up to ``timeout`` seconds.
+
+    Its sentinel, not ``is_alive()``, says so: the pool's own thread reaps a broken pool's
+    processes concurrently, and ``is_alive()`` reports "alive" when the other thread's wait took
+    the exit status first and has not yet recorded it. The sentinel is readable from the moment
+    the process has exited, whoever reaps it.
+    """
+    try:
+        sentinel = process.sentinel
+    except ValueError:  # closed, which only an ended process can be
+        return True
+    return bool(multiprocessing.connection.wait([sentinel], timeout))
 
 
 #: Seconds a pool worker whose driver died gives the point in hand to clean up before it exits.
