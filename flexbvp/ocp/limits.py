@@ -55,7 +55,7 @@ from ..solvers.constraints import (
     log_barrier,
 )
 from .generated_code import limits_module
-from .problem import OptimalControlProblem, _generated, _points_first
+from .problem import OptimalControlProblem, _generated, _points_first, reduced_system
 
 #: The kinds whose limit acts on the control law (at a given state).
 CONTROL_KINDS = ("torque", "acceleration")
@@ -98,6 +98,48 @@ def _refined_solve(
         residual = (b - a @ x).astype(float)
         x = x + inverse @ residual
     return x
+
+
+def _affine_accelerations(
+    layout, e_z: np.ndarray, e_u: np.ndarray, offset: np.ndarray, refine_from=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """``qdd(u) = P u + p0`` at each point of the reduced system ``E qdd + offset = 0``
+    (points first): ``P`` (m, nq, nu) has the identity in the controls' columns and ``-E_z^-1
+    E_u`` in the dependent ones, ``p0`` (m, nq) zero and ``-E_z^-1 offset``, in the system's
+    dtype. Solved by LAPACK in double; given ``refine_from``, the double ``(P, p0)`` at the
+    same points, in long double by refinement from them (:func:`_refined_solve`, one inverse
+    of ``E_z`` for both)."""
+    zc, uc = layout.z_columns, layout.u_columns
+    if refine_from is None:
+        slope = np.linalg.solve(e_z, e_u)
+        rest = np.linalg.solve(e_z, offset[..., None])[..., 0]
+    else:
+        P_double, p0_double = refine_from
+        inverse = np.linalg.inv(e_z.astype(float))
+        slope = _refined_solve(e_z, e_u, -P_double[:, zc], inverse)
+        rest = _refined_solve(e_z, offset[..., None], -p0_double[:, zc, None], inverse)[..., 0]
+    m = e_z.shape[0]
+    P = np.zeros((m, layout.nq, uc.size), dtype=slope.dtype)
+    P[:, uc, np.arange(uc.size)] = 1.0
+    P[:, zc] = -slope
+    p0 = np.zeros((m, layout.nq), dtype=rest.dtype)
+    p0[:, zc] = -rest
+    return P, p0
+
+
+def _torque_form(
+    layout, mass: np.ndarray, forcing: np.ndarray, joints, P: np.ndarray, p0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The torques of ``joints``, ``tau = M_1 qdd + d_1``, affine in the control by ``qdd =
+    P u + p0``: ``M_1`` (m, T, nq), ``A = M_1 P`` (m, T, nu) and ``c = M_1 p0 + d_1`` (m, T),
+    points first, from the arm's ``M`` (arm_nq, arm_nq, m) and ``d`` (arm_nq, m), points last
+    as generated, in their dtype. ``M_1``'s column of ``s_ddot`` (a path in s) is zero: the
+    path coordinate moves no torque itself."""
+    M1 = np.zeros((P.shape[0], len(joints), layout.nq), dtype=mass.dtype)
+    M1[:, :, : layout.arm_nq] = _points_first(mass)[:, joints, :]
+    A = M1 @ P
+    c = np.einsum("mtq,mq->mt", M1, p0) + _points_first(forcing)[:, joints]
+    return M1, A, c
 
 
 @dataclass(frozen=True, eq=False)  # one item is one limit: compared and hashed by identity
@@ -307,7 +349,7 @@ class LimitedProblem(OptimalControlProblem):
     # the control law ------------------------------------------------------------------------
     def _law(self, t: np.ndarray, y: np.ndarray, R_scale: float) -> _Law:
         lay = self.layout
-        N, n, nq = lay.N, lay.n, lay.nq
+        N, n = lay.N, lay.n
         x, lam = y[:N], y[N:]
         E, e_z, e_u, offset, jets = self._system_and_jets(t, x)
         self._check_regular(t, e_z, x)
@@ -317,25 +359,16 @@ class LimitedProblem(OptimalControlProblem):
         e_z_t = np.swapaxes(e_z, 1, 2)
         mu0 = np.linalg.solve(e_z_t, lam_vel[:, zc][..., None])[..., 0]
         g = lam_vel[:, uc] - np.einsum("mku,mk->mu", e_u, mu0)
-        # qdd(u) = P u + p0 at this state
         nu_count = uc.size
-        P = np.zeros((m, nq, nu_count))
-        P[:, uc, np.arange(nu_count)] = 1.0
-        P[:, zc] = -np.linalg.solve(e_z, e_u)
-        p0 = np.zeros((m, nq))
-        p0[:, zc] = -np.linalg.solve(e_z, offset[..., None])[..., 0]
+        P, p0 = _affine_accelerations(lay, e_z, e_u, offset)  # qdd(u) = P u + p0 here
         R = R_scale * self.R
         items = self.control_items
         torques = [item for item in items if item.kind == "torque"]
         joints = [item.index for item in torques]
         M1 = None
         if torques:
-            q, qd = self.split(x)
-            mass, forcing = self.arm.dynamics(q, qd)
-            M1 = np.zeros((m, len(joints), nq))  # (m, T, nq); s_ddot moves no torque itself
-            M1[:, :, : lay.arm_nq] = _points_first(mass)[:, joints, :]
-            A = M1 @ P  # (m, T, nu)
-            tau0 = np.einsum("mtq,mq->mt", M1, p0) + _points_first(forcing)[:, joints]
+            mass, forcing = self.arm.dynamics(*self.split(x))
+            M1, A, tau0 = _torque_form(lay, mass, forcing, joints, P, p0)
         lower = np.array([item.lower for item in items])
         upper = np.array([item.upper for item in items])
         sizes = np.array([item.size for item in items])
@@ -411,54 +444,50 @@ class LimitedProblem(OptimalControlProblem):
         point of ``x`` (the double ``P``, ``p0`` of the law, a first guess), ``t`` the times
         and ``jets`` the path's (on a path in s) of all points.
 
-        Where a torque limit binds, ``c`` is a small difference of large terms (on problem 1's
-        elbow 15 N m and more against a bound of 0.25 N m) and the barrier's gap ``bound - A u
-        - c`` is smaller still (``~ eps``): the multiplier ``nu = w / gap`` carries ``c``'s
-        round-off amplified by ``nu^2 / w``, which grows like ``1 / eps`` (docs/solver.md,
-        "The elbow's torque"). So ``A`` and ``c`` are formed in long double: the arm's terms
-        by the generated ``extended_dynamics`` and ``extended_kinematics_<tip>``, the reduced
-        system assembled from them as ``flexbvp.ocp.conditions`` does, and its solves refined
-        in long double (:func:`_refined_solve`). Rounded to double, ``c`` keeps only its own
-        representation error, and every gap is formed from it without further cancellation
-        (by the laws)."""
+        Where a torque limit binds, ``c`` is a small difference of torque terms much larger
+        than the bound, and the barrier's gap ``bound - A u - c`` is smaller still (``~ eps``):
+        the multiplier ``nu = w / gap`` carries ``c``'s round-off amplified by ``nu^2 / w``,
+        which grows like ``1 / eps`` (docs/solver.md, "The elbow's torque", where it is
+        measured). So ``A`` and ``c`` are formed in long double: the reduced system by
+        :meth:`_extended_system`, its solves refined in long double (:func:`_refined_solve`),
+        the torques by the law's own formation (:func:`_affine_accelerations`,
+        :func:`_torque_form`). Rounded to double, ``c`` keeps only its own representation
+        error, and every gap is formed from it without further cancellation (by the laws)."""
         lay = self.layout
-        n, arm_nq, m = lay.n, lay.arm_nq, points.size
+        mass, forcing, E, offset = self._extended_system(t, x, jets, points)
+        P, p0 = _affine_accelerations(
+            lay, E[:, :, lay.z_columns], E[:, :, lay.u_columns], offset, (P[points], p0[points])
+        )
+        _, A, c = _torque_form(lay, mass, forcing, joints, P, p0)
+        return A.astype(float), c.astype(float)
+
+    def _extended_system(self, t, x, jets, points):
+        """The arm's ``M`` (arm_nq, arm_nq, p) and ``d`` (arm_nq, p), points last, and the
+        reduced system's ``E`` (p, K, nq) and ``offset`` (p, K), points first, at the states
+        ``x[:, points]``, all in long double: the arm's rows of ``E qdd + e`` taken from the
+        generated ``extended_dynamics`` and ``extended_kinematics_<tip>`` as the generated
+        ``constraint`` takes them from the arm (``flexbvp.ocp.conditions``: the task's rows of
+        the tip's Jacobian and ``Jdot qd``, then the elastic rows of ``M`` and ``d``), the
+        task's terms joined by :func:`flexbvp.ocp.problem.reduced_system`, as in double. ``t``
+        and ``jets`` (a path in s) are those of every point of ``x``."""
+        lay = self.layout
         every = x.shape[1]
-        x, P, p0 = x[:, points], P[points], p0[points]
+        x = x[:, points]
         q, qd = self.split(x)
         module, params = self.torque_module, self.arm.params
         mass, forcing = _generated(module.extended_dynamics, q, qd, params)
         kinematics = getattr(module, f"extended_kinematics_{self.module.TIP_POINT}")
         jacobian, jdot_qd = _generated(kinematics, q, qd, params)
         rows = [_TIP_ROWS[c] for c in self.module.TASK_COORDINATES]
-        k = len(rows)
-        # E qdd + e = [Xdd; 0] (flexbvp.ocp.conditions), the points first
-        E = np.zeros((m, lay.constraints, lay.nq), dtype=np.longdouble)
-        E[:, :k, :arm_nq] = _points_first(jacobian[rows])
-        E[:, k:, :arm_nq] = _points_first(mass[n:])
-        offset = np.empty((m, lay.constraints), dtype=np.longdouble)
-        offset[:, :k] = _points_first(jdot_qd[rows])
-        offset[:, k:] = _points_first(forcing[n:])
-        if lay.timing:  # the path's terms as in OptimalControlProblem._timing_system
-            s_dot = x[lay.path_index + 1]
-            E[:, :k, arm_nq] = -_points_first(jets[1][:, points])
-            offset[:, :k] -= _points_first(jets[2][:, points] * s_dot**2)
+        E_arm = np.concatenate([jacobian[rows], mass[lay.n :]])
+        e_arm = np.concatenate([jdot_qd[rows], forcing[lay.n :]])
+        if lay.timing:
+            path = (jets[1][:, points], jets[2][:, points], x[lay.path_index + 1])
+            E, offset = reduced_system(lay, E_arm, e_arm, path=path)
         else:  # X''(t) of every point (remembered per mesh), then the points'
-            xdd = self._tip_acceleration(t)
-            offset[:, :k] -= _points_first(np.broadcast_to(xdd, (k, every))[:, points])
-        zc, uc = lay.z_columns, lay.u_columns
-        P_ld = np.zeros(P.shape, dtype=np.longdouble)
-        P_ld[:, uc, np.arange(uc.size)] = 1.0
-        E_z = E[:, :, zc]
-        inverse = np.linalg.inv(E_z.astype(float))
-        P_ld[:, zc] = -_refined_solve(E_z, E[:, :, uc], -P[:, zc], inverse)
-        p0_ld = np.zeros(p0.shape, dtype=np.longdouble)
-        p0_ld[:, zc] = -_refined_solve(E_z, offset[..., None], -p0[:, zc, None], inverse)[..., 0]
-        M1 = np.zeros((m, len(joints), lay.nq), dtype=np.longdouble)  # s_ddot moves no torque
-        M1[:, :, :arm_nq] = _points_first(mass)[:, joints, :]
-        A = M1 @ P_ld
-        tau0 = np.einsum("mtq,mq->mt", M1, p0_ld) + _points_first(forcing)[:, joints]
-        return A.astype(float), tau0.astype(float)
+            xdd = np.broadcast_to(self._tip_acceleration(t), (lay.task_rows, every))
+            E, offset = reduced_system(lay, E_arm, e_arm, tip_acceleration=xdd[:, points])
+        return mass, forcing, _points_first(E), _points_first(offset)
 
     def control(self, t: np.ndarray, y: np.ndarray, R_scale: float = 1.0) -> np.ndarray:
         if not self.control_items:

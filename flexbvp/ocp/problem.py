@@ -159,6 +159,11 @@ class Layout:
     timing: bool = False  # the path coordinate s is a state (a tip path in s)
 
     @property
+    def task_rows(self) -> int:
+        """``s``: the task's rows of ``E``, before the elastic ones."""
+        return self.constraints - self.r
+
+    @property
     def arm_nq(self) -> int:
         """The arm's coordinates ``[theta, Phi]``: what the generated code takes."""
         return self.n + self.r
@@ -241,6 +246,45 @@ class Layout:
     def state_parts(self, x: np.ndarray) -> dict[str, np.ndarray]:
         """``x`` (or ``lambda``) of shape ``(N, ...)`` split into its four named blocks."""
         return {name: x[block] for name, block in self.state_blocks.items()}
+
+
+def reduced_system(
+    layout: Layout,
+    arm_matrix: np.ndarray,
+    arm_offset: np.ndarray,
+    *,
+    tip_acceleration: np.ndarray | None = None,
+    path: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``E`` and ``offset`` of the reduced system ``E qdd + offset = 0`` (eqs. (2), (9)), with
+    the point axes last, in the dtype of the arm's terms.
+
+    ``arm_matrix`` (K, arm_nq, ...) and ``arm_offset`` (K, ...) are the arm's rows ``[J_task;
+    M_21 M_22]`` and ``[Jdot qd; d_2]`` (``flexbvp.ocp.conditions``): the generated
+    ``constraint`` in double, or their long-double twins assembled from the generated
+    ``extended_dynamics`` and ``extended_kinematics_<tip>`` (``flexbvp.ocp.limits``). This is
+    the one place where the task's terms join them, so both precisions solve the same system:
+
+    - on a path in t, ``tip_acceleration`` ``X''(t)`` (s, ...) or what broadcasts to it:
+      ``offset = e - [X''(t); 0]`` and ``E`` the arm's own array;
+    - on a path in s, ``path = (X'(s), X''(s), s_dot)``: the task rows read ``J qdd + Jdot qd
+      - X'(s) s_ddot - X''(s) s_dot^2 = 0``, so ``E`` gains the column ``[-X'(s); 0]`` of the
+      control ``s_ddot`` and ``offset = e - [X''(s) s_dot^2; 0]``.
+
+    The trailing axes are any (one point's arrays have none), and the path's terms are formed
+    in their own (double) precision before they join the arm's.
+    """
+    k = layout.task_rows
+    offset = arm_offset.copy()
+    if path is None:
+        offset[:k] -= tip_acceleration  # broadcast over the points (one time for many states)
+        return arm_matrix, offset
+    slope, curvature, s_dot = path
+    E = np.zeros((layout.constraints, layout.nq, *arm_matrix.shape[2:]), dtype=arm_matrix.dtype)
+    E[:, : layout.arm_nq] = arm_matrix
+    E[:k, layout.arm_nq] = -slope
+    offset[:k] -= curvature * s_dot**2
+    return E, offset
 
 
 #: How many meshes' path accelerations ``OptimalControlProblem`` remembers (all forgotten
@@ -361,14 +405,12 @@ class OptimalControlProblem:
         return system
 
     def _computed_system(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, ...]:
+        lay = self.layout
         q, qd = self.split(x)
         E, e = _generated(self.module.constraint, q, qd, self.arm.params)
-        xdd = self._tip_acceleration(t)
-        e = e.copy()
-        e[: self.num_task] -= xdd  # broadcast over the points (one time for many states)
+        E, offset = reduced_system(lay, E, e, tip_acceleration=self._tip_acceleration(t))
         E = _points_first(E)
-        lay = self.layout
-        return E, E[:, :, lay.z_columns], E[:, :, lay.u_columns], _points_first(e)
+        return E, E[:, :, lay.z_columns], E[:, :, lay.u_columns], _points_first(offset)
 
     def _tip_acceleration(self, t) -> np.ndarray:
         """``X''(t)``, shape (s, m), remembered for the last few meshes: a collocation solve
@@ -387,22 +429,17 @@ class OptimalControlProblem:
         return xdd
 
     def _timing_system(self, x: np.ndarray) -> tuple[np.ndarray, ...]:
-        """:meth:`_system_and_jets` on a path in s: the task rows read ``J qdd + Jdot qd -
-        X'(s) s_ddot - X''(s) s_dot^2 = 0``, so ``E`` gains the column ``[-X'(s); 0]`` (of the
-        control ``s_ddot``) and ``e`` the term ``-[X''(s) s_dot^2; 0]``; nothing depends on t."""
+        """:meth:`_system_and_jets` on a path in s: the path's column ``[-X'(s); 0]`` and term
+        ``-[X''(s) s_dot^2; 0]`` join the arm's system (:func:`reduced_system`); nothing
+        depends on t."""
         lay = self.layout
         q, qd = self.split(x)
-        E_arm, e = _generated(self.module.constraint, q, qd, self.arm.params)
+        E, e = _generated(self.module.constraint, q, qd, self.arm.params)
         s, s_dot = x[lay.path_index], x[lay.path_index + 1]
         jets = tuple(np.asarray(a, dtype=float) for a in self.path_jets(s, order=4))
-        k = self.num_task
-        E = np.zeros((lay.constraints, lay.nq, x.shape[1]))
-        E[:, : lay.arm_nq] = E_arm
-        E[:k, lay.arm_nq] = -jets[1]
-        e = np.array(e, dtype=float)
-        e[:k] -= jets[2] * s_dot**2
+        E, offset = reduced_system(lay, E, e, path=(jets[1], jets[2], s_dot))
         E = _points_first(E)
-        return E, E[:, :, lay.z_columns], E[:, :, lay.u_columns], _points_first(e), jets
+        return E, E[:, :, lay.z_columns], E[:, :, lay.u_columns], _points_first(offset), jets
 
     def _gradient(self, x, qdd, mu, jets) -> np.ndarray:
         """``G = d/dx [mu^T (E qdd + e)]`` at fixed ``qdd, mu`` (points last); on a path in s
@@ -540,9 +577,8 @@ class OptimalControlProblem:
         lay = self.layout
         q, qd = x[lay.position_index, 0], x[lay.velocity_index, 0]
         E, e = self.module.constraint(q, qd, self.arm.params)
-        E = np.asarray(E)
-        offset = np.array(e, dtype=float)
-        offset[: self.num_task] -= self.tip_jets(np.atleast_1d(np.asarray(t, dtype=float)))[2][:, 0]
+        xdd = self.tip_jets(np.atleast_1d(np.asarray(t, dtype=float)))[2][:, 0]
+        E, offset = reduced_system(lay, E, e, tip_acceleration=xdd)
         e_z, e_u = E[:, lay.z_columns], E[:, lay.u_columns]
         with np.errstate(invalid="ignore", over="ignore"):
             determinant = abs(np.linalg.det(e_z))
