@@ -110,20 +110,22 @@ def _affine_accelerations(
     same points, in long double by refinement from them (:func:`_refined_solve`, one inverse
     of ``E_z`` for both)."""
     zc, uc = layout.z_columns, layout.u_columns
+    # the dependent accelerations z = -(E_z^-1 E_u) u - E_z^-1 offset
     if refine_from is None:
-        slope = np.linalg.solve(e_z, e_u)
-        rest = np.linalg.solve(e_z, offset[..., None])[..., 0]
+        z_slope = np.linalg.solve(e_z, e_u)
+        z_offset = np.linalg.solve(e_z, offset[..., None])[..., 0]
     else:
         P_double, p0_double = refine_from
         inverse = np.linalg.inv(e_z.astype(float))
-        slope = _refined_solve(e_z, e_u, -P_double[:, zc], inverse)
-        rest = _refined_solve(e_z, offset[..., None], -p0_double[:, zc, None], inverse)[..., 0]
+        z_slope = _refined_solve(e_z, e_u, -P_double[:, zc], inverse)
+        z_offset = _refined_solve(e_z, offset[..., None], -p0_double[:, zc, None], inverse)
+        z_offset = z_offset[..., 0]
     m = e_z.shape[0]
-    P = np.zeros((m, layout.nq, uc.size), dtype=slope.dtype)
+    P = np.zeros((m, layout.nq, uc.size), dtype=z_slope.dtype)
     P[:, uc, np.arange(uc.size)] = 1.0
-    P[:, zc] = -slope
-    p0 = np.zeros((m, layout.nq), dtype=rest.dtype)
-    p0[:, zc] = -rest
+    P[:, zc] = -z_slope
+    p0 = np.zeros((m, layout.nq), dtype=z_offset.dtype)
+    p0[:, zc] = -z_offset
     return P, p0
 
 

@@ -158,9 +158,10 @@ class Layout:
     constraints: int  # K = s + r
     timing: bool = False  # the path coordinate s is a state (a tip path in s)
 
-    @property
+    @functools.cached_property
     def task_rows(self) -> int:
-        """``s``: the task's rows of ``E``, before the elastic ones."""
+        """``s``: the task's rows of ``E``, before the elastic ones (cached: every assembly of
+        the reduced system asks for it)."""
         return self.constraints - self.r
 
     @property
@@ -279,11 +280,11 @@ def reduced_system(
     if path is None:
         offset[:k] -= tip_acceleration  # broadcast over the points (one time for many states)
         return arm_matrix, offset
-    slope, curvature, s_dot = path
+    X1, X2, s_dot = path
     E = np.zeros((layout.constraints, layout.nq, *arm_matrix.shape[2:]), dtype=arm_matrix.dtype)
     E[:, : layout.arm_nq] = arm_matrix
-    E[:k, layout.arm_nq] = -slope
-    offset[:k] -= curvature * s_dot**2
+    E[:k, layout.arm_nq] = -X1
+    offset[:k] -= X2 * s_dot**2
     return E, offset
 
 
