@@ -3,6 +3,9 @@
     python benchmarks/bench_joint2_limits.py [--bounds 0.5,0.3,0.25,0.2] [--against COMMIT]
                                              [--timeout 600] [--out FILE]
                                              [--polish-scale round-off|auto]
+    python benchmarks/bench_joint2_limits.py --direct-plans 0.25,0.2 [--intervals 200]
+                                             [--out FILE]
+    python benchmarks/bench_joint2_limits.py --walk-stall 0.2 [--out FILE]
 
 Problem 1 (``paper-deflection``) with ``limits.torque: [null, B]`` (``|tau_2| <= B`` N m; the
 unconstrained optimum peaks at 0.926 N m on joint 2, the feasible edge lies near 0.18 N m,
@@ -22,6 +25,15 @@ solves per phase.
 ``--polish-scale auto``: the smoothing's polish tests the residual with the auto scale alone,
 not raised by ``flexbvp.solvers.smoothing.round_off_scale`` (whether a case needs it).
 
+``--direct-plans``: no indirect solve; the direct plans at each bound instead, each simulated
+with its own control (:func:`direct_plans`): whether a plan that keeps the bound at its
+collocation points keeps it along the motion its control drives.
+
+``--walk-stall B``: the search's walk in the limits alone (at ``eps = 1e-2``, from the
+unconstrained optimum, as :func:`flexbvp.solve` runs it where the direct start fails), and on
+the plan it stopped at, the control law at that plan's states at its own bound and at tighter
+ones (:func:`walk_stall`): where the limited torque's coefficient in the control crosses zero.
+
 Written to ``benchmarks/results/joint2_limits.md`` by default (``--out``).
 """
 
@@ -37,6 +49,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 RESULTS = ROOT / "benchmarks" / "results" / "joint2_limits.md"
@@ -136,6 +150,171 @@ def row(
     )
 
 
+def simulated_peak(ocp, nodes, control, x0) -> tuple[float, float, np.ndarray]:
+    """The motion ``control(t)`` drives from ``x0`` (DOP853, tolerances 1e-10, steps of at most
+    an eighth of the shortest interval): its largest ``|tau_2|`` on 40001 samples, where, and
+    its states at ``nodes``."""
+    from scipy.integrate import solve_ivp
+
+    def rate(t, x):
+        return ocp.state_derivative(np.atleast_1d(t), x[:, None], control(t)[:, None])[:, 0]
+
+    motion = solve_ivp(
+        rate,
+        (nodes[0], nodes[-1]),
+        x0,
+        method="DOP853",
+        rtol=1e-10,
+        atol=1e-12,
+        dense_output=True,
+        max_step=float(np.min(np.diff(nodes))) / 8,
+    )
+    t = np.linspace(nodes[0], nodes[-1], 40001)
+    x = motion.sol(t)
+    u = np.column_stack([control(s) for s in t])
+    lay = ocp.layout
+    qdd = ocp.accelerations(t, x, u)
+    tau = ocp.arm.torques(x[lay.position_index], x[lay.velocity_index], qdd)[1]
+    k = int(np.argmax(np.abs(tau)))
+    return float(abs(tau[k])), float(t[k]), motion.sol(nodes)
+
+
+def direct_plans(bounds: list[float], intervals: int) -> list[str]:
+    """Rows of the direct plans at each bound, each simulated with its own control:
+
+    - flexbvp's direct method (the trapezoid on ``intervals`` uniform intervals, the interior
+      point) by a continuation in the bound: from the unconstrained optimum at 0.25 N m, then
+      by factors of at most 1.08 down to the bound, each solve from the last plan; its control
+      linear between the nodes (the transcription's own interpolant);
+    - CasADi + IPOPT (``benchmarks/direct_casadi.py``, the ``bench`` extra; Hermite-Simpson on
+      ``intervals`` graded intervals, the bound at every node and midpoint) from its
+      unconstrained optimum; its control the quadratic through each interval's node, midpoint
+      and node (Hermite-Simpson's).
+
+    Per plan: the cost, the largest ``|u|``, ``|tau_2|`` at its collocation points, the largest
+    ``|tau_2|`` along the simulated motion (where), and how far that motion's states are from the
+    plan's at the nodes."""
+    import dataclasses
+
+    from flexbvp import load_example, solve
+    from flexbvp.config.schema import Limits
+    from flexbvp.direct import solve_direct, uniform_mesh
+    from flexbvp.planner import build
+
+    example = load_example("paper-deflection")
+    free = solve(example)
+    rows = []
+    for bound in bounds:
+        ocp = build(dataclasses.replace(example, limits=Limits(torque=(None, bound)))).ocp
+        item = ocp.items[0]
+        t = uniform_mesh(ocp.t_final, intervals)
+        x, u = free.y(t)[: ocp.layout.N], free.evaluate(t)["u"]
+        chain = [bound]  # from 0.25 N m (where the direct start converges) down to the bound
+        while chain[0] < 0.25:
+            chain.insert(0, min(chain[0] * 1.08, 0.25))
+        for value in chain:
+            at = dataclasses.replace(item, lower=-value, upper=value, size=value)
+            plan = solve_direct(ocp, t, x, u, limits=(at,))
+            if not plan.success:
+                break
+            x, u = plan.x, plan.u
+        at_points = _torque_2(ocp, t, plan.x, plan.u)
+        peak, where, states = simulated_peak(
+            ocp,
+            t,
+            lambda s, t=t, u=plan.u: np.array([np.interp(s, t, row) for row in u]),
+            plan.x[:, 0],
+        )
+        rows.append(
+            _plan_row(
+                bound,
+                f"flexbvp, trapezoid, {intervals} uniform",
+                plan.message,
+                plan.cost,
+                plan.u,
+                at_points,
+                peak,
+                where,
+                np.max(np.abs(states - plan.x)),
+            )
+        )
+        rows.append(_casadi_plan_row(example, ocp, bound, intervals))
+        print(rows[-2], rows[-1], sep="\n", flush=True)
+    return rows
+
+
+def _torque_2(ocp, t, x, u) -> float:
+    lay = ocp.layout
+    qdd = ocp.accelerations(t, x, u)
+    return float(
+        np.max(np.abs(ocp.arm.torques(x[lay.position_index], x[lay.velocity_index], qdd)[1]))
+    )
+
+
+def _plan_row(bound, method, status, cost, u, at_points, peak, where, off) -> str:
+    return (
+        f"| {bound:g} | {method} | {status} | {cost:.6g} | {np.max(np.abs(u)):.4g} | "
+        f"{at_points:.6g} | {peak:.4g} (t = {where:.4f} s) | {off:.2g} |"
+    )
+
+
+def _casadi_plan_row(example, ocp, bound: float, intervals: int) -> str:
+    import dataclasses
+
+    try:
+        import casadi as ca
+    except ImportError:
+        return f"| {bound:g} | CasADi | not installed (the bench extra) |  |  |  |  |  |"
+    sys.path.insert(0, str(ROOT / "benchmarks"))
+    from direct_casadi import ChainArm, DirectProblem
+
+    from flexbvp.config.schema import Limits
+
+    arm = ChainArm(ca, example)
+    free = DirectProblem(ca, arm, example, intervals, full_model=True)
+    free.solve()
+    start = [free.opti.debug.value(v) for v in free.vars]
+    limited = DirectProblem(
+        ca, arm, dataclasses.replace(example, limits=Limits(torque=(None, bound))), intervals
+    )
+    for variable, value in zip(limited.vars, start, strict=True):
+        limited.opti.set_initial(variable, value)
+    plan = limited.solve()
+    nodes = plan["t"]
+    mid = np.atleast_2d(np.array(limited.opti.debug.value(limited.vars[5])))[0]
+    ends = plan["u"][0]
+
+    def control(s):  # Hermite-Simpson's control: quadratic through node, midpoint, node
+        k = int(np.clip(np.searchsorted(nodes, s, side="right") - 1, 0, nodes.size - 2))
+        xi = (s - nodes[k]) / (nodes[k + 1] - nodes[k])
+        return np.array(
+            [
+                ends[k] * (1 - xi) * (1 - 2 * xi)
+                + mid[k] * 4 * xi * (1 - xi)
+                + ends[k + 1] * xi * (2 * xi - 1)
+            ]
+        )
+
+    x0 = np.concatenate(
+        [plan["theta"][:, 0], plan["theta_dot"][:, 0], plan["phi"][:, 0], plan["phi_dot"][:, 0]]
+    )
+    peak, where, states = simulated_peak(ocp, nodes, control, x0)
+    lay = ocp.layout
+    off = np.max(np.abs(states[lay.position_index][: plan["theta"].shape[0]] - plan["theta"]))
+    every = np.concatenate([ends, mid])
+    return _plan_row(
+        bound,
+        f"CasADi, Hermite-Simpson, {intervals} graded",
+        plan["status"],
+        plan["cost"],
+        every,
+        float(np.max(np.abs(plan["torque"][1]))),
+        peak,
+        where,
+        off,
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--bounds", default="0.5,0.3,0.25,0.2")
@@ -148,7 +327,14 @@ def main(argv: list[str] | None = None) -> int:
         default="round-off",
         help="the smoothing polish's scale: round_off_scale (the default) or the auto scale",
     )
+    parser.add_argument("--direct-plans", default=None, help="bounds: the direct plans alone")
+    parser.add_argument("--intervals", type=int, default=200, help="the direct plans' mesh")
+    parser.add_argument("--walk-stall", default=None, help="a bound: where the walk stops")
     args = parser.parse_args(argv)
+    if args.walk_stall:
+        return write_walk_stall(args, argv)
+    if args.direct_plans:
+        return write_direct_plans(args, argv)
     bounds = [float(b) for b in args.bounds.split(",") if b.strip()]
     references = reference_costs()
     trees: list[tuple[str, Path]] = []
@@ -190,6 +376,105 @@ def main(argv: list[str] | None = None) -> int:
             "cost vs direct (relative) | largest abs(tau_2) - B (N m) | final nodes | "
             "nodes solved | solves per phase |",
             "|---|---|---|---|---|---|---|---|---|---|---|",
+            *rows,
+            "",
+        ]
+    )
+    Path(args.out).write_text(text, encoding="utf-8")
+    print(f"written to {args.out}")
+    return 0
+
+
+def walk_stall(bound: float) -> list[str]:
+    """Lines of the report of ``--walk-stall``: where the walk in the limits stops at ``bound``,
+    and on the plan it stopped at, ``a = d tau_2 / du`` and ``c = tau_2(u = 0)`` where ``a``
+    changes sign, and the control law's largest ``|u|`` (where) at that plan's states and
+    costates, at its own bound and at bounds tighter by its walk's last factors."""
+    import dataclasses
+
+    from flexbvp import load_example, solve
+    from flexbvp.config.schema import Limits
+    from flexbvp.options import SolveOptions
+    from flexbvp.planner import build
+    from flexbvp.search import limited
+
+    problem = dataclasses.replace(
+        load_example("paper-deflection"), limits=Limits(torque=(None, bound))
+    )
+    free = solve(dataclasses.replace(problem, limits=Limits()))
+    planning = build(problem)
+    ocp = planning.ocp
+    over = {item: item.excess(v) for item, v in limited.reached(ocp.items, free).items()}
+    scale = free.cost["total"] / ocp.t_final
+    path = limited._LimitedPath(planning, SolveOptions(), None, time.perf_counter(), scale)
+    moved = path.move(free, over)
+    t, y, factor = moved.solution.t, moved.solution.y, float(moved.parameter)
+    lines = [
+        f"The walk at {bound:g} N m: {moved.message}.",
+        "",
+        "| bound (N m) | largest abs(u) of the law at the stopped plan's states (rad/s^2) | at t "
+        "(s) | abs(tau_2) there (N m) |",
+        "|---|---|---|---|",
+    ]
+    item = ocp.items[0]
+    captured = {}
+    for trial in (factor, *(f for f in (1.06, 1.048, 1.0) if f < factor)):
+        law = path.base.at(items=(item.widened(trial),))
+        solve_law = law._affine_law
+
+        def first_call(R, g, slope, offset, lower, upper, solve_law=solve_law, trial=trial):
+            # the first call is at every point (the long-double one only at the tight ones)
+            captured.setdefault(trial, (slope[:, 0, 0].copy(), offset[:, 0].copy()))
+            return solve_law(R, g, slope, offset, lower, upper)
+
+        law._affine_law = first_call
+        at = law._law(t, y, 1.0)
+        k = int(np.argmax(np.abs(at.u[:, 0])))
+        lines.append(
+            f"| {bound * trial:.6g} | {abs(at.u[k, 0]):.4g} | {t[k]:.4f} | "
+            f"{abs(at.values[k, 0]):.6g} |"
+        )
+    a, c = captured[factor]
+    lines += [
+        "",
+        "Where `a = d tau_2 / du` changes sign on the stopped plan (its bound "
+        f"{bound * factor:.6g} N m):",
+        "",
+    ]
+    for k in np.flatnonzero(np.sign(a[1:]) != np.sign(a[:-1])):
+        lines.append(
+            f"- between t = {t[k]:.5f} and {t[k + 1]:.5f} s: a = {a[k]:.3g}, {a[k + 1]:.3g} "
+            f"N m s^2; c = {c[k]:.6g}, {c[k + 1]:.6g} N m"
+        )
+    return lines
+
+
+def write_walk_stall(args, argv) -> int:
+    lines = walk_stall(float(args.walk_stall))
+    command = "python benchmarks/bench_joint2_limits.py " + " ".join(argv or sys.argv[1:])
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    text = "\n".join(
+        [f"`{command.strip()}`, {stamp}; Python {platform.python_version()}.", "", *lines, ""]
+    )
+    Path(args.out).write_text(text, encoding="utf-8")
+    print(text)
+    return 0
+
+
+def write_direct_plans(args, argv) -> int:
+    bounds = [float(b) for b in args.direct_plans.split(",") if b.strip()]
+    rows = direct_plans(bounds, args.intervals)
+    command = "python benchmarks/bench_joint2_limits.py " + " ".join(argv or sys.argv[1:])
+    text = "\n".join(
+        [
+            f"`{command.strip()}`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}; "
+            f"Python {platform.python_version()}.",
+            "",
+            "| bound (N m) | method | status | cost | largest abs(u) (rad/s^2) | "
+            "largest abs(tau_2) at its collocation points (N m) | largest abs(tau_2) along "
+            "the motion its control drives (N m) | that motion's states off the plan's at the "
+            "nodes |",
+            "|---|---|---|---|---|---|---|---|",
             *rows,
             "",
         ]
