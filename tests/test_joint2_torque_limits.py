@@ -13,10 +13,13 @@ Oracles, each independent of flexbvp's planners:
   ``|tau_2| <= 0`` admits no plan, unlike ``tau_1 = 0`` (the same integration reaches tf, so
   every positive joint-1 bound is feasible: tests/test_torque_edge.py);
 - CasADi + IPOPT (the ``bench`` extra, benchmarks/direct_casadi.py), Hermite-Simpson on 200
-  graded intervals from the unconstrained optimum: a plan keeps ``|tau_2| <= 0.19`` N m, while
-  IPOPT finds the problem locally infeasible at 0.18 N m and below: the feasible edge of the
-  joint-2 bound lies near 0.18 N m, about a fifth of the unconstrained optimum's 0.926 N m
-  (benchmarks/results/joint2_edge.md, ``python benchmarks/bench_joint2_edge.py``).
+  graded intervals from the unconstrained optimum: a plan keeps ``|tau_2| <= 0.19`` N m at
+  every node and midpoint, while IPOPT finds the problem locally infeasible at 0.18 N m and
+  below (benchmarks/results/joint2_edge.md, ``python benchmarks/bench_joint2_edge.py``). That
+  plan keeps the bound at its collocation points only: its control alternates between them (up
+  to 2135 rad/s^2), and the motion it drives reaches 2.87 N m between them
+  (benchmarks/results/joint2_limits.md, "At 0.2 N m"; docs/solver.md, "Why the search does not
+  reach 0.2 N m on the elbow"), so it says where that mesh's plans end, not the arm's.
 """
 
 from __future__ import annotations
@@ -91,11 +94,11 @@ def test_the_torque_free_elbow_meets_an_impasse_point_before_the_final_time(plan
 
 
 # ------------------------------------------------------------------ a bound above the edge
-FEASIBLE = 0.19  # N m: above the edge (about 0.18 N m, benchmarks/results/joint2_edge.md)
+FEASIBLE = 0.19  # N m: kept at IPOPT's collocation points (module docstring: not along its motion)
 CASADI_INTERVALS = 200
 
 
-def test_casadi_finds_a_plan_within_a_bound_just_above_the_edge():
+def test_casadi_keeps_the_bound_at_its_collocation_points_just_above_its_edge():
     # the independent method: Hermite-Simpson in CasADi + IPOPT (the bench extra), started
     # from its own unconstrained optimum
     ca = pytest.importorskip("casadi")
