@@ -235,9 +235,10 @@ def flexbvp_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dic
     return rows
 
 
-def casadi_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict]:
-    """Module docstring, 5: CasADi + IPOPT on flexbvp's least-peak NLP from each start, at
-    each of ``CASADI_SHARES``."""
+def _casadi_trapezoid(planning, t):
+    """flexbvp's trapezoidal NLP written for CasADi (module docstring, 5): ``(ca, opti, X, U,
+    torque of the limited joint on the nodes, the cost)``, the dynamics and the start state
+    imposed, no limit yet."""
     import casadi as ca
     from direct_casadi import ChainArm
 
@@ -257,43 +258,98 @@ def casadi_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict
     )
     half_steps = ca.repmat(ca.DM(np.diff(t)).T / 2, N, 1)
     times = ca.DM(t).T
+    opti = ca.Opti()
+    X, U = opti.variable(N, m), opti.variable(nu, m)
+    F = f.map(m)(times, X, U)
+    opti.subject_to(X[:, 1:] == X[:, :-1] + half_steps * (F[:, :-1] + F[:, 1:]))
+    opti.subject_to(X[:, 0] == ca.DM(ocp.x0))
+    cost = ca.dot(ca.DM(trapezoid_weights(t)), running.map(m)(X, U).T)
+    return (
+        ca,
+        opti,
+        X,
+        U,
+        torque.map(m)(times, X, U),
+        cost,
+        lambda X_, U_: torque.map(m)(times, X_, U_),
+    )
+
+
+def _ipopt(ca, opti, solved):
+    """Solve ``opti`` by IPOPT (tolerance 1e-10): the solution (the last iterate where IPOPT
+    does not succeed), its status, iterations and processor time."""
+    options = {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 3000}
+    opti.solver("ipopt", {"print_time": False, "expand": True}, options)
+    started = time.process_time()
+    try:
+        solution = opti.solve()
+    except RuntimeError:  # IPOPT did not succeed: its last iterate
+        solution = opti.debug
+    cpu = time.process_time() - started
+    stats = opti.stats()
+    return solution, str(stats.get("return_status", "")), int(stats.get("iter_count", -1)), cpu
+
+
+def casadi_trapezoid_solves(bounds, intervals: int) -> list[dict]:
+    """IPOPT on flexbvp's own trapezoidal NLP (uniform ``intervals``) at each bound, from
+    flexbvp's unconstrained trapezoidal optimum: the reference for item 3's costs."""
+    rows = []
+    for bound in bounds:
+        planning = limited_problem(bound)
+        ocp = planning.ocp
+        (item,) = ocp.items
+        t = uniform_mesh(ocp.t_final, intervals)
+        free = solve_direct(ocp, t, *start_point(planning, t, "coasting"))
+        ca, opti, X, U, tau, cost, torque_of = _casadi_trapezoid(planning, t)
+        opti.subject_to(opti.bounded(item.lower, tau, item.upper))
+        opti.minimize(cost)
+        opti.set_initial(X, free.x)
+        opti.set_initial(U, free.u)
+        solution, status, iterations, cpu = _ipopt(ca, opti, None)
+        U_plan = np.atleast_2d(solution.value(U))
+        plan_torque = np.array(torque_of(solution.value(X), U_plan)).ravel()
+        rows.append(
+            {
+                "bound": bound,
+                "status": status,
+                "iterations": iterations,
+                "cost": float(solution.value(cost)),
+                "peak": float(np.max(np.abs(plan_torque))),
+                "cpu": cpu,
+            }
+        )
+    return rows
+
+
+def casadi_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict]:
+    """Module docstring, 5: CasADi + IPOPT on flexbvp's least-peak NLP from each start, at
+    each of ``CASADI_SHARES``."""
+    ocp = planning.ocp
+    (item,) = ocp.items
     rows = []
     for share in CASADI_SHARES:
         for name, (x_start, u_start) in starts.items():
-            opti = ca.Opti()
-            X, U, peak = opti.variable(N, m), opti.variable(nu, m), opti.variable()
-            F = f.map(m)(times, X, U)
-            opti.subject_to(X[:, 1:] == X[:, :-1] + half_steps * (F[:, :-1] + F[:, 1:]))
-            opti.subject_to(X[:, 0] == ca.DM(ocp.x0))
-            tau = torque.map(m)(times, X, U)
+            ca, opti, X, U, tau, cost, torque_of = _casadi_trapezoid(planning, t)
+            peak = opti.variable()
             opti.subject_to(tau <= item.upper + peak * item.size)
             opti.subject_to(tau >= item.lower - peak * item.size)
             opti.subject_to(peak >= 0)
-            cost = ca.dot(ca.DM(trapezoid_weights(t)), running.map(m)(X, U).T)
             opti.minimize(peak + share / cost_unit * cost)
             opti.set_initial(X, x_start)
             opti.set_initial(U, u_start)
-            at_start = np.array(torque.map(m)(times, x_start, u_start)).ravel()
+            at_start = np.array(torque_of(x_start, u_start)).ravel()
             excess = max(float(np.max(np.abs(at_start))) - item.upper, 0.0) / item.size
             opti.set_initial(peak, excess)
-            options = {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 3000}
-            opti.solver("ipopt", {"print_time": False, "expand": True}, options)
-            started = time.process_time()
-            try:
-                solution = opti.solve()
-            except RuntimeError:  # IPOPT did not succeed: its last iterate
-                solution = opti.debug
-            cpu = time.process_time() - started
-            stats = opti.stats()
+            solution, status, iterations, cpu = _ipopt(ca, opti, None)
             U_plan = np.atleast_2d(solution.value(U))
-            plan_torque = np.array(torque.map(m)(times, solution.value(X), U_plan)).ravel()
+            plan_torque = np.array(torque_of(solution.value(X), U_plan)).ravel()
             rows.append(
                 {
                     "start": name,
                     "method": "CasADi",
                     "share": share,
-                    "status": str(stats.get("return_status", "")),
-                    "iterations": int(stats.get("iter_count", -1)),
+                    "status": status,
+                    "iterations": iterations,
                     "least": float(np.max(np.abs(plan_torque))),
                     "cost": float(solution.value(cost)),
                     "cpu": cpu,

@@ -92,9 +92,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
+from scipy.linalg import lapack
+from scipy.sparse.linalg import splu
 
 from ..exceptions import SingularReductionError
-from .sqp import Constraints, ConstraintValues, _Band, _kkt_step, _safe_values
+from .sqp import Constraints, ConstraintValues, _Band, _BandedLU, _kkt_step, _safe_values
 
 #: The factor by which the duals may stray from ``mu w / s`` (IPOPT's ``kappa_sigma``).
 DUAL_SPREAD = 1e10
@@ -104,6 +106,24 @@ BARRIER_TOLERANCE = 10.0
 SLACK_FLOOR = 1e-2
 #: A step this short (its length alpha) no longer moves the elastic mode's iterate.
 STALLED = 1e-8
+
+# The filter line search's constants (Waechter and Biegler 2006, sec. 2.3 and their
+# recommended values, sec. 3): the filter's margins gamma_theta, gamma_phi; the switching
+# condition's delta, s_theta, s_phi; Armijo's eta_phi; the least step's safety gamma_alpha;
+# the second-order correction's kappa_soc and its most repeats p_max.
+GAMMA_THETA, GAMMA_PHI = 1e-5, 1e-8
+SWITCH_DELTA, SWITCH_S_THETA, SWITCH_S_PHI = 1.0, 1.1, 2.3
+ETA_PHI = 1e-8
+GAMMA_ALPHA = 0.05
+KAPPA_SOC, SOC_REPEATS = 0.99, 4
+
+# The inertia correction's constants (Waechter and Biegler 2006, sec. 3.1), delta_w relative
+# to the largest diagonal entry of the cost's Hessian (its scale; IPOPT's are absolute, for
+# problems scaled to 1): delta_w^0, delta_w^min, delta_w^max, kappa_w^-, kappa_w^+ and the
+# first increase bar kappa_w^+; delta_c = DELTA_C mu_rel^KAPPA_C when the matrix is singular.
+DELTA_W_FIRST, DELTA_W_LEAST, DELTA_W_MOST = 1e-4, 1e-20, 1e40
+KAPPA_W_FALL, KAPPA_W_RISE, KAPPA_W_FIRST_RISE = 1.0 / 3.0, 8.0, 100.0
+DELTA_C, KAPPA_C = 1e-8, 0.25
 
 
 @dataclass
@@ -231,6 +251,119 @@ def _evaluated(point, values, inequality_values):
     return None if c is None or g is None else (*point, c, g)
 
 
+def _infeasibility(c, g, s, v) -> float:
+    """``theta``, the filter's measure of infeasibility: ``|c|_1 + |g + s - v|_1``."""
+    return float(np.sum(np.abs(c)) + np.sum(np.abs(g + s - v)))
+
+
+def _barrier_objective(cost: float, s, v, w, mu: float, elastic: _Elastic) -> float:
+    """``phi``, the barrier problem's objective, which the filter weighs against ``theta``."""
+    return cost - mu * float(w @ np.log(s)) + elastic.merit_terms(v, w, mu)
+
+
+class _Filter:
+    """The filter of Waechter and Biegler (2006, sec. 2.3): the pairs ``(theta, phi)`` a
+    trial point must improve on in one of the two, and the wall ``theta < theta_max``."""
+
+    def __init__(self, theta_max: float) -> None:
+        self.theta_max = theta_max
+        self.entries: list[tuple[float, float]] = []
+
+    def reset(self) -> None:
+        self.entries.clear()
+
+    def acceptable(self, theta: float, phi: float) -> bool:
+        return theta < self.theta_max and all(
+            theta < theta_j or phi < phi_j for theta_j, phi_j in self.entries
+        )
+
+    def augment(self, theta: float, phi: float) -> None:
+        """Add the corner ``((1 - gamma_theta) theta, phi - gamma_phi theta)`` of an iterate
+        that was not an Armijo step on ``phi`` (those it dominates dropped)."""
+        corner = ((1.0 - GAMMA_THETA) * theta, phi - GAMMA_PHI * theta)
+        self.entries = [e for e in self.entries if e[0] < corner[0] or e[1] < corner[1]]
+        self.entries.append(corner)
+
+
+def _least_step(theta: float, slope: float) -> float:
+    """``alpha_min`` of Waechter and Biegler (2006, eq. 23): below it no step length can pass
+    the filter's tests, and the line search gives up."""
+    if slope < 0.0:
+        return GAMMA_ALPHA * min(
+            GAMMA_THETA,
+            GAMMA_PHI * theta / -slope,
+            SWITCH_DELTA * theta**SWITCH_S_THETA / (-slope) ** SWITCH_S_PHI,
+        )
+    return GAMMA_ALPHA * GAMMA_THETA
+
+
+def _determinant_sign(lu) -> float:
+    """The sign of the factored KKT matrix's determinant, from its LU (a band LU of
+    :class:`flexbvp.direct.sqp._BandedLU` or SciPy's ``splu``): the product of ``U``'s
+    diagonal's signs and the row (and column) interchanges' parities."""
+    if isinstance(lu, _BandedLU):
+        diagonal = lu.factors[lu.kl + lu.ku]
+        # the row interchanged with row i at step i (SciPy's dgbtrf numbers them from 0)
+        swaps = int(np.count_nonzero(lu.pivots != np.arange(lu.pivots.size)))
+    else:
+        diagonal = lu.U.diagonal()
+        swaps = _permutation_parity(lu.perm_r) + _permutation_parity(lu.perm_c)
+    negative = int(np.count_nonzero(diagonal < 0.0))
+    return -1.0 if (negative + swaps) % 2 else 1.0
+
+
+def _permutation_parity(permutation: np.ndarray) -> int:
+    """0 for an even permutation, 1 for an odd one (its cycles' lengths less one, summed)."""
+    seen = np.zeros(permutation.size, dtype=bool)
+    transpositions = 0
+    for start in range(permutation.size):
+        length = 0
+        k = start
+        while not seen[k]:
+            seen[k] = True
+            k = permutation[k]
+            length += 1
+        transpositions += max(length - 1, 0)
+    return transpositions % 2
+
+
+def _regularized_kkt_step(W, A, rhs_grad, c, band: _Band | None, delta_c: float):
+    """``(p, multipliers, lu, failure)`` as :func:`flexbvp.direct.sqp._kkt_step` of the KKT
+    matrix ``[[W, A^T], [A, -delta_c I]]`` (``delta_c > 0`` where ``A`` is rank deficient,
+    Waechter and Biegler 2006, sec. 3.1)."""
+    if delta_c == 0.0:
+        return _kkt_step(W, A, rhs_grad, c, band)
+    nz, mc = W.shape[0], A.shape[0]
+    try:
+        if band is None:
+            lower_right = -delta_c * sp.identity(mc, format="csc")
+            lu = splu(sp.bmat([[W, A.T], [A, lower_right]], format="csc"))
+        else:
+            W, A = sp.csr_matrix(W), sp.csr_matrix(A)
+            W.sum_duplicates()
+            A.sum_duplicates()
+            band_map = band._map((W.indptr, W.indices, A.indptr, A.indices))
+            kl, ku = band_map.kl, band_map.ku
+            columns = np.zeros(band_map.shape[::-1])
+            columns.reshape(-1)[band_map.flat] = np.concatenate([W.data, A.data, A.data])
+            # the (2, 2) block's diagonal: band row kl + ku of the multipliers' columns
+            diagonal = band.position[nz + np.arange(mc)] * band_map.shape[0] + kl + ku
+            columns.reshape(-1)[diagonal] = -delta_c
+            factors, pivots, info = lapack.dgbtrf(columns.T, kl, ku, overwrite_ab=1)
+            if info > 0:
+                raise RuntimeError(f"Factor is exactly singular (pivot {info})")
+            lu = _BandedLU(factors, pivots, kl, ku, band.order)
+    except RuntimeError as error:
+        return None, None, None, f"singular KKT matrix: {error}"
+    rhs = np.concatenate([-rhs_grad, -c])
+    solution = lu.solve(rhs)
+    p, lam = solution[:nz], solution[nz:]
+    solution += lu.solve(rhs - np.concatenate([W @ p + A.T @ lam, A @ p - delta_c * lam]))
+    if not np.all(np.isfinite(solution)):
+        return None, None, None, "the KKT solve is not finite"
+    return solution[:nz], solution[nz:], lu, None
+
+
 def interior_point(
     H: sp.spmatrix,
     constraints: Constraints,
@@ -254,6 +387,7 @@ def interior_point(
     elastic: float | None = None,
     linear: np.ndarray | None = None,
     exact_every_step: bool = False,
+    line_search: str = "merit",
     progress: Callable[[str], None] | None = None,
 ) -> InteriorPointResult:
     """Solve ``min 1/2 z^T H z + q^T z  s.t.  c(z) = 0, g(z) <= 0`` from ``z0`` (module
@@ -302,9 +436,15 @@ def interior_point(
         Try the Lagrangian Hessian's step at every iteration, not only after a full step (the
         Gauss-Newton step still where it fails): where the cost has almost no curvature of its
         own (a least-peak problem), the Gauss-Newton steps alone do not see the constraints'.
+        (The filter line search takes the Lagrangian Hessian at every step.)
+    line_search : {"filter", "merit"}
+        ``filter``: the filter line search on the inertia-corrected Lagrangian Hessian's steps
+        (module docstring, "The filter line search"); ``merit``: backtracking on the l1 merit.
     progress : callable, optional
         Receives one line per iteration.
     """
+    if line_search not in ("filter", "merit"):
+        raise ValueError(f"line_search is expected to be 'filter' or 'merit', got {line_search!r}")
     started = time.perf_counter()
     say = progress or (lambda message: None)
     z = np.array(z0, dtype=float)
@@ -382,6 +522,11 @@ def interior_point(
         zeta = np.zeros(mi)
     rho = 0.0
     last_alpha = 1.0
+    use_filter = line_search == "filter"
+    theta_start = _infeasibility(c, g, s, v)
+    filter_ = _Filter(1e4 * max(1.0, theta_start))
+    theta_min = 1e-4 * max(1.0, theta_start)
+    delta_w_last = 0.0
 
     def newton_step(W, rhs_grad, exact: bool):
         delta = 0.0
@@ -393,6 +538,155 @@ def interior_point(
             delta = max(1e-8 * diagonal_size, 10.0 * delta)
             if delta > 1e8 * diagonal_size:
                 return None, None, None, "no positive curvature"
+
+    def inertia_corrected_step(W, rhs_grad):
+        """The step of ``W + delta_w I`` (and ``-delta_c I`` where the matrix is singular),
+        ``delta_w`` by Waechter and Biegler's rule (2006, sec. 3.1, Algorithm IC), the
+        inertia told by the step's curvature (module docstring, "The filter line search")."""
+        nonlocal delta_w_last
+        delta_w, delta_c = 0.0, 0.0
+        while True:
+            W_delta = W + delta_w * diagonal if delta_w else W
+            p, lam_new, lu, failure = _regularized_kkt_step(W_delta, A, rhs_grad, c, band, delta_c)
+            if (
+                failure is None
+                and p @ (W_delta @ p) >= 0.0
+                and _determinant_sign(lu) == (-1.0) ** A.shape[0]
+            ):
+                if delta_w:
+                    delta_w_last = delta_w
+                return p, lam_new, lu, None
+            if failure is not None and not failure.startswith("singular"):
+                return None, None, None, failure
+            if failure is not None and delta_c == 0.0:
+                delta_c = DELTA_C * mu_rel**KAPPA_C  # A rank deficient, or W singular on it
+                continue
+            if delta_w == 0.0:
+                delta_w = (
+                    DELTA_W_FIRST * diagonal_size
+                    if delta_w_last == 0.0
+                    else max(DELTA_W_LEAST * diagonal_size, KAPPA_W_FALL * delta_w_last)
+                )
+            else:
+                delta_w *= KAPPA_W_FIRST_RISE if delta_w_last == 0.0 else KAPPA_W_RISE
+            if delta_w > DELTA_W_MOST * diagonal_size:
+                return None, None, None, failure or "no positive curvature"
+
+    def lower_barrier() -> None:
+        nonlocal mu_rel, unit
+        mu_rel = max(float(barrier_target), min(0.2 * mu_rel, mu_rel**1.5))
+        if barrier_scale is None:  # the cost may have risen far above the start's
+            unit = max(unit, cost(z))
+        filter_.reset()  # a new barrier problem (Waechter and Biegler 2006, sec. 2.3)
+
+    def verdict(step, violation, lam_new, y_full):
+        """The convergence test of the step just computed: a result, "lowered" when the
+        barrier problem is solved (``mu`` lowered), or None to go on."""
+        error = max(step, violation)
+        if mu_rel > barrier_target and error <= BARRIER_TOLERANCE * mu_rel:
+            lower_barrier()
+            return "lowered"
+        if mu_rel <= barrier_target and step <= tol and violation <= constraint_tol:
+            return result(0, "converged", lam_new, y_full, s, iteration, c, g, mu_rel, v)
+        if (
+            mode.on
+            and mu_rel <= barrier_target
+            and step <= 10 * tol
+            and violation <= constraint_tol
+            and last_alpha < STALLED
+        ):
+            # the elastic variables of rows met at the barrier's floor stop the steps
+            # at the boundary, within ten times the tolerance of the answer
+            message = "converged (no further progress)"
+            return result(0, message, lam_new, y_full, s, iteration, c, g, mu_rel, v)
+        return None
+
+    def filter_search(p, ds, dv, lu, sigma_eff, tau, alpha_max, slope, tiny: bool):
+        """``(z, s, v, alpha)`` accepted by the filter (Waechter and Biegler 2006, sec. 2.3,
+        Algorithm A steps 5-6, with their second-order correction), or None below
+        ``alpha_min``."""
+        nonlocal evaluations
+        theta = _infeasibility(c, g, s, v)
+        phi = _barrier_objective(cost(z), s, v, w, mu, mode)
+        # differences in phi at round-off are not told apart (ten machine epsilons of phi)
+        noise = 10.0 * np.finfo(float).eps * max(abs(phi), 1.0)
+        alpha_min = 0.0 if tiny else _least_step(theta, slope)
+
+        def accepted(point, alpha):
+            """Whether the evaluated trial ``point`` passes, and whether by Armijo on phi."""
+            theta_t = _infeasibility(point[3], point[4], point[1], point[2])
+            phi_t = _barrier_objective(cost(point[0]), point[1], point[2], w, mu, mode)
+            if not filter_.acceptable(theta_t, phi_t - noise):
+                return False, False, theta_t
+            switching = (
+                slope < 0.0
+                and alpha * (-slope) ** SWITCH_S_PHI > SWITCH_DELTA * theta**SWITCH_S_THETA
+            )
+            if theta <= theta_min and switching:
+                return phi_t <= phi + ETA_PHI * alpha * slope + noise, True, theta_t
+            passes = (
+                theta_t <= (1.0 - GAMMA_THETA) * theta or phi_t <= phi - GAMMA_PHI * theta + noise
+            )
+            return passes, False, theta_t
+
+        alpha = alpha_max
+        first = True
+        while alpha >= alpha_min:
+            point = _evaluated(
+                (z + alpha * p, s + alpha * ds, v + alpha * dv), values, inequality_values
+            )
+            evaluations += 1
+            if point is not None:
+                passes, armijo, theta_t = accepted(point, alpha)
+                if passes or tiny:
+                    if not armijo:
+                        filter_.augment(theta, phi)
+                    return (*point[:3], alpha)
+                if first and theta_t >= theta:
+                    # the second-order correction, repeated while it removes the residual
+                    for _ in range(SOC_REPEATS):
+                        corrected = _second_order_correction(
+                            lu, G, sigma_eff, (1.0 - tau) * s, point
+                        )
+                        corrected = corrected and _evaluated(corrected, values, inequality_values)
+                        evaluations += 1
+                        if corrected is None:
+                            break
+                        passes, armijo, theta_c = accepted(corrected, alpha)
+                        if passes:
+                            if not armijo:
+                                filter_.augment(theta, phi)
+                            return (*corrected[:3], alpha)
+                        if theta_c > KAPPA_SOC * theta_t:
+                            break
+                        point, theta_t = corrected, theta_c
+            first = False
+            alpha *= 0.5
+        return None
+
+    def directions(p):
+        """``(Gp, dv, ds, y_full, zeta_full, step)`` of the step ``p`` of ``z``."""
+        Gp = G @ p
+        dv = mode.step(sigma, zeta, v, r, s, w, mu, Gp)
+        ds = -r - Gp + dv
+        y_full = (mu * w - y * ds) / s
+        zeta_full = (mu * w - zeta * dv) / v if mode.on else zeta
+        step = float(np.max(np.abs(p) / magnitudes))
+        if mode.on:  # v may still move where z does not (rows in parts of their size),
+            # by at most its way down to 0 (a v the step would take below it is at round-off)
+            moved_v = np.abs(np.maximum(v + dv, 0.0) - v)
+            step = max(step, float(np.max(moved_v, initial=0.0)))
+        return Gp, dv, ds, y_full, zeta_full, step
+
+    def report(iteration, violation, step, exact):
+        say(
+            f"interior point {iteration:3d}: J = {cost(z):.10g}, mu {mu_rel:.2g}, "
+            f"max residual {violation:.3g}, max g {float(np.max(g, initial=-np.inf)):.3g}, "
+            f"step {step:.3g}, last alpha {last_alpha:.3g}"
+            + (f", max v {float(np.max(v, initial=0.0)):.3g}" if mode.on else "")
+            + (", Lagrangian Hessian" if exact else "")
+            + (f", delta_w {delta_w_last:.2g}" if use_filter and exact else "")
+        )
 
     iteration = 0
     while iteration < max_iterations:
@@ -408,60 +702,65 @@ def interior_point(
         violation = max(
             float(np.max(np.abs(c), initial=0.0)), float(np.max(np.abs(r), initial=0.0))
         )
-        exact = curvature is not None and iteration > 0 and (last_alpha == 1.0 or exact_every_step)
-        candidates = []
-        if exact:
-            W_exact = condensed + curvature(z, lam)
-            if inequality_curvature is not None:
-                W_exact = W_exact + inequality_curvature(z, y)
-            candidates.append((W_exact.tocsc(), True))
-        candidates.append((condensed, False))
         trial = None
         lowered = False
+        checked = False
+        if use_filter:
+            W = condensed
+            exact = curvature is not None or inequality_curvature is not None
+            if curvature is not None:
+                W = W + curvature(z, lam)
+            if inequality_curvature is not None:
+                W = W + inequality_curvature(z, y)
+            p, lam_new, lu, failure = inertia_corrected_step(W.tocsc(), rhs_grad)
+            if failure is not None:
+                return result(4, failure, lam, y, s, iteration, c, g, mu_rel, v)
+            Gp, dv, ds, y_full, zeta_full, step = directions(p)
+            report(iteration, violation, step, exact)
+            checked = True
+            outcome = verdict(step, violation, lam_new, y_full)
+            if outcome == "lowered":
+                continue
+            if outcome is not None:
+                return outcome
+            alpha_max = fraction_to_boundary(s, ds, tau)
+            if mode.on:
+                alpha_max = min(alpha_max, fraction_to_boundary(v, dv, tau))
+            slope = grad @ p - mu * float(w @ (ds / s))
+            if mode.on:
+                slope += float(mode.penalty @ dv) - mu * float(w @ (dv / v))
+            # a step at round-off of the unknowns is taken without a line search (the
+            # filter's tests cannot tell its point from this one)
+            tiny = step < 10.0 * np.finfo(float).eps
+            trial = filter_search(p, ds, dv, lu, sigma_eff, tau, alpha_max, slope, tiny)
+            if trial is not None:
+                lam = lam_new
+        exact = curvature is not None and iteration > 0 and (last_alpha == 1.0 or exact_every_step)
+        candidates = []
+        if trial is None:
+            # the merit line search: the method itself, or the filter's fallback where no step
+            # length passes the filter (its Gauss-Newton step, then a fresh filter)
+            if exact and not use_filter:
+                W_exact = condensed + curvature(z, lam)
+                if inequality_curvature is not None:
+                    W_exact = W_exact + inequality_curvature(z, y)
+                candidates.append((W_exact.tocsc(), True))
+            candidates.append((condensed, False))
         for k, (W, is_exact) in enumerate(candidates):
             p, lam_new, lu, failure = newton_step(W, rhs_grad, is_exact)
             if failure is not None:
                 if not is_exact:
                     return result(4, failure, lam, y, s, iteration, c, g, mu_rel, v)
                 continue
-            Gp = G @ p
-            dv = mode.step(sigma, zeta, v, r, s, w, mu, Gp)
-            ds = -r - Gp + dv
-            y_full = (mu * w - y * ds) / s
-            zeta_full = (mu * w - zeta * dv) / v if mode.on else zeta
-            step = float(np.max(np.abs(p) / magnitudes))
-            if mode.on:  # v may still move where z does not (rows in parts of their size),
-                # by at most its way down to 0 (a v the step would take below it is at round-off)
-                moved_v = np.abs(np.maximum(v + dv, 0.0) - v)
-                step = max(step, float(np.max(moved_v, initial=0.0)))
-            if k == 0:
-                say(
-                    f"interior point {iteration:3d}: J = {cost(z):.10g}, mu {mu_rel:.2g}, "
-                    f"max residual {violation:.3g}, max g {float(np.max(g, initial=-np.inf)):.3g}, "
-                    f"step {step:.3g}, last alpha {last_alpha:.3g}"
-                    + (f", max v {float(np.max(v, initial=0.0)):.3g}" if mode.on else "")
-                    + (", Lagrangian Hessian" if exact else "")
-                )
-                error = max(step, violation)
-                if mu_rel > barrier_target and error <= BARRIER_TOLERANCE * mu_rel:
-                    mu_rel = max(float(barrier_target), min(0.2 * mu_rel, mu_rel**1.5))
-                    if barrier_scale is None:  # the cost may have risen far above the start's
-                        unit = max(unit, cost(z))
+            Gp, dv, ds, y_full, zeta_full, step = directions(p)
+            if k == 0 and not checked:
+                report(iteration, violation, step, exact)
+                outcome = verdict(step, violation, lam_new, y_full)
+                if outcome == "lowered":
                     lowered = True
                     break
-                if mu_rel <= barrier_target and step <= tol and violation <= constraint_tol:
-                    return result(0, "converged", lam_new, y_full, s, iteration, c, g, mu_rel, v)
-                if (
-                    mode.on
-                    and mu_rel <= barrier_target
-                    and step <= 10 * tol
-                    and violation <= constraint_tol
-                    and last_alpha < STALLED
-                ):
-                    # the elastic variables of rows met at the barrier's floor stop the steps
-                    # at the boundary, within ten times the tolerance of the answer
-                    message = "converged (no further progress)"
-                    return result(0, message, lam_new, y_full, s, iteration, c, g, mu_rel, v)
+                if outcome is not None:
+                    return outcome
             alpha_max = fraction_to_boundary(s, ds, tau)
             if mode.on:
                 alpha_max = min(alpha_max, fraction_to_boundary(v, dv, tau))
@@ -518,6 +817,8 @@ def interior_point(
                 alpha *= 0.5
             if trial is not None:
                 lam, rho = lam_new, trial_rho
+                if use_filter:
+                    filter_.reset()  # the merit's point need not pass the old filter
                 break
         if lowered:
             continue
@@ -530,9 +831,7 @@ def interior_point(
                 # feasible to the barrier problem's tolerance and no decrease the merit can
                 # tell from round-off (its terms, at the cost's scale, hide steps this small):
                 # the barrier problem is solved as far as it can be
-                mu_rel = max(float(barrier_target), min(0.2 * mu_rel, mu_rel**1.5))
-                if barrier_scale is None:
-                    unit = max(unit, cost(z))
+                lower_barrier()
                 continue
             return result(2, "the line search failed", lam, y, s, iteration, c, g, mu_rel, v)
         z, s, v, alpha = trial
