@@ -453,6 +453,8 @@ def interior_point(
     H_reg = H + regularization * sp.identity(nz, format="csc") if regularization else H
     diagonal = sp.identity(nz, format="csc")
     diagonal_size = max(float(np.max(np.abs(H.diagonal()))), 1e-300)
+    # the inertia correction's unit: the cost's curvature, 1 where it has none on the diagonal
+    inertia_unit = diagonal_size if diagonal_size > 1e-300 else 1.0
     band = _Band(np.asarray(kkt_order)) if kkt_order is not None else None
     evaluations = 0
 
@@ -563,13 +565,13 @@ def interior_point(
                 continue
             if delta_w == 0.0:
                 delta_w = (
-                    DELTA_W_FIRST * diagonal_size
+                    DELTA_W_FIRST * inertia_unit
                     if delta_w_last == 0.0
-                    else max(DELTA_W_LEAST * diagonal_size, KAPPA_W_FALL * delta_w_last)
+                    else max(DELTA_W_LEAST * inertia_unit, KAPPA_W_FALL * delta_w_last)
                 )
             else:
                 delta_w *= KAPPA_W_FIRST_RISE if delta_w_last == 0.0 else KAPPA_W_RISE
-            if delta_w > DELTA_W_MOST * diagonal_size:
+            if delta_w > DELTA_W_MOST * inertia_unit:
                 return None, None, None, failure or "no positive curvature"
 
     def lower_barrier() -> None:
