@@ -14,7 +14,10 @@ unconstrained optimum peaks at 0.926 N m there):
    graded mesh of ``--intervals``) at each bound, from the unconstrained optimum: IPOPT's
    status, the cost and the peak;
 3. flexbvp's own direct method (trapezoid on a uniform mesh of half as many intervals, the
-   plain interior point) at each bound from its unconstrained optimum;
+   plain interior point) at each bound from its unconstrained optimum: with the l1 merit's line
+   search (``solve_direct``, the default) and with the filter line search
+   (``interior_point(..., line_search="filter")`` on the same NLP), and CasADi + IPOPT on that
+   same trapezoidal NLP (written out as in 5) from the same start: the reference for both;
 4. the interior point's elastic mode at ``--elastic-bound``, at the search's penalty
    (``flexbvp.search.least_violation.ELASTIC_PENALTY``) and at a tenth of a thousandth of it:
    whether it converges, and the peak of its plan (the l1-least-violating plan's);
@@ -58,7 +61,10 @@ from flexbvp.direct import (  # noqa: E402
     trapezoid_weights,
     uniform_mesh,
 )
+from flexbvp.direct.inequalities import TranscribedLimits  # noqa: E402
+from flexbvp.direct.interior_point import interior_point  # noqa: E402
 from flexbvp.direct.least_peak import solve_least_peak  # noqa: E402
+from flexbvp.direct.transcription import Transcription  # noqa: E402
 from flexbvp.planner import build  # noqa: E402
 from flexbvp.search.least_violation import (  # noqa: E402
     ELASTIC_PENALTY,
@@ -145,6 +151,47 @@ def flexbvp_solves(bounds, intervals: int) -> list[dict]:
         started = time.process_time()
         plan = solve_direct(ocp, t, free.x, free.u, limits=ocp.items)
         rows.append(_row(plan, started, bound=bound))
+    return rows
+
+
+def filter_solves(bounds, intervals: int) -> list[dict]:
+    """Module docstring, 3, by the interior point's filter line search
+    (``line_search="filter"``): the NLP ``solve_direct`` builds, with the same options."""
+    rows = []
+    for bound in bounds:
+        planning = limited_problem(bound)
+        ocp = planning.ocp
+        t = uniform_mesh(ocp.t_final, intervals)
+        free = solve_direct(ocp, t, *start_point(planning, t, "coasting"))
+        nlp = Transcription(ocp, t)
+        limits = TranscribedLimits(nlp, ocp.items)
+        started = time.process_time()
+        outcome = interior_point(
+            nlp.hessian,
+            nlp.constraints,
+            nlp.constraint_values,
+            limits.jacobian,
+            limits.values,
+            nlp.pack(free.x, free.u),
+            weights=limits.node_weights(),
+            curvature=nlp.curvature,
+            inequality_curvature=limits.curvature,
+            scale=nlp.variable_scale,
+            max_iterations=500,
+            kkt_order=nlp.kkt_order(),
+            line_search="filter",
+        )
+        (torque,) = limits.limit_values(outcome.z).values()
+        rows.append(
+            {
+                "bound": bound,
+                "status": outcome.message,
+                "iterations": outcome.iterations,
+                "cost": nlp.cost_split(outcome.z)["total"],
+                "peak": float(np.max(np.abs(torque))),
+                "cpu": time.process_time() - started,
+            }
+        )
     return rows
 
 
@@ -358,7 +405,16 @@ def casadi_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict
     return rows
 
 
-def report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows, peak_rows) -> str:
+def report(
+    args,
+    free_motions,
+    casadi_rows,
+    flexbvp_rows,
+    elastic_rows,
+    peak_rows,
+    trapezoid_rows,
+    filter_rows,
+) -> str:
     lines = [
         "# Problem 1 under a bound on the joint-2 torque: where plans stop existing",
         "",
@@ -378,8 +434,18 @@ def report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows, peak_row
     for title, rows in (
         (f"CasADi + IPOPT, Hermite-Simpson, {args.intervals} graded intervals", casadi_rows),
         (
-            f"flexbvp's direct method, trapezoid, {args.intervals // 2} uniform intervals",
+            f"flexbvp's direct method, trapezoid, {args.intervals // 2} uniform intervals "
+            "(the l1 merit's line search, the default)",
             flexbvp_rows,
+        ),
+        (
+            'flexbvp\'s direct method, the same NLP, the filter line search (line_search="filter")',
+            filter_rows,
+        ),
+        (
+            f"CasADi + IPOPT on flexbvp's trapezoidal NLP ({args.intervals // 2} uniform "
+            "intervals), from the same start",
+            trapezoid_rows,
         ),
     ):
         lines += [
@@ -462,8 +528,19 @@ def main(argv=None) -> None:
         free_motions = {joint: torque_free(planning, joint) for joint in (0, 1)}
         casadi_rows = casadi_solves(bounds, args.intervals)
         flexbvp_rows = flexbvp_solves(bounds, args.intervals // 2)
+        filter_rows = filter_solves(bounds, args.intervals // 2)
+        trapezoid_rows = casadi_trapezoid_solves(bounds, args.intervals // 2)
         elastic_rows = elastic_solves(args.elastic_bound, args.intervals)
-        text = report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows, peak_rows)
+        text = report(
+            args,
+            free_motions,
+            casadi_rows,
+            flexbvp_rows,
+            elastic_rows,
+            peak_rows,
+            trapezoid_rows,
+            filter_rows,
+        )
     args.out.write_text(text, encoding="utf-8")
     print(text)
 

@@ -34,7 +34,11 @@ to ``p_j`` when they agree): every copy then has the same share of the cost, wha
 term ``q``: the peaked rows always have a strictly feasible interior (the peak takes up any
 excess), so the start may be any plan (the unconstrained optimum); the barrier is scaled by one
 size of excess (the cost's unit). The rows' curvature is the limits' own: the peaks enter
-linearly.
+linearly. Its line search is the filter (``line_search="filter"``, Waechter and Biegler 2006)
+on the inertia-corrected Lagrangian Hessian's steps: the cost has almost no curvature of its
+own here, and the l1 merit's backtracking on these steps stalled in the second cost share
+(problem 1 under ``|tau_2| <= 0.05`` N m from the unconstrained optimum,
+``benchmarks/results/joint2_edge.md``).
 """
 
 from __future__ import annotations
@@ -361,6 +365,7 @@ def solve_least_peak(
             kkt_order=peak_nlp.kkt_order(),
             linear=peak_nlp.linear,
             exact_every_step=True,
+            line_search="filter",
             progress=progress,
         )
         iterations += outcome.iterations
