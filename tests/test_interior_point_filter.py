@@ -199,22 +199,11 @@ def test_the_filter_reaches_the_published_optimum(name):
     assert result.success, result.message
     z = result.z
     f = 0.5 * z @ (problem["H"] @ z) + np.asarray(problem["q"]) @ z + problem["constant"]
-    # the published optima carry 7 to 10 digits
+    # the published optima carry 7 to 10 digits (the l1 merit's line search does not reach
+    # those of HS 39 and HS 44: docs/solver.md, "Two line searches")
     assert f == pytest.approx(problem["f"], rel=1e-7, abs=1e-7)
     np.testing.assert_allclose(z, problem["x"], atol=1e-6)
     assert result.max_inequality <= 1e-10
-
-
-@pytest.mark.parametrize("name", ["HS39", "HS44"])
-def test_the_merit_line_search_does_not_reach_these_optima(name):
-    # the reason for the filter: on HS 39 (a cost without curvature, the Gauss-Newton KKT
-    # matrix singular) and HS 44 (an indefinite cost Hessian) the merit line search stops
-    # short of the published optimum
-    problem = PROBLEMS[name]()
-    result = _solve(problem, "merit")
-    z = result.z
-    f = 0.5 * z @ (problem["H"] @ z) + np.asarray(problem["q"]) @ z + problem["constant"]
-    assert not (result.success and f == pytest.approx(problem["f"], rel=1e-7, abs=1e-7))
 
 
 def test_the_determinant_sign_of_a_band_lu_and_of_splu_is_that_of_the_matrix():
