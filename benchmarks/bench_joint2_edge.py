@@ -25,7 +25,8 @@ unconstrained optimum peaks at 0.926 N m there):
    J_0``) on one uniform mesh of ``--peak-intervals``, from several starts (the unconstrained
    trapezoidal optimum, the coasting motion, the direct optimum at 0.25 N m): flexbvp's
    least-peak direct method (``flexbvp.direct.least_peak.solve_least_peak``, the search's
-   iteration limits) against CasADi + IPOPT on the same NLP, written out here: flexbvp's
+   iteration limits, with the interior point's l1 merit line search and with its filter line
+   search) against CasADi + IPOPT on the same NLP, written out here: flexbvp's
    trapezoidal transcription of the reduced dynamics (the same states, the same rule, the same
    nodes, the torque at the nodes), the model CasADi's own (``benchmarks/direct_casadi.py``'s
    ``ChainArm``, checked there against flexbvp's), at ``delta = 1e-2`` (flexbvp's first cost
@@ -39,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import platform
 import sys
 import time
@@ -250,11 +252,12 @@ def peak_starts(bound: float, intervals: int):
 
 
 def flexbvp_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict]:
-    """Module docstring, 5: flexbvp's least-peak method from each start."""
+    """Module docstring, 5: flexbvp's least-peak method from each start, with each of the
+    interior point's line searches."""
     ocp = planning.ocp
     (item,) = ocp.items
     rows = []
-    for name, (x, u) in starts.items():
+    for (name, (x, u)), line_search in itertools.product(starts.items(), ("merit", "filter")):
         started = time.process_time()
         plan = solve_least_peak(
             ocp,
@@ -265,12 +268,13 @@ def flexbvp_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dic
             max_iterations=PEAK_ITERATIONS,
             warm_iterations=PEAK_WARM_ITERATIONS,
             cost_unit=cost_unit,
+            line_search=line_search,
         )
         (torque,) = plan.limit_values().values()
         rows.append(
             {
                 "start": name,
-                "method": "flexbvp",
+                "method": f"flexbvp, {line_search}",
                 "share": plan.cost_share,
                 "status": plan.message,
                 "iterations": plan.iterations,
@@ -486,8 +490,9 @@ def peak_report(args, peak_rows) -> str:
         f"{args.peak_intervals} uniform intervals, from several starts",
         "",
         "flexbvp: the least-peak method with the search's iteration limits, its cost shares "
-        "1e-2, 1e-4, 1e-6 in turn (the share reached is the last that converged); CasADi + "
-        "IPOPT: the same NLP at one share each.",
+        "1e-2, 1e-4, 1e-6 in turn (the share reached is the last that converged), with the "
+        "interior point's l1 merit line search (the default) and its filter line search; "
+        "CasADi + IPOPT: the same NLP at one share each.",
         "",
         "| start | method | cost share (reached) | status | iterations | least peak abs(tau_2) "
         "(N m) | cost | processor time (s) |",

@@ -82,41 +82,40 @@ the rows met sit at the barrier's floor, and the fraction-to-boundary rule stops
 
 **The filter line search** (``line_search="filter"``; Waechter and Biegler, "On the
 implementation of an interior-point filter line-search algorithm for large-scale nonlinear
-programming", Math. Program. 106, 2006, sec. 2.3 and 3.1). The step is the Lagrangian
-Hessian's at every iteration (``W = H + G^T S^-1 Y G + sum lambda_i c_i'' + sum y_i g_i''``),
-made of the right inertia by their Algorithm IC: ``W + delta_w I`` with ``delta_w`` 0 first,
-then ``1e-4`` (or a third of the last one used), raised a hundredfold the first time and
-eightfold after, until the inertia is right, and ``-delta_c I = -1e-8 mu_rel^(1/4) I`` in the
-multipliers' block where the matrix is singular (``delta_w`` in units of the cost Hessian's
-largest diagonal entry, 1 where it has none). **The inertia** is read from the band LU, which
-gives no inertia of its own (LAPACK has no banded symmetric-indefinite factorisation; a dense
-``scipy.linalg.ldl`` of problem 1's KKT matrix on 100 intervals takes seconds): the matrix
-``[[W, A^T], [A, 0]]`` has ``nz`` positive and ``mc`` negative eigenvalues exactly when ``W`` is
-positive definite on the null space of ``A`` (``A`` of full rank), and then the sign of its
-determinant is ``(-1)^mc``; that sign comes from the LU (``U``'s diagonal and the row
-interchanges), so an odd count of wrong eigenvalues is seen exactly. An even count is not: the
-step's curvature ``p^T W p >= 0`` is asked too (the SQP's test, as in inertia-free methods:
-Chiang and Zavala, Comput. Optim. Appl. 64, 2016). The point ``(z, s)`` is then taken by their
-filter: the pairs ``(theta, phi)``, ``theta = |c|_1 + |g + s - v|_1`` and ``phi`` the barrier
-objective ``J - mu sum w ln s`` (with the elastic terms), of the iterates kept; a trial must
-lie outside the filter and below ``theta_max = 1e4 max(1, theta_0)``, and either decrease
-``theta`` by the part ``gamma_theta = 1e-5`` or ``phi`` by ``gamma_phi theta`` (``1e-8``), or,
-where ``theta <= theta_min = 1e-4 max(1, theta_0)`` and the switching condition ``alpha
-(-grad phi^T d)^2.3 > theta^1.1`` holds, pass Armijo's test on ``phi`` (``eta = 1e-8``; then
-the filter is not augmented). A first trial that raises ``theta`` gets their second-order
-correction (the one of the merit line search, repeated up to four times while it removes a
-part ``0.01`` of ``theta``); the step is halved down to their ``alpha_min`` (eq. 23). The
-equalities' multipliers take the full step (IPOPT's ``alpha_for_y = full``; stepped with ``z``
-as in their eq. 14, the least peak of problem 1 under ``|tau_2| <= 0.05`` N m from the
-unconstrained optimum came out at 0.2315 N m, against 0.1977 with the full step), the
-inequalities' as in the merit line search; the filter is emptied each time ``mu`` falls.
-Differences in ``phi`` below ten machine epsilons of it are not told apart, and a step at
-round-off of the unknowns is taken without a line search. **Where no step length passes**
-(where they enter their feasibility restoration phase), the merit line search's Gauss-Newton
-step is taken instead and the filter emptied: a fallback, not their restoration phase, which
-solves a problem of least infeasibility (one was tried, the elastic mode with a proximal
-term as its cost: on problem 1 under ``|tau_2| <= 0.19`` N m it stalled at a point of
-locally least infeasibility, and it is not here).
+programming", Math. Program. 106, 2006, sec. 2.3 and 3.1). The step is the Lagrangian Hessian's
+at every iteration (``W = H + G^T S^-1 Y G + sum lambda_i c_i'' + sum y_i g_i''``), made of the
+right inertia by their Algorithm IC: ``W + delta_w I`` with ``delta_w`` 0 first, then ``1e-4``
+(or a third of the last one used), raised a hundredfold the first time and eightfold after,
+until the inertia is right, and ``-delta_c I = -1e-8 mu_rel^(1/4) I`` in the multipliers' block
+where the matrix is singular (``delta_w`` in units of the cost Hessian's largest diagonal entry,
+1 where it has none). **The inertia** is read from the band LU, which gives no inertia of its
+own (LAPACK has no banded symmetric-indefinite factorisation; a dense ``scipy.linalg.ldl`` of
+problem 1's KKT matrix on 100 intervals takes seconds): the matrix ``[[W, A^T], [A, 0]]`` has
+``nz`` positive and ``mc`` negative eigenvalues exactly when ``W`` is positive definite on the
+null space of ``A`` (``A`` of full rank), and then the sign of its determinant is ``(-1)^mc``;
+that sign comes from the LU (``U``'s diagonal and the row interchanges), so an odd count of
+wrong eigenvalues is seen exactly. An even count is not: the step's curvature ``p^T W p >= 0``
+is asked too (the SQP's test, as in inertia-free methods: Chiang and Zavala, Comput. Optim.
+Appl. 64, 2016). The point ``(z, s)`` is then taken by their filter: the pairs ``(theta, phi)``,
+``theta = |c|_1 + |g + s - v|_1`` and ``phi`` the barrier objective ``J - mu sum w ln s`` (with
+the elastic terms), of the iterates kept; a trial must lie outside the filter and below
+``theta_max = 1e4 max(1, theta_0)``, and either decrease ``theta`` by the part ``gamma_theta =
+1e-5`` or ``phi`` by ``gamma_phi theta`` (``1e-8``), or, where ``theta <= theta_min = 1e-4
+max(1, theta_0)`` and the switching condition ``alpha (-grad phi^T d)^2.3 > theta^1.1`` holds,
+pass Armijo's test on ``phi`` (``eta = 1e-8``; then the filter is not augmented). A first trial
+that raises ``theta`` gets their second-order correction (the one of the merit line search,
+repeated up to four times while it removes a part ``0.01`` of ``theta``); the step is halved
+down to their ``alpha_min`` (eq. 23). The equalities' multipliers step with ``z`` (their eq. 14;
+taking the full step instead, the least peak of problem 1 under ``|tau_2| <= 0.05`` N m from the
+unconstrained optimum came out at 0.1977 N m against 0.2315, but the joint-rate least peaks of
+``tests/test_least_peak.py`` no longer converged), the inequalities' as in the merit line
+search; the filter is emptied each time ``mu`` falls. Differences in ``phi`` below ten machine
+epsilons of it are not told apart, and a step at round-off of the unknowns is taken without a
+line search. **Where no step length passes** (where they enter their feasibility restoration
+phase), the merit line search's Gauss-Newton step is taken instead and the filter emptied: a
+fallback, not their restoration phase, which solves a problem of least infeasibility (one was
+tried, the elastic mode with a proximal term as its cost: on problem 1 under ``|tau_2| <= 0.19``
+N m it stalled at a point of locally least infeasibility, and it is not here).
 
 Non-convergence is a result (``success = False``), never an exception; a trial point where the
 constraints cannot be evaluated counts as an infinite merit.
@@ -773,8 +772,8 @@ def interior_point(
             # filter's tests cannot tell its point from this one)
             tiny = step < 10.0 * np.finfo(float).eps
             trial = filter_search(p, ds, dv, lu, sigma_eff, tau, alpha_max, slope, tiny)
-            if trial is not None:  # the full step (module docstring, "The filter line search")
-                lam = lam_new
+            if trial is not None:  # the multipliers step with z (their eq. 14)
+                lam = lam + trial[3] * (lam_new - lam)
         exact = curvature is not None and iteration > 0 and (last_alpha == 1.0 or exact_every_step)
         candidates = []
         if trial is None:

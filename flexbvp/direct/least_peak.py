@@ -34,11 +34,11 @@ to ``p_j`` when they agree): every copy then has the same share of the cost, wha
 term ``q``: the peaked rows always have a strictly feasible interior (the peak takes up any
 excess), so the start may be any plan (the unconstrained optimum); the barrier is scaled by one
 size of excess (the cost's unit). The rows' curvature is the limits' own: the peaks enter
-linearly. Its line search is the filter (``line_search="filter"``, Waechter and Biegler 2006)
-on the inertia-corrected Lagrangian Hessian's steps: the cost has almost no curvature of its
-own here, and the l1 merit's backtracking on these steps stalled in the second cost share
-(problem 1 under ``|tau_2| <= 0.05`` N m from the unconstrained optimum,
-``benchmarks/results/joint2_edge.md``).
+linearly. Its line search is the l1 merit's by default; ``line_search="filter"`` takes the
+interior point's filter line search with inertia correction instead (Waechter and Biegler
+2006): on problem 1 under ``|tau_2| <= 0.05`` N m it converges at every cost share from every
+start measured, where the merit's stalls, but from the unconstrained optimum at a higher least
+peak (``benchmarks/results/joint2_edge.md``; docs/solver.md, "Two line searches").
 """
 
 from __future__ import annotations
@@ -315,6 +315,7 @@ def solve_least_peak(
     max_iterations: int = 500,
     warm_iterations: int | None = None,
     cost_unit: float | None = None,
+    line_search: str = "merit",
     progress: Callable[[str], None] | None = None,
 ) -> LeastPeakSolution:
     """The least-peak plan (module docstring) of ``problem`` under ``limits`` (LimitItems) on
@@ -327,6 +328,7 @@ def solve_least_peak(
     the start's cost). The result is the
     plan of the last converged solve (``cost_share`` says which; ``success`` whether it is the
     last of ``cost_shares``), or, where the first fails, its last iterate (``cost_share`` None).
+    ``line_search`` is the interior point's (module docstring, "The solver").
     """
     nlp = Transcription(problem, t)
     transcribed = TranscribedLimits(nlp, limits)
@@ -365,7 +367,7 @@ def solve_least_peak(
             kkt_order=peak_nlp.kkt_order(),
             linear=peak_nlp.linear,
             exact_every_step=True,
-            line_search="filter",
+            line_search=line_search,
             progress=progress,
         )
         iterations += outcome.iterations
