@@ -581,7 +581,8 @@ def interior_point(
     def inertia_corrected_step(W, rhs_grad):
         """The step of ``W + delta_w I`` (and ``-delta_c I`` where the matrix is singular),
         ``delta_w`` by Waechter and Biegler's rule (2006, sec. 3.1, Algorithm IC), the
-        inertia told by the step's curvature (module docstring, "The filter line search")."""
+        inertia told by the determinant's sign and the step's curvature (module docstring,
+        "The filter line search")."""
         nonlocal delta_w_last
         delta_w, delta_c = 0.0, 0.0
         while True:
