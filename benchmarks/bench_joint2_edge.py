@@ -14,7 +14,10 @@ unconstrained optimum peaks at 0.926 N m there):
    graded mesh of ``--intervals``) at each bound, from the unconstrained optimum: IPOPT's
    status, the cost and the peak;
 3. flexbvp's own direct method (trapezoid on a uniform mesh of half as many intervals, the
-   plain interior point) at each bound from its unconstrained optimum;
+   plain interior point) at each bound from its unconstrained optimum: with the l1 merit's line
+   search (``solve_direct``, the default) and with the filter line search
+   (``interior_point(..., line_search="filter")`` on the same NLP), and CasADi + IPOPT on that
+   same trapezoidal NLP (written out as in 5) from the same start: the reference for both;
 4. the interior point's elastic mode at ``--elastic-bound``, at the search's penalty
    (``flexbvp.search.least_violation.ELASTIC_PENALTY``) and at a tenth of a thousandth of it:
    whether it converges, and the peak of its plan (the l1-least-violating plan's);
@@ -22,7 +25,8 @@ unconstrained optimum peaks at 0.926 N m there):
    J_0``) on one uniform mesh of ``--peak-intervals``, from several starts (the unconstrained
    trapezoidal optimum, the coasting motion, the direct optimum at 0.25 N m): flexbvp's
    least-peak direct method (``flexbvp.direct.least_peak.solve_least_peak``, the search's
-   iteration limits) against CasADi + IPOPT on the same NLP, written out here: flexbvp's
+   iteration limits, with the interior point's l1 merit line search and with its filter line
+   search) against CasADi + IPOPT on the same NLP, written out here: flexbvp's
    trapezoidal transcription of the reduced dynamics (the same states, the same rule, the same
    nodes, the torque at the nodes), the model CasADi's own (``benchmarks/direct_casadi.py``'s
    ``ChainArm``, checked there against flexbvp's), at ``delta = 1e-2`` (flexbvp's first cost
@@ -36,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import platform
 import sys
 import time
@@ -58,7 +63,10 @@ from flexbvp.direct import (  # noqa: E402
     trapezoid_weights,
     uniform_mesh,
 )
+from flexbvp.direct.inequalities import TranscribedLimits  # noqa: E402
+from flexbvp.direct.interior_point import interior_point  # noqa: E402
 from flexbvp.direct.least_peak import solve_least_peak  # noqa: E402
+from flexbvp.direct.transcription import Transcription  # noqa: E402
 from flexbvp.planner import build  # noqa: E402
 from flexbvp.search.least_violation import (  # noqa: E402
     ELASTIC_PENALTY,
@@ -148,6 +156,47 @@ def flexbvp_solves(bounds, intervals: int) -> list[dict]:
     return rows
 
 
+def filter_solves(bounds, intervals: int) -> list[dict]:
+    """Module docstring, 3, by the interior point's filter line search
+    (``line_search="filter"``): the NLP ``solve_direct`` builds, with the same options."""
+    rows = []
+    for bound in bounds:
+        planning = limited_problem(bound)
+        ocp = planning.ocp
+        t = uniform_mesh(ocp.t_final, intervals)
+        free = solve_direct(ocp, t, *start_point(planning, t, "coasting"))
+        nlp = Transcription(ocp, t)
+        limits = TranscribedLimits(nlp, ocp.items)
+        started = time.process_time()
+        outcome = interior_point(
+            nlp.hessian,
+            nlp.constraints,
+            nlp.constraint_values,
+            limits.jacobian,
+            limits.values,
+            nlp.pack(free.x, free.u),
+            weights=limits.node_weights(),
+            curvature=nlp.curvature,
+            inequality_curvature=limits.curvature,
+            scale=nlp.variable_scale,
+            max_iterations=500,
+            kkt_order=nlp.kkt_order(),
+            line_search="filter",
+        )
+        (torque,) = limits.limit_values(outcome.z).values()
+        rows.append(
+            {
+                "bound": bound,
+                "status": outcome.message,
+                "iterations": outcome.iterations,
+                "cost": nlp.cost_split(outcome.z)["total"],
+                "peak": float(np.max(np.abs(torque))),
+                "cpu": time.process_time() - started,
+            }
+        )
+    return rows
+
+
 def _row(plan, started: float, **labels) -> dict:
     """One table row of a direct solve begun at processor time ``started``."""
     (torque,) = plan.limits.limit_values(plan.transcription.pack(plan.x, plan.u)).values()
@@ -203,11 +252,12 @@ def peak_starts(bound: float, intervals: int):
 
 
 def flexbvp_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict]:
-    """Module docstring, 5: flexbvp's least-peak method from each start."""
+    """Module docstring, 5: flexbvp's least-peak method from each start, with each of the
+    interior point's line searches."""
     ocp = planning.ocp
     (item,) = ocp.items
     rows = []
-    for name, (x, u) in starts.items():
+    for (name, (x, u)), line_search in itertools.product(starts.items(), ("merit", "filter")):
         started = time.process_time()
         plan = solve_least_peak(
             ocp,
@@ -218,12 +268,13 @@ def flexbvp_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dic
             max_iterations=PEAK_ITERATIONS,
             warm_iterations=PEAK_WARM_ITERATIONS,
             cost_unit=cost_unit,
+            line_search=line_search,
         )
         (torque,) = plan.limit_values().values()
         rows.append(
             {
                 "start": name,
-                "method": "flexbvp",
+                "method": f"flexbvp, {line_search}",
                 "share": plan.cost_share,
                 "status": plan.message,
                 "iterations": plan.iterations,
@@ -235,9 +286,10 @@ def flexbvp_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dic
     return rows
 
 
-def casadi_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict]:
-    """Module docstring, 5: CasADi + IPOPT on flexbvp's least-peak NLP from each start, at
-    each of ``CASADI_SHARES``."""
+def _casadi_trapezoid(planning, t):
+    """flexbvp's trapezoidal NLP written for CasADi (module docstring, 5): ``(ca, opti, X, U,
+    torque of the limited joint on the nodes, the cost)``, the dynamics and the start state
+    imposed, no limit yet."""
     import casadi as ca
     from direct_casadi import ChainArm
 
@@ -257,43 +309,98 @@ def casadi_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict
     )
     half_steps = ca.repmat(ca.DM(np.diff(t)).T / 2, N, 1)
     times = ca.DM(t).T
+    opti = ca.Opti()
+    X, U = opti.variable(N, m), opti.variable(nu, m)
+    F = f.map(m)(times, X, U)
+    opti.subject_to(X[:, 1:] == X[:, :-1] + half_steps * (F[:, :-1] + F[:, 1:]))
+    opti.subject_to(X[:, 0] == ca.DM(ocp.x0))
+    cost = ca.dot(ca.DM(trapezoid_weights(t)), running.map(m)(X, U).T)
+    return (
+        ca,
+        opti,
+        X,
+        U,
+        torque.map(m)(times, X, U),
+        cost,
+        lambda X_, U_: torque.map(m)(times, X_, U_),
+    )
+
+
+def _ipopt(ca, opti, solved):
+    """Solve ``opti`` by IPOPT (tolerance 1e-10): the solution (the last iterate where IPOPT
+    does not succeed), its status, iterations and processor time."""
+    options = {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 3000}
+    opti.solver("ipopt", {"print_time": False, "expand": True}, options)
+    started = time.process_time()
+    try:
+        solution = opti.solve()
+    except RuntimeError:  # IPOPT did not succeed: its last iterate
+        solution = opti.debug
+    cpu = time.process_time() - started
+    stats = opti.stats()
+    return solution, str(stats.get("return_status", "")), int(stats.get("iter_count", -1)), cpu
+
+
+def casadi_trapezoid_solves(bounds, intervals: int) -> list[dict]:
+    """IPOPT on flexbvp's own trapezoidal NLP (uniform ``intervals``) at each bound, from
+    flexbvp's unconstrained trapezoidal optimum: the reference for item 3's costs."""
+    rows = []
+    for bound in bounds:
+        planning = limited_problem(bound)
+        ocp = planning.ocp
+        (item,) = ocp.items
+        t = uniform_mesh(ocp.t_final, intervals)
+        free = solve_direct(ocp, t, *start_point(planning, t, "coasting"))
+        ca, opti, X, U, tau, cost, torque_of = _casadi_trapezoid(planning, t)
+        opti.subject_to(opti.bounded(item.lower, tau, item.upper))
+        opti.minimize(cost)
+        opti.set_initial(X, free.x)
+        opti.set_initial(U, free.u)
+        solution, status, iterations, cpu = _ipopt(ca, opti, None)
+        U_plan = np.atleast_2d(solution.value(U))
+        plan_torque = np.array(torque_of(solution.value(X), U_plan)).ravel()
+        rows.append(
+            {
+                "bound": bound,
+                "status": status,
+                "iterations": iterations,
+                "cost": float(solution.value(cost)),
+                "peak": float(np.max(np.abs(plan_torque))),
+                "cpu": cpu,
+            }
+        )
+    return rows
+
+
+def casadi_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict]:
+    """Module docstring, 5: CasADi + IPOPT on flexbvp's least-peak NLP from each start, at
+    each of ``CASADI_SHARES``."""
+    ocp = planning.ocp
+    (item,) = ocp.items
     rows = []
     for share in CASADI_SHARES:
         for name, (x_start, u_start) in starts.items():
-            opti = ca.Opti()
-            X, U, peak = opti.variable(N, m), opti.variable(nu, m), opti.variable()
-            F = f.map(m)(times, X, U)
-            opti.subject_to(X[:, 1:] == X[:, :-1] + half_steps * (F[:, :-1] + F[:, 1:]))
-            opti.subject_to(X[:, 0] == ca.DM(ocp.x0))
-            tau = torque.map(m)(times, X, U)
+            ca, opti, X, U, tau, cost, torque_of = _casadi_trapezoid(planning, t)
+            peak = opti.variable()
             opti.subject_to(tau <= item.upper + peak * item.size)
             opti.subject_to(tau >= item.lower - peak * item.size)
             opti.subject_to(peak >= 0)
-            cost = ca.dot(ca.DM(trapezoid_weights(t)), running.map(m)(X, U).T)
             opti.minimize(peak + share / cost_unit * cost)
             opti.set_initial(X, x_start)
             opti.set_initial(U, u_start)
-            at_start = np.array(torque.map(m)(times, x_start, u_start)).ravel()
+            at_start = np.array(torque_of(x_start, u_start)).ravel()
             excess = max(float(np.max(np.abs(at_start))) - item.upper, 0.0) / item.size
             opti.set_initial(peak, excess)
-            options = {"print_level": 0, "sb": "yes", "tol": 1e-10, "max_iter": 3000}
-            opti.solver("ipopt", {"print_time": False, "expand": True}, options)
-            started = time.process_time()
-            try:
-                solution = opti.solve()
-            except RuntimeError:  # IPOPT did not succeed: its last iterate
-                solution = opti.debug
-            cpu = time.process_time() - started
-            stats = opti.stats()
+            solution, status, iterations, cpu = _ipopt(ca, opti, None)
             U_plan = np.atleast_2d(solution.value(U))
-            plan_torque = np.array(torque.map(m)(times, solution.value(X), U_plan)).ravel()
+            plan_torque = np.array(torque_of(solution.value(X), U_plan)).ravel()
             rows.append(
                 {
                     "start": name,
                     "method": "CasADi",
                     "share": share,
-                    "status": str(stats.get("return_status", "")),
-                    "iterations": int(stats.get("iter_count", -1)),
+                    "status": status,
+                    "iterations": iterations,
                     "least": float(np.max(np.abs(plan_torque))),
                     "cost": float(solution.value(cost)),
                     "cpu": cpu,
@@ -302,7 +409,16 @@ def casadi_least_peaks(planning, t, cost_unit: float, starts: dict) -> list[dict
     return rows
 
 
-def report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows, peak_rows) -> str:
+def report(
+    args,
+    free_motions,
+    casadi_rows,
+    flexbvp_rows,
+    elastic_rows,
+    peak_rows,
+    trapezoid_rows,
+    filter_rows,
+) -> str:
     lines = [
         "# Problem 1 under a bound on the joint-2 torque: where plans stop existing",
         "",
@@ -322,8 +438,18 @@ def report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows, peak_row
     for title, rows in (
         (f"CasADi + IPOPT, Hermite-Simpson, {args.intervals} graded intervals", casadi_rows),
         (
-            f"flexbvp's direct method, trapezoid, {args.intervals // 2} uniform intervals",
+            f"flexbvp's direct method, trapezoid, {args.intervals // 2} uniform intervals "
+            "(the l1 merit's line search, the default)",
             flexbvp_rows,
+        ),
+        (
+            'flexbvp\'s direct method, the same NLP, the filter line search (line_search="filter")',
+            filter_rows,
+        ),
+        (
+            f"CasADi + IPOPT on flexbvp's trapezoidal NLP ({args.intervals // 2} uniform "
+            "intervals), from the same start",
+            trapezoid_rows,
         ),
     ):
         lines += [
@@ -364,8 +490,9 @@ def peak_report(args, peak_rows) -> str:
         f"{args.peak_intervals} uniform intervals, from several starts",
         "",
         "flexbvp: the least-peak method with the search's iteration limits, its cost shares "
-        "1e-2, 1e-4, 1e-6 in turn (the share reached is the last that converged); CasADi + "
-        "IPOPT: the same NLP at one share each.",
+        "1e-2, 1e-4, 1e-6 in turn (the share reached is the last that converged), with the "
+        "interior point's l1 merit line search (the default) and its filter line search; "
+        "CasADi + IPOPT: the same NLP at one share each.",
         "",
         "| start | method | cost share (reached) | status | iterations | least peak abs(tau_2) "
         "(N m) | cost | processor time (s) |",
@@ -406,8 +533,19 @@ def main(argv=None) -> None:
         free_motions = {joint: torque_free(planning, joint) for joint in (0, 1)}
         casadi_rows = casadi_solves(bounds, args.intervals)
         flexbvp_rows = flexbvp_solves(bounds, args.intervals // 2)
+        filter_rows = filter_solves(bounds, args.intervals // 2)
+        trapezoid_rows = casadi_trapezoid_solves(bounds, args.intervals // 2)
         elastic_rows = elastic_solves(args.elastic_bound, args.intervals)
-        text = report(args, free_motions, casadi_rows, flexbvp_rows, elastic_rows, peak_rows)
+        text = report(
+            args,
+            free_motions,
+            casadi_rows,
+            flexbvp_rows,
+            elastic_rows,
+            peak_rows,
+            trapezoid_rows,
+            filter_rows,
+        )
     args.out.write_text(text, encoding="utf-8")
     print(text)
 
