@@ -175,6 +175,27 @@ def _tip_deflection_case(bound: float):
     return build
 
 
+def _joint_rate_case(joint: int, bound: float):
+    """Problem 1 with ``|theta_dot_joint| <= bound`` rad/s (joint 1-based): a state limit of
+    order one, active on arcs (the unconstrained optimum's joint-1 rate reaches 4.91 rad/s)."""
+
+    def build(context: dict) -> dict:
+        from flexbvp import load_example
+        from flexbvp.config.schema import Limits
+
+        rates = [None] * 2
+        rates[joint - 1] = bound
+        limits = Limits(joint_velocity=tuple(rates))
+        return {
+            "example": "paper-deflection",
+            "problem": dataclasses.replace(load_example("paper-deflection"), limits=limits),
+            "limits": limits,
+            "description": f"abs(theta_dot_{joint}) <= {bound:g} rad/s",
+        }
+
+    return build
+
+
 def _elbow_case(upper: float):
     def build(context: dict) -> dict:
         from flexbvp import load_example
@@ -204,6 +225,7 @@ CASES = {
     "three-link-elbow": _elbow_case(-1.2),
     "three-link-elbow-1.4": _elbow_case(-1.4),
     "p1-tip-deflection-0.04": _tip_deflection_case(0.04),
+    "p1-joint-rate1-2": _joint_rate_case(1, 2.0),
 }
 
 

@@ -46,7 +46,7 @@ from ..direct import solve_direct, uniform_mesh
 from ..events import Note, Sink, emit, note_sink
 from ..limits.activity import KIND_UNITS
 from ..ocp.costs import integrate_on_mesh
-from ..ocp.limits import LimitedProblem, LimitItem
+from ..ocp.limits import STATE_KINDS, LimitedProblem, LimitItem
 from ..options import SolveOptions
 from ..planner import Planning, build
 from ..solution import Solution, SolverStats
@@ -63,6 +63,13 @@ from .limit_homotopy import START_MARGIN, LimitHomotopy, between_items
 #: target, the solve's own floor) and falls like eps^(2/3) under a tip-deflection limit (3e-6).
 EPS_START = 1e-2
 EPS_TARGET = 1e-7
+#: Where the smoothing ends under a state limit (joint angle or rate, tip deflection): there
+#: the cost's error falls only like eps^(1/2) to eps^(2/3) (an arc of a joint rate, a touch of
+#: the tip's deflection), about the barriers' own share of the smoothed cost, which at
+#: EPS_TARGET was 4e-5 to 1.3e-4 of the cost on problem 1's rate and deflection limits, and at
+#: this eps 2e-6 to 1.3e-5 (docs/solver.md, "Where the smoothing ends"). Problem 1's rate
+#: limits converge here and not at 1e-11.
+EPS_STATE_TARGET = 1e-9
 #: How step 3 of the module docstring starts: ``"direct"`` (the limited direct optimum, the walk
 #: in the limits where it fails) or ``"walk"`` (the walk alone); measured by
 #: ``benchmarks/bench_limited_start.py`` (benchmarks/results/limited_start.md).
@@ -414,25 +421,52 @@ class _LimitedPath:
         return self._continue(*plan, 2.0, "homotopy", policy=HOMOTOPY_POLICY)
 
     def smooth(self, guess) -> Solution:
-        """``smooth_out`` in ``eps`` from ``EPS_START`` to ``EPS_TARGET`` at the asked limits."""
+        """``smooth_out`` in ``eps`` from ``EPS_START`` to its target at the asked limits:
+        ``EPS_STATE_TARGET`` under a state limit, else ``EPS_TARGET``. Where the deeper target
+        is not reached, the smoothing is made again from the same start to ``EPS_TARGET``,
+        whose plan meets every test too, at the larger cost error measured there."""
         limited = self.base.at(items=self.items)
+        state_limited = any(item.kind in STATE_KINDS for item in self.items)
+        target = EPS_STATE_TARGET if state_limited else EPS_TARGET
+        smoothing = self._smooth_out(limited, guess.t, guess.y, EPS_START, target)
+        solution = self._smoothed(limited, smoothing, target)
+        if solution.success or target == EPS_TARGET:
+            return solution
+        emit(
+            self.events,
+            Note(
+                f"limits: the smoothing to eps = {target:g} did not converge "
+                f"({smoothing.message}); again from its start, to eps = {EPS_TARGET:g}"
+            ),
+        )
+        smoothing = self._smooth_out(limited, guess.t, guess.y, EPS_START, EPS_TARGET)
+        return self._smoothed(limited, smoothing, EPS_TARGET)
+
+    def _smooth_out(self, limited, t, y, start: float, target: float):
         smoothing = smooth_out(
             lambda eps: self.planned(limited.at(eps=eps)).bvp(1.0),
-            SmoothingSchedule(EPS_START, EPS_TARGET, name="eps"),
-            guess.t,
-            guess.y,
+            SmoothingSchedule(start, target, name="eps"),
+            t,
+            y,
             self.settings,
             events=self.events,
         )
         self.steps += [("eps", step) for step in smoothing.continuation.steps]
+        return smoothing
+
+    def _smoothed(self, limited, smoothing, target: float) -> Solution:
+        """The :class:`Solution` of a smoothing toward ``target``; a failure says where it
+        stopped."""
         reached_eps = smoothing.reached
-        record = {**self._record(reached_eps), "steps": len(smoothing.continuation.steps)}
+        record = {
+            **self._record(reached_eps, target),
+            "steps": sum(phase == "eps" for phase, _ in self.steps),
+        }
         stopped = reached_eps if reached_eps is not None else EPS_START
         failure = f"the smoothing of the limits {', '.join(i.label for i in self.items)} " + (
-            f"reached its target eps = {EPS_TARGET:g}, but not to the tolerance: "
-            f"{smoothing.message}"
-            if reached_eps == EPS_TARGET and not smoothing.polished
-            else f"stopped at eps = {stopped:.3g} before its target {EPS_TARGET:g}: the plan "
+            f"reached its target eps = {target:g}, but not to the tolerance: {smoothing.message}"
+            if reached_eps == target and not smoothing.polished
+            else f"stopped at eps = {stopped:.3g} before its target {target:g}: the plan "
             "does not meet the limits' optimality conditions"
         )
         return self._result(
@@ -440,11 +474,11 @@ class _LimitedPath:
         )
 
     @staticmethod
-    def _record(reached_eps: float | None) -> dict:
+    def _record(reached_eps: float | None, target: float = EPS_TARGET) -> dict:
         return {
             "parameter": "eps",
             "start": EPS_START,
-            "target": EPS_TARGET,
+            "target": target,
             "reached": reached_eps,
         }
 
