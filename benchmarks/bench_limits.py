@@ -225,6 +225,7 @@ CASES = {
     "three-link-elbow": _elbow_case(-1.2),
     "three-link-elbow-1.4": _elbow_case(-1.4),
     "p1-tip-deflection-0.04": _tip_deflection_case(0.04),
+    "p1-tip-deflection-0.02": _tip_deflection_case(0.02),
     "p1-joint-rate1-2": _joint_rate_case(1, 2.0),
 }
 

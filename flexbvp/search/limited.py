@@ -78,6 +78,14 @@ START = "direct"
 #: solves: the unconstrained optimum's own mesh, refined to the tolerance, is far finer and
 #: dearer).
 DIRECT_INTERVALS = 200
+#: Where the indirect solve from the direct plan fails, the direct optimum once more on a mesh
+#: this many times finer, from that plan, and the indirect solve from it. On problem 1 under
+#: ``|w_2(L_2)| <= 0.02`` m the plan on 200 intervals (cost 0.003574) is an optimum of that
+#: transcription only: from it the one on 400 intervals descends to 0.0033142 (CasADi:
+#: 0.0033110), and the indirect solve from it needs 797 nodes where the one from the coarse
+#: plan ran past its budget of 1005 (it needs 2248: docs/solver.md, "The direct start of the
+#: limited search").
+DIRECT_REFINEMENT = 2
 #: How far a state limit may be left, in parts of its size (the interpolant between the
 #: nodes, the penalty's last digits): a plan beyond it is a failure.
 STATE_TOLERANCE = 1e-4
@@ -266,7 +274,42 @@ class _LimitedPath:
 
     def from_direct(self, direct):
         """The limited problem at ``EPS_START`` and this path's limits (``p = 1``), in one solve
-        from the direct plan ``direct`` within them, on a continuation step's node budget at
+        from the direct plan ``direct`` within them (:meth:`_solve_from_direct`); where that
+        fails, once more from the direct optimum on a mesh :data:`DIRECT_REFINEMENT` times
+        finer, started from ``direct``: a coarse mesh's plan under a state limit can be an
+        optimum of its transcription only (docs/solver.md, "The direct start of the limited
+        search")."""
+        moved = self._solve_from_direct(direct)
+        if moved.success:
+            return moved
+        refined = self._refined_direct(direct)
+        if refined is None or not refined.success:
+            return moved
+        return self._solve_from_direct(refined)
+
+    def _refined_direct(self, direct):
+        """The direct optimum within this path's limits on a uniform mesh of
+        :data:`DIRECT_REFINEMENT` times the intervals of ``direct``'s, started from its plan
+        (interpolated linearly); None when the deadline has passed."""
+        deadline = self.settings.deadline
+        if deadline is not None and time.perf_counter() >= deadline:
+            return None
+        ocp = self.planning.ocp
+        t = uniform_mesh(ocp.t_final, DIRECT_REFINEMENT * (direct.t.size - 1))
+        x, u = (np.array([np.interp(t, direct.t, row) for row in z]) for z in (direct.x, direct.u))
+        refined = solve_direct(ocp, t, x, u, limits=self.items)
+        emit(
+            self.events,
+            Note(
+                f"limits: the direct method within the limits on {t.size} nodes, from its plan "
+                f"on {direct.t.size}: {refined.message}, cost {refined.cost:.8g}, "
+                f"{refined.iterations} iterations"
+            ),
+        )
+        return refined
+
+    def _solve_from_direct(self, direct):
+        """One solve from the direct plan ``direct``, on a continuation step's node budget at
         the loose tolerance (without one, a plan from which the junctions are not found
         refines to the node limit: docs/solver.md, "The direct start of the limited search")."""
         self.leg_items, self.leg_start = (lambda p: self.items), 1.0
