@@ -283,9 +283,17 @@ class _LimitedPath:
         if moved.success:
             return moved
         refined = self._refined_direct(direct)
-        if refined is None or not refined.success:
+        if refined is None:
             return moved
-        return self._solve_from_direct(refined)
+        if not refined.success:
+            why = f"the direct method on {refined.t.size} nodes from it: {refined.message}"
+            return dataclasses.replace(moved, message=f"{moved.message}; {why}")
+        again = self._solve_from_direct(refined)
+        if again.success:
+            return again
+        # the failure from the plan given, with the refinement's after it
+        why = f"nor from the direct optimum on {refined.t.size} nodes: {again.message}"
+        return dataclasses.replace(moved, message=f"{moved.message}; {why}")
 
     def _refined_direct(self, direct):
         """The direct optimum within this path's limits on a uniform mesh of

@@ -1,0 +1,68 @@
+"""Problem 1 under a tip-deflection limit whose direct start on the coarse mesh is not enough:
+``|w_2(L_2)| <= 0.02`` m (the unconstrained optimum deflects 0.0538 m).
+
+The direct method's plan on 200 intervals from the unconstrained optimum is an optimum of that
+transcription only (cost 0.003574, where the same transcription has 0.003304 from a better
+start), and the indirect solve from it runs past its node budget; the search refines the direct
+plan on twice the intervals and solves from that (``DIRECT_REFINEMENT`` in
+``flexbvp/search/limited.py``). The reference is the independent CasADi direct method
+(``benchmarks/bench_limits.py``, case ``p1-tip-deflection-0.02``: Hermite-Simpson on 800, 1600
+and 3200 intervals, IPOPT; the cost by Richardson over the two finest), stored in
+``tests/data/limits_reference.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from flexbvp import load_example, solve
+from flexbvp.config.schema import Limits
+from flexbvp.limits.activity import limit_activity
+from flexbvp.search.limited import reached
+
+REFERENCE = Path(__file__).parent / "data" / "limits_reference.json"
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def case():
+    return json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"]["p1-tip-deflection-0.02"]
+
+
+@pytest.fixture(scope="module")
+def solution(case):
+    limits = Limits(tip_deflection=tuple(case["limits"]["tip_deflection"]))
+    return solve(dataclasses.replace(load_example("paper-deflection"), limits=limits))
+
+
+def test_it_converges_within_the_limit_where_it_binds(case, solution):
+    assert solution.success, solution.message
+    bound = case["limits"]["tip_deflection"][0]
+    ((item, values),) = reached(solution.ocp.items, solution).items()
+    assert item.kind == "tip_deflection"
+    assert np.max(np.abs(values)) <= bound
+    assert np.max(np.abs(values)) >= bound * (1 - 1e-4)  # it binds, within 1e-4 of it
+    assert solution.smoothing["reached"] == solution.smoothing["target"]
+
+
+def test_the_cost_is_the_direct_methods(case, solution):
+    # the reference's own error estimate is 5.3e-8 (1.6e-5 relative); the issue's 1e-5
+    assert solution.cost["total"] == pytest.approx(case["cost"], rel=1e-5)
+
+
+def test_it_touches_where_the_direct_method_does(case, solution):
+    # the CasADi plan on 3200 intervals: an arc at 0.22-0.34 s, four touches, four arcs; each
+    # of flexbvp's intervals (a touch reaches the bound at its time) within that mesh's step
+    (limit,) = case["limits_finest"]
+    (deflection,) = limit_activity(solution)
+    step = case["junction_step"]
+    assert len(deflection.intervals) == len(limit["arcs"])
+    for interval, direct in zip(deflection.intervals, limit["arcs"], strict=True):
+        assert direct["start"] - step <= interval.start_at_bound <= direct["end"] + step
+        assert direct["start"] - step <= interval.end_at_bound <= direct["end"] + step
