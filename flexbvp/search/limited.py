@@ -14,8 +14,9 @@ the design"). The path:
      (:func:`flexbvp.direct.solve_direct` with ``limits``, an interior point) on a uniform
      mesh (:data:`DIRECT_INTERVALS`), from the unconstrained optimum; its plan keeps every
      limit at every node, and it and its costate estimates warm-start one solve of the limited
-     problem at the asked limits. Where the direct method or that solve fails, the continuation
-     below follows;
+     problem at the asked limits; where that solve fails, the direct optimum on a mesh
+     :data:`DIRECT_REFINEMENT` times finer, from that plan, warm-starts one more. Where the
+     direct method or those solves fail, the continuation below follows;
    - ``"walk"``: a continuation in the limits themselves, from just beyond what the
      unconstrained optimum reached down to the asked values, warm-started from it.
 
