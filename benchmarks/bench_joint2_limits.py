@@ -397,6 +397,7 @@ def walk_stall(bound: float) -> list[str]:
     from flexbvp.options import SolveOptions
     from flexbvp.planner import build
     from flexbvp.search import limited
+    from flexbvp.search.limit_records import reached
 
     problem = dataclasses.replace(
         load_example("paper-deflection"), limits=Limits(torque=(None, bound))
@@ -404,7 +405,7 @@ def walk_stall(bound: float) -> list[str]:
     free = solve(dataclasses.replace(problem, limits=Limits()))
     planning = build(problem)
     ocp = planning.ocp
-    over = {item: item.excess(v) for item, v in limited.reached(ocp.items, free).items()}
+    over = {item: item.excess(v) for item, v in reached(ocp.items, free).items()}
     scale = free.cost["total"] / ocp.t_final
     path = limited._LimitedPath(planning, SolveOptions(), None, time.perf_counter(), scale)
     moved = path.move(free, over)

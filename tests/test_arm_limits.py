@@ -27,7 +27,7 @@ from flexbvp.exceptions import ConfigError
 from flexbvp.limits.activity import limit_activity
 from flexbvp.ocp.problem import OptimalControlProblem
 from flexbvp.planner import build
-from flexbvp.search.limited import reached
+from flexbvp.search.limit_records import reached
 from flexbvp.solvers.constraints import affine_barrier_control
 
 #: Optima under limits by an independent direct method (CasADi + IPOPT, Hermite-Simpson on

@@ -23,7 +23,7 @@ import pytest
 from flexbvp import load_example, solve
 from flexbvp.config.schema import Limits
 from flexbvp.limits.activity import limit_activity
-from flexbvp.search.limited import reached
+from flexbvp.search.limit_records import reached
 
 REFERENCE = Path(__file__).parent / "data" / "limits_reference.json"
 

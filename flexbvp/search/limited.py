@@ -46,7 +46,6 @@ from ..diagnostics import STATUS_LIMITS
 from ..direct import solve_direct, uniform_mesh
 from ..events import Note, Sink, emit, note_sink
 from ..limits.activity import KIND_UNITS
-from ..ocp.costs import integrate_on_mesh
 from ..ocp.limits import STATE_KINDS, LimitedProblem, LimitItem
 from ..options import SolveOptions
 from ..planner import Planning, build
@@ -57,6 +56,7 @@ from .direct_answer import direct_plan_answer
 from .homotopy import HOMOTOPY_POLICY
 from .least_violation import elastic_plan
 from .limit_homotopy import START_MARGIN, LimitHomotopy, between_items
+from .limit_records import barrier_share, reached, solved_limits, step_dict
 
 #: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
 #: optimum's cost per second), and where the smoothing ends. Measured on problem 1
@@ -402,7 +402,7 @@ class _LimitedPath:
         )
         emit(self.events, Note(f"limits: {found}, cost {outcome.direct.cost:.8g}"))
         if outcome.is_least_peak_plan:  # no optimum at the relaxed limits: that plan, written
-            steps = [_step_dict(phase, step) for phase, step in self.steps]
+            steps = [step_dict(phase, step) for phase, step in self.steps]
             return direct_plan_answer(self, outcome, steps, outcome.direct_failure), None
         relaxed = dataclasses.replace(
             self.planning, ocp=self.planning.ocp.at(items=relaxation.relaxed)
@@ -411,7 +411,7 @@ class _LimitedPath:
         path.steps = list(self.steps)
 
         def direct_plan(why: str) -> Solution:  # step 3 failed: step 2's plan itself
-            steps = [_step_dict(phase, step) for phase, step in path.steps]
+            steps = [step_dict(phase, step) for phase, step in path.steps]
             return direct_plan_answer(self, outcome, steps, f"the indirect solve from it {why}")
 
         moved = path.from_direct(outcome.direct)
@@ -548,7 +548,7 @@ class _LimitedPath:
             iterations=int(sum(step.niter for _, step in steps)),
             max_residual=float(getattr(bvp_solution, "max_residual", np.nan)),
             continuation_steps=len(steps),
-            steps=[_step_dict(phase, step) for phase, step in steps],
+            steps=[step_dict(phase, step) for phase, step in steps],
         )
         solution = Solution(self.planned(limited), bvp_solution, stats)
         solution.smoothing = {
@@ -568,36 +568,6 @@ def is_limit(path: str) -> bool:
     return field_path(path)[0] == "limits"
 
 
-def solved_limits(items) -> dict[str, list[float | None]]:
-    """``{label: [lower, upper]}`` of ``items`` (None for an open side), as JSON keeps them."""
-    return {
-        item.label: [float(side) if np.isfinite(side) else None for side in sides]
-        for item, sides in ((item, (item.lower, item.upper)) for item in items)
-    }
-
-
-_STEP_FIELD = {"limits": "limit factor", "direct": "limit factor", "homotopy": "s", "eps": "eps"}
-
-
-def _step_dict(phase: str, step) -> dict:
-    """A step of the path as ``SolverStats.steps`` holds it: at the requested R, in ``phase``
-    ("limits": the factor the moved limits are widened by, "direct": the solve from the direct
-    method's plan at the asked limits, factor 1; "homotopy": ``s`` of
-    ``solver.homotopy`` on limits; "eps": the barriers' weight)."""
-    value = float(step.p) - 1.0 if phase == "homotopy" else float(step.p)
-    return {
-        "R_scale": 1.0,
-        "phase": phase,
-        "fields": {_STEP_FIELD[phase]: value},
-        "success": bool(step.success),
-        "nodes": int(step.nodes),
-        "iterations": int(step.niter),
-        "time_s": float(step.time_s),
-        "message": str(step.message),
-        "refused": str(step.refused),
-    }
-
-
 def _beyond(items, solution: Solution) -> dict[LimitItem, float]:
     """The limits that ``solution`` leaves, with how far: a torque or acceleration limit by
     more than round-off, a state limit by more than :data:`STATE_TOLERANCE` of its size."""
@@ -608,29 +578,3 @@ def _beyond(items, solution: Solution) -> dict[LimitItem, float]:
         if not excess <= allowed:
             out[item] = excess
     return out
-
-
-def reached(items, solution: Solution) -> dict[LimitItem, np.ndarray]:
-    """Each limited quantity of ``solution`` (any plan of the arm), at its mesh nodes and
-    uniform samples: the torque ``tau_j``, the control ``u_i``, or the state row ``c^T x``."""
-    out = {}
-    for points in (solution.evaluate(solution.mesh), solution.samples):
-        x = np.vstack([points[name] for name in ("theta", "theta_dot", "phi", "phi_dot")])
-        for item in items:
-            if item.kind == "torque":
-                values = points["tau"][item.index]
-            elif item.kind == "acceleration":
-                values = points["u"][item.index]
-            else:
-                values = item.row @ x
-            out[item] = np.concatenate([out.get(item, np.empty(0)), values])
-    return out
-
-
-def barrier_share(ocp: LimitedProblem, solution) -> float:
-    """``int eps (barriers + penalties) dt`` on the solution's mesh: what the smoothing adds to
-    the problem's own cost."""
-    total = integrate_on_mesh(
-        solution.t, solution.sol, lambda t, y: ocp.barrier_cost(t, y, 1.0)[None, :]
-    )
-    return float(total[0])

@@ -68,14 +68,8 @@ from ..solvers.auto import continue_with_fallback
 from ..solvers.base import BVPSolution
 from ..solvers.smoothing import SmoothingSchedule
 from .free_time import STATUS_FIXED_TIME, FreeTimeResult, Plan, solve_free_time
-from .limited import (
-    DIRECT_INTERVALS,
-    EPS_START,
-    EPS_TARGET,
-    STATE_TOLERANCE,
-    barrier_share,
-    solved_limits,
-)
+from .limit_records import barrier_share, solved_limits
+from .limited import DIRECT_INTERVALS, EPS_START, EPS_TARGET, STATE_TOLERANCE
 
 __all__ = ["least_path_speed", "solve_on_path"]
 
