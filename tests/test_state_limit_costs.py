@@ -54,6 +54,9 @@ def test_a_joint_rate_limit_ends_within_its_penalty_share_of_the_direct_methods_
     # within the limit to the state tolerance, at the nodes and on the uniform samples
     for points in (solution.evaluate(solution.mesh), solution.samples):
         assert np.max(np.abs(points["theta_dot"][0])) <= bound * (1 + STATE_TOLERANCE)
+    # the direct method's optimum is a minimum: no conjugate point (on the solver's 3001 nodes
+    # alone the check found one at 0.835 s, none with the intervals halved; jacobi_check)
+    assert solution.second_order.minimum, solution.second_order.describe()
 
 
 def test_a_torque_limit_ends_its_smoothing_where_it_did():

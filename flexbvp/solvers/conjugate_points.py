@@ -169,10 +169,26 @@ def jacobi_check(
     Returns
     -------
     JacobiCheck
+
+    A conjugate point found on ``t`` is looked for again on ``t`` with every interval halved,
+    whose answer is kept: a solver's mesh resolves the solution, not always the propagation of
+    the perturbations, whose Jacobian can vary much faster (under a state limit's penalty on an
+    active arc its curvature grows like the inverse cube of the gap). Measured on problem 1
+    under ``|theta_dot_1| <= 2`` rad/s at ``eps = 1e-9``: a conjugate point at 0.835 s on the
+    solver's 3001 nodes, none on 6001 or 12001 (a plan that is the direct method's optimum).
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
         raise ValueError("`t` must be a strictly increasing 1-d mesh of at least 2 points.")
+    check = _check_on(t, jacobian, fixed)
+    if check.conjugate_point is None:
+        return check
+    halved = np.sort(np.concatenate([t, 0.5 * (t[:-1] + t[1:])]))
+    return _check_on(halved, jacobian, fixed)
+
+
+def _check_on(t: np.ndarray, jacobian, fixed) -> JacobiCheck:
+    """:func:`jacobi_check` on the mesh ``t`` alone."""
     points, raw = _gauss_jacobians(t, jacobian)
     balance, (a1, a2) = _balanced(raw)
     refined = _split_long_steps(t, (a1, a2))
