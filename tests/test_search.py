@@ -127,7 +127,9 @@ def test_the_guard_refuses_a_state_cost_that_rises_as_R_falls():
 
 def test_a_time_limit_ends_the_search_with_the_best_so_far():
     problem = load_example("paper-deflection")
-    options = SolveOptions.from_problem(problem).replace(time_limit=0.3)
+    # far below the search's own time on any machine (at 0.3 s a fast one finished the whole
+    # search inside the limit, and the test failed)
+    options = SolveOptions.from_problem(problem).replace(time_limit=0.02)
     started = time.perf_counter()
     solution = solve(problem, options=options)
     assert time.perf_counter() - started < 60
