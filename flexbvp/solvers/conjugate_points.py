@@ -173,9 +173,8 @@ def jacobi_check(
     A conjugate point found on ``t`` is looked for again on ``t`` with every interval halved,
     whose answer is kept: a solver's mesh resolves the solution, not always the propagation of
     the perturbations, whose Jacobian can vary much faster (under a state limit's penalty on an
-    active arc its curvature grows like the inverse cube of the gap). Measured on problem 1
-    under ``|theta_dot_1| <= 2`` rad/s at ``eps = 1e-9``: a conjugate point at 0.835 s on the
-    solver's 3001 nodes, none on 6001 or 12001 (a plan that is the direct method's optimum).
+    active arc its curvature grows like the inverse cube of the gap; docs/solver.md, "Second-order
+    check", has the case that showed it).
     """
     t = np.asarray(t, dtype=float)
     if t.ndim != 1 or t.size < 2 or np.any(np.diff(t) <= 0):
