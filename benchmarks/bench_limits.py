@@ -227,6 +227,7 @@ CASES = {
     "p1-tip-deflection-0.04": _tip_deflection_case(0.04),
     "p1-tip-deflection-0.02": _tip_deflection_case(0.02),
     "p1-joint-rate1-2": _joint_rate_case(1, 2.0),
+    "p1-tip-deflection-0.015": _tip_deflection_case(0.015),
 }
 
 
