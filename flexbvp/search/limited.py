@@ -57,6 +57,7 @@ from .homotopy import HOMOTOPY_POLICY
 from .least_violation import elastic_plan
 from .limit_homotopy import START_MARGIN, LimitHomotopy, between_items
 from .limit_records import barrier_share, reached, solved_limits, step_dict
+from .looser_start import start_from_looser_limits
 
 #: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
 #: optimum's cost per second), and where the smoothing ends. Measured on problem 1
@@ -138,12 +139,14 @@ def solve_with_limits(
     emit(events, Note(f"limits: the optimum without limits goes beyond {named}"))
     path = _LimitedPath(planning, options, events, began, free.cost["total"] / ocp.t_final)
     if homotopy is None:
-        moved = None
+        moved, done = None, 1.0
         if START == "direct" and not problem.task.t_final_free:
             moved = path.start_from_direct(free)
-        if moved is None or not (moved.success and moved.parameter == 1.0):
-            moved = path.move(free, over)
-        done = 1.0
+            if moved is not None and not (moved.success and moved.parameter == 1.0):
+                # a direct plan within the limits, but no indirect solve from it
+                moved, done = start_from_looser_limits(path, free, over) or moved, 2.0
+        if moved is None or not (moved.success and moved.parameter == done):
+            moved, done = path.move(free, over), 1.0
     else:
         moved = path.move_by_homotopy(free, over, LimitHomotopy(ocp.items, homotopy, over))
         done = 2.0
@@ -231,6 +234,11 @@ class _LimitedPath:
         # the limits at the continuation's parameter, of the leg that runs (or ran last)
         self.leg_items: Callable[[float], tuple[LimitItem, ...]] = self.items_at
         self.leg_start = 1.0
+
+    def at_limits(self, items: tuple[LimitItem, ...]) -> _LimitedPath:
+        """A path like this one (its barriers' scale, options, events, clock) at ``items``."""
+        planning = dataclasses.replace(self.planning, ocp=self.planning.ocp.at(items=items))
+        return _LimitedPath(planning, self.options, self.events, self.began, self.base.cost_scale)
 
     def planned(self, limited: LimitedProblem) -> Planning:
         return dataclasses.replace(self.planning, ocp=limited)
@@ -404,10 +412,7 @@ class _LimitedPath:
         if outcome.is_least_peak_plan:  # no optimum at the relaxed limits: that plan, written
             steps = [step_dict(phase, step) for phase, step in self.steps]
             return direct_plan_answer(self, outcome, steps, outcome.direct_failure), None
-        relaxed = dataclasses.replace(
-            self.planning, ocp=self.planning.ocp.at(items=relaxation.relaxed)
-        )
-        path = _LimitedPath(relaxed, self.options, self.events, self.began, self.base.cost_scale)
+        path = self.at_limits(relaxation.relaxed)
         path.steps = list(self.steps)
 
         def direct_plan(why: str) -> Solution:  # step 3 failed: step 2's plan itself
