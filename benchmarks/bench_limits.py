@@ -156,7 +156,7 @@ def _joint_torque_case(joint: int, bound: float, start_from: str | None = None):
     return build
 
 
-def _tip_deflection_case(bound: float):
+def _tip_deflection_case(bound: float, intervals: tuple[int, ...] = (800, 1600, 3200)):
     def build(context: dict) -> dict:
         from flexbvp import load_example
         from flexbvp.config.schema import Limits
@@ -169,7 +169,7 @@ def _tip_deflection_case(bound: float):
             "description": f"abs(w_2(L_2)) <= {bound:g} m (unconstrained optimum: 0.0538 m)",
             # a state limit of order 2 touches at points between nodes: the cost converges at
             # about order 2 there (400/800/1600 intervals), so one mesh finer
-            "intervals": [800, 1600, 3200],
+            "intervals": list(intervals),
         }
 
     return build
@@ -227,7 +227,9 @@ CASES = {
     "p1-tip-deflection-0.04": _tip_deflection_case(0.04),
     "p1-tip-deflection-0.02": _tip_deflection_case(0.02),
     "p1-joint-rate1-2": _joint_rate_case(1, 2.0),
-    "p1-tip-deflection-0.015": _tip_deflection_case(0.015),
+    # at 0.015 m the touches still move by 3 ms from 1600 to 3200 intervals and the cost rises
+    # by 7.8e-7 (it fell from 800 to 1600): one mesh finer again
+    "p1-tip-deflection-0.015": _tip_deflection_case(0.015, (800, 1600, 3200, 6400)),
 }
 
 

@@ -7,9 +7,8 @@ the search then makes the same direct start at a looser limit, 0.0203 m, and mov
 from there to 0.015 m (``flexbvp/search/looser_start.py``). Before, it ended with exit 1.
 
 The reference is the independent CasADi direct method (``benchmarks/bench_limits.py``, case
-``p1-tip-deflection-0.015``: Hermite-Simpson on 800, 1600 and 3200 intervals, IPOPT; the cost
-by Richardson over the two finest, and its error estimate, the larger of that correction and
-the last refinement's change), stored in ``tests/data/limits_reference.json``.
+``p1-tip-deflection-0.015``: Hermite-Simpson on 800, 1600, 3200 and 6400 intervals, IPOPT; the
+cost by Richardson over the two finest), stored in ``tests/data/limits_reference.json``.
 """
 
 from __future__ import annotations
@@ -95,6 +94,9 @@ def test_it_converges_within_the_limit_where_it_binds(case, solution):
 
 @pytest.mark.slow
 def test_the_cost_is_the_direct_methods(case, solution):
-    # the reference's own error estimate, 7.8e-7 (1.8e-4 relative): its costs on 1600 and
-    # 3200 intervals differ by that much, so the issue's 1e-5 cannot be checked against it
-    assert abs(solution.cost["total"] - case["cost"]) <= case["cost_error_estimate"]
+    # the issue's 1e-5. The reference's own error estimate is larger, 5.6e-7 (1.3e-4
+    # relative): its cost on 3200 intervals is 5.6e-7 above the one on 6400, but 7.8e-7 above
+    # the one on 1600 too; the midpoints of the touches between 0.5 and 0.75 s are within
+    # 0.5 ms of those on 6400 on 1600 intervals, 1.5 to 2.5 ms later on 3200: the
+    # 3200-interval optimum is the outlier
+    assert solution.cost["total"] == pytest.approx(case["cost"], rel=1e-5)
