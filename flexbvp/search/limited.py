@@ -15,8 +15,10 @@ the design"). The path:
      mesh (:data:`DIRECT_INTERVALS`), from the unconstrained optimum; its plan keeps every
      limit at every node, and it and its costate estimates warm-start one solve of the limited
      problem at the asked limits; where that solve fails, the direct optimum on a mesh
-     :data:`DIRECT_REFINEMENT` times finer, from that plan, warm-starts one more. Where the
-     direct method or those solves fail, the continuation below follows;
+     :data:`DIRECT_REFINEMENT` times finer, from that plan, warm-starts one more. Where those
+     solves fail, the same start at looser limits and the limits moved from there to the
+     asked ones (:mod:`.looser_start`); where the direct method or that fails too, the
+     continuation below follows;
    - ``"walk"``: a continuation in the limits themselves, from just beyond what the
      unconstrained optimum reached down to the asked values, warm-started from it.
 
