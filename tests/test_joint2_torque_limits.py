@@ -124,7 +124,8 @@ def test_casadi_keeps_the_bound_at_its_collocation_points_just_above_its_edge():
 # ------------------------------------------------- the limited search on the elbow's bounds
 # References: the direct method of benchmarks/direct_casadi.py (CasADi + IPOPT, Hermite-Simpson
 # on 800 and 1600 graded intervals, Richardson extrapolated; 1600 and 3200 at 0.25 N m, whose
-# cost changed by 3e-6 between 800 and 1600), cases p1-torque2-B of
+# cost changed by 3e-6 between 800 and 1600, and at 0.215 N m, 1.6e-7 between 800 and 1600,
+# 1.4e-8 between 1600 and 3200), cases p1-torque2-B of
 # tests/data/limits_reference.json, written by benchmarks/bench_limits.py.
 REFERENCE = Path(__file__).resolve().parent / "data" / "limits_reference.json"
 LONG = os.environ.get("FLEXBVP_LONG_TESTS") == "1"
@@ -139,7 +140,11 @@ LONG = os.environ.get("FLEXBVP_LONG_TESTS") == "1"
 #: the direct method does not settle: 0.1137 s on 400 and 800 intervals, 0.1154 s on 1600,
 #: 0.1167 s on 3200, where its plan grazes the bound in a string of one-point arcs (flexbvp's
 #: 0.1136 s; the arc's end and the other four arcs' junctions agree to the finest step).
-WEAKLY_ACTIVE = {0.3: (0, 1), 0.25: (0,)}
+#: 0.215 N m: the last arc (about 1.63 to 1.67 s), where flexbvp's torque keeps a margin of
+#: 2.9e-6 N m at eps = 1e-7 (on the other five arcs 2e-9 to 9e-8 N m) and the direct method's
+#: 3200-interval plan grazes the bound in a string of one-point arcs (1.639 to 1.666 s, against
+#: flexbvp's 1.634 to 1.673 s); the other five arcs' junctions agree to the finest step.
+WEAKLY_ACTIVE = {0.3: (0, 1), 0.25: (0,), 0.215: (5,)}
 
 
 def _reference(bound):
@@ -195,12 +200,16 @@ def _check_against_the_direct_method(solution, bound):
         assert abs(interval.end_at_bound - arc["end"]) <= step
 
 
-@pytest.mark.parametrize("bound", [0.5, 0.3, 0.25])
+@pytest.mark.parametrize("bound", [0.5, 0.3, 0.25, 0.215])
 def test_an_elbow_bound_converges_on_the_direct_methods_optimum(bound):
     # 0.3 and 0.25 N m: the elbow's torque stops depending on the control (its coefficient
     # crosses zero) inside an active arc, where the barrier's gap is a small difference of
     # large torque terms; formed in double, its round-off put a floor under the polish that
-    # 0.25 N m did not pass (docs/solver.md, "The elbow's torque")
+    # 0.25 N m did not pass (docs/solver.md, "The elbow's torque").
+    # 0.215 N m, just below where the walk in the limits stalls (0.2157 N m): the indirect
+    # solve from the 200-interval direct plan ran out of its node budget, and the search
+    # ended with exit 1 before its direct start was refined to 400 intervals, from which the
+    # indirect solve converges (docs/solver.md, "0.215 N m: the refined direct start")
     _check_against_the_direct_method(_solved(bound), bound)
 
 
