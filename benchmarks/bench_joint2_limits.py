@@ -6,6 +6,7 @@
     python benchmarks/bench_joint2_limits.py --direct-plans 0.25,0.2 [--intervals 200]
                                              [--out FILE]
     python benchmarks/bench_joint2_limits.py --walk-stall 0.2 [--out FILE]
+    python benchmarks/bench_joint2_limits.py --crossings 0.215 [--out FILE]
 
 Problem 1 (``paper-deflection``) with ``limits.torque: [null, B]`` (``|tau_2| <= B`` N m; the
 unconstrained optimum peaks at 0.926 N m on joint 2, the feasible edge lies near 0.18 N m,
@@ -33,6 +34,13 @@ collocation points keeps it along the motion its control drives.
 unconstrained optimum, as :func:`flexbvp.solve` runs it where the direct start fails), and on
 the plan it stopped at, the control law at that plan's states at its own bound and at tighter
 ones (:func:`walk_stall`): where the limited torque's coefficient in the control crosses zero.
+
+``--crossings B``: where ``a = d tau_2 / du`` changes sign on the plans the search starts from
+at ``B`` (the direct optimum on 200 uniform intervals from the unconstrained optimum, and on 400
+from that plan, as :meth:`flexbvp.search.limited._LimitedPath.start_from_direct` solves them)
+and on ``flexbvp.solve``'s answer (:func:`crossings`): ``c = tau_2(u = 0)`` there against the
+bound. Where ``a = 0`` no control moves the torque, so a state with ``c`` beyond the bound has
+no admissible control at all.
 
 Written to ``benchmarks/results/joint2_limits.md`` by default (``--out``).
 """
@@ -330,7 +338,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--direct-plans", default=None, help="bounds: the direct plans alone")
     parser.add_argument("--intervals", type=int, default=200, help="the direct plans' mesh")
     parser.add_argument("--walk-stall", default=None, help="a bound: where the walk stops")
+    parser.add_argument(
+        "--crossings", default=None, help="a bound: where d tau_2 / du vanishes on the plans"
+    )
     args = parser.parse_args(argv)
+    if args.crossings:
+        return write_crossings(args, argv)
     if args.walk_stall:
         return write_walk_stall(args, argv)
     if args.direct_plans:
@@ -448,6 +461,98 @@ def walk_stall(bound: float) -> list[str]:
             f"N m s^2; c = {c[k]:.6g}, {c[k + 1]:.6g} N m"
         )
     return lines
+
+
+def _sign_changes(ocp, t, x, u, bound: float) -> list[str]:
+    """Where ``a = d tau_2 / du`` changes sign between nodes of the plan ``(t, x, u)``: ``c =
+    tau_2(u = 0)`` interpolated linearly to the zero of ``a``, against the bound, and ``tau_2``
+    and ``u`` at the nodes either side."""
+    lay = ocp.layout
+
+    def torque(control):
+        qdd = ocp.accelerations(t, x, control)
+        return ocp.arm.torques(x[lay.position_index], x[lay.velocity_index], qdd)[1]
+
+    c = torque(np.zeros_like(u))
+    a = torque(np.ones_like(u)) - c  # tau_2 is affine in u at a given state
+    tau = torque(u)
+    lines = []
+    for k in np.flatnonzero(np.sign(a[1:]) != np.sign(a[:-1])):
+        share = a[k] / (a[k] - a[k + 1])
+        where = t[k] + share * (t[k + 1] - t[k])
+        at_zero = c[k] + share * (c[k + 1] - c[k])
+        lines.append(
+            f"| {where:.5f} | {a[k]:.3g}, {a[k + 1]:.3g} | {c[k]:.6f}, {c[k + 1]:.6f} | "
+            f"{abs(at_zero) - bound:+.2e} | {tau[k]:.6f}, {tau[k + 1]:.6f} | "
+            f"{u[0, k]:.4g}, {u[0, k + 1]:.4g} |"
+        )
+    return lines
+
+
+def crossings(bound: float) -> list[str]:
+    """Lines of the report of ``--crossings``: :func:`_sign_changes` on the search's two direct
+    starts at ``bound`` and on ``flexbvp.solve``'s answer (at its nodes; its control the
+    law's)."""
+    import dataclasses
+
+    from flexbvp import load_example, solve
+    from flexbvp.config.schema import Limits
+    from flexbvp.direct import solve_direct, uniform_mesh
+    from flexbvp.planner import build
+
+    example = load_example("paper-deflection")
+    problem = dataclasses.replace(example, limits=Limits(torque=(None, bound)))
+    free = solve(example)
+    ocp = build(problem).ocp
+    lay = ocp.layout
+    header = [
+        "| a = 0 at t (s) | a at the nodes either side (N m s^2) | c at them (N m) | "
+        "abs(c) - B at the zero of a (N m) | tau_2 at them (N m) | u at them (rad/s^2) |",
+        "|---|---|---|---|---|---|",
+    ]
+    lines = []
+    t = uniform_mesh(ocp.t_final, 200)
+    plan = solve_direct(ocp, t, free.y(t)[: lay.N], free.evaluate(t)["u"], limits=ocp.items)
+    plans = [plan]
+    if plan.success:  # the refined start, from that plan (linear interpolation)
+        fine = uniform_mesh(ocp.t_final, 400)
+        x, u = (np.array([np.interp(fine, plan.t, row) for row in z]) for z in (plan.x, plan.u))
+        plans.append(solve_direct(ocp, fine, x, u, limits=ocp.items))
+    for plan in plans:
+        lines += [
+            f"The direct plan on {plan.t.size - 1} uniform intervals: {plan.message}, cost "
+            f"{plan.cost:.8g}, {plan.iterations} iterations.",
+            "",
+            *header,
+            *_sign_changes(ocp, plan.t, plan.x, plan.u, bound),
+            "",
+        ]
+    solution = solve(problem)
+    nodes = solution.mesh
+    lines += [
+        f"flexbvp.solve: {solution.message} (eps reached "
+        f"{(solution.smoothing or {}).get('reached')}), cost {solution.cost['total']:.10g}, "
+        f"{nodes.size} nodes.",
+        "",
+        *header,
+        *_sign_changes(
+            ocp, nodes, solution.y(nodes)[: lay.N], solution.evaluate(nodes)["u"], bound
+        ),
+        "",
+    ]
+    return lines
+
+
+def write_crossings(args, argv) -> int:
+    lines = crossings(float(args.crossings))
+    command = "python benchmarks/bench_joint2_limits.py " + " ".join(argv or sys.argv[1:])
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    text = "\n".join(
+        [f"`{command.strip()}`, {stamp}; Python {platform.python_version()}.", "", *lines, ""]
+    )
+    Path(args.out).write_text(text, encoding="utf-8")
+    print(text)
+    return 0
 
 
 def write_walk_stall(args, argv) -> int:
