@@ -222,6 +222,7 @@ CASES = {
     "p1-torque2-0.3": _joint_torque_case(2, 0.3),
     "p1-torque2-0.25": _joint_torque_case(2, 0.25),
     "p1-torque2-0.215": _joint_torque_case(2, 0.215),
+    "p1-torque2-0.2125": _joint_torque_case(2, 0.2125),
     "p1-torque2-0.2": _joint_torque_case(2, 0.2, start_from="p1-torque2-0.25"),
     "three-link-elbow": _elbow_case(-1.2),
     "three-link-elbow-1.4": _elbow_case(-1.4),
