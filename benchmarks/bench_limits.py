@@ -196,6 +196,27 @@ def _joint_rate_case(joint: int, bound: float):
     return build
 
 
+def _joint_angle_case(joint: int, bounds: tuple[float, float]):
+    """Problem 1 with ``theta_joint`` in ``bounds`` rad (joint 1-based): a state limit of order
+    two (the unconstrained optimum's theta_2 runs from 0.271 to 1.797 rad)."""
+
+    def build(context: dict) -> dict:
+        from flexbvp import load_example
+        from flexbvp.config.schema import Limits
+
+        ranges = [None] * 2
+        ranges[joint - 1] = tuple(bounds)
+        limits = Limits(joint_angle=tuple(ranges))
+        return {
+            "example": "paper-deflection",
+            "problem": dataclasses.replace(load_example("paper-deflection"), limits=limits),
+            "limits": limits,
+            "description": f"theta_{joint} in [{bounds[0]:g}, {bounds[1]:g}] rad",
+        }
+
+    return build
+
+
 def _elbow_case(upper: float):
     def build(context: dict) -> dict:
         from flexbvp import load_example
@@ -222,6 +243,11 @@ CASES = {
     "p1-torque2-0.3": _joint_torque_case(2, 0.3),
     "p1-torque2-0.25": _joint_torque_case(2, 0.25),
     "p1-torque2-0.2": _joint_torque_case(2, 0.2, start_from="p1-torque2-0.25"),
+    # the state limits of docs/solver.md, "Where the smoothing ends" (bench_smoothing_end.py)
+    "p1-joint-rate1-3": _joint_rate_case(1, 3.0),
+    "p1-joint-rate2-4": _joint_rate_case(2, 4.0),
+    "p1-tip-deflection-0.03": _tip_deflection_case(0.03),
+    "p1-joint-angle2-0-1.6": _joint_angle_case(2, (0.0, 1.6)),
     "three-link-elbow": _elbow_case(-1.2),
     "three-link-elbow-1.4": _elbow_case(-1.4),
     "p1-tip-deflection-0.04": _tip_deflection_case(0.04),
