@@ -18,6 +18,7 @@ import mpmath
 import numpy as np
 import pytest
 from finite_differences import central_differences
+from limit_checks import assert_active_where_the_direct_method_is
 from scipy.optimize import minimize_scalar
 
 from flexbvp import load_example, solve
@@ -302,15 +303,9 @@ def test_a_tip_deflection_limit_ends_inside_it_at_the_direct_methods_cost(proble
     assert np.max(np.abs(values)) >= bound * (1 - 1e-4)  # the limit binds, within 1e-4 of it
     assert solution.cost["total"] == pytest.approx(case["cost"], rel=1e-5)
     # where it binds: the direct method's finest mesh (3200 intervals) has it on two points at
-    # each of two places, a contact at its resolution; flexbvp's intervals (touches, which
-    # reach the bound at their time) within that mesh's step of the direct method's contacts
-    (limit,) = case["limits_finest"]
-    (deflection,) = limit_activity(solution)
-    step = case["junction_step"]
-    assert len(deflection.intervals) == len(limit["arcs"])
-    for interval, direct in zip(deflection.intervals, limit["arcs"], strict=True):
-        assert direct["start"] - step <= interval.start_at_bound <= direct["end"] + step
-        assert direct["start"] - step <= interval.end_at_bound <= direct["end"] + step
+    # each of two places, a contact at its resolution; flexbvp's touches within that mesh's
+    # step of the direct method's contacts
+    assert_active_where_the_direct_method_is(solution, case)
 
 
 # ----------------------------------------------------------------------- the direct method
