@@ -11,8 +11,10 @@ optional extra ``bench`` (CasADi).
 Each case is a problem with ``limits`` (``flexbvp.config.schema.Limits``) solved by
 ``direct_casadi.DirectProblem``: Hermite-Simpson on the graded mesh, the limits imposed at every
 node and midpoint (torque from the CasADi model's full dynamics, tip deflection from the modes'
-tip values), IPOPT. The coarsest mesh starts from the positions of the ``u = 0`` motion, each
-finer one from the previous solution. Per case:
+tip values), IPOPT. The coarsest mesh starts from the positions of the ``u = 0`` motion (or,
+where a case says so, from another case's finest plan or from flexbvp's plan: the start picks
+which of the transcription's local optima IPOPT reaches), each finer one from the previous
+solution. Per case:
 
 - the cost on each mesh and its Richardson extrapolation over the two finest (Hermite-Simpson's
   order 4 for the cost, ``J + (J - J_coarse) / 15`` at a mesh ratio of 2). The error estimate
@@ -75,6 +77,8 @@ ACTIVE_MARGIN = 1e-6  # of the bound's size: a collocation point this close is o
 SCHEMA_VERSION = 1
 # p1's R = 1e-6 boundary layer at t = 0 needs the graded mesh's fine end (benchmarks/README.md)
 DEFAULT_INTERVALS = [400, 800, 1600]
+#: a case's ``start_from`` that starts its coarsest mesh from flexbvp's plan of the problem
+FLEXBVP_START = "flexbvp"
 
 
 # ----------------------------------------------------------------------------- the cases
@@ -212,6 +216,12 @@ def _joint_angle_case(joint: int, bounds: tuple[float, float]):
             "problem": dataclasses.replace(load_example("paper-deflection"), limits=limits),
             "limits": limits,
             "description": f"theta_{joint} in [{bounds[0]:g}, {bounds[1]:g}] rad",
+            # two local optima: on 800 and 1600 intervals IPOPT from the u = 0 motion, or from
+            # the 400-interval plan, ends on one with a short arc (cost 0.0029541), on 400 from
+            # u = 0 and on 1600 from flexbvp's plan on one with a long arc (0.0025360), the
+            # lower (benchmarks/results/smoothing_end.md); this starts from flexbvp's plan
+            "intervals": [1600, 3200],
+            "start_from": FLEXBVP_START,
         }
 
     return build
@@ -359,6 +369,16 @@ def _interpolant(result: dict):
     return trajectory
 
 
+def _flexbvp_plan(problem):
+    """``flexbvp.solve``'s plan of ``problem`` as a start for the direct method."""
+    from flexbvp import solve
+
+    solution = solve(problem)
+    if not solution.success:
+        raise SystemExit(f"flexbvp's plan to start from did not converge: {solution.message}")
+    return solution.evaluate
+
+
 def largest_step(mesh: np.ndarray) -> float:
     return float(np.max(np.diff(mesh)))
 
@@ -375,10 +395,15 @@ def run_case(ca, name: str, intervals: list[int] | None, context: dict, progress
     # edge, where IPOPT from the motion u = 0 finds the problem locally infeasible
     finest = context.setdefault("finest", {})
     meshes, previous, last = [], finest.get(case.get("start_from")), None
+    # or from flexbvp's plan: where the direct method has more than one local optimum, the
+    # start picks the basin; the optimum reached is still the transcription's own
+    start = _flexbvp_plan(problem) if case.get("start_from") == FLEXBVP_START else None
     for n in intervals:
         direct = DirectProblem(ca, arm, problem, n)
         if previous is not None:
             direct.start_from(_interpolant(previous))
+        elif start is not None:
+            direct.start_from(start)
         result = direct.solve()
         limits = limit_report(result, direct.path_names, direct.path_lower, direct.path_upper)
         mesh = {

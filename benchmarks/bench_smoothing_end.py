@@ -23,7 +23,8 @@ solve:
   smoothing again to ``EPS_TARGET``: the reached value says which) and its steps in ``eps``;
 - processor time of ``flexbvp.solve``: this process's and its reaped children's (the search forks
   a direct start onto a second core where one is free), with the wall time. The problem's set-up
-  (``flexbvp.planner.build``, the generated code) is outside the timing.
+  (``flexbvp.planner.build``, the generated code) is outside the timing, and so is one solve of
+  problem 1 without limits before the first case (what a process pays once).
 
 The reference is the direct method of ``benchmarks/direct_casadi.py`` (CasADi + IPOPT,
 Hermite-Simpson, ``DirectProblem``), the Richardson value over the two finest of the case's
@@ -152,7 +153,7 @@ def _relative(value, reference) -> float:
     return (value - reference) / abs(reference)
 
 
-def markdown(answers: dict, refs: dict, command: str) -> str:
+def markdown(answers: dict, refs: dict, command: str, load: list[float]) -> str:
     from flexbvp.search import limited
 
     lines = [
@@ -160,18 +161,21 @@ def markdown(answers: dict, refs: dict, command: str) -> str:
         "",
         f"`{command}`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {flexbvp_source()}.",
         "",
-        f"Python {platform.python_version()}, numpy {np.__version__}; `nice -n 10` on a machine "
-        "of 2 cores shared with other work, so the times are indicative only (compare them "
-        "within one run). Problem 1 (`paper-deflection`) under one state limit per case, "
-        "`flexbvp.solve` with default settings; the smoothing under a state limit ends at the "
-        "target shown: `flexbvp.search.limited.EPS_STATE_TARGET` (shipped "
-        f"{limited.EPS_STATE_TARGET:g}) was set to it in the benchmark process for that solve "
-        f"(at `EPS_TARGET` = {limited.EPS_TARGET:g} this is the behaviour before state limits "
-        "had a target of their own). excess: (cost - reference) / reference; share: the "
-        "barriers' part of the smoothed cost (`smoothing['barrier_cost']`) / cost; reached: "
-        "the `eps` the smoothing reached (a deeper target not reached is made again to "
-        "`EPS_TARGET`); processor time of the solve, this process's and its reaped children's "
-        "(the set-up outside it), and wall time.",
+        f"Python {platform.python_version()}, numpy {np.__version__}; `nice -n 10` on a "
+        f"machine of {os.cpu_count()} cores shared with other work (load average "
+        f"{', '.join(f'{v:.1f}' for v in load)} at the start and at the end), so the times "
+        "are indicative only (compare them within one run). Problem 1 (`paper-deflection`) "
+        "under one state limit per case, `flexbvp.solve` with default settings; the "
+        "smoothing under a state limit ends at the target shown: "
+        "`flexbvp.search.limited.EPS_STATE_TARGET` (shipped "
+        f"{limited.EPS_STATE_TARGET:g}) was set to it in the benchmark process for that "
+        f"solve (at `EPS_TARGET` = {limited.EPS_TARGET:g} this is the behaviour before state "
+        "limits had a target of their own). excess: (cost - reference) / reference; share: "
+        "the barriers' part of the smoothed cost (`smoothing['barrier_cost']`) / cost; "
+        "reached: the `eps` the smoothing reached (a deeper target not reached is made again "
+        "to `EPS_TARGET`); processor time of the solve, this process's and its reaped "
+        "children's (the set-up outside it, and one untimed solve of problem 1 before the "
+        "first case), and wall time.",
         "",
         "Reference: the direct method (`benchmarks/direct_casadi.py`, CasADi + IPOPT, "
         "Hermite-Simpson on graded meshes), Richardson over the two finest meshes; its error "
@@ -255,7 +259,13 @@ def main(argv: list[str] | None = None) -> int:
         print(message, file=sys.stderr, flush=True)
 
     command = command_line("bench_smoothing_end.py", argv)
+    load = [os.getloadavg()[0]]
     refs = references(names, progress)
+    # one solve untimed, so that the first timed one does not pay what a process pays once
+    progress("problem 1 without limits, untimed ...")
+    from flexbvp import load_example, solve
+
+    solve(load_example("paper-deflection"))
     answers = {}
     for name in names:
         problem = bench_limits.problem_of(refs[name])
@@ -276,8 +286,10 @@ def main(argv: list[str] | None = None) -> int:
         "references": {name: ref["file"] for name, ref in refs.items()},
         "answers": answers,
     }
+    load.append(os.getloadavg()[0])
+    document["load_average"] = load
     Path(args.json).write_text(json.dumps(document, indent=1) + "\n", encoding="utf-8")
-    write_report(markdown(answers, refs, command), args.output, progress)
+    write_report(markdown(answers, refs, command, load), args.output, progress)
     return 0
 
 

@@ -55,7 +55,8 @@ def test_the_cost_is_the_direct_methods(case, solution):
     # to what the reference vouches for, its own error estimate (5.3e-8, 1.6e-5 relative: its
     # last refinement's change, from 1600 to 3200 intervals, where a touch between nodes
     # leaves the cost converging at order 2), plus the solve's: the barriers' share of the
-    # smoothed cost, by which an interior penalty's optimum lies off the limited one
+    # smoothed cost, by which an interior penalty's optimum lies off the limited one (3.9e-6
+    # relative at eps = 1e-9, where the plan is 1.4e-6 above the reference)
     allowance = case["cost_error_estimate"] + solution.smoothing["barrier_cost"]
     assert abs(solution.cost["total"] - case["cost"]) <= allowance
 
