@@ -20,7 +20,8 @@ solve:
   (``Solution.smoothing["barrier_cost"]``, ``flexbvp.search.limit_records.barrier_share``)
   relative to the cost: under an interior penalty the excess is about that share;
 - the ``eps`` the smoothing reached (where the deeper target is not reached, flexbvp makes the
-  smoothing again to ``EPS_TARGET``: the reached value says which) and its steps in ``eps``;
+  smoothing again to ``EPS_TARGET``: the reached value says which), the smallest ``eps`` of a
+  converged step (where a smoothing made again had stopped) and the steps in ``eps``;
 - processor time of ``flexbvp.solve``: this process's and its reaped children's (the search forks
   a direct start onto a second core where one is free), with the wall time. The problem's set-up
   (``flexbvp.planner.build``, the generated code) is outside the timing, and so is one solve of
@@ -131,6 +132,12 @@ def solve_at(problem, state_target: float) -> dict:
     finally:
         limited.EPS_STATE_TARGET = shipped
     smoothing = solution.smoothing or {}
+    # the smallest eps of a converged step: where a smoothing that was made again stopped first
+    converged = [
+        step["fields"]["eps"]
+        for step in solution.stats.steps
+        if step["phase"] == "eps" and step["success"]
+    ]
     return {
         "state_target": state_target,
         "success": bool(solution.success),
@@ -140,6 +147,7 @@ def solve_at(problem, state_target: float) -> dict:
         "reached": smoothing.get("reached"),
         "target": smoothing.get("target"),
         "eps_steps": smoothing.get("steps"),
+        "deepest_eps": min(converged) if converged else None,
         "nodes": int(np.size(solution.mesh)),
         "processor_s": clock,
         "wall_s": wall,
@@ -173,7 +181,9 @@ def markdown(answers: dict, refs: dict, command: str, load: list[float]) -> str:
         "limits had a target of their own). excess: (cost - reference) / reference; share: "
         "the barriers' part of the smoothed cost (`smoothing['barrier_cost']`) / cost; "
         "reached: the `eps` the smoothing reached (a deeper target not reached is made again "
-        "to `EPS_TARGET`); processor time of the solve, this process's and its reaped "
+        "to `EPS_TARGET`), deepest eps: the smallest of a converged step (where such a "
+        "smoothing stopped), eps steps: its steps in `eps` (of both smoothings where it was "
+        "made again); processor time of the solve, this process's and its reaped "
         "children's (the set-up outside it, and one untimed solve of problem 1 before the "
         "first case), and wall time.",
         "",
@@ -183,8 +193,8 @@ def markdown(answers: dict, refs: dict, command: str, load: list[float]) -> str:
         "(`benchmarks/bench_limits.py`).",
         "",
         "| case | reference (meshes) | its error estimate (rel.) | target | converged | reached "
-        "| eps steps | cost | excess | share | processor time | wall time |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| deepest eps | eps steps | cost | excess | share | processor time | wall time |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, runs in answers.items():
         ref = refs[name]
@@ -216,9 +226,11 @@ def _row(name: str, ref: dict, meshes: str, run: dict) -> str:
     )
     times = f"{run['processor_s']:.1f} s | {run['wall_s']:.1f} s |"
     if run["reached"] is None or run["barrier_cost"] is None:
-        return f"{head} | | | | | {times}"
+        return f"{head} | | | | | | {times}"
+    deepest = run.get("deepest_eps")
     return (
-        f"{head} {run['reached']:g} | {run['eps_steps']} | {run['cost']:.10g} | "
+        f"{head} {run['reached']:g} | {'' if deepest is None else f'{deepest:.3g}'} | "
+        f"{run['eps_steps']} | {run['cost']:.10g} | "
         f"{_relative(run['cost'], ref['cost']):+.2e} | {run['barrier_cost'] / run['cost']:.2e} "
         f"| {times}"
     )
