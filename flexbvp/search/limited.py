@@ -69,10 +69,9 @@ EPS_START = 1e-2
 EPS_TARGET = 1e-7
 #: Where the smoothing ends under a state limit (joint angle or rate, tip deflection): there
 #: the cost's error falls only like eps^(1/2) to eps^(2/3) (an arc of a joint rate, a touch of
-#: the tip's deflection), about the barriers' own share of the smoothed cost, which at
-#: EPS_TARGET was 4e-5 to 1.3e-4 of the cost on problem 1's rate and deflection limits, and at
-#: this eps 2e-6 to 1.3e-5 (docs/solver.md, "Where the smoothing ends"). Problem 1's rate
-#: limits converge here and not at 1e-11.
+#: the tip's deflection), about the barriers' own share of the smoothed cost; docs/solver.md,
+#: "Where the smoothing ends", has the measured shares at both targets
+#: (benchmarks/bench_smoothing_end.py).
 EPS_STATE_TARGET = 1e-9
 #: How step 3 of the module docstring starts: ``"direct"`` (the limited direct optimum, the walk
 #: in the limits where it fails) or ``"walk"`` (the walk alone); measured by
