@@ -9,6 +9,7 @@ import numpy as np
 
 from ..ocp.costs import integrate_on_mesh
 from ..ocp.limits import LimitedProblem, LimitItem
+from ..solver_steps import step_record
 
 __all__ = ["barrier_share", "reached", "solved_limits", "step_dict"]
 
@@ -56,14 +57,4 @@ def step_dict(phase: str, step) -> dict:
     method's plan at the asked limits, factor 1; "homotopy": ``s`` of
     ``solver.homotopy`` on limits; "eps": the barriers' weight)."""
     value = float(step.p) - 1.0 if phase == "homotopy" else float(step.p)
-    return {
-        "R_scale": 1.0,
-        "phase": phase,
-        "fields": {_STEP_FIELD[phase]: value},
-        "success": bool(step.success),
-        "nodes": int(step.nodes),
-        "iterations": int(step.niter),
-        "time_s": float(step.time_s),
-        "message": str(step.message),
-        "refused": str(step.refused),
-    }
+    return step_record(step, phase=phase, fields={_STEP_FIELD[phase]: value})

@@ -64,6 +64,7 @@ from ..ocp.timing import autonomous_problem
 from ..options import SolveOptions
 from ..planner import Planning, build, start_of, timing_law
 from ..solution import Solution, SolverStats
+from ..solver_steps import step_record
 from ..solvers.auto import continue_with_fallback
 from ..solvers.base import BVPSolution
 from ..solvers.smoothing import SmoothingSchedule
@@ -393,17 +394,9 @@ def _fixed_failure(planning, fixed, began) -> Solution:
 def _step_dict(phase: str, step) -> dict:
     """A step as ``SolverStats.steps`` holds it: the R-continuation's at its R scale, the later
     phases' at the requested R with their own parameter (``fields``)."""
-    at_R = phase == "R"
-    return {
-        "R_scale": float(step.p) if at_R else 1.0,
-        **({} if at_R else {"phase": phase, "fields": {_FIELD[phase]: float(step.p)}}),
-        "success": bool(step.success),
-        "nodes": int(step.nodes),
-        "iterations": int(step.niter),
-        "time_s": float(step.time_s),
-        "message": str(step.message),
-        "refused": str(step.refused),
-    }
+    if phase == "R":
+        return step_record(step, R_scale=step.p)
+    return step_record(step, phase=phase, fields={_FIELD[phase]: float(step.p)})
 
 
 #: What each phase's step parameter is (flexbvp.search.free_time).
