@@ -35,7 +35,7 @@ from .ocp.timing import problem_on_path
 from .options import SolveOptions
 from .problem_checks import Preflight, preflight, start_scaling  # noqa: F401 (their old home)
 from .solution import Solution, SolverStats
-from .solver_steps import step_record
+from .solver_steps import solver_step
 from .solvers import BVP, BVPSolution
 from .solvers.initial_guess import forward_guess
 
@@ -316,7 +316,7 @@ def solution_of(planning: Planning, found, started: float, R_max: float, start: 
         iterations=int(sum(step.niter for step in result.steps)),
         max_residual=float(final.max_residual),
         continuation_steps=len(result.steps),
-        steps=[step_record(step, R_scale=step.p) for step in result.steps],
+        steps=[solver_step(step, R_scale=step.p) for step in result.steps],
         fallback=outcome.fallback,
     )
     notes = [*planning.final_states.notes(), *found.notes]

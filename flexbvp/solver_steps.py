@@ -5,10 +5,10 @@ R-continuation of :mod:`flexbvp.planner`, the limits' phases of
 
 from __future__ import annotations
 
-__all__ = ["step_record"]
+__all__ = ["solver_step"]
 
 
-def step_record(
+def solver_step(
     step, *, R_scale: float = 1.0, phase: str | None = None, fields: dict | None = None
 ) -> dict:
     """The record of ``step`` (a :class:`~flexbvp.solvers.continuation_records.StepRecord`),

@@ -14,7 +14,7 @@ import json
 import pytest
 
 from flexbvp.search import limit_records, timing_law
-from flexbvp.solver_steps import step_record
+from flexbvp.solver_steps import solver_step
 from flexbvp.solvers.continuation_records import StepRecord
 
 STEP = StepRecord(
@@ -35,13 +35,13 @@ def _as_written(record: dict) -> str:
 
 
 def test_an_R_continuation_step_has_its_R_scale_and_no_phase():
-    assert _as_written(step_record(STEP, R_scale=STEP.p)) == _as_written(
+    assert _as_written(solver_step(STEP, R_scale=STEP.p)) == _as_written(
         {"R_scale": 0.25, **COMMON}
     )
 
 
 def test_a_later_phase_names_itself_and_its_parameter_at_the_requested_R():
-    record = step_record(STEP, phase="eps", fields={"eps": 1e-9})
+    record = solver_step(STEP, phase="eps", fields={"eps": 1e-9})
     assert _as_written(record) == _as_written(
         {"R_scale": 1.0, "phase": "eps", "fields": {"eps": 1e-9}, **COMMON}
     )
@@ -49,7 +49,7 @@ def test_a_later_phase_names_itself_and_its_parameter_at_the_requested_R():
 
 def test_a_phase_without_its_parameter_is_refused():
     with pytest.raises(ValueError, match="phase and its fields"):
-        step_record(STEP, phase="eps")
+        solver_step(STEP, phase="eps")
 
 
 @pytest.mark.parametrize(

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..ocp.costs import integrate_on_mesh
 from ..ocp.limits import LimitedProblem, LimitItem
-from ..solver_steps import step_record
+from ..solver_steps import solver_step
 
 __all__ = ["barrier_share", "reached", "solved_limits", "step_dict"]
 
@@ -57,4 +57,4 @@ def step_dict(phase: str, step) -> dict:
     method's plan at the asked limits, factor 1; "homotopy": ``s`` of
     ``solver.homotopy`` on limits; "eps": the barriers' weight)."""
     value = float(step.p) - 1.0 if phase == "homotopy" else float(step.p)
-    return step_record(step, phase=phase, fields={_STEP_FIELD[phase]: value})
+    return solver_step(step, phase=phase, fields={_STEP_FIELD[phase]: value})

@@ -64,7 +64,7 @@ from ..ocp.timing import autonomous_problem
 from ..options import SolveOptions
 from ..planner import Planning, build, start_of, timing_law
 from ..solution import Solution, SolverStats
-from ..solver_steps import step_record
+from ..solver_steps import solver_step
 from ..solvers.auto import continue_with_fallback
 from ..solvers.base import BVPSolution
 from ..solvers.smoothing import SmoothingSchedule
@@ -395,8 +395,8 @@ def _step_dict(phase: str, step) -> dict:
     """A step as ``SolverStats.steps`` holds it: the R-continuation's at its R scale, the later
     phases' at the requested R with their own parameter (``fields``)."""
     if phase == "R":
-        return step_record(step, R_scale=step.p)
-    return step_record(step, phase=phase, fields={_FIELD[phase]: float(step.p)})
+        return solver_step(step, R_scale=step.p)
+    return solver_step(step, phase=phase, fields={_FIELD[phase]: float(step.p)})
 
 
 #: What each phase's step parameter is (flexbvp.search.free_time).
