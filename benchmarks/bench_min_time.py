@@ -116,8 +116,10 @@ def minimum_time_case(
     torque: tuple[float | None, ...] | None = DEFAULT_TORQUE,
     t_final_range: tuple[float, float] = DEFAULT_RANGE,
     t_final_guess: float = DEFAULT_GUESS,
+    joint_velocity: tuple[float | None, ...] | None = None,
 ) -> PathTimingCase:
-    """The case of this script (see the module's docstring); ``torque=None``: no bounds."""
+    """The case of this script (see the module's docstring); ``torque=None``: no bounds;
+    ``joint_velocity``: ``|theta_dot_i| <= w_i`` too (None: none), a state limit."""
     from flexbvp import load_example
     from flexbvp.config.schema import Final, Limits
 
@@ -128,7 +130,10 @@ def minimum_time_case(
         name="minimum-time",
         objective=dataclasses.replace(base.objective, R=((float(R),),)),
         final=Final(theta_dot=rest, phi=rest, phi_dot=rest),
-        limits=Limits(torque=None if torque is None else tuple(torque)),
+        limits=Limits(
+            torque=None if torque is None else tuple(torque),
+            joint_velocity=None if joint_velocity is None else tuple(joint_velocity),
+        ),
     )
     return PathTimingCase(
         problem=problem,
@@ -145,6 +150,7 @@ def minimum_time_case(
 def problem_text(case: PathTimingCase) -> str:
     """The case as a problem file, in the fields of a path in s."""
     torque = case.problem.limits.torque
+    rates = case.problem.limits.joint_velocity
     a, b = case.t_final_range
     R = case.problem.objective.R[0][0]
     lines = [
@@ -184,6 +190,11 @@ def problem_text(case: PathTimingCase) -> str:
         lines += [
             "limits:",
             f"  torque: [{', '.join('null' if t is None else f'{t:g}' for t in torque)}]",
+        ]
+    if rates is not None:
+        lines += [
+            *([] if torque is not None else ["limits:"]),
+            f"  joint_velocity: [{', '.join('null' if w is None else f'{w:g}' for w in rates)}]",
         ]
     return "\n".join(lines) + "\n"
 
@@ -578,6 +589,11 @@ def reference_document(case: PathTimingCase, outcome: dict, command: str) -> dic
             "t_final_range": list(case.t_final_range),
             "t_final_guess": case.t_final_guess,
             "torque": list(case.problem.limits.torque),
+            "joint_velocity": (
+                None
+                if case.problem.limits.joint_velocity is None
+                else list(case.problem.limits.joint_velocity)
+            ),
             "s_dot": list(case.s_dot),
         },
         "bound_from": {
@@ -745,7 +761,9 @@ def markdown(document: dict) -> str:
     rows += [(m, "yes") for m in document["meshes"]]
     rows += [(m, "yes") for m in document.get("refined_meshes", [])]
     for mesh, bounded in rows:
-        arcs = {limit["index"]: _arcs(limit) for limit in mesh["limits"]}
+        arcs = {
+            limit["index"]: _arcs(limit) for limit in mesh["limits"] if limit["kind"] == "torque"
+        }
         residual = max(abs(v) for v in mesh["end_state"].values())
         name = str(mesh["intervals"])
         if "factor" in mesh:
@@ -759,6 +777,18 @@ def markdown(document: dict) -> str:
             + f" | {arcs.get(0, '')} | {arcs.get(1, '')} | "
             f"{_s_dot_text(mesh['s_dot'])} | {residual:.1e} |"
         )
+    state_arcs = [
+        (mesh, limit)
+        for mesh, _ in rows
+        for limit in mesh["limits"]
+        if limit["kind"] != "torque" and limit["arcs"]
+    ]
+    if state_arcs:
+        lines += ["", "| mesh | state limit | arcs (s) |", "|---|---|---|"]
+        lines += [
+            f"| {mesh['intervals']} | {limit['kind']} {limit['index'] + 1} | {_arcs(limit)} |"
+            for mesh, limit in state_arcs
+        ]
     if "t_final" in document:
         lines += [
             "",
@@ -857,6 +887,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--t-final-range", default=",".join(f"{t:g}" for t in DEFAULT_RANGE))
     parser.add_argument("--t-final-guess", type=float, default=DEFAULT_GUESS)
     parser.add_argument(
+        "--joint-velocity",
+        default=None,
+        help="also |theta_dot_i| <= w_i (rad/s), one per joint, null for none (e.g. null,8): a "
+        "state limit; with --indirect, added to the example's limits",
+    )
+    parser.add_argument(
         "--output", default=None, help=f"markdown file to write (default {RESULTS.name})"
     )
     parser.add_argument("--reference", default=str(REFERENCE), help="JSON reference file")
@@ -884,10 +920,17 @@ def main(argv: list[str] | None = None) -> int:
         "(default output min_time.md)",
     )
     args = parser.parse_args(argv)
+    rates = (
+        None
+        if args.joint_velocity is None
+        else tuple(_numbers(parser, args.joint_velocity, "--joint-velocity", 2))
+    )
     if args.indirect:
         import min_time_indirect
 
-        return min_time_indirect.main(args.output or min_time_indirect.RESULTS, args.reference)
+        return min_time_indirect.main(
+            args.output or min_time_indirect.RESULTS, args.reference, rates, argv
+        )
     args.output = args.output or str(RESULTS)
     if args.refresh_junctions:
         document = json.loads(Path(args.reference).read_text(encoding="utf-8"))
@@ -916,7 +959,7 @@ def main(argv: list[str] | None = None) -> int:
     def progress(message: str) -> None:
         print(message, file=sys.stderr, flush=True)
 
-    case = minimum_time_case(args.R, tuple(torque), tuple(t_range), args.t_final_guess)
+    case = minimum_time_case(args.R, tuple(torque), tuple(t_range), args.t_final_guess, rates)
     outcome = run(ca, case, intervals, progress, factors)
     if args.trajectory and outcome["finest"] is not None:
         finest = outcome["finest"]

@@ -1,5 +1,6 @@
 """The minimum-time example by flexbvp, against the direct method's reference:
-``python benchmarks/bench_min_time.py --indirect [--output FILE.md] [--reference FILE.json]``.
+``python benchmarks/bench_min_time.py --indirect [--output FILE.md] [--reference FILE.json]
+[--joint-velocity W1,W2]``.
 
 ``flexbvp example minimum-time`` (the paper's arm at rest to rest along ``x = 2 cos(2 s)``
 under ``|tau| <= (80, 5)`` N m, ``R = R_s = 1e-4``) solved by ``flexbvp.solve`` as the problem
@@ -9,7 +10,9 @@ nodes, the solves of each phase of the search, the path speed's record, the end 
 peak torques and the active arcs, each beside the reference
 (``tests/data/min_time_reference.json``, written by ``bench_min_time.py`` from the direct
 method) with the difference relative to ``t_final``; the wall time and the processor time of
-the solve (this process's and its children's).
+the solve (this process's and its children's). ``--joint-velocity`` adds ``|theta_dot_i| <= w_i``
+to the example's limits (a state limit; its reference made by ``bench_min_time.py`` with the
+same option); its arcs are reported beside the torques'.
 
 Two junctions per arc end, both by ``flexbvp.limits.activity``: where the margin to the bound
 reaches ``ACTIVE_RTOL`` = 1e-3 of its size (the ends of the active interval, ``start``,
@@ -21,6 +24,7 @@ about 1e-3 of the bound over the rate at which the torque leaves it; the table s
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import platform
 import resource
@@ -42,14 +46,21 @@ def _processor_time() -> float:
     return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
-def measure(progress) -> dict:
-    """Solve the example and gather the report's figures."""
+def measure(
+    progress, rates=None, command: str = "python benchmarks/bench_min_time.py --indirect"
+) -> dict:
+    """Solve the example (with ``|theta_dot_i| <= rates[i]`` too when given) and gather the
+    report's figures."""
     from flexbvp import solve
     from flexbvp.examples import load_example
     from flexbvp.limits.activity import ACTIVE_RTOL, limit_activity
     from flexbvp.planner import build
 
     problem = load_example("minimum-time")
+    if rates is not None:
+        problem = dataclasses.replace(
+            problem, limits=dataclasses.replace(problem.limits, joint_velocity=tuple(rates))
+        )
     planning = build(problem)  # the model and its code: set-up, not timed
     wall, processor = time.perf_counter(), _processor_time()
     solution = solve(problem, planning=planning, progress=progress)
@@ -57,12 +68,12 @@ def measure(progress) -> dict:
     end = solution.evaluate(np.array([solution.t_final]))
     arcs = []
     for entry in limit_activity(solution):
-        if entry.kind != "torque":
+        if entry.kind not in ("torque", "joint_velocity"):
             continue
         for interval in entry.intervals:
             arcs.append(
                 {
-                    "limit": f"torque {entry.number}",
+                    "limit": f"{entry.kind} {entry.number}",
                     "side": interval.side,
                     "kind": "touch" if interval.touch else "arc",
                     "start": interval.start,
@@ -72,7 +83,8 @@ def measure(progress) -> dict:
                 }
             )
     return {
-        "command": "python benchmarks/bench_min_time.py --indirect",
+        "command": command,
+        "limits": problem.to_dict().get("limits"),
         "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
         "python": platform.python_version(),
         "numpy": np.__version__,
@@ -126,6 +138,8 @@ def markdown(found: dict, reference: dict) -> str:
         "reference (`tests/data/min_time_reference.json`, `bench_min_time.py`: CasADi, "
         f"Hermite-Simpson, tf and the cost by Richardson over {meshes} intervals; "
         "[min_time_direct.md](min_time_direct.md)).",
+        "",
+        f"Limits: `{json.dumps(found['limits'])}`.",
         "",
         f"Solve: {'converged' if found['success'] else 'FAILED'} (status {found['status']}): "
         f"{found['message']}",
@@ -201,11 +215,15 @@ def markdown(found: dict, reference: dict) -> str:
     return "\n".join(lines)
 
 
-def main(output: str | Path = RESULTS, reference: str | Path = REFERENCE) -> int:
+def main(
+    output: str | Path = RESULTS, reference: str | Path = REFERENCE, rates=None, argv=None
+) -> int:
+    from direct_casadi import command_line
+
     def progress(message: str) -> None:
         print(message, file=sys.stderr, flush=True)
 
-    found = measure(progress)
+    found = measure(progress, rates, command_line("bench_min_time.py", argv))
     # read after the solve: the reference as it stands when the comparison is made
     document = json.loads(Path(reference).read_text(encoding="utf-8"))
     text = markdown(found, document)

@@ -16,8 +16,11 @@ the barriers' weight ``eps`` (:func:`flexbvp.search.free_time.solve_free_time`),
 3. ``t_final`` released at that ``eps`` (the transversality ``H(tf) + w = 0``, reached by a
    continuation in the time weight), or kept at a bound of ``t_final_range`` that the optimum
    lies beyond (the KKT sign of ``w + H``);
-4. ``eps`` driven to :data:`~flexbvp.search.limited.EPS_TARGET` with ``t_final`` free (or at
-   its bound, or given).
+4. ``eps`` driven to its target with ``t_final`` free (or at its bound, or given):
+   :data:`~flexbvp.search.limited.EPS_STATE_TARGET` under a state limit, ``s_dot >= 0``
+   included, else :data:`~flexbvp.search.limited.EPS_TARGET`
+   (:mod:`flexbvp.search.smoothing_end`); where the deeper target is not reached, steps 2 to 4
+   are made again to ``EPS_TARGET``.
 
 The motion must never run backwards along the path, ``s_dot >= 0`` (``limits.path_speed.0``),
 and that limit follows the rule of every limit (:mod:`flexbvp.search.limited`): solved without
@@ -70,7 +73,8 @@ from ..solvers.base import BVPSolution
 from ..solvers.smoothing import SmoothingSchedule
 from .free_time import STATUS_FIXED_TIME, FreeTimeResult, Plan, solve_free_time
 from .limit_records import barrier_share, solved_limits
-from .limited import DIRECT_INTERVALS, EPS_START, EPS_TARGET, STATE_TOLERANCE
+from .limited import DIRECT_INTERVALS, EPS_START, STATE_TOLERANCE
+from .smoothing_end import smoothed_to_target
 
 __all__ = ["least_path_speed", "solve_on_path"]
 
@@ -234,7 +238,31 @@ def _binds(direct: FreeTimeDirectSolution, item) -> bool:
 
 def _search(planning, items, options: SolveOptions, events, began, direct=None) -> Solution:
     """Steps 1 to 4 of the module docstring with the limits ``items`` (no smoothing without
-    any); from the direct plan ``direct`` when given and its solve converges."""
+    any); from the direct plan ``direct`` when given and its solve converges. The smoothing
+    ends where :mod:`flexbvp.search.smoothing_end` says (deeper under a state limit,
+    ``s_dot >= 0`` included); where it stops short of a deeper target, the search is made
+    again to ``EPS_TARGET``."""
+    if not items:
+        return _search_to(planning, items, options, events, began, direct, None)
+
+    def search_to(target):
+        solution = _search_to(planning, items, options, events, began, direct, target)
+        return solution, _stopped_short(solution)
+
+    return smoothed_to_target(planning.ocp.at(items=items), search_to, events)
+
+
+def _stopped_short(solution: Solution) -> str | None:
+    """Why the smoothing of ``solution``'s search stopped short of its target (its phase
+    ``smoothing`` or ``polish`` failed), or None."""
+    phases = (solution.free_time or {}).get("phases", [])
+    failed = [p for p in phases if p["name"] in ("smoothing", "polish") and not p["success"]]
+    return failed[0]["message"] if failed else None
+
+
+def _search_to(planning, items, options, events, began, direct, target) -> Solution:
+    """:func:`_search` with the smoothing ending at ``target`` (None: no limits, no
+    smoothing)."""
     task, problem = planning.problem.task, planning.problem
     weight = float(problem.objective.time_weight)
     base = planning.ocp.at(eps=EPS_START, cost_scale=weight if weight > 0 else 1.0, items=items)
@@ -243,7 +271,7 @@ def _search(planning, items, options: SolveOptions, events, began, direct=None) 
     deadline = None if options.time_limit is None else began + options.time_limit
     settings = options.continuation_settings(start.R_max, deadline).replace(schedule=start.schedule)
     schedule = settings.replace(schedule="auto", display_scale=1.0, fallback_options=None)
-    smoothing = SmoothingSchedule(EPS_START, EPS_TARGET, name="eps") if items else None
+    smoothing = SmoothingSchedule(EPS_START, target, name="eps") if items else None
 
     def family(eps):
         return autonomous_problem(base if eps is None else base.at(eps=eps), 1.0)
@@ -261,7 +289,7 @@ def _search(planning, items, options: SolveOptions, events, began, direct=None) 
             events=events,
         )
         if result.phases[0].success:
-            return _solution(planning, base, result, [], began)
+            return _solution(planning, base, result, [], began, target)
         emit(
             events,
             Note(
@@ -289,7 +317,7 @@ def _search(planning, items, options: SolveOptions, events, began, direct=None) 
         smoothing=smoothing,
         events=events,
     )
-    return _solution(planning, base, result, list(fixed.steps), began)
+    return _solution(planning, base, result, list(fixed.steps), began, target)
 
 
 def _at_final_time(ocp, t_final: float):
@@ -319,7 +347,7 @@ def _physical(result: FreeTimeResult) -> BVPSolution:
     )
 
 
-def _solution(planning, base, result: FreeTimeResult, r_steps, began) -> Solution:
+def _solution(planning, base, result: FreeTimeResult, r_steps, began, target) -> Solution:
     """The :class:`Solution` of the path, with its ``free_time`` and ``smoothing`` records."""
     eps = result.eps if result.eps is not None else EPS_START
     limited = _at_final_time(base.at(eps=eps), result.t_final)
@@ -338,7 +366,9 @@ def _solution(planning, base, result: FreeTimeResult, r_steps, began) -> Solutio
     )
     solution = Solution(planned, physical, stats)
     # nothing smoothed without limits: the plan is the problem's own extremal
-    solution.smoothing = _smoothing_record(limited, result, physical) if limited.items else None
+    solution.smoothing = (
+        _smoothing_record(limited, result, physical, target) if limited.items else None
+    )
     solution.free_time = {
         "bound": result.bound,
         "stationarity": result.stationarity,
@@ -360,13 +390,13 @@ def _solution(planning, base, result: FreeTimeResult, r_steps, began) -> Solutio
     return solution
 
 
-def _smoothing_record(limited, result: FreeTimeResult, physical) -> dict:
+def _smoothing_record(limited, result: FreeTimeResult, physical, target: float) -> dict:
     """``solution.smoothing`` of a path with limits (as :mod:`flexbvp.search.limited` has it)."""
     smoothing = [phase for phase in result.phases if phase.name == "smoothing"]
     return {
         "parameter": "eps",
         "start": EPS_START,
-        "target": EPS_TARGET,
+        "target": target,
         "reached": result.eps,
         "steps": len(smoothing[-1].steps) if smoothing else 0,
         "cost_scale": limited.cost_scale,

@@ -1,0 +1,49 @@
+"""Where the smoothing of the limits ends (docs/solver.md, "Where the smoothing ends"), for every
+search that smooths: :data:`~flexbvp.search.limited.EPS_STATE_TARGET` under a state limit (a
+joint angle or rate, a tip deflection, the path speed ``s_dot >= 0``), whose penalties' share of
+the smoothed cost falls only like ``eps^(1/2)``, else :data:`~flexbvp.search.limited.EPS_TARGET`;
+and where the deeper target is not reached, the smoothing made again from the same start to
+``EPS_TARGET``, whose plan meets every test too, at the larger cost error measured there."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import TypeVar
+
+from ..events import Note, Sink, emit
+from ..ocp.limits import LimitedProblem
+from .limited import EPS_STATE_TARGET, EPS_TARGET
+
+__all__ = ["smoothed_to_target", "smoothing_target"]
+
+Result = TypeVar("Result")
+
+
+def smoothing_target(limited: LimitedProblem) -> float:
+    """The ``eps`` the smoothing of ``limited``'s limits ends at."""
+    return EPS_STATE_TARGET if limited.state_items else EPS_TARGET
+
+
+def smoothed_to_target(
+    limited: LimitedProblem,
+    smooth: Callable[[float], tuple[Result, str | None]],
+    events: Sink | None = None,
+) -> Result:
+    """``smooth(target)`` to :func:`smoothing_target` of ``limited``, again to ``EPS_TARGET``
+    where it stops short of a deeper target.
+
+    ``smooth(target) -> (result, short)``: the result of the smoothing from its start to
+    ``target``, and why it stopped short of it (None where it got there, or where the search
+    failed elsewhere, which a shallower target would not mend)."""
+    target = smoothing_target(limited)
+    result, short = smooth(target)
+    if short is None or target == EPS_TARGET:
+        return result
+    emit(
+        events,
+        Note(
+            f"limits: the smoothing to eps = {target:g} did not converge ({short}); again "
+            f"from its start, to eps = {EPS_TARGET:g}"
+        ),
+    )
+    return smooth(EPS_TARGET)[0]
