@@ -6,6 +6,7 @@ torque bounds, by the direct method with free final time.
                                         [--output FILE.md] [--reference FILE.json]
                                         [--report-only]
     python benchmarks/bench_min_time.py --indirect [--output FILE.md] [--reference FILE.json]
+                                        [--joint-velocity W1,W2] [--state-target EPS]
 
 (defaults: the case below, ``benchmarks/results/min_time_direct.md`` and
 ``tests/data/min_time_reference.json``). Needs the optional extra ``bench`` (CasADi).
@@ -494,7 +495,11 @@ def run(ca, case: PathTimingCase, intervals: list[int], progress, refine_factors
         meshes.append(record)
         points[str(n)] = (result["points_t"], result["limited"])
         arcs = "; ".join(
-            f"tau_{limit['index'] + 1}: "
+            (
+                f"tau_{limit['index'] + 1}: "
+                if limit["kind"] == "torque"
+                else f"{limit['kind']} {limit['index'] + 1}: "
+            )
             + ", ".join(f"[{a['start']:.5f}, {a['end']:.5f}]" for a in limit["arcs"])
             for limit in record["limits"]
         )
@@ -887,6 +892,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--t-final-range", default=",".join(f"{t:g}" for t in DEFAULT_RANGE))
     parser.add_argument("--t-final-guess", type=float, default=DEFAULT_GUESS)
     parser.add_argument(
+        "--state-target",
+        type=float,
+        default=None,
+        help="with --indirect: end the smoothing under a state limit at this eps instead of "
+        "flexbvp.search.limited.EPS_STATE_TARGET (a measurement)",
+    )
+    parser.add_argument(
         "--joint-velocity",
         default=None,
         help="also |theta_dot_i| <= w_i (rad/s), one per joint, null for none (e.g. null,8): a "
@@ -929,7 +941,7 @@ def main(argv: list[str] | None = None) -> int:
         import min_time_indirect
 
         return min_time_indirect.main(
-            args.output or min_time_indirect.RESULTS, args.reference, rates, argv
+            args.output or min_time_indirect.RESULTS, args.reference, rates, argv, args.state_target
         )
     args.output = args.output or str(RESULTS)
     if args.refresh_junctions:

@@ -12,7 +12,11 @@ peak torques and the active arcs, each beside the reference
 method) with the difference relative to ``t_final``; the wall time and the processor time of
 the solve (this process's and its children's). ``--joint-velocity`` adds ``|theta_dot_i| <= w_i``
 to the example's limits (a state limit; its reference made by ``bench_min_time.py`` with the
-same option); its arcs are reported beside the torques'.
+same option); its arcs are reported beside the torques'. ``--state-target EPS`` ends the
+smoothing under a state limit at ``EPS`` instead of
+``flexbvp.search.limited.EPS_STATE_TARGET`` (a measurement of where it should end: docs/solver.md,
+"The timing law"). The report gives each limit's share of the smoothed cost (``int eps cost_scale
+b dt``: the state limits' penalties one by one, the torque barriers together, the rest).
 
 Two junctions per arc end, both by ``flexbvp.limits.activity``: where the margin to the bound
 reaches ``ACTIVE_RTOL`` = 1e-3 of its size (the ends of the active interval, ``start``,
@@ -47,7 +51,10 @@ def _processor_time() -> float:
 
 
 def measure(
-    progress, rates=None, command: str = "python benchmarks/bench_min_time.py --indirect"
+    progress,
+    rates=None,
+    command: str = "python benchmarks/bench_min_time.py --indirect",
+    state_target: float | None = None,
 ) -> dict:
     """Solve the example (with ``|theta_dot_i| <= rates[i]`` too when given) and gather the
     report's figures."""
@@ -56,6 +63,10 @@ def measure(
     from flexbvp.limits.activity import ACTIVE_RTOL, limit_activity
     from flexbvp.planner import build
 
+    if state_target is not None:
+        import flexbvp.search.smoothing_end as smoothing_end
+
+        smoothing_end.EPS_STATE_TARGET = float(state_target)
     problem = load_example("minimum-time")
     if rates is not None:
         problem = dataclasses.replace(
@@ -106,9 +117,32 @@ def measure(
         "peak_torque": [float(v) for v in np.max(np.abs(solution.samples["tau"]), axis=1)],
         "active_rtol": ACTIVE_RTOL,
         "arcs": arcs,
+        "shares": barrier_shares(solution),
         "wall_s": wall,
         "processor_s": processor,
     }
+
+
+def barrier_shares(solution) -> dict[str, float]:
+    """``{limit: int eps cost_scale b dt}`` on the solution's mesh: each state limit's penalty
+    (it depends on the state alone), and the torque barriers together (the rest of the total:
+    the torque law minimises over all of them at once)."""
+    from flexbvp.ocp.costs import integrate_on_mesh
+
+    ocp = solution.ocp
+    if not getattr(ocp, "items", ()):
+        return {}
+
+    def share(limited) -> float:
+        values = integrate_on_mesh(
+            solution.mesh, solution.y, lambda t, y: limited.barrier_cost(t, y, 1.0)[None, :]
+        )
+        return float(values[0])
+
+    shares = {item.label: share(ocp.at(items=(item,))) for item in ocp.state_items}
+    if ocp.control_items:
+        shares["torque barriers"] = share(ocp) - sum(shares.values())
+    return shares
 
 
 def _relative(value: float, reference: float, scale: float) -> str:
@@ -186,7 +220,15 @@ def markdown(found: dict, reference: dict) -> str:
         lines += ["", f"flexbvp finds {len(found['arcs'])} arcs, the direct method "
                   f"{len(expected)}: " + json.dumps(found["arcs"])]  # fmt: skip
     speed = found["path_speed"] or {}
+    smoothing = found["smoothing"] or {}
+    cost = found["cost"]["total"]
     lines += [
+        "",
+        f"Smoothing: eps from {smoothing.get('start')} to {smoothing.get('target')}, reached "
+        f"{smoothing.get('reached')}; each limit's share of the smoothed cost (int eps "
+        "cost_scale b dt, not in the cost above): "
+        + ", ".join(f"{k} {v:.2e} ({v / cost:.1e} of the cost)" for k, v in found["shares"].items())
+        + ".",
         "",
         "End state at t_final (largest magnitude): "
         + ", ".join(f"{k} {v:.1e}" for k, v in found["end_state"].items())
@@ -216,14 +258,18 @@ def markdown(found: dict, reference: dict) -> str:
 
 
 def main(
-    output: str | Path = RESULTS, reference: str | Path = REFERENCE, rates=None, argv=None
+    output: str | Path = RESULTS,
+    reference: str | Path = REFERENCE,
+    rates=None,
+    argv=None,
+    state_target: float | None = None,
 ) -> int:
     from direct_casadi import command_line
 
     def progress(message: str) -> None:
         print(message, file=sys.stderr, flush=True)
 
-    found = measure(progress, rates, command_line("bench_min_time.py", argv))
+    found = measure(progress, rates, command_line("bench_min_time.py", argv), state_target)
     # read after the solve: the reference as it stands when the comparison is made
     document = json.loads(Path(reference).read_text(encoding="utf-8"))
     text = markdown(found, document)
