@@ -896,7 +896,7 @@ def main(argv: list[str] | None = None) -> int:
         type=float,
         default=None,
         help="with --indirect: end the smoothing under a state limit at this eps instead of "
-        "flexbvp.search.limited.EPS_STATE_TARGET (a measurement)",
+        "flexbvp.search.smoothing_end.EPS_STATE_TARGET (a measurement)",
     )
     parser.add_argument(
         "--joint-velocity",

@@ -10,10 +10,10 @@ optional extra ``bench`` (CasADi) only for a case without a stored reference.
 This is the table of docs/solver.md, "Where the smoothing ends". Each case is problem 1 under one
 state limit, a case of ``bench_limits.py`` (its definition and its reference). For each case and
 each state target, ``flexbvp.solve`` with default settings, where the target is the smoothing's
-end under a state limit: the module constant ``flexbvp.search.limited.EPS_STATE_TARGET`` is set
-to it in this process for that solve and restored after (at ``EPS_TARGET`` this is the behaviour
-before the state limits had a target of their own: no deeper smoothing and no second try). Per
-solve:
+end under a state limit: the module constant
+``flexbvp.search.smoothing_end.EPS_STATE_TARGET`` is set to it in this process for that solve
+and restored after (at ``EPS_TARGET`` this is the behaviour before the state limits had a target
+of their own: no deeper smoothing and no second try). Per solve:
 
 - the cost (the problem's own ``x^T Q x + u^T R u``), its excess over the reference relative to
   the reference, and the barriers' share of the smoothed cost
@@ -120,17 +120,17 @@ def solve_at(problem, state_target: float) -> dict:
     ``state_target`` (the module constant, set for this solve only)."""
     from flexbvp import solve
     from flexbvp.planner import build
-    from flexbvp.search import limited
+    from flexbvp.search import smoothing_end
 
-    shipped = limited.EPS_STATE_TARGET
+    shipped = smoothing_end.EPS_STATE_TARGET
     planning = build(problem)  # set-up, outside the timing
-    limited.EPS_STATE_TARGET = state_target
+    smoothing_end.EPS_STATE_TARGET = state_target
     try:
         wall, clock = time.perf_counter(), _processor_time()
         solution = solve(problem, planning=planning)
         clock, wall = _processor_time() - clock, time.perf_counter() - wall
     finally:
-        limited.EPS_STATE_TARGET = shipped
+        smoothing_end.EPS_STATE_TARGET = shipped
     smoothing = solution.smoothing or {}
     # the smallest eps of a converged step: where a smoothing that was made again stopped first
     converged = [
@@ -162,7 +162,7 @@ def _relative(value, reference) -> float:
 
 
 def markdown(answers: dict, refs: dict, command: str, load: list[float]) -> str:
-    from flexbvp.search import limited
+    from flexbvp.search import smoothing_end
 
     lines = [
         "# Where the smoothing of a state limit ends",
@@ -175,9 +175,9 @@ def markdown(answers: dict, refs: dict, command: str, load: list[float]) -> str:
         "are indicative only (compare them within one run). Problem 1 (`paper-deflection`) "
         "under one state limit per case, `flexbvp.solve` with default settings; the "
         "smoothing under a state limit ends at the target shown: "
-        "`flexbvp.search.limited.EPS_STATE_TARGET` (shipped "
-        f"{limited.EPS_STATE_TARGET:g}) was set to it in the benchmark process for that "
-        f"solve (at `EPS_TARGET` = {limited.EPS_TARGET:g} this is the behaviour before state "
+        "`flexbvp.search.smoothing_end.EPS_STATE_TARGET` (shipped "
+        f"{smoothing_end.EPS_STATE_TARGET:g}) was set to it in the benchmark process for that "
+        f"solve (at `EPS_TARGET` = {smoothing_end.EPS_TARGET:g} this is the behaviour before state "
         "limits had a target of their own). excess: (cost - reference) / reference; share: "
         "the barriers' part of the smoothed cost (`smoothing['barrier_cost']`) / cost; "
         "reached: the `eps` the smoothing reached (a deeper target not reached is made again "
@@ -244,13 +244,13 @@ def flexbvp_source() -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from flexbvp.search import limited
+    from flexbvp.search import smoothing_end
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", default=",".join(CASES), help="comma-separated case names")
     parser.add_argument(
         "--targets",
-        default=f"{limited.EPS_STATE_TARGET:g},{limited.EPS_TARGET:g}",
+        default=f"{smoothing_end.EPS_STATE_TARGET:g},{smoothing_end.EPS_TARGET:g}",
         help="comma-separated ends of the smoothing under a state limit",
     )
     parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")

@@ -14,7 +14,8 @@ the solve (this process's and its children's). ``--joint-velocity`` adds ``|thet
 to the example's limits (a state limit; its reference made by ``bench_min_time.py`` with the
 same option); its arcs are reported beside the torques'. ``--state-target EPS`` ends the
 smoothing under a state limit at ``EPS`` instead of
-``flexbvp.search.limited.EPS_STATE_TARGET`` (a measurement of where it should end: docs/solver.md,
+``flexbvp.search.smoothing_end.EPS_STATE_TARGET`` (a measurement of where it should end:
+docs/solver.md,
 "The timing law"). The report gives each limit's share of the smoothed cost (``int eps cost_scale
 b dt``: the state limits' penalties one by one, the torque barriers together, the rest).
 

@@ -20,7 +20,7 @@ from types import SimpleNamespace
 import pytest
 
 from flexbvp.search import smoothing_end, timing_law
-from flexbvp.search.limited import EPS_STATE_TARGET, EPS_TARGET
+from flexbvp.search.smoothing_end import EPS_STATE_TARGET, EPS_TARGET
 
 REFERENCE = Path(__file__).resolve().parent / "data" / "min_time_reference.json"
 LONG = pytest.mark.skipif(

@@ -33,7 +33,8 @@ def _reference(name):
 
 
 def test_a_joint_rate_limit_ends_within_its_penalty_share_of_the_direct_methods_cost():
-    from flexbvp.search.limited import EPS_STATE_TARGET, STATE_TOLERANCE
+    from flexbvp.search.limited import STATE_TOLERANCE
+    from flexbvp.search.smoothing_end import EPS_STATE_TARGET
 
     bound = 2.0
     problem = dataclasses.replace(

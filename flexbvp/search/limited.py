@@ -48,7 +48,7 @@ from ..diagnostics import STATUS_LIMITS
 from ..direct import solve_direct, uniform_mesh
 from ..events import Note, Sink, emit, note_sink
 from ..limits.activity import KIND_UNITS
-from ..ocp.limits import STATE_KINDS, LimitedProblem, LimitItem
+from ..ocp.limits import LimitedProblem, LimitItem
 from ..options import SolveOptions
 from ..planner import Planning, build
 from ..solution import Solution, SolverStats
@@ -60,19 +60,12 @@ from .least_violation import elastic_plan
 from .limit_homotopy import START_MARGIN, LimitHomotopy, between_items
 from .limit_records import barrier_share, reached, solved_limits, step_dict
 from .looser_start import start_from_looser_limits
+from .smoothing_end import EPS_TARGET, smoothed_to_target
 
 #: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
-#: optimum's cost per second), and where the smoothing ends. Measured on problem 1
-#: (docs/solver.md): the cost's error is 5.7e-2 eps relative under a torque limit (1e-8 at the
-#: target, the solve's own floor) and falls like eps^(2/3) under a tip-deflection limit (3e-6).
+#: optimum's cost per second). Where the smoothing ends (EPS_TARGET, EPS_STATE_TARGET) is
+#: :mod:`.smoothing_end`'s, for every search that smooths.
 EPS_START = 1e-2
-EPS_TARGET = 1e-7
-#: Where the smoothing ends under a state limit (joint angle or rate, tip deflection): there
-#: the cost's error falls only like eps^(1/2) to eps^(2/3) (an arc of a joint rate, a touch of
-#: the tip's deflection), about the barriers' own share of the smoothed cost; docs/solver.md,
-#: "Where the smoothing ends", has the measured shares at both targets
-#: (benchmarks/bench_smoothing_end.py).
-EPS_STATE_TARGET = 1e-9
 #: How step 3 of the module docstring starts: ``"direct"`` (the limited direct optimum, the walk
 #: in the limits where it fails) or ``"walk"`` (the walk alone); measured by
 #: ``benchmarks/bench_limited_start.py`` (benchmarks/results/limited_start.md).
@@ -479,26 +472,17 @@ class _LimitedPath:
         return self._continue(*plan, 2.0, "homotopy", policy=HOMOTOPY_POLICY)
 
     def smooth(self, guess) -> Solution:
-        """``smooth_out`` in ``eps`` from ``EPS_START`` to its target at the asked limits:
-        ``EPS_STATE_TARGET`` under a state limit, else ``EPS_TARGET``. Where the deeper target
-        is not reached, the smoothing is made again from the same start to ``EPS_TARGET``,
-        whose plan meets every test too, at the larger cost error measured there."""
+        """``smooth_out`` in ``eps`` from ``EPS_START`` to its target at the asked limits
+        (:func:`~.smoothing_end.smoothed_to_target`: ``EPS_STATE_TARGET`` under a state limit,
+        else ``EPS_TARGET``, made again to ``EPS_TARGET`` where the deeper one is not reached)."""
         limited = self.base.at(items=self.items)
-        state_limited = any(item.kind in STATE_KINDS for item in self.items)
-        target = EPS_STATE_TARGET if state_limited else EPS_TARGET
-        smoothing = self._smooth_out(limited, guess.t, guess.y, EPS_START, target)
-        solution = self._smoothed(limited, smoothing, target)
-        if solution.success or target == EPS_TARGET:
-            return solution
-        emit(
-            self.events,
-            Note(
-                f"limits: the smoothing to eps = {target:g} did not converge "
-                f"({smoothing.message}); again from its start, to eps = {EPS_TARGET:g}"
-            ),
-        )
-        smoothing = self._smooth_out(limited, guess.t, guess.y, EPS_START, EPS_TARGET)
-        return self._smoothed(limited, smoothing, EPS_TARGET)
+
+        def smooth_to(target: float) -> tuple[Solution, str | None]:
+            smoothing = self._smooth_out(limited, guess.t, guess.y, EPS_START, target)
+            solution = self._smoothed(limited, smoothing, target)
+            return solution, (None if solution.success else smoothing.message)
+
+        return smoothed_to_target(limited, smooth_to, self.events)
 
     def _smooth_out(self, limited, t, y, start: float, target: float):
         smoothing = smooth_out(

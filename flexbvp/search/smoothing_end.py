@@ -1,7 +1,7 @@
 """Where the smoothing of the limits ends (docs/solver.md, "Where the smoothing ends"), for every
-search that smooths: :data:`~flexbvp.search.limited.EPS_STATE_TARGET` under a state limit (a
-joint angle or rate, a tip deflection, the path speed ``s_dot >= 0``), whose penalties' share of
-the smoothed cost falls only like ``eps^(1/2)``, else :data:`~flexbvp.search.limited.EPS_TARGET`;
+search that smooths: :data:`EPS_STATE_TARGET` under a state limit (a joint angle or rate, a tip
+deflection, the path speed ``s_dot >= 0``), whose penalties' share of the smoothed cost falls
+only like ``eps^(1/2)``, else :data:`EPS_TARGET`;
 and where the deeper target is not reached, the smoothing made again from the same start to
 ``EPS_TARGET``, whose plan meets every test too, at the larger cost error measured there."""
 
@@ -12,9 +12,19 @@ from typing import TypeVar
 
 from ..events import Note, Sink, emit
 from ..ocp.limits import LimitedProblem
-from .limited import EPS_STATE_TARGET, EPS_TARGET
 
-__all__ = ["smoothed_to_target", "smoothing_target"]
+__all__ = ["EPS_STATE_TARGET", "EPS_TARGET", "smoothed_to_target", "smoothing_target"]
+
+#: Where the smoothing ends under torque and acceleration limits. Measured on problem 1
+#: (docs/solver.md): the cost's error is about 5.7e-2 eps relative under a torque limit, at this
+#: eps the solve's own floor.
+EPS_TARGET = 1e-7
+#: Where the smoothing ends under a state limit (joint angle or rate, tip deflection, the path
+#: speed): there the cost's error falls only like eps^(1/2) to eps^(2/3) (an arc of a joint
+#: rate, a touch of the tip's deflection), about the barriers' own share of the smoothed cost;
+#: docs/solver.md, "Where the smoothing ends", has the measured shares at both targets
+#: (benchmarks/bench_smoothing_end.py).
+EPS_STATE_TARGET = 1e-9
 
 Result = TypeVar("Result")
 

@@ -17,8 +17,8 @@ the barriers' weight ``eps`` (:func:`flexbvp.search.free_time.solve_free_time`),
    continuation in the time weight), or kept at a bound of ``t_final_range`` that the optimum
    lies beyond (the KKT sign of ``w + H``);
 4. ``eps`` driven to its target with ``t_final`` free (or at its bound, or given):
-   :data:`~flexbvp.search.limited.EPS_STATE_TARGET` under a state limit, ``s_dot >= 0``
-   included, else :data:`~flexbvp.search.limited.EPS_TARGET`
+   :data:`~flexbvp.search.smoothing_end.EPS_STATE_TARGET` under a state limit, ``s_dot >= 0``
+   included, else :data:`~flexbvp.search.smoothing_end.EPS_TARGET`
    (:mod:`flexbvp.search.smoothing_end`); where the deeper target is not reached, steps 2 to 4
    are made again to ``EPS_TARGET``.
 
