@@ -12,11 +12,8 @@ warm-started from the last (as from a sweep's neighbour: ``phase: "homotopy"`` i
 Why: under a tight state limit the direct plan on the start's meshes can be an optimum of its
 transcription only, with an arc structure the indirect solve does not find from it, while at
 a somewhat looser limit the direct plan is good enough and the optimum's arcs then move with
-the limit. Problem 1 under ``|w_2(L_2)| <= 0.015`` m (docs/solver.md, "The direct start of the
-limited search"): the plans on 200 and 400 intervals cost 0.0045655 and 0.0043374 (CasADi:
-0.0042566) and the indirect solve from either, even from the one on 800 intervals (0.0042659),
-runs past 4000 nodes; at 0.0203 m the direct start converges as at 0.02 m, and the limit then
-moves to 0.015 m in 7 steps.
+the limit (docs/solver.md, "The direct start at looser limits", has the case that showed it:
+problem 1 under ``|w_2(L_2)| <= 0.015`` m).
 """
 
 from __future__ import annotations
