@@ -31,6 +31,15 @@ import bench_limits  # noqa: E402  (the benchmarks folder is not a package)
 
 TORQUE_CASES = ("p1-torque-0.8", "p1-torque-0.6")
 MIXED = {"torque", "acceleration"}  # limits on the control (given the state)
+#: References that no test holds to the agreement below: the one test that uses each compares
+#: within the reference's own error estimate (plus the barriers' share), or none does (a
+#: measurement in docs/solver.md). Their meshes do not settle to a quarter of that agreement:
+#: under 0.015 m of tip deflection the touches move by 2-3 ms between meshes, and the cost on
+#: 3200 intervals lies above those on 1600 and 6400.
+WITHIN_OWN_ESTIMATE = {
+    "p1-tip-deflection-0.015": "tests/test_tip_deflection_tight.py",
+    "p1-torque2-0.2125": None,
+}
 
 
 def relaxed(bound: float) -> float:
@@ -76,6 +85,12 @@ def test_reference_costs_are_the_richardson_extrapolation_of_the_meshes_recorded
         assert case["cost_error_estimate"] == pytest.approx(change)
         # the indirect solver is to agree with it to 1e-5 under torque limits, to 1e-4 under
         # state limits (issue's tolerances): the reference must be well finer
+        if name in WITHIN_OWN_ESTIMATE:
+            user = WITHIN_OWN_ESTIMATE[name]
+            if user is not None:  # that test's allowance is the estimate
+                text = (ROOT / user).read_text(encoding="utf-8")
+                assert name in text and 'case["cost_error_estimate"]' in text, (name, user)
+            continue
         kinds = {limit["kind"] for limit in case["limits_finest"]}
         agreement = 1e-5 if kinds <= MIXED else 1e-4
         assert case["cost_error_estimate"] < agreement / 4 * case["cost"], name
