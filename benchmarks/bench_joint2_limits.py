@@ -543,8 +543,8 @@ def crossings(bound: float) -> list[str]:
     return lines
 
 
-def write_crossings(args, argv) -> int:
-    lines = crossings(float(args.crossings))
+def _write_report(args, argv, lines: list[str]) -> int:
+    """``lines`` under the command and the date, to ``args.out`` and to the terminal."""
     command = "python benchmarks/bench_joint2_limits.py " + " ".join(argv or sys.argv[1:])
     stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
     text = "\n".join(
@@ -553,18 +553,14 @@ def write_crossings(args, argv) -> int:
     Path(args.out).write_text(text, encoding="utf-8")
     print(text)
     return 0
+
+
+def write_crossings(args, argv) -> int:
+    return _write_report(args, argv, crossings(float(args.crossings)))
 
 
 def write_walk_stall(args, argv) -> int:
-    lines = walk_stall(float(args.walk_stall))
-    command = "python benchmarks/bench_joint2_limits.py " + " ".join(argv or sys.argv[1:])
-    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
-    text = "\n".join(
-        [f"`{command.strip()}`, {stamp}; Python {platform.python_version()}.", "", *lines, ""]
-    )
-    Path(args.out).write_text(text, encoding="utf-8")
-    print(text)
-    return 0
+    return _write_report(args, argv, walk_stall(float(args.walk_stall)))
 
 
 def write_direct_plans(args, argv) -> int:

@@ -7,7 +7,27 @@ arcs with their junction estimates, and that mesh's largest step (``junction_ste
 
 from __future__ import annotations
 
+import dataclasses
+import json
+from pathlib import Path
+
+from flexbvp import load_example, solve
+from flexbvp.config.schema import Limits
 from flexbvp.limits.activity import limit_activity
+
+REFERENCE = Path(__file__).parent / "data" / "limits_reference.json"
+
+
+def reference_case(name: str) -> dict:
+    """The reference ``name`` of tests/data/limits_reference.json."""
+    return json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"][name]
+
+
+def solve_paper_deflection_under(case: dict):
+    """Problem 1 (``paper-deflection``) solved by default under ``case``'s tip-deflection
+    limit."""
+    limits = Limits(tip_deflection=tuple(case["limits"]["tip_deflection"]))
+    return solve(dataclasses.replace(load_example("paper-deflection"), limits=limits))
 
 
 def assert_active_where_the_direct_method_is(solution, case) -> None:

@@ -13,32 +13,27 @@ and 3200 intervals, IPOPT; the cost by Richardson over the two finest), stored i
 
 from __future__ import annotations
 
-import dataclasses
-import json
-from pathlib import Path
-
 import numpy as np
 import pytest
-from limit_checks import assert_active_where_the_direct_method_is
+from limit_checks import (
+    assert_active_where_the_direct_method_is,
+    reference_case,
+    solve_paper_deflection_under,
+)
 
-from flexbvp import load_example, solve
-from flexbvp.config.schema import Limits
 from flexbvp.search.limit_records import reached
-
-REFERENCE = Path(__file__).parent / "data" / "limits_reference.json"
 
 pytestmark = pytest.mark.slow
 
 
 @pytest.fixture(scope="module")
 def case():
-    return json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"]["p1-tip-deflection-0.02"]
+    return reference_case("p1-tip-deflection-0.02")
 
 
 @pytest.fixture(scope="module")
 def solution(case):
-    limits = Limits(tip_deflection=tuple(case["limits"]["tip_deflection"]))
-    return solve(dataclasses.replace(load_example("paper-deflection"), limits=limits))
+    return solve_paper_deflection_under(case)
 
 
 def test_it_converges_within_the_limit_where_it_binds(case, solution):

@@ -13,22 +13,16 @@ cost by Richardson over the two finest), stored in ``tests/data/limits_reference
 
 from __future__ import annotations
 
-import dataclasses
-import json
-from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
+from limit_checks import reference_case, solve_paper_deflection_under
 
-from flexbvp import load_example, solve
-from flexbvp.config.schema import Limits
 from flexbvp.ocp.limits import LimitItem
 from flexbvp.search.limit_homotopy import START_MARGIN
 from flexbvp.search.limit_records import reached
 from flexbvp.search.looser_start import LOOSER_PARTS, start_from_looser_limits
-
-REFERENCE = Path(__file__).parent / "data" / "limits_reference.json"
 
 
 def test_the_looser_limits_are_tried_nearest_the_asked_ones_first():
@@ -65,14 +59,13 @@ def test_the_looser_limits_are_tried_nearest_the_asked_ones_first():
 
 @pytest.fixture(scope="module")
 def case():
-    return json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"]["p1-tip-deflection-0.015"]
+    return reference_case("p1-tip-deflection-0.015")
 
 
 @pytest.fixture(scope="module")
 def solution(case):
     # about 80 s of processor time (the smoothing to eps = 1e-9 is most of it)
-    limits = Limits(tip_deflection=tuple(case["limits"]["tip_deflection"]))
-    return solve(dataclasses.replace(load_example("paper-deflection"), limits=limits))
+    return solve_paper_deflection_under(case)
 
 
 @pytest.mark.slow
