@@ -124,8 +124,8 @@ def test_casadi_keeps_the_bound_at_its_collocation_points_just_above_its_edge():
 # ------------------------------------------------- the limited search on the elbow's bounds
 # References: the direct method of benchmarks/direct_casadi.py (CasADi + IPOPT, Hermite-Simpson
 # on 800 and 1600 graded intervals, Richardson extrapolated; 1600 and 3200 at 0.25 N m, whose
-# cost changed by 3e-6 between 800 and 1600, and at 0.215 N m, 1.6e-7 between 800 and 1600,
-# 1.4e-8 between 1600 and 3200), cases p1-torque2-B of
+# cost changed by 3e-6 between 800 and 1600, and 3200 and 6400 at 0.215 N m, whose cost changed
+# by 1.4e-8 between 1600 and 3200 and 9.9e-10 between 3200 and 6400), cases p1-torque2-B of
 # tests/data/limits_reference.json, written by benchmarks/bench_limits.py.
 REFERENCE = Path(__file__).resolve().parent / "data" / "limits_reference.json"
 LONG = os.environ.get("FLEXBVP_LONG_TESTS") == "1"
@@ -143,7 +143,9 @@ LONG = os.environ.get("FLEXBVP_LONG_TESTS") == "1"
 #: 0.215 N m: the last arc (about 1.63 to 1.67 s), where flexbvp's torque keeps a margin of
 #: 2.9e-6 N m at eps = 1e-7 (on the other five arcs 2e-9 to 9e-8 N m) and the direct method's
 #: 3200-interval plan grazes the bound in a string of one-point arcs (1.639 to 1.666 s, against
-#: flexbvp's 1.634 to 1.673 s); the other five arcs' junctions agree to the finest step.
+#: flexbvp's 1.634 to 1.673 s) and the 6400-interval one, the reference's finest, stays off it
+#: by more than its active tolerance (1e-6 of the bound): such an arc need not be among the
+#: finest plan's; the other five arcs' junctions agree to the finest step.
 WEAKLY_ACTIVE = {0.3: (0, 1), 0.25: (0,), 0.215: (5,)}
 
 
@@ -190,8 +192,10 @@ def _check_against_the_direct_method(solution, bound):
     arcs = [interval for interval in activity.intervals if not interval.touch]
     direct = _direct_arcs(case)
     step = case["meshes"][-1]["largest_step"]
-    assert len(arcs) == len(direct)
     weak = WEAKLY_ACTIVE.get(bound, ())
+    if len(direct) == len(arcs) - len(weak):  # the finest plan just off the bound on those
+        arcs, weak = [arc for k, arc in enumerate(arcs) if k not in weak], ()
+    assert len(arcs) == len(direct)
     for k, (interval, arc) in enumerate(zip(arcs, direct, strict=True)):
         if k in weak:  # the same arc, overlapping the direct method's
             assert interval.start_at_bound < arc["end"] and arc["start"] < interval.end_at_bound
