@@ -26,6 +26,7 @@ from flexbvp.solvers.continuation import (
     auto_scale,
     continuation,
 )
+from flexbvp.solvers.continuation_driver import LAST_CHANCE_MIN_NODES
 from flexbvp.solvers.initial_guess import forward_guess
 from flexbvp.solvers.mesh import coarsen
 
@@ -655,9 +656,9 @@ def test_node_budget_per_step(max_nodes, m):
     ] == last
 
 
-def test_step_out_of_budget_is_shrunk_then_retried_with_all_nodes():
+def test_step_out_of_budget_is_shrunk_then_retried_with_the_last_chances_budget():
     # Every p below 1 (the start) needs 3000 nodes: more than the budget of a step from 11
-    # nodes (NODE_BUDGET_FLOOR).
+    # nodes (NODE_BUDGET_FLOOR), less than a last chance's (LAST_CHANCE_MIN_NODES).
     method = FakeMethod(needs_nodes=3000)
     res = run_fake(method, target=0.5)
     assert res.success, res.message
@@ -669,18 +670,18 @@ def test_step_out_of_budget_is_shrunk_then_retried_with_all_nodes():
         if step.max_nodes == NODE_BUDGET_FLOOR:
             assert not step.success and step.message == NODES_EXCEEDED
             # a failure that can still be shrunk is shrunk; else the step is retried at once
-            retried = steps[i + 1].p == step.p and steps[i + 1].max_nodes == 100000
+            retried = steps[i + 1].p == step.p and steps[i + 1].max_nodes == LAST_CHANCE_MIN_NODES
             assert retried == last_chance
         else:
             # only ever a retry of the solve just before, with everything else the same
-            assert step.max_nodes == 100000 and step.success
+            assert step.max_nodes == LAST_CHANCE_MIN_NODES and step.success
             prev = steps[i - 1]
             assert (prev.p, prev.factor, prev.tol) == (step.p, step.factor, step.tol)
             retries += 1
     assert retries >= 2
     # the factors of the first steps: 2 and its square roots, down to the last chance
     assert [s.factor for s in steps[1:7]] == pytest.approx([2 ** (0.5**k) for k in range(6)])
-    assert steps[6].max_nodes == NODE_BUDGET_FLOOR and steps[7].max_nodes == 100000
+    assert steps[6].max_nodes == NODE_BUDGET_FLOOR and steps[7].max_nodes == LAST_CHANCE_MIN_NODES
 
 
 def test_retry_counts_against_max_steps():
@@ -691,7 +692,7 @@ def test_retry_counts_against_max_steps():
     assert list(zip(method.calls, method.budgets, strict=True)) == [
         (1.0, 100000),
         (0.99, NODE_BUDGET_FLOOR),
-        (0.99, 100000),
+        (0.99, LAST_CHANCE_MIN_NODES),
     ]
     method = FakeMethod(needs_nodes=3000)
     res = run_fake(method, target=0.99, max_steps=2)

@@ -35,6 +35,17 @@ from .step_control import StepController, Trial
 # accuracy `tol` promises, which is not worth a second solve.
 RESCALE_START_BELOW = 0.1
 
+# The last chance of a step that would otherwise stall the continuation gets at most this many
+# times the most nodes of the solutions the continuation accepted (never less than the step's
+# own budget, never more than ``max_nodes``). Measured (benchmarks/results/last_chance.md):
+# every last chance that converged needed at most LAST_CHANCE_RATIO_SEEN times those nodes;
+# the ones that failed grew the mesh for their wandering Newton iterates to tens of thousands
+# of nodes, and minutes, before giving up.
+LAST_CHANCE_NODES_PER_ACCEPTED_NODE = 10
+# ... and at least this many: a continuation of small meshes says little about the nodes a layer
+# that forms at the next step needs, and a failed solve on this many nodes takes seconds.
+LAST_CHANCE_MIN_NODES = 10_000
+
 
 @dataclass(frozen=True)
 class ContinuationDriver:
@@ -117,7 +128,7 @@ class ContinuationDriver:
                 outcome = (
                     f"was refused ({record.refused})"
                     if record.refused
-                    else f"failed ({self._why(record)})"
+                    else f"failed ({self._why(record, solved.last_chance)})"
                 )
                 return run.result(
                     conv.solution,
@@ -279,8 +290,8 @@ class ContinuationDriver:
         previous: _Accepted | None,
     ) -> _Solved | None:
         """Solve ``trial`` from the last accepted solution ``conv`` within its node budget, and
-        once more with all of ``max_nodes`` when failing it would stall the continuation.
-        None when ``max_steps`` leaves no room for that retry."""
+        once more with the last chance's budget (:meth:`_last_chance_nodes`) when failing it
+        would stall the continuation. None when ``max_steps`` leaves no room for that retry."""
         began = time.perf_counter()
         bvp = self._problem(trial.p, conv.solution)
         # a step that tightens the tolerance (the target's) starts on the mesh predicted for it
@@ -292,13 +303,30 @@ class ContinuationDriver:
         step = _StepOf(trial, predicted, conv)
         solved = run.solve(trial.p, bvp, (t, y), began, max_nodes=budget, step=step)
         out_of_chances = controller.is_last_chance(trial)
-        if solved.solution.success or budget >= self.max_nodes or not out_of_chances:
+        last_chance = self._last_chance_nodes(run, budget)
+        if solved.solution.success or last_chance <= budget or not out_of_chances:
+            # a last chance with the step's own budget would repeat the same solve
             return solved
         if len(run.steps) >= controller.policy.max_steps:
             return None
-        return run.solve(
-            trial.p, bvp, (t, y), time.perf_counter(), max_nodes=self.max_nodes, step=step
+        step = replace(step, last_chance=True)
+        retried = run.solve(
+            trial.p, bvp, (t, y), time.perf_counter(), max_nodes=last_chance, step=step
         )
+        return replace(retried, last_chance=True)
+
+    def _last_chance_nodes(self, run: _Run, budget: int) -> int:
+        """The node budget of a step's last chance: ``LAST_CHANCE_NODES_PER_ACCEPTED_NODE``
+        times the most nodes of the solutions accepted so far, at least ``LAST_CHANCE_MIN_NODES``
+        and the step's ``budget``, at most ``max_nodes``.
+
+        The accepted solutions measure what the problem needs; a step whose Newton iterates
+        wander makes the method refine the mesh for the iterates, and with all of ``max_nodes``
+        it can take minutes to fail (benchmarks/results/last_chance.md).
+        """
+        most = max((s.nodes for s in run.steps if s.success), default=0)
+        capped = max(LAST_CHANCE_MIN_NODES, LAST_CHANCE_NODES_PER_ACCEPTED_NODE * most)
+        return min(self.max_nodes, max(budget, capped))
 
     def _remeshed(
         self, solution: BVPSolution, solved: BVP, bvp: BVP, tol: float, *, refine: bool
@@ -358,9 +386,12 @@ class ContinuationDriver:
         """``p`` as the caller names it: ``"R = 1e-06"``."""
         return f"{self.name} = {self._value(p, spec)}"
 
-    def _why(self, record: StepRecord) -> str:
-        """Why a solve failed, in the continuation's terms."""
+    def _why(self, record: StepRecord, last_chance: bool = False) -> str:
+        """Why a solve failed, in the continuation's terms; ``last_chance``: the solve was a
+        step's last chance."""
         if record.max_nodes < self.max_nodes and record.out_of_nodes:
+            if last_chance:
+                return f"the last chance's budget ({record.max_nodes} nodes) exceeded"
             return f"this step's node budget ({record.max_nodes}) exceeded"
         return record.message
 
@@ -377,20 +408,24 @@ class _Accepted:
 @dataclass(frozen=True)
 class _StepOf:
     """What a solve of a step (not of the start) is of: its trial, whether its guess is the
-    secant prediction, and the last accepted solution, which the guard compares with."""
+    secant prediction, the last accepted solution, which the guard compares with, and whether
+    the solve is the step's last chance."""
 
     trial: Trial
     predicted: bool
     previous: _Accepted
+    last_chance: bool = False
 
 
 @dataclass(frozen=True)
 class _Solved:
-    """One solve: the problem, the method's solution, and its record."""
+    """One solve: the problem, the method's solution, its record, and whether it was a step's
+    last chance."""
 
     bvp: BVP
     solution: BVPSolution
     record: StepRecord
+    last_chance: bool = False
 
     @property
     def niter(self) -> int:
@@ -481,7 +516,8 @@ class _Run:
             elif record.refused:
                 outcome, reason = "refused", record.refused
             else:
-                outcome, reason = "failed", driver._why(record)
+                last_chance = step is not None and step.last_chance
+                outcome, reason = "failed", driver._why(record, last_chance)
             driver.events(
                 Step(
                     index=len(self.steps),
@@ -497,7 +533,7 @@ class _Run:
                     start=trial is None,
                 )
             )
-        return _Solved(bvp, sol, record)
+        return _Solved(bvp, sol, record, step is not None and step.last_chance)
 
     def stopped(self, conv: _Accepted, controller: StepController) -> ContinuationResult:
         """The result when ``max_steps`` runs out, ``conv`` the last accepted solution."""
