@@ -9,7 +9,8 @@ solutions for ``lam`` up to the fold ``LAMBDA_FOLD`` and none beyond (its classi
 where ``tanh(theta / 4) = 4 / theta``). A
 continuation from ``lam = 0.5`` towards 5 therefore stalls just below the fold, and the step that
 would stall it is a last chance whose Newton iterates, with no solution to converge to, make the
-method refine the mesh: with all of ``max_nodes`` it grew 12 accepted nodes to 33 555.
+method refine the mesh: with all of ``max_nodes`` it grew 12 accepted nodes to 57 931 (2.7 s),
+capped at 10 000 it stops at 5141 (0.26 s).
 """
 
 import math

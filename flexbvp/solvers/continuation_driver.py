@@ -40,8 +40,8 @@ RESCALE_START_BELOW = 0.1
 # own budget, never more than ``max_nodes``). Measured (benchmarks/results/last_chance.md): no
 # last chance of the planner's tests and examples converged; the ones that occur are steps past
 # what the limits allow, whose Newton iterates, with no solution to converge to, make the method
-# refine the mesh for them: problem 1 under |tau_2| <= 0.21 N m grew 1285 accepted nodes to
-# 40 502 in a minute of processor time before it failed.
+# refine the mesh for them: problem 1 under |tau_2| <= 0.21 N m, from accepted meshes of at most
+# 1285 nodes, grew its last chance to 40 502 in a minute of processor time before it failed.
 LAST_CHANCE_NODES_PER_ACCEPTED_NODE = 10
 # ... and at least this many: a continuation of small meshes says little about the nodes a layer
 # that forms at the next step needs, and a failed solve on this many nodes takes seconds.
