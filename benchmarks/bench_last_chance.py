@@ -11,7 +11,9 @@ solved once more with the last chance's budget (``flexbvp/solvers/continuation_d
 chance to FILE: the parameter, the callers that ran the continuation, the step's own budget,
 the nodes of the last accepted solution and the most nodes accepted so far, the budget and the
 nodes the last chance reached, whether it converged, its processor time. ``--uncapped`` gives
-every last chance all of ``max_nodes``, as before the cap.
+every last chance all of ``max_nodes``, as before the cap. Only this process's continuations are
+seen: a test that runs ``flexbvp solve`` as a process of its own (``cli_helpers.solve_in_process``)
+is recorded by running its problem with ``-- solve CONFIG`` instead.
 
 Without ``--record``: problem 1 (``paper-deflection``) with ``limits.torque: [null, B]``
 (``|tau_2| <= B`` N m, infeasible at the default 0.21), ``flexbvp solve`` as a whole process,
