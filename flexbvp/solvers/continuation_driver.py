@@ -312,10 +312,9 @@ class ContinuationDriver:
         if len(run.steps) >= controller.policy.max_steps:
             return None
         step = replace(step, last_chance=True)
-        retried = run.solve(
+        return run.solve(
             trial.p, bvp, (t, y), time.perf_counter(), max_nodes=last_chance, step=step
         )
-        return replace(retried, last_chance=True)
 
     def _last_chance_nodes(self, run: _Run, budget: int) -> int:
         """The node budget of a step's last chance: ``LAST_CHANCE_NODES_PER_ACCEPTED_NODE``
