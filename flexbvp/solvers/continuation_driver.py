@@ -37,12 +37,10 @@ RESCALE_START_BELOW = 0.1
 
 # The last chance of a step that would otherwise stall the continuation gets at most this many
 # times the most nodes of the solutions the continuation accepted (never less than the step's
-# own budget, never more than ``max_nodes``). Measured (benchmarks/results/last_chance.md): the
-# one last chance of the planner's tests and examples that converged needed 0.87 times the most
-# accepted nodes; the others are steps past what the limits allow, whose Newton iterates, with
-# no solution to converge to, make the method refine the mesh for them: problem 1 under
-# |tau_2| <= 0.21 N m, from accepted meshes of at most 1285 nodes, grew its last chance to
-# 40 502 in a minute of processor time before it failed.
+# own budget, never more than ``max_nodes``): a step past what the problem allows has no
+# solution for its Newton iterates to converge to, and the method refines the mesh for them
+# until the budget runs out; the rescues measured needed less than the most accepted nodes
+# (benchmarks/results/last_chance.md).
 LAST_CHANCE_NODES_PER_ACCEPTED_NODE = 10
 # ... and at least this many: a continuation of small meshes says little about the nodes a layer
 # that forms at the next step needs, and a failed solve on this many nodes takes seconds.

@@ -24,8 +24,9 @@ The rule (``StepPolicy()``)
     to be near the edge, and growing it at once mostly buys another failure. After a failure the
     factor that failed is raised to the power ``shrink_power`` (its square root: 10 -> 3.16 ->
     1.78 -> 1.33 ...). When that would be below ``min_factor`` the continuation has stalled
-    (:attr:`StepController.stalled`); the driver first gives such a step one last chance with the
-    whole node limit (:meth:`StepController.is_last_chance`). A step never goes past a waypoint or
+    (:attr:`StepController.stalled`); the driver first gives such a step one last chance with a
+    larger node budget (:meth:`StepController.is_last_chance`; the budget is the driver's,
+    ``flexbvp.solvers.continuation_driver``). A step never goes past a waypoint or
     the target: the last one lands on it exactly.
 
 A listed schedule
