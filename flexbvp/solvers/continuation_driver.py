@@ -29,6 +29,7 @@ from .continuation_records import (
 from .mesh import coarsen
 from .settings import ContinuationSettings, Method
 from .step_control import StepController, Trial
+from .step_prediction import finite_at, secant_prediction
 
 # The start is solved again, scaled, only when some component's auto scale is below this: a
 # component of magnitude 0.1 or more is held by the unscaled test to within a factor 10 of the
@@ -355,14 +356,14 @@ class ContinuationDriver:
             previous is not None and callable(conv.solution.sol) and callable(previous.solution.sol)
         ):
             return t, y, False
-        secant = _secant_prediction(
+        secant = secant_prediction(
             conv.solution.sol,
             previous.solution.sol,
             t,
             math.log(trial.p / conv.p),
             math.log(conv.p / previous.p),
         )
-        if not _finite_at(bvp, t, secant):
+        if not finite_at(bvp, t, secant):
             return t, y, False
         return t, secant, True
 
@@ -568,51 +569,6 @@ def _refusal(verdict: object) -> str:
     raise TypeError(
         f"accept_step must return True, False or a reason (str), got {type(verdict).__name__}"
     )
-
-
-# The secant predictor extrapolates at most this many previous steps ahead: further out the
-# linear model of the solution's dependence on log p is no better than the plain warm start.
-_MAX_EXTRAPOLATION = 2.0
-
-
-def _finite_at(bvp: BVP, t: np.ndarray, y: np.ndarray) -> bool:
-    """Whether ``y`` and ``bvp.fun(t, y)`` are finite: an extrapolation may leave fun's domain."""
-    if not np.all(np.isfinite(y)):
-        return False
-    with np.errstate(all="ignore"):
-        return bool(np.all(np.isfinite(np.asarray(bvp.fun(t, y), dtype=float))))
-
-
-def _secant_prediction(
-    sol_now: Callable[[np.ndarray], np.ndarray],
-    sol_before: Callable[[np.ndarray], np.ndarray],
-    t: np.ndarray,
-    log_step: float,
-    log_previous_step: float,
-) -> np.ndarray:
-    """First guess at the next parameter by linear extrapolation in ``log p``.
-
-    The solution path ``y(t; log p)`` is smooth between folds; extrapolating along the secant of
-    the last two converged solutions starts Newton nearer the next solution than the plain warm
-    start (the special case of a zero ratio).
-
-    Parameters
-    ----------
-    sol_now, sol_before : callable
-        The interpolants of the last and the one-but-last converged solutions.
-    t : ndarray, shape (m,)
-        The mesh of the step.
-    log_step, log_previous_step : float
-        ``log(p_try / p_now)`` and ``log(p_now / p_before)``: same sign, non-zero.
-
-    Returns
-    -------
-    y : ndarray, shape (n, m)
-    """
-    ratio = min(log_step / log_previous_step, _MAX_EXTRAPOLATION)
-    now = np.asarray(sol_now(t), dtype=float)
-    before = np.asarray(sol_before(t), dtype=float)
-    return now + ratio * (now - before)
 
 
 def _resolve_method(method: str | Method) -> Method:
