@@ -133,20 +133,30 @@ def solve_with_limits(
     emit(events, Note(f"limits: the optimum without limits goes beyond {named}"))
     path = _LimitedPath(planning, options, events, began, free.cost["total"] / ocp.t_final)
     if homotopy is None:
+        # the continuations' parameter at the asked limits: 1 from the direct start and the
+        # walk, 2 from the looser limits (p = 1 + s) and the homotopy
         moved, done = None, 1.0
         if START == "direct" and not problem.task.t_final_free:
             moved = path.start_from_direct(free)
-            if moved is not None and not (moved.success and moved.parameter == 1.0):
+            if moved is not None and not _arrived(moved, 1.0):
                 # a direct plan within the limits, but no indirect solve from it
-                moved, done = start_from_looser_limits(path, free, over) or moved, 2.0
-        if moved is None or not (moved.success and moved.parameter == done):
+                looser = start_from_looser_limits(path, free, over)
+                if looser is not None:
+                    moved, done = looser, 2.0
+        if not _arrived(moved, done):
             moved, done = path.move(free, over), 1.0
     else:
         moved = path.move_by_homotopy(free, over, LimitHomotopy(ocp.items, homotopy, over))
         done = 2.0
-    if not (moved.success and moved.parameter == done):
+    if not _arrived(moved, done):
         return path.stopped_moving(moved)
     return _checked(ocp.items, path.smooth(moved.solution))
+
+
+def _arrived(moved, at: float) -> bool:
+    """Whether a continuation's result ``moved`` reached the asked limits, its parameter
+    ``at``."""
+    return moved is not None and moved.success and moved.parameter == at
 
 
 def _checked(items, solution: Solution) -> Solution:
