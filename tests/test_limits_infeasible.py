@@ -201,12 +201,12 @@ def test_where_the_direct_solve_at_the_least_bounds_fails_the_least_peak_plan_is
 
 @pytest.mark.skipif(
     os.environ.get("FLEXBVP_LONG_TESTS") != "1",
-    reason="about two minutes of processor time; FLEXBVP_LONG_TESTS=1 runs it",
+    reason="four to six minutes of processor time; FLEXBVP_LONG_TESTS=1 runs it",
 )
 def test_an_elbow_torque_bound_below_its_edge_writes_the_least_peak_plan(tmp_path):
     # problem 1 under |tau_2| <= 0.05 N m: no plan keeps it (the edge lies near 0.18 N m,
-    # docs/solver.md); the direct solve at the least bound found fails in its line search, and
-    # the least-peak plan itself, which keeps that bound, is written
+    # docs/solver.md); the direct solve at the least bound found does not converge, and the
+    # least-peak plan itself, which keeps that bound, is written
     document = yaml.safe_load(example_text("paper-deflection"))
     document["limits"] = {"torque": [None, 0.05]}
     summary, message, plan, t, solution = _least_peak_plan_written(

@@ -38,7 +38,9 @@ linearly. Its line search is the l1 merit's by default; ``line_search="filter"``
 interior point's filter line search with inertia correction instead (Waechter and Biegler
 2006): on problem 1 under ``|tau_2| <= 0.05`` N m it converges at every cost share from every
 start measured, where the merit's stalls, but from the unconstrained optimum at a higher least
-peak (``benchmarks/results/joint2_edge.md``; docs/solver.md, "Two line searches").
+peak (``benchmarks/results/joint2_edge.md``; docs/solver.md, "Two line searches"). The
+search's least-peak plan takes the filter first, the merit where the filter converges at no
+cost share (:data:`flexbvp.search.least_violation.PEAK_LINE_SEARCHES`).
 """
 
 from __future__ import annotations

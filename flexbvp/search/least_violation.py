@@ -71,6 +71,14 @@ LEAST_PEAK_MARGIN = 1e-2
 #: last plan.
 PEAK_ITERATIONS = 1500
 PEAK_WARM_ITERATIONS = 300
+#: The interior point's line searches of the least-peak solve, each tried where the one before
+#: converged at no cost share. The filter's first: on problem 1 under |tau_2| <= 0.05 N m it
+#: converged at every share from each of the four starts measured (the search's own plan, the
+#: coasting motion, the unconstrained optimum, the direct optimum at 0.25 N m), at a lower
+#: least peak than the merit's from three of them and in a fifth to a sixth of its time; the
+#: merit's converged at the first share only from two, and from the search's plan on one
+#: machine at none (docs/solver.md, "Two line searches").
+PEAK_LINE_SEARCHES = ("filter", "merit")
 
 
 @dataclass(frozen=True)
@@ -213,24 +221,31 @@ def least_peak_plan(ocp, items, t, x, u, watch):
     """Step 1's least-peak plan on the mesh ``t`` from ``x, u``: ``(plan, None)`` with the plan's
     ``(x, u, cost, relaxation)``, or ``(None, why not)``. It is taken where its first cost
     share converged (docs/solver.md, "The least-peak plan"): a later one that fails leaves the
-    plan of the last that converged, whose peaks a plan keeps."""
-    try:
-        peak = solve_least_peak(
-            ocp,
-            t,
-            x,
-            u,
-            items,
-            max_iterations=PEAK_ITERATIONS,
-            warm_iterations=PEAK_WARM_ITERATIONS,
-            progress=watch,
-        )
-    except PastDeadline as stop:
-        return None, f"the least-peak direct method was stopped: {stop}"
-    except ValueError as error:  # the start keeps every limit: nothing to give a peak
-        return None, f"the least-peak direct method: {error}"
-    if peak.cost_share is None:
-        return None, f"the least-peak direct method: {peak.message}"
+    plan of the last that converged, whose peaks a plan keeps. Each line search of
+    :data:`PEAK_LINE_SEARCHES` is tried in turn until one converges at a cost share."""
+    failures = []
+    for line_search in PEAK_LINE_SEARCHES:
+        try:
+            peak = solve_least_peak(
+                ocp,
+                t,
+                x,
+                u,
+                items,
+                max_iterations=PEAK_ITERATIONS,
+                warm_iterations=PEAK_WARM_ITERATIONS,
+                line_search=line_search,
+                progress=watch,
+            )
+        except PastDeadline as stop:
+            return None, f"the least-peak direct method was stopped: {stop}"
+        except ValueError as error:  # the start keeps every limit: nothing to give a peak
+            return None, f"the least-peak direct method: {error}"
+        if peak.cost_share is not None:
+            break
+        failures.append(f"with the {line_search} line search {peak.message}")
+    else:
+        return None, f"the least-peak direct method: {'; '.join(failures)}"
     relaxation = Relaxation.of_plan(items, peak.limit_values(), sense="least-peak")
     return (peak.x, peak.u, peak.cost, relaxation, peak), None
 
