@@ -246,6 +246,25 @@ def _elbow_case(upper: float):
     return build
 
 
+def _combined_case(limits: dict, description: str):
+    """Problem 1 with several kinds of limit at once (``limits``: ``Limits``' keyword
+    arguments): a torque bound's arcs next to a state limit's."""
+
+    def build(context: dict) -> dict:
+        from flexbvp import load_example
+        from flexbvp.config.schema import Limits
+
+        chosen = Limits(**limits)
+        return {
+            "example": "paper-deflection",
+            "problem": dataclasses.replace(load_example("paper-deflection"), limits=chosen),
+            "limits": chosen,
+            "description": description,
+        }
+
+    return build
+
+
 CASES = {
     "p1-torque-0.8": _torque_case(0.8),
     "p1-torque-0.6": _torque_case(0.6),
@@ -268,6 +287,10 @@ CASES = {
     # at 0.015 m the touches still move by 3 ms from 1600 to 3200 intervals and the cost rises
     # by 7.8e-7 (it fell from 800 to 1600): one mesh finer again
     "p1-tip-deflection-0.015": _tip_deflection_case(0.015, (800, 1600, 3200, 6400)),
+    "p1-torque1-45-rate2-4": _combined_case(
+        {"torque": (45.0, None), "joint_velocity": (None, 4.0)},
+        "abs(tau_1) <= 45 N m (unconstrained peak 70.16 N m) and abs(theta_dot_2) <= 4 rad/s",
+    ),
 }
 
 

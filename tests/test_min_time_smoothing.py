@@ -45,7 +45,9 @@ def test_a_deeper_target_not_reached_is_smoothed_again_to_the_usual_one():
 
     def smooth(target):
         asked.append(target)
-        return f"to {target:g}", ("stalled" if target == EPS_STATE_TARGET else None)
+        # the first smoothing's steps went below EPS_TARGET before it stalled
+        deepest = EPS_STATE_TARGET * 10
+        return f"to {target:g}", ("stalled" if target == EPS_STATE_TARGET else None), deepest
 
     assert smoothing_end.smoothed_to_target(limited(True), smooth, notes.append) == "to 1e-07"
     assert asked == [EPS_STATE_TARGET, EPS_TARGET]
@@ -57,12 +59,39 @@ def test_a_smoothing_that_reaches_its_target_is_kept():
 
     def smooth(target):
         asked.append(target)
-        return target, None
+        return target, None, target
 
     assert smoothing_end.smoothed_to_target(limited(True), smooth) == EPS_STATE_TARGET
     # under a torque limit alone the usual target, and no second try even where it stops short
-    assert smoothing_end.smoothed_to_target(limited(False), lambda t: (t, "stalled")) == EPS_TARGET
+    stalled = smoothing_end.smoothed_to_target(limited(False), lambda t: (t, "stalled", 1e-6))
+    assert stalled == EPS_TARGET
     assert asked == [EPS_STATE_TARGET]
+
+
+def test_a_smoothing_stalled_above_the_usual_target_is_not_made_again():
+    # every step tried an eps above EPS_TARGET: with that target the step rule would take the
+    # same steps (it sees the target only in a step that reaches it) and stall at the same eps
+    asked, notes = [], []
+
+    def smooth(target):
+        asked.append(target)
+        return f"to {target:g}", "stalled at eps = 4.97e-07", 2.192e-07
+
+    first = smoothing_end.smoothed_to_target(limited(True), smooth, notes.append)
+    assert first == f"to {EPS_STATE_TARGET:g}"
+    assert asked == [EPS_STATE_TARGET]
+    assert len(notes) == 1 and "not made again" in notes[0].text
+
+
+def test_where_the_steps_tried_are_not_known_the_smoothing_is_made_again():
+    asked = []
+
+    def smooth(target):
+        asked.append(target)
+        return target, ("stalled" if target == EPS_STATE_TARGET else None), None
+
+    assert smoothing_end.smoothed_to_target(limited(True), smooth) == EPS_TARGET
+    assert asked == [EPS_STATE_TARGET, EPS_TARGET]
 
 
 def _searched(phases):

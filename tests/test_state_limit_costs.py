@@ -43,6 +43,8 @@ def test_a_joint_rate_limit_ends_within_its_penalty_share_of_the_direct_methods_
     solution = solve(problem)
     case = _reference("p1-joint-rate1-2")
     assert solution.success, solution.message
+    # on one machine the smoothing got there at once, on another only resumed from where it
+    # had stalled (2.36e-8; SMOOTHING_RESUMES), and made again to 1e-7 before that was done
     assert solution.smoothing["reached"] == EPS_STATE_TARGET
     cost, reference = solution.cost["total"], case["cost"]
     # a state limit's cost to 1e-4 (it was 1.3e-4 above at eps = 1e-7)
@@ -70,3 +72,41 @@ def test_a_torque_limit_ends_its_smoothing_where_it_did():
     assert solution.success, solution.message
     assert solution.smoothing["reached"] == EPS_TARGET
     assert solution.smoothing["barrier_cost"] < 1e-6 * solution.cost["total"]
+
+
+def test_a_torque_bound_and_a_joint_rate_limit_together_converge_to_the_direct_optimum():
+    """Two kinds of limit on one motion: ``|tau_1| <= 45`` N m (unconstrained peak 70.16) with
+    arcs next to those of ``|theta_dot_2| <= 4`` rad/s. Each alone converged; together the
+    smoothing stalled at ``eps = 4.97e-7`` (every smaller step failed: singular collocation
+    Jacobians, non-finite Newton iterates), both to 1e-9 and made again to 1e-7, and the search
+    ended with exit 1. A walk resumed from the stalled plan gets past it (SMOOTHING_RESUMES;
+    docs/solver.md, "Where the smoothing ends").
+
+    Reference: ``p1-torque1-45-rate2-4`` in tests/data/limits_reference.json, CasADi + IPOPT
+    on 400, 800 and 1600 graded Hermite-Simpson intervals, Richardson over the two finest
+    (``python benchmarks/bench_limits.py --cases p1-torque1-45-rate2-4 --merge --no-flexbvp``).
+    """
+    from flexbvp.search.limited import STATE_TOLERANCE
+    from flexbvp.search.smoothing_end import EPS_TARGET
+
+    torque, rate = 45.0, 4.0
+    problem = dataclasses.replace(
+        load_example("paper-deflection"),
+        limits=Limits(torque=(torque, None), joint_velocity=(None, rate)),
+    )
+    solution = solve(problem)
+    case = _reference("p1-torque1-45-rate2-4")
+    assert solution.success, solution.message
+    assert solution.smoothing["reached"] <= EPS_TARGET
+    cost, reference = solution.cost["total"], case["cost"]
+    # the excess is the penalties' share, to the reference's own error (as above)
+    excess = cost - reference
+    allowance = max(case["cost_error_estimate"], 1e-9 * reference)
+    assert -allowance <= excess <= solution.smoothing["barrier_cost"] + allowance
+    assert cost == pytest.approx(reference, rel=1e-4)
+    # the torque within its bound to round-off at every node, the rate within the state
+    # tolerance at the nodes and on the uniform samples
+    nodes = solution.evaluate(solution.mesh)
+    assert np.max(np.abs(nodes["tau"][0])) <= torque * (1 + 1e-9)
+    for points in (nodes, solution.samples):
+        assert np.max(np.abs(points["theta_dot"][1])) <= rate * (1 + STATE_TOLERANCE)

@@ -85,6 +85,8 @@ DIRECT_REFINEMENT = 2
 #: How far a state limit may be left, in parts of its size (the interpolant between the
 #: nodes, the penalty's last digits): a plan beyond it is a failure.
 STATE_TOLERANCE = 1e-4
+#: How many times a smoothing that stalls is resumed from there, while each gets further.
+SMOOTHING_RESUMES = 1
 
 
 def solve_with_limits(
@@ -487,10 +489,27 @@ class _LimitedPath:
         else ``EPS_TARGET``, made again to ``EPS_TARGET`` where the deeper one is not reached)."""
         limited = self.base.at(items=self.items)
 
-        def smooth_to(target: float) -> tuple[Solution, str | None]:
+        def smooth_to(target: float) -> tuple[Solution, str | None, float | None]:
             smoothing = self._smooth_out(limited, guess.t, guess.y, EPS_START, target)
+            tried = [step.p for step in smoothing.continuation.steps]
+            for _ in range(SMOOTHING_RESUMES):
+                at = smoothing.reached
+                if at is None or not target < at < EPS_START:
+                    break
+                # a new walk from the stalled plan, its step factor back at the first step's
+                # (docs/solver.md, "Where the smoothing ends")
+                say = f"limits: the smoothing stalled at eps = {at:.3g}; resumed from there"
+                emit(self.events, Note(say))
+                resumed = self._smooth_out(
+                    limited, smoothing.solution.t, smoothing.solution.y, at, target
+                )
+                tried += [step.p for step in resumed.continuation.steps]
+                if resumed.reached is None or not resumed.reached < at:
+                    break
+                smoothing = resumed
             solution = self._smoothed(limited, smoothing, target)
-            return solution, (None if solution.success else smoothing.message)
+            short = None if solution.success else smoothing.message
+            return solution, short, min(tried, default=None)
 
         return smoothed_to_target(limited, smooth_to, self.events)
 

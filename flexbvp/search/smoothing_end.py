@@ -3,7 +3,11 @@ search that smooths: :data:`EPS_STATE_TARGET` under a state limit (a joint angle
 deflection, the path speed ``s_dot >= 0``), whose penalties' share of the smoothed cost falls
 only like ``eps^(1/2)``, else :data:`EPS_TARGET`;
 and where the deeper target is not reached, the smoothing made again from the same start to
-``EPS_TARGET``, whose plan meets every test too, at the larger cost error measured there."""
+``EPS_TARGET``, whose plan meets every test too, at the larger cost error measured there;
+unless every step of the first smoothing tried an ``eps`` above ``EPS_TARGET``: made again, its
+steps would be the same ones and it would stop where the first did (the step rule of
+:class:`flexbvp.solvers.step_control.StepController` sees the target only in a step that
+reaches it)."""
 
 from __future__ import annotations
 
@@ -40,14 +44,25 @@ def smoothed_to_target(
     events: Sink | None = None,
 ) -> Result:
     """``smooth(target)`` to :func:`smoothing_target` of ``limited``, again to ``EPS_TARGET``
-    where it stops short of a deeper target.
+    where it stops short of a deeper target (the module docstring says when not).
 
-    ``smooth(target) -> (result, short)``: the result of the smoothing from its start to
-    ``target``, and why it stopped short of it (None where it got there, or where the search
-    failed elsewhere, which a shallower target would not mend)."""
+    ``smooth(target) -> (result, short, deepest)``: the result of the smoothing from its start
+    to ``target``, why it stopped short of it (None where it got there, or where the search
+    failed elsewhere, which a shallower target would not mend), and the smallest ``eps`` any
+    of its steps tried (None: not known, and the smoothing is made again)."""
     target = smoothing_target(limited)
-    result, short = smooth(target)
+    result, short, deepest = smooth(target)
     if short is None or target == EPS_TARGET:
+        return result
+    if deepest is not None and deepest > EPS_TARGET:
+        emit(
+            events,
+            Note(
+                f"limits: the smoothing to eps = {target:g} did not converge ({short}); every "
+                f"step tried an eps above {EPS_TARGET:g}, so made again to it, it would stop "
+                "at the same place: not made again"
+            ),
+        )
         return result
     emit(
         events,

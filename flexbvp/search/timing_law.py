@@ -247,7 +247,8 @@ def _search(planning, items, options: SolveOptions, events, began, direct=None) 
 
     def search_to(target):
         solution = _search_to(planning, items, options, events, began, direct, target)
-        return solution, _stopped_short(solution)
+        # the eps its smoothing's steps tried is not recorded: made again where it stops short
+        return solution, _stopped_short(solution), None
 
     return smoothed_to_target(planning.ocp.at(items=items), search_to, events)
 
