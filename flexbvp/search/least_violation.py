@@ -72,12 +72,8 @@ LEAST_PEAK_MARGIN = 1e-2
 PEAK_ITERATIONS = 1500
 PEAK_WARM_ITERATIONS = 300
 #: The interior point's line searches of the least-peak solve, each tried where the one before
-#: converged at no cost share. The filter's first: on problem 1 under |tau_2| <= 0.05 N m it
-#: converged at every share from each of the four starts measured (the search's own plan, the
-#: coasting motion, the unconstrained optimum, the direct optimum at 0.25 N m), at a lower
-#: least peak than the merit's from three of them and in a fifth to a sixth of its time; the
-#: merit's converged at the first share only from two, and from the search's plan on one
-#: machine at none (docs/solver.md, "Two line searches").
+#: converged at no cost share: the filter's first, for the starts measured below the elbow
+#: torque's edge (docs/solver.md, "Two line searches"; benchmarks/results/least_violation.md).
 PEAK_LINE_SEARCHES = ("filter", "merit")
 
 
