@@ -11,7 +11,7 @@ with ``--with-search`` also by the default search (the R-continuation from the c
 first), for the time and the extremal. Each plan is then
 
 - replayed in Exudyn by ``flexbvp verify`` (extra ``verify``; skipped without it): the peak tip
-  deflection planned and replayed, the issue's criterion being agreement within 10 %;
+  deflection planned and replayed, the criterion being agreement within 10 %;
 - driven, joint angles as planned, through the stiffened model with ``--check-modes`` modes
   (:func:`flexbvp.model.prescribed.elastic_response`): what the modes the plan lacks would add.
   A plan that leans on its truncation deflects more there than it planned.

@@ -22,7 +22,7 @@ import numpy as np
 
 from flexbvp import __version__, build, load_example, solve
 
-TARGETS = {"paper-joint-velocity": 1.5, "paper-deflection": 3.0}  # seconds, issue targets
+TARGETS = {"paper-joint-velocity": 1.5, "paper-deflection": 3.0}  # seconds, the project's targets
 RESULTS = Path(__file__).resolve().parent / "results" / "planner.md"
 
 

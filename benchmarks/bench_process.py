@@ -60,7 +60,7 @@ ROOT = HERE.parent
 RESULTS = HERE / "results" / "process.md"
 BREAKDOWN_RESULTS = HERE / "results" / "process_breakdown.md"
 PROBLEM = "paper-deflection"
-TARGET_SOLVE_RATIO = 1 / 3  # the whole solve's process over the reference's (issue's bar)
+TARGET_SOLVE_RATIO = 1 / 3  # the whole solve's process over the reference's (the project's target)
 TARGET_QUICK_S = 0.3  # flexbvp --version and flexbvp check
 REFERENCE = "indirect reference (CasADi + solve_bvp)"
 #: the rows compared with an earlier commit's (--against)

@@ -340,8 +340,8 @@ def test_torque_limited_optimum_agrees_with_the_direct_method(torque_limited, fr
     # - the cost: Richardson extrapolation over its two finest meshes (800, 1600 intervals);
     # - the junction times: its solution on the finest mesh, where each lies between the last
     #   collocation point on the arc and the first off it, estimated by extrapolating the
-    #   margin of the two points off the arc linearly to zero; the issue asks for agreement to
-    #   that mesh's largest step.
+    #   margin of the two points off the arc linearly to zero; flexbvp's are to agree with
+    #   them to that mesh's largest step (the direct method cannot place them closer).
     case = json.loads(REFERENCE.read_text(encoding="utf-8"))["cases"][f"p1-torque-{fraction}"]
     solution = torque_limited[fraction]
     bound = case["limits"]["torque"][0]

@@ -99,7 +99,7 @@ def test_the_stiffening_advice_only_when_the_stiffened_deflection_is_materially_
             "ratio": ratio,
         }
 
-    for ratio in (0.5, 0.96, 1.04):  # smaller, or within a few per cent (the 4 %)
+    for ratio in (0.5, 0.96, 1.04):  # smaller, or larger by a few per cent: no reason to advise
         assert not _stiffening_matters(estimate(ratio))
         assert "plan with geometric_stiffening" not in _describe_stiffening(estimate(ratio))
     for ratio in (1.2, 3.0):

@@ -5,7 +5,7 @@ Two kinds of case. Synthetic trajectories whose active arcs are known in closed 
 against a bound it crosses or touches, a parabola that dips inside a mesh interval, a flat arc
 at a barrier-like standoff), on objects that have only what the measure reads. And problem 1's
 unconstrained optimum judged against limits it was not solved with: its peak torque of joint 1
-is 70.16 N m (the independent direct method's value, quoted in the issue), so a bound of 0.8 of
+is 70.16 N m (the independent direct method's value, docs/solver.md), so a bound of 0.8 of
 that peak is violated by 0.2 of it, and every output must say so.
 """
 
@@ -315,7 +315,7 @@ BOUND_TAU_1 = 0.8 * PEAK_TAU_1
 LIMITS = Limits(
     torque=(BOUND_TAU_1, None),
     joint_velocity=(None, 2.0),
-    tip_deflection=(0.05,),  # the optimum's link 2 tip reaches 0.054 m (the issue)
+    tip_deflection=(0.05,),  # the optimum's link 2 tip reaches 0.054 m (docs/verify.md)
 )
 
 

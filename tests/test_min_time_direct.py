@@ -82,7 +82,7 @@ def test_reference_values_are_the_richardson_extrapolation_of_the_meshes_recorde
         extrapolated = values[2] + (values[2] - values[1]) / (ratio**order - 1)
         assert entry["value"] == pytest.approx(extrapolated, rel=1e-14)
         assert entry["error"] == pytest.approx(max(abs(extrapolated - values[2]), abs(d2)))
-        # the indirect solver is to agree with tf to 1e-4 (the tolerance): the
+        # the indirect solver is to agree with tf to 1e-4 (tests/test_minimum_time.py): the
         # reference must be well finer
         assert entry["error"] < 1e-4 / 4 * entry["value"], key
 

@@ -60,7 +60,7 @@ from .least_violation import elastic_plan
 from .limit_homotopy import START_MARGIN, LimitHomotopy, between_items
 from .limit_records import barrier_share, reached, solved_limits, step_dict
 from .looser_start import start_from_looser_limits
-from .smoothing_end import EPS_TARGET, smoothed_to_target
+from .smoothing_end import EPS_TARGET, SMOOTHING_RESUMES, smoothed_to_target
 
 #: The barriers' weight while the limits are moved (dimensionless: times the unconstrained
 #: optimum's cost per second). Where the smoothing ends (EPS_TARGET, EPS_STATE_TARGET) is
@@ -85,8 +85,6 @@ DIRECT_REFINEMENT = 2
 #: How far a state limit may be left, in parts of its size (the interpolant between the
 #: nodes, the penalty's last digits): a plan beyond it is a failure.
 STATE_TOLERANCE = 1e-4
-#: How many times a smoothing that stalls is resumed from there, while each gets further.
-SMOOTHING_RESUMES = 1
 
 
 def solve_with_limits(
@@ -490,33 +488,17 @@ class _LimitedPath:
         limited = self.base.at(items=self.items)
 
         def smooth_to(target: float) -> tuple[Solution, str | None, float | None]:
-            smoothing = self._smooth_out(limited, guess.t, guess.y, EPS_START, target)
-            tried = [step.p for step in smoothing.continuation.steps]
-            for _ in range(SMOOTHING_RESUMES):
-                at = smoothing.reached
-                if at is None or not target < at < EPS_START:
-                    break
-                # a new walk from the stalled plan, its step factor back at the first step's
-                # (docs/solver.md, "Where the smoothing ends")
-                say = f"limits: the smoothing stalled at eps = {at:.3g}; resumed from there"
-                emit(self.events, Note(say))
-                resumed = self._smooth_out(
-                    limited, smoothing.solution.t, smoothing.solution.y, at, target
-                )
-                tried += [step.p for step in resumed.continuation.steps]
-                if resumed.reached is None or not resumed.reached < at:
-                    break
-                smoothing = resumed
+            smoothing = self._smooth_out(limited, guess.t, guess.y, target)
             solution = self._smoothed(limited, smoothing, target)
             short = None if solution.success else smoothing.message
-            return solution, short, min(tried, default=None)
+            return solution, short, min((s.p for s in smoothing.continuation.steps), default=None)
 
         return smoothed_to_target(limited, smooth_to, self.events)
 
-    def _smooth_out(self, limited, t, y, start: float, target: float):
+    def _smooth_out(self, limited, t, y, target: float):
         smoothing = smooth_out(
             lambda eps: self.planned(limited.at(eps=eps)).bvp(1.0),
-            SmoothingSchedule(start, target, name="eps"),
+            SmoothingSchedule(EPS_START, target, name="eps", resumes=SMOOTHING_RESUMES),
             t,
             y,
             self.settings,

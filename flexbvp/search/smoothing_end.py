@@ -17,7 +17,13 @@ from typing import TypeVar
 from ..events import Note, Sink, emit
 from ..ocp.limits import LimitedProblem
 
-__all__ = ["EPS_STATE_TARGET", "EPS_TARGET", "smoothed_to_target", "smoothing_target"]
+__all__ = [
+    "EPS_STATE_TARGET",
+    "EPS_TARGET",
+    "SMOOTHING_RESUMES",
+    "smoothed_to_target",
+    "smoothing_target",
+]
 
 #: Where the smoothing ends under torque and acceleration limits. Measured on problem 1
 #: (docs/solver.md): the cost's error is about 5.7e-2 eps relative under a torque limit, at this
@@ -29,6 +35,10 @@ EPS_TARGET = 1e-7
 #: docs/solver.md, "Where the smoothing ends", has the measured shares at both targets
 #: (benchmarks/bench_smoothing_end.py).
 EPS_STATE_TARGET = 1e-9
+#: How many times a smoothing that stalls short of its target is resumed from where it
+#: stalled, while each gets further (:class:`flexbvp.solvers.smoothing.SmoothingSchedule`);
+#: once: docs/solver.md, "Where the smoothing ends".
+SMOOTHING_RESUMES = 1
 
 Result = TypeVar("Result")
 

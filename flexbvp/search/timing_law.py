@@ -19,8 +19,9 @@ the barriers' weight ``eps`` (:func:`flexbvp.search.free_time.solve_free_time`),
 4. ``eps`` driven to its target with ``t_final`` free (or at its bound, or given):
    :data:`~flexbvp.search.smoothing_end.EPS_STATE_TARGET` under a state limit, ``s_dot >= 0``
    included, else :data:`~flexbvp.search.smoothing_end.EPS_TARGET`
-   (:mod:`flexbvp.search.smoothing_end`); where the deeper target is not reached, steps 2 to 4
-   are made again to ``EPS_TARGET``.
+   (:mod:`flexbvp.search.smoothing_end`), the walk resumed once where it stalls; where the
+   deeper target is still not reached, steps 2 to 4 are made again to ``EPS_TARGET`` (unless
+   every step in ``eps`` stayed above it: they would be the same steps).
 
 The motion must never run backwards along the path, ``s_dot >= 0`` (``limits.path_speed.0``),
 and that limit follows the rule of every limit (:mod:`flexbvp.search.limited`): solved without
@@ -74,7 +75,7 @@ from ..solvers.smoothing import SmoothingSchedule
 from .free_time import STATUS_FIXED_TIME, FreeTimeResult, Plan, solve_free_time
 from .limit_records import barrier_share, solved_limits
 from .limited import DIRECT_INTERVALS, EPS_START, STATE_TOLERANCE
-from .smoothing_end import smoothed_to_target
+from .smoothing_end import SMOOTHING_RESUMES, smoothed_to_target
 
 __all__ = ["least_path_speed", "solve_on_path"]
 
@@ -247,8 +248,7 @@ def _search(planning, items, options: SolveOptions, events, began, direct=None) 
 
     def search_to(target):
         solution = _search_to(planning, items, options, events, began, direct, target)
-        # the eps its smoothing's steps tried is not recorded: made again where it stops short
-        return solution, _stopped_short(solution), None
+        return solution, _stopped_short(solution), _deepest_eps(solution)
 
     return smoothed_to_target(planning.ocp.at(items=items), search_to, events)
 
@@ -259,6 +259,13 @@ def _stopped_short(solution: Solution) -> str | None:
     phases = (solution.free_time or {}).get("phases", [])
     failed = [p for p in phases if p["name"] in ("smoothing", "polish") and not p["success"]]
     return failed[0]["message"] if failed else None
+
+
+def _deepest_eps(solution: Solution) -> float | None:
+    """The smallest ``eps`` a step of ``solution``'s smoothing tried (None: it took none)."""
+    steps = solution.stats.steps
+    tried = [step["fields"]["eps"] for step in steps if step.get("phase") == "smoothing"]
+    return min(tried, default=None)
 
 
 def _search_to(planning, items, options, events, began, direct, target) -> Solution:
@@ -272,7 +279,11 @@ def _search_to(planning, items, options, events, began, direct, target) -> Solut
     deadline = None if options.time_limit is None else began + options.time_limit
     settings = options.continuation_settings(start.R_max, deadline).replace(schedule=start.schedule)
     schedule = settings.replace(schedule="auto", display_scale=1.0, fallback_options=None)
-    smoothing = SmoothingSchedule(EPS_START, target, name="eps") if items else None
+    smoothing = (
+        SmoothingSchedule(EPS_START, target, name="eps", resumes=SMOOTHING_RESUMES)
+        if items
+        else None
+    )
 
     def family(eps):
         return autonomous_problem(base if eps is None else base.at(eps=eps), 1.0)

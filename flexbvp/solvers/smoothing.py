@@ -10,7 +10,12 @@ its last solution looks like.
 The walk and the polish are two phases (docs/solver.md, "Driving eps to its end"):
 
 1. **the walk**, every step to the loose tolerance, the one at ``target`` included: each step
-   is only a first guess of the next, and a step that failed is a step in ``eps`` to shorten;
+   is only a first guess of the next, and a step that failed is a step in ``eps`` to shorten.
+   A walk that stalls between ``start`` and ``target`` (its step factor cut below the least)
+   is resumed from the plan it stalled at, up to ``schedule.resumes`` times while each gets
+   further: a new walk, whose step factor starts again at the first step's and whose
+   predictor has no secant through the failed neighbourhood (docs/solver.md, "Where the
+   smoothing ends");
 2. **the polish** at ``target``, from the loose tolerance to ``tol``: one solve within the
    node budget of a step that tightens the tolerance, with the scale of
    :func:`round_off_scale` (the auto scale, raised for a component whose right-hand side
@@ -33,7 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..events import Sink
+from ..events import Note, Sink, emit
 from .base import BVP, BVPSolution
 from .continuation import continuation
 from .continuation_records import ContinuationResult, auto_scale
@@ -55,17 +60,23 @@ class SmoothingSchedule:
         The value the result must reach (> 0, below ``start``): the smoothing left at the end.
     name : str
         The parameter's name in events and messages.
+    resumes : int
+        How many times a walk that stalls short of ``target`` is resumed from where it
+        stalled, while each resumption gets further (>= 0).
     """
 
     start: float = 1.0
     target: float = 1e-4
     name: str = "eps"
+    resumes: int = 0
 
     def __post_init__(self) -> None:
         for field_name in ("start", "target"):
             value = float(getattr(self, field_name))
             if not (math.isfinite(value) and value > 0):
                 raise ValueError(f"`{field_name}` must be a finite number > 0, but is {value}.")
+        if isinstance(self.resumes, bool) or not isinstance(self.resumes, int) or self.resumes < 0:
+            raise ValueError(f"`resumes` must be an integer >= 0, but is {self.resumes!r}.")
         if not self.target < self.start:
             raise ValueError(
                 f"`target` ({self.target:g}) must be below `start` ({self.start:g}): the "
@@ -126,7 +137,8 @@ def smooth_out(
     settings : ContinuationSettings, optional
         How each step is solved (its ``name`` is replaced by the schedule's).
     events : callable, optional
-        ``events(step)`` gets a :class:`~flexbvp.events.Step` for every solve.
+        ``events(step)`` gets a :class:`~flexbvp.events.Step` for every solve, and a
+        :class:`~flexbvp.events.Note` where a stalled walk is resumed.
 
     Returns
     -------
@@ -137,7 +149,7 @@ def smooth_out(
     settings = settings.replace(name=schedule.name)
     loose = settings.loosened()
     target = schedule.target
-    walk = continuation(family, schedule.start, target, t, y, loose, events=events)
+    walk = _walk(family, schedule, t, y, loose, events)
     reached = walk.parameter
     if not (walk.success and reached == target):
         return SmoothingResult(False, reached, target, walk.solution, walk, loose is settings)
@@ -178,6 +190,35 @@ def smooth_out(
         total_time_s=sum(step.time_s for step in steps),
     )
     return SmoothingResult(polished, target, target, record.solution, record, polished)
+
+
+def _walk(family, schedule: SmoothingSchedule, t, y, loose, events) -> ContinuationResult:
+    """Phase 1: the continuation from ``schedule.start`` to ``schedule.target`` at the loose
+    tolerance, resumed where it stalls (module docstring); every walk's steps on the record."""
+    target = schedule.target
+    walk = continuation(family, schedule.start, target, t, y, loose, events=events)
+    steps = list(walk.steps)
+    for _ in range(schedule.resumes):
+        at = walk.parameter
+        if walk.success or at is None or not target < at < schedule.start:
+            break
+        say = f"the smoothing stalled at {schedule.name} = {at:.3g}; resumed from there"
+        emit(events, Note(say))
+        resumed = continuation(
+            family, at, target, walk.solution.t, walk.solution.y, loose, events=events
+        )
+        steps += resumed.steps
+        if resumed.parameter is None or not resumed.parameter < at:
+            break
+        walk = resumed
+    return ContinuationResult(
+        solution=walk.solution,
+        success=walk.success,
+        message=walk.message,
+        parameter=walk.parameter,
+        steps=steps,
+        total_time_s=sum(step.time_s for step in steps),
+    )
 
 
 #: The share of ``tol`` that a component's round-off may take of its residual test
