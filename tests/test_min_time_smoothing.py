@@ -94,23 +94,27 @@ def test_where_the_steps_tried_are_not_known_the_smoothing_is_made_again():
     assert asked == [EPS_STATE_TARGET, EPS_TARGET]
 
 
-def _searched(phases):
-    return SimpleNamespace(free_time={"phases": phases})
+def _searched(phases, tried=(1e-2, 1e-8)):
+    """A searched path's record: its phases, and its smoothing's steps at the eps ``tried``."""
+    steps = [{"phase": "smoothing", "fields": {"eps": eps}} for eps in tried]
+    return SimpleNamespace(free_time={"phases": phases}, stats=SimpleNamespace(steps=steps))
 
 
 @pytest.mark.parametrize(
-    ("state", "failed_phase", "targets"),
+    ("state", "failed_phase", "targets", "deepest"),
     [
-        (True, None, [EPS_STATE_TARGET]),
-        (True, "smoothing", [EPS_STATE_TARGET, EPS_TARGET]),
-        (True, "polish", [EPS_STATE_TARGET, EPS_TARGET]),
+        (True, None, [EPS_STATE_TARGET], 1e-9),
+        (True, "smoothing", [EPS_STATE_TARGET, EPS_TARGET], 1e-8),
+        (True, "polish", [EPS_STATE_TARGET, EPS_TARGET], 1e-9),
         # a failure before the smoothing is not mended by a shallower target
-        (True, "release", [EPS_STATE_TARGET]),
-        (False, None, [EPS_TARGET]),
+        (True, "release", [EPS_STATE_TARGET], None),
+        # every step above EPS_TARGET: made again, the smoothing would take the same steps
+        (True, "smoothing", [EPS_STATE_TARGET], 4.97e-7),
+        (False, None, [EPS_TARGET], 1e-7),
     ],
 )
 def test_the_timing_law_search_ends_its_smoothing_by_its_limits(
-    monkeypatch, state, failed_phase, targets
+    monkeypatch, state, failed_phase, targets, deepest
 ):
     asked = []
 
@@ -122,7 +126,8 @@ def test_the_timing_law_search_ends_its_smoothing_by_its_limits(
                 {"name": name, "success": name != failed_phase or target == EPS_TARGET,
                  "message": "stopped"}
                 for name in names
-            ]
+            ],
+            tried=() if deepest is None else (1e-2, deepest),
         )  # fmt: skip
 
     monkeypatch.setattr(timing_law, "_search_to", search_to)
