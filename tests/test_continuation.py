@@ -737,6 +737,31 @@ def test_secant_prediction_is_exact_for_a_solution_linear_in_log_p():
     assert sum(s.predicted for s in res.steps) >= 5
 
 
+def test_a_step_after_a_rejection_starts_on_the_last_solutions_own_mesh():
+    # From 401 nodes of a smooth solution, coarsen gives far fewer; every step of factor > 4
+    # fails. A step after a success is re-meshed; one after a rejection is not (a coarsened
+    # mesh can under-resolve layers that sharpen along the path: docs/solver.md, "Warm start
+    # and re-meshing").
+    t_fine = np.linspace(0.0, 1.0, 401)
+    method = FakeMethod(max_factor=4.0, exact=log_linear)
+    res = _continue(
+        log_linear_family, 1.0, 1e-6, t_fine, log_linear(t_fine, 1.0), method=method, tol=TOL
+    )
+    assert res.success, res.message
+    steps, guesses = res.steps, [t for t, _ in method.guesses]
+    assert not steps[1].success and guesses[1].size < t_fine.size / 4  # re-meshed, rejected
+    assert np.array_equal(guesses[2], t_fine)  # the start's own mesh
+    accepted_mesh, checked = t_fine, 0
+    for i, step in enumerate(steps[1:], start=1):
+        tightens = step.tol < INTERMEDIATE_TOL
+        if not steps[i - 1].success and not tightens:
+            assert np.array_equal(guesses[i], accepted_mesh), i
+            checked += 1
+        if step.success:
+            accepted_mesh = guesses[i]
+    assert checked >= 2
+
+
 def test_secant_prediction_is_capped_at_two_steps_ahead():
     # 0.9 -> 1e-3 is 65 times the step 1 -> 0.9 in log p: extrapolated only twice that step,
     # which for this solution is exactly the solution at 0.9 * 0.9**2

@@ -43,8 +43,9 @@ def test_a_joint_rate_limit_ends_within_its_penalty_share_of_the_direct_methods_
     solution = solve(problem)
     case = _reference("p1-joint-rate1-2")
     assert solution.success, solution.message
-    # on one machine the smoothing got there at once, on another only resumed from where it
-    # had stalled (2.36e-8; SMOOTHING_RESUMES), and made again to 1e-7 before that was done
+    # on one machine the smoothing stalled at 2.36e-8, every later step failing on the mesh
+    # coarsened for it, and was made again to 1e-7; a step after a rejection now keeps the
+    # plan's own mesh (docs/solver.md, "Warm start and re-meshing")
     assert solution.smoothing["reached"] == EPS_STATE_TARGET
     cost, reference = solution.cost["total"], case["cost"]
     # a state limit's cost to 1e-4 (it was 1.3e-4 above at eps = 1e-7)

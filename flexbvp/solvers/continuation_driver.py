@@ -297,7 +297,11 @@ class ContinuationDriver:
         bvp = self._problem(trial.p, conv.solution)
         # a step that tightens the tolerance (the target's) starts on the mesh predicted for it
         refine = trial.tol < trial.tol_from
-        t, y, predicted = self._first_guess(trial, bvp, conv, previous, refine)
+        # after a rejected step, the last solution's own mesh: a coarsened one can under-resolve
+        # the layers that sharpen along the path, and Newton fails on it for any step (docs/
+        # solver.md, "Warm start and re-meshing")
+        keep_mesh = controller.recovering and not refine
+        t, y, predicted = self._first_guess(trial, bvp, conv, previous, refine, keep_mesh)
         # ... whose nodes already include what the tighter tolerance needs
         tol_from = trial.tol if refine and self.remesh else trial.tol_from
         budget = controller.policy.node_budget(len(t), tol_from, trial.tol, self.max_nodes)
@@ -348,10 +352,15 @@ class ContinuationDriver:
         conv: _Accepted,
         previous: _Accepted | None,
         refine: bool = False,
+        keep_mesh: bool = False,
     ) -> tuple[np.ndarray, np.ndarray, bool]:
         """The mesh and first guess of ``trial`` (re-meshed warm start or secant prediction),
-        and whether it is the prediction (module docstring, "Predictor" and "Warm start")."""
-        t, y = self._remeshed(conv.solution, conv.bvp, bvp, trial.tol, refine=refine)
+        and whether it is the prediction (module docstring, "Predictor" and "Warm start");
+        ``keep_mesh``: on the last solution's own mesh, not re-meshed."""
+        if keep_mesh:
+            t, y = conv.solution.t, conv.solution.y
+        else:
+            t, y = self._remeshed(conv.solution, conv.bvp, bvp, trial.tol, refine=refine)
         if not (
             previous is not None and callable(conv.solution.sol) and callable(previous.solution.sol)
         ):
