@@ -762,6 +762,20 @@ def test_a_step_after_a_rejection_starts_on_the_last_solutions_own_mesh():
     assert checked >= 2
 
 
+def test_a_step_after_one_out_of_nodes_is_re_meshed_as_ever():
+    # every p below 1 needs 3000 nodes, more than a step's budget from the coarsened mesh: the
+    # failures are the budget's, not Newton's, and the next trial is re-meshed, not started on
+    # the 401 nodes of the start (which would only raise the next step's budget)
+    t_fine = np.linspace(0.0, 1.0, 401)
+    method = FakeMethod(needs_nodes=3000, exact=log_linear)
+    res = _continue(
+        log_linear_family, 1.0, 1e-2, t_fine, log_linear(t_fine, 1.0), method=method, tol=TOL
+    )
+    steps, guesses = res.steps, [t for t, _ in method.guesses]
+    assert not steps[1].success and steps[1].out_of_nodes and steps[2].p != steps[1].p
+    assert guesses[1].size < t_fine.size / 4 and guesses[2].size < t_fine.size / 4
+
+
 def test_secant_prediction_is_capped_at_two_steps_ahead():
     # 0.9 -> 1e-3 is 65 times the step 1 -> 0.9 in log p: extrapolated only twice that step,
     # which for this solution is exactly the solution at 0.9 * 0.9**2

@@ -44,7 +44,7 @@ def test_a_joint_rate_limit_ends_within_its_penalty_share_of_the_direct_methods_
     case = _reference("p1-joint-rate1-2")
     assert solution.success, solution.message
     # on one machine the smoothing stalled at 2.36e-8, every later step failing on the mesh
-    # coarsened for it, and was made again to 1e-7; a step after a rejection now keeps the
+    # coarsened for it, and was made again to 1e-7; a step after a failed Newton keeps the
     # plan's own mesh (docs/solver.md, "Warm start and re-meshing")
     assert solution.smoothing["reached"] == EPS_STATE_TARGET
     cost, reference = solution.cost["total"], case["cost"]
