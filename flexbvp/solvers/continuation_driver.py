@@ -298,10 +298,9 @@ class ContinuationDriver:
         # a step that tightens the tolerance (the target's) starts on the mesh predicted for it
         refine = trial.tol < trial.tol_from
         # after a step whose Newton failed, the last solution's own mesh: a coarsened one can
-        # under-resolve the layers that sharpen along the path, and Newton fails on it for any
-        # step (docs/solver.md, "Warm start and re-meshing"); after one out of nodes or
-        # refused, re-meshed as ever
-        keep_mesh = controller.recovering and not refine and _did_not_converge(run.steps[-1])
+        # under-resolve layers that sharpen along the path (docs/solver.md, "Warm start and
+        # re-meshing"); after one out of nodes or refused, re-meshed as ever
+        keep_mesh = controller.recovering and not refine and run.steps[-1].did_not_converge
         t, y, predicted = self._first_guess(trial, bvp, conv, previous, refine, keep_mesh)
         # ... whose nodes already include what the tighter tolerance needs
         tol_from = trial.tol if refine and self.remesh else trial.tol_from
@@ -404,12 +403,6 @@ class ContinuationDriver:
                 return f"the last chance's budget ({record.max_nodes} nodes) exceeded"
             return f"this step's node budget ({record.max_nodes}) exceeded"
         return record.message
-
-
-def _did_not_converge(record: StepRecord) -> bool:
-    """Whether the method itself failed on the step of ``record``: not for its node budget,
-    not refused by the guard after converging."""
-    return not record.success and not record.out_of_nodes and not record.refused
 
 
 @dataclass(frozen=True)

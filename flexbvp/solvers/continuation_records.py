@@ -72,6 +72,12 @@ class StepRecord:
         """Whether the method stopped because the step's node budget was exceeded."""
         return self.message.startswith(NODES_EXCEEDED)
 
+    @property
+    def did_not_converge(self) -> bool:
+        """Whether the method itself failed on the step: not for its node budget, nor refused
+        by ``accept_step`` after converging."""
+        return not self.success and not self.out_of_nodes and not self.refused
+
 
 @dataclass(frozen=True)
 class StepCandidate:
