@@ -73,6 +73,10 @@ def test_without_resumptions_the_walk_stops_at_the_wall():
     assert not result.success
     assert WALL <= result.reached < START
     assert family.notes == []  # nothing resumed
+    # the deepest eps tried is a failed step's below the wall, not the reached one: what
+    # smoothed_to_target reads to decide whether a looser target is worth a second smoothing
+    failed = [step.p for step in result.continuation.steps if not step.success]
+    assert result.deepest == min(failed) < WALL <= result.reached
 
 
 def test_a_stalled_walk_resumed_from_its_plan_reaches_the_target_and_the_closed_form():
@@ -86,7 +90,7 @@ def test_a_stalled_walk_resumed_from_its_plan_reaches_the_target_and_the_closed_
     # the record holds both walks and the polish: the failed steps below the wall among them
     steps = result.continuation.steps
     assert any(step.p < WALL and not step.success for step in steps)
-    assert min(step.p for step in steps) == TARGET
+    assert min(step.p for step in steps) == TARGET == result.deepest
     # the resumed plan is the penalised extremal at the target: within the closed form's
     # 1e-4 that the plain smoothing to 1e-6 reaches (test_state_constraints.py measures
     # 2e-5 at eps = 1e-6 from the same start)

@@ -491,7 +491,7 @@ class _LimitedPath:
             smoothing = self._smooth_out(limited, guess.t, guess.y, target)
             solution = self._smoothed(limited, smoothing, target)
             short = None if solution.success else smoothing.message
-            return solution, short, min((s.p for s in smoothing.continuation.steps), default=None)
+            return solution, short, smoothing.deepest
 
         return smoothed_to_target(limited, smooth_to, self.events)
 

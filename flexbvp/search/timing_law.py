@@ -262,7 +262,9 @@ def _stopped_short(solution: Solution) -> str | None:
 
 
 def _deepest_eps(solution: Solution) -> float | None:
-    """The smallest ``eps`` a step of ``solution``'s smoothing tried (None: it took none)."""
+    """The smallest ``eps`` a step of ``solution``'s smoothing tried (None: it took none):
+    the fixed-time search's ``SmoothingResult.deepest``, read here from the record, since the
+    smoothing runs inside :func:`~flexbvp.search.free_time.solve_free_time`."""
     steps = solution.stats.steps
     tried = [step["fields"]["eps"] for step in steps if step.get("phase") == "smoothing"]
     return min(tried, default=None)

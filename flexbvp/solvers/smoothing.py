@@ -31,9 +31,9 @@ node budget (docs/solver.md, "The elbow's torque").
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -47,7 +47,7 @@ from .settings import ContinuationSettings
 __all__ = ["SmoothingResult", "SmoothingSchedule", "round_off_scale", "smooth_out"]
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class SmoothingSchedule:
     """Where a smoothing parameter starts and where it must end.
 
@@ -84,7 +84,7 @@ class SmoothingSchedule:
             )
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class SmoothingResult:
     """The outcome of :func:`smooth_out`.
 
@@ -114,6 +114,14 @@ class SmoothingResult:
     @property
     def message(self) -> str:
         return self.continuation.message
+
+    @property
+    def deepest(self) -> float | None:
+        """The smallest value of the parameter that any step tried, converged or not (None:
+        no step). A target looser than this was never seen by the step rule, which sees its
+        target only in a step that reaches it: a smoothing made again to that target would
+        take the same steps."""
+        return min((step.p for step in self.continuation.steps), default=None)
 
 
 def smooth_out(
@@ -211,14 +219,7 @@ def _walk(family, schedule: SmoothingSchedule, t, y, loose, events) -> Continuat
         if resumed.parameter is None or not resumed.parameter < at:
             break
         walk = resumed
-    return ContinuationResult(
-        solution=walk.solution,
-        success=walk.success,
-        message=walk.message,
-        parameter=walk.parameter,
-        steps=steps,
-        total_time_s=sum(step.time_s for step in steps),
-    )
+    return dataclasses.replace(walk, steps=steps, total_time_s=sum(s.time_s for s in steps))
 
 
 #: The share of ``tol`` that a component's round-off may take of its residual test
