@@ -737,29 +737,40 @@ def test_secant_prediction_is_exact_for_a_solution_linear_in_log_p():
     assert sum(s.predicted for s in res.steps) >= 5
 
 
-def test_a_step_after_a_rejection_starts_on_the_last_solutions_own_mesh():
+def test_short_of_a_failed_value_every_step_starts_on_the_last_solutions_own_mesh():
     # From 401 nodes of a smooth solution, coarsen gives far fewer; every step of factor > 4
-    # fails. A step after a success is re-meshed; one after a rejection is not (a coarsened
-    # mesh can under-resolve layers that sharpen along the path: docs/solver.md, "Warm start
-    # and re-meshing").
-    t_fine = np.linspace(0.0, 1.0, 401)
+    # fails. After a failure of the method, the retreat and the steps back to the value that
+    # failed start on the last solution's own mesh; past that value the steps are re-meshed
+    # again (a coarsened mesh can under-resolve layers that sharpen along the path, and each
+    # return to the failed value on it failed again: docs/solver.md, "Warm start and
+    # re-meshing").
+    t_fine, target = np.linspace(0.0, 1.0, 401), 1e-6
     method = FakeMethod(max_factor=4.0, exact=log_linear)
     res = _continue(
-        log_linear_family, 1.0, 1e-6, t_fine, log_linear(t_fine, 1.0), method=method, tol=TOL
+        log_linear_family, 1.0, target, t_fine, log_linear(t_fine, 1.0), method=method, tol=TOL
     )
     assert res.success, res.message
     steps, guesses = res.steps, [t for t, _ in method.guesses]
     assert not steps[1].success and guesses[1].size < t_fine.size / 4  # re-meshed, rejected
-    assert np.array_equal(guesses[2], t_fine)  # the start's own mesh
-    accepted_mesh, checked = t_fine, 0
+    assert steps[2].success and np.array_equal(guesses[2], t_fine)  # the retreat
+    assert steps[3].p == steps[1].p and steps[3].success  # back at the failed value ...
+    assert np.array_equal(guesses[3], t_fine)  # ... on the same own mesh
+    assert guesses[4].size < t_fine.size / 4  # past it: re-meshed
+    # the rule over the whole walk
+    accepted_p, accepted_mesh, failed, checked = 1.0, t_fine, None, 0
     for i, step in enumerate(steps[1:], start=1):
         tightens = step.tol < INTERMEDIATE_TOL
-        if not steps[i - 1].success and not tightens:
+        short = failed is not None and abs(math.log(target / accepted_p)) > abs(
+            math.log(target / failed)
+        )
+        if short and not tightens:
             assert np.array_equal(guesses[i], accepted_mesh), i
             checked += 1
         if step.success:
-            accepted_mesh = guesses[i]
-    assert checked >= 2
+            accepted_p, accepted_mesh = step.p, guesses[i]
+        elif step.did_not_converge:
+            failed = step.p
+    assert checked >= 8
 
 
 def test_a_step_after_one_out_of_nodes_is_re_meshed_as_ever():

@@ -24,6 +24,7 @@ from .continuation_records import (
     StepGuard,
     StepRecord,
     auto_scale,
+    short_of_a_newton_failure,
     work_of,
 )
 from .mesh import coarsen
@@ -297,10 +298,10 @@ class ContinuationDriver:
         bvp = self._problem(trial.p, conv.solution)
         # a step that tightens the tolerance (the target's) starts on the mesh predicted for it
         refine = trial.tol < trial.tol_from
-        # after a step whose Newton failed, the last solution's own mesh: a coarsened one can
+        # short of where the method failed, the last solution's own mesh: a coarsened one can
         # under-resolve layers that sharpen along the path (docs/solver.md, "Warm start and
-        # re-meshing"); after one out of nodes or refused, re-meshed as ever
-        keep_mesh = controller.recovering and not refine and run.steps[-1].did_not_converge
+        # re-meshing"); after a step out of nodes or refused, re-meshed as ever
+        keep_mesh = not refine and short_of_a_newton_failure(run.steps, conv.p, controller.target)
         t, y, predicted = self._first_guess(trial, bvp, conv, previous, refine, keep_mesh)
         # ... whose nodes already include what the tighter tolerance needs
         tol_from = trial.tol if refine and self.remesh else trial.tol_from

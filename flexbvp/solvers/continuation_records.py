@@ -79,6 +79,19 @@ class StepRecord:
         return not self.success and not self.out_of_nodes and not self.refused
 
 
+def short_of_a_newton_failure(steps: Sequence[StepRecord], p: float, target: float) -> bool:
+    """Whether a walk accepted at ``p`` has not yet passed, towards ``target``, the last of
+    ``steps`` on which the method failed to converge, and its last step did not fail for its
+    node budget nor was refused. The continuation driver then keeps the last solution's own
+    mesh for the next step, the retreat and the steps back to the failed value alike: the mesh
+    coarsened for that value is where the method failed (docs/solver.md, "Warm start and
+    re-meshing")."""
+    failed = [step.p for step in steps if step.did_not_converge]
+    if not failed or not (steps[-1].success or steps[-1].did_not_converge):
+        return False
+    return abs(math.log(target / p)) > abs(math.log(target / failed[-1]))
+
+
 @dataclass(frozen=True)
 class StepCandidate:
     """A converged step, before it is accepted: what ``accept_step`` is shown.
