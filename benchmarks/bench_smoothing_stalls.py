@@ -1,7 +1,8 @@
 """Where the smoothing of a state limit stalls: this tree against an earlier commit.
 
     python benchmarks/bench_smoothing_stalls.py [--before COMMIT] [--cases NAME,...]
-                                                [--resumes 0,1] [--output FILE.md]
+                                                [--resumes 0,1] [--probe COMMIT,...]
+                                                [--output FILE.md]
 
 (defaults: ``--before a7af205``, the commit before a continuation step after a failed Newton
 started on the last solution's own mesh; the cases of :data:`CASES`; ``--resumes 0,1``;
@@ -27,6 +28,12 @@ short of ``1e-9`` is made again to ``1e-7``: the reached value says which), the 
 ``eps`` and how many of them failed, the cost (and ``t_final``) against the reference, and the
 processor time of the process (its children included). Writes the Markdown table to
 ``--output`` and nothing else in the repository.
+
+Then why the earlier trees stalled (``--probe``, default :data:`PROBED`): for each case but the
+example, each probed tree's smoothing without resumption, and at its stall the plan it stalled
+at solved at ``eps / 1.04``, ``/ 1.2``, ``/ 2`` and ``/ 10`` from four first guesses (its own
+mesh or the coarsened one that tree's driver gave a step after a success, each plain or with
+the secant prediction).
 """
 
 from __future__ import annotations
@@ -47,6 +54,9 @@ RESULTS = ROOT / "benchmarks" / "results" / "smoothing_stalls.md"
 LIMITS_REFERENCE = ROOT / "tests" / "data" / "limits_reference.json"
 MIN_TIME_REFERENCE = ROOT / "tests" / "data" / "min_time_reference.json"
 BEFORE = "a7af205"
+# the probed trees: the commit before the own-mesh rule and the one whose rule kept the own mesh
+# for the retreat only (the step right after a failure)
+PROBED = ("a7af205", "328bb67")
 CASES = ("p1-joint-rate1-2", "p1-torque1-45-rate2-4", "minimum-time")
 EXAMPLE_CASES = ("minimum-time",)  # a shipped example solved as it is, not problem 1 limited
 
@@ -86,6 +96,73 @@ json.dump({
     "wall_s": wall,
 }, open(out, "w"))
 """
+
+
+# The probe, run by a probed tree (where every step after a success is re-meshed) without
+# resumption: where the smoothing stalls, the plan it stalled at is solved at smaller eps from
+# four first guesses, its own mesh or the one ``coarsen`` gives the step (as the earlier
+# driver made it), each plain or with the secant through the accepted solution before.
+PROBE = """
+import dataclasses, json, math, sys, time
+import numpy as np
+from flexbvp import load_example, solve
+from flexbvp.config.schema import Limits
+import flexbvp.search.limited as limited
+import flexbvp.solvers.continuation_driver as driver
+from flexbvp.solvers import solve_problem
+from flexbvp.solvers.continuation_records import auto_scale
+from flexbvp.solvers.mesh import coarsen
+from flexbvp.solvers.step_prediction import secant_prediction
+case, factors, out = json.loads(sys.argv[1]), json.loads(sys.argv[2]), sys.argv[3]
+limited.SMOOTHING_RESUMES = 0
+last = {}
+solve_step = driver.ContinuationDriver._solve_step
+def recorded(self, run, controller, trial, conv, previous):
+    last.update(conv=conv, previous=previous)
+    return solve_step(self, run, controller, trial, conv, previous)
+driver.ContinuationDriver._solve_step = recorded
+smooth_out = limited.smooth_out
+class Done(Exception):
+    pass
+def probed(family, schedule, t, y, settings=None, *, events=None):
+    result = smooth_out(family, schedule, t, y, settings, events=events)
+    if result.success or result.reached is None:
+        return result
+    conv, previous, loose = last["conv"], last["previous"], settings.loosened()
+    at, rows = conv.p, []
+    for factor in factors:
+        p = at / factor
+        bvp = dataclasses.replace(family(p), scale=auto_scale(conv.solution.y))
+        own = (conv.solution.t, conv.solution.y)
+        slope = np.asarray(conv.bvp.fun(*own), dtype=float)
+        coarse = coarsen(*own, slope, scale=bvp.scale, tol=loose.tol, max_nodes=None)
+        for mesh, (tm, ym) in (("own", own), ("coarsened", coarse)):
+            guesses = {"plain": ym}
+            if previous is not None:
+                guesses["secant"] = secant_prediction(conv.solution.sol, previous.solution.sol,
+                    tm, math.log(p / at), math.log(at / previous.p))
+            for guess, yg in guesses.items():
+                began = time.process_time()
+                sol = solve_problem(bvp, tm, yg, method="collocation", tol=loose.tol,
+                                    max_nodes=5000)
+                rows.append({"eps": p, "factor": factor, "mesh": mesh, "guess": guess,
+                    "nodes_from": int(tm.size), "success": bool(sol.success),
+                    "nodes": int(sol.t.size), "cpu_s": time.process_time() - began,
+                    "message": sol.message})
+    json.dump({"stalled_at": at, "nodes": int(conv.solution.t.size), "rows": rows},
+              open(out, "w"))
+    raise Done
+limited.smooth_out = probed
+def bounds(v):
+    return None if v is None else tuple(tuple(b) if isinstance(b, list) else b for b in v)
+limits = Limits(**{kind: bounds(case["limits"].get(kind)) for kind in Limits.KINDS})
+try:
+    solve(dataclasses.replace(load_example(case["example"]), limits=limits))
+    json.dump({"stalled_at": None, "rows": []}, open(out, "w"))
+except Done:
+    pass
+"""
+PROBE_FACTORS = (1.04, 1.2, 2.0, 10.0)
 
 
 def case_definition(name: str) -> dict:
@@ -136,6 +213,35 @@ def solve_in(tree: Path, case: dict, resumes: int, scratch: Path) -> dict:
     return answer
 
 
+def probe_in(tree: Path, case: dict, scratch: Path) -> dict:
+    """The probe's answer for ``case`` with ``tree``'s flexbvp (:data:`PROBE`)."""
+    out = scratch / "probe.json"
+    env = {**os.environ, "PYTHONPATH": str(tree), "MPLBACKEND": "Agg"}
+    run = subprocess.run(
+        [sys.executable, "-c", PROBE, json.dumps(case), json.dumps(PROBE_FACTORS), str(out)],
+        capture_output=True,
+        text=True,
+        cwd=scratch,
+        env=env,
+        check=False,
+    )
+    if run.returncode != 0:
+        raise RuntimeError(f"the probe of {case['example']} failed:\n{run.stderr[-3000:]}")
+    return json.loads(out.read_text(encoding="utf-8"))
+
+
+def probe_rows(name: str, commit: str, probe: dict) -> list[str]:
+    if probe["stalled_at"] is None:
+        return [f"| {name} | {commit} | did not stall | | | | | | | |"]
+    head = f"{name} | {commit} | {probe['stalled_at']:.4g} ({probe['nodes']} nodes)"
+    return [
+        f"| {head} | {r['eps']:.4g} (/{r['factor']:g}) | {r['mesh']} ({r['nodes_from']} nodes) "
+        f"| {r['guess']} | {'yes' if r['success'] else 'no'} | {r['nodes']} | "
+        f"{r['cpu_s']:.1f} s | {r['message'][:60]} |"
+        for r in probe["rows"]
+    ]
+
+
 def _eps(value) -> str:
     return "-" if value is None else f"{value:.3g}"
 
@@ -153,57 +259,72 @@ def row(name: str, tree: str, resumes: int, case: dict, answer: dict) -> str:
     )
 
 
-def main(argv: list[str] | None = None) -> int:
+def _parsed(argv):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", default=BEFORE, help="the earlier commit (a git revision)")
     parser.add_argument("--cases", default=",".join(CASES), help="comma-separated case names")
     parser.add_argument("--resumes", default="0,1", help="comma-separated resumption counts")
+    parser.add_argument(
+        "--probe",
+        default=",".join(PROBED),
+        help="comma-separated commits whose stalls are probed ('' for none)",
+    )
     parser.add_argument("--output", default=str(RESULTS), help="markdown file to write")
     args = parser.parse_args(argv)
-    names = [n.strip() for n in args.cases.split(",") if n.strip()]
-    unknown = [n for n in names if n not in CASES]
+    args.names = [n.strip() for n in args.cases.split(",") if n.strip()]
+    unknown = [n for n in args.names if n not in CASES]
     if unknown:
         parser.error(f"unknown case(s) {', '.join(unknown)}; known: {', '.join(CASES)}")
     try:
-        resumes = [int(v) for v in args.resumes.split(",") if v.strip()]
+        args.counts = [int(v) for v in args.resumes.split(",") if v.strip()]
     except ValueError:
         parser.error(f"--resumes must be comma-separated integers (got {args.resumes!r})")
-    if not resumes or min(resumes) < 0:
+    if not args.counts or min(args.counts) < 0:
         parser.error("--resumes needs integers >= 0")
-    head = subprocess.run(
-        ["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-        capture_output=True,
-        text=True,
-        check=True,
-    ).stdout.strip()
+    args.probed = [c.strip() for c in args.probe.split(",") if c.strip()]
+    return args
+
+
+def _git(*arguments: str) -> str:
+    run = subprocess.run(["git", "-C", str(ROOT), *arguments], capture_output=True, text=True)
+    if run.returncode != 0:
+        raise SystemExit(f"git {' '.join(arguments)}: {run.stderr.strip()}")
+    return run.stdout.strip()
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parsed(argv)
+    head = _git("rev-parse", "--short", "HEAD")
     command = " ".join(["python", "benchmarks/bench_smoothing_stalls.py", *(argv or sys.argv[1:])])
     started, load = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), os.getloadavg()[0]
-    rows = []
+    rows, probes = [], []
     with tempfile.TemporaryDirectory() as scratch:
         scratch = Path(scratch)
-        earlier = scratch / "earlier"
-        subprocess.run(
-            ["git", "-C", str(ROOT), "worktree", "add", "--detach", "-q", str(earlier)]
-            + [args.before],
-            check=True,
-        )
+        trees = {}
         try:
-            for name in names:
+            for commit in dict.fromkeys([args.before, *args.probed]):
+                trees[commit] = scratch / f"tree-{len(trees)}"
+                _git("worktree", "add", "--detach", "-q", str(trees[commit]), commit)
+            for name in args.names:
                 case = case_definition(name)
-                for count in resumes[:1] if name in EXAMPLE_CASES else resumes:
+                for count in args.counts[:1] if name in EXAMPLE_CASES else args.counts:
                     # the earlier tree first, then this one, case by case: both see the
                     # same machine
-                    for label, tree in ((args.before, earlier), (head, ROOT)):
+                    for label, tree in ((args.before, trees[args.before]), (head, ROOT)):
                         print(f"{name}, {label}, resumes {count} ...", file=sys.stderr, flush=True)
                         answer = solve_in(tree, case, count, scratch)
                         rows.append(row(name, label, count, case, answer))
                         print(rows[-1], file=sys.stderr, flush=True)
+                for commit in [] if name in EXAMPLE_CASES else args.probed:
+                    print(f"{name}, {commit}: probe ...", file=sys.stderr, flush=True)
+                    probes += probe_rows(name, commit, probe_in(trees[commit], case, scratch))
         finally:
-            subprocess.run(
-                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(earlier)],
-                check=False,
-            )
-    references = sorted({case_definition(n)["file"] for n in names})
+            for tree in trees.values():
+                subprocess.run(
+                    ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)],
+                    check=False,
+                )
+    references = sorted({case_definition(n)["file"] for n in args.names})
     lines = [
         f"# Where the smoothing of a state limit stalls: {head} against {args.before}",
         "",
@@ -223,6 +344,22 @@ def main(argv: list[str] | None = None) -> int:
         *rows,
         "",
     ]
+    if probes:
+        lines += [
+            "## The stalled plans, solved at smaller eps",
+            "",
+            "Each probed tree without resumption: where its smoothing stalls, the plan it "
+            "stalled at, solved by collocation at the loose tolerance of the walk (at most 5000 "
+            "nodes) at smaller eps, from its own mesh or from the mesh `coarsen` gives the step "
+            "(as those trees made it after every success), the first guess plain or the secant "
+            "through the accepted solution before it.",
+            "",
+            "| case | tree | stalled at | eps | mesh | guess | converged | nodes | "
+            "processor time | message |",
+            "|---|---|---|---|---|---|---|---|---|---|",
+            *probes,
+            "",
+        ]
     text = "\n".join(lines)
     output = Path(args.output)
     output.parent.mkdir(parents=True, exist_ok=True)

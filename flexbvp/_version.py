@@ -1,4 +1,4 @@
 """The package version, in a module of its own so that any module can read it without an
 import cycle."""
 
-__version__ = "0.12.2"
+__version__ = "0.12.3"

@@ -43,9 +43,10 @@ def test_a_joint_rate_limit_ends_within_its_penalty_share_of_the_direct_methods_
     solution = solve(problem)
     case = _reference("p1-joint-rate1-2")
     assert solution.success, solution.message
-    # on one machine the smoothing stalled at 2.36e-8, every later step failing on the mesh
-    # coarsened for it, and was made again to 1e-7; a step after a failed Newton keeps the
-    # plan's own mesh (docs/solver.md, "Warm start and re-meshing")
+    # without resumption the smoothing stalled at 2.36e-8, every later step failing on the
+    # mesh coarsened for it, and was made again to 1e-7; short of a failed value a step keeps
+    # the plan's own mesh (docs/solver.md, "Warm start and re-meshing";
+    # benchmarks/results/smoothing_stalls.md)
     assert solution.smoothing["reached"] == EPS_STATE_TARGET
     cost, reference = solution.cost["total"], case["cost"]
     # a state limit's cost to 1e-4 (it was 1.3e-4 above at eps = 1e-7)
@@ -80,15 +81,19 @@ def test_a_torque_bound_and_a_joint_rate_limit_together_converge_to_the_direct_o
     arcs next to those of ``|theta_dot_2| <= 4`` rad/s. Each alone converged; together the
     smoothing stalled at ``eps = 4.97e-7`` (every smaller step failed: singular collocation
     Jacobians, non-finite Newton iterates), both to 1e-9 and made again to 1e-7, and the search
-    ended with exit 1. A walk resumed from the stalled plan gets past it (SMOOTHING_RESUMES;
-    docs/solver.md, "Where the smoothing ends").
+    ended with exit 1. A walk resumed from the stalled plan got past it (SMOOTHING_RESUMES;
+    docs/solver.md, "Where the smoothing ends") but stalled again at ``1.89e-9``, ending at
+    1e-7, 7.0e-5 above the reference: its steps kept returning to a value that had failed, each
+    time on a mesh coarsened for it, where the plan's own mesh converges. Short of a failed
+    value every step now starts on the own mesh ("Warm start and re-meshing";
+    benchmarks/results/smoothing_stalls.md), and the smoothing reaches its state target.
 
     Reference: ``p1-torque1-45-rate2-4`` in tests/data/limits_reference.json, CasADi + IPOPT
     on 400, 800 and 1600 graded Hermite-Simpson intervals, Richardson over the two finest
     (``python benchmarks/bench_limits.py --cases p1-torque1-45-rate2-4 --merge --no-flexbvp``).
     """
     from flexbvp.search.limited import STATE_TOLERANCE
-    from flexbvp.search.smoothing_end import EPS_TARGET
+    from flexbvp.search.smoothing_end import EPS_STATE_TARGET
 
     torque, rate = 45.0, 4.0
     problem = dataclasses.replace(
@@ -98,13 +103,15 @@ def test_a_torque_bound_and_a_joint_rate_limit_together_converge_to_the_direct_o
     solution = solve(problem)
     case = _reference("p1-torque1-45-rate2-4")
     assert solution.success, solution.message
-    assert solution.smoothing["reached"] <= EPS_TARGET
+    assert solution.smoothing["reached"] == EPS_STATE_TARGET
     cost, reference = solution.cost["total"], case["cost"]
     # the excess is the penalties' share, to the reference's own error (as above)
     excess = cost - reference
     allowance = max(case["cost_error_estimate"], 1e-9 * reference)
     assert -allowance <= excess <= solution.smoothing["barrier_cost"] + allowance
-    assert cost == pytest.approx(reference, rel=1e-4)
+    # the interior penalty's gap at eps = 1e-9, about 1e-5 on every state limit of
+    # benchmarks/results/smoothing_end.md (7.0e-5 at the 1e-7 it ended at before)
+    assert cost == pytest.approx(reference, rel=2e-5)
     # the torque within its bound to round-off at every node, the rate within the state
     # tolerance at the nodes and on the uniform samples
     nodes = solution.evaluate(solution.mesh)
