@@ -27,6 +27,7 @@ from flexbvp.solvers.continuation import (
     continuation,
 )
 from flexbvp.solvers.continuation_driver import LAST_CHANCE_MIN_NODES
+from flexbvp.solvers.continuation_records import OWN_MESH_MOST
 from flexbvp.solvers.initial_guess import forward_guess
 from flexbvp.solvers.mesh import coarsen
 
@@ -738,24 +739,24 @@ def test_secant_prediction_is_exact_for_a_solution_linear_in_log_p():
 
 
 def test_short_of_a_failed_value_every_step_starts_on_the_last_solutions_own_mesh():
-    # From 401 nodes of a smooth solution, coarsen gives far fewer; every step of factor > 4
-    # fails. After a failure of the method, the retreat and the steps back to the value that
-    # failed start on the last solution's own mesh; past that value the steps are re-meshed
-    # again (a coarsened mesh can under-resolve layers that sharpen along the path, and each
-    # return to the failed value on it failed again: docs/solver.md, "Warm start and
-    # re-meshing").
-    t_fine, target = np.linspace(0.0, 1.0, 401), 1e-6
+    # From 25 nodes of a smooth solution, coarsen gives 11 or 12 (a small mesh); every
+    # step of factor > 4 fails. After a failure of the method, the retreat and the steps back to
+    # the value that failed start on the last solution's own mesh; past that value the steps
+    # are re-meshed again (a coarsened mesh can under-resolve layers that sharpen along the
+    # path, and each return to the failed value on it failed again: docs/solver.md, "Warm
+    # start and re-meshing").
+    t_fine, target = np.linspace(0.0, 1.0, 25), 1e-6
     method = FakeMethod(max_factor=4.0, exact=log_linear)
     res = _continue(
         log_linear_family, 1.0, target, t_fine, log_linear(t_fine, 1.0), method=method, tol=TOL
     )
     assert res.success, res.message
     steps, guesses = res.steps, [t for t, _ in method.guesses]
-    assert not steps[1].success and guesses[1].size < t_fine.size / 4  # re-meshed, rejected
+    assert not steps[1].success and guesses[1].size < t_fine.size / 2  # re-meshed, rejected
     assert steps[2].success and np.array_equal(guesses[2], t_fine)  # the retreat
     assert steps[3].p == steps[1].p and steps[3].success  # back at the failed value ...
     assert np.array_equal(guesses[3], t_fine)  # ... on the same own mesh
-    assert guesses[4].size < t_fine.size / 4  # past it: re-meshed
+    assert guesses[4].size < t_fine.size / 2  # past it: re-meshed
     # the rule over the whole walk
     accepted_p, accepted_mesh, failed, checked = 1.0, t_fine, None, 0
     for i, step in enumerate(steps[1:], start=1):
@@ -771,6 +772,23 @@ def test_short_of_a_failed_value_every_step_starts_on_the_last_solutions_own_mes
         elif step.did_not_converge:
             failed = step.p
     assert checked >= 8
+
+
+def test_an_own_mesh_far_finer_than_the_re_meshed_one_is_not_kept():
+    # 1201 nodes where coarsen gives 11: more than OWN_MESH_MOST times and more than a step's
+    # least node budget, so even the retreat from a failure is re-meshed (a mesh refined far
+    # beyond the solution's needs, as a last chance's can be, would only make every later step
+    # dearer)
+    t_fine = np.linspace(0.0, 1.0, 1201)
+    assert t_fine.size > NODE_BUDGET_FLOOR
+    method = FakeMethod(max_factor=4.0, exact=log_linear)
+    res = _continue(
+        log_linear_family, 1.0, 1e-6, t_fine, log_linear(t_fine, 1.0), method=method, tol=TOL
+    )
+    assert res.success, res.message
+    steps, guesses = res.steps, [t for t, _ in method.guesses]
+    assert not steps[1].success and steps[1].did_not_converge
+    assert t_fine.size > OWN_MESH_MOST * guesses[2].size  # the retreat, re-meshed
 
 
 def test_a_step_after_one_out_of_nodes_is_re_meshed_as_ever():

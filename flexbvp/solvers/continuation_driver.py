@@ -19,6 +19,7 @@ from ..events import Sink, Step
 from . import get_method
 from .base import BVP, BVPSolution, NonFiniteGuess, guess_result
 from .continuation_records import (
+    OWN_MESH_MOST,
     ContinuationResult,
     StepCandidate,
     StepGuard,
@@ -355,13 +356,12 @@ class ContinuationDriver:
         refine: bool = False,
         keep_mesh: bool = False,
     ) -> tuple[np.ndarray, np.ndarray, bool]:
-        """The mesh and first guess of ``trial`` (re-meshed warm start or secant prediction),
-        and whether it is the prediction (module docstring, "Predictor" and "Warm start");
-        ``keep_mesh``: on the last solution's own mesh, not re-meshed."""
-        if keep_mesh:
+        """The mesh and first guess of ``trial``, and whether it is the secant prediction: the
+        re-meshed warm start, or with ``keep_mesh`` the own mesh if small (OWN_MESH_MOST)."""
+        t, y = self._remeshed(conv.solution, conv.bvp, bvp, trial.tol, refine=refine)
+        small = max(OWN_MESH_MOST * t.size, self.settings.policy.node_budget_floor)
+        if keep_mesh and conv.solution.t.size <= small:
             t, y = conv.solution.t, conv.solution.y
-        else:
-            t, y = self._remeshed(conv.solution, conv.bvp, bvp, trial.tol, refine=refine)
         if not (
             previous is not None and callable(conv.solution.sol) and callable(previous.solution.sol)
         ):

@@ -79,6 +79,17 @@ class StepRecord:
         return not self.success and not self.out_of_nodes and not self.refused
 
 
+#: Short of a failed value (:func:`short_of_a_newton_failure`) the own mesh is kept only while it
+#: is small: at most a step's least node budget (``StepPolicy.node_budget_floor``), or this many
+#: times the nodes of the mesh ``coarsen`` gives the step. The stalled plans of
+#: benchmarks/results/smoothing_stalls.md had 223 to 328 nodes, 1.7 to 2.4 times the coarsened
+#: ones; meshes refined far beyond what the solution needs (as a last chance's, for Newton
+#: iterates that wandered) only make every later step dearer: problem 1 under
+#: ``|tau_2| <= 0.21`` N m took three times the processor time when they were kept
+#: (docs/solver.md, "Warm start and re-meshing").
+OWN_MESH_MOST = 3
+
+
 def short_of_a_newton_failure(steps: Sequence[StepRecord], p: float, target: float) -> bool:
     """Whether a walk accepted at ``p`` has not yet passed, towards ``target``, the last of
     ``steps`` on which the method failed to converge, and its last step did not fail for its
