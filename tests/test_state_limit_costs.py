@@ -85,8 +85,9 @@ def test_a_torque_bound_and_a_joint_rate_limit_together_converge_to_the_direct_o
     docs/solver.md, "Where the smoothing ends") but stalled again at ``1.89e-9``, ending at
     1e-7, 7.0e-5 above the reference: its steps kept returning to a value that had failed, each
     time on a mesh coarsened for it, where the plan's own mesh converges. Short of a failed
-    value every step now starts on the own mesh ("Warm start and re-meshing";
-    benchmarks/results/smoothing_stalls.md), and the smoothing reaches its state target.
+    value every step now starts on the own mesh while it is small ("Warm start and
+    re-meshing"; benchmarks/results/smoothing_stalls.md), and with its one resumption the
+    smoothing reaches its state target.
 
     Reference: ``p1-torque1-45-rate2-4`` in tests/data/limits_reference.json, CasADi + IPOPT
     on 400, 800 and 1600 graded Hermite-Simpson intervals, Richardson over the two finest
