@@ -62,21 +62,30 @@ EXAMPLE_CASES = ("minimum-time",)  # a shipped example solved as it is, not prob
 
 # What each process runs: the tree under test alone on sys.path (PYTHONPATH). Its arguments: the
 # case (its limits, or the example's name), the number of resumptions, the answer's file.
-WORKER = """
+# Both workers' first lines: the case's problem (its example with the case's limits, the bound
+# numbers as written), built by the tree under test.
+PROBLEM_OF = """
 import dataclasses, json, sys, time
 from flexbvp import load_example, solve
 from flexbvp.config.schema import Limits
+def problem_of(case):
+    problem = load_example(case["example"])
+    if case.get("limits") is None:
+        return problem
+    def bounds(v):
+        return None if v is None else tuple(tuple(b) if isinstance(b, list) else b for b in v)
+    limits = Limits(**{kind: bounds(case["limits"].get(kind)) for kind in Limits.KINDS})
+    return dataclasses.replace(problem, limits=limits)
+"""
+WORKER = (
+    PROBLEM_OF
+    + """
 case, resumes, out = json.loads(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
 for module in ("flexbvp.search.limited", "flexbvp.search.timing_law"):
     module = sys.modules.get(module) or __import__(module, fromlist=["_"])
     if hasattr(module, "SMOOTHING_RESUMES"):
         module.SMOOTHING_RESUMES = resumes
-problem = load_example(case["example"])
-if case.get("limits") is not None:
-    def bounds(v):
-        return None if v is None else tuple(tuple(b) if isinstance(b, list) else b for b in v)
-    limits = Limits(**{kind: bounds(case["limits"].get(kind)) for kind in Limits.KINDS})
-    problem = dataclasses.replace(problem, limits=limits)
+problem = problem_of(case)
 wall = time.perf_counter()
 solution = solve(problem)
 wall = time.perf_counter() - wall
@@ -96,17 +105,18 @@ json.dump({
     "wall_s": wall,
 }, open(out, "w"))
 """
+)
 
 
 # The probe, run by a probed tree (where every step after a success is re-meshed) without
 # resumption: where the smoothing stalls, the plan it stalled at is solved at smaller eps from
 # four first guesses, its own mesh or the one ``coarsen`` gives the step (as the earlier
 # driver made it), each plain or with the secant through the accepted solution before.
-PROBE = """
-import dataclasses, json, math, sys, time
+PROBE = (
+    PROBLEM_OF
+    + """
+import math
 import numpy as np
-from flexbvp import load_example, solve
-from flexbvp.config.schema import Limits
 import flexbvp.search.limited as limited
 import flexbvp.solvers.continuation_driver as driver
 from flexbvp.solvers import solve_problem
@@ -153,15 +163,13 @@ def probed(family, schedule, t, y, settings=None, *, events=None):
               open(out, "w"))
     raise Done
 limited.smooth_out = probed
-def bounds(v):
-    return None if v is None else tuple(tuple(b) if isinstance(b, list) else b for b in v)
-limits = Limits(**{kind: bounds(case["limits"].get(kind)) for kind in Limits.KINDS})
 try:
-    solve(dataclasses.replace(load_example(case["example"]), limits=limits))
+    solve(problem_of(case))
     json.dump({"stalled_at": None, "rows": []}, open(out, "w"))
 except Done:
     pass
 """
+)
 PROBE_FACTORS = (1.04, 1.2, 2.0, 10.0)
 
 
@@ -192,13 +200,13 @@ def case_definition(name: str) -> dict:
     }
 
 
-def solve_in(tree: Path, case: dict, resumes: int, scratch: Path) -> dict:
-    """The worker's answer for ``case`` with ``tree``'s flexbvp, and the process's time."""
-    out = scratch / "answer.json"
+def _run(tree: Path, script: str, arguments: list[str], out: Path, scratch: Path) -> dict:
+    """``script`` run with ``tree``'s flexbvp in a fresh process; the JSON it wrote to ``out``
+    and the process's processor time (its children included)."""
     env = {**os.environ, "PYTHONPATH": str(tree), "MPLBACKEND": "Agg"}
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     run = subprocess.run(
-        [sys.executable, "-c", WORKER, json.dumps(case), str(resumes), str(out)],
+        [sys.executable, "-c", script, *arguments, str(out)],
         capture_output=True,
         text=True,
         cwd=scratch,
@@ -207,27 +215,21 @@ def solve_in(tree: Path, case: dict, resumes: int, scratch: Path) -> dict:
     )
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if run.returncode != 0:
-        raise RuntimeError(f"the worker for {case['example']} failed:\n{run.stderr[-3000:]}")
+        raise RuntimeError(f"a worker with the flexbvp of {tree} failed:\n{run.stderr[-3000:]}")
     answer = json.loads(out.read_text(encoding="utf-8"))
     answer["cpu_s"] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     return answer
 
 
+def solve_in(tree: Path, case: dict, resumes: int, scratch: Path) -> dict:
+    """The worker's answer for ``case`` with ``tree``'s flexbvp (:data:`WORKER`)."""
+    return _run(tree, WORKER, [json.dumps(case), str(resumes)], scratch / "answer.json", scratch)
+
+
 def probe_in(tree: Path, case: dict, scratch: Path) -> dict:
     """The probe's answer for ``case`` with ``tree``'s flexbvp (:data:`PROBE`)."""
-    out = scratch / "probe.json"
-    env = {**os.environ, "PYTHONPATH": str(tree), "MPLBACKEND": "Agg"}
-    run = subprocess.run(
-        [sys.executable, "-c", PROBE, json.dumps(case), json.dumps(PROBE_FACTORS), str(out)],
-        capture_output=True,
-        text=True,
-        cwd=scratch,
-        env=env,
-        check=False,
-    )
-    if run.returncode != 0:
-        raise RuntimeError(f"the probe of {case['example']} failed:\n{run.stderr[-3000:]}")
-    return json.loads(out.read_text(encoding="utf-8"))
+    arguments = [json.dumps(case), json.dumps(PROBE_FACTORS)]
+    return _run(tree, PROBE, arguments, scratch / "probe.json", scratch)
 
 
 def probe_rows(name: str, commit: str, probe: dict) -> list[str]:

@@ -43,10 +43,9 @@ def test_a_joint_rate_limit_ends_within_its_penalty_share_of_the_direct_methods_
     solution = solve(problem)
     case = _reference("p1-joint-rate1-2")
     assert solution.success, solution.message
-    # without resumption the smoothing stalled at 2.36e-8, every later step failing on the
-    # mesh coarsened for it, and was made again to 1e-7; short of a failed value a step keeps
-    # the plan's own mesh (docs/solver.md, "Warm start and re-meshing";
-    # benchmarks/results/smoothing_stalls.md)
+    # without resumption the smoothing stalled on meshes coarsened for its steps and was made
+    # again to 1e-7; short of a failed value a step keeps the plan's own mesh (docs/solver.md,
+    # "Warm start and re-meshing"; benchmarks/results/smoothing_stalls.md)
     assert solution.smoothing["reached"] == EPS_STATE_TARGET
     cost, reference = solution.cost["total"], case["cost"]
     # a state limit's cost to 1e-4 (it was 1.3e-4 above at eps = 1e-7)
@@ -82,9 +81,9 @@ def test_a_torque_bound_and_a_joint_rate_limit_together_converge_to_the_direct_o
     smoothing stalled at ``eps = 4.97e-7`` (every smaller step failed: singular collocation
     Jacobians, non-finite Newton iterates), both to 1e-9 and made again to 1e-7, and the search
     ended with exit 1. A walk resumed from the stalled plan got past it (SMOOTHING_RESUMES;
-    docs/solver.md, "Where the smoothing ends") but stalled again at ``1.89e-9``, ending at
-    1e-7, 7.0e-5 above the reference: its steps kept returning to a value that had failed, each
-    time on a mesh coarsened for it, where the plan's own mesh converges. Short of a failed
+    docs/solver.md, "Where the smoothing ends") but stalled again short of 1e-9 and ended at
+    1e-7: its steps kept returning to a value that had failed, each time on a mesh coarsened
+    for it, where the plan's own mesh converges. Short of a failed
     value every step now starts on the own mesh while it is small ("Warm start and
     re-meshing"; benchmarks/results/smoothing_stalls.md), and with its one resumption the
     smoothing reaches its state target.
@@ -110,8 +109,8 @@ def test_a_torque_bound_and_a_joint_rate_limit_together_converge_to_the_direct_o
     excess = cost - reference
     allowance = max(case["cost_error_estimate"], 1e-9 * reference)
     assert -allowance <= excess <= solution.smoothing["barrier_cost"] + allowance
-    # the interior penalty's gap at eps = 1e-9, about 1e-5 on every state limit of
-    # benchmarks/results/smoothing_end.md (7.0e-5 at the 1e-7 it ended at before)
+    # the interior penalty's gap at eps = 1e-9 (benchmarks/results/smoothing_end.md: about
+    # 1e-5 on every state limit there, ten times that at 1e-7)
     assert cost == pytest.approx(reference, rel=2e-5)
     # the torque within its bound to round-off at every node, the rate within the state
     # tolerance at the nodes and on the uniform samples

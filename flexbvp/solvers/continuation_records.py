@@ -81,12 +81,10 @@ class StepRecord:
 
 #: Short of a failed value (:func:`short_of_a_newton_failure`) the own mesh is kept only while it
 #: is small: at most a step's least node budget (``StepPolicy.node_budget_floor``), or this many
-#: times the nodes of the mesh ``coarsen`` gives the step. The stalled plans of
-#: benchmarks/results/smoothing_stalls.md had 223 to 328 nodes, 1.7 to 2.4 times the coarsened
-#: ones; meshes refined far beyond what the solution needs (as a last chance's, for Newton
-#: iterates that wandered) only make every later step dearer: problem 1 under
-#: ``|tau_2| <= 0.21`` N m took three times the processor time when they were kept
-#: (docs/solver.md, "Warm start and re-meshing").
+#: times the nodes of the mesh ``coarsen`` gives the step. The stalled plans needed their own
+#: meshes, a few times the coarsened ones; a mesh refined far beyond what the solution needs
+#: (as a last chance's, for Newton iterates that wandered) only makes every later step dearer
+#: (docs/solver.md, "Warm start and re-meshing"; benchmarks/results/smoothing_stalls.md).
 OWN_MESH_MOST = 3
 
 
